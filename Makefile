@@ -1,0 +1,32 @@
+# Quick start: `make demo` and `make test` work on a fresh clone.
+PY      ?= python3
+VENV    := .venv
+BIN     := $(VENV)/bin
+STAMP   := $(VENV)/.installed
+
+.PHONY: install demo test fmus bench clean
+
+$(STAMP): pyproject.toml
+	$(PY) -m venv $(VENV)
+	$(BIN)/pip install -q --upgrade pip
+	$(BIN)/pip install -q -e '.[test,dask]'
+	touch $(STAMP)
+
+install: $(STAMP)
+
+fmus: $(STAMP)
+	$(BIN)/legcosim build-fmus
+
+demo: $(STAMP)
+	$(BIN)/legcosim run diagrams/case1_muscle.yaml --set force.F=50 --out out/demo --force
+	$(BIN)/legcosim plot out/demo --signals hip.x hip.z ref.x ref.z -o out/demo/hip.png
+	@echo "traces: out/demo/traces.csv   figure: out/demo/hip.png"
+
+test: $(STAMP) fmus
+	$(BIN)/python -m pytest
+
+bench: $(STAMP)
+	$(BIN)/python bench/motor_loop.py
+
+clean:
+	rm -rf out fmus/build .pytest_cache

@@ -1,0 +1,48 @@
+"""legcosim block library.
+
+``registry()`` maps each YAML ``type:`` name to its Block class. The runner only ever sees
+this mapping; it imports no block module by name.
+"""
+from __future__ import annotations
+
+import importlib
+
+from .base import REQUIRED, Block, BlockError, Param, Port
+
+# Modules whose Block subclasses are registered, in the order `legcosim blocks` lists them.
+BLOCK_MODULES = (
+    "blocks.generic",
+    "blocks.leg.trajectory",
+    "blocks.leg.kinematics",
+    "blocks.leg.dynamics",
+    "blocks.leg.force",
+    "blocks.leg.allocation",
+    "blocks.leg.muscle",
+    "blocks.leg.motor",
+    "blocks.leg.plant",
+    "blocks.leg.monitor",
+)
+
+
+def _subclasses(cls):
+    for sub in cls.__subclasses__():
+        yield sub
+        yield from _subclasses(sub)
+
+
+def registry() -> dict[str, type[Block]]:
+    """All registered block types by YAML type name."""
+    for mod in BLOCK_MODULES:
+        try:
+            importlib.import_module(mod)
+        except ModuleNotFoundError as e:  # a module not written yet
+            if e.name != mod:
+                raise
+    reg: dict[str, type[Block]] = {}
+    for sub in _subclasses(Block):
+        if sub.type_name:
+            reg[sub.type_name] = sub
+    return reg
+
+
+__all__ = ["Block", "BlockError", "Param", "Port", "REQUIRED", "registry", "BLOCK_MODULES"]
