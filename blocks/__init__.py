@@ -12,6 +12,7 @@ from .base import REQUIRED, Block, BlockError, Param, Port
 # Modules whose Block subclasses are registered, in the order `legcosim blocks` lists them.
 BLOCK_MODULES = (
     "blocks.generic",
+    "blocks.monitor",
     "blocks.leg.trajectory",
     "blocks.leg.kinematics",
     "blocks.leg.dynamics",
@@ -20,7 +21,6 @@ BLOCK_MODULES = (
     "blocks.leg.muscle",
     "blocks.leg.motor",
     "blocks.leg.plant",
-    "blocks.leg.monitor",
 )
 
 

@@ -32,6 +32,14 @@ import numpy as np
 KINDS = ("source", "function", "stateful", "sink")
 
 
+class StopSimulation(Exception):
+    """Raised by a block (typically a monitor) to end a run as *failed* at the current time.
+
+    The master records ``status: failed``, the time and the block, keeps the traces up to
+    that instant and closes every block.
+    """
+
+
 class BlockError(Exception):
     """A problem with a block's parameters or widths, found before or during a run.
 
@@ -61,7 +69,8 @@ class Port:
 class Param:
     """A parameter with a default, a unit and a check.
 
-    ``kind`` is one of ``float``, ``int``, ``bool``, ``str``, ``vector`` (1-D float array),
+    ``kind`` is one of ``float``, ``int``, ``bool``, ``str``, ``path`` (a file name, which the
+    loader resolves relative to the diagram that wrote it), ``vector`` (1-D float array),
     ``matrix`` (2-D float array) or ``any``. ``default=REQUIRED`` makes it mandatory.
     ``check`` receives the converted value and returns an error string or ``None``.
     ``choices`` restricts a ``str`` parameter.
@@ -100,7 +109,7 @@ def _convert(p: Param, v: Any) -> Any:
         if isinstance(v, bool):
             return v
         raise BlockError(f"parameter '{p.name}' must be true or false, got {v!r}", p.name)
-    if k == "str":
+    if k in ("str", "path"):
         if not isinstance(v, str):
             raise BlockError(f"parameter '{p.name}' must be a string, got {v!r}", p.name)
         if p.choices and v not in p.choices:
@@ -238,6 +247,10 @@ class Block:
 
     def close(self) -> None:
         """Release resources (called on success and on failure)."""
+
+    def failure(self) -> tuple[float, str] | None:
+        """``(time, reason)`` if this block judged the run failed without stopping it."""
+        return None
 
     @classmethod
     def has_update(cls) -> bool:

@@ -1,0 +1,220 @@
+"""``legcosim`` command line: parses arguments and calls library functions.
+
+Exit status: 0 ok, 1 run failed (or compare found differences), 2 invalid input,
+130 interrupted.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+
+from .errors import DiagramError
+
+EXIT_OK, EXIT_FAILED, EXIT_INVALID, EXIT_INTERRUPTED = 0, 1, 2, 130
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, status 2
+        sys.stderr.write(f"{self.prog}: {message}\n")
+        raise SystemExit(EXIT_INVALID)
+
+
+class _Progress:
+    """A tqdm bar that appears only when a run has taken more than ~2 s and stderr is a
+    terminal."""
+
+    def __init__(self, enabled: bool):
+        self.enabled = enabled and sys.stderr.isatty()
+        self.t0 = time.perf_counter()
+        self.bar = None
+
+    def __call__(self, k: int, n: int) -> None:
+        if not self.enabled:
+            return
+        if self.bar is None:
+            if time.perf_counter() - self.t0 < 2.0:
+                return
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=n, unit="tick", unit_scale=True, leave=False)
+        self.bar.update(k - self.bar.n)
+
+    def close(self):
+        if self.bar is not None:
+            self.bar.close()
+
+
+def _cmd_run(a) -> int:
+    from . import api
+
+    prog = _Progress(not a.quiet)
+    try:
+        loaded, res = api.run(a.diagram, overrides=a.set or (), t_end=a.t_end, step=a.step,
+                              out=a.out, force=a.force, progress=prog)
+    finally:
+        prog.close()
+    rt = loaded.t_end / res.wall_s if res.wall_s > 0 else float("inf")
+    where = f" -> {a.out}" if a.out else ""
+    if res.interrupted:
+        print(f"interrupted at t = {res.failed_at:.6g} s; partial traces kept{where}",
+              file=sys.stderr)
+        return EXIT_INTERRUPTED
+    if res.status != "ok":
+        blk = f"block '{res.failed_block}'" if res.failed_block else "the run"
+        print(f"{a.diagram}: run failed at t = {res.failed_at:.6g} s in {blk}: {res.reason}"
+              f"{where}", file=sys.stderr)
+        return EXIT_FAILED
+    if not a.quiet:
+        print(f"ok: {loaded.t_end:g} s simulated in {res.wall_s:.3f} s ({rt:.1f}x real time)"
+              f"{where}")
+    return EXIT_OK
+
+
+def _cmd_validate(a) -> int:
+    from . import diagram
+
+    loaded = diagram.load(a.diagram, overrides=a.set or ())
+    n = len(loaded.system.blocks)
+    print(f"{a.diagram}: ok ({n} blocks, {len(loaded.system.connections)} connections)")
+    return EXIT_OK
+
+
+def _cmd_blocks(a) -> int:
+    from . import diagram
+
+    reg = diagram.types()
+    if not a.type:
+        width = max(len(t) for t in reg)
+        for t, cls in reg.items():
+            first = (cls.__doc__ or "").strip().splitlines()
+            print(f"{t:<{width}}  {cls.kind:<8}  {first[0] if first else ''}")
+        return EXIT_OK
+    if a.type not in reg:
+        import difflib
+
+        close = difflib.get_close_matches(a.type, reg, n=1)
+        hint = f"; did you mean '{close[0]}'?" if close else ""
+        raise DiagramError(f"unknown block type '{a.type}'{hint}", "<command line>")
+    d = reg[a.type].describe()
+    print(f"{d['type']} ({d['kind']})\n")
+    print(d["doc"] + "\n")
+    for title, key in (("inputs", "inputs"), ("outputs", "outputs")):
+        print(f"{title}:")
+        for name, w, unit, doc in d[key] or [("(none)", "", "", "")]:
+            print(f"  {name:<12} width {w!s:<4} [{unit}]  {doc}" if w != "" else f"  {name}")
+    print("parameters:")
+    for name, default, unit, doc in d["params"] or [("(none)", "", "", "")]:
+        print(f"  {name:<12} = {default!r:<14} [{unit}]  {doc}")
+    return EXIT_OK
+
+
+def _cmd_compare(a) -> int:
+    from . import store
+
+    da, _ = store.read_run(a.run_a)
+    db, _ = store.read_run(a.run_b)
+    table = store.compare(da, db, signals=a.signals, rtol=a.rtol, atol=a.atol)
+    if a.json:
+        print(table.to_json(orient="records"))
+    else:
+        import pandas as pd
+
+        with pd.option_context("display.max_rows", None, "display.width", 160):
+            print(table.to_string(index=False, float_format=lambda x: f"{x:.3e}"))
+        bad = int((~table["passed"]).sum())
+        print(f"{len(table) - bad} passed, {bad} failed (rtol={a.rtol:g}, atol={a.atol:g})")
+    if a.plot:
+        names = list(table["signal"])[:12]
+        store.plot([("A", da), ("B", db)], [n for n in names if n in da.columns], a.plot)
+    return EXIT_OK if bool(table["passed"].all()) else EXIT_FAILED
+
+
+def _cmd_plot(a) -> int:
+    from . import store
+
+    frames = []
+    for r in a.runs:
+        df, _ = store.read_run(r)
+        frames.append((os.path.basename(os.path.normpath(r)), df))
+    store.plot(frames, a.signals, a.output, title=a.title)
+    print(a.output)
+    return EXIT_OK
+
+
+def _cmd_build_fmus(a) -> int:
+    from . import fmubuild
+
+    paths = fmubuild.build_all(a.out)
+    for p in paths:
+        print(p)
+    return EXIT_OK
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="legcosim", description="Block-diagram co-simulation of a biped leg "
+                "(Python blocks and FMI 2.0/3.0 FMUs on a fixed-step master).")
+    sub = p.add_subparsers(dest="cmd", required=True, parser_class=_Parser)
+
+    r = sub.add_parser("run", help="run a diagram and store its traces")
+    r.add_argument("diagram")
+    r.add_argument("--set", action="append", metavar="BLOCK.PARAM=VALUE",
+                   help="override a block parameter (or a named params entry); repeatable")
+    r.add_argument("--t-end", type=float, help="end time [s] (default: the diagram's)")
+    r.add_argument("--step", type=float, help="base step [s] (default: the diagram's)")
+    r.add_argument("--out", help="run folder for traces.csv, traces.parquet and run.json")
+    r.add_argument("--force", action="store_true", help="overwrite an existing run folder")
+    r.add_argument("-q", "--quiet", action="store_true")
+    r.set_defaults(fn=_cmd_run)
+
+    v = sub.add_parser("validate", help="check a diagram without running it")
+    v.add_argument("diagram")
+    v.add_argument("--set", action="append", metavar="BLOCK.PARAM=VALUE")
+    v.set_defaults(fn=_cmd_validate)
+
+    b = sub.add_parser("blocks", help="list block types, or describe one")
+    b.add_argument("type", nargs="?")
+    b.set_defaults(fn=_cmd_blocks)
+
+    c = sub.add_parser("compare", help="compare two runs signal by signal")
+    c.add_argument("run_a")
+    c.add_argument("run_b")
+    c.add_argument("--signals", nargs="+")
+    c.add_argument("--rtol", type=float, default=1e-6)
+    c.add_argument("--atol", type=float, default=1e-9)
+    c.add_argument("--plot", metavar="PNG")
+    c.add_argument("--json", action="store_true")
+    c.set_defaults(fn=_cmd_compare)
+
+    pl = sub.add_parser("plot", help="plot signals of one or more runs")
+    pl.add_argument("runs", nargs="+")
+    pl.add_argument("--signals", nargs="+", required=True)
+    pl.add_argument("-o", "--output", required=True, metavar="PNG")
+    pl.add_argument("--title")
+    pl.set_defaults(fn=_cmd_plot)
+
+    bf = sub.add_parser("build-fmus", help="build the plant FMUs (FMI 2.0 and 3.0)")
+    bf.add_argument("--out", default=os.path.join("fmus", "build"))
+    bf.set_defaults(fn=_cmd_build_fmus)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    a = parser.parse_args(argv)
+    try:
+        return a.fn(a)
+    except DiagramError as e:
+        print(str(e), file=sys.stderr)
+        return EXIT_INVALID
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except BrokenPipeError:
+        return EXIT_OK
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,448 @@
+"""YAML diagrams -> a checked :class:`~runner.engine.System`.
+
+A diagram file is a mapping with these keys (all optional except ``blocks``)::
+
+    include: [params/thesis.yaml]   # fragments merged first (paths relative to this file)
+    params: {F: 50, motor: {R: 0.316}}   # named values; blocks use "$motor.R" or "= 2*F"
+    simulation: {t_end: 1.0, step: 1.0e-4, log_step: 1.0e-3, sample_times: {ctrl: 1.0e-3}}
+    blocks:
+      name: {type: TYPE, from: GROUP, sample_time: S, PARAM: VALUE, ...}
+    connections: ["src.port -> dst.port", "src.vec[0:2] -> a.u, b.u"]
+    log: [blk.port, ...]            # default: every output port
+
+Included files have the same form. Later definitions win: ``params`` and ``simulation`` merge
+key by key, a block defined again replaces the earlier definition, connections and logs
+accumulate. ``from: GROUP`` copies every entry of the params group ``GROUP`` into the block's
+parameters (explicit keys win). Every error is a :class:`DiagramError` ``FILE:LINE: message``.
+"""
+from __future__ import annotations
+
+import difflib
+import hashlib
+import os
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import yaml
+
+from blocks import registry as block_registry
+from blocks.base import Block, BlockError
+
+from .engine import System, WiringError
+from .errors import DiagramError
+from .expr import ExprError, evaluate
+from .yamlio import LList, LMap, load_file
+
+TOP_KEYS = ("include", "params", "simulation", "blocks", "connections", "log", "description")
+SIM_KEYS = ("t_end", "step", "log_step", "sample_times")
+BLOCK_META = ("type", "from", "sample_time", "description")
+MAX_INCLUDE_DEPTH = 16
+
+
+def _mean(word, options) -> str:
+    close = difflib.get_close_matches(str(word), [str(o) for o in options], n=1)
+    return f"; did you mean '{close[0]}'?" if close else ""
+
+
+def types() -> dict[str, type[Block]]:
+    """Every block type a diagram can use: the block library plus the runner's ``fmu``."""
+    from . import fmu  # noqa: F401 - registers the `fmu` type
+
+    return block_registry()
+
+
+@dataclass
+class Where:
+    file: str
+    line: int | None
+
+
+@dataclass
+class Loaded:
+    """A loaded diagram: the system plus what ``run.json`` records about it."""
+
+    system: System
+    path: str
+    sha256: str
+    params: dict[str, dict[str, Any]]  # resolved block parameters
+    t_end: float
+    step: float
+    files: list[str] = field(default_factory=list)
+
+
+class _Merged:
+    def __init__(self):
+        self.params = LMap()
+        self.params.file, self.params.line, self.params.lines = "", 1, {}
+        self.sim: dict[str, tuple[Any, Where]] = {}
+        self.sample_times: dict[str, tuple[Any, Where]] = {}
+        self.blocks: dict[str, tuple[LMap, Where]] = {}
+        self.connections: list[tuple[str, Where]] = []
+        self.log: list[tuple[str, Where]] | None = None
+        self.files: list[str] = []
+        self.dirs: dict[str, str] = {}  # shown file name -> its real directory
+
+
+def _deep_merge(dst: LMap, src: LMap) -> None:
+    for k, v in src.items():
+        if isinstance(v, LMap) and isinstance(dst.get(k), LMap):
+            _deep_merge(dst[k], v)
+        else:
+            dst[k] = v
+            dst.lines[k] = src.line_of(k)
+            if not hasattr(dst, "srcfile"):
+                dst.srcfile = {}
+            dst.srcfile[k] = src.file
+
+
+def _read(path: str, shown: str, root: str, m: _Merged, stack: list[str]) -> None:
+    real = os.path.realpath(path)
+    if real in stack:
+        chain = " -> ".join(os.path.basename(s) for s in stack + [real])
+        raise DiagramError(f"include cycle: {chain}", shown)
+    if len(stack) > MAX_INCLUDE_DEPTH:
+        raise DiagramError("includes nest too deeply", shown)
+    doc = load_file(path, shown)
+    m.files.append(shown)
+    m.dirs[shown] = os.path.dirname(real)
+    if not isinstance(doc, LMap):
+        raise DiagramError("a diagram must be a mapping of include/params/simulation/blocks/"
+                           "connections/log", shown, getattr(doc, "line", 1))
+    for k in doc:
+        if k not in TOP_KEYS:
+            raise DiagramError(f"unknown top-level key '{k}'{_mean(k, TOP_KEYS)} (known: "
+                               f"{', '.join(TOP_KEYS)})", shown, doc.line_of(k))
+    inc = doc.get("include", [])
+    if isinstance(inc, str):
+        inc = [inc]
+    if not isinstance(inc, list):
+        raise DiagramError("'include' must be a file name or a list of file names", shown,
+                           doc.line_of("include"))
+    for i, item in enumerate(inc):
+        line = inc.line_of(i) if isinstance(inc, LList) else doc.line_of("include")
+        if not isinstance(item, str) or not item.strip():
+            raise DiagramError(f"include entry must be a file name, got {item!r}", shown, line)
+        target = os.path.join(os.path.dirname(real), item)
+        treal = os.path.realpath(target)
+        if os.path.commonpath([treal, root]) != root:
+            raise DiagramError(f"include '{item}' is outside the diagram's folder", shown, line)
+        if not os.path.exists(treal):
+            raise DiagramError(f"include '{item}': no such file", shown, line)
+        shown_inc = os.path.relpath(treal, os.getcwd()) if not os.path.isabs(shown) else treal
+        try:
+            _read(treal, shown_inc, root, m, stack + [real])
+        except DiagramError as e:
+            if e.file == shown_inc and e.message == "no such file":
+                raise DiagramError(f"include '{item}': no such file", shown, line) from None
+            raise
+    if "params" in doc:
+        p = doc["params"]
+        if not isinstance(p, LMap):
+            raise DiagramError("'params' must be a mapping", shown, doc.line_of("params"))
+        _deep_merge(m.params, p)
+    if "simulation" in doc:
+        s = doc["simulation"]
+        if not isinstance(s, LMap):
+            raise DiagramError("'simulation' must be a mapping", shown, doc.line_of("simulation"))
+        for k, v in s.items():
+            if k not in SIM_KEYS:
+                raise DiagramError(f"unknown simulation setting '{k}'{_mean(k, SIM_KEYS)} "
+                                   f"(known: {', '.join(SIM_KEYS)})", shown, s.line_of(k))
+            if k == "sample_times":
+                if not isinstance(v, LMap):
+                    raise DiagramError("'sample_times' must map block names to seconds", shown,
+                                       s.line_of(k))
+                for b, st in v.items():
+                    m.sample_times[b] = (st, Where(shown, v.line_of(b)))
+            else:
+                m.sim[k] = (v, Where(shown, s.line_of(k)))
+    if "blocks" in doc:
+        b = doc["blocks"]
+        if not isinstance(b, LMap):
+            raise DiagramError("'blocks' must map block names to their definitions", shown,
+                               doc.line_of("blocks"))
+        for name, spec in b.items():
+            if not isinstance(spec, LMap):
+                raise DiagramError(f"block '{name}' must be a mapping with at least 'type'",
+                                   shown, b.line_of(name))
+            m.blocks[str(name)] = (spec, Where(shown, b.line_of(name)))
+    if "connections" in doc:
+        c = doc["connections"]
+        if not isinstance(c, LList):
+            raise DiagramError("'connections' must be a list of 'src.port -> dst.port'", shown,
+                               doc.line_of("connections"))
+        for i, item in enumerate(c):
+            w = Where(shown, c.line_of(i))
+            if isinstance(item, LMap) and set(item) == {"from", "to"}:
+                tos = item["to"] if isinstance(item["to"], list) else [item["to"]]
+                for t in tos:
+                    m.connections.append((f"{item['from']} -> {t}", w))
+            elif isinstance(item, str):
+                m.connections.append((item, w))
+            else:
+                raise DiagramError("a connection is 'src.port -> dst.port' or "
+                                   "{from: src.port, to: dst.port}", shown, w.line)
+    if "log" in doc:
+        lg = doc["log"]
+        if not isinstance(lg, LList) or not all(isinstance(x, str) for x in lg):
+            raise DiagramError("'log' must be a list of block.port names", shown,
+                               doc.line_of("log"))
+        m.log = (m.log or []) + [(x, Where(shown, lg.line_of(i))) for i, x in enumerate(lg)]
+
+
+class _Resolver:
+    """Resolves ``$name`` references and ``= expr`` strings against the merged params."""
+
+    def __init__(self, params: LMap):
+        self.params = params
+        self.busy: set[str] = set()
+
+    def lookup(self, name: str):
+        node: Any = self.params
+        parts = name.split(".")
+        for i, part in enumerate(parts):
+            if not isinstance(node, dict) or part not in node:
+                here = node if isinstance(node, dict) else {}
+                prefix = ".".join(parts[:i])
+                opts = [(prefix + "." if prefix else "") + str(k) for k in here]
+                raise ExprError(f"unknown parameter '{name}'{_mean(name, opts)}")
+            node = node[part]
+        if name in self.busy:
+            raise ExprError(f"parameter '{name}' refers to itself")
+        self.busy.add(name)
+        try:
+            return self.value(node)
+        finally:
+            self.busy.discard(name)
+
+    def value(self, v):
+        if isinstance(v, str):
+            s = v.strip()
+            if s.startswith("$"):
+                return self.lookup(s[1:].strip())
+            if s.startswith("="):
+                return evaluate(s[1:], self.lookup)
+            return v
+        if isinstance(v, list):
+            return [self.value(x) for x in v]
+        if isinstance(v, dict):
+            return {k: self.value(x) for k, x in v.items()}
+        return v
+
+
+def _parse_set(item: str) -> tuple[str, Any]:
+    if "=" not in item:
+        raise DiagramError(f"--set '{item}': expected NAME=VALUE", "<command line>")
+    key, val = item.split("=", 1)
+    key = key.strip()
+    try:
+        value = yaml.safe_load(val) if val.strip() else ""
+    except yaml.YAMLError:
+        raise DiagramError(f"--set '{item}': cannot parse the value", "<command line>") from None
+    return key, value
+
+
+def load(path: str, overrides: list[str] | tuple = (), t_end: float | None = None,
+         step: float | None = None) -> Loaded:
+    """Load, merge, resolve and check a diagram; raise DiagramError on any problem."""
+    shown = path
+    if not os.path.exists(path):
+        raise DiagramError("no such file", shown)
+    real = os.path.realpath(path)
+    root = os.path.dirname(real)
+    m = _Merged()
+    _read(path, shown, root, m, [])
+    with open(real, "rb") as f:
+        sha = hashlib.sha256(f.read()).hexdigest()
+    if not m.blocks:
+        raise DiagramError("the diagram defines no blocks", shown, 1)
+
+    # --set overrides: block parameters (blk.param=v) or named params (name.sub=v)
+    cl = "<command line>"
+    block_over: dict[str, dict[str, Any]] = {}
+    for item in overrides:
+        key, value = _parse_set(item)
+        head, _, rest = key.partition(".")
+        if head in m.blocks and rest:
+            block_over.setdefault(head, {})[rest] = value
+            continue
+        node = m.params
+        parts = key.split(".")
+        for part in parts[:-1]:
+            if not isinstance(node.get(part), dict):
+                raise DiagramError(f"--set {key}: no block or parameter group '{head}'"
+                                   f"{_mean(head, list(m.blocks) + list(m.params))}", cl)
+            node = node[part]
+        if parts[-1] not in node:
+            raise DiagramError(f"--set {key}: no block or parameter '{key}'"
+                               f"{_mean(head, list(m.blocks) + list(m.params))}", cl)
+        node[parts[-1]] = value
+    res = _Resolver(m.params)
+
+    def sim_value(key, default, cli):
+        if cli is not None:
+            return cli, Where(cl, None)
+        if key in m.sim:
+            v, w = m.sim[key]
+            try:
+                v = res.value(v)
+            except ExprError as e:
+                raise DiagramError(str(e), w.file, w.line) from None
+            return v, w
+        return default, Where(shown, None)
+
+    def number(key, v, w, allow_none=False):
+        if v is None and allow_none:
+            return None
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v) \
+                or v <= 0:
+            raise DiagramError(f"simulation.{key} must be a positive number, got {v!r}",
+                               w.file, w.line)
+        return float(v)
+
+    step_v, step_w = sim_value("step", None, step)
+    if step_v is None:
+        raise DiagramError("simulation.step is not set", shown, 1)
+    h = number("step", step_v, step_w)
+    tend_v, tend_w = sim_value("t_end", None, t_end)
+    if tend_v is None:
+        raise DiagramError("simulation.t_end is not set", shown, 1)
+    te = number("t_end", tend_v, tend_w)
+    n = round(te / h)
+    if n < 1 or abs(n * h - te) > 1e-9 * te:
+        raise DiagramError(f"simulation.t_end {te:g} s is not an integer multiple of the step "
+                           f"{h:g} s", tend_w.file, tend_w.line)
+    ls_v, ls_w = sim_value("log_step", None, None)
+    ls = number("log_step", ls_v, ls_w, allow_none=True)
+    system = System(step=h, t_end=te, log_step=ls)
+
+    reg = types()
+    resolved: dict[str, dict[str, Any]] = {}
+    where_block: dict[str, Where] = {}
+    where_param: dict[tuple[str, str], Where] = {}
+    for name, (spec, w) in m.blocks.items():
+        where_block[name] = w
+        if "type" not in spec:
+            raise DiagramError(f"block '{name}' has no 'type'", w.file, w.line)
+        tname = spec["type"]
+        if not isinstance(tname, str) or tname not in reg:
+            raise DiagramError(f"block '{name}': unknown block type '{tname}'{_mean(tname, reg)}",
+                               w.file, spec.line_of("type"))
+        cls = reg[tname]
+        values: dict[str, Any] = {}
+        if "from" in spec:
+            groups = spec["from"] if isinstance(spec["from"], list) else [spec["from"]]
+            for g in groups:
+                node = m.params
+                for part in str(g).split("."):
+                    node = node.get(part) if isinstance(node, dict) else None
+                if not isinstance(node, dict):
+                    raise DiagramError(f"block '{name}': 'from: {g}' names no parameter group"
+                                       f"{_mean(g, m.params)}", w.file, spec.line_of("from"))
+                for k, v in node.items():
+                    values[k] = v
+                    lines = getattr(node, "lines", {})
+                    srcfile = getattr(node, "srcfile", {}).get(k, getattr(node, "file", w.file))
+                    where_param[(name, k)] = Where(srcfile or w.file, lines.get(k))
+        for k, v in spec.items():
+            if k in BLOCK_META:
+                continue
+            values[k] = v
+            where_param[(name, k)] = Where(w.file, spec.line_of(k))
+        for k, v in block_over.get(name, {}).items():
+            values[k] = v
+            where_param[(name, k)] = Where(cl, None)
+        known = {p.name: p for p in cls.param_specs()}
+        final: dict[str, Any] = {}
+        for k, v in values.items():
+            pw = where_param[(name, k)]
+            if k not in known and tname != "fmu":
+                raise DiagramError(f"block '{name}' ({tname}): unknown parameter '{k}'"
+                                   f"{_mean(k, known)} (known: {', '.join(known) or 'none'})",
+                                   pw.file, pw.line)
+            try:
+                v = res.value(v)
+            except ExprError as e:
+                raise DiagramError(f"block '{name}': parameter '{k}': {e}", pw.file,
+                                   pw.line) from None
+            p = known.get(k)
+            if p is not None and p.kind == "path" and isinstance(v, str) and \
+                    not os.path.isabs(v):
+                base = m.dirs.get(pw.file, root)
+                v = os.path.normpath(os.path.join(base, v))
+            final[k] = v
+        try:
+            blk = cls(name=name, **final)
+        except BlockError as e:
+            pw = where_param.get((name, e.param or ""), w)
+            raise DiagramError(f"block '{name}' ({tname}): {e}", pw.file, pw.line) from None
+        except DiagramError:
+            raise
+        except Exception as e:  # noqa: BLE001 - a block's own constructor failed
+            raise DiagramError(f"block '{name}' ({tname}): {type(e).__name__}: {e}", w.file,
+                               w.line) from None
+        st = None
+        if "sample_time" in spec:
+            st = spec["sample_time"]
+            where_param[(name, "sample_time")] = Where(w.file, spec.line_of("sample_time"))
+        if name in m.sample_times:
+            st, sw = m.sample_times[name]
+            where_param[(name, "sample_time")] = sw
+        try:
+            st = res.value(st)
+        except ExprError as e:
+            sw = where_param[(name, "sample_time")]
+            raise DiagramError(f"block '{name}': sample_time: {e}", sw.file, sw.line) from None
+        system.add(name, blk, sample_time=st)
+        resolved[name] = {"type": tname, **{k: _plain(v) for k, v in final.items()}}
+        if st is not None:
+            resolved[name]["sample_time"] = st
+    for b, (st, sw) in m.sample_times.items():
+        if b not in m.blocks:
+            raise DiagramError(f"sample_times: unknown block '{b}'{_mean(b, m.blocks)}",
+                               sw.file, sw.line)
+    conn_where: list[Where] = []
+    for text, w in m.connections:
+        if "->" not in text:
+            raise DiagramError(f"connection '{text}' must be 'src.port -> dst.port'", w.file,
+                               w.line)
+        src, _, dsts = text.partition("->")
+        for dst in dsts.split(","):
+            conn_where.append(w)
+            try:
+                system.connect(src.strip(), dst.strip())
+            except WiringError as e:
+                raise DiagramError(e.message, w.file, w.line) from None
+    log_where: list[Where] = []
+    if m.log is not None:
+        system.log = [x for x, _ in m.log]
+        log_where = [w for _, w in m.log]
+    try:
+        system.compile()
+        if system.log is not None:
+            system._columns(system.log)
+    except WiringError as e:
+        kind = e.ref[0] if e.ref else None
+        w = Where(shown, None)
+        if kind == "conn":
+            w = conn_where[e.ref[1]]
+        elif kind == "log":
+            w = log_where[e.ref[1]]
+        elif kind == "block":
+            w = where_block.get(e.ref[1], w)
+        elif kind == "sample":
+            w = where_param.get((e.ref[1], "sample_time"), where_block.get(e.ref[1], w))
+        raise DiagramError(e.message, w.file, w.line) from None
+    return Loaded(system=system, path=path, sha256=sha, params=resolved, t_end=te, step=h,
+                  files=m.files)
+
+
+def _plain(v):
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    if isinstance(v, dict):
+        return {k: _plain(x) for k, x in v.items()}
+    if isinstance(v, list):
+        return [_plain(x) for x in v]
+    return v

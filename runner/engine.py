@@ -1,0 +1,521 @@
+"""The fixed-step master.
+
+A :class:`System` holds named block instances and connections. ``compile()`` checks the
+wiring (ports, drivers, widths, sample times, algebraic loops), computes the schedule once
+(a topological order of the direct-feedthrough dependencies) and generates the step loop as
+Python source, so that the hot loop is straight-line code over a preallocated value list and
+a preallocated trace array. Time is kept as integer ticks: ``t = k * step``.
+
+Each tick ``k``: every block whose sample hits (``k % n == 0``, ``n`` = its sample period in
+base steps) computes its outputs in schedule order (the others hold theirs), the logged
+signals are copied into the trace array, then every block with state advances by its own
+period with the inputs of this tick held (zero-order hold). FMUs are ordinary stateful blocks
+to the master: it knows nothing about the models it runs.
+"""
+from __future__ import annotations
+
+import math
+import re
+import time as _time
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+import pandas as pd
+
+from blocks.base import Block, BlockError, StopSimulation
+
+from .errors import DiagramError
+
+_CONN_RE = re.compile(r"^\s*([A-Za-z_][\w-]*)\.(.+?)\s*(?:\[\s*(-?\d+)?\s*(:)?\s*(-?\d+)?\s*\])?\s*$")
+
+
+class WiringError(DiagramError):
+    """A wiring problem found by :meth:`System.compile`. ``ref`` says what it is about:
+    ``("block", name)``, ``("param", name, param)``, ``("conn", index)`` or ``("sim", key)``."""
+
+    def __init__(self, message: str, ref: tuple = ()):
+        super().__init__(message)
+        self.ref = ref
+
+
+@dataclass
+class Endpoint:
+    block: str
+    port: str
+    sel: slice | int | None = None
+
+    def __str__(self) -> str:
+        s = f"{self.block}.{self.port}"
+        if isinstance(self.sel, int):
+            s += f"[{self.sel}]"
+        elif isinstance(self.sel, slice):
+            s += f"[{'' if self.sel.start is None else self.sel.start}:" \
+                 f"{'' if self.sel.stop is None else self.sel.stop}]"
+        return s
+
+
+def parse_endpoint(text: str) -> Endpoint:
+    """``"blk.port"``, ``"blk.port[2]"`` or ``"blk.port[0:2]"``."""
+    m = _CONN_RE.match(text)
+    if not m:
+        raise ValueError(f"'{text}' is not of the form block.port, block.port[i] or "
+                         "block.port[a:b]")
+    blk, port, a, colon, b = m.groups()
+    sel: slice | int | None = None
+    if colon:
+        sel = slice(int(a) if a is not None else None, int(b) if b is not None else None)
+    elif a is not None:
+        sel = int(a)
+    elif text.rstrip().endswith("]"):
+        raise ValueError(f"'{text}': empty index")
+    return Endpoint(blk, port.strip(), sel)
+
+
+@dataclass
+class RunResult:
+    """The outcome of a run: traces (a DataFrame, ``time`` first), status and timing."""
+
+    traces: pd.DataFrame
+    status: str = "ok"                 # "ok" or "failed"
+    failed_at: float | None = None     # simulated time of the failure
+    failed_block: str | None = None
+    reason: str | None = None
+    wall_s: float = 0.0
+    ticks: int = 0
+    interrupted: bool = False
+    info: dict = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+
+class _Fail(Exception):
+    def __init__(self, k: int, c: int, j: int, exc: BaseException):
+        super().__init__(str(exc))
+        self.k, self.c, self.j, self.exc = k, c, j, exc
+
+
+def _did_you_mean(word: str, options) -> str:
+    import difflib
+
+    close = difflib.get_close_matches(word, list(options), n=1)
+    return f"; did you mean '{close[0]}'?" if close else ""
+
+
+class System:
+    """A block diagram: blocks, connections, a base step.
+
+    >>> s = System(step=1e-3)
+    >>> s.add("src", Constant(value=1.0)); s.add("lag", StateSpace(A=[[-1]], B=[[1]], C=[[1]]))
+    >>> s.connect("src.y", "lag.u"); res = s.run(t_end=1.0)
+    """
+
+    def __init__(self, step: float, t_end: float | None = None, log_step: float | None = None):
+        if not (isinstance(step, (int, float)) and math.isfinite(step) and step > 0):
+            raise WiringError(f"step must be a positive number, got {step!r}", ("sim", "step"))
+        self.step = float(step)
+        self.t_end = t_end
+        self.log_step = log_step
+        self.blocks: dict[str, Block] = {}
+        self.sample_times: dict[str, float | None] = {}
+        self.connections: list[tuple[Endpoint, Endpoint]] = []
+        self.log: list[str] | None = None  # None: every output port
+        self._compiled = None
+
+    # -- building ---------------------------------------------------------------------
+    def add(self, name: str, block: Block, sample_time: float | None = None) -> Block:
+        if name in self.blocks:
+            raise WiringError(f"duplicate block name '{name}'", ("block", name))
+        if not re.match(r"^[A-Za-z_][\w-]*$", name):
+            raise WiringError(f"block name '{name}' must be an identifier (letters, digits, _ "
+                              "and -; no dots)", ("block", name))
+        block.name = name
+        self.blocks[name] = block
+        self.sample_times[name] = sample_time
+        self._compiled = None
+        return block
+
+    def connect(self, src: str, dst: str) -> None:
+        idx = len(self.connections)
+        try:
+            s, d = parse_endpoint(src), parse_endpoint(dst)
+        except ValueError as e:
+            raise WiringError(str(e), ("conn", idx)) from None
+        if d.sel is not None:
+            raise WiringError(f"'{dst}': a connection's target cannot be indexed; use a mux "
+                              "block to assemble a vector", ("conn", idx))
+        self.connections.append((s, d))
+        self._compiled = None
+
+    # -- checking and scheduling --------------------------------------------------------
+    def _port_index(self, ep: Endpoint, outputs: bool, idx: int) -> int:
+        if ep.block not in self.blocks:
+            raise WiringError(f"unknown block '{ep.block}'{_did_you_mean(ep.block, self.blocks)}",
+                              ("conn", idx))
+        blk = self.blocks[ep.block]
+        ports = blk.out_ports if outputs else blk.in_ports
+        names = [p.name for p in ports]
+        if ep.port not in names:
+            what = "output" if outputs else "input"
+            known = ", ".join(names) if names else "none"
+            raise WiringError(f"block '{ep.block}': unknown {what} port '{ep.port}'"
+                              f"{_did_you_mean(ep.port, names)} (known: {known})", ("conn", idx))
+        return names.index(ep.port)
+
+    def compile(self):
+        if self._compiled is not None:
+            return self._compiled
+        h = self.step
+        names = list(self.blocks)
+        # sample periods in ticks
+        period: dict[str, int] = {}
+        for n in names:
+            st = self.sample_times[n]
+            if st is None:
+                period[n] = 1
+                continue
+            if not (isinstance(st, (int, float)) and math.isfinite(st) and st > 0):
+                raise WiringError(f"block '{n}': sample time must be a positive number, got "
+                                  f"{st!r}", ("sample", n))
+            r = round(st / h)
+            if r < 1 or abs(r * h - st) > 1e-9 * st:
+                raise WiringError(f"block '{n}': sample time {st:g} s is not an integer multiple "
+                                  f"of the step {h:g} s", ("sample", n))
+            period[n] = r
+        # drivers of each input
+        driver: dict[tuple[str, int], tuple[int, Endpoint, int]] = {}
+        for ci, (s, d) in enumerate(self.connections):
+            si = self._port_index(s, True, ci)
+            di = self._port_index(d, False, ci)
+            key = (d.block, di)
+            if key in driver:
+                first = driver[key][0]
+                raise WiringError(f"input '{d}' has two drivers: '{self.connections[first][0]}' "
+                                  f"and '{s}'", ("conn", ci))
+            driver[key] = (ci, s, si)
+        for n in names:
+            for pi, p in enumerate(self.blocks[n].in_ports):
+                if (n, pi) not in driver:
+                    raise WiringError(f"block '{n}': input '{p.name}' is not connected",
+                                      ("block", n))
+        # widths: fixed-point propagation
+        outw: dict[str, list[int | None]] = {n: [None] * len(self.blocks[n].out_ports)
+                                              for n in names}
+        inw: dict[str, list[int | None]] = {}
+
+        def sel_width(w, sel, ci, ep):
+            if w is None or sel is None:
+                return w
+            if isinstance(sel, int):
+                if not -w <= sel < w:
+                    raise WiringError(f"'{ep}': index {sel} out of range for width {w}",
+                                      ("conn", ci))
+                return 1
+            k = len(range(*sel.indices(w)))
+            if k < 1:
+                raise WiringError(f"'{ep}': empty slice of a width-{w} port", ("conn", ci))
+            return k
+
+        for _ in range(len(names) + 2):
+            changed = False
+            for n in names:
+                blk = self.blocks[n]
+                ins = []
+                for pi in range(len(blk.in_ports)):
+                    ci, s, si = driver[(n, pi)]
+                    ins.append(sel_width(outw[s.block][si], s.sel, ci, s))
+                try:
+                    iw, ow = blk.widths(ins)
+                except BlockError as e:
+                    raise WiringError(f"block '{n}': {e}", ("block", n)) from None
+                for pi, (a, b) in enumerate(zip(ins, iw)):
+                    if a is not None and b is not None and a != b:
+                        ci, s, _ = driver[(n, pi)]
+                        raise WiringError(f"width mismatch: '{s}' gives {a} but '{n}."
+                                          f"{blk.in_ports[pi].name}' takes {b}", ("conn", ci))
+                if list(ow) != outw[n]:
+                    outw[n] = list(ow)
+                    changed = True
+                inw[n] = list(iw)
+            if not changed:
+                break
+        for n in names:
+            blk = self.blocks[n]
+            for pi, w in enumerate(inw[n]):
+                if w is None:
+                    raise WiringError(f"block '{n}': cannot determine the width of input "
+                                      f"'{blk.in_ports[pi].name}'", ("block", n))
+            for pi, w in enumerate(outw[n]):
+                if w is None or w < 1:
+                    raise WiringError(f"block '{n}': cannot determine the width of output "
+                                      f"'{blk.out_ports[pi].name}'", ("block", n))
+            # indexing a scalar port
+            for pi in range(len(blk.in_ports)):
+                ci, s, si = driver[(n, pi)]
+                if s.sel is not None and outw[s.block][si] == 1:
+                    raise WiringError(f"'{s}': cannot index a scalar port", ("conn", ci))
+            blk.in_widths = [int(w) for w in inw[n]]
+            blk.out_widths = [int(w) for w in outw[n]]
+        # schedule: topological order over feedthrough edges
+        feed = {n: self.blocks[n].kind in ("function", "sink") for n in names}
+        deps: dict[str, list[str]] = {n: [] for n in names}
+        for n in names:
+            if feed[n]:
+                for pi in range(len(self.blocks[n].in_ports)):
+                    src = driver[(n, pi)][1].block
+                    if src not in deps[n]:
+                        deps[n].append(src)
+        order: list[str] = []
+        state = {n: 0 for n in names}  # 0 new, 1 on stack, 2 done
+
+        def visit(n, stack):
+            state[n] = 1
+            stack.append(n)
+            for d in deps[n]:
+                if state[d] == 1:
+                    cyc = stack[stack.index(d):] + [d]
+                    raise WiringError("algebraic loop: " + " -> ".join(reversed(cyc)) +
+                                      " (every block on the cycle has direct feedthrough; "
+                                      "insert a stateful block such as unit_delay)",
+                                      ("block", d))
+                if state[d] == 0:
+                    visit(d, stack)
+            stack.pop()
+            state[n] = 2
+            order.append(n)
+
+        for n in names:
+            if state[n] == 0:
+                visit(n, [])
+        for n in names:
+            self.blocks[n].dt = period[n] * h
+        self._compiled = dict(order=order, driver=driver, period=period)
+        return self._compiled
+
+    # -- running ----------------------------------------------------------------------
+    def _columns(self, log):
+        """(block, port index, column names) for the logged output ports."""
+        cols = []
+        if log is None:
+            for n in self.compile()["order"]:
+                blk = self.blocks[n]
+                for pi, p in enumerate(blk.out_ports):
+                    cols.append((n, pi))
+        else:
+            for li, item in enumerate(log):
+                try:
+                    ep = parse_endpoint(item)
+                except ValueError as e:
+                    raise WiringError(str(e), ("log", li)) from None
+                if ep.sel is not None:
+                    raise WiringError(f"'{item}': log whole ports, not elements", ("log", li))
+                pi = self._port_index(ep, True, li) if ep.block in self.blocks else None
+                if pi is None:
+                    raise WiringError(f"log: unknown block '{ep.block}'"
+                                      f"{_did_you_mean(ep.block, self.blocks)}", ("log", li))
+                if (ep.block, pi) not in cols:
+                    cols.append((ep.block, pi))
+        return cols
+
+    def run(self, t_end: float | None = None, log: list[str] | None = None,
+            progress: Callable[[int, int], None] | None = None, chunk: int = 2000) -> RunResult:
+        """Run from t = 0 to ``t_end``; returns a RunResult (status ``failed`` when a block
+        raised, a signal became NaN/Inf or a monitor stopped the run). ``KeyboardInterrupt``
+        ends the run with ``interrupted=True`` and the traces so far.
+
+        ``progress(k, n_ticks)`` is called between chunks of ticks.
+        """
+        t_end = self.t_end if t_end is None else t_end
+        if t_end is None:
+            raise WiringError("no end time given", ("sim", "t_end"))
+        h = self.step
+        if not (isinstance(t_end, (int, float)) and math.isfinite(t_end) and t_end > 0):
+            raise WiringError(f"end time must be a positive number, got {t_end!r}",
+                              ("sim", "t_end"))
+        n_ticks = round(t_end / h)
+        if abs(n_ticks * h - t_end) > 1e-9 * max(t_end, h):
+            raise WiringError(f"end time {t_end:g} s is not an integer multiple of the step "
+                              f"{h:g} s", ("sim", "t_end"))
+        comp = self.compile()
+        log = self.log if log is None else log
+        log_every = 1
+        if self.log_step is not None:
+            r = round(self.log_step / h)
+            if r < 1 or abs(r * h - self.log_step) > 1e-9 * self.log_step:
+                raise WiringError(f"log step {self.log_step:g} s is not an integer multiple of "
+                                  f"the step {h:g} s", ("sim", "log_step"))
+            log_every = r
+        cols = self._columns(log)
+        fn, colnames, colblock, nslots = self._generate(comp, cols)
+        n_rows = n_ticks // log_every + 1
+        T = np.full((n_rows, len(colnames)), np.nan)
+        v: list[Any] = [0.0] * nslots
+        order = comp["order"]
+        wall0 = _time.perf_counter()
+        k, j = 0, 0
+        status, failed_at, failed_block, reason, interrupted = "ok", None, None, None, False
+        ready: list[str] = []
+        try:
+            for name in order:
+                try:
+                    self.blocks[name].setup()
+                except Exception as e:  # noqa: BLE001 - reported in the result
+                    status, failed_at, failed_block = "failed", 0.0, name
+                    reason = f"setup failed: {type(e).__name__}: {e}"
+                    ready.append(name)
+                    break
+                ready.append(name)
+            while status == "ok" and k <= n_ticks:
+                k1 = min(k + chunk, n_ticks + 1)
+                j0 = j
+                try:
+                    j = fn(k, k1, n_ticks, v, T, j)
+                except _Fail as f:
+                    k, j = f.k, f.j
+                    failed_at = f.k * h
+                    failed_block = order[f.c] if 0 <= f.c < len(order) else None
+                    if isinstance(f.exc, KeyboardInterrupt):
+                        interrupted, reason = True, "interrupted"
+                    elif isinstance(f.exc, StopSimulation):
+                        reason = str(f.exc)
+                    else:
+                        reason = f"{type(f.exc).__name__}: {f.exc}"
+                    status = "failed"
+                    j0 = min(j0, j)
+                bad = ~np.isfinite(T[j0:j])
+                if bad.any():  # the first non-finite value, in schedule order
+                    rows, cs = np.nonzero(bad)
+                    row = int(rows.min())
+                    c = int(cs[rows == row].min())
+                    status, failed_block = "failed", colblock[c]
+                    failed_at = float(T[j0 + row, 0])
+                    reason = f"non-finite value in '{colnames[c]}'"
+                    interrupted = False
+                    j = j0 + row + 1
+                    k = int(round(failed_at / h))
+                    break
+                if status != "ok":
+                    break
+                k = k1
+                if progress is not None:
+                    progress(min(k, n_ticks), n_ticks)
+        except KeyboardInterrupt:
+            status, failed_at, reason, interrupted = "failed", min(k, n_ticks) * h, \
+                "interrupted", True
+        finally:
+            wall = _time.perf_counter() - wall0
+            for name in ready:
+                try:
+                    self.blocks[name].close()
+                except Exception:  # noqa: BLE001 - close everything we can
+                    pass
+        if status == "ok":
+            for name in order:
+                f = self.blocks[name].failure()
+                if f is not None and (failed_at is None or f[0] < failed_at):
+                    status, failed_at, failed_block, reason = "failed", f[0], name, f[1]
+        df = pd.DataFrame(T[:j], columns=colnames)
+        return RunResult(traces=df, status=status, failed_at=failed_at,
+                         failed_block=failed_block, reason=reason, wall_s=wall,
+                         ticks=min(k, n_ticks), interrupted=interrupted,
+                         info=dict(step=h, t_end=t_end, log_every=log_every,
+                                   schedule=list(order)))
+
+    # -- code generation ----------------------------------------------------------------
+    def _generate(self, comp, cols):
+        order, driver, period = comp["order"], comp["driver"], comp["period"]
+        slot: dict[tuple[str, int], int] = {}
+        nslots = 0
+        for n in order:
+            for pi in range(len(self.blocks[n].out_ports)):
+                slot[(n, pi)] = nslots
+                nslots += 1
+        env: dict[str, Any] = {"_Fail": _Fail, "h": self.step}
+        sels: dict[str, Any] = {}
+
+        def arg(n, pi):
+            ci, s, si = driver[(n, pi)]
+            src = f"v[{slot[(s.block, si)]}]"
+            if s.sel is None:
+                return src
+            if isinstance(s.sel, int):
+                return f"float({src}[{s.sel}])"
+            key = f"S{len(sels)}"
+            sels[key] = s.sel
+            env[key] = s.sel
+            return f"{src}[{key}]"
+
+        lines = ["def _step(k0, k1, N, v, T, j):",
+                 "    c = -1; k = k0",
+                 "    try:",
+                 "        for k in range(k0, k1):",
+                 "            t = k * h"]
+        ind = " " * 12
+        for bi, n in enumerate(order):
+            blk = self.blocks[n]
+            nout = len(blk.out_ports)
+            if nout == 0 and not type(blk).has_update():
+                if blk.kind != "sink":
+                    continue
+            args = ", ".join(["t"] + [arg(n, pi) for pi in range(len(blk.in_ports))])
+            env[f"O{bi}"] = blk.outputs
+            if nout:
+                targets = ", ".join(f"v[{slot[(n, pi)]}]" for pi in range(nout)) + ","
+                call = f"{targets} = O{bi}({args})"
+            else:
+                call = f"O{bi}({args})"
+            p = period[n]
+            if p == 1:
+                lines.append(f"{ind}c = {bi}; {call}")
+            else:
+                lines.append(f"{ind}if k % {p} == 0:")
+                lines.append(f"{ind}    c = {bi}; {call}")
+        # logging
+        colnames = ["time"]
+        colblock = [None]
+        lg = []
+        ci = 1
+        for (n, pi) in cols:
+            w = self.blocks[n].out_widths[pi]
+            pname = self.blocks[n].out_ports[pi].name
+            s = slot[(n, pi)]
+            if w == 1:
+                lg.append(f"row[{ci}] = v[{s}]")
+                colnames.append(f"{n}.{pname}")
+                colblock.append(n)
+            else:
+                lg.append(f"row[{ci}:{ci + w}] = v[{s}]")
+                colnames += [f"{n}.{pname}[{i}]" for i in range(w)]
+                colblock += [n] * w
+            ci += w
+        le = 1 if self.log_step is None else round(self.log_step / self.step)
+        cond = "True" if le == 1 else f"k % {le} == 0"
+        lines.append(f"{ind}if {cond}:")
+        lines.append(f"{ind}    c = -1; row = T[j]; row[0] = t")
+        for s in lg:
+            lines.append(f"{ind}    {s}")
+        lines.append(f"{ind}    j += 1")
+        # updates
+        lines.append(f"{ind}if k == N: break")
+        for bi, n in enumerate(order):
+            blk = self.blocks[n]
+            if not type(blk).has_update() and not getattr(blk, "always_update", False):
+                continue
+            env[f"U{bi}"] = blk.update
+            args = ", ".join(["t"] + [arg(n, pi) for pi in range(len(blk.in_ports))])
+            p = period[n]
+            if p == 1:
+                lines.append(f"{ind}c = {bi}; U{bi}({args})")
+            else:
+                lines.append(f"{ind}if k % {p} == 0:")
+                lines.append(f"{ind}    c = {bi}; U{bi}({args})")
+        lines += ["    except BaseException as e:",
+                  "        raise _Fail(k, c, j, e) from e",
+                  "    return j"]
+        src = "\n".join(lines)
+        code = compile(src, "<legcosim schedule>", "exec")
+        exec(code, env)  # noqa: S102 - our own generated straight-line schedule
+        self.source = src
+        return env["_step"], colnames, colblock, nslots

@@ -1,0 +1,89 @@
+"""Arithmetic in diagram values: ``"= 2/3 * motor.tau_max"`` or ``"$motor.R"``.
+
+A small, safe evaluator over Python's ``ast``: numbers, + - * / // % **, unary signs,
+parentheses, lists, dotted names (looked up in the diagram's ``params``) and a few math
+functions. Nothing else is accepted.
+"""
+from __future__ import annotations
+
+import ast
+import math
+import operator as op
+from typing import Any, Callable
+
+FUNCS: dict[str, Callable] = {
+    "sqrt": math.sqrt, "sin": math.sin, "cos": math.cos, "tan": math.tan, "atan2": math.atan2,
+    "asin": math.asin, "acos": math.acos, "atan": math.atan, "exp": math.exp, "log": math.log,
+    "abs": abs, "min": min, "max": max, "radians": math.radians, "degrees": math.degrees,
+}
+CONSTS = {"pi": math.pi, "deg": math.pi / 180.0, "e": math.e}
+_BIN = {ast.Add: op.add, ast.Sub: op.sub, ast.Mult: op.mul, ast.Div: op.truediv,
+        ast.FloorDiv: op.floordiv, ast.Mod: op.mod, ast.Pow: op.pow}
+_UN = {ast.USub: op.neg, ast.UAdd: op.pos}
+
+
+class ExprError(ValueError):
+    pass
+
+
+def _dotted(node) -> str | None:
+    parts = []
+    while isinstance(node, ast.Attribute):
+        parts.append(node.attr)
+        node = node.value
+    if isinstance(node, ast.Name):
+        parts.append(node.id)
+        return ".".join(reversed(parts))
+    return None
+
+
+def evaluate(text: str, lookup: Callable[[str], Any]) -> Any:
+    """Evaluate ``text``; ``lookup(name)`` resolves dotted parameter names."""
+    if len(text) > 2000:
+        raise ExprError("expression too long")
+    try:
+        tree = ast.parse(text.strip(), mode="eval")
+    except SyntaxError as e:
+        raise ExprError(f"invalid expression '{text.strip()}': {e.msg}") from None
+
+    def ev(n):
+        if isinstance(n, ast.Expression):
+            return ev(n.body)
+        if isinstance(n, ast.Constant) and isinstance(n.value, (int, float)) \
+                and not isinstance(n.value, bool):
+            return n.value
+        if isinstance(n, ast.BinOp) and type(n.op) in _BIN:
+            a, b = ev(n.left), ev(n.right)
+            for x in (a, b):
+                if not isinstance(x, (int, float)) or isinstance(x, bool):
+                    raise ExprError(f"arithmetic on a non-number ({x!r})")
+            if isinstance(n.op, ast.Pow) and (abs(b) > 64 or abs(a) > 1e12):
+                raise ExprError("power too large")
+            try:
+                return _BIN[type(n.op)](a, b)
+            except ZeroDivisionError:
+                raise ExprError("division by zero") from None
+            except OverflowError:
+                raise ExprError("overflow") from None
+        if isinstance(n, ast.UnaryOp) and type(n.op) in _UN:
+            a = ev(n.operand)
+            if not isinstance(a, (int, float)) or isinstance(a, bool):
+                raise ExprError(f"arithmetic on a non-number ({a!r})")
+            return _UN[type(n.op)](a)
+        if isinstance(n, (ast.List, ast.Tuple)):
+            return [ev(x) for x in n.elts]
+        if isinstance(n, ast.Call) and isinstance(n.func, ast.Name) and n.func.id in FUNCS \
+                and not n.keywords:
+            args = [ev(a) for a in n.args]
+            try:
+                return FUNCS[n.func.id](*args)
+            except (TypeError, ValueError, OverflowError) as e:
+                raise ExprError(f"{n.func.id}(): {e}") from None
+        name = _dotted(n)
+        if name is not None:
+            if name in CONSTS:
+                return CONSTS[name]
+            return lookup(name)
+        raise ExprError(f"unsupported syntax in expression '{text.strip()}'")
+
+    return ev(tree)

@@ -1,0 +1,120 @@
+"""Safe YAML loading that remembers where every key was written.
+
+Only ``yaml.SafeLoader`` constructs scalars (no ``!!python/...`` tags), duplicate keys are an
+error, and documents that expand to very many nodes (alias "billion laughs" bombs) are
+refused. Mappings load as :class:`LMap` and sequences as :class:`LList`, which carry the line
+of each key/item so that later checks can say ``FILE:LINE: ...``.
+"""
+from __future__ import annotations
+
+import os
+
+import yaml
+
+from .errors import DiagramError
+
+MAX_NODES = 200_000  # nodes visited while expanding aliases
+MAX_BYTES = 5_000_000
+
+
+class LMap(dict):
+    """A dict with ``file``, ``line`` (of the mapping) and ``lines[key]`` (line of each key)."""
+
+    file: str
+    line: int
+    lines: dict
+
+    def line_of(self, key) -> int:
+        return self.lines.get(key, self.line)
+
+
+class LList(list):
+    file: str
+    line: int
+    lines: list
+
+    def line_of(self, i: int) -> int:
+        return self.lines[i] if 0 <= i < len(self.lines) else self.line
+
+
+def _convert(node, loader: yaml.SafeLoader, file: str, budget: list):
+    budget[0] += 1
+    if budget[0] > MAX_NODES:
+        raise DiagramError(f"document expands to more than {MAX_NODES} nodes (alias bomb?)",
+                           file, node.start_mark.line + 1)
+    line = node.start_mark.line + 1
+    if isinstance(node, yaml.MappingNode):
+        loader.flatten_mapping(node)  # merge keys (<<)
+        m = LMap()
+        m.file, m.line, m.lines = file, line, {}
+        for knode, vnode in node.value:
+            if not isinstance(knode, yaml.ScalarNode):
+                raise DiagramError("mapping keys must be plain scalars", file,
+                                   knode.start_mark.line + 1)
+            key = loader.construct_object(knode)
+            if not isinstance(key, (str, int, float, bool)) or key is None:
+                raise DiagramError(f"unsupported key {key!r}", file, knode.start_mark.line + 1)
+            if key in m:
+                raise DiagramError(f"duplicate key '{key}' (first at line {m.lines[key]})", file,
+                                   knode.start_mark.line + 1)
+            m.lines[key] = knode.start_mark.line + 1
+            m[key] = _convert(vnode, loader, file, budget)
+        return m
+    if isinstance(node, yaml.SequenceNode):
+        seq = LList()
+        seq.file, seq.line, seq.lines = file, line, []
+        for item in node.value:
+            seq.lines.append(item.start_mark.line + 1)
+            seq.append(_convert(item, loader, file, budget))
+        return seq
+    return loader.construct_object(node, deep=True)
+
+
+def load_text(text: str, file: str):
+    """Parse one YAML document into LMap/LList/scalars, raising DiagramError on any problem."""
+    loader = yaml.SafeLoader(text)
+    try:
+        try:
+            node = loader.get_single_node()
+        except yaml.MarkedYAMLError as e:
+            mark = e.problem_mark or e.context_mark
+            line = mark.line + 1 if mark else None
+            msg = " ".join(str(x) for x in (e.context, e.problem) if x)
+            raise DiagramError(f"YAML syntax error: {msg}", file, line) from None
+        except yaml.YAMLError as e:
+            raise DiagramError(f"YAML error: {e}", file) from None
+        if node is None:
+            raise DiagramError("empty file", file, 1)
+        try:
+            return _convert(node, loader, file, [0])
+        except yaml.constructor.ConstructorError as e:
+            mark = e.problem_mark or e.context_mark
+            problem = (e.problem or "cannot construct value").split("\n")[0]
+            raise DiagramError(f"unsupported YAML: {problem}", file,
+                               mark.line + 1 if mark else None) from None
+        except RecursionError:
+            raise DiagramError("document nests too deeply", file) from None
+    finally:
+        loader.dispose()
+
+
+def load_file(path: str, shown: str | None = None):
+    """Load a YAML file; ``shown`` is the name used in messages (default: ``path``)."""
+    shown = shown or path
+    if os.path.isdir(path):
+        raise DiagramError("is a directory, not a diagram file", shown)
+    try:
+        size = os.path.getsize(path)
+        if size > MAX_BYTES:
+            raise DiagramError(f"file too large ({size} bytes; limit {MAX_BYTES})", shown)
+        with open(path, "rb") as f:
+            raw = f.read()
+    except FileNotFoundError:
+        raise DiagramError("no such file", shown) from None
+    except OSError as e:
+        raise DiagramError(f"cannot read: {e.strerror}", shown) from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise DiagramError("not UTF-8 text", shown) from None
+    return load_text(text, shown)
