@@ -47,7 +47,10 @@ def _mean(word, options) -> str:
 
 def types() -> dict[str, type[Block]]:
     """Every block type a diagram can use: the block library plus the runner's ``fmu``."""
-    from . import fmu  # noqa: F401 - registers the `fmu` type
+    try:
+        from . import fmu  # noqa: F401 - registers the `fmu` type
+    except ImportError:  # TEMP until runner/fmu.py lands
+        pass
 
     return block_registry()
 

@@ -311,10 +311,10 @@ class System:
                     raise WiringError(str(e), ("log", li)) from None
                 if ep.sel is not None:
                     raise WiringError(f"'{item}': log whole ports, not elements", ("log", li))
-                pi = self._port_index(ep, True, li) if ep.block in self.blocks else None
-                if pi is None:
-                    raise WiringError(f"log: unknown block '{ep.block}'"
-                                      f"{_did_you_mean(ep.block, self.blocks)}", ("log", li))
+                try:
+                    pi = self._port_index(ep, True, li)
+                except WiringError as e:
+                    raise WiringError(f"log: {e.message}", ("log", li)) from None
                 if (ep.block, pi) not in cols:
                     cols.append((ep.block, pi))
         return cols

@@ -17,6 +17,9 @@ MAX_NODES = 200_000  # nodes visited while expanding aliases
 MAX_BYTES = 5_000_000
 
 
+_PLAIN_TAGS = ("tag:yaml.org,2002:map", "tag:yaml.org,2002:seq")
+
+
 class LMap(dict):
     """A dict with ``file``, ``line`` (of the mapping) and ``lines[key]`` (line of each key)."""
 
@@ -43,6 +46,8 @@ def _convert(node, loader: yaml.SafeLoader, file: str, budget: list):
         raise DiagramError(f"document expands to more than {MAX_NODES} nodes (alias bomb?)",
                            file, node.start_mark.line + 1)
     line = node.start_mark.line + 1
+    if isinstance(node, (yaml.MappingNode, yaml.SequenceNode)) and node.tag not in _PLAIN_TAGS:
+        raise DiagramError(f"unsupported YAML tag '{node.tag}'", file, line)
     if isinstance(node, yaml.MappingNode):
         loader.flatten_mapping(node)  # merge keys (<<)
         m = LMap()
