@@ -57,12 +57,17 @@ class Port:
 
     ``width`` is an int, the name of an integer parameter (``"n"``), or ``"*"`` (inherited
     from the driver: the block's ``widths`` method decides).
+
+    ``feedthrough`` marks an input of a *stateful* block that its outputs may read at the
+    same instant (like the external initial-condition port of Simulink's integrator: a motor
+    that starts on its reference). The scheduler orders the block after that input's driver.
     """
 
     name: str
     width: int | str = 1
     unit: str = ""
     doc: str = ""
+    feedthrough: bool = False
 
 
 @dataclass(frozen=True)

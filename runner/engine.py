@@ -262,8 +262,8 @@ class System:
         feed = {n: self.blocks[n].kind in ("function", "sink") for n in names}
         deps: dict[str, list[str]] = {n: [] for n in names}
         for n in names:
-            if feed[n]:
-                for pi in range(len(self.blocks[n].in_ports)):
+            for pi, port in enumerate(self.blocks[n].in_ports):
+                if feed[n] or port.feedthrough:
                     src = driver[(n, pi)][1].block
                     if src not in deps[n]:
                         deps[n].append(src)

@@ -1,0 +1,418 @@
+"""Build FMI 2.0 and 3.0 co-simulation FMUs from the C sources in ``fmus/``.
+
+One folder per FMU holds ``model.c`` (the equations, see ``fmus/common/model.h``) and
+``variables.json``, the single source of truth for the FMU's interface::
+
+    {
+      "modelName": "lag",                      # optional, default: the folder name
+      "modelIdentifier": "lag",                # optional, default: the folder name
+      "description": "first-order lag",
+      "defaultExperiment": {"startTime": 0, "stopTime": 1, "stepSize": 1e-3},
+      "variables": [
+        {"name": "tau", "causality": "parameter", "start": 0.1, "unit": "s",
+         "min": 0, "description": "time constant"},
+        {"name": "u", "causality": "input", "start": 0.0},
+        {"name": "y", "causality": "output", "description": "lag output"}
+      ]
+    }
+
+Causalities: ``parameter`` (fixed), ``input``, ``output``, ``local``. All variables are
+Float64 (FMI 2.0 ``Real``). Value reference 0 is the independent variable ``time``; the
+listed variables get 1, 2, ... in order. An output or local without ``start`` is
+``initial="calculated"`` (set by ``model_initialize``); with ``start`` it is ``exact``.
+``min``/``max`` are written to the model description and enforced by the C glue on every
+set. Names of the form ``q[1]``, ``q[2]`` are grouped by the ``fmu`` block into one vector
+port ``q``; their C names are ``VR_q_1`` etc.
+
+From the table this module generates ``modelDescription.xml`` (FMI 2.0 or 3.0) and the C
+header ``config.h``, compiles ``model.c`` with the shared glue in ``fmus/common`` using the
+system C compiler (``$CC``, default ``gcc``) and zips a ``.fmu`` with ``modelDescription.xml``,
+``binaries/<platform>/<modelIdentifier>.so`` and ``sources/``.
+
+A library: no printing; a compiler failure raises :class:`FMUBuildError` with the compiler's
+stderr.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import re
+import shutil
+import subprocess
+import tempfile
+import uuid
+import zipfile
+from pathlib import Path
+from xml.sax.saxutils import quoteattr
+
+FMUS_DIR = Path(__file__).resolve().parent.parent / "fmus"
+COMMON_DIR = FMUS_DIR / "common"
+DEFAULT_OUT_DIR = FMUS_DIR / "build"
+
+CAUSALITIES = ("parameter", "input", "output", "local")
+_KEYS = {"name", "causality", "start", "unit", "description", "min", "max", "variability",
+         "initial"}
+_C_CAUSALITY = {"independent": "CausalityIndependent", "parameter": "CausalityParameter",
+                "input": "CausalityInput", "output": "CausalityOutput",
+                "local": "CausalityLocal"}
+_HEADERS = {2: ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"),
+            3: ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")}
+_GLUE = ("model.h", "instance.c")
+_ZIP_DATE = (1980, 1, 1, 0, 0, 0)  # reproducible archives
+
+
+class FMUBuildError(RuntimeError):
+    """The FMU table is invalid or the C compiler failed (``stderr`` holds its output)."""
+
+    def __init__(self, message: str, stderr: str = ""):
+        super().__init__(message + (f"\n{stderr}" if stderr else ""))
+        self.stderr = stderr
+
+
+# ---- the variable table -------------------------------------------------------------------
+
+def _num(v, what: str) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise FMUBuildError(f"{what} must be a number, got {v!r}")
+    return float(v)
+
+
+def load_table(src_dir: str | os.PathLike) -> dict:
+    """Read and check ``variables.json``; return the normalised table.
+
+    Each variable gets ``vr``, ``cname``, ``variability``, ``initial`` (or None) and ``start``
+    (or None when calculated) filled in.
+    """
+    src = Path(src_dir)
+    path = src / "variables.json"
+    try:
+        raw = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise FMUBuildError(f"{path} not found") from None
+    except json.JSONDecodeError as e:
+        raise FMUBuildError(f"{path}: invalid JSON: {e}") from None
+    ident = raw.get("modelIdentifier", src.name)
+    if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", ident):
+        raise FMUBuildError(f"{path}: modelIdentifier {ident!r} is not a C identifier")
+    table = {
+        "modelName": raw.get("modelName", src.name),
+        "modelIdentifier": ident,
+        "description": raw.get("description", ""),
+        "defaultExperiment": dict(raw.get("defaultExperiment", {})),
+        "variables": [],
+    }
+    for k, v in table["defaultExperiment"].items():
+        if k not in ("startTime", "stopTime", "stepSize", "tolerance"):
+            raise FMUBuildError(f"{path}: unknown defaultExperiment key {k!r}")
+        _num(v, f"{path}: defaultExperiment.{k}")
+    names, cnames = {"time"}, {"time"}
+    for i, var in enumerate(raw.get("variables", []), start=1):
+        where = f"{path}: variable {i}"
+        unknown = set(var) - _KEYS
+        if unknown:
+            raise FMUBuildError(f"{where}: unknown keys {sorted(unknown)}")
+        name = var.get("name")
+        if not isinstance(name, str) or not name or any(c in name for c in "\r\n\t"):
+            raise FMUBuildError(f"{where}: missing or illegal name {name!r}")
+        if name in names:
+            raise FMUBuildError(f"{where}: duplicate (or reserved) name {name!r}")
+        names.add(name)
+        cname = re.sub(r"\W+", "_", name).strip("_")
+        if not cname or cname[0].isdigit() or cname in cnames:
+            raise FMUBuildError(f"{where}: name {name!r} gives no unique C name ({cname!r})")
+        cnames.add(cname)
+        caus = var.get("causality")
+        if caus not in CAUSALITIES:
+            raise FMUBuildError(f"{where} ({name}): causality must be one of {CAUSALITIES}")
+        if caus == "parameter":
+            variability, initial = "fixed", "exact"
+            if var.get("variability", "fixed") != "fixed":
+                raise FMUBuildError(f"{where} ({name}): only fixed parameters are supported")
+        else:
+            variability = var.get("variability", "continuous")
+            if variability not in ("continuous", "discrete"):
+                raise FMUBuildError(f"{where} ({name}): variability must be continuous or discrete")
+            initial = None if caus == "input" else ("exact" if "start" in var else "calculated")
+        if "initial" in var and var["initial"] != initial:
+            raise FMUBuildError(f"{where} ({name}): initial={var['initial']!r} is not supported "
+                                f"for this causality/start (it is {initial!r})")
+        start = var.get("start")
+        if caus in ("parameter", "input") and start is None:
+            raise FMUBuildError(f"{where} ({name}): a {caus} needs a start value")
+        if start is not None:
+            start = _num(start, f"{where} ({name}): start")
+        vmin = _num(var["min"], f"{where} ({name}): min") if "min" in var else None
+        vmax = _num(var["max"], f"{where} ({name}): max") if "max" in var else None
+        if start is not None and ((vmin is not None and start < vmin)
+                                  or (vmax is not None and start > vmax)):
+            raise FMUBuildError(f"{where} ({name}): start {start} outside [min, max]")
+        unit = var.get("unit", "")
+        if not isinstance(unit, str):
+            raise FMUBuildError(f"{where} ({name}): unit must be a string")
+        table["variables"].append({
+            "name": name, "cname": cname, "vr": i, "causality": caus,
+            "variability": variability, "initial": initial, "start": start,
+            "min": vmin, "max": vmax, "unit": unit,
+            "description": var.get("description", ""),
+        })
+    if not any(v["causality"] == "output" for v in table["variables"]):
+        raise FMUBuildError(f"{path}: the FMU has no outputs")
+    return table
+
+
+def instantiation_token(table: dict, model_source: str = "") -> str:
+    """A deterministic GUID / instantiationToken derived from the table and the model code."""
+    blob = json.dumps(table, sort_keys=True) + "\0" + model_source
+    digest = hashlib.sha256(blob.encode()).hexdigest()
+    return "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, "legcosim:" + digest)) + "}"
+
+
+# ---- generated files ----------------------------------------------------------------------
+
+def _fmt(x: float) -> str:
+    return repr(float(x))
+
+
+def _attr(name: str, value) -> str:
+    return f" {name}={quoteattr(str(value))}"
+
+
+def _units(table: dict) -> list[str]:
+    return sorted({v["unit"] for v in table["variables"] if v["unit"]})
+
+
+def model_description(table: dict, fmi_version: int, token: str,
+                      source_files: list[str] | None = None) -> str:
+    """The ``modelDescription.xml`` text for FMI 2.0 (``fmi_version=2``) or 3.0 (``3``)."""
+    v2 = fmi_version == 2
+    ident = table["modelIdentifier"]
+    lines = ['<?xml version="1.0" encoding="UTF-8"?>']
+    head = ("<fmiModelDescription" + _attr("fmiVersion", "2.0" if v2 else "3.0")
+            + _attr("modelName", table["modelName"])
+            + _attr("guid" if v2 else "instantiationToken", token)
+            + (_attr("description", table["description"]) if table["description"] else "")
+            + _attr("generationTool", "legcosim runner.fmubuild")
+            + _attr("variableNamingConvention", "flat"))
+    if v2:
+        head += _attr("numberOfEventIndicators", 0)
+    lines.append(head + ">")
+    st = "FMUstate" if v2 else "FMUState"
+    cs = ("  <CoSimulation" + _attr("modelIdentifier", ident)
+          + _attr("canHandleVariableCommunicationStepSize", "true")
+          + _attr(f"canGetAndSet{st}", "true") + _attr(f"canSerialize{st}", "true"))
+    if v2:
+        cs += _attr("canNotUseMemoryManagementFunctions", "true")
+        if source_files:
+            lines.append(cs + ">")
+            lines.append("    <SourceFiles>")
+            lines += [f"      <File{_attr('name', f)}/>" for f in source_files]
+            lines.append("    </SourceFiles>")
+            lines.append("  </CoSimulation>")
+        else:
+            lines.append(cs + "/>")
+    else:
+        cs += (_attr("hasEventMode", "false") + _attr("providesIntermediateUpdate", "false")
+               + _attr("canReturnEarlyAfterIntermediateUpdate", "false"))
+        lines.append(cs + "/>")
+    units = _units(table)
+    if units:
+        lines.append("  <UnitDefinitions>")
+        lines += [f"    <Unit{_attr('name', u)}/>" for u in units]
+        lines.append("  </UnitDefinitions>")
+    lines.append("  <LogCategories>")
+    lines.append('    <Category name="logEvents" description="Initialisation and step events"/>')
+    lines.append('    <Category name="logStatusError" description="Errors"/>')
+    lines.append("  </LogCategories>")
+    de = table["defaultExperiment"]
+    if de:
+        lines.append("  <DefaultExperiment"
+                     + "".join(_attr(k, _fmt(de[k])) for k in
+                               ("startTime", "stopTime", "tolerance", "stepSize") if k in de)
+                     + "/>")
+    lines.append("  <ModelVariables>")
+    time_doc = "Simulation time"
+    if v2:
+        lines.append(f'    <ScalarVariable name="time" valueReference="0" causality="independent"'
+                     f' variability="continuous"{_attr("description", time_doc)}><Real/>'
+                     f'</ScalarVariable>')
+    else:
+        lines.append(f'    <Float64 name="time" valueReference="0" causality="independent"'
+                     f' variability="continuous"{_attr("description", time_doc)}/>')
+    for var in table["variables"]:
+        common = (_attr("name", var["name"]) + _attr("valueReference", var["vr"])
+                  + (_attr("description", var["description"]) if var["description"] else "")
+                  + _attr("causality", var["causality"])
+                  + _attr("variability", var["variability"])
+                  + (_attr("initial", var["initial"]) if var["initial"] else ""))
+        typed = ""
+        if var["start"] is not None:
+            typed += _attr("start", _fmt(var["start"]))
+        if var["unit"]:
+            typed += _attr("unit", var["unit"])
+        if var["min"] is not None:
+            typed += _attr("min", _fmt(var["min"]))
+        if var["max"] is not None:
+            typed += _attr("max", _fmt(var["max"]))
+        if v2:
+            # FMI 2.0 orders ScalarVariable attributes freely; type attributes go on <Real>
+            lines.append(f"    <ScalarVariable{common}><Real{typed}/></ScalarVariable>")
+        else:
+            lines.append(f"    <Float64{common}{typed}/>")
+    lines.append("  </ModelVariables>")
+    outputs = [v for v in table["variables"] if v["causality"] == "output"]
+    initial_unknowns = [v for v in outputs if v["initial"] == "calculated"]
+    lines.append("  <ModelStructure>")
+    if v2:  # indices are 1-based positions in ModelVariables; time is position 1
+        lines.append("    <Outputs>")
+        lines += [f'      <Unknown index="{v["vr"] + 1}" dependencies=""/>' for v in outputs]
+        lines.append("    </Outputs>")
+        if initial_unknowns:
+            lines.append("    <InitialUnknowns>")
+            lines += [f'      <Unknown index="{v["vr"] + 1}"/>' for v in initial_unknowns]
+            lines.append("    </InitialUnknowns>")
+    else:
+        lines += [f'    <Output valueReference="{v["vr"]}" dependencies=""/>' for v in outputs]
+        lines += [f'    <InitialUnknown valueReference="{v["vr"]}"/>' for v in initial_unknowns]
+    lines.append("  </ModelStructure>")
+    lines.append("</fmiModelDescription>")
+    return "\n".join(lines) + "\n"
+
+
+def build_description(table: dict, source_files: list[str]) -> str:
+    """``sources/buildDescription.xml`` (FMI 3.0)."""
+    lines = ['<?xml version="1.0" encoding="UTF-8"?>',
+             '<fmiBuildDescription fmiVersion="3.0">',
+             f"  <BuildConfiguration{_attr('modelIdentifier', table['modelIdentifier'])}>",
+             '    <SourceFileSet language="C99">']
+    lines += [f"      <SourceFile{_attr('name', f)}/>" for f in source_files]
+    lines += ['      <PreprocessorDefinition name="_DEFAULT_SOURCE"/>', "    </SourceFileSet>", "    <Library name=\"m\"/>", "  </BuildConfiguration>",
+              "</fmiBuildDescription>"]
+    return "\n".join(lines) + "\n"
+
+
+def _c_string(s: str) -> str:
+    return '"' + s.replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+def config_header(table: dict, token: str) -> str:
+    """``config.h``: value references, start values and limits for the C glue."""
+    n = len(table["variables"]) + 1
+    out = ["/* Generated by runner/fmubuild.py from variables.json -- do not edit. */",
+           "#ifndef LEGCOSIM_CONFIG_H", "#define LEGCOSIM_CONFIG_H", "",
+           f"#define MODEL_IDENTIFIER_STRING {_c_string(table['modelIdentifier'])}",
+           f"#define INSTANTIATION_TOKEN {_c_string(token)}",
+           f"#define NUMBER_OF_VARIABLES {n}", "",
+           "#define VR_time 0"]
+    out += [f"#define VR_{v['cname']} {v['vr']}  /* {v['name']} ({v['causality']}) */"
+            for v in table["variables"]]
+    out += ["", "#define MODEL_VARIABLES { \\",
+            '    {"time", CausalityIndependent, 0.0, -HUGE_VAL, HUGE_VAL}, \\']
+    for v in table["variables"]:
+        start = _fmt(v["start"]) if v["start"] is not None else "0.0"
+        vmin = _fmt(v["min"]) if v["min"] is not None else "-HUGE_VAL"
+        vmax = _fmt(v["max"]) if v["max"] is not None else "HUGE_VAL"
+        out.append(f"    {{{_c_string(v['name'])}, {_C_CAUSALITY[v['causality']]}, {start}, "
+                   f"{vmin}, {vmax}}}, \\")
+    out += ["}", "", "#endif", ""]
+    return "\n".join(out)
+
+
+# ---- building -----------------------------------------------------------------------------
+
+def _version(fmi_version) -> int:
+    v = str(fmi_version).strip()
+    if v in ("2", "2.0"):
+        return 2
+    if v in ("3", "3.0"):
+        return 3
+    raise FMUBuildError(f"fmi_version must be 2 or 3, got {fmi_version!r}")
+
+
+def _platform_dir(version: int) -> str:
+    import fmpy
+    return fmpy.platform if version == 2 else fmpy.platform_tuple
+
+
+def compile_library(sources: list[Path], include_dirs: list[Path], output: Path) -> None:
+    """Compile C ``sources`` into the shared library ``output``; raise FMUBuildError."""
+    cc = os.environ.get("CC", "gcc")
+    cmd = [cc, "-std=c99", "-D_DEFAULT_SOURCE", "-O2", "-fPIC", "-shared",
+           "-fvisibility=hidden", "-Wall"]
+    for d in include_dirs:
+        cmd += ["-I", str(d)]
+    cmd += [str(s) for s in sources] + ["-o", str(output), "-lm"]
+    try:
+        res = subprocess.run(cmd, capture_output=True, text=True)
+    except OSError as e:
+        raise FMUBuildError(f"cannot run the C compiler {cc!r}: {e}") from None
+    if res.returncode != 0:
+        raise FMUBuildError(f"compiling {output.name} failed (exit {res.returncode}): "
+                            + " ".join(cmd), res.stderr)
+
+
+def build_fmu(src_dir: str | os.PathLike, out_dir: str | os.PathLike,
+              fmi_version: int | str = 2) -> Path:
+    """Build ``<out_dir>/<folder>_fmi<2|3>.fmu`` from ``src_dir`` (``model.c`` +
+    ``variables.json``) and the shared glue; return the path of the .fmu."""
+    import fmpy
+
+    version = _version(fmi_version)
+    src = Path(src_dir).resolve()
+    model_c = src / "model.c"
+    if not model_c.is_file():
+        raise FMUBuildError(f"{model_c} not found")
+    table = load_table(src)
+    ident = table["modelIdentifier"]
+    token = instantiation_token(table, model_c.read_text())
+    wrapper = f"fmi{version}Functions.c"
+    c_sources = ["model.c", "instance.c", wrapper]
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    fmu_path = out / f"{src.name}_fmi{version}.fmu"
+    with tempfile.TemporaryDirectory(prefix=f"fmubuild_{ident}_") as tmp:
+        tmpd = Path(tmp)
+        gen = tmpd / "sources"
+        gen.mkdir()
+        (gen / "config.h").write_text(config_header(table, token))
+        for f in sorted(src.iterdir()):  # model.c and any private headers / sources
+            if f.is_file() and f.suffix in (".c", ".h"):
+                shutil.copy2(f, gen / f.name)
+        for f in _GLUE + (wrapper,) + _HEADERS[version]:
+            shutil.copy2(COMMON_DIR / f, gen / f)
+        lib = tmpd / (ident + fmpy.sharedLibraryExtension)
+        compile_library([gen / s for s in c_sources], [gen], lib)
+        md = model_description(table, version, token, c_sources if version == 2 else None)
+        entries = [("modelDescription.xml", md.encode())]
+        entries.append((f"binaries/{_platform_dir(version)}/{lib.name}", lib.read_bytes()))
+        if version == 3:
+            entries.append(("sources/buildDescription.xml",
+                            build_description(table, c_sources).encode()))
+        for f in sorted(gen.iterdir()):
+            entries.append((f"sources/{f.name}", f.read_bytes()))
+        tmp_fmu = tmpd / fmu_path.name
+        with zipfile.ZipFile(tmp_fmu, "w", zipfile.ZIP_DEFLATED) as zf:
+            for name, data in entries:
+                info = zipfile.ZipInfo(name, date_time=_ZIP_DATE)
+                info.compress_type = zipfile.ZIP_DEFLATED
+                info.external_attr = 0o644 << 16
+                zf.writestr(info, data)
+        shutil.move(str(tmp_fmu), fmu_path)  # replace atomically-ish, never half-written
+    return fmu_path
+
+
+def fmu_sources(root: str | os.PathLike | None = None) -> list[Path]:
+    """The FMU source folders (those with a ``variables.json``) under ``root`` (``fmus/``)."""
+    base = Path(root) if root is not None else FMUS_DIR
+    return sorted(d for d in base.iterdir()
+                  if d.is_dir() and d.name not in ("common", "build")
+                  and (d / "variables.json").is_file())
+
+
+def build_all(out_dir: str | os.PathLike | None = None,
+              src_root: str | os.PathLike | None = None,
+              versions: tuple[int, ...] = (2, 3)) -> list[Path]:
+    """Build every FMU under ``src_root`` (default ``fmus/``) for FMI 2.0 and 3.0 into
+    ``out_dir`` (default ``fmus/build``); return the .fmu paths."""
+    out = Path(out_dir) if out_dir is not None else DEFAULT_OUT_DIR
+    return [build_fmu(d, out, v) for d in fmu_sources(src_root) for v in versions]

@@ -1,0 +1,122 @@
+"""Reference trajectories of the stance hip and the swing ankle."""
+import math
+
+import numpy as np
+import pytest
+
+from blocks.leg import kinematics as K
+from blocks.leg.trajectory import Trajectory, initial_state, reference, reference_joints
+
+DEG = math.pi / 180
+KEYS = ("p", "v", "a", "ps", "vs", "as")
+
+
+@pytest.mark.parametrize("case", (1, 2))
+def test_endpoints_are_the_stance_poses(case):
+    p0 = reference(0.0, case)["p"]
+    p1 = reference(1.0, case)["p"]
+    assert p0 == pytest.approx(K.fk_stance([95 * DEG, 10 * DEG]), abs=1e-15)
+    assert p1 == pytest.approx(K.fk_stance([75 * DEG, 10 * DEG]), abs=1e-15)
+    assert p0 == pytest.approx([-0.0692, 0.3924], abs=1e-4)     # thesis-notes
+    assert p1 == pytest.approx([0.0692, 0.3924], abs=1e-4)
+
+
+def test_case1_keeps_the_knee_fixed_and_rests_at_the_ends():
+    L = 0.4 * math.cos(5 * DEG)          # Eq. 3.6 with l1 = l2 = 0.2, theta2 = 10 deg
+    for t in np.linspace(0, 1, 41):
+        r = reference(t, 1)
+        assert np.hypot(*r["p"]) == pytest.approx(L, abs=1e-14)
+        q, _, _ = reference_joints(t, 1, "stance")
+        assert q[1] == pytest.approx(10 * DEG, abs=1e-9)
+    for t in (0.0, 1.0):
+        assert reference(t, 1)["v"] == pytest.approx([0, 0], abs=1e-15)
+    # theta3 runs monotonically from 95 to 75 degrees
+    th3 = [reference_joints(t, 1, "stance")[0][0] for t in np.linspace(0, 1, 21)]
+    assert np.all(np.diff(th3) < 0)
+    assert th3[0] == pytest.approx(95 * DEG) and th3[-1] == pytest.approx(75 * DEG)
+
+
+def test_case2_constant_height_and_speed_knee_to_22_deg():
+    r0 = reference(0.0, 2)
+    for t in np.linspace(0, 1, 21):
+        r = reference(t, 2)
+        assert r["p"][1] == pytest.approx(r0["p"][1], abs=1e-15)
+        assert r["v"] == pytest.approx(r0["v"], abs=1e-15)
+        assert r["a"] == pytest.approx([0, 0], abs=1e-15)
+    knee = max(reference_joints(t, 2, "stance")[0][1] for t in np.linspace(0, 1, 101))
+    # cos(theta2) = (z^2 - l1^2 - l2^2) / (2 l1 l2) at x = 0
+    z = r0["p"][1]
+    assert knee == pytest.approx(math.acos((z * z - 0.08) / 0.08), abs=1e-12)
+    assert 22 * DEG < knee < 23 * DEG
+
+
+@pytest.mark.parametrize("case", (1, 2))
+def test_derivatives_match_finite_differences(case):
+    h = 1e-5
+    for t in (0.13, 0.5, 0.77):
+        rm, r, rp = reference(t - h, case), reference(t, case), reference(t + h, case)
+        for p, v, a in (("p", "v", "a"), ("ps", "vs", "as")):
+            assert (rp[p] - rm[p]) / (2 * h) == pytest.approx(r[v], abs=1e-8)
+            assert (rp[v] - rm[v]) / (2 * h) == pytest.approx(r[a], abs=1e-6)
+
+
+@pytest.mark.parametrize("case", (1, 2))
+def test_swing_ankle_travels_twice_the_hip_and_lifts_1cm(case):
+    r0, r1 = reference(0.0, case), reference(1.0, case)
+    # starts in the stance end pose relative to the hip, ends in the stance start pose
+    assert r0["ps"] == pytest.approx(-r1["p"], abs=1e-15)
+    assert r1["ps"] == pytest.approx(-r0["p"], abs=1e-15)
+    world = lambda r: r["ps"] + r["p"]  # noqa: E731   ankle in the stance-ankle frame
+    assert world(r1)[0] - world(r0)[0] == pytest.approx(2 * (r1["p"][0] - r0["p"][0]))
+    for t in np.linspace(0, 1, 11):
+        r = reference(t, case)
+        assert world(r)[1] == pytest.approx(0.01 * math.sin(math.pi * t) ** 2, abs=1e-15)
+        assert world(r)[0] - world(r0)[0] == pytest.approx(2 * (r["p"][0] - r0["p"][0]),
+                                                           abs=1e-15)
+    assert max(world(reference(t, case))[1] for t in np.linspace(0, 1, 101)) == \
+        pytest.approx(0.01, abs=1e-15)
+
+
+@pytest.mark.parametrize("case", (1, 2))
+def test_held_after_the_step(case):
+    r1, r = reference(1.0, case), reference(1.7, case)
+    for k in ("p", "ps"):
+        assert r[k] == pytest.approx(r1[k], abs=1e-15)
+    for k in ("v", "a", "vs", "as"):
+        assert r[k] == pytest.approx([0, 0], abs=0)
+
+
+@pytest.mark.parametrize("case", (1, 2))
+@pytest.mark.parametrize("leg", ("stance", "swing"))
+def test_initial_state_is_on_the_reference(case, leg):
+    q, qd = initial_state(case, leg)
+    r = reference(0.0, case)
+    p, v = (r["p"], r["v"]) if leg == "stance" else (r["ps"], r["vs"])
+    assert K.fk(leg, q) == pytest.approx(p, abs=1e-14)
+    assert K.jacobian(leg, q) @ qd == pytest.approx(v, abs=1e-14)
+    expect = [95 * DEG, 10 * DEG] if leg == "stance" else [85 * DEG, -10 * DEG]
+    assert q == pytest.approx(expect, abs=1e-12)
+
+
+def test_other_step_duration_and_links():
+    q, qd = initial_state(2, "stance", T=0.5, links=K.Links(l1=0.25, l2=0.2))
+    r = reference(0.0, 2, T=0.5, l1=0.25, l2=0.2)
+    assert K.fk_stance(q, 0.25, 0.2) == pytest.approx(r["p"], abs=1e-14)
+    p_end = K.fk_stance([75 * DEG, 10 * DEG], 0.25, 0.2)
+    assert r["v"] == pytest.approx((p_end - r["p"]) / 0.5, abs=1e-14)
+    assert reference(0.5, 2, T=0.5, l1=0.25, l2=0.2)["p"] == pytest.approx(
+        K.fk_stance([75 * DEG, 10 * DEG], 0.25, 0.2), abs=1e-15)
+
+
+@pytest.mark.parametrize("case", (1, 2))
+def test_block_outputs(case):
+    b = Trajectory(case=case, T=0.8, lift=0.02)
+    b.setup()
+    for t in (0.0, 0.3, 0.8, 1.0):
+        out = b.outputs(t)
+        r = reference(t, case, T=0.8, lift=0.02)
+        for k, o in zip(KEYS, out):
+            assert o == pytest.approx(r[k], abs=1e-15)
+        assert (out[6], out[7]) == (out[0][0], out[0][1])
+    with pytest.raises(Exception):
+        Trajectory(case=3)
