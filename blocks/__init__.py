@@ -20,6 +20,7 @@ BLOCK_MODULES = (
     "blocks.leg.allocation",
     "blocks.leg.muscle",
     "blocks.leg.motor",
+    "blocks.leg.drive",
     "blocks.leg.plant",
 )
 

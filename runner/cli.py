@@ -144,6 +144,25 @@ def _cmd_plot(a) -> int:
     return EXIT_OK
 
 
+def _cmd_threshold(a) -> int:
+    from . import diagram, search
+
+    diagram.load(a.diagram, overrides=(a.set or []) + [f"{a.param}={a.lo!r}"])  # check first
+    r = search.threshold(a.diagram, a.param, a.lo, a.hi, tol=a.tol, workers=a.workers,
+                         overrides=a.set or ())
+    if a.json:
+        print(json.dumps(r.as_dict()))
+    elif r.threshold is None:
+        print(f"fails already at {a.param} = {a.lo:g} ({r.runs} runs, {r.wall_s:.1f} s)")
+    elif r.lowest_failure is None:
+        print(f"passes up to {a.param} = {a.hi:g}: no failure in range ({r.runs} runs, "
+              f"{r.wall_s:.1f} s)")
+    else:
+        print(f"threshold {a.param} = {r.threshold:.6g} (passes), fails at "
+              f"{r.lowest_failure:.6g} ({r.runs} runs, {r.wall_s:.1f} s)")
+    return EXIT_OK
+
+
 def _cmd_build_fmus(a) -> int:
     from . import fmubuild
 
@@ -194,6 +213,17 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("-o", "--output", required=True, metavar="PNG")
     pl.add_argument("--title")
     pl.set_defaults(fn=_cmd_plot)
+
+    th = sub.add_parser("threshold", help="largest parameter value for which a run passes")
+    th.add_argument("diagram")
+    th.add_argument("--param", required=True, metavar="BLOCK.PARAM")
+    th.add_argument("--lo", type=float, required=True)
+    th.add_argument("--hi", type=float, required=True)
+    th.add_argument("--tol", type=float, default=0.5)
+    th.add_argument("--workers", type=int, default=None, help="parallel runs (default: cores)")
+    th.add_argument("--set", action="append", metavar="BLOCK.PARAM=VALUE")
+    th.add_argument("--json", action="store_true")
+    th.set_defaults(fn=_cmd_threshold)
 
     bf = sub.add_parser("build-fmus", help="build the plant FMUs (FMI 2.0 and 3.0)")
     bf.add_argument("--out", default=os.path.join("fmus", "build"))

@@ -1,0 +1,68 @@
+"""Conventional joint drive (Sec. 3.4.4, "conventional model"): one geared DC motor per joint.
+
+The thesis couples each conventional motor rigidly to its joint ("joint angle is taken
+directly as position reference and joint torques is taken as external torques"). With a real
+plant in a co-simulation the motor and the link are separate dynamic systems, so the gear is
+modelled as what it physically is: a stiff torsional spring-damper between the gear output
+and the joint (the torsional stiffness of a harmonic drive),
+
+    tau_j = k_g (x - q) + b_g (xd - qd)                 (joint torque from the drive)
+
+where ``x`` is the gear-output angle of the motor. The motor feels the reaction ``-tau_j``
+at its output. To produce a commanded joint torque ``T`` at the reference posture, the motor's
+position reference is pre-deflected by the spring:
+
+    x_ref = q_ref + T / k_g
+
+This is the conventional counterpart of the muscle's displacement reference (Eq. 3.45) with
+the wire spring replaced by the gear's much stiffer one.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..base import Block, Param, Port, nonnegative, positive
+
+_STIFF = Param("k_g", 1.0e4, "N m/rad",
+               "torsional stiffness of the gear (harmonic-drive class, 1e4 N m/rad)",
+               check=positive)
+_DAMP = Param("b_g", 2.0, "N m s/rad", "torsional damping of the gear", check=nonnegative)
+
+
+class DriveReference(Block):
+    """Motor position references of a conventional leg: x_ref = q_ref + T / k_g."""
+
+    type_name = "drive_reference"
+    kind = "function"
+    in_ports = (Port("T", 2, "N m", "commanded joint torques (after saturation)"),
+                Port("q_ref", 2, "rad", "reference joint angles"))
+    out_ports = (Port("x_ref", 2, "rad", "gear-output angle references of the two motors"),)
+    params = (_STIFF,)
+
+    def setup(self) -> None:
+        self._inv_k = 1.0 / self.k_g
+
+    def outputs(self, t, T, q_ref):
+        return (q_ref + T * self._inv_k,)
+
+
+class DriveForce(Block):
+    """Joint torques of a conventional leg's gear springs and their reaction on the motors:
+    tau = k_g (x - q) + b_g (xd - qd), load = -tau."""
+
+    type_name = "drive_force"
+    kind = "function"
+    in_ports = (Port("x", 2, "rad", "gear-output angles of the motors"),
+                Port("xd", 2, "rad/s", "gear-output rates of the motors"),
+                Port("q", 2, "rad", "joint angles (plant)"),
+                Port("qd", 2, "rad/s", "joint rates (plant)"))
+    out_ports = (Port("tau", 2, "N m", "joint torques applied to the plant"),
+                 Port("load", 2, "N m", "torque the joint exerts on each motor's output"))
+    params = (_STIFF, _DAMP)
+
+    def outputs(self, t, x, xd, q, qd):
+        tau = self.k_g * (x - q) + self.b_g * (xd - qd)
+        return tau, -tau
+
+
+__all__ = ["DriveReference", "DriveForce"]

@@ -1,0 +1,548 @@
+"""The ``fmu`` block: an FMI 2.0 or 3.0 co-simulation FMU as a legcosim block.
+
+Ports come from ``modelDescription.xml``: every ``causality="input"`` / ``"output"`` variable
+of type Real (FMI 2.0) or Float64 (FMI 3.0) becomes a port of width 1 with the variable's
+unit, except that scalar variables named ``q[1]``, ``q[2]``, ... ``q[n]`` (flat names, indices
+1..n) are gathered into one port ``q`` of width n. ``inputs`` / ``outputs`` restrict and order
+the ports.
+
+Timing (co-simulation with zero-order hold): ``setup`` instantiates and initialises the FMU at
+t = 0 and reads the initial outputs; ``outputs(t)`` returns the outputs read after the last
+step, so the block is ``stateful`` (it breaks algebraic loops); ``update(t, *u)`` sets the
+inputs, calls ``doStep(t, dt)`` and reads the outputs at t + dt. An FMU status worse than
+warning raises :class:`FMUError` naming the FMI function, with the FMU's log messages.
+
+FMU log messages are collected (``self.log``: ``(status, category, message)`` tuples), never
+printed. FMI 2.0 loggers are variadic; fmpy's native logger proxy formats them, and this
+module registers one dispatcher for all its instances, routing each message by the
+``componentEnvironment`` it gives the instance.
+"""
+from __future__ import annotations
+
+import collections
+import ctypes
+import difflib
+import itertools
+import logging
+import re
+import shutil
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from blocks.base import REQUIRED, Block, BlockError, Param, Port
+
+__all__ = ["FMUBlock", "FMUError"]
+
+_pylog = logging.getLogger("legcosim.fmu")
+
+_FLOAT_TYPES = {"Real", "Float64"}
+_STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
+_INDEXED = re.compile(r"^(.*)\[(\d+)\]$")
+
+
+class FMUError(BlockError):
+    """An FMU call failed. ``function`` is the FMI function, ``status`` its return code and
+    ``messages`` the FMU's log messages (``(status, category, message)``)."""
+
+    def __init__(self, message: str, function: str | None = None, status: int | None = None,
+                 messages: tuple = (), param: str | None = None):
+        super().__init__(message, param)
+        self.function = function
+        self.status = status
+        self.messages = tuple(messages)
+
+
+# ---- FMI 2.0 logging: one native callback for all instances ------------------------------
+
+_LOGS: dict[int, collections.deque] = {}
+_ENV_IDS = itertools.count(1)
+
+
+def _decode(b) -> str:
+    if b is None:
+        return ""
+    return b.decode("utf-8", "replace") if isinstance(b, bytes) else str(b)
+
+
+def _fmi2_log(env, instance_name, status, category, message):  # pragma: no cover - C callback
+    try:
+        rec = (int(status), _decode(category), _decode(message))
+        q = _LOGS.get(env or 0)
+        if q is not None:
+            q.append(rec)
+        else:
+            _pylog.log(logging.ERROR if rec[0] >= 3 else logging.INFO, "%s: [%s] %s",
+                       _decode(instance_name), _STATUS[rec[0]] if rec[0] < 6 else rec[0], rec[2])
+    except Exception:  # never raise into C
+        pass
+
+
+_fmi2_callbacks_types = None
+
+
+def _fmi2_callbacks(env_id: int):
+    """A fresh fmi2CallbackFunctions struct routing log messages to ``_LOGS[env_id]``."""
+    global _fmi2_callbacks_types
+    from fmpy import calloc, free
+    from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                           fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+    if _fmi2_callbacks_types is None:  # keep the C thunks alive for the process lifetime
+        _fmi2_callbacks_types = (fmi2CallbackLoggerTYPE(_fmi2_log),
+                                 fmi2CallbackAllocateMemoryTYPE(calloc),
+                                 fmi2CallbackFreeMemoryTYPE(free))
+    cb = fmi2CallbackFunctions()
+    cb.logger, cb.allocateMemory, cb.freeMemory = _fmi2_callbacks_types
+    cb.componentEnvironment = env_id
+    try:
+        from fmpy.logging import addLoggerProxy
+        addLoggerProxy(ctypes.byref(cb))  # formats the variadic message natively
+    except Exception:  # no proxy on this platform: messages arrive unformatted
+        pass
+    return cb
+
+
+# ---- helpers ------------------------------------------------------------------------------
+
+def _unit(v) -> str:
+    if v.unit:
+        return v.unit
+    if v.declaredType is not None and getattr(v.declaredType, "unit", None):
+        return v.declaredType.unit
+    return ""
+
+
+def _group(variables: list) -> list[tuple[str, list]]:
+    """Ordered (port name, [variables]) with ``q[1..n]`` gathered into ``q``."""
+    groups: dict[str, list] = {}
+    order: list[str] = []
+    for v in variables:
+        m = _INDEXED.match(v.name)
+        key = m.group(1) if m else v.name
+        if key not in groups:
+            groups[key] = []
+            order.append(key)
+        groups[key].append(v)
+    out = []
+    for key in order:
+        vs = groups[key]
+        m = [_INDEXED.match(v.name) for v in vs]
+        if all(m) and sorted(int(x.group(2)) for x in m) == list(range(1, len(vs) + 1)):
+            vs = sorted(vs, key=lambda v: int(_INDEXED.match(v.name).group(2)))
+            out.append((key, vs))
+        else:  # not a clean 1..n array: one port per variable, full names
+            out.extend((v.name, [v]) for v in vs)
+    return out
+
+
+def _did_you_mean(name: str, candidates) -> str:
+    close = difflib.get_close_matches(name, list(candidates), n=3)
+    return f"; did you mean {' or '.join(repr(c) for c in close)}?" if close else ""
+
+
+def _select(groups: list[tuple[str, list]], wanted, what: str) -> list[tuple[str, list]]:
+    if wanted is None:
+        return groups
+    if isinstance(wanted, str) or not all(isinstance(w, str) for w in wanted):
+        raise BlockError(f"'{what}' must be a list of port names", what)
+    by_name = dict(groups)
+    out = []
+    for w in wanted:
+        if w not in by_name:
+            raise BlockError(f"the FMU has no {what[:-1]} '{w}'{_did_you_mean(w, by_name)}; "
+                             f"available: {', '.join(by_name) or 'none'}", what)
+        out.append((w, by_name[w]))
+    if len({w for w in wanted}) != len(wanted):
+        raise BlockError(f"'{what}' lists a port twice", what)
+    return out
+
+
+# ---- the block ----------------------------------------------------------------------------
+
+class FMUBlock(Block):
+    """A co-simulation FMU (FMI 2.0 or 3.0) stepped with the block's sample period.
+
+    Equations: those of the FMU. The block itself implements the zero-order-hold master
+    protocol: y(t_k) are the outputs read after ``doStep(t_{k-1}, dt)`` (after initialisation
+    for k = 0), and the inputs u(t_k) are held over [t_k, t_k + dt].
+    """
+
+    type_name = "fmu"
+    kind = "stateful"
+    params = (
+        Param("path", REQUIRED, doc="the .fmu file", kind="path"),
+        Param("parameters", None, doc="mapping name -> value, set before initialisation "
+              "(a list value sets a q[1..n] group)", kind="any"),
+        Param("inputs", None, doc="input port names to use, in order (default: all)",
+              kind="any"),
+        Param("outputs", None, doc="output port names to use, in order (default: all)",
+              kind="any"),
+        Param("validate", True, doc="validate the FMU with fmpy first", kind="bool"),
+        Param("logging", False, doc="switch on the FMU's debug logging (messages are "
+              "collected in .log)", kind="bool"),
+    )
+
+    def __init__(self, name: str = "", dt: float = 1e-3, **values: Any):
+        # keyword arguments that are not block parameters are FMU parameters
+        own = {p.name for p in self.param_specs()}
+        direct = {k: values.pop(k) for k in list(values) if k not in own}
+        super().__init__(name, dt, **values)
+        from fmpy import read_model_description
+        path = Path(self.path)
+        if not path.is_file():
+            raise BlockError(f"FMU file '{self.path}' not found", "path")
+        if self.validate:
+            from fmpy.validation import validate_fmu
+            problems = validate_fmu(str(path))
+            if problems:
+                shown = "\n  ".join(problems[:5])
+                more = f"\n  ... and {len(problems) - 5} more" if len(problems) > 5 else ""
+                raise BlockError(f"FMU '{self.path}' is not valid:\n  {shown}{more}", "path")
+        try:
+            md = read_model_description(str(path), validate=False)
+        except Exception as e:
+            raise BlockError(f"cannot read the model description of '{self.path}': {e}",
+                             "path") from None
+        if md.coSimulation is None:
+            raise BlockError(f"FMU '{self.path}' does not support co-simulation", "path")
+        if md.fmiVersion == "2.0":
+            self.fmi_version = 2
+        elif md.fmiVersion.startswith("3."):
+            self.fmi_version = 3
+        else:
+            raise BlockError(f"FMU '{self.path}': FMI {md.fmiVersion} is not supported "
+                             "(only 2.0 and 3.0)", "path")
+        self.model_description = md
+        self._path = path
+
+        def ports(causality, what):
+            vs = [v for v in md.modelVariables if v.causality == causality
+                  and v.type in _FLOAT_TYPES]
+            groups = _select(_group(vs), getattr(self, what), what)
+            for pname, group in groups:
+                for v in group:
+                    if v.dimensions:
+                        raise BlockError(f"{what[:-1]} '{v.name}' is an array variable; "
+                                         "array variables are not supported", what)
+            return groups
+
+        self._in_groups = ports("input", "inputs")
+        self._out_groups = ports("output", "outputs")
+        self.in_ports = tuple(Port(n, len(g), _unit(g[0]), g[0].description or "")
+                              for n, g in self._in_groups)
+        self.out_ports = tuple(Port(n, len(g), _unit(g[0]), g[0].description or "")
+                               for n, g in self._out_groups)
+        if self.parameters is not None and not isinstance(self.parameters, dict):
+            raise BlockError("'parameters' must be a mapping name -> value", "parameters")
+        both = set(direct) & set(self.parameters or {})
+        if both:
+            k = sorted(both)[0]
+            raise BlockError(f"FMU parameter '{k}' is given twice (directly and in "
+                             "'parameters')", k)
+        self._param_plan = self._plan_parameters(md, self.parameters or {}, "parameters")
+        self._param_plan += self._plan_parameters(md, direct, None)
+
+        self._slave = None
+        self._unzipdir: str | None = None
+        self._env_id = 0
+        self._failed = False
+        self._initialized = False
+        self.log: collections.deque = collections.deque(maxlen=200)
+        self._y: tuple = ()
+
+    # -- parameters -------------------------------------------------------------------------
+    @staticmethod
+    def _plan_parameters(md, parameters: dict, where: str | None
+                         ) -> list[tuple[str, list[int], list]]:
+        """[(type, value references, values)] for ``parameters``; errors name ``where``
+        (or the parameter itself when it was given directly)."""
+        settable = [v for v in md.modelVariables
+                    if v.causality in ("parameter", "structuralParameter")]
+        by_name = {v.name: v for v in settable}
+        groups = dict(_group(settable))
+        others = {v.name: v for v in md.modelVariables}
+        plan = []
+        for key, value in parameters.items():
+            if not isinstance(key, str):
+                raise BlockError(f"parameter name {key!r} must be a string", where or key)
+            if key in by_name and not isinstance(value, (list, tuple, np.ndarray)):
+                vs, vals = [by_name[key]], [value]
+            elif key in groups:
+                vs = groups[key]
+                vals = list(np.asarray(value).reshape(-1)) if not (
+                    len(vs) == 1 and np.ndim(value) == 0) else [value]
+                if len(vals) != len(vs):
+                    raise BlockError(f"parameter '{key}' has {len(vs)} elements, got "
+                                     f"{len(vals)} values", where or key)
+            elif key in others:
+                raise BlockError(f"'{key}' is not a parameter of the FMU (causality "
+                                 f"{others[key].causality})", where or key)
+            else:
+                raise BlockError(f"the FMU has no parameter '{key}'"
+                                 f"{_did_you_mean(key, list(groups) + list(by_name))}",
+                                 where or key)
+            types = {v.type for v in vs}
+            if len(types) != 1:
+                raise BlockError(f"parameter '{key}' mixes types {sorted(types)}", where or key)
+            vtype = types.pop()
+            conv = []
+            for v, x in zip(vs, vals):
+                if vtype in _FLOAT_TYPES or vtype == "Float32":
+                    ok = isinstance(x, (int, float, np.floating, np.integer)) and not isinstance(x, bool)
+                    conv.append(float(x) if ok else None)
+                elif vtype in ("Integer", "Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32",
+                               "Int64", "UInt64", "Enumeration"):
+                    ok = isinstance(x, (int, np.integer)) and not isinstance(x, bool)
+                    conv.append(int(x) if ok else None)
+                elif vtype == "Boolean":
+                    ok = isinstance(x, (bool, np.bool_))
+                    conv.append(bool(x) if ok else None)
+                elif vtype == "String":
+                    ok = isinstance(x, str)
+                    conv.append(x if ok else None)
+                else:
+                    raise BlockError(f"parameter '{key}' has unsupported type {vtype}",
+                                     where or key)
+                if not ok:
+                    raise BlockError(f"parameter '{key}' ({vtype}) cannot be set to {x!r}",
+                                     where or key)
+            plan.append((vtype, [v.valueReference for v in vs], conv))
+        return plan
+
+    # -- FMU life cycle ---------------------------------------------------------------------
+    def _messages(self, n: int = 8) -> str:
+        recent = list(self.log)[-n:]
+        if not recent:
+            return ""
+        return "\n  FMU log:\n" + "\n".join(
+            f"    [{_STATUS[s] if 0 <= s < 6 else s}] {msg}" for s, _c, msg in recent)
+
+    def _fail(self, function: str, status: int | None, param: str | None = None,
+              detail: str = "") -> FMUError:
+        if status is None or status >= 3:
+            self._failed = True
+        label = _STATUS[status] if status is not None and 0 <= status < 6 else status
+        msg = (f"FMU block '{self.name}' ({self._path.name}): {function} "
+               f"returned {label}{detail}{self._messages()}")
+        return FMUError(msg, function, status, tuple(self.log), param)
+
+    def _call(self, function: str, fn, *args, param: str | None = None):
+        """Call a high-level fmpy method; turn FMI failures into FMUError."""
+        from fmpy.fmi1 import FMICallException
+        try:
+            return fn(*args)
+        except FMICallException as e:
+            raise self._fail(e.function, e.status, param) from None
+        except FMUError:
+            raise
+        except Exception as e:
+            raise self._fail(function, None, param, f" ({e})") from None
+
+    def setup(self) -> None:
+        from fmpy import extract
+        from fmpy.fmi2 import FMU2Slave
+        from fmpy.fmi3 import FMU3Slave
+        self.close()
+        self._failed = False
+        self.log.clear()
+        md = self.model_description
+        self._unzipdir = extract(str(self._path))
+        kw = dict(guid=md.guid, unzipDirectory=self._unzipdir,
+                  modelIdentifier=md.coSimulation.modelIdentifier,
+                  instanceName=self.name or md.coSimulation.modelIdentifier)
+        try:
+            if self.fmi_version == 2:
+                slave = FMU2Slave(**kw)
+                self._env_id = next(_ENV_IDS)
+                _LOGS[self._env_id] = self.log
+                self._callbacks = _fmi2_callbacks(self._env_id)
+                self._call("fmi2Instantiate", lambda: slave.instantiate(
+                    callbacks=self._callbacks, loggingOn=self.logging))
+            else:
+                slave = FMU3Slave(**kw)
+                log = self.log
+
+                def log_message(env, status, category, message, _log=log):
+                    try:
+                        _log.append((int(status), _decode(category), _decode(message)))
+                    except Exception:  # never raise into C
+                        pass
+
+                self._call("fmi3InstantiateCoSimulation",
+                           lambda: slave.instantiate(loggingOn=self.logging,
+                                                     logMessage=log_message))
+        except FMUError:
+            self._cleanup_files()
+            raise
+        self._slave = slave
+        self._bind()
+        try:
+            self._initialize()
+        except BaseException:
+            self.close()
+            raise
+
+    def _bind(self) -> None:
+        """Cache the raw ctypes functions and the value-reference/value buffers."""
+        s = self._slave
+        v = self.fmi_version
+        f = s._functions
+        self._comp = s.component
+        self._f_set = f["fmi2SetReal" if v == 2 else "fmi3SetFloat64"]
+        self._f_get = f["fmi2GetReal" if v == 2 else "fmi3GetFloat64"]
+        self._f_step = f["fmi2DoStep" if v == 2 else "fmi3DoStep"]
+        in_vr = [x.valueReference for _n, g in self._in_groups for x in g]
+        out_vr = [x.valueReference for _n, g in self._out_groups for x in g]
+        self._nin, self._nout = len(in_vr), len(out_vr)
+        self._in_vr = (ctypes.c_uint * max(1, self._nin))(*in_vr)
+        self._in_buf = (ctypes.c_double * max(1, self._nin))()
+        self._out_vr = (ctypes.c_uint * max(1, self._nout))(*out_vr)
+        self._out_buf = (ctypes.c_double * max(1, self._nout))()
+        self._out_np = np.ctypeslib.as_array(self._out_buf)
+        self._in_np = np.ctypeslib.as_array(self._in_buf)
+        self._in_scalar = all(len(g) == 1 for _n, g in self._in_groups)
+        self._out_scalar = all(len(g) == 1 for _n, g in self._out_groups)
+        self._in_slices, self._out_slices = [], []
+        for groups, slices in ((self._in_groups, self._in_slices),
+                               (self._out_groups, self._out_slices)):
+            k = 0
+            for _n, g in groups:
+                slices.append((k, k + len(g)))
+                k += len(g)
+        if v == 3:
+            self._ev, self._term = ctypes.c_bool(False), ctypes.c_bool(False)
+            self._early, self._last = ctypes.c_bool(False), ctypes.c_double(0.0)
+            self._p_ev, self._p_term = ctypes.pointer(self._ev), ctypes.pointer(self._term)
+            self._p_early, self._p_last = ctypes.pointer(self._early), ctypes.pointer(self._last)
+
+    def _apply_parameters(self) -> None:
+        s = self._slave
+        v2 = self.fmi_version == 2
+        setters = {
+            "Real": s.setReal if v2 else None, "Float64": None if v2 else s.setFloat64,
+            "Float32": None if v2 else s.setFloat32,
+            "Integer": s.setInteger if v2 else None, "Enumeration": s.setInteger if v2 else s.setInt64,
+            "Boolean": s.setBoolean, "String": s.setString,
+        }
+        if not v2:
+            for t in ("Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64", "UInt64"):
+                setters[t] = getattr(s, "set" + t)
+        for vtype, vrs, vals in self._param_plan:
+            fn = setters.get(vtype)
+            if fn is None:
+                raise BlockError(f"parameters of type {vtype} cannot be set in an FMI "
+                                 f"{self.fmi_version}.0 FMU", "parameters")
+            self._call("set" + vtype, fn, vrs, vals, param="parameters")
+
+    def _initialize(self) -> None:
+        s = self._slave
+        self._initialized = False
+        if self.fmi_version == 2:
+            self._call("fmi2SetupExperiment", lambda: s.setupExperiment(startTime=0.0))
+            self._apply_parameters()
+            self._call("fmi2EnterInitializationMode", s.enterInitializationMode)
+            self._call("fmi2ExitInitializationMode", s.exitInitializationMode)
+        else:
+            self._apply_parameters()
+            self._call("fmi3EnterInitializationMode",
+                       lambda: s.enterInitializationMode(startTime=0.0))
+            self._call("fmi3ExitInitializationMode", s.exitInitializationMode)
+        self._initialized = True
+        self._read_outputs()
+
+    def _read_outputs(self) -> None:
+        if self.fmi_version == 2:
+            st = self._f_get(self._comp, self._out_vr, self._nout, self._out_buf)
+        else:
+            st = self._f_get(self._comp, self._out_vr, self._nout, self._out_buf, self._nout)
+        if st > 1:
+            raise self._fail("fmi2GetReal" if self.fmi_version == 2 else "fmi3GetFloat64", st)
+        if self._out_scalar:
+            self._y = tuple(self._out_buf[:self._nout])
+        else:
+            buf = self._out_np
+            self._y = tuple(float(buf[a]) if b - a == 1 else buf[a:b].copy()
+                            for a, b in self._out_slices)
+
+    # -- stepping ---------------------------------------------------------------------------
+    def outputs(self, t, *u):
+        return self._y
+
+    def update(self, t, *u):
+        if self._failed or self._slave is None:
+            raise FMUError(f"FMU block '{self.name}': the FMU is not set up or failed "
+                           "before; call reset()", "doStep")
+        if self._nin:
+            if self._in_scalar:
+                self._in_buf[:] = u
+            else:
+                buf = self._in_np
+                for (a, b), x in zip(self._in_slices, u):
+                    buf[a:b] = x
+            st = self._f_set(self._comp, self._in_vr, self._nin, self._in_buf) \
+                if self.fmi_version == 2 else \
+                self._f_set(self._comp, self._in_vr, self._nin, self._in_buf, self._nin)
+            if st > 1:
+                raise self._fail("fmi2SetReal" if self.fmi_version == 2 else "fmi3SetFloat64",
+                                 st, detail=f" for inputs {self._input_text(u)} at t={t!r}")
+        if self.fmi_version == 2:
+            st = self._f_step(self._comp, t, self.dt, 1)
+        else:
+            st = self._f_step(self._comp, t, self.dt, True, self._p_ev, self._p_term,
+                              self._p_early, self._p_last)
+        if st > 1:
+            raise self._fail("fmi2DoStep" if self.fmi_version == 2 else "fmi3DoStep", st,
+                             detail=f" at t={t!r}, dt={self.dt!r}")
+        if self.fmi_version == 3 and self._term.value:
+            raise self._fail("fmi3DoStep", 3, detail=" (the FMU requested termination)")
+        self._read_outputs()
+
+    def _input_text(self, u) -> str:
+        return ", ".join(f"{p.name}={x!r}" for p, x in zip(self.in_ports, u))
+
+    # -- reset / close ----------------------------------------------------------------------
+    def reset(self) -> None:
+        if self._slave is not None and not self._failed:
+            s = self._slave
+            try:
+                self._call("fmi2Reset" if self.fmi_version == 2 else "fmi3Reset", s.reset)
+                self.log.clear()
+                self._initialize()
+                return
+            except FMUError:
+                pass  # fall back to a fresh instance
+        self.setup()
+
+    def _cleanup_files(self) -> None:
+        if self._env_id:
+            _LOGS.pop(self._env_id, None)
+            self._env_id = 0
+        if self._unzipdir:
+            shutil.rmtree(self._unzipdir, ignore_errors=True)
+            self._unzipdir = None
+
+    def close(self) -> None:
+        """Terminate (unless the FMU is in its error state) and free the instance, once."""
+        slave, self._slave = self._slave, None
+        try:
+            if slave is not None:
+                try:
+                    if self._initialized and not self._failed:
+                        slave.terminate()
+                except Exception:
+                    pass
+                finally:
+                    self._initialized = False
+                    try:
+                        slave.freeInstance()
+                    except Exception:
+                        pass
+        finally:
+            self._cleanup_files()
+
+    def __del__(self):  # a last resort; the runner calls close()
+        try:
+            self.close()
+        except Exception:
+            pass
