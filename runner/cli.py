@@ -163,6 +163,36 @@ def _cmd_threshold(a) -> int:
     return EXIT_OK
 
 
+def _cmd_sweep(a) -> int:
+    from . import store, sweep
+
+    jobs, _ = sweep.load_sweep(a.sweep)  # invalid sweep files fail before any run
+    if a.out:
+        store.prepare_out(a.out, a.force, marker="results.csv")
+    bar = None
+    if sys.stderr.isatty():
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(jobs), unit="run", leave=False)
+    try:
+        df = sweep.run_sweep(a.sweep, workers=a.workers, scheduler=a.scheduler,
+                             progress=bar.update if bar else None)
+    finally:
+        if bar:
+            bar.close()
+    if a.out:
+        store.write_table(a.out, "results", df)
+    import pandas as pd
+
+    with pd.option_context("display.max_rows", 200, "display.width", 200):
+        cols = [c for c in df.columns if c not in ("reason", "error", "failed_block")]
+        print(df[cols].to_string(index=False))
+    n_bad = int((df["status"] != "ok").sum())
+    print(f"{len(df)} runs: {len(df) - n_bad} ok, {n_bad} failed or invalid"
+          + (f" -> {a.out}" if a.out else ""))
+    return EXIT_OK
+
+
 def _cmd_build_fmus(a) -> int:
     from . import fmubuild
 
@@ -224,6 +254,14 @@ def build_parser() -> argparse.ArgumentParser:
     th.add_argument("--set", action="append", metavar="BLOCK.PARAM=VALUE")
     th.add_argument("--json", action="store_true")
     th.set_defaults(fn=_cmd_threshold)
+
+    sw = sub.add_parser("sweep", help="run diagrams over a grid or list of parameter sets")
+    sw.add_argument("sweep")
+    sw.add_argument("--workers", type=int, default=None)
+    sw.add_argument("--scheduler", metavar="ADDRESS", help="a Dask distributed scheduler")
+    sw.add_argument("--out", help="folder for results.parquet and results.csv")
+    sw.add_argument("--force", action="store_true")
+    sw.set_defaults(fn=_cmd_sweep)
 
     bf = sub.add_parser("build-fmus", help="build the plant FMUs (FMI 2.0 and 3.0)")
     bf.add_argument("--out", default=os.path.join("fmus", "build"))

@@ -188,6 +188,9 @@ class FMUBlock(Block):
         own = {p.name for p in self.param_specs()}
         direct = {k: values.pop(k) for k in list(values) if k not in own}
         super().__init__(name, dt, **values)
+        # the parameters 'inputs'/'outputs' must not shadow the methods of the same names
+        self.input_names = self.__dict__.pop("inputs")
+        self.output_names = self.__dict__.pop("outputs")
         from fmpy import read_model_description
         path = Path(self.path)
         if not path.is_file():
@@ -219,7 +222,7 @@ class FMUBlock(Block):
         def ports(causality, what):
             vs = [v for v in md.modelVariables if v.causality == causality
                   and v.type in _FLOAT_TYPES]
-            groups = _select(_group(vs), getattr(self, what), what)
+            groups = _select(_group(vs), getattr(self, what[:-1] + "_names"), what)
             for pname, group in groups:
                 for v in group:
                     if v.dimensions:
@@ -279,9 +282,12 @@ class FMUBlock(Block):
                 raise BlockError(f"'{key}' is not a parameter of the FMU (causality "
                                  f"{others[key].causality})", where or key)
             else:
+                names = list(groups) + list(by_name)
+                if where is None:  # given directly: it may be a mistyped block parameter
+                    names += [p.name for p in FMUBlock.params]
                 raise BlockError(f"the FMU has no parameter '{key}'"
-                                 f"{_did_you_mean(key, list(groups) + list(by_name))}",
-                                 where or key)
+                                 f"{_did_you_mean(key, names)}; FMU parameters: "
+                                 f"{', '.join(groups) or 'none'}", where or key)
             types = {v.type for v in vs}
             if len(types) != 1:
                 raise BlockError(f"parameter '{key}' mixes types {sorted(types)}", where or key)
@@ -410,11 +416,20 @@ class FMUBlock(Block):
             for _n, g in groups:
                 slices.append((k, k + len(g)))
                 k += len(g)
-        if v == 3:
-            self._ev, self._term = ctypes.c_bool(False), ctypes.c_bool(False)
-            self._early, self._last = ctypes.c_bool(False), ctypes.c_double(0.0)
-            self._p_ev, self._p_term = ctypes.pointer(self._ev), ctypes.pointer(self._term)
-            self._p_early, self._p_last = ctypes.pointer(self._early), ctypes.pointer(self._last)
+        self._set_args = (self._comp, self._in_vr, self._nin, self._in_buf)
+        self._get_args = (self._comp, self._out_vr, self._nout, self._out_buf)
+        if v == 2:
+            self._names = ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal")
+            self._step_tail = (1,)  # noSetFMUStatePriorToCurrentPoint
+            self._term = None
+        else:
+            self._names = ("fmi3SetFloat64", "fmi3DoStep", "fmi3GetFloat64")
+            self._set_args += (self._nin,)
+            self._get_args += (self._nout,)
+            self._term = ctypes.c_bool(False)
+            self._step_tail = (True, ctypes.pointer(ctypes.c_bool(False)),
+                               ctypes.pointer(self._term), ctypes.pointer(ctypes.c_bool(False)),
+                               ctypes.pointer(ctypes.c_double(0.0)))
 
     def _apply_parameters(self) -> None:
         s = self._slave
@@ -452,12 +467,9 @@ class FMUBlock(Block):
         self._read_outputs()
 
     def _read_outputs(self) -> None:
-        if self.fmi_version == 2:
-            st = self._f_get(self._comp, self._out_vr, self._nout, self._out_buf)
-        else:
-            st = self._f_get(self._comp, self._out_vr, self._nout, self._out_buf, self._nout)
+        st = self._f_get(*self._get_args)
         if st > 1:
-            raise self._fail("fmi2GetReal" if self.fmi_version == 2 else "fmi3GetFloat64", st)
+            raise self._fail(self._names[2], st)
         if self._out_scalar:
             self._y = tuple(self._out_buf[:self._nout])
         else:
@@ -470,7 +482,7 @@ class FMUBlock(Block):
         return self._y
 
     def update(self, t, *u):
-        if self._failed or self._slave is None:
+        if self._slave is None or self._failed:
             raise FMUError(f"FMU block '{self.name}': the FMU is not set up or failed "
                            "before; call reset()", "doStep")
         if self._nin:
@@ -480,23 +492,24 @@ class FMUBlock(Block):
                 buf = self._in_np
                 for (a, b), x in zip(self._in_slices, u):
                     buf[a:b] = x
-            st = self._f_set(self._comp, self._in_vr, self._nin, self._in_buf) \
-                if self.fmi_version == 2 else \
-                self._f_set(self._comp, self._in_vr, self._nin, self._in_buf, self._nin)
+            st = self._f_set(*self._set_args)
             if st > 1:
-                raise self._fail("fmi2SetReal" if self.fmi_version == 2 else "fmi3SetFloat64",
-                                 st, detail=f" for inputs {self._input_text(u)} at t={t!r}")
-        if self.fmi_version == 2:
-            st = self._f_step(self._comp, t, self.dt, 1)
-        else:
-            st = self._f_step(self._comp, t, self.dt, True, self._p_ev, self._p_term,
-                              self._p_early, self._p_last)
+                raise self._fail(self._names[0], st,
+                                 detail=f" for inputs {self._input_text(u)} at t={t!r}")
+        st = self._f_step(self._comp, t, self.dt, *self._step_tail)
         if st > 1:
-            raise self._fail("fmi2DoStep" if self.fmi_version == 2 else "fmi3DoStep", st,
-                             detail=f" at t={t!r}, dt={self.dt!r}")
-        if self.fmi_version == 3 and self._term.value:
+            raise self._fail(self._names[1], st, detail=f" at t={t!r}, dt={self.dt!r}")
+        if self._term is not None and self._term.value:
             raise self._fail("fmi3DoStep", 3, detail=" (the FMU requested termination)")
-        self._read_outputs()
+        st = self._f_get(*self._get_args)
+        if st > 1:
+            raise self._fail(self._names[2], st)
+        if self._out_scalar:
+            self._y = tuple(self._out_buf[:self._nout])
+        else:
+            buf = self._out_np
+            self._y = tuple(float(buf[a]) if b - a == 1 else buf[a:b].copy()
+                            for a, b in self._out_slices)
 
     def _input_text(self, u) -> str:
         return ", ".join(f"{p.name}={x!r}" for p, x in zip(self.in_ports, u))

@@ -44,11 +44,11 @@ def _atomic_write(path: str, write) -> None:
         raise
 
 
-def prepare_out(out: str, force: bool) -> None:
+def prepare_out(out: str, force: bool, marker: str = "run.json") -> None:
     """Create the run folder; refuse to overwrite an existing run unless ``force``."""
     if os.path.exists(out) and not os.path.isdir(out):
         raise DiagramError(f"--out {out}: exists and is not a folder", "<command line>")
-    if os.path.isfile(os.path.join(out, "run.json")) and not force:
+    if os.path.isfile(os.path.join(out, marker)) and not force:
         raise DiagramError(f"--out {out}: already holds a run (use --force to overwrite)",
                            "<command line>")
     os.makedirs(out, exist_ok=True)
@@ -71,6 +71,14 @@ def write_run(out: str, traces: pd.DataFrame, meta: dict[str, Any]) -> None:
         with open(p, "w") as f:
             f.write(text + "\n")
     _atomic_write(os.path.join(out, "run.json"), w)
+
+
+def write_table(out: str, stem: str, df: pd.DataFrame) -> None:
+    """``OUT/STEM.csv`` and ``OUT/STEM.parquet``, atomically."""
+    os.makedirs(out, exist_ok=True)
+    _atomic_write(os.path.join(out, stem + ".parquet"), lambda p: df.to_parquet(p))
+    _atomic_write(os.path.join(out, stem + ".csv"),
+                  lambda p: df.to_csv(p, index=False, float_format="%.17g"))
 
 
 def _json_default(o):

@@ -1,0 +1,176 @@
+"""Sweeps: many runs of one or more diagrams over parameter sets, one result row per run.
+
+A sweep file (YAML)::
+
+    diagrams: [case1_conventional.yaml, case1_muscle.yaml]   # relative to the sweep file
+    set: ["ref.T=1.0"]                    # fixed overrides for every run (optional)
+    grid:                                 # the Cartesian product of these values ...
+      force.F: [40, 50, 60]
+    runs:                                 # ... and/or an explicit list of parameter sets
+      - {force.F: 75, ref.case: 2}
+    metrics:                              # optional, computed from each run's traces
+      error:                              #   max |u - ref| over the run (per named pair)
+        hip: [fk_st.p, ref.p]
+      peak: [alloc_st.T, m_ank.i]         #   max |signal| (all elements of a port)
+
+Runs go to a local process pool, or to a Dask ``distributed`` scheduler when one is named.
+A run that fails or is invalid is a row with its status and error; the sweep goes on.
+"""
+from __future__ import annotations
+
+import itertools
+import os
+import time
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from .errors import DiagramError
+from .search import probe
+from .yamlio import LList, LMap, load_file
+
+SWEEP_KEYS = ("diagrams", "set", "grid", "runs", "metrics")
+
+
+def _columns(df: pd.DataFrame, name: str) -> list[str]:
+    if name in df.columns:
+        return [name]
+    return [c for c in df.columns if c.startswith(name + "[")]
+
+
+class Metrics:
+    """Picklable metric computation over a run's traces."""
+
+    def __init__(self, spec: dict | None):
+        spec = spec or {}
+        self.error = dict(spec.get("error", {}) or {})
+        self.peak = list(spec.get("peak", []) or [])
+
+    def __call__(self, df: pd.DataFrame) -> dict[str, float]:
+        out: dict[str, float] = {}
+        for label, (u, ref) in self.error.items():
+            cu, cr = _columns(df, u), _columns(df, ref)
+            if not cu or len(cu) != len(cr):
+                out[f"error_{label}"] = float("nan")
+                continue
+            d = df[cu].to_numpy() - df[cr].to_numpy()
+            out[f"error_{label}"] = float(np.max(np.abs(d))) if len(d) else float("nan")
+            if len(cu) > 1:
+                for i, c in enumerate(cu):
+                    out[f"error_{label}[{i}]"] = float(np.max(np.abs(d[:, i])))
+        for s in self.peak:
+            cols = _columns(df, s)
+            for c in cols:
+                out[f"peak_{c}"] = float(np.max(np.abs(df[c].to_numpy()))) if len(df) else \
+                    float("nan")
+        return out
+
+
+def _run_one(job) -> dict[str, Any]:
+    path, overrides, params, metrics = job
+    row = dict(params)
+    row.update(probe(path, list(overrides), metrics))
+    return row
+
+
+def load_sweep(path: str) -> tuple[list[tuple], list[str]]:
+    """Jobs ``(diagram, overrides, row params, metrics)`` of a sweep file."""
+    doc = load_file(path)
+    if not isinstance(doc, LMap):
+        raise DiagramError("a sweep file must be a mapping", path, 1)
+    for k in doc:
+        if k not in SWEEP_KEYS:
+            raise DiagramError(f"unknown sweep key '{k}' (known: {', '.join(SWEEP_KEYS)})",
+                               path, doc.line_of(k))
+    base = os.path.dirname(os.path.abspath(path))
+    diagrams = doc.get("diagrams")
+    if isinstance(diagrams, str):
+        diagrams = [diagrams]
+    if not isinstance(diagrams, list) or not diagrams:
+        raise DiagramError("'diagrams' must list at least one diagram file", path,
+                           doc.line_of("diagrams"))
+    dpaths = []
+    for i, d in enumerate(diagrams):
+        p = os.path.normpath(os.path.join(base, str(d)))
+        if not os.path.isfile(p):
+            line = diagrams.line_of(i) if isinstance(diagrams, LList) else doc.line
+            raise DiagramError(f"diagram '{d}': no such file", path, line)
+        dpaths.append(p)
+    fixed = [str(x) for x in doc.get("set", []) or []]
+    sets: list[dict] = []
+    grid = doc.get("grid")
+    if grid is not None:
+        if not isinstance(grid, LMap):
+            raise DiagramError("'grid' must map block.param names to lists of values", path,
+                               doc.line_of("grid"))
+        keys = list(grid)
+        vals = []
+        for k in keys:
+            v = grid[k]
+            if not isinstance(v, list) or not v:
+                raise DiagramError(f"grid '{k}' must be a non-empty list", path, grid.line_of(k))
+            vals.append(v)
+        sets += [dict(zip(keys, combo)) for combo in itertools.product(*vals)]
+    runs = doc.get("runs")
+    if runs is not None:
+        if not isinstance(runs, list) or not all(isinstance(r, dict) for r in runs):
+            raise DiagramError("'runs' must be a list of mappings block.param: value", path,
+                               doc.line_of("runs"))
+        sets += [dict(r) for r in runs]
+    if not sets:
+        sets = [{}]
+    metrics = Metrics(doc.get("metrics"))
+    jobs = []
+    for d in dpaths:
+        for s in sets:
+            over = fixed + [f"{k}={v!r}" if not isinstance(v, str) else f"{k}={v}"
+                            for k, v in s.items()]
+            jobs.append((d, over, {"diagram": os.path.relpath(d, base), **s}, metrics))
+    return jobs, dpaths
+
+
+def run_sweep(path: str, workers: int | None = None, scheduler: str | None = None,
+              progress=None) -> pd.DataFrame:
+    """Run every job of a sweep file; one row per run, in the file's order."""
+    jobs, _ = load_sweep(path)
+    t0 = time.perf_counter()
+    rows: list[dict] = [None] * len(jobs)  # type: ignore[list-item]
+    if scheduler:
+        from dask.distributed import Client, as_completed
+
+        with Client(scheduler) as client:
+            futs = client.map(_run_one, jobs, pure=False)
+            index = {f.key: i for i, f in enumerate(futs)}
+            for fut in as_completed(futs):
+                i = index[fut.key]
+                try:
+                    rows[i] = fut.result()
+                except Exception as e:  # noqa: BLE001 - a worker died: keep a row
+                    rows[i] = dict(jobs[i][2], status="error", error=f"{type(e).__name__}: {e}")
+                if progress:
+                    progress(1)
+    else:
+        from concurrent.futures import ProcessPoolExecutor, as_completed as done
+
+        n = max(1, workers or os.cpu_count() or 1)
+        if n == 1:
+            for i, j in enumerate(jobs):
+                rows[i] = _run_one(j)
+                if progress:
+                    progress(1)
+        else:
+            with ProcessPoolExecutor(max_workers=n) as ex:
+                futs = {ex.submit(_run_one, j): i for i, j in enumerate(jobs)}
+                for fut in done(futs):
+                    i = futs[fut]
+                    try:
+                        rows[i] = fut.result()
+                    except Exception as e:  # noqa: BLE001
+                        rows[i] = dict(jobs[i][2], status="error",
+                                       error=f"{type(e).__name__}: {e}")
+                    if progress:
+                        progress(1)
+    df = pd.DataFrame(rows)
+    df.attrs["wall_s"] = time.perf_counter() - t0
+    return df

@@ -1,0 +1,72 @@
+"""Sweeps: one row per run, failures are rows, local pool and a real Dask cluster agree."""
+from __future__ import annotations
+
+import math
+import os
+
+import pandas as pd
+import pytest
+
+from runner import sweep
+from runner.cli import main
+
+LAG = """\
+simulation: {t_end: 1.0, step: 1.0e-3}
+blocks:
+  u: {type: step, after: 1.0}
+  lag: {type: state_space, A: [[-5.0]], B: [[5.0]], C: [[1.0]]}
+  zero: {type: constant, value: 0.0}
+  mon: {type: bound_monitor, tol: 1.0}
+connections: [u.y -> lag.u, lag.y -> mon.u, zero.y -> mon.ref]
+"""
+SWEEP = """\
+diagrams: [lag.yaml]
+grid:
+  u.after: [0.5, 1.0, 2.0]
+runs:
+  - {lag.A: "oops"}
+metrics:
+  error: {lag: [lag.y, u.y]}
+  peak: [lag.y]
+"""
+
+
+@pytest.fixture
+def files(tmp_path):
+    (tmp_path / "lag.yaml").write_text(LAG)
+    (tmp_path / "s.yaml").write_text(SWEEP)
+    return tmp_path
+
+
+def check(df):
+    assert list(df["u.after"].iloc[:3]) == [0.5, 1.0, 2.0]
+    assert list(df["status"]) == ["ok", "ok", "failed", "error"]
+    # the lag lags its input by exp(-5 t): the largest error is at t = 0, A exactly
+    assert df["error_lag"].iloc[0] == pytest.approx(0.5, abs=1e-12)
+    assert df["peak_lag.y"].iloc[1] == pytest.approx(1 - math.exp(-5.0), rel=1e-9)
+    t_fail = math.ceil(-math.log(0.5) / 5 / 1e-3) * 1e-3  # 2 (1 - exp(-5t)) > 1
+    assert df["failed_at"].iloc[2] == pytest.approx(t_fail)
+    assert "lag" in df["error"].iloc[3]
+
+
+def test_local_sweep(files):
+    check(sweep.run_sweep(str(files / "s.yaml"), workers=2))
+
+
+def test_dask_cluster_sweep(files):
+    distributed = pytest.importorskip("dask.distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        df = sweep.run_sweep(str(files / "s.yaml"), scheduler=cluster.scheduler_address)
+    check(df)
+
+
+def test_sweep_cli_writes_tables(files, capsys):
+    out = str(files / "res")
+    assert main(["sweep", str(files / "s.yaml"), "--workers", "1", "--out", out]) == 0
+    df = pd.read_parquet(os.path.join(out, "results.parquet"))
+    check(df)
+    assert os.path.exists(os.path.join(out, "results.csv"))
+    assert "4 runs: 2 ok" in capsys.readouterr().out
+    (files / "bad.yaml").write_text("diagrams: [nope.yaml]\n")
+    assert main(["sweep", str(files / "bad.yaml")]) == 2
