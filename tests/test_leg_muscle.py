@@ -68,9 +68,8 @@ def test_static_round_trip_reproduces_the_allocation_torques(leg, bi, T, q, f_pr
         x_ref, v_ref, f_ref = ref.outputs(0.0, T, q, np.zeros(2))
         ref.update(0.0, T, q, np.zeros(2))
     f, tau, load = frc.outputs(0.0, x_ref, v_ref, q, np.zeros(2))
+    # without the biarticular wire its torque is carried by the monoarticular ones (3.23 fold)
     expected = joint_torques(T)
-    if not bi:
-        pass  # the biarticular torque is carried by the monoarticular wires (Eq. 3.23 fold)
     assert np.allclose(tau, expected, rtol=1e-9, atol=1e-9)
     assert np.allclose(f, f_ref, rtol=1e-9, atol=1e-9)
     assert np.all(f >= 0.0) and np.all(f_ref >= f_pre - 1e-12)

@@ -1,0 +1,153 @@
+"""Benchmark: a DC motor position loop (Table 4.2 motor, PD on the angle, +-24 V saturation,
+3-state motor model), base step 1e-4 s, 1 s simulated.
+The PD's derivative is filtered (Tf = 0.2 ms) so that both tools run the same continuous loop.
+
+    reference step (0 -> 1 rad at 0.1 s) -> sum(+-) -> pid (PD) -> saturation(+-24 V)
+        -> state_space (theta, omega, i; Eq. 3.47, exact ZOH) -> theta fed back
+
+Prints the wall time and the real-time factor (simulated s per wall s). ``--json`` prints
+{"wall_s", "realtime_factor", "pathsim_wall_s", ...} instead. When PathSim is installed (the
+``bench`` extra) the same loop also runs in PathSim (fixed-step RK4 at the same step, its PID
+with a derivative filter) in the same process, and the ratio of the wall times is reported.
+``--motor dc_motor`` uses the ``dc_motor`` block in voltage mode as the plant instead (it adds
+the 5 A drive limit, so the response differs once the current limits).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+
+import numpy as np
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), os.pardir))
+
+# Table 4.2 (Maxon RE40)
+J, b, Kt, Ke, L, R = 1.34e-5, 3.5077e-6, 0.0302, 0.0302, 0.08e-3, 0.316
+V_MAX = 24.0
+# PD on the angle, voltage output. With V -> theta ~ Km / (s (tm s + 1)), Km = 33 rad/s/V,
+# tm = J R / (Kt Ke) = 4.6 ms: Kp = 10 V/rad, Kd = 0.02 V s/rad give wn ~ 270 rad/s,
+# zeta ~ 0.7 in the linear range; the 1 rad step saturates the voltage at first.
+KP, KD = 10.0, 0.02
+TF = 2e-4  # derivative filter Kd s / (Tf s + 1), the same in both tools (PathSim: f_max = 1/Tf)
+STEP, T0 = 1.0, 0.1
+
+
+def motor_abc():
+    A = [[0.0, 1.0, 0.0], [0.0, -b / J, Kt / J], [0.0, -Ke / L, -R / L]]
+    B = [[0.0], [0.0], [1.0 / L]]
+    C = [[1.0, 0.0, 0.0]]
+    return A, B, C
+
+
+def run_legcosim(step: float, t_end: float, motor: str = "state_space"):
+    from blocks.generic import PID, Saturation, StateSpace, Step, Sum
+    from runner.engine import System
+
+    s = System(step=step)
+    s.add("ref", Step(t0=T0, before=0.0, after=STEP))
+    s.add("err", Sum(signs="+-"))
+    s.add("pd", PID(Kp=KP, Kd=KD, Tf=TF))
+    s.add("sat", Saturation(lower=-V_MAX, upper=V_MAX))
+    if motor == "dc_motor":
+        from blocks.leg.motor import DCMotor
+        from blocks.generic import Constant
+        s.add("motor", DCMotor(mode="voltage"))
+        s.add("noload", Constant(value=0.0))
+        s.connect("sat.y", "motor.ref")
+        s.connect("noload.y", "motor.load")
+        theta = "motor.x"
+    else:
+        A, B, C = motor_abc()
+        s.add("motor", StateSpace(A=A, B=B, C=C))
+        s.connect("sat.y", "motor.u")
+        theta = "motor.y"
+    s.connect("ref.y", "err.u1")
+    s.connect(theta, "err.u2")
+    s.connect("err.y", "pd.e")
+    s.connect("pd.u", "sat.u")
+    s.compile()
+    t0 = time.perf_counter()
+    res = s.run(t_end=t_end, log=[theta.split("[")[0], "sat.y"])
+    wall = time.perf_counter() - t0
+    if not res.ok:
+        raise RuntimeError(f"legcosim run failed: {res.reason}")
+    tr = res.traces
+    cols = [c for c in tr.columns if c != "time"]
+    th_col = next(c for c in cols if c.startswith("motor."))
+    return wall, res.wall_s, tr["time"].to_numpy(), tr[th_col].to_numpy()
+
+
+def run_pathsim(step: float, t_end: float):
+    try:
+        import pathsim  # noqa: F401
+    except ImportError:
+        return None
+    from pathsim import Connection, Simulation
+    from pathsim.blocks import PID, Adder, Clip, Scope, StateSpace, StepSource
+    from pathsim.solvers import RK4
+
+    A, B, C = motor_abc()
+    ref = StepSource(amplitude=STEP, tau=T0)
+    err = Adder("+-")
+    pd = PID(Kp=KP, Ki=0.0, Kd=KD, f_max=1.0 / TF)
+    sat = Clip(min_val=-V_MAX, max_val=V_MAX)
+    mot = StateSpace(A=np.array(A), B=np.array(B), C=np.array(C), D=np.zeros((1, 1)))
+    sco = Scope()
+    blocks = [ref, err, pd, sat, mot, sco]
+    conns = [Connection(ref, err[0]), Connection(mot, err[1], sco), Connection(err, pd),
+             Connection(pd, sat), Connection(sat, mot)]
+    sim = Simulation(blocks, conns, dt=step, Solver=RK4, log=False)
+    t0 = time.perf_counter()
+    sim.run(duration=t_end, adaptive=False)
+    wall = time.perf_counter() - t0
+    t, y = sco.read()
+    return wall, np.asarray(t), np.asarray(y).reshape(-1)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--json", action="store_true", help="print one JSON object")
+    ap.add_argument("--t-end", type=float, default=1.0, help="simulated time, s (default 1)")
+    ap.add_argument("--step", type=float, default=1e-4, help="base step, s (default 1e-4)")
+    ap.add_argument("--motor", choices=("state_space", "dc_motor"), default="state_space",
+                    help="plant block (default: generic state_space)")
+    ap.add_argument("--no-pathsim", action="store_true", help="skip the PathSim comparison")
+    args = ap.parse_args(argv)
+
+    wall, engine_wall, t, th = run_legcosim(args.step, args.t_end, args.motor)
+    rtf = args.t_end / wall
+    out = {"wall_s": wall, "realtime_factor": rtf, "pathsim_wall_s": None,
+           "engine_wall_s": engine_wall, "steps": int(round(args.t_end / args.step)),
+           "theta_end": float(th[-1]), "overshoot": float(th.max() / STEP - 1.0),
+           "motor": args.motor}
+    ps = None if args.no_pathsim else run_pathsim(args.step, args.t_end)
+    if ps is not None:
+        pwall, pt, pth = ps
+        out["pathsim_wall_s"] = pwall
+        out["pathsim_realtime_factor"] = args.t_end / pwall
+        out["speedup_vs_pathsim"] = pwall / wall
+        out["pathsim_theta_end"] = float(pth[-1])
+        out["max_abs_diff_rad"] = float(np.max(np.abs(np.interp(t, pt, pth) - th)))
+    if args.json:
+        print(json.dumps(out))
+        return 0
+    print(f"legcosim: {out['steps']} steps of {args.step:g} s, {args.t_end:g} s simulated "
+          f"({args.motor}), wall {wall:.3f} s (loop {engine_wall:.3f} s), "
+          f"real-time factor {rtf:.2f}")
+    print(f"  theta(end) = {out['theta_end']:.6f} rad, overshoot {100 * out['overshoot']:.2f} %")
+    if ps is None:
+        print("PathSim: not installed (pip install pathsim) or skipped")
+    else:
+        print(f"PathSim (RK4, same step): wall {out['pathsim_wall_s']:.3f} s, real-time factor "
+              f"{out['pathsim_realtime_factor']:.2f}; legcosim is "
+              f"{out['speedup_vs_pathsim']:.1f}x faster")
+        print(f"  theta(end) = {out['pathsim_theta_end']:.6f} rad, max |difference| "
+              f"{out['max_abs_diff_rad']:.2e} rad")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

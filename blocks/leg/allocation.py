@@ -1,0 +1,277 @@
+"""Sharing two joint torques among three muscles (thesis Sec. 3.2.4, Eq. 3.18-3.25, App. A).
+
+Vector order (``blocks.leg``): tau = [tau_fixed, tau_knee] and T = [T_fixed_mono, T_knee_mono,
+T_bi] with tau[0] = T[0] + T[2], tau[1] = T[1] + T[2]; stance T = [T4, T2, T5] (tau = [tau3,
+tau2], Eq. 3.18), swing T = [T1, T2, T3] (tau = [tau1, tau2], Eq. 3.3).
+
+Weighted 2-norm allocation: minimise sum_i (T_i / M_i)^2 subject to the two joint torques.
+With w_i = M_i^2 the Lagrange conditions T = W A^T lambda, A T = tau give
+
+    S = w0 w1 + w0 w2 + w1 w2
+    T0 = (tau0 w0 w1 + (tau0 - tau1) w0 w2) / S
+    T1 = (tau1 w0 w1 + (tau1 - tau0) w1 w2) / S
+    T2 = (tau0 w1 w2 + tau1 w0 w2) / S
+
+which is Appendix A.5 with x = T_knee_mono, y = T_fixed_mono, z = T_bi, A.5's tau1 = knee and
+tau2 = fixed joint. Eq. 3.19-3.21 as printed swap tau2 and tau3 (their T2 + T5 is tau3, which
+contradicts both 3.18 and 3.22). With equal maxima (Eq. 3.22 stance, 3.25 swing):
+
+    T0 = (2 tau0 - tau1)/3,   T1 = (2 tau1 - tau0)/3,   T2 = (tau0 + tau1)/3.
+
+Unilateral biarticular muscle (stance e5 only pulls, T5 = e5 r_j >= 0; Eq. 3.23-3.24):
+if T2 < 0 then T0 += T2, T1 += T2, T2 = 0, else unchanged. This keeps both joint torques and
+is the exact optimum of the problem with the constraint T2 >= 0 (with T2 = 0 the monoarticular
+torques are forced to tau, and the problem is convex).
+
+Saturation: each T_i is clipped to [-M_i, M_i] ([0, M_2] for a unilateral biarticular muscle);
+the conventional leg clips tau itself. Saturation after the allocation is what the thesis does;
+it does not reach the whole set of joint torques the muscles could produce (a hexagon, Fig.
+2.7), see ``table_4_3``.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..base import REQUIRED, Block, BlockError, Param, Port
+from .kinematics import LEGS
+
+CONFIGS = ("conventional", "mono_bi", "mono_only")
+
+
+def allocation_matrix(M):
+    """K (3x2) with T = K tau for the weighted 2-norm allocation with maxima M (3)."""
+    w0, w1, w2 = (float(m) * float(m) for m in M)
+    S = w0 * w1 + w0 * w2 + w1 * w2
+    return np.array([[(w0 * w1 + w0 * w2) / S, -w0 * w2 / S],
+                     [-w1 * w2 / S, (w0 * w1 + w1 * w2) / S],
+                     [w1 * w2 / S, w0 * w2 / S]])
+
+
+def allocate_2norm(tau, M):
+    """Appendix A.5 (correct form of Eq. 3.19-3.21): T minimising sum (T_i/M_i)^2."""
+    w0, w1, w2 = (float(m) * float(m) for m in M)
+    t0, t1 = float(tau[0]), float(tau[1])
+    S = w0 * w1 + w0 * w2 + w1 * w2
+    return np.array([(t0 * w0 * w1 + (t0 - t1) * w0 * w2) / S,
+                     (t1 * w0 * w1 + (t1 - t0) * w1 * w2) / S,
+                     (t0 * w1 * w2 + t1 * w0 * w2) / S])
+
+
+def allocate_equal(tau):
+    """Eq. 3.22 (stance) / 3.25 (swing): the 2-norm allocation for equal maxima."""
+    t0, t1 = float(tau[0]), float(tau[1])
+    return np.array([(2.0 * t0 - t1) / 3.0, (2.0 * t1 - t0) / 3.0, (t0 + t1) / 3.0])
+
+
+def allocate_legon(tau3, tau2):
+    """Eq. 3.22 in the thesis' names: returns (T2, T4, T5)."""
+    T4, T2, T5 = allocate_equal((tau3, tau2))
+    return T2, T4, T5
+
+
+def allocate_legoff(tau1, tau2):
+    """Eq. 3.25 in the thesis' names: returns (T1, T2, T3)."""
+    T1, T2, T3 = allocate_equal((tau1, tau2))
+    return T1, T2, T3
+
+
+def unilateral(T):
+    """Eq. 3.23-3.24: move a negative biarticular torque onto the two monoarticular muscles."""
+    T0, T1, T2 = (float(v) for v in T)
+    if T2 < 0.0:
+        return np.array([T0 + T2, T1 + T2, 0.0])
+    return np.array([T0, T1, T2])
+
+
+def saturate(T, M, unilateral_bi=False):
+    """Clip each T_i to [-M_i, M_i] (the biarticular one to [0, M_2] when unilateral)."""
+    T = np.asarray(T, float)
+    M = np.asarray(M, float)
+    lo = -M.copy()
+    if unilateral_bi and T.size == 3:
+        lo[2] = 0.0
+    return np.minimum(np.maximum(T, lo), M)
+
+
+def allocate(tau, M, config="mono_bi", unilateral_bi=False, saturate_=True):
+    """The ``allocation`` block's mapping as a plain function."""
+    M = np.asarray(M, float)
+    tau = np.asarray(tau, float)
+    if config == "conventional":
+        T = tau.copy()
+        return saturate(T, M[:2]) if saturate_ else T
+    if config == "mono_only":
+        T = np.array([tau[0], tau[1], 0.0])
+        if saturate_:
+            T[:2] = saturate(T[:2], M[:2])
+        return T
+    T = allocate_2norm(tau, M)
+    if unilateral_bi:
+        T = unilateral(T)
+    return saturate(T, M, unilateral_bi) if saturate_ else T
+
+
+# ---------------------------------------------------------------------------------------------
+# Table 4.3
+# ---------------------------------------------------------------------------------------------
+
+#: actuator-to-joint matrices A (tau = A T) of Sec. 4.3.1 (Eq. 4.1, 4.3, 4.5)
+TABLE_CONFIGS = {
+    "conventional": np.array([[1.0, 0.0], [0.0, 1.0]]),
+    "mono-mono": np.array([[1.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 1.0]]),
+    "mono-bi": np.array([[1.0, 0.0, 1.0], [0.0, 1.0, 1.0]]),
+}
+
+
+def max_equal_joint_torque(A, M):
+    """Largest tau such that tau = (tau, tau) = A T with |T_i| <= M_i (an LP): the corner of
+    the reachable set in the equal-sign direction."""
+    from scipy.optimize import linprog
+
+    A = np.asarray(A, float)
+    M = np.asarray(M, float)
+    n = A.shape[1]
+    c = np.zeros(n + 1)
+    c[-1] = -1.0                                  # maximise tau
+    A_eq = np.hstack([A, -np.ones((2, 1))])
+    bounds = [(-m, m) for m in M] + [(0.0, None)]
+    res = linprog(c, A_eq=A_eq, b_eq=np.zeros(2), bounds=bounds, method="highs")
+    if not res.success:
+        raise RuntimeError(res.message)
+    return float(res.x[-1])
+
+
+def max_equal_joint_torque_2norm(A, M):
+    """Largest tau for which the (unsaturated) weighted 2-norm allocation of (tau, tau) keeps
+    every |T_i| <= M_i: what allocation followed by saturation can deliver."""
+    A = np.asarray(A, float)
+    W = np.diag(np.asarray(M, float) ** 2)
+    K = W @ A.T @ np.linalg.inv(A @ W @ A.T)
+    per_unit = K @ np.ones(2)
+    return float(np.min(np.asarray(M, float) / np.abs(per_unit)))
+
+
+def table_4_3(tau_max=1.0):
+    """Table 4.3a/4.3b computed from the actuator configurations.
+
+    a) every configuration gets the same total actuator torque 2 tau_max, split equally
+       (M = 2 tau_max / n_actuators); b) the equal actuator maxima are chosen so that the
+       maximum possible joint torque is tau_max. "Maximum possible joint torque" is the largest
+       equal joint torque at both joints that the actuators can produce within their maxima
+       (``max_equal_joint_torque``). The ``*_2norm`` entries give the same quantities for the
+       thesis' 2-norm allocation followed by saturation, which for mono-bi reaches only
+       tau_max in (a) and needs 2 tau_max total in (b).
+
+    Returns {"a": {config: row}, "b": {config: row}} with rows of ``actuator_max``,
+    ``max_joint_torque``, ``total_actuator_torque``, ``max_joint_torque_2norm``,
+    ``total_actuator_torque_2norm``.
+    """
+    out = {"a": {}, "b": {}}
+    for name, A in TABLE_CONFIGS.items():
+        n = A.shape[1]
+        ones = np.ones(n)
+        unit = max_equal_joint_torque(A, ones)            # homogeneous of degree 1 in M
+        unit2 = max_equal_joint_torque_2norm(A, ones)
+        m_a = 2.0 * tau_max / n
+        out["a"][name] = {"actuator_max": m_a,
+                          "max_joint_torque": unit * m_a,
+                          "total_actuator_torque": n * m_a,
+                          "max_joint_torque_2norm": unit2 * m_a,
+                          "total_actuator_torque_2norm": n * m_a}
+        m_b = tau_max / unit
+        out["b"][name] = {"actuator_max": m_b,
+                          "max_joint_torque": tau_max,
+                          "total_actuator_torque": n * m_b,
+                          "max_joint_torque_2norm": tau_max,
+                          "total_actuator_torque_2norm": n * tau_max / unit2}
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# block
+# ---------------------------------------------------------------------------------------------
+
+
+class Allocation(Block):
+    """Joint torques to actuator torques (Sec. 3.2.4, Eq. 3.18-3.25, Appendix A.5).
+
+    config "conventional": T = tau clipped to +-T_max per joint (width 2).
+    config "mono_bi": T = [T_fixed_mono, T_knee_mono, T_bi] (stance [T4, T2, T5], swing
+    [T1, T2, T3]) minimising sum (T_i/T_max_i)^2 subject to tau[0] = T[0] + T[2], tau[1] =
+    T[1] + T[2] (Appendix A.5; Eq. 3.19-3.21 swap tau2 and tau3; Eq. 3.22/3.25 for equal
+    maxima), then, if ``unilateral_bi`` (default: stance, where e5 only pulls), Eq. 3.23-3.24
+    (T_bi < 0 moved onto both monoarticular muscles), then, if ``saturate``, each T_i clipped
+    to [-T_max_i, T_max_i] ([0, T_max_2] for a unilateral biarticular muscle).
+    config "mono_only": [tau0, tau1, 0] with the monoarticular torques clipped (Sec. 4.3.2's
+    leg without the biarticular muscle; T_max may have 2 or 3 entries).
+    """
+
+    type_name = "allocation"
+    kind = "function"
+    in_ports = (Port("tau", 2, "N m", "joint torques [fixed joint, knee]"),)
+    out_ports = (Port("T", 3, "N m", "actuator torques (width 2 for conventional, else 3)"),)
+    params = (Param("leg", "stance", "", "stance ([T4, T2, T5]) or swing ([T1, T2, T3])",
+                    kind="str", choices=LEGS),
+              Param("config", "mono_bi", "", "conventional, mono_bi or mono_only", kind="str",
+                    choices=CONFIGS),
+              Param("T_max", REQUIRED, "N m", "per-actuator maximum torque (2 entries for "
+                    "conventional, 3 for mono_bi; 2 or 3 for mono_only)", kind="vector",
+                    check=lambda v: None if np.all(v > 0) else "entries must be > 0"),
+              Param("unilateral_bi", None, "", "biarticular muscle pulls one way only "
+                    "(T_bi >= 0); default true for stance, false for swing", kind="bool"),
+              Param("saturate", True, "", "clip each actuator torque at its maximum",
+                    kind="bool"))
+
+    def __init__(self, name="", dt=1e-3, **values):
+        super().__init__(name, dt, **values)
+        n = self.T_max.size
+        need = {"conventional": (2,), "mono_bi": (3,), "mono_only": (2, 3)}[self.config]
+        if n not in need:
+            raise BlockError(f"T_max needs {' or '.join(map(str, need))} entries for config "
+                             f"'{self.config}', got {n}", "T_max")
+        if self.unilateral_bi is None:
+            self.unilateral_bi = self.leg == "stance"
+        width = 2 if self.config == "conventional" else 3
+        self.out_ports = (Port("T", width, "N m", "actuator torques"),)
+
+    def setup(self):
+        M = [float(m) for m in self.T_max]
+        self._M = M
+        if self.config == "mono_bi":
+            K = allocation_matrix(M)
+            self._K = tuple(float(v) for v in K.ravel())
+        self._lo_bi = 0.0 if self.unilateral_bi else -M[-1]
+
+    def outputs(self, t, tau):
+        t0, t1 = tau.tolist()
+        M = self._M
+        cfg = self.config
+        if cfg == "mono_bi":
+            k00, k01, k10, k11, k20, k21 = self._K
+            T0 = k00 * t0 + k01 * t1
+            T1 = k10 * t0 + k11 * t1
+            T2 = k20 * t0 + k21 * t1
+            if self.unilateral_bi and T2 < 0.0:
+                T0 += T2
+                T1 += T2
+                T2 = 0.0
+            if self.saturate:
+                m0, m1, m2 = M
+                T0 = m0 if T0 > m0 else (-m0 if T0 < -m0 else T0)
+                T1 = m1 if T1 > m1 else (-m1 if T1 < -m1 else T1)
+                lo = self._lo_bi
+                T2 = m2 if T2 > m2 else (lo if T2 < lo else T2)
+            return (np.array((T0, T1, T2)),)
+        if self.saturate:
+            m0, m1 = M[0], M[1]
+            t0 = m0 if t0 > m0 else (-m0 if t0 < -m0 else t0)
+            t1 = m1 if t1 > m1 else (-m1 if t1 < -m1 else t1)
+        if cfg == "conventional":
+            return (np.array((t0, t1)),)
+        return (np.array((t0, t1, 0.0)),)
+
+
+__all__ = ["CONFIGS", "allocation_matrix", "allocate_2norm", "allocate_equal",
+           "allocate_legon", "allocate_legoff", "unilateral", "saturate", "allocate",
+           "TABLE_CONFIGS", "max_equal_joint_torque", "max_equal_joint_torque_2norm",
+           "table_4_3", "Allocation"]

@@ -1,0 +1,297 @@
+"""DC motor (Maxon RE40, Table 4.2) with position PD, disturbance observer, current loop and
+24 V / 5 A limits (thesis Sec. 3.4.3-3.4.4, Fig. 3.10, Fig. 3.11, Appendix B).
+
+One motor per block, scalar ports. A C FMU reimplements this block; the discrete algorithm
+below is the specification, step for step.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.linalg import expm
+
+from ..base import Block, BlockError, Param, Port, nonnegative, positive
+
+
+def motor_matrices(J: float, b: float, Kt: float, Ke: float, L: float, R: float):
+    """Continuous state-space model of Eq. 3.47 / B.1, state z = (theta, omega, i), input
+    u = (V, tau_ex):  z' = A z + B u. Returns ``(A, B)`` as numpy arrays."""
+    A = np.array([[0.0, 1.0, 0.0],
+                  [0.0, -b / J, Kt / J],
+                  [0.0, -Ke / L, -R / L]])
+    B = np.array([[0.0, 0.0],
+                  [0.0, 1.0 / J],
+                  [1.0 / L, 0.0]])
+    return A, B
+
+
+def zoh(A: np.ndarray, B: np.ndarray, dt: float):
+    """Exact zero-order-hold discretisation: ``expm([[A, B], [0, 0]] dt) = [[Phi, Gamma],
+    [0, I]]``. Returns ``(Phi, Gamma)``."""
+    n, m = B.shape
+    M = np.zeros((n + m, n + m))
+    M[:n, :n] = A
+    M[:n, n:] = B
+    E = expm(M * dt)
+    return E[:n, :n].copy(), E[:n, n:].copy()
+
+
+class DCMotor(Block):
+    r"""DC motor with transmission, position PD + disturbance observer, current loop and
+    voltage/current limits.
+
+    **Plant** (Eq. 3.47 with the external torque of Eq. B.1), motor side::
+
+        J theta'' + b theta' = Kt i + tau_ex
+        L i' + R i = V - Ke theta'
+
+    Its transfer function V -> theta (tau_ex = 0) is Eq. 3.49,
+    Kt / (J L s^3 + (J R + b L) s^2 + (Ke Kt + b R) s)  (checked in the tests). The thesis
+    prints the two equations of 3.47 without tau_ex; B.1 adds it with a plus sign although
+    the text calls it a torque "that opposes the rotation": here tau_ex is *the torque the load
+    exerts on the motor*, signed like theta, so an opposing load is a negative tau_ex.
+
+    **Transmission** (ideal, lossless, rigid): ``ratio`` = output displacement per motor
+    radian (m/rad for a wire on a pulley of radius r_p behind a gear N: ratio = r_p/N; rad/rad
+    for a joint gear: ratio = 1/N). Output position x = ratio*theta, velocity v = ratio*omega;
+    the ``load`` input (force in N, or torque in N m, that the load exerts on the output) maps
+    by virtual work to tau_ex = ratio*load. ``ref`` is an output-side position.
+
+    **Discretisation** (exact ZOH, computed in ``setup``): with z = (theta, omega, i),
+    u = (V, tau_ex) held over a sample period dt,
+    ``[[Phi, Gam], [0, I]] = expm([[A, B], [0, 0]] dt)`` (any double-precision-accurate matrix
+    exponential; e.g. scaling and squaring with a Taylor or Pade core). Structurally
+    Phi[0,0] = 1 and Phi[1,0] = Phi[2,0] = 0 (theta feeds nothing) and these are used as such.
+
+    **Constants** (``setup``): Kp = wp^2, Kd = 2 zeta wp; ag = exp(-g_dob dt);
+    ae = exp(-R dt / L), Kc = R (ae - exp(-wc dt)) / (1 - ae) (this places the sampled
+    current-loop pole at exp(-wc dt): from i[k+1] = ae i[k] + (1-ae)/R (V - Ke omega) with
+    V = R i_ref + Ke omega + Kc (i_ref - i), the pole is ae - (1-ae) Kc / R).
+    Jn, Ktn default to J, Kt.
+
+    **Initial state**: theta = x0/ratio, omega = 0, i = 0, observer state w = 0,
+    V_last = 0, first = true. With ``start: reference`` (position mode) the first
+    ``outputs`` call sets theta = ref/ratio (the reference input is then a feedthrough input,
+    read at t = 0 only), and the first ``update`` starts in static equilibrium under the first
+    load: i = clamp(-ratio*load/Kt, +-i_max), w = -Ktn*i (so tau_hat = ratio*load), before
+    the step below.
+
+    **update(t, ref, load)**, in this order (all scalar float operations)::
+
+        th, om, i   = state
+        tau_hat     = w + g_dob*Jn*om                         # observer output (Fig. 3.10)
+        if mode == "position":
+            r       = ref / ratio                             # motor-side reference
+            if first: r_prev = r; first = false
+            a_star  = Kp*(r - th) + Kd*((r - r_prev)/dt - om)  # PD -> desired acceleration
+            i_ref   = (Jn*a_star - tau_hat)/Ktn   if dob else   Jn*a_star/Ktn
+            i_ref   = clamp(i_ref, -i_max, i_max)             # current limiter (App. B)
+            V       = R*i_ref + Ke*om + Kc*(i_ref - i)        # current controller
+            r_prev  = r
+        else:  # mode == "voltage": ref is the voltage command
+            V       = ref
+        V           = clamp(V, -V_max, V_max)                 # voltage limiter (App. B)
+        tau_ex      = ratio*load
+        c0          = Phi[2,1]*om + Phi[2,2]*i + Gam[2,1]*tau_ex   # i[k+1] = c0 + Gam[2,0]*V
+        i_next      = c0 + Gam[2,0]*V
+        if   i_next >  i_max: V = clamp(( i_max - c0)/Gam[2,0], -V_max, V_max)   # hard limit
+        elif i_next < -i_max: V = clamp((-i_max - c0)/Gam[2,0], -V_max, V_max)
+        w           = ag*w + (1 - ag)*(-Ktn*i - g_dob*Jn*om)  # observer low-pass, exact ZOH
+        th = th + Phi[0,1]*om + Phi[0,2]*i + Gam[0,0]*V + Gam[0,1]*tau_ex  # exact plant
+        om = Phi[1,1]*om + Phi[1,2]*i + Gam[1,0]*V + Gam[1,1]*tau_ex       # step (old
+        i  = c0 + Gam[2,0]*V                                               # th, om, i)
+        V_last      = V
+
+    **outputs(t)** (state only, so the block breaks algebraic loops):
+    x = ratio*th, v = ratio*om, i, V = V_last (the voltage applied over the last period,
+    0 before the first step), tau_hat = w + g_dob*Jn*om.
+
+    The PD is linear: a reference step large enough to saturate the current (tens of motor
+    radians) overshoots, as with any linear PD on a bounded actuator; the references of the
+    leg (trajectories, wire displacements) are smooth, and ``x0`` should match the initial
+    reference.
+
+    **Disturbance observer** (Fig. 3.10, App. B): tau_hat = g/(s+g) (Jn s omega - Ktn i),
+    realised without differentiating omega as tau_hat = w + g Jn omega with
+    w' = -g w + g (-Ktn i - g Jn omega). It estimates tau_ex - b omega plus the model error
+    ((J - Jn) omega' + (Kt - Ktn) i); feeding it back through i_ref = (Jn a* - tau_hat)/Ktn
+    makes the motor behave like the nominal inertia Jn with acceleration a*, so a constant
+    load leaves no steady position error even when Jn, Ktn are off. It uses the *measured*
+    current, so it keeps estimating correctly (and does not wind up) while the limits are
+    active. The thesis gives no observer equations; this is the standard form of Fig. 3.10.
+
+    **Hard current limit**: the voltage limiter alone does not bound the current (a step of
+    24 V into a standing motor draws 76 A). The drive therefore predicts the next sampled
+    current exactly (it is affine in V, and the drive's hardware current sensing is modelled
+    as knowing the load over the period) and, if it would leave [-i_max, i_max], applies the V
+    that lands exactly on the limit, clamped again to +-V_max. So |i| <= i_max at every
+    sample whenever that is feasible within +-V_max, which holds for any load below the stall
+    torque Kt i_max (the speed then stays below (V_max + R i_max)/Ke).
+    """
+
+    type_name = "dc_motor"
+    kind = "stateful"
+    in_ports = (
+        Port("ref", 1, "m|rad|V", "output-side position reference (voltage command in "
+             "mode 'voltage')"),
+        Port("load", 1, "N|N m", "force/torque the load exerts on the output, signed like x; "
+             "tau_ex = ratio*load"),
+    )
+    out_ports = (
+        Port("x", 1, "m|rad", "output position ratio*theta"),
+        Port("v", 1, "m/s|rad/s", "output velocity ratio*omega"),
+        Port("i", 1, "A", "armature current"),
+        Port("V", 1, "V", "voltage applied over the last sample period"),
+        Port("tau_hat", 1, "N m", "disturbance-observer estimate of tau_ex (motor side)"),
+    )
+    params = (
+        Param("J", 1.34e-5, "kg m^2", "rotor inertia (Table 4.2)", check=positive),
+        Param("b", 3.5077e-6, "N m s/rad", "viscous friction (Table 4.2)", check=nonnegative),
+        Param("Kt", 0.0302, "N m/A", "torque constant (Table 4.2)", check=positive),
+        Param("Ke", 0.0302, "V s/rad", "back-emf constant (Table 4.2)", check=positive),
+        Param("L", 0.08e-3, "H", "armature inductance, 0.08 mH (Table 4.2)", check=positive),
+        Param("R", 0.316, "ohm", "armature resistance (Table 4.2)", check=positive),
+        Param("Jn", None, "kg m^2", "nominal inertia of the controller/observer "
+              "(default: J)", check=positive),
+        Param("Ktn", None, "N m/A", "nominal torque constant of the controller/observer "
+              "(default: Kt)", check=positive),
+        Param("ratio", 1.0, "m/rad|rad/rad", "output displacement per motor radian (wire: "
+              "r_p/N; joint gear: 1/N). Default 1: direct drive, output = motor angle",
+              check=positive),
+        Param("wp", 300.0, "rad/s", "position-loop bandwidth (Kp = wp^2, Kd = 2 zeta wp). "
+              "300 rad/s: a decade below the observer, two below the current loop, and "
+              "fast enough for wire references that change on the 1 s gait time scale",
+              check=positive),
+        Param("zeta", 1.0, "", "position-loop damping ratio (1: critically damped, no "
+              "overshoot of the nominal loop)", check=positive),
+        Param("g_dob", 3000.0, "rad/s", "observer low-pass cut-off. 3000 rad/s: 10x the "
+              "position loop (the loop sees a nearly disturbance-free nominal plant), 4x below "
+              "the current loop and 10x below the Nyquist rate pi/dt = 31416 rad/s at "
+              "dt = 1e-4 s, so the sampled observer is close to its continuous design",
+              check=positive),
+        Param("wc", 12566.0, "rad/s", "current-loop bandwidth: the sampled closed-loop "
+              "current pole is placed at exp(-wc dt). 12566 rad/s (2 kHz): 3x faster than the "
+              "open-loop electrical corner R/L = 3950 rad/s, 4x above the observer, 2.5x below "
+              "the Nyquist rate at dt = 1e-4 s (pole 0.285 per sample; deadbeat would be "
+              "wc -> infinity, which the exact-model assumption does not justify)",
+              check=positive),
+        Param("V_max", 24.0, "V", "voltage limit (App. B)", check=positive),
+        Param("i_max", 5.0, "A", "current limit (App. B)", check=positive),
+        Param("x0", 0.0, "m|rad", "initial output position (start: x0)"),
+        Param("start", "x0", "", "'x0': start at rest at x0 with no current; 'reference': "
+              "start in static equilibrium on the reference (position mode): x = ref(0), "
+              "i and the observer holding the load of the first sample", kind="str",
+              choices=("x0", "reference")),
+        Param("dob", True, "", "enable the disturbance observer compensation", kind="bool"),
+        Param("mode", "position", "", "'position': ref is a position, the PD/DOB/current "
+              "loops run; 'voltage': ref is the voltage command (open loop, limits still "
+              "apply)", kind="str", choices=("position", "voltage")),
+    )
+
+    def __init__(self, name: str = "", dt: float = 1e-3, **values):
+        super().__init__(name, dt, **values)
+        if self.start == "reference":
+            if self.mode != "position":
+                raise BlockError("start: reference needs mode: position", "start")
+            ref, load = type(self).in_ports
+            self.in_ports = (Port(ref.name, ref.width, ref.unit, ref.doc + "; read at t = 0 "
+                                  "for the initial position", feedthrough=True), load)
+
+    def setup(self) -> None:
+        dt = self.dt
+        if not dt > 0:
+            raise BlockError("dc_motor needs a positive sample period")
+        J, b, Kt, Ke, L, R = self.J, self.b, self.Kt, self.Ke, self.L, self.R
+        self._Jn = self.J if self.Jn is None else self.Jn
+        self._Ktn = self.Kt if self.Ktn is None else self.Ktn
+        A, B = motor_matrices(J, b, Kt, Ke, L, R)
+        Phi, Gam = zoh(A, B, dt)
+        self.Phi, self.Gam = Phi, Gam
+        # scalar copies for the hot loop (Phi[:,0] = e1 by structure)
+        (self._p01, self._p02), (self._p11, self._p12), (self._p21, self._p22) = \
+            [(float(Phi[r, 1]), float(Phi[r, 2])) for r in range(3)]
+        (self._g0V, self._g0T), (self._g1V, self._g1T), (self._g2V, self._g2T) = \
+            [(float(Gam[r, 0]), float(Gam[r, 1])) for r in range(3)]
+        self._Kp = self.wp * self.wp
+        self._Kd = 2.0 * self.zeta * self.wp
+        self._ag = math.exp(-self.g_dob * dt)
+        self._1mag = 1.0 - self._ag
+        self._gJn = self.g_dob * self._Jn
+        ae = math.exp(-R * dt / L)
+        self.Kc = R * (ae - math.exp(-self.wc * dt)) / (1.0 - ae)
+        self._inv_dt = 1.0 / dt
+        self._inv_ratio = 1.0 / self.ratio
+        self._position = self.mode == "position"
+        # state
+        self._th = self.x0 / self.ratio
+        self._om = 0.0
+        self._i = 0.0
+        self._w = 0.0
+        self._V = 0.0
+        self._rprev = 0.0
+        self._first = True
+        self._pending = self.start == "reference"
+
+    def outputs(self, t, ref=0.0, load=0.0):
+        if self._pending:  # start on the reference (feedthrough at t = 0 only)
+            self._th = ref * self._inv_ratio
+            self._pending = False
+        om = self._om
+        rt = self.ratio
+        return (rt * self._th, rt * om, self._i, self._V, self._w + self._gJn * om)
+
+    def update(self, t, ref, load) -> None:
+        th = self._th
+        om = self._om
+        i = self._i
+        i_max = self.i_max
+        V_max = self.V_max
+        if self._position:
+            tau_hat = self._w + self._gJn * om
+            r = ref * self._inv_ratio
+            if self._first:
+                self._rprev = r
+                self._first = False
+                if self.start == "reference":  # static equilibrium under the first load
+                    i = self._i = min(max(-self.ratio * load / self.Kt, -i_max), i_max)
+                    self._w = -self._Ktn * i
+                    tau_hat = self._w
+            a_star = self._Kp * (r - th) + self._Kd * ((r - self._rprev) * self._inv_dt - om)
+            if self.dob:
+                i_ref = (self._Jn * a_star - tau_hat) / self._Ktn
+            else:
+                i_ref = self._Jn * a_star / self._Ktn
+            if i_ref > i_max:
+                i_ref = i_max
+            elif i_ref < -i_max:
+                i_ref = -i_max
+            V = self.R * i_ref + self.Ke * om + self.Kc * (i_ref - i)
+            self._rprev = r
+        else:
+            V = ref
+        if V > V_max:
+            V = V_max
+        elif V < -V_max:
+            V = -V_max
+        tau = self.ratio * load
+        g2V = self._g2V
+        c0 = self._p21 * om + self._p22 * i + self._g2T * tau
+        i_next = c0 + g2V * V
+        if i_next > i_max:
+            V = (i_max - c0) / g2V
+            if V > V_max:
+                V = V_max
+            elif V < -V_max:
+                V = -V_max
+        elif i_next < -i_max:
+            V = (-i_max - c0) / g2V
+            if V > V_max:
+                V = V_max
+            elif V < -V_max:
+                V = -V_max
+        self._w = self._ag * self._w + self._1mag * (-self._Ktn * i - self._gJn * om)
+        self._th = th + self._p01 * om + self._p02 * i + self._g0V * V + self._g0T * tau
+        self._om = self._p11 * om + self._p12 * i + self._g1V * V + self._g1T * tau
+        self._i = c0 + g2V * V
+        self._V = V

@@ -1,0 +1,333 @@
+"""Mono- and biarticular muscles as spring-damper wires wound by DC motors (thesis Sec. 3.4,
+Eq. 3.1-3.3, 3.34-3.46, Fig. 3.9).
+
+Wires of one leg, in port order (``wire_layout``), with the vector order of ``blocks.leg``
+(element 0 = the joint at the leg's fixed end, element 1 = the knee; T = [T_fixed_mono,
+T_knee_mono, T_bi]):
+
+    stance: e4, f4 (ankle mono), e2, f2 (knee mono), e5 (ankle+knee bi, pulls only)  5 wires
+    swing:  e1, f1 (hip mono),   e2, f2 (knee mono), e3, f3 (hip+knee bi pair)       6 wires
+
+``bi=False`` drops the biarticular wire(s) (the "without biarticular muscle" runs of Sec.
+4.3.2): 4 wires.
+
+Geometry. Wire w wraps the joint(s) it spans on pulleys of radius r_j; its moment arm vector
+is a_w = r_j s_w with s_w in {-1, 0, 1}^2 (extensor +1, flexor -1 on each spanned joint, with
+``extensor_sign = +1``):
+
+    e4/e1 (1, 0)   f4/f1 (-1, 0)   e2 (0, 1)   f2 (0, -1)   e5/e3 (1, 1)   f3 (-1, -1)
+
+Virtual work fixes every sign: the path from the motor to the joint shortens by a_w . dq when
+the joints turn by dq, so with x_w the wire the motor has wound in (the motor block's output
+position, positive = pulling) the spring-damper stretch is
+
+    dx_w = x_w - a_w . (q - q_zero),        dx_w' = v_w - a_w . qd
+
+(Eq. 3.45/3.46: x - r theta for a monoarticular, x - r (theta_a + theta_b) for a biarticular
+muscle; the thesis writes only the extensor, a flexor has -r; ``q_zero`` is the pose at which
+a wire wound in by x = 0 is just taut), the tension is f_w >= 0 and the joint torques are
+
+    tau = sum_w a_w f_w                     (Eq. 3.1-3.3: T = (e - f) r_j, tau0 = T0 + T2,
+                                             tau1 = T1 + T2)
+
+and the force the wire exerts on its motor's output, signed like x_w, is load_w = -f_w.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..base import Block, BlockError, Param, Port, nonnegative, positive
+from .motor import zoh
+
+LEG_CHOICES = ("stance", "swing")
+
+
+def wire_layout(leg: str, bi: bool = True, extensor_sign: int = 1):
+    """``(names, S, src, side)`` for a leg: wire names, the sign matrix S (n x 2, moment arms
+    a_w = r_j S[w]), the index into T that each wire serves, and +1/-1 for the wire that
+    pulls for a positive/negative T (the biarticular stance wire e5 is always +1, Eq. 3.43)."""
+    if leg not in LEG_CHOICES:
+        raise BlockError(f"leg must be one of {', '.join(LEG_CHOICES)}; got {leg!r}", "leg")
+    es = 1 if extensor_sign >= 0 else -1
+    if leg == "stance":
+        names = ["e4", "f4", "e2", "f2"]
+    else:
+        names = ["e1", "f1", "e2", "f2"]
+    S = [[es, 0], [-es, 0], [0, es], [0, -es]]
+    src = [0, 0, 1, 1]
+    side = [es, -es, es, -es]
+    if bi:
+        if leg == "stance":
+            names.append("e5")
+            S.append([1, 1])
+            src.append(2)
+            side.append(1)
+        else:
+            names += ["e3", "f3"]
+            S += [[es, es], [-es, -es]]
+            src += [2, 2]
+            side += [es, -es]
+    return tuple(names), np.array(S, dtype=float), tuple(src), tuple(side)
+
+
+def wire_positions(leg: str, q, dx, r_j: float = 0.03, q_zero=(0.0, 0.0), bi: bool = True,
+                   extensor_sign: int = 1) -> np.ndarray:
+    """Motor output positions x_w = a_w . (q - q_zero) + dx_w for given stretches dx (scalar or
+    n): e.g. the motors' ``x0`` for a start at pose q with the reference stretches."""
+    _, S, _, _ = wire_layout(leg, bi, extensor_sign)
+    qq = np.asarray(q, float) - np.asarray(q_zero, float)
+    return r_j * (S @ qq) + np.broadcast_to(np.asarray(dx, float), (S.shape[0],))
+
+
+_COMMON = (
+    Param("leg", "stance", "", "stance (wires e4 f4 e2 f2 e5) or swing (e1 f1 e2 f2 e3 f3)",
+          kind="str", choices=LEG_CHOICES),
+    Param("bi", True, "", "include the biarticular wire(s); False: 4 monoarticular wires "
+          "(Sec. 4.3.2 'without biarticular muscle')", kind="bool"),
+    Param("r_j", 0.03, "m", "joint (pulley) radius = moment arm of every wire. 0.03 m: the "
+          "link radius of Table 4.1, the natural size of a pulley at the joint", check=positive),
+    Param("K", 2.0e5, "N/m", "wire (muscle) stiffness. 2e5 N/m gives K r_j^2 = 180 N m/rad per "
+          "wire: with the three wires on a stance joint 540 N m/rad, an order above the "
+          "gravity + 70 N load toppling stiffness (~40 N m/rad), a knee mode ~18 Hz and an "
+          "ankle mode ~7 Hz (well above the 1 Hz gait, resolved by 1e-4 s); 1 mm of stretch per "
+          "200 N, a visibly compliant leg (Sec. 4.4.1)", check=positive),
+    Param("B", 3.0e3, "N s/m", "wire damping. 3e3 N s/m gives 2.7 N m s/rad per wire at the "
+          "joint: damping ratio ~0.3 (ankle) to ~0.9 (knee) of the muscle-joint modes",
+          check=nonnegative),
+    Param("q_zero", [0.0, 0.0], "rad", "joint angles at which a wire wound in by x = 0 is just "
+          "taut (dx = x - a.(q - q_zero)); set it to the initial pose to start the motors near "
+          "x = 0", kind="vector"),
+    Param("extensor_sign", 1, "", "+1: an extensor pulls toward +q (Eq. 3.1, T = (e-f) r_j); "
+          "-1: toward -q (the reading of Eq. 3.35-3.42 that gives the extensor the negative "
+          "T). The unilateral e5 always has T5 = e5 r_j >= 0 (Eq. 3.43)", kind="int",
+          check=lambda v: None if v in (-1, 1) else "must be +1 or -1"),
+)
+
+
+def _check_q_zero(blk):
+    if blk.q_zero.size != 2:
+        raise BlockError("q_zero must have 2 elements [fixed joint, knee]", "q_zero")
+
+
+class MuscleReference(Block):
+    r"""Muscle torques -> wire tensions -> wire displacement references (Eq. 3.35-3.46).
+
+    Inputs T (3: [T_fixed_mono, T_knee_mono, T_bi] from the allocation), q_ref, qd_ref (2);
+    outputs x_ref, v_ref (the motors' position references and their rates) and f_ref (the
+    target tensions), one element per wire (``wire_layout``).
+
+    **Tensions** (tension-only reading of Eq. 3.35-3.43). With T = (e - f) r_j (Eq. 3.1) and
+    wires that only pull::
+
+        e = max(T, 0)/r_j + f_pre,   f = max(-T, 0)/r_j + f_pre         (pairs)
+        e5 = T5/r_j + f_pre,  T5 >= 0                                   (stance bi, Eq. 3.43)
+
+    Eq. 3.35-3.42 as printed put T/r_j on the extensor when T < 0 and on the flexor when
+    T >= 0: a negative (pushing) extensor force, and a flexor that adds a positive T although
+    it enters 3.1 with a minus sign. The reading above gives the same (e - f) r_j = T with
+    both tensions >= 0 and the thesis' choice of which wire is stretched by the sign of T.
+    Two further steps keep tau = [T0 + T2, T1 + T2] exact for any input:
+    if the stance T5 < 0 (e5 cannot push), Eq. 3.23 is applied here (T0 += T5, T1 += T5,
+    T5 = 0; with ``bi=False`` T2 is always folded into the monoarticular torques this way),
+    and the pretension of the unilateral e5, which adds r_j f_pre to both joints, is taken off
+    both monoarticular torques before the split (the pairs' pretensions cancel by
+    themselves). ``f_pre = 0`` is the thesis.
+
+    **Displacements** (Eq. 3.44-3.46). Each wire's stretch dx obeys the muscle model
+    m dx'' + B dx' + K dx = f_ref (Eq. 3.44), discretised exactly (ZOH of f_ref over the sample)
+    with state (dx, dx'); the references are
+
+        x_ref = a_w . (q_ref - q_zero) + dx,     v_ref = a_w . qd_ref + dx'
+
+    If the motor holds x = x_ref and the joints follow q_ref, the wire force
+    K dx + B dx' = f_ref - m dx'' (``muscle_force``), i.e. f_ref through the low-pass
+    (K + B s)/(m s^2 + B s + K), flat to ~B/m; statically exactly f_ref.
+    With ``steady_start`` the filter starts at rest at dx = f_ref(0)/K (no start-up transient,
+    the "initialization problem" of Sec. 4.3.1); otherwise at dx = 0.
+
+    Direct feedthrough from q_ref, qd_ref, T (f_ref): kind "function"; the filter state is
+    advanced in ``update``.
+    """
+
+    type_name = "muscle_reference"
+    kind = "function"
+    in_ports = (
+        Port("T", 3, "N m", "muscle torques [T_fixed_mono, T_knee_mono, T_bi]"),
+        Port("q_ref", 2, "rad", "reference joint angles [fixed joint, knee]"),
+        Port("qd_ref", 2, "rad/s", "reference joint rates"),
+    )
+    out_ports = (
+        Port("x_ref", "n_wires", "m", "wire displacement references (motor output positions)"),
+        Port("v_ref", "n_wires", "m/s", "their rates"),
+        Port("f_ref", "n_wires", "N", "target wire tensions"),
+    )
+    params = _COMMON + (
+        Param("m", 0.5, "kg", "muscle mass of Eq. 3.44, used only in this reference filter: "
+              "it sets the force-tracking bandwidth B/m = 6000 rad/s (0.6 rad per 1e-4 s "
+              "sample, resolved) and keeps x_ref smooth", check=positive),
+        Param("f_pre", 5.0, "N", "pretension of every wire. 5 N keeps each antagonist taut "
+              "(no slack wire, stiffness on both sides of every joint) for 3% of the ~150 N "
+              "wire force of an RE40 at 5 A on a 1 mm/rad drive; 0 follows the thesis",
+              check=nonnegative),
+        Param("steady_start", True, "", "start the filter at the steady state of the first "
+              "input", kind="bool"),
+    )
+
+    def __init__(self, name: str = "", dt: float = 1e-3, **values):
+        super().__init__(name, dt, **values)
+        _check_q_zero(self)
+        self.names, self.S, self.src, self.side = wire_layout(self.leg, self.bi,
+                                                              self.extensor_sign)
+        self.n_wires = len(self.names)
+
+    def setup(self) -> None:
+        K, B, m, dt = self.K, self.B, self.m, self.dt
+        A = np.array([[0.0, 1.0], [-K / m, -B / m]])
+        Bm = np.array([[0.0], [1.0 / m]])
+        Phi, Gam = zoh(A, Bm, dt)
+        self.Phi, self.Gam = Phi, Gam
+        n = self.n_wires
+        # all wires share the filter: stacked state s = [dx (n), dx' (n)]
+        I = np.eye(n)
+        self._M = np.block([[Phi[0, 0] * I, Phi[0, 1] * I], [Phi[1, 0] * I, Phi[1, 1] * I]])
+        self._G = np.vstack([Gam[0, 0] * I, Gam[1, 0] * I])
+        self._A = self.r_j * self.S
+        # pretension torque of the wires that are not in antagonistic pairs (stance e5)
+        unpaired = self.leg == "stance" and self.bi
+        self._pre_tau = self.r_j * self.f_pre if unpaired else 0.0
+        self._unilateral = unpaired
+        self._inv_r = 1.0 / self.r_j
+        self._set_state(np.zeros(2 * n))
+        self._f = np.zeros(n)
+        self._Tkey = None
+        self._first = True
+
+    def tensions(self, T) -> np.ndarray:
+        """Target tensions f_ref for muscle torques T (3), in wire order (an internal buffer:
+        copy it to keep it)."""
+        T0, T1, T2 = float(T[0]), float(T[1]), float(T[2])
+        key = (T0, T1, T2)
+        if key == self._Tkey:
+            return self._f
+        self._Tkey = key
+        if not self.bi or (self._unilateral and T2 < 0.0):
+            T0 += T2
+            T1 += T2
+            T2 = 0.0
+        T0 -= self._pre_tau
+        T1 -= self._pre_tau
+        inv = self._inv_r
+        fp = self.f_pre
+        f = self._f
+        es = self.extensor_sign
+        if es < 0:
+            T0, T1, T2m = -T0, -T1, -T2
+        else:
+            T2m = T2
+        f[0] = (T0 if T0 > 0.0 else 0.0) * inv + fp
+        f[1] = (-T0 if T0 < 0.0 else 0.0) * inv + fp
+        f[2] = (T1 if T1 > 0.0 else 0.0) * inv + fp
+        f[3] = (-T1 if T1 < 0.0 else 0.0) * inv + fp
+        if self.bi:
+            if self._unilateral:
+                f[4] = T2 * inv + fp
+            else:
+                f[4] = (T2m if T2m > 0.0 else 0.0) * inv + fp
+                f[5] = (-T2m if T2m < 0.0 else 0.0) * inv + fp
+        return f
+
+    def _set_state(self, s):
+        n = self.n_wires
+        self._s = s
+        self._dx = s[:n]
+        self._dxd = s[n:]
+
+    def _start(self, f):
+        self._first = False
+        if self.steady_start:
+            self._set_state(np.concatenate([f / self.K, np.zeros(self.n_wires)]))
+
+    def outputs(self, t, T, q_ref, qd_ref):
+        f = self.tensions(T)
+        if self._first:
+            self._start(f)
+        A = self._A
+        x = A @ (q_ref - self.q_zero)
+        x += self._dx
+        v = A @ qd_ref
+        v += self._dxd
+        return x, v, f.copy()
+
+    def update(self, t, T, q_ref, qd_ref) -> None:
+        f = self.tensions(T)
+        if self._first:
+            self._start(f)
+        s = self._M @ self._s
+        s += self._G @ f
+        self._set_state(s)
+
+
+class MuscleForce(Block):
+    r"""Wire tensions and joint torques from the motor positions and the joint motion
+    (Eq. 3.1-3.3, 3.34, 3.45-3.46).
+
+    Inputs x, v (n_wires: the motors' output positions/velocities, muxed in wire order), q, qd
+    (2: the plant's joint angles/rates). Per wire (moment arms a_w = r_j s_w, see the module
+    docstring)::
+
+        dx  = x - a_w . (q - q_zero),   dx' = v - a_w . qd
+        f   = max(0, K dx + B dx')          (a wire only pulls)
+        tau = sum_w a_w f_w                 (Eq. 3.1-3.3)
+        load = -f                           (the tension pulls the wire back out of the motor)
+
+    ``load`` feeds the motors' ``load`` inputs (dc_motor: tau_ex = ratio*load, so a motor with
+    ratio r_p/N feels -f r_p/N). The muscle's mass of Eq. 3.34 is not a state here: the wire is
+    a massless Kelvin-Voigt element (its mass would add m r_j^2 ~ 5e-4 kg m^2 to the joint, far
+    below the leg's inertia); m only shapes the reference (``muscle_reference``). The thesis'
+    output-angle calculation (Eq. 3.50-3.55) is what this block and the leg dynamics do
+    together: for engaged wires the passive joint stiffness is -dtau/dq = K r_j^2 S^T S
+    (knee and ankle coupled through the biarticular wire) and the damping B r_j^2 S^T S.
+    tau is the negative gradient of the elastic energy sum K/2 max(dx, 0)^2 (B = 0), and
+    load is its negative gradient in x: the two are consistent by virtual work.
+    """
+
+    type_name = "muscle_force"
+    kind = "function"
+    in_ports = (
+        Port("x", "n_wires", "m", "wire positions (motor outputs), wire order"),
+        Port("v", "n_wires", "m/s", "wire velocities"),
+        Port("q", 2, "rad", "joint angles [fixed joint, knee]"),
+        Port("qd", 2, "rad/s", "joint rates"),
+    )
+    out_ports = (
+        Port("f", "n_wires", "N", "wire tensions (>= 0)"),
+        Port("tau", 2, "N m", "joint torques from the wires [fixed joint, knee]"),
+        Port("load", "n_wires", "N", "force of each wire on its motor's output (= -f)"),
+    )
+    params = _COMMON
+
+    def __init__(self, name: str = "", dt: float = 1e-3, **values):
+        super().__init__(name, dt, **values)
+        _check_q_zero(self)
+        self.names, self.S, self.src, self.side = wire_layout(self.leg, self.bi,
+                                                              self.extensor_sign)
+        self.n_wires = len(self.names)
+
+    def setup(self) -> None:
+        self._A = self.r_j * self.S
+        self._a0 = self._A[:, 0].copy()
+        self._a1 = self._A[:, 1].copy()
+        self._AT = self._A.T.copy()
+        self._qz0, self._qz1 = float(self.q_zero[0]), float(self.q_zero[1])
+        self._f = np.zeros(self.n_wires)
+
+    def outputs(self, t, x, v, q, qd):
+        K, B = self.K, self.B
+        c0 = K * (float(q[0]) - self._qz0) + B * float(qd[0])
+        c1 = K * (float(q[1]) - self._qz1) + B * float(qd[1])
+        f = K * x + B * v - self._a0 * c0 - self._a1 * c1
+        np.maximum(f, 0.0, out=f)
+        tau = self._AT @ f
+        return f, tau, -f

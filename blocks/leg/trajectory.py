@@ -1,0 +1,194 @@
+"""Reference trajectories of the stance hip and the swing ankle (thesis Sec. 3.2.2, 4.2).
+
+Reading of "rotating around its ankle from 95 to 75 degrees" (Sec. 4.1): the shank angle
+theta3 (from the ground, +x) goes from ``theta3_start`` = 95 deg to ``theta3_end`` = 75 deg.
+The endpoints of the hip path are the stance hip (Eq. 3.8) at (theta3, knee) for the fixed knee
+angle ``knee`` = 10 deg (Table 4.1): with l1 = l2 = 0.2 m, x0 = -0.0692 m, x1 = +0.0692 m,
+z0 = z1 = 0.3924 m. (Reading it as the angle of the ankle-hip line would make Case2's constant
+height unreachable for a 0.4 m leg.) Angles are in radians, like everywhere in the package.
+
+Stance hip, relative to the stance ankle (the world origin), s = t/T clamped to [0, 1]:
+
+Case1 (fixed knee): x is the rest-to-rest cubic of Eq. 3.4 (qd_i = qd_f = 0),
+    x = x0 + (x1 - x0)(3 s^2 - 2 s^3),  xd = (x1 - x0) 6 s (1 - s)/T,  xdd = (x1 - x0)(6 - 12 s)/T^2
+and z keeps |p| = L (Eq. 3.5-3.6, L^2 = l1^2 + l2^2 + 2 l1 l2 cos knee):
+    z = sqrt(L^2 - x^2),  zd = -x xd / z,  zdd = -(xd^2 + x xdd + zd^2) / z
+(from differentiating x^2 + z^2 = L^2 twice; Eq. 3.5's L sin(acos(x/L)) is the same z).
+
+Case2 (constant height, constant horizontal speed): the straight line between the same
+endpoints at constant velocity, x = x0 + (x1 - x0) s, z = z0 + (z1 - z0) s (z0 = z1 for the
+thesis' symmetric endpoints, so z is constant); v = (x1 - x0, z1 - z0)/T, a = 0 on [0, T]. The
+knee then bends from 10 deg to about 22.4 deg mid-step and back.
+
+Swing leg ("legoff"): the swing ankle travels twice the hip's distance (Sec. 3.2.1). In the
+world frame x_a = x_a0 + 2 (x(t) - x0) with x_a0 = x0 - x1, z_a = lift sin^2(pi s), so that
+relative to the hip
+
+    ps = (x_a - x, z_a - z) = (x - x0 - x1, lift sin^2(pi s) - z)
+    vs = (xd, lift (pi/T) sin(2 pi s) - zd)
+    as = (xdd, 2 lift (pi/T)^2 cos(2 pi s) - zdd)
+
+ps(0) = (-x1, -z0) is the stance leg's end pose seen from the hip and ps(T) = (-x0, -z1) its
+start pose: the swing ankle lifts ``lift`` = 1 cm and touches down at t = T.
+
+On the closed interval 0 <= t <= T the derivatives are those of the motion (so Case1 starts
+with xdd = 6 (x1 - x0)/T^2 and Case2 with its constant velocity); for t > T (and t < 0) the
+positions are held and the velocities/accelerations are zero. All derivatives are analytic.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..base import Block, Param, Port, nonnegative, positive
+from .kinematics import DEFAULT_LINKS, Links, chain_geometry, default_branch, ik_core, \
+    link_params
+
+DEG = math.pi / 180.0
+THETA3_START = 95.0 * DEG
+THETA3_END = 75.0 * DEG
+KNEE = 10.0 * DEG
+LIFT = 0.01
+
+
+def hip_endpoints(theta3_start=THETA3_START, theta3_end=THETA3_END, knee=KNEE, l1=0.2, l2=0.2):
+    """(x0, z0, x1, z1): the stance hip (Eq. 3.8) at (theta3_start, knee) and (theta3_end, knee)."""
+    x0 = l1 * math.cos(theta3_start + knee) + l2 * math.cos(theta3_start)
+    z0 = l1 * math.sin(theta3_start + knee) + l2 * math.sin(theta3_start)
+    x1 = l1 * math.cos(theta3_end + knee) + l2 * math.cos(theta3_end)
+    z1 = l1 * math.sin(theta3_end + knee) + l2 * math.sin(theta3_end)
+    return x0, z0, x1, z1
+
+
+def hip_core(case, T, x0, z0, x1, z1, L2, t):
+    """Stance hip on floats: (x, z, xd, zd, xdd, zdd). ``L2`` = L^2 (Eq. 3.6), Case1 only."""
+    if t < 0.0:
+        s = 0.0
+        moving = False
+    elif t > T:
+        s = 1.0
+        moving = False
+    else:
+        s = t / T
+        moving = True
+    dx = x1 - x0
+    if case == 1:
+        x = x0 + dx * s * s * (3.0 - 2.0 * s)
+        if moving:
+            xd = dx * 6.0 * s * (1.0 - s) / T
+            xdd = dx * (6.0 - 12.0 * s) / (T * T)
+        else:
+            xd = 0.0
+            xdd = 0.0
+        z = math.sqrt(L2 - x * x)
+        zd = -x * xd / z
+        zdd = -(xd * xd + x * xdd + zd * zd) / z
+        return x, z, xd, zd, xdd, zdd
+    x = x0 + dx * s
+    z = z0 + (z1 - z0) * s
+    if moving:
+        return x, z, dx / T, (z1 - z0) / T, 0.0, 0.0
+    return x, z, 0.0, 0.0, 0.0, 0.0
+
+
+def swing_core(T, lift, x0, x1, t, hip):
+    """Swing ankle relative to the hip on floats: (psx, psz, vsx, vsz, asx, asz)."""
+    x, z, xd, zd, xdd, zdd = hip
+    if 0.0 <= t <= T:
+        w = math.pi / T
+        sn = math.sin(w * t)
+        za = lift * sn * sn
+        zad = lift * w * math.sin(2.0 * w * t)
+        zadd = 2.0 * lift * w * w * math.cos(2.0 * w * t)
+    else:
+        za = zad = zadd = 0.0
+    return x - x0 - x1, za - z, xd, zad - zd, xdd, zadd - zdd
+
+
+def reference(t, case=1, T=1.0, theta3_start=THETA3_START, theta3_end=THETA3_END, knee=KNEE,
+              lift=LIFT, l1=0.2, l2=0.2):
+    """All reference signals at time t as a dict of width-2 arrays:
+    p, v, a (stance hip relative to the ankle), ps, vs, as (swing ankle relative to the hip)."""
+    x0, z0, x1, z1 = hip_endpoints(theta3_start, theta3_end, knee, l1, l2)
+    L2 = l1 * l1 + l2 * l2 + 2.0 * l1 * l2 * math.cos(knee)
+    h = hip_core(case, T, x0, z0, x1, z1, L2, float(t))
+    sw = swing_core(T, lift, x0, x1, float(t), h)
+    return {"p": np.array(h[0:2]), "v": np.array(h[2:4]), "a": np.array(h[4:6]),
+            "ps": np.array(sw[0:2]), "vs": np.array(sw[2:4]), "as": np.array(sw[4:6])}
+
+
+def reference_joints(t, case, leg, branch=None, links: Links = DEFAULT_LINKS, **traj):
+    """Reference (q, qd, qdd) of ``leg`` at time t (inverse kinematics of ``reference``)."""
+    r = reference(t, case, l1=links.l1, l2=links.l2, **traj)
+    key = ("p", "v", "a") if leg == "stance" else ("ps", "vs", "as")
+    s, la, lb = chain_geometry(leg, links.l1, links.l2)
+    b = default_branch(leg) if branch is None else branch
+    p, v, a = (r[k] for k in key)
+    o = ik_core(s, la, lb, b, p[0], p[1], v[0], v[1], a[0], a[1])
+    return np.array(o[0:2]), np.array(o[2:4]), np.array(o[4:6])
+
+
+def initial_state(case, leg, branch=None, links: Links = DEFAULT_LINKS, **traj):
+    """The reference joint state (q, qd) of ``leg`` ("stance"/"swing") at t = 0, to start a
+    ``leg_plant`` on the reference. ``traj`` takes the trajectory parameters (T, theta3_start,
+    theta3_end, knee, lift); ``branch`` defaults to the human-like knee (+1 stance, -1 swing).
+    Case1 starts at rest; Case2 starts with the constant hip velocity."""
+    q, qd, _ = reference_joints(0.0, case, leg, branch, links, **traj)
+    return q, qd
+
+
+def _case_check(v):
+    return None if v in (1, 2) else "must be 1 (fixed knee, cubic) or 2 (constant height/speed)"
+
+
+class Trajectory(Block):
+    """Reference hip and swing-ankle trajectories (Sec. 3.2.2, Eq. 3.4-3.6; Sec. 4.2).
+
+    Case1: hip x is the rest-to-rest cubic of Eq. 3.4 between the stance hip at
+    (theta3_start, knee) and at (theta3_end, knee); z = sqrt(L^2 - x^2) keeps the knee fixed
+    (Eq. 3.5-3.6). Case2: the same endpoints joined at constant velocity (constant height for
+    the thesis' symmetric endpoints; the knee bends to ~22 deg mid-step). "From 95 to 75
+    degrees" is read as the shank angle theta3. Swing ankle relative to the hip:
+    (x - x0 - x1, lift sin^2(pi t/T) - z): it travels twice the hip's distance, starts in the
+    stance end pose and touches down in the stance start pose at t = T. Positions are held
+    after T. Outputs p, v, a (stance hip relative to the ankle), ps, vs, as_ (swing ankle
+    relative to the hip) and the hip's x, z as scalars; derivatives are analytic.
+    """
+
+    type_name = "trajectory"
+    kind = "source"
+    in_ports = ()
+    out_ports = (Port("p", 2, "m", "stance hip position relative to the stance ankle"),
+                 Port("v", 2, "m/s", "stance hip velocity"),
+                 Port("a", 2, "m/s^2", "stance hip acceleration"),
+                 Port("ps", 2, "m", "swing ankle position relative to the hip"),
+                 Port("vs", 2, "m/s", "swing ankle velocity relative to the hip"),
+                 Port("as_", 2, "m/s^2", "swing ankle acceleration relative to the hip"),
+                 Port("x", 1, "m", "stance hip x (= p[0])"),
+                 Port("z", 1, "m", "stance hip z (= p[1])"))
+    params = (Param("case", 1, "", "1: fixed knee, cubic x (Eq. 3.4-3.6); 2: constant height "
+                    "and horizontal speed", kind="int", check=_case_check),
+              Param("T", 1.0, "s", "step duration", check=positive),
+              Param("theta3_start", THETA3_START, "rad", "shank angle at t = 0 (95 deg)"),
+              Param("theta3_end", THETA3_END, "rad", "shank angle at t = T (75 deg)"),
+              Param("knee", KNEE, "rad", "knee angle theta2 at the endpoints; fixed in Case1 "
+                    "(10 deg, Table 4.1)"),
+              Param("lift", LIFT, "m", "swing ankle lift height", check=nonnegative),
+              ) + link_params()
+
+    def setup(self):
+        self._x0, self._z0, self._x1, self._z1 = hip_endpoints(
+            self.theta3_start, self.theta3_end, self.knee, self.l1, self.l2)
+        self._L2 = (self.l1 * self.l1 + self.l2 * self.l2
+                    + 2.0 * self.l1 * self.l2 * math.cos(self.knee))
+
+    def outputs(self, t):
+        h = hip_core(self.case, self.T, self._x0, self._z0, self._x1, self._z1, self._L2, t)
+        s = swing_core(self.T, self.lift, self._x0, self._x1, t, h)
+        return (np.array(h[0:2]), np.array(h[2:4]), np.array(h[4:6]),
+                np.array(s[0:2]), np.array(s[2:4]), np.array(s[4:6]), h[0], h[1])
+
+
+__all__ = ["hip_endpoints", "hip_core", "swing_core", "reference", "reference_joints",
+           "initial_state", "Trajectory", "DEG", "THETA3_START", "THETA3_END", "KNEE", "LIFT"]

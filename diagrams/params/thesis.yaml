@@ -1,0 +1,95 @@
+# Parameters of the thesis model, in one place.
+#
+# Every value says where it comes from: a table of the thesis, or why it was chosen where the
+# thesis leaves it out. Exactly ONE value is calibrated: gear.N_conv (see there). Everything
+# else is either the thesis' or a physically motivated choice made once, before calibration.
+# Angles in radians (`deg` is pi/180 in expressions), SI units throughout.
+params:
+  case: 1                      # 1: fixed knee, cubic hip x; 2: constant height and speed
+
+  sim:
+    t_end: 1.0                 # one step of the stance leg (traj.T)
+    step: 1.0e-4               # base step: 0.4 x the motors' electrical time constant L/R
+    log_step: 1.0e-3           # traces at 1 kHz (every 10th base step)
+
+  links:                       # Table 4.1
+    m1: 3.0                    # thigh mass [kg]
+    m2: 3.0                    # shank mass [kg]
+    l1: 0.2                    # thigh length [m]
+    l2: 0.2                    # shank length [m]
+    r1: 0.03                   # link (cylinder) radius [m], inertia by Eq. 3.11
+    r2: 0.03
+    g: 9.81
+
+  traj:                        # Sec. 4.1-4.2
+    T: 1.0                     # step duration [s]: not given; the figures span 0..1 s with
+                               # the force switched on at 0.3 s
+    theta3_start: "= 95*deg"   # "rotating around its ankle from 95 to 75 degrees": shank angle
+    theta3_end: "= 75*deg"
+    knee: 0.1745               # knee angle, fixed in Case1 (Table 4.1); Case2's endpoints
+    lift: 0.01                 # swing ankle lift (Sec. 4.2: "moves up to 1 cm")
+
+  force:                       # Sec. 3.3 / 4.3: vertical (downward) force at the hip
+    F: 0.0                     # magnitude [N]; the experiments set it with --set force.F=...
+    t_on: 0.3                  # switched on at t = 0.3 s (Sec. 4.4.1)
+
+  failure:                     # THE failure criterion, used by every diagram (block `fail`)
+    tol: 0.01                  # the run fails when the hip drops (or rises) more than 1 cm
+                               # below its reference: that is the swing foot's clearance
+                               # (traj.lift), so the swing foot would strike the ground
+    t_start: 0.0
+    stop: true
+    what: "hip height deviation (swing-foot clearance 1 cm)"
+
+  motor:                       # Maxon RE40, Table 4.2; limits of Appendix B
+    J: 1.34e-5                 # rotor inertia [kg m^2]
+    b: 3.5077e-6               # viscous friction [N m s/rad]
+    Kt: 0.0302                 # torque constant [N m/A]
+    Ke: 0.0302                 # back-emf constant [V s/rad]
+    L: 0.08e-3                 # inductance [H]
+    R: 0.316                   # resistance [ohm]
+    V_max: 24.0                # voltage limiter [V] (App. B)
+    i_max: 5.0                 # current limiter [A] (App. B)
+    wp: 300.0                  # position-loop bandwidth [rad/s]: ~50 Hz, 30x the step's
+                               # bandwidth and well inside the 10 kHz sampling
+    zeta: 1.0                  # critically damped position loop
+    g_dob: 3000.0              # observer bandwidth [rad/s]: 10x the position loop, 1/10 of
+                               # the sampling rate (2 pi x 10 kHz / 20)
+    dob: true
+
+  gear:
+    # CALIBRATED (the only calibrated value): the conventional joints' gear ratio. The thesis
+    # gives no gear; N_conv sets the conventional joint torque limit Kt i_max N_conv, and it
+    # is chosen so that the conventional Case1 leg fails at 43 N as in the thesis
+    # (`legcosim reproduce` re-derives it and reports the other three thresholds as
+    # predictions).
+    N_conv: 36.0
+    # Muscle motors: same RE40 with the SAME total actuator torque as the conventional leg
+    # (Table 4.3a): three muscles per leg share what two conventional motors have, so each
+    # muscle's maximum joint torque is 2/3 of a conventional joint's. With the wire pulley
+    # equal to the joint radius (r_p = r_j) this makes the muscle gear 2/3 N_conv.
+    N_muscle: "= 2/3 * gear.N_conv"
+
+  drive:                       # conventional gear as a torsional spring (blocks/leg/drive.py)
+    k_g: 1.0e4                 # [N m/rad] harmonic-drive class torsional stiffness
+    b_g: 2.0                   # [N m s/rad] damps the gear mode (~120 Hz) to zeta ~ 0.1
+
+  muscle:                      # wires of Sec. 3.4 (muscle_reference and muscle_force)
+    r_j: 0.03                  # joint radius [m] = moment arm: the link radius of Table 4.1
+    K: 2.0e5                   # wire stiffness [N/m]: K r_j^2 = 180 N m/rad per wire, a
+                               # muscle-joint mode of ~5 Hz on the 0.3 kg m^2 stance leg, 5x
+                               # the step's bandwidth and resolved at 1e-4 s
+    B: 3.0e3                   # wire damping [N s/m]: 2.7 N m s/rad per wire at the joint
+  muscle_ref:
+    m: 0.5                     # muscle mass of Eq. 3.44 [kg], shapes the reference filter only
+    f_pre: 5.0                 # pretension [N] keeps antagonists taut (0: the thesis' reading)
+  muscle_drive:
+    r_p: 0.03                  # wire pulley on the motor [m] (= r_j, a 1:1 wire transmission)
+
+  # Derived limits (not parameters: consequences of the ones above)
+  limits:
+    tau_conv: "= motor.Kt * motor.i_max * gear.N_conv"        # conventional joint max [N m]
+    T_muscle: "= motor.Kt * motor.i_max * gear.N_muscle * muscle.r_j / muscle_drive.r_p"
+  ratio:
+    conv: "= 1 / gear.N_conv"                                 # joint rad per motor rad
+    muscle: "= muscle_drive.r_p / gear.N_muscle"              # wire m per motor rad

@@ -1,0 +1,38 @@
+"""Session fixtures: FMUs built once per test session into a temporary directory.
+
+``test_fmus`` builds the small test FMUs of ``tests/fmu_src`` (lag, oscillator, lagvec) for
+FMI 2.0 and 3.0; ``project_fmus`` builds the FMUs of ``fmus/`` (the plant models). Both return
+a dict ``{(name, fmi_version): Path}``. A machine without a C compiler skips the tests that
+need them.
+"""
+from __future__ import annotations
+
+import os
+import shutil
+from pathlib import Path
+
+import pytest
+
+from runner import fmubuild
+
+FMU_SRC = Path(__file__).resolve().parent / "fmu_src"
+
+
+def _build(root: Path, out: Path) -> dict:
+    if shutil.which(os.environ.get("CC", "gcc")) is None:
+        pytest.skip("no C compiler to build FMUs")
+    built = {}
+    for src in fmubuild.fmu_sources(root):
+        for v in (2, 3):
+            built[(src.name, v)] = fmubuild.build_fmu(src, out, v)
+    return built
+
+
+@pytest.fixture(scope="session")
+def test_fmus(tmp_path_factory) -> dict:
+    return _build(FMU_SRC, tmp_path_factory.mktemp("test_fmus"))
+
+
+@pytest.fixture(scope="session")
+def project_fmus(tmp_path_factory) -> dict:
+    return _build(fmubuild.FMUS_DIR, tmp_path_factory.mktemp("project_fmus"))

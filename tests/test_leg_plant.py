@@ -1,0 +1,155 @@
+"""The rigid leg plant: energy, statics, accuracy against solve_ivp, closed-loop tracking."""
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from blocks.leg import dynamics as Dy
+from blocks.leg import force as Fo
+from blocks.leg import kinematics as K
+from blocks.leg.plant import LegPlant, plant_constants, rk4_step
+from blocks.leg.trajectory import initial_state, reference_joints
+
+LEGS = ("stance", "swing")
+L0 = K.Links()
+
+
+def run(leg, x, tau, F, dt, n, n_sub=1, damping=0.0, links=L0):
+    c = plant_constants(leg, links, damping)
+    for _ in range(n):
+        x = rk4_step(c, x, tau, F, dt, n_sub)
+    return np.array(x)
+
+
+@pytest.mark.parametrize("leg", LEGS)
+def test_passive_energy_drift_below_1e_6(leg):
+    x0 = (1.4, 0.5, 1.5, -2.0) if leg == "stance" else (1.2, -0.6, 2.0, 1.0)
+    c = plant_constants(leg, L0)
+    E = lambda x: Dy.energy(leg, x[:2], x[2:], L0)  # noqa: E731
+    E0 = E(x0)
+    x, drift, kin = x0, 0.0, 0.0
+    for k in range(10000):                          # 1 s at dt = 1e-4
+        x = rk4_step(c, x, (0.0, 0.0), (0.0, 0.0), 1e-4)
+        if k % 100 == 99:
+            drift = max(drift, abs(E(x) - E0))
+            kin = max(kin, Dy.kinetic_energy(leg, x[:2], x[2:], L0))
+    assert kin > 1.0                                # it really moved
+    assert drift / abs(E0) < 1e-6
+    assert drift / kin < 1e-6
+
+
+@pytest.mark.parametrize("leg", LEGS)
+def test_damping_dissipates(leg):
+    x0 = (1.4, 0.5, 1.5, -2.0)
+    c = plant_constants(leg, L0, damping=0.5)
+    E = lambda x: Dy.energy(leg, x[:2], x[2:], L0)  # noqa: E731
+    x, prev = x0, E(x0)
+    for _ in range(20):
+        x1 = x
+        for _ in range(50):
+            x1 = rk4_step(c, x1, (0.0, 0.0), (0.0, 0.0), 1e-4)
+        # dE/dt = -b |qd|^2 < 0
+        assert E(x1) < prev
+        x, prev = x1, E(x1)
+
+
+def test_static_equilibrium_with_hip_force():
+    rng = np.random.default_rng(1)
+    for _ in range(5):
+        q = np.array([rng.uniform(1.2, 1.9), rng.uniform(0.1, 0.6)])
+        F = np.array([rng.uniform(-20, 20), -rng.uniform(0, 80)])
+        tau = Dy.gravity("stance", q, L0) + Fo.feedforward_torque(q, F)
+        x = run("stance", (q[0], q[1], 0.0, 0.0), tau, F, 1e-4, 2000)
+        assert x[:2] == pytest.approx(q, abs=1e-12)
+        assert x[2:] == pytest.approx([0, 0], abs=1e-11)
+        # without the feed-forward the force does move it
+        x = run("stance", (q[0], q[1], 0.0, 0.0), Dy.gravity("stance", q, L0), F, 1e-4, 200)
+        assert np.max(np.abs(x[:2] - q)) > 1e-5
+
+
+def test_swing_ignores_the_force():
+    x = (1.5, -0.2, 0.3, 0.1)
+    a = run("swing", x, (0.4, -0.3), (50.0, -80.0), 1e-4, 10)
+    b = run("swing", x, (0.4, -0.3), (0.0, 0.0), 1e-4, 10)
+    assert np.array_equal(a, b)
+
+
+def ode(leg, tau, F, b, links=L0):
+    J = lambda q: K.jacobian(leg, q, links.l1, links.l2)  # noqa: E731
+
+    def f(t, x):
+        q, qd = x[:2], x[2:]
+        gen = np.asarray(tau) - b * qd + (J(q).T @ F if leg == "stance" else 0.0)
+        return np.concatenate([qd, Dy.forward_dynamics(leg, q, qd, gen, links)])
+    return f
+
+
+@pytest.mark.parametrize("leg", LEGS)
+def test_one_step_matches_solve_ivp(leg):
+    links = K.Links(m1=2.5, l1=0.22, lc2=0.08)
+    x0 = np.array([1.3, 0.4 if leg == "stance" else -0.4, 0.8, -1.5])
+    tau, F, b = (2.0, -1.0), np.array([10.0, -60.0]), 0.3
+    ref = solve_ivp(ode(leg, tau, F, b, links), (0, 1e-4), x0, method="DOP853",
+                    rtol=1e-13, atol=1e-15).y[:, -1]
+    x = run(leg, x0, tau, F, 1e-4, 1, damping=b, links=links)
+    assert x == pytest.approx(ref, abs=1e-13)
+    # a long period: RK4's error shrinks ~16x per halving of the sub-step (4th order)
+    dt = 0.05
+    ref = solve_ivp(ode(leg, tau, F, b, links), (0, dt), x0, method="DOP853",
+                    rtol=1e-13, atol=1e-15).y[:, -1]
+    e1 = np.max(np.abs(run(leg, x0, tau, F, dt, 1, 4, b, links) - ref))
+    e2 = np.max(np.abs(run(leg, x0, tau, F, dt, 1, 8, b, links) - ref))
+    assert 1e-12 < e2 < e1 and 10 < e1 / e2 < 24
+
+
+def _feedforward_error(dt, t_end=0.4):
+    """Open loop: trajectory -> IK -> inverse dynamics + (-J^T F) drives the plant; the
+    largest angle error from the reference over [0, t_end]."""
+    q, qd = initial_state(1, "stance")
+    x = (q[0], q[1], qd[0], qd[1])
+    c = plant_constants("stance", L0)
+    err = 0.0
+    for k in range(int(round(t_end / dt))):
+        t = k * dt
+        qr, qdr, qddr = reference_joints(t + 0.5 * dt, 1, "stance")   # mid-period sample
+        F = np.array(Fo.world_force(t, 60.0, 0.1))
+        # both sampled mid-period (-J^T F at the measured start-of-period q lags by dt/2,
+        # a first-order error that the unstable leg amplifies)
+        tau = (Dy.inverse_dynamics("stance", qr, qdr, qddr, L0)
+               + Fo.feedforward_torque(qr, F))
+        x = rk4_step(c, x, tau, F, dt)
+        qe = reference_joints(t + dt, 1, "stance")[0]
+        err = max(err, abs(x[0] - qe[0]), abs(x[1] - qe[1]))
+    return err
+
+
+def test_feedforward_reproduces_the_reference_with_force():
+    # the plant, the inverse dynamics and -J^T F describe the same leg: open-loop feed-forward
+    # follows the reference (an unstable inverted pendulum) up to the hold error, which
+    # shrinks with the sample period
+    e1 = _feedforward_error(1e-4)
+    e2 = _feedforward_error(2e-4)
+    assert e1 < 5e-5                      # 1.1e-5 rad over 0.4 s with 60 N from t = 0.1 s
+    assert 3.5 < e2 / e1 < 4.5            # second order in dt: nothing but the sampling
+
+
+@pytest.mark.parametrize("leg", LEGS)
+def test_block(leg):
+    b = LegPlant(leg=leg, dt=1e-4, damping=0.1, n_sub=2)
+    b.setup()
+    q0, qd0 = initial_state(1, leg)
+    q, qd = b.outputs(0.0)
+    assert q == pytest.approx(q0, abs=1e-15) and qd == pytest.approx([0, 0])
+    tau, F = np.array([1.0, -2.0]), np.array([0.0, -30.0])
+    b.update(0.0, tau, F)
+    expect = rk4_step(plant_constants(leg, L0, 0.1), (q0[0], q0[1], 0.0, 0.0), tau, F, 1e-4, 2)
+    q, qd = b.outputs(1e-4, tau, F)
+    assert np.concatenate([q, qd]) == pytest.approx(expect, abs=0)
+    b.reset()
+    assert b.outputs(0.0)[0] == pytest.approx(q0, abs=1e-15)
+    c = LegPlant(leg=leg, q0=[1.0, 0.2], qd0=[0.5, 0.0])
+    c.setup()
+    assert c.state == (1.0, 0.2, 0.5, 0.0)
+    with pytest.raises(Exception):
+        LegPlant(q0=[1.0, 2.0, 3.0])
