@@ -12,8 +12,8 @@ A diagram file is a mapping with these keys (all optional except ``blocks``)::
 
 Included files have the same form. Later definitions win: ``params`` and ``simulation`` merge
 key by key, a block defined again replaces the earlier definition, connections and logs
-accumulate. ``from: GROUP`` copies every entry of the params group ``GROUP`` into the block's
-parameters (explicit keys win). Every error is a :class:`DiagramError` ``FILE:LINE: message``.
+accumulate. ``from: GROUP`` (or a list of groups) copies the entries of the params group ``GROUP`` that
+the block declares into its parameters (explicit keys win). Every error is a :class:`DiagramError` ``FILE:LINE: message``.
 """
 from __future__ import annotations
 
@@ -343,7 +343,10 @@ def load(path: str, overrides: list[str] | tuple = (), t_end: float | None = Non
                 if not isinstance(node, dict):
                     raise DiagramError(f"block '{name}': 'from: {g}' names no parameter group"
                                        f"{_mean(g, m.params)}", w.file, spec.line_of("from"))
+                known_here = {p.name for p in cls.param_specs()}
                 for k, v in node.items():
+                    if k not in known_here and tname != "fmu":
+                        continue  # a group serves several block types; take what fits
                     values[k] = v
                     lines = getattr(node, "lines", {})
                     srcfile = getattr(node, "srcfile", {}).get(k, getattr(node, "file", w.file))

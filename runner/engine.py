@@ -351,7 +351,12 @@ class System:
         fn, colnames, colblock, nslots = self._generate(comp, cols)
         n_rows = n_ticks // log_every + 1
         T = np.full((n_rows, len(colnames)), np.nan)
-        v: list[Any] = [0.0] * nslots
+        # every slot starts as a zero of its port's width: a stateful block's outputs call
+        # at t = 0 may see (and must ignore) inputs that are computed later in the tick
+        v: list[Any] = []
+        for name in comp["order"]:
+            blk = self.blocks[name]
+            v += [0.0 if w == 1 else np.zeros(w) for w in blk.out_widths]
         order = comp["order"]
         wall0 = _time.perf_counter()
         k, j = 0, 0

@@ -15,7 +15,11 @@ warning raises :class:`FMUError` naming the FMI function, with the FMU's log mes
 FMU log messages are collected (``self.log``: ``(status, category, message)`` tuples), never
 printed. FMI 2.0 loggers are variadic; fmpy's native logger proxy formats them, and this
 module registers one dispatcher for all its instances, routing each message by the
-``componentEnvironment`` it gives the instance.
+``componentEnvironment`` it gives the instance. The proxy keeps a single process-wide
+pointer to the last logger registered with ``fmpy.logging.addLoggerProxy``; the dispatcher
+lives as long as the process and is re-registered at every ``setup``/``reset``. (Code that
+registers its own logger there and lets it be garbage-collected leaves that pointer dangling
+-- an fmpy limitation; keep such loggers alive.)
 """
 from __future__ import annotations
 
@@ -97,7 +101,8 @@ def _fmi2_callbacks(env_id: int):
     cb.componentEnvironment = env_id
     try:
         from fmpy.logging import addLoggerProxy
-        addLoggerProxy(ctypes.byref(cb))  # formats the variadic message natively
+        # formats the variadic message natively and (re)points the proxy at our dispatcher
+        addLoggerProxy(ctypes.byref(cb))
     except Exception:  # no proxy on this platform: messages arrive unformatted
         pass
     return cb
@@ -393,11 +398,8 @@ class FMUBlock(Block):
         """Cache the raw ctypes functions and the value-reference/value buffers."""
         s = self._slave
         v = self.fmi_version
-        f = s._functions
-        self._comp = s.component
-        self._f_set = f["fmi2SetReal" if v == 2 else "fmi3SetFloat64"]
-        self._f_get = f["fmi2GetReal" if v == 2 else "fmi3GetFloat64"]
-        self._f_step = f["fmi2DoStep" if v == 2 else "fmi3DoStep"]
+        comp = s.component
+        self._comp = comp.value if isinstance(comp, ctypes.c_void_p) else comp
         in_vr = [x.valueReference for _n, g in self._in_groups for x in g]
         out_vr = [x.valueReference for _n, g in self._out_groups for x in g]
         self._nin, self._nout = len(in_vr), len(out_vr)
@@ -416,20 +418,38 @@ class FMUBlock(Block):
             for _n, g in groups:
                 slices.append((k, k + len(g)))
                 k += len(g)
-        self._set_args = (self._comp, self._in_vr, self._nin, self._in_buf)
-        self._get_args = (self._comp, self._out_vr, self._nout, self._out_buf)
+        # The hot calls go through prototypes taking plain addresses (c_void_p as int):
+        # ctypes then skips the per-call type checks of fmpy's POINTER argtypes.
+        P, D, Z = ctypes.c_void_p, ctypes.c_double, ctypes.c_size_t
+        addr = ctypes.addressof
+        dll = s.dll
+
+        def proto(name, *argtypes):
+            return ctypes.CFUNCTYPE(ctypes.c_int, *argtypes)(
+                ctypes.cast(getattr(dll, name), P).value)
+
+        comp = self._comp
         if v == 2:
             self._names = ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal")
+            self._f_set = proto("fmi2SetReal", P, P, Z, P)
+            self._f_get = proto("fmi2GetReal", P, P, Z, P)
+            self._f_step = proto("fmi2DoStep", P, D, D, ctypes.c_int)
+            self._set_args = (comp, addr(self._in_vr), self._nin, addr(self._in_buf))
+            self._get_args = (comp, addr(self._out_vr), self._nout, addr(self._out_buf))
             self._step_tail = (1,)  # noSetFMUStatePriorToCurrentPoint
             self._term = None
         else:
             self._names = ("fmi3SetFloat64", "fmi3DoStep", "fmi3GetFloat64")
-            self._set_args += (self._nin,)
-            self._get_args += (self._nout,)
+            self._f_set = proto("fmi3SetFloat64", P, P, Z, P, Z)
+            self._f_get = proto("fmi3GetFloat64", P, P, Z, P, Z)
+            self._f_step = proto("fmi3DoStep", P, D, D, ctypes.c_bool, P, P, P, P)
+            self._set_args = (comp, addr(self._in_vr), self._nin, addr(self._in_buf), self._nin)
+            self._get_args = (comp, addr(self._out_vr), self._nout, addr(self._out_buf),
+                              self._nout)
             self._term = ctypes.c_bool(False)
-            self._step_tail = (True, ctypes.pointer(ctypes.c_bool(False)),
-                               ctypes.pointer(self._term), ctypes.pointer(ctypes.c_bool(False)),
-                               ctypes.pointer(ctypes.c_double(0.0)))
+            self._step_flags = (ctypes.c_bool(False), self._term, ctypes.c_bool(False),
+                                ctypes.c_double(0.0))  # kept alive with the block
+            self._step_tail = (True,) + tuple(addr(x) for x in self._step_flags)
 
     def _apply_parameters(self) -> None:
         s = self._slave
@@ -519,6 +539,8 @@ class FMUBlock(Block):
         if self._slave is not None and not self._failed:
             s = self._slave
             try:
+                if self.fmi_version == 2:
+                    _fmi2_callbacks(0)  # re-claim fmpy's logger proxy for the dispatcher
                 self._call("fmi2Reset" if self.fmi_version == 2 else "fmi3Reset", s.reset)
                 self.log.clear()
                 self._initialize()

@@ -8,6 +8,7 @@ of each key/item so that later checks can say ``FILE:LINE: ...``.
 from __future__ import annotations
 
 import os
+import re
 
 import yaml
 
@@ -18,6 +19,19 @@ MAX_BYTES = 5_000_000
 
 
 _PLAIN_TAGS = ("tag:yaml.org,2002:map", "tag:yaml.org,2002:seq")
+
+
+class _Loader(yaml.SafeLoader):
+    """SafeLoader that also reads YAML 1.2 floats such as ``1e4`` and ``1.0e-4`` as numbers
+    (PyYAML's YAML 1.1 resolver wants a dot and a signed exponent)."""
+
+
+_Loader.yaml_implicit_resolvers = {k: list(v) for k, v in
+                                   yaml.SafeLoader.yaml_implicit_resolvers.items()}
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
+    list("-+0123456789"))
 
 
 class LMap(dict):
@@ -40,7 +54,7 @@ class LList(list):
         return self.lines[i] if 0 <= i < len(self.lines) else self.line
 
 
-def _convert(node, loader: yaml.SafeLoader, file: str, budget: list):
+def _convert(node, loader: "_Loader", file: str, budget: list):
     budget[0] += 1
     if budget[0] > MAX_NODES:
         raise DiagramError(f"document expands to more than {MAX_NODES} nodes (alias bomb?)",
@@ -77,7 +91,7 @@ def _convert(node, loader: yaml.SafeLoader, file: str, budget: list):
 
 def load_text(text: str, file: str):
     """Parse one YAML document into LMap/LList/scalars, raising DiagramError on any problem."""
-    loader = yaml.SafeLoader(text)
+    loader = _Loader(text)
     try:
         try:
             node = loader.get_single_node()

@@ -72,7 +72,10 @@ params:
 
   drive:                       # conventional gear as a torsional spring (blocks/leg/drive.py)
     k_g: 1.0e4                 # [N m/rad] harmonic-drive class torsional stiffness
-    b_g: 2.0                   # [N m s/rad] damps the gear mode (~120 Hz) to zeta ~ 0.1
+    b_g: 50.0                  # [N m s/rad] lumped transmission damping: the link (0.3 kg m^2)
+                               # on the gear spring is a 29 Hz mode that a position-controlled
+                               # motor cannot damp; 50 gives it zeta ~ 0.45 (with 2 N m s/rad
+                               # it rings at zeta 0.02 and drives the current into its limit)
 
   muscle:                      # wires of Sec. 3.4 (muscle_reference and muscle_force)
     r_j: 0.03                  # joint radius [m] = moment arm: the link radius of Table 4.1
