@@ -63,7 +63,7 @@ params:
     # is chosen so that the conventional Case1 leg fails at 43 N as in the thesis
     # (`legcosim reproduce` re-derives it and reports the other three thresholds as
     # predictions).
-    N_conv: 36.0
+    N_conv: 28.5
     # Muscle motors: same RE40 with the SAME total actuator torque as the conventional leg
     # (Table 4.3a): three muscles per leg share what two conventional motors have, so each
     # muscle's maximum joint torque is 2/3 of a conventional joint's. With the wire pulley
