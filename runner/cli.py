@@ -266,6 +266,13 @@ def build_parser() -> argparse.ArgumentParser:
     bf = sub.add_parser("build-fmus", help="build the plant FMUs (FMI 2.0 and 3.0)")
     bf.add_argument("--out", default=os.path.join("fmus", "build"))
     bf.set_defaults(fn=_cmd_build_fmus)
+
+    # commands contributed by other packages (entry point group "legcosim.commands"): each
+    # entry point is a function register(subparsers) that adds its parser and sets `fn`
+    from importlib.metadata import entry_points
+
+    for ep in sorted(entry_points(group="legcosim.commands"), key=lambda e: e.name):
+        ep.load()(sub)
     return p
 
 

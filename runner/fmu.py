@@ -262,8 +262,8 @@ class FMUBlock(Block):
     # -- parameters -------------------------------------------------------------------------
     @staticmethod
     def _plan_parameters(md, parameters: dict, where: str | None
-                         ) -> list[tuple[str, list[int], list]]:
-        """[(type, value references, values)] for ``parameters``; errors name ``where``
+                         ) -> list[tuple[str, list[int], list, str]]:
+        """[(type, value references, values, param)] for ``parameters``; errors name ``where``
         (or the parameter itself when it was given directly)."""
         settable = [v for v in md.modelVariables
                     if v.causality in ("parameter", "structuralParameter")]
@@ -318,7 +318,7 @@ class FMUBlock(Block):
                 if not ok:
                     raise BlockError(f"parameter '{key}' ({vtype}) cannot be set to {x!r}",
                                      where or key)
-            plan.append((vtype, [v.valueReference for v in vs], conv))
+            plan.append((vtype, [v.valueReference for v in vs], conv, where or key))
         return plan
 
     # -- FMU life cycle ---------------------------------------------------------------------
@@ -463,12 +463,12 @@ class FMUBlock(Block):
         if not v2:
             for t in ("Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64", "UInt64"):
                 setters[t] = getattr(s, "set" + t)
-        for vtype, vrs, vals in self._param_plan:
+        for vtype, vrs, vals, param in self._param_plan:
             fn = setters.get(vtype)
             if fn is None:
                 raise BlockError(f"parameters of type {vtype} cannot be set in an FMI "
-                                 f"{self.fmi_version}.0 FMU", "parameters")
-            self._call("set" + vtype, fn, vrs, vals, param="parameters")
+                                 f"{self.fmi_version}.0 FMU", param)
+            self._call("set" + vtype, fn, vrs, vals, param=param)
 
     def _initialize(self) -> None:
         s = self._slave

@@ -337,7 +337,9 @@ def _platform_dir(version: int) -> str:
 def compile_library(sources: list[Path], include_dirs: list[Path], output: Path) -> None:
     """Compile C ``sources`` into the shared library ``output``; raise FMUBuildError."""
     cc = os.environ.get("CC", "gcc")
-    cmd = [cc, "-std=c99", "-D_DEFAULT_SOURCE", "-O2", "-fPIC", "-shared",
+    # -ffp-contract=off: no fused multiply-add, so C repeats the Python blocks' IEEE-754
+    # operations exactly (the plant/motor FMUs must match them to rounding)
+    cmd = [cc, "-std=c99", "-D_DEFAULT_SOURCE", "-O2", "-ffp-contract=off", "-fPIC", "-shared",
            "-fvisibility=hidden", "-Wall"]
     for d in include_dirs:
         cmd += ["-I", str(d)]

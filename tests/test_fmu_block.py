@@ -138,6 +138,10 @@ def test_out_of_range_parameter_is_attributed_to_it(test_fmus, version):
     with pytest.raises(FMUError) as ei:
         b.setup()
     assert ei.value.param == "parameters" and "outside" in str(ei.value)
+    direct = make(test_fmus, "oscillator", version, omega=-2.0)
+    with pytest.raises(FMUError) as ei:
+        direct.setup()
+    assert ei.value.param == "omega" and "outside" in str(ei.value)
 
 
 @pytest.mark.parametrize("version", VERSIONS)

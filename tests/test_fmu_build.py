@@ -64,6 +64,11 @@ def test_simulate_oscillator_default_experiment(test_fmus, version):
 
 # ---- direct FMI calls -------------------------------------------------------------------
 
+# fmpy's FMI 2.0 logger proxy keeps ONE process-wide pointer to the last Python logger
+# registered with addLoggerProxy; a logger freed later would leave it dangling. Keep them.
+_KEEP_ALIVE: list = []
+
+
 class Slave:
     """A thin helper around fmpy's FMU2Slave/FMU3Slave collecting log messages."""
 
@@ -85,7 +90,7 @@ class Slave:
             cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
             cb.freeMemory = fmi2CallbackFreeMemoryTYPE(fmpy.free)
             addLoggerProxy(ctypes.byref(cb))
-            self.cb = cb
+            _KEEP_ALIVE.append(cb)
             self.fmu = FMU2Slave(**kw)
             self.fmu.instantiate(callbacks=cb)
         else:

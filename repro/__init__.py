@@ -1,0 +1,1 @@
+"""The thesis' experiment set (Chapter 4) as commands: ``legcosim reproduce``."""
