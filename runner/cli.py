@@ -239,7 +239,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     pl = sub.add_parser("plot", help="plot signals of one or more runs")
     pl.add_argument("runs", nargs="+")
-    pl.add_argument("--signals", nargs="+", required=True)
+    pl.add_argument("--signals", nargs="+", required=True,
+                    help="one subplot each; a,b overlays a and b")
     pl.add_argument("-o", "--output", required=True, metavar="PNG")
     pl.add_argument("--title")
     pl.set_defaults(fn=_cmd_plot)

@@ -167,24 +167,27 @@ def compare(a: pd.DataFrame, b: pd.DataFrame, signals=None, rtol: float = 1e-6,
 
 def plot(frames: list[tuple[str, pd.DataFrame]], signals: list[str], out_png: str,
          title: str | None = None) -> None:
-    """One subplot per signal; each run is a line."""
+    """One subplot per entry of ``signals``; ``"a,b"`` draws a and b in the same subplot.
+    Each run is a line (labelled by run name when there are several)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    cols = select(frames[0][1], signals)
-    fig, axes = plt.subplots(len(cols), 1, figsize=(8, 2.2 * len(cols) + 0.6), sharex=True,
-                             squeeze=False)
-    for ax, c in zip(axes[:, 0], cols):
+    groups = [select(frames[0][1], s.split(",")) for s in signals]
+    fig, axes = plt.subplots(len(groups), 1, figsize=(8, 2.4 * len(groups) + 0.6),
+                             sharex=True, squeeze=False)
+    for ax, cols in zip(axes[:, 0], groups):
         for label, df in frames:
-            if c in df.columns:
-                ax.plot(df["time"], df[c], label=label, lw=1.2)
-        ax.set_ylabel(c)
+            for c in cols:
+                if c in df.columns:
+                    name = c if len(frames) == 1 else f"{label}: {c}"
+                    ax.plot(df["time"], df[c], label=name, lw=1.2)
+        ax.set_ylabel(cols[0] if len(cols) == 1 else ", ".join(cols), fontsize=8)
         ax.grid(True, alpha=0.3)
+        if len(cols) > 1 or len(frames) > 1:
+            ax.legend(loc="best", fontsize=7)
     axes[-1, 0].set_xlabel("time [s]")
-    if len(frames) > 1:
-        axes[0, 0].legend(loc="best", fontsize=8)
     if title:
         fig.suptitle(title)
     fig.tight_layout()
