@@ -31,6 +31,7 @@ from blocks.base import Block, BlockError
 
 from .engine import System, WiringError
 from .errors import DiagramError
+from . import units
 from .expr import ExprError, evaluate
 from .yamlio import LList, LMap, load_file
 
@@ -128,6 +129,9 @@ def _read(path: str, shown: str, root: str, m: _Merged, stack: list[str]) -> Non
             raise DiagramError(f"include entry must be a file name, got {item!r}", shown, line)
         target = os.path.join(os.path.dirname(real), item)
         treal = os.path.realpath(target)
+        if treal in stack + [real]:
+            chain = " -> ".join(os.path.basename(x) for x in stack + [real, treal])
+            raise DiagramError(f"include cycle: {chain}", shown, line)
         if os.path.commonpath([treal, root]) != root:
             raise DiagramError(f"include '{item}' is outside the diagram's folder", shown, line)
         if not os.path.exists(treal):
@@ -373,6 +377,16 @@ def load(path: str, overrides: list[str] | tuple = (), t_end: float | None = Non
                 raise DiagramError(f"block '{name}': parameter '{k}': {e}", pw.file,
                                    pw.line) from None
             p = known.get(k)
+            if p is not None and isinstance(v, str) and p.kind in ("float", "any") and \
+                    (pv := units.parse(v)) is not None:
+                if not p.unit:
+                    raise DiagramError(f"block '{name}': parameter '{k}' has no unit; give a "
+                                       f"plain number, not '{v}'", pw.file, pw.line)
+                try:
+                    v = units.convert(pv[0], pv[1], p.unit)
+                except ValueError:
+                    raise DiagramError(f"block '{name}': parameter '{k}' is in {p.unit}; "
+                                       f"'{v}' is not", pw.file, pw.line) from None
             if p is not None and p.kind == "path" and isinstance(v, str) and \
                     not os.path.isabs(v):
                 base = m.dirs.get(pw.file, root)

@@ -9,7 +9,17 @@ the ports.
 Timing (co-simulation with zero-order hold): ``setup`` instantiates and initialises the FMU at
 t = 0 and reads the initial outputs; ``outputs(t)`` returns the outputs read after the last
 step, so the block is ``stateful`` (it breaks algebraic loops); ``update(t, *u)`` sets the
-inputs, calls ``doStep(t, dt)`` and reads the outputs at t + dt. An FMU status worse than
+inputs, calls ``doStep(t, dt)`` and reads the outputs at t + dt.
+
+Initial outputs that read inputs ("start on the reference"): an input that some output's
+``ModelStructure/InitialUnknowns`` entry lists in its ``dependencies`` is an input the initial
+outputs depend on. Its port is then declared ``feedthrough=True`` (the scheduler orders the
+block after that input's driver), ``setup`` stops *in* initialization mode, and the first
+``outputs(t, *u)`` call sets those inputs (FMI allows setting inputs in Initialization Mode),
+calls ``exitInitializationMode`` and reads the initial outputs. The other inputs are not set
+then (at t = 0 they may not be computed yet); they are set before every ``doStep``. FMUs
+without such dependencies (no ``dependencies`` attribute, or one naming no input) are
+initialised completely in ``setup``, as before. An FMU status worse than
 warning raises :class:`FMUError` naming the FMI function, with the FMU's log messages.
 
 FMU log messages are collected (``self.log``: ``(status, category, message)`` tuples), never
@@ -237,8 +247,17 @@ class FMUBlock(Block):
 
         self._in_groups = ports("input", "inputs")
         self._out_groups = ports("output", "outputs")
-        self.in_ports = tuple(Port(n, len(g), _unit(g[0]), g[0].description or "")
-                              for n, g in self._in_groups)
+        # inputs that the initial outputs read (InitialUnknowns dependencies)
+        init_deps = set()
+        for unk in md.initialUnknowns:
+            for dv in unk.dependencies or ():
+                if dv.causality == "input":
+                    init_deps.add(dv.valueReference)
+        self._init_in = [i for i, (_n, g) in enumerate(self._in_groups)
+                         if any(x.valueReference in init_deps for x in g)]
+        self.in_ports = tuple(Port(n, len(g), _unit(g[0]), g[0].description or "",
+                                   feedthrough=i in self._init_in)
+                              for i, (n, g) in enumerate(self._in_groups))
         self.out_ports = tuple(Port(n, len(g), _unit(g[0]), g[0].description or "")
                                for n, g in self._out_groups)
         if self.parameters is not None and not isinstance(self.parameters, dict):
@@ -256,6 +275,7 @@ class FMUBlock(Block):
         self._env_id = 0
         self._failed = False
         self._initialized = False
+        self._pending = False  # in initialization mode until the first outputs() call
         self.log: collections.deque = collections.deque(maxlen=200)
         self._y: tuple = ()
 
@@ -300,7 +320,9 @@ class FMUBlock(Block):
             conv = []
             for v, x in zip(vs, vals):
                 if vtype in _FLOAT_TYPES or vtype == "Float32":
-                    ok = isinstance(x, (int, float, np.floating, np.integer)) and not isinstance(x, bool)
+                    # a bool is accepted as 1.0 / 0.0: FMUs built from variables.json are
+                    # Float64-only and encode a Python block's bool parameter as a 0/1 code
+                    ok = isinstance(x, (int, float, np.floating, np.integer, np.bool_))
                     conv.append(float(x) if ok else None)
                 elif vtype in ("Integer", "Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32",
                                "Int64", "UInt64", "Enumeration"):
@@ -473,18 +495,54 @@ class FMUBlock(Block):
     def _initialize(self) -> None:
         s = self._slave
         self._initialized = False
+        self._pending = False
         if self.fmi_version == 2:
             self._call("fmi2SetupExperiment", lambda: s.setupExperiment(startTime=0.0))
             self._apply_parameters()
             self._call("fmi2EnterInitializationMode", s.enterInitializationMode)
-            self._call("fmi2ExitInitializationMode", s.exitInitializationMode)
         else:
             self._apply_parameters()
             self._call("fmi3EnterInitializationMode",
                        lambda: s.enterInitializationMode(startTime=0.0))
+        if self._init_in:  # the initial outputs read inputs: finish at the first outputs()
+            self._pending = True
+            return
+        self._exit_initialization()
+
+    def _exit_initialization(self) -> None:
+        s = self._slave
+        if self.fmi_version == 2:
+            self._call("fmi2ExitInitializationMode", s.exitInitializationMode)
+        else:
             self._call("fmi3ExitInitializationMode", s.exitInitializationMode)
         self._initialized = True
+        self._pending = False
         self._read_outputs()
+
+    def _finish_initialization(self, t, u) -> None:
+        """Set the inputs the initial outputs depend on (in initialization mode), leave
+        initialization mode and read the initial outputs."""
+        if self._slave is None or self._failed:
+            raise FMUError(f"FMU block '{self.name}': the FMU is not set up or failed "
+                           "before; call reset()", "exitInitializationMode")
+        a_b = self._in_slices
+        buf = self._in_np
+        for i in self._init_in:
+            a, b = a_b[i]
+            buf[a:b] = u[i]
+        for i in self._init_in:
+            a, b = a_b[i]
+            n = b - a
+            vr = (ctypes.c_uint * n)(*self._in_vr[a:b])
+            val = (ctypes.c_double * n)(*self._in_buf[a:b])
+            if self.fmi_version == 2:
+                st = self._f_set(self._comp, ctypes.addressof(vr), n, ctypes.addressof(val))
+            else:
+                st = self._f_set(self._comp, ctypes.addressof(vr), n, ctypes.addressof(val), n)
+            if st > 1:
+                raise self._fail(self._names[0], st, detail=f" for the initial input "
+                                 f"{self.in_ports[i].name}={u[i]!r} at t={t!r}")
+        self._exit_initialization()
 
     def _read_outputs(self) -> None:
         st = self._f_get(*self._get_args)
@@ -499,9 +557,13 @@ class FMUBlock(Block):
 
     # -- stepping ---------------------------------------------------------------------------
     def outputs(self, t, *u):
+        if self._pending:
+            self._finish_initialization(t, u)
         return self._y
 
     def update(self, t, *u):
+        if self._pending:  # update without a preceding outputs() call
+            self._finish_initialization(t, u)
         if self._slave is None or self._failed:
             raise FMUError(f"FMU block '{self.name}': the FMU is not set up or failed "
                            "before; call reset()", "doStep")

@@ -21,7 +21,11 @@ Float64 (FMI 2.0 ``Real``). Value reference 0 is the independent variable ``time
 listed variables get 1, 2, ... in order. An output or local without ``start`` is
 ``initial="calculated"`` (set by ``model_initialize``); with ``start`` it is ``exact``.
 ``min``/``max`` are written to the model description and enforced by the C glue on every
-set. Names of the form ``q[1]``, ``q[2]`` are grouped by the ``fmu`` block into one vector
+set. ``initialDependencies`` (calculated outputs only: a list of input and parameter names)
+declares what the output's *initial* value depends on (ModelStructure/InitialUnknowns
+``dependencies``): an output whose initial value reads an input (a motor starting on its
+reference) lists that input, and the ``fmu`` block then treats the input as a feedthrough
+input at t = 0. Without the key the InitialUnknown has no ``dependencies`` attribute. Names of the form ``q[1]``, ``q[2]`` are grouped by the ``fmu`` block into one vector
 port ``q``; their C names are ``VR_q_1`` etc.
 
 From the table this module generates ``modelDescription.xml`` (FMI 2.0 or 3.0) and the C
@@ -52,7 +56,7 @@ DEFAULT_OUT_DIR = FMUS_DIR / "build"
 
 CAUSALITIES = ("parameter", "input", "output", "local")
 _KEYS = {"name", "causality", "start", "unit", "description", "min", "max", "variability",
-         "initial"}
+         "initial", "initialDependencies"}
 _C_CAUSALITY = {"independent": "CausalityIndependent", "parameter": "CausalityParameter",
                 "input": "CausalityInput", "output": "CausalityOutput",
                 "local": "CausalityLocal"}
@@ -150,14 +154,30 @@ def load_table(src_dir: str | os.PathLike) -> dict:
         unit = var.get("unit", "")
         if not isinstance(unit, str):
             raise FMUBuildError(f"{where} ({name}): unit must be a string")
+        deps = var.get("initialDependencies")
+        if deps is not None:
+            if caus != "output" or initial != "calculated":
+                raise FMUBuildError(f"{where} ({name}): initialDependencies is only allowed on "
+                                    "a calculated output (one without a start value)")
+            if not isinstance(deps, list) or not all(isinstance(d, str) for d in deps) \
+                    or len(set(deps)) != len(deps):
+                raise FMUBuildError(f"{where} ({name}): initialDependencies must be a list of "
+                                    "distinct variable names")
+            deps = list(deps)
         table["variables"].append({
             "name": name, "cname": cname, "vr": i, "causality": caus,
             "variability": variability, "initial": initial, "start": start,
             "min": vmin, "max": vmax, "unit": unit,
-            "description": var.get("description", ""),
+            "description": var.get("description", ""), "initialDependencies": deps,
         })
     if not any(v["causality"] == "output" for v in table["variables"]):
         raise FMUBuildError(f"{path}: the FMU has no outputs")
+    by_name = {v["name"]: v for v in table["variables"]}
+    for v in table["variables"]:
+        for d in v["initialDependencies"] or ():
+            if d not in by_name or by_name[d]["causality"] not in ("input", "parameter"):
+                raise FMUBuildError(f"{path}: variable {v['name']!r}: initialDependencies "
+                                    f"entry {d!r} is not an input or parameter of the FMU")
     return table
 
 
@@ -263,17 +283,27 @@ def model_description(table: dict, fmi_version: int, token: str,
     outputs = [v for v in table["variables"] if v["causality"] == "output"]
     initial_unknowns = [v for v in outputs if v["initial"] == "calculated"]
     lines.append("  <ModelStructure>")
+    vr_of = {v["name"]: v["vr"] for v in table["variables"]}
+
+    def deps(v, offset):
+        if v.get("initialDependencies") is None:
+            return ""
+        refs = sorted(vr_of[d] + offset for d in v["initialDependencies"])
+        return _attr("dependencies", " ".join(map(str, refs)))
+
     if v2:  # indices are 1-based positions in ModelVariables; time is position 1
         lines.append("    <Outputs>")
         lines += [f'      <Unknown index="{v["vr"] + 1}" dependencies=""/>' for v in outputs]
         lines.append("    </Outputs>")
         if initial_unknowns:
             lines.append("    <InitialUnknowns>")
-            lines += [f'      <Unknown index="{v["vr"] + 1}"/>' for v in initial_unknowns]
+            lines += [f'      <Unknown index="{v["vr"] + 1}"{deps(v, 1)}/>'
+                      for v in initial_unknowns]
             lines.append("    </InitialUnknowns>")
     else:
         lines += [f'    <Output valueReference="{v["vr"]}" dependencies=""/>' for v in outputs]
-        lines += [f'    <InitialUnknown valueReference="{v["vr"]}"/>' for v in initial_unknowns]
+        lines += [f'    <InitialUnknown valueReference="{v["vr"]}"{deps(v, 0)}/>'
+                  for v in initial_unknowns]
     lines.append("  </ModelStructure>")
     lines.append("</fmiModelDescription>")
     return "\n".join(lines) + "\n"

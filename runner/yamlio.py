@@ -102,6 +102,8 @@ def load_text(text: str, file: str):
             raise DiagramError(f"YAML syntax error: {msg}", file, line) from None
         except yaml.YAMLError as e:
             raise DiagramError(f"YAML error: {e}", file) from None
+        except RecursionError:
+            raise DiagramError("document nests too deeply", file) from None
         if node is None:
             raise DiagramError("empty file", file, 1)
         try:

@@ -1,0 +1,7 @@
+# expect: 2: simulation.t_end must be a positive number
+simulation: {t_end: -1, step: 1.0e-3}
+blocks:
+  c: {type: constant, value: 1.0}
+  g: {type: gain, K: 2.0}
+  v: {type: constant, value: [1.0, 2.0]}
+connections: [c.y -> g.u]

@@ -1,0 +1,3 @@
+# expect: 2: include 'nope.yaml': no such file
+include: [nope.yaml]
+blocks: {c: {type: clock}}

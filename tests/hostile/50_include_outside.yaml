@@ -1,0 +1,3 @@
+# expect: 2: is outside the diagram's folder
+include: [../../pyproject.toml]
+blocks: {c: {type: clock}}

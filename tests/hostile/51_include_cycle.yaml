@@ -1,0 +1,3 @@
+# expect: -: include cycle
+include: [_inc/cycle_a.yaml]
+blocks: {c: {type: clock}}
