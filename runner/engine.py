@@ -30,6 +30,9 @@ from .errors import DiagramError
 _CONN_RE = re.compile(r"^\s*([A-Za-z_][\w-]*)\.(.+?)\s*(?:\[\s*(-?\d+)?\s*(:)?\s*(-?\d+)?\s*\])?\s*$")
 
 
+MAX_TRACE_BYTES = 4_000_000_000  # preallocated trace array
+
+
 class WiringError(DiagramError):
     """A wiring problem found by :meth:`System.compile`. ``ref`` says what it is about:
     ``("block", name)``, ``("param", name, param)``, ``("conn", index)`` or ``("sim", key)``."""
@@ -350,6 +353,10 @@ class System:
         cols = self._columns(log)
         fn, colnames, colblock, nslots = self._generate(comp, cols)
         n_rows = n_ticks // log_every + 1
+        if n_rows * len(colnames) * 8 > MAX_TRACE_BYTES:
+            raise WiringError(f"the traces would take {n_rows * len(colnames) * 8 / 1e9:.1f} GB "
+                              f"({n_rows} rows x {len(colnames)} columns); set "
+                              "simulation.log_step or log fewer signals", ("sim", "log_step"))
         T = np.full((n_rows, len(colnames)), np.nan)
         # every slot starts as a zero of its port's width: a stateful block's outputs call
         # at t = 0 may see (and must ignore) inputs that are computed later in the tick
