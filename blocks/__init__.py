@@ -34,11 +34,7 @@ def _subclasses(cls):
 def registry() -> dict[str, type[Block]]:
     """All registered block types by YAML type name."""
     for mod in BLOCK_MODULES:
-        try:
-            importlib.import_module(mod)
-        except ModuleNotFoundError as e:  # a module not written yet
-            if e.name != mod:
-                raise
+        importlib.import_module(mod)
     reg: dict[str, type[Block]] = {}
     for sub in _subclasses(Block):
         if sub.type_name:

@@ -48,10 +48,7 @@ def _mean(word, options) -> str:
 
 def types() -> dict[str, type[Block]]:
     """Every block type a diagram can use: the block library plus the runner's ``fmu``."""
-    try:
-        from . import fmu  # noqa: F401 - registers the `fmu` type
-    except ImportError:  # TEMP until runner/fmu.py lands
-        pass
+    from . import fmu  # noqa: F401 - registers the `fmu` type
 
     return block_registry()
 

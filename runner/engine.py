@@ -503,12 +503,13 @@ class System:
                 colblock += [n] * w
             ci += w
         le = 1 if self.log_step is None else round(self.log_step / self.step)
-        cond = "True" if le == 1 else f"k % {le} == 0"
-        lines.append(f"{ind}if {cond}:")
-        lines.append(f"{ind}    c = -1; row = T[j]; row[0] = t")
-        for s in lg:
-            lines.append(f"{ind}    {s}")
-        lines.append(f"{ind}    j += 1")
+        li = ind
+        if le > 1:
+            lines.append(f"{ind}if k % {le} == 0:")
+            li = ind + "    "
+        lines.append(f"{li}c = -1; row = T[j]; row[0] = t")
+        lines += [f"{li}{s}" for s in lg]
+        lines.append(f"{li}j += 1")
         # updates
         lines.append(f"{ind}if k == N: break")
         for bi, n in enumerate(order):

@@ -213,7 +213,11 @@ Status instance_set_float64(ModelInstance *m, const char *function, const unsign
             return fail(m);
         }
         m->v[vr[i]] = x;
-        if (info->causality == CausalityParameter) m->dirty = true;
+        /* a parameter, or an input before the end of initialization (initial outputs may
+         * depend on inputs: see initialDependencies in runner/fmubuild.py), invalidates
+         * the initial outputs computed so far */
+        if (info->causality == CausalityParameter || !(m->state & StateStepMode))
+            m->dirty = true;
     }
     return OK;
 }

@@ -22,7 +22,10 @@
  *       The glue updates m->time afterwards.
  *
  * Outputs are only written by model_initialize and model_do_step: the FMUs have no direct
- * feedthrough (ModelStructure declares dependencies="" for every output).
+ * feedthrough in step mode (ModelStructure declares dependencies="" for every output). The
+ * *initial* outputs may read inputs set in initialization mode (declared per output with
+ * initialDependencies in variables.json); setting an input before the end of initialization
+ * marks the instance dirty, so model_initialize runs again with the new values.
  *
  * All values live in m->v[], indexed by value reference; vr 0 is the independent variable
  * "time". config.h (generated from the FMU's variables.json by runner/fmubuild.py) defines

@@ -1,0 +1,16 @@
+# Case1, conventional actuation, with the four DC motors and both leg plants as FMI 2.0 FMUs
+# (fmus/dc_motor, fmus/leg_plant; build them with `legcosim build-fmus`). Everything else is
+# case1_conventional.yaml: a block defined again here replaces the Python block of the same
+# name, with the same ports, and the connections are the included ones.
+#   legcosim run diagrams/case1_conventional_fmu.yaml --set force.F=43 --out runs/c1conv43fmu
+# The FMUs' string/bool parameters are numeric codes: start 1 = 'reference' (dc_motor and
+# leg_plant), leg 0 = 'stance' / 1 = 'swing'; the motor's `dob: true` (from `motor`) is 1.
+# Traces equal case1_conventional.yaml's to rounding (tests/test_fmu_plants.py).
+include: [case1_conventional.yaml]
+blocks:
+  plant_st: {type: fmu, path: ../fmus/build/leg_plant_fmi2.fmu, from: links, leg: 0, start: 1}
+  plant_sw: {type: fmu, path: ../fmus/build/leg_plant_fmi2.fmu, from: links, leg: 1, start: 1}
+  m_st_ank: {type: fmu, path: ../fmus/build/dc_motor_fmi2.fmu, from: motor, ratio: $ratio.conv, start: 1}
+  m_st_kne: {type: fmu, path: ../fmus/build/dc_motor_fmi2.fmu, from: motor, ratio: $ratio.conv, start: 1}
+  m_sw_hip: {type: fmu, path: ../fmus/build/dc_motor_fmi2.fmu, from: motor, ratio: $ratio.conv, start: 1}
+  m_sw_kne: {type: fmu, path: ../fmus/build/dc_motor_fmi2.fmu, from: motor, ratio: $ratio.conv, start: 1}
