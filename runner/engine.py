@@ -465,25 +465,24 @@ class System:
                  "        for k in range(k0, k1):",
                  "            t = k * h"]
         ind = " " * 12
+
+        def emit(bi: int, n: str, fn: str, targets: str = "") -> None:
+            """One block call, guarded by the block's sample period."""
+            args = ", ".join(["t"] + [arg(n, pi) for pi in range(len(self.blocks[n].in_ports))])
+            call = f"c = {bi}; {targets}{fn}({args})"
+            if period[n] == 1:
+                lines.append(f"{ind}{call}")
+            else:
+                lines.extend([f"{ind}if k % {period[n]} == 0:", f"{ind}    {call}"])
+
         for bi, n in enumerate(order):
             blk = self.blocks[n]
             nout = len(blk.out_ports)
-            if nout == 0 and not type(blk).has_update():
-                if blk.kind != "sink":
-                    continue
-            args = ", ".join(["t"] + [arg(n, pi) for pi in range(len(blk.in_ports))])
+            if nout == 0 and blk.kind != "sink":
+                continue
             env[f"O{bi}"] = blk.outputs
-            if nout:
-                targets = ", ".join(f"v[{slot[(n, pi)]}]" for pi in range(nout)) + ","
-                call = f"{targets} = O{bi}({args})"
-            else:
-                call = f"O{bi}({args})"
-            p = period[n]
-            if p == 1:
-                lines.append(f"{ind}c = {bi}; {call}")
-            else:
-                lines.append(f"{ind}if k % {p} == 0:")
-                lines.append(f"{ind}    c = {bi}; {call}")
+            targets = "".join(f"v[{slot[(n, pi)]}], " for pi in range(nout))
+            emit(bi, n, f"O{bi}", targets[:-1] + " = " if nout else "")
         # logging
         colnames = ["time"]
         colblock = [None]
@@ -514,16 +513,10 @@ class System:
         lines.append(f"{ind}if k == N: break")
         for bi, n in enumerate(order):
             blk = self.blocks[n]
-            if not type(blk).has_update() and not getattr(blk, "always_update", False):
+            if not type(blk).has_update():
                 continue
             env[f"U{bi}"] = blk.update
-            args = ", ".join(["t"] + [arg(n, pi) for pi in range(len(blk.in_ports))])
-            p = period[n]
-            if p == 1:
-                lines.append(f"{ind}c = {bi}; U{bi}({args})")
-            else:
-                lines.append(f"{ind}if k % {p} == 0:")
-                lines.append(f"{ind}    c = {bi}; U{bi}({args})")
+            emit(bi, n, f"U{bi}")
         lines += ["    except BaseException as e:",
                   "        raise _Fail(k, c, j, e) from e",
                   "    return j"]

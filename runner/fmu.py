@@ -120,6 +120,34 @@ def _fmi2_callbacks(env_id: int):
 
 # ---- helpers ------------------------------------------------------------------------------
 
+# Validation and model descriptions, cached per file version: a diagram with eleven instances
+# of one motor FMU reads and validates it once. The key changes when the file is rebuilt.
+_MD_CACHE: dict = {}
+_VALID_CACHE: dict = {}
+
+
+def _file_key(path: Path) -> tuple:
+    st = path.stat()
+    return (str(path.resolve()), st.st_mtime_ns, st.st_size)
+
+
+def _validation(path: Path) -> list:
+    key = _file_key(path)
+    if key not in _VALID_CACHE:
+        from fmpy.validation import validate_fmu
+        _VALID_CACHE[key] = list(validate_fmu(str(path)))
+    return _VALID_CACHE[key]
+
+
+def _model_description(path: Path):
+    """The parsed model description (shared, read-only)."""
+    key = _file_key(path)
+    if key not in _MD_CACHE:
+        from fmpy import read_model_description
+        _MD_CACHE[key] = read_model_description(str(path), validate=False)
+    return _MD_CACHE[key]
+
+
 def _unit(v) -> str:
     if v.unit:
         return v.unit
@@ -206,19 +234,17 @@ class FMUBlock(Block):
         # the parameters 'inputs'/'outputs' must not shadow the methods of the same names
         self.input_names = self.__dict__.pop("inputs")
         self.output_names = self.__dict__.pop("outputs")
-        from fmpy import read_model_description
         path = Path(self.path)
         if not path.is_file():
             raise BlockError(f"FMU file '{self.path}' not found", "path")
         if self.validate:
-            from fmpy.validation import validate_fmu
-            problems = validate_fmu(str(path))
+            problems = _validation(path)
             if problems:
                 shown = "\n  ".join(problems[:5])
                 more = f"\n  ... and {len(problems) - 5} more" if len(problems) > 5 else ""
                 raise BlockError(f"FMU '{self.path}' is not valid:\n  {shown}{more}", "path")
         try:
-            md = read_model_description(str(path), validate=False)
+            md = _model_description(path)
         except Exception as e:
             raise BlockError(f"cannot read the model description of '{self.path}': {e}",
                              "path") from None

@@ -10,15 +10,9 @@ import pytest
 from runner import sweep
 from runner.cli import main
 
-LAG = """\
-simulation: {t_end: 1.0, step: 1.0e-3}
-blocks:
-  u: {type: step, after: 1.0}
-  lag: {type: state_space, A: [[-5.0]], B: [[5.0]], C: [[1.0]]}
-  zero: {type: constant, value: 0.0}
-  mon: {type: bound_monitor, tol: 1.0}
-connections: [u.y -> lag.u, lag.y -> mon.u, zero.y -> mon.ref]
-"""
+from ._texts import LAG_MONITOR
+
+LAG = LAG_MONITOR % {"tol": 1.0}
 SWEEP = """\
 diagrams: [lag.yaml]
 grid:

@@ -1,0 +1,13 @@
+"""Small diagrams shared by the CLI, search and sweep tests."""
+
+# A first-order lag y' = 5 (u - y) driven by a step of height `u.after`, watched by a monitor
+# that fails the run when y exceeds `mon.tol`: y(t) = A (1 - exp(-5 t)).
+LAG_MONITOR = """\
+simulation: {t_end: 1.0, step: 1.0e-3}
+blocks:
+  u: {type: step, after: 1.0}
+  lag: {type: state_space, A: [[-5.0]], B: [[5.0]], C: [[1.0]]}
+  zero: {type: constant, value: 0.0}
+  mon: {type: bound_monitor, tol: %(tol)s}
+connections: [u.y -> lag.u, lag.y -> mon.u, zero.y -> mon.ref]
+"""
