@@ -153,44 +153,50 @@ def joint_torques(cases, path, title):
     return _save(fig, path)
 
 
-def polytopes(postures, path, title, l1=0.2, l2=0.2, scale=None):
-    """End-point force polytopes at several postures (Fig. 2.7/2.8), drawn at the hip.
+def polytopes(postures, path, title, l1=0.2, l2=0.2):
+    """End-point force polytopes at several postures (Fig. 2.7/2.8), in force space.
 
-    ``postures``: list of dict(q, label, polys) with polys a list of (vertices [N], style
-    dict, legend label). The polygons are drawn around the hip position, scaled by ``scale``
-    metres per newton, with the stance leg and an arrow for the upward force that carries a
-    vertical load."""
+    ``postures``: list of dict(q, label, polys, vertical_max) with polys a list of (vertices
+    [N], style dict, legend label). With a nearly straight knee the sets are long slivers
+    along the leg, so each panel is zoomed on the origin (equal axes, +-1.4 x the largest
+    upward force): the black arrow is the upward hip force that carries the load, the magenta
+    arrow the load. The inset shows the posture (ankle at the origin)."""
     n = len(postures)
-    fig, axes = plt.subplots(1, n, figsize=(4.6 * n, 5.4), squeeze=False)
-    if scale is None:
-        big = max(float(np.max(np.abs(p[0]))) for ps in postures for p in ps["polys"])
-        scale = 0.25 / big
+    fig, axes = plt.subplots(1, n, figsize=(4.4 * n, 5.0), squeeze=False)
     for c, ps in enumerate(postures):
         ax = axes[0, c]
+        R = 1.4 * min(max(ps["vertical_max_all"]), 400.0)
+        for V, style, lab in ps["polys"]:
+            P = np.vstack([V, V[:1]])
+            ax.plot(P[:, 0], P[:, 1], label=lab, **style)
+        ax.annotate("", xy=(0.0, ps["vertical_max"]), xytext=(0.0, 0.0),
+                    arrowprops=dict(arrowstyle="->", color="k", lw=1.4))
+        ax.annotate("load", xy=(0.0, -0.35 * R), xytext=(0.0, -0.05 * R), ha="center",
+                    va="top", fontsize=8, color="m",
+                    arrowprops=dict(arrowstyle="->", color="m", lw=1.4))
+        ax.axhline(0.0, color="0.5", lw=0.6)
+        ax.axvline(0.0, color="0.5", lw=0.6)
+        ax.set_aspect("equal")
+        ax.set_xlim(-R, R)
+        ax.set_ylim(-R, R)
+        ax.set_title(ps["label"], fontsize=9)
+        ax.set_xlabel("hip force Fx [N]")
+        if c == 0:
+            ax.set_ylabel("hip force Fz [N]")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=6.5, loc="lower right")
+        ins = ax.inset_axes([0.02, 0.62, 0.3, 0.36])
         q0, q1 = ps["q"]
         kx, kz = l2 * math.cos(q0), l2 * math.sin(q0)
         hx, hz = kx + l1 * math.cos(q0 + q1), kz + l1 * math.sin(q0 + q1)
-        ax.plot([0, kx, hx], [0, kz, hz], "-o", color="0.3", lw=2.5, ms=4)
-        for V, style, lab in ps["polys"]:
-            P = np.vstack([V, V[:1]])
-            ax.plot(hx + scale * P[:, 0], hz + scale * P[:, 1], label=lab, **style)
-        top = ps.get("vertical_max")
-        if top:
-            ax.annotate("", xy=(hx, hz + scale * top), xytext=(hx, hz),
-                        arrowprops=dict(arrowstyle="->", color="k", lw=1.2))
-        ax.annotate("load", xy=(hx, hz - 0.06), xytext=(hx, hz - 0.005), ha="center",
-                    fontsize=8, arrowprops=dict(arrowstyle="->", color="m", lw=1.2))
-        ax.axhline(0.0, color="k", lw=0.8)
-        ax.set_aspect("equal")
-        ax.set_xlim(hx - 0.33, hx + 0.33)
-        ax.set_ylim(-0.05, hz + 0.33)
-        ax.set_title(ps["label"], fontsize=9)
-        ax.set_xlabel("x [m]")
-        ax.grid(True, alpha=0.3)
-        if c == 0:
-            ax.set_ylabel("z [m]")
-            ax.legend(fontsize=7, loc="lower left")
-    fig.suptitle(f"{title}  (force scale: 100 N = {100 * scale * 100:.1f} cm)")
+        ins.plot([0, kx, hx], [0, kz, hz], "-o", color="0.3", lw=2, ms=3)
+        ins.axhline(0.0, color="k", lw=0.6)
+        ins.set_xlim(-0.2, 0.2)
+        ins.set_ylim(-0.02, 0.42)
+        ins.set_aspect("equal")
+        ins.set_xticks([])
+        ins.set_yticks([])
+    fig.suptitle(title)
     return _save(fig, path)
 
 

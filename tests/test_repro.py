@@ -1,0 +1,180 @@
+"""The reproduction report: force polytopes (Sec. 2.4) against independent LPs and derived
+containment facts, the static capacity against a brute-force check, and the report writer on
+a shortened, real configuration."""
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from scipy.optimize import linprog
+
+from blocks.leg import allocation as al
+from blocks.leg.kinematics import jacobian_stance
+from repro import polytope as P
+from repro import report
+
+DEG = math.pi / 180.0
+POSTURES = [(95 * DEG, 10 * DEG), (85 * DEG, 10 * DEG), (75 * DEG, 10 * DEG),
+            (90 * DEG, 22.4 * DEG), (60 * DEG, 70 * DEG)]
+TAU, TM = 4.3035, 2.0 / 3.0 * 4.3035
+
+
+def lp_support(q, A, lo, hi, d):
+    """max d.F subject to J^T F = A T, lo <= T <= hi, F free (an LP over (F, T))."""
+    J = jacobian_stance(q)
+    A = np.asarray(A, float)
+    n = A.shape[1]
+    c = -np.concatenate([d, np.zeros(n)])
+    A_eq = np.hstack([J.T, -A])
+    bounds = [(None, None)] * 2 + list(zip(lo, hi))
+    r = linprog(c, A_eq=A_eq, b_eq=np.zeros(2), bounds=bounds, method="highs")
+    assert r.success
+    return -r.fun
+
+
+@pytest.mark.parametrize("q", POSTURES)
+@pytest.mark.parametrize("config,one_way", [("conventional", False), ("mono_bi", False),
+                                            ("mono_bi", True)])
+def test_force_polygon_support_equals_lp(q, config, one_way):
+    rng = np.random.default_rng(1)
+    A, lo, hi = P.limits_box(config, TAU if config == "conventional" else TM, one_way)
+    V = P.force_polygon(q, A, lo, hi)
+    for _ in range(12):
+        d = rng.normal(size=2)
+        d /= np.linalg.norm(d)
+        assert P.support(V, d) == pytest.approx(lp_support(q, A, lo, hi, d), rel=1e-9, abs=1e-9)
+
+
+@pytest.mark.parametrize("q", POSTURES)
+def test_conventional_polygon_is_J_inverse_transpose_of_the_box(q):
+    # a parallelogram whose vertices are exactly J^-T (+-tau, +-tau)
+    V = P.force_polygon(q, *P.limits_box("conventional", TAU))
+    assert len(V) == 4
+    J = jacobian_stance(q)
+    corners = np.array([[s0 * TAU, s1 * TAU] for s0 in (1, -1) for s1 in (1, -1)])
+    expect = np.linalg.solve(J.T, corners.T).T
+    for v in expect:
+        assert np.min(np.linalg.norm(V - v, axis=1)) < 1e-9
+    # closed-form support function: tau (|(J^-1 d)_0| + |(J^-1 d)_1|)
+    for ang in np.linspace(0, 2 * math.pi, 17):
+        d = np.array([math.cos(ang), math.sin(ang)])
+        assert P.support(V, d) == pytest.approx(TAU * np.abs(np.linalg.solve(J, d)).sum())
+
+
+@pytest.mark.parametrize("q", POSTURES)
+def test_mono_bi_hexagon_and_its_containment_of_the_conventional_leg(q):
+    conv = P.force_polygon(q, *P.limits_box("conventional", TAU))
+    hexa = P.force_polygon(q, *P.limits_box("mono_bi", TM))
+    one = P.force_polygon(q, *P.limits_box("mono_bi", TM, True))
+    assert len(hexa) == 6 and len(one) == 6
+    # the largest scaling of the conventional set inside the hexagon is exactly 2/3 (tight
+    # at the opposite-sign corners), and the hexagon fits in the conventional set x 4/3
+    assert P.max_scale_inside(hexa, conv) == pytest.approx(2.0 / 3.0, rel=1e-9)
+    assert P.max_scale_inside(conv, hexa) == pytest.approx(3.0 / 4.0, rel=1e-9)
+    assert P.contains(hexa, 2.0 / 3.0 * conv)
+    assert not P.contains(hexa, 0.67 * conv)
+    assert P.contains(4.0 / 3.0 * conv, hexa)
+    assert not P.contains(1.33 * conv, hexa)
+    # the one-way e5 set is inside the bilateral hexagon and contains the mono box image
+    assert P.contains(hexa, one)
+    mono_box = P.force_polygon(q, np.eye(2), [-TM, -TM], [TM, TM])
+    assert P.contains(one, mono_box)
+
+
+def test_joint_torque_hexagons_have_the_derived_vertices():
+    V = P.torque_polygon(*P.limits_box("mono_bi", 1.0))
+    expect = {(2, 2), (0, 2), (-2, 0), (-2, -2), (0, -2), (2, 0)}
+    assert {tuple(np.round(v, 12)) for v in V} == expect
+    V1 = P.torque_polygon(*P.limits_box("mono_bi", 1.0, True))
+    assert {tuple(np.round(v, 12)) for v in V1} == {(2, 2), (0, 2), (-1, 1), (-1, -1),
+                                                     (1, -1), (2, 0)}
+    # Table 4.3a from the polygon: equal joint torques reach 2 T_max = 4/3 tau_max
+    assert P.ray_exit(V, [0, 0], [1, 1]) * (2 / 3) == pytest.approx(4 / 3)
+
+
+def test_delivered_matches_the_allocation_block_function():
+    rng = np.random.default_rng(3)
+    M = np.array([TM, TM, TM])
+    tau = rng.uniform(-3 * TM, 3 * TM, size=(400, 2))
+    got = P.delivered(tau, "mono_bi", M, True)
+    for t, g in zip(tau, got):
+        T = al.allocate(t, M, "mono_bi", unilateral_bi=True, saturate_=True)
+        reproduced = np.allclose(al.TABLE_CONFIGS["mono-bi"] @ T, t, atol=1e-9)
+        assert g == reproduced
+    # the delivered set is inside the one-way hexagon; along equal torques it reaches only
+    # 3/2 T_max = tau_max (the thesis' allocation, Table 4.3a's 2-norm entry), the hexagon
+    # 2 T_max; with both torques negative both are the monoarticular corner (-T_max, -T_max)
+    D = P.delivered_polygon("mono_bi", M, True, n=720)
+    H = P.torque_polygon(*P.limits_box("mono_bi", TM, True))
+    assert P.contains(H, D, tol=1e-8)
+    assert D[90] == pytest.approx([1.5 * TM, 1.5 * TM], rel=1e-9)
+    assert P.ray_exit(H, [0, 0], [1, 1]) == pytest.approx(2 * TM)
+    assert D[450] == pytest.approx([-TM, -TM], rel=1e-9)
+    assert P.ray_exit(H, [0, 0], [-1, -1]) == pytest.approx(TM)
+
+
+def test_static_capacity_against_brute_force():
+    rng = np.random.default_rng(7)
+    q = np.column_stack([rng.uniform(70, 100, 30) * DEG, rng.uniform(5, 30, 30) * DEG])
+    tau0 = rng.uniform(-1.0, 1.0, size=(30, 2))
+    g = P.load_direction_torque(q)
+    # g = J^T (0, 1)
+    for qi, gi in zip(q, g):
+        assert np.allclose(jacobian_stance(qi).T @ [0.0, 1.0], gi)
+    for cfg, M in (("conventional", [TAU, TAU]), ("mono_bi", [TM, TM, TM])):
+        cap = P.static_capacity(q, tau0, cfg, M, dF=0.01)
+        for k in range(len(q)):
+            # ideal: LP max F s.t. tau0 + F g = A T, T in the limits
+            A, lo, hi = P.limits_box("conventional" if cfg == "conventional" else "mono_bi",
+                                     M[0], cfg == "mono_bi")
+            n = A.shape[1]
+            c = np.zeros(n + 1)
+            c[-1] = -1.0
+            A_eq = np.hstack([A, -g[k][:, None]])
+            r = linprog(c, A_eq=A_eq, b_eq=tau0[k], bounds=list(zip(lo, hi)) + [(0, None)],
+                        method="highs")
+            assert cap["ideal"][k] == pytest.approx(-r.fun, abs=1e-7)
+            # allocation: just below the capacity delivered, just above (within the scan) not
+            Fa = cap["allocation"][k]
+            if Fa >= 300.0:                      # the scan's end: no exit found
+                continue
+            assert P.delivered(tau0[k] + Fa * g[k], cfg, M)[0]
+            assert not P.delivered(tau0[k] + (Fa + 0.011) * g[k], cfg, M)[0]
+            assert Fa <= cap["ideal"][k] + 1e-6
+
+
+def test_table_4_3_reported_matches_the_thesis():
+    t = al.table_4_3(1.0)
+    for part in ("a", "b"):
+        for name, row in report.THESIS["table_4_3"][part].items():
+            assert t[part][name]["max_joint_torque"] == pytest.approx(row["max_joint_torque"])
+            assert t[part][name]["total_actuator_torque"] == pytest.approx(
+                row["total_actuator_torque"])
+
+
+def test_report_writes_exactly_the_required_keys(tmp_path):
+    # the real machinery on runs shortened to 0.05 s (before the force's onset): every run
+    # passes, so every threshold is the bracket's top, and the tracking errors are real
+    cfg = report.Config(lo=10.0, hi=20.0, tol=5.0, t_end=0.05, groups=("torques",),
+                        figures=False, calibrate=False, mono_threshold=False)
+    readme = report.reproduce(str(tmp_path), workers=1, config=cfg)
+    res = json.loads((tmp_path / "results.json").read_text())
+    assert set(res) == {"threshold_N", "tracking_error_mm", "fail_200N", "fail_75N_case2",
+                        "table_4_3", "thesis", "calibration", "wall_s"}
+    four = {"case1_conventional", "case1_muscle", "case2_conventional", "case2_muscle"}
+    assert set(res["threshold_N"]) == four and set(res["tracking_error_mm"]) == four
+    assert set(res["fail_200N"]) == {"conventional", "muscle"}
+    assert set(res["fail_75N_case2"]) == {"conventional", "muscle"}
+    assert all(v == 20.0 for v in res["threshold_N"].values())     # nothing failed by 0.05 s
+    assert all(v is False for v in res["fail_200N"].values())
+    assert all(0.0 <= v < 5.0 for v in res["tracking_error_mm"].values())
+    assert res["calibration"]["parameter"] == "gear.N_conv"
+    assert res["calibration"]["value"] == pytest.approx(28.5)
+    assert res["thesis"]["threshold_N"]["case2_muscle"] == 70.0
+    assert res["table_4_3"]["a"]["mono-bi"]["max_joint_torque"] == pytest.approx(4 / 3)
+    text = open(readme).read()
+    assert "| case2_muscle | 70 |" in text
+    with pytest.raises(ValueError):
+        report.write_results(str(tmp_path / "x.json"), dict(res, extra=1))
