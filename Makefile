@@ -4,7 +4,7 @@ VENV    := .venv
 BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
 
-.PHONY: install demo test fmus bench clean
+.PHONY: install demo test fmus bench leakcheck reproduce clean
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -26,8 +26,16 @@ demo: $(STAMP)
 test: $(STAMP) fmus
 	$(BIN)/python -m pytest
 
-bench: $(STAMP)
+bench: $(STAMP) fmus
 	$(BIN)/python bench/motor_loop.py
+	$(BIN)/python bench/diagrams.py
+	$(BIN)/python bench/fmu_muscle.py
+
+leakcheck: fmus
+	sh fmus/leakcheck.sh
+
+reproduce: $(STAMP)
+	$(BIN)/legcosim reproduce --out report
 
 clean:
 	rm -rf out fmus/build .pytest_cache

@@ -9,7 +9,8 @@ the ports.
 Timing (co-simulation with zero-order hold): ``setup`` instantiates and initialises the FMU at
 t = 0 and reads the initial outputs; ``outputs(t)`` returns the outputs read after the last
 step, so the block is ``stateful`` (it breaks algebraic loops); ``update(t, *u)`` sets the
-inputs, calls ``doStep(t, dt)`` and reads the outputs at t + dt.
+inputs, calls ``doStep(t, dt)`` and reads the outputs at t + dt. An FMU status worse than
+warning raises :class:`FMUError` naming the FMI function, with the FMU's log messages.
 
 Initial outputs that read inputs ("start on the reference"): an input that some output's
 ``ModelStructure/InitialUnknowns`` entry lists in its ``dependencies`` is an input the initial
@@ -19,8 +20,16 @@ block after that input's driver), ``setup`` stops *in* initialization mode, and 
 calls ``exitInitializationMode`` and reads the initial outputs. The other inputs are not set
 then (at t = 0 they may not be computed yet); they are set before every ``doStep``. FMUs
 without such dependencies (no ``dependencies`` attribute, or one naming no input) are
-initialised completely in ``setup``, as before. An FMU status worse than
-warning raises :class:`FMUError` naming the FMI function, with the FMU's log messages.
+initialised completely in ``setup``, as before.
+
+Parameters (``parameters:`` or direct keywords) are set before initialisation, by name, with
+the variable's type; a Python bool given to a Float64 parameter is passed as 1.0 / 0.0 (the
+FMUs built by ``runner.fmubuild`` are Float64-only and encode a block's bool parameter as a
+0/1 code, so a params group with ``dob: true`` serves the block and its FMU alike).
+
+Per-step cost: ``update`` makes three foreign calls (set inputs, doStep, get outputs) through
+unprototyped ctypes function pointers with prebuilt arguments; ``bench/fmu_muscle.py``
+measures it against the bare calls.
 
 FMU log messages are collected (``self.log``: ``(status, category, message)`` tuples), never
 printed. FMI 2.0 loggers are variadic; fmpy's native logger proxy formats them, and this
@@ -38,6 +47,7 @@ import ctypes
 import difflib
 import itertools
 import logging
+import operator
 import re
 import shutil
 from pathlib import Path
@@ -50,6 +60,7 @@ from blocks.base import REQUIRED, Block, BlockError, Param, Port
 __all__ = ["FMUBlock", "FMUError"]
 
 _pylog = logging.getLogger("legcosim.fmu")
+_concatenate = np.concatenate
 
 _FLOAT_TYPES = {"Real", "Float64"}
 _STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
@@ -466,38 +477,54 @@ class FMUBlock(Block):
             for _n, g in groups:
                 slices.append((k, k + len(g)))
                 k += len(g)
-        # The hot calls go through prototypes taking plain addresses (c_void_p as int):
-        # ctypes then skips the per-call type checks of fmpy's POINTER argtypes.
+        # all-vector ports: one concatenate into the input buffer, and the outputs as views
+        # of one fresh copy of the output buffer (one C call each instead of a loop)
+        self._in_vector = bool(self._in_groups) and all(len(g) > 1 for _n, g in self._in_groups)
+        self._out_vector = bool(self._out_groups) and all(
+            len(g) > 1 for _n, g in self._out_groups)
+        if self._out_vector:
+            get = operator.itemgetter(*(slice(a, b) for a, b in self._out_slices))
+            self._out_views = get if len(self._out_slices) > 1 else (lambda y: (get(y),))
+        # The hot calls (set, doStep, get) go through *unprototyped* function pointers whose
+        # arguments are all prebuilt ctypes objects of exactly the C parameter types
+        # (c_void_p, byref(array), c_size_t, c_double, c_int/c_bool): ctypes then passes
+        # them without any per-call conversion or type check, which is ~30 % cheaper per
+        # step than prototypes (and much cheaper than fmpy's POINTER argtypes). Only the
+        # communication point needs a fresh c_double per step.
         P, D, Z = ctypes.c_void_p, ctypes.c_double, ctypes.c_size_t
-        addr = ctypes.addressof
         dll = s.dll
+        funcptr = dll._FuncPtr
 
-        def proto(name, *argtypes):
-            return ctypes.CFUNCTYPE(ctypes.c_int, *argtypes)(
-                ctypes.cast(getattr(dll, name), P).value)
+        def raw(name):
+            f = funcptr(ctypes.cast(getattr(dll, name), P).value)
+            f.restype = ctypes.c_int
+            f.argtypes = None
+            return f
 
-        comp = self._comp
+        cp = P(self._comp)
+        self._cp = cp
+        self._dt_c = D(self.dt)
+        nin, nout = Z(self._nin), Z(self._nout)
+        set_tail = (nin,) if v == 3 else ()
+        get_tail = (nout,) if v == 3 else ()
+        self._set_args = (cp, ctypes.byref(self._in_vr), nin, ctypes.byref(self._in_buf)) \
+            + set_tail
+        self._get_args = (cp, ctypes.byref(self._out_vr), nout, ctypes.byref(self._out_buf)) \
+            + get_tail
         if v == 2:
             self._names = ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal")
-            self._f_set = proto("fmi2SetReal", P, P, Z, P)
-            self._f_get = proto("fmi2GetReal", P, P, Z, P)
-            self._f_step = proto("fmi2DoStep", P, D, D, ctypes.c_int)
-            self._set_args = (comp, addr(self._in_vr), self._nin, addr(self._in_buf))
-            self._get_args = (comp, addr(self._out_vr), self._nout, addr(self._out_buf))
-            self._step_tail = (1,)  # noSetFMUStatePriorToCurrentPoint
+            self._f_set, self._f_step, self._f_get = (raw(n) for n in self._names)
+            self._step_tail = (ctypes.c_int(1),)  # noSetFMUStatePriorToCurrentPoint
             self._term = None
         else:
             self._names = ("fmi3SetFloat64", "fmi3DoStep", "fmi3GetFloat64")
-            self._f_set = proto("fmi3SetFloat64", P, P, Z, P, Z)
-            self._f_get = proto("fmi3GetFloat64", P, P, Z, P, Z)
-            self._f_step = proto("fmi3DoStep", P, D, D, ctypes.c_bool, P, P, P, P)
-            self._set_args = (comp, addr(self._in_vr), self._nin, addr(self._in_buf), self._nin)
-            self._get_args = (comp, addr(self._out_vr), self._nout, addr(self._out_buf),
-                              self._nout)
+            self._f_set, self._f_step, self._f_get = (raw(n) for n in self._names)
             self._term = ctypes.c_bool(False)
+            # eventHandlingNeeded, terminateSimulation, earlyReturn, lastSuccessfulTime
             self._step_flags = (ctypes.c_bool(False), self._term, ctypes.c_bool(False),
                                 ctypes.c_double(0.0))  # kept alive with the block
-            self._step_tail = (True,) + tuple(addr(x) for x in self._step_flags)
+            self._step_tail = (ctypes.c_bool(True),) + tuple(ctypes.byref(x)
+                                                             for x in self._step_flags)
 
     def _apply_parameters(self) -> None:
         s = self._slave
@@ -531,6 +558,9 @@ class FMUBlock(Block):
             self._call("fmi3EnterInitializationMode",
                        lambda: s.enterInitializationMode(startTime=0.0))
         if self._init_in:  # the initial outputs read inputs: finish at the first outputs()
+            # reading the outputs in initialization mode runs the model's initialisation now,
+            # so that bad parameter values fail in setup, not at the first step
+            self._read_outputs()
             self._pending = True
             return
         self._exit_initialization()
@@ -561,10 +591,9 @@ class FMUBlock(Block):
             n = b - a
             vr = (ctypes.c_uint * n)(*self._in_vr[a:b])
             val = (ctypes.c_double * n)(*self._in_buf[a:b])
-            if self.fmi_version == 2:
-                st = self._f_set(self._comp, ctypes.addressof(vr), n, ctypes.addressof(val))
-            else:
-                st = self._f_set(self._comp, ctypes.addressof(vr), n, ctypes.addressof(val), n)
+            nn = ctypes.c_size_t(n)
+            tail = (nn,) if self.fmi_version == 3 else ()
+            st = self._f_set(self._cp, ctypes.byref(vr), nn, ctypes.byref(val), *tail)
             if st > 1:
                 raise self._fail(self._names[0], st, detail=f" for the initial input "
                                  f"{self.in_ports[i].name}={u[i]!r} at t={t!r}")
@@ -574,8 +603,13 @@ class FMUBlock(Block):
         st = self._f_get(*self._get_args)
         if st > 1:
             raise self._fail(self._names[2], st)
+        self._convert_outputs()
+
+    def _convert_outputs(self) -> None:
         if self._out_scalar:
             self._y = tuple(self._out_buf[:self._nout])
+        elif self._out_vector:
+            self._y = self._out_views(self._out_np.copy())
         else:
             buf = self._out_np
             self._y = tuple(float(buf[a]) if b - a == 1 else buf[a:b].copy()
@@ -596,6 +630,8 @@ class FMUBlock(Block):
         if self._nin:
             if self._in_scalar:
                 self._in_buf[:] = u
+            elif self._in_vector:
+                _concatenate(u, out=self._in_np)
             else:
                 buf = self._in_np
                 for (a, b), x in zip(self._in_slices, u):
@@ -604,7 +640,7 @@ class FMUBlock(Block):
             if st > 1:
                 raise self._fail(self._names[0], st,
                                  detail=f" for inputs {self._input_text(u)} at t={t!r}")
-        st = self._f_step(self._comp, t, self.dt, *self._step_tail)
+        st = self._f_step(self._cp, ctypes.c_double(t), self._dt_c, *self._step_tail)
         if st > 1:
             raise self._fail(self._names[1], st, detail=f" at t={t!r}, dt={self.dt!r}")
         if self._term is not None and self._term.value:
@@ -614,6 +650,8 @@ class FMUBlock(Block):
             raise self._fail(self._names[2], st)
         if self._out_scalar:
             self._y = tuple(self._out_buf[:self._nout])
+        elif self._out_vector:
+            self._y = self._out_views(self._out_np.copy())
         else:
             buf = self._out_np
             self._y = tuple(float(buf[a]) if b - a == 1 else buf[a:b].copy()

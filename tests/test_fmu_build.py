@@ -18,7 +18,7 @@ from fmpy.validation import validate_fmu
 from runner import fmubuild
 from runner.fmubuild import FMUBuildError
 
-from conftest import FMU_SRC
+from .conftest import FMU_SRC
 
 CASES = [(n, v) for n in ("lag", "oscillator", "lagvec") for v in (2, 3)]
 

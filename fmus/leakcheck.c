@@ -1,0 +1,261 @@
+/* Leak-check driver for the legcosim FMUs: dlopens one FMU binary and runs many
+ * instantiate / initialize / step / FMU-state / reset / free cycles through the plain FMI
+ * 2.0 or 3.0 C API, plus the error paths (a bad parameter value, a NaN input). Run under
+ * valgrind by fmus/leakcheck.sh; exits non-zero when an FMI call does not return the
+ * expected status.
+ *
+ *   leakcheck SO VERSION TOKEN CYCLES STEPS IN_VRS OUT_VRS PARAMS BAD
+ *     IN_VRS, OUT_VRS  comma-separated value references of the inputs / outputs
+ *     PARAMS           "vr=value,..." set before initialization ("-" for none)
+ *     BAD              "vr=value": a parameter value the model must refuse at initialization
+ */
+#include <dlfcn.h>
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "fmi2FunctionTypes.h"
+#include "fmi3FunctionTypes.h"
+
+#define MAXV 64
+static unsigned in_vr[MAXV], out_vr[MAXV], par_vr[MAXV], bad_vr;
+static double par_val[MAXV], bad_val;
+static size_t n_in, n_out, n_par;
+static int failures, n_messages;
+
+static size_t parse_list(const char *s, unsigned *vr) {
+    size_t n = 0;
+    char *end;
+    while (*s && n < MAXV) {
+        vr[n++] = (unsigned)strtoul(s, &end, 10);
+        s = (*end == ',') ? end + 1 : end;
+        if (end == s && *s) break;
+    }
+    return n;
+}
+
+static size_t parse_assign(const char *s, unsigned *vr, double *val) {
+    size_t n = 0;
+    char *end;
+    if (strcmp(s, "-") == 0) return 0;
+    while (*s && n < MAXV) {
+        vr[n] = (unsigned)strtoul(s, &end, 10);
+        if (*end != '=') break;
+        val[n++] = strtod(end + 1, &end);
+        s = (*end == ',') ? end + 1 : end;
+    }
+    return n;
+}
+
+#define EXPECT(call, want)                                                            \
+    do {                                                                              \
+        int st_ = (int)(call);                                                        \
+        if ((want) == 0 ? st_ != 0 : st_ < 3) {                                       \
+            fprintf(stderr, "line %d: %s returned %d\n", __LINE__, #call, st_);       \
+            failures++;                                                               \
+        }                                                                             \
+    } while (0)
+
+static void *sym(void *lib, const char *name) {
+    void *f = dlsym(lib, name);
+    if (!f) {
+        fprintf(stderr, "missing symbol %s\n", name);
+        exit(2);
+    }
+    return f;
+}
+
+/* ---- FMI 2.0 ------------------------------------------------------------------------- */
+
+static void logger2(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
+                    fmi2String category, fmi2String message, ...) {
+    char buf[1024];
+    va_list ap;
+    (void)env; (void)name; (void)status; (void)category;
+    va_start(ap, message);
+    vsnprintf(buf, sizeof buf, message, ap);
+    va_end(ap);
+    n_messages++;
+}
+
+static int run2(void *lib, const char *token, int cycles, int steps) {
+#define F2(name) name##TYPE *name = (name##TYPE *)sym(lib, #name)
+    F2(fmi2Instantiate); F2(fmi2FreeInstance); F2(fmi2SetupExperiment);
+    F2(fmi2EnterInitializationMode); F2(fmi2ExitInitializationMode); F2(fmi2Terminate);
+    F2(fmi2Reset); F2(fmi2SetReal); F2(fmi2GetReal); F2(fmi2DoStep);
+    F2(fmi2GetFMUstate); F2(fmi2SetFMUstate); F2(fmi2FreeFMUstate);
+    F2(fmi2SerializedFMUstateSize); F2(fmi2SerializeFMUstate); F2(fmi2DeSerializeFMUstate);
+    fmi2CallbackFunctions cb = {logger2, calloc, free, NULL, NULL};
+    int c, k, j;
+    double u[MAXV], y[MAXV], h = 1e-4;
+    for (c = 0; c < cycles; c++) {
+        fmi2Component a = fmi2Instantiate("a", fmi2CoSimulation, token, "", &cb, 0, 1);
+        fmi2Component b = fmi2Instantiate("b", fmi2CoSimulation, token, "", &cb, 0, 0);
+        fmi2Component bad = fmi2Instantiate("bad", fmi2CoSimulation, token, "", &cb, 0, 0);
+        fmi2Component wrong = fmi2Instantiate("wrong", fmi2CoSimulation, "{nope}", "", &cb, 0, 0);
+        fmi2FMUstate s = NULL, s2 = NULL;
+        size_t size = 0;
+        fmi2Byte *ser;
+        if (!a || !b || !bad || wrong) {
+            fprintf(stderr, "instantiate failed\n");
+            return 1;
+        }
+        for (j = 0; j < (int)n_in; j++) u[j] = 0.01 * (j + 1);
+        EXPECT(fmi2SetupExperiment(a, 0, 0.0, 0.0, 0, 0.0), 0);
+        EXPECT(fmi2SetReal(a, par_vr, n_par, par_val), 0);
+        EXPECT(fmi2EnterInitializationMode(a), 0);
+        EXPECT(fmi2SetReal(a, in_vr, n_in, u), 0);
+        EXPECT(fmi2GetReal(a, out_vr, n_out, y), 0);
+        EXPECT(fmi2ExitInitializationMode(a), 0);
+        EXPECT(fmi2SetupExperiment(b, 0, 0.0, 0.0, 0, 0.0), 0);
+        EXPECT(fmi2EnterInitializationMode(b), 0);
+        EXPECT(fmi2ExitInitializationMode(b), 0);
+        for (k = 0; k < steps; k++) {
+            for (j = 0; j < (int)n_in; j++) u[j] = 0.01 * sin(1e-3 * k + j);
+            EXPECT(fmi2SetReal(a, in_vr, n_in, u), 0);
+            EXPECT(fmi2DoStep(a, k * h, h, 1), 0);
+            EXPECT(fmi2GetReal(a, out_vr, n_out, y), 0);
+            EXPECT(fmi2DoStep(b, k * h, h, 1), 0);
+            if (k == steps / 2) {
+                EXPECT(fmi2GetFMUstate(a, &s), 0);
+                EXPECT(fmi2SerializedFMUstateSize(a, s, &size), 0);
+                ser = (fmi2Byte *)malloc(size);
+                EXPECT(fmi2SerializeFMUstate(a, s, ser, size), 0);
+                EXPECT(fmi2DeSerializeFMUstate(a, ser, size, &s2), 0);
+                free(ser);
+            }
+        }
+        EXPECT(fmi2SetFMUstate(a, s2), 0);
+        EXPECT(fmi2FreeFMUstate(a, &s), 0);
+        EXPECT(fmi2FreeFMUstate(a, &s2), 0);
+        u[0] = NAN;
+        EXPECT(fmi2SetReal(b, in_vr, n_in, u), 3);  /* NaN input: error, b is now unusable */
+        EXPECT(fmi2Terminate(a), 0);
+        EXPECT(fmi2Reset(a), 0);
+        EXPECT(fmi2SetupExperiment(a, 0, 0.0, 0.0, 0, 0.0), 0);
+        EXPECT(fmi2EnterInitializationMode(a), 0);
+        EXPECT(fmi2ExitInitializationMode(a), 0);
+        EXPECT(fmi2DoStep(a, 0.0, h, 1), 0);
+        EXPECT(fmi2SetupExperiment(bad, 0, 0.0, 0.0, 0, 0.0), 0);
+        EXPECT(fmi2SetReal(bad, &bad_vr, 1, &bad_val), 0);
+        EXPECT(fmi2EnterInitializationMode(bad), 0);
+        EXPECT(fmi2ExitInitializationMode(bad), 3);  /* the bad parameter is refused */
+        fmi2FreeInstance(a);
+        fmi2FreeInstance(b);
+        fmi2FreeInstance(bad);
+    }
+    return 0;
+}
+
+/* ---- FMI 3.0 ------------------------------------------------------------------------- */
+
+static void logger3(fmi3InstanceEnvironment env, fmi3Status status, fmi3String category,
+                    fmi3String message) {
+    (void)env; (void)status; (void)category; (void)message;
+    n_messages++;
+}
+
+static int run3(void *lib, const char *token, int cycles, int steps) {
+#define F3(name) name##TYPE *name = (name##TYPE *)sym(lib, #name)
+    F3(fmi3InstantiateCoSimulation); F3(fmi3FreeInstance); F3(fmi3EnterInitializationMode);
+    F3(fmi3ExitInitializationMode); F3(fmi3Terminate); F3(fmi3Reset); F3(fmi3SetFloat64);
+    F3(fmi3GetFloat64); F3(fmi3DoStep); F3(fmi3GetFMUState); F3(fmi3SetFMUState);
+    F3(fmi3FreeFMUState); F3(fmi3SerializedFMUStateSize); F3(fmi3SerializeFMUState);
+    F3(fmi3DeserializeFMUState);
+    int c, k, j;
+    double u[MAXV], y[MAXV], h = 1e-4, last;
+    fmi3Boolean ev, term, early;
+    for (c = 0; c < cycles; c++) {
+        fmi3Instance a = fmi3InstantiateCoSimulation("a", token, "", 0, 1, 0, 0, NULL, 0, NULL,
+                                                     logger3, NULL);
+        fmi3Instance b = fmi3InstantiateCoSimulation("b", token, "", 0, 0, 0, 0, NULL, 0, NULL,
+                                                     logger3, NULL);
+        fmi3Instance bad = fmi3InstantiateCoSimulation("bad", token, "", 0, 0, 0, 0, NULL, 0,
+                                                       NULL, logger3, NULL);
+        fmi3Instance wrong = fmi3InstantiateCoSimulation("wrong", "{nope}", "", 0, 0, 0, 0,
+                                                         NULL, 0, NULL, logger3, NULL);
+        fmi3FMUState s = NULL, s2 = NULL;
+        size_t size = 0;
+        fmi3Byte *ser;
+        if (!a || !b || !bad || wrong) {
+            fprintf(stderr, "instantiate failed\n");
+            return 1;
+        }
+        for (j = 0; j < (int)n_in; j++) u[j] = 0.01 * (j + 1);
+        EXPECT(fmi3SetFloat64(a, par_vr, n_par, par_val, n_par), 0);
+        EXPECT(fmi3EnterInitializationMode(a, 0, 0.0, 0.0, 0, 0.0), 0);
+        EXPECT(fmi3SetFloat64(a, in_vr, n_in, u, n_in), 0);
+        EXPECT(fmi3GetFloat64(a, out_vr, n_out, y, n_out), 0);
+        EXPECT(fmi3ExitInitializationMode(a), 0);
+        EXPECT(fmi3EnterInitializationMode(b, 0, 0.0, 0.0, 0, 0.0), 0);
+        EXPECT(fmi3ExitInitializationMode(b), 0);
+        for (k = 0; k < steps; k++) {
+            for (j = 0; j < (int)n_in; j++) u[j] = 0.01 * sin(1e-3 * k + j);
+            EXPECT(fmi3SetFloat64(a, in_vr, n_in, u, n_in), 0);
+            EXPECT(fmi3DoStep(a, k * h, h, 1, &ev, &term, &early, &last), 0);
+            EXPECT(fmi3GetFloat64(a, out_vr, n_out, y, n_out), 0);
+            EXPECT(fmi3DoStep(b, k * h, h, 1, &ev, &term, &early, &last), 0);
+            if (k == steps / 2) {
+                EXPECT(fmi3GetFMUState(a, &s), 0);
+                EXPECT(fmi3SerializedFMUStateSize(a, s, &size), 0);
+                ser = (fmi3Byte *)malloc(size);
+                EXPECT(fmi3SerializeFMUState(a, s, ser, size), 0);
+                EXPECT(fmi3DeserializeFMUState(a, ser, size, &s2), 0);
+                free(ser);
+            }
+        }
+        EXPECT(fmi3SetFMUState(a, s2), 0);
+        EXPECT(fmi3FreeFMUState(a, &s), 0);
+        EXPECT(fmi3FreeFMUState(a, &s2), 0);
+        u[0] = NAN;
+        EXPECT(fmi3SetFloat64(b, in_vr, n_in, u, n_in), 3);
+        EXPECT(fmi3Terminate(a), 0);
+        EXPECT(fmi3Reset(a), 0);
+        EXPECT(fmi3EnterInitializationMode(a, 0, 0.0, 0.0, 0, 0.0), 0);
+        EXPECT(fmi3ExitInitializationMode(a), 0);
+        EXPECT(fmi3DoStep(a, 0.0, h, 1, &ev, &term, &early, &last), 0);
+        EXPECT(fmi3SetFloat64(bad, &bad_vr, 1, &bad_val, 1), 0);
+        EXPECT(fmi3EnterInitializationMode(bad, 0, 0.0, 0.0, 0, 0.0), 0);
+        EXPECT(fmi3ExitInitializationMode(bad), 3);
+        fmi3FreeInstance(a);
+        fmi3FreeInstance(b);
+        fmi3FreeInstance(bad);
+    }
+    return 0;
+}
+
+int main(int argc, char **argv) {
+    void *lib;
+    int version, cycles, steps, rc;
+    unsigned one[1];
+    double oneval[1];
+    if (argc != 10) {
+        fprintf(stderr, "usage: %s SO VERSION TOKEN CYCLES STEPS IN_VRS OUT_VRS PARAMS BAD\n",
+                argv[0]);
+        return 2;
+    }
+    version = atoi(argv[2]);
+    cycles = atoi(argv[4]);
+    steps = atoi(argv[5]);
+    n_in = parse_list(argv[6], in_vr);
+    n_out = parse_list(argv[7], out_vr);
+    n_par = parse_assign(argv[8], par_vr, par_val);
+    if (parse_assign(argv[9], one, oneval) != 1) {
+        fprintf(stderr, "BAD must be vr=value\n");
+        return 2;
+    }
+    bad_vr = one[0];
+    bad_val = oneval[0];
+    lib = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
+    if (!lib) {
+        fprintf(stderr, "dlopen: %s\n", dlerror());
+        return 2;
+    }
+    rc = version == 2 ? run2(lib, argv[3], cycles, steps) : run3(lib, argv[3], cycles, steps);
+    dlclose(lib);
+    printf("%s: FMI %d, %d cycles x %d steps, %d log messages, %d unexpected statuses\n",
+           argv[1], version, cycles, steps, n_messages, failures);
+    return rc || failures ? 1 : 0;
+}

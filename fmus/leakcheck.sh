@@ -1,0 +1,69 @@
+#!/bin/sh
+# Leak check of the legcosim FMUs (fmus/dc_motor, fmus/leg_plant; FMI 2.0 and 3.0) under
+# valgrind. Builds the FMUs into a temporary folder, compiles the C driver fmus/leakcheck.c
+# (dlopen + plain FMI calls: no Python in the checked process) and runs, for each FMU,
+# CYCLES instantiate / initialize (inputs set in initialization mode) / STEPS doStep /
+# FMU-state get-serialize-deserialize-set / terminate / reset / free cycles with two
+# instances, plus a refused instantiation token, a NaN input and a bad parameter value, under
+#     valgrind --leak-check=full --errors-for-leak-kinds=definite,indirect,possible --error-exitcode=1
+# Exit status 0: no leaks, no memory errors, every FMI call returned the expected status.
+#
+#   sh fmus/leakcheck.sh [CYCLES [STEPS]]        (defaults 200 and 2000)
+#   PYTHON=path/to/python CC=cc sh fmus/leakcheck.sh
+set -eu
+here=$(cd "$(dirname "$0")" && pwd)
+root=$(dirname "$here")
+PYTHON=${PYTHON:-$root/.venv/bin/python}
+CC=${CC:-gcc}
+CYCLES=${1:-200}
+STEPS=${2:-2000}
+tmp=$(mktemp -d "${TMPDIR:-/tmp}/leakcheck.XXXXXX")
+trap 'rm -rf "$tmp"' EXIT INT TERM
+
+command -v valgrind >/dev/null || { echo "leakcheck: valgrind not found" >&2; exit 2; }
+"$CC" -std=c99 -D_DEFAULT_SOURCE -g -O1 -Wall -I "$here/common" "$here/leakcheck.c" \
+    -o "$tmp/leakcheck" -ldl -lm
+
+# build, unzip, and write one line per FMU: so version token in_vrs out_vrs params bad
+cd "$root"
+"$PYTHON" - "$tmp" <<'PY' > "$tmp/plan.txt"
+import sys, zipfile
+from pathlib import Path
+import fmpy
+from runner import fmubuild
+tmp = Path(sys.argv[1])
+# per FMU: parameters set before initialization, and a value the model must refuse
+setup = {"dc_motor": ({"start": 1.0}, ("J", -1.0)),
+         "leg_plant": ({"start": 1.0, "damping": 0.1}, ("m1", -1.0))}
+for src in fmubuild.fmu_sources():
+    if src.name not in setup:
+        continue
+    for v in (2, 3):
+        fmu = fmubuild.build_fmu(src, tmp / "fmus", v)
+        d = tmp / fmu.stem
+        zipfile.ZipFile(fmu).extractall(d)
+        md = fmpy.read_model_description(str(fmu))
+        ident = md.coSimulation.modelIdentifier
+        plat = fmpy.platform if v == 2 else fmpy.platform_tuple
+        so = d / "binaries" / plat / (ident + fmpy.sharedLibraryExtension)
+        vr = {x.name: x.valueReference for x in md.modelVariables}
+        ins = ",".join(str(x.valueReference) for x in md.modelVariables if x.causality == "input")
+        outs = ",".join(str(x.valueReference) for x in md.modelVariables if x.causality == "output")
+        params, (bname, bval) = setup[src.name]
+        ps = ",".join(f"{vr[k]}={val!r}" for k, val in params.items()) or "-"
+        print(so, v, md.guid, ins, outs, ps, f"{vr[bname]}={bval!r}")
+PY
+
+status=0
+while read -r so version token ins outs params bad; do
+    name=$(basename "$(dirname "$(dirname "$(dirname "$so")")")")
+    if valgrind -q --leak-check=full --show-leak-kinds=all \
+            --errors-for-leak-kinds=definite,indirect,possible --error-exitcode=1 \
+            "$tmp/leakcheck" "$so" "$version" "$token" "$CYCLES" "$STEPS" "$ins" "$outs" \
+            "$params" "$bad" > "$tmp/out.txt" 2> "$tmp/err.txt"; then
+        echo "ok    $name: $(sed 's/^.*: FMI/FMI/' "$tmp/out.txt")"
+    else
+        echo "FAIL  $name"; cat "$tmp/out.txt" "$tmp/err.txt"; status=1
+    fi
+done < "$tmp/plan.txt"
+exit $status
