@@ -32,7 +32,7 @@ def hip_error_mm(res):
 
 
 def test_every_diagram_validates():
-    assert len(PY_DIAGRAMS) >= 5
+    assert len(PY_DIAGRAMS) >= 5 and len(DIAGRAMS) > len(PY_DIAGRAMS)
     for d in DIAGRAMS:
         ld = diagram.load(d)
         assert ld.t_end > 0 and ld.step > 0
@@ -78,8 +78,9 @@ def test_reference_starts_on_the_plant_and_force_switches_at_0_3(zero_force_runs
     assert df["hip.z"].iloc[0] == pytest.approx(df["ref.z"].iloc[0], abs=1e-12)
 
 
-@pytest.mark.parametrize("d", PY_DIAGRAMS, ids=os.path.basename)
+@pytest.mark.parametrize("d", DIAGRAMS, ids=os.path.basename)
 def test_repeated_runs_are_bit_identical(d):
+    """Every shipped diagram, Python and FMU (the FMUs are built by `make fmus`)."""
     a = diagram.load(d, t_end=0.2).system.run().traces.to_numpy()
     b = diagram.load(d, t_end=0.2).system.run().traces.to_numpy()
     assert a.shape == b.shape and np.array_equal(a, b)
