@@ -196,7 +196,11 @@ def _cmd_sweep(a) -> int:
 def _cmd_build_fmus(a) -> int:
     from . import fmubuild
 
-    paths = fmubuild.build_all(a.out)
+    try:
+        paths = fmubuild.build_all(a.out)
+    except fmubuild.FMUBuildError as e:
+        print(f"build-fmus: {str(e).splitlines()[0]}", file=sys.stderr)
+        return EXIT_FAILED
     for p in paths:
         print(p)
     return EXIT_OK
@@ -265,7 +269,8 @@ def build_parser() -> argparse.ArgumentParser:
     sw.set_defaults(fn=_cmd_sweep)
 
     bf = sub.add_parser("build-fmus", help="build the plant FMUs (FMI 2.0 and 3.0)")
-    bf.add_argument("--out", default=os.path.join("fmus", "build"))
+    bf.add_argument("--out", default=None, help="output folder (default: fmus/build of this "
+                    "checkout, where the diagrams look for them)")
     bf.set_defaults(fn=_cmd_build_fmus)
 
     # commands contributed by other packages (entry point group "legcosim.commands"): each
