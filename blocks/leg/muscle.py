@@ -111,7 +111,19 @@ def _check_q_zero(blk):
         raise BlockError("q_zero must have 2 elements [fixed joint, knee]", "q_zero")
 
 
-class MuscleReference(Block):
+class _Wires(Block):
+    """Common to the muscle blocks: the leg's wire layout (names, moment-arm signs)."""
+
+    def __init__(self, name: str = "", dt: float = 1e-3, **values):
+        super().__init__(name, dt, **values)
+        _check_q_zero(self)
+        self.names, self.S, self.src, self.side = wire_layout(self.leg, self.bi,
+                                                              self.extensor_sign)
+        self.n_wires = len(self.names)
+
+
+
+class MuscleReference(_Wires):
     r"""Muscle torques -> wire tensions -> wire displacement references (Eq. 3.35-3.46).
 
     Inputs T (3: [T_fixed_mono, T_knee_mono, T_bi] from the allocation), q_ref, qd_ref (2);
@@ -174,13 +186,6 @@ class MuscleReference(Block):
         Param("steady_start", True, "", "start the filter at the steady state of the first "
               "input", kind="bool"),
     )
-
-    def __init__(self, name: str = "", dt: float = 1e-3, **values):
-        super().__init__(name, dt, **values)
-        _check_q_zero(self)
-        self.names, self.S, self.src, self.side = wire_layout(self.leg, self.bi,
-                                                              self.extensor_sign)
-        self.n_wires = len(self.names)
 
     def setup(self) -> None:
         K, B, m, dt = self.K, self.B, self.m, self.dt
@@ -269,7 +274,7 @@ class MuscleReference(Block):
         self._set_state(s)
 
 
-class MuscleForce(Block):
+class MuscleForce(_Wires):
     r"""Wire tensions and joint torques from the motor positions and the joint motion
     (Eq. 3.1-3.3, 3.34, 3.45-3.46).
 
@@ -307,13 +312,6 @@ class MuscleForce(Block):
         Port("load", "n_wires", "N", "force of each wire on its motor's output (= -f)"),
     )
     params = _COMMON
-
-    def __init__(self, name: str = "", dt: float = 1e-3, **values):
-        super().__init__(name, dt, **values)
-        _check_q_zero(self)
-        self.names, self.S, self.src, self.side = wire_layout(self.leg, self.bi,
-                                                              self.extensor_sign)
-        self.n_wires = len(self.names)
 
     def setup(self) -> None:
         self._A = self.r_j * self.S
