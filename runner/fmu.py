@@ -31,6 +31,26 @@ Per-step cost: ``update`` makes three foreign calls (set inputs, doStep, get out
 unprototyped ctypes function pointers with prebuilt arguments; ``bench/fmu_muscle.py``
 measures it against the bare calls.
 
+Faults (a faulty FMU stops a run cleanly; nothing is lost). Problems of the *file* are found
+when the block is built (the diagram is refused at load, pointing at ``path:``): an archive that
+is not a zip, a zip entry that would land outside the extraction folder (an absolute path, a
+drive letter, a backslash or a ``..`` component: checked here, before anything is extracted,
+because ``fmpy.extract`` lets ``..`` through and relies on :mod:`zipfile` silently rewriting
+it), an archive that would unpack to more than ``MAX_UNPACKED_BYTES``, a modelDescription.xml
+that is not well-formed or not valid (fmpy's schema and rules; and, whatever ``validate``
+says, value references that FMI forbids to share: any duplicate in FMI 3.0, and in FMI 2.0 an
+alias set with two start values or with an input and an output), and a missing binary for
+this platform. Problems of the *run* raise :class:`FMUError` (a :class:`BlockError`) from
+``setup``, ``outputs`` or ``update``, which the master reports with the block and the time:
+a binary that does not load (the working directory, which fmpy changes while loading, is
+restored), a status worse than warning, and a non-finite output (NaN or Inf). A non-finite
+output read after ``doStep(t, dt)`` is raised by the next ``outputs(t + dt)`` call, so the run
+fails at the time the value belongs to, with the traces up to the step before. Messages are
+one line; the FMU's last log messages are appended. After Error the FMU is not terminated
+but freed; after Fatal no FMI function is called any more (FMI 2.0 / 3.0: the instance is
+irreparably corrupted), so the instance is left allocated. The extraction folder is removed
+by ``close`` (and by a ``setup`` that fails).
+
 FMU log messages are collected (``self.log``: ``(status, category, message)`` tuples), never
 printed. FMI 2.0 loggers are variadic; fmpy's native logger proxy formats them, and this
 module registers one dispatcher for all its instances, routing each message by the
@@ -47,9 +67,13 @@ import ctypes
 import difflib
 import itertools
 import logging
+import math
 import operator
+import os
 import re
 import shutil
+import tempfile
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -57,10 +81,14 @@ import numpy as np
 
 from blocks.base import REQUIRED, Block, BlockError, Param, Port
 
-__all__ = ["FMUBlock", "FMUError"]
+__all__ = ["FMUBlock", "FMUError", "MAX_UNPACKED_BYTES"]
+
+# an FMU that would unpack to more than this is refused (a zip bomb, or not an FMU)
+MAX_UNPACKED_BYTES = 4 * 2**30
 
 _pylog = logging.getLogger("legcosim.fmu")
 _concatenate = np.concatenate
+_sum = sum
 
 _FLOAT_TYPES = {"Real", "Float64"}
 _STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
@@ -159,6 +187,172 @@ def _model_description(path: Path):
     return _MD_CACHE[key]
 
 
+def _one_line(text, limit: int = 400) -> str:
+    t = " ".join(str(text).split())
+    return t if len(t) <= limit else t[:limit - 3] + "..."
+
+
+_ARCHIVE_CACHE: dict = {}
+_DRIVE = re.compile(r"^[A-Za-z]:")
+
+
+def _unsafe_entry(name: str) -> str | None:
+    """Why extracting the zip entry ``name`` could write outside the target folder."""
+    if "\x00" in name:
+        return "contains a NUL character"
+    if "\\" in name:
+        return "contains a backslash (a path separator on Windows)"
+    if name.startswith("/"):
+        return "is an absolute path"
+    if _DRIVE.match(name) or ":" in name:
+        return "contains a drive letter or a colon"
+    if ".." in name.split("/"):
+        return "climbs out of the folder with '..'"
+    return None
+
+
+def _archive(path: Path) -> frozenset:
+    """The entry names of the FMU archive ``path``, after checking that it is a zip whose
+    entries all stay inside the folder it is extracted to; raise BlockError otherwise."""
+    key = _file_key(path)
+    if key in _ARCHIVE_CACHE:
+        return _ARCHIVE_CACHE[key]
+    try:
+        with zipfile.ZipFile(path) as zf:
+            infos = zf.infolist()
+    except (zipfile.BadZipFile, zipfile.LargeZipFile, OSError, ValueError) as e:
+        raise BlockError(f"FMU '{path}' is not an FMU: cannot open it as a zip archive "
+                         f"({_one_line(e)})", "path") from None
+    total = 0
+    for info in infos:
+        why = _unsafe_entry(info.orig_filename)
+        if why is not None:
+            raise BlockError(f"FMU '{path}' is refused: its zip entry "
+                             f"{info.orig_filename!r} {why} and could be written outside the "
+                             "extraction folder", "path")
+        total += info.file_size
+    if total > MAX_UNPACKED_BYTES:
+        raise BlockError(f"FMU '{path}' is refused: it would unpack to {total / 2**30:.1f} GiB "
+                         f"(more than {MAX_UNPACKED_BYTES / 2**30:g} GiB)", "path")
+    names = frozenset(i.filename for i in infos)
+    _ARCHIVE_CACHE[key] = names
+    return names
+
+
+def _library_entry(fmi_version: int, model_identifier: str) -> str:
+    """The archive name of the shared library fmpy loads on this platform."""
+    import fmpy
+    plat = fmpy.platform if fmi_version == 2 else fmpy.platform_tuple
+    return f"binaries/{plat}/{model_identifier}{fmpy.sharedLibraryExtension}"
+
+
+def _check_binary(path: Path, names: frozenset, fmi_version: int, ident: str) -> None:
+    entry = _library_entry(fmi_version, ident)
+    if entry in names:
+        return
+    plats = sorted({n.split("/")[1] for n in names
+                    if n.startswith("binaries/") and n.count("/") >= 2 and n.split("/")[2]})
+    has = f"binaries for {', '.join(plats)}" if plats else "no binaries"
+    src = any(n.startswith("sources/") and n.endswith(".c") for n in names)
+    raise BlockError(f"FMU '{path}' has no binary for this platform ({entry} is missing; the "
+                     f"FMU has {has}{'; it ships C sources: rebuild it here' if src else ''})",
+                     "path")
+
+
+def _md_error(path: Path, e: Exception) -> BlockError:
+    """A one-line BlockError for a model description fmpy cannot read."""
+    if type(e).__name__ == "XMLSyntaxError":
+        what = f"is not well-formed XML: {e}"
+    else:
+        problems = []
+        try:
+            problems = _validation(path)  # the schema usually names the element and line
+        except Exception:  # noqa: BLE001 - fall back to the reader's error
+            pass
+        if problems and problems != [str(e)]:
+            what = "is not valid: " + "; ".join(problems[:3])
+        elif isinstance(e, (KeyError, IndexError)):
+            what = f"refers to a variable that does not exist ({type(e).__name__}: {e})"
+        else:
+            what = f"cannot be read ({type(e).__name__}: {e})"
+    return BlockError(_one_line(f"FMU '{path}': modelDescription.xml {what}", 600), "path")
+
+
+_STRUCT_CACHE: dict = {}
+
+
+def _element_problems(path: Path) -> list[str]:
+    """Variables fmpy's reader would drop or mix up without validation: every element of
+    ModelVariables needs a name (fmpy silently skips a nameless FMI 3.0 variable), an
+    integer valueReference, and names are unique."""
+    from lxml import etree
+    with zipfile.ZipFile(path) as zf:
+        data = zf.read("modelDescription.xml")
+    parser = etree.XMLParser(resolve_entities=False, no_network=True)
+    mv = etree.fromstring(data, parser).find("ModelVariables")
+    out: list[str] = []
+    seen: dict = {}
+    for el in mv if mv is not None else ():
+        if not isinstance(el.tag, str):  # a comment
+            continue
+        name, line = el.get("name"), el.sourceline
+        if not name:
+            out.append(f"a {el.tag} element (line {line}) has no name")
+            continue
+        vr = el.get("valueReference")
+        if vr is None or not vr.strip().isdigit():
+            out.append(f"variable '{name}' (line {line}) has no valid valueReference")
+        if name in seen:
+            out.append(f"the variable name '{name}' is used twice (lines {seen[name]} and "
+                       f"{line})")
+        seen.setdefault(name, line)
+    return out
+
+
+def _structure_problems(path: Path, md) -> list[str]:
+    key = _file_key(path)
+    if key not in _STRUCT_CACHE:
+        try:
+            problems = _element_problems(path)
+        except Exception as e:  # noqa: BLE001 - fmpy read it, so this should not happen
+            problems = [f"{type(e).__name__}: {e}"]
+        _STRUCT_CACHE[key] = problems + _value_reference_problems(md)
+    return _STRUCT_CACHE[key]
+
+
+_BASE_TYPE = {"Integer": "Integer", "Enumeration": "Integer"}
+
+
+def _value_reference_problems(md) -> list[str]:
+    """Value references that may not be shared (checked whatever ``validate`` says).
+
+    FMI 3.0: every variable has its own value reference (aliases are <Alias> elements).
+    FMI 2.0: variables of one base type that share a value reference are aliases of one
+    value; at most one of them may have a start value (FMI 2.0, ScalarVariable), and for a
+    co-simulation block an input must not be the same storage as an output.
+    """
+    sets: dict = {}
+    v3 = not md.fmiVersion.startswith("2.")
+    for v in md.modelVariables:
+        base = "any" if v3 else _BASE_TYPE.get(v.type, v.type)
+        sets.setdefault((base, v.valueReference), []).append(v)
+    out = []
+    for (_base, vr), vs in sets.items():
+        if len(vs) < 2:
+            continue
+        names = " and ".join(f"'{v.name}' ({v.causality})" for v in vs[:3])
+        if v3:
+            out.append(f"variables {names} share value reference {vr} (FMI 3.0 value "
+                       "references must be unique)")
+        elif sum(v.start is not None for v in vs) > 1:
+            out.append(f"variables {names} share value reference {vr} and more than one of "
+                       "them has a start value")
+        elif {"input", "output"} <= {v.causality for v in vs}:
+            out.append(f"variables {names} share value reference {vr}: an input cannot be "
+                       "the same value as an output")
+    return out
+
+
 def _unit(v) -> str:
     if v.unit:
         return v.unit
@@ -248,17 +442,24 @@ class FMUBlock(Block):
         path = Path(self.path)
         if not path.is_file():
             raise BlockError(f"FMU file '{self.path}' not found", "path")
-        if self.validate:
-            problems = _validation(path)
-            if problems:
-                shown = "\n  ".join(problems[:5])
-                more = f"\n  ... and {len(problems) - 5} more" if len(problems) > 5 else ""
-                raise BlockError(f"FMU '{self.path}' is not valid:\n  {shown}{more}", "path")
+        names = _archive(path)  # before anything reads (or later extracts) the archive
         try:
             md = _model_description(path)
-        except Exception as e:
-            raise BlockError(f"cannot read the model description of '{self.path}': {e}",
-                             "path") from None
+        except Exception as e:  # noqa: BLE001 - any reader failure is a bad file
+            raise _md_error(path, e) from None
+        if self.validate:
+            try:
+                problems = _validation(path)
+            except Exception as e:  # noqa: BLE001
+                problems = [f"{type(e).__name__}: {e}"]
+            if problems:
+                shown = "; ".join(_one_line(p, 300) for p in problems[:5])
+                more = f"; ... and {len(problems) - 5} more" if len(problems) > 5 else ""
+                raise BlockError(f"FMU '{self.path}' is not valid: {shown}{more}", "path")
+        problems = _structure_problems(path, md)
+        if problems:
+            raise BlockError(f"FMU '{self.path}': modelDescription.xml is not valid: "
+                             f"{'; '.join(problems[:3])}", "path")
         if md.coSimulation is None:
             raise BlockError(f"FMU '{self.path}' does not support co-simulation", "path")
         if md.fmiVersion == "2.0":
@@ -268,6 +469,7 @@ class FMUBlock(Block):
         else:
             raise BlockError(f"FMU '{self.path}': FMI {md.fmiVersion} is not supported "
                              "(only 2.0 and 3.0)", "path")
+        _check_binary(path, names, self.fmi_version, md.coSimulation.modelIdentifier)
         self.model_description = md
         self._path = path
 
@@ -310,9 +512,13 @@ class FMUBlock(Block):
         self._slave = None
         self._unzipdir: str | None = None
         self._env_id = 0
-        self._failed = False
+        self._failed = False    # an FMI call returned Error/Fatal: no terminate, no stepping
+        self._fatal = False     # Fatal: no FMI call at all any more (not even freeInstance)
         self._initialized = False
-        self._pending = False  # in initialization mode until the first outputs() call
+        self._pending = False   # outputs() has work first: finish initialization, or raise
+        self._in_init = False   # in initialization mode until the first outputs() call
+        self._bad: FMUError | None = None  # a non-finite output, raised by the next outputs()
+        self._abandoned = None  # the instance left alone after a Fatal status
         self.log: collections.deque = collections.deque(maxlen=200)
         self._y: tuple = ()
 
@@ -381,17 +587,20 @@ class FMUBlock(Block):
         return plan
 
     # -- FMU life cycle ---------------------------------------------------------------------
-    def _messages(self, n: int = 8) -> str:
+    def _messages(self, n: int = 4) -> str:
         recent = list(self.log)[-n:]
         if not recent:
             return ""
-        return "\n  FMU log:\n" + "\n".join(
-            f"    [{_STATUS[s] if 0 <= s < 6 else s}] {msg}" for s, _c, msg in recent)
+        return "; FMU log: " + " | ".join(
+            f"[{_STATUS[s] if 0 <= s < 6 else s}] {_one_line(msg, 300)}"
+            for s, _c, msg in recent)
 
     def _fail(self, function: str, status: int | None, param: str | None = None,
               detail: str = "") -> FMUError:
         if status is None or status >= 3:
             self._failed = True
+        if status is not None and status >= 4:
+            self._fatal = True
         label = _STATUS[status] if status is not None and 0 <= status < 6 else status
         msg = (f"FMU block '{self.name}' ({self._path.name}): {function} "
                f"returned {label}{detail}{self._messages()}")
@@ -409,28 +618,69 @@ class FMUBlock(Block):
         except Exception as e:
             raise self._fail(function, None, param, f" ({e})") from None
 
+    def _error(self, what: str, function: str = "setup") -> FMUError:
+        return FMUError(f"FMU block '{self.name}' ({self._path.name}): {_one_line(what, 600)}",
+                        function)
+
+    def _extract(self) -> str:
+        """Extract the FMU into a fresh temporary folder (after checking the archive again:
+        the file may have changed since the block was built) and return the folder."""
+        try:
+            names = _archive(self._path)
+            _check_binary(self._path, names, self.fmi_version,
+                          self.model_description.coSimulation.modelIdentifier)
+        except BlockError as e:
+            raise self._error(str(e)) from None
+        except OSError as e:  # the file went away
+            raise self._error(f"cannot read the FMU: {e}") from None
+        folder = tempfile.mkdtemp(prefix="legcosim_fmu_")
+        try:
+            with zipfile.ZipFile(self._path) as zf:
+                zf.extractall(folder)
+        except Exception as e:  # noqa: BLE001 - a corrupt member, a full disk, ...
+            shutil.rmtree(folder, ignore_errors=True)
+            raise self._error(f"cannot extract the FMU: {type(e).__name__}: {e}") from None
+        return folder
+
     def setup(self) -> None:
-        from fmpy import extract
         from fmpy.fmi2 import FMU2Slave
         from fmpy.fmi3 import FMU3Slave
-        self.close()
-        self._failed = False
+        if self._slave is not None or self._unzipdir:  # set up before: start afresh
+            self.close()
+        self._failed = self._fatal = False
+        self._bad = None
         self.log.clear()
         md = self.model_description
-        self._unzipdir = extract(str(self._path))
+        self._unzipdir = self._extract()
         kw = dict(guid=md.guid, unzipDirectory=self._unzipdir,
                   modelIdentifier=md.coSimulation.modelIdentifier,
                   instanceName=self.name or md.coSimulation.modelIdentifier)
+        slave = None
         try:
+            cwd = os.getcwd()
+        except OSError:  # already gone (someone else's failed load): nothing to restore
+            cwd = None
+        try:
+            # fmpy changes the working directory to the binary's folder while loading it and
+            # does not change it back when loading fails: restore it in any case
+            try:
+                slave = (FMU2Slave if self.fmi_version == 2 else FMU3Slave)(**kw)
+            except Exception as e:  # noqa: BLE001 - missing or unloadable binary
+                lib = _library_entry(self.fmi_version, md.coSimulation.modelIdentifier)
+                text = str(e).replace(self._unzipdir + os.sep, "")
+                text = text.replace(f"Failed to load shared library {lib}. ", "").replace(
+                    f"{lib}: ", "").replace(f"Cannot find shared library {lib}.", "missing")
+                raise self._error(f"cannot load the binary {lib}: {text}") from None
+            finally:
+                if cwd is not None:
+                    os.chdir(cwd)
             if self.fmi_version == 2:
-                slave = FMU2Slave(**kw)
                 self._env_id = next(_ENV_IDS)
                 _LOGS[self._env_id] = self.log
                 self._callbacks = _fmi2_callbacks(self._env_id)
                 self._call("fmi2Instantiate", lambda: slave.instantiate(
                     callbacks=self._callbacks, loggingOn=self.logging))
             else:
-                slave = FMU3Slave(**kw)
                 log = self.log
 
                 def log_message(env, status, category, message, _log=log):
@@ -442,7 +692,12 @@ class FMUBlock(Block):
                 self._call("fmi3InstantiateCoSimulation",
                            lambda: slave.instantiate(loggingOn=self.logging,
                                                      logMessage=log_message))
-        except FMUError:
+        except BaseException:  # no instance: unload the library, remove the files
+            if slave is not None:
+                try:
+                    slave.freeLibrary()
+                except Exception:  # noqa: BLE001
+                    pass
             self._cleanup_files()
             raise
         self._slave = slave
@@ -467,6 +722,9 @@ class FMUBlock(Block):
         self._out_vr = (ctypes.c_uint * max(1, self._nout))(*out_vr)
         self._out_buf = (ctypes.c_double * max(1, self._nout))()
         self._out_np = np.ctypeslib.as_array(self._out_buf)
+        # the outputs as Python floats without a copy: sum() over it is the cheapest
+        # per-step test for a NaN/Inf output (~0.1 us)
+        self._out_mv = memoryview(self._out_buf).cast("B").cast("d")
         self._in_np = np.ctypeslib.as_array(self._in_buf)
         self._in_scalar = all(len(g) == 1 for _n, g in self._in_groups)
         self._out_scalar = all(len(g) == 1 for _n, g in self._out_groups)
@@ -548,7 +806,8 @@ class FMUBlock(Block):
     def _initialize(self) -> None:
         s = self._slave
         self._initialized = False
-        self._pending = False
+        self._pending = self._in_init = False
+        self._bad = None
         if self.fmi_version == 2:
             self._call("fmi2SetupExperiment", lambda: s.setupExperiment(startTime=0.0))
             self._apply_parameters()
@@ -561,7 +820,7 @@ class FMUBlock(Block):
             # reading the outputs in initialization mode runs the model's initialisation now,
             # so that bad parameter values fail in setup, not at the first step
             self._read_outputs()
-            self._pending = True
+            self._pending = self._in_init = True
             return
         self._exit_initialization()
 
@@ -572,13 +831,24 @@ class FMUBlock(Block):
         else:
             self._call("fmi3ExitInitializationMode", s.exitInitializationMode)
         self._initialized = True
-        self._pending = False
+        self._pending = self._in_init = False
         self._read_outputs()
+        bad = self._nonfinite(0.0, "the initial outputs")
+        if bad is not None:
+            raise bad
+
+    def _before_outputs(self, t, u) -> None:
+        """The work that ``outputs``/``update`` must do first (``self._pending``): raise the
+        non-finite output found by the last step, or finish the initialization."""
+        bad = self._bad
+        if bad is not None:  # raised again by every later call, until reset()
+            raise FMUError(str(bad), bad.function, bad.status, bad.messages)
+        self._finish_initialization(t, u)
 
     def _finish_initialization(self, t, u) -> None:
         """Set the inputs the initial outputs depend on (in initialization mode), leave
         initialization mode and read the initial outputs."""
-        if self._slave is None or self._failed:
+        if self._slave is None or self._failed or not self._in_init:
             raise FMUError(f"FMU block '{self.name}': the FMU is not set up or failed "
                            "before; call reset()", "exitInitializationMode")
         a_b = self._in_slices
@@ -615,15 +885,32 @@ class FMUBlock(Block):
             self._y = tuple(float(buf[a]) if b - a == 1 else buf[a:b].copy()
                             for a, b in self._out_slices)
 
+    def _nonfinite(self, t_out: float, when: str) -> FMUError | None:
+        """An FMUError naming the non-finite values in the output buffer (None if all are
+        finite: the caller's quick test is a sum, which may overflow)."""
+        bad, k = [], 0
+        for _n, g in self._out_groups:
+            for v in g:
+                x = self._out_buf[k]
+                if not math.isfinite(x):
+                    bad.append(f"{v.name}={x!r}")
+                k += 1
+        if not bad:
+            return None
+        more = f" and {len(bad) - 4} more" if len(bad) > 4 else ""
+        return FMUError(f"FMU block '{self.name}' ({self._path.name}): non-finite output "
+                        f"{', '.join(bad[:4])}{more} at t={t_out:.12g} ({when})"
+                        f"{self._messages()}", self._names[2], 0, tuple(self.log))
+
     # -- stepping ---------------------------------------------------------------------------
     def outputs(self, t, *u):
         if self._pending:
-            self._finish_initialization(t, u)
+            self._before_outputs(t, u)
         return self._y
 
     def update(self, t, *u):
         if self._pending:  # update without a preceding outputs() call
-            self._finish_initialization(t, u)
+            self._before_outputs(t, u)
         if self._slave is None or self._failed:
             raise FMUError(f"FMU block '{self.name}': the FMU is not set up or failed "
                            "before; call reset()", "doStep")
@@ -644,10 +931,11 @@ class FMUBlock(Block):
         if st > 1:
             raise self._fail(self._names[1], st, detail=f" at t={t!r}, dt={self.dt!r}")
         if self._term is not None and self._term.value:
-            raise self._fail("fmi3DoStep", 3, detail=" (the FMU requested termination)")
+            raise self._fail("fmi3DoStep", 3, detail=f" at t={t!r} (the FMU requested "
+                             "termination)")
         st = self._f_get(*self._get_args)
         if st > 1:
-            raise self._fail(self._names[2], st)
+            raise self._fail(self._names[2], st, detail=f" after the step from t={t!r}")
         if self._out_scalar:
             self._y = tuple(self._out_buf[:self._nout])
         elif self._out_vector:
@@ -656,6 +944,13 @@ class FMUBlock(Block):
             buf = self._out_np
             self._y = tuple(float(buf[a]) if b - a == 1 else buf[a:b].copy()
                             for a, b in self._out_slices)
+        x = _sum(self._out_mv)
+        if x - x != 0.0:  # NaN or Inf among the outputs (or a finite sum that overflowed)
+            bad = self._nonfinite(t + self.dt, f"read after {self._names[1]}(t={t!r}, "
+                                  f"dt={self.dt!r})")
+            if bad is not None:  # raised by the next outputs(), at the time it belongs to
+                self._bad = bad
+                self._pending = True
 
     def _input_text(self, u) -> str:
         return ", ".join(f"{p.name}={x!r}" for p, x in zip(self.in_ports, u))
@@ -684,10 +979,18 @@ class FMUBlock(Block):
             self._unzipdir = None
 
     def close(self) -> None:
-        """Terminate (unless the FMU is in its error state) and free the instance, once."""
+        """Terminate (unless the FMU is in its error state) and free the instance, once.
+
+        After Fatal no FMI function may be called for the FMU (FMI 2.0 / 3.0): the instance
+        and its library are then left as they are (only the files are removed)."""
         slave, self._slave = self._slave, None
+        self._pending = self._in_init = False
         try:
-            if slave is not None:
+            if slave is not None and self._fatal:
+                self._abandoned = slave  # keep the object; never call into it again
+                _pylog.info("FMU block '%s': Fatal status; the instance is not freed",
+                            self.name)
+            elif slave is not None:
                 try:
                     if self._initialized and not self._failed:
                         slave.terminate()

@@ -1,9 +1,10 @@
 """Session fixtures: FMUs built once per test session into a temporary directory.
 
 ``test_fmus`` builds the small test FMUs of ``tests/fmu_src`` (lag, oscillator, lagvec) for
-FMI 2.0 and 3.0; ``project_fmus`` builds the FMUs of ``fmus/`` (the plant models). Both return
-a dict ``{(name, fmi_version): Path}``. A machine without a C compiler skips the tests that
-need them.
+FMI 2.0 and 3.0; ``faulty_fmus`` builds the deliberately faulty ones there (``faulty_*``:
+tests/test_fmu_faults.py); ``project_fmus`` builds the FMUs of ``fmus/`` (the plant models).
+All return a dict ``{(name, fmi_version): Path}``. A machine without a C compiler skips the
+tests that need them.
 """
 from __future__ import annotations
 
@@ -18,11 +19,15 @@ from runner import fmubuild
 FMU_SRC = Path(__file__).resolve().parent / "fmu_src"
 
 
-def _build(root: Path, out: Path) -> dict:
+def _build(root: Path, out: Path, faulty: bool | None = None) -> dict:
+    """Build the FMU sources under ``root``; ``faulty`` True/False: only / all but the
+    ``faulty_*`` folders (None: every folder)."""
     if shutil.which(os.environ.get("CC", "gcc")) is None:
         pytest.skip("no C compiler to build FMUs")
     built = {}
     for src in fmubuild.fmu_sources(root):
+        if faulty is not None and src.name.startswith("faulty_") != faulty:
+            continue
         for v in (2, 3):
             built[(src.name, v)] = fmubuild.build_fmu(src, out, v)
     return built
@@ -30,7 +35,12 @@ def _build(root: Path, out: Path) -> dict:
 
 @pytest.fixture(scope="session")
 def test_fmus(tmp_path_factory) -> dict:
-    return _build(FMU_SRC, tmp_path_factory.mktemp("test_fmus"))
+    return _build(FMU_SRC, tmp_path_factory.mktemp("test_fmus"), faulty=False)
+
+
+@pytest.fixture(scope="session")
+def faulty_fmus(tmp_path_factory) -> dict:
+    return _build(FMU_SRC, tmp_path_factory.mktemp("faulty_fmus"), faulty=True)
 
 
 @pytest.fixture(scope="session")
