@@ -936,14 +936,7 @@ class FMUBlock(Block):
         st = self._f_get(*self._get_args)
         if st > 1:
             raise self._fail(self._names[2], st, detail=f" after the step from t={t!r}")
-        if self._out_scalar:
-            self._y = tuple(self._out_buf[:self._nout])
-        elif self._out_vector:
-            self._y = self._out_views(self._out_np.copy())
-        else:
-            buf = self._out_np
-            self._y = tuple(float(buf[a]) if b - a == 1 else buf[a:b].copy()
-                            for a, b in self._out_slices)
+        self._convert_outputs()
         x = _sum(self._out_mv)
         if x - x != 0.0:  # NaN or Inf among the outputs (or a finite sum that overflowed)
             bad = self._nonfinite(t + self.dt, f"read after {self._names[1]}(t={t!r}, "
