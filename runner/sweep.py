@@ -10,7 +10,7 @@ A sweep file (YAML)::
       - {force.F: 75, ref.case: 2}
     metrics:                              # optional, computed from each run's traces
       error:                              #   max |u - ref| over the run (per named pair)
-        hip: [fk_st.p, ref.p]
+        hip: [hip.p, ref.p]
       peak: [alloc_st.T, m_ank.i]         #   max |signal| (all elements of a port)
 
 Runs go to a local process pool, or to a Dask ``distributed`` scheduler when one is named.
