@@ -441,7 +441,8 @@ class FMUBlock(Block):
         self.output_names = self.__dict__.pop("outputs")
         path = Path(self.path)
         if not path.is_file():
-            raise BlockError(f"FMU file '{self.path}' not found", "path")
+            raise BlockError(f"FMU file '{self.path}' not found (this checkout's FMUs are "
+                             "built by `legcosim build-fmus` or `make fmus`)", "path")
         names = _archive(path)  # before anything reads (or later extracts) the archive
         try:
             md = _model_description(path)
