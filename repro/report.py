@@ -83,6 +83,7 @@ class Config:
     cal_bracket: tuple = (20.0, 40.0)
     cal_tol: float = 0.1
     mono_threshold: bool = True
+    sensitivity: bool = True    # muscle thresholds with full-strength muscles (see below)
     quick: bool = False
     extra: list = field(default_factory=list)   # further --set overrides for every run
 
@@ -94,7 +95,8 @@ class Config:
 
 
 FULL = Config()
-QUICK = Config(tol=4.0, groups=QUICK_GROUPS, calibrate=False, mono_threshold=False, quick=True)
+QUICK = Config(tol=4.0, groups=QUICK_GROUPS, calibrate=False, mono_threshold=False,
+               sensitivity=False, quick=True)
 
 
 def diagram_path(model: str) -> str:
@@ -162,6 +164,18 @@ def find_thresholds(cfg: Config, workers: int, ex=None, models=MODELS) -> dict:
                                if p["value"] == r.lowest_failure and p["status"] != "ok"), None)
         out[m] = d
     return out
+
+
+def muscle_strength_sensitivity(cfg: Config, workers: int, ex=None) -> dict:
+    """The muscle thresholds again with each muscle as strong as a conventional joint
+    (gear.N_muscle = gear.N_conv, 1.5x the conventional leg's total actuator torque) instead
+    of Table 4.3a's equal total torque (2/3 of a joint each): which muscle strength the
+    thesis' numbers are consistent with. Not a calibration: nothing is fitted."""
+    N = read_limits()["N_conv"]
+    extra = Config(**{**cfg.__dict__, "hi": max(cfg.hi, 150.0),
+                      "extra": list(cfg.extra) + [f"gear.N_muscle={N!r}"]})
+    out = find_thresholds(extra, workers, ex, models=("case1_muscle", "case2_muscle"))
+    return {m: dict(d, N_muscle=N) for m, d in out.items()}
 
 
 def calibrate(cfg: Config, workers: int, ex=None, target: float = 43.0) -> dict:
@@ -560,6 +574,9 @@ def reproduce(out: str = "report", workers: int | None = None, quick: bool = Fal
             thr.update(find_thresholds(cfg, workers, ex, models=(MONO,)))
             timing["mono_threshold_s"] = time.perf_counter() - t0
         t0 = time.perf_counter()
+        sens = muscle_strength_sensitivity(cfg, workers, ex) if cfg.sensitivity else {}
+        timing["sensitivity_s"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
         cal = calibrate(cfg, workers, ex) if cfg.calibrate else None
         timing["calibration_s"] = time.perf_counter() - t0
         t0 = time.perf_counter()
@@ -616,6 +633,7 @@ def reproduce(out: str = "report", workers: int | None = None, quick: bool = Fal
                                  wall_s=round(r["wall_s"], 3))
               for (m, F), r in sorted(runs.items())},
         self_stability=stab,
+        muscle_strength_sensitivity=sens,
         static={m: {k: v for k, v in s.items() if k not in ("t", "ideal", "allocation")}
                 for m, s in static.items()},
         polytopes=[dict(label=p["label"], q_deg=[math.degrees(v) for v in p["q"]],
@@ -895,6 +913,32 @@ def render_readme(results: dict, details: dict, runs: dict, cfg: Config) -> str:
               f"{_fmt(B_['failed_at'], '.3f', 'passes')}, {_fmt(B_['max_dx_mm'], '.2f')}, "
               f"{_fmt(B_['max_dz_mm'], '.2f')} |")
         a("")
+    sens = details.get("muscle_strength_sensitivity") or {}
+    if sens:
+        thr = results["threshold_N"]
+        a("## Sensitivity: how strong are the thesis' muscles?\n")
+        a("The muscle limits above follow Table 4.3a (the muscle leg has the conventional "
+          "leg's total actuator torque, so each muscle gets 2/3 of a conventional joint). "
+          "With each muscle as strong as a conventional joint instead (`--set "
+          f"gear.N_muscle={next(iter(sens.values()))['N_muscle']:g}`, 1.5x the total "
+          "torque), nothing else changed:\n")
+        a("| model | thesis [N] | equal total torque (Table 4.3a) [N] | full-strength "
+          "muscles [N] |")
+        a("|---|---:|---:|---:|")
+        for m, d in sens.items():
+            full = _fmt(d["threshold"]) if d.get("lowest_failure") is not None else \
+                f"> {d['hi']:g} (no failure in the bracket)"
+            a(f"| {m} | {THESIS['threshold_N'][m]:g} | {_fmt(thr[m])} | {full} |")
+        a("")
+        def within(v, m):
+            return v is not None and abs(v / THESIS["threshold_N"][m] - 1) <= 0.10
+
+        eq_ok = [m for m in sens if within(thr[m], m)]
+        full_ok = [m for m in sens if within(sens[m]["threshold"], m)]
+        a(f"Within 10 % of the thesis: equal total torque {len(eq_ok)} of {len(sens)} "
+          f"({', '.join(eq_ok) or 'none'}), full-strength muscles {len(full_ok)} of "
+          f"{len(sens)} ({', '.join(full_ok) or 'none'}). This is reported, not fitted: the "
+          "parameter file keeps Table 4.3a's design.\n")
     a(discussion(results, details, runs))
     a("## Files\n")
     a("`results.json` (the headline numbers: `threshold_N`, `tracking_error_mm`, `fail_200N`, "
