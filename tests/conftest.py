@@ -23,7 +23,7 @@ def _build(root: Path, out: Path, faulty: bool | None = None) -> dict:
     """Build the FMU sources under ``root``; ``faulty`` True/False: only / all but the
     ``faulty_*`` folders (None: every folder)."""
     if shutil.which(os.environ.get("CC", "gcc")) is None:
-        pytest.skip("no C compiler to build FMUs")
+        pytest.fail("no C compiler to build the test FMUs (set CC or install gcc)")
     built = {}
     for src in fmubuild.fmu_sources(root):
         if faulty is not None and src.name.startswith("faulty_") != faulty:

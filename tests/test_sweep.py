@@ -48,7 +48,7 @@ def test_local_sweep(files):
 
 
 def test_dask_cluster_sweep(files):
-    distributed = pytest.importorskip("dask.distributed")
+    from dask import distributed  # the `dask` extra, installed by `make test`
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   dashboard_address=None) as cluster:
         df = sweep.run_sweep(str(files / "s.yaml"), scheduler=cluster.scheduler_address)
