@@ -194,18 +194,22 @@ class MuscleReference(_Wires):
         Phi, Gam = zoh(A, Bm, dt)
         self.Phi, self.Gam = Phi, Gam
         n = self.n_wires
-        # all wires share the filter: stacked state s = [dx (n), dx' (n)]
-        I = np.eye(n)
-        self._M = np.block([[Phi[0, 0] * I, Phi[0, 1] * I], [Phi[1, 0] * I, Phi[1, 1] * I]])
-        self._G = np.vstack([Gam[0, 0] * I, Gam[1, 0] * I])
+        # every wire runs the same filter: (dx, dx')_{k+1} = Phi (dx, dx')_k + Gam f_k,
+        # kept as float lists (faster than numpy on 5-6 wires)
+        self._p = (float(Phi[0, 0]), float(Phi[0, 1]), float(Phi[1, 0]), float(Phi[1, 1]),
+                   float(Gam[0, 0]), float(Gam[1, 0]))
         self._A = self.r_j * self.S
+        self._arms = tuple((float(a0), float(a1)) for a0, a1 in self._A)
+        self._qz = (float(self.q_zero[0]), float(self.q_zero[1]))
         # pretension torque of the wires that are not in antagonistic pairs (stance e5)
         unpaired = self.leg == "stance" and self.bi
         self._pre_tau = self.r_j * self.f_pre if unpaired else 0.0
         self._unilateral = unpaired
         self._inv_r = 1.0 / self.r_j
-        self._set_state(np.zeros(2 * n))
+        self._dx = [0.0] * n
+        self._dxd = [0.0] * n
         self._f = np.zeros(n)
+        self._fl = [0.0] * n
         self._Tkey = None
         self._first = True
 
@@ -241,37 +245,36 @@ class MuscleReference(_Wires):
             else:
                 f[4] = (T2m if T2m > 0.0 else 0.0) * inv + fp
                 f[5] = (-T2m if T2m < 0.0 else 0.0) * inv + fp
+        self._fl = f.tolist()
         return f
-
-    def _set_state(self, s):
-        n = self.n_wires
-        self._s = s
-        self._dx = s[:n]
-        self._dxd = s[n:]
 
     def _start(self, f):
         self._first = False
         if self.steady_start:
-            self._set_state(np.concatenate([f / self.K, np.zeros(self.n_wires)]))
+            self._dx = (f / self.K).tolist()
+            self._dxd = [0.0] * self.n_wires
 
     def outputs(self, t, T, q_ref, qd_ref):
         f = self.tensions(T)
         if self._first:
             self._start(f)
-        A = self._A
-        x = A @ (q_ref - self.q_zero)
-        x += self._dx
-        v = A @ qd_ref
-        v += self._dxd
-        return x, v, f.copy()
+        q0, q1 = q_ref.tolist()
+        w0, w1 = qd_ref.tolist()
+        q0 -= self._qz[0]
+        q1 -= self._qz[1]
+        arms = self._arms
+        x = [a0 * q0 + a1 * q1 + d for (a0, a1), d in zip(arms, self._dx)]
+        v = [a0 * w0 + a1 * w1 + d for (a0, a1), d in zip(arms, self._dxd)]
+        return np.array(x), np.array(v), f.copy()
 
     def update(self, t, T, q_ref, qd_ref) -> None:
         f = self.tensions(T)
         if self._first:
             self._start(f)
-        s = self._M @ self._s
-        s += self._G @ f
-        self._set_state(s)
+        p00, p01, p10, p11, g0, g1 = self._p
+        dx, dxd, fl = self._dx, self._dxd, self._fl
+        self._dx = [p00 * a + p01 * b + g0 * c for a, b, c in zip(dx, dxd, fl)]
+        self._dxd = [p10 * a + p11 * b + g1 * c for a, b, c in zip(dx, dxd, fl)]
 
 
 class MuscleForce(_Wires):
@@ -318,14 +321,25 @@ class MuscleForce(_Wires):
         self._a0 = self._A[:, 0].copy()
         self._a1 = self._A[:, 1].copy()
         self._AT = self._A.T.copy()
+        self._arms = tuple((float(a0), float(a1)) for a0, a1 in self._A)
         self._qz0, self._qz1 = float(self.q_zero[0]), float(self.q_zero[1])
         self._f = np.zeros(self.n_wires)
 
     def outputs(self, t, x, v, q, qd):
+        # float arithmetic over the few wires: about 3x faster than numpy on 5-6 elements
         K, B = self.K, self.B
-        c0 = K * (float(q[0]) - self._qz0) + B * float(qd[0])
-        c1 = K * (float(q[1]) - self._qz1) + B * float(qd[1])
-        f = K * x + B * v - self._a0 * c0 - self._a1 * c1
-        np.maximum(f, 0.0, out=f)
-        tau = self._AT @ f
-        return f, tau, -f
+        q0, q1 = q.tolist()
+        w0, w1 = qd.tolist()
+        c0 = K * (q0 - self._qz0) + B * w0
+        c1 = K * (q1 - self._qz1) + B * w1
+        f = []
+        t0 = t1 = 0.0
+        for (a0, a1), xi, vi in zip(self._arms, x.tolist(), v.tolist()):
+            fi = K * xi + B * vi - a0 * c0 - a1 * c1
+            if fi < 0.0:
+                fi = 0.0
+            f.append(fi)
+            t0 += a0 * fi
+            t1 += a1 * fi
+        fa = np.array(f)
+        return fa, np.array((t0, t1)), -fa
