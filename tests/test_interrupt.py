@@ -26,7 +26,10 @@ def test_sigint_keeps_partial_traces_and_exits_130(tmp_path):
     exe = os.path.join(os.path.dirname(sys.executable), "legcosim")
     p = subprocess.Popen([exe, "run", str(d), "--out", str(out)], stdout=subprocess.PIPE,
                          stderr=subprocess.PIPE, text=True)
-    time.sleep(3.0)
+    deadline = time.monotonic() + 60
+    while not out.exists() and time.monotonic() < deadline:  # the run folder: loaded, running
+        time.sleep(0.05)
+    time.sleep(1.0)
     assert p.poll() is None, p.communicate()
     p.send_signal(signal.SIGINT)
     _, err = p.communicate(timeout=60)
