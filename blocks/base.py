@@ -24,7 +24,7 @@ Blocks never touch files, YAML or the command line; those belong to ``runner``.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Callable, ClassVar
 
 import numpy as np

@@ -8,7 +8,6 @@ from __future__ import annotations
 import json
 import os
 import platform
-import sys
 import tempfile
 from importlib import metadata
 from typing import Any, Iterable

@@ -1,5 +1,4 @@
 """The rigid leg plant: energy, statics, accuracy against solve_ivp, closed-loop tracking."""
-import math
 
 import numpy as np
 import pytest

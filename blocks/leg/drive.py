@@ -19,8 +19,6 @@ the wire spring replaced by the gear's much stiffer one.
 """
 from __future__ import annotations
 
-import numpy as np
-
 from ..base import Block, Param, Port, nonnegative, positive
 
 _STIFF = Param("k_g", 1.0e4, "N m/rad",

@@ -34,8 +34,6 @@ and the force the wire exerts on its motor's output, signed like x_w, is load_w 
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from ..base import Block, BlockError, Param, Port, nonnegative, positive
