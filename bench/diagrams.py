@@ -10,7 +10,7 @@ import json
 import os
 import time
 
-from runner import diagram
+from legcosim.runner import diagram
 
 ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
 

@@ -45,14 +45,14 @@ PY_DIAGRAM = os.path.join(ROOT, "diagrams", "case1_muscle.yaml")
 
 
 def ensure_fmus(force: bool) -> None:
-    from runner import fmubuild
+    from legcosim.runner import fmubuild
     names = [f"{n}_fmi{v}.fmu" for n in ("dc_motor", "leg_plant") for v in (2, 3)]
     if force or not all((fmubuild.DEFAULT_OUT_DIR / n).is_file() for n in names):
         fmubuild.build_all()
 
 
 def fmu_blocks(system):
-    from runner.fmu import FMUBlock
+    from legcosim.runner.fmu import FMUBlock
     return {n: b for n, b in system.blocks.items() if isinstance(b, FMUBlock)}
 
 
@@ -127,7 +127,7 @@ def main(argv=None) -> int:
     rep = max(1, args.repeat)
 
     ensure_fmus(args.build)
-    from runner import diagram
+    from legcosim.runner import diagram
 
     loaded = diagram.load(DIAGRAM, t_end=args.t_end)
     sysm = loaded.system

@@ -43,8 +43,8 @@ def motor_abc():
 
 
 def run_legcosim(step: float, t_end: float, motor: str = "state_space"):
-    from blocks.generic import PID, Saturation, StateSpace, Step, Sum
-    from runner.engine import System
+    from legcosim.blocks.generic import PID, Saturation, StateSpace, Step, Sum
+    from legcosim.runner.engine import System
 
     s = System(step=step)
     s.add("ref", Step(t0=T0, before=0.0, after=STEP))
@@ -52,8 +52,8 @@ def run_legcosim(step: float, t_end: float, motor: str = "state_space"):
     s.add("pd", PID(Kp=KP, Kd=KD, Tf=TF))
     s.add("sat", Saturation(lower=-V_MAX, upper=V_MAX))
     if motor == "dc_motor":
-        from blocks.leg.motor import DCMotor
-        from blocks.generic import Constant
+        from legcosim.blocks.leg.motor import DCMotor
+        from legcosim.blocks.generic import Constant
         s.add("motor", DCMotor(mode="voltage"))
         s.add("noload", Constant(value=0.0))
         s.connect("sat.y", "motor.ref")

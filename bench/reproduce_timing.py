@@ -15,7 +15,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), os.pardir))
 
-from repro import report  # noqa: E402
+from legcosim.repro import report  # noqa: E402
 
 
 def main() -> int:

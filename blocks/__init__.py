@@ -11,17 +11,17 @@ from .base import REQUIRED, Block, BlockError, Param, Port
 
 # Modules whose Block subclasses are registered, in the order `legcosim blocks` lists them.
 BLOCK_MODULES = (
-    "blocks.generic",
-    "blocks.monitor",
-    "blocks.leg.trajectory",
-    "blocks.leg.kinematics",
-    "blocks.leg.dynamics",
-    "blocks.leg.force",
-    "blocks.leg.allocation",
-    "blocks.leg.muscle",
-    "blocks.leg.motor",
-    "blocks.leg.drive",
-    "blocks.leg.plant",
+    "legcosim.blocks.generic",
+    "legcosim.blocks.monitor",
+    "legcosim.blocks.leg.trajectory",
+    "legcosim.blocks.leg.kinematics",
+    "legcosim.blocks.leg.dynamics",
+    "legcosim.blocks.leg.force",
+    "legcosim.blocks.leg.allocation",
+    "legcosim.blocks.leg.muscle",
+    "legcosim.blocks.leg.motor",
+    "legcosim.blocks.leg.drive",
+    "legcosim.blocks.leg.plant",
 )
 
 

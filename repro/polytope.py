@@ -41,8 +41,8 @@ import math
 import numpy as np
 from scipy.spatial import ConvexHull
 
-from blocks.leg import allocation as _alloc
-from blocks.leg import kinematics as _kin
+from legcosim.blocks.leg import allocation as _alloc
+from legcosim.blocks.leg import kinematics as _kin
 
 #: actuator-to-joint matrices tau = A T
 A_CONV = np.eye(2)

@@ -20,8 +20,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from runner import diagram as _diagram
-from runner import search
+from legcosim.runner import diagram as _diagram
+from legcosim.runner import search
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 DIAGRAM_DIR = os.path.normpath(os.path.join(HERE, os.pardir, "diagrams"))
@@ -285,7 +285,7 @@ def saturation(traces, F: float, config: str, M, l1=0.2, l2=0.2) -> list[dict]:
     """Intervals after the onset in which the static torque demand tau0(t) + F g(q(t)) of the
     reference motion needs more than an actuator can give under the diagrams' allocation
     (2-norm, one-way e5 rule), with the actuators that clip and whether e5 is slack."""
-    from blocks.leg import allocation as al
+    from legcosim.blocks.leg import allocation as al
 
     from . import polytope as P
 
@@ -367,7 +367,7 @@ def static_analysis(zero_runs: dict, limits: dict, thresholds: dict, step: int =
 def polytope_data(limits: dict, zero_runs: dict) -> list[dict]:
     """Force polygons at the postures of Fig. 2.8: Case1 start/middle/end (knee 10 deg) and the
     Case2 middle (knee bent most)."""
-    from blocks.leg.kinematics import jacobian_stance
+    from legcosim.blocks.leg.kinematics import jacobian_stance
 
     from . import polytope as P
 
@@ -431,7 +431,7 @@ def _clean(o):
 
 def write_json(path: str, obj: dict) -> None:
     """Atomic JSON write (NaN/inf become null)."""
-    from runner.store import _atomic_write
+    from legcosim.runner.store import _atomic_write
 
     text = json.dumps(_clean(obj), indent=2, allow_nan=False) + "\n"
 
@@ -601,7 +601,7 @@ def reproduce(out: str = "report", workers: int | None = None, quick: bool = Fal
                 "muscle": failed("case1_muscle", 200)}
     fail_75 = {"conventional": failed("case2_conventional", 75),
                "muscle": failed("case2_muscle", 75)}
-    from blocks.leg.allocation import table_4_3
+    from legcosim.blocks.leg.allocation import table_4_3
 
     table = table_4_3(1.0)
     static = static_analysis(zero, limits, thr)
@@ -645,7 +645,7 @@ def reproduce(out: str = "report", workers: int | None = None, quick: bool = Fal
     write_json(os.path.join(out, "details.json"), details)
     readme = os.path.join(out, "README.md")
     text = render_readme(results, details, runs, cfg)
-    from runner.store import _atomic_write
+    from legcosim.runner.store import _atomic_write
 
     def w(p):
         with open(p, "w") as f:

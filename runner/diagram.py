@@ -26,8 +26,8 @@ from typing import Any
 import numpy as np
 import yaml
 
-from blocks import registry as block_registry
-from blocks.base import Block, BlockError
+from legcosim.blocks import registry as block_registry
+from legcosim.blocks.base import Block, BlockError
 
 from .engine import System, WiringError
 from .errors import DiagramError

@@ -23,7 +23,7 @@ from typing import Any, Callable
 import numpy as np
 import pandas as pd
 
-from blocks.base import Block, BlockError, StopSimulation
+from legcosim.blocks.base import Block, BlockError, StopSimulation
 
 from .errors import DiagramError
 

@@ -79,7 +79,7 @@ from typing import Any
 
 import numpy as np
 
-from blocks.base import REQUIRED, Block, BlockError, Param, Port
+from legcosim.blocks.base import REQUIRED, Block, BlockError, Param, Port
 
 __all__ = ["FMUBlock", "FMUError", "MAX_UNPACKED_BYTES"]
 

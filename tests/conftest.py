@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from runner import fmubuild
+from legcosim.runner import fmubuild
 
 FMU_SRC = Path(__file__).resolve().parent / "fmu_src"
 

@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from runner.cli import main
+from legcosim.runner.cli import main
 
 from ._texts import LAG_MONITOR
 

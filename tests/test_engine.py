@@ -7,7 +7,7 @@ import textwrap
 import numpy as np
 import pytest
 
-from runner import diagram
+from legcosim.runner import diagram
 
 
 def load(tmp_path, text, name="d.yaml", **kw):
@@ -116,7 +116,7 @@ def test_same_diagram_gives_bit_identical_traces(tmp_path):
 
 
 def test_algebraic_loop_names_every_block_on_the_cycle(tmp_path):
-    from runner.errors import DiagramError
+    from legcosim.runner.errors import DiagramError
 
     with pytest.raises(DiagramError) as e:
         load(tmp_path, """

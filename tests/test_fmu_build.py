@@ -15,8 +15,8 @@ from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave
 from fmpy.validation import validate_fmu
 
-from runner import fmubuild
-from runner.fmubuild import FMUBuildError
+from legcosim.runner import fmubuild
+from legcosim.runner.fmubuild import FMUBuildError
 
 from .conftest import FMU_SRC
 

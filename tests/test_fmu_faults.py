@@ -34,11 +34,11 @@ import pytest
 from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave
 
-import runner.fmu as fmu_mod
-from blocks.base import BlockError
-from runner import diagram
-from runner.cli import main
-from runner.fmu import FMUBlock, FMUError
+import legcosim.runner.fmu as fmu_mod
+from legcosim.blocks.base import BlockError
+from legcosim.runner import diagram
+from legcosim.runner.cli import main
+from legcosim.runner.fmu import FMUBlock, FMUError
 
 VERSIONS = (2, 3)
 PLATFORM = {2: fmpy.platform, 3: fmpy.platform_tuple}  # binaries/<this platform>/

@@ -18,11 +18,11 @@ import numpy as np
 import pytest
 from fmpy.validation import validate_fmu
 
-from blocks.leg.dynamics import energy
-from blocks.leg.motor import DCMotor
-from blocks.leg.plant import LegPlant
-from runner import cli, store
-from runner.fmu import FMUBlock, FMUError
+from legcosim.blocks.leg.dynamics import energy
+from legcosim.blocks.leg.motor import DCMotor
+from legcosim.blocks.leg.plant import LegPlant
+from legcosim.runner import cli, store
+from legcosim.runner.fmu import FMUBlock, FMUError
 
 DT = 1e-4
 VERSIONS = (2, 3)
@@ -121,7 +121,7 @@ def test_motor_zoh_matches_a_50_digit_matrix_exponential(project_fmus, version):
     # z2 = Phi Gam u + Gam u. Compare with expm([[A, B], [0, 0]] dt) in 50-digit arithmetic
     # (independent of both scipy and the FMU's scaling-and-squaring Taylor series).
     import mpmath
-    from blocks.leg.motor import motor_matrices
+    from legcosim.blocks.leg.motor import motor_matrices
     mpmath.mp.dps = 50
     A, B = motor_matrices(1.34e-5, 3.5077e-6, 0.0302, 0.0302, 0.08e-3, 0.316)
     M = np.zeros((5, 5))
@@ -376,7 +376,7 @@ def test_initial_dependencies_are_declared_in_the_model_structure(project_fmus, 
     ("u", "list of distinct variable names"), (["u", "u"], "list of distinct variable names")])
 def test_builder_rejects_bad_initial_dependencies(tmp_path, deps, match):
     import json
-    from runner import fmubuild
+    from legcosim.runner import fmubuild
     table = {"variables": [
         {"name": "u", "causality": "input", "start": 0.0},
         {"name": "y", "causality": "output", "initialDependencies": deps}]}
@@ -387,7 +387,7 @@ def test_builder_rejects_bad_initial_dependencies(tmp_path, deps, match):
 
 def test_builder_allows_initial_dependencies_only_on_calculated_outputs(tmp_path):
     import json
-    from runner import fmubuild
+    from legcosim.runner import fmubuild
     table = {"variables": [{"name": "u", "causality": "input", "start": 0.0},
                            {"name": "y", "causality": "output", "start": 0.0,
                             "initialDependencies": ["u"]}]}

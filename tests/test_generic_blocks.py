@@ -8,9 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from blocks import registry
-from blocks.base import BlockError
-from blocks.generic import (
+from legcosim.blocks import registry
+from legcosim.blocks.base import BlockError
+from legcosim.blocks.generic import (
     PID, ZOH, Clock, Constant, Demux, DiscreteStateSpace, Gain, Index, Integrator, Logger, Mux,
     Product, Ramp, Saturation, Scope, Sine, StateSpace, Step, Sum, TransferFunction, UnitDelay,
 )

@@ -12,7 +12,7 @@ import sys
 
 import pytest
 
-from runner.cli import main
+from legcosim.runner.cli import main
 
 HERE = os.path.join(os.path.dirname(__file__), "hostile")
 FILES = sorted(f for f in glob.glob(os.path.join(HERE, "[0-9]*.yaml")) if os.path.isfile(f))

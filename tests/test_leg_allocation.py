@@ -4,9 +4,9 @@ import pytest
 import scipy.linalg
 from scipy.optimize import minimize
 
-from blocks.base import BlockError
-from blocks.leg import allocation as Al
-from blocks.leg.allocation import Allocation
+from legcosim.blocks.base import BlockError
+from legcosim.blocks.leg import allocation as Al
+from legcosim.blocks.leg.allocation import Allocation
 
 RNG = np.random.default_rng(5)
 A = np.array([[1.0, 0.0, 1.0], [0.0, 1.0, 1.0]])   # tau = A T, T = [fixed mono, knee mono, bi]

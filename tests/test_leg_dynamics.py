@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from blocks.leg import dynamics as Dy
-from blocks.leg.dynamics import InverseDynamics
-from blocks.leg.kinematics import Links
+from legcosim.blocks.leg import dynamics as Dy
+from legcosim.blocks.leg.dynamics import InverseDynamics
+from legcosim.blocks.leg.kinematics import Links
 
 RNG = np.random.default_rng(11)
 LEGS = ("stance", "swing")

@@ -4,9 +4,9 @@ import math
 import numpy as np
 import pytest
 
-from blocks.leg import force as Fo
-from blocks.leg import kinematics as K
-from blocks.leg.force import HipForce
+from legcosim.blocks.leg import force as Fo
+from legcosim.blocks.leg import kinematics as K
+from legcosim.blocks.leg.force import HipForce
 
 DEG = math.pi / 180
 RNG = np.random.default_rng(3)

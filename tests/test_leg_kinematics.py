@@ -4,8 +4,8 @@ import math
 import numpy as np
 import pytest
 
-from blocks.leg import kinematics as K
-from blocks.leg.kinematics import LegFK, LegIK
+from legcosim.blocks.leg import kinematics as K
+from legcosim.blocks.leg.kinematics import LegFK, LegIK
 
 DEG = math.pi / 180
 RNG = np.random.default_rng(7)

@@ -8,7 +8,7 @@ from hypothesis import given, settings, strategies as st
 from scipy import signal
 from scipy.integrate import solve_ivp
 
-from blocks.leg.motor import DCMotor
+from legcosim.blocks.leg.motor import DCMotor
 
 DT = 1e-4
 J, b, Kt, Ke, L, R = 1.34e-5, 3.5077e-6, 0.0302, 0.0302, 0.08e-3, 0.316

@@ -6,8 +6,8 @@ import pytest
 from hypothesis import assume, given, settings, strategies as st
 from scipy.integrate import solve_ivp
 
-from blocks.leg.motor import DCMotor
-from blocks.leg.muscle import MuscleForce, MuscleReference, wire_layout, wire_positions
+from legcosim.blocks.leg.motor import DCMotor
+from legcosim.blocks.leg.muscle import MuscleForce, MuscleReference, wire_layout, wire_positions
 
 DT = 1e-4
 RJ, K, B = 0.03, 2.0e5, 3.0e3

@@ -4,11 +4,11 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from blocks.leg import dynamics as Dy
-from blocks.leg import force as Fo
-from blocks.leg import kinematics as K
-from blocks.leg.plant import LegPlant, plant_constants, rk4_step
-from blocks.leg.trajectory import initial_state, reference_joints
+from legcosim.blocks.leg import dynamics as Dy
+from legcosim.blocks.leg import force as Fo
+from legcosim.blocks.leg import kinematics as K
+from legcosim.blocks.leg.plant import LegPlant, plant_constants, rk4_step
+from legcosim.blocks.leg.trajectory import initial_state, reference_joints
 
 LEGS = ("stance", "swing")
 L0 = K.Links()

@@ -4,8 +4,8 @@ import math
 import numpy as np
 import pytest
 
-from blocks.leg import kinematics as K
-from blocks.leg.trajectory import Trajectory, initial_state, reference, reference_joints
+from legcosim.blocks.leg import kinematics as K
+from legcosim.blocks.leg.trajectory import Trajectory, initial_state, reference, reference_joints
 
 DEG = math.pi / 180
 KEYS = ("p", "v", "a", "ps", "vs", "as")

@@ -5,8 +5,8 @@ import textwrap
 
 import pytest
 
-from runner import diagram
-from runner.errors import DiagramError
+from legcosim.runner import diagram
+from legcosim.runner.errors import DiagramError
 
 HEAD = """\
 simulation: {t_end: 1.0, step: 1.0e-3}

@@ -8,8 +8,8 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from runner import diagram
-from runner.errors import DiagramError
+from legcosim.runner import diagram
+from legcosim.runner.errors import DiagramError
 
 HERE = os.path.dirname(__file__)
 DIAGRAMS = sorted(glob.glob(os.path.join(HERE, "..", "diagrams", "*.yaml")))

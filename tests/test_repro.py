@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 from scipy.optimize import linprog
 
-from blocks.leg import allocation as al
-from blocks.leg.kinematics import jacobian_stance
-from repro import polytope as P
-from repro import report
+from legcosim.blocks.leg import allocation as al
+from legcosim.blocks.leg.kinematics import jacobian_stance
+from legcosim.repro import polytope as P
+from legcosim.repro import report
 
 DEG = math.pi / 180.0
 POSTURES = [(95 * DEG, 10 * DEG), (85 * DEG, 10 * DEG), (75 * DEG, 10 * DEG),

@@ -6,8 +6,8 @@ import math
 
 import pytest
 
-from runner import search
-from runner.cli import main
+from legcosim.runner import search
+from legcosim.runner.cli import main
 
 from ._texts import LAG_MONITOR
 

@@ -7,8 +7,8 @@ import os
 import pandas as pd
 import pytest
 
-from runner import sweep
-from runner.cli import main
+from legcosim.runner import sweep
+from legcosim.runner.cli import main
 
 from ._texts import LAG_MONITOR
 

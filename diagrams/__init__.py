@@ -1,0 +1,1 @@
+"""Shipped diagrams, parts and parameter files (package data of `legcosim`)."""

@@ -1,0 +1,1 @@
+"""C sources of the exported FMUs (package data of `legcosim`; built by `legcosim build-fmus`)."""
