@@ -6,7 +6,7 @@ from typing import Callable
 
 from . import diagram as _diagram
 from .engine import RunResult
-from .store import prepare_out, versions, write_run
+from .store import RunFolder, versions, write_run
 
 
 def run_meta(loaded: _diagram.Loaded, result: RunResult, extra: dict | None = None) -> dict:
@@ -45,9 +45,11 @@ def run(path: str, overrides=(), t_end: float | None = None, step: float | None 
     a failed run is a result with ``status == "failed"`` (traces up to the failure).
     """
     loaded = _diagram.load(path, overrides=overrides, t_end=t_end, step=step)
-    if out is not None:
-        prepare_out(out, force)
-    result = loaded.system.run(progress=progress)
-    if out is not None:
-        write_run(out, result.traces, run_meta(loaded, result))
+    if out is None:
+        return loaded, loaded.system.run(progress=progress)
+    # the run folder is checked and locked before the simulation starts; the result is
+    # published as a whole (see store.RunFolder)
+    with RunFolder(out, force) as folder:
+        result = loaded.system.run(progress=progress)
+        write_run(out, result.traces, run_meta(loaded, result), folder=folder)
     return loaded, result

@@ -1,13 +1,15 @@
 """``legcosim`` command line: parses arguments and calls library functions.
 
-Exit status: 0 ok, 1 run failed (or compare found differences), 2 invalid input,
-130 interrupted.
+Exit status: 0 ok, 1 run failed (or compare found differences, or a sweep had failed or
+invalid runs), 2 invalid input (also: the run folder is locked or cannot be written),
+130 interrupted by SIGINT (Ctrl-C), 143 stopped by SIGTERM.
 """
 from __future__ import annotations
 
 import argparse
 import json
 import os
+import signal
 import sys
 import time
 
@@ -58,10 +60,17 @@ def _cmd_run(a) -> int:
         prog.close()
     rt = loaded.t_end / res.wall_s if res.wall_s > 0 else float("inf")
     where = f" -> {a.out}" if a.out else ""
+    from . import signals
+
     if res.interrupted:
-        print(f"interrupted at t = {res.failed_at:.6g} s; partial traces kept{where}",
+        what = "stopped by SIGTERM" if signals.received() == signal.SIGTERM else "interrupted"
+        print(f"{what} at t = {res.failed_at:.6g} s; partial traces kept{where}",
               file=sys.stderr)
-        return EXIT_INTERRUPTED
+        return signals.exit_status(EXIT_INTERRUPTED)
+    if signals.received() is not None:  # the run had finished: the signal came while writing
+        print(f"interrupted after the run; its folder was written completely{where}",
+              file=sys.stderr)
+        return signals.exit_status(EXIT_INTERRUPTED)
     if res.status != "ok":
         blk = f"block '{res.failed_block}'" if res.failed_block else "the run"
         print(f"{a.diagram}: run failed at t = {res.failed_at:.6g} s in {blk}: {res.reason}"
@@ -114,8 +123,8 @@ def _cmd_blocks(a) -> int:
 def _cmd_compare(a) -> int:
     from . import store
 
-    da, _ = store.read_run(a.run_a)
-    db, _ = store.read_run(a.run_b)
+    da, _ = store.read_run(a.run_a, allow_incomplete=a.incomplete)
+    db, _ = store.read_run(a.run_b, allow_incomplete=a.incomplete)
     table = store.compare(da, db, signals=a.signals, rtol=a.rtol, atol=a.atol)
     if a.json:
         print(table.to_json(orient="records"))
@@ -137,7 +146,7 @@ def _cmd_plot(a) -> int:
 
     frames = []
     for r in a.runs:
-        df, _ = store.read_run(r)
+        df, _ = store.read_run(r, allow_incomplete=a.incomplete)
         frames.append((os.path.basename(os.path.normpath(r)), df))
     store.plot(frames, a.signals, a.output, title=a.title)
     print(a.output)
@@ -167,30 +176,38 @@ def _cmd_sweep(a) -> int:
     from . import store, sweep
 
     jobs, _ = sweep.load_sweep(a.sweep)  # invalid sweep files fail before any run
-    if a.out:
-        store.prepare_out(a.out, a.force, marker="results.csv")
-    bar = None
-    if sys.stderr.isatty():
-        from tqdm import tqdm
-
-        bar = tqdm(total=len(jobs), unit="run", leave=False)
+    folder = store.RunFolder(a.out, a.force, store.TABLE_FILES) if a.out else None
     try:
-        df = sweep.run_sweep(a.sweep, workers=a.workers, scheduler=a.scheduler,
-                             progress=bar.update if bar else None)
+        bar = None
+        if sys.stderr.isatty():
+            from tqdm import tqdm
+
+            bar = tqdm(total=len(jobs), unit="run", leave=False)
+        try:
+            df = sweep.run_sweep(a.sweep, workers=a.workers, scheduler=a.scheduler,
+                                 progress=bar.update if bar else None)
+        finally:
+            if bar:
+                bar.close()
+        if folder is not None:
+            store.write_table(a.out, "results", df, folder=folder)
     finally:
-        if bar:
-            bar.close()
-    if a.out:
-        store.write_table(a.out, "results", df)
+        if folder is not None:
+            folder.close()
     import pandas as pd
 
     with pd.option_context("display.max_rows", 200, "display.width", 200):
         cols = [c for c in df.columns if c not in ("reason", "error", "failed_block")]
         print(df[cols].to_string(index=False))
+    n_err = int((df["status"] == "error").sum())
     n_bad = int((df["status"] != "ok").sum())
-    print(f"{len(df)} runs: {len(df) - n_bad} ok, {n_bad} failed or invalid"
+    if n_err:
+        for i, row in df[df["status"] == "error"].iterrows():
+            params = ", ".join(f"{k}={v}" for k, v in jobs[i][2].items())
+            print(f"error in run {i} ({params}): {row.get('error', '')}")
+    print(f"{len(df)} runs: {len(df) - n_bad} ok, {n_bad - n_err} failed, {n_err} errors"
           + (f" -> {a.out}" if a.out else ""))
-    return EXIT_OK
+    return EXIT_FAILED if n_err else EXIT_OK
 
 
 def _cmd_build_fmus(a) -> int:
@@ -239,6 +256,8 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--atol", type=float, default=1e-9)
     c.add_argument("--plot", metavar="PNG")
     c.add_argument("--json", action="store_true")
+    c.add_argument("--incomplete", action="store_true", help="also read run folders that are "
+                   "incomplete or do not match their run.json (refused by default)")
     c.set_defaults(fn=_cmd_compare)
 
     pl = sub.add_parser("plot", help="plot signals of one or more runs")
@@ -247,6 +266,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="one subplot each; a,b overlays a and b")
     pl.add_argument("-o", "--output", required=True, metavar="PNG")
     pl.add_argument("--title")
+    pl.add_argument("--incomplete", action="store_true", help="also read run folders that are "
+                    "incomplete or do not match their run.json (refused by default)")
     pl.set_defaults(fn=_cmd_plot)
 
     th = sub.add_parser("threshold", help="largest parameter value for which a run passes")
@@ -283,18 +304,24 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from . import signals
+
     parser = build_parser()
     a = parser.parse_args(argv)
+    signals.install()  # SIGINT -> 130, SIGTERM -> 143, both stop a run at a tick boundary
     try:
         return a.fn(a)
     except DiagramError as e:
         print(str(e), file=sys.stderr)
         return EXIT_INVALID
     except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        term = signals.received() == signal.SIGTERM
+        print("stopped by SIGTERM" if term else "interrupted", file=sys.stderr)
+        return signals.exit_status(EXIT_INTERRUPTED)
     except BrokenPipeError:
         return EXIT_OK
+    finally:
+        signals.uninstall()
 
 
 if __name__ == "__main__":

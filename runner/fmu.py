@@ -641,6 +641,9 @@ class FMUBlock(Block):
         except Exception as e:  # noqa: BLE001 - a corrupt member, a full disk, ...
             shutil.rmtree(folder, ignore_errors=True)
             raise self._error(f"cannot extract the FMU: {type(e).__name__}: {e}") from None
+        except BaseException:  # Ctrl-C / SIGTERM while extracting: no folder left behind
+            shutil.rmtree(folder, ignore_errors=True)
+            raise
         return folder
 
     def setup(self) -> None:

@@ -5,9 +5,12 @@ Inspector) and plotting traces.
 """
 from __future__ import annotations
 
+import hashlib
 import json
+import math
 import os
 import platform
+import shutil
 import tempfile
 from importlib import metadata
 from typing import Any, Iterable
@@ -43,41 +46,265 @@ def _atomic_write(path: str, write) -> None:
         raise
 
 
-def prepare_out(out: str, force: bool, marker: str = "run.json") -> None:
-    """Create the run folder; refuse to overwrite an existing run unless ``force``."""
-    if os.path.exists(out) and not os.path.isdir(out):
-        raise DiagramError(f"--out {out}: exists and is not a folder", "<command line>")
-    if os.path.isfile(os.path.join(out, marker)) and not force:
-        raise DiagramError(f"--out {out}: already holds a run (use --force to overwrite)",
-                           "<command line>")
-    os.makedirs(out, exist_ok=True)
+CL = "<command line>"
+MAX_SUBPLOTS = 100  # one figure; 2000 subplots would take minutes and gigabytes
+RUN_FILES = ("run.json", "traces.csv", "traces.parquet")
+TABLE_FILES = ("results.csv", "results.parquet")
 
 
-def write_run(out: str, traces: pd.DataFrame, meta: dict[str, Any]) -> None:
-    """Write the traces (CSV and Parquet) and then ``run.json`` into ``out``."""
-    os.makedirs(out, exist_ok=True)
-    _atomic_write(os.path.join(out, "traces.csv"),
-                  lambda p: traces.to_csv(p, index=False, float_format="%.17g"))
+class RunFolder:
+    """``--out`` as a transaction: the folder always holds one whole run (or nothing).
+
+    Built before the simulation starts, it refuses an impossible ``--out`` at once (an empty
+    name, a file, a folder holding files that are not a run's, an existing run without
+    ``force``, a parent that cannot be created or written), takes a lock that a second
+    writer of the same folder fails on (``.NAME.lock`` beside the folder, held with
+    ``flock`` so that a killed process leaves no stale lock; it names the owner's pid), and
+    creates the staging folder ``.NAME.staging-*`` beside it. :meth:`publish` writes every
+    file into the staging folder (``run.json`` last, with the row count and SHA-256 of each
+    trace file), checks the target again (``force`` is re-checked at publish time) and puts
+    the staging folder in place by rename. :meth:`close` removes an unpublished staging
+    folder and releases the lock. SIGINT/SIGTERM are held while publishing
+    (:func:`runner.signals.critical`).
+    """
+
+    def __init__(self, out: str, force: bool = False, files: tuple = RUN_FILES):
+        if not isinstance(out, str) or not out.strip():
+            raise DiagramError("--out: empty folder name", CL)
+        self.shown, self.force, self.files = out, force, tuple(files)
+        self.out = os.path.abspath(out)
+        self.parent, self.base = os.path.split(self.out)
+        cwd = os.getcwd()
+        if self.out == cwd or cwd.startswith(self.out.rstrip(os.sep) + os.sep):
+            raise DiagramError(f"--out {out}: is the current folder or holds it; name a new "
+                               "folder for the run", CL)
+        self.staging: str | None = None
+        self._lockfd: int | None = None
+        self._check_target()
+        try:
+            os.makedirs(self.parent, exist_ok=True)
+        except OSError as e:
+            raise DiagramError(f"--out {out}: cannot create {self.parent}: "
+                               f"{e.strerror or e}", CL) from None
+        if not os.access(self.parent, os.W_OK | os.X_OK):
+            raise DiagramError(f"--out {out}: cannot write in {self.parent} (permission "
+                               "denied)", CL)
+        self._lock()
+        try:
+            self._check_target()  # again, under the lock
+            self.staging = tempfile.mkdtemp(prefix=f".{self.base}.staging-", dir=self.parent)
+        except OSError as e:
+            self.close()
+            raise DiagramError(f"--out {out}: cannot write in {self.parent}: "
+                               f"{e.strerror or e}", CL) from None
+        except BaseException:
+            self.close()
+            raise
+
+    # -- checks and lock -------------------------------------------------------------------
+    def _check_target(self) -> None:
+        out, shown = self.out, self.shown
+        if os.path.lexists(out) and not os.path.isdir(out):
+            raise DiagramError(f"--out {shown}: exists and is not a folder", CL)
+        if not os.path.isdir(out):
+            return
+        try:
+            entries = os.listdir(out)
+        except OSError as e:
+            raise DiagramError(f"--out {shown}: cannot read the folder: {e.strerror}", CL) \
+                from None
+        ours = [e for e in entries if e in self.files]
+        if ours and not self.force:
+            raise DiagramError(f"--out {shown}: already holds a run ({', '.join(sorted(ours))}"
+                               "; use --force to overwrite)", CL)
+        if entries and not ours:
+            shown_entries = ", ".join(sorted(entries)[:3]) + (", ..." if len(entries) > 3
+                                                               else "")
+            raise DiagramError(f"--out {shown}: is a folder that holds no run but other files "
+                               f"({shown_entries}); name a new or empty folder", CL)
+
+    @property
+    def lock_path(self) -> str:
+        return os.path.join(self.parent, f".{self.base}.lock")
+
+    def _lock(self) -> None:
+        import fcntl
+
+        path = self.lock_path
+        for _ in range(20):
+            try:
+                fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+            except OSError as e:
+                raise DiagramError(f"--out {self.shown}: cannot create the lock file: "
+                                   f"{e.strerror}", CL) from None
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                try:
+                    owner = os.read(fd, 64).decode("ascii", "replace").strip() or "unknown"
+                finally:
+                    os.close(fd)
+                raise DiagramError(f"--out {self.shown}: another legcosim process (pid {owner}) "
+                                   "is writing this run folder", CL) from None
+            try:
+                same = os.stat(path).st_ino == os.fstat(fd).st_ino
+            except FileNotFoundError:
+                same = False
+            if not same:  # the owner removed the lock file between our open and flock
+                os.close(fd)
+                continue
+            os.ftruncate(fd, 0)
+            os.write(fd, f"{os.getpid()}\n".encode())
+            self._lockfd = fd
+            return
+        raise DiagramError(f"--out {self.shown}: cannot take the lock {path}", CL)
+
+    # -- publishing -----------------------------------------------------------------------
+    def publish(self, write) -> None:
+        """``write(staging_folder)`` writes the files; then the folder replaces ``--out``."""
+        from . import signals
+
+        if self.staging is None:
+            raise RuntimeError("run folder already published or closed")
+        with signals.critical():
+            try:
+                write(self.staging)
+            except OSError as e:
+                raise DiagramError(f"--out {self.shown}: cannot write the run: "
+                                   f"{e.strerror or e}; {self.shown} is unchanged", CL) from None
+            try:
+                self._check_target()
+            except DiagramError as e:
+                kept = self._keep_aside()
+                raise DiagramError(f"{e.message} (it changed during the run); this run is "
+                                   f"kept in {kept}", CL) from None
+            old = None
+            if os.path.isdir(self.out):
+                old = tempfile.mkdtemp(prefix=f".{self.base}.old-", dir=self.parent)
+                os.rename(self.out, os.path.join(old, "run"))
+            os.rename(self.staging, self.out)
+            self.staging = None
+            _fsync_dir(self.parent)
+            if old is not None:
+                shutil.rmtree(old, ignore_errors=True)
+
+    def _keep_aside(self) -> str:
+        for i in range(1, 1000):
+            name = f"{self.out}.new-{i}"
+            if not os.path.lexists(name):
+                os.rename(self.staging, name)
+                self.staging = None
+                return f"{self.shown}.new-{i}"
+        return self.staging or ""
+
+    def close(self) -> None:
+        if self.staging is not None:
+            shutil.rmtree(self.staging, ignore_errors=True)
+            self.staging = None
+        if self._lockfd is not None:
+            try:
+                os.unlink(self.lock_path)
+            except OSError:
+                pass
+            os.close(self._lockfd)
+            self._lockfd = None
+
+    def __enter__(self) -> "RunFolder":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def _fsync_dir(path: str) -> None:
     try:
-        _atomic_write(os.path.join(out, "traces.parquet"), lambda p: traces.to_parquet(p))
-        meta.setdefault("files", []).append("traces.parquet")
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+def _file_info(path: str, rows: int) -> dict:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+        os.fsync(f.fileno())
+    return {"name": os.path.basename(path), "rows": int(rows), "bytes": os.path.getsize(path),
+            "sha256": h.hexdigest()}
+
+
+def prepare_out(out: str, force: bool, marker: str = "run.json") -> None:
+    """Check that ``out`` can take a run (see :class:`RunFolder`), without keeping a lock."""
+    files = TABLE_FILES if marker.startswith("results") else RUN_FILES
+    RunFolder(out, force, files).close()
+
+
+def write_files(folder: str, traces: pd.DataFrame, meta: dict[str, Any]) -> None:
+    """Write ``traces.csv``, ``traces.parquet`` and then ``run.json`` (listing both with row
+    count, size and SHA-256) into ``folder``."""
+    meta = dict(meta)
+    files = []
+    csv = os.path.join(folder, "traces.csv")
+    traces.to_csv(csv, index=False, float_format="%.17g")
+    files.append(_file_info(csv, len(traces)))
+    try:
+        pq = os.path.join(folder, "traces.parquet")
+        traces.to_parquet(pq)
+        files.append(_file_info(pq, len(traces)))
     except ImportError:  # pyarrow missing: CSV stays authoritative
         meta["parquet"] = "unavailable (pyarrow not installed)"
-    meta.setdefault("files", []).insert(0, "traces.csv")
-    text = json.dumps(meta, indent=2, default=_json_default, allow_nan=False)
+    meta["files"] = files
+    meta["columns"] = [str(c) for c in traces.columns]
+    text = json.dumps(_jsonable(meta), indent=2, default=_json_default, allow_nan=False)
+    with open(os.path.join(folder, "run.json"), "w") as f:
+        f.write(text + "\n")
+        f.flush()
+        os.fsync(f.fileno())
 
-    def w(p):
-        with open(p, "w") as f:
-            f.write(text + "\n")
-    _atomic_write(os.path.join(out, "run.json"), w)
+
+def write_run(out: str, traces: pd.DataFrame, meta: dict[str, Any], force: bool = True,
+              folder: RunFolder | None = None) -> None:
+    """Write a whole run folder ``out`` as one transaction (see :class:`RunFolder`)."""
+    rf = folder or RunFolder(out, force)
+    try:
+        rf.publish(lambda d: write_files(d, traces, meta))
+    finally:
+        if folder is None:
+            rf.close()
 
 
-def write_table(out: str, stem: str, df: pd.DataFrame) -> None:
-    """``OUT/STEM.csv`` and ``OUT/STEM.parquet``, atomically."""
-    os.makedirs(out, exist_ok=True)
-    _atomic_write(os.path.join(out, stem + ".parquet"), lambda p: df.to_parquet(p))
-    _atomic_write(os.path.join(out, stem + ".csv"),
-                  lambda p: df.to_csv(p, index=False, float_format="%.17g"))
+def write_table(out: str, stem: str, df: pd.DataFrame, force: bool = True,
+                folder: RunFolder | None = None) -> None:
+    """``OUT/STEM.csv`` and ``OUT/STEM.parquet``, published together (see :class:`RunFolder`)."""
+    def w(d):
+        df.to_parquet(os.path.join(d, stem + ".parquet"))
+        df.to_csv(os.path.join(d, stem + ".csv"), index=False, float_format="%.17g")
+
+    rf = folder or RunFolder(out, force, (stem + ".csv", stem + ".parquet"))
+    try:
+        rf.publish(w)
+    finally:
+        if folder is None:
+            rf.close()
+
+
+def _jsonable(o):
+    """``o`` with non-finite floats as strings ("nan", "inf", "-inf"): JSON has no NaN."""
+    if isinstance(o, dict):
+        return {k: _jsonable(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [_jsonable(v) for v in o]
+    if isinstance(o, np.ndarray):
+        return _jsonable(o.tolist())
+    if isinstance(o, (float, np.floating)) and not math.isfinite(float(o)):
+        return str(float(o))
+    return o
 
 
 def _json_default(o):
@@ -88,28 +315,93 @@ def _json_default(o):
     return str(o)
 
 
-def read_run(run: str) -> tuple[pd.DataFrame, dict]:
-    """Traces and metadata of a run folder (or of a traces file)."""
+def read_run(run: str, allow_incomplete: bool = False) -> tuple[pd.DataFrame, dict]:
+    """Traces and metadata of a run folder (or of a traces file).
+
+    A folder is checked against its ``run.json``: the trace file read must have the row
+    count and SHA-256 recorded there (else the folder mixes two runs), and a folder without
+    ``run.json`` or with ``status: "incomplete"`` is refused unless ``allow_incomplete``.
+    Problems raise :class:`DiagramError` naming the folder.
+    """
     if os.path.isdir(run):
         meta_p = os.path.join(run, "run.json")
-        meta = {}
-        if os.path.exists(meta_p):
-            with open(meta_p) as f:
-                meta = json.load(f)
         pq, csv = os.path.join(run, "traces.parquet"), os.path.join(run, "traces.csv")
-        if os.path.exists(pq):
+        if not os.path.exists(pq) and not os.path.exists(csv):
+            raise DiagramError("no traces.csv or traces.parquet in this folder", run)
+        meta: dict = {}
+        if os.path.exists(meta_p):
             try:
-                return pd.read_parquet(pq), meta
-            except ImportError:
-                pass
-        if os.path.exists(csv):
-            return pd.read_csv(csv), meta
-        raise DiagramError("no traces.csv or traces.parquet in this folder", run)
+                with open(meta_p) as f:
+                    meta = json.load(f)
+                if not isinstance(meta, dict):
+                    raise ValueError("not a mapping")
+            except (ValueError, OSError) as e:
+                raise DiagramError(f"run.json is unreadable ({e}); the folder is not a "
+                                   "complete run", run) from None
+        elif not allow_incomplete:
+            raise DiagramError("traces but no run.json: an incomplete run (interrupted while "
+                               "it was written?)", run)
+        if meta.get("status") == "incomplete" and not allow_incomplete:
+            raise DiagramError("an incomplete run (status: incomplete in run.json; the "
+                               "process writing it was killed)", run)
+        listed = {f["name"]: f for f in meta.get("files", []) if isinstance(f, dict)}
+        for path in (pq, csv):
+            name = os.path.basename(path)
+            if not os.path.exists(path):
+                continue
+            if name == "traces.parquet" and not _have_parquet():
+                continue
+            info = listed.get(name)
+            if info is not None and not allow_incomplete:
+                got = _sha256(path)
+                if got != info.get("sha256"):
+                    raise DiagramError(f"{name} does not match run.json (another run's file, "
+                                       "or changed since): a mixed folder", run)
+            df = _read_traces(path, run)
+            if info is not None and len(df) != info.get("rows"):
+                raise DiagramError(f"{name} has {len(df)} rows, run.json says "
+                                   f"{info.get('rows')}: a mixed folder", run)
+            return df, meta
     if not os.path.exists(run):
         raise DiagramError("no such run folder or file", run)
-    if run.endswith(".parquet"):
-        return pd.read_parquet(run), {}
-    return pd.read_csv(run), {}
+    return _read_traces(run, run), {}
+
+
+def _have_parquet() -> bool:
+    try:
+        import pyarrow  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def _sha256(path: str) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _read_traces(path: str, shown: str) -> pd.DataFrame:
+    """A traces file as a DataFrame with a numeric ``time`` column; one-line errors."""
+    try:
+        if path.endswith(".parquet"):
+            df = pd.read_parquet(path)
+        else:
+            df = pd.read_csv(path)
+    except ImportError:
+        raise DiagramError("reading Parquet needs pyarrow", shown) from None
+    except pd.errors.EmptyDataError:
+        raise DiagramError(f"{os.path.basename(path)} is empty", shown) from None
+    except Exception as e:  # noqa: BLE001 - a corrupt file: pyarrow/pandas errors vary
+        first = (str(e).strip().splitlines() or [type(e).__name__])[0][:200]
+        raise DiagramError(f"cannot read {os.path.basename(path)}: {first}", shown) from None
+    if "time" not in df.columns:
+        raise DiagramError(f"{os.path.basename(path)} has no 'time' column", shown)
+    if not pd.api.types.is_numeric_dtype(df["time"]):
+        raise DiagramError(f"{os.path.basename(path)}: column 'time' is not numeric", shown)
+    return df
 
 
 def select(df: pd.DataFrame, signals: Iterable[str] | None) -> list[str]:
@@ -168,12 +460,21 @@ def plot(frames: list[tuple[str, pd.DataFrame]], signals: list[str], out_png: st
          title: str | None = None) -> None:
     """One subplot per entry of ``signals``; ``"a,b"`` draws a and b in the same subplot.
     Each run is a line (labelled by run name when there are several)."""
+    if len(signals) > MAX_SUBPLOTS:
+        raise DiagramError(f"--signals: {len(signals)} subplots; at most {MAX_SUBPLOTS} in "
+                           "one figure", CL)
+    folder = os.path.dirname(os.path.abspath(out_png))
+    if not os.path.isdir(folder):
+        raise DiagramError(f"-o {out_png}: no such folder {os.path.dirname(out_png) or '.'}",
+                           CL)
+    if not os.access(folder, os.W_OK):
+        raise DiagramError(f"-o {out_png}: cannot write in {folder}", CL)
+    groups = [select(frames[0][1], s.split(",")) for s in signals]
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    groups = [select(frames[0][1], s.split(",")) for s in signals]
     fig, axes = plt.subplots(len(groups), 1, figsize=(8, 2.4 * len(groups) + 0.6),
                              sharex=True, squeeze=False)
     for ax, cols in zip(axes[:, 0], groups):
@@ -190,5 +491,9 @@ def plot(frames: list[tuple[str, pd.DataFrame]], signals: list[str], out_png: st
     if title:
         fig.suptitle(title)
     fig.tight_layout()
-    _atomic_write(out_png, lambda p: fig.savefig(p, dpi=120, format="png"))
-    plt.close(fig)
+    try:
+        _atomic_write(out_png, lambda p: fig.savefig(p, dpi=120, format="png"))
+    except OSError as e:
+        raise DiagramError(f"-o {out_png}: cannot write: {e.strerror or e}", CL) from None
+    finally:
+        plt.close(fig)

@@ -57,10 +57,13 @@ def test_dask_cluster_sweep(files):
 
 def test_sweep_cli_writes_tables(files, capsys):
     out = str(files / "res")
-    assert main(["sweep", str(files / "s.yaml"), "--workers", "1", "--out", out]) == 0
+    # one invalid parameter set: an error row naming it, the other runs complete, exit 1
+    assert main(["sweep", str(files / "s.yaml"), "--workers", "1", "--out", out]) == 1
     df = pd.read_parquet(os.path.join(out, "results.parquet"))
     check(df)
     assert os.path.exists(os.path.join(out, "results.csv"))
-    assert "4 runs: 2 ok" in capsys.readouterr().out
+    text = capsys.readouterr().out
+    assert "4 runs: 2 ok, 1 failed, 1 errors" in text
+    assert "error in run 3 (diagram=lag.yaml, lag.A=oops): " in text
     (files / "bad.yaml").write_text("diagrams: [nope.yaml]\n")
     assert main(["sweep", str(files / "bad.yaml")]) == 2

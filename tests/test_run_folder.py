@@ -1,0 +1,204 @@
+"""The run folder is a transaction: one whole run or the previous state, never a mix.
+
+Each attack of the hardening issue on the run folder, with its one-line error and status.
+"""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import time
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from legcosim.runner import store
+from legcosim.runner.cli import main
+from legcosim.runner.errors import DiagramError
+
+LAG = """\
+simulation: {t_end: %(t_end)s, step: 1.0e-3}
+blocks:
+  u: {type: step, t0: 0.0, after: 1.0}
+  lag: {type: state_space, A: [[-5.0]], B: [[5.0]], C: [[1.0]]}
+connections: [u.y -> lag.u]
+"""
+
+
+@pytest.fixture
+def diag(tmp_path):
+    p = tmp_path / "lag.yaml"
+    p.write_text(LAG % {"t_end": 1.0})
+    return str(p)
+
+
+def one_line(capsys):
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err, err
+    return err.strip()
+
+
+def hidden(folder):
+    return [f for f in os.listdir(folder) if f.startswith(".")]
+
+
+def test_published_run_lists_rows_and_checksums(diag, tmp_path):
+    out = tmp_path / "r"
+    assert main(["run", diag, "--out", str(out), "-q"]) == 0
+    meta = json.loads((out / "run.json").read_text())
+    df = pd.read_csv(out / "traces.csv")
+    assert len(df) == 1001  # t = 0, 1 ms, ..., 1 s
+    for f in meta["files"]:
+        assert f["rows"] == 1001
+        assert f["sha256"] == store._sha256(str(out / f["name"]))
+        assert f["bytes"] == os.path.getsize(out / f["name"])
+    assert meta["columns"] == list(df.columns)
+    assert hidden(tmp_path) == []  # no staging folder, no lock left
+
+
+def test_second_writer_is_refused_naming_the_owner(diag, tmp_path, capsys):
+    out = str(tmp_path / "r")
+    with store.RunFolder(out):
+        assert main(["run", diag, "--out", out, "--force"]) == 2
+        assert one_line(capsys) == (f"<command line>: --out {out}: another legcosim process "
+                                    f"(pid {os.getpid()}) is writing this run folder")
+    assert hidden(tmp_path) == []
+    assert main(["run", diag, "--out", out, "-q"]) == 0  # the lock is gone with its owner
+
+
+def test_force_is_checked_again_at_publish(tmp_path):
+    out = tmp_path / "r"
+    rf = store.RunFolder(str(out))
+    out.mkdir()  # someone else writes a run there while we simulate (without the lock)
+    (out / "run.json").write_text("{}")
+    df = pd.DataFrame({"time": [0.0, 1.0], "x": [1.0, 2.0]})
+    with pytest.raises(DiagramError, match="already holds a run.*changed during the run.*kept "
+                       "in .*r.new-1"):
+        rf.publish(lambda d: store.write_files(d, df, {"status": "ok"}))
+    rf.close()
+    assert (out / "run.json").read_text() == "{}"  # theirs untouched
+    kept, _ = store.read_run(str(tmp_path / "r.new-1"))  # ours kept whole
+    assert kept["x"].tolist() == [1.0, 2.0]
+
+
+def test_traces_without_run_json_need_force(diag, tmp_path, capsys):
+    out = tmp_path / "r"
+    out.mkdir()
+    (out / "traces.csv").write_text("time,x\n0,1\n")
+    assert main(["run", diag, "--out", str(out)]) == 2
+    assert "already holds a run (traces.csv; use --force" in one_line(capsys)
+    assert main(["run", diag, "--out", str(out), "--force", "-q"]) == 0
+    assert len(pd.read_csv(out / "traces.csv")) == 1001
+
+
+def test_force_replaces_the_whole_folder(diag, tmp_path):
+    out = tmp_path / "r"
+    assert main(["run", diag, "--out", str(out), "-q"]) == 0
+    (out / "traces.parquet").unlink()
+    (out / "hip.png").write_bytes(b"x")
+    assert main(["run", diag, "--out", str(out), "--force", "-q", "--t-end", "0.5"]) == 0
+    assert sorted(os.listdir(out)) == ["run.json", "traces.csv", "traces.parquet"]
+    assert len(pd.read_parquet(out / "traces.parquet")) == 501
+    assert hidden(tmp_path) == []
+
+
+@pytest.mark.parametrize("make,fragment", [
+    (lambda t: "", "--out: empty folder name"),
+    (lambda t: str(t / "file.txt" / "r"), "cannot create"),
+    (lambda t: str(t / "file.txt"), "exists and is not a folder"),
+    (lambda t: str(t / "other"), "holds no run but other files (notes.txt)"),
+    (lambda t: ".", "is the current folder"),
+])
+def test_impossible_out_is_refused_before_simulating(tmp_path, capsys, make, fragment,
+                                                      monkeypatch):
+    long = tmp_path / "long.yaml"
+    long.write_text(LAG % {"t_end": 5000.0})  # minutes, if it were simulated
+    (tmp_path / "file.txt").write_text("x")
+    (tmp_path / "other").mkdir()
+    (tmp_path / "other" / "notes.txt").write_text("mine")
+    monkeypatch.chdir(tmp_path)
+    t0 = time.monotonic()
+    assert main(["run", str(long), "--out", make(tmp_path)]) == 2
+    assert time.monotonic() - t0 < 10
+    assert fragment in one_line(capsys)
+    assert (tmp_path / "other" / "notes.txt").read_text() == "mine"
+
+
+def test_unwritable_meta_leaves_no_half_run(tmp_path):
+    out = tmp_path / "r"
+    df = pd.DataFrame({"time": [0.0], "x": [1.0]})
+    store.write_run(str(out), df, {"status": "ok"})
+    before = {f: (out / f).read_bytes() for f in os.listdir(out)}
+
+    class Bad:  # json cannot write it: the publish fails before anything is renamed
+        def __repr__(self):
+            raise OSError(28, "No space left on device")
+    with pytest.raises(DiagramError, match="cannot write the run: No space left on device"):
+        store.write_run(str(out), pd.DataFrame({"time": [0.0, 1.0], "x": [5.0, 6.0]}),
+                        {"status": "ok", "p": Bad()}, force=True)
+    assert {f: (out / f).read_bytes() for f in os.listdir(out)} == before
+    assert hidden(tmp_path) == []
+
+
+def test_non_finite_parameters_are_written_as_text(tmp_path):
+    out = tmp_path / "r"
+    df = pd.DataFrame({"time": [0.0], "x": [1.0]})
+    store.write_run(str(out), df, {"status": "ok", "parameters": {"f": {"k": float("nan"),
+                                                                         "v": np.array([np.inf])}}})
+    meta = json.loads((out / "run.json").read_text())
+    assert meta["parameters"]["f"] == {"k": "nan", "v": ["inf"]}
+
+
+def test_compare_and_plot_refuse_mixed_and_incomplete_folders(diag, tmp_path, capsys):
+    a, b = tmp_path / "a", tmp_path / "b"
+    assert main(["run", diag, "--out", str(a), "-q"]) == 0
+    assert main(["run", diag, "--out", str(b), "-q", "--t-end", "0.5"]) == 0
+    assert main(["compare", str(a), str(a)]) == 0
+    capsys.readouterr()
+    mixed = tmp_path / "mixed"
+    shutil.copytree(a, mixed)
+    shutil.copy(b / "traces.parquet", mixed / "traces.parquet")  # new traces, old run.json
+    assert main(["compare", str(mixed), str(a)]) == 2
+    assert one_line(capsys) == (f"{mixed}: traces.parquet does not match run.json (another "
+                                "run's file, or changed since): a mixed folder")
+    partial = tmp_path / "partial"
+    shutil.copytree(a, partial)
+    (partial / "run.json").unlink()
+    assert main(["plot", str(partial), "--signals", "lag.y", "-o", str(tmp_path / "p.png")]) == 2
+    assert "traces but no run.json: an incomplete run" in one_line(capsys)
+    assert main(["compare", str(partial), str(a), "--incomplete"]) == 0  # asked for
+
+
+@pytest.mark.parametrize("content,fragment", [
+    (b"", "traces.csv is empty"),
+    (b"t,x\n0,1\n", "traces.csv has no 'time' column"),
+    (b"time,x\nabc,1\n", "column 'time' is not numeric"),
+])
+def test_compare_on_broken_trace_files(diag, tmp_path, capsys, content, fragment):
+    bad = tmp_path / "traces.csv"
+    bad.write_bytes(content)
+    assert main(["compare", str(bad), str(bad)]) == 2
+    assert fragment in one_line(capsys)
+
+
+def test_compare_on_corrupt_parquet(diag, tmp_path, capsys):
+    a = tmp_path / "a"
+    assert main(["run", diag, "--out", str(a), "-q"]) == 0
+    raw = (a / "traces.parquet").read_bytes()
+    bad = tmp_path / "bad.parquet"
+    bad.write_bytes(raw[: len(raw) // 2])
+    assert main(["compare", str(bad), str(a)]) == 2
+    assert "cannot read bad.parquet" in one_line(capsys)
+
+
+def test_plot_bounds(diag, tmp_path, capsys):
+    a = tmp_path / "a"
+    assert main(["run", diag, "--out", str(a), "-q"]) == 0
+    t0 = time.monotonic()
+    assert main(["plot", str(a), "--signals", *(["lag.y"] * 2000), "-o",
+                 str(tmp_path / "p.png")]) == 2
+    assert time.monotonic() - t0 < 5
+    assert "2000 subplots; at most 100" in one_line(capsys)
+    assert main(["plot", str(a), "--signals", "lag.y", "-o", str(tmp_path / "no" / "x.png")]) == 2
+    assert "no such folder" in one_line(capsys)
