@@ -1,0 +1,320 @@
+"""Linear systems: state_space, discrete_state_space, transfer_function."""
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg
+import scipy.signal
+
+from ..base import REQUIRED, Block, Param, Port
+from ._common import _as_float_array, _err, _shape
+
+
+def _check_abcd(block: Block, A, B, C, D, names=("A", "B", "C", "D")):
+    """Bring A, B, C, D to 2-D float arrays of consistent shapes (n x n, n x m, p x n, p x m).
+
+    Flat lists are read as: B a column (n x 1), C a row (1 x n), D a row (1 x m) or, when the
+    system has one input, a column (p x 1). A number is a 1 x 1 matrix.
+    """
+    nA, nB, nC, nD = names
+    A = _as_float_array(block, nA, A)
+    if A.ndim == 0:
+        A = A.reshape(1, 1)
+    if A.ndim != 2 or A.shape[0] != A.shape[1] or A.size == 0:
+        raise _err(block, f"{nA} must be a square n x n matrix, got shape {_shape(A)}", nA)
+    n = A.shape[0]
+    B = _as_float_array(block, nB, B)
+    if B.ndim == 0:
+        B = B.reshape(1, 1)
+    elif B.ndim == 1:
+        B = B.reshape(-1, 1)
+    if B.shape[0] != n:
+        raise _err(block, f"{nB} must have n = {n} rows ({nA} is {n}x{n}), got shape "
+                          f"{_shape(B)}", nB)
+    m = B.shape[1]
+    C = _as_float_array(block, nC, C)
+    if C.ndim == 0:
+        C = C.reshape(1, 1)
+    elif C.ndim == 1:
+        C = C.reshape(1, -1)
+    if C.shape[1] != n:
+        raise _err(block, f"{nC} must have n = {n} columns ({nA} is {n}x{n}), got shape "
+                          f"{_shape(C)}", nC)
+    p = C.shape[0]
+    if D is None:
+        D = np.zeros((p, m))
+    else:
+        D = _as_float_array(block, nD, D)
+        if D.ndim == 0:
+            D = D.reshape(1, 1)
+        elif D.ndim == 1:
+            D = D.reshape(1, -1) if (p == 1 or m != 1) else D.reshape(-1, 1)
+        if D.shape != (p, m):
+            raise _err(block, f"{nD} must be p x m = {p}x{m} ({nC} has {p} row(s), {nB} has {m} "
+                              f"column(s)), got shape {_shape(D)}", nD)
+    return A, B, C, D
+
+
+class _LinearDiscrete(Block):
+    """x_{k+1} = Phi x_k + Gamma u_k,  y_k = C x_k + D u_k  (Phi, Gamma, C, D set by subclasses).
+
+    Scalar input when m = 1, scalar output when p = 1. The state is a float when n = 1.
+    """
+
+    kind = "function"
+    in_ports = (Port("u", "*"),)
+    out_ports = (Port("y", "*"),)
+
+    def _init_system(self, C, D, x0, m, p, n):
+        self._C, self._D = C, D
+        self._n, self._m, self._p = n, m, p
+        self.kind = "function" if np.any(D != 0.0) else "stateful"
+        self._feed = self.kind == "function"
+        self.in_ports = (Port("u", m),)
+        self.out_ports = (Port("y", p),)
+        if x0 is None:
+            x0 = np.zeros(n)
+        else:
+            x0 = np.array(x0, dtype=float).reshape(-1)
+            if x0.size != n:
+                raise _err(self, f"x0 must have n = {n} entries (A is {n}x{n}), got "
+                                 f"{x0.size}", "x0")
+        x0.setflags(write=False)
+        self._x0 = x0
+
+    def widths(self, in_widths):
+        w = in_widths[0]
+        if w is not None and w != self._m:
+            raise _err(self, f"input has width {w} but the system has m = {self._m} input(s) "
+                             f"(columns of B)")
+        return [self._m], [self._p]
+
+    def _discrete(self) -> tuple[np.ndarray, np.ndarray]:
+        raise NotImplementedError
+
+    def setup(self):
+        Phi, Gam = self._discrete()
+        self._dt_setup = self.dt
+        n, m, p = self._n, self._m, self._p
+        self._Phi, self._Gam = Phi, Gam
+        self._scalar = n == 1 and m == 1 and p == 1
+        self._siso2 = n == 2 and m == 1 and p == 1  # Python-float fast path (no numpy calls)
+        if self._scalar:
+            self._a = float(Phi[0, 0])
+            self._b = float(Gam[0, 0])
+            self._c = float(self._C[0, 0])
+            self._d = float(self._D[0, 0])
+        if self._siso2:
+            self._p2 = tuple(float(v) for v in Phi.reshape(-1)) + tuple(
+                float(v) for v in Gam.reshape(-1))
+            self._c2 = (float(self._C[0, 0]), float(self._C[0, 1]))
+            self._d = float(self._D[0, 0])
+        self._gcol = np.ascontiguousarray(Gam[:, 0]) if m == 1 else None
+        self._dcol = np.ascontiguousarray(self._D[:, 0]) if m == 1 else None
+        self._crow = np.ascontiguousarray(self._C[0, :]) if p == 1 else None
+        self._drow = np.ascontiguousarray(self._D[0, :]) if p == 1 else None
+        self._set_state(self._x0)
+
+    def _set_state(self, x):
+        if self._scalar:
+            self._xs = float(x[0])
+            self._y0 = self._c * self._xs
+        elif self._siso2:
+            self._x2 = (float(x[0]), float(x[1]))
+            self._y0 = self._c2[0] * self._x2[0] + self._c2[1] * self._x2[1]
+        else:
+            self._x = np.array(x, dtype=float)
+            self._y0 = self._Cx(self._x)
+
+    def _Cx(self, x):
+        if self._p == 1:
+            return float(self._crow @ x)
+        return self._C @ x
+
+    def reset(self):
+        if getattr(self, "_dt_setup", None) != self.dt:
+            self.setup()  # first call, or dt changed: (re)discretise
+        else:
+            self._set_state(self._x0)
+
+    @property
+    def state(self) -> np.ndarray:
+        """The current state x_k (a copy)."""
+        if self._scalar:
+            return np.array([self._xs])
+        if self._siso2:
+            return np.array(self._x2)
+        return self._x.copy()
+
+    def outputs(self, t, u):
+        if not self._feed:
+            return (self._y0,)
+        if self._scalar or self._siso2:
+            return (self._y0 + self._d * u,)
+        if self._m == 1:
+            return (self._y0 + (self._d * u if self._p == 1 else self._dcol * u),)
+        if self._p == 1:
+            return (self._y0 + float(self._drow @ u),)
+        return (self._y0 + self._D @ u,)
+
+    def update(self, t, u):
+        if self._scalar:
+            xs = self._a * self._xs + self._b * u
+            self._xs = xs
+            self._y0 = self._c * xs
+            return
+        if self._siso2:
+            a, b, c, d, g0, g1 = self._p2
+            x0, x1 = self._x2
+            n0 = a * x0 + b * x1 + g0 * u
+            n1 = c * x0 + d * x1 + g1 * u
+            self._x2 = (n0, n1)
+            self._y0 = self._c2[0] * n0 + self._c2[1] * n1
+            return
+        if self._m == 1:
+            x = self._Phi @ self._x + self._gcol * u
+        else:
+            x = self._Phi @ self._x + self._Gam @ u
+        self._x = x
+        self._y0 = self._Cx(x)
+
+
+def _zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact zero-order-hold discretisation: expm([[A, B], [0, 0]] dt) = [[Phi, Gamma], [0, I]]."""
+    n, m = B.shape
+    M = np.zeros((n + m, n + m))
+    M[:n, :n] = A * dt
+    M[:n, n:] = B * dt
+    E = scipy.linalg.expm(M)
+    return np.ascontiguousarray(E[:n, :n]), np.ascontiguousarray(E[:n, n:])
+
+
+class StateSpace(_LinearDiscrete):
+    """Continuous LTI system ``dx/dt = A x + B u``, ``y = C x + D u``, ``x(0) = x0``, discretised
+    exactly for the zero-order-held input (setup, with the block's dt):
+
+        expm([[A, B], [0, 0]] dt) = [[Phi, Gamma], [0, I]],   x_{k+1} = Phi x_k + Gamma u_k,
+
+    so the samples ``x_k = x(t_k)`` equal the continuous solution for the piecewise-constant
+    input (to rounding). Shapes: A n x n, B n x m, C p x n, D p x m (default zeros); a flat B
+    is a column, a flat C a row. Input width m (a float when m = 1), output width p.
+    Kind: "stateful" when D == 0 (the output depends on the state only), else "function".
+    """
+
+    type_name = "state_space"
+    kind = "function"  # per instance: "stateful" when D == 0
+    params = (
+        Param("A", REQUIRED, doc="n x n", kind="any"),
+        Param("B", REQUIRED, doc="n x m (a flat list is a column)", kind="any"),
+        Param("C", REQUIRED, doc="p x n (a flat list is a row)", kind="any"),
+        Param("D", None, doc="p x m (default zeros)", kind="any"),
+        Param("x0", None, doc="initial state, n values (default zeros)", kind="vector"),
+    )
+
+    def __init__(self, name: str = "", dt: float = 1e-3, **values):
+        super().__init__(name, dt, **values)
+        A, B, C, D = _check_abcd(self, self.A, self.B, self.C, self.D)
+        self.A, self.B, self.C, self.D = A, B, C, D
+        self._init_system(C, D, self.x0, B.shape[1], C.shape[0], A.shape[0])
+
+    def _discrete(self):
+        return _zoh(self.A, self.B, self.dt)
+
+
+class DiscreteStateSpace(_LinearDiscrete):
+    """Discrete LTI system at the block's sample period dt:
+    ``x_{k+1} = Ad x_k + Bd u_k``, ``y_k = Cd x_k + Dd u_k``, ``x_0 = x0``.
+    Shapes and kind as for ``state_space``.
+    """
+
+    type_name = "discrete_state_space"
+    kind = "function"  # per instance: "stateful" when Dd == 0
+    params = (
+        Param("Ad", REQUIRED, doc="n x n", kind="any"),
+        Param("Bd", REQUIRED, doc="n x m (a flat list is a column)", kind="any"),
+        Param("Cd", REQUIRED, doc="p x n (a flat list is a row)", kind="any"),
+        Param("Dd", None, doc="p x m (default zeros)", kind="any"),
+        Param("x0", None, doc="initial state, n values (default zeros)", kind="vector"),
+    )
+
+    def __init__(self, name: str = "", dt: float = 1e-3, **values):
+        super().__init__(name, dt, **values)
+        A, B, C, D = _check_abcd(self, self.Ad, self.Bd, self.Cd, self.Dd,
+                                 names=("Ad", "Bd", "Cd", "Dd"))
+        self.Ad, self.Bd, self.Cd, self.Dd = A, B, C, D
+        self._init_system(C, D, self.x0, B.shape[1], C.shape[0], A.shape[0])
+
+    def _discrete(self):
+        return self.Ad.copy(), self.Bd.copy()
+
+
+class TransferFunction(_LinearDiscrete):
+    """Continuous SISO transfer function ``G(s) = num(s) / den(s)`` (coefficients in descending
+    powers of s), realised by ``scipy.signal.tf2ss`` (controller canonical form, zero initial
+    state) and discretised exactly by zero-order hold as in ``state_space``. Proper only
+    (deg num <= deg den); strictly proper -> "stateful", else "function". A constant G is a
+    pure gain.
+    """
+
+    type_name = "transfer_function"
+    kind = "function"  # per instance: "stateful" when strictly proper
+    in_ports = (Port("u", 1),)
+    out_ports = (Port("y", 1),)
+    params = (
+        Param("num", REQUIRED, doc="numerator coefficients, highest power first", kind="vector"),
+        Param("den", REQUIRED, doc="denominator coefficients, highest power first",
+              kind="vector"),
+    )
+
+    def __init__(self, name: str = "", dt: float = 1e-3, **values):
+        super().__init__(name, dt, **values)
+        num = np.trim_zeros(self.num, "f")
+        den = np.trim_zeros(self.den, "f")
+        if den.size == 0:
+            raise _err(self, "denominator is zero", "den")
+        if num.size == 0:
+            num = np.zeros(1)
+        if num.size > den.size:
+            raise _err(self, f"improper transfer function: numerator degree {num.size - 1} > "
+                             f"denominator degree {den.size - 1}", "num")
+        self.num, self.den = num, den
+        if den.size == 1:  # G = num/den, a constant
+            self._gain = float(num[0] / den[0])
+            A, B, C = np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0))
+            D = np.array([[self._gain]])
+        else:
+            self._gain = None
+            A, B, C, D = scipy.signal.tf2ss(num, den)
+            D = np.where(np.abs(D) == 0.0, 0.0, D)
+        self._A, self._B = np.asarray(A, float), np.asarray(B, float)
+        self._init_system(np.asarray(C, float), np.asarray(D, float), None, 1, 1,
+                          self._A.shape[0])
+        if self._gain is not None:
+            self.kind = "function"
+
+    def widths(self, in_widths):
+        w = in_widths[0]
+        if w is not None and w != 1:
+            raise _err(self, f"transfer_function is SISO: input has width {w}, needs 1")
+        return [1], [1]
+
+    def _discrete(self):
+        return _zoh(self._A, self._B, self.dt)
+
+    def setup(self):
+        if self._gain is not None:
+            self._Phi = None
+            return
+        super().setup()
+
+    def reset(self):
+        if self._gain is None:
+            super().reset()
+
+    def outputs(self, t, u):
+        if self._gain is not None:
+            return (self._gain * u,)
+        return super().outputs(t, u)
+
+    def update(self, t, u):
+        if self._gain is None:
+            super().update(t, u)

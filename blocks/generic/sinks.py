@@ -1,0 +1,51 @@
+"""Sinks: logger and scope."""
+from __future__ import annotations
+
+from ..base import Block, Param, Port
+from ._common import _err
+
+
+class Logger(Block):
+    """Sink that names signals to log. It records nothing itself (the master records traces);
+    inputs ``u1 .. un`` of inherited width, n from ``signals`` (labels) or ``n``.
+    """
+
+    type_name = "logger"
+    kind = "sink"
+    in_ports = (Port("u1", "*"),)
+    params = (
+        Param("n", 1, doc="number of inputs (when signals is omitted)", kind="int",
+              check=lambda v: None if v >= 1 else "must be >= 1"),
+        Param("signals", None, doc="labels of the inputs u1..un, e.g. [hip.x, hip.z]",
+              kind="any"),
+    )
+
+    def __init__(self, name: str = "", dt: float = 1e-3, **values):
+        super().__init__(name, dt, **values)
+        if self.signals is not None:
+            s = self.signals
+            if isinstance(s, str):
+                s = [s]
+            if not isinstance(s, (list, tuple)) or not s or not all(isinstance(x, str)
+                                                                      for x in s):
+                raise _err(self, f"parameter 'signals' must be a non-empty list of names, got "
+                                 f"{self.signals!r}", "signals")
+            if "n" in values and values["n"] != len(s):
+                raise _err(self, f"n = {values['n']} disagrees with {len(s)} signals", "n")
+            self.signals = list(s)
+            self.n = len(s)
+        self.in_ports = tuple(
+            Port(f"u{i + 1}", "*", doc=self.signals[i] if self.signals else "")
+            for i in range(self.n))
+
+    def widths(self, in_widths):
+        return list(in_widths), []
+
+    def outputs(self, t, *u):
+        return ()
+
+
+class Scope(Logger):
+    """Same as ``logger`` (a sink that names signals for the master to record)."""
+
+    type_name = "scope"

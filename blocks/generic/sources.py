@@ -1,0 +1,94 @@
+"""Sources: constant, step, ramp, sine, clock."""
+from __future__ import annotations
+
+import math
+
+from ..base import REQUIRED, Block, Param, Port, nonnegative
+from ._common import _T_EPS, _scalar_or_vector, _width_of
+
+
+class Constant(Block):
+    """Constant source.  ``y(t) = value``  (scalar or vector; the output width is its length)."""
+
+    type_name = "constant"
+    kind = "source"
+    out_ports = (Port("y", "*", doc="the constant"),)
+    params = (Param("value", REQUIRED, doc="number or list of numbers", kind="any"),)
+
+    def __init__(self, name: str = "", dt: float = 1e-3, **values):
+        super().__init__(name, dt, **values)
+        self.value = _scalar_or_vector(self, "value", self.value)
+        self.out_ports = (Port("y", _width_of(self.value), doc="the constant"),)
+        self._y = (self.value,)
+
+    def outputs(self, t, *u):
+        return self._y
+
+
+class Step(Block):
+    """Step source.  ``y(t) = before`` for ``t < t0``, ``after`` for ``t >= t0``.
+
+    The comparison uses a 1e-9 s tolerance (``t >= t0 - 1e-9``) so that a sample instant computed
+    as ``k*dt`` in floating point that should coincide with ``t0`` switches.
+    """
+
+    type_name = "step"
+    kind = "source"
+    out_ports = (Port("y", 1),)
+    params = (
+        Param("t0", 0.0, "s", "switching time"),
+        Param("before", 0.0, doc="value before t0"),
+        Param("after", 1.0, doc="value from t0 on"),
+    )
+
+    def outputs(self, t, *u):
+        return (self.after if t >= self.t0 - _T_EPS else self.before,)
+
+
+class Ramp(Block):
+    """Ramp source.  ``y(t) = offset + slope * max(0, t - t0)``."""
+
+    type_name = "ramp"
+    kind = "source"
+    out_ports = (Port("y", 1),)
+    params = (
+        Param("t0", 0.0, "s", "start time of the ramp"),
+        Param("slope", 1.0, "1/s", "rate of change after t0"),
+        Param("offset", 0.0, doc="value up to t0"),
+    )
+
+    def outputs(self, t, *u):
+        d = t - self.t0
+        return (self.offset + self.slope * d if d > 0.0 else self.offset,)
+
+
+class Sine(Block):
+    """Sine source.  ``y(t) = offset + amplitude * sin(2 pi freq t + phase)`` (freq in Hz)."""
+
+    type_name = "sine"
+    kind = "source"
+    out_ports = (Port("y", 1),)
+    params = (
+        Param("amplitude", 1.0),
+        Param("freq", 1.0, "Hz", "frequency in hertz (not rad/s)", check=nonnegative),
+        Param("phase", 0.0, "rad", "phase at t = 0"),
+        Param("offset", 0.0),
+    )
+
+    def __init__(self, name: str = "", dt: float = 1e-3, **values):
+        super().__init__(name, dt, **values)
+        self._w = 2.0 * math.pi * self.freq
+
+    def outputs(self, t, *u):
+        return (self.offset + self.amplitude * math.sin(self._w * t + self.phase),)
+
+
+class Clock(Block):
+    """Clock source.  ``y(t) = t``."""
+
+    type_name = "clock"
+    kind = "source"
+    out_ports = (Port("t", 1, "s", "simulation time"),)
+
+    def outputs(self, t, *u):
+        return (float(t),)
