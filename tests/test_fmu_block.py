@@ -1,4 +1,4 @@
-"""The ``fmu`` block (runner/fmu.py) driving the test FMUs of tests/fmu_src."""
+"""The ``fmu`` block (runner/fmu/) driving the test FMUs of tests/fmu_src."""
 from __future__ import annotations
 
 import math

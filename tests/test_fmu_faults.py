@@ -1,4 +1,4 @@
-"""Faulty FMUs stop a run cleanly, and nothing is lost (runner/fmu.py, the ``fmu`` block).
+"""Faulty FMUs stop a run cleanly, and nothing is lost (runner/fmu/, the ``fmu`` block).
 
 Every case goes end to end through a YAML diagram and the CLI (``legcosim run D --out DIR``):
 
@@ -34,7 +34,7 @@ import pytest
 from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave
 
-import legcosim.runner.fmu as fmu_mod
+import legcosim.runner.fmu.archive as fmu_archive
 from legcosim.blocks.base import BlockError
 from legcosim.runner import diagram
 from legcosim.runner.cli import main
@@ -405,11 +405,11 @@ def test_oversized_or_non_zip_archives_are_refused(faulty_fmus, work, tmp_path, 
     d = diagram_file(work, "f.fmu")
     with zipfile.ZipFile(work / "f.fmu") as zf:
         size = sum(i.file_size for i in zf.infolist())
-    monkeypatch.setattr(fmu_mod, "MAX_UNPACKED_BYTES", size - 1)
+    monkeypatch.setattr(fmu_archive, "MAX_UNPACKED_BYTES", size - 1)
     rc, err = cli(capsys, d)
     assert rc == 2
     assert_refused(err, d, "is refused: it would unpack to")
-    monkeypatch.setattr(fmu_mod, "MAX_UNPACKED_BYTES", size)  # exactly the limit: fine
+    monkeypatch.setattr(fmu_archive, "MAX_UNPACKED_BYTES", size)  # exactly the limit: fine
     FMUBlock("f", path=str(work / "f.fmu"))
     (work / "f.fmu").write_text("modelDescription.xml\n")  # not a zip at all
     rc, err = cli(capsys, d)

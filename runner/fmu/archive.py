@@ -1,0 +1,110 @@
+"""The FMU file as a zip archive: safety checks before anything is extracted, and the binary.
+
+A zip entry that would land outside the extraction folder (an absolute path, a drive letter,
+a backslash or a ``..`` component) is refused here, before anything is extracted, because
+``fmpy.extract`` lets ``..`` through and relies on :mod:`zipfile` silently rewriting it; so is
+an archive that would unpack to more than ``MAX_UNPACKED_BYTES`` and one without a binary for
+this platform. Errors are one-line :class:`BlockError`\\ s naming the ``path`` parameter.
+"""
+from __future__ import annotations
+
+import re
+import shutil
+import tempfile
+import zipfile
+from pathlib import Path
+
+from legcosim.blocks.base import BlockError
+
+from .errors import one_line
+
+__all__ = ["MAX_UNPACKED_BYTES", "file_key", "archive_names", "library_entry", "check_binary",
+           "extract"]
+
+# an FMU that would unpack to more than this is refused (a zip bomb, or not an FMU)
+MAX_UNPACKED_BYTES = 4 * 2**30
+
+_ARCHIVE_CACHE: dict = {}
+_DRIVE = re.compile(r"^[A-Za-z]:")
+
+
+def file_key(path: Path) -> tuple:
+    """A key that changes when the file is rebuilt (for the per-file caches)."""
+    st = path.stat()
+    return (str(path.resolve()), st.st_mtime_ns, st.st_size)
+
+
+def _unsafe_entry(name: str) -> str | None:
+    """Why extracting the zip entry ``name`` could write outside the target folder."""
+    if "\x00" in name:
+        return "contains a NUL character"
+    if "\\" in name:
+        return "contains a backslash (a path separator on Windows)"
+    if name.startswith("/"):
+        return "is an absolute path"
+    if _DRIVE.match(name) or ":" in name:
+        return "contains a drive letter or a colon"
+    if ".." in name.split("/"):
+        return "climbs out of the folder with '..'"
+    return None
+
+
+def archive_names(path: Path) -> frozenset:
+    """The entry names of the FMU archive ``path``, after checking that it is a zip whose
+    entries all stay inside the folder it is extracted to; raise BlockError otherwise."""
+    key = file_key(path)
+    if key in _ARCHIVE_CACHE:
+        return _ARCHIVE_CACHE[key]
+    try:
+        with zipfile.ZipFile(path) as zf:
+            infos = zf.infolist()
+    except (zipfile.BadZipFile, zipfile.LargeZipFile, OSError, ValueError) as e:
+        raise BlockError(f"FMU '{path}' is not an FMU: cannot open it as a zip archive "
+                         f"({one_line(e)})", "path") from None
+    total = 0
+    for info in infos:
+        why = _unsafe_entry(info.orig_filename)
+        if why is not None:
+            raise BlockError(f"FMU '{path}' is refused: its zip entry "
+                             f"{info.orig_filename!r} {why} and could be written outside the "
+                             "extraction folder", "path")
+        total += info.file_size
+    if total > MAX_UNPACKED_BYTES:
+        raise BlockError(f"FMU '{path}' is refused: it would unpack to {total / 2**30:.1f} GiB "
+                         f"(more than {MAX_UNPACKED_BYTES / 2**30:g} GiB)", "path")
+    names = frozenset(i.filename for i in infos)
+    _ARCHIVE_CACHE[key] = names
+    return names
+
+
+def library_entry(fmi_version: int, model_identifier: str) -> str:
+    """The archive name of the shared library fmpy loads on this platform."""
+    import fmpy
+    plat = fmpy.platform if fmi_version == 2 else fmpy.platform_tuple
+    return f"binaries/{plat}/{model_identifier}{fmpy.sharedLibraryExtension}"
+
+
+def check_binary(path: Path, names: frozenset, fmi_version: int, ident: str) -> None:
+    entry = library_entry(fmi_version, ident)
+    if entry in names:
+        return
+    plats = sorted({n.split("/")[1] for n in names
+                    if n.startswith("binaries/") and n.count("/") >= 2 and n.split("/")[2]})
+    has = f"binaries for {', '.join(plats)}" if plats else "no binaries"
+    src = any(n.startswith("sources/") and n.endswith(".c") for n in names)
+    raise BlockError(f"FMU '{path}' has no binary for this platform ({entry} is missing; the "
+                     f"FMU has {has}{'; it ships C sources: rebuild it here' if src else ''})",
+                     "path")
+
+
+def extract(path: Path) -> str:
+    """Extract the (checked) FMU into a fresh temporary folder and return the folder; the
+    folder is removed again if extraction fails."""
+    folder = tempfile.mkdtemp(prefix="legcosim_fmu_")
+    try:
+        with zipfile.ZipFile(path) as zf:
+            zf.extractall(folder)
+    except BaseException:
+        shutil.rmtree(folder, ignore_errors=True)
+        raise
+    return folder

@@ -1,0 +1,105 @@
+"""The per-step calls of an FMU block: raw C function pointers with prebuilt arguments.
+
+The hot calls (set inputs, doStep, get outputs) go through *unprototyped* ctypes function
+pointers whose arguments are all prebuilt ctypes objects of exactly the C parameter types
+(``c_void_p``, ``byref(array)``, ``c_size_t``, ``c_double``, ``c_int``/``c_bool``): ctypes then
+passes them without any per-call conversion or type check, which is ~30 % cheaper per step
+than prototypes (and much cheaper than fmpy's POINTER argtypes). Only the communication point
+needs a fresh ``c_double`` per step. ``bench/fmu_muscle.py`` measures the cost.
+
+:class:`NativeCalls` is also the accessor for code that calls the FMU from elsewhere (a
+compiled step loop): ``addresses()`` gives the C function addresses, the instance pointer,
+the value references and the buffer addresses.
+"""
+from __future__ import annotations
+
+import ctypes
+
+import numpy as np
+
+__all__ = ["NativeCalls"]
+
+_P, _D, _Z = ctypes.c_void_p, ctypes.c_double, ctypes.c_size_t
+
+
+class NativeCalls:
+    """Raw calls of one instantiated FMU (an fmpy ``FMU2Slave``/``FMU3Slave``).
+
+    ``in_vr`` / ``out_vr`` are the value references of the Float64 inputs / outputs in port
+    order; their values live in ``in_buf`` / ``out_buf`` (``c_double`` arrays, with numpy
+    views ``in_np`` / ``out_np``). ``set_args`` / ``get_args`` / ``step_tail`` are the
+    prebuilt argument tuples of ``f_set(*set_args)``, ``f_get(*get_args)`` and
+    ``f_step(cp, c_double(t), dt_c, *step_tail)``; ``names`` are the FMI names of the three.
+    For FMI 3.0, ``flags`` are the doStep out-flags (eventHandlingNeeded,
+    terminateSimulation, earlyReturn, lastSuccessfulTime), read after each step.
+    """
+
+    def __init__(self, slave, fmi_version: int, in_vr: list[int], out_vr: list[int],
+                 dt: float):
+        self.fmi_version = v = fmi_version
+        comp = slave.component
+        self.comp = comp.value if isinstance(comp, ctypes.c_void_p) else comp
+        self.nin, self.nout = len(in_vr), len(out_vr)
+        self.in_vr = (ctypes.c_uint * max(1, self.nin))(*in_vr)
+        self.in_buf = (ctypes.c_double * max(1, self.nin))()
+        self.out_vr = (ctypes.c_uint * max(1, self.nout))(*out_vr)
+        self.out_buf = (ctypes.c_double * max(1, self.nout))()
+        self.out_np = np.ctypeslib.as_array(self.out_buf)
+        self.in_np = np.ctypeslib.as_array(self.in_buf)
+        # the outputs as Python floats without a copy: sum() over it is the cheapest
+        # per-step test for a NaN/Inf output (~0.1 us)
+        self.out_mv = memoryview(self.out_buf).cast("B").cast("d")
+        self._dll = dll = slave.dll
+        self._funcptr = dll._FuncPtr
+        self.cp = cp = _P(self.comp)
+        self.dt_c = _D(dt)
+        nin, nout = _Z(self.nin), _Z(self.nout)
+        set_tail = (nin,) if v == 3 else ()
+        get_tail = (nout,) if v == 3 else ()
+        self.set_args = (cp, ctypes.byref(self.in_vr), nin, ctypes.byref(self.in_buf)) + set_tail
+        self.get_args = (cp, ctypes.byref(self.out_vr), nout,
+                         ctypes.byref(self.out_buf)) + get_tail
+        if v == 2:
+            self.names = ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal")
+            self.step_tail = (ctypes.c_int(1),)  # noSetFMUStatePriorToCurrentPoint
+            self.flags = None
+            self.term = None
+        else:
+            self.names = ("fmi3SetFloat64", "fmi3DoStep", "fmi3GetFloat64")
+            # eventHandlingNeeded, terminateSimulation, earlyReturn, lastSuccessfulTime
+            self.flags = (ctypes.c_bool(False), ctypes.c_bool(False), ctypes.c_bool(False),
+                          ctypes.c_double(0.0))  # kept alive with this object
+            self.term = self.flags[1]
+            self.step_tail = (ctypes.c_bool(True),) + tuple(ctypes.byref(x) for x in self.flags)
+        self.f_set, self.f_step, self.f_get = (self.raw(n) for n in self.names)
+
+    def raw(self, name: str):
+        """The FMI function ``name`` as an unprototyped pointer returning ``int``."""
+        f = self._funcptr(ctypes.cast(getattr(self._dll, name), _P).value)
+        f.restype = ctypes.c_int
+        f.argtypes = None
+        return f
+
+    def address(self, name: str) -> int:
+        """The C address of the FMI function ``name`` in the loaded library."""
+        return ctypes.cast(getattr(self._dll, name), _P).value
+
+    def addresses(self) -> dict:
+        """What a caller outside Python needs: the instance pointer, the addresses of the
+        set/doStep/get functions, the value references and the buffer addresses."""
+        return {
+            "fmi_version": self.fmi_version, "instance": self.comp,
+            "set": self.address(self.names[0]), "step": self.address(self.names[1]),
+            "get": self.address(self.names[2]),
+            "in_vr": list(self.in_vr[:self.nin]), "out_vr": list(self.out_vr[:self.nout]),
+            "in_buf": ctypes.addressof(self.in_buf), "out_buf": ctypes.addressof(self.out_buf),
+        }
+
+    def set_some(self, a: int, b: int) -> int:
+        """Set the inputs ``in_buf[a:b]`` alone (status returned)."""
+        n = b - a
+        vr = (ctypes.c_uint * n)(*self.in_vr[a:b])
+        val = (ctypes.c_double * n)(*self.in_buf[a:b])
+        nn = _Z(n)
+        tail = (nn,) if self.fmi_version == 3 else ()
+        return self.f_set(self.cp, ctypes.byref(vr), nn, ctypes.byref(val), *tail)
