@@ -52,7 +52,8 @@ class BoundMonitor(Block):
             self.worst = d
         if (d > self.tol or math.isnan(d)) and self.first is None:
             what = self.what or "deviation"
-            msg = f"{what}: |u - ref| = {d:.4g} > {self.tol:g} at t = {t:.6g} s"
+            p = next((p for p in range(4, 18) if f"{d:.{p}g}" != f"{self.tol:.{p}g}"), 17)
+            msg = f"{what}: |u - ref| = {d:.{p}g} > {self.tol:g} at t = {t:.6g} s"
             self.first = (t, msg)
             if self.stop:
                 raise StopSimulation(msg)

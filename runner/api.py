@@ -23,6 +23,7 @@ def run_meta(loaded: _diagram.Loaded, result: RunResult, extra: dict | None = No
         "versions": versions(),
         "parameters": loaded.params,
         "schedule": result.info.get("schedule", []),
+        "units": loaded.units,
         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
     if result.status != "ok":

@@ -47,9 +47,22 @@ class _Progress:
             self.bar.close()
 
 
+def _default_out(diagram: str) -> str:
+    """``runs/STEM-YYYYmmdd-HHMMSS`` (``-2``, ``-3``, ... if taken)."""
+    stem = os.path.splitext(os.path.basename(diagram.split(":")[-1]))[0] or "run"
+    base = os.path.join("runs", f"{stem}-{time.strftime('%Y%m%d-%H%M%S')}")
+    out, k = base, 1
+    while os.path.exists(out):
+        k += 1
+        out = f"{base}-{k}"
+    return out
+
+
 def _cmd_run(a) -> int:
     from . import api
 
+    if a.out is None:
+        a.out = _default_out(a.diagram)
     prog = _Progress(not a.quiet)
     try:
         loaded, res = api.run(a.diagram, overrides=a.set or (), t_end=a.t_end, step=a.step,
@@ -112,34 +125,56 @@ def _cmd_blocks(a) -> int:
 
 
 def _cmd_compare(a) -> int:
-    from . import store
+    from . import compare, store
 
-    da, _ = store.read_run(a.run_a)
-    db, _ = store.read_run(a.run_b)
-    table = store.compare(da, db, signals=a.signals, rtol=a.rtol, atol=a.atol)
+    da, ma = store.read_run(a.run_a)
+    db, mb = store.read_run(a.run_b)
+    if a.plot:
+        from .plot import check_output
+
+        check_output(a.plot)
+    cmp = compare.compare(da, db, ma, mb, signals=a.signals, rtol=a.rtol, atol=a.atol,
+                          interpolate=a.interpolate, allow_failed=a.allow_failed)
+    table = cmp.table
+    if a.only_failed:
+        table = table[~table["passed"]]
     if a.json:
-        print(table.to_json(orient="records"))
+        rec = compare.to_records(cmp)
+        if a.only_failed:
+            rec["signals"] = [r for r in rec["signals"] if not r["passed"]]
+        print(json.dumps(rec, allow_nan=False))
     else:
         import pandas as pd
 
-        with pd.option_context("display.max_rows", None, "display.width", 160):
-            print(table.to_string(index=False, float_format=lambda x: f"{x:.3e}"))
-        bad = int((~table["passed"]).sum())
-        print(f"{len(table) - bad} passed, {bad} failed (rtol={a.rtol:g}, atol={a.atol:g})")
+        for line in cmp.problems:
+            print(f"FAIL: {line}")
+        for line in cmp.notes:
+            print(f"note: {line}")
+        if len(table):
+            with pd.option_context("display.max_rows", None, "display.width", 160):
+                print(table.to_string(index=False, na_rep="-", formatters={
+                    "max_abs": "{:.3e}".format, "max_rel": "{:.3e}".format,
+                    "t_max": lambda x: "-" if x != x else f"{x:.6g}"}))
+        bad = int((~cmp.table["passed"]).sum())
+        verdict = "differ" if not cmp.passed else "match"
+        print(f"{len(cmp.table) - bad} passed, {bad} failed (rtol={a.rtol:g}, atol={a.atol:g})"
+              f": the runs {verdict}")
     if a.plot:
-        names = list(table["signal"])[:12]
-        store.plot([("A", da), ("B", db)], [n for n in names if n in da.columns], a.plot)
-    return EXIT_OK if bool(table["passed"].all()) else EXIT_FAILED
+        compare.plot_differences(cmp, a.plot, rtol=a.rtol, atol=a.atol)
+        if not a.json:
+            print(f"difference plot: {a.plot}")
+    return EXIT_OK if cmp.passed else EXIT_FAILED
 
 
 def _cmd_plot(a) -> int:
-    from . import store
+    from . import plot, store
 
-    frames = []
+    plot.check_output(a.output)
+    runs = []
     for r in a.runs:
-        df, _ = store.read_run(r)
-        frames.append((os.path.basename(os.path.normpath(r)), df))
-    store.plot(frames, a.signals, a.output, title=a.title)
+        df, meta = store.read_run(r)
+        runs.append((os.path.basename(os.path.normpath(r)), df, meta))
+    plot.plot(runs, a.signals, a.output, title=a.title)
     print(a.output)
     return EXIT_OK
 
@@ -206,10 +241,40 @@ def _cmd_build_fmus(a) -> int:
     return EXIT_OK
 
 
+def _version() -> str:
+    from importlib import metadata
+
+    try:
+        return metadata.version("legcosim")
+    except metadata.PackageNotFoundError:
+        return "unknown"
+
+
+class _Formatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Shows defaults, but not the noise "(default: None)" / "(default: False)"."""
+
+    def _get_help_string(self, action):
+        if action.default in (None, False, argparse.SUPPRESS) or not action.help:
+            return action.help
+        return super()._get_help_string(action)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="legcosim", description="Block-diagram co-simulation of a biped leg "
-                "(Python blocks and FMI 2.0/3.0 FMUs on a fixed-step master).")
-    sub = p.add_subparsers(dest="cmd", required=True, parser_class=_Parser)
+    p = _Parser(prog="legcosim", formatter_class=_Formatter,
+                description="Block-diagram co-simulation of a biped leg (Python blocks and "
+                "FMI 2.0/3.0 FMUs on a fixed-step master).",
+                epilog="exit status: 0 ok, 1 run failed or runs differ, 2 invalid input, "
+                "130 interrupted. `legcosim COMMAND --help` describes one command.")
+    p.add_argument("--version", action="version", version=f"legcosim {_version()}")
+    sub = p.add_subparsers(dest="cmd", metavar="COMMAND", parser_class=_Parser)
+    _add = sub.add_parser
+
+    def add_parser(name, **kw):
+        kw.setdefault("formatter_class", _Formatter)
+        kw.setdefault("description", kw.get("help"))
+        return _add(name, **kw)
+
+    sub.add_parser = add_parser
 
     r = sub.add_parser("run", help="run a diagram and store its traces")
     r.add_argument("diagram")
@@ -217,7 +282,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="override a block parameter (or a named params entry); repeatable")
     r.add_argument("--t-end", type=float, help="end time [s] (default: the diagram's)")
     r.add_argument("--step", type=float, help="base step [s] (default: the diagram's)")
-    r.add_argument("--out", help="run folder for traces.csv, traces.parquet and run.json")
+    r.add_argument("--out", help="run folder for traces.csv, traces.parquet and run.json "
+                   "(default: a new folder runs/DIAGRAM-DATE-TIME)")
     r.add_argument("--force", action="store_true", help="overwrite an existing run folder")
     r.add_argument("-q", "--quiet", action="store_true")
     r.set_defaults(fn=_cmd_run)
@@ -234,18 +300,26 @@ def build_parser() -> argparse.ArgumentParser:
     c = sub.add_parser("compare", help="compare two runs signal by signal")
     c.add_argument("run_a")
     c.add_argument("run_b")
-    c.add_argument("--signals", nargs="+")
-    c.add_argument("--rtol", type=float, default=1e-6)
-    c.add_argument("--atol", type=float, default=1e-9)
-    c.add_argument("--plot", metavar="PNG")
-    c.add_argument("--json", action="store_true")
+    c.add_argument("--signals", nargs="+", help="signals or ports to compare (default: all)")
+    c.add_argument("--rtol", type=float, default=1e-6, help="relative tolerance")
+    c.add_argument("--atol", type=float, default=1e-9, help="absolute tolerance")
+    c.add_argument("--interpolate", action="store_true",
+                   help="compare runs on different time grids or lengths: B interpolated "
+                   "onto A's samples over the span both cover")
+    c.add_argument("--allow-failed", action="store_true",
+                   help="compare the traces of runs that did not finish")
+    c.add_argument("--only-failed", action="store_true", help="list only failing signals")
+    c.add_argument("--plot", metavar="FILE", help="|A - B| against the tolerance band "
+                   "(.png, .pdf or .svg)")
+    c.add_argument("--json", action="store_true", help="print the result as JSON")
     c.set_defaults(fn=_cmd_compare)
 
     pl = sub.add_parser("plot", help="plot signals of one or more runs")
     pl.add_argument("runs", nargs="+")
     pl.add_argument("--signals", nargs="+", required=True,
                     help="one subplot each; a,b overlays a and b")
-    pl.add_argument("-o", "--output", required=True, metavar="PNG")
+    pl.add_argument("-o", "--output", required=True, metavar="FILE",
+                    help="figure file; the format follows the extension (.png, .pdf, .svg)")
     pl.add_argument("--title")
     pl.set_defaults(fn=_cmd_plot)
 
@@ -254,7 +328,7 @@ def build_parser() -> argparse.ArgumentParser:
     th.add_argument("--param", required=True, metavar="BLOCK.PARAM")
     th.add_argument("--lo", type=float, required=True)
     th.add_argument("--hi", type=float, required=True)
-    th.add_argument("--tol", type=float, default=0.5)
+    th.add_argument("--tol", type=float, default=0.5, help="bracket width at which to stop")
     th.add_argument("--workers", type=int, default=None, help="parallel runs (default: cores)")
     th.add_argument("--set", action="append", metavar="BLOCK.PARAM=VALUE")
     th.add_argument("--json", action="store_true")
@@ -285,6 +359,9 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     a = parser.parse_args(argv)
+    if a.cmd is None:  # bare `legcosim`: the usage with the list of commands
+        parser.print_help(sys.stderr)
+        return EXIT_INVALID
     try:
         return a.fn(a)
     except DiagramError as e:

@@ -33,7 +33,7 @@ from .engine import System, WiringError
 from .errors import DiagramError
 from . import units
 from .expr import ExprError, evaluate
-from .yamlio import LList, LMap, load_file
+from .yamlio import LList, LMap, _Loader, load_file
 
 TOP_KEYS = ("include", "params", "simulation", "blocks", "connections", "log", "description")
 SIM_KEYS = ("t_end", "step", "log_step", "sample_times")
@@ -70,6 +70,7 @@ class Loaded:
     t_end: float
     step: float
     files: list[str] = field(default_factory=list)
+    units: dict[str, str] = field(default_factory=dict)  # "block.port" -> declared unit
 
 
 class _Merged:
@@ -240,8 +241,8 @@ def _parse_set(item: str) -> tuple[str, Any]:
         raise DiagramError(f"--set '{item}': expected NAME=VALUE", "<command line>")
     key, val = item.split("=", 1)
     key = key.strip()
-    try:
-        value = yaml.safe_load(val) if val.strip() else ""
+    try:  # the diagram files' number rules (YAML 1.2 floats: 1e5, 6e-1)
+        value = yaml.load(val, Loader=_Loader) if val.strip() else ""  # noqa: S506 - safe
     except yaml.YAMLError:
         raise DiagramError(f"--set '{item}': cannot parse the value", "<command line>") from None
     return key, value
@@ -267,9 +268,10 @@ def load(path: str, overrides: list[str] | tuple = (), t_end: float | None = Non
     block_over: dict[str, dict[str, Any]] = {}
     for item in overrides:
         key, value = _parse_set(item)
+        origin = f"--set {item.strip()}"
         head, _, rest = key.partition(".")
         if head in m.blocks and rest:
-            block_over.setdefault(head, {})[rest] = value
+            block_over.setdefault(head, {})[rest] = (value, origin)
             continue
         node = m.params
         parts = key.split(".")
@@ -282,6 +284,11 @@ def load(path: str, overrides: list[str] | tuple = (), t_end: float | None = Non
             raise DiagramError(f"--set {key}: no block or parameter '{key}'"
                                f"{_mean(head, list(m.blocks) + list(m.params))}", cl)
         node[parts[-1]] = value
+        if isinstance(node, LMap):  # errors about this value name the --set, not the file
+            node.lines[parts[-1]] = None
+            if not hasattr(node, "srcfile"):
+                node.srcfile = {}
+            node.srcfile[parts[-1]] = origin
     res = _Resolver(m.params)
 
     def sim_value(key, default, cli):
@@ -357,9 +364,9 @@ def load(path: str, overrides: list[str] | tuple = (), t_end: float | None = Non
                 continue
             values[k] = v
             where_param[(name, k)] = Where(w.file, spec.line_of(k))
-        for k, v in block_over.get(name, {}).items():
+        for k, (v, origin) in block_over.get(name, {}).items():
             values[k] = v
-            where_param[(name, k)] = Where(cl, None)
+            where_param[(name, k)] = Where(origin, None)
         known = {p.name: p for p in cls.param_specs()}
         final: dict[str, Any] = {}
         for k, v in values.items():
@@ -381,9 +388,9 @@ def load(path: str, overrides: list[str] | tuple = (), t_end: float | None = Non
                                        f"plain number, not '{v}'", pw.file, pw.line)
                 try:
                     v = units.convert(pv[0], pv[1], p.unit)
-                except ValueError:
+                except ValueError as e:
                     raise DiagramError(f"block '{name}': parameter '{k}' is in {p.unit}; "
-                                       f"'{v}' is not", pw.file, pw.line) from None
+                                       f"'{v}' is not ({e})", pw.file, pw.line) from None
             if p is not None and p.kind == "path" and isinstance(v, str) and \
                     not os.path.isabs(v):
                 base = m.dirs.get(pw.file, root)
@@ -451,8 +458,10 @@ def load(path: str, overrides: list[str] | tuple = (), t_end: float | None = Non
         elif kind == "sample":
             w = where_param.get((e.ref[1], "sample_time"), where_block.get(e.ref[1], w))
         raise DiagramError(e.message, w.file, w.line) from None
+    port_units = {f"{n}.{p.name}": p.unit for n, blk in system.blocks.items()
+                  for p in blk.out_ports if p.unit}
     return Loaded(system=system, path=path, sha256=sha, params=resolved, t_end=te, step=h,
-                  files=m.files)
+                  files=m.files, units=port_units)
 
 
 def _plain(v):

@@ -1,16 +1,18 @@
-"""Numbers with units in diagrams: ``t_on: 300 ms``, ``L: 0.08 mH``, ``knee: 10 deg``.
+"""Numbers with units in diagrams and ``--set``: ``t_on: 300 ms``, ``r_j: 3 cm``,
+``J: 13.4 g cm^2``, ``w: 3000 rpm``.
 
-A string ``"<number> <unit>"`` given to a parameter that declares a unit is converted to that
-unit when the unit is the declared one, the declared one with an SI prefix (n u µ m k M), or
-``deg`` for ``rad``. Anything else is an error naming both units.
+A string ``"<number> <unit>"`` given to a parameter that declares a unit is converted with
+pint to that unit (a declared unit may list alternatives, ``m|rad``: the first one of the
+same dimension wins). Anything pint does not know, or a unit of another dimension, is a
+``ValueError`` whose text says why. pint's registry is built on first use only (it takes a
+noticeable fraction of a second), so commands that meet no unit never pay for it.
 """
 from __future__ import annotations
 
-import math
 import re
+from functools import lru_cache
 
 _NUM = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*([^\d\s].*?)\s*$")
-PREFIX = {"n": 1e-9, "u": 1e-6, "µ": 1e-6, "m": 1e-3, "k": 1e3, "M": 1e6}
 
 
 def parse(text: str):
@@ -21,20 +23,43 @@ def parse(text: str):
     return float(m.group(1)), m.group(2)
 
 
+@lru_cache(maxsize=1)
+def registry():
+    import pint
+
+    return pint.UnitRegistry(autoconvert_offset_to_baseunit=True)
+
+
+@lru_cache(maxsize=256)
+def _unit(text: str):
+    ureg = registry()
+    t = text.strip().replace("µ", "u").replace("μ", "u")
+    try:
+        return ureg.parse_units(t)
+    except Exception:  # noqa: BLE001 - pint raises several kinds for a bad unit
+        # "N m/rad" style (space as product) with a power pint's unit parser misreads
+        try:
+            return ureg.parse_expression(t).units
+        except Exception:  # noqa: BLE001
+            raise ValueError(f"unknown unit '{text}'") from None
+
+
 def convert(value: float, unit: str, declared: str) -> float:
     """``value`` in ``unit`` expressed in ``declared`` (which may list alternatives a|b)."""
-    u = unit.replace(" ", "")
+    src = _unit(unit)
+    q = registry().Quantity(value, src)
+    dims = []
     for d in declared.split("|"):
-        dd = d.replace(" ", "")
-        if not dd:
+        if not d.strip():
             continue
-        if u == dd:
-            return value
-        if len(u) > len(dd) and u.endswith(dd) and u[:-len(dd)] in PREFIX and \
-                not dd.startswith(("m/", "m^")):
-            return value * PREFIX[u[:-len(dd)]]
-        if dd == "rad" and u == "deg":
-            return value * math.pi / 180.0
-        if dd == "rad/s" and u == "deg/s":
-            return value * math.pi / 180.0
-    raise ValueError(unit)
+        dst = _unit(d)
+        try:
+            return float(q.to(dst).magnitude)
+        except Exception:  # noqa: BLE001 - pint.DimensionalityError and friends
+            dims.append(f"{d.strip()} is {_dim(dst)}")
+    raise ValueError(f"{unit} is {_dim(src)}; {' and '.join(dims)}")
+
+
+def _dim(u) -> str:
+    d = str(registry().get_dimensionality(u))
+    return "dimensionless" if d == "dimensionless" else d

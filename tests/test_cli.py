@@ -92,7 +92,9 @@ def test_compare_and_plot(tmp_path, lag, capsys):
     assert main(["run", lag, "--out", c, "-q", "--set", "u.after=1.001"]) == 0
     assert main(["compare", a, b, "--atol", "0", "--rtol", "0"]) == 0  # bit-identical
     assert main(["compare", a, c, "--json"]) == 1
-    rows = {r["signal"]: r for r in json.loads(capsys.readouterr().out.strip().splitlines()[-1])}
+    rec = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert rec["passed"] is False
+    rows = {r["signal"]: r for r in rec["signals"]}
     assert rows["u.y"]["max_abs"] == pytest.approx(1e-3)
     assert not rows["lag.y"]["passed"] and rows["zero.y"]["passed"]
     assert main(["compare", a, c, "--signals", "zero.y"]) == 0
@@ -112,3 +114,13 @@ def test_console_script_runs_as_a_process(tmp_path, lag):
     r = subprocess.run([exe, "run", str(bad)], capture_output=True, text=True)
     assert r.returncode == 2
     assert r.stderr.count("\n") == 1 and "Traceback" not in r.stderr
+
+
+def test_failure_message_shows_enough_digits(tmp_path, capsys):
+    p = tmp_path / "m.yaml"
+    p.write_text("simulation: {t_end: 0.01, step: 1.0e-3}\nblocks:\n"
+                 "  u: {type: constant, value: 0.0100004}\n  z: {type: constant, value: 0.0}\n"
+                 "  mon: {type: bound_monitor, tol: 0.01}\n"
+                 "connections: [u.y -> mon.u, z.y -> mon.ref]\n")
+    assert main(["run", str(p), "--out", str(tmp_path / "r")]) == 1
+    assert "|u - ref| = 0.0100004 > 0.01 at t = 0 s" in capsys.readouterr().err

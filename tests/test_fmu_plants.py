@@ -21,7 +21,7 @@ from fmpy.validation import validate_fmu
 from legcosim.blocks.leg.dynamics import energy
 from legcosim.blocks.leg.motor import DCMotor
 from legcosim.blocks.leg.plant import LegPlant
-from legcosim.runner import cli, store
+from legcosim.runner import cli, compare, store
 from legcosim.runner.fmu import FMUBlock, FMUError
 
 DT = 1e-4
@@ -354,7 +354,7 @@ def test_fmu_diagram_equals_the_python_diagram(project_fmus, tmp_path, diagram, 
     assert sum(t == "fmu" for t in types.values()) == len(motors) + 2
     assert ma["status"] == mb["status"] and ma.get("failed_at") == mb.get("failed_at")
     assert list(a.columns) == list(b.columns) and len(a) == len(b) > 300
-    cmp = store.compare(a, b, rtol=0.0, atol=1e-9)
+    cmp = compare.compare(a, b, rtol=0.0, atol=1e-9).table
     bad = cmp[~cmp["passed"]]
     assert bad.empty, bad.to_string()
 

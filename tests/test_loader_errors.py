@@ -146,7 +146,7 @@ def test_includes_params_expressions_and_overrides(tmp_path):
     assert ld.params["g"]["K"] == 5 and ld.params["i"]["value"] == 24.0
     res = ld.system.run()
     assert res.traces["g.y"].iloc[-1] == 120.0
-    with pytest.raises(DiagramError, match=r"<command line>: block 'g' \(gain\): unknown "
+    with pytest.raises(DiagramError, match=r"--set g.KK=1: block 'g' \(gain\): unknown "
                                            r"parameter 'KK'; did you mean 'K'"):
         diagram.load(str(main), overrides=["g.KK=1"])
     with pytest.raises(DiagramError, match="no block or parameter"):
