@@ -200,5 +200,6 @@ def test_plot_bounds(diag, tmp_path, capsys):
                  str(tmp_path / "p.png")]) == 2
     assert time.monotonic() - t0 < 5
     assert "2000 subplots; at most 100" in one_line(capsys)
-    assert main(["plot", str(a), "--signals", "lag.y", "-o", str(tmp_path / "no" / "x.png")]) == 2
-    assert "no such folder" in one_line(capsys)
+    (tmp_path / "f").write_text("a file")
+    assert main(["plot", str(a), "--signals", "lag.y", "-o", str(tmp_path / "f" / "x.png")]) == 2
+    assert "is not a folder" in one_line(capsys)
