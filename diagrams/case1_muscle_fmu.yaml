@@ -1,4 +1,4 @@
-# Case1, muscle actuation, with the eleven wire motors and both leg plants as FMI 3.0 FMUs
+# Case1, muscle actuation, with the fifteen wire motors and both leg plants as FMI 3.0 FMUs
 # (fmus/dc_motor, fmus/leg_plant; build them with `legcosim build-fmus`). Everything else is
 # case1_muscle.yaml: a block defined again here replaces the Python block of the same name,
 # with the same ports, and the connections are the included ones.
@@ -11,12 +11,16 @@ include: [case1_muscle.yaml]
 blocks:
   plant_st: {type: fmu, path: ../fmus/build/leg_plant_fmi3.fmu, from: links, leg: 0, start: 1}
   plant_sw: {type: fmu, path: ../fmus/build/leg_plant_fmi3.fmu, from: links, leg: 1, start: 1}
-  # stance wires e4 f4 e2 f2 e5
+  # stance wires e4 f4 e2 f2 e5 e1 f1 e3 f3
   m_e4:    {type: fmu, path: ../fmus/build/dc_motor_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: 1}
   m_f4:    {type: fmu, path: ../fmus/build/dc_motor_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: 1}
   m_e2:    {type: fmu, path: ../fmus/build/dc_motor_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: 1}
   m_f2:    {type: fmu, path: ../fmus/build/dc_motor_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: 1}
   m_e5:    {type: fmu, path: ../fmus/build/dc_motor_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: 1}
+  m_st_e1: {type: fmu, path: ../fmus/build/dc_motor_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: 1}
+  m_st_f1: {type: fmu, path: ../fmus/build/dc_motor_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: 1}
+  m_st_e3: {type: fmu, path: ../fmus/build/dc_motor_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: 1}
+  m_st_f3: {type: fmu, path: ../fmus/build/dc_motor_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: 1}
   # swing wires e1 f1 e2 f2 e3 f3
   m_e1:    {type: fmu, path: ../fmus/build/dc_motor_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: 1}
   m_f1:    {type: fmu, path: ../fmus/build/dc_motor_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: 1}

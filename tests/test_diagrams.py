@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import glob
+import math
 import os
 
 import numpy as np
@@ -66,7 +67,9 @@ def test_the_plant_is_real_hip_sags_under_a_large_force():
         assert res.status == "failed" and res.failed_block == "fail"
         assert 0.3 < res.failed_at < 0.6
         df = res.traces
-        assert abs(df["hip.z"].iloc[-1] - df["ref.z"].iloc[-1]) == pytest.approx(0.01, abs=2e-3)
+        err = math.hypot(df["hip.x"].iloc[-1] - df["ref.x"].iloc[-1],
+                         df["hip.z"].iloc[-1] - df["ref.z"].iloc[-1])
+        assert err == pytest.approx(0.01, abs=2e-3)     # |hip.p - ref.p| at its 1 cm bound
 
 
 def test_reference_starts_on_the_plant_and_force_switches_at_0_3(zero_force_runs):

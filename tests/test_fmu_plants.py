@@ -325,6 +325,7 @@ def test_nan_input_is_an_error(project_fmus, version):
 FMU_BLOCKS = {
     "case1_conventional": (2, ["m_st_ank", "m_st_kne", "m_sw_hip", "m_sw_kne"]),
     "case1_muscle": (3, ["m_e4", "m_f4", "m_e2", "m_f2", "m_e5",
+                         "m_st_e1", "m_st_f1", "m_st_e3", "m_st_f3",
                          "m_e1", "m_f1", "m_sw_e2", "m_sw_f2", "m_e3", "m_f3"]),
 }
 

@@ -100,9 +100,17 @@ def test_block():
     b = HipForce(F=40.0, t_on=0.3, l1=0.22)
     b.setup()
     q = np.array([80 * DEG, 15 * DEG])
-    F, tau, pp = b.outputs(0.1, q)
-    assert np.all(F == 0) and np.all(tau == 0) and np.all(pp == 0)
-    F, tau, pp = b.outputs(0.5, q)
+    F, tau, pp, tp = b.outputs(0.1, q)
+    assert np.all(F == 0) and np.all(tau == 0) and np.all(pp == 0) and np.all(tp == 0)
+    F, tau, pp, tp = b.outputs(0.5, q)
     assert F == pytest.approx([0, -40.0])
     assert tau == pytest.approx(Fo.feedforward_torque(q, F, 0.22, 0.2), abs=1e-13)
     assert pp == pytest.approx(Fo.parallel_perpendicular(q, F, 0.22, 0.2), abs=1e-13)
+    # tau_par: F_parallel's torques (Eq. 3.30): none at the ankle, the part of tau_ff that
+    # cancels the component along the leg; for equal links the closed form of Eq. 3.30
+    assert tp == pytest.approx(Fo.tau_parallel(q, F, 0.22, 0.2), abs=1e-13)
+    assert tp[0] == pytest.approx(0.0, abs=1e-13)
+    b2 = HipForce(F=40.0, t_on=0.3)
+    b2.setup()
+    tp2 = b2.outputs(0.5, q)[3]
+    assert tp2 == pytest.approx(Fo.tau_parallel_equal_links(q, 40.0, 0.2), abs=1e-13)

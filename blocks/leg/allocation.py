@@ -23,6 +23,25 @@ if T2 < 0 then T0 += T2, T1 += T2, T2 = 0, else unchanged. This keeps both joint
 is the exact optimum of the problem with the constraint T2 >= 0 (with T2 = 0 the monoarticular
 torques are forced to tau, and the problem is convex).
 
+Hip pair and hip-knee biarticular pair of the stance leg (#1, #3; ``hip_pair``, Sec. 3.3.1,
+Eq. 3.30, Fig. 3.8). The stance leg's hip is not a joint of the stance plant: the pelvis
+translates without rotating (the frame the swing leg's theta1 is measured in), so #1 and #3
+may put no net torque on it, T1 = -T3 (Eq. 3.30). Their sum is then a pure knee torque T3.
+The demand is routed as the thesis says:
+
+    * the torque of F_parallel (Eq. 3.29-3.30, ``tau_par`` = -J^T F_parallel u: zero at the
+      ankle, a knee torque) is rejected by #1, #2, #3 only; the rest, tau - tau_par, is shared
+      by #2, #4, #5 (Eq. 3.22-3.24, with the Eq. 3.23 fold of a negative T5);
+    * #2 takes its share plus the F_parallel knee torque up to its capacity, and what is left
+      of that knee demand goes to #3 with T1 = -T3 (Fig. 3.8: "T2 as high as possible; when it
+      is above the maximum, T3 and T1 should be activated"):
+
+          want = T2 + tau_par[1],   T2* = clip(want, M2),   T3 = clip(want - T2*, M13),
+          T1 = -T3                 (M13 = min(M1, M3), so that T1 = -T3 holds when clipped).
+
+Output order with the hip pair: T = [T4, T2, T5, T1, T3]; unsaturated, tau[0] = T4 + T5 and
+tau[1] = T2 + T5 + T3 (the hip torques T1 + T3 cancel).
+
 Saturation: each T_i is clipped to [-M_i, M_i] ([0, M_2] for a unilateral biarticular muscle);
 the conventional leg clips tau itself. Saturation after the allocation is what the thesis does;
 it does not reach the whole set of joint torques the muscles could produce (a hexagon, Fig.
@@ -93,10 +112,36 @@ def saturate(T, M, unilateral_bi=False):
     return np.minimum(np.maximum(T, lo), M)
 
 
-def allocate(tau, M, config="mono_bi", unilateral_bi=False, saturate_=True):
-    """The ``allocation`` block's mapping as a plain function."""
+def knee_overflow(T2, tau_par_knee, M2, M13):
+    """Fig. 3.8 / Eq. 3.30: #2 takes the knee demand T2 + tau_par_knee up to its capacity M2,
+    the rest goes to the hip-knee biarticular #3 (within M13) with T1 = -T3.
+    Returns (T2*, T1, T3)."""
+    want = float(T2) + float(tau_par_knee)
+    t2 = M2 if want > M2 else (-M2 if want < -M2 else want)
+    rest = want - t2
+    t3 = M13 if rest > M13 else (-M13 if rest < -M13 else rest)
+    return t2, -t3, t3
+
+
+def allocate(tau, M, config="mono_bi", unilateral_bi=False, saturate_=True, tau_par=None):
+    """The ``allocation`` block's mapping as a plain function. With ``tau_par`` (the F_parallel
+    torques) and 5 maxima [M4, M2, M5, M1, M3] it returns [T4, T2, T5, T1, T3] (hip pair)."""
     M = np.asarray(M, float)
     tau = np.asarray(tau, float)
+    if tau_par is not None:
+        tp = np.asarray(tau_par, float)
+        base = allocate(tau - tp, M[:3], config, unilateral_bi, saturate_=False)
+        if config == "mono_bi" and unilateral_bi:
+            base = unilateral(base)
+        T4 = base[0] + tp[0]
+        T5 = base[2] if config == "mono_bi" else 0.0
+        if saturate_:
+            T4 = float(saturate([T4], M[:1])[0])
+            T5 = float(saturate([0.0, 0.0, T5], M[:3], unilateral_bi)[2])
+            T2, T1, T3 = knee_overflow(base[1], tp[1], M[1], min(M[3], M[4]))
+        else:
+            T2, T1, T3 = base[1] + tp[1], 0.0, 0.0
+        return np.array([T4, T2, T5, T1, T3])
     if config == "conventional":
         T = tau.copy()
         return saturate(T, M[:2]) if saturate_ else T
@@ -204,6 +249,9 @@ class Allocation(Block):
     to [-T_max_i, T_max_i] ([0, T_max_2] for a unilateral biarticular muscle).
     config "mono_only": [tau0, tau1, 0] with the monoarticular torques clipped (Sec. 4.3.2's
     leg without the biarticular muscle; T_max may have 2 or 3 entries).
+    ``hip_pair`` (stance): adds #1 and #3, T = [T4, T2, T5, T1, T3]; tau - tau_par is shared
+    as above, #2 takes its share plus F_parallel's knee torque up to its maximum and the rest
+    goes to #3 with T1 = -T3 (Eq. 3.30, Fig. 3.8; see the module docstring).
     """
 
     type_name = "allocation"
@@ -220,29 +268,44 @@ class Allocation(Block):
               Param("unilateral_bi", None, "", "biarticular muscle pulls one way only "
                     "(T_bi >= 0); default true for stance, false for swing", kind="bool"),
               Param("saturate", True, "", "clip each actuator torque at its maximum",
+                    kind="bool"),
+              Param("hip_pair", False, "", "stance only: add the hip pair #1 and the hip-knee "
+                    "biarticular pair #3 (input tau_par, T = [T4, T2, T5, T1, T3], T_max with "
+                    "5 entries [M4, M2, M5, M1, M3]): F_parallel's torque and the knee demand "
+                    "beyond #2's capacity go to #3 with T1 = -T3 (Eq. 3.30, Fig. 3.8)",
                     kind="bool"))
 
     def __init__(self, name="", dt=1e-3, **values):
         super().__init__(name, dt, **values)
         n = self.T_max.size
         need = {"conventional": (2,), "mono_bi": (3,), "mono_only": (2, 3)}[self.config]
+        if self.hip_pair:
+            if self.leg != "stance" or self.config == "conventional":
+                raise BlockError("hip_pair needs leg 'stance' and config mono_bi or mono_only",
+                                 "hip_pair")
+            need = (5,)
         if n not in need:
             raise BlockError(f"T_max needs {' or '.join(map(str, need))} entries for config "
                              f"'{self.config}', got {n}", "T_max")
         if self.unilateral_bi is None:
             self.unilateral_bi = self.leg == "stance"
-        width = 2 if self.config == "conventional" else 3
+        width = 2 if self.config == "conventional" else (5 if self.hip_pair else 3)
         self.out_ports = (Port("T", width, "N m", "actuator torques"),)
+        if self.hip_pair:
+            self.in_ports = self.in_ports + (
+                Port("tau_par", 2, "N m", "joint torques of F_parallel (hip_force.tau_par)"),)
 
     def setup(self):
         M = [float(m) for m in self.T_max]
         self._M = M
         if self.config == "mono_bi":
-            K = allocation_matrix(M)
+            K = allocation_matrix(M[:3])
             self._K = tuple(float(v) for v in K.ravel())
-        self._lo_bi = 0.0 if self.unilateral_bi else -M[-1]
+        self._lo_bi = 0.0 if self.unilateral_bi else -M[min(2, len(M) - 1)]
 
-    def outputs(self, t, tau):
+    def outputs(self, t, tau, tau_par=None):
+        if self.hip_pair:
+            return (self._hip_pair(tau, tau_par),)
         t0, t1 = tau.tolist()
         M = self._M
         cfg = self.config
@@ -270,8 +333,34 @@ class Allocation(Block):
             return (np.array((t0, t1)),)
         return (np.array((t0, t1, 0.0)),)
 
+    def _hip_pair(self, tau, tau_par):
+        """``allocate(..., tau_par=...)`` on floats (the block's per-tick path)."""
+        p0, p1 = tau_par.tolist()
+        t0, t1 = tau.tolist()
+        b0, b1 = t0 - p0, t1 - p1
+        if self.config == "mono_bi":
+            k00, k01, k10, k11, k20, k21 = self._K
+            T4 = k00 * b0 + k01 * b1
+            T2 = k10 * b0 + k11 * b1
+            T5 = k20 * b0 + k21 * b1
+            if self.unilateral_bi and T5 < 0.0:
+                T4 += T5
+                T2 += T5
+                T5 = 0.0
+        else:
+            T4, T2, T5 = b0, b1, 0.0
+        T4 += p0
+        if not self.saturate:
+            return np.array((T4, T2 + p1, T5, 0.0, 0.0))
+        m4, m2, m5, m1, m3 = self._M
+        T4 = m4 if T4 > m4 else (-m4 if T4 < -m4 else T4)
+        lo = self._lo_bi
+        T5 = m5 if T5 > m5 else (lo if T5 < lo else T5)
+        T2, T1, T3 = knee_overflow(T2, p1, m2, min(m1, m3))
+        return np.array((T4, T2, T5, T1, T3))
 
-__all__ = ["CONFIGS", "allocation_matrix", "allocate_2norm", "allocate_equal",
+
+__all__ = ["CONFIGS", "knee_overflow", "allocation_matrix", "allocate_2norm", "allocate_equal",
            "allocate_legon", "allocate_legoff", "unilateral", "saturate", "allocate",
            "TABLE_CONFIGS", "max_equal_joint_torque", "max_equal_joint_torque_2norm",
            "table_4_3", "Allocation"]

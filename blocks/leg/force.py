@@ -123,7 +123,9 @@ class HipForce(Block):
     F = (0, -F) for t >= t_on (else 0), tau_ff = -J^T F (Eq. 3.26-3.27; the rows are in q
     order [tau3, tau2], which Eq. 3.27 prints swapped), par_perp = (F_parallel,
     F_perpendicular) = (F cos alpha, F sin alpha) with alpha = phi_hip - pi/2 (Eq. 3.28-3.29,
-    alpha = th3 + th2/2 - pi/2 for equal links). Input q = [theta3, theta2] of the stance leg.
+    alpha = th3 + th2/2 - pi/2 for equal links), tau_par = -J^T (F_parallel u) (Eq. 3.30 with
+    its sign corrected; ``tau_parallel``), routed to muscles #1-#3 by the stance allocation.
+    Input q = [theta3, theta2] of the stance leg.
     """
 
     type_name = "hip_force"
@@ -131,7 +133,9 @@ class HipForce(Block):
     in_ports = (Port("q", 2, "rad", "stance joint angles [theta3, theta2]"),)
     out_ports = (Port("F", 2, "N", "world force at the hip"),
                  Port("tau_ff", 2, "N m", "-J^T F: actuator torque that cancels F"),
-                 Port("par_perp", 2, "N", "F_parallel (hip to ankle), F_perpendicular"))
+                 Port("par_perp", 2, "N", "F_parallel (hip to ankle), F_perpendicular"),
+                 Port("tau_par", 2, "N m", "-J^T (F_parallel u): the part of tau_ff that "
+                      "cancels F_parallel (zero ankle torque, Eq. 3.30)"))
     params = (Param("F", 0.0, "N", "magnitude of the downward force", check=nonnegative),
               Param("t_on", 0.3, "s", "time the force is switched on"),
               ) + link_params()
@@ -140,7 +144,7 @@ class HipForce(Block):
         fx, fz = world_force(t, self.F, self.t_on)
         if fz == 0.0 and fx == 0.0:
             z = np.zeros(2)
-            return z, z.copy(), z.copy()
+            return z, z.copy(), z.copy(), z.copy()
         q0, q1 = q.tolist()
         l1, l2 = self.l1, self.l2
         t0, t1 = tau_ff_core(l1, l2, q0, q1, fx, fz)
@@ -148,8 +152,10 @@ class HipForce(Block):
         zz = l1 * math.sin(q0 + q1) + l2 * math.sin(q0)
         r = math.sqrt(x * x + zz * zz)
         c, s = x / r, zz / r
+        fpar = -(c * fx + s * fz)
+        p0, p1 = tau_ff_core(l1, l2, q0, q1, -c * fpar, -s * fpar)
         return (np.array((fx, fz)), np.array((t0, t1)),
-                np.array((-(c * fx + s * fz), -s * fx + c * fz)))
+                np.array((fpar, -s * fx + c * fz)), np.array((p0, p1)))
 
 
 __all__ = ["world_force", "tau_ff_core", "feedforward_torque", "hip_angle", "force_angle",

@@ -8,14 +8,17 @@ T_knee_mono, T_bi]):
     stance: e4, f4 (ankle mono), e2, f2 (knee mono), e5 (ankle+knee bi, pulls only)  5 wires
     swing:  e1, f1 (hip mono),   e2, f2 (knee mono), e3, f3 (hip+knee bi pair)       6 wires
 
-``bi=False`` drops the biarticular wire(s) (the "without biarticular muscle" runs of Sec.
-4.3.2): 4 wires.
+``bi=False`` drops the biarticular wire(s) e5 / e3 f3 (the "without biarticular muscle" runs
+of Sec. 4.3.2). ``hip=True`` (stance) appends the stance leg's hip pair e1 f1 (#1) and hip-knee
+biarticular pair e3 f3 (#3), which Sec. 3.3.1 uses to reject F_parallel (T1 = -T3, Eq. 3.30):
+9 wires (8 with ``bi=False``, which then drops only e5).
 
 Geometry. Wire w wraps the joint(s) it spans on pulleys of radius r_j; its moment arm vector
 is a_w = r_j s_w with s_w in {-1, 0, 1}^2 (extensor +1, flexor -1 on each spanned joint, with
 ``extensor_sign = +1``):
 
     e4/e1 (1, 0)   f4/f1 (-1, 0)   e2 (0, 1)   f2 (0, -1)   e5/e3 (1, 1)   f3 (-1, -1)
+    stance e1 (1, 1)   f1 (-1, -1)   e3 (1, 2)   f3 (-1, -2)      (``hip_arm_signs``)
 
 Virtual work fixes every sign: the path from the motor to the joint shortens by a_w . dq when
 the joints turn by dq, so with x_w the wire the motor has wound in (the motor block's output
@@ -34,6 +37,8 @@ and the force the wire exerts on its motor's output, signed like x_w, is load_w 
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..base import Block, BlockError, Param, Port, nonnegative, positive
@@ -42,12 +47,16 @@ from .motor import zoh
 LEG_CHOICES = ("stance", "swing")
 
 
-def wire_layout(leg: str, bi: bool = True, extensor_sign: int = 1):
+def wire_layout(leg: str, bi: bool = True, extensor_sign: int = 1, hip: bool = False):
     """``(names, S, src, side)`` for a leg: wire names, the sign matrix S (n x 2, moment arms
     a_w = r_j S[w]), the index into T that each wire serves, and +1/-1 for the wire that
-    pulls for a positive/negative T (the biarticular stance wire e5 is always +1, Eq. 3.43)."""
+    pulls for a positive/negative T (the biarticular stance wire e5 is always +1, Eq. 3.43).
+    ``hip`` (stance only) appends e1 f1 e3 f3 (``hip_arm_signs``), served by T[3], T[4]."""
     if leg not in LEG_CHOICES:
         raise BlockError(f"leg must be one of {', '.join(LEG_CHOICES)}; got {leg!r}", "leg")
+    if hip and leg != "stance":
+        raise BlockError("hip wires (#1, #3) are part of the stance leg only; the swing leg "
+                         "has them already", "hip")
     es = 1 if extensor_sign >= 0 else -1
     if leg == "stance":
         names = ["e4", "f4", "e2", "f2"]
@@ -67,16 +76,67 @@ def wire_layout(leg: str, bi: bool = True, extensor_sign: int = 1):
             S += [[es, es], [-es, -es]]
             src += [2, 2]
             side += [es, -es]
+    if hip:
+        h1, h3 = hip_arm_signs()
+        names += ["e1", "f1", "e3", "f3"]
+        S += [[es * h1[0], es * h1[1]], [-es * h1[0], -es * h1[1]],
+              [es * h3[0], es * h3[1]], [-es * h3[0], -es * h3[1]]]
+        src += [3, 3, 4, 4]
+        side += [es, -es, es, -es]
     return tuple(names), np.array(S, dtype=float), tuple(src), tuple(side)
 
 
+def hip_arm_signs():
+    """Moment-arm signs of the stance leg's e1 (hip mono) and e3 (hip-knee bi) in the stance
+    plant's coordinates q = [theta3, theta2].
+
+    The stance hip angle is psi - beta with psi = theta3 + theta2, the direction from knee to
+    hip measured from +x (the swing leg's theta1, ``blocks.leg``), and beta the pelvis'
+    rotation (0 = upright). By Eq. 3.1 and 3.46 e1 shortens by r_j d(psi - beta) and e3 by
+    r_j (d(psi - beta) + d(theta2)), so a_e1 = r_j (1, 1) and a_e3 = r_j (1, 2) in q, and
+    -r_j on beta. With T1 = -T3 (Eq. 3.30) the pair's generalized torque
+    T1 (1, 1) + T3 (1, 2) = (0, T3): a pure knee torque, no net torque on the hip."""
+    return (1, 1), (1, 2)
+
+
 def wire_positions(leg: str, q, dx, r_j: float = 0.03, q_zero=(0.0, 0.0), bi: bool = True,
-                   extensor_sign: int = 1) -> np.ndarray:
+                   extensor_sign: int = 1, hip: bool = False) -> np.ndarray:
     """Motor output positions x_w = a_w . (q - q_zero) + dx_w for given stretches dx (scalar or
     n): e.g. the motors' ``x0`` for a start at pose q with the reference stretches."""
-    _, S, _, _ = wire_layout(leg, bi, extensor_sign)
+    _, S, _, _ = wire_layout(leg, bi, extensor_sign, hip)
     qq = np.asarray(q, float) - np.asarray(q_zero, float)
     return r_j * (S @ qq) + np.broadcast_to(np.asarray(dx, float), (S.shape[0],))
+
+
+def pelvis_balance(c, hb, k) -> float:
+    """The z with sum_w hb_w max(0, c_w + k hb_w z) = 0 (k > 0, hb_w = +-1): the pelvis
+    balance of the stance hip wires. The sum is nondecreasing and piecewise linear in z, so
+    the root is found exactly between its breakpoints; where the sum is zero on an interval
+    (every wire slack) the z of that interval closest to 0 is returned."""
+    def g(z):
+        return sum(h * max(0.0, ci + k * h * z) for ci, h in zip(c, hb))
+
+    pts = sorted(-ci / (k * h) for ci, h in zip(c, hb))
+    vals = [g(p) for p in pts]
+    lo_z, hi_z = -math.inf, math.inf           # g <= 0 on (-inf, lo_z], g >= 0 on [hi_z, inf)
+    for p, gv in zip(pts, vals):
+        if gv <= 0.0:
+            lo_z = p
+        if gv >= 0.0 and hi_z == math.inf:
+            hi_z = p
+    if lo_z >= hi_z:                           # g == 0 on [hi_z, lo_z]
+        return min(max(0.0, hi_z), lo_z)
+    # g is linear between lo_z and hi_z (or beyond the last breakpoint on one side)
+    if lo_z == -math.inf:                      # root left of every breakpoint
+        z1, z2 = hi_z - 1.0, hi_z
+    elif hi_z == math.inf:                     # root right of every breakpoint
+        z1, z2 = lo_z, lo_z + 1.0
+    else:
+        z1, z2 = lo_z, hi_z
+    g1, g2 = g(z1), g(z2)
+    if g2 == g1:
+        return min(max(0.0, z1), z2)
+    return z1 - g1 * (z2 - z1) / (g2 - g1)
 
 
 _COMMON = (
@@ -97,6 +157,10 @@ _COMMON = (
     Param("q_zero", [0.0, 0.0], "rad", "joint angles at which a wire wound in by x = 0 is just "
           "taut (dx = x - a.(q - q_zero)); set it to the initial pose to start the motors near "
           "x = 0", kind="vector"),
+    Param("hip", False, "", "stance only: add the hip pair e1/f1 (#1) and the hip-knee "
+          "biarticular pair e3/f3 (#3) after the other wires (T[3] = T1, T[4] = T3; moment "
+          "arms r_j (1, 1) and r_j (1, 2) in [theta3, theta2], see hip_arm_signs)",
+          kind="bool"),
     Param("extensor_sign", 1, "", "+1: an extensor pulls toward +q (Eq. 3.1, T = (e-f) r_j); "
           "-1: toward -q (the reading of Eq. 3.35-3.42 that gives the extensor the negative "
           "T). The unilateral e5 always has T5 = e5 r_j >= 0 (Eq. 3.43)", kind="int",
@@ -116,7 +180,7 @@ class _Wires(Block):
         super().__init__(name, dt, **values)
         _check_q_zero(self)
         self.names, self.S, self.src, self.side = wire_layout(self.leg, self.bi,
-                                                              self.extensor_sign)
+                                                              self.extensor_sign, self.hip)
         self.n_wires = len(self.names)
 
 
@@ -124,7 +188,8 @@ class _Wires(Block):
 class MuscleReference(_Wires):
     r"""Muscle torques -> wire tensions -> wire displacement references (Eq. 3.35-3.46).
 
-    Inputs T (3: [T_fixed_mono, T_knee_mono, T_bi] from the allocation), q_ref, qd_ref (2);
+    Inputs T (3: [T_fixed_mono, T_knee_mono, T_bi] from the allocation; 5 with ``hip``:
+    [T4, T2, T5, T1, T3]), q_ref, qd_ref (2);
     outputs x_ref, v_ref (the motors' position references and their rates) and f_ref (the
     target tensions), one element per wire (``wire_layout``).
 
@@ -185,6 +250,12 @@ class MuscleReference(_Wires):
               "input", kind="bool"),
     )
 
+    def __init__(self, name: str = "", dt: float = 1e-3, **values):
+        super().__init__(name, dt, **values)
+        if self.hip:
+            self.in_ports = (Port("T", 5, "N m", "muscle torques [T4, T2, T5, T1, T3]"),) \
+                + self.in_ports[1:]
+
     def setup(self) -> None:
         K, B, m, dt = self.K, self.B, self.m, self.dt
         A = np.array([[0.0, 1.0], [-K / m, -B / m]])
@@ -215,7 +286,7 @@ class MuscleReference(_Wires):
         """Target tensions f_ref for muscle torques T (3), in wire order (an internal buffer:
         copy it to keep it)."""
         T0, T1, T2 = float(T[0]), float(T[1]), float(T[2])
-        key = (T0, T1, T2)
+        key = tuple(T.tolist()) if self.hip else (T0, T1, T2)
         if key == self._Tkey:
             return self._f
         self._Tkey = key
@@ -243,6 +314,12 @@ class MuscleReference(_Wires):
             else:
                 f[4] = (T2m if T2m > 0.0 else 0.0) * inv + fp
                 f[5] = (-T2m if T2m < 0.0 else 0.0) * inv + fp
+        if self.hip:                      # e1 f1 e3 f3 after the others (pairs, Eq. 3.1)
+            k = 5 if self.bi else 4
+            for j, Tj in enumerate((float(T[3]), float(T[4]))):
+                Tj = Tj if es > 0 else -Tj
+                f[k + 2 * j] = (Tj if Tj > 0.0 else 0.0) * inv + fp
+                f[k + 2 * j + 1] = (-Tj if Tj < 0.0 else 0.0) * inv + fp
         self._fl = f.tolist()
         return f
 
@@ -297,6 +374,15 @@ class MuscleForce(_Wires):
     (knee and ankle coupled through the biarticular wire) and the damping B r_j^2 S^T S.
     tau is the negative gradient of the elastic energy sum K/2 max(dx, 0)^2 (B = 0), and
     load is its negative gradient in x: the two are consistent by virtual work.
+
+    Stance hip wires (``hip``: e1 f1 e3 f3, the last four). Their far ends sit on the pelvis,
+    which the model does not hold: it is massless and free to rotate by beta, so the hip wires
+    can put no net torque on it, sum_w hb_w f_w = 0 (hb = +1 for e1, e3, -1 for f1, f3). Their
+    stretch is dx_w = x_w - a_w . (q - q_zero) + r_j hb_w beta. With damping (B > 0) beta is a
+    state: each tick the balance is solved exactly for beta' (``pelvis_balance``; the sum is
+    monotone in beta'), and ``update`` advances beta by beta' dt (relaxation time B/K = 15 ms,
+    150 ticks); with B = 0 the balance is solved for beta itself. The pair therefore puts only
+    a knee torque on the leg and nothing can prop the leg against a fixed pelvis.
     """
 
     type_name = "muscle_force"
@@ -315,6 +401,12 @@ class MuscleForce(_Wires):
     params = _COMMON
 
     def setup(self) -> None:
+        # stance hip wires e1 f1 e3 f3 (``hip``): their signs on the free pelvis angle beta
+        n0 = self.n_wires - 4 if self.hip else self.n_wires
+        self._n0 = n0
+        self._hb = tuple(float(v) for v in self.side[n0:]) if self.hip else ()
+        self._beta = 0.0
+        self._beta_rate = 0.0
         self._A = self.r_j * self.S
         self._a0 = self._A[:, 0].copy()
         self._a1 = self._A[:, 1].copy()
@@ -332,12 +424,43 @@ class MuscleForce(_Wires):
         c1 = K * (q1 - self._qz1) + B * w1
         f = []
         t0 = t1 = 0.0
-        for (a0, a1), xi, vi in zip(self._arms, x.tolist(), v.tolist()):
+        n0 = self._n0
+        xs, vs = x.tolist(), v.tolist()
+        for (a0, a1), xi, vi in zip(self._arms[:n0], xs[:n0], vs[:n0]):
             fi = K * xi + B * vi - a0 * c0 - a1 * c1
             if fi < 0.0:
                 fi = 0.0
             f.append(fi)
             t0 += a0 * fi
             t1 += a1 * fi
+        if self.hip:
+            # pre-clip forces of e1 f1 e3 f3 at beta (and beta' = 0), then the pelvis balance
+            r = self.r_j
+            kb = K * r * self._beta if B > 0.0 else 0.0      # B = 0: z is beta itself
+            cw = [K * xi + B * vi - a0 * c0 - a1 * c1 + kb * hb
+                  for (a0, a1), xi, vi, hb in zip(self._arms[n0:], xs[n0:], vs[n0:], self._hb)]
+            kz = B * r if B > 0.0 else K * r
+            z = pelvis_balance(cw, self._hb, kz)
+            if B > 0.0:
+                self._beta_rate = z
+            else:
+                self._beta = z
+                self._beta_rate = 0.0
+            for (a0, a1), c, hb in zip(self._arms[n0:], cw, self._hb):
+                fi = c + kz * hb * z
+                if fi < 0.0:
+                    fi = 0.0
+                f.append(fi)
+                t0 += a0 * fi
+                t1 += a1 * fi
         fa = np.array(f)
         return fa, np.array((t0, t1)), -fa
+
+    def update(self, t, x, v, q, qd) -> None:
+        if self.hip and self.B > 0.0:
+            self._beta += self.dt * self._beta_rate
+
+    @property
+    def pelvis_angle(self) -> float:
+        """beta: the free pelvis' rotation (rad) that balances the hip wires (``hip``)."""
+        return self._beta

@@ -34,12 +34,19 @@ params:
     t_on: 0.3                  # switched on at t = 0.3 s (Sec. 4.4.1)
 
   failure:                     # THE failure criterion, used by every diagram (block `fail`)
-    tol: 0.01                  # the run fails when the hip drops (or rises) more than 1 cm
-                               # below its reference: that is the swing foot's clearance
-                               # (traj.lift), so the swing foot would strike the ground
+    norm: euclid               # on the hip POSITION error |hip.p - ref.p| (x and z): the
+                               # thesis judges failure from the hip X and Z plots together
+                               # (Fig. 4.6/4.7, 4.10/4.11, 4.14). A height-only check passes a
+                               # leg whose ankle motor sits at its current limit while the
+                               # hip tips forward by 4 cm.
+    tol: 0.01                  # 1 cm: the swing foot's clearance (traj.lift). The swing ankle
+                               # is placed relative to the hip, so a hip error of 1 cm in any
+                               # direction is a 1 cm error of the swing foot: downwards it
+                               # strikes the ground, along x it misses its foothold by 1 cm,
+                               # 7 % of the 0.14 m step
     t_start: 0.0
     stop: true
-    what: "hip height deviation (swing-foot clearance 1 cm)"
+    what: "hip position error (1 cm: swing-foot clearance)"
 
   motor:                       # Maxon RE40, Table 4.2; limits of Appendix B
     J: 1.34e-5                 # rotor inertia [kg m^2]
@@ -63,7 +70,7 @@ params:
     # is chosen so that the conventional Case1 leg fails at 43 N as in the thesis
     # (`legcosim reproduce` re-derives it and reports the other three thresholds as
     # predictions).
-    N_conv: 28.5
+    N_conv: 34.2
     # Muscle motors: same RE40 with the SAME total actuator torque as the conventional leg
     # (Table 4.3a): three muscles per leg share what two conventional motors have, so each
     # muscle's maximum joint torque is 2/3 of a conventional joint's. With the wire pulley

@@ -23,7 +23,7 @@ blocks:
   plant_sw: {type: leg_plant, from: links, leg: swing, start: reference}
   hip:      {type: leg_fk, from: links, leg: stance}       # the plant's hip position
   foot_sw:  {type: leg_fk, from: links, leg: swing}        # the plant's swing ankle
-  fail:     {type: bound_monitor, from: failure}
+  fail:     {type: bound_monitor, from: failure}            # |hip.p - ref.p| > failure.tol
 connections:
   - ref.p -> ik_st.p
   - ref.v -> ik_st.v
@@ -44,5 +44,5 @@ connections:
   - plant_st.qd -> hip.qd
   - plant_sw.q -> foot_sw.q
   - plant_sw.qd -> foot_sw.qd
-  - hip.z -> fail.u
-  - ref.z -> fail.ref
+  - hip.p -> fail.u
+  - ref.p -> fail.ref
