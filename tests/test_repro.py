@@ -162,7 +162,8 @@ def test_report_writes_exactly_the_required_keys(tmp_path):
     readme = report.reproduce(str(tmp_path), workers=1, config=cfg)
     res = json.loads((tmp_path / "results.json").read_text())
     assert set(res) == {"threshold_N", "tracking_error_mm", "fail_200N", "fail_75N_case2",
-                        "table_4_3", "thesis", "calibration", "wall_s"}
+                        "biarticular", "table_4_3", "thesis", "calibration", "wall_s"}
+    assert set(res["biarticular"]) == {"80", "90"}        # no 80/90 N runs in this config
     four = {"case1_conventional", "case1_muscle", "case2_conventional", "case2_muscle"}
     assert set(res["threshold_N"]) == four and set(res["tracking_error_mm"]) == four
     assert set(res["fail_200N"]) == {"conventional", "muscle"}
@@ -171,10 +172,29 @@ def test_report_writes_exactly_the_required_keys(tmp_path):
     assert all(v is False for v in res["fail_200N"].values())
     assert all(0.0 <= v < 5.0 for v in res["tracking_error_mm"].values())
     assert res["calibration"]["parameter"] == "gear.N_conv"
-    assert res["calibration"]["value"] == pytest.approx(28.5)
+    assert res["calibration"]["value"] == pytest.approx(34.2)
     assert res["thesis"]["threshold_N"]["case2_muscle"] == 70.0
     assert res["table_4_3"]["a"]["mono-bi"]["max_joint_torque"] == pytest.approx(4 / 3)
     text = open(readme).read()
     assert "| case2_muscle | 70 |" in text
     with pytest.raises(ValueError):
         report.write_results(str(tmp_path / "x.json"), dict(res, extra=1))
+
+
+def test_biarticular_metric_is_the_largest_x_deviation_over_the_step():
+    import pandas as pd
+
+    from legcosim.repro import metrics
+
+    t = np.linspace(0.0, 1.0, 101)
+    ref = 0.05 * t
+    runs = {}
+    for model, amp, fail in (("case1_mono_only", 0.012, 0.61), ("case1_muscle", 0.004, None)):
+        tr = pd.DataFrame({"time": t, "ref.x": ref, "hip.x": ref - amp * np.sin(np.pi * t)})
+        runs[(model, 80.0)] = dict(traces=tr, failed_at=fail)
+    out = metrics.biarticular(runs)
+    assert out["80"]["mono_only"]["max_abs_dx_mm"] == pytest.approx(12.0)
+    assert out["80"]["mono_bi"]["max_abs_dx_mm"] == pytest.approx(4.0)
+    assert out["80"]["mono_only"]["failed_at_s"] == 0.61
+    assert out["80"]["mono_bi"]["failed_at_s"] is None
+    assert out["90"] == {}

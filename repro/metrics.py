@@ -1,0 +1,199 @@
+"""Metrics of ``legcosim reproduce`` computed from run traces: tracking error, hip
+deflection, Sec. 4.3.2's with/without-e5 comparison, actuator saturation along the step,
+static load capacity and the force polytopes."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .experiments import MONO, T_ON
+
+def tracking_error_mm(traces, t_from: float = 0.0) -> float:
+    """max |hip - ref| (Euclidean, mm) over t >= t_from."""
+    m = traces["time"].to_numpy() >= t_from - 1e-12
+    dx = traces["hip.x"].to_numpy()[m] - traces["ref.x"].to_numpy()[m]
+    dz = traces["hip.z"].to_numpy()[m] - traces["ref.z"].to_numpy()[m]
+    if dx.size == 0:
+        return float("nan")
+    return float(1e3 * np.max(np.hypot(dx, dz)))
+
+
+def deflection(traces, t0: float, t1: float) -> dict:
+    """max |dx|, max |dz| (mm) and the signed dx, dz at t1 over [t0, t1]."""
+    t = traces["time"].to_numpy()
+    m = (t >= t0 - 1e-12) & (t <= t1 + 1e-12)
+    if not np.any(m):
+        return dict(max_dx_mm=None, max_dz_mm=None, dx_end_mm=None, dz_end_mm=None)
+    dx = 1e3 * (traces["hip.x"].to_numpy()[m] - traces["ref.x"].to_numpy()[m])
+    dz = 1e3 * (traces["hip.z"].to_numpy()[m] - traces["ref.z"].to_numpy()[m])
+    return dict(max_dx_mm=float(np.max(np.abs(dx))), max_dz_mm=float(np.max(np.abs(dz))),
+                dx_end_mm=float(dx[-1]), dz_end_mm=float(dz[-1]))
+
+
+def biarticular(runs: dict, forces=(80.0, 90.0)) -> dict:
+    """results.json ``biarticular``: for each force, Case1 without (case1_mono_only) and with
+    e5 (case1_muscle), max |hip.x - ref.x| over the whole step (mm; runs with fail.stop=false
+    go on after failing) and the failure time (None if the run passes)."""
+    out = {}
+    for F in forces:
+        row = {}
+        for key, model in (("mono_only", MONO), ("mono_bi", "case1_muscle")):
+            r = runs.get((model, float(F)))
+            if r is None:
+                continue
+            tr = r["traces"]
+            dx = 1e3 * (tr["hip.x"].to_numpy() - tr["ref.x"].to_numpy())
+            row[key] = dict(max_abs_dx_mm=float(np.max(np.abs(dx))) if dx.size else None,
+                            failed_at_s=r["failed_at"])
+        out[f"{F:g}"] = row
+    return out
+
+
+def self_stability(runs: dict) -> list[dict]:
+    """Sec. 4.3.2: the leg without (case1_mono_only) and with e5 (case1_muscle) at the same
+    force, compared over the common window from the force's onset to the first failure of
+    either (before a leg collapses), and over the whole step."""
+    rows = []
+    for F in sorted({F for (m, F) in runs if m == MONO and F > 0}):
+        a, b = runs.get((MONO, F)), runs.get(("case1_muscle", F))
+        if a is None or b is None:
+            continue
+        t_end = float(a["traces"]["time"].iloc[-1])
+        fails = [r["failed_at"] for r in (a, b) if r["failed_at"] is not None]
+        w1 = min(fails) if fails else t_end
+        rows.append(dict(F=F, window_s=[T_ON, w1],
+                         without_e5=dict(status=a["status"], failed_at=a["failed_at"],
+                                         **deflection(a["traces"], T_ON, w1)),
+                         with_e5=dict(status=b["status"], failed_at=b["failed_at"],
+                                      **deflection(b["traces"], T_ON, w1))))
+    return rows
+
+
+#: the actuators of the static analysis; for the muscle leg it covers #4, #2 and #5 (the set
+#: of Fig. 2.7), not the hip pairs #1/#3 that take the knee overflow in the diagrams
+ACTUATORS = {"conventional": ("ankle motor", "knee motor"),
+             "mono_bi": ("ankle mono e4/f4", "knee mono e2/f2", "biarticular e5")}
+
+
+def saturation(traces, F: float, config: str, M, l1=0.2, l2=0.2) -> list[dict]:
+    """Intervals after the onset in which the static torque demand tau0(t) + F g(q(t)) of the
+    reference motion needs more than an actuator can give under the diagrams' allocation
+    (2-norm, one-way e5 rule), with the actuators that clip and whether e5 is slack."""
+    from legcosim.blocks.leg import allocation as al
+
+    from . import polytope as P
+
+    t = traces["time"].to_numpy()
+    m = t >= T_ON - 1e-12
+    if not np.any(m):
+        return []
+    tt = t[m]
+    q = traces[["ik_st.q[0]", "ik_st.q[1]"]].to_numpy()[m]
+    tau0 = traces[["id_st.tau[0]", "id_st.tau[1]"]].to_numpy()[m]
+    tau = tau0 + F * P.load_direction_torque(q, l1, l2)
+    M = np.asarray(M, float)
+    out, cur = [], None
+    for k in range(len(tau)):
+        T = tau[k] if config == "conventional" else al.unilateral(al.allocate_2norm(tau[k], M))
+        over = np.abs(T) - M[:T.size] > 1e-9
+        if np.any(over):
+            names = {ACTUATORS[config][i] for i in np.flatnonzero(over)}
+            slack = config != "conventional" and T[2] == 0.0
+            if cur is None:
+                cur = dict(t0=float(tt[k]), t1=float(tt[k]), actuators=set(), e5_slack=False,
+                           knee_deg=[], tau_start=[float(v) for v in tau[k]])
+                out.append(cur)
+            cur["t1"] = float(tt[k])
+            cur["actuators"] |= names
+            cur["e5_slack"] = cur["e5_slack"] or slack
+            cur["knee_deg"].append(float(np.degrees(q[k, 1])))
+        else:
+            cur = None
+    for c in out:
+        c["actuators"] = sorted(c["actuators"])
+        c["knee_deg"] = [min(c["knee_deg"]), max(c["knee_deg"])]
+    return out
+
+
+def _intervals_text(iv: list[dict]) -> str:
+    if not iv:
+        return "none"
+    return "; ".join(f"{c['t0']:.2f}-{c['t1']:.2f} s: {' + '.join(c['actuators'])}"
+                     + (" (e5 slack)" if c["e5_slack"] else "") for c in iv)
+
+
+def static_analysis(zero_runs: dict, limits: dict, thresholds: dict, step: int = 5) -> dict:
+    """Static load capacity along each model's step (``polytope.static_capacity``) and the
+    intervals in which an actuator clips at the measured threshold."""
+    from . import polytope as P
+
+    out = {}
+    spec = {"case1_conventional": ("conventional", limits["tau_conv_vec"]),
+            "case2_conventional": ("conventional", limits["tau_conv_vec"]),
+            "case1_muscle": ("mono_bi", limits["T_muscle_vec"]),
+            "case2_muscle": ("mono_bi", limits["T_muscle_vec"]),
+            MONO: ("mono_only", limits["T_muscle_vec"])}
+    for model, run in zero_runs.items():
+        cfg, M = spec[model]
+        tr = run["traces"]
+        t = tr["time"].to_numpy()
+        m = t >= T_ON - 1e-12
+        if not np.any(m):
+            continue
+        q = tr[["ik_st.q[0]", "ik_st.q[1]"]].to_numpy()[m][::step]
+        tau0 = tr[["id_st.tau[0]", "id_st.tau[1]"]].to_numpy()[m][::step]
+        cap = P.static_capacity(q, tau0, cfg, M)
+        tt = t[m][::step]
+        row = dict(t=tt.tolist(), ideal=cap["ideal"].tolist(), allocation=cap["allocation"].tolist(),
+                   min_ideal=float(cap["ideal"].min()), min_allocation=float(cap["allocation"].min()),
+                   at_onset_ideal=float(cap["ideal"][0]),
+                   at_onset_allocation=float(cap["allocation"][0]))
+        thr = (thresholds.get(model) or {}).get("threshold")
+        if thr is not None and cfg != "mono_only":
+            row["saturation_at_threshold"] = saturation(tr, thr, cfg, M, limits["l1"],
+                                                        limits["l2"])
+            below = np.flatnonzero(cap["allocation"] < thr)
+            row["capacity_below_threshold_from_s"] = float(tt[below[0]]) if below.size else None
+        out[model] = row
+    return out
+
+
+def polytope_data(limits: dict, zero_runs: dict) -> list[dict]:
+    """Force polygons at the postures of Fig. 2.8: Case1 start/middle/end (knee 10 deg) and the
+    Case2 middle (knee bent most)."""
+    from legcosim.blocks.leg.kinematics import jacobian_stance
+
+    from . import polytope as P
+
+    deg = math.pi / 180.0
+    tc, Tm = limits["tau_conv"], limits["T_muscle"]
+    l1, l2 = limits["l1"], limits["l2"]
+    postures = [("Case1 start: theta3 95, knee 10 deg", (95 * deg, 10 * deg)),
+                ("Case1 middle: theta3 85, knee 10 deg", (85 * deg, 10 * deg)),
+                ("Case1 end: theta3 75, knee 10 deg", (75 * deg, 10 * deg))]
+    c2 = zero_runs.get("case2_muscle") or zero_runs.get("case2_conventional")
+    if c2 is not None:
+        tr = c2["traces"]
+        t = tr["time"].to_numpy()
+        if t[-1] >= 0.5 - 1e-9:
+            k = int(np.searchsorted(t, 0.5 - 1e-9))
+            q = (float(tr["ik_st.q[0]"].iloc[k]), float(tr["ik_st.q[1]"].iloc[k]))
+        else:
+            q = (90 * deg, 22.4 * deg)
+        postures.append((f"Case2 middle: theta3 {q[0] / deg:.1f}, knee {q[1] / deg:.1f} deg",
+                         q))
+    out = []
+    up = np.array([0.0, 1.0])
+    for label, q in postures:
+        J = jacobian_stance(q, l1, l2)
+        polys = {}
+        polys["conventional"] = P.force_polygon(q, *P.limits_box("conventional", tc), l1, l2)
+        polys["mono_bi"] = P.force_polygon(q, *P.limits_box("mono_bi", Tm), l1, l2)
+        polys["mono_bi_one_way"] = P.force_polygon(q, *P.limits_box("mono_bi", Tm, True),
+                                                   l1, l2)
+        dl = P.delivered_polygon("mono_bi", [Tm] * 3, True)
+        polys["allocation_one_way"] = np.linalg.solve(J.T, dl.T).T
+        vert = {k: P.ray_exit(v, np.zeros(2), up) for k, v in polys.items()}
+        out.append(dict(label=label, q=q, polys=polys, vertical_max=vert))
+    return out
