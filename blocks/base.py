@@ -40,6 +40,12 @@ class StopSimulation(Exception):
     """
 
 
+class TerminateSimulation(StopSimulation):
+    """Raised by a block whose model asks to end the simulation (an FMU's terminate request):
+    the run ends *cleanly* with status ``terminated`` at the current time, the traces up to
+    and including that instant kept; the message is the reason."""
+
+
 class BlockError(Exception):
     """A problem with a block's parameters or widths, found before or during a run.
 

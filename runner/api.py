@@ -25,7 +25,11 @@ def run_meta(loaded: _diagram.Loaded, result: RunResult, extra: dict | None = No
         "schedule": result.info.get("schedule", []),
         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
-    if result.status != "ok":
+    if result.status == "terminated":  # a clean end requested by a block's model (an FMU)
+        meta["terminated_at"] = result.failed_at
+        meta["terminated_by"] = result.failed_block
+        meta["reason"] = result.reason
+    elif result.status != "ok":
         meta["failed_at"] = result.failed_at
         meta["failed_block"] = result.failed_block
         meta["reason"] = result.reason

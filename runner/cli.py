@@ -62,6 +62,11 @@ def _cmd_run(a) -> int:
         print(f"interrupted at t = {res.failed_at:.6g} s; partial traces kept{where}",
               file=sys.stderr)
         return EXIT_INTERRUPTED
+    if res.status == "terminated":  # the model asked to stop: a clean end
+        if not a.quiet:
+            print(f"terminated at t = {res.failed_at:.6g} s by block '{res.failed_block}': "
+                  f"{res.reason}{where}")
+        return EXIT_OK
     if res.status != "ok":
         blk = f"block '{res.failed_block}'" if res.failed_block else "the run"
         print(f"{a.diagram}: run failed at t = {res.failed_at:.6g} s in {blk}: {res.reason}"

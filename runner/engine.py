@@ -23,7 +23,7 @@ from typing import Any, Callable
 import numpy as np
 import pandas as pd
 
-from legcosim.blocks.base import Block, BlockError, StopSimulation
+from legcosim.blocks.base import Block, BlockError, StopSimulation, TerminateSimulation
 
 from .errors import DiagramError
 
@@ -80,8 +80,9 @@ class RunResult:
     """The outcome of a run: traces (a DataFrame, ``time`` first), status and timing."""
 
     traces: pd.DataFrame
-    status: str = "ok"                 # "ok" or "failed"
-    failed_at: float | None = None     # simulated time of the failure
+    status: str = "ok"                 # "ok", "failed" or "terminated" (a block's model
+    #                                    asked to stop: a clean end, not a failure)
+    failed_at: float | None = None     # simulated time of the failure (or termination)
     failed_block: str | None = None
     reason: str | None = None
     wall_s: float = 0.0
@@ -394,7 +395,8 @@ class System:
                         reason = str(f.exc)
                     else:
                         reason = f"{type(f.exc).__name__}: {f.exc}"
-                    status = "failed"
+                    status = "terminated" if isinstance(f.exc, TerminateSimulation) \
+                        else "failed"
                     j0 = min(j0, j)
                 bad = ~np.isfinite(T[j0:j])
                 if bad.any():  # the first non-finite value, in schedule order
@@ -423,7 +425,7 @@ class System:
                     self.blocks[name].close()
                 except Exception:  # noqa: BLE001 - close everything we can
                     pass
-        if status == "ok":
+        if status in ("ok", "terminated"):
             for name in order:
                 f = self.blocks[name].failure()
                 if f is not None and (failed_at is None or f[0] < failed_at):

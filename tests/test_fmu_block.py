@@ -152,11 +152,14 @@ def test_unknown_or_misplaced_parameter_names(test_fmus, version):
     with pytest.raises(BlockError, match="did you mean 'tau'") as ei:
         make(test_fmus, "lag", version, taux=1.0)
     assert ei.value.param == "taux"
-    with pytest.raises(BlockError, match="not a parameter"):
+    # a calculated output cannot be given a start value; the rule is quoted
+    with pytest.raises(BlockError, match=r"'y' cannot be set: it has initial=\"calculated\".*"
+                       r"only for variables with variability != \"constant\" and initial = "
+                       r"\"exact\" or \"approx\""):
         make(test_fmus, "lag", version, y=1.0)
     with pytest.raises(BlockError, match="did you mean 'x'"):
         make(test_fmus, "oscillator", version, outputs=["xx"])
-    with pytest.raises(BlockError, match="2 elements"):
+    with pytest.raises(BlockError, match="takes 2 values"):
         make(test_fmus, "lagvec", version, tau=[1.0, 2.0, 3.0])
     with pytest.raises(BlockError, match="given twice"):
         make(test_fmus, "lag", version, tau=1.0, parameters={"tau": 2.0})

@@ -46,14 +46,16 @@ from typing import Any
 
 import numpy as np
 
-from legcosim.blocks.base import REQUIRED, Block, BlockError, Param, Port
+from legcosim.blocks.base import REQUIRED, Block, BlockError, Param, Port, TerminateSimulation
 
 from .archive import archive_names, check_binary, extract, library_entry
 from .calls import NativeCalls
 from .description import load
 from .errors import FMUError, one_line, status_name
 from .logs import LOGS, fmi2_callbacks, fmi3_logger, new_env_id
-from .ports import FLOAT_TYPES, group, plan_parameters, select, unit
+from .ports import plan_parameters, port_groups, select, structural_values, unit
+from .stepping import GeneralStep
+from .typed import getter_name, setter_name
 
 __all__ = ["FMUBlock"]
 
@@ -62,7 +64,7 @@ _concatenate = np.concatenate
 _sum = sum
 
 
-class FMUBlock(Block):
+class FMUBlock(GeneralStep, Block):
     """A co-simulation FMU (FMI 2.0 or 3.0) stepped with the block's sample period.
 
     Equations: those of the FMU. The block itself implements the zero-order-hold master
@@ -101,16 +103,19 @@ class FMUBlock(Block):
         self.model_description = md
         self._path = path
 
+        if self.parameters is not None and not isinstance(self.parameters, dict):
+            raise BlockError("'parameters' must be a mapping name -> value", "parameters")
+        both = set(direct) & set(self.parameters or {})
+        if both:
+            k = sorted(both)[0]
+            raise BlockError(f"FMU parameter '{k}' is given twice (directly and in "
+                             "'parameters')", k)
+        given = {**(self.parameters or {}), **direct}
+        structural = structural_values(md, given)
+
         def ports(causality, what):
-            vs = [v for v in md.modelVariables if v.causality == causality
-                  and v.type in FLOAT_TYPES]
-            groups = select(group(vs), getattr(self, what[:-1] + "_names"), what)
-            for _pname, g in groups:
-                for v in g:
-                    if v.dimensions:
-                        raise BlockError(f"{what[:-1]} '{v.name}' is an array variable; "
-                                         "array variables are not supported", what)
-            return groups
+            groups, aliases, refused = port_groups(md, causality, structural)
+            return select(groups, getattr(self, what[:-1] + "_names"), what, aliases, refused)
 
         self._in_groups = ports("input", "inputs")
         self._out_groups = ports("output", "outputs")
@@ -120,22 +125,22 @@ class FMUBlock(Block):
             for dv in unk.dependencies or ():
                 if dv.causality == "input":
                     init_deps.add(dv.valueReference)
-        self._init_in = [i for i, (_n, g) in enumerate(self._in_groups)
-                         if any(x.valueReference in init_deps for x in g)]
-        self.in_ports = tuple(Port(n, len(g), unit(g[0]), g[0].description or "",
+        self._init_in = [i for i, g in enumerate(self._in_groups)
+                         if any(x.valueReference in init_deps for x in g.variables)]
+        self.in_ports = tuple(Port(g.name, g.width, unit(g.first), g.first.description or "",
                                    feedthrough=i in self._init_in)
-                              for i, (n, g) in enumerate(self._in_groups))
-        self.out_ports = tuple(Port(n, len(g), unit(g[0]), g[0].description or "")
-                               for n, g in self._out_groups)
-        if self.parameters is not None and not isinstance(self.parameters, dict):
-            raise BlockError("'parameters' must be a mapping name -> value", "parameters")
-        both = set(direct) & set(self.parameters or {})
-        if both:
-            k = sorted(both)[0]
-            raise BlockError(f"FMU parameter '{k}' is given twice (directly and in "
-                             "'parameters')", k)
-        self._param_plan = plan_parameters(md, self.parameters or {}, "parameters")
-        self._param_plan += plan_parameters(md, direct, None, [p.name for p in self.params])
+                              for i, g in enumerate(self._in_groups))
+        self.out_ports = tuple(Port(g.name, g.width, unit(g.first), g.first.description or "")
+                               for g in self._out_groups)
+        v = self.fmi_version
+        self._param_plan = plan_parameters(md, self.parameters or {}, "parameters",
+                                           fmi_version=v, structural=structural)
+        self._param_plan += plan_parameters(md, direct, None, [p.name for p in self.params],
+                                            fmi_version=v, structural=structural)
+        # ports of other types than Float64 go through the general (slower) step
+        self._typed = not all(g.is_float for g in self._in_groups + self._out_groups)
+        if self._typed:
+            self.update = self._update_general
 
         self._slave = None
         self._unzipdir: str | None = None
@@ -150,6 +155,7 @@ class FMUBlock(Block):
         self.log: collections.deque = collections.deque(maxlen=200)
         self._y: tuple = ()
         self._native: NativeCalls | None = None
+        self._stop: TerminateSimulation | None = None  # the FMU asked to stop
 
     # -- FMU life cycle ---------------------------------------------------------------------
     def _messages(self, n: int = 4) -> str:
@@ -263,33 +269,44 @@ class FMUBlock(Block):
             raise
 
     def _bind(self) -> None:
-        """Bind the raw calls (:class:`NativeCalls`) and keep what the step needs at hand."""
-        in_vr = [x.valueReference for _n, g in self._in_groups for x in g]
-        out_vr = [x.valueReference for _n, g in self._out_groups for x in g]
-        c = self._native = NativeCalls(self._slave, self.fmi_version, in_vr, out_vr, self.dt)
+        """Bind the raw calls (:class:`NativeCalls`) for the Float64 ports and keep what the
+        step needs at hand; the other ports get their typed setters/getters."""
+        fin = [g for g in self._in_groups if g.is_float]
+        fout = [g for g in self._out_groups if g.is_float]
+        in_vr = [x.valueReference for g in fin for x in g.variables]
+        out_vr = [x.valueReference for g in fout for x in g.variables]
+        c = self._native = NativeCalls(self._slave, self.fmi_version, in_vr, out_vr, self.dt,
+                                       sum(g.width for g in fin), sum(g.width for g in fout))
         self._comp, self._cp, self._dt_c = c.comp, c.cp, c.dt_c
         self._nin, self._nout = c.nin, c.nout
         self._in_vr, self._in_buf, self._in_np = c.in_vr, c.in_buf, c.in_np
         self._out_vr, self._out_buf, self._out_np, self._out_mv = (c.out_vr, c.out_buf,
                                                                    c.out_np, c.out_mv)
         self._set_args, self._get_args, self._step_tail = c.set_args, c.get_args, c.step_tail
-        self._names, self._term = c.names, c.term
+        self._names, self._term, self._flags = c.names, c.term, c.flags
+        self._early = c.flags[2] if c.flags else None
         self._f_set, self._f_step, self._f_get = c.f_set, c.f_step, c.f_get
-        self._in_scalar = all(len(g) == 1 for _n, g in self._in_groups)
-        self._out_scalar = all(len(g) == 1 for _n, g in self._out_groups)
+        # (a, b): the values of port i in the Float64 buffer (None: a port of another type)
         self._in_slices, self._out_slices = [], []
         for groups, slices in ((self._in_groups, self._in_slices),
                                (self._out_groups, self._out_slices)):
             k = 0
-            for _n, g in groups:
-                slices.append((k, k + len(g)))
-                k += len(g)
+            for g in groups:
+                slices.append((k, k + g.width) if g.is_float else None)
+                k += g.width if g.is_float else 0
+        s, v = self._slave, self.fmi_version
+        self._typed_in = [(i, g, getattr(s, setter_name(g.type, v)))
+                          for i, g in enumerate(self._in_groups) if not g.is_float]
+        self._typed_out = [(i, g, getattr(s, getter_name(g.type, v)))
+                           for i, g in enumerate(self._out_groups) if not g.is_float]
+        self._in_scalar = all(g.width == 1 for g in self._in_groups)
+        self._out_scalar = all(g.width == 1 for g in self._out_groups)
         # all-vector ports: one concatenate into the input buffer, and the outputs as views
         # of one fresh copy of the output buffer (one C call each instead of a loop)
-        self._in_vector = bool(self._in_groups) and all(len(g) > 1 for _n, g in self._in_groups)
+        self._in_vector = bool(self._in_groups) and all(g.width > 1 for g in self._in_groups)
         self._out_vector = bool(self._out_groups) and all(
-            len(g) > 1 for _n, g in self._out_groups)
-        if self._out_vector:
+            g.width > 1 for g in self._out_groups)
+        if self._out_vector and not self._typed:
             get = operator.itemgetter(*(slice(a, b) for a, b in self._out_slices))
             self._out_views = get if len(self._out_slices) > 1 else (lambda y: (get(y),))
 
@@ -300,36 +317,29 @@ class FMUBlock(Block):
             raise FMUError(f"FMU block '{self.name}': the FMU is not set up", "native")
         return self._native
 
-    def _apply_parameters(self) -> None:
+    def _apply_parameters(self, phase: str) -> None:
         s = self._slave
-        v2 = self.fmi_version == 2
-        setters = {
-            "Real": s.setReal if v2 else None, "Float64": None if v2 else s.setFloat64,
-            "Float32": None if v2 else s.setFloat32,
-            "Integer": s.setInteger if v2 else None, "Enumeration": s.setInteger if v2 else s.setInt64,
-            "Boolean": s.setBoolean, "String": s.setString,
-        }
-        if not v2:
-            for t in ("Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64", "UInt64"):
-                setters[t] = getattr(s, "set" + t)
-        for vtype, vrs, vals, param in self._param_plan:
-            fn = setters.get(vtype)
-            if fn is None:
-                raise BlockError(f"parameters of type {vtype} cannot be set in an FMI "
-                                 f"{self.fmi_version}.0 FMU", param)
-            self._call("set" + vtype, fn, vrs, vals, param=param)
+        for ph, vtype, vrs, vals, param in self._param_plan:
+            if ph == phase:
+                name = setter_name(vtype, self.fmi_version)
+                self._call(name, getattr(s, name), vrs, vals, param=param)
 
     def _initialize(self) -> None:
         s = self._slave
         self._initialized = False
         self._pending = self._in_init = False
         self._bad = None
+        self._stop = None
         if self.fmi_version == 2:
             self._call("fmi2SetupExperiment", lambda: s.setupExperiment(startTime=0.0))
-            self._apply_parameters()
+            self._apply_parameters("instantiated")
             self._call("fmi2EnterInitializationMode", s.enterInitializationMode)
         else:
-            self._apply_parameters()
+            if any(p[0] == "configuration" for p in self._param_plan):
+                self._call("fmi3EnterConfigurationMode", s.enterConfigurationMode)
+                self._apply_parameters("configuration")
+                self._call("fmi3ExitConfigurationMode", s.exitConfigurationMode)
+            self._apply_parameters("instantiated")
             self._call("fmi3EnterInitializationMode",
                        lambda: s.enterInitializationMode(startTime=0.0))
         if self._init_in:  # the initial outputs read inputs: finish at the first outputs()
@@ -353,12 +363,17 @@ class FMUBlock(Block):
         if bad is not None:
             raise bad
 
-    def _before_outputs(self, t, u) -> None:
+    def _before_outputs(self, t, u, in_update: bool = False) -> None:
         """The work that ``outputs``/``update`` must do first (``self._pending``): raise the
-        non-finite output found by the last step, or finish the initialization."""
+        non-finite output found by the last step, end the run the FMU asked to end (at the
+        ``update`` after the last sample is logged), or finish the initialization."""
         bad = self._bad
         if bad is not None:  # raised again by every later call, until reset()
             raise FMUError(str(bad), bad.function, bad.status, bad.messages)
+        if self._stop is not None:
+            if in_update:
+                raise self._stop
+            return
         self._finish_initialization(t, u)
 
     def _finish_initialization(self, t, u) -> None:
@@ -367,13 +382,13 @@ class FMUBlock(Block):
         if self._slave is None or self._failed or not self._in_init:
             raise FMUError(f"FMU block '{self.name}': the FMU is not set up or failed "
                            "before; call reset()", "exitInitializationMode")
-        a_b = self._in_slices
-        buf = self._in_np
         for i in self._init_in:
-            a, b = a_b[i]
-            buf[a:b] = u[i]
-        for i in self._init_in:
-            st = self._native.set_some(*a_b[i])
+            g, ab = self._in_groups[i], self._in_slices[i]
+            if ab is None:
+                self._set_typed(i, g, u[i], t, " (initial input)")
+                continue
+            vals = [u[i]] if g.width == 1 else list(np.asarray(u[i], dtype=float))
+            st = self._native.set_some([x.valueReference for x in g.variables], vals)
             if st > 1:
                 raise self._fail(self._names[0], st, detail=f" for the initial input "
                                  f"{self.in_ports[i].name}={u[i]!r} at t={t!r}")
@@ -386,7 +401,9 @@ class FMUBlock(Block):
         self._convert_outputs()
 
     def _convert_outputs(self) -> None:
-        if self._out_scalar:
+        if self._typed:
+            self._convert_general()
+        elif self._out_scalar:
             self._y = tuple(self._out_buf[:self._nout])
         elif self._out_vector:
             self._y = self._out_views(self._out_np.copy())
@@ -398,13 +415,17 @@ class FMUBlock(Block):
     def _nonfinite(self, t_out: float, when: str) -> FMUError | None:
         """An FMUError naming the non-finite values in the output buffer (None if all are
         finite: the caller's quick test is a sum, which may overflow)."""
-        bad, k = [], 0
-        for _n, g in self._out_groups:
-            for v in g:
+        bad = []
+        for g, ab in zip(self._out_groups, self._out_slices):
+            if ab is None:
+                continue
+            for k in range(ab[0], ab[1]):
                 x = self._out_buf[k]
                 if not math.isfinite(x):
-                    bad.append(f"{v.name}={x!r}")
-                k += 1
+                    label = g.name if g.width == 1 else f"{g.name}[{k - ab[0] + 1}]"
+                    if len(g.variables) == g.width:
+                        label = g.variables[k - ab[0]].name
+                    bad.append(f"{label}={x!r}")
         if not bad:
             return None
         more = f" and {len(bad) - 4} more" if len(bad) > 4 else ""
@@ -419,8 +440,9 @@ class FMUBlock(Block):
         return self._y
 
     def update(self, t, *u):
-        if self._pending:  # update without a preceding outputs() call
-            self._before_outputs(t, u)
+        """The Float64 fast path (the general path is :meth:`_update_general`)."""
+        if self._pending:  # update without a preceding outputs() call, or a stop request
+            self._before_outputs(t, u, True)
         if self._slave is None or self._failed:
             raise FMUError(f"FMU block '{self.name}': the FMU is not set up or failed "
                            "before; call reset()", "doStep")
@@ -438,11 +460,10 @@ class FMUBlock(Block):
                 raise self._fail(self._names[0], st,
                                  detail=f" for inputs {self._input_text(u)} at t={t!r}")
         st = self._f_step(self._cp, ctypes.c_double(t), self._dt_c, *self._step_tail)
-        if st > 1:
-            raise self._fail(self._names[1], st, detail=f" at t={t!r}, dt={self.dt!r}")
-        if self._term is not None and self._term.value:
-            raise self._fail("fmi3DoStep", 3, detail=f" at t={t!r} (the FMU requested "
-                             "termination)")
+        if st or (self._term is not None and (self._term.value or self._early.value)):
+            self._step_status(t, st)
+            if self._stop is not None:
+                return
         st = self._f_get(*self._get_args)
         if st > 1:
             raise self._fail(self._names[2], st, detail=f" after the step from t={t!r}")

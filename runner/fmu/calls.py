@@ -26,8 +26,9 @@ class NativeCalls:
     """Raw calls of one instantiated FMU (an fmpy ``FMU2Slave``/``FMU3Slave``).
 
     ``in_vr`` / ``out_vr`` are the value references of the Float64 inputs / outputs in port
-    order; their values live in ``in_buf`` / ``out_buf`` (``c_double`` arrays, with numpy
-    views ``in_np`` / ``out_np``). ``set_args`` / ``get_args`` / ``step_tail`` are the
+    order; their ``n_in`` / ``n_out`` values (more than value references when FMI 3.0 array
+    variables are among them) live in ``in_buf`` / ``out_buf`` (``c_double`` arrays, with
+    numpy views ``in_np`` / ``out_np``). ``set_args`` / ``get_args`` / ``step_tail`` are the
     prebuilt argument tuples of ``f_set(*set_args)``, ``f_get(*get_args)`` and
     ``f_step(cp, c_double(t), dt_c, *step_tail)``; ``names`` are the FMI names of the three.
     For FMI 3.0, ``flags`` are the doStep out-flags (eventHandlingNeeded,
@@ -35,14 +36,18 @@ class NativeCalls:
     """
 
     def __init__(self, slave, fmi_version: int, in_vr: list[int], out_vr: list[int],
-                 dt: float):
+                 dt: float, n_in: int | None = None, n_out: int | None = None):
         self.fmi_version = v = fmi_version
         comp = slave.component
         self.comp = comp.value if isinstance(comp, ctypes.c_void_p) else comp
-        self.nin, self.nout = len(in_vr), len(out_vr)
-        self.in_vr = (ctypes.c_uint * max(1, self.nin))(*in_vr)
+        self.nvr_in, self.nvr_out = len(in_vr), len(out_vr)
+        self.nin = len(in_vr) if n_in is None else n_in     # values
+        self.nout = len(out_vr) if n_out is None else n_out
+        if fmi_version == 2 and (self.nin, self.nout) != (self.nvr_in, self.nvr_out):
+            raise ValueError("FMI 2.0 has no array variables")
+        self.in_vr = (ctypes.c_uint * max(1, self.nvr_in))(*in_vr)
         self.in_buf = (ctypes.c_double * max(1, self.nin))()
-        self.out_vr = (ctypes.c_uint * max(1, self.nout))(*out_vr)
+        self.out_vr = (ctypes.c_uint * max(1, self.nvr_out))(*out_vr)
         self.out_buf = (ctypes.c_double * max(1, self.nout))()
         self.out_np = np.ctypeslib.as_array(self.out_buf)
         self.in_np = np.ctypeslib.as_array(self.in_buf)
@@ -53,11 +58,11 @@ class NativeCalls:
         self._funcptr = dll._FuncPtr
         self.cp = cp = _P(self.comp)
         self.dt_c = _D(dt)
-        nin, nout = _Z(self.nin), _Z(self.nout)
-        set_tail = (nin,) if v == 3 else ()
-        get_tail = (nout,) if v == 3 else ()
-        self.set_args = (cp, ctypes.byref(self.in_vr), nin, ctypes.byref(self.in_buf)) + set_tail
-        self.get_args = (cp, ctypes.byref(self.out_vr), nout,
+        set_tail = (_Z(self.nin),) if v == 3 else ()
+        get_tail = (_Z(self.nout),) if v == 3 else ()
+        self.set_args = (cp, ctypes.byref(self.in_vr), _Z(self.nvr_in),
+                         ctypes.byref(self.in_buf)) + set_tail
+        self.get_args = (cp, ctypes.byref(self.out_vr), _Z(self.nvr_out),
                          ctypes.byref(self.out_buf)) + get_tail
         if v == 2:
             self.names = ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal")
@@ -91,15 +96,14 @@ class NativeCalls:
             "fmi_version": self.fmi_version, "instance": self.comp,
             "set": self.address(self.names[0]), "step": self.address(self.names[1]),
             "get": self.address(self.names[2]),
-            "in_vr": list(self.in_vr[:self.nin]), "out_vr": list(self.out_vr[:self.nout]),
+            "in_vr": list(self.in_vr[:self.nvr_in]), "out_vr": list(self.out_vr[:self.nvr_out]),
+            "n_in": self.nin, "n_out": self.nout,
             "in_buf": ctypes.addressof(self.in_buf), "out_buf": ctypes.addressof(self.out_buf),
         }
 
-    def set_some(self, a: int, b: int) -> int:
-        """Set the inputs ``in_buf[a:b]`` alone (status returned)."""
-        n = b - a
-        vr = (ctypes.c_uint * n)(*self.in_vr[a:b])
-        val = (ctypes.c_double * n)(*self.in_buf[a:b])
-        nn = _Z(n)
-        tail = (nn,) if self.fmi_version == 3 else ()
-        return self.f_set(self.cp, ctypes.byref(vr), nn, ctypes.byref(val), *tail)
+    def set_some(self, vrs: list[int], values) -> int:
+        """Set the Float64 variables ``vrs`` to ``values`` alone (status returned)."""
+        vr = (ctypes.c_uint * len(vrs))(*vrs)
+        val = (ctypes.c_double * max(1, len(values)))(*values)
+        tail = (_Z(len(values)),) if self.fmi_version == 3 else ()
+        return self.f_set(self.cp, ctypes.byref(vr), _Z(len(vrs)), ctypes.byref(val), *tail)

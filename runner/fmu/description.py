@@ -113,6 +113,8 @@ def _value_reference_problems(md) -> list[str]:
     sets: dict = {}
     v3 = not md.fmiVersion.startswith("2.")
     for v in md.modelVariables:
+        if getattr(v, "alias", None) is not None:  # an FMI 3.0 <Alias>: the same variable
+            continue
         base = "any" if v3 else _BASE_TYPE.get(v.type, v.type)
         sets.setdefault((base, v.valueReference), []).append(v)
     out = []

@@ -1,0 +1,153 @@
+"""The FMU block's general step and the FMU's own stop request (a mixin of FMUBlock).
+
+The general step serves FMUs with ports of other types than Float64 (:mod:`.typed`): the
+Float64 ports still go through the raw calls, the others through fmpy's typed setters and
+getters. Stop requests: FMI 2.0 ``fmi2DoStep`` returning Discard with
+``fmi2GetBooleanStatus(fmi2Terminated)`` true, FMI 3.0 ``terminateSimulation = true``. The
+outputs the FMU then has are kept as the last sample (logged at the end of the step) and the
+next ``update`` raises :class:`TerminateSimulation`, so the run ends with status
+``terminated`` at that time, the reason naming the FMU's time and its last log messages. An
+FMI 3.0 early return (only legal with ``earlyReturnAllowed``, which the block does not ask
+for) is completed with further ``doStep`` calls.
+"""
+from __future__ import annotations
+
+import ctypes
+
+from legcosim.blocks.base import TerminateSimulation
+
+from .errors import FMUError
+from .typed import from_fmi, setter_name, to_fmi
+
+__all__ = ["GeneralStep"]
+
+_sum = sum
+
+
+class GeneralStep:
+    """Methods of :class:`FMUBlock` for typed ports and stop requests."""
+
+    def _set_typed(self, i, g, x, t, what="") -> None:
+        try:
+            vals = to_fmi(g, x)
+        except ValueError as e:
+            raise FMUError(f"FMU block '{self.name}' ({self._path.name}): input "
+                           f"'{g.name}' ({g.type}){what} at t={t!r}: {e}", "set" + g.type,
+                           None, tuple(self.log)) from None
+        name = setter_name(g.type, self.fmi_version)
+        self._call(name, getattr(self._slave, name), [v.valueReference for v in g.variables],
+                   vals)
+
+    def _convert_general(self) -> None:
+        """The outputs when some ports are not Float64: the Float64 buffer (already read)
+        and one typed get per other port."""
+        buf = self._out_np
+        y = [None if ab is None else (float(buf[ab[0]]) if ab[1] - ab[0] == 1
+                                      else buf[ab[0]:ab[1]].copy())
+             for ab in self._out_slices]
+        v3 = self.fmi_version == 3
+        for i, g, get in self._typed_out:
+            vrs = [x.valueReference for x in g.variables]
+            vals = self._call(get.__name__, get, vrs, g.width) if v3 else \
+                self._call(get.__name__, get, vrs)
+            try:
+                y[i] = from_fmi(g, vals)
+            except ValueError as e:
+                raise FMUError(f"FMU block '{self.name}' ({self._path.name}): output {e}",
+                               get.__name__, None, tuple(self.log)) from None
+        self._y = tuple(y)
+
+    def _update_general(self, t, *u):
+        """One step when some ports are not Float64 (the same protocol as :meth:`update`)."""
+        if self._pending:
+            self._before_outputs(t, u, True)
+        if self._slave is None or self._failed:
+            raise FMUError(f"FMU block '{self.name}': the FMU is not set up or failed "
+                           "before; call reset()", "doStep")
+        if self._nin:
+            buf = self._in_np
+            for ab, x in zip(self._in_slices, u):
+                if ab is not None:
+                    buf[ab[0]:ab[1]] = x
+            st = self._f_set(*self._set_args)
+            if st > 1:
+                raise self._fail(self._names[0], st,
+                                 detail=f" for inputs {self._input_text(u)} at t={t!r}")
+        for i, g, _set in self._typed_in:
+            self._set_typed(i, g, u[i], t)
+        st = self._f_step(self._cp, ctypes.c_double(t), self._dt_c, *self._step_tail)
+        if st or (self._term is not None and (self._term.value or self._early.value)):
+            self._step_status(t, st)
+            if self._stop is not None:
+                return
+        self._read_outputs()
+        x = _sum(self._out_mv[:self._nout])
+        if x - x != 0.0:
+            bad = self._nonfinite(t + self.dt, f"read after {self._names[1]}(t={t!r}, "
+                                  f"dt={self.dt!r})")
+            if bad is not None:
+                self._bad = bad
+                self._pending = True
+
+    def _step_status(self, t, st) -> None:
+        """After a doStep that did not simply succeed: a Warning is fine; a request to stop
+        (FMI 2.0: Discard and fmi2Terminated; FMI 3.0: terminateSimulation) keeps the
+        outputs as the last sample and ends the run at the next update; an early return
+        (FMI 3.0) completes the step; anything else fails."""
+        end = t + self.dt
+        if self.fmi_version == 2:
+            if st == 1:
+                return
+            if st == 2:
+                from fmpy.fmi2 import fmi2LastSuccessfulTime, fmi2Terminated
+                s = self._slave
+                try:
+                    terminated = bool(s.getBooleanStatus(fmi2Terminated))
+                    when = float(s.getRealStatus(fmi2LastSuccessfulTime))
+                except Exception:  # noqa: BLE001 - status functions not provided
+                    terminated, when = False, t
+                if terminated:
+                    self._request_stop(t, when, "fmi2DoStep returned Discard and "
+                                       "fmi2GetBooleanStatus(fmi2Terminated) is true")
+                    return
+                raise self._fail(self._names[1], st, detail=f" at t={t!r}, dt={self.dt!r} "
+                                 "(the FMU rejected the step without asking to stop; the "
+                                 "block does not retry smaller steps)")
+            raise self._fail(self._names[1], st, detail=f" at t={t!r}, dt={self.dt!r}")
+        if st > 1:
+            raise self._fail(self._names[1], st, detail=f" at t={t!r}, dt={self.dt!r}")
+        early, last = self._flags[2].value, self._flags[3].value
+        if self._term.value:
+            when = last if early else end
+            self._request_stop(t, when, "fmi3DoStep returned terminateSimulation = true")
+            return
+        if early and last < end:  # returned early without being allowed to: finish the step
+            for _ in range(1000):
+                st = self._f_step(self._cp, ctypes.c_double(last), ctypes.c_double(end - last),
+                                  *self._step_tail)
+                if st > 1:
+                    raise self._fail(self._names[1], st, detail=f" at t={last!r} (completing "
+                                     f"the step from t={t!r} after an early return)")
+                if self._term.value:
+                    when = self._flags[3].value if self._flags[2].value else end
+                    self._request_stop(t, when, "fmi3DoStep returned terminateSimulation = "
+                                       "true")
+                    return
+                if not self._flags[2].value or self._flags[3].value >= end:
+                    return
+                last = self._flags[3].value
+            raise self._fail(self._names[1], None, detail=f" returned early 1000 times in the "
+                             f"step from t={t!r}")
+
+    def _request_stop(self, t, when: float, how: str) -> None:
+        """Keep the outputs the FMU has now as the last sample; the next update ends the run
+        (status "terminated")."""
+        try:
+            self._read_outputs()
+        except FMUError:  # the outputs before the step stay the last sample
+            pass
+        self._stop = TerminateSimulation(
+            f"FMU block '{self.name}' ({self._path.name}) asked to stop the simulation at "
+            f"t={when:.12g} in the step from t={t!r}: {how}{self._messages()}")
+        self._pending = True
+

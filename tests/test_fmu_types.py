@@ -1,0 +1,236 @@
+"""FMI conformance of the ``fmu`` block (runner/fmu/) with the hand-written test FMUs
+tests/fmu_src/types2 (FMI 2.0) and types3 (FMI 3.0): every variable type as ports and
+parameters, an FMI 3.0 alias, an array sized by a structural parameter, a start value of an
+exact output and the FMU's own request to stop -- each compared with ``fmpy.simulate_fmu``
+at the same communication step."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import fmpy
+import numpy as np
+import pytest
+
+from legcosim.blocks.base import BlockError, TerminateSimulation
+from legcosim.runner import cli
+from legcosim.runner.fmu import FMUBlock, FMUError
+from legcosim.runner.fmubuild import build_from_description
+
+SRC = Path(__file__).parent / "fmu_src"
+DT = 0.1
+
+
+@pytest.fixture(scope="module")
+def fmus(tmp_path_factory):
+    out = tmp_path_factory.mktemp("types_fmus")
+    return {n: str(build_from_description(SRC / n, out)) for n in ("types2", "types3")}
+
+
+def signals(names_types, n):
+    """Piecewise-constant input tables (a value per communication point)."""
+    k = np.arange(n)
+    sig = np.zeros(n, dtype=[("time", float)] + list(names_types))
+    sig["time"] = k * DT
+    for name, t in names_types:
+        if t == np.bool_:
+            sig[name] = k % 3 == 0
+        elif name == "u64":
+            sig[name] = 2**52 + 7 * k  # beyond float32, within 2^53 (exact on the wire)
+        elif name in ("e",):
+            sig[name] = 1 + (k // 2) % 2
+        elif np.issubdtype(t, np.floating):
+            sig[name] = 0.25 * k - 1.0
+        else:
+            info = np.iinfo(t)
+            sig[name] = np.clip((k % 7 - 3) * min(info.max // 5, 2**40), info.min, info.max)
+    return sig
+
+
+def close(a, b) -> bool:
+    """Equal to 1e-12 (relative beyond 1): fmpy steps with h = (k+1) dt - k dt, which
+    differs from dt by rounding (e.g. 0.30000000000000004 - 0.2), the block with dt itself."""
+    return abs(float(a) - float(b)) <= 1e-12 * max(1.0, abs(float(b)))
+
+
+def run_block(blk, sig, names, const=()):
+    """Our block stepped with the table's inputs (after the constant wires ``const``);
+    the rows of outputs and the stop request."""
+    rows, stop = [], None
+    blk.setup()
+    try:
+        for k in range(len(sig)):
+            t = k * DT
+            u = list(const) + [sig[nm][k].item() for nm in names]
+            rows.append(blk.outputs(t, *u))
+            try:
+                blk.update(t, *u)
+            except TerminateSimulation as e:
+                stop = e
+                break
+    finally:
+        blk.close()
+    return rows, stop
+
+
+def test_fmi3_every_type_alias_array_and_stop_equal_fmpy(fmus):
+    ints = [("i8", np.int8), ("u8", np.uint8), ("i16", np.int16), ("u16", np.uint16),
+            ("i32", np.int32), ("u32", np.uint32), ("i64", np.int64), ("u64", np.uint64)]
+    names_types = ints + [("b", np.bool_), ("e", np.int64), ("f", np.float32)]
+    sig = signals(names_types, 30)
+    start = {"u": [1.0, 2.0, 3.0], "mode": 2, "label": "hello", "blob": "010203",
+             "h": 0.55, "gain": 0.75}
+    ref = fmpy.simulate_fmu(fmus["types3"], step_size=DT, stop_time=3.0, output_interval=DT,
+                            start_values=start, input=sig)
+    # ours: the enumeration by its item name, the Binary as bytes, the array input by wire
+    names = [n for n, _ in names_types]
+    blk = FMUBlock("t", dt=DT, path=fmus["types3"], mode="sub", label="hello",
+                   blob=b"\x01\x02\x03", h=0.55, gain=0.75,
+                   inputs=["u"] + names,
+                   outputs=["y", "total", "count", "nb", "e_out", "f_out", "h", "height",
+                            "info"])
+    assert [p.width for p in blk.in_ports] == [3] + [1] * len(names)
+    assert blk.out_ports[6].unit == "m"
+    rows, stop = run_block(blk, sig, names, const=[np.array([1.0, 2.0, 3.0])])
+    # fmpy stops after the step in which h reaches 0 (no early return: at t = 0.6), as does
+    # the block: same number of samples, the last one kept
+    assert stop is not None and "asked to stop the simulation at t=0.6 " in str(stop)
+    assert "h reached 0" in str(stop)
+    assert len(rows) == len(ref) == 7
+    for row, r in zip(rows, ref):
+        np.testing.assert_allclose(row[0], r["y"], rtol=0, atol=1e-12)
+        for i, name in enumerate(["total", "count", "nb", "e_out", "f_out", "h", "height",
+                                  "info"], start=1):
+            assert close(row[i], r[name]), (name, row[i], r[name])
+    assert rows[-1][6] == 0.0 and rows[-1][7] == 0.0  # h and its alias at the crossing
+    assert rows[-1][8] == 100 * len("hello") + 3       # String and Binary parameters read
+    # integers beyond 2^24 and near 2^53 arrived exactly
+    k = 3
+    expect = sum(int(sig[n][k]) for n, _ in ints) + k + 1
+    assert rows[k + 1][1] == float(expect) and expect > 2**52
+
+
+def test_fmi2_every_type_and_discard_terminated_equal_fmpy(fmus):
+    names_types = [("n", np.int32), ("b", np.bool_), ("e", np.int32), ("x", np.float64)]
+    sig = signals(names_types, 30)
+    start = {"mode": 2, "label": "hello", "h": 0.55, "k": 3}
+    ref = fmpy.simulate_fmu(fmus["types2"], step_size=DT, stop_time=3.0, output_interval=DT,
+                            start_values=start, input=sig)
+    names = [n for n, _ in names_types]
+    blk = FMUBlock("t", dt=DT, path=fmus["types2"], mode="sub", label="hello", h=0.55, k=3)
+    assert [p.name for p in blk.out_ports] == ["acc", "count", "nb", "e_out", "info", "h"]
+    rows, stop = run_block(blk, sig, names)
+    assert stop is not None and "fmi2GetBooleanStatus(fmi2Terminated) is true" in str(stop)
+    assert len(rows) == len(ref) == 7 and ref["time"][-1] == pytest.approx(0.55)
+    for row, r in zip(rows, ref):
+        for i, name in enumerate(["acc", "count", "nb", "e_out", "info", "h"]):
+            assert close(row[i], r[name]), (name, row[i], r[name])
+
+
+def test_enumerations_booleans_and_integers_are_checked(fmus):
+    a = FMUBlock("t", dt=DT, path=fmus["types3"], mode="sub")
+    b = FMUBlock("t", dt=DT, path=fmus["types3"], mode=2)
+    assert a._param_plan == b._param_plan
+    with pytest.raises(BlockError, match=r"items: add, sub; did you mean 'sub'"):
+        FMUBlock("t", dt=DT, path=fmus["types3"], mode="subb")
+    with pytest.raises(BlockError, match=r"items: add \(1\), sub \(2\)"):
+        FMUBlock("t", dt=DT, path=fmus["types2"], mode=3)
+    with pytest.raises(BlockError, match=r"'gain' \(Float32\) cannot be set to 'x'"):
+        FMUBlock("t", dt=DT, path=fmus["types3"], gain="x")
+    with pytest.raises(BlockError, match=r"'k' \(Integer\) cannot be set to 1.5 \(an "
+                                         r"integer is needed\)"):
+        FMUBlock("t", dt=DT, path=fmus["types2"], k=1.5)
+    with pytest.raises(BlockError, match=r"'k' \(Integer\) cannot be set to 4294967296 "
+                                         r"\(outside \[-2147483648, 2147483647\]\)"):
+        FMUBlock("t", dt=DT, path=fmus["types2"], k=2**32)
+    with pytest.raises(BlockError, match=r"'blob' \(Binary\) cannot be set to 'zz' \(bytes"):
+        FMUBlock("t", dt=DT, path=fmus["types3"], blob="zz")
+    assert FMUBlock("t", dt=DT, path=fmus["types3"], blob="0a0b")._param_plan[0][3] == [b"\n\x0b"]
+    blk = FMUBlock("t", dt=DT, path=fmus["types3"])
+    blk.setup()
+    names = [p.name for p in blk.in_ports]
+    u = [np.zeros(3)] + [0.0] * (len(names) - 1)
+    u[names.index("e")] = 1.0
+    try:
+        blk.outputs(0.0, *u)
+        bad = list(u)
+        bad[names.index("i8")] = 200.0
+        with pytest.raises(FMUError, match=r"input 'i8' \(Int8\) at t=0.0: 200 is outside "
+                                           r"the Int8 range \[-128, 127\]"):
+            blk.update(0.0, *bad)
+        bad = list(u)
+        bad[names.index("b")] = 0.5
+        with pytest.raises(FMUError, match=r"0.5 is not a boolean \(0 or 1\)"):
+            blk.update(0.0, *bad)
+        bad = list(u)
+        bad[names.index("e")] = 3.0
+        with pytest.raises(FMUError, match=r"3 is not an item of the enumeration"):
+            blk.update(0.0, *bad)
+        bad = list(u)
+        bad[names.index("u64")] = 2.0**60  # total > 2^53: not exact on a float64 wire
+        with pytest.raises(FMUError, match=r"total = \d+ cannot be carried exactly"):
+            blk.update(0.0, *bad)
+    finally:
+        blk.close()
+
+
+def test_string_outputs_and_not_settable_variables_say_why(fmus):
+    with pytest.raises(BlockError, match=r"output 'msg' cannot be a port: it is a String "
+                                         r"variable"):
+        FMUBlock("t", dt=DT, path=fmus["types3"], outputs=["msg"])
+    with pytest.raises(BlockError, match=r"'count' cannot be set: it has "
+                                         r"initial=\"calculated\"; FMI 3.0"):
+        FMUBlock("t", dt=DT, path=fmus["types3"], count=1)
+    with pytest.raises(BlockError, match=r"'i8' cannot be set: it is an input"):
+        FMUBlock("t", dt=DT, path=fmus["types3"], i8=1)
+
+
+def test_structural_parameter_sizes_the_arrays_in_configuration_mode(fmus):
+    # n = 5 is accepted only in Configuration Mode by the FMU (like the Reference FMUs);
+    # y[i] = gain * u[i] * t for constant u (mode add)
+    blk = FMUBlock("t", dt=DT, path=fmus["types3"], n=5, drop=0.0,
+                   inputs=["u"], outputs=["y", "height"])
+    assert blk.in_ports[0].width == 5 and blk.out_ports[0].width == 5
+    u = np.arange(1.0, 6.0)
+    blk.setup()
+    try:
+        for k in range(10):
+            y, height = blk.outputs(k * DT, u)
+            np.testing.assert_allclose(y, 2.0 * u * k * DT, rtol=1e-13, atol=0)
+            assert height == 1.0  # the alias reads h, which does not fall with drop = 0
+            blk.update(k * DT, u)
+    finally:
+        blk.close()
+    with pytest.raises(BlockError, match=r"parameter 'u'.*|'u' cannot be set: it is an input"):
+        FMUBlock("t", dt=DT, path=fmus["types3"], u=[1.0, 2.0])
+    with pytest.raises(BlockError, match=r"structural parameter 'n' must be an integer"):
+        FMUBlock("t", dt=DT, path=fmus["types3"], n=2.5)
+
+
+def test_a_stop_request_ends_the_run_cleanly(fmus, tmp_path, capsys):
+    d = tmp_path / "d.yaml"
+    d.write_text(f"""
+simulation: {{t_end: 2.0, step: {DT}}}
+blocks:
+  x: {{type: constant, value: 1.0}}
+  z: {{type: constant, value: 0.0}}
+  ball: {{type: fmu, path: {fmus['types2']}, h: 0.55}}
+connections:
+  - z.y -> ball.n
+  - z.y -> ball.b
+  - x.y -> ball.e
+  - x.y -> ball.x
+log: [ball.h, ball.acc]
+""")
+    rc = cli.main(["run", str(d), "--out", str(tmp_path / "r"), "--quiet"])
+    assert rc == 0
+    meta = json.loads((tmp_path / "r" / "run.json").read_text())
+    assert meta["status"] == "terminated"
+    assert meta["terminated_at"] == pytest.approx(0.6) and meta["terminated_by"] == "ball"
+    assert "asked to stop the simulation at t=0.55" in meta["reason"]
+    import pandas as pd
+    files = list((tmp_path / "r").glob("traces.*"))
+    tr = pd.read_parquet(files[0]) if files[0].suffix == ".parquet" else pd.read_csv(files[0])
+    assert tr["time"].iloc[-1] == pytest.approx(0.6)    # the last sample is kept
+    assert tr["ball.h"].iloc[-1] == 0.0
+    assert tr["ball.acc"].iloc[-1] == pytest.approx(0.6)  # x = 1 integrated over 6 steps
