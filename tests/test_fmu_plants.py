@@ -21,7 +21,7 @@ from fmpy.validation import validate_fmu
 from legcosim.blocks.leg.dynamics import energy
 from legcosim.blocks.leg.motor import DCMotor
 from legcosim.blocks.leg.plant import LegPlant
-from legcosim.runner import cli, store
+from legcosim.runner import cli, compare, store
 from legcosim.runner.fmu import FMUBlock, FMUError
 
 DT = 1e-4
@@ -325,6 +325,7 @@ def test_nan_input_is_an_error(project_fmus, version):
 FMU_BLOCKS = {
     "case1_conventional": (2, ["m_st_ank", "m_st_kne", "m_sw_hip", "m_sw_kne"]),
     "case1_muscle": (3, ["m_e4", "m_f4", "m_e2", "m_f2", "m_e5",
+                         "m_st_e1", "m_st_f1", "m_st_e3", "m_st_f3",
                          "m_e1", "m_f1", "m_sw_e2", "m_sw_f2", "m_e3", "m_f3"]),
 }
 
@@ -354,7 +355,7 @@ def test_fmu_diagram_equals_the_python_diagram(project_fmus, tmp_path, diagram, 
     assert sum(t == "fmu" for t in types.values()) == len(motors) + 2
     assert ma["status"] == mb["status"] and ma.get("failed_at") == mb.get("failed_at")
     assert list(a.columns) == list(b.columns) and len(a) == len(b) > 300
-    cmp = store.compare(a, b, rtol=0.0, atol=1e-9)
+    cmp = compare.compare(a, b, rtol=0.0, atol=1e-9).table
     bad = cmp[~cmp["passed"]]
     assert bad.empty, bad.to_string()
 
