@@ -269,8 +269,9 @@ def build_parser() -> argparse.ArgumentParser:
     sw.set_defaults(fn=_cmd_sweep)
 
     bf = sub.add_parser("build-fmus", help="build the plant FMUs (FMI 2.0 and 3.0)")
-    bf.add_argument("--out", default=None, help="output folder (default: fmus/build of this "
-                    "checkout, where the diagrams look for them)")
+    bf.add_argument("--out", default=None, help="output folder (default: fmus/build of a source "
+                    "checkout, where the shipped diagrams look for them; after a non-editable "
+                    "install ./fmus-build)")
     bf.set_defaults(fn=_cmd_build_fmus)
 
     # commands contributed by other packages (entry point group "legcosim.commands"): each

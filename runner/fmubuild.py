@@ -39,6 +39,7 @@ stderr.
 from __future__ import annotations
 
 import hashlib
+import importlib.resources
 import json
 import os
 import re
@@ -50,9 +51,15 @@ import zipfile
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
-FMUS_DIR = Path(__file__).resolve().parent.parent / "fmus"
+# The C sources ship as the package data ``legcosim.fmus`` (a real folder both in a checkout
+# with an editable install and in site-packages after ``pip install .``).
+FMUS_DIR = Path(str(importlib.resources.files("legcosim.fmus")))
 COMMON_DIR = FMUS_DIR / "common"
-DEFAULT_OUT_DIR = FMUS_DIR / "build"
+# Where ``build-fmus`` writes by default: ``fmus/build`` of a source checkout (where the shipped
+# FMU diagrams look for them); after a non-editable install, never inside site-packages but
+# ``fmus-build`` in the current folder.
+IN_CHECKOUT = (FMUS_DIR.parent / "pyproject.toml").is_file()
+DEFAULT_OUT_DIR = FMUS_DIR / "build" if IN_CHECKOUT else Path("fmus-build")
 
 CAUSALITIES = ("parameter", "input", "output", "local")
 _KEYS = {"name", "causality", "start", "unit", "description", "min", "max", "variability",
@@ -444,7 +451,7 @@ def fmu_sources(root: str | os.PathLike | None = None) -> list[Path]:
 def build_all(out_dir: str | os.PathLike | None = None,
               src_root: str | os.PathLike | None = None,
               versions: tuple[int, ...] = (2, 3)) -> list[Path]:
-    """Build every FMU under ``src_root`` (default ``fmus/``) for FMI 2.0 and 3.0 into
-    ``out_dir`` (default ``fmus/build``); return the .fmu paths."""
+    """Build every FMU under ``src_root`` (default: the shipped ``legcosim.fmus`` sources) for
+    FMI 2.0 and 3.0 into ``out_dir`` (default ``DEFAULT_OUT_DIR``); return the .fmu paths."""
     out = Path(out_dir) if out_dir is not None else DEFAULT_OUT_DIR
     return [build_fmu(d, out, v) for d in fmu_sources(src_root) for v in versions]
