@@ -76,7 +76,9 @@ class Param:
 
     ``kind`` is one of ``float``, ``int``, ``bool``, ``str``, ``path`` (a file name, which the
     loader resolves relative to the diagram that wrote it), ``vector`` (1-D float array),
-    ``matrix`` (2-D float array) or ``any``. ``default=REQUIRED`` makes it mandatory.
+    ``matrix`` (2-D float array), ``number_or_vector`` (a float, or a read-only 1-D array for a
+    list), ``array`` (a number, a flat list or a list of rows: a 0-, 1- or 2-D float array),
+    ``int_list`` (a non-empty list of ints) or ``any``. ``default=REQUIRED`` makes it mandatory.
     ``check`` receives the converted value and returns an error string or ``None``.
     ``choices`` restricts a ``str`` parameter.
     """
@@ -106,6 +108,26 @@ def nonnegative(v) -> str | None:
     return None if v >= 0 else "must be >= 0"
 
 
+def at_least(k: int) -> Callable[[Any], str | None]:
+    """A ``Param.check``: the value (or, for a list, every entry) must be ``>= k``."""
+    def check(v) -> str | None:
+        if isinstance(v, list):
+            return None if all(x >= k for x in v) else f"entries must be >= {k}, got {v!r}"
+        return None if v >= k else f"must be >= {k}"
+    return check
+
+
+def did_you_mean(word: Any, options, n: int = 1) -> str:
+    """``"; did you mean 'x'?"`` (up to ``n`` close matches joined by "or") or ``""``.
+
+    The one "did you mean" of legcosim: every error message about an unknown name uses it.
+    """
+    import difflib
+
+    close = difflib.get_close_matches(str(word), [str(o) for o in options], n=n)
+    return f"; did you mean {' or '.join(repr(c) for c in close)}?" if close else ""
+
+
 def _convert(p: Param, v: Any) -> Any:
     k = p.kind
     if k == "any":
@@ -133,6 +155,35 @@ def _convert(p: Param, v: Any) -> Any:
         if not math.isfinite(v):
             raise BlockError(f"parameter '{p.name}' must be finite, got {v!r}", p.name)
         return v
+    if k == "int_list":
+        if (isinstance(v, (str, bytes)) or not isinstance(v, (list, tuple, np.ndarray))
+                or not all(not isinstance(w, bool) and isinstance(w, (int, float, np.integer))
+                           and float(w) == int(w) for w in v)):
+            raise BlockError(f"parameter '{p.name}' must be a list of integers, got {v!r}", p.name)
+        if len(v) == 0:
+            raise BlockError(f"parameter '{p.name}' must not be empty", p.name)
+        return [int(w) for w in v]
+    if k in ("number_or_vector", "array"):
+        what = "a number or a list of numbers" if k == "number_or_vector" else \
+            "a number or a list of rows of numbers (rows of equal length)"
+        if isinstance(v, bool):
+            raise BlockError(f"parameter '{p.name}' must be {what}, got {v!r}", p.name)
+        try:
+            a = np.array(v, dtype=float)
+        except (TypeError, ValueError):
+            raise BlockError(f"parameter '{p.name}' must be {what}, got {v!r}", p.name) from None
+        if a.ndim > (1 if k == "number_or_vector" else 2):
+            flat = "a flat list" if k == "number_or_vector" else "at most 2-D"
+            raise BlockError(f"parameter '{p.name}' must be a number or {flat}, got an array of "
+                             f"shape {'x'.join(map(str, a.shape))}", p.name)
+        if a.size == 0:
+            raise BlockError(f"parameter '{p.name}' must not be empty", p.name)
+        if not np.all(np.isfinite(a)):
+            raise BlockError(f"parameter '{p.name}' must be finite, got {v!r}", p.name)
+        if k == "number_or_vector" and a.ndim == 0:
+            return float(a)
+        a.setflags(write=False)
+        return a
     if k in ("vector", "matrix"):
         try:
             a = np.array(v, dtype=float)
@@ -164,6 +215,9 @@ class Block:
 
     type_name: ClassVar[str] = ""  # the name used in YAML ``type:``
     kind: ClassVar[str] = "function"
+    # A block whose kind depends on its parameters sets ``self.kind`` in ``__init__`` and states
+    # the rule here (``describe`` reports it), e.g. "stateful when D == 0".
+    kind_rule: ClassVar[str] = ""
     in_ports: tuple[Port, ...] = ()   # declared on the class; an instance may replace them
     out_ports: tuple[Port, ...] = ()  # (e.g. a ``sum`` with as many inputs as its signs)
     params: ClassVar[tuple[Param, ...]] = ()
@@ -174,8 +228,8 @@ class Block:
         known = {p.name: p for p in self.param_specs()}
         for key in values:
             if key not in known:
-                raise BlockError(f"unknown parameter '{key}'; known: {', '.join(known) or 'none'}",
-                                 key)
+                raise BlockError(f"unknown parameter '{key}'{did_you_mean(key, known)}; known: "
+                                 f"{', '.join(known) or 'none'}", key)
         for p in known.values():
             if p.name in values:
                 v = _convert(p, values[p.name])
@@ -265,21 +319,10 @@ class Block:
     def describe(cls) -> dict:
         return {
             "type": cls.type_name,
-            "kind": cls.kind,
+            "kind": f"{cls.kind}; {cls.kind_rule}" if cls.kind_rule else cls.kind,
             "doc": (cls.__doc__ or "").strip(),
             "inputs": [(p.name, p.width, p.unit, p.doc) for p in cls.in_ports],
             "outputs": [(p.name, p.width, p.unit, p.doc) for p in cls.out_ports],
             "params": [(p.name, p.default, p.unit, p.doc) for p in cls.param_specs()],
         }
 
-
-def as_vec(u, n: int) -> np.ndarray:
-    """A width-n port value as an array (scalars become length-1 arrays)."""
-    return np.asarray(u, dtype=float).reshape(n)
-
-
-def out(v: np.ndarray | float, width: int):
-    """Return a value in port form: a Python float for width 1, else a 1-D array."""
-    if width == 1:
-        return float(np.asarray(v).reshape(-1)[0]) if not isinstance(v, float) else v
-    return np.asarray(v, dtype=float).reshape(width)

@@ -22,11 +22,3 @@ class DiagramError(Exception):
             return f"{self.file}: {self.message}"
         return f"{self.file}:{self.line}: {self.message}"
 
-
-class RunFailed(Exception):
-    """A run stopped before its end time (a block raised, produced NaN/Inf, or a monitor
-    judged the run failed). Carries the partial result."""
-
-    def __init__(self, result):
-        super().__init__(result.reason)
-        self.result = result

@@ -12,7 +12,7 @@ from legcosim.blocks import registry
 from legcosim.blocks.base import BlockError
 from legcosim.blocks.generic import (
     PID, ZOH, Clock, Constant, Demux, DiscreteStateSpace, Gain, Index, Integrator, Logger, Mux,
-    Product, Ramp, Saturation, Scope, Sine, StateSpace, Step, Sum, TransferFunction, UnitDelay,
+    Product, Ramp, Saturation, Sine, StateSpace, Step, Sum, TransferFunction, UnitDelay,
 )
 
 
@@ -45,11 +45,11 @@ def test_registry_has_every_generic_type():
     reg = registry()
     for name in ("constant", "step", "ramp", "sine", "gain", "sum", "product", "saturation", "mux",
                  "demux", "index", "pid", "integrator", "state_space", "discrete_state_space",
-                 "transfer_function", "zoh", "unit_delay", "logger", "scope", "clock"):
+                 "transfer_function", "zoh", "unit_delay", "logger", "clock"):
         assert name in reg, name
     assert reg["pid"].kind == "function"
     assert reg["integrator"].kind == reg["unit_delay"].kind == reg["zoh"].kind == "stateful"
-    assert reg["logger"].kind == reg["scope"].kind == "sink"
+    assert reg["logger"].kind == "sink" and "scope" not in reg  # no alias types
     assert reg["clock"].kind == reg["sine"].kind == "source"
 
 
@@ -426,7 +426,7 @@ def test_sum_signs_and_width_errors():
     with pytest.raises(BlockError, match="input 'u2' has width 1 but 'u1' has width 2.*not "
                                          "broadcast") as ei:
         s.widths([2, 1])
-    assert "sum 'sum'" in str(ei.value)
+    assert str(ei.value).startswith("input 'u2'")  # the loader names the block, not the block
     with pytest.raises(BlockError, match="'signs' entries must be '\\+' or '-'"):
         Sum(signs="+*")
     with pytest.raises(BlockError, match="'signs' must be a string"):
@@ -517,8 +517,8 @@ def test_logger_ports():
     assert [p.name for p in lg.in_ports] == ["u1", "u2", "u3"]
     assert lg.in_ports[0].doc == "hip.x"
     assert lg.widths([1, 1, 2]) == ([1, 1, 2], [])
-    assert ready(Scope(n=2), [1, 3]).outputs(0.0, 1.0, np.zeros(3)) == ()
-    assert len(Scope(n=4).in_ports) == 4
+    assert ready(Logger(n=2), [1, 3]).outputs(0.0, 1.0, np.zeros(3)) == ()
+    assert len(Logger(n=4).in_ports) == 4
     with pytest.raises(BlockError, match="n = 2 disagrees with 3 signals"):
         Logger(n=2, signals=["a", "b", "c"])
     with pytest.raises(BlockError, match="'signals' must be a non-empty list of names"):
@@ -555,3 +555,40 @@ def test_state_space_shape_errors_name_the_shapes():
         TransferFunction(num=[1, 2, 3], den=[1, 1])
     with pytest.raises(BlockError, match="denominator is zero"):
         TransferFunction(num=[1], den=[0, 0])
+
+
+# -- error messages through the loader: the block is named once -----------------------------------
+
+@pytest.mark.parametrize("block,fragment", [
+    ("g: {type: gain, K: []}", "parameter 'K' must not be empty"),
+    ("m: {type: mux, widths: [1, 0]}", "parameter 'widths' entries must be >= 1, got [1, 0]"),
+    ("d: {type: demux, widths: 3}", "parameter 'widths' must be a list of integers, got 3"),
+    ("p: {type: pid, lower: 2, upper: 1}", "lower = 2.0 must be smaller than upper = 1.0"),
+    ("a: {type: state_space, A: [[1, 2]], B: [1], C: [1]}", "A must be a square n x n matrix"),
+    ("u: {type: unit_delay, x0: true}", "parameter 'x0' must be a number or a list of numbers"),
+    ("z: {type: zoh, period: -1}", "parameter 'period' must be > 0"),
+    ("s: {type: sum, signs: '+*'}", "parameter 'signs' entries must be '+' or '-'"),
+    ("k: {type: constant, vlaue: 1}", "unknown parameter 'vlaue'; did you mean 'value'?"),
+])
+def test_loader_names_the_block_once(tmp_path, block, fragment):
+    from legcosim.runner import diagram
+    from legcosim.runner.errors import DiagramError
+
+    f = tmp_path / "d.yaml"
+    f.write_text("simulation: {t_end: 0.01, step: 1.0e-3}\nblocks:\n  " + block + "\n")
+    name, tname = block.split(":")[0], block.split("type: ")[1].split(",")[0].rstrip("}")
+    with pytest.raises(DiagramError) as ei:
+        diagram.load(str(f))
+    msg = str(ei.value)
+    assert f"d.yaml:3: block '{name}'" in msg and fragment in msg, msg
+    assert msg.count(f"'{name}'") == 1 and f"{tname} '{name}'" not in msg, msg
+
+
+def test_describe_reports_the_kind_rule_of_parameter_dependent_kinds():
+    reg = registry()
+    for t, rule in (("state_space", "D == 0"), ("discrete_state_space", "Dd == 0"),
+                    ("transfer_function", "strictly proper")):
+        assert reg[t].describe()["kind"] == f"function; stateful when {rule}"
+    assert reg["gain"].describe()["kind"] == "function"
+    assert StateSpace(A=[[-1.0]], B=[1.0], C=[1.0]).kind == "stateful"
+    assert StateSpace(A=[[-1.0]], B=[1.0], C=[1.0], D=[[0.5]]).kind == "function"

@@ -29,10 +29,10 @@ from .routing import Demux, Index, Mux
 from .memory import ZOH, Integrator, UnitDelay
 from .pid import PID
 from .linear import DiscreteStateSpace, StateSpace, TransferFunction
-from .sinks import Logger, Scope
+from .sinks import Logger
 
 __all__ = [
     "Constant", "Step", "Ramp", "Sine", "Clock", "Gain", "Sum", "Product", "Saturation", "Mux",
     "Demux", "Index", "UnitDelay", "Integrator", "ZOH", "PID", "StateSpace",
-    "DiscreteStateSpace", "TransferFunction", "Logger", "Scope",
+    "DiscreteStateSpace", "TransferFunction", "Logger",
 ]

@@ -5,8 +5,7 @@ import math
 
 import numpy as np
 
-from ..base import REQUIRED, Block, Param, Port
-from ._common import _as_float_array, _err
+from ..base import REQUIRED, Block, BlockError, Param, Port
 
 
 def _same_width_rule(block: Block, in_widths, what: str):
@@ -19,7 +18,7 @@ def _same_width_rule(block: Block, in_widths, what: str):
         if ref is None:
             ref, ref_name = w, port.name
         elif w != ref:
-            raise _err(block, f"input '{port.name}' has width {w} but '{ref_name}' has width "
+            raise BlockError(f"input '{port.name}' has width {w} but '{ref_name}' has width "
                               f"{ref}; {what} needs equal widths (scalars are not broadcast: "
                               f"use a gain, mux or constant of the right width)")
     return [ref if w is None else w for w in in_widths], [ref]
@@ -39,19 +38,14 @@ class Gain(Block):
     in_ports = (Port("u", "*"),)
     out_ports = (Port("y", "*"),)
     params = (Param("K", REQUIRED, doc="number, flat list (element-wise) or list of rows (matrix)",
-                    kind="any"),)
+                    kind="array"),)
 
     def __init__(self, name: str = "", dt: float = 1e-3, **values):
         super().__init__(name, dt, **values)
-        K = _as_float_array(self, "K", self.K)
-        if K.size == 0:
-            raise _err(self, "parameter 'K' must not be empty", "K")
+        K = self.K  # a read-only 0-, 1- or 2-D array (Param kind "array")
         self._mode = ("scalar", "vector", "matrix")[K.ndim]
         if K.ndim == 0:
             self.K = float(K)
-        else:
-            K.setflags(write=False)
-            self.K = K
         if K.ndim == 2:
             m, n = K.shape
             self._m, self._n = m, n
@@ -66,12 +60,12 @@ class Gain(Block):
         if self._mode == "vector":
             n = self.K.size
             if w is not None and w != n:
-                raise _err(self, f"input has width {w} but the element-wise gain K has {n} "
+                raise BlockError(f"input has width {w} but the element-wise gain K has {n} "
                                  f"entries", "K")
             return [n], [n]
         m, n = self._m, self._n
         if w is not None and w != n:
-            raise _err(self, f"input has width {w} but K is {m}x{n} (needs an input of width "
+            raise BlockError(f"input has width {w} but K is {m}x{n} (needs an input of width "
                              f"{n})", "K")
         return [n], [m]
 
@@ -94,7 +88,7 @@ def _parse_signs(block: Block, v) -> tuple[float, ...]:
     elif isinstance(v, (list, tuple)):
         items = list(v)
     else:
-        raise _err(block, f"parameter 'signs' must be a string like '+-' or a list of '+'/'-' "
+        raise BlockError(f"parameter 'signs' must be a string like '+-' or a list of '+'/'-' "
                           f"(or +1/-1), got {v!r}", "signs")
     out_s = []
     for s in items:
@@ -103,10 +97,10 @@ def _parse_signs(block: Block, v) -> tuple[float, ...]:
         elif s == "-" or (not isinstance(s, (bool, str)) and s == -1):
             out_s.append(-1.0)
         else:
-            raise _err(block, f"parameter 'signs' entries must be '+' or '-' (or +1/-1), got "
+            raise BlockError(f"parameter 'signs' entries must be '+' or '-' (or +1/-1), got "
                               f"{s!r} in {v!r}", "signs")
     if not out_s:
-        raise _err(block, "parameter 'signs' must name at least one input", "signs")
+        raise BlockError("parameter 'signs' must name at least one input", "signs")
     return tuple(out_s)
 
 
@@ -175,7 +169,7 @@ class Product(Block):
     def __init__(self, name: str = "", dt: float = 1e-3, **values):
         super().__init__(name, dt, **values)
         if not self.ops or any(c not in "*/" for c in self.ops):
-            raise _err(self, f"parameter 'ops' must be a string of '*' and '/', one per input, "
+            raise BlockError(f"parameter 'ops' must be a string of '*' and '/', one per input, "
                              f"got {self.ops!r}", "ops")
         self.in_ports = tuple(Port(f"u{i + 1}", "*") for i in range(len(self.ops)))
         self._div = tuple(c == "/" for c in self.ops)
@@ -195,7 +189,7 @@ class Product(Block):
                 y = y / ui if d else y * ui
             return (y,)
         except ZeroDivisionError:
-            raise _err(self, f"division by zero at t = {t!r}") from None
+            raise BlockError(f"division by zero at t = {t!r}") from None
 
 
 class Saturation(Block):
@@ -213,7 +207,7 @@ class Saturation(Block):
     def __init__(self, name: str = "", dt: float = 1e-3, **values):
         super().__init__(name, dt, **values)
         if self.lower is not None and self.upper is not None and self.lower > self.upper:
-            raise _err(self, f"lower = {self.lower} is greater than upper = {self.upper}",
+            raise BlockError(f"lower = {self.lower} is greater than upper = {self.upper}",
                        "lower")
         self._lo = -math.inf if self.lower is None else self.lower
         self._hi = math.inf if self.upper is None else self.upper

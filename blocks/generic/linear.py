@@ -2,54 +2,54 @@
 from __future__ import annotations
 
 import numpy as np
-import scipy.linalg
 import scipy.signal
 
-from ..base import REQUIRED, Block, Param, Port
-from ._common import _as_float_array, _err, _shape
+from ..base import REQUIRED, Block, BlockError, Param, Port
+from ..discrete import zoh
+from ._common import _shape
 
 
-def _check_abcd(block: Block, A, B, C, D, names=("A", "B", "C", "D")):
+def _check_abcd(A, B, C, D, names=("A", "B", "C", "D")):
     """Bring A, B, C, D to 2-D float arrays of consistent shapes (n x n, n x m, p x n, p x m).
 
     Flat lists are read as: B a column (n x 1), C a row (1 x n), D a row (1 x m) or, when the
     system has one input, a column (p x 1). A number is a 1 x 1 matrix.
     """
     nA, nB, nC, nD = names
-    A = _as_float_array(block, nA, A)
+    A = np.asarray(A, dtype=float)
     if A.ndim == 0:
         A = A.reshape(1, 1)
     if A.ndim != 2 or A.shape[0] != A.shape[1] or A.size == 0:
-        raise _err(block, f"{nA} must be a square n x n matrix, got shape {_shape(A)}", nA)
+        raise BlockError(f"{nA} must be a square n x n matrix, got shape {_shape(A)}", nA)
     n = A.shape[0]
-    B = _as_float_array(block, nB, B)
+    B = np.asarray(B, dtype=float)
     if B.ndim == 0:
         B = B.reshape(1, 1)
     elif B.ndim == 1:
         B = B.reshape(-1, 1)
     if B.shape[0] != n:
-        raise _err(block, f"{nB} must have n = {n} rows ({nA} is {n}x{n}), got shape "
+        raise BlockError(f"{nB} must have n = {n} rows ({nA} is {n}x{n}), got shape "
                           f"{_shape(B)}", nB)
     m = B.shape[1]
-    C = _as_float_array(block, nC, C)
+    C = np.asarray(C, dtype=float)
     if C.ndim == 0:
         C = C.reshape(1, 1)
     elif C.ndim == 1:
         C = C.reshape(1, -1)
     if C.shape[1] != n:
-        raise _err(block, f"{nC} must have n = {n} columns ({nA} is {n}x{n}), got shape "
+        raise BlockError(f"{nC} must have n = {n} columns ({nA} is {n}x{n}), got shape "
                           f"{_shape(C)}", nC)
     p = C.shape[0]
     if D is None:
         D = np.zeros((p, m))
     else:
-        D = _as_float_array(block, nD, D)
+        D = np.asarray(D, dtype=float)
         if D.ndim == 0:
             D = D.reshape(1, 1)
         elif D.ndim == 1:
             D = D.reshape(1, -1) if (p == 1 or m != 1) else D.reshape(-1, 1)
         if D.shape != (p, m):
-            raise _err(block, f"{nD} must be p x m = {p}x{m} ({nC} has {p} row(s), {nB} has {m} "
+            raise BlockError(f"{nD} must be p x m = {p}x{m} ({nC} has {p} row(s), {nB} has {m} "
                               f"column(s)), got shape {_shape(D)}", nD)
     return A, B, C, D
 
@@ -76,7 +76,7 @@ class _LinearDiscrete(Block):
         else:
             x0 = np.array(x0, dtype=float).reshape(-1)
             if x0.size != n:
-                raise _err(self, f"x0 must have n = {n} entries (A is {n}x{n}), got "
+                raise BlockError(f"x0 must have n = {n} entries (A is {n}x{n}), got "
                                  f"{x0.size}", "x0")
         x0.setflags(write=False)
         self._x0 = x0
@@ -84,7 +84,7 @@ class _LinearDiscrete(Block):
     def widths(self, in_widths):
         w = in_widths[0]
         if w is not None and w != self._m:
-            raise _err(self, f"input has width {w} but the system has m = {self._m} input(s) "
+            raise BlockError(f"input has width {w} but the system has m = {self._m} input(s) "
                              f"(columns of B)")
         return [self._m], [self._p]
 
@@ -178,16 +178,6 @@ class _LinearDiscrete(Block):
         self._y0 = self._Cx(x)
 
 
-def _zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact zero-order-hold discretisation: expm([[A, B], [0, 0]] dt) = [[Phi, Gamma], [0, I]]."""
-    n, m = B.shape
-    M = np.zeros((n + m, n + m))
-    M[:n, :n] = A * dt
-    M[:n, n:] = B * dt
-    E = scipy.linalg.expm(M)
-    return np.ascontiguousarray(E[:n, :n]), np.ascontiguousarray(E[:n, n:])
-
-
 class StateSpace(_LinearDiscrete):
     """Continuous LTI system ``dx/dt = A x + B u``, ``y = C x + D u``, ``x(0) = x0``, discretised
     exactly for the zero-order-held input (setup, with the block's dt):
@@ -201,23 +191,24 @@ class StateSpace(_LinearDiscrete):
     """
 
     type_name = "state_space"
-    kind = "function"  # per instance: "stateful" when D == 0
+    kind = "function"
+    kind_rule = "stateful when D == 0"
     params = (
-        Param("A", REQUIRED, doc="n x n", kind="any"),
-        Param("B", REQUIRED, doc="n x m (a flat list is a column)", kind="any"),
-        Param("C", REQUIRED, doc="p x n (a flat list is a row)", kind="any"),
-        Param("D", None, doc="p x m (default zeros)", kind="any"),
+        Param("A", REQUIRED, doc="n x n", kind="array"),
+        Param("B", REQUIRED, doc="n x m (a flat list is a column)", kind="array"),
+        Param("C", REQUIRED, doc="p x n (a flat list is a row)", kind="array"),
+        Param("D", None, doc="p x m (default zeros)", kind="array"),
         Param("x0", None, doc="initial state, n values (default zeros)", kind="vector"),
     )
 
     def __init__(self, name: str = "", dt: float = 1e-3, **values):
         super().__init__(name, dt, **values)
-        A, B, C, D = _check_abcd(self, self.A, self.B, self.C, self.D)
+        A, B, C, D = _check_abcd(self.A, self.B, self.C, self.D)
         self.A, self.B, self.C, self.D = A, B, C, D
         self._init_system(C, D, self.x0, B.shape[1], C.shape[0], A.shape[0])
 
     def _discrete(self):
-        return _zoh(self.A, self.B, self.dt)
+        return zoh(self.A, self.B, self.dt)
 
 
 class DiscreteStateSpace(_LinearDiscrete):
@@ -227,18 +218,19 @@ class DiscreteStateSpace(_LinearDiscrete):
     """
 
     type_name = "discrete_state_space"
-    kind = "function"  # per instance: "stateful" when Dd == 0
+    kind = "function"
+    kind_rule = "stateful when Dd == 0"
     params = (
-        Param("Ad", REQUIRED, doc="n x n", kind="any"),
-        Param("Bd", REQUIRED, doc="n x m (a flat list is a column)", kind="any"),
-        Param("Cd", REQUIRED, doc="p x n (a flat list is a row)", kind="any"),
-        Param("Dd", None, doc="p x m (default zeros)", kind="any"),
+        Param("Ad", REQUIRED, doc="n x n", kind="array"),
+        Param("Bd", REQUIRED, doc="n x m (a flat list is a column)", kind="array"),
+        Param("Cd", REQUIRED, doc="p x n (a flat list is a row)", kind="array"),
+        Param("Dd", None, doc="p x m (default zeros)", kind="array"),
         Param("x0", None, doc="initial state, n values (default zeros)", kind="vector"),
     )
 
     def __init__(self, name: str = "", dt: float = 1e-3, **values):
         super().__init__(name, dt, **values)
-        A, B, C, D = _check_abcd(self, self.Ad, self.Bd, self.Cd, self.Dd,
+        A, B, C, D = _check_abcd(self.Ad, self.Bd, self.Cd, self.Dd,
                                  names=("Ad", "Bd", "Cd", "Dd"))
         self.Ad, self.Bd, self.Cd, self.Dd = A, B, C, D
         self._init_system(C, D, self.x0, B.shape[1], C.shape[0], A.shape[0])
@@ -256,7 +248,8 @@ class TransferFunction(_LinearDiscrete):
     """
 
     type_name = "transfer_function"
-    kind = "function"  # per instance: "stateful" when strictly proper
+    kind = "function"
+    kind_rule = "stateful when strictly proper"
     in_ports = (Port("u", 1),)
     out_ports = (Port("y", 1),)
     params = (
@@ -270,11 +263,11 @@ class TransferFunction(_LinearDiscrete):
         num = np.trim_zeros(self.num, "f")
         den = np.trim_zeros(self.den, "f")
         if den.size == 0:
-            raise _err(self, "denominator is zero", "den")
+            raise BlockError("denominator is zero", "den")
         if num.size == 0:
             num = np.zeros(1)
         if num.size > den.size:
-            raise _err(self, f"improper transfer function: numerator degree {num.size - 1} > "
+            raise BlockError(f"improper transfer function: numerator degree {num.size - 1} > "
                              f"denominator degree {den.size - 1}", "num")
         self.num, self.den = num, den
         if den.size == 1:  # G = num/den, a constant
@@ -294,11 +287,11 @@ class TransferFunction(_LinearDiscrete):
     def widths(self, in_widths):
         w = in_widths[0]
         if w is not None and w != 1:
-            raise _err(self, f"transfer_function is SISO: input has width {w}, needs 1")
+            raise BlockError(f"transfer_function is SISO: input has width {w}, needs 1")
         return [1], [1]
 
     def _discrete(self):
-        return _zoh(self._A, self._B, self.dt)
+        return zoh(self._A, self._B, self.dt)
 
     def setup(self):
         if self._gain is not None:

@@ -3,8 +3,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..base import Block, Param, Port
-from ._common import _err, _scalar_or_vector, _width_of
+from ..base import Block, BlockError, Param, Port, positive
+from ._common import _width_of
 
 
 class _Memory(Block):
@@ -16,7 +16,6 @@ class _Memory(Block):
 
     def __init__(self, name: str = "", dt: float = 1e-3, **values):
         super().__init__(name, dt, **values)
-        self.x0 = _scalar_or_vector(self, "x0", self.x0)
         n = _width_of(self.x0)
         self._nx = n
         self.in_ports = (Port("u", n),)
@@ -26,7 +25,7 @@ class _Memory(Block):
         w = in_widths[0]
         n = self._nx
         if w is not None and w != n:
-            raise _err(self, f"input has width {w} but x0 has {n} element(s); give x0 as a list "
+            raise BlockError(f"input has width {w} but x0 has {n} element(s); give x0 as a list "
                              f"of {w} values to match", "x0")
         return [n], [n]
 
@@ -43,7 +42,7 @@ class UnitDelay(_Memory):
     """
 
     type_name = "unit_delay"
-    params = (Param("x0", 0.0, doc="initial output (number or list)", kind="any"),)
+    params = (Param("x0", 0.0, doc="initial output (number or list)", kind="number_or_vector"),)
 
     def update(self, t, u):
         self._x = u if isinstance(u, float) else np.array(u, dtype=float)
@@ -56,7 +55,7 @@ class Integrator(_Memory):
     """
 
     type_name = "integrator"
-    params = (Param("x0", 0.0, doc="initial state (number or list)", kind="any"),)
+    params = (Param("x0", 0.0, doc="initial state (number or list)", kind="number_or_vector"),)
 
     def update(self, t, u):
         self._x = self._x + self.dt * u
@@ -81,10 +80,10 @@ class ZOH(_Memory):
 
     type_name = "zoh"
     params = (
-        Param("x0", 0.0, doc="output before the first sample (number or list)", kind="any"),
+        Param("x0", 0.0, doc="output before the first sample (number or list)",
+              kind="number_or_vector"),
         Param("period", None, "s", "hold period, an integer multiple of the block's dt "
-                                   "(default: dt)", check=lambda v: None if v > 0 else
-              "must be > 0"),
+                                   "(default: dt)", check=positive),
     )
 
     def setup(self):
@@ -95,7 +94,7 @@ class ZOH(_Memory):
             r = self.period / self.dt
             m = round(r)
             if m < 1 or abs(r - m) > 1e-9 * max(1.0, r):
-                raise _err(self, f"period = {self.period} s is not an integer multiple of the "
+                raise BlockError(f"period = {self.period} s is not an integer multiple of the "
                                  f"block's sample period dt = {self.dt} s", "period")
             self._m = int(m)
         self._k = 0

@@ -3,8 +3,7 @@ from __future__ import annotations
 
 import math
 
-from ..base import Block, Param, Port, nonnegative
-from ._common import _err
+from ..base import Block, BlockError, Param, Port, nonnegative, positive
 
 
 class PID(Block):
@@ -47,13 +46,13 @@ class PID(Block):
         Param("antiwindup", "clamp", doc="clamp | backcalc | none", kind="str",
               choices=("clamp", "backcalc", "none")),
         Param("Tt", None, "s", "back-calculation tracking time (default Ti = Kp/Ki)",
-              check=lambda v: None if v > 0 else "must be > 0"),
+              check=positive),
     )
 
     def __init__(self, name: str = "", dt: float = 1e-3, **values):
         super().__init__(name, dt, **values)
         if self.lower is not None and self.upper is not None and self.lower >= self.upper:
-            raise _err(self, f"lower = {self.lower} must be smaller than upper = {self.upper}",
+            raise BlockError(f"lower = {self.lower} must be smaller than upper = {self.upper}",
                        "lower")
 
     def setup(self):
@@ -73,7 +72,7 @@ class PID(Block):
                 Tt = self.Kp / self.Ki if (self.Kp > 0 and self.Ki > 0) else dt
                 Tt = max(Tt, dt)
             if Tt < dt * (1 - 1e-12):
-                raise _err(self, f"Tt = {Tt} s is shorter than dt = {dt} s: the discrete "
+                raise BlockError(f"Tt = {Tt} s is shorter than dt = {dt} s: the discrete "
                                  f"back-calculation would overshoot", "Tt")
             self._bc = dt / Tt
         self._I = 0.0

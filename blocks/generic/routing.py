@@ -3,8 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..base import REQUIRED, Block, Param, Port
-from ._common import _err, _int_list
+from ..base import REQUIRED, Block, BlockError, Param, Port, at_least
 
 
 class Mux(Block):
@@ -19,9 +18,10 @@ class Mux(Block):
     in_ports = (Port("u1", "*"), Port("u2", "*"))
     out_ports = (Port("y", "*"),)
     params = (
-        Param("widths", None, doc="input widths, e.g. [1, 1, 2]; or omit and give n", kind="any"),
+        Param("widths", None, doc="input widths, e.g. [1, 1, 2]; or omit and give n",
+              kind="int_list", check=at_least(1)),
         Param("n", 2, doc="number of inputs of inherited width (when widths is omitted)",
-              kind="int", check=lambda v: None if v >= 1 else "must be >= 1"),
+              kind="int", check=at_least(1)),
     )
 
     def __init__(self, name: str = "", dt: float = 1e-3, **values):
@@ -35,17 +35,13 @@ class Mux(Block):
 
     # ``widths`` is also a method name of Block: keep the parameter as ``widths_``.
     def __setattr__(self, key, value):
-        if key == "widths" and not callable(value):
-            key = "widths_"
-            if value is not None:
-                value = _int_list(self, "widths", value)
-        object.__setattr__(self, key, value)
+        object.__setattr__(self, "widths_" if key == "widths" else key, value)
 
     def widths(self, in_widths):  # type: ignore[override]
         if self.widths_ is not None:
             for i, (w, d) in enumerate(zip(in_widths, self.widths_)):
                 if w is not None and w != d:
-                    raise _err(self, f"input 'u{i + 1}' has width {d} but its driver gives {w}")
+                    raise BlockError(f"input 'u{i + 1}' has width {d} but its driver gives {w}")
             return list(self.widths_), [sum(self.widths_)]
         if any(w is None for w in in_widths):
             return list(in_widths), [None]
@@ -57,7 +53,7 @@ class Mux(Block):
         if ws is None:
             ws = list(self.in_widths) if self.in_widths else None
         if ws is None:
-            raise _err(self, "input widths are not resolved (give 'widths' or connect all inputs)")
+            raise BlockError("input widths are not resolved (give 'widths' or connect all inputs)")
         self._ws = ws
         self._total = sum(ws)
         self._all_scalar = all(w == 1 for w in ws)
@@ -89,13 +85,11 @@ class Demux(Block):
     kind = "function"
     in_ports = (Port("u", "*"),)
     out_ports = (Port("y1", "*"), Port("y2", "*"))
-    params = (Param("widths", REQUIRED, doc="output widths, e.g. [1, 1] or [2, 1]", kind="any"),)
+    params = (Param("widths", REQUIRED, doc="output widths, e.g. [1, 1] or [2, 1]",
+                    kind="int_list", check=at_least(1)),)
 
-    def __setattr__(self, key, value):
-        if key == "widths" and not callable(value):
-            key = "widths_"
-            value = _int_list(self, "widths", value)
-        object.__setattr__(self, key, value)
+    def __setattr__(self, key, value):  # ``widths`` is a method of Block: see Mux
+        object.__setattr__(self, "widths_" if key == "widths" else key, value)
 
     def __init__(self, name: str = "", dt: float = 1e-3, **values):
         super().__init__(name, dt, **values)
@@ -112,7 +106,7 @@ class Demux(Block):
     def widths(self, in_widths):  # type: ignore[override]
         w = in_widths[0]
         if w is not None and w != self._total:
-            raise _err(self, f"input has width {w} but the output widths {self.widths_} add up "
+            raise BlockError(f"input has width {w} but the output widths {self.widths_} add up "
                              f"to {self._total}")
         return [self._total], list(self.widths_)
 
@@ -140,7 +134,7 @@ class Index(Block):
     def __init__(self, name: str = "", dt: float = 1e-3, **values):
         super().__init__(name, dt, **values)
         s = self.select
-        bad = _err(self, f"parameter 'select' must be an integer or a list [start, stop] of two "
+        bad = BlockError(f"parameter 'select' must be an integer or a list [start, stop] of two "
                          f"integers, got {s!r}", "select")
 
         def _isint(x):
@@ -161,14 +155,14 @@ class Index(Block):
         if self._slice is None:
             i = self._i
             if not -n <= i < n:
-                raise _err(self, f"index {i} is outside an input of width {n}", "select")
+                raise BlockError(f"index {i} is outside an input of width {n}", "select")
             i %= n
             return i, i + 1
         a, b = self._slice
         a2 = a + n if a < 0 else a
         b2 = b + n if b < 0 else b
         if not (0 <= a2 < b2 <= n):
-            raise _err(self, f"slice [{a}, {b}] is empty or outside an input of width {n}",
+            raise BlockError(f"slice [{a}, {b}] is empty or outside an input of width {n}",
                        "select")
         return a2, b2
 
@@ -186,7 +180,7 @@ class Index(Block):
     def setup(self):
         if self._a is None:
             if not self.in_widths:
-                raise _err(self, "input width is not resolved")
+                raise BlockError("input width is not resolved")
             self._a, self._b = self._resolve(self.in_widths[0])
         self._one = (self._b - self._a) == 1
 

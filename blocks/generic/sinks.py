@@ -1,8 +1,7 @@
-"""Sinks: logger and scope."""
+"""Sinks: the logger."""
 from __future__ import annotations
 
-from ..base import Block, Param, Port
-from ._common import _err
+from ..base import Block, BlockError, Param, Port, at_least
 
 
 class Logger(Block):
@@ -15,7 +14,7 @@ class Logger(Block):
     in_ports = (Port("u1", "*"),)
     params = (
         Param("n", 1, doc="number of inputs (when signals is omitted)", kind="int",
-              check=lambda v: None if v >= 1 else "must be >= 1"),
+              check=at_least(1)),
         Param("signals", None, doc="labels of the inputs u1..un, e.g. [hip.x, hip.z]",
               kind="any"),
     )
@@ -28,10 +27,10 @@ class Logger(Block):
                 s = [s]
             if not isinstance(s, (list, tuple)) or not s or not all(isinstance(x, str)
                                                                       for x in s):
-                raise _err(self, f"parameter 'signals' must be a non-empty list of names, got "
+                raise BlockError(f"parameter 'signals' must be a non-empty list of names, got "
                                  f"{self.signals!r}", "signals")
             if "n" in values and values["n"] != len(s):
-                raise _err(self, f"n = {values['n']} disagrees with {len(s)} signals", "n")
+                raise BlockError(f"n = {values['n']} disagrees with {len(s)} signals", "n")
             self.signals = list(s)
             self.n = len(s)
         self.in_ports = tuple(
@@ -44,8 +43,3 @@ class Logger(Block):
     def outputs(self, t, *u):
         return ()
 
-
-class Scope(Logger):
-    """Same as ``logger`` (a sink that names signals for the master to record)."""
-
-    type_name = "scope"

@@ -4,7 +4,7 @@ from __future__ import annotations
 import math
 
 from ..base import REQUIRED, Block, Param, Port, nonnegative
-from ._common import _T_EPS, _scalar_or_vector, _width_of
+from ._common import _T_EPS, _width_of
 
 
 class Constant(Block):
@@ -13,11 +13,10 @@ class Constant(Block):
     type_name = "constant"
     kind = "source"
     out_ports = (Port("y", "*", doc="the constant"),)
-    params = (Param("value", REQUIRED, doc="number or list of numbers", kind="any"),)
+    params = (Param("value", REQUIRED, doc="number or list of numbers", kind="number_or_vector"),)
 
     def __init__(self, name: str = "", dt: float = 1e-3, **values):
         super().__init__(name, dt, **values)
-        self.value = _scalar_or_vector(self, "value", self.value)
         self.out_ports = (Port("y", _width_of(self.value), doc="the constant"),)
         self._y = (self.value,)
 

@@ -9,9 +9,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.linalg import expm
 
 from ..base import Block, BlockError, Param, Port, nonnegative, positive
+from ..discrete import zoh  # noqa: F401 - also imported from here by blocks.leg.muscle
 
 
 def motor_matrices(J: float, b: float, Kt: float, Ke: float, L: float, R: float):
@@ -24,17 +24,6 @@ def motor_matrices(J: float, b: float, Kt: float, Ke: float, L: float, R: float)
                   [0.0, 1.0 / J],
                   [1.0 / L, 0.0]])
     return A, B
-
-
-def zoh(A: np.ndarray, B: np.ndarray, dt: float):
-    """Exact zero-order-hold discretisation: ``expm([[A, B], [0, 0]] dt) = [[Phi, Gamma],
-    [0, I]]``. Returns ``(Phi, Gamma)``."""
-    n, m = B.shape
-    M = np.zeros((n + m, n + m))
-    M[:n, :n] = A
-    M[:n, n:] = B
-    E = expm(M * dt)
-    return E[:n, :n].copy(), E[:n, n:].copy()
 
 
 class DCMotor(Block):

@@ -1,0 +1,24 @@
+"""Discretisation shared by the blocks (one implementation, used by the generic linear systems
+and by the DC motor and muscle blocks of ``blocks.leg``)."""
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg
+
+
+def zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact zero-order-hold discretisation of ``dx/dt = A x + B u`` over a period ``dt``:
+
+        expm([[A, B], [0, 0]] dt) = [[Phi, Gamma], [0, I]],   x_{k+1} = Phi x_k + Gamma u_k
+
+    (Van Loan's block form; ``scipy.linalg.expm`` is scaling and squaring with a Pade
+    approximant, accurate to double precision). Returns C-contiguous ``(Phi, Gamma)``.
+    """
+    A = np.asarray(A, dtype=float)
+    B = np.asarray(B, dtype=float)
+    n, m = B.shape
+    M = np.zeros((n + m, n + m))
+    M[:n, :n] = A
+    M[:n, n:] = B
+    E = scipy.linalg.expm(M * dt)
+    return np.ascontiguousarray(E[:n, :n]), np.ascontiguousarray(E[:n, n:])
