@@ -41,15 +41,31 @@ def run_meta(loaded: _diagram.Loaded, result: RunResult, extra: dict | None = No
     return meta
 
 
+def isolate_fmus(system) -> int:
+    """Run every ``fmu`` block of ``system`` in a worker process (as ``isolate: true``
+    does); returns how many FMU blocks there are."""
+    from .fmu import FMUBlock
+
+    n = 0
+    for blk in system.blocks.values():
+        if isinstance(blk, FMUBlock):
+            blk.run_isolated(blk.timeout)
+            n += 1
+    return n
+
+
 def run(path: str, overrides=(), t_end: float | None = None, step: float | None = None,
         out: str | None = None, force: bool = False,
-        progress: Callable[[int, int], None] | None = None):
+        progress: Callable[[int, int], None] | None = None, isolate: bool = False):
     """Load and run a diagram; write the run folder when ``out`` is given.
 
+    ``isolate`` runs every FMU in a worker process (see :mod:`runner.isolate`).
     Returns ``(loaded, result)``. Invalid input raises :class:`runner.errors.DiagramError`;
     a failed run is a result with ``status == "failed"`` (traces up to the failure).
     """
     loaded = _diagram.load(path, overrides=overrides, t_end=t_end, step=step)
+    if isolate:
+        isolate_fmus(loaded.system)
     if out is None:
         return loaded, loaded.system.run(progress=progress)
     # the run folder is checked and locked before the simulation starts; the result is

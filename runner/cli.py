@@ -7,6 +7,7 @@ invalid runs), 2 invalid input (also: the run folder is locked or cannot be writ
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import signal
@@ -60,6 +61,30 @@ def _default_out(diagram: str) -> str:
     return out
 
 
+@contextlib.contextmanager
+def native_stdout_to_stderr():
+    """While blocks run, file descriptor 1 is legcosim's stderr: native code that prints (an
+    FMU's printf) cannot mix into legcosim's own output (``--json``, tables)."""
+    try:
+        sys.stdout.flush()
+        saved = os.dup(1)
+    except (OSError, ValueError):
+        yield
+        return
+    os.dup2(2, 1)
+    try:
+        yield
+    finally:
+        try:
+            import ctypes
+
+            ctypes.CDLL(None).fflush(None)  # C stdio buffers go to stderr, not later to stdout
+        except (OSError, AttributeError):
+            pass
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
 def _cmd_run(a) -> int:
     from . import api
 
@@ -67,8 +92,10 @@ def _cmd_run(a) -> int:
         a.out = _default_out(a.diagram)
     prog = _Progress(not a.quiet)
     try:
-        loaded, res = api.run(a.diagram, overrides=a.set or (), t_end=a.t_end, step=a.step,
-                              out=a.out, force=a.force, progress=prog)
+        with native_stdout_to_stderr():
+            loaded, res = api.run(a.diagram, overrides=a.set or (), t_end=a.t_end,
+                                  step=a.step, out=a.out, force=a.force, progress=prog,
+                                  isolate=a.isolate_fmus)
     finally:
         prog.close()
     rt = loaded.t_end / res.wall_s if res.wall_s > 0 else float("inf")
@@ -307,6 +334,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--out", help="run folder for traces.csv, traces.parquet and run.json "
                    "(default: a new folder runs/DIAGRAM-DATE-TIME)")
     r.add_argument("--force", action="store_true", help="overwrite an existing run folder")
+    r.add_argument("--isolate-fmus", action="store_true", help="run every FMU in a worker "
+                   "process: a crash, exit() or hang inside one fails the run (like "
+                   "'isolate: true' on each fmu block)")
     r.add_argument("-q", "--quiet", action="store_true")
     r.set_defaults(fn=_cmd_run)
 

@@ -85,10 +85,17 @@ class FMUBlock(GeneralStep, Block):
         Param("validate", True, doc="validate the FMU with fmpy first", kind="bool"),
         Param("logging", False, doc="switch on the FMU's debug logging (messages are "
               "collected in .log)", kind="bool"),
+        Param("isolate", False, doc="run the FMU in a worker process: a segfault, exit() or "
+              "hang inside it fails the run instead of ending legcosim (runner/isolate.py)",
+              kind="bool"),
+        Param("timeout", None, unit="s", doc="seconds one call into the FMU may take before "
+              "its worker is killed and the run fails (implies isolate)",
+              check=lambda v: None if v > 0 else "must be > 0"),
     )
 
     def __init__(self, name: str = "", dt: float = 1e-3, **values: Any):
         # keyword arguments that are not block parameters are FMU parameters
+        self._ctor = (name, dt, dict(values))  # rebuilds the block in an isolated worker
         own = {p.name for p in self.param_specs()}
         direct = {k: values.pop(k) for k in list(values) if k not in own}
         super().__init__(name, dt, **values)
@@ -156,6 +163,20 @@ class FMUBlock(GeneralStep, Block):
         self._y: tuple = ()
         self._native: NativeCalls | None = None
         self._stop: TerminateSimulation | None = None  # the FMU asked to stop
+        if self.isolate or self.timeout is not None:
+            self.run_isolated(self.timeout)
+
+    def run_isolated(self, timeout: float | None = None) -> None:
+        """From now on run the FMU in a worker process (:mod:`legcosim.runner.isolate`): the
+        block's methods become calls into the worker, which builds the same block there."""
+        from ..isolate import isolate
+
+        if getattr(self, "isolated", None) is not None:
+            return
+        name, dt, values = self._ctor
+        values = {k: v for k, v in values.items() if k not in ("isolate", "timeout")}
+        isolate(self, (type(self).__module__, type(self).__qualname__, name, dt, values),
+                timeout)
 
     # -- FMU life cycle ---------------------------------------------------------------------
     def _messages(self, n: int = 4) -> str:

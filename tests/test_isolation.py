@@ -1,0 +1,150 @@
+"""FMU containment (runner/isolate.py): an FMU whose native code segfaults, calls exit(),
+aborts or hangs, run with ``isolate: true`` (or ``--isolate-fmus``), ends the run as failed
+at the time of the faulty step, naming the block, with the traces up to there kept and
+exit status 1; its stdout never reaches legcosim's; no process or temporary file is left.
+
+The test FMU is tests/fmu_src/faulty_native: y' = u exactly (y(t) = 2 t for u = 2) until the
+step that starts at t_fail = 0.5 s.
+"""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import textwrap
+import time
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from legcosim.runner import diagram
+from legcosim.runner.cli import main
+
+EXE = os.path.join(os.path.dirname(sys.executable), "legcosim")
+
+
+@pytest.fixture
+def work(tmp_path, monkeypatch):
+    """The cwd, and a private temp folder (also the workers') that must end up empty."""
+    d = tmp_path / "work"
+    d.mkdir()
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    monkeypatch.chdir(d)
+    monkeypatch.setenv("TMPDIR", str(tmp))
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp))
+    return d
+
+
+def diagram_file(folder, fmu, opts, t_end=1.0):
+    text = textwrap.dedent(f"""\
+        simulation: {{t_end: {t_end}, step: 1.0e-3}}
+        blocks:
+          u: {{type: constant, value: 2.0}}
+          f: {{type: fmu, path: {fmu}, {opts}}}
+        connections: [u.y -> f.u]
+        """)
+    p = folder / "d.yaml"
+    p.write_text(text)
+    return str(p)
+
+
+def run(capsys, d, *extra):
+    rc = main(["run", d, "--out", "out", "-q", *extra])
+    cap = capsys.readouterr()
+    assert "Traceback" not in cap.err + cap.out
+    return rc, cap
+
+
+def assert_failed_at_half(rc, cap, d, how):
+    assert rc == 1, cap.err
+    assert cap.err.count("\n") == 1, cap.err
+    assert cap.err.startswith(f"{d}: run failed at t = 0.5 s in block 'f': "), cap.err
+    assert "the worker process died during update at t=0.5" in cap.err and how in cap.err
+    meta = json.loads(open("out/run.json").read())
+    assert meta["status"] == "failed" and meta["failed_block"] == "f"
+    assert meta["failed_at"] == 0.5
+    tr = pd.read_csv("out/traces.csv")
+    t = tr["time"].to_numpy()
+    assert len(t) == 501 and t[-1] == pytest.approx(0.5, abs=1e-12)
+    np.testing.assert_allclose(tr["f.y"], 2.0 * t, rtol=0, atol=1e-12)  # y' = 2 exactly
+
+
+def assert_clean(tmp_path):
+    assert os.listdir(tmp_path / "tmp") == []  # worker logs, extraction folders
+
+
+@pytest.mark.parametrize("version", (2, 3))
+@pytest.mark.parametrize("mode,how", [(1, "killed by SIGSEGV"), (2, "exited with status 0"),
+                                      (4, "killed by SIGABRT")])
+def test_native_crash_ends_the_run_as_failed(faulty_fmus, work, tmp_path, capsys, version,
+                                             mode, how):
+    shutil.copy(faulty_fmus[("faulty_native", version)], work / "f.fmu")
+    d = diagram_file(work, "f.fmu", f"isolate: true, mode: {mode}, t_fail: 0.5")
+    rc, cap = run(capsys, d)
+    assert_failed_at_half(rc, cap, d, how)
+    assert_clean(tmp_path)
+
+
+def test_hang_ends_at_the_timeout(faulty_fmus, work, tmp_path, capsys):
+    shutil.copy(faulty_fmus[("faulty_native", 3)], work / "f.fmu")
+    d = diagram_file(work, "f.fmu", "timeout: 1.5, mode: 3, t_fail: 0.5")  # timeout isolates
+    t0 = time.monotonic()
+    rc, cap = run(capsys, d)
+    assert time.monotonic() - t0 < 30
+    assert_failed_at_half(rc, cap, d, "no answer within 1.5 s (killed)")
+    assert_clean(tmp_path)
+
+
+def test_isolate_fmus_flag_contains_exit(faulty_fmus, work, tmp_path, capsys):
+    shutil.copy(faulty_fmus[("faulty_native", 2)], work / "f.fmu")
+    d = diagram_file(work, "f.fmu", "mode: 2, t_fail: 0.5")
+    rc, cap = run(capsys, d, "--isolate-fmus")
+    assert_failed_at_half(rc, cap, d, "exited with status 0")
+    assert_clean(tmp_path)
+
+
+def test_isolated_run_equals_the_in_process_run(faulty_fmus, work, tmp_path):
+    shutil.copy(faulty_fmus[("faulty_native", 3)], work / "f.fmu")
+    d = diagram_file(work, "f.fmu", "mode: 0")
+    a = diagram.load(d).system.run()
+    b = diagram.load(d, overrides=["f.isolate=true"]).system.run()
+    assert a.ok and b.ok and len(a.traces) == 1001
+    pd.testing.assert_frame_equal(a.traces, b.traces, check_exact=True)
+    assert_clean(tmp_path)
+
+
+def test_fmu_stdout_never_reaches_legcosim_stdout(faulty_fmus, work, tmp_path):
+    shutil.copy(faulty_fmus[("faulty_native", 2)], work / "f.fmu")
+    for opts in ("chatty: 1, mode: 0, isolate: true", "chatty: 1, mode: 0"):
+        d = diagram_file(work, "f.fmu", opts, t_end=0.01)
+        r = subprocess.run([EXE, "run", d, "--out", "o", "--force"], capture_output=True,
+                           text=True, env=dict(os.environ, TMPDIR=str(tmp_path / "tmp")))
+        assert r.returncode == 0, r.stderr
+        assert r.stdout.startswith("ok: 0.01 s simulated") and r.stdout.count("\n") == 1
+        assert "faulty_native" not in r.stdout
+    assert_clean(tmp_path)
+
+
+def test_ctrl_c_ends_a_hanging_isolated_fmu(faulty_fmus, work, tmp_path):
+    shutil.copy(faulty_fmus[("faulty_native", 3)], work / "f.fmu")
+    d = diagram_file(work, "f.fmu", "isolate: true, mode: 3, t_fail: 0.5")
+    p = subprocess.Popen([EXE, "run", d, "--out", "o"], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True,
+                         env=dict(os.environ, TMPDIR=str(tmp_path / "tmp")))
+    deadline = time.monotonic() + 60
+    while not any(f.startswith("legcosim_worker_") for f in os.listdir(tmp_path / "tmp")):
+        assert time.monotonic() < deadline and p.poll() is None, p.communicate()
+        time.sleep(0.05)
+    time.sleep(3.0)  # the worker is in its endless loop at t = 0.5 s by now
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 130, err
+    assert "interrupted at t = 0.5 s; partial traces kept" in err
+    assert len(pd.read_csv(work / "o" / "traces.csv")) == 501
+    assert_clean(tmp_path)
