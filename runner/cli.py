@@ -224,11 +224,33 @@ def _cmd_threshold(a) -> int:
     from . import diagram, search
 
     diagram.load(a.diagram, overrides=(a.set or []) + [f"{a.param}={a.lo!r}"])  # check first
-    r = search.threshold(a.diagram, a.param, a.lo, a.hi, tol=a.tol, workers=a.workers,
-                         overrides=a.set or ())
+    bar = None
+    if sys.stderr.isatty():  # progress on a terminal only: pipes and --json stay clean
+        from tqdm import tqdm
+
+        bar = tqdm(unit="run", leave=False, desc=f"{a.param}")
+
+    def progress(runs, width):
+        if bar is not None:
+            bar.update(runs - bar.n)
+            if width is not None:
+                bar.set_postfix_str(f"bracket {width:.3g}")
+    try:
+        with native_stdout_to_stderr():
+            r = search.threshold(a.diagram, a.param, a.lo, a.hi, tol=a.tol,
+                                 workers=a.workers, overrides=a.set or (), progress=progress)
+    finally:
+        if bar is not None:
+            bar.close()
     if a.json:
         print(json.dumps(r.as_dict()))
-    elif r.threshold is None:
+        return EXIT_FAILED if r.errors else EXIT_OK
+    if r.errors:
+        for e in r.errors:
+            print(f"error in the run with {a.param}={e['value']!r}: {e['error']}")
+        print(f"no threshold: {len(r.errors)} of {r.runs} runs ended in an error")
+        return EXIT_FAILED
+    if r.threshold is None:
         print(f"fails already at {a.param} = {a.lo:g} ({r.runs} runs, {r.wall_s:.1f} s)")
     elif r.lowest_failure is None:
         print(f"passes up to {a.param} = {a.hi:g}: no failure in range ({r.runs} runs, "
@@ -251,8 +273,9 @@ def _cmd_sweep(a) -> int:
 
             bar = tqdm(total=len(jobs), unit="run", leave=False)
         try:
-            df = sweep.run_sweep(a.sweep, workers=a.workers, scheduler=a.scheduler,
-                                 progress=bar.update if bar else None)
+            with native_stdout_to_stderr():
+                df = sweep.run_sweep(a.sweep, workers=a.workers, scheduler=a.scheduler,
+                                     progress=bar.update if bar else None)
         finally:
             if bar:
                 bar.close()

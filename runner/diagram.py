@@ -39,6 +39,7 @@ TOP_KEYS = ("include", "params", "simulation", "blocks", "connections", "log", "
 SIM_KEYS = ("t_end", "step", "log_step", "sample_times")
 BLOCK_META = ("type", "from", "sample_time", "description")
 MAX_INCLUDE_DEPTH = 16
+MAX_TICKS = 10 ** 12  # steps per run (or per sample period): integer time stays exact
 
 
 def _mean(word, options) -> str:
@@ -320,12 +321,22 @@ def load(path: str, overrides: list[str] | tuple = (), t_end: float | None = Non
     if tend_v is None:
         raise DiagramError("simulation.t_end is not set", shown, 1)
     te = number("t_end", tend_v, tend_w)
+    if not te / h <= MAX_TICKS:  # also catches te / h = inf (step: 1e-320)
+        raise DiagramError(f"simulation.t_end / step = {te / h:.3g} ticks; at most "
+                           f"{MAX_TICKS:.0e} (time is counted in integer ticks)",
+                           (tend_w if t_end is None and step is None else step_w).file,
+                           (tend_w if t_end is None and step is None else step_w).line)
     n = round(te / h)
     if n < 1 or abs(n * h - te) > 1e-9 * te:
         raise DiagramError(f"simulation.t_end {te:g} s is not an integer multiple of the step "
                            f"{h:g} s", tend_w.file, tend_w.line)
     ls_v, ls_w = sim_value("log_step", None, None)
     ls = number("log_step", ls_v, ls_w, allow_none=True)
+    if ls is not None:
+        r = round(ls / h) if ls / h <= MAX_TICKS else 0
+        if r < 1 or abs(r * h - ls) > 1e-9 * ls:
+            raise DiagramError(f"simulation.log_step {ls:g} s is not an integer multiple of the "
+                               f"step {h:g} s", ls_w.file, ls_w.line)
     system = System(step=h, t_end=te, log_step=ls)
 
     reg = types()
@@ -418,6 +429,11 @@ def load(path: str, overrides: list[str] | tuple = (), t_end: float | None = Non
         except ExprError as e:
             sw = where_param[(name, "sample_time")]
             raise DiagramError(f"block '{name}': sample_time: {e}", sw.file, sw.line) from None
+        if isinstance(st, (int, float)) and not isinstance(st, bool) and st > 0 \
+                and not st / h <= MAX_TICKS:
+            sw = where_param[(name, "sample_time")]
+            raise DiagramError(f"block '{name}': sample_time {st:g} s is {st / h:.3g} steps; at "
+                               f"most {MAX_TICKS:.0e}", sw.file, sw.line)
         system.add(name, blk, sample_time=st)
         resolved[name] = {"type": tname, **{k: _plain(v) for k, v in final.items()}}
         if st is not None:

@@ -26,6 +26,19 @@ class ExprError(ValueError):
     pass
 
 
+MAX_DEPTH = 100          # nesting levels of an expression (a 995-term sum is refused)
+MAX_INT = 2 ** 64        # integers beyond this are refused (999999999999**64 has 768 digits)
+
+
+def _bounded(x):
+    """``x`` if it is a sensible number: an int within MAX_INT, a finite float."""
+    if isinstance(x, int) and not isinstance(x, bool) and abs(x) > MAX_INT:
+        raise ExprError(f"integer too large (more than {MAX_INT:.3g} in magnitude)")
+    if isinstance(x, float) and not math.isfinite(x):
+        raise ExprError("the result is not finite (overflow)")
+    return x
+
+
 def _dotted(node) -> str | None:
     parts = []
     while isinstance(node, ast.Attribute):
@@ -45,6 +58,15 @@ def evaluate(text: str, lookup: Callable[[str], Any]) -> Any:
         tree = ast.parse(text.strip(), mode="eval")
     except SyntaxError as e:
         raise ExprError(f"invalid expression '{text.strip()}': {e.msg}") from None
+    except (RecursionError, MemoryError):
+        raise ExprError(f"expression nests too deeply (more than {MAX_DEPTH} levels)") \
+            from None
+    stack = [(tree, 0)]
+    while stack:  # iteratively: the depth is checked before anything recurses
+        node, d = stack.pop()
+        if d > MAX_DEPTH:
+            raise ExprError(f"expression nests too deeply (more than {MAX_DEPTH} levels)")
+        stack.extend((c, d + 1) for c in ast.iter_child_nodes(node))
 
     def ev(n):
         if isinstance(n, ast.Expression):
@@ -60,7 +82,7 @@ def evaluate(text: str, lookup: Callable[[str], Any]) -> Any:
             if isinstance(n.op, ast.Pow) and (abs(b) > 64 or abs(a) > 1e12):
                 raise ExprError("power too large")
             try:
-                return _BIN[type(n.op)](a, b)
+                return _bounded(_BIN[type(n.op)](a, b))
             except ZeroDivisionError:
                 raise ExprError("division by zero") from None
             except OverflowError:
@@ -69,7 +91,7 @@ def evaluate(text: str, lookup: Callable[[str], Any]) -> Any:
             a = ev(n.operand)
             if not isinstance(a, (int, float)) or isinstance(a, bool):
                 raise ExprError(f"arithmetic on a non-number ({a!r})")
-            return _UN[type(n.op)](a)
+            return _bounded(_UN[type(n.op)](a))
         if isinstance(n, (ast.List, ast.Tuple)):
             return [ev(x) for x in n.elts]
         if isinstance(n, ast.Call) and isinstance(n.func, ast.Name) and n.func.id in FUNCS \

@@ -19,6 +19,7 @@ A run that fails or is invalid is a row with its status and error; the sweep goe
 from __future__ import annotations
 
 import itertools
+import math
 import os
 import time
 from typing import Any
@@ -27,10 +28,13 @@ import numpy as np
 import pandas as pd
 
 from .errors import DiagramError
-from .search import probe
+from .search import map_contained, probe
 from .yamlio import LList, LMap, load_file
 
 SWEEP_KEYS = ("diagrams", "set", "grid", "runs", "metrics")
+MAX_RUNS = 100_000      # runs in one sweep (the grid's size is checked before expanding it)
+CONNECT_TIMEOUT = 10    # seconds to reach a Dask scheduler
+CL = "<command line>"
 
 
 def _columns(df: pd.DataFrame, name: str) -> list[str]:
@@ -65,6 +69,10 @@ class Metrics:
                 out[f"peak_{c}"] = float(np.max(np.abs(df[c].to_numpy()))) if len(df) else \
                     float("nan")
         return out
+
+
+def _crash_row(job, why: str) -> dict[str, Any]:
+    return dict(job[2], status="error", error=why)
 
 
 def _run_one(job) -> dict[str, Any]:
@@ -111,6 +119,11 @@ def load_sweep(path: str) -> tuple[list[tuple], list[str]]:
             if not isinstance(v, list) or not v:
                 raise DiagramError(f"grid '{k}' must be a non-empty list", path, grid.line_of(k))
             vals.append(v)
+        size = math.prod(len(v) for v in vals)
+        if size * max(1, len(dpaths)) > MAX_RUNS:
+            raise DiagramError(f"the grid has {size:,} points ({' x '.join(str(len(v)) for v in vals)}"
+                               f") for {len(dpaths)} diagram(s); at most {MAX_RUNS:,} runs in "
+                               "one sweep", path, doc.line_of("grid"))
         sets += [dict(zip(keys, combo)) for combo in itertools.product(*vals)]
     runs = doc.get("runs")
     if runs is not None:
@@ -118,6 +131,9 @@ def load_sweep(path: str) -> tuple[list[tuple], list[str]]:
             raise DiagramError("'runs' must be a list of mappings block.param: value", path,
                                doc.line_of("runs"))
         sets += [dict(r) for r in runs]
+    if len(sets) * len(dpaths) > MAX_RUNS:
+        raise DiagramError(f"{len(sets) * len(dpaths):,} runs; at most {MAX_RUNS:,} in one sweep",
+                           path, doc.line_of("runs") if runs is not None else doc.line)
     if not sets:
         sets = [{}]
     metrics = Metrics(doc.get("metrics"))
@@ -137,9 +153,18 @@ def run_sweep(path: str, workers: int | None = None, scheduler: str | None = Non
     t0 = time.perf_counter()
     rows: list[dict] = [None] * len(jobs)  # type: ignore[list-item]
     if scheduler:
-        from dask.distributed import Client, as_completed
-
-        with Client(scheduler) as client:
+        try:
+            from dask.distributed import Client, as_completed
+        except ImportError:
+            raise DiagramError("--scheduler needs dask's distributed package (pip install "
+                               "'legcosim[dask]')", CL) from None
+        try:
+            client = Client(scheduler, timeout=CONNECT_TIMEOUT)
+        except Exception as e:  # noqa: BLE001 - OSError, TimeoutError, ValueError, ...
+            first = (str(e).strip().splitlines() or [type(e).__name__])[0][:200]
+            raise DiagramError(f"--scheduler {scheduler}: cannot connect: {first}", CL) \
+                from None
+        with client:
             futs = client.map(_run_one, jobs, pure=False)
             index = {f.key: i for i, f in enumerate(futs)}
             for fut in as_completed(futs):
@@ -151,26 +176,8 @@ def run_sweep(path: str, workers: int | None = None, scheduler: str | None = Non
                 if progress:
                     progress(1)
     else:
-        from concurrent.futures import ProcessPoolExecutor, as_completed as done
-
         n = max(1, workers or os.cpu_count() or 1)
-        if n == 1:
-            for i, j in enumerate(jobs):
-                rows[i] = _run_one(j)
-                if progress:
-                    progress(1)
-        else:
-            with ProcessPoolExecutor(max_workers=n) as ex:
-                futs = {ex.submit(_run_one, j): i for i, j in enumerate(jobs)}
-                for fut in done(futs):
-                    i = futs[fut]
-                    try:
-                        rows[i] = fut.result()
-                    except Exception as e:  # noqa: BLE001
-                        rows[i] = dict(jobs[i][2], status="error",
-                                       error=f"{type(e).__name__}: {e}")
-                    if progress:
-                        progress(1)
+        rows = map_contained(_run_one, jobs, n, _crash_row, progress=progress)
     df = pd.DataFrame(rows)
     df.attrs["wall_s"] = time.perf_counter() - t0
     return df

@@ -9,13 +9,14 @@ from __future__ import annotations
 
 import os
 import re
+import stat
 
 import yaml
 
 from .errors import DiagramError
 
 MAX_NODES = 200_000  # nodes visited while expanding aliases
-MAX_BYTES = 5_000_000
+MAX_BYTES = 1_000_000  # a diagram is a few kB; PyYAML parses ~0.1-1 MB/s
 
 
 _PLAIN_TAGS = ("tag:yaml.org,2002:map", "tag:yaml.org,2002:seq")
@@ -119,21 +120,52 @@ def load_text(text: str, file: str):
         loader.dispose()
 
 
-def load_file(path: str, shown: str | None = None):
-    """Load a YAML file; ``shown`` is the name used in messages (default: ``path``)."""
-    shown = shown or path
+def read_bounded(path: str, shown: str, limit: int = MAX_BYTES) -> bytes:
+    """The bytes of a *regular* file of at most ``limit`` bytes, else DiagramError.
+
+    A FIFO, a device (``/dev/zero``), a terminal or stdin is refused without reading from it
+    (the file is opened non-blocking, so that opening a FIFO cannot hang, and checked with
+    ``fstat`` on the open descriptor); the size is checked before reading and again while
+    reading (the file may grow)."""
     if os.path.isdir(path):
         raise DiagramError("is a directory, not a diagram file", shown)
     try:
-        size = os.path.getsize(path)
-        if size > MAX_BYTES:
-            raise DiagramError(f"file too large ({size} bytes; limit {MAX_BYTES})", shown)
-        with open(path, "rb") as f:
-            raw = f.read()
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
     except FileNotFoundError:
         raise DiagramError("no such file", shown) from None
     except OSError as e:
         raise DiagramError(f"cannot read: {e.strerror}", shown) from None
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            what = ("a FIFO" if stat.S_ISFIFO(st.st_mode) else
+                    "a device" if stat.S_ISCHR(st.st_mode) or stat.S_ISBLK(st.st_mode) else
+                    "a socket" if stat.S_ISSOCK(st.st_mode) else "not a regular file")
+            raise DiagramError(f"is {what}, not a regular file; only regular files are read",
+                               shown)
+        if st.st_size > limit:
+            raise DiagramError(f"file too large ({st.st_size} bytes; limit {limit})", shown)
+        chunks, n = [], 0
+        while True:
+            try:
+                b = os.read(fd, 1 << 20)
+            except OSError as e:
+                raise DiagramError(f"cannot read: {e.strerror}", shown) from None
+            if not b:
+                break
+            n += len(b)
+            if n > limit:
+                raise DiagramError(f"file too large (more than {limit} bytes)", shown)
+            chunks.append(b)
+        return b"".join(chunks)
+    finally:
+        os.close(fd)
+
+
+def load_file(path: str, shown: str | None = None):
+    """Load a YAML file; ``shown`` is the name used in messages (default: ``path``)."""
+    shown = shown or path
+    raw = read_bounded(path, shown)
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError:

@@ -148,3 +148,34 @@ def test_ctrl_c_ends_a_hanging_isolated_fmu(faulty_fmus, work, tmp_path):
     assert "interrupted at t = 0.5 s; partial traces kept" in err
     assert len(pd.read_csv(work / "o" / "traces.csv")) == 501
     assert_clean(tmp_path)
+
+
+# ---- sweep and threshold: a crashing run is one error row ----------------------------------
+
+def test_sweep_with_a_crashing_run(faulty_fmus, work, tmp_path, capsys):
+    shutil.copy(faulty_fmus[("faulty_native", 3)], work / "f.fmu")
+    diagram_file(work, "f.fmu", "mode: 0, t_fail: 0.5, chatty: 1", t_end=0.6)
+    (work / "s.yaml").write_text("diagrams: [d.yaml]\ngrid:\n  f.mode: [0, 1, 0, 2]\n")
+    rc = main(["sweep", "s.yaml", "--workers", "2", "--out", "res"])
+    cap = capsys.readouterr()
+    assert rc == 1 and "Traceback" not in cap.err
+    df = pd.read_parquet("res/results.parquet")
+    assert list(df["status"]) == ["ok", "error", "ok", "error"]
+    assert "killed by SIGSEGV" in df["error"][1] and "exited with status 0" in df["error"][3]
+    assert "error in run 1 (diagram=d.yaml, f.mode=1): the run's process died: it was " \
+           "killed by SIGSEGV" in cap.out
+    assert "4 runs: 2 ok, 0 failed, 2 errors" in cap.out
+    assert "faulty_native" not in cap.out  # the FMU's prints went to stderr
+
+
+def test_threshold_with_a_crashing_probe_keeps_json_clean(faulty_fmus, work, tmp_path):
+    shutil.copy(faulty_fmus[("faulty_native", 2)], work / "f.fmu")
+    diagram_file(work, "f.fmu", "mode: 0, t_fail: 0.05, chatty: 1", t_end=0.1)
+    r = subprocess.run([EXE, "threshold", "d.yaml", "--param", "f.mode", "--lo", "0", "--hi",
+                        "1", "--workers", "2", "--json"], capture_output=True, text=True,
+                       env=dict(os.environ, TMPDIR=str(tmp_path / "tmp")), timeout=120)
+    assert r.returncode == 1 and "Traceback" not in r.stderr, r.stderr
+    d = json.loads(r.stdout)  # one JSON object: the FMU's stdout never got there
+    assert d["threshold"] is None and d["runs"] == 2
+    assert d["errors"] == [{"value": 1.0, "error": "the run's process died: it was killed "
+                                                   "by SIGSEGV"}]
