@@ -58,14 +58,14 @@ def _clean(o):
 
 def write_json(path: str, obj: dict) -> None:
     """Atomic JSON write (NaN/inf become null)."""
-    from legcosim.runner.store import _atomic_write
+    from legcosim.runner.files import atomic_write
 
     text = json.dumps(_clean(obj), indent=2, allow_nan=False) + "\n"
 
     def w(p):
         with open(p, "w") as f:
             f.write(text)
-    _atomic_write(path, w)
+    atomic_write(path, w)
 
 
 def write_results(path: str, results: dict) -> None:
@@ -264,10 +264,10 @@ def reproduce(out: str = "report", workers: int | None = None, quick: bool = Fal
     write_json(os.path.join(out, "details.json"), details)
     readme = os.path.join(out, "README.md")
     text = render_readme(results, details, runs, cfg)
-    from legcosim.runner.store import _atomic_write
+    from legcosim.runner.files import atomic_write
 
     def w(p):
         with open(p, "w") as f:
             f.write(text)
-    _atomic_write(readme, w)
+    atomic_write(readme, w)
     return readme

@@ -46,11 +46,9 @@ def select(df: pd.DataFrame, signals) -> list[str]:
             continue
         elems = [c for c in cols if c.startswith(s + "[")]
         if not elems:
-            import difflib
+            from legcosim.blocks.base import did_you_mean
 
-            close = difflib.get_close_matches(s, cols, n=1)
-            hint = f"; did you mean '{close[0]}'?" if close else ""
-            raise DiagramError(f"unknown signal '{s}'{hint}", "<command line>")
+            raise DiagramError(f"unknown signal '{s}'{did_you_mean(s, cols)}", "<command line>")
         out += elems
     return out
 

@@ -17,7 +17,6 @@ the block declares into its parameters (explicit keys win). Every error is a :cl
 """
 from __future__ import annotations
 
-import difflib
 import hashlib
 import os
 from dataclasses import dataclass, field
@@ -42,8 +41,9 @@ MAX_INCLUDE_DEPTH = 16
 
 
 def _mean(word, options) -> str:
-    close = difflib.get_close_matches(str(word), [str(o) for o in options], n=1)
-    return f"; did you mean '{close[0]}'?" if close else ""
+    from legcosim.blocks.base import did_you_mean  # the one "did you mean" of legcosim
+
+    return did_you_mean(word, options)
 
 
 def types() -> dict[str, type[Block]]:

@@ -40,7 +40,7 @@ def check_output(out: str, formats=FORMATS) -> str:
 
 def figure_out(fig, out: str, dpi: int = 120) -> None:
     """Save ``fig`` to ``out`` (format from the extension; folders created), atomically."""
-    from .store import _atomic_write
+    from .files import atomic_write
 
     ext = check_output(out)
     try:
@@ -48,7 +48,7 @@ def figure_out(fig, out: str, dpi: int = 120) -> None:
     except OSError as e:
         raise DiagramError(f"cannot create its folder: {e.strerror}", out) from None
     try:
-        _atomic_write(out, lambda p: fig.savefig(p, dpi=dpi, format=ext))
+        atomic_write(out, lambda p: fig.savefig(p, dpi=dpi, format=ext))
     finally:
         pyplot().close(fig)
 

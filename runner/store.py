@@ -28,26 +28,9 @@ def versions() -> dict[str, str]:
     return out
 
 
-def _umask() -> int:
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
-
-
-def _atomic_write(path: str, write) -> None:
-    d = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", dir=d)
-    os.close(fd)
-    try:
-        write(tmp)
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; a run is as readable as any file
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
+# The atomic write is public in runner.files; the old private names stay importable.
+from .files import atomic_write as _atomic_write  # noqa: E402
+from .files import umask as _umask  # noqa: E402,F401
 
 
 def prepare_out(out: str, force: bool, marker: str = "run.json") -> None:

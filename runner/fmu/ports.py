@@ -87,9 +87,10 @@ def unit(v) -> str:
 
 
 def did_you_mean(name: str, candidates) -> str:
-    import difflib
-    close = difflib.get_close_matches(name, list(candidates), n=3)
-    return f"; did you mean {' or '.join(repr(c) for c in close)}?" if close else ""
+    """Up to three close FMU variable names (``legcosim.blocks.base.did_you_mean``)."""
+    from legcosim.blocks.base import did_you_mean as _one
+
+    return _one(name, candidates, n=3)
 
 
 # ---- sizes of FMI 3.0 arrays --------------------------------------------------------------

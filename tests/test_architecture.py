@@ -1,0 +1,114 @@
+"""The layering of ARCHITECTURE.md, checked on the source: what each layer may import and do.
+
+- ``blocks/`` knows nothing of files, YAML, the command line or the runner;
+- ``runner/`` knows no leg block and no experiment (``blocks.leg``, ``repro``);
+- ``repro/`` uses only public names (no ``_private`` import from legcosim);
+- the library never prints or exits: only the two thin CLI modules do;
+- no Python file in ``blocks/``, ``runner/`` or ``repro/`` is over 600 lines.
+"""
+import ast
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+LAYERS = ("blocks", "runner", "repro")
+CLI = {"runner/cli.py", "repro/cli.py"}
+MAX_LINES = 600
+
+
+def _files(layer: str) -> list[Path]:
+    return sorted(p for p in (ROOT / layer).rglob("*.py") if "__pycache__" not in p.parts)
+
+
+def _module_name(path: Path) -> str:
+    rel = path.relative_to(ROOT).with_suffix("")
+    parts = list(rel.parts)
+    if parts[-1] == "__init__":
+        parts = parts[:-1]
+    return "legcosim." + ".".join(parts)
+
+
+def _imports(path: Path) -> list[tuple[str, list[str], int]]:
+    """``(absolute module, imported names, line)`` of every import in the file."""
+    tree = ast.parse(path.read_text())
+    pkg = _module_name(path).split(".")
+    if path.name != "__init__.py":
+        pkg = pkg[:-1]
+    out = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            out += [(a.name, [], node.lineno) for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = pkg[:len(pkg) - node.level + 1]
+                mod = ".".join(base + ([node.module] if node.module else []))
+            else:
+                mod = node.module or ""
+            out.append((mod, [a.name for a in node.names], node.lineno))
+    return out
+
+
+def _calls(path: Path) -> list[tuple[str, int]]:
+    tree = ast.parse(path.read_text())
+    found = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Call):
+            f = node.func
+            name = f.id if isinstance(f, ast.Name) else (
+                f"{f.value.id}.{f.attr}" if isinstance(f, ast.Attribute)
+                and isinstance(f.value, ast.Name) else "")
+            found.append((name, node.lineno))
+    return found
+
+
+def _rel(p: Path) -> str:
+    return p.relative_to(ROOT).as_posix()
+
+
+def test_the_layers_exist():
+    for layer in LAYERS:
+        assert len(_files(layer)) >= 5, layer
+
+
+def test_blocks_know_no_files_yaml_cli_or_runner():
+    banned = ("legcosim.runner", "legcosim.repro", "yaml", "argparse", "pathlib", "shutil",
+              "tempfile")
+    bad = [f"{_rel(p)}:{line}: imports {mod}" for p in _files("blocks")
+           for mod, _, line in _imports(p)
+           if any(mod == b or mod.startswith(b + ".") for b in banned)]
+    bad += [f"{_rel(p)}:{line}: calls {name}()" for p in _files("blocks")
+            for name, line in _calls(p) if name in ("open", "os.remove", "os.replace")]
+    assert not bad, "\n".join(bad)
+
+
+def test_runner_knows_no_leg_block_and_no_experiment():
+    bad = [f"{_rel(p)}:{line}: imports {mod}" for p in _files("runner")
+           for mod, _, line in _imports(p)
+           if mod.startswith("legcosim.blocks.leg") or mod.startswith("legcosim.repro")]
+    assert not bad, "\n".join(bad)
+
+
+def test_repro_uses_only_public_names():
+    bad = []
+    for p in _files("repro"):
+        for mod, names, line in _imports(p):
+            if not mod.startswith("legcosim.") or mod.startswith("legcosim.repro"):
+                continue
+            private = [n for n in names if n.startswith("_")]
+            if private or any(part.startswith("_") for part in mod.split(".")):
+                bad.append(f"{_rel(p)}:{line}: from {mod} import {', '.join(names)}")
+    assert not bad, "\n".join(bad)
+
+
+@pytest.mark.parametrize("layer", LAYERS)
+def test_the_library_never_prints_or_exits(layer):
+    bad = [f"{_rel(p)}:{line}: {name}()" for p in _files(layer) if _rel(p) not in CLI
+           for name, line in _calls(p) if name in ("print", "exit", "sys.exit", "os._exit")]
+    assert not bad, "\n".join(bad)
+
+
+def test_no_file_over_600_lines():
+    long = {_rel(p): n for layer in LAYERS for p in _files(layer)
+            if (n := len(p.read_text().splitlines())) > MAX_LINES}
+    assert not long, f"over {MAX_LINES} lines (split along a seam): {long}"
