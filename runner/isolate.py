@@ -283,19 +283,20 @@ def isolate(block, factory: tuple, timeout: float | None = None) -> Isolated:
 
 # ---- the worker ---------------------------------------------------------------------------
 
-def _die_with_parent(parent: int) -> None:
+def _die_with_parent(parent: int) -> bool:
+    """Ask the kernel to kill this worker when legcosim dies; False if it is dead already."""
     try:
         libc = ctypes.CDLL(None, use_errno=True)
         libc.prctl(1, signal.SIGKILL, 0, 0, 0)  # PR_SET_PDEATHSIG (Linux)
     except (OSError, AttributeError):
         pass
-    if os.getppid() != parent:  # the parent died before prctl
-        os._exit(1)
+    return os.getppid() == parent
 
 
 def _worker(r_fd: int, w_fd: int, parent: int) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    _die_with_parent(parent)
+    if not _die_with_parent(parent):
+        return
     req = Connection(r_fd, writable=False)
     rep = Connection(w_fd, readable=False)
     blk: Any = None
