@@ -429,15 +429,20 @@ def build_fmu(src_dir: str | os.PathLike, out_dir: str | os.PathLike,
                             build_description(table, c_sources).encode()))
         for f in sorted(gen.iterdir()):
             entries.append((f"sources/{f.name}", f.read_bytes()))
-        tmp_fmu = tmpd / fmu_path.name
-        with zipfile.ZipFile(tmp_fmu, "w", zipfile.ZIP_DEFLATED) as zf:
-            for name, data in entries:
-                info = zipfile.ZipInfo(name, date_time=_ZIP_DATE)
-                info.compress_type = zipfile.ZIP_DEFLATED
-                info.external_attr = 0o644 << 16
-                zf.writestr(info, data)
-        shutil.move(str(tmp_fmu), fmu_path)  # replace atomically-ish, never half-written
+        _write_fmu(entries, tmpd / fmu_path.name, fmu_path)
     return fmu_path
+
+
+def _write_fmu(entries: list[tuple[str, bytes]], tmp_fmu: Path, fmu_path: Path) -> None:
+    """Zip ``entries`` (name, data) reproducibly into ``tmp_fmu``, then move it to
+    ``fmu_path`` (replaced atomically-ish: never half-written)."""
+    with zipfile.ZipFile(tmp_fmu, "w", zipfile.ZIP_DEFLATED) as zf:
+        for name, data in entries:
+            info = zipfile.ZipInfo(name, date_time=_ZIP_DATE)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.external_attr = 0o644 << 16
+            zf.writestr(info, data)
+    shutil.move(str(tmp_fmu), fmu_path)
 
 
 def fmu_sources(root: str | os.PathLike | None = None) -> list[Path]:
@@ -485,12 +490,5 @@ def build_from_description(src_dir: str | os.PathLike, out_dir: str | os.PathLik
         entries = [("modelDescription.xml", md_path.read_bytes()),
                    (f"binaries/{_platform_dir(version)}/{lib.name}", lib.read_bytes())]
         entries += [(f"sources/{f.name}", f.read_bytes()) for f in sources]
-        tmp_fmu = Path(tmp) / fmu_path.name
-        with zipfile.ZipFile(tmp_fmu, "w", zipfile.ZIP_DEFLATED) as zf:
-            for name, data in entries:
-                info = zipfile.ZipInfo(name, date_time=_ZIP_DATE)
-                info.compress_type = zipfile.ZIP_DEFLATED
-                info.external_attr = 0o644 << 16
-                zf.writestr(info, data)
-        shutil.move(str(tmp_fmu), fmu_path)
+        _write_fmu(entries, Path(tmp) / fmu_path.name, fmu_path)
     return fmu_path

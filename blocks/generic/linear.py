@@ -178,7 +178,31 @@ class _LinearDiscrete(Block):
         self._y0 = self._Cx(x)
 
 
-class StateSpace(_LinearDiscrete):
+def _abcd_params(s: str) -> tuple[Param, ...]:
+    """The parameters A, B, C, D, x0 (with the suffix ``s``: ``Ad``, ``Bd``, ...)."""
+    return (
+        Param(f"A{s}", REQUIRED, doc="n x n", kind="array"),
+        Param(f"B{s}", REQUIRED, doc="n x m (a flat list is a column)", kind="array"),
+        Param(f"C{s}", REQUIRED, doc="p x n (a flat list is a row)", kind="array"),
+        Param(f"D{s}", None, doc="p x m (default zeros)", kind="array"),
+        Param("x0", None, doc="initial state, n values (default zeros)", kind="vector"),
+    )
+
+
+class _ABCD(_LinearDiscrete):
+    """A linear system given by four matrices named ``_names``."""
+
+    _names: tuple[str, str, str, str] = ("A", "B", "C", "D")
+
+    def __init__(self, name: str = "", dt: float = 1e-3, **values):
+        super().__init__(name, dt, **values)
+        A, B, C, D = _check_abcd(*(getattr(self, n) for n in self._names), names=self._names)
+        for n, v in zip(self._names, (A, B, C, D)):
+            setattr(self, n, v)
+        self._init_system(C, D, self.x0, B.shape[1], C.shape[0], A.shape[0])
+
+
+class StateSpace(_ABCD):
     """Continuous LTI system ``dx/dt = A x + B u``, ``y = C x + D u``, ``x(0) = x0``, discretised
     exactly for the zero-order-held input (setup, with the block's dt):
 
@@ -193,25 +217,13 @@ class StateSpace(_LinearDiscrete):
     type_name = "state_space"
     kind = "function"
     kind_rule = "stateful when D == 0"
-    params = (
-        Param("A", REQUIRED, doc="n x n", kind="array"),
-        Param("B", REQUIRED, doc="n x m (a flat list is a column)", kind="array"),
-        Param("C", REQUIRED, doc="p x n (a flat list is a row)", kind="array"),
-        Param("D", None, doc="p x m (default zeros)", kind="array"),
-        Param("x0", None, doc="initial state, n values (default zeros)", kind="vector"),
-    )
-
-    def __init__(self, name: str = "", dt: float = 1e-3, **values):
-        super().__init__(name, dt, **values)
-        A, B, C, D = _check_abcd(self.A, self.B, self.C, self.D)
-        self.A, self.B, self.C, self.D = A, B, C, D
-        self._init_system(C, D, self.x0, B.shape[1], C.shape[0], A.shape[0])
+    params = _abcd_params("")
 
     def _discrete(self):
         return zoh(self.A, self.B, self.dt)
 
 
-class DiscreteStateSpace(_LinearDiscrete):
+class DiscreteStateSpace(_ABCD):
     """Discrete LTI system at the block's sample period dt:
     ``x_{k+1} = Ad x_k + Bd u_k``, ``y_k = Cd x_k + Dd u_k``, ``x_0 = x0``.
     Shapes and kind as for ``state_space``.
@@ -220,20 +232,8 @@ class DiscreteStateSpace(_LinearDiscrete):
     type_name = "discrete_state_space"
     kind = "function"
     kind_rule = "stateful when Dd == 0"
-    params = (
-        Param("Ad", REQUIRED, doc="n x n", kind="array"),
-        Param("Bd", REQUIRED, doc="n x m (a flat list is a column)", kind="array"),
-        Param("Cd", REQUIRED, doc="p x n (a flat list is a row)", kind="array"),
-        Param("Dd", None, doc="p x m (default zeros)", kind="array"),
-        Param("x0", None, doc="initial state, n values (default zeros)", kind="vector"),
-    )
-
-    def __init__(self, name: str = "", dt: float = 1e-3, **values):
-        super().__init__(name, dt, **values)
-        A, B, C, D = _check_abcd(self.Ad, self.Bd, self.Cd, self.Dd,
-                                 names=("Ad", "Bd", "Cd", "Dd"))
-        self.Ad, self.Bd, self.Cd, self.Dd = A, B, C, D
-        self._init_system(C, D, self.x0, B.shape[1], C.shape[0], A.shape[0])
+    _names = ("Ad", "Bd", "Cd", "Dd")
+    params = _abcd_params("d")
 
     def _discrete(self):
         return self.Ad.copy(), self.Bd.copy()

@@ -310,14 +310,7 @@ class Allocation(Block):
         M = self._M
         cfg = self.config
         if cfg == "mono_bi":
-            k00, k01, k10, k11, k20, k21 = self._K
-            T0 = k00 * t0 + k01 * t1
-            T1 = k10 * t0 + k11 * t1
-            T2 = k20 * t0 + k21 * t1
-            if self.unilateral_bi and T2 < 0.0:
-                T0 += T2
-                T1 += T2
-                T2 = 0.0
+            T0, T1, T2 = self._mono_bi(t0, t1)
             if self.saturate:
                 m0, m1, m2 = M
                 T0 = m0 if T0 > m0 else (-m0 if T0 < -m0 else T0)
@@ -333,20 +326,26 @@ class Allocation(Block):
             return (np.array((t0, t1)),)
         return (np.array((t0, t1, 0.0)),)
 
+    def _mono_bi(self, t0: float, t1: float) -> tuple[float, float, float]:
+        """``T = K tau`` on floats; with ``unilateral_bi`` a negative biarticular torque T2 is
+        added to T0 and T1 and set to 0 (Eq. 3.23-3.24), as in ``allocate``."""
+        k00, k01, k10, k11, k20, k21 = self._K
+        T0 = k00 * t0 + k01 * t1
+        T1 = k10 * t0 + k11 * t1
+        T2 = k20 * t0 + k21 * t1
+        if self.unilateral_bi and T2 < 0.0:
+            T0 += T2
+            T1 += T2
+            T2 = 0.0
+        return T0, T1, T2
+
     def _hip_pair(self, tau, tau_par):
         """``allocate(..., tau_par=...)`` on floats (the block's per-tick path)."""
         p0, p1 = tau_par.tolist()
         t0, t1 = tau.tolist()
         b0, b1 = t0 - p0, t1 - p1
         if self.config == "mono_bi":
-            k00, k01, k10, k11, k20, k21 = self._K
-            T4 = k00 * b0 + k01 * b1
-            T2 = k10 * b0 + k11 * b1
-            T5 = k20 * b0 + k21 * b1
-            if self.unilateral_bi and T5 < 0.0:
-                T4 += T5
-                T2 += T5
-                T5 = 0.0
+            T4, T2, T5 = self._mono_bi(b0, b1)
         else:
             T4, T2, T5 = b0, b1, 0.0
         T4 += p0
