@@ -96,9 +96,12 @@ def _cmd_validate(a) -> int:
 
 
 def _cmd_blocks(a) -> int:
-    from . import diagram
+    from legcosim.blocks import BlockError, registry  # not the loader: starts faster
 
-    reg = diagram.types()
+    try:
+        reg = registry()
+    except BlockError as e:
+        raise DiagramError(str(e), "<installed blocks>") from None
     if not a.type:
         width = max(len(t) for t in reg)
         for t, cls in reg.items():
@@ -121,6 +124,23 @@ def _cmd_blocks(a) -> int:
     print("parameters:")
     for name, default, unit, doc in d["params"] or [("(none)", "", "", "")]:
         print(f"  {name:<12} = {default!r:<14} [{unit}]  {doc}")
+    return EXIT_OK
+
+
+def _cmd_diagrams(a) -> int:
+    from . import includes
+
+    if a.copy is None:
+        items = includes.shipped()
+        width = max(len(n) for n, _, _ in items)
+        for name, _, desc in items:
+            print(f"{name:<{width}}  {desc}")
+        print(f"\nrun one by name (`legcosim run {items[0][0]}`), include one or a part as "
+              f"`{includes.PREFIX}parts/legs.yaml`, or copy them all to edit: "
+              "`legcosim diagrams --copy DIR`")
+        return EXIT_OK
+    for p in includes.copy_shipped(a.copy, force=a.force):
+        print(p)
     return EXIT_OK
 
 
@@ -277,7 +297,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_parser = add_parser
 
     r = sub.add_parser("run", help="run a diagram and store its traces")
-    r.add_argument("diagram")
+    r.add_argument("diagram", help="a diagram file, or the name of a shipped diagram")
     r.add_argument("--set", action="append", metavar="BLOCK.PARAM=VALUE",
                    help="override a block parameter (or a named params entry); repeatable")
     r.add_argument("--t-end", type=float, help="end time [s] (default: the diagram's)")
@@ -289,9 +309,15 @@ def build_parser() -> argparse.ArgumentParser:
     r.set_defaults(fn=_cmd_run)
 
     v = sub.add_parser("validate", help="check a diagram without running it")
-    v.add_argument("diagram")
+    v.add_argument("diagram", help="a diagram file, or the name of a shipped diagram")
     v.add_argument("--set", action="append", metavar="BLOCK.PARAM=VALUE")
     v.set_defaults(fn=_cmd_validate)
+
+    dg = sub.add_parser("diagrams", help="list the shipped diagrams, or copy them to a folder")
+    dg.add_argument("--copy", metavar="DIR", help="copy every shipped diagram, part and "
+                    "parameter file into DIR (keeping their folders, so includes still work)")
+    dg.add_argument("--force", action="store_true", help="overwrite files already in DIR")
+    dg.set_defaults(fn=_cmd_diagrams)
 
     b = sub.add_parser("blocks", help="list block types, or describe one")
     b.add_argument("type", nargs="?")

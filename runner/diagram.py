@@ -26,16 +26,17 @@ from typing import Any
 import numpy as np
 import yaml
 
-from legcosim.blocks import registry as block_registry
+from legcosim.blocks import add_types, registry as block_registry
 from legcosim.blocks.base import Block, BlockError
 
 from .engine import System, WiringError
 from .errors import DiagramError
-from . import units
+from . import includes, units
 from .expr import ExprError, evaluate
 from .yamlio import LList, LMap, _Loader, load_file
 
-TOP_KEYS = ("include", "params", "simulation", "blocks", "connections", "log", "description")
+TOP_KEYS = ("include", "python", "params", "simulation", "blocks", "connections", "log",
+            "description")
 SIM_KEYS = ("t_end", "step", "log_step", "sample_times")
 BLOCK_META = ("type", "from", "sample_time", "description")
 MAX_INCLUDE_DEPTH = 16
@@ -47,10 +48,11 @@ def _mean(word, options) -> str:
 
 
 def types() -> dict[str, type[Block]]:
-    """Every block type a diagram can use: the block library plus the runner's ``fmu``."""
-    from . import fmu  # noqa: F401 - registers the `fmu` type
-
-    return block_registry()
+    """Every installed block type (entry-point group ``legcosim.blocks``)."""
+    try:
+        return block_registry()
+    except BlockError as e:
+        raise DiagramError(str(e), "<installed blocks>") from None
 
 
 @dataclass
@@ -84,6 +86,8 @@ class _Merged:
         self.log: list[tuple[str, Where]] | None = None
         self.files: list[str] = []
         self.dirs: dict[str, str] = {}  # shown file name -> its real directory
+        self.python: list[tuple[str, Where]] = []  # block files, in the order given
+        self.budget = includes.Budget()
 
 
 def _deep_merge(dst: LMap, src: LMap) -> None:
@@ -98,7 +102,7 @@ def _deep_merge(dst: LMap, src: LMap) -> None:
             dst.srcfile[k] = src.file
 
 
-def _read(path: str, shown: str, root: str, m: _Merged, stack: list[str]) -> None:
+def _read(path: str, shown: str, m: _Merged, stack: list[str]) -> None:
     real = os.path.realpath(path)
     if real in stack:
         chain = " -> ".join(os.path.basename(s) for s in stack + [real])
@@ -125,22 +129,30 @@ def _read(path: str, shown: str, root: str, m: _Merged, stack: list[str]) -> Non
         line = inc.line_of(i) if isinstance(inc, LList) else doc.line_of("include")
         if not isinstance(item, str) or not item.strip():
             raise DiagramError(f"include entry must be a file name, got {item!r}", shown, line)
-        target = os.path.join(os.path.dirname(real), item)
-        treal = os.path.realpath(target)
+        treal, shown_inc = includes.resolve_include(item, real, shown, line)
         if treal in stack + [real]:
             chain = " -> ".join(os.path.basename(x) for x in stack + [real, treal])
             raise DiagramError(f"include cycle: {chain}", shown, line)
-        if os.path.commonpath([treal, root]) != root:
-            raise DiagramError(f"include '{item}' is outside the diagram's folder", shown, line)
-        if not os.path.exists(treal):
-            raise DiagramError(f"include '{item}': no such file", shown, line)
-        shown_inc = os.path.relpath(treal, os.getcwd()) if not os.path.isabs(shown) else treal
+        includes.check_regular(treal, shown, line, f"include '{item}': ")
+        if not treal.endswith(includes.YAML_EXT):
+            raise DiagramError(f"include '{item}': not a YAML file (.yaml or .yml)", shown, line)
+        m.budget.take(treal, shown, line)
         try:
-            _read(treal, shown_inc, root, m, stack + [real])
+            _read(treal, shown_inc, m, stack + [real])
         except DiagramError as e:
             if e.file == shown_inc and e.message == "no such file":
                 raise DiagramError(f"include '{item}': no such file", shown, line) from None
             raise
+    if "python" in doc:
+        py = doc["python"]
+        if isinstance(py, str):
+            py = [py]
+        if not isinstance(py, list) or not all(isinstance(x, str) and x for x in py):
+            raise DiagramError("'python' must be a .py file name or a list of them (relative "
+                               "to this file)", shown, doc.line_of("python"))
+        for i, item in enumerate(py):
+            line = py.line_of(i) if isinstance(py, LList) else doc.line_of("python")
+            m.python.append((os.path.join(os.path.dirname(real), item), Where(shown, line)))
     if "params" in doc:
         p = doc["params"]
         if not isinstance(p, LMap):
@@ -251,13 +263,13 @@ def _parse_set(item: str) -> tuple[str, Any]:
 def load(path: str, overrides: list[str] | tuple = (), t_end: float | None = None,
          step: float | None = None) -> Loaded:
     """Load, merge, resolve and check a diagram; raise DiagramError on any problem."""
-    shown = path
-    if not os.path.exists(path):
-        raise DiagramError("no such file", shown)
+    path, shown = includes.resolve_diagram(path)
+    includes.check_regular(path, shown)
     real = os.path.realpath(path)
     root = os.path.dirname(real)
     m = _Merged()
-    _read(path, shown, root, m, [])
+    m.budget.take(real, shown, None)
+    _read(path, shown, m, [])
     with open(real, "rb") as f:
         sha = hashlib.sha256(f.read()).hexdigest()
     if not m.blocks:
@@ -329,6 +341,12 @@ def load(path: str, overrides: list[str] | tuple = (), t_end: float | None = Non
     system = System(step=h, t_end=te, log_step=ls)
 
     reg = types()
+    for py, w in m.python:  # the diagram's own block types: this runs the user's code
+        classes = includes.load_python(py, w.file, w.line)
+        try:
+            add_types(reg, classes, f"python '{os.path.basename(py)}'")
+        except BlockError as e:
+            raise DiagramError(str(e), w.file, w.line) from None
     resolved: dict[str, dict[str, Any]] = {}
     where_block: dict[str, Where] = {}
     where_param: dict[tuple[str, str], Where] = {}

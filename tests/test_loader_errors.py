@@ -104,9 +104,8 @@ def test_include_errors(tmp_path):
     (tmp_path / "sub").mkdir()
     main = tmp_path / "sub" / "main.yaml"
     main.write_text("include: [../outside.yaml]\nblocks: {c: {type: clock}}\n")
-    (tmp_path / "outside.yaml").write_text("params: {a: 1}\n")
-    with pytest.raises(DiagramError, match=r"main.yaml:1: include '../outside.yaml' is outside"):
-        diagram.load(str(main))
+    (tmp_path / "outside.yaml").write_text("simulation: {t_end: 1, step: 0.5}\n")
+    assert diagram.load(str(main)).step == 0.5  # a file outside the diagram's folder is fine
     main.write_text("include:\n  - missing.yaml\nblocks: {c: {type: clock}}\n")
     with pytest.raises(DiagramError, match=r"main.yaml:2: include 'missing.yaml': no such file"):
         diagram.load(str(main))

@@ -2,8 +2,6 @@
 from __future__ import annotations
 
 import numpy as np
-import scipy.linalg
-import scipy.signal
 
 from ..base import REQUIRED, Block, Param, Port
 from ._common import _as_float_array, _err, _shape
@@ -184,6 +182,8 @@ def _zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarra
     M = np.zeros((n + m, n + m))
     M[:n, :n] = A * dt
     M[:n, n:] = B * dt
+    import scipy.linalg  # imported on use: the CLI starts without scipy
+
     E = scipy.linalg.expm(M)
     return np.ascontiguousarray(E[:n, :n]), np.ascontiguousarray(E[:n, n:])
 
@@ -283,6 +283,8 @@ class TransferFunction(_LinearDiscrete):
             D = np.array([[self._gain]])
         else:
             self._gain = None
+            import scipy.signal  # on use: scipy.signal alone takes ~1.5 s to import
+
             A, B, C, D = scipy.signal.tf2ss(num, den)
             D = np.where(np.abs(D) == 0.0, 0.0, D)
         self._A, self._B = np.asarray(A, float), np.asarray(B, float)

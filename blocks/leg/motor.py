@@ -9,7 +9,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.linalg import expm
 
 from ..base import Block, BlockError, Param, Port, nonnegative, positive
 
@@ -33,6 +32,8 @@ def zoh(A: np.ndarray, B: np.ndarray, dt: float):
     M = np.zeros((n + m, n + m))
     M[:n, :n] = A
     M[:n, n:] = B
+    from scipy.linalg import expm  # imported on use: the CLI starts without scipy
+
     E = expm(M * dt)
     return E[:n, :n].copy(), E[:n, n:].copy()
 

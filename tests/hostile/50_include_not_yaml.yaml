@@ -1,3 +1,3 @@
-# expect: 2: is outside the diagram's folder
+# expect: 2: not a YAML file (.yaml or .yml)
 include: [../../pyproject.toml]
 blocks: {c: {type: clock}}
