@@ -75,6 +75,11 @@ def _cmd_run(a) -> int:
         print(f"interrupted at t = {res.failed_at:.6g} s; partial traces kept{where}",
               file=sys.stderr)
         return EXIT_INTERRUPTED
+    if res.status == "terminated":  # the model asked to stop: a clean end
+        if not a.quiet:
+            print(f"terminated at t = {res.failed_at:.6g} s by block '{res.failed_block}': "
+                  f"{res.reason}{where}")
+        return EXIT_OK
     if res.status != "ok":
         blk = f"block '{res.failed_block}'" if res.failed_block else "the run"
         print(f"{a.diagram}: run failed at t = {res.failed_at:.6g} s in {blk}: {res.reason}"
@@ -369,8 +374,9 @@ def build_parser() -> argparse.ArgumentParser:
     sw.set_defaults(fn=_cmd_sweep)
 
     bf = sub.add_parser("build-fmus", help="build the plant FMUs (FMI 2.0 and 3.0)")
-    bf.add_argument("--out", default=None, help="output folder (default: fmus/build of this "
-                    "checkout, where the diagrams look for them)")
+    bf.add_argument("--out", default=None, help="output folder (default: fmus/build of a source "
+                    "checkout, where the shipped diagrams look for them; after a non-editable "
+                    "install ./fmus-build)")
     bf.set_defaults(fn=_cmd_build_fmus)
 
     # commands contributed by other packages (entry point group "legcosim.commands"): each
