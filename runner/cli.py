@@ -132,6 +132,22 @@ def _cmd_blocks(a) -> int:
     return EXIT_OK
 
 
+def _cmd_show(a) -> int:
+    from . import diagram, view
+
+    print(view.show(diagram.load(a.diagram, overrides=a.set or ())))
+    return EXIT_OK
+
+
+def _cmd_draw(a) -> int:
+    from . import diagram, view
+
+    loaded = diagram.load(a.diagram, overrides=a.set or ())
+    engine = view.draw(loaded, a.output, engine=a.engine, title=a.title)
+    print(f"{a.output} ({engine})")
+    return EXIT_OK
+
+
 def _cmd_diagrams(a) -> int:
     from . import includes
 
@@ -317,6 +333,23 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("diagram", help="a diagram file, or the name of a shipped diagram")
     v.add_argument("--set", action="append", metavar="BLOCK.PARAM=VALUE")
     v.set_defaults(fn=_cmd_validate)
+
+    sh = sub.add_parser("show", help="the merged diagram as text: blocks (type, sample time, "
+                        "file:line), connections, execution order")
+    sh.add_argument("diagram", help="a diagram file, or the name of a shipped diagram")
+    sh.add_argument("--set", action="append", metavar="BLOCK.PARAM=VALUE")
+    sh.set_defaults(fn=_cmd_show)
+
+    dr = sub.add_parser("draw", help="a picture of the diagram: blocks with their ports, "
+                        "connections, one band per file")
+    dr.add_argument("diagram", help="a diagram file, or the name of a shipped diagram")
+    dr.add_argument("-o", "--output", required=True, metavar="FILE",
+                    help="picture file: .png, .svg, .pdf, or .dot (Graphviz source)")
+    dr.add_argument("--engine", choices=("auto", "dot", "matplotlib"), default="auto",
+                    help="auto: Graphviz' dot when it is installed, else matplotlib")
+    dr.add_argument("--title")
+    dr.add_argument("--set", action="append", metavar="BLOCK.PARAM=VALUE")
+    dr.set_defaults(fn=_cmd_draw)
 
     dg = sub.add_parser("diagrams", help="list the shipped diagrams, or copy them to a folder")
     dg.add_argument("--copy", metavar="DIR", help="copy every shipped diagram, part and "

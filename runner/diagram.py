@@ -73,6 +73,8 @@ class Loaded:
     step: float
     files: list[str] = field(default_factory=list)
     units: dict[str, str] = field(default_factory=dict)  # "block.port" -> declared unit
+    block_where: dict[str, Where] = field(default_factory=dict)  # where each block is defined
+    conn_where: list[Where] = field(default_factory=list)  # one per system.connections entry
 
 
 class _Merged:
@@ -479,7 +481,8 @@ def load(path: str, overrides: list[str] | tuple = (), t_end: float | None = Non
     port_units = {f"{n}.{p.name}": p.unit for n, blk in system.blocks.items()
                   for p in blk.out_ports if p.unit}
     return Loaded(system=system, path=path, sha256=sha, params=resolved, t_end=te, step=h,
-                  files=m.files, units=port_units)
+                  files=m.files, units=port_units, block_where=where_block,
+                  conn_where=conn_where)
 
 
 def _plain(v):
