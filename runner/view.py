@@ -163,11 +163,14 @@ def draw(loaded, out: str, engine: str = "auto", title: str | None = None) -> st
         os.makedirs(d, exist_ok=True)
     except OSError as e:
         raise DiagramError(f"cannot create its folder: {e.strerror}", out) from None
-    from .store import _atomic_write
+    from .files import atomic_write as _atomic_write
 
     if ext == "dot":
         text = to_dot(loaded, title)
-        _atomic_write(out, lambda p: open(p, "w").write(text))
+        def write(p):
+            with open(p, "w", encoding="utf-8") as f:
+                f.write(text)
+        _atomic_write(out, write)
         return "dot-source"
     dot = shutil.which("dot")
     if engine == "dot" and not dot:
