@@ -40,10 +40,11 @@ def probe(path: str, overrides: list[str], metrics: Callable | None = None) -> d
     return row
 
 
-def quiet_worker() -> None:
+def quiet_worker(share: int = 1) -> None:
     """Worker initializer: the worker's file descriptor 1 becomes its stderr, so that native
     code that prints (an FMU's printf) never mixes into the parent's stdout (``--json``);
-    no faulthandler dump (a crash in native code is reported by the parent, in one line)."""
+    no faulthandler dump (a crash in native code is reported by the parent, in one line);
+    with ``share`` workers, each gets 1/share of the trace and unpacked-FMU caps."""
     try:
         os.dup2(2, 1)
     except OSError:
@@ -51,6 +52,12 @@ def quiet_worker() -> None:
     import faulthandler
 
     faulthandler.disable()  # a crash in native code is reported by the parent, in one line
+    if share > 1:  # the memory caps hold for all workers together, not for each
+        from . import engine
+        from .fmu import archive
+
+        engine.MAX_TRACE_BYTES //= share
+        archive.MAX_UNPACKED_BYTES //= share
 
 
 def _child(fn, job, conn) -> None:
@@ -100,8 +107,8 @@ def map_contained(fn, jobs: list, workers: int, crash_row: Callable[[Any, str], 
     out: list = [None] * len(jobs)
     broken: list[int] = []
     own = executor is None
-    ex = ProcessPoolExecutor(max_workers=max(1, workers), initializer=quiet_worker) \
-        if own else executor
+    ex = ProcessPoolExecutor(max_workers=max(1, workers), initializer=quiet_worker,
+                             initargs=(max(1, workers),)) if own else executor
     try:
         futs = {}
         for i, j in enumerate(jobs):
@@ -187,8 +194,8 @@ def threshold(path: str, param: str, lo: float, hi: float, tol: float = 0.5,
     t0 = time.perf_counter()
     probes: list[dict] = []
     own = executor is None
-    ex = ProcessPoolExecutor(max_workers=workers, initializer=quiet_worker) if own \
-        else executor
+    ex = ProcessPoolExecutor(max_workers=workers, initializer=quiet_worker,
+                             initargs=(workers,)) if own else executor
     a_b: list = []
 
     def crash(job, why):

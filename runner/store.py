@@ -81,6 +81,7 @@ class RunFolder:
         self._lock()
         try:
             self._check_target()  # again, under the lock
+            self._remove_leftovers()
             self.staging = tempfile.mkdtemp(prefix=f".{self.base}.staging-", dir=self.parent)
         except OSError as e:
             self.close()
@@ -111,6 +112,14 @@ class RunFolder:
                                                                else "")
             raise DiagramError(f"--out {shown}: is a folder that holds no run but other files "
                                f"({shown_entries}); name a new or empty folder", CL)
+
+    def _remove_leftovers(self) -> None:
+        """Staging and old folders of this ``--out`` left by a killed process (SIGKILL, power
+        cut): nobody else can be writing them, since we hold the lock."""
+        for prefix in (f".{self.base}.staging-", f".{self.base}.old-"):
+            for e in os.listdir(self.parent):
+                if e.startswith(prefix):
+                    shutil.rmtree(os.path.join(self.parent, e), ignore_errors=True)
 
     @property
     def lock_path(self) -> str:

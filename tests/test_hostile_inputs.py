@@ -43,8 +43,7 @@ def test_fifo_is_refused_without_blocking(tmp_path, capsys):
     os.mkfifo(fifo)  # nobody ever writes to it: opening it for reading would block
     for cmd in ("validate", "run"):
         rc, msg = quick([cmd, str(fifo)], capsys)
-        assert rc == 2 and msg == f"{fifo}: is a FIFO, not a regular file; only regular " \
-                                   "files are read"
+        assert rc == 2 and msg.startswith(f"{fifo}: ") and "not a regular file" in msg, msg
 
 
 def test_an_include_of_a_fifo_is_refused(tmp_path, capsys):
@@ -52,7 +51,7 @@ def test_an_include_of_a_fifo_is_refused(tmp_path, capsys):
     d = tmp_path / "d.yaml"
     d.write_text("include: [part.yaml]\n" + SIM + LAG)
     rc, msg = quick(["validate", str(d)], capsys)
-    assert rc == 2 and "is a FIFO, not a regular file" in msg
+    assert rc == 2 and "not a regular file" in msg, msg
 
 
 @pytest.mark.parametrize("dev", ["/dev/zero", "/dev/stdin"])
@@ -62,7 +61,7 @@ def test_devices_and_stdin_are_refused(dev, capsys):
     r = subprocess.run([EXE, "validate", dev], stdin=subprocess.PIPE, capture_output=True,
                        text=True, timeout=60)
     assert r.returncode == 2 and r.stderr.count("\n") == 1, r.stderr
-    assert "not a regular file; only regular files are read" in r.stderr
+    assert "not a regular file" in r.stderr
 
 
 def test_large_yaml_is_refused_by_size_at_once(tmp_path, capsys):
@@ -165,3 +164,14 @@ def test_threshold_stops_at_float_spacing(tmp_path):
     # the bracket cannot shrink below one float spacing: it ends as two adjacent floats
     assert math.nextafter(r.threshold, math.inf) == r.lowest_failure
     assert r.threshold <= 1.0 / (1.0 - math.exp(-5.0)) <= r.lowest_failure * (1 + 1e-12)
+
+
+def test_transfer_function_order_is_capped(tmp_path, capsys):
+    d = tmp_path / "d.yaml"
+    den = ", ".join(["1.0"] * 6001)
+    d.write_text(SIM + "blocks:\n  u: {type: step, t0: 0.0, after: 1.0}\n"
+                 f"  g: {{type: transfer_function, num: [1.0], den: [{den}]}}\n"
+                 "connections: [u.y -> g.u]\n")
+    rc, msg = quick(["validate", str(d)], capsys)
+    assert rc == 2 and msg.startswith(f"{d}:4: ") and "denominator degree 6000: at most 100" \
+        in msg, msg

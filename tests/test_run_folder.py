@@ -203,3 +203,32 @@ def test_plot_bounds(diag, tmp_path, capsys):
     (tmp_path / "f").write_text("a file")
     assert main(["plot", str(a), "--signals", "lag.y", "-o", str(tmp_path / "f" / "x.png")]) == 2
     assert "is not a folder" in one_line(capsys)
+
+
+def test_sigkill_keeps_the_previous_run_and_the_next_run_cleans_up(tmp_path):
+    import signal
+    import subprocess
+    import sys
+
+    exe = os.path.join(os.path.dirname(sys.executable), "legcosim")
+    d = tmp_path / "long.yaml"
+    d.write_text(LAG % {"t_end": 5000.0})
+    out = tmp_path / "r"
+    assert subprocess.run([exe, "run", str(d), "--out", str(out), "--t-end", "0.5", "-q"]
+                          ).returncode == 0
+    before = (out / "traces.parquet").read_bytes()
+    p = subprocess.Popen([exe, "run", str(d), "--out", str(out), "--force", "-q"])
+    deadline = time.monotonic() + 60
+    while not any(f.startswith(".r.staging-") for f in os.listdir(tmp_path)):
+        assert time.monotonic() < deadline and p.poll() is None
+        time.sleep(0.05)
+    time.sleep(0.5)
+    p.send_signal(signal.SIGKILL)
+    p.wait(60)
+    assert (out / "traces.parquet").read_bytes() == before  # the previous run, untouched
+    df, meta = store.read_run(str(out))
+    assert len(df) == 501 and meta["status"] == "ok"
+    assert any(f.startswith(".r.staging-") for f in hidden(tmp_path))  # the killed one's
+    assert main(["run", str(d), "--out", str(out), "--force", "-q", "--t-end", "0.2"]) == 0
+    assert hidden(tmp_path) == []  # its leftovers removed under the lock
+    assert len(store.read_run(str(out))[0]) == 201

@@ -8,6 +8,12 @@ from ..discrete import zoh
 from ._common import _shape
 
 
+# a 6001-coefficient transfer function took 73 s and 2.2 GB to set up: orders are bounded
+MAX_STATES = 1000      # states of a state_space (n x n matrices, expm is O(n^3))
+MAX_TF_ORDER = 100     # denominator degree of a transfer_function (tf2ss is ill-conditioned far
+                       # below that already)
+
+
 def _check_abcd(A, B, C, D, names=("A", "B", "C", "D")):
     """Bring A, B, C, D to 2-D float arrays of consistent shapes (n x n, n x m, p x n, p x m).
 
@@ -21,6 +27,9 @@ def _check_abcd(A, B, C, D, names=("A", "B", "C", "D")):
     if A.ndim != 2 or A.shape[0] != A.shape[1] or A.size == 0:
         raise BlockError(f"{nA} must be a square n x n matrix, got shape {_shape(A)}", nA)
     n = A.shape[0]
+    if n > MAX_STATES:
+        raise BlockError(f"{nA} is {n}x{n}: at most {MAX_STATES} states (the exact "
+                         "discretisation costs n^3)", nA)
     B = np.asarray(B, dtype=float)
     if B.ndim == 0:
         B = B.reshape(1, 1)
@@ -263,6 +272,8 @@ class TransferFunction(_LinearDiscrete):
         den = np.trim_zeros(self.den, "f")
         if den.size == 0:
             raise BlockError("denominator is zero", "den")
+        if den.size - 1 > MAX_TF_ORDER:
+            raise BlockError(f"denominator degree {den.size - 1}: at most {MAX_TF_ORDER}", "den")
         if num.size == 0:
             num = np.zeros(1)
         if num.size > den.size:
