@@ -11,3 +11,10 @@ blocks:
   mon: {type: bound_monitor, tol: %(tol)s}
 connections: [u.y -> lag.u, lag.y -> mon.u, zero.y -> mon.ref]
 """
+
+
+def lag_file(folder, tol: float) -> str:
+    """``LAG_MONITOR`` with the monitor's ``tol`` written to ``folder/lag.yaml``; its path."""
+    p = folder / "lag.yaml"
+    p.write_text(LAG_MONITOR % {"tol": tol})
+    return str(p)

@@ -12,16 +12,14 @@ import pytest
 
 from legcosim.runner.cli import main
 
-from ._texts import LAG_MONITOR
+from ._texts import LAG_MONITOR, lag_file
 
 LAG = LAG_MONITOR % {"tol": 2.0}
 
 
 @pytest.fixture
 def lag(tmp_path):
-    p = tmp_path / "lag.yaml"
-    p.write_text(LAG)
-    return str(p)
+    return lag_file(tmp_path, 2.0)
 
 
 def test_run_writes_traces_and_metadata(tmp_path, lag, capsys):

@@ -165,8 +165,9 @@ def test_unknown_or_misplaced_parameter_names(test_fmus, version):
         make(test_fmus, "lag", version, tau=1.0, parameters={"tau": 2.0})
 
 
-@pytest.mark.parametrize("version", VERSIONS)
-def test_nan_input_raises_and_close_frees_once_without_terminate(test_fmus, version):
+def _spied_lag(test_fmus, version):
+    """A set-up ``lag`` block whose fmiTerminate/fmiFreeInstance calls are recorded in
+    ``calls``; returns ``(block, calls, its unzip folder)``."""
     b = make(test_fmus, "lag", version)
     b.setup()
     calls = []
@@ -174,7 +175,12 @@ def test_nan_input_raises_and_close_frees_once_without_terminate(test_fmus, vers
     free, term = slave.freeInstance, slave.terminate
     slave.freeInstance = lambda: (calls.append("free"), free())
     slave.terminate = lambda: (calls.append("terminate"), term())
-    unzipdir = b._unzipdir
+    return b, calls, b._unzipdir
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+def test_nan_input_raises_and_close_frees_once_without_terminate(test_fmus, version):
+    b, calls, unzipdir = _spied_lag(test_fmus, version)
     b.update(0.0, 1.0)
     with pytest.raises(FMUError) as ei:
         b.update(b.dt, float("nan"))
@@ -190,14 +196,7 @@ def test_nan_input_raises_and_close_frees_once_without_terminate(test_fmus, vers
 
 @pytest.mark.parametrize("version", VERSIONS)
 def test_close_terminates_and_frees_exactly_once(test_fmus, version):
-    b = make(test_fmus, "lag", version)
-    b.setup()
-    calls = []
-    slave = b._slave
-    free, term = slave.freeInstance, slave.terminate
-    slave.freeInstance = lambda: (calls.append("free"), free())
-    slave.terminate = lambda: (calls.append("terminate"), term())
-    unzipdir = b._unzipdir
+    b, calls, unzipdir = _spied_lag(test_fmus, version)
     b.update(0.0, 1.0)
     b.close()
     b.close()

@@ -9,16 +9,12 @@ import pytest
 from legcosim.runner import search
 from legcosim.runner.cli import main
 
-from ._texts import LAG_MONITOR
-
-LAG = LAG_MONITOR % {"tol": 1.0}
+from ._texts import lag_file
 
 
 @pytest.fixture
 def lag(tmp_path):
-    p = tmp_path / "lag.yaml"
-    p.write_text(LAG)
-    return str(p)
+    return lag_file(tmp_path, 1.0)
 
 
 def test_threshold_finds_the_analytic_boundary(lag):

@@ -164,13 +164,12 @@ class Product(Block):
     kind = "function"
     in_ports = (Port("u1", "*"), Port("u2", "*"))
     out_ports = (Port("y", "*"),)
-    params = (Param("ops", "**", doc="one '*' or '/' per input, e.g. '**' or '*/'", kind="str"),)
+    params = (Param("ops", "**", doc="one '*' or '/' per input, e.g. '**' or '*/'", kind="str",
+                    check=lambda v: None if v and set(v) <= {"*", "/"} else
+                    f"must be a string of '*' and '/', one per input, got {v!r}"),)
 
     def __init__(self, name: str = "", dt: float = 1e-3, **values):
         super().__init__(name, dt, **values)
-        if not self.ops or any(c not in "*/" for c in self.ops):
-            raise BlockError(f"parameter 'ops' must be a string of '*' and '/', one per input, "
-                             f"got {self.ops!r}", "ops")
         self.in_ports = tuple(Port(f"u{i + 1}", "*") for i in range(len(self.ops)))
         self._div = tuple(c == "/" for c in self.ops)
 
