@@ -114,11 +114,10 @@ def _cmd_blocks(a) -> int:
             print(f"{t:<{width}}  {cls.kind:<8}  {first[0] if first else ''}")
         return EXIT_OK
     if a.type not in reg:
-        import difflib
+        from legcosim.blocks.base import did_you_mean
 
-        close = difflib.get_close_matches(a.type, reg, n=1)
-        hint = f"; did you mean '{close[0]}'?" if close else ""
-        raise DiagramError(f"unknown block type '{a.type}'{hint}", "<command line>")
+        raise DiagramError(f"unknown block type '{a.type}'{did_you_mean(a.type, reg)}",
+                           "<command line>")
     d = reg[a.type].describe()
     print(f"{d['type']} ({d['kind']})\n")
     print(d["doc"] + "\n")

@@ -82,12 +82,10 @@ def resolve_diagram(arg: str) -> tuple[str, str]:
     names = [n for n, _, _ in shipped()]
     if arg in names:
         return _shipped_path(arg + ".yaml", arg, None), f"{PREFIX}{arg}.yaml"
-    import difflib
+    from legcosim.blocks.base import did_you_mean
 
-    close = difflib.get_close_matches(arg, names, n=1)
-    hint = f"; did you mean '{close[0]}'?" if close else ""
-    raise DiagramError(f"no such file, nor a shipped diagram{hint} (`legcosim diagrams` lists "
-                       "them)", arg)
+    raise DiagramError(f"no such file, nor a shipped diagram{did_you_mean(arg, names)} "
+                       "(`legcosim diagrams` lists them)", arg)
 
 
 def resolve_include(item: str, including_real: str, including_shown: str,

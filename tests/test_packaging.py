@@ -94,11 +94,13 @@ def test_installed_wheel_runs_and_builds_fmus_outside_site_packages(wheel, tmp_p
     diagram = site / "legcosim" / "diagrams" / "case1_muscle.yaml"
     before = sorted(p for p in site.rglob("*") if "__pycache__" not in p.parts)
 
-    r = subprocess.run(py + ["run", str(diagram), "--t-end", "0.02", "--out", "r"], cwd=work,
-                       env=env, capture_output=True, text=True)
-    assert r.returncode == 0, r.stderr
-    header = (work / "r" / "traces.csv").read_text().splitlines()[0]
-    assert "hip.x" in header
+    for how, out in ((str(diagram), "r_path"), ("case1_muscle", "r")):  # by path and by name
+        r = subprocess.run(py + ["run", how, "--t-end", "0.02", "--out", out], cwd=work,
+                           env=env, capture_output=True, text=True)
+        assert r.returncode == 0, r.stderr
+        header = (work / out / "traces.csv").read_text().splitlines()[0]
+        assert "hip.x" in header
+    assert (work / "r" / "traces.csv").read_bytes() == (work / "r_path" / "traces.csv").read_bytes()
 
     r = subprocess.run(py + ["build-fmus"], cwd=work, env=env, capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
