@@ -408,7 +408,8 @@ def build_parser() -> argparse.ArgumentParser:
     bf = sub.add_parser("build-fmus", help="build the plant FMUs (FMI 2.0 and 3.0)")
     bf.add_argument("--out", default=None, help="output folder (default: fmus/build of a source "
                     "checkout, where the shipped diagrams look for them; after a non-editable "
-                    "install ./fmus-build)")
+                    "install the user cache, ~/.cache/legcosim/fmus, where the shipped "
+                    "diagrams find them)")
     bf.set_defaults(fn=_cmd_build_fmus)
 
     # commands contributed by other packages (entry point group "legcosim.commands"): each

@@ -56,10 +56,34 @@ from xml.sax.saxutils import quoteattr
 FMUS_DIR = Path(str(importlib.resources.files("legcosim.fmus")))
 COMMON_DIR = FMUS_DIR / "common"
 # Where ``build-fmus`` writes by default: ``fmus/build`` of a source checkout (where the shipped
-# FMU diagrams look for them); after a non-editable install, never inside site-packages but
-# ``fmus-build`` in the current folder.
+# FMU diagrams point); after a non-editable install, never inside site-packages but the user's
+# cache folder, where ``built_fmu`` finds them for the shipped diagrams.
 IN_CHECKOUT = (FMUS_DIR.parent / "pyproject.toml").is_file()
-DEFAULT_OUT_DIR = FMUS_DIR / "build" if IN_CHECKOUT else Path("fmus-build")
+
+
+def user_fmu_dir() -> Path:
+    """``$XDG_CACHE_HOME/legcosim/fmus`` (default ``~/.cache/legcosim/fmus``)."""
+    cache = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(cache) / "legcosim" / "fmus"
+
+
+def default_out_dir() -> Path:
+    """The default output folder of ``build-fmus`` (see above)."""
+    return FMUS_DIR / "build" if IN_CHECKOUT else user_fmu_dir()
+
+
+DEFAULT_OUT_DIR = default_out_dir()
+
+
+def built_fmu(path: str | os.PathLike) -> Path | None:
+    """For a missing ``path`` that a shipped diagram names inside the installed package's
+    ``fmus/build/``: the FMU of that name that ``build-fmus`` wrote to its default folder, if
+    it exists (after a non-editable install the package's folder is never written)."""
+    p = Path(path)
+    if p.parent.resolve() != (FMUS_DIR / "build").resolve():
+        return None
+    q = default_out_dir() / p.name
+    return q if q.is_file() else None
 
 CAUSALITIES = ("parameter", "input", "output", "local")
 _KEYS = {"name", "causality", "start", "unit", "description", "min", "max", "variability",
@@ -458,7 +482,7 @@ def build_all(out_dir: str | os.PathLike | None = None,
               versions: tuple[int, ...] = (2, 3)) -> list[Path]:
     """Build every FMU under ``src_root`` (default: the shipped ``legcosim.fmus`` sources) for
     FMI 2.0 and 3.0 into ``out_dir`` (default ``DEFAULT_OUT_DIR``); return the .fmu paths."""
-    out = Path(out_dir) if out_dir is not None else DEFAULT_OUT_DIR
+    out = Path(out_dir) if out_dir is not None else default_out_dir()
     return [build_fmu(d, out, v) for d in fmu_sources(src_root) for v in versions]
 
 

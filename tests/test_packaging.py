@@ -81,14 +81,15 @@ def test_wheel_holds_every_module_diagram_and_fmu_source(wheel):
     assert not missing, f"not in the wheel (list the package in pyproject.toml): {missing}"
 
 
-def test_installed_wheel_runs_and_builds_fmus_outside_site_packages(wheel, tmp_path):
+def test_installed_wheel_runs_and_builds_fmus_into_the_user_cache(wheel, tmp_path):
     site = tmp_path / "site"
     r = subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "--no-index", "-q",
                         "--target", str(site), str(wheel)], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr[-3000:]
     work = tmp_path / "empty"
     work.mkdir()
-    env = dict(os.environ, PYTHONPATH=str(site))
+    cache = tmp_path / "cache"
+    env = dict(os.environ, PYTHONPATH=str(site), XDG_CACHE_HOME=str(cache))
     py = [sys.executable, "-c", "import sys, legcosim.runner.cli as c; "
           f"assert c.__file__.startswith({str(site)!r}), c.__file__; sys.exit(c.main(sys.argv[1:]))"]
     diagram = site / "legcosim" / "diagrams" / "case1_muscle.yaml"
@@ -102,11 +103,25 @@ def test_installed_wheel_runs_and_builds_fmus_outside_site_packages(wheel, tmp_p
         assert "hip.x" in header
     assert (work / "r" / "traces.csv").read_bytes() == (work / "r_path" / "traces.csv").read_bytes()
 
+    # the shipped FMU diagram needs the FMUs: they are not built yet, and the message says where
+    # build-fmus will put them
+    r = subprocess.run(py + ["run", "case1_muscle_fmu", "--t-end", "0.02", "--out", "rf"],
+                       cwd=work, env=env, capture_output=True, text=True)
+    assert r.returncode == 2 and "legcosim build-fmus" in r.stderr
+    assert str(cache / "legcosim" / "fmus") in r.stderr, r.stderr
+
     r = subprocess.run(py + ["build-fmus"], cwd=work, env=env, capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
-    built = sorted(p.name for p in (work / "fmus-build").glob("*.fmu"))
+    built = sorted(p.name for p in (cache / "legcosim" / "fmus").glob("*.fmu"))
     assert built == ["dc_motor_fmi2.fmu", "dc_motor_fmi3.fmu", "leg_plant_fmi2.fmu",
                      "leg_plant_fmi3.fmu"]
-    assert r.stdout.split() == [f"fmus-build/{n}" for n in built]
+    assert r.stdout.split() == [str(cache / "legcosim" / "fmus" / n) for n in built]
+    assert not (work / "fmus-build").exists()
+
+    # now the shipped FMU diagram finds them, from any folder
+    r = subprocess.run(py + ["run", "case1_muscle_fmu", "--t-end", "0.02", "--out", "rf"],
+                       cwd=work, env=env, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert "hip.x" in (work / "rf" / "traces.csv").read_text().splitlines()[0]
     after = sorted(p for p in site.rglob("*") if "__pycache__" not in p.parts)
     assert after == before  # nothing written into the installed package

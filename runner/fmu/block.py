@@ -97,8 +97,13 @@ class FMUBlock(GeneralStep, Block):
         self.output_names = self.__dict__.pop("outputs")
         path = Path(self.path)
         if not path.is_file():
-            raise BlockError(f"FMU file '{self.path}' not found (this checkout's FMUs are "
-                             "built by `legcosim build-fmus` or `make fmus`)", "path")
+            from ..fmubuild import built_fmu, default_out_dir
+
+            path = built_fmu(path) or path
+        if not path.is_file():
+            raise BlockError(f"FMU file '{self.path}' not found (the shipped FMUs are built by "
+                             f"`legcosim build-fmus` or `make fmus`, into {default_out_dir()})",
+                             "path")
         md, self.fmi_version = load(path, self.validate)
         self.model_description = md
         self._path = path
