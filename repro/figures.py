@@ -13,7 +13,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-FAIL_TOL = 0.01   # the diagrams' failure criterion (1 cm), only drawn as a band
+from legcosim.blocks.leg.kinematics import L1, L2  # noqa: E402
+
+FAIL_TOL = 0.01   # default band; the report passes the diagrams' failure.tol
 
 
 def _save(fig, path):
@@ -30,13 +32,14 @@ def _label(run) -> str:
     return s
 
 
-def hip_xz(panels, path, title, dev_range_mm=60.0):
+def hip_xz(panels, path, title, dev_range_mm=60.0, fail_tol=FAIL_TOL):
     """Hip x and z of several runs, one column per model (Fig. 4.6/4.7, 4.10/4.11, 4.12-4.14).
 
     ``panels`` is a list of (column title, [run, ...]) with run = dict(F, status, failed_at,
     traces). Top row: hip x with the reference; middle: hip z; bottom: the deviation from the
-    reference in mm, with the 1 cm failure band (the deviation of a collapsing leg leaves the
-    axes: ``dev_range_mm`` bounds it).
+    reference in mm (x dotted, z solid, the Euclidean |hip - ref| that the failure criterion
+    judges thin) with the failure band +-``fail_tol`` (the deviation of a collapsing leg leaves
+    the axes: ``dev_range_mm`` bounds it).
     """
     ncol = len(panels)
     fig, axes = plt.subplots(3, ncol, figsize=(5.2 * ncol, 8.0), sharex=True, squeeze=False)
@@ -54,16 +57,19 @@ def hip_xz(panels, path, title, dev_range_mm=60.0):
                       color=ax_x.lines[-1].get_color())
             ax_d.plot(tr["time"], 1e3 * (tr["hip.z"] - tr["ref.z"]), lw=1.3,
                       color=ax_x.lines[-1].get_color())
+            ax_d.plot(tr["time"], 1e3 * np.hypot(tr["hip.x"] - tr["ref.x"],
+                                                 tr["hip.z"] - tr["ref.z"]),
+                      lw=0.7, color=ax_x.lines[-1].get_color())
         zr = float(ref["ref.z"].mean())
         ax_z.set_ylim(zr - 0.05, zr + 0.02)
         xr = ref["ref.x"]
         ax_x.set_ylim(float(xr.min()) - 0.05, float(xr.max()) + 0.03)
-        ax_d.axhspan(-1e3 * FAIL_TOL, 1e3 * FAIL_TOL, color="0.9", zorder=0)
+        ax_d.axhspan(-1e3 * fail_tol, 1e3 * fail_tol, color="0.9", zorder=0)
         ax_d.set_ylim(-dev_range_mm, 0.4 * dev_range_mm)
         ax_x.set_title(name)
         ax_x.set_ylabel("hip x [m]")
         ax_z.set_ylabel("hip z [m]")
-        ax_d.set_ylabel("deviation [mm]\n(solid z, dotted x)")
+        ax_d.set_ylabel("deviation [mm]\n(solid z, dotted x, thin |p|)")
         ax_d.set_xlabel("time [s]")
         for ax in (ax_x, ax_z, ax_d):
             ax.grid(True, alpha=0.3)
@@ -73,7 +79,7 @@ def hip_xz(panels, path, title, dev_range_mm=60.0):
     return _save(fig, path)
 
 
-def stick_figures(runs, path, title, l1=0.2, l2=0.2, every=0.05):
+def stick_figures(runs, path, title, l1=L1, l2=L2, every=0.05):
     """Hip x/z (top) and the stance leg's posture every ``every`` s (bottom) for each run
     (Fig. 4.8/4.9). Posture from the plant angles: ankle (0, 0), knee l2 e(theta3), hip."""
     n = len(runs)
@@ -153,7 +159,7 @@ def joint_torques(cases, path, title):
     return _save(fig, path)
 
 
-def polytopes(postures, path, title, l1=0.2, l2=0.2):
+def polytopes(postures, path, title, l1=L1, l2=L2):
     """End-point force polytopes at several postures (Fig. 2.7/2.8), in force space.
 
     ``postures``: list of dict(q, label, polys, vertical_max) with polys a list of (vertices

@@ -7,6 +7,8 @@ import math
 
 import numpy as np
 
+from legcosim.blocks.leg.kinematics import L1, L2
+
 from .experiments import MONO, T_ON
 
 def tracking_error_mm(traces, t_from: float = 0.0) -> float:
@@ -76,7 +78,7 @@ ACTUATORS = {"conventional": ("ankle motor", "knee motor"),
              "mono_bi": ("ankle mono e4/f4", "knee mono e2/f2", "biarticular e5")}
 
 
-def saturation(traces, F: float, config: str, M, l1=0.2, l2=0.2) -> list[dict]:
+def saturation(traces, F: float, config: str, M, l1=L1, l2=L2) -> list[dict]:
     """Intervals after the onset in which the static torque demand tau0(t) + F g(q(t)) of the
     reference motion needs more than an actuator can give under the diagrams' allocation
     (2-norm, one-way e5 rule), with the actuators that clip and whether e5 is slack."""

@@ -83,7 +83,7 @@ def torque_polygon(A, lo, hi) -> np.ndarray:
     return hull_polygon(box_corners(lo, hi) @ np.asarray(A, float).T)
 
 
-def force_polygon(q, A, lo, hi, l1: float = 0.2, l2: float = 0.2) -> np.ndarray:
+def force_polygon(q, A, lo, hi, l1: float = _kin.L1, l2: float = _kin.L2) -> np.ndarray:
     """Hip forces F = J(q)^-T A T reachable with T in [lo, hi] (vertices, counter-clockwise)."""
     J = _kin.jacobian_stance(q, l1, l2)
     M = np.linalg.solve(J.T, np.asarray(A, float))          # J^-T A
@@ -135,7 +135,7 @@ def ray_exit(vertices, start, direction) -> float:
     return float(np.min(slack[out] / nd[out]))
 
 
-def load_direction_torque(q, l1: float = 0.2, l2: float = 0.2) -> np.ndarray:
+def load_direction_torque(q, l1: float = _kin.L1, l2: float = _kin.L2) -> np.ndarray:
     """g(q) = J^T (0, 1): the joint torques [tau3, tau2] per newton of vertical hip load
     (rows for an (n, 2) array of q)."""
     q = np.atleast_2d(np.asarray(q, float))

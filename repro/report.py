@@ -93,6 +93,7 @@ def make_figures(out: str, runs: dict, limits: dict, poly: list, static: dict,
         return os.path.join(out, name)
 
     g = FIGURE_RUNS
+    tol = limits["failure"]["tol_m"]
     if have([(m, 0.0) for m in MODELS]):
         cases = [("Case1", runs[("case1_conventional", 0.0)], runs[("case1_muscle", 0.0)],
                   limits),
@@ -105,7 +106,8 @@ def make_figures(out: str, runs: dict, limits: dict, poly: list, static: dict,
         made["case1"] = os.path.basename(fg.hip_xz(
             [("conventional, Case1", sel([("case1_conventional", F) for F in (43.0, 50.0, 60.0)])),
              ("muscle (mono-bi), Case1", sel([("case1_muscle", F) for F in (43.0, 50.0, 60.0)]))],
-            path("fig_4_6_4_7_case1_hip.png"), "Fig. 4.6/4.7: hip x and z, Case1, F = 43/50/60 N"))
+            path("fig_4_6_4_7_case1_hip.png"), "Fig. 4.6/4.7: hip x and z, Case1, F = 43/50/60 N",
+            fail_tol=tol))
     if "case1_muscle_max" in cfg.groups and have([("case1_muscle", 68.0), ("case1_muscle", 75.0)]):
         made["case1_muscle_max"] = os.path.basename(fg.stick_figures(
             sel([("case1_muscle", 68.0), ("case1_muscle", 75.0)]),
@@ -116,7 +118,8 @@ def make_figures(out: str, runs: dict, limits: dict, poly: list, static: dict,
             [("conventional, Case2", sel([("case2_conventional", F) for F in (55.0, 65.0, 75.0)])),
              ("muscle (mono-bi), Case2", sel([("case2_muscle", F) for F in (55.0, 65.0, 75.0)]))],
             path("fig_4_10_4_11_case2_hip.png"),
-            "Fig. 4.10/4.11: hip x and z, Case2, F = 55/65/75 N"))
+            "Fig. 4.10/4.11: hip x and z, Case2, F = 55/65/75 N",
+            fail_tol=tol))
     if "biarticular" in cfg.groups and have([(m, float(F)) for m, F in g["biarticular"]]):
         made["biarticular"] = os.path.basename(fg.hip_xz(
             [("without biarticular e5 (case1_mono_only)",
@@ -124,7 +127,8 @@ def make_figures(out: str, runs: dict, limits: dict, poly: list, static: dict,
              ("with biarticular e5 (case1_muscle)",
               sel([("case1_muscle", F) for F in (60.0, 80.0, 90.0)]))],
             path("fig_4_12_4_14_biarticular.png"),
-            "Fig. 4.12-4.14: Case1 without / with the biarticular muscle, F = 60/80/90 N"))
+            "Fig. 4.12-4.14: Case1 without / with the biarticular muscle, F = 60/80/90 N",
+            fail_tol=tol))
     if "appendix_c" in cfg.groups and have([("case1_conventional", 200.0), ("case1_muscle", 200.0)]):
         made["appendix_c"] = os.path.basename(fg.stick_figures(
             sel([("case1_conventional", 200.0), ("case1_muscle", 200.0)]),

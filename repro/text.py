@@ -223,7 +223,9 @@ def render_readme(results: dict, details: dict, runs: dict, cfg: Config) -> str:
           "torques stay within the limits, at each instant after the force's onset (solid: the "
           "diagrams' allocation without clipping; dashed: the polytope, i.e. any allocation). "
           "It is a static bound: the measured thresholds lie above it because the hip needs time "
-          "to sag 1 cm once an actuator saturates.\n")
+          "to sag 1 cm once an actuator saturates. For the muscle legs it covers #4, #2 and #5 "
+          "(the set of Fig. 2.7), not the hip pairs #1/#3 that take the knee overflow in the "
+          "diagrams, so where the knee binds it understates them.\n")
         fig("capacity", "Static vertical load capacity and the measured thresholds")
         a("| model | at onset (0.3 s) [N] | minimum [N] | threshold [N] (fails at t [s] "
           "just above it) | actuators clipping at the threshold force (reference motion) |")
@@ -274,10 +276,11 @@ def render_readme(results: dict, details: dict, runs: dict, cfg: Config) -> str:
     if sens:
         thr = results["threshold_N"]
         a("## Sensitivity: how strong are the thesis' muscles?\n")
-        a("The muscle limits above follow Table 4.3a (the muscle leg has the conventional "
-          "leg's total actuator torque, so each muscle gets 2/3 of a conventional joint). "
-          "With each muscle as strong as a conventional joint instead (`--set "
-          f"gear.N_muscle={next(iter(sens.values()))['N_muscle']:g}`, 1.5x the total "
+        a("The muscle limits above follow Table 4.3a's rule for the mono-bi set (three "
+          "muscles with the total actuator torque of two conventional joints, so each muscle, "
+          "#1 to #5, gets 2/3 of a conventional joint). With each muscle as strong as a "
+          "conventional joint instead (`--set "
+          f"gear.N_muscle={next(iter(sens.values()))['N_muscle']:g}`, 1.5x each muscle's "
           "torque), nothing else changed:\n")
         a("| model | thesis [N] | equal total torque (Table 4.3a) [N] | full-strength "
           "muscles [N] |")
@@ -349,10 +352,11 @@ def discussion(results: dict, details: dict, runs: dict) -> str:
       f"{_fmt((st.get('case1_muscle') or {}).get('min_allocation'))} N where any allocation "
       f"within the limits could carry {_fmt((st.get('case1_muscle') or {}).get('min_ideal'))} N "
       "(static, see the capacity figure). Clipping at the threshold force: "
-      f"{_intervals_text(c1m)}. The short clip right after the onset is the start of the "
-      "step, where the hip is behind the ankle, both torques are negative and the one-way e5 "
-      "is slack, so only the monoarticular muscles (2/3 tau_max each) carry the load; it "
-      "recovers before the hip has sagged.\n")
+      f"{_intervals_text(c1m)}."
+      + (" The short clip right after the onset is the start of the step, where the hip is "
+         "behind the ankle, both torques are negative and the one-way e5 is slack, so only the "
+         "monoarticular muscles carry the load; it recovers before the hip has sagged."
+         if c1m and c1m[0]["t0"] < 0.35 and c1m[0]["t1"] < 0.6 else "") + "\n")
     a(f"**Case2 conventional ({_fmt(thr['case2_conventional'])} N vs 55 N, "
       f"{_fmt(rel('case2_conventional'), '+.0f')} %).** It fails at the same place as Case1 "
       f"(t = {_fmt(fail_t('case2_conventional'), '.2f')} s, ankle motor clipping). Statically "

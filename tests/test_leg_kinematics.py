@@ -170,3 +170,26 @@ def test_block_branch_param():
     assert q == pytest.approx([1.2, -0.3], abs=1e-12)
     with pytest.raises(Exception):
         LegIK(branch=2)
+
+
+def test_table_4_1_is_stated_once_in_code_and_equal_in_the_parameter_file():
+    """blocks.leg.kinematics.TABLE_4_1 is the code's Table 4.1; the diagrams' parameter file
+    states the same values, and the blocks' defaults are those values."""
+    import os
+
+    import yaml
+
+    from legcosim.blocks.leg.kinematics import DEFAULT_LINKS, TABLE_4_1
+    from legcosim.runner import diagram
+
+    here = os.path.dirname(__file__)
+    with open(os.path.join(here, "..", "diagrams", "params", "thesis.yaml")) as f:
+        p = yaml.safe_load(f)["params"]
+    assert TABLE_4_1 == {"m1": 3.0, "m2": 3.0, "l1": 0.2, "l2": 0.2, "r": 0.03}
+    for k in ("m1", "m2", "l1", "l2"):
+        assert p["links"][k] == TABLE_4_1[k]
+        assert getattr(DEFAULT_LINKS, k) == TABLE_4_1[k]
+    assert p["links"]["r1"] == p["links"]["r2"] == TABLE_4_1["r"]
+    assert p["traj"]["knee"] == 0.1745                          # Table 4.1, Case1
+    loaded = diagram.load(os.path.join(here, "..", "diagrams", "case1_muscle.yaml"))
+    assert loaded.params["mus_st"]["r_j"] == TABLE_4_1["r"]     # r_j is the link radius

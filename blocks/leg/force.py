@@ -39,7 +39,7 @@ import math
 import numpy as np
 
 from ..base import Block, Param, Port, nonnegative
-from .kinematics import link_params
+from .kinematics import L1, L2, link_params
 
 # the master's time may fall a rounding error short of t_on (t = k dt)
 T_ON_TOLERANCE = 1e-9
@@ -61,13 +61,13 @@ def tau_ff_core(l1, l2, q0, q1, fx, fz):
     return t0, t1
 
 
-def feedforward_torque(q, F_world, l1=0.2, l2=0.2):
+def feedforward_torque(q, F_world, l1=L1, l2=L2):
     """tau_ff = -J^T F_world (Eq. 3.26-3.27 with the rows in q order [tau3, tau2])."""
     return np.array(tau_ff_core(l1, l2, float(q[0]), float(q[1]),
                                 float(F_world[0]), float(F_world[1])))
 
 
-def hip_angle(q, l1=0.2, l2=0.2):
+def hip_angle(q, l1=L1, l2=L2):
     """phi = atan2(z, x): direction of the hip from the ankle (th3 + th2/2 for l1 = l2)."""
     q0, q1 = float(q[0]), float(q[1])
     x = l1 * math.cos(q0 + q1) + l2 * math.cos(q0)
@@ -75,13 +75,13 @@ def hip_angle(q, l1=0.2, l2=0.2):
     return math.atan2(z, x)
 
 
-def force_angle(q, l1=0.2, l2=0.2):
+def force_angle(q, l1=L1, l2=L2):
     """alpha = phi - pi/2, Eq. 3.28 (th3 + th2/2 - pi/2 for l1 = l2): the angle between the
     hip-to-ankle direction and a downward force."""
     return hip_angle(q, l1, l2) - 0.5 * math.pi
 
 
-def parallel_perpendicular(q, F_world, l1=0.2, l2=0.2):
+def parallel_perpendicular(q, F_world, l1=L1, l2=L2):
     """(F_parallel, F_perpendicular): components of F_world along u (hip to ankle) and n
     (perpendicular, towards increasing phi); (F cos alpha, F sin alpha) for (0, -F), Eq. 3.29."""
     phi = hip_angle(q, l1, l2)
@@ -90,7 +90,7 @@ def parallel_perpendicular(q, F_world, l1=0.2, l2=0.2):
     return np.array([-(c * fx + s * fz), -s * fx + c * fz])
 
 
-def split_world(q, F_world, l1=0.2, l2=0.2):
+def split_world(q, F_world, l1=L1, l2=L2):
     """(F_parallel u, F_perpendicular n) as world vectors; they add up to F_world.
     Eq. 3.31-3.32 corrected in sign: (-F cos a sin a, -F sin^2 a) for a downward F."""
     phi = hip_angle(q, l1, l2)
@@ -99,20 +99,20 @@ def split_world(q, F_world, l1=0.2, l2=0.2):
     return np.array([-c * fpar, -s * fpar]), np.array([-s * fperp, c * fperp])
 
 
-def tau_parallel(q, F_world, l1=0.2, l2=0.2):
+def tau_parallel(q, F_world, l1=L1, l2=L2):
     """-J^T (F_parallel u), Eq. 3.30 (sign corrected): zero ankle torque and the knee torque
     -l1 F_parallel sin(th2 + th3 - phi)."""
     return feedforward_torque(q, split_world(q, F_world, l1, l2)[0], l1, l2)
 
 
-def tau_parallel_equal_links(q, F, l=0.2):
+def tau_parallel_equal_links(q, F, l=L1):
     """Eq. 3.30 for l1 = l2 = l and F_world = (0, -F): [0, -F l cos(alpha) sin(th2/2)]."""
     q0, q1 = float(q[0]), float(q[1])
     alpha = q0 + 0.5 * q1 - 0.5 * math.pi
     return np.array([0.0, -F * l * math.cos(alpha) * math.sin(0.5 * q1)])
 
 
-def tau_perpendicular(q, F_world, l1=0.2, l2=0.2):
+def tau_perpendicular(q, F_world, l1=L1, l2=L2):
     """-J^T (F_perpendicular n), Eq. 3.33 with its rows in q order."""
     return feedforward_torque(q, split_world(q, F_world, l1, l2)[1], l1, l2)
 

@@ -54,6 +54,17 @@ from ..base import Block, Param, Port, nonnegative, positive
 
 LEGS = ("stance", "swing")
 
+#: Table 4.1's link values: the one place they are written in the Python code (every
+#: default below and in the other leg modules refers to it). The diagrams' parameter file
+#: states them for the diagrams (``links:``); tests/test_leg_kinematics.py keeps the two
+#: equal. (Table 4.1's knee angle, 0.1745 rad, is a trajectory parameter: ``traj.knee``.)
+TABLE_4_1 = {"m1": 3.0, "m2": 3.0,            # link masses [kg]
+             "l1": 0.2, "l2": 0.2,            # link lengths [m]
+             "r": 0.03}                       # link radius [m]
+L1 = TABLE_4_1["l1"]
+L2 = TABLE_4_1["l2"]
+G = 9.81                                      # gravity [m/s^2] (not in Table 4.1)
+
 # ---------------------------------------------------------------------------------------------
 # link parameters (shared by every leg block)
 # ---------------------------------------------------------------------------------------------
@@ -66,17 +77,19 @@ def _lc_check(v):
 def link_params() -> tuple[Param, ...]:
     """The link parameters every leg block declares (Table 4.1 defaults)."""
     return (
-        Param("m1", 3.0, "kg", "thigh mass", check=positive),
-        Param("m2", 3.0, "kg", "shank mass", check=positive),
-        Param("l1", 0.2, "m", "thigh length (knee to hip)", check=positive),
-        Param("l2", 0.2, "m", "shank length (ankle to knee)", check=positive),
+        Param("m1", TABLE_4_1["m1"], "kg", "thigh mass", check=positive),
+        Param("m2", TABLE_4_1["m2"], "kg", "shank mass", check=positive),
+        Param("l1", L1, "m", "thigh length (knee to hip)", check=positive),
+        Param("l2", L2, "m", "shank length (ankle to knee)", check=positive),
         Param("lc1", None, "m", "thigh COM distance from the knee (stance) / hip (swing); "
               "default l1/2", check=_lc_check),
         Param("lc2", None, "m", "shank COM distance from the ankle (stance) / knee (swing); "
               "default l2/2", check=_lc_check),
-        Param("r1", 0.03, "m", "thigh cylinder radius (inertia, Eq. 3.11)", check=nonnegative),
-        Param("r2", 0.03, "m", "shank cylinder radius (inertia, Eq. 3.11)", check=nonnegative),
-        Param("g", 9.81, "m/s^2", "gravity", check=nonnegative),
+        Param("r1", TABLE_4_1["r"], "m", "thigh cylinder radius (inertia, Eq. 3.11)",
+              check=nonnegative),
+        Param("r2", TABLE_4_1["r"], "m", "shank cylinder radius (inertia, Eq. 3.11)",
+              check=nonnegative),
+        Param("g", G, "m/s^2", "gravity", check=nonnegative),
     )
 
 
@@ -87,15 +100,15 @@ LINK_PARAM_NAMES = ("m1", "m2", "l1", "l2", "lc1", "lc2", "r1", "r2", "g")
 class Links:
     """Link parameters; ``lc1``/``lc2`` of ``None`` mean half the link length."""
 
-    m1: float = 3.0
-    m2: float = 3.0
-    l1: float = 0.2
-    l2: float = 0.2
+    m1: float = TABLE_4_1["m1"]
+    m2: float = TABLE_4_1["m2"]
+    l1: float = L1
+    l2: float = L2
     lc1: float | None = None
     lc2: float | None = None
-    r1: float = 0.03
-    r2: float = 0.03
-    g: float = 9.81
+    r1: float = TABLE_4_1["r"]
+    r2: float = TABLE_4_1["r"]
+    g: float = G
 
     @property
     def c1(self) -> float:
@@ -209,7 +222,7 @@ def ik_core(s, la, lb, branch, px, pz, vx, vz, ax, az):
 # ---------------------------------------------------------------------------------------------
 
 
-def fk(leg, q, l1=0.2, l2=0.2):
+def fk(leg, q, l1=L1, l2=L2):
     """End point p(q): the hip relative to the ankle (stance, Eq. 3.8) or the ankle relative
     to the hip (swing)."""
     s, la, lb = chain_geometry(leg, l1, l2)
@@ -217,14 +230,14 @@ def fk(leg, q, l1=0.2, l2=0.2):
     return np.array([px, pz])
 
 
-def fk_velocity(leg, q, qd, l1=0.2, l2=0.2):
+def fk_velocity(leg, q, qd, l1=L1, l2=L2):
     """End point velocity J(q) qd."""
     s, la, lb = chain_geometry(leg, l1, l2)
     _, _, vx, vz = fk_core(s, la, lb, float(q[0]), float(q[1]), float(qd[0]), float(qd[1]))
     return np.array([vx, vz])
 
 
-def jacobian(leg, q, l1=0.2, l2=0.2):
+def jacobian(leg, q, l1=L1, l2=L2):
     """dp/dq, columns in q order (Eq. 3.9 with its columns swapped to [q0, q1])."""
     s, la, lb = chain_geometry(leg, l1, l2)
     q0, q1 = float(q[0]), float(q[1])
@@ -234,7 +247,7 @@ def jacobian(leg, q, l1=0.2, l2=0.2):
                          [la * c0 + lb * c01, lb * c01]])
 
 
-def jdot_qd(leg, q, qd, l1=0.2, l2=0.2):
+def jdot_qd(leg, q, qd, l1=L1, l2=L2):
     """Jdot(q, qd) qd, the velocity-product part of the end point acceleration."""
     s, la, lb = chain_geometry(leg, l1, l2)
     q0, q1, w0, w1 = float(q[0]), float(q[1]), float(qd[0]), float(qd[1])
@@ -243,7 +256,7 @@ def jdot_qd(leg, q, qd, l1=0.2, l2=0.2):
                           la * math.sin(q0) * w0 * w0 + lb * math.sin(q0 + q1) * w01 * w01])
 
 
-def ik(leg, p, l1=0.2, l2=0.2, branch=None):
+def ik(leg, p, l1=L1, l2=L2, branch=None):
     """Joint angles for end point p (Eq. 3.7 corrected; see the module docstring)."""
     s, la, lb = chain_geometry(leg, l1, l2)
     b = default_branch(leg) if branch is None else branch
@@ -251,7 +264,7 @@ def ik(leg, p, l1=0.2, l2=0.2, branch=None):
     return np.array(r[:2])
 
 
-def ik_full(leg, p, v, a, l1=0.2, l2=0.2, branch=None):
+def ik_full(leg, p, v, a, l1=L1, l2=L2, branch=None):
     """(q, qd, qdd) for end point position, velocity and acceleration:
     q = ik(p), qd = J^-1 v, qdd = J^-1 (a - Jdot qd)."""
     s, la, lb = chain_geometry(leg, l1, l2)
@@ -273,32 +286,32 @@ def joint_accels(J, jdqd, a):
 
 
 # the names of the thesis' two legs
-def fk_stance(q, l1=0.2, l2=0.2):
+def fk_stance(q, l1=L1, l2=L2):
     """Hip relative to the ankle for q = [theta3, theta2] (Eq. 3.8)."""
     return fk("stance", q, l1, l2)
 
 
-def fk_swing(q, l1=0.2, l2=0.2):
+def fk_swing(q, l1=L1, l2=L2):
     """Ankle relative to the hip for q = [theta1, theta2]."""
     return fk("swing", q, l1, l2)
 
 
-def ik_stance(p, l1=0.2, l2=0.2, branch=1):
+def ik_stance(p, l1=L1, l2=L2, branch=1):
     """[theta3, theta2] for hip position p (Eq. 3.7 corrected); branch = sign of theta2."""
     return ik("stance", p, l1, l2, branch)
 
 
-def ik_swing(p, l1=0.2, l2=0.2, branch=-1):
+def ik_swing(p, l1=L1, l2=L2, branch=-1):
     """[theta1, theta2] for ankle-relative-to-hip p; branch = sign of theta2."""
     return ik("swing", p, l1, l2, branch)
 
 
-def jacobian_stance(q, l1=0.2, l2=0.2):
+def jacobian_stance(q, l1=L1, l2=L2):
     """Eq. 3.9 with columns in q order [theta3, theta2]."""
     return jacobian("stance", q, l1, l2)
 
 
-def jacobian_swing(q, l1=0.2, l2=0.2):
+def jacobian_swing(q, l1=L1, l2=L2):
     """Jacobian of ``fk_swing``, columns [theta1, theta2]."""
     return jacobian("swing", q, l1, l2)
 

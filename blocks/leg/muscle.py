@@ -42,6 +42,7 @@ import math
 import numpy as np
 
 from ..base import Block, BlockError, Param, Port, nonnegative, positive
+from .kinematics import TABLE_4_1
 from .motor import zoh
 
 LEG_CHOICES = ("stance", "swing")
@@ -99,7 +100,7 @@ def hip_arm_signs():
     return (1, 1), (1, 2)
 
 
-def wire_positions(leg: str, q, dx, r_j: float = 0.03, q_zero=(0.0, 0.0), bi: bool = True,
+def wire_positions(leg: str, q, dx, r_j: float = TABLE_4_1["r"], q_zero=(0.0, 0.0), bi: bool = True,
                    extensor_sign: int = 1, hip: bool = False) -> np.ndarray:
     """Motor output positions x_w = a_w . (q - q_zero) + dx_w for given stretches dx (scalar or
     n): e.g. the motors' ``x0`` for a start at pose q with the reference stretches."""
@@ -142,10 +143,11 @@ def pelvis_balance(c, hb, k) -> float:
 _COMMON = (
     Param("leg", "stance", "", "stance (wires e4 f4 e2 f2 e5) or swing (e1 f1 e2 f2 e3 f3)",
           kind="str", choices=LEG_CHOICES),
-    Param("bi", True, "", "include the biarticular wire(s); False: 4 monoarticular wires "
-          "(Sec. 4.3.2 'without biarticular muscle')", kind="bool"),
-    Param("r_j", 0.03, "m", "joint (pulley) radius = moment arm of every wire. 0.03 m: the "
-          "link radius of Table 4.1, the natural size of a pulley at the joint", check=positive),
+    Param("bi", True, "", "include the biarticular wire(s) (stance e5, swing e3/f3); False: "
+          "without them (Sec. 4.3.2 'without biarticular muscle')", kind="bool"),
+    Param("r_j", TABLE_4_1["r"], "m", "joint (pulley) radius = moment arm of every wire. "
+          "0.03 m: the link radius of Table 4.1, the natural size of a pulley at the joint",
+          check=positive),
     Param("K", 2.0e5, "N/m", "wire (muscle) stiffness. 2e5 N/m gives K r_j^2 = 180 N m/rad per "
           "wire: with the three wires on a stance joint 540 N m/rad, an order above the "
           "gravity + 70 N load toppling stiffness (~40 N m/rad), a knee mode ~18 Hz and an "

@@ -42,8 +42,8 @@ import math
 import numpy as np
 
 from ..base import Block, Param, Port, nonnegative, positive
-from .kinematics import DEFAULT_LINKS, Links, chain_geometry, default_branch, ik_core, \
-    link_params
+from .kinematics import (DEFAULT_LINKS, L1, L2, Links, chain_geometry,
+                         default_branch, ik_core, link_params)
 
 DEG = math.pi / 180.0
 THETA3_START = 95.0 * DEG
@@ -52,7 +52,7 @@ KNEE = 10.0 * DEG
 LIFT = 0.01
 
 
-def hip_endpoints(theta3_start=THETA3_START, theta3_end=THETA3_END, knee=KNEE, l1=0.2, l2=0.2):
+def hip_endpoints(theta3_start=THETA3_START, theta3_end=THETA3_END, knee=KNEE, l1=L1, l2=L2):
     """(x0, z0, x1, z1): the stance hip (Eq. 3.8) at (theta3_start, knee) and (theta3_end, knee)."""
     x0 = l1 * math.cos(theta3_start + knee) + l2 * math.cos(theta3_start)
     z0 = l1 * math.sin(theta3_start + knee) + l2 * math.sin(theta3_start)
@@ -107,7 +107,7 @@ def swing_core(T, lift, x0, x1, t, hip):
 
 
 def reference(t, case=1, T=1.0, theta3_start=THETA3_START, theta3_end=THETA3_END, knee=KNEE,
-              lift=LIFT, l1=0.2, l2=0.2):
+              lift=LIFT, l1=L1, l2=L2):
     """All reference signals at time t as a dict of width-2 arrays:
     p, v, a (stance hip relative to the ankle), ps, vs, as (swing ankle relative to the hip)."""
     x0, z0, x1, z1 = hip_endpoints(theta3_start, theta3_end, knee, l1, l2)

@@ -85,7 +85,7 @@ params:
                                # it rings at zeta 0.02 and drives the current into its limit)
 
   muscle:                      # wires of Sec. 3.4 (muscle_reference and muscle_force)
-    r_j: 0.03                  # joint radius [m] = moment arm: the link radius of Table 4.1
+    r_j: $links.r1             # joint radius [m] = moment arm: the link radius of Table 4.1
     K: 2.0e5                   # wire stiffness [N/m]: K r_j^2 = 180 N m/rad per wire, a
                                # muscle-joint mode of ~5 Hz on the 0.3 kg m^2 stance leg, 5x
                                # the step's bandwidth and resolved at 1e-4 s
