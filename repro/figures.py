@@ -144,7 +144,8 @@ def joint_torques(cases, path, title):
         ax.grid(True, alpha=0.3)
         ax = axes[1, c]
         tm = mus["traces"]
-        for i, lab in enumerate(("T4 (ankle mono)", "T2 (knee mono)", "T5 (biarticular e5)")):
+        for i, lab in enumerate(("T4 (ankle mono)", "T2 (knee mono)", "T5 (biarticular e5)",
+                                 "T1 (hip mono)", "T3 (hip-knee bi, = -T1)")):
             col = f"alloc_st.T[{i}]"
             if col in tm.columns:
                 ax.plot(tm["time"], tm[col], label=lab)
