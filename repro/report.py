@@ -56,16 +56,19 @@ def _clean(o):
     return o
 
 
-def write_json(path: str, obj: dict) -> None:
-    """Atomic JSON write (NaN/inf become null)."""
+def write_text(path: str, text: str) -> None:
+    """The report's one file writer: atomic (``runner.files.atomic_write``)."""
     from legcosim.runner.files import atomic_write
-
-    text = json.dumps(_clean(obj), indent=2, allow_nan=False) + "\n"
 
     def w(p):
         with open(p, "w") as f:
             f.write(text)
     atomic_write(path, w)
+
+
+def write_json(path: str, obj: dict) -> None:
+    """Atomic JSON write (NaN/inf become null)."""
+    write_text(path, json.dumps(_clean(obj), indent=2, allow_nan=False) + "\n")
 
 
 def write_results(path: str, results: dict) -> None:
@@ -267,11 +270,5 @@ def reproduce(out: str = "report", workers: int | None = None, quick: bool = Fal
     write_results(os.path.join(out, "results.json"), results)
     write_json(os.path.join(out, "details.json"), details)
     readme = os.path.join(out, "README.md")
-    text = render_readme(results, details, runs, cfg)
-    from legcosim.runner.files import atomic_write
-
-    def w(p):
-        with open(p, "w") as f:
-            f.write(text)
-    atomic_write(readme, w)
+    write_text(readme, render_readme(results, details, runs, cfg))
     return readme

@@ -99,8 +99,9 @@ def render_readme(results: dict, details: dict, runs: dict, cfg: Config) -> str:
     a("```\n")
     a(f"Actuator limits (resolved by the loader): conventional joint tau_max = Kt i_max N_conv = "
       f"{lim['Kt']:g} x {lim['i_max']:g} x {lim['N_conv']:g} = **{lim['tau_conv']:.3f} N m**; "
-      f"each muscle T_max = 2/3 of that = **{lim['T_muscle']:.3f} N m** (Table 4.3a's equal total "
-      "actuator torque).\n")
+      f"each muscle, #1 to #5, T_max = {lim['T_muscle'] / lim['tau_conv']:.3f} of that = "
+      f"**{lim['T_muscle']:.3f} N m** (Table 4.3a's rule for the mono-bi set: three muscles "
+      "with the total actuator torque of two conventional joints).\n")
     cal = results["calibration"]
     ctext = ("**Calibration.** Exactly one value is fitted: `gear.N_conv` = "
              f"{cal['value']:g}, chosen so that the Case1 conventional leg fails at 43 N (here: "
@@ -435,7 +436,10 @@ def discussion(results: dict, details: dict, runs: dict) -> str:
       "disturbance observer (3000 rad/s) that removes most of the rest, each muscle reference "
       "starts at its steady state (no initialisation transient, the thesis' explanation of "
       "its early error), and the plant is the rigid-body leg rather than the thesis' "
-      "deflection approximation. The controllers are not weakened to match.\n")
+      "deflection approximation. The controllers are not weakened to match."
+      + (f" The two models differ by {abs(te['case1_conventional'] - te['case1_muscle']):.3f} / "
+         f"{abs(te['case2_conventional'] - te['case2_muscle']):.3f} mm, far below what the "
+         "thesis' figures resolve." if max(te.values()) < 0.5 else "") + "\n")
     f75, f200 = results["fail_75N_case2"], results["fail_200N"]
 
     def word(v):
