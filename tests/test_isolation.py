@@ -179,3 +179,33 @@ def test_threshold_with_a_crashing_probe_keeps_json_clean(faulty_fmus, work, tmp
     assert d["threshold"] is None and d["runs"] == 2
     assert d["errors"] == [{"value": 1.0, "error": "the run's process died: it was killed "
                                                    "by SIGSEGV"}]
+
+
+def test_nan_fmu_parameter_is_written_as_text(faulty_fmus, work, tmp_path, capsys):
+    shutil.copy(faulty_fmus[("faulty_native", 3)], work / "f.fmu")
+    d = diagram_file(work, "f.fmu", "mode: 0, t_fail: .nan", t_end=0.01)
+    rc, cap = run(capsys, d)  # the FMU refuses it at setup: a failed run, and its run.json
+    assert rc == 1 and cap.err.count("\n") == 1 and "'t_fail' must be finite" in cap.err
+    meta = json.loads(open("out/run.json").read())  # JSON has no NaN: written as text
+    assert meta["status"] == "failed" and meta["parameters"]["f"]["t_fail"] == "nan"
+    assert_clean(tmp_path)
+
+
+def test_sigterm_removes_the_extraction_folder(faulty_fmus, work, tmp_path):
+    shutil.copy(faulty_fmus[("faulty_native", 2)], work / "f.fmu")
+    d = diagram_file(work, "f.fmu", "mode: 0", t_end=2000.0)
+    p = subprocess.Popen([EXE, "run", d, "--out", "o"], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True,
+                         env=dict(os.environ, TMPDIR=str(tmp_path / "tmp")))
+    deadline = time.monotonic() + 60
+    while not any(f.startswith("legcosim_fmu_") for f in os.listdir(tmp_path / "tmp")):
+        assert time.monotonic() < deadline and p.poll() is None, p.communicate()
+        time.sleep(0.05)
+    time.sleep(1.0)
+    p.send_signal(signal.SIGTERM)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 143, err
+    assert err.startswith("stopped by SIGTERM at t = ") and err.count("\n") == 1, err
+    tr = pd.read_csv(work / "o" / "traces.csv")
+    np.testing.assert_allclose(tr["f.y"], 2.0 * tr["time"], rtol=1e-9, atol=1e-6)
+    assert_clean(tmp_path)
