@@ -234,3 +234,46 @@ log: [ball.h, ball.acc]
     assert tr["time"].iloc[-1] == pytest.approx(0.6)    # the last sample is kept
     assert tr["ball.h"].iloc[-1] == 0.0
     assert tr["ball.acc"].iloc[-1] == pytest.approx(0.6)  # x = 1 integrated over 6 steps
+
+
+def test_inspect_lists_every_variable_and_what_it_becomes(fmus, capsys):
+    assert cli.main(["inspect", fmus["types3"]]) == 0
+    out = capsys.readouterr().out
+    lines = {ln.split()[0]: ln for ln in out.splitlines()[3:]}
+    assert "parameter; set in Configuration Mode" in lines["n"]
+    assert "parameter; items add (1), sub (2)" in lines["mode"]
+    assert "Float64[n]" in lines["u"] and "input port 'u' (width 3)" in lines["u"]
+    assert "exact on the wire up to 2^53" in lines["u64"]
+    assert "on the wire as 0/1" in lines["nb"]
+    assert "its start value is settable" in lines["h"]
+    assert "an alias of 'h'" in lines["height"]
+    assert "output not offered: a String variable" in lines["msg"]
+    assert "not settable: it is the independent variable" in lines["time"]
+    assert len(lines) == 29  # every variable of the model description, aliases included
+    assert cli.main(["inspect", fmus["types2"], "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["refused"] is None and info["fmi_version"] == "2.0"
+    by = {r["name"]: r for r in info["variables"]}
+    assert by["label"]["becomes"] == "parameter" and by["e"]["type"] == "Enumeration"
+    assert by["msg"]["becomes"].startswith("output not offered")
+
+
+def test_inspect_names_what_the_block_refuses(tmp_path, fmus, capsys):
+    import zipfile
+    src = zipfile.ZipFile(fmus["types2"])
+    me = tmp_path / "me.fmu"
+    with zipfile.ZipFile(me, "w") as zf:
+        for info in src.infolist():
+            data = src.read(info)
+            if info.filename == "modelDescription.xml":
+                data = data.replace(b'<CoSimulation modelIdentifier="types2" '
+                                    b'canHandleVariableCommunicationStepSize="true"/>',
+                                    b'<ModelExchange modelIdentifier="types2"/>')
+                assert b"<ModelExchange" in data
+            zf.writestr(info, data)
+    assert cli.main(["inspect", str(me)]) == 1
+    out = capsys.readouterr().out
+    assert "REFUSED by the fmu block:" in out
+    assert "does not support co-simulation (it offers model exchange only)" in out
+    assert cli.main(["inspect", str(tmp_path / "nothing.fmu")]) == 2
+    assert "not found" in capsys.readouterr().err

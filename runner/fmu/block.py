@@ -284,7 +284,6 @@ class FMUBlock(GeneralStep, Block):
                                                                    c.out_np, c.out_mv)
         self._set_args, self._get_args, self._step_tail = c.set_args, c.get_args, c.step_tail
         self._names, self._term, self._flags = c.names, c.term, c.flags
-        self._early = c.flags[2] if c.flags else None
         self._f_set, self._f_step, self._f_get = c.f_set, c.f_step, c.f_get
         # (a, b): the values of port i in the Float64 buffer (None: a port of another type)
         self._in_slices, self._out_slices = [], []
@@ -460,7 +459,7 @@ class FMUBlock(GeneralStep, Block):
                 raise self._fail(self._names[0], st,
                                  detail=f" for inputs {self._input_text(u)} at t={t!r}")
         st = self._f_step(self._cp, ctypes.c_double(t), self._dt_c, *self._step_tail)
-        if st or (self._term is not None and (self._term.value or self._early.value)):
+        if st or (self._term is not None and self._term.value):
             self._step_status(t, st)
             if self._stop is not None:
                 return

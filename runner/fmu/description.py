@@ -158,7 +158,12 @@ def load(path: Path, validate: bool = True):
         raise BlockError(f"FMU '{path}': modelDescription.xml is not valid: "
                          f"{'; '.join(problems[:3])}", "path")
     if md.coSimulation is None:
-        raise BlockError(f"FMU '{path}' does not support co-simulation", "path")
+        kinds = [k for k, x in (("model exchange", md.modelExchange),
+                                ("scheduled execution",
+                                 getattr(md, "scheduledExecution", None))) if x is not None]
+        offers = f" (it offers {' and '.join(kinds)} only)" if kinds else ""
+        raise BlockError(f"FMU '{path}' does not support co-simulation{offers}; the fmu "
+                         "block runs co-simulation FMUs", "path")
     if md.fmiVersion == "2.0":
         version = 2
     elif md.fmiVersion.startswith("3."):

@@ -42,8 +42,8 @@ EXACT_ON_WIRE = 2**53  # integers of larger magnitude are not all representable 
 
 _INDEXED = re.compile(r"^(.*)\[(\d+)\]$")
 _NOT_ON_WIRE = {
-    "String": "a String variable: wires carry numbers (set it as a parameter if it is one)",
-    "Binary": "a Binary variable: wires carry numbers (set it as a parameter if it is one)",
+    "String": "a String variable (wires carry numbers; String parameters can be set)",
+    "Binary": "a Binary variable (wires carry numbers; Binary parameters can be set)",
     "Clock": "a Clock variable: clocks need event mode / scheduled execution, which the "
              "fmu block does not run",
 }
@@ -166,8 +166,11 @@ def offer(v, fmi_version: int) -> tuple[str, str]:
     if why is None:
         if v.type == "Clock":
             return "-", _NOT_ON_WIRE["Clock"]
-        return "parameter", ("set in Configuration Mode" if v.causality == "structuralParameter"
-                             else "")
+        if v.causality == "structuralParameter":
+            return "parameter", "set in Configuration Mode"
+        items = _items(v) if v.type == "Enumeration" else ()
+        return "parameter", ("items " + ", ".join(f"{it.name} ({it.value})" for it in items)
+                             if items else "")
     return "-", f"not settable: {why}"
 
 

@@ -6,9 +6,9 @@ getters. Stop requests: FMI 2.0 ``fmi2DoStep`` returning Discard with
 ``fmi2GetBooleanStatus(fmi2Terminated)`` true, FMI 3.0 ``terminateSimulation = true``. The
 outputs the FMU then has are kept as the last sample (logged at the end of the step) and the
 next ``update`` raises :class:`TerminateSimulation`, so the run ends with status
-``terminated`` at that time, the reason naming the FMU's time and its last log messages. An
-FMI 3.0 early return (only legal with ``earlyReturnAllowed``, which the block does not ask
-for) is completed with further ``doStep`` calls.
+``terminated`` at that time, the reason naming the FMU's time and its last log messages. The
+block instantiates FMI 3.0 FMUs with ``earlyReturnAllowed = false``, so a step that does not
+ask to stop is complete (FMI 3.0: earlyReturn may only be true when allowed).
 """
 from __future__ import annotations
 
@@ -76,7 +76,7 @@ class GeneralStep:
         for i, g, _set in self._typed_in:
             self._set_typed(i, g, u[i], t)
         st = self._f_step(self._cp, ctypes.c_double(t), self._dt_c, *self._step_tail)
-        if st or (self._term is not None and (self._term.value or self._early.value)):
+        if st or (self._term is not None and self._term.value):
             self._step_status(t, st)
             if self._stop is not None:
                 return
@@ -92,8 +92,8 @@ class GeneralStep:
     def _step_status(self, t, st) -> None:
         """After a doStep that did not simply succeed: a Warning is fine; a request to stop
         (FMI 2.0: Discard and fmi2Terminated; FMI 3.0: terminateSimulation) keeps the
-        outputs as the last sample and ends the run at the next update; an early return
-        (FMI 3.0) completes the step; anything else fails."""
+        outputs as the last sample and ends the run at the next update; anything else
+        fails."""
         end = t + self.dt
         if self.fmi_version == 2:
             if st == 1:
@@ -116,28 +116,10 @@ class GeneralStep:
             raise self._fail(self._names[1], st, detail=f" at t={t!r}, dt={self.dt!r}")
         if st > 1:
             raise self._fail(self._names[1], st, detail=f" at t={t!r}, dt={self.dt!r}")
-        early, last = self._flags[2].value, self._flags[3].value
-        if self._term.value:
-            when = last if early else end
-            self._request_stop(t, when, "fmi3DoStep returned terminateSimulation = true")
-            return
-        if early and last < end:  # returned early without being allowed to: finish the step
-            for _ in range(1000):
-                st = self._f_step(self._cp, ctypes.c_double(last), ctypes.c_double(end - last),
-                                  *self._step_tail)
-                if st > 1:
-                    raise self._fail(self._names[1], st, detail=f" at t={last!r} (completing "
-                                     f"the step from t={t!r} after an early return)")
-                if self._term.value:
-                    when = self._flags[3].value if self._flags[2].value else end
-                    self._request_stop(t, when, "fmi3DoStep returned terminateSimulation = "
-                                       "true")
-                    return
-                if not self._flags[2].value or self._flags[3].value >= end:
-                    return
-                last = self._flags[3].value
-            raise self._fail(self._names[1], None, detail=f" returned early 1000 times in the "
-                             f"step from t={t!r}")
+        if self._term.value:  # lastSuccessfulTime is the FMU's time if it returned early
+            early, last = self._flags[2].value, self._flags[3].value
+            self._request_stop(t, last if early else end,
+                               "fmi3DoStep returned terminateSimulation = true")
 
     def _request_stop(self, t, when: float, how: str) -> None:
         """Keep the outputs the FMU has now as the last sample; the next update ends the run
