@@ -13,7 +13,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 LAYERS = ("blocks", "runner", "repro")
-CLI = {"runner/cli.py", "repro/cli.py"}
+CLI = {"runner/cli.py", "repro/cli.py", "runner/fmu/cli.py"}  # the thin CLI modules
 MAX_LINES = 600
 
 
