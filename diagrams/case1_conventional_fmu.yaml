@@ -3,14 +3,14 @@
 # case1_conventional.yaml: a block defined again here replaces the Python block of the same
 # name, with the same ports, and the connections are the included ones.
 #   legcosim run diagrams/case1_conventional_fmu.yaml --set force.F=43 --out runs/c1conv43fmu
-# The FMUs' string/bool parameters are numeric codes: start 1 = 'reference' (dc_motor and
-# leg_plant), leg 0 = 'stance' / 1 = 'swing'; the motor's `dob: true` (from `motor`) is 1.
+# The FMUs take the Python blocks' parameter words: `start: reference`, `leg: stance`
+# or `swing` (Enumerations), the motor's `dob: true` from `motor` (a Boolean).
 # Traces equal case1_conventional.yaml's to rounding (tests/test_fmu_plants.py).
 include: [case1_conventional.yaml]
 blocks:
-  plant_st: {type: fmu, path: ../fmus/build/leg_plant_fmi2.fmu, from: links, leg: 0, start: 1}
-  plant_sw: {type: fmu, path: ../fmus/build/leg_plant_fmi2.fmu, from: links, leg: 1, start: 1}
-  m_st_ank: {type: fmu, path: ../fmus/build/dc_motor_fmi2.fmu, from: motor, ratio: $ratio.conv, start: 1}
-  m_st_kne: {type: fmu, path: ../fmus/build/dc_motor_fmi2.fmu, from: motor, ratio: $ratio.conv, start: 1}
-  m_sw_hip: {type: fmu, path: ../fmus/build/dc_motor_fmi2.fmu, from: motor, ratio: $ratio.conv, start: 1}
-  m_sw_kne: {type: fmu, path: ../fmus/build/dc_motor_fmi2.fmu, from: motor, ratio: $ratio.conv, start: 1}
+  plant_st: {type: fmu, path: ../fmus/build/leg_plant_fmi2.fmu, from: links, leg: stance, start: reference}
+  plant_sw: {type: fmu, path: ../fmus/build/leg_plant_fmi2.fmu, from: links, leg: swing, start: reference}
+  m_st_ank: {type: fmu, path: ../fmus/build/dc_motor_fmi2.fmu, from: motor, ratio: $ratio.conv, start: reference}
+  m_st_kne: {type: fmu, path: ../fmus/build/dc_motor_fmi2.fmu, from: motor, ratio: $ratio.conv, start: reference}
+  m_sw_hip: {type: fmu, path: ../fmus/build/dc_motor_fmi2.fmu, from: motor, ratio: $ratio.conv, start: reference}
+  m_sw_kne: {type: fmu, path: ../fmus/build/dc_motor_fmi2.fmu, from: motor, ratio: $ratio.conv, start: reference}

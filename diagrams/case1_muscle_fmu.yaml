@@ -3,28 +3,28 @@
 # case1_muscle.yaml: a block defined again here replaces the Python block of the same name,
 # with the same ports, and the connections are the included ones.
 #   legcosim run diagrams/case1_muscle_fmu.yaml --set force.F=50 --out runs/c1mus50fmu
-# The FMUs' string/bool parameters are numeric codes: start 1 = 'reference' (dc_motor and
-# leg_plant), leg 0 = 'stance' / 1 = 'swing'; the motor's `dob: true` (from `motor`) is 1.
+# The FMUs take the Python blocks' parameter words: `start: reference`, `leg: stance`
+# or `swing` (Enumerations), the motor's `dob: true` from `motor` (a Boolean).
 # Traces equal case1_muscle.yaml's to rounding (tests/test_fmu_plants.py); wall time in
 # bench/fmu_muscle.py.
 include: [case1_muscle.yaml]
 blocks:
-  plant_st: {type: fmu, path: ../fmus/build/leg_plant_fmi3.fmu, from: links, leg: 0, start: 1}
-  plant_sw: {type: fmu, path: ../fmus/build/leg_plant_fmi3.fmu, from: links, leg: 1, start: 1}
+  plant_st: {type: fmu, path: ../fmus/build/leg_plant_fmi3.fmu, from: links, leg: stance, start: reference}
+  plant_sw: {type: fmu, path: ../fmus/build/leg_plant_fmi3.fmu, from: links, leg: swing, start: reference}
   # stance wires e4 f4 e2 f2 e5 e1 f1 e3 f3
-  m_e4:    {type: fmu, path: ../fmus/build/dc_motor_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: 1}
-  m_f4:    {type: fmu, path: ../fmus/build/dc_motor_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: 1}
-  m_e2:    {type: fmu, path: ../fmus/build/dc_motor_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: 1}
-  m_f2:    {type: fmu, path: ../fmus/build/dc_motor_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: 1}
-  m_e5:    {type: fmu, path: ../fmus/build/dc_motor_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: 1}
-  m_st_e1: {type: fmu, path: ../fmus/build/dc_motor_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: 1}
-  m_st_f1: {type: fmu, path: ../fmus/build/dc_motor_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: 1}
-  m_st_e3: {type: fmu, path: ../fmus/build/dc_motor_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: 1}
-  m_st_f3: {type: fmu, path: ../fmus/build/dc_motor_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: 1}
+  m_e4:    {type: fmu, path: ../fmus/build/dc_motor_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: reference}
+  m_f4:    {type: fmu, path: ../fmus/build/dc_motor_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: reference}
+  m_e2:    {type: fmu, path: ../fmus/build/dc_motor_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: reference}
+  m_f2:    {type: fmu, path: ../fmus/build/dc_motor_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: reference}
+  m_e5:    {type: fmu, path: ../fmus/build/dc_motor_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: reference}
+  m_st_e1: {type: fmu, path: ../fmus/build/dc_motor_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: reference}
+  m_st_f1: {type: fmu, path: ../fmus/build/dc_motor_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: reference}
+  m_st_e3: {type: fmu, path: ../fmus/build/dc_motor_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: reference}
+  m_st_f3: {type: fmu, path: ../fmus/build/dc_motor_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: reference}
   # swing wires e1 f1 e2 f2 e3 f3
-  m_e1:    {type: fmu, path: ../fmus/build/dc_motor_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: 1}
-  m_f1:    {type: fmu, path: ../fmus/build/dc_motor_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: 1}
-  m_sw_e2: {type: fmu, path: ../fmus/build/dc_motor_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: 1}
-  m_sw_f2: {type: fmu, path: ../fmus/build/dc_motor_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: 1}
-  m_e3:    {type: fmu, path: ../fmus/build/dc_motor_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: 1}
-  m_f3:    {type: fmu, path: ../fmus/build/dc_motor_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: 1}
+  m_e1:    {type: fmu, path: ../fmus/build/dc_motor_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: reference}
+  m_f1:    {type: fmu, path: ../fmus/build/dc_motor_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: reference}
+  m_sw_e2: {type: fmu, path: ../fmus/build/dc_motor_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: reference}
+  m_sw_f2: {type: fmu, path: ../fmus/build/dc_motor_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: reference}
+  m_e3:    {type: fmu, path: ../fmus/build/dc_motor_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: reference}
+  m_f3:    {type: fmu, path: ../fmus/build/dc_motor_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: reference}

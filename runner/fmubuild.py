@@ -16,9 +16,17 @@ One folder per FMU holds ``model.c`` (the equations, see ``fmus/common/model.h``
       ]
     }
 
-Causalities: ``parameter`` (fixed), ``input``, ``output``, ``local``. All variables are
-Float64 (FMI 2.0 ``Real``). Value reference 0 is the independent variable ``time``; the
-listed variables get 1, 2, ... in order. An output or local without ``start`` is
+Causalities: ``parameter`` (fixed), ``input``, ``output``, ``local``. Variables are Float64
+(FMI 2.0 ``Real``) unless a parameter says ``"type"``: ``"Integer"`` (FMI 3.0 ``Int32``),
+``"Boolean"`` (start ``true``/``false``) or ``"Enumeration"`` with ``"items"`` (a list of
+names; item k has the value k, so the C model reads the code k, and ``start`` may be an item
+name). The C glue stores every value as a double. Value reference 0 is the independent
+variable ``time``; the listed variables get 1, 2, ... in order.
+
+Units: ``unit`` is the Python block's unit string; a single unit becomes an FMI unit
+definition with its SI base-unit exponents (``<BaseUnit kg="1" m="2" s="-2"/>`` for
+``N m``, computed with pint); a unit with alternatives (``m|rad``: the motor drives a wire or
+a joint) is not written (FMI allows one unit per variable), and the description says so. An output or local without ``start`` is
 ``initial="calculated"`` (set by ``model_initialize``); with ``start`` it is ``exact``.
 ``min``/``max`` are written to the model description and enforced by the C glue on every
 set. ``initialDependencies`` (calculated outputs only: a list of input and parameter names)
@@ -51,6 +59,8 @@ import zipfile
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
+from .fmuunits import UnitError, base_unit
+
 # The C sources ship as the package data ``legcosim.fmus`` (a real folder both in a checkout
 # with an editable install and in site-packages after ``pip install .``).
 FMUS_DIR = Path(str(importlib.resources.files("legcosim.fmus")))
@@ -63,7 +73,10 @@ DEFAULT_OUT_DIR = FMUS_DIR / "build" if IN_CHECKOUT else Path("fmus-build")
 
 CAUSALITIES = ("parameter", "input", "output", "local")
 _KEYS = {"name", "causality", "start", "unit", "description", "min", "max", "variability",
-         "initial", "initialDependencies"}
+         "initial", "initialDependencies", "type", "items"}
+TYPES = ("Float64", "Integer", "Boolean", "Enumeration")
+_C_TYPE = {"Float64": "TypeReal", "Integer": "TypeInteger", "Enumeration": "TypeInteger",
+           "Boolean": "TypeBoolean"}
 _C_CAUSALITY = {"independent": "CausalityIndependent", "parameter": "CausalityParameter",
                 "input": "CausalityInput", "output": "CausalityOutput",
                 "local": "CausalityLocal"}
@@ -151,8 +164,37 @@ def load_table(src_dir: str | os.PathLike) -> dict:
         start = var.get("start")
         if caus in ("parameter", "input") and start is None:
             raise FMUBuildError(f"{where} ({name}): a {caus} needs a start value")
+        vtype, items = var.get("type", "Float64"), None
+        if vtype not in TYPES:
+            raise FMUBuildError(f"{where} ({name}): type must be one of {TYPES}")
+        if vtype != "Float64":
+            if caus != "parameter":
+                raise FMUBuildError(f"{where} ({name}): only parameters may be {vtype}")
+            if vtype in ("Boolean", "Enumeration") and ("min" in var or "max" in var):
+                raise FMUBuildError(f"{where} ({name}): a {vtype} has no min/max")
+        if vtype == "Enumeration":
+            items = var.get("items")
+            if not isinstance(items, list) or not items or len(set(items)) != len(items) \
+                    or not all(isinstance(x, str) and re.fullmatch(r"[A-Za-z_]\w*", x)
+                               for x in items):
+                raise FMUBuildError(f"{where} ({name}): an Enumeration needs 'items', a list "
+                                    "of distinct names")
+            if isinstance(start, str):
+                if start not in items:
+                    raise FMUBuildError(f"{where} ({name}): start {start!r} is not an item")
+                start = items.index(start)
+            var = dict(var, min=0, max=len(items) - 1)
+        elif "items" in var:
+            raise FMUBuildError(f"{where} ({name}): 'items' is only for an Enumeration")
+        if vtype == "Boolean":
+            if not isinstance(start, bool):
+                raise FMUBuildError(f"{where} ({name}): a Boolean start is true or false")
+            start = float(start)
+            var = dict(var, min=0, max=1)
         if start is not None:
             start = _num(start, f"{where} ({name}): start")
+            if vtype in ("Integer", "Enumeration") and start != int(start):
+                raise FMUBuildError(f"{where} ({name}): start must be an integer")
         vmin = _num(var["min"], f"{where} ({name}): min") if "min" in var else None
         vmax = _num(var["max"], f"{where} ({name}): max") if "max" in var else None
         if start is not None and ((vmin is not None and start < vmin)
@@ -174,7 +216,7 @@ def load_table(src_dir: str | os.PathLike) -> dict:
         table["variables"].append({
             "name": name, "cname": cname, "vr": i, "causality": caus,
             "variability": variability, "initial": initial, "start": start,
-            "min": vmin, "max": vmax, "unit": unit,
+            "min": vmin, "max": vmax, "unit": unit, "type": vtype, "items": items,
             "description": var.get("description", ""), "initialDependencies": deps,
         })
     if not any(v["causality"] == "output" for v in table["variables"]):
@@ -205,8 +247,17 @@ def _attr(name: str, value) -> str:
     return f" {name}={quoteattr(str(value))}"
 
 
+def _single_unit(unit: str) -> str:
+    """The unit written to the model description: none for alternatives (``m|rad``)."""
+    return "" if "|" in unit else unit
+
+
 def _units(table: dict) -> list[str]:
-    return sorted({v["unit"] for v in table["variables"] if v["unit"]})
+    return sorted({_single_unit(v["unit"]) for v in table["variables"]} - {""})
+
+
+def _type_name(table: dict, var: dict) -> str:
+    return f"{table['modelName']}.{var['name']}"
 
 
 def model_description(table: dict, fmi_version: int, token: str,
@@ -245,8 +296,31 @@ def model_description(table: dict, fmi_version: int, token: str,
     units = _units(table)
     if units:
         lines.append("  <UnitDefinitions>")
-        lines += [f"    <Unit{_attr('name', u)}/>" for u in units]
+        for u in units:
+            try:
+                base = "".join(_attr(k, x) for k, x in base_unit(u).items())
+            except UnitError:  # a unit pint does not know: named, without base units
+                lines.append(f"    <Unit{_attr('name', u)}/>")
+                continue
+            lines.append(f"    <Unit{_attr('name', u)}><BaseUnit{base}/></Unit>")
         lines.append("  </UnitDefinitions>")
+    enums = [v for v in table["variables"] if v["type"] == "Enumeration"]
+    if enums:
+        lines.append("  <TypeDefinitions>")
+        for var in enums:
+            items = [f"      <Item{_attr('name', it)}{_attr('value', k)}/>"
+                     for k, it in enumerate(var["items"])]
+            if v2:
+                lines.append(f"    <SimpleType{_attr('name', _type_name(table, var))}>")
+                lines.append("      <Enumeration>")
+                lines += ["  " + it for it in items]
+                lines.append("      </Enumeration>")
+                lines.append("    </SimpleType>")
+            else:
+                lines.append(f"    <EnumerationType{_attr('name', _type_name(table, var))}>")
+                lines += items
+                lines.append("    </EnumerationType>")
+        lines.append("  </TypeDefinitions>")
     lines.append("  <LogCategories>")
     lines.append('    <Category name="logEvents" description="Initialisation and step events"/>')
     lines.append('    <Category name="logStatusError" description="Errors"/>')
@@ -272,20 +346,29 @@ def model_description(table: dict, fmi_version: int, token: str,
                   + _attr("causality", var["causality"])
                   + _attr("variability", var["variability"])
                   + (_attr("initial", var["initial"]) if var["initial"] else ""))
+        vt = var["type"]
         typed = ""
+        if vt == "Enumeration":
+            typed += _attr("declaredType", _type_name(table, var))
         if var["start"] is not None:
-            typed += _attr("start", _fmt(var["start"]))
-        if var["unit"]:
+            x = var["start"]
+            typed += _attr("start", _fmt(x) if vt == "Float64" else
+                           ("true" if x else "false") if vt == "Boolean" else int(x))
+        if _single_unit(var["unit"]):
             typed += _attr("unit", var["unit"])
-        if var["min"] is not None:
-            typed += _attr("min", _fmt(var["min"]))
-        if var["max"] is not None:
-            typed += _attr("max", _fmt(var["max"]))
+        if vt in ("Float64", "Integer"):
+            fmt = _fmt if vt == "Float64" else int
+            if var["min"] is not None:
+                typed += _attr("min", fmt(var["min"]))
+            if var["max"] is not None:
+                typed += _attr("max", fmt(var["max"]))
         if v2:
             # FMI 2.0 orders ScalarVariable attributes freely; type attributes go on <Real>
-            lines.append(f"    <ScalarVariable{common}><Real{typed}/></ScalarVariable>")
+            el = {"Float64": "Real"}.get(vt, vt)
+            lines.append(f"    <ScalarVariable{common}><{el}{typed}/></ScalarVariable>")
         else:
-            lines.append(f"    <Float64{common}{typed}/>")
+            el = {"Integer": "Int32"}.get(vt, vt)
+            lines.append(f"    <{el}{common}{typed}/>")
     lines.append("  </ModelVariables>")
     outputs = [v for v in table["variables"] if v["causality"] == "output"]
     initial_unknowns = [v for v in outputs if v["initial"] == "calculated"]
@@ -344,13 +427,13 @@ def config_header(table: dict, token: str) -> str:
     out += [f"#define VR_{v['cname']} {v['vr']}  /* {v['name']} ({v['causality']}) */"
             for v in table["variables"]]
     out += ["", "#define MODEL_VARIABLES { \\",
-            '    {"time", CausalityIndependent, 0.0, -HUGE_VAL, HUGE_VAL}, \\']
+            '    {"time", CausalityIndependent, 0.0, -HUGE_VAL, HUGE_VAL, TypeReal}, \\']
     for v in table["variables"]:
         start = _fmt(v["start"]) if v["start"] is not None else "0.0"
         vmin = _fmt(v["min"]) if v["min"] is not None else "-HUGE_VAL"
         vmax = _fmt(v["max"]) if v["max"] is not None else "HUGE_VAL"
         out.append(f"    {{{_c_string(v['name'])}, {_C_CAUSALITY[v['causality']]}, {start}, "
-                   f"{vmin}, {vmax}}}, \\")
+                   f"{vmin}, {vmax}, {_C_TYPE[v['type']]}}}, \\")
     out += ["}", "", "#endif", ""]
     return "\n".join(out)
 

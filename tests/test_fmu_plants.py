@@ -22,6 +22,7 @@ from legcosim.blocks.leg.dynamics import energy
 from legcosim.blocks.leg.motor import DCMotor
 from legcosim.blocks.leg.plant import LegPlant
 from legcosim.runner import cli, compare, store
+from legcosim.blocks.base import BlockError
 from legcosim.runner.fmu import FMUBlock, FMUError
 
 DT = 1e-4
@@ -82,11 +83,11 @@ MOTOR_CASES = {
     "conv_position": (dict(ratio=RATIO_CONV), dict(ratio=RATIO_CONV), 2.5, 3.5),
     "muscle_reference_offnominal": (
         dict(ratio=RATIO_MUSCLE, start="reference", Jn=1.6e-5, Ktn=0.028),
-        dict(ratio=RATIO_MUSCLE, start=1, Jn=1.6e-5, Ktn=0.028), 0.15, 80.0),
+        dict(ratio=RATIO_MUSCLE, start="reference", Jn=1.6e-5, Ktn=0.028), 0.15, 80.0),
     "conv_no_dob": (dict(ratio=RATIO_CONV, dob=False, wp=200.0, zeta=0.8),
                     dict(ratio=RATIO_CONV, dob=False, wp=200.0, zeta=0.8), 2.5, 3.5),
     "conv_voltage": (dict(ratio=RATIO_CONV, mode="voltage"),
-                     dict(ratio=RATIO_CONV, mode=1), 40.0, 3.5),
+                     dict(ratio=RATIO_CONV, mode=1), 40.0, 3.5),  # an item by its value
 }
 
 
@@ -130,7 +131,7 @@ def test_motor_zoh_matches_a_50_digit_matrix_exponential(project_fmus, version):
     Phi = np.array([[float(E[r, c]) for c in range(3)] for r in range(3)])
     Gam = np.array([[float(E[r, c]) for c in range(3, 5)] for r in range(3)])
     for u in ((1.0, 0.0), (0.0, 0.05)):   # V = 1 V, or a 0.05 N m load (ratio 1)
-        fm = motor_fmu(project_fmus, version, mode=1)
+        fm = motor_fmu(project_fmus, version, mode="voltage")
         fm.outputs(0.0, u[0], u[1])
         fm.update(0.0, u[0], u[1])
         z1 = np.array(fm.outputs(DT)[:3])
@@ -144,7 +145,7 @@ def test_motor_zoh_matches_a_50_digit_matrix_exponential(project_fmus, version):
 
 @pytest.mark.parametrize("version", VERSIONS)
 def test_motor_fmu_ports_equal_the_python_blocks(project_fmus, version):
-    fm = motor_fmu(project_fmus, version, start=1)
+    fm = motor_fmu(project_fmus, version, start="reference")
     py = DCMotor(start="reference")
     assert [(p.name, p.width) for p in fm.in_ports] == [(p.name, p.width) for p in py.in_ports]
     assert [(p.name, p.width) for p in fm.out_ports] == [(p.name, p.width) for p in py.out_ports]
@@ -156,7 +157,7 @@ def test_motor_fmu_ports_equal_the_python_blocks(project_fmus, version):
 
 @pytest.mark.parametrize("version", VERSIONS)
 def test_motor_fmu_starts_on_the_reference(project_fmus, version):
-    fm = motor_fmu(project_fmus, version, ratio=RATIO_MUSCLE, start=1)
+    fm = motor_fmu(project_fmus, version, ratio=RATIO_MUSCLE, start="reference")
     x, v, i, V, tau_hat = fm.outputs(0.0, 0.0123, -40.0)   # read at t = 0
     assert x == pytest.approx(0.0123, rel=1e-15)
     assert (v, i, V, tau_hat) == (0.0, 0.0, 0.0, 0.0)
@@ -186,13 +187,13 @@ def test_motor_default_experiment_settles_on_its_step(project_fmus, version):
 
 PLANT_CASES = {
     "stance_params": (dict(leg="stance", q0=[1.7, 0.3], qd0=[0.2, -0.1], damping=0.5),
-                      dict(leg=0, q0=[1.7, 0.3], qd0=[0.2, -0.1], damping=0.5)),
+                      dict(leg="stance", q0=[1.7, 0.3], qd0=[0.2, -0.1], damping=0.5)),
     "swing_params": (dict(leg="swing", q0=[1.48, -0.17], n_sub=3, m1=2.5, lc2=0.08),
-                     dict(leg=1, q0=[1.48, -0.17], n_sub=3, m1=2.5, lc2=0.08)),
+                     dict(leg="swing", q0=[1.48, -0.17], n_sub=3, m1=2.5, lc2=0.08)),
     "stance_reference": (dict(leg="stance", start="reference", l1=0.25, r2=0.02),
-                         dict(leg=0, start=1, l1=0.25, r2=0.02)),
+                         dict(leg="stance", start="reference", l1=0.25, r2=0.02)),
     "swing_reference": (dict(leg="swing", start="reference", damping=0.2, n_sub=2),
-                        dict(leg=1, start=1, damping=0.2, n_sub=2)),
+                        dict(leg=1, start=1, damping=0.2, n_sub=2)),  # item values
 }
 
 
@@ -225,7 +226,7 @@ def test_plant_fmu_equals_the_python_block(project_fmus, version, case):
 
 @pytest.mark.parametrize("version", VERSIONS)
 def test_plant_fmu_ports_equal_the_python_blocks(project_fmus, version):
-    fm = plant_fmu(project_fmus, version, start=1)
+    fm = plant_fmu(project_fmus, version, start="reference")
     py = LegPlant(start="reference")
     for f, p in ((fm.in_ports, py.in_ports), (fm.out_ports, py.out_ports)):
         assert [(x.name, x.width, x.feedthrough) for x in f] == \
@@ -278,9 +279,8 @@ def test_two_instances_are_independent(project_fmus, version):
 BAD = [("dc_motor", dict(J=-1.0), "'J'"), ("dc_motor", dict(ratio=0.0), "'ratio'"),
        ("dc_motor", dict(i_max=0.0, start=1), "'i_max'"),
        ("dc_motor", dict(start=1, mode=1), "needs mode = 0"),
-       ("dc_motor", dict(start=0.5), "codes 0 or 1"),
-       ("leg_plant", dict(m1=-3.0), "'m1'"), ("leg_plant", dict(n_sub=1.5), "n_sub"),
-       ("leg_plant", dict(lc1=-0.5, start=1), "lc1"), ("leg_plant", dict(leg=0.5), "codes 0 or 1")]
+       ("leg_plant", dict(m1=-3.0), "'m1'"),
+       ("leg_plant", dict(lc1=-0.5, start="reference"), "lc1")]
 
 
 @pytest.mark.parametrize("name,params,message", BAD)
@@ -297,10 +297,21 @@ def test_bad_parameter_is_an_error_with_a_message(project_fmus, version, name, p
 
 @pytest.mark.parametrize("version", VERSIONS)
 def test_parameter_outside_its_declared_range_is_refused(project_fmus, version):
-    blk = FMUBlock(name="bad", dt=DT, path=str(project_fmus[("dc_motor", version)]), mode=2)
-    with pytest.raises(FMUError, match="outside"):
+    blk = FMUBlock(name="bad", dt=DT, path=str(project_fmus[("dc_motor", version)]), J=-1.0)
+    with pytest.raises(FMUError, match="'J'"):
         blk.setup()
     blk.close()
+    motor, plant = (str(project_fmus[(n, version)]) for n in ("dc_motor", "leg_plant"))
+    # choices, booleans and integers are refused when the block is built, with the words
+    for path, kw, msg in ((motor, dict(mode=2), r"items: position \(0\), voltage \(1\)"),
+                          (motor, dict(start=0.5), r"items: x0 \(0\), reference \(1\)"),
+                          (motor, dict(start="referense"), r"did you mean 'reference'"),
+                          (motor, dict(dob=2), r"'dob' \(Boolean\) cannot be set to 2"),
+                          (plant, dict(leg="stanse"), r"items: stance, swing; did you mean"),
+                          (plant, dict(n_sub=1.5), r"'n_sub' \(Int(eger|32)\) cannot be set to "
+                                                   r"1.5 \(an integer is needed\)")):
+        with pytest.raises(BlockError, match=msg):
+            FMUBlock(name="bad", dt=DT, path=path, **kw)
 
 
 @pytest.mark.parametrize("version", VERSIONS)

@@ -125,16 +125,47 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
         return (fmi2Status)instance_no_variables(M, #fname, type, nvr); \
     }
 
-NO_VARIABLES(fmi2GetInteger, "Integer", ANY_STATE, fmi2Component c,
-             const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[])
-NO_VARIABLES(fmi2GetBoolean, "Boolean", ANY_STATE, fmi2Component c,
-             const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[])
+/* Integer/Enumeration and Boolean values are stored as doubles: convert one at a time */
+#define TYPED_GET(fname, vtype, ctype)                                                    \
+    fmi2Status fname(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,          \
+                     ctype value[]) {                                                     \
+        size_t i;                                                                        \
+        CHECK(#fname, ANY_STATE);                                                        \
+        if (nvr > 0 && (!vr || !value)) {                                                \
+            logError(M, "%s: NULL argument", #fname);                                    \
+            return fmi2Error;                                                            \
+        }                                                                                \
+        for (i = 0; i < nvr; i++) {                                                      \
+            double x;                                                                    \
+            Status s = instance_get_values(M, #fname, vtype, &vr[i], 1, &x);             \
+            if (s > Warning) return (fmi2Status)s;                                       \
+            value[i] = (ctype)x;                                                         \
+        }                                                                                \
+        return fmi2OK;                                                                   \
+    }
+#define TYPED_SET(fname, vtype, ctype, conv)                                              \
+    fmi2Status fname(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,          \
+                     const ctype value[]) {                                               \
+        size_t i;                                                                        \
+        CHECK(#fname, StateInstantiated | StateInitializationMode | StateStepMode);      \
+        if (nvr > 0 && (!vr || !value)) {                                                \
+            logError(M, "%s: NULL argument", #fname);                                    \
+            return fmi2Error;                                                            \
+        }                                                                                \
+        for (i = 0; i < nvr; i++) {                                                      \
+            double x = conv;                                                             \
+            Status s = instance_set_values(M, #fname, vtype, &vr[i], 1, &x);             \
+            if (s > Warning) return (fmi2Status)s;                                       \
+        }                                                                                \
+        return fmi2OK;                                                                   \
+    }
+
+TYPED_GET(fmi2GetInteger, TypeInteger, fmi2Integer)
+TYPED_GET(fmi2GetBoolean, TypeBoolean, fmi2Boolean)
+TYPED_SET(fmi2SetInteger, TypeInteger, fmi2Integer, (double)value[i])
+TYPED_SET(fmi2SetBoolean, TypeBoolean, fmi2Boolean, value[i] ? 1.0 : 0.0)
 NO_VARIABLES(fmi2GetString, "String", ANY_STATE, fmi2Component c,
              const fmi2ValueReference vr[], size_t nvr, fmi2String value[])
-NO_VARIABLES(fmi2SetInteger, "Integer", NOT_ERROR, fmi2Component c,
-             const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[])
-NO_VARIABLES(fmi2SetBoolean, "Boolean", NOT_ERROR, fmi2Component c,
-             const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[])
 NO_VARIABLES(fmi2SetString, "String", NOT_ERROR, fmi2Component c,
              const fmi2ValueReference vr[], size_t nvr, const fmi2String value[])
 

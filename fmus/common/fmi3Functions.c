@@ -168,22 +168,60 @@ NO_GET(fmi3GetInt8, "Int8", fmi3Int8)
 NO_GET(fmi3GetUInt8, "UInt8", fmi3UInt8)
 NO_GET(fmi3GetInt16, "Int16", fmi3Int16)
 NO_GET(fmi3GetUInt16, "UInt16", fmi3UInt16)
-NO_GET(fmi3GetInt32, "Int32", fmi3Int32)
 NO_GET(fmi3GetUInt32, "UInt32", fmi3UInt32)
-NO_GET(fmi3GetInt64, "Int64", fmi3Int64)
 NO_GET(fmi3GetUInt64, "UInt64", fmi3UInt64)
-NO_GET(fmi3GetBoolean, "Boolean", fmi3Boolean)
 NO_GET(fmi3GetString, "String", fmi3String)
 NO_SET(fmi3SetFloat32, "Float32", fmi3Float32)
 NO_SET(fmi3SetInt8, "Int8", fmi3Int8)
 NO_SET(fmi3SetUInt8, "UInt8", fmi3UInt8)
 NO_SET(fmi3SetInt16, "Int16", fmi3Int16)
 NO_SET(fmi3SetUInt16, "UInt16", fmi3UInt16)
-NO_SET(fmi3SetInt32, "Int32", fmi3Int32)
 NO_SET(fmi3SetUInt32, "UInt32", fmi3UInt32)
-NO_SET(fmi3SetInt64, "Int64", fmi3Int64)
 NO_SET(fmi3SetUInt64, "UInt64", fmi3UInt64)
-NO_SET(fmi3SetBoolean, "Boolean", fmi3Boolean)
+
+/* Int32 (Integer), Int64 (Enumeration) and Boolean values are stored as doubles */
+#define TYPED_GET(fname, vtype, ctype)                                                    \
+    fmi3Status fname(fmi3Instance instance, const fmi3ValueReference valueReferences[],   \
+                     size_t nValueReferences, ctype values[], size_t nValues) {           \
+        size_t i;                                                                        \
+        CHECK(#fname, ANY_STATE);                                                        \
+        if (nValues != nValueReferences || (nValues > 0 && (!valueReferences || !values))) { \
+            logError(M, "%s: bad arguments (nValues %zu, nValueReferences %zu)", #fname, \
+                     nValues, nValueReferences);                                         \
+            return fmi3Error;                                                            \
+        }                                                                                \
+        for (i = 0; i < nValueReferences; i++) {                                         \
+            double x;                                                                    \
+            Status s = instance_get_values(M, #fname, vtype, &valueReferences[i], 1, &x); \
+            if (s > Warning) return (fmi3Status)s;                                       \
+            values[i] = (ctype)x;                                                        \
+        }                                                                                \
+        return fmi3OK;                                                                   \
+    }
+#define TYPED_SET(fname, vtype, ctype, conv)                                              \
+    fmi3Status fname(fmi3Instance instance, const fmi3ValueReference valueReferences[],   \
+                     size_t nValueReferences, const ctype values[], size_t nValues) {     \
+        size_t i;                                                                        \
+        CHECK(#fname, StateInstantiated | StateInitializationMode | StateStepMode);      \
+        if (nValues != nValueReferences || (nValues > 0 && (!valueReferences || !values))) { \
+            logError(M, "%s: bad arguments (nValues %zu, nValueReferences %zu)", #fname, \
+                     nValues, nValueReferences);                                         \
+            return fmi3Error;                                                            \
+        }                                                                                \
+        for (i = 0; i < nValueReferences; i++) {                                         \
+            double x = conv;                                                             \
+            Status s = instance_set_values(M, #fname, vtype, &valueReferences[i], 1, &x); \
+            if (s > Warning) return (fmi3Status)s;                                       \
+        }                                                                                \
+        return fmi3OK;                                                                   \
+    }
+
+TYPED_GET(fmi3GetInt32, TypeInteger, fmi3Int32)
+TYPED_GET(fmi3GetInt64, TypeInteger, fmi3Int64)
+TYPED_GET(fmi3GetBoolean, TypeBoolean, fmi3Boolean)
+TYPED_SET(fmi3SetInt32, TypeInteger, fmi3Int32, (double)values[i])
+TYPED_SET(fmi3SetInt64, TypeInteger, fmi3Int64, (double)values[i])
+TYPED_SET(fmi3SetBoolean, TypeBoolean, fmi3Boolean, values[i] ? 1.0 : 0.0)
 NO_SET(fmi3SetString, "String", fmi3String)
 
 fmi3Status fmi3GetBinary(fmi3Instance instance, const fmi3ValueReference valueReferences[],

@@ -156,8 +156,28 @@ Status instance_terminate(ModelInstance *m) {
     return OK;
 }
 
+static const char *TYPE_NAMES[] = {"Real/Float64", "Integer/Int32/Enumeration", "Boolean"};
+
+static Status wrong_type(ModelInstance *m, const char *function, unsigned int vr,
+                         VariableType type) {
+    logError(m, "%s: variable '%s' (value reference %u) is of type %s, not %s", function,
+             modelVariables[vr].name, vr, TYPE_NAMES[modelVariables[vr].type],
+             TYPE_NAMES[type]);
+    return fail(m);
+}
+
 Status instance_get_float64(ModelInstance *m, const char *function, const unsigned int vr[],
                             size_t nvr, double value[]) {
+    return instance_get_values(m, function, TypeReal, vr, nvr, value);
+}
+
+Status instance_set_float64(ModelInstance *m, const char *function, const unsigned int vr[],
+                            size_t nvr, const double value[]) {
+    return instance_set_values(m, function, TypeReal, vr, nvr, value);
+}
+
+Status instance_get_values(ModelInstance *m, const char *function, VariableType type,
+                           const unsigned int vr[], size_t nvr, double value[]) {
     size_t i;
     if (nvr > 0 && (!vr || !value)) {
         logError(m, "%s: NULL argument", function);
@@ -172,13 +192,14 @@ Status instance_get_float64(ModelInstance *m, const char *function, const unsign
             logError(m, "%s: unknown value reference %u", function, vr[i]);
             return fail(m);
         }
+        if (modelVariables[vr[i]].type != type) return wrong_type(m, function, vr[i], type);
         value[i] = vr[i] == 0 ? m->time : m->v[vr[i]];
     }
     return OK;
 }
 
-Status instance_set_float64(ModelInstance *m, const char *function, const unsigned int vr[],
-                            size_t nvr, const double value[]) {
+Status instance_set_values(ModelInstance *m, const char *function, VariableType type,
+                           const unsigned int vr[], size_t nvr, const double value[]) {
     size_t i;
     if (nvr > 0 && (!vr || !value)) {
         logError(m, "%s: NULL argument", function);
@@ -192,6 +213,7 @@ Status instance_set_float64(ModelInstance *m, const char *function, const unsign
             return fail(m);
         }
         info = &modelVariables[vr[i]];
+        if (info->type != type) return wrong_type(m, function, vr[i], type);
         if (info->causality == CausalityParameter) {
             if (!(m->state & (StateInstantiated | StateInitializationMode))) {
                 logError(m, "%s: parameter '%s' is fixed and can only be set before "

@@ -4,8 +4,9 @@
  * The layout follows the Modelica Reference-FMUs (BSD 2-Clause, Modelica Association
  * Project "FMI"): a per-FMU generated config.h, one model instance struct allocated per
  * instantiation (no global state), variables addressed by value reference. This is an
- * independent, much smaller implementation: co-simulation only, Float64 variables only,
- * fixed parameters only, no event mode.
+ * independent, much smaller implementation: co-simulation only, Float64, Integer / Int32,
+ * Enumeration and Boolean variables (all stored as doubles), fixed parameters only, no event
+ * mode.
  *
  * What a model (model.c) provides:
  *
@@ -49,12 +50,17 @@ typedef enum {
     CausalityLocal
 } Causality;
 
+/* the FMI type of a variable; every value is stored as a double in m->v[] (an Integer or
+ * Enumeration holds an integral value, a Boolean 0 or 1) */
+typedef enum { TypeReal = 0, TypeInteger, TypeBoolean } VariableType;
+
 typedef struct {
     const char *name;
     Causality causality;
     double start;
     double min;
     double max;
+    VariableType type;
 } VariableInfo;
 
 #include "config.h"   /* MODEL_IDENTIFIER_STRING, INSTANTIATION_TOKEN, NUMBER_OF_VARIABLES, VR_* */
@@ -124,6 +130,11 @@ Status instance_get_float64(ModelInstance *m, const char *function, const unsign
                             size_t nvr, double value[]);
 Status instance_set_float64(ModelInstance *m, const char *function, const unsigned int vr[],
                             size_t nvr, const double value[]);
+/* the same for variables of `type` (values as doubles; the caller converts) */
+Status instance_get_values(ModelInstance *m, const char *function, VariableType type,
+                           const unsigned int vr[], size_t nvr, double value[]);
+Status instance_set_values(ModelInstance *m, const char *function, VariableType type,
+                           const unsigned int vr[], size_t nvr, const double value[]);
 Status instance_no_variables(ModelInstance *m, const char *function, const char *type,
                              size_t nvr);
 Status instance_do_step(ModelInstance *m, double t, double h);
