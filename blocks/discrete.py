@@ -3,7 +3,6 @@ and by the DC motor and muscle blocks of ``blocks.leg``)."""
 from __future__ import annotations
 
 import numpy as np
-import scipy.linalg
 
 
 def zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
@@ -20,5 +19,7 @@ def zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray
     M = np.zeros((n + m, n + m))
     M[:n, :n] = A
     M[:n, n:] = B
+    import scipy.linalg  # imported on use: the CLI starts without scipy
+
     E = scipy.linalg.expm(M * dt)
     return np.ascontiguousarray(E[:n, :n]), np.ascontiguousarray(E[:n, n:])

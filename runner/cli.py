@@ -101,9 +101,12 @@ def _cmd_validate(a) -> int:
 
 
 def _cmd_blocks(a) -> int:
-    from . import diagram
+    from legcosim.blocks import BlockError, registry  # not the loader: starts faster
 
-    reg = diagram.types()
+    try:
+        reg = registry()
+    except BlockError as e:
+        raise DiagramError(str(e), "<installed blocks>") from None
     if not a.type:
         width = max(len(t) for t in reg)
         for t, cls in reg.items():
@@ -126,6 +129,39 @@ def _cmd_blocks(a) -> int:
     print("parameters:")
     for name, default, unit, doc in d["params"] or [("(none)", "", "", "")]:
         print(f"  {name:<12} = {default!r:<14} [{unit}]  {doc}")
+    return EXIT_OK
+
+
+def _cmd_show(a) -> int:
+    from . import diagram, view
+
+    print(view.show(diagram.load(a.diagram, overrides=a.set or ())))
+    return EXIT_OK
+
+
+def _cmd_draw(a) -> int:
+    from . import diagram, view
+
+    loaded = diagram.load(a.diagram, overrides=a.set or ())
+    engine = view.draw(loaded, a.output, engine=a.engine, title=a.title)
+    print(f"{a.output} ({engine})")
+    return EXIT_OK
+
+
+def _cmd_diagrams(a) -> int:
+    from . import includes
+
+    if a.copy is None:
+        items = includes.shipped()
+        width = max(len(n) for n, _, _ in items)
+        for name, _, desc in items:
+            print(f"{name:<{width}}  {desc}")
+        print(f"\nrun one by name (`legcosim run {items[0][0]}`), include one or a part as "
+              f"`{includes.PREFIX}parts/legs.yaml`, or copy them all to edit: "
+              "`legcosim diagrams --copy DIR`")
+        return EXIT_OK
+    for p in includes.copy_shipped(a.copy, force=a.force):
+        print(p)
     return EXIT_OK
 
 
@@ -282,7 +318,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_parser = add_parser
 
     r = sub.add_parser("run", help="run a diagram and store its traces")
-    r.add_argument("diagram")
+    r.add_argument("diagram", help="a diagram file, or the name of a shipped diagram")
     r.add_argument("--set", action="append", metavar="BLOCK.PARAM=VALUE",
                    help="override a block parameter (or a named params entry); repeatable")
     r.add_argument("--t-end", type=float, help="end time [s] (default: the diagram's)")
@@ -294,9 +330,32 @@ def build_parser() -> argparse.ArgumentParser:
     r.set_defaults(fn=_cmd_run)
 
     v = sub.add_parser("validate", help="check a diagram without running it")
-    v.add_argument("diagram")
+    v.add_argument("diagram", help="a diagram file, or the name of a shipped diagram")
     v.add_argument("--set", action="append", metavar="BLOCK.PARAM=VALUE")
     v.set_defaults(fn=_cmd_validate)
+
+    sh = sub.add_parser("show", help="the merged diagram as text: blocks (type, sample time, "
+                        "file:line), connections, execution order")
+    sh.add_argument("diagram", help="a diagram file, or the name of a shipped diagram")
+    sh.add_argument("--set", action="append", metavar="BLOCK.PARAM=VALUE")
+    sh.set_defaults(fn=_cmd_show)
+
+    dr = sub.add_parser("draw", help="a picture of the diagram: blocks with their ports, "
+                        "connections, one band per file")
+    dr.add_argument("diagram", help="a diagram file, or the name of a shipped diagram")
+    dr.add_argument("-o", "--output", required=True, metavar="FILE",
+                    help="picture file: .png, .svg, .pdf, or .dot (Graphviz source)")
+    dr.add_argument("--engine", choices=("auto", "dot", "matplotlib"), default="auto",
+                    help="auto: Graphviz' dot when it is installed, else matplotlib")
+    dr.add_argument("--title")
+    dr.add_argument("--set", action="append", metavar="BLOCK.PARAM=VALUE")
+    dr.set_defaults(fn=_cmd_draw)
+
+    dg = sub.add_parser("diagrams", help="list the shipped diagrams, or copy them to a folder")
+    dg.add_argument("--copy", metavar="DIR", help="copy every shipped diagram, part and "
+                    "parameter file into DIR (keeping their folders, so includes still work)")
+    dg.add_argument("--force", action="store_true", help="overwrite files already in DIR")
+    dg.set_defaults(fn=_cmd_diagrams)
 
     b = sub.add_parser("blocks", help="list block types, or describe one")
     b.add_argument("type", nargs="?")
