@@ -4,10 +4,12 @@
  * valgrind by fmus/leakcheck.sh; exits non-zero when an FMI call does not return the
  * expected status.
  *
- *   leakcheck SO VERSION TOKEN CYCLES STEPS IN_VRS OUT_VRS PARAMS BAD
+ *   leakcheck SO VERSION TOKEN CYCLES STEPS IN_VRS OUT_VRS PARAMS BAD IPARAMS
  *     IN_VRS, OUT_VRS  comma-separated value references of the inputs / outputs
- *     PARAMS           "vr=value,..." set before initialization ("-" for none)
+ *     PARAMS           "vr=value,..." Float64 parameters set before initialization ("-": none)
  *     BAD              "vr=value": a parameter value the model must refuse at initialization
+ *     IPARAMS          "vr=value,..." Integer/Enumeration parameters (fmi2SetInteger /
+ *                      fmi3SetInt64) set before initialization ("-": none)
  */
 #include <dlfcn.h>
 #include <math.h>
@@ -20,9 +22,11 @@
 #include "fmi3FunctionTypes.h"
 
 #define MAXV 64
-static unsigned in_vr[MAXV], out_vr[MAXV], par_vr[MAXV], bad_vr;
-static double par_val[MAXV], bad_val;
-static size_t n_in, n_out, n_par;
+static unsigned in_vr[MAXV], out_vr[MAXV], par_vr[MAXV], ipar_vr[MAXV], bad_vr;
+static double par_val[MAXV], ipar_val[MAXV], bad_val;
+static fmi2Integer ipar2[MAXV];
+static fmi3Int64 ipar3[MAXV];
+static size_t n_in, n_out, n_par, n_ipar;
 static int failures, n_messages;
 
 static size_t parse_list(const char *s, unsigned *vr) {
@@ -84,7 +88,7 @@ static int run2(void *lib, const char *token, int cycles, int steps) {
 #define F2(name) name##TYPE *name = (name##TYPE *)sym(lib, #name)
     F2(fmi2Instantiate); F2(fmi2FreeInstance); F2(fmi2SetupExperiment);
     F2(fmi2EnterInitializationMode); F2(fmi2ExitInitializationMode); F2(fmi2Terminate);
-    F2(fmi2Reset); F2(fmi2SetReal); F2(fmi2GetReal); F2(fmi2DoStep);
+    F2(fmi2Reset); F2(fmi2SetReal); F2(fmi2GetReal); F2(fmi2DoStep); F2(fmi2SetInteger);
     F2(fmi2GetFMUstate); F2(fmi2SetFMUstate); F2(fmi2FreeFMUstate);
     F2(fmi2SerializedFMUstateSize); F2(fmi2SerializeFMUstate); F2(fmi2DeSerializeFMUstate);
     fmi2CallbackFunctions cb = {logger2, calloc, free, NULL, NULL};
@@ -105,6 +109,7 @@ static int run2(void *lib, const char *token, int cycles, int steps) {
         for (j = 0; j < (int)n_in; j++) u[j] = 0.01 * (j + 1);
         EXPECT(fmi2SetupExperiment(a, 0, 0.0, 0.0, 0, 0.0), 0);
         EXPECT(fmi2SetReal(a, par_vr, n_par, par_val), 0);
+        EXPECT(fmi2SetInteger(a, ipar_vr, n_ipar, ipar2), 0);
         EXPECT(fmi2EnterInitializationMode(a), 0);
         EXPECT(fmi2SetReal(a, in_vr, n_in, u), 0);
         EXPECT(fmi2GetReal(a, out_vr, n_out, y), 0);
@@ -163,7 +168,7 @@ static int run3(void *lib, const char *token, int cycles, int steps) {
     F3(fmi3ExitInitializationMode); F3(fmi3Terminate); F3(fmi3Reset); F3(fmi3SetFloat64);
     F3(fmi3GetFloat64); F3(fmi3DoStep); F3(fmi3GetFMUState); F3(fmi3SetFMUState);
     F3(fmi3FreeFMUState); F3(fmi3SerializedFMUStateSize); F3(fmi3SerializeFMUState);
-    F3(fmi3DeserializeFMUState);
+    F3(fmi3DeserializeFMUState); F3(fmi3SetInt64);
     int c, k, j;
     double u[MAXV], y[MAXV], h = 1e-4, last;
     fmi3Boolean ev, term, early;
@@ -185,6 +190,7 @@ static int run3(void *lib, const char *token, int cycles, int steps) {
         }
         for (j = 0; j < (int)n_in; j++) u[j] = 0.01 * (j + 1);
         EXPECT(fmi3SetFloat64(a, par_vr, n_par, par_val, n_par), 0);
+        EXPECT(fmi3SetInt64(a, ipar_vr, n_ipar, ipar3, n_ipar), 0);
         EXPECT(fmi3EnterInitializationMode(a, 0, 0.0, 0.0, 0, 0.0), 0);
         EXPECT(fmi3SetFloat64(a, in_vr, n_in, u, n_in), 0);
         EXPECT(fmi3GetFloat64(a, out_vr, n_out, y, n_out), 0);
@@ -231,9 +237,10 @@ int main(int argc, char **argv) {
     int version, cycles, steps, rc;
     unsigned one[1];
     double oneval[1];
-    if (argc != 10) {
-        fprintf(stderr, "usage: %s SO VERSION TOKEN CYCLES STEPS IN_VRS OUT_VRS PARAMS BAD\n",
-                argv[0]);
+    size_t i;
+    if (argc != 11) {
+        fprintf(stderr, "usage: %s SO VERSION TOKEN CYCLES STEPS IN_VRS OUT_VRS PARAMS BAD "
+                "IPARAMS\n", argv[0]);
         return 2;
     }
     version = atoi(argv[2]);
@@ -242,6 +249,11 @@ int main(int argc, char **argv) {
     n_in = parse_list(argv[6], in_vr);
     n_out = parse_list(argv[7], out_vr);
     n_par = parse_assign(argv[8], par_vr, par_val);
+    n_ipar = parse_assign(argv[10], ipar_vr, ipar_val);
+    for (i = 0; i < n_ipar; i++) {
+        ipar2[i] = (fmi2Integer)ipar_val[i];
+        ipar3[i] = (fmi3Int64)ipar_val[i];
+    }
     if (parse_assign(argv[9], one, oneval) != 1) {
         fprintf(stderr, "BAD must be vr=value\n");
         return 2;

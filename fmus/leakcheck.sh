@@ -30,11 +30,12 @@ cd "$root"
 import sys, zipfile
 from pathlib import Path
 import fmpy
-from runner import fmubuild
+from legcosim.runner import fmubuild
 tmp = Path(sys.argv[1])
 # per FMU: parameters set before initialization, and a value the model must refuse
-setup = {"dc_motor": ({"start": 1.0}, ("J", -1.0)),
-         "leg_plant": ({"start": 1.0, "damping": 0.1}, ("m1", -1.0))}
+# (Float64 parameters, Integer/Enumeration parameters, a value the model must refuse)
+setup = {"dc_motor": ({}, {"start": 1}, ("J", -1.0)),
+         "leg_plant": ({"damping": 0.1}, {"start": 1}, ("m1", -1.0))}
 for src in fmubuild.fmu_sources():
     if src.name not in setup:
         continue
@@ -49,18 +50,19 @@ for src in fmubuild.fmu_sources():
         vr = {x.name: x.valueReference for x in md.modelVariables}
         ins = ",".join(str(x.valueReference) for x in md.modelVariables if x.causality == "input")
         outs = ",".join(str(x.valueReference) for x in md.modelVariables if x.causality == "output")
-        params, (bname, bval) = setup[src.name]
+        params, iparams, (bname, bval) = setup[src.name]
         ps = ",".join(f"{vr[k]}={val!r}" for k, val in params.items()) or "-"
-        print(so, v, md.guid, ins, outs, ps, f"{vr[bname]}={bval!r}")
+        ips = ",".join(f"{vr[k]}={val!r}" for k, val in iparams.items()) or "-"
+        print(so, v, md.guid, ins, outs, ps, f"{vr[bname]}={bval!r}", ips)
 PY
 
 status=0
-while read -r so version token ins outs params bad; do
+while read -r so version token ins outs params bad iparams; do
     name=$(basename "$(dirname "$(dirname "$(dirname "$so")")")")
     if valgrind -q --leak-check=full --show-leak-kinds=all \
             --errors-for-leak-kinds=definite,indirect,possible --error-exitcode=1 \
             "$tmp/leakcheck" "$so" "$version" "$token" "$CYCLES" "$STEPS" "$ins" "$outs" \
-            "$params" "$bad" > "$tmp/out.txt" 2> "$tmp/err.txt"; then
+            "$params" "$bad" "$iparams" > "$tmp/out.txt" 2> "$tmp/err.txt"; then
         echo "ok    $name: $(sed 's/^.*: FMI/FMI/' "$tmp/out.txt")"
     else
         echo "FAIL  $name"; cat "$tmp/out.txt" "$tmp/err.txt"; status=1
