@@ -567,35 +567,3 @@ def build_all(out_dir: str | os.PathLike | None = None,
     FMI 2.0 and 3.0 into ``out_dir`` (default ``DEFAULT_OUT_DIR``); return the .fmu paths."""
     out = Path(out_dir) if out_dir is not None else default_out_dir()
     return [build_fmu(d, out, v) for d in fmu_sources(src_root) for v in versions]
-
-
-def build_from_description(src_dir: str | os.PathLike, out_dir: str | os.PathLike) -> Path:
-    """Build ``<out_dir>/<folder>.fmu`` from a folder holding a hand-written
-    ``modelDescription.xml`` and the C sources of a self-contained FMU (one that implements
-    the FMI functions itself; none of the shared glue): the sources are compiled into the
-    platform binary and zipped with the description under ``sources/``. Return the path."""
-    import fmpy
-    from xml.etree import ElementTree
-
-    src = Path(src_dir).resolve()
-    md_path = src / "modelDescription.xml"
-    if not md_path.is_file():
-        raise FMUBuildError(f"{md_path} not found")
-    root = ElementTree.parse(md_path).getroot()
-    version = _version(root.get("fmiVersion", "")[:1])
-    cs = root.find("CoSimulation")
-    if cs is None or not cs.get("modelIdentifier"):
-        raise FMUBuildError(f"{md_path}: no CoSimulation modelIdentifier")
-    ident = cs.get("modelIdentifier")
-    sources = sorted(f for f in src.iterdir() if f.suffix in (".c", ".h"))
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    fmu_path = out / f"{src.name}.fmu"
-    with tempfile.TemporaryDirectory(prefix=f"fmubuild_{ident}_") as tmp:
-        lib = Path(tmp) / (ident + fmpy.sharedLibraryExtension)
-        compile_library([f for f in sources if f.suffix == ".c"], [src], lib)
-        entries = [("modelDescription.xml", md_path.read_bytes()),
-                   (f"binaries/{_platform_dir(version)}/{lib.name}", lib.read_bytes())]
-        entries += [(f"sources/{f.name}", f.read_bytes()) for f in sources]
-        _write_fmu(entries, Path(tmp) / fmu_path.name, fmu_path)
-    return fmu_path

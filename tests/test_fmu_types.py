@@ -15,7 +15,7 @@ import pytest
 from legcosim.blocks.base import BlockError, TerminateSimulation
 from legcosim.runner import cli
 from legcosim.runner.fmu import FMUBlock, FMUError
-from legcosim.runner.fmubuild import build_from_description
+from legcosim.runner.fmuown import build_from_description
 
 SRC = Path(__file__).parent / "fmu_src"
 DT = 0.1
