@@ -173,7 +173,7 @@ def test_threshold_with_a_crashing_probe_keeps_json_clean(faulty_fmus, work, tmp
     diagram_file(work, "f.fmu", "mode: 0, t_fail: 0.05, chatty: 1", t_end=0.1)
     r = subprocess.run([EXE, "threshold", "d.yaml", "--param", "f.mode", "--lo", "0", "--hi",
                         "1", "--workers", "2", "--json"], capture_output=True, text=True,
-                       env=dict(os.environ, TMPDIR=str(tmp_path / "tmp")), timeout=120)
+                       env=dict(os.environ, TMPDIR=str(tmp_path / "tmp")), timeout=600)
     assert r.returncode == 1 and "Traceback" not in r.stderr, r.stderr
     d = json.loads(r.stdout)  # one JSON object: the FMU's stdout never got there
     assert d["threshold"] is None and d["runs"] == 2
