@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import re
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -39,6 +40,7 @@ TOP_KEYS = ("include", "python", "params", "simulation", "blocks", "connections"
 SIM_KEYS = ("t_end", "step", "log_step", "sample_times")
 BLOCK_META = ("type", "from", "sample_time", "description")
 MAX_INCLUDE_DEPTH = 16
+MAX_ERRORS = 20  # problems reported at once
 
 
 def _mean(word, options) -> str:
@@ -342,6 +344,8 @@ def load(path: str, overrides: list[str] | tuple = (), t_end: float | None = Non
     ls = number("log_step", ls_v, ls_w, allow_none=True)
     system = System(step=h, t_end=te, log_step=ls)
 
+    errors: list[DiagramError] = []  # independent problems, reported together
+    failed: set[str] = set()          # blocks that could not be built
     reg = types()
     for py, w in m.python:  # the diagram's own block types: this runs the user's code
         classes = includes.load_python(py, w.file, w.line)
@@ -353,136 +357,213 @@ def load(path: str, overrides: list[str] | tuple = (), t_end: float | None = Non
     where_block: dict[str, Where] = {}
     where_param: dict[tuple[str, str], Where] = {}
     for name, (spec, w) in m.blocks.items():
-        where_block[name] = w
-        if "type" not in spec:
-            raise DiagramError(f"block '{name}' has no 'type'", w.file, w.line)
-        tname = spec["type"]
-        if not isinstance(tname, str) or tname not in reg:
-            raise DiagramError(f"block '{name}': unknown block type '{tname}'{_mean(tname, reg)}",
-                               w.file, spec.line_of("type"))
-        cls = reg[tname]
-        values: dict[str, Any] = {}
-        if "from" in spec:
-            groups = spec["from"] if isinstance(spec["from"], list) else [spec["from"]]
-            for g in groups:
-                node = m.params
-                for part in str(g).split("."):
-                    node = node.get(part) if isinstance(node, dict) else None
-                if not isinstance(node, dict):
-                    raise DiagramError(f"block '{name}': 'from: {g}' names no parameter group"
-                                       f"{_mean(g, m.params)}", w.file, spec.line_of("from"))
-                known_here = {p.name for p in cls.param_specs()}
-                for k, v in node.items():
-                    if k not in known_here and tname != "fmu":
-                        continue  # a group serves several block types; take what fits
-                    values[k] = v
-                    lines = getattr(node, "lines", {})
-                    srcfile = getattr(node, "srcfile", {}).get(k, getattr(node, "file", w.file))
-                    where_param[(name, k)] = Where(srcfile or w.file, lines.get(k))
-        for k, v in spec.items():
-            if k in BLOCK_META:
-                continue
-            values[k] = v
-            where_param[(name, k)] = Where(w.file, spec.line_of(k))
-        for k, (v, origin) in block_over.get(name, {}).items():
-            values[k] = v
-            where_param[(name, k)] = Where(origin, None)
-        known = {p.name: p for p in cls.param_specs()}
-        final: dict[str, Any] = {}
-        for k, v in values.items():
-            pw = where_param[(name, k)]
-            if k not in known and tname != "fmu":
-                raise DiagramError(f"block '{name}' ({tname}): unknown parameter '{k}'"
-                                   f"{_mean(k, known)} (known: {', '.join(known) or 'none'})",
-                                   pw.file, pw.line)
-            try:
-                v = res.value(v)
-            except ExprError as e:
-                raise DiagramError(f"block '{name}': parameter '{k}': {e}", pw.file,
-                                   pw.line) from None
-            p = known.get(k)
-            if p is not None and isinstance(v, str) and p.kind in ("float", "any") and \
-                    (pv := units.parse(v)) is not None:
-                if not p.unit:
-                    raise DiagramError(f"block '{name}': parameter '{k}' has no unit; give a "
-                                       f"plain number, not '{v}'", pw.file, pw.line)
+        try:
+            where_block[name] = w
+            if "type" not in spec:
+                raise DiagramError(f"block '{name}' has no 'type'", w.file, w.line)
+            tname = spec["type"]
+            if not isinstance(tname, str) or tname not in reg:
+                raise DiagramError(f"block '{name}': unknown block type '{tname}'{_mean(tname, reg)}",
+                                   w.file, spec.line_of("type"))
+            cls = reg[tname]
+            values: dict[str, Any] = {}
+            if "from" in spec:
+                groups = spec["from"] if isinstance(spec["from"], list) else [spec["from"]]
+                for g in groups:
+                    node = m.params
+                    for part in str(g).split("."):
+                        node = node.get(part) if isinstance(node, dict) else None
+                    if not isinstance(node, dict):
+                        raise DiagramError(f"block '{name}': 'from: {g}' names no parameter group"
+                                           f"{_mean(g, m.params)}", w.file, spec.line_of("from"))
+                    known_here = {p.name for p in cls.param_specs()}
+                    for k, v in node.items():
+                        if k not in known_here and tname != "fmu":
+                            continue  # a group serves several block types; take what fits
+                        values[k] = v
+                        lines = getattr(node, "lines", {})
+                        srcfile = getattr(node, "srcfile", {}).get(k, getattr(node, "file", w.file))
+                        where_param[(name, k)] = Where(srcfile or w.file, lines.get(k))
+            for k, v in spec.items():
+                if k in BLOCK_META:
+                    continue
+                values[k] = v
+                where_param[(name, k)] = Where(w.file, spec.line_of(k))
+            for k, (v, origin) in block_over.get(name, {}).items():
+                values[k] = v
+                where_param[(name, k)] = Where(origin, None)
+            known = {p.name: p for p in cls.param_specs()}
+            final: dict[str, Any] = {}
+            for k, v in values.items():
+                pw = where_param[(name, k)]
+                if k not in known and tname != "fmu":
+                    raise DiagramError(f"block '{name}' ({tname}): unknown parameter '{k}'"
+                                       f"{_mean(k, known)} (known: {', '.join(known) or 'none'})",
+                                       pw.file, pw.line)
                 try:
-                    v = units.convert(pv[0], pv[1], p.unit)
-                except ValueError as e:
-                    raise DiagramError(f"block '{name}': parameter '{k}' is in {p.unit}; "
-                                       f"'{v}' is not ({e})", pw.file, pw.line) from None
-            if p is not None and p.kind == "path" and isinstance(v, str) and \
-                    not os.path.isabs(v):
-                base = m.dirs.get(pw.file, root)
-                v = os.path.normpath(os.path.join(base, v))
-            final[k] = v
-        try:
-            blk = cls(name=name, **final)
-        except BlockError as e:
-            pw = where_param.get((name, e.param or ""), w)
-            raise DiagramError(f"block '{name}' ({tname}): {e}", pw.file, pw.line) from None
-        except DiagramError:
-            raise
-        except Exception as e:  # noqa: BLE001 - a block's own constructor failed
-            raise DiagramError(f"block '{name}' ({tname}): {type(e).__name__}: {e}", w.file,
-                               w.line) from None
-        st = None
-        if "sample_time" in spec:
-            st = spec["sample_time"]
-            where_param[(name, "sample_time")] = Where(w.file, spec.line_of("sample_time"))
-        if name in m.sample_times:
-            st, sw = m.sample_times[name]
-            where_param[(name, "sample_time")] = sw
-        try:
-            st = res.value(st)
-        except ExprError as e:
-            sw = where_param[(name, "sample_time")]
-            raise DiagramError(f"block '{name}': sample_time: {e}", sw.file, sw.line) from None
-        system.add(name, blk, sample_time=st)
-        resolved[name] = {"type": tname, **{k: _plain(v) for k, v in final.items()}}
-        if st is not None:
-            resolved[name]["sample_time"] = st
+                    v = res.value(v)
+                except ExprError as e:
+                    raise DiagramError(f"block '{name}': parameter '{k}': {e}", pw.file,
+                                       pw.line) from None
+                p = known.get(k)
+                if p is not None and isinstance(v, str) and p.kind in ("float", "any") and \
+                        (pv := units.parse(v)) is not None:
+                    if not p.unit:
+                        raise DiagramError(f"block '{name}': parameter '{k}' has no unit; give a "
+                                           f"plain number, not '{v}'", pw.file, pw.line)
+                    try:
+                        v = units.convert(pv[0], pv[1], p.unit)
+                    except ValueError as e:
+                        raise DiagramError(f"block '{name}': parameter '{k}' is in {p.unit}; "
+                                           f"'{v}' is not ({e})", pw.file, pw.line) from None
+                if p is not None and p.kind == "path" and isinstance(v, str) and \
+                        not os.path.isabs(v):
+                    base = m.dirs.get(pw.file, root)
+                    v = os.path.normpath(os.path.join(base, v))
+                final[k] = v
+            try:
+                blk = cls(name=name, **final)
+            except BlockError as e:
+                pw = where_param.get((name, e.param or ""), w)
+                raise DiagramError(f"block '{name}' ({tname}): {e}", pw.file, pw.line) from None
+            except DiagramError:
+                raise
+            except Exception as e:  # noqa: BLE001 - a block's own constructor failed
+                raise DiagramError(f"block '{name}' ({tname}): {type(e).__name__}: {e}", w.file,
+                                   w.line) from None
+            st = None
+            if "sample_time" in spec:
+                st = spec["sample_time"]
+                where_param[(name, "sample_time")] = Where(w.file, spec.line_of("sample_time"))
+            if name in m.sample_times:
+                st, sw = m.sample_times[name]
+                where_param[(name, "sample_time")] = sw
+            try:
+                st = res.value(st)
+            except ExprError as e:
+                sw = where_param[(name, "sample_time")]
+                raise DiagramError(f"block '{name}': sample_time: {e}", sw.file, sw.line) from None
+            system.add(name, blk, sample_time=st)
+            resolved[name] = {"type": tname, **{k: _plain(v) for k, v in final.items()}}
+            if st is not None:
+                resolved[name]["sample_time"] = st
+        except DiagramError as e:  # report it, go on with the other blocks
+            errors.append(e)
+            failed.add(name)
+            if len(errors) >= MAX_ERRORS:
+                raise DiagramErrors(errors) from None
     for b, (st, sw) in m.sample_times.items():
         if b not in m.blocks:
-            raise DiagramError(f"sample_times: unknown block '{b}'{_mean(b, m.blocks)}",
-                               sw.file, sw.line)
-    conn_where: list[Where] = []
+            errors.append(DiagramError(f"sample_times: unknown block '{b}'{_mean(b, m.blocks)}",
+                                       sw.file, sw.line))
+    wiring: list[tuple[str, str, Where]] = []
     for text, w in m.connections:
         if "->" not in text:
-            raise DiagramError(f"connection '{text}' must be 'src.port -> dst.port'", w.file,
-                               w.line)
+            errors.append(DiagramError(f"connection '{text}' must be 'src.port -> dst.port'",
+                                       w.file, w.line))
+            continue
         src, _, dsts = text.partition("->")
         for dst in dsts.split(","):
-            conn_where.append(w)
-            try:
-                system.connect(src.strip(), dst.strip())
-            except WiringError as e:
-                raise DiagramError(e.message, w.file, w.line) from None
-    log_where: list[Where] = []
-    if m.log is not None:
-        system.log = [x for x, _ in m.log]
-        log_where = [w for _, w in m.log]
-    try:
-        system.compile()
-        if system.log is not None:
-            system._columns(system.log)
-    except WiringError as e:
-        kind = e.ref[0] if e.ref else None
-        w = Where(shown, None)
-        if kind == "conn":
-            w = conn_where[e.ref[1]]
-        elif kind == "log":
-            w = log_where[e.ref[1]]
-        elif kind == "block":
-            w = where_block.get(e.ref[1], w)
-        elif kind == "sample":
-            w = where_param.get((e.ref[1], "sample_time"), where_block.get(e.ref[1], w))
-        raise DiagramError(e.message, w.file, w.line) from None
+            ends = (src.strip(), dst.strip())
+            if any(e.split(".")[0].strip() in failed for e in ends):
+                continue  # a block already reported: its connections would only echo it
+            wiring.append((*ends, w))
+    system, conn_where = _wire(system, wiring, m, shown, where_block, where_param, errors)
+    if errors:
+        raise DiagramErrors(errors) if len(errors) > 1 else errors[0]
     port_units = {f"{n}.{p.name}": p.unit for n, blk in system.blocks.items()
                   for p in blk.out_ports if p.unit}
     return Loaded(system=system, path=path, sha256=sha, params=resolved, t_end=te, step=h,
                   files=m.files, units=port_units, block_where=where_block,
                   conn_where=conn_where)
+
+
+def _wire(system, wiring, m, shown, where_block, where_param, errors):
+    """Connect and check the system. A connection naming an unknown block or port is
+    reported and set aside, and the rest checked again (so that every such mistake shows);
+    any other wiring problem ends the checks."""
+    dropped: set[str] = set()  # blocks with an input whose connection was set aside
+    while True:
+        conn_where: list[Where] = []
+        for src, dst, w in wiring:
+            conn_where.append(w)
+            try:
+                system.connect(src, dst)
+            except WiringError as e:
+                errors.append(DiagramError(e.message, w.file, w.line))
+                conn_where.pop()
+        log_where: list[Where] = []
+        if m.log is not None:
+            system.log = [x for x, _ in m.log]
+            log_where = [w for _, w in m.log]
+        try:
+            system.compile()
+            if system.log is not None:
+                system._columns(system.log)
+            return system, conn_where
+        except WiringError as e:
+            kind = e.ref[0] if e.ref else None
+            w = Where(shown, None)
+            msg = e.message
+            if kind == "conn":
+                w = conn_where[e.ref[1]]
+                first = next((j for j, (_, d) in enumerate(system.connections)
+                              if j < e.ref[1] and d == system.connections[e.ref[1]][1]), None)
+                if "two drivers" in msg and first is not None:
+                    fw = conn_where[first]
+                    msg += f" (first connected at {fw.file}:{fw.line})"
+            elif kind == "log":
+                w = log_where[e.ref[1]]
+            elif kind == "block":
+                w = where_block.get(e.ref[1], w)
+            elif kind == "sample":
+                w = where_param.get((e.ref[1], "sample_time"), where_block.get(e.ref[1], w))
+            unconnected = re.match(r"block '(.+)': input '(.+)' is not connected", msg)
+            if not (unconnected and errors):  # likely an echo of a mistake already reported
+                errors.append(DiagramError(msg, w.file, w.line))
+            if kind != "conn" or "unknown" not in msg and not unconnected or \
+                    len(errors) >= MAX_ERRORS:
+                return system, conn_where
+            if unconnected:
+                return system, conn_where
+            bad = system.connections[e.ref[1]]
+            dropped.add(bad[1].block)
+            wiring = [x for j, x in enumerate(wiring) if j != _index_of(wiring, bad)]
+            system = _rebuilt(system)
+
+
+def _index_of(wiring, conn) -> int:
+    from .engine import parse_endpoint
+
+    for j, (src, dst, _) in enumerate(wiring):
+        try:
+            if (parse_endpoint(src), parse_endpoint(dst)) == conn:
+                return j
+        except ValueError:
+            continue
+    return -1
+
+
+def _rebuilt(system):
+    """The same blocks in a new System, without connections."""
+    new = System(step=system.step, t_end=system.t_end, log_step=system.log_step)
+    for n, blk in system.blocks.items():
+        new.add(n, blk, sample_time=system.sample_times[n])
+    return new
+
+
+class DiagramErrors(DiagramError):
+    """Several independent problems: ``str()`` is one ``FILE:LINE: message`` line each."""
+
+    def __init__(self, errors: list[DiagramError]):
+        super().__init__(errors[0].message, errors[0].file, errors[0].line)
+        self.errors = errors
+
+    def __str__(self) -> str:
+        lines = [DiagramError.__str__(e) for e in self.errors[:MAX_ERRORS]]
+        if len(self.errors) > MAX_ERRORS:
+            lines.append(f"... and {len(self.errors) - MAX_ERRORS} more")
+        return "\n".join(lines)
 
 
 def _plain(v):

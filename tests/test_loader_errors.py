@@ -150,3 +150,38 @@ def test_includes_params_expressions_and_overrides(tmp_path):
         diagram.load(str(main), overrides=["g.KK=1"])
     with pytest.raises(DiagramError, match="no block or parameter"):
         diagram.load(str(main), overrides=["nothing.here=1"])
+
+
+def test_every_independent_problem_is_reported(tmp_path, capsys):
+    from legcosim.runner.cli import main
+
+    p = tmp_path / "three.yaml"
+    p.write_text(HEAD + "  x: {type: gian, K: 1}\n  y: {type: gain, KK: 1}\n"
+                 "connections:\n  - c.y -> g.uu\n  - v.yy -> x.u\n  - c.y -> y.u\n")
+    assert main(["validate", str(p)]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert err == [
+        f"{p}:6: block 'x': unknown block type 'gian'; did you mean 'gain'?",
+        f"{p}:7: block 'y' (gain): unknown parameter 'KK'; did you mean 'K'? (known: K)",
+        f"{p}:9: block 'g': unknown input port 'uu'; did you mean 'u'? (known: u)",
+    ]  # v.yy -> x.u and c.y -> y.u name blocks already reported: not repeated
+
+
+def test_a_duplicated_connection_names_the_first_one(tmp_path):
+    p = tmp_path / "dup.yaml"
+    p.write_text(HEAD + "connections:\n  - c.y -> g.u\n  - c.y -> g.u\n")
+    with pytest.raises(DiagramError) as e:
+        diagram.load(str(p))
+    assert str(e.value) == (f"{p}:8: input 'g.u' has two drivers: 'c.y' and 'c.y' "
+                            f"(first connected at {p}:7)")
+
+
+def test_errors_are_capped(tmp_path):
+    p = tmp_path / "many.yaml"
+    p.write_text("simulation: {t_end: 1.0, step: 1.0e-3}\nblocks:\n" +
+                 "".join(f"  b{i}: {{type: gian}}\n" for i in range(30)))
+    with pytest.raises(DiagramError) as e:
+        diagram.load(str(p))
+    lines = str(e.value).splitlines()  # the first MAX_ERRORS problems, in file order
+    assert lines == [f"{p}:{3 + i}: block 'b{i}': unknown block type 'gian'; did you mean "
+                     "'gain'?" for i in range(diagram.MAX_ERRORS)]

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import glob
 import os
+import re
 
 import yaml
 from hypothesis import HealthCheck, given, settings
@@ -56,8 +57,10 @@ def _check(tmp_path, text):
     p.write_text(text)
     try:
         ld = diagram.load(str(p))
-    except DiagramError as e:
-        assert "\n" not in str(e)
+    except DiagramError as e:  # one FILE:LINE: message line per independent problem
+        lines = str(e).splitlines()
+        assert lines and all(re.match(r"^\S+?(:\d+)?: \S", x) for x in lines), str(e)
+        assert len(lines) == len(set(lines)) and len(lines) <= diagram.MAX_ERRORS + 1
         return
     res = ld.system.run(t_end=min(ld.t_end, 20 * ld.step))
     assert res.status in ("ok", "failed")
