@@ -66,6 +66,8 @@ def _cmd_run(a) -> int:
         blk = f"block '{res.failed_block}'" if res.failed_block else "the run"
         print(f"{a.diagram}: run failed at t = {res.failed_at:.6g} s in {blk}: {res.reason}"
               f"{where}", file=sys.stderr)
+        if a.debug and res.traceback:
+            print(res.traceback, end="", file=sys.stderr)
         return EXIT_FAILED
     if not a.quiet:
         print(f"ok: {loaded.t_end:g} s simulated in {res.wall_s:.3f} s ({rt:.1f}x real time)"
@@ -79,6 +81,12 @@ def _cmd_validate(a) -> int:
     loaded = diagram.load(a.diagram, overrides=a.set or ())
     n = len(loaded.system.blocks)
     print(f"{a.diagram}: ok ({n} blocks, {len(loaded.system.connections)} connections)")
+    if a.schedule:
+        print("execution order (outputs each tick in this order, then the state updates):")
+        for i, r in enumerate(loaded.system.schedule()):
+            rate = "every step" if r["period"] == 1 else f"every {r['period']} steps"
+            print(f"  {i + 1:>3}. {r['name']:<16} {r['type']:<18} {r['kind']:<9} "
+                  f"{rate} ({r['sample_time']:g} s){', updates' if r['update'] else ''}")
     return EXIT_OK
 
 
@@ -220,11 +228,15 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--out", help="run folder for traces.csv, traces.parquet and run.json")
     r.add_argument("--force", action="store_true", help="overwrite an existing run folder")
     r.add_argument("-q", "--quiet", action="store_true")
+    r.add_argument("--debug", action="store_true",
+                   help="on failure, print the failing block's traceback (through the loop)")
     r.set_defaults(fn=_cmd_run)
 
     v = sub.add_parser("validate", help="check a diagram without running it")
     v.add_argument("diagram")
     v.add_argument("--set", action="append", metavar="BLOCK.PARAM=VALUE")
+    v.add_argument("--schedule", action="store_true",
+                   help="print the execution order and each block's rate")
     v.set_defaults(fn=_cmd_validate)
 
     b = sub.add_parser("blocks", help="list block types, or describe one")

@@ -320,6 +320,7 @@ def load(path: str, overrides: list[str] | tuple = (), t_end: float | None = Non
     ls_v, ls_w = sim_value("log_step", None, None)
     ls = number("log_step", ls_v, ls_w, allow_none=True)
     system = System(step=h, t_end=te, log_step=ls)
+    system.label = os.path.basename(str(path))
 
     reg = types()
     resolved: dict[str, dict[str, Any]] = {}

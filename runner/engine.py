@@ -14,8 +14,11 @@ to the master: it knows nothing about the models it runs.
 """
 from __future__ import annotations
 
+import heapq
+import linecache
 import math
 import re
+import traceback as _traceback
 import time as _time
 from dataclasses import dataclass, field
 from typing import Any, Callable
@@ -25,6 +28,7 @@ import pandas as pd
 
 from legcosim.blocks.base import Block, BlockError, StopSimulation
 
+from . import codegen
 from .errors import DiagramError
 
 _CONN_RE = re.compile(r"^\s*([A-Za-z_][\w-]*)\.(.+?)\s*(?:\[\s*(-?\d+)?\s*(:)?\s*(-?\d+)?\s*\])?\s*$")
@@ -88,16 +92,14 @@ class RunResult:
     ticks: int = 0
     interrupted: bool = False
     info: dict = field(default_factory=dict)
+    failed_port: str | None = None     # "port" or "port[i]" of a non-finite output
+    exception: BaseException | None = None  # what the failing block raised
+    traceback: str | None = None       # its traceback, through the generated loop
+    source: str | None = None          # the generated step loop (also in linecache)
 
     @property
     def ok(self) -> bool:
         return self.status == "ok"
-
-
-class _Fail(Exception):
-    def __init__(self, k: int, c: int, j: int, exc: BaseException):
-        super().__init__(str(exc))
-        self.k, self.c, self.j, self.exc = k, c, j, exc
 
 
 def _did_you_mean(word: str, options) -> str:
@@ -105,6 +107,41 @@ def _did_you_mean(word: str, options) -> str:
 
     close = difflib.get_close_matches(word, list(options), n=1)
     return f"; did you mean '{close[0]}'?" if close else ""
+
+
+def _topological_order(names: list[str], deps: dict[str, list[str]]) -> list[str]:
+    """Depth-first post-order over the feedthrough dependencies, with an explicit stack (no
+    recursion limit): each block after the blocks it reads at the same instant. Raises on a
+    cycle, naming every block on it."""
+    order: list[str] = []
+    state = {n: 0 for n in names}  # 0 new, 1 on the stack, 2 done
+    for root in names:
+        if state[root]:
+            continue
+        stack, pos = [root], [0]
+        state[root] = 1
+        while stack:
+            n = stack[-1]
+            i = pos[-1]
+            if i < len(deps[n]):
+                pos[-1] = i + 1
+                d = deps[n][i]
+                if state[d] == 1:
+                    cyc = stack[stack.index(d):] + [d]
+                    raise WiringError("algebraic loop: " + " -> ".join(reversed(cyc)) +
+                                      " (every block on the cycle has direct feedthrough; "
+                                      "insert a stateful block such as unit_delay)",
+                                      ("block", d))
+                if state[d] == 0:
+                    state[d] = 1
+                    stack.append(d)
+                    pos.append(0)
+            else:
+                stack.pop()
+                pos.pop()
+                state[n] = 2
+                order.append(n)
+    return order
 
 
 class System:
@@ -125,6 +162,8 @@ class System:
         self.sample_times: dict[str, float | None] = {}
         self.connections: list[tuple[Endpoint, Endpoint]] = []
         self.log: list[str] | None = None  # None: every output port
+        self.label: str | None = None  # names the generated loop (the diagram's file)
+        self.source: str | None = None  # the last generated step loop
         self._compiled = None
 
     # -- building ---------------------------------------------------------------------
@@ -221,9 +260,24 @@ class System:
                 raise WiringError(f"'{ep}': empty slice of a width-{w} port", ("conn", ci))
             return k
 
+        # passes in declaration order, as a sweep over every block would do, but each pass
+        # visits only the blocks whose drivers changed (a long chain listed in reverse order
+        # needs one pass per link, each of them short)
+        index = {n: i for i, n in enumerate(names)}
+        consumers: dict[str, set[int]] = {n: set() for n in names}
+        for (dn, _pi), (_ci, s, _si) in driver.items():
+            consumers[s.block].add(index[dn])
+        todo = list(range(len(names)))
         for _ in range(len(names) + 2):
-            changed = False
-            for n in names:
+            if not todo:
+                break
+            heapq.heapify(todo)
+            later: set[int] = set()
+            queued = set(todo)
+            while todo:
+                i = heapq.heappop(todo)
+                queued.discard(i)
+                n = names[i]
                 blk = self.blocks[n]
                 ins = []
                 for pi in range(len(blk.in_ports)):
@@ -240,10 +294,15 @@ class System:
                                           f"{blk.in_ports[pi].name}' takes {b}", ("conn", ci))
                 if list(ow) != outw[n]:
                     outw[n] = list(ow)
-                    changed = True
+                    for c in consumers[n]:
+                        if c > i:
+                            if c not in queued:
+                                heapq.heappush(todo, c)
+                                queued.add(c)
+                        else:
+                            later.add(c)
                 inw[n] = list(iw)
-            if not changed:
-                break
+            todo = sorted(later)
         for n in names:
             blk = self.blocks[n]
             for pi, w in enumerate(inw[n]):
@@ -270,32 +329,24 @@ class System:
                     src = driver[(n, pi)][1].block
                     if src not in deps[n]:
                         deps[n].append(src)
-        order: list[str] = []
-        state = {n: 0 for n in names}  # 0 new, 1 on stack, 2 done
-
-        def visit(n, stack):
-            state[n] = 1
-            stack.append(n)
-            for d in deps[n]:
-                if state[d] == 1:
-                    cyc = stack[stack.index(d):] + [d]
-                    raise WiringError("algebraic loop: " + " -> ".join(reversed(cyc)) +
-                                      " (every block on the cycle has direct feedthrough; "
-                                      "insert a stateful block such as unit_delay)",
-                                      ("block", d))
-                if state[d] == 0:
-                    visit(d, stack)
-            stack.pop()
-            state[n] = 2
-            order.append(n)
-
-        for n in names:
-            if state[n] == 0:
-                visit(n, [])
+        order = _topological_order(names, deps)
         for n in names:
             self.blocks[n].dt = period[n] * h
         self._compiled = dict(order=order, driver=driver, period=period)
         return self._compiled
+
+    def schedule(self) -> list[dict]:
+        """The execution order: one dict per block (``name``, ``type``, ``kind``, ``period``
+        in steps, ``sample_time`` in s, ``update``: whether it has state to advance)."""
+        comp = self.compile()
+        rows = []
+        for n in comp["order"]:
+            blk = self.blocks[n]
+            rows.append(dict(name=n, type=type(blk).type_name or type(blk).__name__,
+                             kind=blk.kind, period=comp["period"][n],
+                             sample_time=comp["period"][n] * self.step,
+                             update=type(blk).has_update()))
+        return rows
 
     # -- running ----------------------------------------------------------------------
     def _columns(self, log):
@@ -351,7 +402,9 @@ class System:
                                   f"the step {h:g} s", ("sim", "log_step"))
             log_every = r
         cols = self._columns(log)
-        fn, colnames, colblock, nslots = self._generate(comp, cols)
+        fn, colnames, colblock, slot, src, _ = codegen.generate(self, comp, cols,
+                                                                self.label or "diagram")
+        self.source = src
         n_rows = n_ticks // log_every + 1
         if n_rows * len(colnames) * 8 > MAX_TRACE_BYTES:
             raise WiringError(f"the traces would take {n_rows * len(colnames) * 8 / 1e9:.1f} GB "
@@ -368,6 +421,7 @@ class System:
         wall0 = _time.perf_counter()
         k, j = 0, 0
         status, failed_at, failed_block, reason, interrupted = "ok", None, None, None, False
+        failed_port = exc = tb = None
         ready: list[str] = []
         try:
             for name in order:
@@ -376,6 +430,7 @@ class System:
                 except Exception as e:  # noqa: BLE001 - reported in the result
                     status, failed_at, failed_block = "failed", 0.0, name
                     reason = f"setup failed: {type(e).__name__}: {e}"
+                    exc, tb = e, "".join(_traceback.format_exception(e))
                     ready.append(name)
                     break
                 ready.append(name)
@@ -383,31 +438,44 @@ class System:
                 k1 = min(k + chunk, n_ticks + 1)
                 j0 = j
                 try:
-                    j = fn(k, k1, n_ticks, v, T, j)
-                except _Fail as f:
+                    with np.errstate(invalid="ignore"):  # non-finite values fail the run below
+                        j = fn(k, k1, n_ticks, v, T, j)
+                except codegen.Fail as f:
                     k, j = f.k, f.j
                     failed_at = f.k * h
-                    failed_block = order[f.c] if 0 <= f.c < len(order) else None
-                    if isinstance(f.exc, KeyboardInterrupt):
-                        interrupted, reason = True, "interrupted"
-                    elif isinstance(f.exc, StopSimulation):
-                        reason = str(f.exc)
-                    else:
-                        reason = f"{type(f.exc).__name__}: {f.exc}"
                     status = "failed"
-                    j0 = min(j0, j)
+                    if isinstance(f.exc, codegen.NonFinite):
+                        where = codegen.first_nonfinite(self, order, slot, v)
+                        failed_block, failed_port = where if where else (None, None)
+                        reason = (f"non-finite value in '{failed_block}.{failed_port}'"
+                                  if where else "non-finite value")
+                    else:
+                        failed_block = order[f.c] if 0 <= f.c < len(order) else None
+                        if isinstance(f.exc, KeyboardInterrupt):
+                            interrupted, reason = True, "interrupted"
+                        elif isinstance(f.exc, StopSimulation):
+                            reason = str(f.exc)
+                        else:
+                            reason = f"{type(f.exc).__name__}: {f.exc}"
+                            exc = f.exc
+                            tb = "".join(_traceback.format_exception(f.exc))
+                # a logged value that went non-finite before the loop noticed (vector ports
+                # are checked every few ticks): the first one, in schedule order
                 bad = ~np.isfinite(T[j0:j])
-                if bad.any():  # the first non-finite value, in schedule order
+                if bad.any():
                     rows, cs = np.nonzero(bad)
                     row = int(rows.min())
                     c = int(cs[rows == row].min())
-                    status, failed_block = "failed", colblock[c]
-                    failed_at = float(T[j0 + row, 0])
-                    reason = f"non-finite value in '{colnames[c]}'"
-                    interrupted = False
-                    j = j0 + row + 1
-                    k = int(round(failed_at / h))
-                    break
+                    t_bad = float(T[j0 + row, 0])
+                    if failed_at is None or t_bad < failed_at or (
+                            t_bad == failed_at and failed_port is not None):
+                        name = colnames[c]
+                        status, failed_block, failed_at = "failed", colblock[c], t_bad
+                        failed_port = name[len(colblock[c]) + 1:]
+                        reason = f"non-finite value in '{name}'"
+                        interrupted, exc, tb = False, None, None
+                        j = j0 + row + 1
+                        k = int(round(failed_at / h))
                 if status != "ok":
                     break
                 k = k1
@@ -433,95 +501,5 @@ class System:
                          failed_block=failed_block, reason=reason, wall_s=wall,
                          ticks=min(k, n_ticks), interrupted=interrupted,
                          info=dict(step=h, t_end=t_end, log_every=log_every,
-                                   schedule=list(order)))
-
-    # -- code generation ----------------------------------------------------------------
-    def _generate(self, comp, cols):
-        order, driver, period = comp["order"], comp["driver"], comp["period"]
-        slot: dict[tuple[str, int], int] = {}
-        nslots = 0
-        for n in order:
-            for pi in range(len(self.blocks[n].out_ports)):
-                slot[(n, pi)] = nslots
-                nslots += 1
-        env: dict[str, Any] = {"_Fail": _Fail, "h": self.step}
-        sels: dict[str, Any] = {}
-
-        def arg(n, pi):
-            ci, s, si = driver[(n, pi)]
-            src = f"v[{slot[(s.block, si)]}]"
-            if s.sel is None:
-                return src
-            if isinstance(s.sel, int):
-                return f"float({src}[{s.sel}])"
-            key = f"S{len(sels)}"
-            sels[key] = s.sel
-            env[key] = s.sel
-            return f"{src}[{key}]"
-
-        lines = ["def _step(k0, k1, N, v, T, j):",
-                 "    c = -1; k = k0",
-                 "    try:",
-                 "        for k in range(k0, k1):",
-                 "            t = k * h"]
-        ind = " " * 12
-
-        def emit(bi: int, n: str, fn: str, targets: str = "") -> None:
-            """One block call, guarded by the block's sample period."""
-            args = ", ".join(["t"] + [arg(n, pi) for pi in range(len(self.blocks[n].in_ports))])
-            call = f"c = {bi}; {targets}{fn}({args})"
-            if period[n] == 1:
-                lines.append(f"{ind}{call}")
-            else:
-                lines.extend([f"{ind}if k % {period[n]} == 0:", f"{ind}    {call}"])
-
-        for bi, n in enumerate(order):
-            blk = self.blocks[n]
-            nout = len(blk.out_ports)
-            if nout == 0 and blk.kind != "sink":
-                continue
-            env[f"O{bi}"] = blk.outputs
-            targets = "".join(f"v[{slot[(n, pi)]}], " for pi in range(nout))
-            emit(bi, n, f"O{bi}", targets[:-1] + " = " if nout else "")
-        # logging
-        colnames = ["time"]
-        colblock = [None]
-        lg = []
-        ci = 1
-        for (n, pi) in cols:
-            w = self.blocks[n].out_widths[pi]
-            pname = self.blocks[n].out_ports[pi].name
-            s = slot[(n, pi)]
-            if w == 1:
-                lg.append(f"row[{ci}] = v[{s}]")
-                colnames.append(f"{n}.{pname}")
-                colblock.append(n)
-            else:
-                lg.append(f"row[{ci}:{ci + w}] = v[{s}]")
-                colnames += [f"{n}.{pname}[{i}]" for i in range(w)]
-                colblock += [n] * w
-            ci += w
-        le = 1 if self.log_step is None else round(self.log_step / self.step)
-        li = ind
-        if le > 1:
-            lines.append(f"{ind}if k % {le} == 0:")
-            li = ind + "    "
-        lines.append(f"{li}c = -1; row = T[j]; row[0] = t")
-        lines += [f"{li}{s}" for s in lg]
-        lines.append(f"{li}j += 1")
-        # updates
-        lines.append(f"{ind}if k == N: break")
-        for bi, n in enumerate(order):
-            blk = self.blocks[n]
-            if not type(blk).has_update():
-                continue
-            env[f"U{bi}"] = blk.update
-            emit(bi, n, f"U{bi}")
-        lines += ["    except BaseException as e:",
-                  "        raise _Fail(k, c, j, e) from e",
-                  "    return j"]
-        src = "\n".join(lines)
-        code = compile(src, "<legcosim schedule>", "exec")
-        exec(code, env)  # noqa: S102 - our own generated straight-line schedule
-        self.source = src
-        return env["_step"], colnames, colblock, nslots
+                                   schedule=list(order)),
+                         failed_port=failed_port, exception=exc, traceback=tb, source=src)

@@ -1,0 +1,156 @@
+"""The generated step loop as a user debugging a diagram sees it, the iterative scheduler and
+the per-tick check that every block output is finite (logged or not)."""
+from __future__ import annotations
+
+import inspect
+import linecache
+import math
+import traceback
+
+import numpy as np
+import pytest
+
+from legcosim.blocks.base import Block, Port
+from legcosim.blocks.generic import Constant, Gain, Mux, Product, Ramp, Step, Sum
+from legcosim.runner import codegen
+from legcosim.runner.engine import System
+
+
+class Breaks(Block):
+    """y = u until t >= 0.25, then raises (stands for a user's buggy block)."""
+
+    type_name = "breaks"
+    kind = "function"
+    in_ports = (Port("u", 1),)
+    out_ports = (Port("y", 1),)
+
+    def outputs(self, t, u):
+        if t >= 0.25:
+            raise ValueError(f"cannot handle t = {t}")  # BREAKS-HERE
+        return (u,)
+
+
+def _raise_line() -> int:
+    src, first = inspect.getsourcelines(Breaks.outputs)
+    return first + next(i for i, s in enumerate(src) if "BREAKS-HERE" in s)
+
+
+def test_a_raising_block_shows_a_traceback_through_the_named_loop():
+    s = System(step=0.01)
+    s.label = "buggy.yaml"
+    s.add("src", Constant(value=2.0))
+    s.add("my_block", Breaks())
+    s.connect("src.y", "my_block.u")
+    res = s.run(t_end=1.0)
+    assert res.status == "failed" and res.failed_block == "my_block"
+    assert res.failed_at == pytest.approx(0.25)
+    assert isinstance(res.exception, ValueError)
+    frames = traceback.extract_tb(res.exception.__traceback__)
+    # the loop's frame: its own file name, a line that names the block and what it calls
+    loop = [f for f in frames if f.filename.startswith("<legcosim loop")]
+    assert len(loop) == 1 and "buggy.yaml" in loop[0].filename
+    assert "my_block__outputs(" in loop[0].line and "# my_block (breaks)" in loop[0].line
+    # the line is served by linecache (debuggers and traceback printing use it)
+    assert linecache.getline(loop[0].filename, loop[0].lineno).strip() == loop[0].line
+    # the innermost frame is the block's own source line
+    assert frames[-1].filename == __file__ and frames[-1].lineno == _raise_line()
+    # the formatted traceback kept on the result shows both
+    assert "my_block__outputs(" in res.traceback and "BREAKS-HERE" in res.traceback
+    assert res.source is not None and "def _step" in res.source
+    # the traces are kept up to the failure (rows for t < 0.25)
+    assert res.traces["time"].iloc[-1] == pytest.approx(0.24)
+
+
+def test_schedule_of_a_reversed_1200_gain_chain_without_recursion():
+    n = 1200
+    s = System(step=0.1)
+    # listed last block first: every block depends on one declared after it
+    for i in reversed(range(n)):
+        s.add(f"g{i}", Gain(K=1.0 + 1.0 / (i + 1)))
+    s.add("src", Constant(value=1.0))
+    s.connect("src.y", "g0.u")
+    for i in range(1, n):
+        s.connect(f"g{i - 1}.y", f"g{i}.u")
+    comp = s.compile()
+    order = comp["order"]
+    assert order.index("src") < order.index("g0")
+    assert all(order.index(f"g{i - 1}") < order.index(f"g{i}") for i in range(1, n))
+    res = s.run(t_end=0.2, log=[f"g{n - 1}.y"])
+    # prod_{i=1..n} (1 + 1/i) = n + 1 (telescoping), to rounding
+    assert res.ok
+    np.testing.assert_allclose(res.traces[f"g{n - 1}.y"], n + 1.0, rtol=1e-12)
+
+
+def test_an_unlogged_output_that_turns_infinite_fails_the_run_naming_block_port_and_time():
+    h = 1e-3
+    s = System(step=h)
+    s.add("r", Ramp(t0=0.0, slope=1.0, offset=0.0))
+    s.add("big", Gain(K=1e308))
+    s.add("over", Gain(K=4.0))  # 4e308 t overflows once t > 0.449...; not logged
+    s.add("ok", Sum(signs="++"))
+    s.connect("r.y", "big.u")
+    s.connect("big.y", "over.u")
+    s.connect("r.y", "ok.u1")
+    s.connect("r.y", "ok.u2")
+    res = s.run(t_end=1.0, log=["ok.y"])
+    k_bad = next(k for k in range(1001) if not math.isfinite(4.0 * (1e308 * (1.0 * (k * h)))))
+    assert res.status == "failed" and res.failed_block == "over" and res.failed_port == "y"
+    assert res.failed_at == pytest.approx(k_bad * h, abs=1e-15)
+    assert "over.y" in res.reason
+    # traces up to and including the tick of the failure, all finite (ok.y is logged)
+    t = res.traces["time"].to_numpy()
+    assert t[-1] == pytest.approx(k_bad * h) and np.all(np.isfinite(res.traces["ok.y"]))
+
+
+@pytest.mark.parametrize("logged", [False, True])
+def test_a_non_finite_element_of_a_vector_output_is_named(logged):
+    h = 0.25
+    s = System(step=h)
+    s.add("v", Constant(value=[1.0, 0.0, 3.0]))
+    s.add("r", Step(t0=2.5, before=1.0, after=0.0))
+    s.add("rrr", Mux(n=3))
+    s.add("g", Product(ops="*/"))  # v / [r, r, r]: 1/0 = inf and 0/0 = nan from t = 2.5 on
+    for i in (1, 2, 3):
+        s.connect("r.y", f"rrr.u{i}")
+    s.connect("v.y", "g.u1")
+    s.connect("rrr.y", "g.u2")
+    res = s.run(t_end=10.0, log=["r.y", "g.y"] if logged else ["r.y"])
+    assert res.status == "failed" and res.failed_block == "g"
+    assert res.failed_port == "y[0]"  # the first element that is not finite
+    k_bad = 10  # 10 * 0.25 = 2.5 exactly
+    if logged:  # a logged signal: found at its exact tick
+        assert res.failed_at == k_bad * h
+    else:  # unlogged vector ports are checked every VEC_CHECK ticks
+        assert k_bad * h <= res.failed_at < (k_bad + codegen.VEC_CHECK) * h
+    assert res.traces["time"].iloc[-1] == res.failed_at
+
+
+DIV0 = """
+simulation: {t_end: 1.0, step: 1.0e-3}
+blocks:
+  one: {type: constant, value: 1.0}
+  r: {type: ramp, t0: 0.0, slope: -1.0, offset: 0.5}
+  q: {type: product, ops: "*/"}
+  slow: {type: gain, K: 2.0, sample_time: 0.01}
+connections: [one.y -> q.u1, r.y -> q.u2, q.y -> slow.u]
+"""
+
+
+def test_cli_debug_prints_the_failing_blocks_traceback_and_validate_the_schedule(tmp_path,
+                                                                                 capsys):
+    from legcosim.runner import cli
+
+    p = tmp_path / "div0.yaml"
+    p.write_text(DIV0)
+    assert cli.main(["run", str(p), "-q"]) == 1
+    err = capsys.readouterr().err
+    assert "block 'q'" in err and "Traceback" not in err  # one line without --debug
+    assert cli.main(["run", str(p), "-q", "--debug"]) == 1
+    err = capsys.readouterr().err
+    assert "Traceback" in err and "q__outputs(" in err and "# q (product)" in err
+    assert "generic" in err  # the product block's own source file is in the traceback
+    assert cli.main(["validate", str(p), "--schedule"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    rows = [ln.split() for ln in out if ln.strip()[:1].isdigit()]
+    assert [r[1] for r in rows] == ["one", "r", "q", "slow"]
+    assert "every 10 steps" in " ".join(out[-1:])
