@@ -5,7 +5,10 @@ The PD's derivative is filtered (Tf = 0.2 ms) so that both tools run the same co
     reference step (0 -> 1 rad at 0.1 s) -> sum(+-) -> pid (PD) -> saturation(+-24 V)
         -> state_space (theta, omega, i; Eq. 3.47, exact ZOH) -> theta fed back
 
-Prints the wall time and the real-time factor (simulated s per wall s). ``--json`` prints
+Prints the wall time and the real-time factor (simulated s per wall s). The loop runs
+compiled (``--engine python`` for the interpreted one); the first run compiles it into an empty
+cache folder (``compile_s``, ``first_run_wall_s``), the timed runs (best of ``--repeat``) use the
+cache. ``--json`` prints
 {"wall_s", "realtime_factor", "pathsim_wall_s", ...} instead. When PathSim is installed (the
 ``bench`` extra) the same loop also runs in PathSim (fixed-step RK4 at the same step, its PID
 with a derivative filter) in the same process, and the ratio of the wall times is reported.
@@ -42,7 +45,8 @@ def motor_abc():
     return A, B, C
 
 
-def run_legcosim(step: float, t_end: float, motor: str = "state_space"):
+def run_legcosim(step: float, t_end: float, motor: str = "state_space",
+                 engine: str = "compiled"):
     from legcosim.blocks.generic import PID, Saturation, StateSpace, Step, Sum
     from legcosim.runner.engine import System
 
@@ -70,14 +74,14 @@ def run_legcosim(step: float, t_end: float, motor: str = "state_space"):
     s.connect("pd.u", "sat.u")
     s.compile()
     t0 = time.perf_counter()
-    res = s.run(t_end=t_end, log=[theta.split("[")[0], "sat.y"])
+    res = s.run(t_end=t_end, log=[theta.split("[")[0], "sat.y"], engine=engine)
     wall = time.perf_counter() - t0
     if not res.ok:
         raise RuntimeError(f"legcosim run failed: {res.reason}")
     tr = res.traces
     cols = [c for c in tr.columns if c != "time"]
     th_col = next(c for c in cols if c.startswith("motor."))
-    return wall, res.wall_s, tr["time"].to_numpy(), tr[th_col].to_numpy()
+    return wall, res.wall_s, tr["time"].to_numpy(), tr[th_col].to_numpy(), res.info
 
 
 def run_pathsim(step: float, t_end: float):
@@ -115,14 +119,39 @@ def main(argv=None) -> int:
     ap.add_argument("--motor", choices=("state_space", "dc_motor"), default="state_space",
                     help="plant block (default: generic state_space)")
     ap.add_argument("--no-pathsim", action="store_true", help="skip the PathSim comparison")
+    ap.add_argument("--engine", choices=("compiled", "python", "auto"), default="compiled",
+                    help="legcosim's step loop (default: compiled)")
+    ap.add_argument("--repeat", type=int, default=3, help="best of N legcosim runs (default 3)")
     args = ap.parse_args(argv)
 
-    wall, engine_wall, t, th = run_legcosim(args.step, args.t_end, args.motor)
+    first_wall, compile_s = None, 0.0
+    if args.motor == "dc_motor" and args.engine == "compiled":
+        args.engine = "auto"  # the dc_motor block has no kernel yet: the interpreted loop
+    if args.engine == "compiled":
+        # the first run of this loop on this machine: compile into an empty cache folder
+        import tempfile
+
+        with tempfile.TemporaryDirectory() as d:
+            old = os.environ.get("LEGCOSIM_CACHE_DIR")
+            os.environ["LEGCOSIM_CACHE_DIR"] = d
+            try:
+                first_wall, _, _, _, info = run_legcosim(args.step, args.t_end, args.motor,
+                                                         "compiled")
+                compile_s = info["compile_s"]
+            finally:
+                if old is None:
+                    del os.environ["LEGCOSIM_CACHE_DIR"]
+                else:
+                    os.environ["LEGCOSIM_CACHE_DIR"] = old
+    runs = [run_legcosim(args.step, args.t_end, args.motor, args.engine)
+            for _ in range(max(1, args.repeat))]
+    wall, engine_wall, t, th, info = min(runs, key=lambda r: r[0])
     rtf = args.t_end / wall
     out = {"wall_s": wall, "realtime_factor": rtf, "pathsim_wall_s": None,
            "engine_wall_s": engine_wall, "steps": int(round(args.t_end / args.step)),
            "theta_end": float(th[-1]), "overshoot": float(th.max() / STEP - 1.0),
-           "motor": args.motor}
+           "motor": args.motor, "engine": info["engine"], "compile_s": compile_s,
+           "first_run_wall_s": first_wall}
     ps = None if args.no_pathsim else run_pathsim(args.step, args.t_end)
     if ps is not None:
         pwall, pt, pth = ps
@@ -134,9 +163,12 @@ def main(argv=None) -> int:
     if args.json:
         print(json.dumps(out))
         return 0
-    print(f"legcosim: {out['steps']} steps of {args.step:g} s, {args.t_end:g} s simulated "
-          f"({args.motor}), wall {wall:.3f} s (loop {engine_wall:.3f} s), "
-          f"real-time factor {rtf:.2f}")
+    print(f"legcosim ({out['engine']} loop): {out['steps']} steps of {args.step:g} s, "
+          f"{args.t_end:g} s simulated ({args.motor}), wall {wall:.4f} s (engine "
+          f"{engine_wall:.4f} s), real-time factor {rtf:.1f}")
+    if first_wall is not None:
+        print(f"  first run on an empty cache: {first_wall:.2f} s, of which compiling "
+              f"{compile_s:.2f} s")
     print(f"  theta(end) = {out['theta_end']:.6f} rad, overshoot {100 * out['overshoot']:.2f} %")
     if ps is None:
         print("PathSim: not installed (pip install pathsim) or skipped")

@@ -20,6 +20,8 @@ def run_meta(loaded: _diagram.Loaded, result: RunResult, extra: dict | None = No
         "step": loaded.step,
         "ticks": result.ticks,
         "wall_s": round(result.wall_s, 6),
+        "engine": result.info.get("engine", "python"),
+        "compile_s": round(result.info.get("compile_s", 0.0), 6),
         "versions": versions(),
         "parameters": loaded.params,
         "schedule": result.info.get("schedule", []),
@@ -43,8 +45,12 @@ def run_meta(loaded: _diagram.Loaded, result: RunResult, extra: dict | None = No
 
 def run(path: str, overrides=(), t_end: float | None = None, step: float | None = None,
         out: str | None = None, force: bool = False,
-        progress: Callable[[int, int], None] | None = None):
+        progress: Callable[[int, int], None] | None = None, engine: str | None = None,
+        notify: Callable[[str], None] | None = None):
     """Load and run a diagram; write the run folder when ``out`` is given.
+
+    ``engine`` and ``notify`` go to :meth:`runner.engine.System.run` (which loop runs; a
+    message when the compiled loop is being compiled).
 
     Returns ``(loaded, result)``. Invalid input raises :class:`runner.errors.DiagramError`;
     a failed run is a result with ``status == "failed"`` (traces up to the failure).
@@ -52,7 +58,7 @@ def run(path: str, overrides=(), t_end: float | None = None, step: float | None 
     loaded = _diagram.load(path, overrides=overrides, t_end=t_end, step=step)
     if out is not None:
         prepare_out(out, force)
-    result = loaded.system.run(progress=progress)
+    result = loaded.system.run(progress=progress, engine=engine, notify=notify)
     if out is not None:
         write_run(out, result.traces, run_meta(loaded, result))
     return loaded, result

@@ -66,7 +66,8 @@ def _cmd_run(a) -> int:
     prog = _Progress(not a.quiet)
     try:
         loaded, res = api.run(a.diagram, overrides=a.set or (), t_end=a.t_end, step=a.step,
-                              out=a.out, force=a.force, progress=prog)
+                              out=a.out, force=a.force, progress=prog, engine=a.engine,
+                              notify=lambda m: print(m, file=sys.stderr))
     finally:
         prog.close()
     rt = loaded.t_end / res.wall_s if res.wall_s > 0 else float("inf")
@@ -299,6 +300,9 @@ def build_parser() -> argparse.ArgumentParser:
                    "(default: a new folder runs/DIAGRAM-DATE-TIME)")
     r.add_argument("--force", action="store_true", help="overwrite an existing run folder")
     r.add_argument("-q", "--quiet", action="store_true")
+    r.add_argument("--engine", choices=("auto", "python", "compiled"), default=None,
+                   help="step loop: generated Python, or compiled with numba when every "
+                   "block has a kernel (default auto: compiled when that pays off)")
     r.add_argument("--debug", action="store_true",
                    help="on failure, print the failing block's traceback (through the loop)")
     r.set_defaults(fn=_cmd_run)

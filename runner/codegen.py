@@ -48,7 +48,7 @@ def identifiers(names) -> dict[str, str]:
     out: dict[str, str] = {}
     used: set[str] = set()
     for n in names:
-        base = re.sub(r"\W", "_", n)
+        base = re.sub(r"_+", "_", re.sub(r"\W", "_", n))  # no "__": it delimits names
         if not base.isidentifier() or keyword.iskeyword(base):
             base = "b_" + base
         ident, i = base, 2
@@ -131,7 +131,8 @@ def generate(system, comp, cols, label: str = "diagram"):
         if nout == 0 and blk.kind != "sink":
             continue
         fn = f"{ident[n]}__outputs"
-        env[fn] = blk.outputs
+        km = blk.kernel_methods() if hasattr(blk, "kernel_methods") else None
+        env[fn] = km[0] if km else blk.outputs
         targets = "".join(f"v[{slot[(n, pi)]}], " for pi in range(nout))
         emit(bi, n, fn, "outputs", targets[:-1] + " = " if nout else "")
     # logging
@@ -186,7 +187,8 @@ def generate(system, comp, cols, label: str = "diagram"):
         if not type(blk).has_update():
             continue
         fn = f"{ident[n]}__update"
-        env[fn] = blk.update
+        km = blk.kernel_methods() if hasattr(blk, "kernel_methods") else None
+        env[fn] = km[1] if km else blk.update
         emit(bi, n, fn, "update")
     lines += ["    except BaseException as e:",
               "        raise _Fail(k, c, j, e) from e",

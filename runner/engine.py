@@ -17,6 +17,7 @@ from __future__ import annotations
 import heapq
 import linecache
 import math
+import os
 import re
 import traceback as _traceback
 import time as _time
@@ -28,13 +29,17 @@ import pandas as pd
 
 from legcosim.blocks.base import Block, BlockError, StopSimulation, TerminateSimulation
 
-from . import codegen
+from . import codegen, compiled
 from .errors import DiagramError
 
 _CONN_RE = re.compile(r"^\s*([A-Za-z_][\w-]*)\.(.+?)\s*(?:\[\s*(-?\d+)?\s*(:)?\s*(-?\d+)?\s*\])?\s*$")
 
 
 MAX_TRACE_BYTES = 4_000_000_000  # preallocated trace array
+# engine "auto" compiles a diagram of kernel blocks when blocks x ticks reaches this (about 5 s
+# of interpreted calls) and it has at most that many blocks; a cached loop is always used
+AUTO_COMPILE_WORK = 5_000_000
+AUTO_COMPILE_MAX_BLOCKS = 400
 
 
 class WiringError(DiagramError):
@@ -164,6 +169,7 @@ class System:
         self.connections: list[tuple[Endpoint, Endpoint]] = []
         self.log: list[str] | None = None  # None: every output port
         self.label: str | None = None  # names the generated loop (the diagram's file)
+        self.engine: str | None = None  # "python", "compiled" or "auto" (see run)
         self.source: str | None = None  # the last generated step loop
         self._compiled = None
 
@@ -375,12 +381,20 @@ class System:
         return cols
 
     def run(self, t_end: float | None = None, log: list[str] | None = None,
-            progress: Callable[[int, int], None] | None = None, chunk: int = 2000) -> RunResult:
+            progress: Callable[[int, int], None] | None = None, chunk: int = 2000,
+            engine: str | None = None,
+            notify: Callable[[str], None] | None = None) -> RunResult:
         """Run from t = 0 to ``t_end``; returns a RunResult (status ``failed`` when a block
         raised, a signal became NaN/Inf or a monitor stopped the run). ``KeyboardInterrupt``
         ends the run with ``interrupted=True`` and the traces so far.
 
         ``progress(k, n_ticks)`` is called between chunks of ticks.
+
+        ``engine``: ``"python"`` (the generated Python loop), ``"compiled"`` (one numba loop;
+        every block needs a kernel, else WiringError) or ``"auto"`` (default, or
+        ``$LEGCOSIM_ENGINE``: compiled when every block has a kernel and numba is installed).
+        ``notify(message)`` hears that the compiled loop is being compiled (not cached yet).
+        ``info`` of the result says which engine ran and the compile/load time.
         """
         t_end = self.t_end if t_end is None else t_end
         if t_end is None:
@@ -423,6 +437,7 @@ class System:
         k, j = 0, 0
         status, failed_at, failed_block, reason, interrupted = "ok", None, None, None, False
         failed_port = exc = tb = None
+        prep = None
         ready: list[str] = []
         try:
             for name in order:
@@ -435,6 +450,35 @@ class System:
                     ready.append(name)
                     break
                 ready.append(name)
+            mode = engine or self.engine or os.environ.get("LEGCOSIM_ENGINE") or "auto"
+            if status == "ok":  # again, now that setup fixed each block's kernel
+                fn, colnames, colblock, slot, src, _ = codegen.generate(
+                    self, comp, cols, self.label or "diagram")
+                self.source = src
+            if status == "ok" and mode != "python":
+                why = compiled.why_not(self, order) if compiled.available() else \
+                    "numba is not installed"
+                if why is None and any(self.blocks[n].out_widths[pi] != 1 for n, pi in cols):
+                    why = "a logged port is a vector"
+                if why is None:
+                    # auto: compile when the loop is big enough to repay numba's compile time
+                    # (about a second per few blocks, once), else only when already cached
+                    big = (n_ticks + 1) * len(order) >= AUTO_COMPILE_WORK and \
+                        len(order) <= AUTO_COMPILE_MAX_BLOCKS
+                    try:
+                        prep = compiled.prepare(self, comp, cols, slot,
+                                                self.label or "diagram", notify,
+                                                only_if_cached=mode == "auto" and not big)
+                    except Exception as e:  # noqa: BLE001 - no cache folder, a numba error
+                        if mode == "compiled":
+                            raise WiringError(f"cannot compile the step loop: "
+                                              f"{type(e).__name__}: {e}", ("sim", "engine"))
+                        prep = None  # auto: the interpreted loop runs the same kernels
+                    if prep is not None:
+                        fn = compiled.step_function(self, prep, log_every)
+                        wall0 += prep.compile_s  # the engine wall is the loop's, as before
+                elif mode == "compiled":
+                    raise WiringError(f"cannot compile the step loop: {why}", ("sim", "engine"))
             while status == "ok" and k <= n_ticks:
                 k1 = min(k + chunk, n_ticks + 1)
                 j0 = j
@@ -490,6 +534,8 @@ class System:
                 "interrupted", True
         finally:
             wall = _time.perf_counter() - wall0
+            if prep is not None:
+                compiled.write_back(self, prep)
             for name in ready:
                 try:
                     self.blocks[name].close()
@@ -505,5 +551,8 @@ class System:
                          failed_block=failed_block, reason=reason, wall_s=wall,
                          ticks=min(k, n_ticks), interrupted=interrupted,
                          info=dict(step=h, t_end=t_end, log_every=log_every,
-                                   schedule=list(order)),
+                                   schedule=list(order),
+                                   engine="compiled" if prep is not None else "python",
+                                   compile_s=prep.compile_s if prep is not None else 0.0,
+                                   compiled_now=bool(prep is not None and prep.compiled)),
                          failed_port=failed_port, exception=exc, traceback=tb, source=src)

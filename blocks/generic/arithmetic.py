@@ -6,6 +6,7 @@ import math
 import numpy as np
 
 from ..base import REQUIRED, Block, Param, Port
+from ..kernel import Kernel, KernelBlock
 from ._common import _as_float_array, _err
 
 
@@ -25,7 +26,7 @@ def _same_width_rule(block: Block, in_widths, what: str):
     return [ref if w is None else w for w in in_widths], [ref]
 
 
-class Gain(Block):
+class Gain(KernelBlock, Block):
     """Gain.  ``y = K u``.
 
     ``K`` a number: ``y = K u`` element-wise, output width = input width.
@@ -75,6 +76,13 @@ class Gain(Block):
                              f"{n})", "K")
         return [n], [m]
 
+    def _kernel(self):
+        if self.out_widths != [1] or self.in_widths != [1]:
+            return None
+        if self._mode == "matrix":
+            return Kernel(outputs="y0 = self._k11 * u0")
+        return Kernel(outputs="y0 = self.K * u0") if self._mode == "scalar" else None
+
     def outputs(self, t, u):
         mode = self._mode
         if mode != "matrix":
@@ -110,7 +118,7 @@ def _parse_signs(block: Block, v) -> tuple[float, ...]:
     return tuple(out_s)
 
 
-class Sum(Block):
+class Sum(KernelBlock, Block):
     """Signed sum.  ``y = s_1 u_1 + s_2 u_2 + ... + s_n u_n`` with ``s_i`` = +1/-1 from ``signs``.
 
     The instance has inputs ``u1 .. un`` (n = number of signs). All inputs must have the same
@@ -155,6 +163,18 @@ class Sum(Block):
     def widths(self, in_widths):
         return _same_width_rule(self, in_widths, "sum")
 
+    def _kernel(self):
+        if self.out_widths != [1]:
+            return None
+        # the same operations, in the same order, as self._f
+        special = {"+": "u0", "-": "-u0", "++": "u0 + u1", "+-": "u0 - u1", "-+": "u1 - u0",
+                   "--": "-u0 - u1", "+++": "u0 + u1 + u2"}
+        if self.signs in special:
+            return Kernel(outputs=f"y0 = {special[self.signs]}")
+        lines = ["y0 = u0" if self.signs[0] == "+" else "y0 = -u0"]
+        lines += [f"y0 = y0 {c} u{i + 1}" for i, c in enumerate(self.signs[1:])]
+        return Kernel(outputs="\n".join(lines))
+
     def outputs(self, t, *u):
         return (self._f(*u),)
 
@@ -198,7 +218,7 @@ class Product(Block):
             raise _err(self, f"division by zero at t = {t!r}") from None
 
 
-class Saturation(Block):
+class Saturation(KernelBlock, Block):
     """Saturation.  ``y = min(max(u, lower), upper)`` element-wise; a missing bound is absent."""
 
     type_name = "saturation"
@@ -217,6 +237,12 @@ class Saturation(Block):
                        "lower")
         self._lo = -math.inf if self.lower is None else self.lower
         self._hi = math.inf if self.upper is None else self.upper
+
+    _KERNEL = Kernel(outputs="y0 = self._lo if u0 < self._lo else self._hi if u0 > self._hi "
+                             "else u0")
+
+    def _kernel(self):
+        return self._KERNEL if self.out_widths == [1] else None
 
     def outputs(self, t, u):
         if isinstance(u, np.ndarray):

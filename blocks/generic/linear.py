@@ -6,6 +6,7 @@ import scipy.linalg
 import scipy.signal
 
 from ..base import REQUIRED, Block, Param, Port
+from ..kernel import Kernel, KernelBlock
 from ._common import _as_float_array, _err, _shape
 
 
@@ -54,7 +55,7 @@ def _check_abcd(block: Block, A, B, C, D, names=("A", "B", "C", "D")):
     return A, B, C, D
 
 
-class _LinearDiscrete(Block):
+class _LinearDiscrete(KernelBlock, Block):
     """x_{k+1} = Phi x_k + Gamma u_k,  y_k = C x_k + D u_k  (Phi, Gamma, C, D set by subclasses).
 
     Scalar input when m = 1, scalar output when p = 1. The state is a float when n = 1.
@@ -91,36 +92,49 @@ class _LinearDiscrete(Block):
     def _discrete(self) -> tuple[np.ndarray, np.ndarray]:
         raise NotImplementedError
 
+    KERNEL_MAX_N = 8  # SISO systems up to this order run as unrolled float arithmetic
+
     def setup(self):
         Phi, Gam = self._discrete()
         self._dt_setup = self.dt
         n, m, p = self._n, self._m, self._p
         self._Phi, self._Gam = Phi, Gam
-        self._scalar = n == 1 and m == 1 and p == 1
-        self._siso2 = n == 2 and m == 1 and p == 1  # Python-float fast path (no numpy calls)
-        if self._scalar:
-            self._a = float(Phi[0, 0])
-            self._b = float(Gam[0, 0])
-            self._c = float(self._C[0, 0])
+        # SISO of low order: Python floats (no numpy calls), the block's kernel
+        self._kmode = m == 1 and p == 1 and n <= self.KERNEL_MAX_N
+        if self._kmode:
+            for i in range(n):
+                for jj in range(n):
+                    setattr(self, f"_phi_{i}_{jj}", float(Phi[i, jj]))
+                setattr(self, f"_g_{i}", float(Gam[i, 0]))
+                setattr(self, f"_c_{i}", float(self._C[0, i]))
             self._d = float(self._D[0, 0])
-        if self._siso2:
-            self._p2 = tuple(float(v) for v in Phi.reshape(-1)) + tuple(
-                float(v) for v in Gam.reshape(-1))
-            self._c2 = (float(self._C[0, 0]), float(self._C[0, 1]))
-            self._d = float(self._D[0, 0])
+            xs = [f"self._x_{i}" for i in range(n)]
+            upd = [f"n{i} = " + " + ".join([f"self._phi_{i}_{jj} * {xs[jj]}" for jj in range(n)]
+                                           + [f"self._g_{i} * u0"]) for i in range(n)]
+            upd += [f"{xs[i]} = n{i}" for i in range(n)]
+            upd.append("self._y0 = " + " + ".join(f"self._c_{i} * n{i}" for i in range(n)))
+            self._kern = Kernel(
+                outputs="y0 = self._y0 + self._d * u0" if self._feed else "y0 = self._y0",
+                update="\n".join(upd), state=tuple(f"_x_{i}" for i in range(n)) + ("_y0",))
+        else:
+            self._kern = None
         self._gcol = np.ascontiguousarray(Gam[:, 0]) if m == 1 else None
         self._dcol = np.ascontiguousarray(self._D[:, 0]) if m == 1 else None
         self._crow = np.ascontiguousarray(self._C[0, :]) if p == 1 else None
         self._drow = np.ascontiguousarray(self._D[0, :]) if p == 1 else None
         self._set_state(self._x0)
 
+    def _kernel(self):
+        return self.__dict__.get("_kern")
+
     def _set_state(self, x):
-        if self._scalar:
-            self._xs = float(x[0])
-            self._y0 = self._c * self._xs
-        elif self._siso2:
-            self._x2 = (float(x[0]), float(x[1]))
-            self._y0 = self._c2[0] * self._x2[0] + self._c2[1] * self._x2[1]
+        if self._kmode:
+            y = None
+            for i in range(self._n):
+                setattr(self, f"_x_{i}", float(x[i]))
+                cx = self.__dict__[f"_c_{i}"] * float(x[i])
+                y = cx if y is None else y + cx
+            self._y0 = y
         else:
             self._x = np.array(x, dtype=float)
             self._y0 = self._Cx(self._x)
@@ -139,17 +153,15 @@ class _LinearDiscrete(Block):
     @property
     def state(self) -> np.ndarray:
         """The current state x_k (a copy)."""
-        if self._scalar:
-            return np.array([self._xs])
-        if self._siso2:
-            return np.array(self._x2)
+        if self._kmode:
+            return np.array([self.__dict__[f"_x_{i}"] for i in range(self._n)])
         return self._x.copy()
 
     def outputs(self, t, u):
+        if self._kmode:
+            return self.kernel_methods()[0](t, u)
         if not self._feed:
             return (self._y0,)
-        if self._scalar or self._siso2:
-            return (self._y0 + self._d * u,)
         if self._m == 1:
             return (self._y0 + (self._d * u if self._p == 1 else self._dcol * u),)
         if self._p == 1:
@@ -157,18 +169,8 @@ class _LinearDiscrete(Block):
         return (self._y0 + self._D @ u,)
 
     def update(self, t, u):
-        if self._scalar:
-            xs = self._a * self._xs + self._b * u
-            self._xs = xs
-            self._y0 = self._c * xs
-            return
-        if self._siso2:
-            a, b, c, d, g0, g1 = self._p2
-            x0, x1 = self._x2
-            n0 = a * x0 + b * x1 + g0 * u
-            n1 = c * x0 + d * x1 + g1 * u
-            self._x2 = (n0, n1)
-            self._y0 = self._c2[0] * n0 + self._c2[1] * n1
+        if self._kmode:
+            self.kernel_methods()[1](t, u)
             return
         if self._m == 1:
             x = self._Phi @ self._x + self._gcol * u
@@ -309,6 +311,11 @@ class TransferFunction(_LinearDiscrete):
     def reset(self):
         if self._gain is None:
             super().reset()
+
+    def _kernel(self):
+        if self._gain is not None:
+            return Kernel(outputs="y0 = self._gain * u0")
+        return super()._kernel()
 
     def outputs(self, t, u):
         if self._gain is not None:

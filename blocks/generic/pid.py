@@ -4,10 +4,11 @@ from __future__ import annotations
 import math
 
 from ..base import Block, Param, Port, nonnegative
+from ..kernel import Kernel, KernelBlock
 from ._common import _err
 
 
-class PID(Block):
+class PID(KernelBlock, Block):
     """Discrete PID controller on the error input ``e``, sample period dt (the block's dt).
 
     ``v_k = Kp e_k + I_k + D_k``,   ``u_k = sat(v_k, lower, upper)`` (output port ``u``).
@@ -78,32 +79,34 @@ class PID(Block):
             self._bc = dt / Tt
         self._I = 0.0
         self._D = 0.0
-        self._e = None
+        self._ep = 0.0       # e_{k-1}
+        self._started = 0.0  # 0.0 before the first update: e_{-1} = e_0
+        upd = ["dI = self._kidt * u0"]
+        if aw == "clamp":
+            upd += ["if (v > self._hi and dI > 0.0) or (v < self._lo and dI < 0.0):",
+                    "    dI = 0.0"]
+        elif aw == "backcalc":
+            upd += ["u = self._lo if v < self._lo else self._hi if v > self._hi else v",
+                    "dI += self._bc * (u - v)"]
+        upd += ["self._I += dI", "self._D = D", "self._ep = u0", "self._started = 1.0"]
+        self._kern = Kernel(outputs=self._V + "y0 = self._lo if v < self._lo else self._hi "
+                                              "if v > self._hi else v",
+                            update=self._V + "\n".join(upd),
+                            state=("_I", "_D", "_ep", "_started"))
 
-    def _v(self, e):
-        ep = e if self._e is None else self._e
-        D = self._beta * self._D + self._gamma * (e - ep)
-        return self.Kp * e + self._I + D, D
+    # v_k and D_k, the start of both kernels
+    _V = ("ep = u0 if self._started == 0.0 else self._ep\n"
+          "D = self._beta * self._D + self._gamma * (u0 - ep)\n"
+          "v = self.Kp * u0 + self._I + D\n")
+
+    def _kernel(self):
+        return self.__dict__.get("_kern")
 
     def outputs(self, t, e):
-        v, _ = self._v(e)
-        lo, hi = self._lo, self._hi
-        return (lo if v < lo else hi if v > hi else v,)
+        return self.kernel_methods()[0](t, e)
 
     def update(self, t, e):
-        v, D = self._v(e)
-        dI = self._kidt * e
-        aw = self._aw
-        if aw == "clamp":
-            if (v > self._hi and dI > 0.0) or (v < self._lo and dI < 0.0):
-                dI = 0.0
-        elif aw == "backcalc":
-            lo, hi = self._lo, self._hi
-            u = lo if v < lo else hi if v > hi else v
-            dI += self._bc * (u - v)
-        self._I += dI
-        self._D = D
-        self._e = e
+        self.kernel_methods()[1](t, e)
 
     @property
     def integral(self) -> float:

@@ -4,10 +4,11 @@ from __future__ import annotations
 import math
 
 from ..base import REQUIRED, Block, Param, Port, nonnegative
+from ..kernel import Kernel, KernelBlock
 from ._common import _T_EPS, _scalar_or_vector, _width_of
 
 
-class Constant(Block):
+class Constant(KernelBlock, Block):
     """Constant source.  ``y(t) = value``  (scalar or vector; the output width is its length)."""
 
     type_name = "constant"
@@ -24,8 +25,11 @@ class Constant(Block):
     def outputs(self, t, *u):
         return self._y
 
+    def _kernel(self):
+        return Kernel(outputs="y0 = self.value") if isinstance(self.value, float) else None
 
-class Step(Block):
+
+class Step(KernelBlock, Block):
     """Step source.  ``y(t) = before`` for ``t < t0``, ``after`` for ``t >= t0``.
 
     The comparison uses a 1e-9 s tolerance (``t >= t0 - 1e-9``) so that a sample instant computed
@@ -41,11 +45,14 @@ class Step(Block):
         Param("after", 1.0, doc="value from t0 on"),
     )
 
+    def _kernel(self):
+        return Kernel(outputs=f"y0 = self.after if t >= self.t0 - {_T_EPS!r} else self.before")
+
     def outputs(self, t, *u):
-        return (self.after if t >= self.t0 - _T_EPS else self.before,)
+        return self.kernel_methods()[0](t)
 
 
-class Ramp(Block):
+class Ramp(KernelBlock, Block):
     """Ramp source.  ``y(t) = offset + slope * max(0, t - t0)``."""
 
     type_name = "ramp"
@@ -57,12 +64,17 @@ class Ramp(Block):
         Param("offset", 0.0, doc="value up to t0"),
     )
 
+    _KERNEL = Kernel(outputs="d = t - self.t0\n"
+                            "y0 = self.offset + self.slope * d if d > 0.0 else self.offset")
+
+    def _kernel(self):
+        return self._KERNEL
+
     def outputs(self, t, *u):
-        d = t - self.t0
-        return (self.offset + self.slope * d if d > 0.0 else self.offset,)
+        return self.kernel_methods()[0](t)
 
 
-class Sine(Block):
+class Sine(KernelBlock, Block):
     """Sine source.  ``y(t) = offset + amplitude * sin(2 pi freq t + phase)`` (freq in Hz)."""
 
     type_name = "sine"
@@ -79,16 +91,27 @@ class Sine(Block):
         super().__init__(name, dt, **values)
         self._w = 2.0 * math.pi * self.freq
 
+    _KERNEL = Kernel(outputs="y0 = self.offset + self.amplitude * math.sin(self._w * t + "
+                             "self.phase)")
+
+    def _kernel(self):
+        return self._KERNEL
+
     def outputs(self, t, *u):
-        return (self.offset + self.amplitude * math.sin(self._w * t + self.phase),)
+        return self.kernel_methods()[0](t)
 
 
-class Clock(Block):
+class Clock(KernelBlock, Block):
     """Clock source.  ``y(t) = t``."""
 
     type_name = "clock"
     kind = "source"
     out_ports = (Port("t", 1, "s", "simulation time"),)
+
+    _KERNEL = Kernel(outputs="y0 = t")
+
+    def _kernel(self):
+        return self._KERNEL
 
     def outputs(self, t, *u):
         return (float(t),)

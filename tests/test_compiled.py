@@ -1,0 +1,144 @@
+"""The compiled step loop (numba) against the interpreted loop: the same kernels' statements,
+so the traces must be bit-identical; plus what the user sees (fallback, NaN, state)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from legcosim.blocks.generic import (PID, Clock, Constant, DiscreteStateSpace, Gain, Ramp,
+                                     Saturation, Sine, StateSpace, Step, Sum, TransferFunction,
+                                     Mux)
+from legcosim.runner import compiled
+from legcosim.runner.engine import System, WiringError
+
+pytestmark = pytest.mark.skipif(not compiled.available(), reason="numba is a dependency")
+
+# Table 4.2 motor (theta, omega, i) under a PD on the angle, as in bench/motor_loop.py
+J, b, Kt, Ke, L, R = 1.34e-5, 3.5077e-6, 0.0302, 0.0302, 0.08e-3, 0.316
+A = [[0.0, 1.0, 0.0], [0.0, -b / J, Kt / J], [0.0, -Ke / L, -R / L]]
+
+
+def motor_loop(pid=None, sample_time=None):
+    s = System(step=1e-4)
+    s.add("ref", Step(t0=0.01, before=0.0, after=1.0))
+    s.add("err", Sum(signs="+-"))
+    s.add("pd", PID(**(pid or dict(Kp=10.0, Kd=0.02, Tf=2e-4))), sample_time=sample_time)
+    s.add("sat", Saturation(lower=-24.0, upper=24.0))
+    s.add("motor", StateSpace(A=A, B=[[0.0], [0.0], [1.0 / L]], C=[[1.0, 0.0, 0.0]]))
+    s.connect("sat.y", "motor.u")
+    s.connect("ref.y", "err.u1")
+    s.connect("motor.y", "err.u2")
+    s.connect("err.y", "pd.e")
+    s.connect("pd.u", "sat.u")
+    return s
+
+
+def both(build, t_end, log=None):
+    a = build().run(t_end=t_end, engine="python", log=log)
+    sc = build()
+    c = sc.run(t_end=t_end, engine="compiled", log=log)
+    assert a.info["engine"] == "python" and c.info["engine"] == "compiled"
+    return a, c, sc
+
+
+def assert_identical(a, c):
+    assert list(a.traces.columns) == list(c.traces.columns)
+    assert a.status == c.status and a.failed_block == c.failed_block
+    assert a.failed_at == c.failed_at
+    x, y = a.traces.to_numpy(), c.traces.to_numpy()
+    assert x.shape == y.shape
+    # bit for bit: the same IEEE operations in the same order
+    assert np.array_equal(x.view(np.int64), y.view(np.int64))
+
+
+@pytest.mark.parametrize("pid", [
+    dict(Kp=10.0, Kd=0.02, Tf=2e-4),
+    dict(Kp=10.0, Ki=50.0, Kd=0.02, Tf=2e-4, lower=-5.0, upper=5.0),                   # clamp
+    dict(Kp=10.0, Ki=50.0, Kd=0.02, lower=-5.0, upper=5.0, antiwindup="backcalc"),
+    dict(Kp=10.0, Ki=50.0, lower=-5.0, upper=5.0, antiwindup="none"),
+])
+def test_motor_loop_compiled_equals_interpreted_bit_for_bit(pid):
+    a, c, sc = both(lambda: motor_loop(pid), 0.1)
+    assert a.ok
+    assert_identical(a, c)
+    # the loop settles on the reference (a physical check that both paths ran the loop)
+    assert abs(c.traces["motor.y"].iloc[-1] - 1.0) < 0.05
+    # the PID's integral is written back to the block after a compiled run
+    if pid.get("Ki"):
+        assert sc.blocks["pd"].integral != 0.0
+
+
+def test_multirate_sources_and_linear_blocks_compiled_equal_interpreted():
+    def build():
+        s = System(step=1e-3)
+        s.add("clk", Clock())
+        s.add("sin", Sine(amplitude=2.0, freq=3.0, phase=0.1, offset=0.5))
+        s.add("ramp", Ramp(t0=0.2, slope=-1.5, offset=0.3))
+        s.add("c", Constant(value=0.25))
+        s.add("sum", Sum(signs="+-+-"))
+        s.add("g", Gain(K=1.5), sample_time=5e-3)
+        s.add("lag", StateSpace(A=[[-3.0]], B=[[3.0]], C=[[1.0]], D=[[0.1]]))
+        s.add("osc", DiscreteStateSpace(Ad=[[0.9, 0.1], [-0.1, 0.9]], Bd=[[0.0], [1.0]],
+                                        Cd=[[1.0, 0.0]]), sample_time=2e-3)
+        s.add("tf", TransferFunction(num=[1.0], den=[1.0, 2.0, 5.0]))
+        s.connect("clk.t", "sum.u1")
+        s.connect("sin.y", "sum.u2")
+        s.connect("ramp.y", "sum.u3")
+        s.connect("c.y", "sum.u4")
+        s.connect("sum.y", "g.u")
+        s.connect("g.y", "lag.u")
+        s.connect("lag.y", "osc.u")
+        s.connect("osc.y", "tf.u")
+        return s
+    a, c, _ = both(build, 1.0)
+    assert a.ok
+    assert_identical(a, c)
+    # the first-order lag y = x + 0.1 u: a finite, non-trivial response
+    assert np.ptp(c.traces["tf.y"]) > 0.0
+
+
+def test_a_non_finite_output_fails_the_compiled_run_like_the_interpreted_one():
+    def build():
+        s = System(step=1e-3)
+        s.add("r", Ramp(t0=0.0, slope=1.0, offset=0.0))
+        s.add("big", Gain(K=1e308))
+        s.add("over", Gain(K=4.0))
+        s.connect("r.y", "big.u")
+        s.connect("big.y", "over.u")
+        return s
+    a, c, _ = both(build, 1.0, log=["r.y"])
+    assert c.status == "failed" and c.failed_block == "over" and c.failed_port == "y"
+    assert_identical(a, c)
+
+
+def test_a_block_without_kernel_runs_interpreted_or_is_refused_when_compiled_is_asked():
+    def build():
+        s = System(step=1e-3)
+        s.add("v", Constant(value=[1.0, 2.0]))  # a vector port: no kernel
+        s.add("g", Gain(K=2.0))
+        s.connect("v.y", "g.u")
+        return s
+    r = build().run(t_end=0.01)
+    assert r.ok and r.info["engine"] == "python"
+    with pytest.raises(WiringError, match="block 'v' \\(constant\\) has no kernel"):
+        build().run(t_end=0.01, engine="compiled")
+
+
+def test_the_compiled_loop_is_cached_on_disk_and_reused_for_other_parameter_values(
+        tmp_path, monkeypatch):
+    monkeypatch.setenv("LEGCOSIM_CACHE_DIR", str(tmp_path))
+    heard = []
+    first = motor_loop().run(t_end=0.01, engine="compiled", notify=heard.append)
+    assert first.info["compiled_now"] and len(heard) == 1 and "compiling" in heard[0]
+    files = list((tmp_path / "loops").glob("loop_*.py"))
+    assert len(files) == 1
+    # another gain: the same loop (values are read at run time), no compilation
+    heard.clear()
+    again = motor_loop(dict(Kp=20.0, Kd=0.01)).run(t_end=0.01, engine="compiled",
+                                                    notify=heard.append)
+    assert not again.info["compiled_now"] and heard == []
+    assert list((tmp_path / "loops").glob("loop_*.py")) == files
+    # auto uses a cached loop even for a short run
+    auto = motor_loop().run(t_end=0.01)
+    assert auto.info["engine"] == "compiled"
+    assert_identical(first, auto)
