@@ -3,9 +3,8 @@ from __future__ import annotations
 
 import math
 
-from ..base import Block, Param, Port, nonnegative
+from ..base import Block, BlockError, Param, Port, nonnegative, positive
 from ..kernel import Kernel, KernelBlock
-from ._common import _err
 
 
 class PID(KernelBlock, Block):
@@ -48,13 +47,13 @@ class PID(KernelBlock, Block):
         Param("antiwindup", "clamp", doc="clamp | backcalc | none", kind="str",
               choices=("clamp", "backcalc", "none")),
         Param("Tt", None, "s", "back-calculation tracking time (default Ti = Kp/Ki)",
-              check=lambda v: None if v > 0 else "must be > 0"),
+              check=positive),
     )
 
     def __init__(self, name: str = "", dt: float = 1e-3, **values):
         super().__init__(name, dt, **values)
         if self.lower is not None and self.upper is not None and self.lower >= self.upper:
-            raise _err(self, f"lower = {self.lower} must be smaller than upper = {self.upper}",
+            raise BlockError(f"lower = {self.lower} must be smaller than upper = {self.upper}",
                        "lower")
 
     def setup(self):
@@ -74,7 +73,7 @@ class PID(KernelBlock, Block):
                 Tt = self.Kp / self.Ki if (self.Kp > 0 and self.Ki > 0) else dt
                 Tt = max(Tt, dt)
             if Tt < dt * (1 - 1e-12):
-                raise _err(self, f"Tt = {Tt} s is shorter than dt = {dt} s: the discrete "
+                raise BlockError(f"Tt = {Tt} s is shorter than dt = {dt} s: the discrete "
                                  f"back-calculation would overshoot", "Tt")
             self._bc = dt / Tt
         self._I = 0.0
