@@ -105,7 +105,13 @@ def _cmd_validate(a) -> int:
         for i, r in enumerate(loaded.system.schedule()):
             rate = "every step" if r["period"] == 1 else f"every {r['period']} steps"
             print(f"  {i + 1:>3}. {r['name']:<16} {r['type']:<18} {r['kind']:<9} "
-                  f"{rate} ({r['sample_time']:g} s){', updates' if r['update'] else ''}")
+                  f"{rate} ({r['sample_time']:g} s){', updates' if r['update'] else ''}"
+                  f"{', kernel' if r['kernel'] else ''}")
+        from . import compiled
+
+        why = compiled.why_not(loaded.system, [r["name"] for r in loaded.system.schedule()])
+        print("compiled loop: possible (every block has a kernel)" if why is None else
+              f"compiled loop: not possible ({why}); the interpreted loop runs")
     return EXIT_OK
 
 

@@ -41,11 +41,8 @@ _LOCAL_OK = {"t", "math", "True", "False"}
 
 
 def available() -> bool:
-    try:
-        import numba  # noqa: F401
-    except ImportError:
-        return False
-    return True
+    """Whether numba is installed (without importing it: that takes a good part of a second)."""
+    return importlib.util.find_spec("numba") is not None
 
 
 def cache_dir() -> str:
@@ -131,9 +128,11 @@ def prepare(system, comp, cols, slot, label: str = "diagram",
             only_if_cached: bool = False) -> Prepared | None:
     """Generate, load (compiling it unless cached) and warm up the loop. Call after every
     block's ``setup`` (the constants are read then). ``only_if_cached``: return ``None``
-    instead of compiling."""
-    import numba
+    instead of compiling. ``compile_s`` is the whole time taken here (importing numba,
+    generating, compiling or loading from the cache)."""
+    from importlib.metadata import version
 
+    t_start = time.perf_counter()
     order, driver, period = comp["order"], comp["driver"], comp["period"]
     blocks = system.blocks
     ident = codegen.identifiers(order)
@@ -205,7 +204,7 @@ def prepare(system, comp, cols, slot, label: str = "diagram",
         src.append(f"    V[{i}] = {name}")
     src += ["    return j, k, status", ""]
     text = "\n".join(src)
-    key = hashlib.sha256("\n".join([_FORMAT, text, numba.__version__, np.__version__,
+    key = hashlib.sha256("\n".join([_FORMAT, text, version("numba"), np.__version__,
                                     sys.version]).encode()).hexdigest()[:20]
     d = cache_dir()
     os.makedirs(d, exist_ok=True)
@@ -229,14 +228,15 @@ def prepare(system, comp, cols, slot, label: str = "diagram",
         mod = importlib.util.module_from_spec(spec)
         sys.modules[name] = mod
         spec.loader.exec_module(mod)
+    import numba  # noqa: F401 - the generated module needs it
+
     P = np.array([float(getattr(blocks[n], a)) for n, a in consts], dtype=np.float64)
     X = np.array([float(getattr(blocks[n], a)) for n, a in state], dtype=np.float64)
     V = np.zeros(len(locs))
-    t0 = time.perf_counter()
     T0 = np.zeros((1, 1 + len(cols)))
     mod.loop(0, 0, 0, float(system.step), P, X.copy(), V.copy(), T0, 0, 1)  # compile or load
     return Prepared(loop=mod.loop, P=P, X=X, V=V, consts=consts, state=state, source=text,
-                    path=path, compiled=not cached, compile_s=time.perf_counter() - t0)
+                    path=path, compiled=not cached, compile_s=time.perf_counter() - t_start)
 
 
 def step_function(system, prep: Prepared, log_every: int):

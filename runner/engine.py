@@ -10,7 +10,18 @@ Each tick ``k``: every block whose sample hits (``k % n == 0``, ``n`` = its samp
 base steps) computes its outputs in schedule order (the others hold theirs), the logged
 signals are copied into the trace array, then every block with state advances by its own
 period with the inputs of this tick held (zero-order hold). FMUs are ordinary stateful blocks
-to the master: it knows nothing about the models it runs.
+to the master: it knows nothing about the models it runs. After the outputs, every output is
+checked for NaN/inf (scalars each tick, vectors every few ticks, logged signals at their exact
+tick): a non-finite value fails the run naming block, port and time.
+
+Two loops run the same schedule: the generated Python loop (:mod:`.codegen`; named after the
+blocks and registered with ``linecache``, so a block's exception keeps a readable traceback on
+the :class:`RunResult`), and, when every block describes itself by a kernel, one numba-compiled
+loop (:mod:`.compiled`, cached on disk) giving bit-identical traces. The loop runs in chunks of
+ticks; ``KeyboardInterrupt`` (SIGINT, or SIGTERM turned into one by the CLI) raised inside a
+chunk of the Python loop stops it at that tick, and for the compiled loop when the chunk
+returns (a chunk is 2000 ticks, milliseconds); the run then ends ``interrupted`` with the traces
+so far.
 """
 from __future__ import annotations
 
@@ -36,10 +47,11 @@ _CONN_RE = re.compile(r"^\s*([A-Za-z_][\w-]*)\.(.+?)\s*(?:\[\s*(-?\d+)?\s*(:)?\s
 
 
 MAX_TRACE_BYTES = 4_000_000_000  # preallocated trace array
-# engine "auto" compiles a diagram of kernel blocks when blocks x ticks reaches this (about 5 s
-# of interpreted calls) and it has at most that many blocks; a cached loop is always used
-AUTO_COMPILE_WORK = 5_000_000
-AUTO_COMPILE_MAX_BLOCKS = 400
+# engine "auto" runs a diagram's compiled loop when one is in the cache (``engine="compiled"``
+# compiled it once: numba takes about 0.1-0.25 s per block) and blocks x ticks reaches this
+# (loading numba and the cached code takes about a second; the interpreted loop about 1 us per
+# block and tick). It never compiles by itself: a run starts at once and stays interruptible.
+AUTO_CACHED_WORK = 1_000_000
 
 
 class WiringError(DiagramError):
@@ -344,7 +356,8 @@ class System:
 
     def schedule(self) -> list[dict]:
         """The execution order: one dict per block (``name``, ``type``, ``kind``, ``period``
-        in steps, ``sample_time`` in s, ``update``: whether it has state to advance)."""
+        in steps, ``sample_time`` in s, ``update``: whether it has state to advance,
+        ``kernel``: whether it can run in the compiled loop; known once setup ran)."""
         comp = self.compile()
         rows = []
         for n in comp["order"]:
@@ -352,7 +365,8 @@ class System:
             rows.append(dict(name=n, type=type(blk).type_name or type(blk).__name__,
                              kind=blk.kind, period=comp["period"][n],
                              sample_time=comp["period"][n] * self.step,
-                             update=type(blk).has_update()))
+                             update=type(blk).has_update(),
+                             kernel=hasattr(blk, "kernel") and blk.kernel() is not None))
         return rows
 
     # -- running ----------------------------------------------------------------------
@@ -392,7 +406,9 @@ class System:
 
         ``engine``: ``"python"`` (the generated Python loop), ``"compiled"`` (one numba loop;
         every block needs a kernel, else WiringError) or ``"auto"`` (default, or
-        ``$LEGCOSIM_ENGINE``: compiled when every block has a kernel and numba is installed).
+        ``$LEGCOSIM_ENGINE``: the compiled loop when every block has a kernel, numba is
+        installed, the loop is in the cache and the run not too short, see
+        ``AUTO_CACHED_WORK``; auto never compiles).
         ``notify(message)`` hears that the compiled loop is being compiled (not cached yet).
         ``info`` of the result says which engine ran and the compile/load time.
         """
@@ -461,14 +477,12 @@ class System:
                 if why is None and any(self.blocks[n].out_widths[pi] != 1 for n, pi in cols):
                     why = "a logged port is a vector"
                 if why is None:
-                    # auto: compile when the loop is big enough to repay numba's compile time
-                    # (about a second per few blocks, once), else only when already cached
-                    big = (n_ticks + 1) * len(order) >= AUTO_COMPILE_WORK and \
-                        len(order) <= AUTO_COMPILE_MAX_BLOCKS
+                    # auto: the loop if it is cached and the run not too short
+                    worth = mode != "auto" or (n_ticks + 1) * len(order) >= AUTO_CACHED_WORK
                     try:
-                        prep = compiled.prepare(self, comp, cols, slot,
-                                                self.label or "diagram", notify,
-                                                only_if_cached=mode == "auto" and not big)
+                        prep = None if not worth else compiled.prepare(
+                            self, comp, cols, slot, self.label or "diagram", notify,
+                            only_if_cached=mode == "auto")
                     except Exception as e:  # noqa: BLE001 - no cache folder, a numba error
                         if mode == "compiled":
                             raise WiringError(f"cannot compile the step loop: "

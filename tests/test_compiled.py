@@ -8,7 +8,7 @@ import pytest
 from legcosim.blocks.generic import (PID, Clock, Constant, DiscreteStateSpace, Gain, Ramp,
                                      Saturation, Sine, StateSpace, Step, Sum, TransferFunction,
                                      Mux)
-from legcosim.runner import compiled
+from legcosim.runner import compiled, engine
 from legcosim.runner.engine import System, WiringError
 
 pytestmark = pytest.mark.skipif(not compiled.available(), reason="numba is a dependency")
@@ -138,7 +138,8 @@ def test_the_compiled_loop_is_cached_on_disk_and_reused_for_other_parameter_valu
                                                     notify=heard.append)
     assert not again.info["compiled_now"] and heard == []
     assert list((tmp_path / "loops").glob("loop_*.py")) == files
-    # auto uses a cached loop even for a short run
+    # auto uses a cached loop for a run that is long enough (here: any)
+    monkeypatch.setattr(engine, "AUTO_CACHED_WORK", 1)
     auto = motor_loop().run(t_end=0.01)
     assert auto.info["engine"] == "compiled"
     assert_identical(first, auto)

@@ -153,4 +153,7 @@ def test_cli_debug_prints_the_failing_blocks_traceback_and_validate_the_schedule
     out = capsys.readouterr().out.splitlines()
     rows = [ln.split() for ln in out if ln.strip()[:1].isdigit()]
     assert [r[1] for r in rows] == ["one", "r", "q", "slow"]
-    assert "every 10 steps" in " ".join(out[-1:])
+    slow = next(ln for ln in out if " slow " in ln)
+    assert "every 10 steps (0.01 s)" in slow and "kernel" in slow
+    # product has no kernel: the schedule says why the loop cannot be compiled
+    assert "compiled loop: not possible (block 'q' (product) has no kernel)" in out[-1]

@@ -100,7 +100,7 @@ class _LinearDiscrete(KernelBlock, Block):
         n, m, p = self._n, self._m, self._p
         self._Phi, self._Gam = Phi, Gam
         # SISO of low order: Python floats (no numpy calls), the block's kernel
-        self._kmode = m == 1 and p == 1 and n <= self.KERNEL_MAX_N
+        self._kmode = self._kernel() is not None
         if self._kmode:
             for i in range(n):
                 for jj in range(n):
@@ -108,16 +108,6 @@ class _LinearDiscrete(KernelBlock, Block):
                 setattr(self, f"_g_{i}", float(Gam[i, 0]))
                 setattr(self, f"_c_{i}", float(self._C[0, i]))
             self._d = float(self._D[0, 0])
-            xs = [f"self._x_{i}" for i in range(n)]
-            upd = [f"n{i} = " + " + ".join([f"self._phi_{i}_{jj} * {xs[jj]}" for jj in range(n)]
-                                           + [f"self._g_{i} * u0"]) for i in range(n)]
-            upd += [f"{xs[i]} = n{i}" for i in range(n)]
-            upd.append("self._y0 = " + " + ".join(f"self._c_{i} * n{i}" for i in range(n)))
-            self._kern = Kernel(
-                outputs="y0 = self._y0 + self._d * u0" if self._feed else "y0 = self._y0",
-                update="\n".join(upd), state=tuple(f"_x_{i}" for i in range(n)) + ("_y0",))
-        else:
-            self._kern = None
         self._gcol = np.ascontiguousarray(Gam[:, 0]) if m == 1 else None
         self._dcol = np.ascontiguousarray(self._D[:, 0]) if m == 1 else None
         self._crow = np.ascontiguousarray(self._C[0, :]) if p == 1 else None
@@ -125,7 +115,21 @@ class _LinearDiscrete(KernelBlock, Block):
         self._set_state(self._x0)
 
     def _kernel(self):
-        return self.__dict__.get("_kern")
+        d = self.__dict__
+        if "_kern" not in d:  # the text depends on the shape (and D = 0) only
+            n = self._n
+            if not (self._m == 1 and self._p == 1 and n <= self.KERNEL_MAX_N):
+                d["_kern"] = None
+                return None
+            xs = [f"self._x_{i}" for i in range(n)]
+            upd = [f"n{i} = " + " + ".join([f"self._phi_{i}_{jj} * {xs[jj]}" for jj in range(n)]
+                                           + [f"self._g_{i} * u0"]) for i in range(n)]
+            upd += [f"{xs[i]} = n{i}" for i in range(n)]
+            upd.append("self._y0 = " + " + ".join(f"self._c_{i} * n{i}" for i in range(n)))
+            d["_kern"] = Kernel(
+                outputs="y0 = self._y0 + self._d * u0" if self._feed else "y0 = self._y0",
+                update="\n".join(upd), state=tuple(f"_x_{i}" for i in range(n)) + ("_y0",))
+        return d["_kern"]
 
     def _set_state(self, x):
         if self._kmode:

@@ -80,18 +80,6 @@ class PID(KernelBlock, Block):
         self._D = 0.0
         self._ep = 0.0       # e_{k-1}
         self._started = 0.0  # 0.0 before the first update: e_{-1} = e_0
-        upd = ["dI = self._kidt * u0"]
-        if aw == "clamp":
-            upd += ["if (v > self._hi and dI > 0.0) or (v < self._lo and dI < 0.0):",
-                    "    dI = 0.0"]
-        elif aw == "backcalc":
-            upd += ["u = self._lo if v < self._lo else self._hi if v > self._hi else v",
-                    "dI += self._bc * (u - v)"]
-        upd += ["self._I += dI", "self._D = D", "self._ep = u0", "self._started = 1.0"]
-        self._kern = Kernel(outputs=self._V + "y0 = self._lo if v < self._lo else self._hi "
-                                              "if v > self._hi else v",
-                            update=self._V + "\n".join(upd),
-                            state=("_I", "_D", "_ep", "_started"))
 
     # v_k and D_k, the start of both kernels
     _V = ("ep = u0 if self._started == 0.0 else self._ep\n"
@@ -99,7 +87,22 @@ class PID(KernelBlock, Block):
           "v = self.Kp * u0 + self._I + D\n")
 
     def _kernel(self):
-        return self.__dict__.get("_kern")
+        k = self.__dict__.get("_kern")
+        if k is None:  # the text depends on the limits and the anti-windup mode only
+            aw = "none" if self.lower is None and self.upper is None else self.antiwindup
+            upd = ["dI = self._kidt * u0"]
+            if aw == "clamp":
+                upd += ["if (v > self._hi and dI > 0.0) or (v < self._lo and dI < 0.0):",
+                        "    dI = 0.0"]
+            elif aw == "backcalc":
+                upd += ["u = self._lo if v < self._lo else self._hi if v > self._hi else v",
+                        "dI += self._bc * (u - v)"]
+            upd += ["self._I += dI", "self._D = D", "self._ep = u0", "self._started = 1.0"]
+            k = self._kern = Kernel(
+                outputs=self._V + "y0 = self._lo if v < self._lo else self._hi if v > "
+                                  "self._hi else v",
+                update=self._V + "\n".join(upd), state=("_I", "_D", "_ep", "_started"))
+        return k
 
     def outputs(self, t, e):
         return self.kernel_methods()[0](t, e)
