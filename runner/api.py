@@ -20,6 +20,8 @@ def run_meta(loaded: _diagram.Loaded, result: RunResult, extra: dict | None = No
         "step": loaded.step,
         "ticks": result.ticks,
         "wall_s": round(result.wall_s, 6),
+        "engine": result.info.get("engine", "python"),
+        "compile_s": round(result.info.get("compile_s", 0.0), 6),
         "versions": versions(),
         "parameters": loaded.params,
         "schedule": result.info.get("schedule", []),
@@ -56,10 +58,14 @@ def isolate_fmus(system) -> int:
 
 def run(path: str, overrides=(), t_end: float | None = None, step: float | None = None,
         out: str | None = None, force: bool = False,
-        progress: Callable[[int, int], None] | None = None, isolate: bool = False):
+        progress: Callable[[int, int], None] | None = None, engine: str | None = None,
+        notify: Callable[[str], None] | None = None, isolate: bool = False):
     """Load and run a diagram; write the run folder when ``out`` is given.
 
-    ``isolate`` runs every FMU in a worker process (see :mod:`runner.isolate`).
+    ``engine`` and ``notify`` go to :meth:`runner.engine.System.run` (which loop runs; a
+    message when the compiled loop is being compiled). ``isolate`` runs every FMU in a
+    worker process (see :mod:`runner.isolate`).
+
     Returns ``(loaded, result)``. Invalid input raises :class:`runner.errors.DiagramError`;
     a failed run is a result with ``status == "failed"`` (traces up to the failure).
     """
@@ -67,10 +73,10 @@ def run(path: str, overrides=(), t_end: float | None = None, step: float | None 
     if isolate:
         isolate_fmus(loaded.system)
     if out is None:
-        return loaded, loaded.system.run(progress=progress)
+        return loaded, loaded.system.run(progress=progress, engine=engine, notify=notify)
     # the run folder is checked and locked before the simulation starts; the result is
     # published as a whole (see store.RunFolder)
     with RunFolder(out, force) as folder:
-        result = loaded.system.run(progress=progress)
+        result = loaded.system.run(progress=progress, engine=engine, notify=notify)
         write_run(out, result.traces, run_meta(loaded, result), folder=folder)
     return loaded, result

@@ -354,6 +354,7 @@ def load(path: str, overrides: list[str] | tuple = (), t_end: float | None = Non
             raise DiagramError(f"simulation.log_step {ls:g} s is not an integer multiple of the "
                                f"step {h:g} s", ls_w.file, ls_w.line)
     system = System(step=h, t_end=te, log_step=ls)
+    system.label = os.path.basename(str(path))
 
     errors: list[DiagramError] = []  # independent problems, reported together
     failed: set[str] = set()          # blocks that could not be built
