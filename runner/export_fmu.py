@@ -1,0 +1,415 @@
+"""``legcosim export-fmu``: one Python block as an FMI 2.0 co-simulation FMU (pythonfmu).
+
+The FMU is pythonfmu's generic binary plus a generated script in ``resources/`` that subclasses
+:class:`legcosim.runner.fmu_slave.BlockSlave` with the block's class, its parameter values and
+the variable table; the run-time behaviour (and what the FMU needs to run: a Python process
+that can import legcosim) is described in :mod:`legcosim.runner.fmu_slave`. The model
+description is written here, not by pythonfmu, so that it carries units, ModelStructure
+dependencies (direct feedthrough of function blocks, the inputs the initial outputs read) and
+InitialUnknowns, and passes ``fmpy validate``.
+
+Variables:
+
+* every input/output port: Real variables, ``name`` for width 1, ``name[1]..name[n]`` else
+  (the ``fmu`` block gathers them back into one port);
+* every float, int and bool parameter (Real / Integer / Boolean, causality parameter,
+  variability fixed) and every vector parameter (``p[1]..p[n]``, its length fixed at export);
+  string and choice parameters (they change a block's ports or equations: ``config``, ``leg``,
+  ``mode``), matrices and parameters left at ``None`` (a default that follows another
+  parameter) are fixed at export: ``--set`` them there. A required parameter not given at
+  export is a variable without a default: the FMU refuses to initialise until it is set;
+* ``dt`` (the sample period, 0 = the first communication step) and ``substeps``.
+
+pythonfmu traps handled: the script and class are named after a hash of the whole export
+(``lcs_<type>_<hash>``), because pythonfmu imports the script by file name and two FMUs whose
+scripts share a name would share the first one's class in one process; the resources folder is
+put first on ``sys.path`` by pythonfmu, so it holds nothing but that script (no module there can
+shadow an installed one); outputs are ``initial="calculated"`` and listed in InitialUnknowns
+with their dependencies (pythonfmu's own description omits them, which is why its outputs need
+``initial="exact"``).
+"""
+from __future__ import annotations
+
+import hashlib
+import html
+import json
+import math
+import re
+import zipfile
+from pathlib import Path
+from xml.sax.saxutils import quoteattr
+
+import numpy as np
+
+from legcosim.blocks.base import REQUIRED, Block, BlockError
+
+__all__ = ["ExportError", "block_spec", "export_fmu", "model_description", "register"]
+
+DEFAULT_STEP = 1e-4  # the thesis diagrams' base step (diagrams/params/thesis.yaml sim.step)
+
+
+class ExportError(Exception):
+    """A block that cannot be exported as asked (one line)."""
+
+
+def _jsonable(v):
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    if isinstance(v, (np.floating, np.integer, np.bool_)):
+        return v.item()
+    return v
+
+
+def _fmi_unit(unit: str) -> str | None:
+    """The unit as an FMI unit name; ``None`` for none or for alternatives (``m|rad``)."""
+    unit = (unit or "").strip()
+    return unit if unit and "|" not in unit else None
+
+
+def _probe_width(cls, name: str, values: dict, dt: float) -> int:
+    """Length of a required vector parameter not given: the shortest that the block accepts."""
+    for n in range(1, 17):
+        try:
+            cls(name="probe", dt=dt, **{**values, name: [1.0] * n})
+            return n
+        except BlockError as e:
+            if e.param not in (name, None):
+                raise
+    raise ExportError(f"cannot tell the length of the required parameter '{name}': give it "
+                      f"with --set {name}=[...]")
+
+
+def block_spec(cls: type[Block], values: dict | None = None, widths: dict | None = None,
+               dt: float = DEFAULT_STEP, description: str | None = None) -> dict:
+    """The SPEC of an FMU for block class ``cls`` with parameter ``values`` (the block's
+    defaults for the others) and input widths ``widths`` (for ``*`` ports)."""
+    if cls.type_name == "fmu":
+        raise ExportError("an 'fmu' block is an FMU already: use its file")
+    values = dict(values or {})
+    specs = {p.name: p for p in cls.param_specs()}
+    for key in values:
+        if key not in specs:
+            from difflib import get_close_matches
+            close = get_close_matches(key, list(specs), n=1)
+            hint = f"; did you mean '{close[0]}'?" if close else ""
+            raise ExportError(f"block type '{cls.type_name}' has no parameter '{key}'{hint}; "
+                              f"known: {', '.join(specs) or 'none'}")
+        if key in ("dt", "substeps"):
+            raise ExportError(f"parameter '{key}' clashes with the FMU's own '{key}'")
+    required = [p.name for p in specs.values() if p.default is REQUIRED and p.name not in values]
+    probe = dict(values)
+    for name in required:
+        p = specs[name]
+        if p.kind != "vector" and p.kind not in ("float", "int", "bool"):
+            raise ExportError(f"the required parameter '{name}' must be given: --set {name}=...")
+        if p.kind == "vector":
+            probe[name] = [1.0] * _probe_width(cls, name, probe, dt)
+        else:
+            probe[name] = {"float": 1.0, "int": 1, "bool": False}[p.kind]
+    try:
+        blk = cls(name="export", dt=dt, **probe)
+    except BlockError as e:
+        raise ExportError(f"{cls.type_name}: {e}") from None
+    widths = dict(widths or {})
+    in_names = [p.name for p in blk.in_ports]
+    for k in widths:
+        if k not in in_names:
+            raise ExportError(f"--width {k}: block type '{cls.type_name}' has no input '{k}'; "
+                              f"inputs: {', '.join(in_names) or 'none'}")
+    given = [widths.get(p.name) for p in blk.in_ports]
+    try:
+        ins, outs = blk.widths(given)
+        if any(w is None for w in ins) or any(w is None for w in outs):
+            ins, outs = blk.widths([w if w is not None else 1 for w in ins])
+    except BlockError as e:
+        raise ExportError(f"{cls.type_name}: {e}") from None
+    for p, w in zip(blk.in_ports, ins):
+        if w is None:
+            raise ExportError(f"the width of input '{p.name}' is not fixed by the block: give "
+                              f"it with --width {p.name}=N")
+    variables: list[dict] = []
+
+    def add(name, causality, vtype, target, start=None, unit=None, doc=""):
+        variables.append(dict(name=name, causality=causality, type=vtype, target=target,
+                              start=start, unit=unit, description=doc))
+
+    for i, (p, w) in enumerate(zip(blk.in_ports, ins)):
+        for k in range(int(w)):
+            add(p.name if w == 1 else f"{p.name}[{k + 1}]", "input", "Real", ["in", i, k],
+                0.0, _fmi_unit(p.unit), p.doc + (f" [{p.unit}]" if "|" in p.unit else ""))
+    for i, (p, w) in enumerate(zip(blk.out_ports, outs)):
+        for k in range(int(w)):
+            add(p.name if w == 1 else f"{p.name}[{k + 1}]", "output", "Real", ["out", i, k],
+                None, _fmi_unit(p.unit), p.doc + (f" [{p.unit}]" if "|" in p.unit else ""))
+    fixed = {}
+    for p in cls.param_specs():
+        v = getattr(blk, p.name)
+        req = p.name in required
+        doc = p.doc + (f" [{p.unit}]" if "|" in p.unit else "") + \
+            (" (required: set it before initialisation)" if req else "")
+        if p.kind in ("float", "int", "bool") and v is not None:
+            vtype = {"float": "Real", "int": "Integer", "bool": "Boolean"}[p.kind]
+            start = {"Real": 0.0, "Integer": 0, "Boolean": False}[vtype] if req else _jsonable(v)
+            add(p.name, "parameter", vtype, ["param", p.name, None], start,
+                _fmi_unit(p.unit), doc)
+        elif p.kind == "vector" and v is not None:
+            arr = np.asarray(v, float).reshape(-1)
+            for k, x in enumerate(arr):
+                add(f"{p.name}[{k + 1}]", "parameter", "Real", ["param", p.name, k, arr.size],
+                    0.0 if req else float(x), _fmi_unit(p.unit), doc)
+        elif p.name in values:
+            fixed[p.name] = _jsonable(values[p.name])
+    add("dt", "parameter", "Real", ["dt"], 0.0, "s",
+        "sample period of the block; 0: the first communication step times substeps")
+    add("substeps", "parameter", "Integer", ["substeps"], 1, None,
+        "communication steps per sample period (outputs and update run on the last one; "
+        "> 1 for masters that delay every connection by one step)")
+    from importlib.metadata import PackageNotFoundError, version
+    try:
+        lv = version("legcosim")
+    except PackageNotFoundError:
+        lv = "unknown"
+    doc = (cls.__doc__ or "").strip()
+    spec = {
+        "type": cls.type_name, "module": cls.__module__, "class": cls.__qualname__,
+        "kind": blk.kind, "legcosim_version": lv,
+        "description": description or (doc.splitlines()[0] if doc else cls.type_name),
+        "inputs": [[p.name, int(w)] for p, w in zip(blk.in_ports, ins)],
+        "outputs": [[p.name, int(w)] for p, w in zip(blk.out_ports, outs)],
+        "feedthrough": [i for i, p in enumerate(blk.in_ports) if p.feedthrough],
+        "fixed": fixed, "required": required, "variables": variables,
+        "default_step": float(dt),
+    }
+    digest = hashlib.sha256(json.dumps(spec, sort_keys=True).encode()).hexdigest()[:10]
+    base = re.sub(r"[^A-Za-z0-9_]", "_", cls.type_name) or "block"
+    spec["model_identifier"] = f"lcs_{base}_{digest}"
+    return spec
+
+
+def _num(x) -> str:
+    return repr(float(x))
+
+
+def model_description(spec: dict) -> str:
+    """modelDescription.xml (FMI 2.0, co-simulation) for ``spec``."""
+    from datetime import datetime, timezone
+
+    guid = hashlib.md5(spec["model_identifier"].encode()).hexdigest()
+    guid = f"{{{guid[:8]}-{guid[8:12]}-{guid[12:16]}-{guid[16:20]}-{guid[20:]}}}"
+    units = sorted({v["unit"] for v in spec["variables"] if v["unit"]})
+    q = quoteattr
+    lines = ['<?xml version="1.0" encoding="UTF-8"?>',
+             f'<fmiModelDescription fmiVersion="2.0" modelName={q(spec["model_identifier"])} '
+             f'guid={q(guid)} description={q(spec["description"])} '
+             f'generationTool={q("legcosim " + spec["legcosim_version"] + " export-fmu (pythonfmu)")} '
+             f'generationDateAndTime={q(datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"))} '
+             'variableNamingConvention="structured" numberOfEventIndicators="0">',
+             f'  <CoSimulation modelIdentifier={q(spec["model_identifier"])} '
+             'needsExecutionTool="true" canHandleVariableCommunicationStepSize="false" '
+             'canInterpolateInputs="false" canBeInstantiatedOnlyOncePerProcess="false" '
+             'canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="false" '
+             'canSerializeFMUstate="false"/>']
+    if units:
+        lines.append("  <UnitDefinitions>")
+        lines += [f"    <Unit name={q(u)}/>" for u in units]
+        lines.append("  </UnitDefinitions>")
+    lines += ["  <LogCategories>", '    <Category name="logStatusWarning"/>',
+              '    <Category name="logStatusError"/>', '    <Category name="logAll"/>',
+              "  </LogCategories>",
+              f'  <DefaultExperiment startTime="0.0" stepSize={q(_num(spec["default_step"]))}/>',
+              "  <ModelVariables>"]
+    index: dict[str, int] = {}
+    for vr, v in enumerate(spec["variables"]):
+        index[v["name"]] = vr + 1
+        attrs = f'name={q(v["name"])} valueReference="{vr}"'
+        if v["description"]:
+            attrs += f' description={q(v["description"])}'
+        c = v["causality"]
+        if c == "input":
+            attrs += ' causality="input" variability="continuous"'
+        elif c == "output":
+            attrs += ' causality="output" variability="continuous" initial="calculated"'
+        else:
+            attrs += ' causality="parameter" variability="fixed" initial="exact"'
+        t = v["type"]
+        inner = ""
+        if v["start"] is not None:
+            s = v["start"]
+            inner = f' start="{str(bool(s)).lower()}"' if t == "Boolean" else \
+                f' start="{int(s)}"' if t == "Integer" else f' start={q(_num(s))}'
+        if t == "Real" and v["unit"]:
+            inner = f' unit={q(v["unit"])}' + inner
+        lines.append(f"    <ScalarVariable {attrs}>")
+        lines.append(f"      <{t}{inner}/>")
+        lines.append("    </ScalarVariable>")
+    lines.append("  </ModelVariables>")
+    ins = [v for v in spec["variables"] if v["causality"] == "input"]
+    outs = [v for v in spec["variables"] if v["causality"] == "output"]
+    pars = [v for v in spec["variables"] if v["causality"] == "parameter"]
+    direct = spec["kind"] in ("function", "sink")
+    run_deps = [index[v["name"]] for v in ins] if direct else []
+    init_in = [index[v["name"]] for v in ins
+               if direct or v["target"][1] in spec["feedthrough"]]
+    init_deps = sorted(init_in + [index[v["name"]] for v in pars])
+    lines.append("  <ModelStructure>")
+    if outs:
+        lines.append("    <Outputs>")
+        for v in outs:
+            lines.append(f'      <Unknown index="{index[v["name"]]}" dependencies='
+                         f'"{" ".join(map(str, run_deps))}"/>')
+        lines.append("    </Outputs>")
+        lines.append("    <InitialUnknowns>")
+        for v in outs:
+            lines.append(f'      <Unknown index="{index[v["name"]]}" dependencies='
+                         f'"{" ".join(map(str, init_deps))}"/>')
+        lines.append("    </InitialUnknowns>")
+    lines.append("  </ModelStructure>")
+    lines.append("</fmiModelDescription>")
+    return "\n".join(lines) + "\n"
+
+
+_SCRIPT = '''\
+"""{description} -- legcosim block '{type}' exported by `legcosim export-fmu`.
+
+Runs the block class {module}.{klass} of the installed legcosim (see
+legcosim.runner.fmu_slave for what the FMU needs at run time).
+"""
+import json
+
+# pythonfmu finds the model class by the text "class NAME(Fmi2Slave):" in this file
+from legcosim.runner.fmu_slave import BlockSlave as Fmi2Slave
+
+
+class {ident}(Fmi2Slave):
+    SPEC = json.loads({spec})
+
+    def __init__(self, **kwargs):  # pythonfmu 0.7 crashes on a second instance without it
+        super().__init__(**kwargs)
+'''
+
+
+def _documentation(spec: dict, cls: type[Block]) -> str:
+    rows = "".join(f"<tr><td>{html.escape(v['name'])}</td><td>{v['causality']}</td>"
+                   f"<td>{v['type']}</td><td>{html.escape(v['unit'] or '')}</td>"
+                   f"<td>{html.escape(str(v['start']) if v['start'] is not None else '')}</td>"
+                   f"<td>{html.escape(v['description'] or '')}</td></tr>"
+                   for v in spec["variables"])
+    fixed = "".join(f"<li>{html.escape(k)} = {html.escape(json.dumps(v))}</li>"
+                    for k, v in spec["fixed"].items())
+    return (f"<!DOCTYPE html><html><head><meta charset=\"utf-8\"><title>"
+            f"{html.escape(spec['type'])}</title></head><body>"
+            f"<h1>legcosim block {html.escape(spec['type'])} ({spec['kind']})</h1>"
+            f"<pre>{html.escape((cls.__doc__ or '').strip())}</pre>"
+            f"<h2>Variables</h2><table border=\"1\"><tr><th>name</th><th>causality</th>"
+            f"<th>type</th><th>unit</th><th>start</th><th>description</th></tr>{rows}</table>"
+            f"<h2>Fixed at export</h2><ul>{fixed or '<li>none</li>'}</ul>"
+            f"<p>Runs in a Python process that can import legcosim {spec['legcosim_version']} "
+            f"and pythonfmu.</p></body></html>\n")
+
+
+def _binary() -> tuple[str, Path]:
+    import pythonfmu
+    from pythonfmu.osutil import get_lib_extension, get_platform
+
+    plat, ext = get_platform(), get_lib_extension()
+    src = Path(pythonfmu.__file__).parent / "resources" / "binaries" / plat
+    libs = sorted(src.glob(f"*.{ext}")) if src.is_dir() else []
+    if not libs:
+        raise ExportError(f"pythonfmu has no binary for this platform ({plat})")
+    return plat, libs[0]
+
+
+def write_fmu(spec: dict, cls: type[Block], path: str | Path) -> Path:
+    path = Path(path)
+    ident = spec["model_identifier"]
+    script = _SCRIPT.format(description=spec["description"].replace('"""', "'''"),
+                            type=spec["type"], module=spec["module"], klass=spec["class"],
+                            ident=ident, spec=repr(json.dumps(spec, sort_keys=True)))
+    plat, lib = _binary()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".part")
+    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+        z.writestr("modelDescription.xml", model_description(spec))
+        z.writestr(f"resources/{ident}.py", script)
+        z.writestr("resources/slavemodule.txt", ident)
+        z.writestr("documentation/index.html", _documentation(spec, cls))
+        z.write(lib, f"binaries/{plat}/{ident}{lib.suffix}")
+    tmp.replace(path)
+    return path
+
+
+def export_fmu(block_type: str, out: str | Path, values: dict | None = None,
+               widths: dict | None = None, fmi: int = 2, dt: float = DEFAULT_STEP,
+               registry: dict | None = None) -> Path:
+    """Export block type ``block_type`` (a YAML type name) as an FMU at ``out``."""
+    if fmi != 2:
+        raise ExportError(f"FMI {fmi}: export-fmu writes FMI 2.0 FMUs (pythonfmu implements "
+                          "FMI 2.0 only); use --fmi 2")
+    if not (isinstance(dt, float) and math.isfinite(dt) and dt > 0):
+        raise ExportError(f"--dt must be a positive number of seconds, got {dt!r}")
+    if registry is None:
+        from .diagram import types
+        registry = types()
+    if block_type not in registry:
+        from difflib import get_close_matches
+        close = get_close_matches(block_type, list(registry), n=1)
+        hint = f"; did you mean '{close[0]}'?" if close else ""
+        raise ExportError(f"unknown block type '{block_type}'{hint} (`legcosim blocks` lists "
+                          "them)")
+    cls = registry[block_type]
+    spec = block_spec(cls, values, widths, dt)
+    return write_fmu(spec, cls, out)
+
+
+# ---- command line ---------------------------------------------------------------------------
+
+def _parse_pairs(items, what: str, conv) -> dict:
+    import yaml
+
+    out = {}
+    for item in items or ():
+        key, eq, text = item.partition("=")
+        key = key.strip()
+        if not eq or not key:
+            raise ExportError(f"{what} {item!r}: expected NAME=VALUE")
+        try:
+            out[key] = conv(yaml.safe_load(text))
+        except (yaml.YAMLError, ValueError, TypeError):
+            raise ExportError(f"{what} {item!r}: cannot read the value {text!r}") from None
+    return out
+
+
+def _width(v):
+    if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+        raise ValueError(v)
+    return v
+
+
+def _cmd(a) -> int:
+    import sys
+
+    try:
+        values = _parse_pairs(a.set, "--set", lambda v: v)
+        widths = _parse_pairs(a.width, "--width", _width)
+        path = export_fmu(a.block_type, a.output, values, widths, fmi=a.fmi, dt=a.dt)
+    except ExportError as e:
+        print(f"export-fmu: {e}", file=sys.stderr)
+        return 2
+    print(path)
+    return 0
+
+
+def register(sub) -> None:
+    """The ``export-fmu`` sub-command (entry point group ``legcosim.commands``)."""
+    p = sub.add_parser("export-fmu", help="export one block type as an FMI 2.0 "
+                       "co-simulation FMU (needs legcosim at run time)")
+    p.add_argument("block_type", help="a block type (see `legcosim blocks`)")
+    p.add_argument("--set", action="append", metavar="PARAM=VALUE",
+                   help="a parameter value fixed as the FMU's default; repeatable")
+    p.add_argument("--width", action="append", metavar="INPUT=N",
+                   help="width of an input whose width the block inherits ('*'; default 1)")
+    p.add_argument("--dt", type=float, default=DEFAULT_STEP,
+                   help=f"default sample period [s] (DefaultExperiment; default {DEFAULT_STEP:g})")
+    p.add_argument("--fmi", type=int, default=2, choices=(2, 3), help="FMI version (2)")
+    p.add_argument("-o", "--output", required=True, metavar="FMU")
+    p.set_defaults(fn=_cmd)
