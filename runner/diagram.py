@@ -251,6 +251,9 @@ def _parse_set(item: str) -> tuple[str, Any]:
 def load(path: str, overrides: list[str] | tuple = (), t_end: float | None = None,
          step: float | None = None) -> Loaded:
     """Load, merge, resolve and check a diagram; raise DiagramError on any problem."""
+    if str(path).endswith(".ssp"):  # an SSP package (runner/ssp_import.py)
+        from .ssp_import import load_ssp
+        return load_ssp(path, overrides, t_end=t_end, step=step)
     shown = path
     if not os.path.exists(path):
         raise DiagramError("no such file", shown)

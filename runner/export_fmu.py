@@ -43,7 +43,8 @@ import numpy as np
 
 from legcosim.blocks.base import REQUIRED, Block, BlockError
 
-__all__ = ["ExportError", "block_spec", "export_fmu", "model_description", "register"]
+__all__ = ["ExportError", "block_spec", "export_fmu", "model_description", "parse_pairs",
+           "write_fmu", "DEFAULT_STEP"]
 
 DEFAULT_STEP = 1e-4  # the thesis diagrams' base step (diagrams/params/thesis.yaml sim.step)
 
@@ -80,9 +81,12 @@ def _probe_width(cls, name: str, values: dict, dt: float) -> int:
 
 
 def block_spec(cls: type[Block], values: dict | None = None, widths: dict | None = None,
-               dt: float = DEFAULT_STEP, description: str | None = None) -> dict:
+               dt: float = DEFAULT_STEP, description: str | None = None,
+               sample_period: float = 0.0, substeps: int = 1) -> dict:
     """The SPEC of an FMU for block class ``cls`` with parameter ``values`` (the block's
-    defaults for the others) and input widths ``widths`` (for ``*`` ports)."""
+    defaults for the others) and input widths ``widths`` (for ``*`` ports). ``dt`` is the
+    DefaultExperiment step; ``sample_period`` and ``substeps`` are the start values of the
+    FMU's ``dt`` and ``substeps`` parameters."""
     if cls.type_name == "fmu":
         raise ExportError("an 'fmu' block is an FMU already: use its file")
     values = dict(values or {})
@@ -159,9 +163,9 @@ def block_spec(cls: type[Block], values: dict | None = None, widths: dict | None
                     0.0 if req else float(x), _fmi_unit(p.unit), doc)
         elif p.name in values:
             fixed[p.name] = _jsonable(values[p.name])
-    add("dt", "parameter", "Real", ["dt"], 0.0, "s",
+    add("dt", "parameter", "Real", ["dt"], float(sample_period), "s",
         "sample period of the block; 0: the first communication step times substeps")
-    add("substeps", "parameter", "Integer", ["substeps"], 1, None,
+    add("substeps", "parameter", "Integer", ["substeps"], int(substeps), None,
         "communication steps per sample period (outputs and update run on the last one; "
         "> 1 for masters that delay every connection by one step)")
     from importlib.metadata import PackageNotFoundError, version
@@ -361,9 +365,10 @@ def export_fmu(block_type: str, out: str | Path, values: dict | None = None,
     return write_fmu(spec, cls, out)
 
 
-# ---- command line ---------------------------------------------------------------------------
+# ---- command-line values ------------------------------------------------------------------
 
-def _parse_pairs(items, what: str, conv) -> dict:
+def parse_pairs(items, what: str, conv=lambda v: v) -> dict:
+    """``NAME=VALUE`` strings (values read as YAML) -> a dict; ExportError on a bad item."""
     import yaml
 
     out = {}
@@ -377,39 +382,3 @@ def _parse_pairs(items, what: str, conv) -> dict:
         except (yaml.YAMLError, ValueError, TypeError):
             raise ExportError(f"{what} {item!r}: cannot read the value {text!r}") from None
     return out
-
-
-def _width(v):
-    if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-        raise ValueError(v)
-    return v
-
-
-def _cmd(a) -> int:
-    import sys
-
-    try:
-        values = _parse_pairs(a.set, "--set", lambda v: v)
-        widths = _parse_pairs(a.width, "--width", _width)
-        path = export_fmu(a.block_type, a.output, values, widths, fmi=a.fmi, dt=a.dt)
-    except ExportError as e:
-        print(f"export-fmu: {e}", file=sys.stderr)
-        return 2
-    print(path)
-    return 0
-
-
-def register(sub) -> None:
-    """The ``export-fmu`` sub-command (entry point group ``legcosim.commands``)."""
-    p = sub.add_parser("export-fmu", help="export one block type as an FMI 2.0 "
-                       "co-simulation FMU (needs legcosim at run time)")
-    p.add_argument("block_type", help="a block type (see `legcosim blocks`)")
-    p.add_argument("--set", action="append", metavar="PARAM=VALUE",
-                   help="a parameter value fixed as the FMU's default; repeatable")
-    p.add_argument("--width", action="append", metavar="INPUT=N",
-                   help="width of an input whose width the block inherits ('*'; default 1)")
-    p.add_argument("--dt", type=float, default=DEFAULT_STEP,
-                   help=f"default sample period [s] (DefaultExperiment; default {DEFAULT_STEP:g})")
-    p.add_argument("--fmi", type=int, default=2, choices=(2, 3), help="FMI version (2)")
-    p.add_argument("-o", "--output", required=True, metavar="FMU")
-    p.set_defaults(fn=_cmd)

@@ -3,7 +3,7 @@
 - ``blocks/`` knows nothing of files, YAML, the command line or the runner;
 - ``runner/`` knows no leg block and no experiment (``blocks.leg``, ``repro``);
 - ``repro/`` uses only public names (no ``_private`` import from legcosim);
-- the library never prints or exits: only the two thin CLI modules do;
+- the library never prints or exits: only the thin CLI modules do;
 - no Python file in ``blocks/``, ``runner/`` or ``repro/`` is over 600 lines.
 """
 import ast
@@ -13,7 +13,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 LAYERS = ("blocks", "runner", "repro")
-CLI = {"runner/cli.py", "repro/cli.py"}
+CLI = {"runner/cli.py", "repro/cli.py", "runner/interop_cli.py"}
 MAX_LINES = 600
 
 

@@ -31,6 +31,10 @@ def fmus(tmp_path_factory):
         "motor_ref": export_fmu("dc_motor", d / "mref.fmu", {"start": "reference"}),
         "motor_J": export_fmu("dc_motor", d / "mJ.fmu", {"J": 2.5e-5}),
         "alloc": export_fmu("allocation", d / "a.fmu", {"config": "mono_bi"}),
+        "alloc_st": export_fmu("allocation", d / "ast.fmu", {"config": "mono_bi",
+                                                              "hip_pair": True}),
+        "alloc_sw": export_fmu("allocation", d / "asw.fmu", {"config": "mono_bi",
+                                                              "leg": "swing"}),
     }
 
 
@@ -121,6 +125,31 @@ def test_case1_conventional_with_exported_motor_fmus_equals_python(fmus, tmp_pat
     assert diff <= 1e-12
     # the motors did work against the force step (the comparison is not of constants)
     assert np.ptp(a["m_st_kne.i"].to_numpy()) > 0.1
+
+
+def test_case1_muscle_with_exported_allocation_fmus_equals_python(fmus, tmp_path):
+    """Allocation is a function block: its FMU declares direct feedthrough and the `fmu`
+    block reads its outputs at the same instant as its inputs."""
+    d = _diagram_copy(tmp_path)
+    shutil.copy(fmus["alloc_st"], d / "ast.fmu")
+    shutil.copy(fmus["alloc_sw"], d / "asw.fmu")
+    T = "$limits.T_muscle"
+    (d / "c1m_exported.yaml").write_text(
+        "include: [case1_muscle.yaml]\nblocks:\n"
+        f"  alloc_st: {{type: fmu, path: ast.fmu, T_max: [{T}, {T}, {T}, {T}, {T}]}}\n"
+        f"  alloc_sw: {{type: fmu, path: asw.fmu, T_max: [{T}, {T}, {T}]}}\n")
+    from legcosim.runner import diagram
+
+    loaded = diagram.load(str(d / "c1m_exported.yaml"))
+    assert loaded.system.blocks["alloc_st"].kind == "function"
+    over = ["force.F=40", "force.t_on=0.02"]
+    _, py = api.run(str(d / "case1_muscle.yaml"), overrides=over, t_end=0.06)
+    _, fm = api.run(str(d / "c1m_exported.yaml"), overrides=over, t_end=0.06)
+    assert py.status == fm.status == "ok"
+    a, b = py.traces, fm.traces
+    assert list(a.columns) == list(b.columns)
+    assert np.max(np.abs(a.to_numpy() - b.to_numpy())) <= 1e-12
+    assert np.ptp(a["alloc_st.T[1]"].to_numpy()) > 0.0  # the allocation's output moved
 
 
 def test_required_parameter_not_set_fails_with_its_name(fmus):

@@ -16,6 +16,13 @@ then (at t = 0 they may not be computed yet); they are set before every ``doStep
 without such dependencies (no ``dependencies`` attribute, or one naming no input) are
 initialised completely in ``setup``.
 
+Direct feedthrough: an FMU whose ``ModelStructure/Outputs`` entries list inputs in their
+``dependencies`` (an exported function block, e.g. ``legcosim export-fmu allocation``) is a
+``function`` block: ``outputs(t, *u)`` sets the inputs and reads the outputs at the same
+communication point (FMI 2.0/3.0 allow getting outputs after setting inputs), ``update``
+then steps. An FMU whose outputs have no ``dependencies`` attribute keeps the stateful
+protocol above.
+
 Parameters (``parameters:`` or direct keywords) are set before initialisation, by name, with
 the variable's type (:func:`.ports.plan_parameters`).
 
@@ -132,6 +139,11 @@ class FMUBlock(GeneralStep, Block):
                               for i, g in enumerate(self._in_groups))
         self.out_ports = tuple(Port(g.name, g.width, unit(g.first), g.first.description or "")
                                for g in self._out_groups)
+        in_vrs = {x.valueReference for g in self._in_groups for x in g.variables}
+        self._direct = any(dv.causality == "input" and dv.valueReference in in_vrs
+                           for unk in md.outputs for dv in (unk.dependencies or ()))
+        if self._direct:  # outputs read inputs of the same instant (see the module doc)
+            self.kind = "function"
         v = self.fmi_version
         self._param_plan = plan_parameters(md, self.parameters or {}, "parameters",
                                            fmi_version=v, structural=structural)
@@ -437,7 +449,35 @@ class FMUBlock(GeneralStep, Block):
     def outputs(self, t, *u):
         if self._pending:
             self._before_outputs(t, u)
+        if self._direct:
+            self._feedthrough(t, u)
         return self._y
+
+    def _feedthrough(self, t, u) -> None:
+        """Direct feedthrough: set the inputs, read the outputs for them (same instant)."""
+        if self._slave is None or self._failed:
+            raise FMUError(f"FMU block '{self.name}': the FMU is not set up or failed "
+                           "before; call reset()", "getReal")
+        if self._typed:
+            raise FMUError(f"FMU block '{self.name}': direct feedthrough needs Float64 ports "
+                           "only", "getReal")
+        if self._nin:
+            buf = self._in_np
+            for (a, b), x in zip(self._in_slices, u):
+                buf[a:b] = x
+            st = self._f_set(*self._set_args)
+            if st > 1:
+                raise self._fail(self._names[0], st,
+                                 detail=f" for inputs {self._input_text(u)} at t={t!r}")
+        st = self._f_get(*self._get_args)
+        if st > 1:
+            raise self._fail(self._names[2], st, detail=f" at t={t!r}")
+        self._convert_outputs()
+        x = _sum(self._out_mv)
+        if x - x != 0.0:
+            bad = self._nonfinite(t, f"for inputs {self._input_text(u)}")
+            if bad is not None:
+                raise bad
 
     def update(self, t, *u):
         """The Float64 fast path (the general path is :meth:`_update_general`)."""

@@ -1,0 +1,133 @@
+"""SSP both ways: `legcosim export-ssp` and `legcosim run X.ssp`.
+
+Facts checked: the exported .ssd and .ssv pass the SSP schemas fmpy ships; fmpy's own SSP
+master (Jacobi, every connection delayed by one communication step, connectors starting at 0)
+reproduces the engine's traces of case1_conventional tick by tick with the exported FMUs'
+substeps; `legcosim run` of the package gives the diagram's traces back; what legcosim cannot
+represent is refused in one line.
+"""
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from legcosim.runner import api
+from legcosim.runner.errors import DiagramError
+from legcosim.runner.ssp_export import export_ssp
+
+ROOT = Path(__file__).resolve().parents[1]
+C1 = str(ROOT / "diagrams" / "case1_conventional.yaml")
+OVER = ["force.F=43", "force.t_on=0.002", "sim.log_step=1.0e-4"]
+T_END = 0.005  # 50 ticks: fmpy's master is slow (every connector is one Python FMI call)
+
+
+@pytest.fixture(scope="module")
+def c1(tmp_path_factory):
+    out = tmp_path_factory.mktemp("ssp") / "c1.ssp"
+    info = export_ssp(C1, out, overrides=OVER, t_end=T_END)
+    return out, info
+
+
+def test_ssd_and_ssv_pass_the_ssp_schemas(c1):
+    from fmpy.ssp.ssd import read_ssd, read_ssv
+
+    path, info = c1
+    ssd = read_ssd(str(path), validate=True)
+    names = [e.name for e in ssd.system.elements]
+    assert {"ref", "plant_st", "m_st_ank", "alloc_st", "fail"} <= set(names)
+    ps = read_ssv(str(path), resource="resources/parameters.ssv", validate=True)
+    values = {p.name: p.value for p in ps.parameters}
+    assert float(values["force.F"]) == 43.0
+    assert int(values["m_st_ank.substeps"]) == info["substeps"] == info["depth"] + 1
+    # four motors with equal parameters share one FMU file
+    with zipfile.ZipFile(path) as z:
+        fmus = [n for n in z.namelist() if n.endswith(".fmu")]
+    assert len(fmus) == info["fmus"] < info["components"]
+
+
+def _fmpy_name(col: str) -> str:
+    m = re.match(r"^(.*)\[(\d+)\]$", col)
+    return f"{m.group(1)}[{int(m.group(2)) + 1}]" if m else col
+
+
+def test_fmpy_simulate_ssp_equals_the_engine(c1):
+    from fmpy.ssp.simulation import simulate_ssp
+
+    path, info = c1
+    n = info["substeps"]
+    res = simulate_ssp(str(path), stop_time=T_END, step_size=info["master_step"])
+    _, run = api.run(C1, overrides=OVER, t_end=T_END)
+    tr = run.traces
+    ticks = len(tr)
+    assert ticks == round(T_END / 1e-4) + 1
+    rows = np.arange(ticks - 1) * n + (n - 2)  # the last tick has no complete group in fmpy
+    compared = 0
+    worst = 0.0
+    for col in tr.columns:
+        if col == "time":
+            continue
+        name = _fmpy_name(col)
+        got = res[name][rows]
+        want = tr[col].to_numpy()[: ticks - 1]
+        worst = max(worst, float(np.max(np.abs(got - want))))
+        compared += 1
+    assert compared > 50
+    assert worst <= 1e-12, worst
+    assert np.ptp(tr["m_st_kne.i"].to_numpy()) > 0.1  # the force step moved the motors
+
+
+def test_run_ssp_gives_the_diagram_traces_back(c1, tmp_path):
+    path, _ = c1
+    _, a = api.run(C1, overrides=OVER, t_end=T_END)
+    _, b = api.run(str(path), t_end=T_END)
+    assert a.status == b.status == "ok"
+    assert list(a.traces.columns) == list(b.traces.columns)
+    assert np.max(np.abs(a.traces.to_numpy() - b.traces.to_numpy())) <= 1e-12
+
+
+def test_cli_export_ssp_and_run(tmp_path):
+    out = tmp_path / "c1.ssp"
+    cli = [sys.executable, "-m", "legcosim.runner.cli"]
+    r = subprocess.run(cli + ["export-ssp", C1, "--t-end", "0.002", "-o", str(out)],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert "step_size=" in r.stdout
+    r = subprocess.run(cli + ["run", str(out), "--out", str(tmp_path / "run"), "-q"],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "run" / "traces.csv").is_file()
+
+
+def _edited(src: Path, dst: Path, edit) -> Path:
+    with zipfile.ZipFile(src) as zi, zipfile.ZipFile(dst, "w") as zo:
+        for item in zi.infolist():
+            data = zi.read(item.filename)
+            if item.filename == "SystemStructure.ssd":
+                data = edit(data.decode()).encode()
+            zo.writestr(item, data)
+    return dst
+
+
+@pytest.mark.parametrize("edit, words", [
+    (lambda s: s.replace('endConnector="q_init[1]"/>', 'endConnector="q_init[1]">'
+                         '<ssc:LinearTransformation factor="2.0"/></ssd:Connection>', 1),
+     "which legcosim cannot represent"),
+    (lambda s: re.sub(r"<ssd:Annotations>.*?</ssd:Annotations>", "", s, flags=re.S),
+     "run it with --step S"),
+    (lambda s: s.replace('<ssd:Component name="ref"', '<ssd:Component name="re f"', 1)
+     .replace('startElement="ref"', 'startElement="re f"'), "is not a block name"),
+    (lambda s: s.replace("<ssd:Elements>", "<ssd:Elementz>", 1), "not valid SSP 1.0"),
+])
+def test_unsupported_ssp_is_refused_in_one_line(c1, tmp_path, edit, words):
+    bad = _edited(c1[0], tmp_path / "bad.ssp", edit)
+    with pytest.raises(DiagramError) as e:
+        api.run(str(bad), t_end=0.001)
+    msg = str(e.value)
+    assert words in msg and "\n" not in msg, msg
+    assert msg.startswith(str(bad))
