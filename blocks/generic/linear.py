@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import numpy as np
-import scipy.signal
 
 from ..base import REQUIRED, Block, BlockError, Param, Port
 from ..discrete import zoh
@@ -276,6 +275,8 @@ class TransferFunction(_LinearDiscrete):
             D = np.array([[self._gain]])
         else:
             self._gain = None
+            import scipy.signal  # on use: scipy.signal alone takes ~1.5 s to import
+
             A, B, C, D = scipy.signal.tf2ss(num, den)
             D = np.where(np.abs(D) == 0.0, 0.0, D)
         self._A, self._B = np.asarray(A, float), np.asarray(B, float)
