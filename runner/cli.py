@@ -114,11 +114,10 @@ def _cmd_blocks(a) -> int:
             print(f"{t:<{width}}  {cls.kind:<8}  {first[0] if first else ''}")
         return EXIT_OK
     if a.type not in reg:
-        import difflib
+        from legcosim.blocks.base import did_you_mean
 
-        close = difflib.get_close_matches(a.type, reg, n=1)
-        hint = f"; did you mean '{close[0]}'?" if close else ""
-        raise DiagramError(f"unknown block type '{a.type}'{hint}", "<command line>")
+        raise DiagramError(f"unknown block type '{a.type}'{did_you_mean(a.type, reg)}",
+                           "<command line>")
     d = reg[a.type].describe()
     print(f"{d['type']} ({d['kind']})\n")
     print(d["doc"] + "\n")
@@ -409,7 +408,8 @@ def build_parser() -> argparse.ArgumentParser:
     bf = sub.add_parser("build-fmus", help="build the plant FMUs (FMI 2.0 and 3.0)")
     bf.add_argument("--out", default=None, help="output folder (default: fmus/build of a source "
                     "checkout, where the shipped diagrams look for them; after a non-editable "
-                    "install ./fmus-build)")
+                    "install the user cache, ~/.cache/legcosim/fmus, where the shipped "
+                    "diagrams find them)")
     bf.set_defaults(fn=_cmd_build_fmus)
 
     # commands contributed by other packages (entry point group "legcosim.commands"): each
