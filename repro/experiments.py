@@ -73,6 +73,7 @@ class Config:
     cal_tol: float = 0.1
     mono_threshold: bool = True
     sensitivity: bool = True    # muscle thresholds with full-strength muscles (see below)
+    future: bool = True         # QP allocation and gear-efficiency thresholds (repro/future.py)
     quick: bool = False
     extra: list = field(default_factory=list)   # further --set overrides for every run
 
@@ -85,7 +86,7 @@ class Config:
 
 FULL = Config()
 QUICK = Config(tol=4.0, groups=QUICK_GROUPS, calibrate=False, mono_threshold=False,
-               sensitivity=False, quick=True)
+               sensitivity=False, future=False, quick=True)
 
 
 def diagram_path(model: str) -> str:

@@ -203,6 +203,10 @@ def reproduce(out: str = "report", workers: int | None = None, quick: bool = Fal
         sens = muscle_strength_sensitivity(cfg, workers, ex) if cfg.sensitivity else {}
         timing["sensitivity_s"] = time.perf_counter() - t0
         t0 = time.perf_counter()
+        from .future import future_thresholds
+        fut = future_thresholds(cfg, workers, ex) if cfg.future else {}
+        timing["future_s"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
         cal = calibrate(cfg, workers, ex) if cfg.calibrate else None
         timing["calibration_s"] = time.perf_counter() - t0
         t0 = time.perf_counter()
@@ -260,6 +264,7 @@ def reproduce(out: str = "report", workers: int | None = None, quick: bool = Fal
               for (m, F), r in sorted(runs.items())},
         self_stability=stab,
         muscle_strength_sensitivity=sens,
+        future_work=fut,
         static={m: {k: v for k, v in s.items() if k not in ("t", "ideal", "allocation")}
                 for m, s in static.items()},
         polytopes=[dict(label=p["label"], q_deg=[math.degrees(v) for v in p["q"]],

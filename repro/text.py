@@ -300,6 +300,10 @@ def render_readme(results: dict, details: dict, runs: dict, cfg: Config) -> str:
           f"({', '.join(eq_ok) or 'none'}), full-strength muscles {len(full_ok)} of "
           f"{len(sens)} ({', '.join(full_ok) or 'none'}). This is reported, not fitted: the "
           "parameter file keeps Table 4.3a's design.\n")
+    from .future import future_text
+    for line in future_text(details.get("future_work") or {}, details["thresholds"],
+                            THESIS["threshold_N"]):
+        a(line)
     a(discussion(results, details, runs))
     a("## Files\n")
     a("`results.json` (the headline numbers: `threshold_N`, `tracking_error_mm`, `fail_200N`, "

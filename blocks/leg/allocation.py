@@ -54,7 +54,7 @@ import numpy as np
 from ..base import REQUIRED, Block, BlockError, Param, Port
 from .kinematics import LEGS
 
-CONFIGS = ("conventional", "mono_bi", "mono_only")
+CONFIGS = ("conventional", "mono_bi", "mono_only", "qp")
 
 
 def allocation_matrix(M):
@@ -249,6 +249,11 @@ class Allocation(Block):
     to [-T_max_i, T_max_i] ([0, T_max_2] for a unilateral biarticular muscle).
     config "mono_only": [tau0, tau1, 0] with the monoarticular torques clipped (Sec. 4.3.2's
     leg without the biarticular muscle; T_max may have 2 or 3 entries).
+    config "qp": the layout of mono_bi (with ``hip_pair`` too), shared by the bounded
+    quadratic program of ``blocks/leg/qp.py``: minimise sum (T_i/T_max_i)^2 subject to the
+    joint torques (the nearest reachable ones if tau is out of reach) and the bounds (T_bi >= 0
+    if ``unilateral_bi``; with ``hip_pair`` also T1 + T3 = 0, and tau_par is not routed
+    separately); equal to mono_bi where no bound is active; ``saturate`` does not apply.
     ``hip_pair`` (stance): adds #1 and #3, T = [T4, T2, T5, T1, T3]; tau - tau_par is shared
     as above, #2 takes its share plus F_parallel's knee torque up to its maximum and the rest
     goes to #3 with T1 = -T3 (Eq. 3.30, Fig. 3.8; see the module docstring).
@@ -278,7 +283,8 @@ class Allocation(Block):
     def __init__(self, name="", dt=1e-3, **values):
         super().__init__(name, dt, **values)
         n = self.T_max.size
-        need = {"conventional": (2,), "mono_bi": (3,), "mono_only": (2, 3)}[self.config]
+        need = {"conventional": (2,), "mono_bi": (3,), "mono_only": (2, 3),
+                "qp": (3,)}[self.config]
         if self.hip_pair:
             if self.leg != "stance" or self.config == "conventional":
                 raise BlockError("hip_pair needs leg 'stance' and config mono_bi or mono_only",
@@ -298,12 +304,24 @@ class Allocation(Block):
     def setup(self):
         M = [float(m) for m in self.T_max]
         self._M = M
+        if self.config == "qp":
+            from .qp import BoundedQP
+            lo = [-m for m in M]
+            if self.unilateral_bi:
+                lo[2] = 0.0
+            A = [[1, 0, 1], [0, 1, 1]]
+            if self.hip_pair:  # [T4, T2, T5, T1, T3]; rows: ankle, knee, pelvis balance
+                A = [[1, 0, 1, 0, 0], [0, 1, 1, 0, 1], [0, 0, 0, 1, 1]]
+            self._qp = BoundedQP(A, M, lo)
         if self.config == "mono_bi":
             K = allocation_matrix(M[:3])
             self._K = tuple(float(v) for v in K.ravel())
         self._lo_bi = 0.0 if self.unilateral_bi else -M[min(2, len(M) - 1)]
 
     def outputs(self, t, tau, tau_par=None):
+        if self.config == "qp":
+            demand = (tau[0], tau[1], 0.0) if self.hip_pair else tau
+            return (self._qp.solve(demand),)
         if self.hip_pair:
             return (self._hip_pair(tau, tau_par),)
         t0, t1 = tau.tolist()

@@ -176,6 +176,20 @@ class DCMotor(Block):
         Param("mode", "position", "", "'position': ref is a position, the PD/DOB/current "
               "loops run; 'voltage': ref is the voltage command (open loop, limits still "
               "apply)", kind="str", choices=("position", "voltage")),
+        # gear friction and efficiency (thesis future work; off by default, see gear_torque)
+        Param("gear_eff", 1.0, "", "gear efficiency eta: the load torque reaches the motor "
+              "divided by eta while the motor drives the load and times eta while the load "
+              "drives the motor. 1: ideal gear (off)",
+              check=lambda v: None if 0.0 < v <= 1.0 else "must be in (0, 1]"),
+        Param("tau_c", 0.0, "N m", "Coulomb friction of the gear, motor side (0: off)",
+              check=nonnegative),
+        Param("b_gear", 0.0, "N m s/rad", "viscous friction of the gear, motor side, added "
+              "to b (0: off)", check=nonnegative),
+        Param("omega_c", 1.0, "rad/s", "velocity scale of the smoothed Coulomb friction "
+              "tau_c tanh(omega/omega_c). 1 rad/s at the motor (0.03 rad/s at a joint behind "
+              "N = 34): far below the gait's motor speeds (tens of rad/s), and the explicit "
+              "friction stays stable (dt tau_c/(omega_c J) << 2 for tau_c of mN m)",
+              check=positive),
     )
 
     def __init__(self, name: str = "", dt: float = 1e-3, **values):
@@ -194,7 +208,8 @@ class DCMotor(Block):
         J, b, Kt, Ke, L, R = self.J, self.b, self.Kt, self.Ke, self.L, self.R
         self._Jn = self.J if self.Jn is None else self.Jn
         self._Ktn = self.Kt if self.Ktn is None else self.Ktn
-        A, B = motor_matrices(J, b, Kt, Ke, L, R)
+        A, B = motor_matrices(J, b + self.b_gear, Kt, Ke, L, R)
+        self._gear = self.gear_eff != 1.0 or self.tau_c != 0.0
         Phi, Gam = zoh(A, B, dt)
         self.Phi, self.Gam = Phi, Gam
         # scalar copies for the hot loop (Phi[:,0] = e1 by structure)
@@ -222,6 +237,23 @@ class DCMotor(Block):
         self._first = True
         self._pending = self.start == "reference"
 
+    def gear_torque(self, tau: float, om: float) -> float:
+        """The load torque ``tau`` (= ratio*load, signed like theta) as the motor feels it
+        through a gear of efficiency eta with Coulomb friction, at motor speed ``om``.
+
+        Power flows into the motor when tau*om > 0 (the load drives it): the motor gets
+        eta tau. Otherwise the motor drives the load (or holds it, om = 0) and must supply
+        tau/eta. Coulomb friction opposes the motion: -tau_c tanh(om/omega_c), a smooth sign
+        that is 0 at rest. Viscous gear friction b_gear is part of the exact matrices (b).
+        Evaluated at the start of the step and held over it, like the load."""
+        if tau * om > 0.0:
+            tau = tau * self.gear_eff
+        else:
+            tau = tau / self.gear_eff
+        if self.tau_c:
+            tau -= self.tau_c * math.tanh(om / self.omega_c)
+        return tau
+
     def outputs(self, t, ref=0.0, load=0.0):
         if self._pending:  # start on the reference (feedthrough at t = 0 only)
             self._th = ref * self._inv_ratio
@@ -243,7 +275,10 @@ class DCMotor(Block):
                 self._rprev = r
                 self._first = False
                 if self.start == "reference":  # static equilibrium under the first load
-                    i = self._i = min(max(-self.ratio * load / self.Kt, -i_max), i_max)
+                    t0 = self.ratio * load
+                    if self._gear:
+                        t0 = self.gear_torque(t0, 0.0)
+                    i = self._i = min(max(-t0 / self.Kt, -i_max), i_max)
                     self._w = -self._Ktn * i
                     tau_hat = self._w
             a_star = self._Kp * (r - th) + self._Kd * ((r - self._rprev) * self._inv_dt - om)
@@ -264,6 +299,8 @@ class DCMotor(Block):
         elif V < -V_max:
             V = -V_max
         tau = self.ratio * load
+        if self._gear:  # gear efficiency and Coulomb friction (off by default)
+            tau = self.gear_torque(tau, om)
         g2V = self._g2V
         c0 = self._p21 * om + self._p22 * i + self._g2T * tau
         i_next = c0 + g2V * V
