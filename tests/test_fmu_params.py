@@ -29,6 +29,12 @@ STANDS_FOR_NONE = {
 }
 
 
+# Python-only parameters: gear friction and efficiency (blocks/leg/motor.py, the thesis' future
+# work) is modelled in the Python block only; its defaults switch it off, and with them the C
+# twin equals the block (tests/test_fmu_plants.py)
+PYTHON_ONLY = {("dc_motor", n) for n in ("gear_eff", "tau_c", "b_gear", "omega_c")}
+
+
 def _fmu_parameters(path):
     md = fmpy.read_model_description(path)
     out = {}
@@ -52,7 +58,8 @@ def _start(v):
 @pytest.mark.parametrize("name,cls", [("dc_motor", DCMotor), ("leg_plant", LegPlant)])
 def test_fmu_parameters_equal_the_python_params(project_fmus, version, name, cls):
     md, fmu = _fmu_parameters(str(project_fmus[(name, version)]))
-    py = {p.name: p for p in cls.param_specs() if p.name != "dt"}
+    py = {p.name: p for p in cls.param_specs()
+          if p.name != "dt" and (name, p.name) not in PYTHON_ONLY}
     assert set(fmu) == set(py), (set(fmu) ^ set(py))
     units = {u.name: u for u in md.unitDefinitions}
     for pname, p in py.items():
