@@ -66,7 +66,8 @@ def _cmd_run(a) -> int:
     prog = _Progress(not a.quiet)
     try:
         loaded, res = api.run(a.diagram, overrides=a.set or (), t_end=a.t_end, step=a.step,
-                              out=a.out, force=a.force, progress=prog)
+                              out=a.out, force=a.force, progress=prog, engine=a.engine,
+                              notify=lambda m: print(m, file=sys.stderr))
     finally:
         prog.close()
     rt = loaded.t_end / res.wall_s if res.wall_s > 0 else float("inf")
@@ -84,6 +85,8 @@ def _cmd_run(a) -> int:
         blk = f"block '{res.failed_block}'" if res.failed_block else "the run"
         print(f"{a.diagram}: run failed at t = {res.failed_at:.6g} s in {blk}: {res.reason}"
               f"{where}", file=sys.stderr)
+        if a.debug and res.traceback:
+            print(res.traceback, end="", file=sys.stderr)
         return EXIT_FAILED
     if not a.quiet:
         print(f"ok: {loaded.t_end:g} s simulated in {res.wall_s:.3f} s ({rt:.1f}x real time)"
@@ -97,6 +100,18 @@ def _cmd_validate(a) -> int:
     loaded = diagram.load(a.diagram, overrides=a.set or ())
     n = len(loaded.system.blocks)
     print(f"{a.diagram}: ok ({n} blocks, {len(loaded.system.connections)} connections)")
+    if a.schedule:
+        print("execution order (outputs each tick in this order, then the state updates):")
+        for i, r in enumerate(loaded.system.schedule()):
+            rate = "every step" if r["period"] == 1 else f"every {r['period']} steps"
+            print(f"  {i + 1:>3}. {r['name']:<16} {r['type']:<18} {r['kind']:<9} "
+                  f"{rate} ({r['sample_time']:g} s){', updates' if r['update'] else ''}"
+                  f"{', kernel' if r['kernel'] else ''}")
+        from . import compiled
+
+        why = compiled.why_not(loaded.system, [r["name"] for r in loaded.system.schedule()])
+        print("compiled loop: possible (every block has a kernel)" if why is None else
+              f"compiled loop: not possible ({why}); the interpreted loop runs")
     return EXIT_OK
 
 
@@ -326,11 +341,18 @@ def build_parser() -> argparse.ArgumentParser:
                    "(default: a new folder runs/DIAGRAM-DATE-TIME)")
     r.add_argument("--force", action="store_true", help="overwrite an existing run folder")
     r.add_argument("-q", "--quiet", action="store_true")
+    r.add_argument("--engine", choices=("auto", "python", "compiled"), default=None,
+                   help="step loop: generated Python, or compiled with numba when every "
+                   "block has a kernel (default auto: compiled when that pays off)")
+    r.add_argument("--debug", action="store_true",
+                   help="on failure, print the failing block's traceback (through the loop)")
     r.set_defaults(fn=_cmd_run)
 
     v = sub.add_parser("validate", help="check a diagram without running it")
     v.add_argument("diagram", help="a diagram file, or the name of a shipped diagram")
     v.add_argument("--set", action="append", metavar="BLOCK.PARAM=VALUE")
+    v.add_argument("--schedule", action="store_true",
+                   help="print the execution order and each block's rate")
     v.set_defaults(fn=_cmd_validate)
 
     sh = sub.add_parser("show", help="the merged diagram as text: blocks (type, sample time, "

@@ -10,12 +10,27 @@ Each tick ``k``: every block whose sample hits (``k % n == 0``, ``n`` = its samp
 base steps) computes its outputs in schedule order (the others hold theirs), the logged
 signals are copied into the trace array, then every block with state advances by its own
 period with the inputs of this tick held (zero-order hold). FMUs are ordinary stateful blocks
-to the master: it knows nothing about the models it runs.
+to the master: it knows nothing about the models it runs. After the outputs, every output is
+checked for NaN/inf (scalars each tick, vectors every few ticks, logged signals at their exact
+tick): a non-finite value fails the run naming block, port and time.
+
+Two loops run the same schedule: the generated Python loop (:mod:`.codegen`; named after the
+blocks and registered with ``linecache``, so a block's exception keeps a readable traceback on
+the :class:`RunResult`), and, when every block describes itself by a kernel, one numba-compiled
+loop (:mod:`.compiled`, cached on disk) giving bit-identical traces. The loop runs in chunks of
+ticks; ``KeyboardInterrupt`` (SIGINT, or SIGTERM turned into one by the CLI) raised inside a
+chunk of the Python loop stops it at that tick, and for the compiled loop when the chunk
+returns (a chunk is 2000 ticks, milliseconds); the run then ends ``interrupted`` with the traces
+so far.
 """
 from __future__ import annotations
 
+import heapq
+import linecache
 import math
+import os
 import re
+import traceback as _traceback
 import time as _time
 from dataclasses import dataclass, field
 from typing import Any, Callable
@@ -25,12 +40,18 @@ import pandas as pd
 
 from legcosim.blocks.base import Block, BlockError, StopSimulation, TerminateSimulation
 
+from . import codegen, compiled
 from .errors import DiagramError
 
 _CONN_RE = re.compile(r"^\s*([A-Za-z_][\w-]*)\.(.+?)\s*(?:\[\s*(-?\d+)?\s*(:)?\s*(-?\d+)?\s*\])?\s*$")
 
 
 MAX_TRACE_BYTES = 4_000_000_000  # preallocated trace array
+# engine "auto" runs a diagram's compiled loop when one is in the cache (``engine="compiled"``
+# compiled it once: numba takes about 0.1-0.25 s per block) and blocks x ticks reaches this
+# (loading numba and the cached code takes about a second; the interpreted loop about 1 us per
+# block and tick). It never compiles by itself: a run starts at once and stays interruptible.
+AUTO_CACHED_WORK = 1_000_000
 
 
 class WiringError(DiagramError):
@@ -89,16 +110,14 @@ class RunResult:
     ticks: int = 0
     interrupted: bool = False
     info: dict = field(default_factory=dict)
+    failed_port: str | None = None     # "port" or "port[i]" of a non-finite output
+    exception: BaseException | None = None  # what the failing block raised
+    traceback: str | None = None       # its traceback, through the generated loop
+    source: str | None = None          # the generated step loop (also in linecache)
 
     @property
     def ok(self) -> bool:
         return self.status == "ok"
-
-
-class _Fail(Exception):
-    def __init__(self, k: int, c: int, j: int, exc: BaseException):
-        super().__init__(str(exc))
-        self.k, self.c, self.j, self.exc = k, c, j, exc
 
 
 def _did_you_mean(word: str, options) -> str:
@@ -106,6 +125,41 @@ def _did_you_mean(word: str, options) -> str:
 
     close = difflib.get_close_matches(word, list(options), n=1)
     return f"; did you mean '{close[0]}'?" if close else ""
+
+
+def _topological_order(names: list[str], deps: dict[str, list[str]]) -> list[str]:
+    """Depth-first post-order over the feedthrough dependencies, with an explicit stack (no
+    recursion limit): each block after the blocks it reads at the same instant. Raises on a
+    cycle, naming every block on it."""
+    order: list[str] = []
+    state = {n: 0 for n in names}  # 0 new, 1 on the stack, 2 done
+    for root in names:
+        if state[root]:
+            continue
+        stack, pos = [root], [0]
+        state[root] = 1
+        while stack:
+            n = stack[-1]
+            i = pos[-1]
+            if i < len(deps[n]):
+                pos[-1] = i + 1
+                d = deps[n][i]
+                if state[d] == 1:
+                    cyc = stack[stack.index(d):] + [d]
+                    raise WiringError("algebraic loop: " + " -> ".join(reversed(cyc)) +
+                                      " (every block on the cycle has direct feedthrough; "
+                                      "insert a stateful block such as unit_delay)",
+                                      ("block", d))
+                if state[d] == 0:
+                    state[d] = 1
+                    stack.append(d)
+                    pos.append(0)
+            else:
+                stack.pop()
+                pos.pop()
+                state[n] = 2
+                order.append(n)
+    return order
 
 
 class System:
@@ -126,6 +180,9 @@ class System:
         self.sample_times: dict[str, float | None] = {}
         self.connections: list[tuple[Endpoint, Endpoint]] = []
         self.log: list[str] | None = None  # None: every output port
+        self.label: str | None = None  # names the generated loop (the diagram's file)
+        self.engine: str | None = None  # "python", "compiled" or "auto" (see run)
+        self.source: str | None = None  # the last generated step loop
         self._compiled = None
 
     # -- building ---------------------------------------------------------------------
@@ -222,9 +279,24 @@ class System:
                 raise WiringError(f"'{ep}': empty slice of a width-{w} port", ("conn", ci))
             return k
 
+        # passes in declaration order, as a sweep over every block would do, but each pass
+        # visits only the blocks whose drivers changed (a long chain listed in reverse order
+        # needs one pass per link, each of them short)
+        index = {n: i for i, n in enumerate(names)}
+        consumers: dict[str, set[int]] = {n: set() for n in names}
+        for (dn, _pi), (_ci, s, _si) in driver.items():
+            consumers[s.block].add(index[dn])
+        todo = list(range(len(names)))
         for _ in range(len(names) + 2):
-            changed = False
-            for n in names:
+            if not todo:
+                break
+            heapq.heapify(todo)
+            later: set[int] = set()
+            queued = set(todo)
+            while todo:
+                i = heapq.heappop(todo)
+                queued.discard(i)
+                n = names[i]
                 blk = self.blocks[n]
                 ins = []
                 for pi in range(len(blk.in_ports)):
@@ -241,10 +313,15 @@ class System:
                                           f"{blk.in_ports[pi].name}' takes {b}", ("conn", ci))
                 if list(ow) != outw[n]:
                     outw[n] = list(ow)
-                    changed = True
+                    for c in consumers[n]:
+                        if c > i:
+                            if c not in queued:
+                                heapq.heappush(todo, c)
+                                queued.add(c)
+                        else:
+                            later.add(c)
                 inw[n] = list(iw)
-            if not changed:
-                break
+            todo = sorted(later)
         for n in names:
             blk = self.blocks[n]
             for pi, w in enumerate(inw[n]):
@@ -271,32 +348,26 @@ class System:
                     src = driver[(n, pi)][1].block
                     if src not in deps[n]:
                         deps[n].append(src)
-        order: list[str] = []
-        state = {n: 0 for n in names}  # 0 new, 1 on stack, 2 done
-
-        def visit(n, stack):
-            state[n] = 1
-            stack.append(n)
-            for d in deps[n]:
-                if state[d] == 1:
-                    cyc = stack[stack.index(d):] + [d]
-                    raise WiringError("algebraic loop: " + " -> ".join(reversed(cyc)) +
-                                      " (every block on the cycle has direct feedthrough; "
-                                      "insert a stateful block such as unit_delay)",
-                                      ("block", d))
-                if state[d] == 0:
-                    visit(d, stack)
-            stack.pop()
-            state[n] = 2
-            order.append(n)
-
-        for n in names:
-            if state[n] == 0:
-                visit(n, [])
+        order = _topological_order(names, deps)
         for n in names:
             self.blocks[n].dt = period[n] * h
         self._compiled = dict(order=order, driver=driver, period=period)
         return self._compiled
+
+    def schedule(self) -> list[dict]:
+        """The execution order: one dict per block (``name``, ``type``, ``kind``, ``period``
+        in steps, ``sample_time`` in s, ``update``: whether it has state to advance,
+        ``kernel``: whether it can run in the compiled loop; known once setup ran)."""
+        comp = self.compile()
+        rows = []
+        for n in comp["order"]:
+            blk = self.blocks[n]
+            rows.append(dict(name=n, type=type(blk).type_name or type(blk).__name__,
+                             kind=blk.kind, period=comp["period"][n],
+                             sample_time=comp["period"][n] * self.step,
+                             update=type(blk).has_update(),
+                             kernel=hasattr(blk, "kernel") and blk.kernel() is not None))
+        return rows
 
     # -- running ----------------------------------------------------------------------
     def _columns(self, log):
@@ -324,12 +395,22 @@ class System:
         return cols
 
     def run(self, t_end: float | None = None, log: list[str] | None = None,
-            progress: Callable[[int, int], None] | None = None, chunk: int = 2000) -> RunResult:
+            progress: Callable[[int, int], None] | None = None, chunk: int = 2000,
+            engine: str | None = None,
+            notify: Callable[[str], None] | None = None) -> RunResult:
         """Run from t = 0 to ``t_end``; returns a RunResult (status ``failed`` when a block
         raised, a signal became NaN/Inf or a monitor stopped the run). ``KeyboardInterrupt``
         ends the run with ``interrupted=True`` and the traces so far.
 
         ``progress(k, n_ticks)`` is called between chunks of ticks.
+
+        ``engine``: ``"python"`` (the generated Python loop), ``"compiled"`` (one numba loop;
+        every block needs a kernel, else WiringError) or ``"auto"`` (default, or
+        ``$LEGCOSIM_ENGINE``: the compiled loop when every block has a kernel, numba is
+        installed, the loop is in the cache and the run not too short, see
+        ``AUTO_CACHED_WORK``; auto never compiles).
+        ``notify(message)`` hears that the compiled loop is being compiled (not cached yet).
+        ``info`` of the result says which engine ran and the compile/load time.
         """
         t_end = self.t_end if t_end is None else t_end
         if t_end is None:
@@ -352,7 +433,9 @@ class System:
                                   f"the step {h:g} s", ("sim", "log_step"))
             log_every = r
         cols = self._columns(log)
-        fn, colnames, colblock, nslots = self._generate(comp, cols)
+        fn, colnames, colblock, slot, src, _ = codegen.generate(self, comp, cols,
+                                                                self.label or "diagram")
+        self.source = src
         n_rows = n_ticks // log_every + 1
         if n_rows * len(colnames) * 8 > MAX_TRACE_BYTES:
             raise WiringError(f"the traces would take {n_rows * len(colnames) * 8 / 1e9:.1f} GB "
@@ -369,6 +452,8 @@ class System:
         wall0 = _time.perf_counter()
         k, j = 0, 0
         status, failed_at, failed_block, reason, interrupted = "ok", None, None, None, False
+        failed_port = exc = tb = None
+        prep = None
         ready: list[str] = []
         try:
             for name in order:
@@ -377,39 +462,82 @@ class System:
                 except Exception as e:  # noqa: BLE001 - reported in the result
                     status, failed_at, failed_block = "failed", 0.0, name
                     reason = f"setup failed: {type(e).__name__}: {e}"
+                    exc, tb = e, "".join(_traceback.format_exception(e))
                     ready.append(name)
                     break
                 ready.append(name)
+            mode = engine or self.engine or os.environ.get("LEGCOSIM_ENGINE") or "auto"
+            if status == "ok":  # again, now that setup fixed each block's kernel
+                fn, colnames, colblock, slot, src, _ = codegen.generate(
+                    self, comp, cols, self.label or "diagram")
+                self.source = src
+            if status == "ok" and mode != "python":
+                why = compiled.why_not(self, order) if compiled.available() else \
+                    "numba is not installed"
+                if why is None and any(self.blocks[n].out_widths[pi] != 1 for n, pi in cols):
+                    why = "a logged port is a vector"
+                if why is None:
+                    # auto: the loop if it is cached and the run not too short
+                    worth = mode != "auto" or (n_ticks + 1) * len(order) >= AUTO_CACHED_WORK
+                    try:
+                        prep = None if not worth else compiled.prepare(
+                            self, comp, cols, slot, self.label or "diagram", notify,
+                            only_if_cached=mode == "auto")
+                    except Exception as e:  # noqa: BLE001 - no cache folder, a numba error
+                        if mode == "compiled":
+                            raise WiringError(f"cannot compile the step loop: "
+                                              f"{type(e).__name__}: {e}", ("sim", "engine"))
+                        prep = None  # auto: the interpreted loop runs the same kernels
+                    if prep is not None:
+                        fn = compiled.step_function(self, prep, log_every)
+                        wall0 += prep.compile_s  # the engine wall is the loop's, as before
+                elif mode == "compiled":
+                    raise WiringError(f"cannot compile the step loop: {why}", ("sim", "engine"))
             while status == "ok" and k <= n_ticks:
                 k1 = min(k + chunk, n_ticks + 1)
                 j0 = j
                 try:
-                    j = fn(k, k1, n_ticks, v, T, j)
-                except _Fail as f:
+                    with np.errstate(invalid="ignore"):  # non-finite values fail the run below
+                        j = fn(k, k1, n_ticks, v, T, j)
+                except codegen.Fail as f:
                     k, j = f.k, f.j
                     failed_at = f.k * h
-                    failed_block = order[f.c] if 0 <= f.c < len(order) else None
-                    if isinstance(f.exc, KeyboardInterrupt):
-                        interrupted, reason = True, "interrupted"
-                    elif isinstance(f.exc, StopSimulation):
-                        reason = str(f.exc)
+                    status = "failed"
+                    if isinstance(f.exc, codegen.NonFinite):
+                        where = codegen.first_nonfinite(self, order, slot, v)
+                        failed_block, failed_port = where if where else (None, None)
+                        reason = (f"non-finite value in '{failed_block}.{failed_port}'"
+                                  if where else "non-finite value")
                     else:
-                        reason = f"{type(f.exc).__name__}: {f.exc}"
-                    status = "terminated" if isinstance(f.exc, TerminateSimulation) \
-                        else "failed"
+                        failed_block = order[f.c] if 0 <= f.c < len(order) else None
+                        if isinstance(f.exc, KeyboardInterrupt):
+                            interrupted, reason = True, "interrupted"
+                        elif isinstance(f.exc, StopSimulation):
+                            reason = str(f.exc)
+                        else:
+                            reason = f"{type(f.exc).__name__}: {f.exc}"
+                            exc = f.exc
+                            tb = "".join(_traceback.format_exception(f.exc))
+                        if isinstance(f.exc, TerminateSimulation):
+                            status = "terminated"
                     j0 = min(j0, j)
+                # a logged value that went non-finite before the loop noticed (vector ports
+                # are checked every few ticks): the first one, in schedule order
                 bad = ~np.isfinite(T[j0:j])
-                if bad.any():  # the first non-finite value, in schedule order
+                if bad.any():
                     rows, cs = np.nonzero(bad)
                     row = int(rows.min())
                     c = int(cs[rows == row].min())
-                    status, failed_block = "failed", colblock[c]
-                    failed_at = float(T[j0 + row, 0])
-                    reason = f"non-finite value in '{colnames[c]}'"
-                    interrupted = False
-                    j = j0 + row + 1
-                    k = int(round(failed_at / h))
-                    break
+                    t_bad = float(T[j0 + row, 0])
+                    if failed_at is None or t_bad < failed_at or (
+                            t_bad == failed_at and failed_port is not None):
+                        name = colnames[c]
+                        status, failed_block, failed_at = "failed", colblock[c], t_bad
+                        failed_port = name[len(colblock[c]) + 1:]
+                        reason = f"non-finite value in '{name}'"
+                        interrupted, exc, tb = False, None, None
+                        j = j0 + row + 1
+                        k = int(round(failed_at / h))
                 if status != "ok":
                     break
                 k = k1
@@ -420,6 +548,8 @@ class System:
                 "interrupted", True
         finally:
             wall = _time.perf_counter() - wall0
+            if prep is not None:
+                compiled.write_back(self, prep)
             for name in ready:
                 try:
                     self.blocks[name].close()
@@ -435,95 +565,8 @@ class System:
                          failed_block=failed_block, reason=reason, wall_s=wall,
                          ticks=min(k, n_ticks), interrupted=interrupted,
                          info=dict(step=h, t_end=t_end, log_every=log_every,
-                                   schedule=list(order)))
-
-    # -- code generation ----------------------------------------------------------------
-    def _generate(self, comp, cols):
-        order, driver, period = comp["order"], comp["driver"], comp["period"]
-        slot: dict[tuple[str, int], int] = {}
-        nslots = 0
-        for n in order:
-            for pi in range(len(self.blocks[n].out_ports)):
-                slot[(n, pi)] = nslots
-                nslots += 1
-        env: dict[str, Any] = {"_Fail": _Fail, "h": self.step}
-        sels: dict[str, Any] = {}
-
-        def arg(n, pi):
-            ci, s, si = driver[(n, pi)]
-            src = f"v[{slot[(s.block, si)]}]"
-            if s.sel is None:
-                return src
-            if isinstance(s.sel, int):
-                return f"float({src}[{s.sel}])"
-            key = f"S{len(sels)}"
-            sels[key] = s.sel
-            env[key] = s.sel
-            return f"{src}[{key}]"
-
-        lines = ["def _step(k0, k1, N, v, T, j):",
-                 "    c = -1; k = k0",
-                 "    try:",
-                 "        for k in range(k0, k1):",
-                 "            t = k * h"]
-        ind = " " * 12
-
-        def emit(bi: int, n: str, fn: str, targets: str = "") -> None:
-            """One block call, guarded by the block's sample period."""
-            args = ", ".join(["t"] + [arg(n, pi) for pi in range(len(self.blocks[n].in_ports))])
-            call = f"c = {bi}; {targets}{fn}({args})"
-            if period[n] == 1:
-                lines.append(f"{ind}{call}")
-            else:
-                lines.extend([f"{ind}if k % {period[n]} == 0:", f"{ind}    {call}"])
-
-        for bi, n in enumerate(order):
-            blk = self.blocks[n]
-            nout = len(blk.out_ports)
-            if nout == 0 and blk.kind != "sink":
-                continue
-            env[f"O{bi}"] = blk.outputs
-            targets = "".join(f"v[{slot[(n, pi)]}], " for pi in range(nout))
-            emit(bi, n, f"O{bi}", targets[:-1] + " = " if nout else "")
-        # logging
-        colnames = ["time"]
-        colblock = [None]
-        lg = []
-        ci = 1
-        for (n, pi) in cols:
-            w = self.blocks[n].out_widths[pi]
-            pname = self.blocks[n].out_ports[pi].name
-            s = slot[(n, pi)]
-            if w == 1:
-                lg.append(f"row[{ci}] = v[{s}]")
-                colnames.append(f"{n}.{pname}")
-                colblock.append(n)
-            else:
-                lg.append(f"row[{ci}:{ci + w}] = v[{s}]")
-                colnames += [f"{n}.{pname}[{i}]" for i in range(w)]
-                colblock += [n] * w
-            ci += w
-        le = 1 if self.log_step is None else round(self.log_step / self.step)
-        li = ind
-        if le > 1:
-            lines.append(f"{ind}if k % {le} == 0:")
-            li = ind + "    "
-        lines.append(f"{li}c = -1; row = T[j]; row[0] = t")
-        lines += [f"{li}{s}" for s in lg]
-        lines.append(f"{li}j += 1")
-        # updates
-        lines.append(f"{ind}if k == N: break")
-        for bi, n in enumerate(order):
-            blk = self.blocks[n]
-            if not type(blk).has_update():
-                continue
-            env[f"U{bi}"] = blk.update
-            emit(bi, n, f"U{bi}")
-        lines += ["    except BaseException as e:",
-                  "        raise _Fail(k, c, j, e) from e",
-                  "    return j"]
-        src = "\n".join(lines)
-        code = compile(src, "<legcosim schedule>", "exec")
-        exec(code, env)  # noqa: S102 - our own generated straight-line schedule
-        self.source = src
-        return env["_step"], colnames, colblock, nslots
+                                   schedule=list(order),
+                                   engine="compiled" if prep is not None else "python",
+                                   compile_s=prep.compile_s if prep is not None else 0.0,
+                                   compiled_now=bool(prep is not None and prep.compiled)),
+                         failed_port=failed_port, exception=exc, traceback=tb, source=src)
