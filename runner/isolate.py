@@ -281,6 +281,18 @@ def isolate(block, factory: tuple, timeout: float | None = None) -> Isolated:
     return iso
 
 
+def isolate_rebuilt(block, ctor: tuple, drop: tuple = (), timeout: float | None = None):
+    """:func:`isolate` with a worker that rebuilds ``block`` from its constructor arguments
+    ``ctor = (name, dt, keyword arguments)`` without the keywords in ``drop`` (those that
+    asked for isolation). A block isolated already stays as it is."""
+    if getattr(block, "isolated", None) is not None:
+        return block.isolated
+    name, dt, values = ctor
+    values = {k: v for k, v in values.items() if k not in drop}
+    return isolate(block, (type(block).__module__, type(block).__qualname__, name, dt, values),
+                   timeout)
+
+
 # ---- the worker ---------------------------------------------------------------------------
 
 def _die_with_parent(parent: int) -> bool:

@@ -184,16 +184,10 @@ class FMUBlock(GeneralStep, Block):
             self.run_isolated(self.timeout)
 
     def run_isolated(self, timeout: float | None = None) -> None:
-        """From now on run the FMU in a worker process (:mod:`legcosim.runner.isolate`): the
-        block's methods become calls into the worker, which builds the same block there."""
-        from ..isolate import isolate
+        """From now on run the FMU in a worker process (:mod:`legcosim.runner.isolate`)."""
+        from ..isolate import isolate_rebuilt
 
-        if getattr(self, "isolated", None) is not None:
-            return
-        name, dt, values = self._ctor
-        values = {k: v for k, v in values.items() if k not in ("isolate", "timeout")}
-        isolate(self, (type(self).__module__, type(self).__qualname__, name, dt, values),
-                timeout)
+        isolate_rebuilt(self, self._ctor, ("isolate", "timeout"), timeout)
 
     # -- FMU life cycle ---------------------------------------------------------------------
     def _messages(self, n: int = 4) -> str:
