@@ -38,7 +38,7 @@ from typing import Any, Callable
 import numpy as np
 import pandas as pd
 
-from legcosim.blocks.base import Block, BlockError, StopSimulation, TerminateSimulation
+from legcosim.blocks.base import Block, BlockError, StopSimulation, TerminateSimulation, did_you_mean
 
 from . import codegen, compiled
 from .errors import DiagramError
@@ -118,13 +118,6 @@ class RunResult:
     @property
     def ok(self) -> bool:
         return self.status == "ok"
-
-
-def _did_you_mean(word: str, options) -> str:
-    import difflib
-
-    close = difflib.get_close_matches(word, list(options), n=1)
-    return f"; did you mean '{close[0]}'?" if close else ""
 
 
 def _topological_order(names: list[str], deps: dict[str, list[str]]) -> list[str]:
@@ -213,7 +206,7 @@ class System:
     # -- checking and scheduling --------------------------------------------------------
     def _port_index(self, ep: Endpoint, outputs: bool, idx: int) -> int:
         if ep.block not in self.blocks:
-            raise WiringError(f"unknown block '{ep.block}'{_did_you_mean(ep.block, self.blocks)}",
+            raise WiringError(f"unknown block '{ep.block}'{did_you_mean(ep.block, self.blocks)}",
                               ("conn", idx))
         blk = self.blocks[ep.block]
         ports = blk.out_ports if outputs else blk.in_ports
@@ -222,7 +215,7 @@ class System:
             what = "output" if outputs else "input"
             known = ", ".join(names) if names else "none"
             raise WiringError(f"block '{ep.block}': unknown {what} port '{ep.port}'"
-                              f"{_did_you_mean(ep.port, names)} (known: {known})", ("conn", idx))
+                              f"{did_you_mean(ep.port, names)} (known: {known})", ("conn", idx))
         return names.index(ep.port)
 
     def compile(self):

@@ -6,6 +6,11 @@ pint to that unit (a declared unit may list alternatives, ``m|rad``: the first o
 same dimension wins). Anything pint does not know, or a unit of another dimension, is a
 ``ValueError`` whose text says why. pint's registry is built on first use only (it takes a
 noticeable fraction of a second), so commands that meet no unit never pay for it.
+
+The angle is a dimension of its own here (pint's default makes the radian dimensionless):
+``3000 rpm`` -> ``rad/s`` is 2*pi*50 rad/s, ``10 deg`` -> ``rad`` is pi/18, but ``50 Hz`` -> ``rad/s``
+is refused instead of silently becoming 50 rad/s (a frequency in Hz is cycles per second, an
+angular frequency is 2*pi times it: write ``314.16 rad/s`` or ``50 rps``).
 """
 from __future__ import annotations
 
@@ -27,7 +32,10 @@ def parse(text: str):
 def registry():
     import pint
 
-    return pint.UnitRegistry(autoconvert_offset_to_baseunit=True)
+    ureg = pint.UnitRegistry(autoconvert_offset_to_baseunit=True, on_redefinition="ignore")
+    ureg.define("radian = [angle] = rad")
+    ureg._build_cache()  # re-derive degree, revolution, rpm, ... from the redefined radian
+    return ureg
 
 
 @lru_cache(maxsize=256)

@@ -34,6 +34,16 @@ def test_conversions(value, unit, declared, expected):
     assert units.convert(value, unit, declared) == pytest.approx(expected, rel=1e-12)
 
 
+def test_angle_is_a_dimension():
+    """An angular frequency is not a frequency: 50 Hz is 50 cycles/s, i.e. 2*pi*50 rad/s, so
+    pint's default (radian dimensionless, 50 Hz -> 50 rad/s) would be off by 2*pi; refused."""
+    assert units.convert(50, "revolution/s", "rad/s") == pytest.approx(2 * math.pi * 50, rel=1e-12)
+    with pytest.raises(ValueError, match=r"Hz is 1 / \[time\]; rad/s is \[angle\] / \[time\]"):
+        units.convert(50, "Hz", "rad/s")
+    with pytest.raises(ValueError, match=r"\[angle\]"):
+        units.convert(2, "N m", "N m/rad")
+
+
 def test_wrong_dimension_and_unknown_unit():
     with pytest.raises(ValueError, match=r"s is \[time\]; m is \[length\]"):
         units.convert(3, "s", "m")
