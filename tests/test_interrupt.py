@@ -99,10 +99,16 @@ def test_two_signals_while_writing_leave_a_complete_run(tmp_path):
 
 
 def test_critical_section_holds_a_signal_until_it_ends():
+    # in-process, outside the command line: Python's own SIGINT handler, nothing installed;
+    # raise_signal delivers to this (the main) thread at once, whatever threads others started
+    signals.uninstall()
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
     done = []
-    with pytest.raises(KeyboardInterrupt):
-        with signals.critical():
-            os.kill(os.getpid(), signal.SIGINT)
-            time.sleep(0.05)
-            done.append(True)  # reached: the signal was held
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            with signals.critical():
+                signal.raise_signal(signal.SIGINT)
+                done.append(True)  # reached: the signal was held
+    finally:
+        signal.signal(signal.SIGINT, old)
     assert done == [True]
