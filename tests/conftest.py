@@ -46,3 +46,19 @@ def faulty_fmus(tmp_path_factory) -> dict:
 @pytest.fixture(scope="session")
 def project_fmus(tmp_path_factory) -> dict:
     return _build(fmubuild.FMUS_DIR, tmp_path_factory.mktemp("project_fmus"))
+
+
+@pytest.fixture
+def work(tmp_path, monkeypatch):
+    """The cwd, and a private temp folder (this process's and its workers') that the tests
+    check ends up empty: no extraction folder or worker file may be left behind."""
+    import tempfile
+
+    d = tmp_path / "work"
+    d.mkdir()
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    monkeypatch.chdir(d)
+    monkeypatch.setenv("TMPDIR", str(tmp))
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp))
+    return d

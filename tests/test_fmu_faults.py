@@ -52,18 +52,6 @@ PATH_LINE = 6  # the line of 'path:' in the diagrams written by ``diagram_file``
 # ---- fixtures and helpers -----------------------------------------------------------------
 
 @pytest.fixture
-def work(tmp_path, monkeypatch):
-    """A working folder (the cwd) and a private temp folder that must stay empty."""
-    d = tmp_path / "work"
-    d.mkdir()
-    tmp = tmp_path / "tmp"
-    tmp.mkdir()
-    monkeypatch.setattr(tempfile, "tempdir", str(tmp))
-    monkeypatch.chdir(d)
-    return d
-
-
-@pytest.fixture
 def calls(monkeypatch):
     """Counts of the FMI life-cycle calls, and of the FMUBlock.close calls that had
     something to release (an instance or an extraction folder; close is idempotent, and

@@ -14,7 +14,6 @@ import shutil
 import signal
 import subprocess
 import sys
-import tempfile
 import textwrap
 import time
 
@@ -26,19 +25,6 @@ from legcosim.runner import diagram
 from legcosim.runner.cli import main
 
 EXE = os.path.join(os.path.dirname(sys.executable), "legcosim")
-
-
-@pytest.fixture
-def work(tmp_path, monkeypatch):
-    """The cwd, and a private temp folder (also the workers') that must end up empty."""
-    d = tmp_path / "work"
-    d.mkdir()
-    tmp = tmp_path / "tmp"
-    tmp.mkdir()
-    monkeypatch.chdir(d)
-    monkeypatch.setenv("TMPDIR", str(tmp))
-    monkeypatch.setattr(tempfile, "tempdir", str(tmp))
-    return d
 
 
 def diagram_file(folder, fmu, opts, t_end=1.0):
