@@ -138,6 +138,7 @@ def read_limits() -> dict:
     m = conv.params["m_st_ank"]
     fail = conv.params["fail"]
     return dict(tau_conv=tau[0], T_muscle=T[0], tau_conv_vec=tau, T_muscle_vec=T[:3],
+                T_muscle_hip_vec=T, T_hip=min(T[3], T[4]),
                 failure=dict(tol_m=float(fail["tol"]), norm=str(fail["norm"]),
                              what=str(fail["what"])),
                 N_conv=1.0 / float(m["ratio"]), Kt=float(m["Kt"]), i_max=float(m["i_max"]),

@@ -72,16 +72,20 @@ def self_stability(runs: dict) -> list[dict]:
     return rows
 
 
-#: the actuators of the static analysis; for the muscle leg it covers #4, #2 and #5 (the set
-#: of Fig. 2.7), not the hip pairs #1/#3 that take the knee overflow in the diagrams
+#: the actuators of the static analysis; the muscle leg's knee entry is e2/f2 together with the
+#: hip pairs #1/#3 that take the knee overflow (T1 = -T3), as in the diagrams
 ACTUATORS = {"conventional": ("ankle motor", "knee motor"),
-             "mono_bi": ("ankle mono e4/f4", "knee mono e2/f2", "biarticular e5")}
+             "mono_bi": ("ankle mono e4/f4", "knee mono e2/f2", "biarticular e5"),
+             "mono_bi_hip": ("ankle mono e4/f4", "knee e2/f2 + hip-knee e3/f3",
+                             "biarticular e5")}
 
 
 def saturation(traces, F: float, config: str, M, l1=L1, l2=L2) -> list[dict]:
     """Intervals after the onset in which the static torque demand tau0(t) + F g(q(t)) of the
     reference motion needs more than an actuator can give under the diagrams' allocation
-    (2-norm, one-way e5 rule), with the actuators that clip and whether e5 is slack."""
+    (2-norm, one-way e5 rule; ``mono_bi_hip``: with F_parallel's knee torque and the knee
+    overflow beyond e2/f2 taken by #3 up to M13, M = [M4, M2, M5, M1, M3]), with the
+    actuators that clip and whether e5 is slack."""
     from legcosim.blocks.leg import allocation as al
 
     from . import polytope as P
@@ -95,10 +99,20 @@ def saturation(traces, F: float, config: str, M, l1=L1, l2=L2) -> list[dict]:
     tau0 = traces[["id_st.tau[0]", "id_st.tau[1]"]].to_numpy()[m]
     tau = tau0 + F * P.load_direction_torque(q, l1, l2)
     M = np.asarray(M, float)
+    hip = config == "mono_bi_hip"
+    cap = M[:3].copy() if hip else M
+    if hip:
+        tpar = F * P.parallel_torque_per_newton(q, l1, l2)
+        cap[1] = M[1] + min(M[3], M[4])
     out, cur = [], None
     for k in range(len(tau)):
-        T = tau[k] if config == "conventional" else al.unilateral(al.allocate_2norm(tau[k], M))
-        over = np.abs(T) - M[:T.size] > 1e-9
+        if config == "conventional":
+            T = tau[k]
+        elif hip:
+            T = al.allocate(tau[k], M, "mono_bi", True, saturate_=False, tau_par=tpar[k])[:3]
+        else:
+            T = al.unilateral(al.allocate_2norm(tau[k], M))
+        over = np.abs(T) - cap[:T.size] > 1e-9
         if np.any(over):
             names = {ACTUATORS[config][i] for i in np.flatnonzero(over)}
             slack = config != "conventional" and T[2] == 0.0
@@ -133,9 +147,9 @@ def static_analysis(zero_runs: dict, limits: dict, thresholds: dict, step: int =
     out = {}
     spec = {"case1_conventional": ("conventional", limits["tau_conv_vec"]),
             "case2_conventional": ("conventional", limits["tau_conv_vec"]),
-            "case1_muscle": ("mono_bi", limits["T_muscle_vec"]),
-            "case2_muscle": ("mono_bi", limits["T_muscle_vec"]),
-            MONO: ("mono_only", limits["T_muscle_vec"])}
+            "case1_muscle": ("mono_bi_hip", limits["T_muscle_hip_vec"]),
+            "case2_muscle": ("mono_bi_hip", limits["T_muscle_hip_vec"]),
+            MONO: ("mono_only_hip", limits["T_muscle_hip_vec"])}
     for model, run in zero_runs.items():
         cfg, M = spec[model]
         tr = run["traces"]
@@ -152,7 +166,7 @@ def static_analysis(zero_runs: dict, limits: dict, thresholds: dict, step: int =
                    at_onset_ideal=float(cap["ideal"][0]),
                    at_onset_allocation=float(cap["allocation"][0]))
         thr = (thresholds.get(model) or {}).get("threshold")
-        if thr is not None and cfg != "mono_only":
+        if thr is not None and cfg != "mono_only_hip":
             row["saturation_at_threshold"] = saturation(tr, thr, cfg, M, limits["l1"],
                                                         limits["l2"])
             below = np.flatnonzero(cap["allocation"] < thr)
@@ -194,6 +208,8 @@ def polytope_data(limits: dict, zero_runs: dict) -> list[dict]:
         polys["mono_bi"] = P.force_polygon(q, *P.limits_box("mono_bi", Tm), l1, l2)
         polys["mono_bi_one_way"] = P.force_polygon(q, *P.limits_box("mono_bi", Tm, True),
                                                    l1, l2)
+        polys["mono_bi_hip"] = P.force_polygon(
+            q, *P.limits_box("mono_bi_hip", Tm, True, limits.get("T_hip", Tm)), l1, l2)
         dl = P.delivered_polygon("mono_bi", [Tm] * 3, True)
         polys["allocation_one_way"] = np.linalg.solve(J.T, dl.T).T
         vert = {k: P.ray_exit(v, np.zeros(2), up) for k, v in polys.items()}

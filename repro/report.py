@@ -141,7 +141,7 @@ def make_figures(out: str, runs: dict, limits: dict, poly: list, static: dict,
         post = []
         for p in poly:
             v = p["vertical_max"]
-            post.append(dict(q=p["q"], label=p["label"], vertical_max=v["mono_bi_one_way"],
+            post.append(dict(q=p["q"], label=p["label"], vertical_max=v["mono_bi_hip"],
                              vertical_max_all=list(v.values()),
                              polys=[(p["polys"]["conventional"], dict(color="k", lw=1.6),
                                      f"conventional ({v['conventional']:.0f} N up)"),
@@ -150,6 +150,9 @@ def make_figures(out: str, runs: dict, limits: dict, poly: list, static: dict,
                                     (p["polys"]["mono_bi_one_way"],
                                      dict(color="tab:red", lw=1.4, ls="--"),
                                      f"mono-bi, e5 one-way ({v['mono_bi_one_way']:.0f} N)"),
+                                    (p["polys"]["mono_bi_hip"],
+                                     dict(color="tab:purple", lw=1.2, ls="-."),
+                                     f"one-way e5 + hip pairs #1/#3 ({v['mono_bi_hip']:.0f} N)"),
                                     (p["polys"]["allocation_one_way"],
                                      dict(color="tab:green", lw=1.0, ls=":"),
                                      f"2-norm allocation unclipped "
@@ -165,6 +168,9 @@ def make_figures(out: str, runs: dict, limits: dict, poly: list, static: dict,
               f"mono-bi, |T_i| <= {Tm:.2f} (hexagon, Fig. 2.7)"),
              (P.torque_polygon(*P.limits_box("mono_bi", Tm, True)),
               dict(color="tab:red", lw=1.4, ls="--"), "mono-bi, e5 one-way"),
+             (P.torque_polygon(*P.limits_box("mono_bi_hip", Tm, True, limits["T_hip"])),
+              dict(color="tab:purple", lw=1.2, ls="-."), "one-way e5 + hip pairs #1/#3 "
+              "(the diagrams' stance leg)"),
              (P.delivered_polygon("mono_bi", [Tm] * 3, True), dict(color="tab:green", ls=":"),
               "2-norm allocation + Eq. 3.23, unclipped"),
              (P.delivered_polygon("mono_bi", [Tm] * 3, False),

@@ -202,13 +202,18 @@ def render_readme(results: dict, details: dict, runs: dict, cfg: Config) -> str:
     fig("torque_sets", "The same sets in joint-torque space")
     if details["polytopes"]:
         a("| posture | conventional [N] | mono-bi two-way e5 [N] | mono-bi one-way e5 [N] | "
-          "2-norm allocation unclipped [N] |")
-        a("|---|---:|---:|---:|---:|")
+          "one-way e5 + hip pairs #1/#3 (the diagrams) [N] | 2-norm allocation unclipped [N] |")
+        a("|---|---:|---:|---:|---:|---:|")
         for p in details["polytopes"]:
             v = p["vertical_max_N"]
             a(f"| {p['label']} | {v['conventional']:.1f} | {v['mono_bi']:.1f} | "
-              f"{v['mono_bi_one_way']:.1f} | {v['allocation_one_way']:.1f} |")
+              f"{v['mono_bi_one_way']:.1f} | {_fmt(v.get('mono_bi_hip'), '.1f')} | "
+              f"{v['allocation_one_way']:.1f} |")
         a("")
+        a("With the hip pairs (T1 = -T3 on the free pelvis, Eq. 3.30) the stance leg's "
+          "joint-torque set is the one-way hexagon swept along the knee axis by +-M13: the "
+          "knee gains M13 each way, the ankle nothing, so at the end-of-step postures, where "
+          "the ankle binds, the hip pairs add no vertical capacity.\n")
     a("Facts (checked in `tests/test_repro.py`): with T_max = 2/3 tau_max the mono-bi hexagon "
       "contains the conventional parallelogram scaled by exactly 2/3 and lies inside it scaled "
       "by exactly 4/3 — it gains in the directions where both joint torques have the same sign "
@@ -224,9 +229,10 @@ def render_readme(results: dict, details: dict, runs: dict, cfg: Config) -> str:
           "torques stay within the limits, at each instant after the force's onset (solid: the "
           "diagrams' allocation without clipping; dashed: the polytope, i.e. any allocation). "
           "It is a static bound: the measured thresholds lie above it because the hip needs time "
-          "to sag 1 cm once an actuator saturates. For the muscle legs it covers #4, #2 and #5 "
-          "(the set of Fig. 2.7), not the hip pairs #1/#3 that take the knee overflow in the "
-          "diagrams, so where the knee binds it understates them.\n")
+          "to sag 1 cm once an actuator saturates. For the muscle legs it covers every stance "
+          "muscle as the diagrams route them: #4, #2, #5 by the 2-norm allocation, F_parallel's "
+          "knee torque and the knee overflow beyond e2/f2 to the hip-knee pair #3 (T1 = -T3) up "
+          "to its capacity.\n")
         fig("capacity", "Static vertical load capacity and the measured thresholds")
         a("| model | at onset (0.3 s) [N] | minimum [N] | threshold [N] (fails at t [s] "
           "just above it) | actuators clipping at the threshold force (reference motion) |")

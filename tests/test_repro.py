@@ -145,6 +145,76 @@ def test_static_capacity_against_brute_force():
             assert Fa <= cap["ideal"][k] + 1e-6
 
 
+TH = 0.4 * TM          # a hip-pair capacity M13 different from T_max, so that it shows
+
+
+@pytest.mark.parametrize("q", POSTURES)
+def test_hip_pair_force_polygon_support_equals_lp(q):
+    # the stance leg of the diagrams: [T4, T2, T5, T3], tau = (T4 + T5, T2 + T5 + T3)
+    rng = np.random.default_rng(11)
+    A, lo, hi = P.limits_box("mono_bi_hip", TM, True, TH)
+    assert A.shape == (2, 4) and lo[3] == -TH and hi[3] == TH and lo[2] == 0.0
+    V = P.force_polygon(q, A, lo, hi)
+    for _ in range(12):
+        d = rng.normal(size=2)
+        d /= np.linalg.norm(d)
+        assert P.support(V, d) == pytest.approx(lp_support(q, A, lo, hi, d), rel=1e-9, abs=1e-9)
+
+
+def test_hip_pair_sweeps_the_one_way_hexagon_along_the_knee():
+    # Minkowski sum with {0} x [-M13, M13]: h(d) = h_hexagon(d) + M13 |d_knee|
+    H = P.torque_polygon(*P.limits_box("mono_bi", TM, True))
+    W = P.torque_polygon(*P.limits_box("mono_bi_hip", TM, True, TH))
+    for ang in np.linspace(0.0, 2.0 * math.pi, 25):
+        d = np.array([math.cos(ang), math.sin(ang)])
+        assert P.support(W, d) == pytest.approx(P.support(H, d) + TH * abs(d[1]), abs=1e-12)
+    # the ankle range is unchanged, the knee range grows by M13 each way
+    assert P.ray_exit(W, [0, 0], [1, 0]) == pytest.approx(P.ray_exit(H, [0, 0], [1, 0]))
+    assert P.ray_exit(W, [0, 0], [0, -1]) == pytest.approx(TM + TH)
+
+
+def test_hip_pair_delivered_matches_the_allocation_block_function():
+    rng = np.random.default_rng(5)
+    M = np.array([TM, TM, TM, TH, 1.5 * TH])           # M13 = min(M1, M3) = TH
+    A5 = np.array([[1.0, 0.0, 1.0, 0.0, 0.0], [0.0, 1.0, 1.0, 0.0, 1.0]])
+    tau = rng.uniform(-3 * TM, 3 * TM, size=(400, 2))
+    tp = np.column_stack([np.zeros(400), rng.uniform(-2 * TM, 2 * TM, 400)])
+    for cfg, alloc_cfg in (("mono_bi_hip", "mono_bi"), ("mono_only_hip", "mono_only")):
+        got = P.delivered(tau, cfg, M, True, tau_par=tp)
+        for t, p, g in zip(tau, tp, got):
+            T = al.allocate(t, M, alloc_cfg, unilateral_bi=True, saturate_=True, tau_par=p)
+            assert T[3] == -T[4]                          # no net torque on the pelvis
+            assert g == bool(np.allclose(A5 @ T, t, atol=1e-9))
+        assert 0 < got.sum() < len(got)                   # both outcomes occur
+
+
+def test_hip_pair_static_capacity_against_brute_force():
+    rng = np.random.default_rng(9)
+    q = np.column_stack([rng.uniform(70, 100, 12) * DEG, rng.uniform(5, 30, 12) * DEG])
+    tau0 = rng.uniform(-1.0, 1.0, size=(12, 2))
+    M = [TM, TM, TM, TH, TH]
+    g = P.load_direction_torque(q)
+    gp = P.parallel_torque_per_newton(q)
+    assert np.allclose(gp[:, 0], 0.0)                      # F_parallel passes the ankle
+    cap = P.static_capacity(q, tau0, "mono_bi_hip", M, dF=0.01)
+    A, lo, hi = P.limits_box("mono_bi_hip", TM, True, TH)
+    for k in range(len(q)):
+        c = np.zeros(5)
+        c[-1] = -1.0
+        r = linprog(c, A_eq=np.hstack([A, -g[k][:, None]]), b_eq=tau0[k],
+                    bounds=list(zip(lo, hi)) + [(0, None)], method="highs")
+        assert cap["ideal"][k] == pytest.approx(-r.fun, abs=1e-7)
+        Fa = cap["allocation"][k]
+        if 0.0 < Fa < 300.0:
+            for F, ok in ((Fa, True), (Fa + 0.011, False)):
+                T = al.allocate(tau0[k] + F * g[k], M, "mono_bi", True, saturate_=False,
+                                tau_par=F * gp[k])
+                fits = abs(T[0]) <= TM + 1e-9 and abs(T[1]) <= TM + TH + 1e-9 \
+                    and T[2] <= TM + 1e-9
+                assert fits == ok
+        assert Fa <= cap["ideal"][k] + 1e-6
+
+
 def test_table_4_3_reported_matches_the_thesis():
     t = al.table_4_3(1.0)
     for part in ("a", "b"):

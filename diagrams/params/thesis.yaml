@@ -26,7 +26,10 @@ params:
                                # the force switched on at 0.3 s
     theta3_start: "= 95*deg"   # "rotating around its ankle from 95 to 75 degrees": shank angle
     theta3_end: "= 75*deg"
-    knee: 0.1745               # knee angle, fixed in Case1 (Table 4.1); Case2's endpoints
+    knee: 0.1745               # knee angle, fixed in Case1 (Table 4.1); Case2's endpoints.
+                               # Table 4.1 prints it as 0.1745 rad (10 deg to four digits) and
+                               # it is kept as printed: 10 deg exactly differs by 3.3e-5 rad,
+                               # 7 um at the hip (l1 x 3.3e-5), far below anything measured
     lift: 0.01                 # swing ankle lift (Sec. 4.2: "moves up to 1 cm")
 
   force:                       # Sec. 3.3 / 4.3: vertical (downward) force at the hip
