@@ -42,7 +42,7 @@ THESIS = {
 
 #: columns kept from a run's traces (the figures and metrics need no more)
 KEEP = ("time", "ref.x", "ref.z", "hip.x", "hip.z", "plant_st.q[", "ik_st.q[", "tau_st.y[",
-        "id_st.tau[", "alloc_st.T[", "force.tau_ff[")
+        "id_st.tau[", "alloc_st.T[", "force.tau_ff[", "id_sw.tau[")
 
 #: figure runs: name -> [(model, F), ...]; each runs to the end (fail.stop=false)
 FIGURE_RUNS = {
@@ -73,6 +73,7 @@ class Config:
     cal_tol: float = 0.1
     mono_threshold: bool = True
     sensitivity: bool = True    # muscle thresholds with full-strength muscles (see below)
+    readings: bool = True       # muscle thresholds under other capacity readings (see below)
     future: bool = True         # QP allocation and gear-efficiency thresholds (repro/future.py)
     quick: bool = False
     extra: list = field(default_factory=list)   # further --set overrides for every run
@@ -86,7 +87,7 @@ class Config:
 
 FULL = Config()
 QUICK = Config(tol=4.0, groups=QUICK_GROUPS, calibrate=False, mono_threshold=False,
-               sensitivity=False, future=False, quick=True)
+               sensitivity=False, readings=False, future=False, quick=True)
 
 
 def diagram_path(model: str) -> str:
@@ -170,6 +171,61 @@ def muscle_strength_sensitivity(cfg: Config, workers: int, ex=None) -> dict:
                       "extra": list(cfg.extra) + [f"gear.N_muscle={N!r}"]})
     out = find_thresholds(extra, workers, ex, models=("case1_muscle", "case2_muscle"))
     return {m: dict(d, N_muscle=N) for m, d in out.items()}
+
+
+#: the stance leg's hip-pair motors (#1 e1/f1, #3 e3/f3; diagrams/parts/muscle_stance.yaml)
+HIP_MOTORS = ("m_st_e1", "m_st_f1", "m_st_e3", "m_st_f3")
+
+#: readings of the thesis' capacity rule (Sec. 4.3.1, Table 4.3) for a leg with #1-#5:
+#: name -> (rule, each of #2/#4/#5, each of #1/#3, in units of the conventional joint's tau_max)
+READINGS = {
+    "whole_leg_equal_total": (
+        "Table 4.3a over the whole leg: the five muscles #1-#5 share the total of the "
+        "conventional leg's three joint motors (hip, knee, ankle)", 3 / 5, 3 / 5),
+    "hip_pairs_share_the_hip_motor": (
+        "Table 4.3a for #2/#4/#5 (the total of the knee and ankle motors, as the thesis "
+        "simulated them); #1 and #3 share the conventional hip motor's total", 2 / 3, 1 / 2),
+    "stance_equal_total": (
+        "Table 4.3a over the stance leg: all five stance muscles share the total of its two "
+        "joint motors (knee, ankle)", 2 / 5, 2 / 5),
+    "table_4_3b": (
+        "Table 4.3b: muscles sized so that the mono-bi set's maximum joint torque equals "
+        "tau_max", 1 / 2, 1 / 2),
+}
+
+
+def reading_overrides(name: str, limits: dict, ratio_muscle: float) -> list[str]:
+    """The --set overrides of a capacity reading: gear.N_muscle for #2/#4/#5 (and the swing
+    leg), and, where #1/#3 differ, their allocation maxima and their four motors' gear."""
+    _, m_rest, m_hip = READINGS[name]
+    N = limits["N_conv"] * m_rest
+    out = [f"gear.N_muscle={N!r}"]
+    if m_hip != m_rest:
+        T = limits["tau_conv"] * m_rest
+        Th = limits["tau_conv"] * m_hip
+        out.append(f"alloc_st.T_max=[{T!r}, {T!r}, {T!r}, {Th!r}, {Th!r}]")
+        # the same pulley: the wire ratio r_p/N scales with 1/N (ratio_muscle is at N_muscle)
+        r = ratio_muscle * limits["T_muscle"] / Th
+        out += [f"{b}.ratio={r!r}" for b in HIP_MOTORS]
+    return out
+
+
+def capacity_readings(cfg: Config, workers: int, ex=None) -> dict:
+    """The muscle thresholds under each reading in READINGS (the diagrams use Table 4.3a per
+    three-muscle set: every muscle 2/3 tau_max). Reported, not fitted: nothing is chosen
+    from these numbers."""
+    limits = read_limits()
+    ratio = float(_diagram.load(diagram_path("case1_muscle")).params["m_e4"]["ratio"])
+    out = {}
+    for name, (rule, m_rest, m_hip) in READINGS.items():
+        ov = reading_overrides(name, limits, ratio)
+        c = Config(**{**cfg.__dict__, "lo": min(cfg.lo, 10.0),
+                      "extra": list(cfg.extra) + ov})
+        thr = find_thresholds(c, workers, ex, models=("case1_muscle", "case2_muscle"))
+        out[name] = dict(rule=rule, muscle_tau_max=m_rest, hip_pairs_tau_max=m_hip,
+                         overrides=ov, thresholds={m: d["threshold"] for m, d in thr.items()},
+                         failed_at={m: d["failed_at"] for m, d in thr.items()})
+    return out
 
 
 def calibrate(cfg: Config, workers: int, ex=None, target: float = 43.0) -> dict:

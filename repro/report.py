@@ -25,7 +25,8 @@ import numpy as np
 
 from .experiments import (FIGURE_RUNS, FULL, KEEP, MODELS, MONO, QUICK, QUICK_GROUPS,  # noqa: F401
                           T_ON, THESIS, Config, calibrate, diagram_path, find_thresholds,
-                          muscle_strength_sensitivity, read_limits, run_figure_jobs, run_model)
+                          muscle_strength_sensitivity, read_limits, run_figure_jobs, run_model,
+                          capacity_readings, READINGS)
 from .metrics import (biarticular, deflection, polytope_data, saturation, self_stability,  # noqa: F401
                       static_analysis, tracking_error_mm)
 from .text import _fmt, discussion, orderings, render_readme  # noqa: F401
@@ -209,6 +210,9 @@ def reproduce(out: str = "report", workers: int | None = None, quick: bool = Fal
         sens = muscle_strength_sensitivity(cfg, workers, ex) if cfg.sensitivity else {}
         timing["sensitivity_s"] = time.perf_counter() - t0
         t0 = time.perf_counter()
+        readings = capacity_readings(cfg, workers, ex) if cfg.readings else {}
+        timing["readings_s"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
         from .future import future_thresholds
         fut = future_thresholds(cfg, workers, ex) if cfg.future else {}
         timing["future_s"] = time.perf_counter() - t0
@@ -270,6 +274,7 @@ def reproduce(out: str = "report", workers: int | None = None, quick: bool = Fal
               for (m, F), r in sorted(runs.items())},
         self_stability=stab,
         muscle_strength_sensitivity=sens,
+        capacity_readings=readings,
         future_work=fut,
         static={m: {k: v for k, v in s.items() if k not in ("t", "ideal", "allocation")}
                 for m, s in static.items()},

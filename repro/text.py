@@ -306,6 +306,8 @@ def render_readme(results: dict, details: dict, runs: dict, cfg: Config) -> str:
           f"({', '.join(eq_ok) or 'none'}), full-strength muscles {len(full_ok)} of "
           f"{len(sens)} ({', '.join(full_ok) or 'none'}). This is reported, not fitted: the "
           "parameter file keeps Table 4.3a's design.\n")
+    for line in readings_text(details.get("capacity_readings") or {}, results["threshold_N"]):
+        a(line)
     from .future import future_text
     for line in future_text(details.get("future_work") or {}, details["thresholds"],
                             THESIS["threshold_N"]):
@@ -317,6 +319,60 @@ def render_readme(results: dict, details: dict, runs: dict, cfg: Config) -> str:
       "(brackets, every run's status, the static analysis, polytope vertices, timing) and the "
       "PNG figures above.\n")
     return "\n".join(L) + "\n"
+
+
+def _frac(x: float) -> str:
+    for n, d in ((2, 3), (1, 2), (3, 5), (2, 5), (1, 1)):
+        if abs(x - n / d) < 1e-9:
+            return f"{n}/{d}" if d != 1 else "1"
+    return f"{x:.3f}"
+
+
+def readings_text(readings: dict, thr: dict) -> list[str]:
+    """The capacity readings' section (``experiments.capacity_readings``)."""
+    if not readings:
+        return []
+    L = ["## The muscles' capacity: readings of Table 4.3 for #1-#5\n",
+         "The diagrams apply Table 4.3a to each three-muscle set of Eq. 4.5: #2/#4/#5 (knee "
+         "and ankle, the set the thesis simulates for the stance leg) and #1/#2/#3 (hip and "
+         "knee) each have the total actuator torque of two conventional joints, so every muscle "
+         "#1-#5 gets 2/3 tau_max. With the hip pairs the stance leg has five muscles, and 'the "
+         "same total actuator torque' (Sec. 4.3.1) can be read in other ways. The muscle "
+         "thresholds under each reading, nothing else changed (the conventional thresholds do "
+         "not depend on it; the overrides are in `details.json`):\n",
+         "| reading | each of #2/#4/#5 [tau_max] | each of #1/#3 [tau_max] | Case1 muscle "
+         "[N] (thesis 68) | Case2 muscle [N] (thesis 70) | both within 10 % |",
+         "|---|---:|---:|---:|---:|---|"]
+
+    def within(v, m):
+        return v is not None and abs(v / THESIS["threshold_N"][m] - 1.0) <= 0.10
+
+    rows = [("the diagrams: Table 4.3a per three-muscle set", 2 / 3, 2 / 3,
+             thr.get("case1_muscle"), thr.get("case2_muscle"))]
+    for name, r in readings.items():
+        t = r["thresholds"]
+        rows.append((f"`{name}`: {r['rule']}", r["muscle_tau_max"], r["hip_pairs_tau_max"],
+                     t.get("case1_muscle"), t.get("case2_muscle")))
+    ok = []
+    for label, mr, mh, c1, c2 in rows:
+        both = within(c1, "case1_muscle") and within(c2, "case2_muscle")
+        if both:
+            ok.append(label.split(":")[0])
+        L.append(f"| {label} | {_frac(mr)} | {_frac(mh)} | {_fmt(c1)} | {_fmt(c2)} | "
+                 f"{'yes' if both else 'no'} |")
+    L.append("")
+    hp = (readings.get("hip_pairs_share_the_hip_motor") or {}).get("thresholds") or {}
+    same = [m for m in ("case1_muscle", "case2_muscle")
+            if hp.get(m) is not None and thr.get(m) is not None and abs(hp[m] - thr[m]) <= 1.0]
+    L.append("Readings that put both muscle thresholds within 10 % of the thesis: "
+             + (", ".join(ok) if ok else "**none**") + ". The readings that lower every "
+             "muscle lower Case1 and Case2 together (both fail at the ankle at the end of the "
+             "step). "
+             + (f"Halving #1/#3 alone leaves {' and '.join(same)} within 1 N of the diagrams' "
+                "value: #3 is not what limits the leg there. " if same else "")
+             + "These are reported, not fitted: the parameter file keeps Table 4.3a per "
+             "three-muscle set.\n")
+    return L
 
 
 def discussion(results: dict, details: dict, runs: dict) -> str:
@@ -397,15 +453,17 @@ def discussion(results: dict, details: dict, runs: dict) -> str:
       "extends the knee). The one-way e5 cannot give it (Eq. 3.23 folds a negative T5 onto the "
       "monoarticular muscles), so the knee pair e2/f2 saturates right at the onset; what it "
       "cannot take goes to the hip-knee pair #3 with T1 = -T3 (Fig. 3.8, Eq. 3.30), which "
-      "gives the knee a second muscle's worth of extending torque. Clipping of #2/#4/#5 at the "
-      f"threshold force (reference motion, without #1/#3): {_intervals_text(c2m)}. "
+      "gives the knee a second muscle's worth of extending torque. Clipping at the threshold "
+      f"force (reference motion, #3 taking the knee overflow): {_intervals_text(c2m)}. "
       + ("Our Case2 muscle leg carries more than the thesis' 70 N: with #3 at the same "
          "capacity as every other muscle the knee is no longer the weak joint, and the leg "
          "fails at the ankle at the end of the step like the others, where Case2 (crossing "
          "the binding pose at speed) gains over Case1 as the conventional leg does. The "
          "thesis' 70 N, only 2 N above its Case1, suggests that its muscle leg stayed limited "
          "mid-step by the knee; the thesis gives no capacity for #1/#3, and we do not tune "
-         "one to its table.\n" if gt(rel("case2_muscle"), 10.0) else "\n"))
+         "one to its table (see the readings of Table 4.3 above).\n"
+         if gt(rel("case2_muscle"), 10.0) else "\n"))
+    a(pelvis_text(runs, details))
     bia = results.get("biarticular") or {}
     parts, halves = [], []
     for F, row in sorted(bia.items(), key=lambda kv: float(kv[0])):
@@ -461,3 +519,25 @@ def discussion(results: dict, details: dict, runs: dict) -> str:
       "hip at the ground), where the thesis' figures end with a bounded deflection; only the "
       "part up to the failure time is comparable.\n")
     return "\n".join(L) + "\n"
+
+
+def pelvis_text(runs: dict, details: dict) -> str:
+    """Whether the swing leg hanging from the same free pelvis would limit the stance hip
+    pair: the stance #1 would have to carry the swing hip torque as well, |T1| <= |tau1_sw| +
+    |T3| whatever the signs (from the Case2 muscle 75 N run)."""
+    r = runs.get(("case2_muscle", 75.0))
+    lim = details.get("limits") or {}
+    if r is None or "T_muscle_hip_vec" not in lim:
+        return ""
+    tr = r["traces"]
+    if "id_sw.tau[0]" not in tr.columns or "alloc_st.T[4]" not in tr.columns:
+        return ""
+    need = (tr["id_sw.tau[0]"].abs() + tr["alloc_st.T[4]"].abs()).to_numpy()
+    M1 = float(lim["T_muscle_hip_vec"][3])
+    return ("**The pelvis.** The stance hip pairs end on a massless, free pelvis (T1 = -T3), "
+            "while the swing leg's base is held upright. If the swing leg hung from the same "
+            "free pelvis, the stance #1 would also have to carry the swing hip torque: |T1| <= "
+            "|tau1_sw| + |T3|. In the Case2 muscle run at 75 N that bound is at most "
+            f"{float(need.max()):.2f} N m against #1's {M1:.2f} N m, so "
+            + ("coupling the pelvis would not make #1 the limit there.\n" if need.max() <= M1
+               else "coupling the pelvis could make #1 a limit there; it is not modelled.\n"))

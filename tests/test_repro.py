@@ -215,6 +215,31 @@ def test_hip_pair_static_capacity_against_brute_force():
         assert Fa <= cap["ideal"][k] + 1e-6
 
 
+@pytest.mark.parametrize("name", sorted(report.READINGS))
+def test_capacity_readings_give_each_wire_motor_the_allocation_maximum(name):
+    # a reading sets the allocation's maxima and the wire motors' gear together: for every
+    # stance muscle the maximum the allocation uses equals what its motor delivers at the
+    # current limit, Kt i_max r_j / ratio (ratio = wire metres per motor radian)
+    from legcosim.repro import experiments as E
+    from legcosim.runner import diagram
+
+    lim = E.read_limits()
+    base = diagram.load(E.diagram_path("case1_muscle")).params
+    ov = E.reading_overrides(name, lim, float(base["m_e4"]["ratio"]))
+    prm = diagram.load(E.diagram_path("case1_muscle"), overrides=ov).params
+    _, m_rest, m_hip = report.READINGS[name]
+    M = [float(v) for v in prm["alloc_st"]["T_max"]]
+    tau = lim["tau_conv"]
+    assert M == pytest.approx([m_rest * tau] * 3 + [m_hip * tau] * 2, rel=1e-12)
+    r_j = float(prm["mus_st"]["r_j"])
+    wires = {"m_e4": 0, "m_f4": 0, "m_e2": 1, "m_f2": 1, "m_e5": 2, "m_st_e1": 3,
+             "m_st_f1": 3, "m_st_e3": 4, "m_st_f3": 4}
+    for b, k in wires.items():
+        m = prm[b]
+        cap = float(m["Kt"]) * float(m["i_max"]) * r_j / float(m["ratio"])
+        assert cap == pytest.approx(M[k], rel=1e-12), b
+
+
 def test_table_4_3_reported_matches_the_thesis():
     t = al.table_4_3(1.0)
     for part in ("a", "b"):

@@ -75,9 +75,16 @@ params:
     # predictions).
     N_conv: 34.2
     # Muscle motors: same RE40 with the SAME total actuator torque as the conventional leg
-    # (Table 4.3a): three muscles per leg share what two conventional motors have, so each
-    # muscle's maximum joint torque is 2/3 of a conventional joint's. With the wire pulley
-    # equal to the joint radius (r_p = r_j) this makes the muscle gear 2/3 N_conv.
+    # (Table 4.3a; Sec. 4.3.1: "maximum possible joint torque can be increased by keeping the
+    # total torque of actuators"): three muscles share what two conventional motors have, so
+    # each muscle's maximum joint torque is 2/3 of a conventional joint's. The rule is applied
+    # to each three-muscle set of Eq. 4.5: #2/#4/#5 (knee and ankle, the set the thesis
+    # simulates for the stance leg) and #1/#2/#3 (hip and knee); the hip pairs #1/#3 of the
+    # stance leg get the same, as the thesis gives them no other capacity. Other readings of
+    # the rule for five muscles (the whole leg's total: 3/5; #1/#3 sharing the hip motor: 1/2;
+    # the stance leg's total: 2/5; Table 4.3b: 1/2) are run by `legcosim reproduce` and
+    # reported beside this one; none is chosen from its result. With the wire pulley equal
+    # to the joint radius (r_p = r_j) this makes the muscle gear 2/3 N_conv.
     N_muscle: "= 2/3 * gear.N_conv"
 
   drive:                       # conventional gear as a torsional spring (blocks/leg/drive.py)
