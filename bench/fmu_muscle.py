@@ -46,7 +46,8 @@ PY_DIAGRAM = os.path.join(ROOT, "diagrams", "case1_muscle.yaml")
 
 def ensure_fmus(force: bool) -> None:
     from legcosim.runner import fmubuild
-    names = [f"{n}_fmi{v}.fmu" for n in ("dc_motor", "leg_plant") for v in (2, 3)]
+    names = [f"{n}_fmi{v}.fmu" for d in fmubuild.fmu_sources() for n in fmubuild.fmu_names(d)
+             for v in (2, 3)]
     if force or not all((fmubuild.DEFAULT_OUT_DIR / n).is_file() for n in names):
         fmubuild.build_all()
 

@@ -53,7 +53,7 @@ def main() -> None:
     a = ap.parse_args()
     from legcosim.runner import fmubuild
 
-    if not (fmubuild.DEFAULT_OUT_DIR / "dc_motor_fmi3.fmu").is_file():
+    if not (fmubuild.DEFAULT_OUT_DIR / "dc_motor_wire_fmi3.fmu").is_file():
         fmubuild.build_all()
     r_in, r_iso, r_start = [], [], []
     ticks = n_fmus = 0

@@ -12,19 +12,19 @@ blocks:
   plant_st: {type: fmu, path: ../fmus/build/leg_plant_fmi3.fmu, from: links, leg: stance, start: reference}
   plant_sw: {type: fmu, path: ../fmus/build/leg_plant_fmi3.fmu, from: links, leg: swing, start: reference}
   # stance wires e4 f4 e2 f2 e5 e1 f1 e3 f3
-  m_e4:    {type: fmu, path: ../fmus/build/dc_motor_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: reference}
-  m_f4:    {type: fmu, path: ../fmus/build/dc_motor_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: reference}
-  m_e2:    {type: fmu, path: ../fmus/build/dc_motor_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: reference}
-  m_f2:    {type: fmu, path: ../fmus/build/dc_motor_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: reference}
-  m_e5:    {type: fmu, path: ../fmus/build/dc_motor_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: reference}
-  m_st_e1: {type: fmu, path: ../fmus/build/dc_motor_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: reference}
-  m_st_f1: {type: fmu, path: ../fmus/build/dc_motor_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: reference}
-  m_st_e3: {type: fmu, path: ../fmus/build/dc_motor_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: reference}
-  m_st_f3: {type: fmu, path: ../fmus/build/dc_motor_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: reference}
+  m_e4:    {type: fmu, path: ../fmus/build/dc_motor_wire_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: reference}
+  m_f4:    {type: fmu, path: ../fmus/build/dc_motor_wire_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: reference}
+  m_e2:    {type: fmu, path: ../fmus/build/dc_motor_wire_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: reference}
+  m_f2:    {type: fmu, path: ../fmus/build/dc_motor_wire_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: reference}
+  m_e5:    {type: fmu, path: ../fmus/build/dc_motor_wire_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: reference}
+  m_st_e1: {type: fmu, path: ../fmus/build/dc_motor_wire_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: reference}
+  m_st_f1: {type: fmu, path: ../fmus/build/dc_motor_wire_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: reference}
+  m_st_e3: {type: fmu, path: ../fmus/build/dc_motor_wire_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: reference}
+  m_st_f3: {type: fmu, path: ../fmus/build/dc_motor_wire_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: reference}
   # swing wires e1 f1 e2 f2 e3 f3
-  m_e1:    {type: fmu, path: ../fmus/build/dc_motor_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: reference}
-  m_f1:    {type: fmu, path: ../fmus/build/dc_motor_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: reference}
-  m_sw_e2: {type: fmu, path: ../fmus/build/dc_motor_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: reference}
-  m_sw_f2: {type: fmu, path: ../fmus/build/dc_motor_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: reference}
-  m_e3:    {type: fmu, path: ../fmus/build/dc_motor_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: reference}
-  m_f3:    {type: fmu, path: ../fmus/build/dc_motor_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: reference}
+  m_e1:    {type: fmu, path: ../fmus/build/dc_motor_wire_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: reference}
+  m_f1:    {type: fmu, path: ../fmus/build/dc_motor_wire_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: reference}
+  m_sw_e2: {type: fmu, path: ../fmus/build/dc_motor_wire_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: reference}
+  m_sw_f2: {type: fmu, path: ../fmus/build/dc_motor_wire_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: reference}
+  m_e3:    {type: fmu, path: ../fmus/build/dc_motor_wire_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: reference}
+  m_f3:    {type: fmu, path: ../fmus/build/dc_motor_wire_fmi3.fmu, from: motor, ratio: $ratio.muscle, start: reference}

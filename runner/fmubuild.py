@@ -1,7 +1,9 @@
 """Build FMI 2.0 and 3.0 co-simulation FMUs from the C sources in ``fmus/``.
 
-One folder per FMU holds ``model.c`` (the equations, see ``fmus/common/model.h``) and
-``variables.json``, the single source of truth for the FMU's interface::
+One folder per FMU holds ``model.c`` (the equations, see ``fmus/common/model.h``) and the
+FMU's variable table: ``fmu.yaml``, from which :mod:`runner.fmugen` generates the table out of
+the ``Param``/``Port`` declarations of the Python block the FMU reimplements (the project's
+FMUs), or a hand-written ``variables.json`` (FMUs without a Python twin, e.g. the test FMUs)::
 
     {
       "modelName": "lag",                      # optional, default: the folder name
@@ -19,22 +21,23 @@ One folder per FMU holds ``model.c`` (the equations, see ``fmus/common/model.h``
 Causalities: ``parameter`` (fixed), ``input``, ``output``, ``local``. Variables are Float64
 (FMI 2.0 ``Real``) unless a parameter says ``"type"``: ``"Integer"`` (FMI 3.0 ``Int32``),
 ``"Boolean"`` (start ``true``/``false``) or ``"Enumeration"`` with ``"items"`` (a list of
-names; item k has the value k, so the C model reads the code k, and ``start`` may be an item
-name). The C glue stores every value as a double. Value reference 0 is the independent
+names: item k has the value k, the code the C model reads; or a map of names to codes), and
+``start`` may be an item name. The C glue stores every value as a double. Value reference 0 is the independent
 variable ``time``; the listed variables get 1, 2, ... in order.
 
-Units: ``unit`` is the Python block's unit string; a single unit becomes an FMI unit
-definition with its SI base-unit exponents (``<BaseUnit kg="1" m="2" s="-2"/>`` for
-``N m``, computed with pint); a unit with alternatives (``m|rad``: the motor drives a wire or
-a joint) is not written (FMI allows one unit per variable), and the description says so. An output or local without ``start`` is
-``initial="calculated"`` (set by ``model_initialize``); with ``start`` it is ``exact``.
+Units: ``unit`` is one unit (``N m/A``, ``ohm``), written as an FMI unit definition with
+its SI base-unit exponents (``<BaseUnit kg="1" m="2" s="-2"/>`` for ``N m``, computed with
+pint); a unit pint does not know, or a list of alternatives (``m|rad``), is an error: FMI gives
+a variable one unit. An output or local without ``start`` is ``initial="calculated"`` (set by
+``model_initialize``); with ``start`` it is ``exact``.
 ``min``/``max`` are written to the model description and enforced by the C glue on every
 set. ``initialDependencies`` (calculated outputs only: a list of input and parameter names)
 declares what the output's *initial* value depends on (ModelStructure/InitialUnknowns
 ``dependencies``): an output whose initial value reads an input (a motor starting on its
 reference) lists that input, and the ``fmu`` block then treats the input as a feedthrough
-input at t = 0. Without the key the InitialUnknown has no ``dependencies`` attribute. Names of the form ``q[1]``, ``q[2]`` are grouped by the ``fmu`` block into one vector
-port ``q``; their C names are ``VR_q_1`` etc.
+input at t = 0. Without the key the InitialUnknown has no ``dependencies`` attribute.
+Names ``q[1]``, ``q[2]`` are grouped by the ``fmu`` block into one vector port ``q``; their C
+names are ``VR_q_1`` etc.
 
 From the table this module generates ``modelDescription.xml`` (FMI 2.0 or 3.0) and the C
 header ``config.h``, compiles ``model.c`` with the shared glue in ``fmus/common`` using the
@@ -59,7 +62,7 @@ import zipfile
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
-from .fmuunits import UnitError, base_unit
+from .fmuunits import UnitError, base_unit, unit_definitions
 
 # The C sources ship as the package data ``legcosim.fmus`` (a real folder both in a checkout
 # with an editable install and in site-packages after ``pip install .``).
@@ -127,12 +130,17 @@ def _num(v, what: str) -> float:
 
 
 def load_table(src_dir: str | os.PathLike) -> dict:
-    """Read and check ``variables.json``; return the normalised table.
+    """Read and check the folder's variable table; return the normalised table.
 
-    Each variable gets ``vr``, ``cname``, ``variability``, ``initial`` (or None) and ``start``
-    (or None when calculated) filled in.
+    The table is ``variables.json``, or, for a folder with an ``fmu.yaml``, the one generated
+    from the Python block it names (:mod:`runner.fmugen`; its first variant). Each variable
+    gets ``vr``, ``cname``, ``variability``, ``initial`` (or None) and ``start`` (or None when
+    calculated) filled in.
     """
     src = Path(src_dir)
+    if (src / "fmu.yaml").is_file():
+        from .fmugen import generate_table
+        return check_table(generate_table(src), src / "fmu.yaml", src.name)
     path = src / "variables.json"
     try:
         raw = json.loads(path.read_text())
@@ -140,11 +148,17 @@ def load_table(src_dir: str | os.PathLike) -> dict:
         raise FMUBuildError(f"{path} not found") from None
     except json.JSONDecodeError as e:
         raise FMUBuildError(f"{path}: invalid JSON: {e}") from None
-    ident = raw.get("modelIdentifier", src.name)
+    return check_table(raw, path, src.name)
+
+
+def check_table(raw: dict, path, default_name: str) -> dict:
+    """Check the variable table ``raw`` (read from ``path``: for messages) and normalise it
+    (see :func:`load_table`); ``default_name`` is the model's name when the table has none."""
+    ident = raw.get("modelIdentifier", default_name)
     if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", ident):
         raise FMUBuildError(f"{path}: modelIdentifier {ident!r} is not a C identifier")
     table = {
-        "modelName": raw.get("modelName", src.name),
+        "modelName": raw.get("modelName", default_name),
         "modelIdentifier": ident,
         "description": raw.get("description", ""),
         "defaultExperiment": dict(raw.get("defaultExperiment", {})),
@@ -198,16 +212,22 @@ def load_table(src_dir: str | os.PathLike) -> dict:
                 raise FMUBuildError(f"{where} ({name}): a {vtype} has no min/max")
         if vtype == "Enumeration":
             items = var.get("items")
-            if not isinstance(items, list) or not items or len(set(items)) != len(items) \
+            if isinstance(items, list):  # item k has the value k
+                items = {x: k for k, x in enumerate(items)} if len(set(items)) == len(items) \
+                    and all(isinstance(x, str) for x in items) else None
+            if not isinstance(items, dict) or not items \
                     or not all(isinstance(x, str) and re.fullmatch(r"[A-Za-z_]\w*", x)
-                               for x in items):
+                               for x in items) \
+                    or not all(type(k) is int for k in items.values()) \
+                    or len(set(items.values())) != len(items):
                 raise FMUBuildError(f"{where} ({name}): an Enumeration needs 'items', a list "
-                                    "of distinct names")
+                                    "of distinct names (or a map of names to distinct integer "
+                                    "values)")
             if isinstance(start, str):
                 if start not in items:
                     raise FMUBuildError(f"{where} ({name}): start {start!r} is not an item")
-                start = items.index(start)
-            var = dict(var, min=0, max=len(items) - 1)
+                start = items[start]
+            var = dict(var, min=min(items.values()), max=max(items.values()))
         elif "items" in var:
             raise FMUBuildError(f"{where} ({name}): 'items' is only for an Enumeration")
         if vtype == "Boolean":
@@ -227,6 +247,12 @@ def load_table(src_dir: str | os.PathLike) -> dict:
         unit = var.get("unit", "")
         if not isinstance(unit, str):
             raise FMUBuildError(f"{where} ({name}): unit must be a string")
+        if unit:  # one FMI unit definition with its SI base units, checked by pint
+            try:
+                base_unit(unit)
+            except UnitError as e:
+                raise FMUBuildError(f"{where} ({name}): {e} (FMI: one unit per variable, "
+                                    "with SI base units)") from None
         deps = var.get("initialDependencies")
         if deps is not None:
             if caus != "output" or initial != "calculated":
@@ -271,15 +297,6 @@ def _attr(name: str, value) -> str:
     return f" {name}={quoteattr(str(value))}"
 
 
-def _single_unit(unit: str) -> str:
-    """The unit written to the model description: none for alternatives (``m|rad``)."""
-    return "" if "|" in unit else unit
-
-
-def _units(table: dict) -> list[str]:
-    return sorted({_single_unit(v["unit"]) for v in table["variables"]} - {""})
-
-
 def _type_name(table: dict, var: dict) -> str:
     return f"{table['modelName']}.{var['name']}"
 
@@ -317,23 +334,13 @@ def model_description(table: dict, fmi_version: int, token: str,
         cs += (_attr("hasEventMode", "false") + _attr("providesIntermediateUpdate", "false")
                + _attr("canReturnEarlyAfterIntermediateUpdate", "false"))
         lines.append(cs + "/>")
-    units = _units(table)
-    if units:
-        lines.append("  <UnitDefinitions>")
-        for u in units:
-            try:
-                base = "".join(_attr(k, x) for k, x in base_unit(u).items())
-            except UnitError:  # a unit pint does not know: named, without base units
-                lines.append(f"    <Unit{_attr('name', u)}/>")
-                continue
-            lines.append(f"    <Unit{_attr('name', u)}><BaseUnit{base}/></Unit>")
-        lines.append("  </UnitDefinitions>")
+    lines += unit_definitions({v["unit"] for v in table["variables"]} - {""})
     enums = [v for v in table["variables"] if v["type"] == "Enumeration"]
     if enums:
         lines.append("  <TypeDefinitions>")
         for var in enums:
             items = [f"      <Item{_attr('name', it)}{_attr('value', k)}/>"
-                     for k, it in enumerate(var["items"])]
+                     for it, k in var["items"].items()]
             if v2:
                 lines.append(f"    <SimpleType{_attr('name', _type_name(table, var))}>")
                 lines.append("      <Enumeration>")
@@ -378,7 +385,7 @@ def model_description(table: dict, fmi_version: int, token: str,
             x = var["start"]
             typed += _attr("start", _fmt(x) if vt == "Float64" else
                            ("true" if x else "false") if vt == "Boolean" else int(x))
-        if _single_unit(var["unit"]):
+        if var["unit"]:
             typed += _attr("unit", var["unit"])
         if vt in ("Float64", "Integer"):
             fmt = _fmt if vt == "Float64" else int
@@ -497,10 +504,20 @@ def compile_library(sources: list[Path], include_dirs: list[Path], output: Path)
                             + " ".join(cmd), res.stderr)
 
 
+def fmu_names(src_dir: str | os.PathLike) -> list[str]:
+    """The FMUs a source folder builds: the variants of its ``fmu.yaml``, else the folder."""
+    src = Path(src_dir)
+    if (src / "fmu.yaml").is_file():
+        from .fmugen import variant_names
+        return variant_names(src)
+    return [src.name]
+
+
 def build_fmu(src_dir: str | os.PathLike, out_dir: str | os.PathLike,
-              fmi_version: int | str = 2) -> Path:
-    """Build ``<out_dir>/<folder>_fmi<2|3>.fmu`` from ``src_dir`` (``model.c`` +
-    ``variables.json``) and the shared glue; return the path of the .fmu."""
+              fmi_version: int | str = 2, name: str | None = None) -> Path:
+    """Build ``<out_dir>/<name>_fmi<2|3>.fmu`` from ``src_dir`` (``model.c`` +
+    ``variables.json`` or ``fmu.yaml``) and the shared glue; return the path of the .fmu.
+    ``name`` is one of :func:`fmu_names` (default: the first)."""
     import fmpy
 
     version = _version(fmi_version)
@@ -508,14 +525,20 @@ def build_fmu(src_dir: str | os.PathLike, out_dir: str | os.PathLike,
     model_c = src / "model.c"
     if not model_c.is_file():
         raise FMUBuildError(f"{model_c} not found")
-    table = load_table(src)
+    if (src / "fmu.yaml").is_file():
+        from .fmugen import generate_table
+        table = check_table(generate_table(src, name), src / "fmu.yaml", src.name)
+    elif name not in (None, src.name):
+        raise FMUBuildError(f"{src}: builds only the FMU {src.name!r}, not {name!r}")
+    else:
+        table = load_table(src)
     ident = table["modelIdentifier"]
     token = instantiation_token(table, model_c.read_text())
     wrapper = f"fmi{version}Functions.c"
     c_sources = ["model.c", "instance.c", wrapper]
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    fmu_path = out / f"{src.name}_fmi{version}.fmu"
+    fmu_path = out / f"{table['modelName']}_fmi{version}.fmu"
     with tempfile.TemporaryDirectory(prefix=f"fmubuild_{ident}_") as tmp:
         tmpd = Path(tmp)
         gen = tmpd / "sources"
@@ -553,11 +576,12 @@ def _write_fmu(entries: list[tuple[str, bytes]], tmp_fmu: Path, fmu_path: Path) 
 
 
 def fmu_sources(root: str | os.PathLike | None = None) -> list[Path]:
-    """The FMU source folders (those with a ``variables.json``) under ``root`` (``fmus/``)."""
+    """The FMU source folders (those with a ``variables.json`` or ``fmu.yaml``) under
+    ``root`` (``fmus/``)."""
     base = Path(root) if root is not None else FMUS_DIR
     return sorted(d for d in base.iterdir()
                   if d.is_dir() and d.name not in ("common", "build")
-                  and (d / "variables.json").is_file())
+                  and ((d / "variables.json").is_file() or (d / "fmu.yaml").is_file()))
 
 
 def build_all(out_dir: str | os.PathLike | None = None,
@@ -566,4 +590,5 @@ def build_all(out_dir: str | os.PathLike | None = None,
     """Build every FMU under ``src_root`` (default: the shipped ``legcosim.fmus`` sources) for
     FMI 2.0 and 3.0 into ``out_dir`` (default ``DEFAULT_OUT_DIR``); return the .fmu paths."""
     out = Path(out_dir) if out_dir is not None else default_out_dir()
-    return [build_fmu(d, out, v) for d in fmu_sources(src_root) for v in versions]
+    return [build_fmu(d, out, v, n) for d in fmu_sources(src_root) for n in fmu_names(d)
+            for v in versions]

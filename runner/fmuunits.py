@@ -2,7 +2,7 @@
 the SI base-unit exponents of ``<BaseUnit>``, computed with pint."""
 from __future__ import annotations
 
-__all__ = ["UnitError", "base_unit"]
+__all__ = ["UnitError", "base_unit", "unit_definitions"]
 
 
 class UnitError(ValueError):
@@ -18,6 +18,8 @@ def base_unit(unit: str) -> dict:
     UnitError for a unit pint does not know or one outside the FMI base units."""
     from .units import registry
 
+    if "|" in unit:  # pint would read "m|rad" as m*rad
+        raise UnitError(f"unit {unit!r} lists alternatives")
     ureg = registry()
     try:
         q = ureg.Quantity(1.0, ureg.parse_units(unit)).to_root_units()
@@ -35,3 +37,17 @@ def base_unit(unit: str) -> dict:
     if abs(factor - 1.0) > 1e-12:
         out["factor"] = repr(factor)
     return out
+
+
+def unit_definitions(units) -> list[str]:
+    """The ``<UnitDefinitions>`` lines of a model description for ``units`` (sorted); none
+    for no units. An UnitError for a unit :func:`base_unit` refuses."""
+    from xml.sax.saxutils import quoteattr
+
+    if not units:
+        return []
+    lines = ["  <UnitDefinitions>"]
+    for u in sorted(units):
+        base = "".join(f" {k}={quoteattr(x)}" for k, x in base_unit(u).items())
+        lines.append(f"    <Unit name={quoteattr(u)}><BaseUnit{base}/></Unit>")
+    return lines + ["  </UnitDefinitions>"]

@@ -2,7 +2,8 @@
 
 ``test_fmus`` builds the small test FMUs of ``tests/fmu_src`` (lag, oscillator, lagvec) for
 FMI 2.0 and 3.0; ``faulty_fmus`` builds the deliberately faulty ones there (``faulty_*``:
-tests/test_fmu_faults.py); ``project_fmus`` builds the FMUs of ``fmus/`` (the plant models).
+tests/test_fmu_faults.py); ``project_fmus`` builds the FMUs of ``fmus/`` (the plant models: ``dc_motor``,
+``dc_motor_wire``, ``dc_motor_voltage``, ``leg_plant``).
 All return a dict ``{(name, fmi_version): Path}``. A machine without a C compiler skips the
 tests that need them.
 """
@@ -28,8 +29,9 @@ def _build(root: Path, out: Path, faulty: bool | None = None) -> dict:
     for src in fmubuild.fmu_sources(root):
         if faulty is not None and src.name.startswith("faulty_") != faulty:
             continue
-        for v in (2, 3):
-            built[(src.name, v)] = fmubuild.build_fmu(src, out, v)
+        for name in fmubuild.fmu_names(src):  # the variants of an fmu.yaml, or the folder
+            for v in (2, 3):
+                built[(name, v)] = fmubuild.build_fmu(src, out, v, name)
     return built
 
 

@@ -32,8 +32,10 @@ RATIO_MUSCLE = 0.03 / (2 / 3 * 28.5)  # wire pulley behind the muscle gear
 ATOL = 1e-9
 
 
-def motor_fmu(fmus, version, **params):
-    b = FMUBlock(name="m", dt=DT, path=str(fmus[("dc_motor", version)]), **params)
+def motor_fmu(fmus, version, fmu="dc_motor", **params):
+    """The motor FMU ``fmu``: ``dc_motor`` (a joint gear: rad, N m), ``dc_motor_wire`` (m, N)
+    or ``dc_motor_voltage`` (mode voltage: ref in V); fmus/dc_motor/fmu.yaml."""
+    b = FMUBlock(name="m", dt=DT, path=str(fmus[(fmu, version)]), **params)
     b.setup()
     return b
 
@@ -76,7 +78,7 @@ def piecewise(rng, n, hold, lo, hi, width=None):
 
 MOTOR_CASES = {
     # name: (Python parameters, FMU parameters, reference amplitude (output side), load
-    # amplitude). References jump every 80 ms by up to 95 motor radians, so the motor
+    # amplitude); the FMU: dc_motor_wire for a wire ratio, dc_motor_voltage in mode voltage. References jump every 80 ms by up to 95 motor radians, so the motor
     # accelerates at the current limit until the back-emf drives the voltage into its limit;
     # loads reach ~80 % of the stall load Kt i_max / ratio (4.3 N m at the joint, 96 N on
     # the wire), where the hard current limit is still feasible.
@@ -100,7 +102,9 @@ def test_motor_fmu_equals_the_python_block_with_limits_active(project_fmus, vers
     ref = piecewise(rng, n, 800, -ref_amp, ref_amp)
     load = piecewise(rng, n, 130, -load_amp, load_amp)
     py = python_block(DCMotor, **py_par)
-    fm = motor_fmu(project_fmus, version, **fmu_par)
+    fmu = "dc_motor_wire" if "muscle" in case else \
+        "dc_motor_voltage" if "voltage" in case else "dc_motor"
+    fm = motor_fmu(project_fmus, version, fmu, **fmu_par)
     a, b = drive([py, fm], list(zip(ref, load)))
     # The ZOH matrices of the two come from different matrix exponentials (scipy's Pade-13
     # and the FMU's Taylor core), a few ulp apart; during saturation the motor integrates
@@ -131,7 +135,7 @@ def test_motor_zoh_matches_a_50_digit_matrix_exponential(project_fmus, version):
     Phi = np.array([[float(E[r, c]) for c in range(3)] for r in range(3)])
     Gam = np.array([[float(E[r, c]) for c in range(3, 5)] for r in range(3)])
     for u in ((1.0, 0.0), (0.0, 0.05)):   # V = 1 V, or a 0.05 N m load (ratio 1)
-        fm = motor_fmu(project_fmus, version, mode="voltage")
+        fm = motor_fmu(project_fmus, version, "dc_motor_voltage", mode="voltage")
         fm.outputs(0.0, u[0], u[1])
         fm.update(0.0, u[0], u[1])
         z1 = np.array(fm.outputs(DT)[:3])
@@ -157,7 +161,7 @@ def test_motor_fmu_ports_equal_the_python_blocks(project_fmus, version):
 
 @pytest.mark.parametrize("version", VERSIONS)
 def test_motor_fmu_starts_on_the_reference(project_fmus, version):
-    fm = motor_fmu(project_fmus, version, ratio=RATIO_MUSCLE, start="reference")
+    fm = motor_fmu(project_fmus, version, "dc_motor_wire", ratio=RATIO_MUSCLE, start="reference")
     x, v, i, V, tau_hat = fm.outputs(0.0, 0.0123, -40.0)   # read at t = 0
     assert x == pytest.approx(0.0123, rel=1e-15)
     assert (v, i, V, tau_hat) == (0.0, 0.0, 0.0, 0.0)
@@ -251,7 +255,8 @@ def test_plant_default_experiment_conserves_energy(project_fmus, version):
 
 # ---- both FMUs: validity, independence, errors ----------------------------------------------
 
-FMUS = [(n, v) for n in ("dc_motor", "leg_plant") for v in VERSIONS]
+FMUS = [(n, v) for n in ("dc_motor", "dc_motor_wire", "dc_motor_voltage", "leg_plant")
+        for v in VERSIONS]
 
 
 @pytest.mark.parametrize("name,version", FMUS)
@@ -278,7 +283,6 @@ def test_two_instances_are_independent(project_fmus, version):
 
 BAD = [("dc_motor", dict(J=-1.0), "'J'"), ("dc_motor", dict(ratio=0.0), "'ratio'"),
        ("dc_motor", dict(i_max=0.0, start=1), "'i_max'"),
-       ("dc_motor", dict(start=1, mode=1), "needs mode = 0"),
        ("leg_plant", dict(m1=-3.0), "'m1'"),
        ("leg_plant", dict(lc1=-0.5, start="reference"), "lc1")]
 
@@ -301,9 +305,14 @@ def test_parameter_outside_its_declared_range_is_refused(project_fmus, version):
     with pytest.raises(FMUError, match="'J'"):
         blk.setup()
     blk.close()
-    motor, plant = (str(project_fmus[(n, version)]) for n in ("dc_motor", "leg_plant"))
-    # choices, booleans and integers are refused when the block is built, with the words
-    for path, kw, msg in ((motor, dict(mode=2), r"items: position \(0\), voltage \(1\)"),
+    motor, plant, volt = (str(project_fmus[(n, version)])
+                          for n in ("dc_motor", "leg_plant", "dc_motor_voltage"))
+    # choices, booleans and integers are refused when the block is built, with the words; a
+    # variant offers only its own words (the unit of ref differs in mode voltage)
+    for path, kw, msg in ((motor, dict(mode="voltage"), r"items: position \(0\)(?!,)"),
+                          (motor, dict(mode=1), r"items: position \(0\)(?!,)"),
+                          (volt, dict(mode="position"), r"items: voltage \(1\)(?!,)"),
+                          (volt, dict(start="reference"), r"items: x0 \(0\)(?!,)"),
                           (motor, dict(start=0.5), r"items: x0 \(0\), reference \(1\)"),
                           (motor, dict(start="referense"), r"did you mean 'reference'"),
                           (motor, dict(dob=2), r"'dob' \(Boolean\) cannot be set to 2"),
@@ -333,9 +342,9 @@ def test_nan_input_is_an_error(project_fmus, version):
 
 # ---- whole diagrams -------------------------------------------------------------------------
 
-FMU_BLOCKS = {
-    "case1_conventional": (2, ["m_st_ank", "m_st_kne", "m_sw_hip", "m_sw_kne"]),
-    "case1_muscle": (3, ["m_e4", "m_f4", "m_e2", "m_f2", "m_e5",
+FMU_BLOCKS = {  # diagram: (FMI version, motor FMU, its blocks)
+    "case1_conventional": (2, "dc_motor", ["m_st_ank", "m_st_kne", "m_sw_hip", "m_sw_kne"]),
+    "case1_muscle": (3, "dc_motor_wire", ["m_e4", "m_f4", "m_e2", "m_f2", "m_e5",
                          "m_st_e1", "m_st_f1", "m_st_e3", "m_st_f3",
                          "m_e1", "m_f1", "m_sw_e2", "m_sw_f2", "m_e3", "m_f3"]),
 }
@@ -346,9 +355,9 @@ FMU_BLOCKS = {
 def test_fmu_diagram_equals_the_python_diagram(project_fmus, tmp_path, diagram, force):
     from pathlib import Path
     ddir = Path(__file__).resolve().parent.parent / "diagrams"
-    version, motors = FMU_BLOCKS[diagram]
+    version, motor, motors = FMU_BLOCKS[diagram]
     # point the FMU diagram at the FMUs this session built
-    paths = [f"{m}.path={project_fmus[('dc_motor', version)]}" for m in motors]
+    paths = [f"{m}.path={project_fmus[(motor, version)]}" for m in motors]
     paths += [f"{p}.path={project_fmus[('leg_plant', version)]}" for p in ("plant_st", "plant_sw")]
     common = ["--set", f"force.F={force}", "--t-end", "0.4", "-q"]
     runs = {}

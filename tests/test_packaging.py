@@ -69,12 +69,12 @@ def test_wheel_holds_every_module_diagram_and_fmu_source(wheel):
     names = set(zipfile.ZipFile(wheel).namelist())
     expected = (_source_files("blocks", (".py",)) + _source_files("runner", (".py",))
                 + _source_files("repro", (".py",)) + _source_files("diagrams", (".yaml", ".py"))
-                + _source_files("fmus", (".c", ".h", ".json", ".txt", ".py")))
+                + _source_files("fmus", (".c", ".h", ".json", ".yaml", ".txt", ".py")))
     # the sanity of the expectation itself: the shipped diagrams, parts, parameter files and
     # the C sources of both plants are among them
     for must in ("legcosim/diagrams/case1_muscle.yaml", "legcosim/diagrams/params/thesis.yaml",
                  "legcosim/fmus/common/instance.c", "legcosim/fmus/dc_motor/model.c",
-                 "legcosim/fmus/leg_plant/variables.json", "legcosim/blocks/generic/__init__.py"):
+                 "legcosim/fmus/leg_plant/fmu.yaml", "legcosim/blocks/generic/__init__.py"):
         assert must in expected, must
     assert any(n.startswith("legcosim/diagrams/parts/") for n in expected)
     missing = sorted(set(expected) - names)
@@ -113,8 +113,8 @@ def test_installed_wheel_runs_and_builds_fmus_into_the_user_cache(wheel, tmp_pat
     r = subprocess.run(py + ["build-fmus"], cwd=work, env=env, capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     built = sorted(p.name for p in (cache / "legcosim" / "fmus").glob("*.fmu"))
-    assert built == ["dc_motor_fmi2.fmu", "dc_motor_fmi3.fmu", "leg_plant_fmi2.fmu",
-                     "leg_plant_fmi3.fmu"]
+    assert built == [f"{n}_fmi{v}.fmu" for n in ("dc_motor", "dc_motor_voltage",
+                                                  "dc_motor_wire", "leg_plant") for v in (2, 3)]
     assert r.stdout.split() == [str(cache / "legcosim" / "fmus" / n) for n in built]
     assert not (work / "fmus-build").exists()
 
