@@ -1,5 +1,6 @@
 # Case1, muscle actuation, with the fifteen wire motors and both leg plants as FMI 3.0 FMUs
-# (fmus/dc_motor, fmus/leg_plant; build them with `legcosim build-fmus`). Everything else is
+# (dc_motor_wire: the wire variant of fmus/dc_motor, in m and N; fmus/leg_plant; build them
+# with `legcosim build-fmus`). Everything else is
 # case1_muscle.yaml: a block defined again here replaces the Python block of the same name,
 # with the same ports, and the connections are the included ones.
 #   legcosim run diagrams/case1_muscle_fmu.yaml --set force.F=50 --out runs/c1mus50fmu

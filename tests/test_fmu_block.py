@@ -24,7 +24,7 @@ def make(test_fmus, name, version, dt=1e-3, **kw):
 @pytest.mark.parametrize("version", VERSIONS)
 def test_ports_come_from_the_model_description(test_fmus, version):
     b = make(test_fmus, "oscillator", version)
-    assert [(p.name, p.width, p.unit) for p in b.in_ports] == [("a", 1, "m/s2")]
+    assert [(p.name, p.width, p.unit) for p in b.in_ports] == [("a", 1, "m/s^2")]
     assert [(p.name, p.width, p.unit) for p in b.out_ports] == [("x", 1, "m"), ("v", 1, "m/s")]
     assert b.kind == "stateful" and b.type_name == "fmu"
     only_v = make(test_fmus, "oscillator", version, outputs=["v"])

@@ -309,10 +309,10 @@ def test_parameter_outside_its_declared_range_is_refused(project_fmus, version):
                           for n in ("dc_motor", "leg_plant", "dc_motor_voltage"))
     # choices, booleans and integers are refused when the block is built, with the words; a
     # variant offers only its own words (the unit of ref differs in mode voltage)
-    for path, kw, msg in ((motor, dict(mode="voltage"), r"items: position \(0\)(?!,)"),
-                          (motor, dict(mode=1), r"items: position \(0\)(?!,)"),
-                          (volt, dict(mode="position"), r"items: voltage \(1\)(?!,)"),
-                          (volt, dict(start="reference"), r"items: x0 \(0\)(?!,)"),
+    for path, kw, msg in ((motor, dict(mode="voltage"), r"items: position$"),
+                          (motor, dict(mode=1), r"items: position \(0\)$"),
+                          (volt, dict(mode="position"), r"items: voltage$"),
+                          (volt, dict(start="reference"), r"items: x0$"),
                           (motor, dict(start=0.5), r"items: x0 \(0\), reference \(1\)"),
                           (motor, dict(start="referense"), r"did you mean 'reference'"),
                           (motor, dict(dob=2), r"'dob' \(Boolean\) cannot be set to 2"),
