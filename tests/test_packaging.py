@@ -115,7 +115,7 @@ def test_installed_wheel_runs_and_builds_fmus_into_the_user_cache(wheel, tmp_pat
     built = sorted(p.name for p in (cache / "legcosim" / "fmus").glob("*.fmu"))
     assert built == [f"{n}_fmi{v}.fmu" for n in ("dc_motor", "dc_motor_voltage",
                                                   "dc_motor_wire", "leg_plant") for v in (2, 3)]
-    assert r.stdout.split() == [str(cache / "legcosim" / "fmus" / n) for n in built]
+    assert sorted(r.stdout.split()) == [str(cache / "legcosim" / "fmus" / n) for n in built]
     assert not (work / "fmus-build").exists()
 
     # now the shipped FMU diagram finds them, from any folder
