@@ -66,14 +66,17 @@ def python_methods(kernel: Kernel, n_in: int, n_out: int):
 
 
 class KernelBlock:
-    """Mixin for a block that may describe itself by a kernel: the subclass implements
-    ``_kernel()`` (``None`` for an instance it cannot describe, e.g. one with vector ports).
+    """Mixin for a block that may describe itself by a kernel: the subclass sets the class
+    attribute ``_KERNEL`` (every instance has that kernel) or implements ``_kernel()``
+    (``None`` for an instance it cannot describe, e.g. one with vector ports).
     ``kernel()`` caches it; ``kernel_methods()`` gives the bound ``outputs``/``update`` that
     run its statements, which the block's own methods and the engine's interpreted loop both
     call."""
 
-    def _kernel(self) -> Kernel | None:  # pragma: no cover - overridden
-        return None
+    _KERNEL: Kernel | None = None
+
+    def _kernel(self) -> Kernel | None:
+        return self._KERNEL
 
     def kernel(self) -> Kernel | None:
         return self._kernel()

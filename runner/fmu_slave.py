@@ -107,22 +107,15 @@ class BlockSlave(_PyFmi2Slave):
                 def setter(v, n=name, i=idx):
                     self._exposed[n][i] = float(v)
                     self._given.add(n)
-        elif kind == "dt":
-            self._dt_param = float(var["start"])
+        elif kind in ("dt", "substeps"):  # the slave's own parameters
+            attr, conv = ("_dt_param", float) if kind == "dt" else ("_substeps", int)
+            setattr(self, attr, conv(var["start"]))
 
-            def getter():
-                return self._dt_param
+            def getter(a=attr):
+                return getattr(self, a)
 
-            def setter(v):
-                self._dt_param = float(v)
-        elif kind == "substeps":
-            self._substeps = int(var["start"])
-
-            def getter():
-                return self._substeps
-
-            def setter(v):
-                self._substeps = int(v)
+            def setter(v, a=attr, c=conv):
+                setattr(self, a, c(v))
         elif kind == "in":
             port, idx = what[1], what[2]
             if self._in_w[port] == 1:

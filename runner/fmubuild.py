@@ -141,14 +141,9 @@ def load_table(src_dir: str | os.PathLike) -> dict:
     if (src / "fmu.yaml").is_file():
         from .fmugen import generate_table
         return check_table(generate_table(src), src / "fmu.yaml", src.name)
+    from .fmugen import read_table_file
     path = src / "variables.json"
-    try:
-        raw = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise FMUBuildError(f"{path} not found") from None
-    except json.JSONDecodeError as e:
-        raise FMUBuildError(f"{path}: invalid JSON: {e}") from None
-    return check_table(raw, path, src.name)
+    return check_table(read_table_file(path, json.loads), path, src.name)
 
 
 def check_table(raw: dict, path, default_name: str) -> dict:

@@ -41,7 +41,7 @@ from pathlib import Path
 
 from .fmubuild import FMUBuildError
 
-__all__ = ["SPEC_FILE", "load_spec", "variant_names", "generate_table"]
+__all__ = ["SPEC_FILE", "load_spec", "variant_names", "generate_table", "read_table_file"]
 
 SPEC_FILE = "fmu.yaml"
 _SPEC_KEYS = {"block", "description", "defaultExperiment", "python_only", "ports_with",
@@ -49,17 +49,30 @@ _SPEC_KEYS = {"block", "description", "defaultExperiment", "python_only", "ports
 _VARIANT_KEYS = {"description", "units", "choices"}
 
 
+def read_table_file(path: Path, parse):
+    """``parse(text)`` of the file ``path`` (``variables.json``, ``fmu.yaml``); a missing file
+    or one ``parse`` refuses is an FMUBuildError naming the file."""
+    try:
+        text = path.read_text()
+    except (FileNotFoundError, NotADirectoryError):
+        raise FMUBuildError(f"{path} not found") from None
+    from .errors import DiagramError
+
+    try:
+        return parse(text)
+    except DiagramError as e:  # the YAML reader's FILE:LINE: message
+        raise FMUBuildError(str(e)) from None
+    except ValueError as e:  # json.JSONDecodeError
+        raise FMUBuildError(f"{path}: invalid {path.suffix[1:].upper()}: {e}") from None
+
+
 def load_spec(src_dir: str | os.PathLike) -> dict:
-    """Read and check ``<src_dir>/fmu.yaml``."""
-    import yaml
+    """Read and check ``<src_dir>/fmu.yaml`` (the safe YAML reader of diagrams: duplicate keys
+    are an error)."""
+    from .yamlio import load_text
 
     path = Path(src_dir) / SPEC_FILE
-    try:
-        spec = yaml.safe_load(path.read_text())
-    except FileNotFoundError:
-        raise FMUBuildError(f"{path} not found") from None
-    except yaml.YAMLError as e:
-        raise FMUBuildError(f"{path}: invalid YAML: {e}") from None
+    spec = read_table_file(path, lambda text: load_text(text, str(path)))
     if not isinstance(spec, dict) or not isinstance(spec.get("block"), str):
         raise FMUBuildError(f"{path}: needs 'block: <the Python block type>'")
     unknown = set(spec) - _SPEC_KEYS

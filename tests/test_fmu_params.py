@@ -160,6 +160,7 @@ def _spec(tmp_path, text):
      "stand_ins: {Jn: {start: 0.0}, Ktn: {start: 0.0}}\n", r"'km/rad' is not one of"),
     ("block: dc_motor\npython_only: [nope]\n", r"has no parameter 'nope'"),
     ("block: dc_motor\ncolour: red\n", r"unknown keys \['colour'\]"),
+    ("block: dc_motor\nblock: leg_plant\n", r"fmu.yaml:2: duplicate key 'block'"),
 ])
 def test_bad_fmu_yaml_is_one_clear_error(tmp_path, text, match):
     with pytest.raises(fmubuild.FMUBuildError, match=match):

@@ -61,6 +61,18 @@ def assert_failed_at_half(rc, cap, d, how):
     np.testing.assert_allclose(tr["f.y"], 2.0 * t, rtol=0, atol=1e-12)  # y' = 2 exactly
 
 
+def start_run_until(d, tmp, prefix):
+    """Start ``legcosim run d`` with TMPDIR ``tmp``; return the process once a file whose name
+    starts with ``prefix`` (a worker's or an extraction folder) is in ``tmp`` (within 60 s)."""
+    p = subprocess.Popen([EXE, "run", d, "--out", "o"], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True, env=dict(os.environ, TMPDIR=str(tmp)))
+    deadline = time.monotonic() + 60
+    while not any(f.startswith(prefix) for f in os.listdir(tmp)):
+        assert time.monotonic() < deadline and p.poll() is None, p.communicate()
+        time.sleep(0.05)
+    return p
+
+
 def assert_clean(tmp_path):
     assert os.listdir(tmp_path / "tmp") == []  # worker logs, extraction folders
 
@@ -120,13 +132,7 @@ def test_fmu_stdout_never_reaches_legcosim_stdout(faulty_fmus, work, tmp_path):
 def test_ctrl_c_ends_a_hanging_isolated_fmu(faulty_fmus, work, tmp_path):
     shutil.copy(faulty_fmus[("faulty_native", 3)], work / "f.fmu")
     d = diagram_file(work, "f.fmu", "isolate: true, mode: 3, t_fail: 0.5")
-    p = subprocess.Popen([EXE, "run", d, "--out", "o"], stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, text=True,
-                         env=dict(os.environ, TMPDIR=str(tmp_path / "tmp")))
-    deadline = time.monotonic() + 60
-    while not any(f.startswith("legcosim_worker_") for f in os.listdir(tmp_path / "tmp")):
-        assert time.monotonic() < deadline and p.poll() is None, p.communicate()
-        time.sleep(0.05)
+    p = start_run_until(d, tmp_path / "tmp", "legcosim_worker_")
     time.sleep(3.0)  # the worker is in its endless loop at t = 0.5 s by now
     p.send_signal(signal.SIGINT)
     _, err = p.communicate(timeout=60)
@@ -180,13 +186,7 @@ def test_nan_fmu_parameter_is_written_as_text(faulty_fmus, work, tmp_path, capsy
 def test_sigterm_removes_the_extraction_folder(faulty_fmus, work, tmp_path):
     shutil.copy(faulty_fmus[("faulty_native", 2)], work / "f.fmu")
     d = diagram_file(work, "f.fmu", "mode: 0", t_end=2000.0)
-    p = subprocess.Popen([EXE, "run", d, "--out", "o"], stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, text=True,
-                         env=dict(os.environ, TMPDIR=str(tmp_path / "tmp")))
-    deadline = time.monotonic() + 60
-    while not any(f.startswith("legcosim_fmu_") for f in os.listdir(tmp_path / "tmp")):
-        assert time.monotonic() < deadline and p.poll() is None, p.communicate()
-        time.sleep(0.05)
+    p = start_run_until(d, tmp_path / "tmp", "legcosim_fmu_")
     time.sleep(1.0)
     p.send_signal(signal.SIGTERM)
     _, err = p.communicate(timeout=60)

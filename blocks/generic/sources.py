@@ -66,9 +66,6 @@ class Ramp(KernelBlock, Block):
     _KERNEL = Kernel(outputs="d = t - self.t0\n"
                             "y0 = self.offset + self.slope * d if d > 0.0 else self.offset")
 
-    def _kernel(self):
-        return self._KERNEL
-
     def outputs(self, t, *u):
         return self.kernel_methods()[0](t)
 
@@ -93,9 +90,6 @@ class Sine(KernelBlock, Block):
     _KERNEL = Kernel(outputs="y0 = self.offset + self.amplitude * math.sin(self._w * t + "
                              "self.phase)")
 
-    def _kernel(self):
-        return self._KERNEL
-
     def outputs(self, t, *u):
         return self.kernel_methods()[0](t)
 
@@ -108,9 +102,6 @@ class Clock(KernelBlock, Block):
     out_ports = (Port("t", 1, "s", "simulation time"),)
 
     _KERNEL = Kernel(outputs="y0 = t")
-
-    def _kernel(self):
-        return self._KERNEL
 
     def outputs(self, t, *u):
         return (float(t),)

@@ -481,13 +481,7 @@ class FMUBlock(GeneralStep, Block):
             raise FMUError(f"FMU block '{self.name}': direct feedthrough needs Float64 ports "
                            "only", "getReal")
         if self._nin:
-            buf = self._in_np
-            for (a, b), x in zip(self._in_slices, u):
-                buf[a:b] = x
-            st = self._f_set(*self._set_args)
-            if st > 1:
-                raise self._fail(self._names[0], st,
-                                 detail=f" for inputs {self._input_text(u)} at t={t!r}")
+            self._set_inputs(t, u)
         st = self._f_get(*self._get_args)
         if st > 1:
             raise self._fail(self._names[2], st, detail=f" at t={t!r}")
@@ -506,18 +500,7 @@ class FMUBlock(GeneralStep, Block):
             raise FMUError(f"FMU block '{self.name}': the FMU is not set up or failed "
                            "before; call reset()", "doStep")
         if self._nin:
-            if self._in_scalar:
-                self._in_buf[:] = u
-            elif self._in_vector:
-                _concatenate(u, out=self._in_np)
-            else:
-                buf = self._in_np
-                for (a, b), x in zip(self._in_slices, u):
-                    buf[a:b] = x
-            st = self._f_set(*self._set_args)
-            if st > 1:
-                raise self._fail(self._names[0], st,
-                                 detail=f" for inputs {self._input_text(u)} at t={t!r}")
+            self._set_inputs(t, u)
         st = self._f_step(self._cp, ctypes.c_double(t), self._dt_c, *self._step_tail)
         if st or (self._term is not None and self._term.value):
             self._step_status(t, st)
@@ -534,6 +517,21 @@ class FMUBlock(GeneralStep, Block):
             if bad is not None:  # raised by the next outputs(), at the time it belongs to
                 self._bad = bad
                 self._pending = True
+
+    def _set_inputs(self, t, u) -> None:
+        """Set the Float64 inputs ``u`` (one fmi2SetReal / fmi3SetFloat64 call)."""
+        if self._in_scalar:
+            self._in_buf[:] = u
+        elif self._in_vector:
+            _concatenate(u, out=self._in_np)
+        else:
+            buf = self._in_np
+            for (a, b), x in zip(self._in_slices, u):
+                buf[a:b] = x
+        st = self._f_set(*self._set_args)
+        if st > 1:
+            raise self._fail(self._names[0], st,
+                             detail=f" for inputs {self._input_text(u)} at t={t!r}")
 
     def _input_text(self, u) -> str:
         return ", ".join(f"{p.name}={x!r}" for p, x in zip(self.in_ports, u))
