@@ -13,7 +13,9 @@ cache. ``--json`` prints
 ``bench`` extra) the same loop also runs in PathSim (fixed-step RK4 at the same step, its PID
 with a derivative filter) in the same process, and the ratio of the wall times is reported.
 ``--motor dc_motor`` uses the ``dc_motor`` block in voltage mode as the plant instead (it adds
-the 5 A drive limit, so the response differs once the current limits).
+the 5 A drive limit, so the response differs once the current limits); ``--motor fmu`` the
+same motor as the C FMU of ``fmus/dc_motor`` (``--fmi 2`` or ``3``), called from the compiled
+loop through its C function pointers.
 """
 from __future__ import annotations
 
@@ -45,8 +47,31 @@ def motor_abc():
     return A, B, C
 
 
+def dc_motor_fmu(fmi_version: int, out_dir: str) -> str:
+    """The ``dc_motor`` FMU of ``fmus/`` built into ``out_dir``, with one change: its angle
+    ``x`` does not declare that its initial value reads ``ref``. (The shipped FMU may start
+    on the reference, so ``ref`` is a direct input at t = 0; here ``ref`` is the voltage from
+    the PD of the fed-back angle, which would make the loop algebraic. The motor starts at
+    x0 = 0 in voltage mode either way; the C code is the same.)"""
+    import shutil
+    from pathlib import Path
+
+    from legcosim.runner import fmubuild
+
+    src = Path(out_dir) / "src" / "dc_motor"
+    if not src.is_dir():
+        shutil.copytree(fmubuild.FMUS_DIR / "dc_motor", src)
+        table = json.loads((src / "variables.json").read_text())
+        for var in table["variables"]:
+            if var["name"] == "x":
+                var["initialDependencies"] = [d for d in var["initialDependencies"]
+                                              if d != "ref"]
+        (src / "variables.json").write_text(json.dumps(table, indent=1))
+    return str(fmubuild.build_fmu(src, out_dir, fmi_version))
+
+
 def run_legcosim(step: float, t_end: float, motor: str = "state_space",
-                 engine: str = "compiled"):
+                 engine: str = "compiled", fmu_path: str | None = None):
     from legcosim.blocks.generic import PID, Saturation, StateSpace, Step, Sum
     from legcosim.runner.engine import System
 
@@ -59,6 +84,14 @@ def run_legcosim(step: float, t_end: float, motor: str = "state_space",
         from legcosim.blocks.leg.motor import DCMotor
         from legcosim.blocks.generic import Constant
         s.add("motor", DCMotor(mode="voltage"))
+        s.add("noload", Constant(value=0.0))
+        s.connect("sat.y", "motor.ref")
+        s.connect("noload.y", "motor.load")
+        theta = "motor.x"
+    elif motor == "fmu":
+        from legcosim.blocks.generic import Constant
+        from legcosim.runner.fmu import FMUBlock
+        s.add("motor", FMUBlock(path=fmu_path, mode="voltage"))
         s.add("noload", Constant(value=0.0))
         s.connect("sat.y", "motor.ref")
         s.connect("noload.y", "motor.load")
@@ -116,8 +149,10 @@ def main(argv=None) -> int:
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     ap.add_argument("--t-end", type=float, default=1.0, help="simulated time, s (default 1)")
     ap.add_argument("--step", type=float, default=1e-4, help="base step, s (default 1e-4)")
-    ap.add_argument("--motor", choices=("state_space", "dc_motor"), default="state_space",
-                    help="plant block (default: generic state_space)")
+    ap.add_argument("--motor", choices=("state_space", "dc_motor", "fmu"), default="state_space",
+                    help="plant block (default: generic state_space; fmu: the dc_motor FMU)")
+    ap.add_argument("--fmi", type=int, choices=(2, 3), default=2,
+                    help="FMI version of the FMU for --motor fmu (default 2)")
     ap.add_argument("--no-pathsim", action="store_true", help="skip the PathSim comparison")
     ap.add_argument("--engine", choices=("compiled", "python", "auto"), default="compiled",
                     help="legcosim's step loop (default: compiled)")
@@ -127,30 +162,34 @@ def main(argv=None) -> int:
     first_wall, compile_s = None, 0.0
     if args.motor == "dc_motor" and args.engine == "compiled":
         args.engine = "auto"  # the dc_motor block has no kernel yet: the interpreted loop
+    import tempfile
+
+    fmu_dir = tempfile.TemporaryDirectory(prefix="motor_loop_fmu_")
+    fmu_path = dc_motor_fmu(args.fmi, fmu_dir.name) if args.motor == "fmu" else None
     if args.engine == "compiled":
         # the first run of this loop on this machine: compile into an empty cache folder
-        import tempfile
-
         with tempfile.TemporaryDirectory() as d:
             old = os.environ.get("LEGCOSIM_CACHE_DIR")
             os.environ["LEGCOSIM_CACHE_DIR"] = d
             try:
                 first_wall, _, _, _, info = run_legcosim(args.step, args.t_end, args.motor,
-                                                         "compiled")
+                                                         "compiled", fmu_path)
                 compile_s = info["compile_s"]
             finally:
                 if old is None:
                     del os.environ["LEGCOSIM_CACHE_DIR"]
                 else:
                     os.environ["LEGCOSIM_CACHE_DIR"] = old
-    runs = [run_legcosim(args.step, args.t_end, args.motor, args.engine)
+    runs = [run_legcosim(args.step, args.t_end, args.motor, args.engine, fmu_path)
             for _ in range(max(1, args.repeat))]
+    fmu_dir.cleanup()
     wall, engine_wall, t, th, info = min(runs, key=lambda r: r[0])
     rtf = args.t_end / wall
     out = {"wall_s": wall, "realtime_factor": rtf, "pathsim_wall_s": None,
            "engine_wall_s": engine_wall, "steps": int(round(args.t_end / args.step)),
            "theta_end": float(th[-1]), "overshoot": float(th.max() / STEP - 1.0),
-           "motor": args.motor, "engine": info["engine"], "compile_s": compile_s,
+           "motor": args.motor + (f" (FMI {args.fmi})" if args.motor == "fmu" else ""),
+           "engine": info["engine"], "compile_s": compile_s,
            "first_run_wall_s": first_wall}
     ps = None if args.no_pathsim else run_pathsim(args.step, args.t_end)
     if ps is not None:

@@ -16,6 +16,16 @@ finite, the updates. The operations are the kernels' own, in the same order, and
 IEEE semantics (no fast-math, no contraction), so the traces equal the interpreted path's bit
 for bit (the tests check it). The cache folder: ``$LEGCOSIM_CACHE_DIR``, else
 ``$XDG_CACHE_HOME/legcosim`` or ``~/.cache/legcosim``.
+
+Kernels that call native code (the ``fmu`` block's, :mod:`legcosim.runner.fmu.compiled`) add
+three things, all generic: ``ints`` (attributes holding integers -- C addresses, sizes -- read
+at run time from an int64 array ``Q``, so the cached machine code holds no address),
+``imports`` (numba functions of other modules their statements call; the modules' source is
+part of the cache key) and ``escapes`` (the ``update`` statements may set ``escape`` to a
+nonzero code: the loop stops at that point and :mod:`legcosim.runner.handover` lets the
+block's ``resume_update`` finish that update in Python; the run goes on interpreted). Such a
+block may also say, by ``needs_python()``, that the next tick must run interpreted (its
+initialization finishes in its first ``outputs`` call).
 """
 from __future__ import annotations
 
@@ -36,7 +46,7 @@ import numpy as np
 
 from . import codegen
 
-_FORMAT = "legcosim compiled loop 1"  # change to invalidate every cached loop
+_FORMAT = "legcosim compiled loop 2"  # change to invalidate every cached loop
 _LOCAL_OK = {"t", "math", "True", "False"}
 
 
@@ -60,7 +70,9 @@ def why_not(system, order) -> str | None:
         blk = system.blocks[n]
         k = blk.kernel() if hasattr(blk, "kernel") else None
         if k is None:
-            return f"block '{n}' ({type(blk).type_name or type(blk).__name__}) has no kernel"
+            why = blk.why_not_compiled() if hasattr(blk, "why_not_compiled") else None
+            return (f"block '{n}' ({type(blk).type_name or type(blk).__name__}) has no kernel"
+                    + (f": {why}" if why else ""))
     return None
 
 
@@ -113,6 +125,13 @@ class Prepared:
     path: str
     compiled: bool         # True: this run compiled it (no cache entry before)
     compile_s: float
+    Q: np.ndarray = None   # integers (C addresses, sizes), in the order the loop reads them
+    ints: list = None      # (block, attribute)
+    comp: dict = None      # the schedule, the logged ports, the slots and the label: what the
+    cols: list = None      # interpreted loop needs when a run hands over to it
+    slot: dict = None
+    label: str = ""
+    handed: bool = False   # the interpreted loop holds the state now (no write_back)
 
 
 def _write_atomic(path: str, text: str) -> None:
@@ -138,6 +157,7 @@ def prepare(system, comp, cols, slot, label: str = "diagram",
     ident = codegen.identifiers(order)
     out_local = {(n, pi): f"{ident[n]}__y{pi}" for (n, pi) in slot}
     consts, state, body_o, body_u, funcs = [], [], [], [], {}
+    ints, imports = [], {}
     for n in order:
         blk = blocks[n]
         k = blk.kernel()
@@ -149,8 +169,11 @@ def prepare(system, comp, cols, slot, label: str = "diagram",
             _ci, s, si = driver[(n, pi)]
             ins[f"u{pi}"] = out_local[(s.block, si)]
         outs = {f"y{pi}": out_local[(n, pi)] for pi in range(len(blk.out_ports))}
+        kints = set(getattr(k, "ints", ()))
         for name in k.names():
-            (state if name in k.state else consts).append((n, name))
+            (ints if name in kints else state if name in k.state else consts).append((n, name))
+        for mod, names in getattr(k, "imports", ()):
+            imports.setdefault(mod, set()).update(names)
         tn = type(blk).type_name or type(blk).__name__
         for body, stmts, what in ((body_o, k.outputs, "outputs"), (body_u, k.update, "update")):
             lines = _rename(stmts, prefix, ins, outs)
@@ -162,6 +185,13 @@ def prepare(system, comp, cols, slot, label: str = "diagram",
                 body.append(f"{pad}if k % {period[n]} == 0:")
                 pad += "    "
             body += [pad + ln for ln in lines]
+            if what == "update" and getattr(k, "escapes", False):
+                body += [f"{pad}if {prefix}tescape != 0:",
+                         f"{pad}    status = 3", f"{pad}    where = {order.index(n)}",
+                         f"{pad}    code = {prefix}tescape", f"{pad}    break"]
+    for (n, name) in ints:
+        if not isinstance(getattr(blocks[n], name), (int, np.integer)):
+            raise TypeError(f"block '{n}': kernel integer '{name}' is not an integer")
     for (n, name) in consts + state:
         v = getattr(blocks[n], name)
         if isinstance(v, (bool, int, float, np.floating, np.integer)):
@@ -169,19 +199,24 @@ def prepare(system, comp, cols, slot, label: str = "diagram",
         raise TypeError(f"block '{n}': kernel attribute '{name}' is {type(v).__name__}, "
                         "not a number")
     src = [f"# legcosim compiled step loop for {label}: {len(order)} blocks (generated)",
-           "import math", "import numba", ""]
+           "import math", "import numba"]
+    src += [f"from {mod} import {', '.join(sorted(names))}" for mod, names in imports.items()]
+    src.append("")
     for name, f in funcs.items():
         src += ["@numba.njit(cache=True)", _function_source(f), ""]
     src += ["@numba.njit(cache=True)",
-            "def loop(k0, k1, N, h, P, X, V, T, j, le):"]
+            "def loop(k0, k1, N, h, P, Q, X, V, T, j, le):"]
     for i, (n, name) in enumerate(consts):
         src.append(f"    {ident[n]}__a{name} = P[{i}]")
+    for i, (n, name) in enumerate(ints):
+        src.append(f"    {ident[n]}__a{name} = Q[{i}]")
     for i, (n, name) in enumerate(state):
         src.append(f"    {ident[n]}__a{name} = X[{i}]")
     locs = [out_local[key] for key in sorted(slot, key=slot.get)]
     for i, name in enumerate(locs):
         src.append(f"    {name} = V[{i}]")
-    src += ["    status = 0", "    k = k0", "    while k < k1:", "        t = k * h"]
+    src += ["    status = 0", "    where = -1", "    code = 0", "    k = k0", "    while k < k1:",
+            "        t = k * h"]
     src += body_o
     src.append("        if k % le == 0:")
     src.append("            T[j, 0] = t")
@@ -202,10 +237,11 @@ def prepare(system, comp, cols, slot, label: str = "diagram",
         src.append(f"    X[{i}] = {ident[n]}__a{name}")
     for i, name in enumerate(locs):
         src.append(f"    V[{i}] = {name}")
-    src += ["    return j, k, status", ""]
+    src += ["    return j, k, status, where, code", ""]
     text = "\n".join(src)
+    deps = [_module_source(mod) for mod in sorted(imports)]
     key = hashlib.sha256("\n".join([_FORMAT, text, version("numba"), np.__version__,
-                                    sys.version]).encode()).hexdigest()[:20]
+                                    sys.version] + deps).encode()).hexdigest()[:20]
     d = cache_dir()
     os.makedirs(d, exist_ok=True)
     path = os.path.join(d, f"loop_{key}.py")
@@ -232,25 +268,49 @@ def prepare(system, comp, cols, slot, label: str = "diagram",
 
     P = np.array([float(getattr(blocks[n], a)) for n, a in consts], dtype=np.float64)
     X = np.array([float(getattr(blocks[n], a)) for n, a in state], dtype=np.float64)
+    Q = np.array([int(getattr(blocks[n], a)) for n, a in ints], dtype=np.int64)
     V = np.zeros(len(locs))
     T0 = np.zeros((1, 1 + len(cols)))
-    mod.loop(0, 0, 0, float(system.step), P, X.copy(), V.copy(), T0, 0, 1)  # compile or load
+    mod.loop(0, 0, 0, float(system.step), P, Q, X.copy(), V.copy(), T0, 0, 1)  # compile/load
     return Prepared(loop=mod.loop, P=P, X=X, V=V, consts=consts, state=state, source=text,
-                    path=path, compiled=not cached, compile_s=time.perf_counter() - t_start)
+                    path=path, compiled=not cached, compile_s=time.perf_counter() - t_start,
+                    Q=Q, ints=ints, comp=comp, cols=cols, slot=slot, label=label)
+
+
+def _module_source(mod: str) -> str:
+    """The source of an imported module (part of the cache key: numba does not notice when
+    a function that a cached loop calls changes)."""
+    spec = importlib.util.find_spec(mod)
+    with open(spec.origin, "rb") as f:
+        return hashlib.sha256(f.read()).hexdigest()
 
 
 def step_function(system, prep: Prepared, log_every: int):
     """A function with the interpreted loop's interface, ``fn(k0, k1, N, v, T, j) -> j``,
-    running the compiled loop; a non-finite output raises :class:`codegen.Fail` as there."""
+    running the compiled loop; a non-finite output raises :class:`codegen.Fail` as there.
+    Blocks that escape or need Python for some ticks go through :mod:`.handover`."""
     h = float(system.step)
-    loop, P, X, V = prep.loop, prep.P, prep.X, prep.V
+    loop, P, Q, X, V = prep.loop, prep.P, prep.Q, prep.X, prep.V
+    hand = None
+    if any(hasattr(system.blocks[n], "needs_python") or hasattr(system.blocks[n],
+                                                                  "resume_update")
+           for n in prep.comp["order"]):
+        from .handover import Handover
+
+        hand = Handover(system, prep)
 
     def fn(k0, k1, N, v, T, j):
-        j, k, status = loop(k0, k1, N, h, P, X, V, T, j, log_every)
+        if hand is not None:
+            k0, j = hand.before(k0, k1, N, v, T, j)
+            if k0 >= k1:
+                return j
+        j, k, status, where, code = loop(k0, k1, N, h, P, Q, X, V, T, j, log_every)
         if status == 2:
             for i in range(len(V)):
                 v[i] = float(V[i])
             raise codegen.Fail(k, -1, j, codegen.NonFinite(k))
+        if status == 3:
+            return hand.escaped(k, where, code, k1, N, v, T, j)
         return j
 
     return fn
@@ -258,6 +318,8 @@ def step_function(system, prep: Prepared, log_every: int):
 
 def write_back(system, prep: Prepared) -> None:
     """Give the blocks their state after a compiled run (``pid.integral`` and the like)."""
+    if prep.handed:  # the interpreted loop ran last: the blocks have it
+        return
     for i, (n, name) in enumerate(prep.state):
         setattr(system.blocks[n], name, float(prep.X[i]))
 

@@ -57,6 +57,7 @@ from legcosim.blocks.base import REQUIRED, Block, BlockError, Param, Port, Termi
 
 from .archive import archive_names, check_binary, extract, library_entry
 from .calls import NativeCalls
+from .compiled import CompiledFMU
 from .description import load
 from .errors import FMUError, one_line, status_name
 from .logs import LOGS, fmi2_callbacks, fmi3_logger, new_env_id
@@ -71,7 +72,7 @@ _concatenate = np.concatenate
 _sum = sum
 
 
-class FMUBlock(GeneralStep, Block):
+class FMUBlock(CompiledFMU, GeneralStep, Block):
     """A co-simulation FMU (FMI 2.0 or 3.0) stepped with the block's sample period.
 
     Equations: those of the FMU. The block itself implements the zero-order-hold master

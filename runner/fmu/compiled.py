@@ -1,0 +1,151 @@
+"""The ``fmu`` block in the compiled step loop (a mixin of :class:`~.block.FMUBlock`).
+
+An FMU block with Float64 scalar ports, not isolated and without direct feedthrough describes
+itself to :mod:`legcosim.runner.compiled` by a kernel whose statements call the FMU through
+its C function pointers (:mod:`.nbcalls`): ``outputs`` reads the output buffer, ``update``
+writes the inputs into the input buffer and calls set / doStep / get -- the calls of
+:meth:`FMUBlock.update`, with the same arguments (the time ``k * h`` of the loop, the block's
+``dt``), so the traces are bit-identical to the interpreted path. Every address (functions,
+instance, value references, buffers, FMI 3.0 out-flags) is an integer attribute that the loop
+reads at run time (``ints``), never a constant of the cached machine code.
+
+Everything but the plain step goes back to Python: a status the interpreted path does not
+simply accept (Discard, Error, Fatal; the FMU's request to stop; a non-finite output) makes the
+kernel *escape* (``escape = code``, :mod:`.nbcalls`), and :meth:`CompiledFMU.resume_update`
+finishes that update as :meth:`FMUBlock.update` would (the same exception and message, the same
+stop request); the run then goes on in the interpreted loop. While the block has work that
+only Python does (finishing initialization at the first ``outputs``, a pending failure or stop)
+:meth:`CompiledFMU.needs_python` says so and the engine runs those ticks interpreted. The
+FMU's log messages reach the block's log as before (its C callbacks are called from the
+loop). This module does not import numba; the generated loop imports :mod:`.nbcalls`.
+"""
+from __future__ import annotations
+
+import ctypes
+from dataclasses import dataclass
+
+from legcosim.blocks.kernel import Kernel
+
+__all__ = ["CompiledFMU", "NativeKernel"]
+
+_NBCALLS = "legcosim.runner.fmu.nbcalls"
+_SET, _STEP, _GET, _NONFINITE = 1, 2, 3, 4  # as in .nbcalls (kept free of a numba import)
+
+
+@dataclass(frozen=True)
+class NativeKernel(Kernel):
+    """A kernel that calls native code: ``ints`` are attributes holding integers (addresses,
+    sizes) the compiled loop reads at run time, ``imports`` ``(module, names)`` of the
+    numba-callable functions its statements call, ``escapes``: its ``update`` may assign
+    ``escape`` a nonzero code, on which the loop stops and the block's ``resume_update`` runs
+    (see :mod:`legcosim.runner.compiled`). It has no Python form: on the interpreted path the
+    block runs its own methods."""
+
+    ints: tuple[str, ...] = ()
+    imports: tuple[tuple[str, tuple[str, ...]], ...] = ()
+    escapes: bool = False
+
+
+_ADDR = ("set", "step", "get", "instance", "in_vr", "out_vr", "in_buf", "out_buf")
+
+
+class CompiledFMU:
+    """Methods of :class:`FMUBlock` for the compiled step loop."""
+
+    def why_not_compiled(self) -> str | None:
+        """``None`` when the block can run in the compiled loop, else why not."""
+        if getattr(self, "isolated", None) is not None:
+            return "it runs isolated in a worker process"
+        if self._typed:
+            return "it has ports of other types than Float64"
+        if self._direct:
+            return "its outputs depend directly on its inputs"
+        if any(p.width != 1 for p in self.in_ports + self.out_ports):
+            return "it has vector ports"
+        return None
+
+    def kernel(self) -> NativeKernel | None:
+        if self.why_not_compiled() is not None:
+            return None
+        v = self.fmi_version
+        n_in, n_out = len(self.in_ports), len(self.out_ports)
+        outputs = "\n".join(f"y{i} = fmu_peek(self._nc_out_buf, {i})" for i in range(n_out))
+        upd = [f"fmu_poke(self._nc_in_buf, {i}, u{i})" for i in range(n_in)]
+        common = ("self._nc_set, self._nc_step, self._nc_get, self._nc_instance, "
+                  "self._nc_in_vr, {nin}self._nc_in_buf, self._nc_out_vr, {nout}"
+                  "self._nc_out_buf, t, self.dt")
+        if v == 2:
+            args = common.format(nin=f"{n_in}, ", nout=f"{n_out}, ")
+            upd.append(f"escape = fmi2_update({args})")
+        else:
+            args = common.format(nin=f"{n_in}, {n_in}, ", nout=f"{n_out}, {n_out}, ")
+            upd.append(f"escape = fmi3_update({args}, self._nc_ev, self._nc_term, "
+                       "self._nc_early, self._nc_last)")
+        ints = tuple(f"_nc_{a}" for a in _ADDR) + (
+            ("_nc_ev", "_nc_term", "_nc_early", "_nc_last") if v == 3 else ())
+        return NativeKernel(outputs=outputs, update="\n".join(upd), ints=ints,
+                            imports=((_NBCALLS, ("fmu_peek", "fmu_poke",
+                                                 f"fmi{v}_update")),),
+                            escapes=True)
+
+    def _nc_addresses(self) -> dict:
+        """The integers of the kernel for the set-up instance (cached per instance)."""
+        c = self.native()
+        cache = self.__dict__.get("_nc_cache")
+        if cache is not None and cache[0] is c:
+            return cache[1]
+        a = c.addresses()
+        d = {k: int(a[k]) for k in ("set", "step", "get", "instance", "in_buf", "out_buf")}
+        d["in_vr"] = ctypes.addressof(c.in_vr)
+        d["out_vr"] = ctypes.addressof(c.out_vr)
+        if c.flags is not None:
+            for k, f in zip(("ev", "term", "early", "last"), c.flags):
+                d[k] = ctypes.addressof(f)
+        self.__dict__["_nc_cache"] = (c, d)
+        return d
+
+    def needs_python(self) -> bool:
+        """True while the next tick needs the block's Python methods: initialization to
+        finish at the first ``outputs``, a failure or stop request pending, no instance."""
+        return bool(self._pending or self._slave is None or self._failed
+                    or self._native is None)
+
+    def sync_from_compiled(self) -> None:
+        """The compiled loop read the outputs into the buffer: make the Python-side copy
+        (what ``outputs`` returns) current before the interpreted loop takes over."""
+        if self._slave is not None and self._native is not None:
+            self._convert_outputs()
+
+    def resume_update(self, code: int, t, *u) -> None:
+        """Finish the update at ``t`` that the compiled loop left with escape ``code``
+        (``16 * stage + status``), as :meth:`FMUBlock.update` goes on after that call."""
+        stage, st = divmod(int(code), 16)
+        if stage == _SET:
+            raise self._fail(self._names[0], st,
+                             detail=f" for inputs {self._input_text(u)} at t={t!r}")
+        if stage == _STEP:
+            self._step_status(t, st)
+            if self._stop is not None:
+                return
+            st = self._f_get(*self._get_args)
+            stage = _GET
+        if stage == _GET and st > 1:
+            raise self._fail(self._names[2], st, detail=f" after the step from t={t!r}")
+        self._convert_outputs()
+        x = sum(self._out_mv)
+        if x - x != 0.0:
+            bad = self._nonfinite(t + self.dt, f"read after {self._names[1]}(t={t!r}, "
+                                  f"dt={self.dt!r})")
+            if bad is not None:  # raised by the next outputs(), at the time it belongs to
+                self._bad = bad
+                self._pending = True
+
+
+def _address_property(key: str):
+    return property(lambda self: self._nc_addresses()[key],
+                    doc=f"the kernel's integer '{key}' (see CompiledFMU._nc_addresses)")
+
+
+for _k in _ADDR + ("ev", "term", "early", "last"):
+    setattr(CompiledFMU, f"_nc_{_k}", _address_property(_k))
+del _k

@@ -1,0 +1,298 @@
+"""``fmu`` blocks in the compiled step loop (runner/fmu/compiled.py, runner/fmu/nbcalls.py,
+runner/handover.py) against the interpreted ``fmu`` block: the same FMI calls with the same
+arguments, so the traces must be bit-identical; every status the interpreted path handles
+(Warning, Discard, Error, Fatal on set / doStep / get, a stop request, a non-finite output)
+must give the same result -- status, time, block, message, traces."""
+from __future__ import annotations
+
+import ctypes
+import json
+import re
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from legcosim.blocks.generic import PID, Constant, Saturation, Step, Sum
+from legcosim.runner import compiled, fmubuild
+from legcosim.runner.engine import System, WiringError
+from legcosim.runner.fmu import FMUBlock
+from legcosim.runner.fmu.calls import NativeCalls
+from legcosim.runner.fmuown import build_from_description
+
+pytestmark = pytest.mark.skipif(not compiled.available(), reason="numba is a dependency")
+
+SRC = Path(__file__).parent / "fmu_src"
+
+
+@pytest.fixture(scope="module")
+def motor_fmus(tmp_path_factory):
+    """fmus/dc_motor built with its angle's initial value not reading ``ref`` (in a position
+    loop ``ref`` is the controller's voltage, computed from the angle: an algebraic loop at
+    t = 0 otherwise); the model code is the shipped one."""
+    out = tmp_path_factory.mktemp("motor_fmus")
+    src = out / "src" / "dc_motor"
+    shutil.copytree(fmubuild.FMUS_DIR / "dc_motor", src)
+    table = json.loads((src / "variables.json").read_text())
+    for var in table["variables"]:
+        if var["name"] == "x":
+            var["initialDependencies"].remove("ref")
+    (src / "variables.json").write_text(json.dumps(table))
+    return {v: str(fmubuild.build_fmu(src, out, v)) for v in (2, 3)}
+
+
+@pytest.fixture(scope="module")
+def types_fmus(tmp_path_factory):
+    out = tmp_path_factory.mktemp("types_fmus")
+    return {n: str(build_from_description(SRC / n, out)) for n in ("types2", "types3")}
+
+
+def assert_same_result(a, c):
+    """The compiled run ``c`` reproduces the interpreted run ``a``."""
+    assert a.info["engine"] == "python" and c.info["engine"] == "compiled"
+    assert (c.status, c.failed_at, c.failed_block, c.failed_port, c.reason) == \
+        (a.status, a.failed_at, a.failed_block, a.failed_port, a.reason)
+    assert type(c.exception) is type(a.exception)
+    assert list(a.traces.columns) == list(c.traces.columns)
+    x, y = a.traces.to_numpy(), c.traces.to_numpy()
+    assert x.shape == y.shape
+    assert np.array_equal(x.view(np.int64), y.view(np.int64))  # bit for bit
+
+
+def both(build, t_end, log=None):
+    a = build().run(t_end=t_end, engine="python", log=log)
+    c = build().run(t_end=t_end, engine="compiled", log=log)
+    assert_same_result(a, c)
+    return a, c
+
+
+# ---- the dc_motor FMU in a position loop --------------------------------------------------
+
+def motor_loop(path, sample_time=None):
+    s = System(step=1e-4)
+    s.add("ref", Step(t0=0.01, before=0.0, after=1.0))
+    s.add("err", Sum(signs="+-"))
+    s.add("pd", PID(Kp=10.0, Kd=0.02, Tf=2e-4))
+    s.add("sat", Saturation(lower=-24.0, upper=24.0))
+    s.add("motor", FMUBlock(path=path, mode="voltage"), sample_time=sample_time)
+    s.add("noload", Constant(value=0.0))
+    s.connect("sat.y", "motor.ref")
+    s.connect("noload.y", "motor.load")
+    s.connect("ref.y", "err.u1")
+    s.connect("motor.x", "err.u2")
+    s.connect("err.y", "pd.e")
+    s.connect("pd.u", "sat.u")
+    return s
+
+
+@pytest.mark.parametrize("version,sample_time", [(2, None), (3, 2e-4)])
+def test_motor_fmu_loop_compiled_equals_interpreted_bit_for_bit(motor_fmus, version,
+                                                               sample_time):
+    log = ["motor.x", "motor.v", "motor.i", "sat.y"]
+    a, c = both(lambda: motor_loop(motor_fmus[version], sample_time), 0.1, log)
+    assert c.ok
+    tr = c.traces
+    # the loop moved the motor to the 1 rad reference (the 24 V limit and the 5 A current
+    # limit of the drive slow it down, the PD settles it), and the current stayed limited
+    assert abs(tr["motor.x"].iloc[-1] - 1.0) < 0.02 and tr["motor.x"].max() > 0.9
+    assert np.abs(tr["motor.i"]).max() <= 5.0 + 1e-9
+    assert np.abs(tr["sat.y"]).max() == 24.0
+
+
+def test_the_fmu_loop_holds_no_address_and_is_reused_from_the_cache(motor_fmus, tmp_path,
+                                                                    monkeypatch):
+    monkeypatch.setenv("LEGCOSIM_CACHE_DIR", str(tmp_path))
+    first = motor_loop(motor_fmus[2]).run(t_end=0.01, engine="compiled")
+    s = motor_loop(motor_fmus[2])
+    again = s.run(t_end=0.01, engine="compiled")
+    assert first.info["compiled_now"] and not again.info["compiled_now"]
+    assert len(list((tmp_path / "loops").glob("loop_*.py"))) == 1
+    # a new instance (other addresses) in the same cached machine code, the same traces
+    x, y = first.traces.to_numpy(), again.traces.to_numpy()
+    assert np.array_equal(x.view(np.int64), y.view(np.int64))
+    # the addresses are read at run time from Q; the generated code holds no number that
+    # could be one
+    text = next((tmp_path / "loops").glob("loop_*.py")).read_text()
+    assert "fmi2_update(" in text
+    for name in s.blocks["motor"].kernel().ints:
+        assert re.search(rf"motor__a{name} = Q\[\d+\]", text), name
+    assert not re.search(r"\b\d{7,}\b", text)
+
+
+# ---- faults of the test FMUs ---------------------------------------------------------------
+
+def fault_diagram(path, sample_time=None, **params):
+    def build():
+        s = System(step=1e-3)
+        s.add("u", Constant(value=2.0))
+        s.add("f", FMUBlock(path=str(path), **params), sample_time=sample_time)
+        s.connect("u.y", "f.u")
+        return s
+    return build
+
+
+@pytest.mark.parametrize("version", (2, 3))
+def test_an_error_status_of_do_step_fails_the_compiled_run_as_the_interpreted_one(
+        faulty_fmus, version):
+    a, c = both(fault_diagram(faulty_fmus[("faulty_step", version)], t_fail=0.05), 0.1)
+    assert c.status == "failed" and c.failed_block == "f" and c.failed_at == 0.05
+    assert f"fmi{version}DoStep returned Error at t=0.05" in c.reason
+    assert "simulated fault" in c.reason  # the FMU's log message, from the compiled loop
+    # the traces up to the failure: y' = 2 from 0
+    assert len(c.traces) == 51
+    np.testing.assert_allclose(c.traces["f.y"], 2.0 * c.traces["time"], rtol=0, atol=1e-12)
+
+
+def test_a_sample_period_of_the_fmu_is_kept_up_to_the_fault(faulty_fmus):
+    a, c = both(fault_diagram(faulty_fmus[("faulty_step", 2)], sample_time=2e-3,
+                              t_fail=0.05), 0.1)
+    assert c.failed_at == 0.05 and "fmi2DoStep returned Error" in c.reason
+
+
+@pytest.mark.parametrize("version", (2, 3))
+@pytest.mark.parametrize("kind,text", [(0, "z=nan"), (2, "z=-inf")])
+def test_a_nonfinite_output_fails_the_compiled_run_as_the_interpreted_one(
+        faulty_fmus, version, kind, text):
+    a, c = both(fault_diagram(faulty_fmus[("faulty_nan", version)], t_bad=0.03, kind=kind),
+                0.1)
+    assert c.status == "failed" and c.failed_block == "f"
+    assert c.failed_at == pytest.approx(0.03, abs=1e-12)
+    assert f"non-finite output {text} at t=0.03" in c.reason
+    assert len(c.traces) == 30 and np.isfinite(c.traces.to_numpy()).all()
+
+
+# ---- statuses injected into the calls ------------------------------------------------------
+
+_PROTO = {  # the C prototypes of the three calls (status: int)
+    "fmi2SetReal": (ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t, ctypes.c_void_p),
+    "fmi2GetReal": (ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t, ctypes.c_void_p),
+    "fmi2DoStep": (ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int),
+    "fmi3SetFloat64": (ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t, ctypes.c_void_p,
+                       ctypes.c_size_t),
+    "fmi3GetFloat64": (ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t, ctypes.c_void_p,
+                       ctypes.c_size_t),
+    "fmi3DoStep": (ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_bool,
+                   ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p),
+}
+
+
+def inject(monkeypatch, function, status, from_call):
+    """Route the FMI function ``function`` of every FMU block through a C thunk that calls
+    the real one and, from its ``from_call``-th call on, returns ``status`` instead: the
+    interpreted path (``NativeCalls.raw``) and the compiled one (``NativeCalls.address``)
+    call the same thunk, in the same order."""
+    keep = []
+    real_raw, real_address = NativeCalls.raw, NativeCalls.address
+
+    def thunk_address(self, name):
+        addr = real_address(self, name)
+        if name != function:
+            return addr
+        for owner, th in keep:  # one thunk (one count) per instance
+            if owner is self:
+                return ctypes.cast(th, ctypes.c_void_p).value
+        proto = ctypes.CFUNCTYPE(ctypes.c_int, *_PROTO[name])
+        real = proto(addr)
+        calls = [0]
+
+        def fake(*args):
+            calls[0] += 1
+            st = real(*args)
+            return status if calls[0] >= from_call else st
+
+        th = proto(fake)
+        keep.append((self, th))
+        return ctypes.cast(th, ctypes.c_void_p).value
+
+    def raw(self, name):
+        f = self._funcptr(thunk_address(self, name))
+        f.restype = ctypes.c_int
+        f.argtypes = None
+        return f
+
+    monkeypatch.setattr(NativeCalls, "address", thunk_address)
+    monkeypatch.setattr(NativeCalls, "raw", raw)
+    return keep
+
+
+CASES = [  # (function, status, call from which it is returned, run status, in the message)
+    ("DoStep", 1, 5, "ok", None),                    # Warning: accepted, the run goes on
+    ("DoStep", 2, 5, "failed", "returned Discard at t=0.004"),  # no stop asked: a failure
+    ("DoStep", 3, 20, "failed", "returned Error at t=0.019"),
+    ("DoStep", 4, 20, "failed", "returned Fatal at t=0.019"),
+    ("Set", 3, 10, "failed", "returned Error for inputs u=2.0 at t="),
+    ("Set", 1, 10, "ok", None),
+    ("Get", 3, 12, "failed", "returned Error after the step from t="),
+    ("Get", 4, 12, "failed", "returned Fatal after the step from t="),
+]
+
+
+@pytest.mark.parametrize("version", (2, 3))
+@pytest.mark.parametrize("function,status,from_call,run_status,text", CASES)
+def test_every_status_of_every_call_is_handled_as_on_the_interpreted_path(
+        faulty_fmus, monkeypatch, version, function, status, from_call, run_status, text):
+    name = {"DoStep": f"fmi{version}DoStep",
+            "Set": "fmi2SetReal" if version == 2 else "fmi3SetFloat64",
+            "Get": "fmi2GetReal" if version == 2 else "fmi3GetFloat64"}[function]
+    if version == 3 and function == "DoStep" and status == 2:
+        text = "returned Discard at t=0.004"
+    keep = inject(monkeypatch, name, status, from_call)
+    a, c = both(fault_diagram(faulty_fmus[("faulty_step", version)], t_fail=1.0), 0.05)
+    assert keep  # the thunk was used
+    assert c.status == run_status, c.reason
+    if text is not None:
+        assert f"{name} {text}" in c.reason and c.failed_block == "f"
+    else:
+        np.testing.assert_allclose(c.traces["f.y"], 2.0 * c.traces["time"], rtol=0,
+                                   atol=1e-12)
+
+
+# ---- the FMU's own request to stop ---------------------------------------------------------
+
+@pytest.mark.parametrize("version", (2, 3))
+def test_a_stop_request_ends_the_compiled_run_as_the_interpreted_one(types_fmus, version):
+    # the Float64 ports only (the others keep their start values): the compiled path
+    if version == 2:
+        kw = dict(inputs=["x"], outputs=["acc", "h"])
+    else:
+        kw = dict(n=1, inputs=["u"], outputs=["y", "h"])
+
+    def build():
+        s = System(step=0.1)
+        s.add("x", Constant(value=1.0))
+        s.add("ball", FMUBlock(path=types_fmus[f"types{version}"], h=0.55, **kw))
+        s.connect("x.y", f"ball.{kw['inputs'][0]}")
+        return s
+
+    assert build().blocks["ball"].kernel() is not None
+    a, c = both(build, 2.0)
+    assert c.status == "terminated"
+    assert "asked to stop the simulation at t=0.55" in c.reason or \
+        "asked to stop the simulation at t=0.6" in c.reason
+    assert c.traces["time"].iloc[-1] == pytest.approx(0.6)  # the last sample is kept
+    assert c.traces["ball.h"].iloc[-1] == 0.0
+
+
+# ---- what stays on the interpreted path ----------------------------------------------------
+
+def test_typed_isolated_and_vector_fmus_stay_interpreted(types_fmus, test_fmus, faulty_fmus):
+    typed = FMUBlock("t", dt=0.1, path=types_fmus["types2"])
+    assert typed.kernel() is None and "other types than Float64" in typed.why_not_compiled()
+    vec = FMUBlock("v", dt=0.1, path=str(test_fmus[("lagvec", 3)]))
+    if any(p.width > 1 for p in vec.in_ports + vec.out_ports):
+        assert vec.kernel() is None and "vector" in vec.why_not_compiled()
+
+    def build():
+        s = System(step=1e-3)
+        s.add("u", Constant(value=2.0))
+        s.add("f", FMUBlock(path=str(faulty_fmus[("faulty_step", 2)]), isolate=True))
+        s.connect("u.y", "f.u")
+        return s
+    s = build()
+    assert s.blocks["f"].kernel() is None
+    r = s.run(t_end=0.01)
+    assert r.ok and r.info["engine"] == "python"
+    with pytest.raises(WiringError, match=r"block 'f' \(fmu\) has no kernel: it runs "
+                                          "isolated"):
+        build().run(t_end=0.01, engine="compiled")
