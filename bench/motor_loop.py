@@ -48,26 +48,26 @@ def motor_abc():
 
 
 def dc_motor_fmu(fmi_version: int, out_dir: str) -> str:
-    """The ``dc_motor`` FMU of ``fmus/`` built into ``out_dir``, with one change: its angle
-    ``x`` does not declare that its initial value reads ``ref``. (The shipped FMU may start
-    on the reference, so ``ref`` is a direct input at t = 0; here ``ref`` is the voltage from
-    the PD of the fed-back angle, which would make the loop algebraic. The motor starts at
-    x0 = 0 in voltage mode either way; the C code is the same.)"""
+    """The voltage-mode FMU of ``fmus/dc_motor`` (``dc_motor_voltage``) built into
+    ``out_dir``, with one change: its angle ``x`` does not declare that its initial value
+    reads ``ref``. (The shipped FMU declares it for every variant, so ``ref`` is a direct input
+    at t = 0; here ``ref`` is the voltage from the PD of the fed-back angle, which would make
+    the loop algebraic. The voltage variant starts at x0 = 0 anyway; the C code is the same.)"""
     import shutil
     from pathlib import Path
+
+    import yaml
 
     from legcosim.runner import fmubuild
 
     src = Path(out_dir) / "src" / "dc_motor"
     if not src.is_dir():
         shutil.copytree(fmubuild.FMUS_DIR / "dc_motor", src)
-        table = json.loads((src / "variables.json").read_text())
-        for var in table["variables"]:
-            if var["name"] == "x":
-                var["initialDependencies"] = [d for d in var["initialDependencies"]
-                                              if d != "ref"]
-        (src / "variables.json").write_text(json.dumps(table, indent=1))
-    return str(fmubuild.build_fmu(src, out_dir, fmi_version))
+        spec = yaml.safe_load((src / "fmu.yaml").read_text())
+        spec["initialDependencies"]["x"] = [d for d in spec["initialDependencies"]["x"]
+                                            if d != "ref"]
+        (src / "fmu.yaml").write_text(yaml.safe_dump(spec))
+    return str(fmubuild.build_fmu(src, out_dir, fmi_version, "dc_motor_voltage"))
 
 
 def run_legcosim(step: float, t_end: float, motor: str = "state_space",

@@ -6,13 +6,13 @@ must give the same result -- status, time, block, message, traces."""
 from __future__ import annotations
 
 import ctypes
-import json
 import re
 import shutil
 from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
 from legcosim.blocks.generic import PID, Constant, Saturation, Step, Sum
 from legcosim.runner import compiled, fmubuild
@@ -28,18 +28,17 @@ SRC = Path(__file__).parent / "fmu_src"
 
 @pytest.fixture(scope="module")
 def motor_fmus(tmp_path_factory):
-    """fmus/dc_motor built with its angle's initial value not reading ``ref`` (in a position
-    loop ``ref`` is the controller's voltage, computed from the angle: an algebraic loop at
-    t = 0 otherwise); the model code is the shipped one."""
+    """The voltage-mode FMU of fmus/dc_motor, built with its angle's initial value not
+    reading ``ref`` (in a position loop ``ref`` is the controller's voltage, computed from the
+    angle: an algebraic loop at t = 0 otherwise; the variant starts at x0 anyway); the model
+    code is the shipped one."""
     out = tmp_path_factory.mktemp("motor_fmus")
     src = out / "src" / "dc_motor"
     shutil.copytree(fmubuild.FMUS_DIR / "dc_motor", src)
-    table = json.loads((src / "variables.json").read_text())
-    for var in table["variables"]:
-        if var["name"] == "x":
-            var["initialDependencies"].remove("ref")
-    (src / "variables.json").write_text(json.dumps(table))
-    return {v: str(fmubuild.build_fmu(src, out, v)) for v in (2, 3)}
+    spec = yaml.safe_load((src / "fmu.yaml").read_text())
+    spec["initialDependencies"]["x"].remove("ref")
+    (src / "fmu.yaml").write_text(yaml.safe_dump(spec))
+    return {v: str(fmubuild.build_fmu(src, out, v, "dc_motor_voltage")) for v in (2, 3)}
 
 
 @pytest.fixture(scope="module")
