@@ -390,12 +390,17 @@ class System:
     def run(self, t_end: float | None = None, log: list[str] | None = None,
             progress: Callable[[int, int], None] | None = None, chunk: int = 2000,
             engine: str | None = None,
-            notify: Callable[[str], None] | None = None) -> RunResult:
+            notify: Callable[[str], None] | None = None,
+            on_chunk: Callable[[np.ndarray, int, list[str]], None] | None = None
+            ) -> RunResult:
         """Run from t = 0 to ``t_end``; returns a RunResult (status ``failed`` when a block
         raised, a signal became NaN/Inf or a monitor stopped the run). ``KeyboardInterrupt``
         ends the run with ``interrupted=True`` and the traces so far.
 
-        ``progress(k, n_ticks)`` is called between chunks of ticks.
+        ``progress(k, n_ticks)`` is called between chunks of ticks. ``on_chunk(T, j,
+        columns)`` too, after each chunk that ended without a failure, by either loop: rows
+        ``T[:j]`` of the trace array (columns ``columns``, ``time`` first) are final (the run
+        folder streams them to disk, see :class:`runner.store.Stream`).
 
         ``engine``: ``"python"`` (the generated Python loop), ``"compiled"`` (one numba loop;
         every block needs a kernel, else WiringError) or ``"auto"`` (default, or
@@ -534,6 +539,8 @@ class System:
                 if status != "ok":
                     break
                 k = k1
+                if on_chunk is not None:
+                    on_chunk(T, j, colnames)
                 if progress is not None:
                     progress(min(k, n_ticks), n_ticks)
         except KeyboardInterrupt:
