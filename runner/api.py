@@ -7,6 +7,7 @@ from typing import Callable
 from . import diagram as _diagram
 from .engine import RunResult
 from .store import RunFolder, versions, write_run
+from .stream import Stream
 
 
 def run_meta(loaded: _diagram.Loaded, result: RunResult, extra: dict | None = None) -> dict:
@@ -43,6 +44,13 @@ def run_meta(loaded: _diagram.Loaded, result: RunResult, extra: dict | None = No
     return meta
 
 
+def stream_meta(loaded: _diagram.Loaded) -> dict:
+    """What ``run.json`` says about a run of ``loaded`` while it is streamed (incomplete)."""
+    return {"diagram": loaded.path, "diagram_sha256": loaded.sha256, "t_end": loaded.t_end,
+            "step": loaded.step, "versions": versions(), "parameters": loaded.params,
+            "units": loaded.units, "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+
+
 def isolate_fmus(system) -> int:
     """Run every ``fmu`` block of ``system`` in a worker process (as ``isolate: true``
     does); returns how many FMU blocks there are."""
@@ -75,8 +83,11 @@ def run(path: str, overrides=(), t_end: float | None = None, step: float | None 
     if out is None:
         return loaded, loaded.system.run(progress=progress, engine=engine, notify=notify)
     # the run folder is checked and locked before the simulation starts; the result is
-    # published as a whole (see store.RunFolder)
+    # published as a whole (see store.RunFolder); while it runs, the finished rows stream
+    # into it about every second (see runner.stream: a killed run leaves them readable)
     with RunFolder(out, force) as folder:
-        result = loaded.system.run(progress=progress, engine=engine, notify=notify)
+        with Stream(folder, stream_meta(loaded)) as stream:
+            result = loaded.system.run(progress=progress, engine=engine, notify=notify,
+                                       on_chunk=stream)
         write_run(out, result.traces, run_meta(loaded, result), folder=folder)
     return loaded, result

@@ -91,6 +91,13 @@ def _cmd_run(a) -> int:
     if a.out is None:
         a.out = _default_out(a.diagram)
     prog = _Progress(not a.quiet)
+    import faulthandler
+
+    if not faulthandler.is_enabled():  # a segfault in native code (an FMU) says where
+        faulthandler.enable()
+    from . import cli_exit
+
+    cli_exit.install()  # exit() in native code during the run: a failed run, exit 1
     try:
         with native_stdout_to_stderr():
             loaded, res = api.run(a.diagram, overrides=a.set or (), t_end=a.t_end,
@@ -215,11 +222,22 @@ def _cmd_diagrams(a) -> int:
     return EXIT_OK
 
 
+def _flag_incomplete(run: str, df, meta: dict) -> bool:
+    """A note on stderr when ``run`` (read with --incomplete) is not a complete run."""
+    if os.path.isdir(run) and (not meta or meta.get("status") == "incomplete"):
+        t = f", up to t = {df['time'].iloc[-1]:.6g} s" if len(df) else ""
+        print(f"note: {run}: an incomplete run ({len(df)} rows{t})", file=sys.stderr)
+        return True
+    return False
+
+
 def _cmd_compare(a) -> int:
     from . import compare, store
 
     da, ma = store.read_run(a.run_a, allow_incomplete=a.incomplete)
     db, mb = store.read_run(a.run_b, allow_incomplete=a.incomplete)
+    _flag_incomplete(a.run_a, da, ma)
+    _flag_incomplete(a.run_b, db, mb)
     if a.plot:
         from .plot import check_output
 
@@ -264,7 +282,10 @@ def _cmd_plot(a) -> int:
     runs = []
     for r in a.runs:
         df, meta = store.read_run(r, allow_incomplete=a.incomplete)
-        runs.append((os.path.basename(os.path.normpath(r)), df, meta))
+        name = os.path.basename(os.path.normpath(r))
+        if _flag_incomplete(r, df, meta):
+            name += " (incomplete)"
+        runs.append((name, df, meta))
     plot.plot(runs, a.signals, a.output, title=a.title)
     print(a.output)
     return EXIT_OK

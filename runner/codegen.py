@@ -7,9 +7,9 @@ loop reads like the diagram. The source is registered with :mod:`linecache` unde
 of its own, so tracebacks and debuggers show its lines.
 
 Each tick: the outputs of every block in schedule order, the logged signals into ``T``, a
-check that every output is finite (``x - x`` is ``0.0`` for a finite ``x`` and NaN for NaN or
-±inf, so one sum per group of ports decides; vector ports, which cost a numpy call each, every
-``VEC_CHECK`` ticks), then the updates. The master checks the logged rows of each chunk as
+check that every output is finite, every tick (``x - x`` is ``0.0`` for a finite ``x`` and NaN
+for NaN or ±inf, so one sum per group of ports decides; unlogged vector ports by one numpy call
+per group of them), then the updates. The master checks the logged rows of each chunk as
 well, so a logged signal's first non-finite value is found at its exact tick.
 """
 from __future__ import annotations
@@ -23,7 +23,6 @@ from typing import Any
 import numpy as np
 
 _serial = itertools.count(1)
-VEC_CHECK = 8  # ticks between checks of the vector outputs (a numpy call each)
 
 
 class Fail(Exception):
@@ -91,7 +90,7 @@ def generate(system, comp, cols, label: str = "diagram"):
         for pi in range(len(blocks[n].out_ports)):
             slot[(n, pi)] = len(slot)
     env: dict[str, Any] = {"_Fail": Fail, "_NonFinite": NonFinite, "h": system.step,
-                           "_dot": np.dot}
+                           "_dot": np.dot, "_cat": np.concatenate}
     nsel = itertools.count()
 
     def arg(n, pi):
@@ -159,26 +158,31 @@ def generate(system, comp, cols, label: str = "diagram"):
     lines.append(f"{li}c = -1; row = T[j]; row[0] = t")
     lines += [f"{li}{s}" for s in lg]
     lines.append(f"{li}j += 1")
-    # every output finite? scalars each tick, vectors (one numpy call each) every VEC_CHECK
-    # ticks and on the last tick of each call; groups of 32 terms keep expressions shallow
-    sterms, vterms = [], []
+    # every output finite, every tick? scalars by x - x (0.0 unless x is nan/inf); vector
+    # ports by one numpy call per group of up to 32: their concatenation . 0. A vector port
+    # logged every tick needs no check here: the master scans each chunk's logged rows and
+    # finds its first non-finite value at its exact tick. Groups keep expressions shallow.
+    logged = set(cols) if le == 1 else set()
+    sterms, vports = [], []
     for n in order:
         for pi in range(len(blocks[n].out_ports)):
             s = slot[(n, pi)]
             w = blocks[n].out_widths[pi]
             if w == 1:
                 sterms.append(f"(v[{s}] - v[{s}])")
-            else:
-                env[f"_Z{w}"] = np.zeros(w)
-                vterms.append(f"_dot(v[{s}], _Z{w})")
-    if sterms or vterms:
+            elif (n, pi) not in logged:
+                vports.append((s, w))
+    if sterms or vports:
         lines.append(f"{ind}# every output finite (x - x and x . 0 are 0.0 unless x is nan/inf)")
     for g in range(0, len(sterms), 32):
         lines.append(f"{ind}if {' + '.join(sterms[g:g + 32])} != 0.0: raise _NonFinite(k)")
-    if vterms:
-        lines.append(f"{ind}if k % {VEC_CHECK} == 0 or k == k1 - 1:")
-    for g in range(0, len(vterms), 32):
-        lines.append(f"{ind}    if {' + '.join(vterms[g:g + 32])} != 0.0: raise _NonFinite(k)")
+    for g in range(0, len(vports), 32):
+        grp = vports[g:g + 32]
+        tot = sum(w for _, w in grp)
+        env[f"_VB{g}"], env[f"_VZ{g}"] = np.empty(tot), np.zeros(tot)
+        parts = "".join(f"v[{s}], " for s, _ in grp)
+        lines.append(f"{ind}if _dot(_cat(({parts}), out=_VB{g}), _VZ{g}) != 0.0: "
+                     "raise _NonFinite(k)")
     # updates
     lines.append(f"{ind}if k == N: break")
     lines.append(f"{ind}# state updates")

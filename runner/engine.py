@@ -11,7 +11,7 @@ base steps) computes its outputs in schedule order (the others hold theirs), the
 signals are copied into the trace array, then every block with state advances by its own
 period with the inputs of this tick held (zero-order hold). FMUs are ordinary stateful blocks
 to the master: it knows nothing about the models it runs. After the outputs, every output is
-checked for NaN/inf (scalars each tick, vectors every few ticks, logged signals at their exact
+checked for NaN/inf every tick (logged signals from the trace rows, at their exact
 tick): a non-finite value fails the run naming block, port and time.
 
 Two loops run the same schedule: the generated Python loop (:mod:`.codegen`; named after the
@@ -40,13 +40,13 @@ import pandas as pd
 
 from legcosim.blocks.base import Block, BlockError, StopSimulation, TerminateSimulation, did_you_mean
 
-from . import codegen, compiled
+from . import codegen, compiled, tracebudget
 from .errors import DiagramError
 
 _CONN_RE = re.compile(r"^\s*([A-Za-z_][\w-]*)\.(.+?)\s*(?:\[\s*(-?\d+)?\s*(:)?\s*(-?\d+)?\s*\])?\s*$")
 
 
-MAX_TRACE_BYTES = 4_000_000_000  # preallocated trace array
+MAX_TRACE_BYTES = 4_000_000_000  # the trace arrays alive in this process, together
 # engine "auto" runs a diagram's compiled loop when one is in the cache (``engine="compiled"``
 # compiled it once: numba takes about 0.1-0.25 s per block) and blocks x ticks reaches this
 # (loading numba and the cached code takes about a second; the interpreted loop about 1 us per
@@ -398,9 +398,10 @@ class System:
         ends the run with ``interrupted=True`` and the traces so far.
 
         ``progress(k, n_ticks)`` is called between chunks of ticks. ``on_chunk(T, j,
-        columns)`` too, after each chunk that ended without a failure, by either loop: rows
-        ``T[:j]`` of the trace array (columns ``columns``, ``time`` first) are final (the run
-        folder streams them to disk, see :class:`runner.store.Stream`).
+        columns)`` once before the first tick (``j = 0``) and after each chunk that ended
+        without a failure, by either loop: rows ``T[:j]`` of the trace array (columns
+        ``columns``, ``time`` first) are final (the run folder streams them to disk, see
+        :class:`runner.stream.Stream`).
 
         ``engine``: ``"python"`` (the generated Python loop), ``"compiled"`` (one numba loop;
         every block needs a kernel, else WiringError) or ``"auto"`` (default, or
@@ -435,11 +436,10 @@ class System:
                                                                 self.label or "diagram")
         self.source = src
         n_rows = n_ticks // log_every + 1
-        if n_rows * len(colnames) * 8 > MAX_TRACE_BYTES:
-            raise WiringError(f"the traces would take {n_rows * len(colnames) * 8 / 1e9:.1f} GB "
-                              f"({n_rows} rows x {len(colnames)} columns); set "
-                              "simulation.log_step or log fewer signals", ("sim", "log_step"))
-        T = np.full((n_rows, len(colnames)), np.nan)
+        try:
+            T = tracebudget.allocate(n_rows, len(colnames), MAX_TRACE_BYTES)
+        except tracebudget.TraceCapError as e:
+            raise WiringError(str(e), ("sim", "log_step")) from None
         # every slot starts as a zero of its port's width: a stateful block's outputs call
         # at t = 0 may see (and must ignore) inputs that are computed later in the tick
         v: list[Any] = []
@@ -491,6 +491,8 @@ class System:
                         wall0 += prep.compile_s  # the engine wall is the loop's, as before
                 elif mode == "compiled":
                     raise WiringError(f"cannot compile the step loop: {why}", ("sim", "engine"))
+            if status == "ok" and on_chunk is not None:
+                on_chunk(T, 0, colnames)  # the trace array, before the first tick
             while status == "ok" and k <= n_ticks:
                 k1 = min(k + chunk, n_ticks + 1)
                 j0 = j
@@ -519,8 +521,8 @@ class System:
                         if isinstance(f.exc, TerminateSimulation):
                             status = "terminated"
                     j0 = min(j0, j)
-                # a logged value that went non-finite before the loop noticed (vector ports
-                # are checked every few ticks): the first one, in schedule order
+                # a logged value that went non-finite before the loop noticed (a vector port
+                # logged every tick is checked only here): the first one, in schedule order
                 bad = ~np.isfinite(T[j0:j])
                 if bad.any():
                     rows, cs = np.nonzero(bad)
@@ -560,7 +562,7 @@ class System:
                 f = self.blocks[name].failure()
                 if f is not None and (failed_at is None or f[0] < failed_at):
                     status, failed_at, failed_block, reason = "failed", f[0], name, f[1]
-        df = pd.DataFrame(T[:j], columns=colnames)
+        df = pd.DataFrame(T[:j], columns=colnames, copy=False)  # T lives as long as df
         return RunResult(traces=df, status=status, failed_at=failed_at,
                          failed_block=failed_block, reason=reason, wall_s=wall,
                          ticks=min(k, n_ticks), interrupted=interrupted,

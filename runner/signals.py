@@ -77,6 +77,15 @@ def exit_status(default: int = 130) -> int:
     return 128 + int(s) if s is not None else default
 
 
+def raise_held(before: int | None) -> None:
+    """After a :func:`critical` section inside a run (a streamed flush): if the first signal
+    came during it (``received()`` was ``before``, None), raise it now, as it would have been
+    raised outside the section."""
+    s = _state["first"]
+    if before is None and s is not None and _state["installed"] and _state["count"] == 1:
+        _raise(s)
+
+
 @contextlib.contextmanager
 def critical():
     """Hold SIGINT/SIGTERM while the body runs."""

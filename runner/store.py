@@ -37,7 +37,7 @@ from .files import umask as _umask  # noqa: E402,F401
 
 
 CL = "<command line>"
-RUN_FILES = ("run.json", "traces.csv", "traces.parquet")
+RUN_FILES = ("run.json", "traces.csv", "traces.parquet", "traces.parts")
 TABLE_FILES = ("results.csv", "results.parquet")
 
 
@@ -69,6 +69,7 @@ class RunFolder:
                                "folder for the run", CL)
         self.staging: str | None = None
         self._lockfd: int | None = None
+        self.streamed_id: str | None = None  # the run_id of the incomplete run streamed here
         self._check_target()
         try:
             os.makedirs(self.parent, exist_ok=True)
@@ -104,7 +105,7 @@ class RunFolder:
             raise DiagramError(f"--out {shown}: cannot read the folder: {e.strerror}", CL) \
                 from None
         ours = [e for e in entries if e in self.files]
-        if ours and not self.force:
+        if ours and not self.force and not self._holds_our_stream():
             raise DiagramError(f"--out {shown}: already holds a run ({', '.join(sorted(ours))}"
                                "; use --force to overwrite)", CL)
         if entries and not ours:
@@ -112,6 +113,18 @@ class RunFolder:
                                                                else "")
             raise DiagramError(f"--out {shown}: is a folder that holds no run but other files "
                                f"({shown_entries}); name a new or empty folder", CL)
+
+    check_target = _check_target
+
+    def _holds_our_stream(self) -> bool:
+        """Whether ``--out`` holds the incomplete run this run streamed (runner.stream)."""
+        if self.streamed_id is None:
+            return False
+        try:
+            with open(os.path.join(self.out, "run.json")) as f:
+                return json.load(f).get("run_id") == self.streamed_id
+        except (OSError, ValueError, AttributeError):
+            return False
 
     def _remove_leftovers(self) -> None:
         """Staging and old folders of this ``--out`` left by a killed process (SIGKILL, power
@@ -176,12 +189,19 @@ class RunFolder:
                 kept = self._keep_aside()
                 raise DiagramError(f"{e.message} (it changed during the run); this run is "
                                    f"kept in {kept}", CL) from None
+            self.put_in_place(self.staging)
+            self.staging = None
+
+    def put_in_place(self, folder: str) -> None:
+        """Replace ``--out`` by ``folder`` (beside it) by rename; the old one is removed."""
+        from . import signals
+
+        with signals.critical():
             old = None
             if os.path.isdir(self.out):
                 old = tempfile.mkdtemp(prefix=f".{self.base}.old-", dir=self.parent)
                 os.rename(self.out, os.path.join(old, "run"))
-            os.rename(self.staging, self.out)
-            self.staging = None
+            os.rename(folder, self.out)
             _fsync_dir(self.parent)
             if old is not None:
                 shutil.rmtree(old, ignore_errors=True)
@@ -324,6 +344,8 @@ def read_run(run: str, allow_incomplete: bool = False) -> tuple[pd.DataFrame, di
     if os.path.isdir(run):
         meta_p = os.path.join(run, "run.json")
         pq, csv = os.path.join(run, "traces.parquet"), os.path.join(run, "traces.csv")
+        if os.path.isdir(os.path.join(run, "traces.parts")) and os.path.exists(meta_p):
+            return _read_streamed(run, meta_p, allow_incomplete)
         if not os.path.exists(pq) and not os.path.exists(csv):
             raise DiagramError("no traces.csv or traces.parquet in this folder", run)
         meta: dict = {}
@@ -363,6 +385,39 @@ def read_run(run: str, allow_incomplete: bool = False) -> tuple[pd.DataFrame, di
     if not os.path.exists(run):
         raise DiagramError("no such run folder or file", run)
     return _read_traces(run, run), {}
+
+
+def _read_streamed(run: str, meta_p: str, allow_incomplete: bool):
+    """A folder the run streamed into (runner.stream) and did not finish: run.json and the
+    Parquet parts. Refused when incomplete unless ``allow_incomplete``."""
+    from .stream import read_parts
+
+    try:
+        with open(meta_p) as f:
+            meta = json.load(f)
+        if not isinstance(meta, dict):
+            raise ValueError("not a mapping")
+    except (ValueError, OSError) as e:
+        raise DiagramError(f"run.json is unreadable ({e}); the folder is not a complete run",
+                           run) from None
+    t = meta.get("t_flushed")
+    upto = f"{meta.get('rows', 0)} rows up to t = {t:.6g} s" if isinstance(t, (int, float)) \
+        else "no rows"
+    if meta.get("status") == "incomplete" and not allow_incomplete:
+        raise DiagramError(f"an incomplete run (status: incomplete in run.json; the process "
+                           f"writing it was killed or crashed; {upto} on disk; --incomplete "
+                           "reads them)", run)
+    df = read_parts(run)
+    if df is None:
+        if not meta.get("rows"):
+            import pandas as pd
+
+            return pd.DataFrame(columns=meta.get("columns") or ["time"], dtype=float), meta
+        raise DiagramError("traces.parts holds no readable part", run)
+    if len(df) < int(meta.get("rows") or 0) and not allow_incomplete:
+        raise DiagramError(f"traces.parts has {len(df)} rows, run.json says {meta.get('rows')}"
+                           ": parts are missing", run)
+    return df, meta
 
 
 def _have_parquet() -> bool:

@@ -14,7 +14,7 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 LAYERS = ("blocks", "runner", "repro")
 CLI = {"runner/cli.py", "repro/cli.py", "runner/fmu/cli.py",
-       "runner/interop_cli.py"}  # the thin CLI modules
+       "runner/interop_cli.py", "runner/cli_exit.py"}  # the thin CLI modules
 MAX_LINES = 600
 
 

@@ -118,11 +118,35 @@ def test_a_non_finite_element_of_a_vector_output_is_named(logged):
     assert res.status == "failed" and res.failed_block == "g"
     assert res.failed_port == "y[0]"  # the first element that is not finite
     k_bad = 10  # 10 * 0.25 = 2.5 exactly
-    if logged:  # a logged signal: found at its exact tick
-        assert res.failed_at == k_bad * h
-    else:  # unlogged vector ports are checked every VEC_CHECK ticks
-        assert k_bad * h <= res.failed_at < (k_bad + codegen.VEC_CHECK) * h
+    assert res.failed_at == k_bad * h  # logged or not: found at its exact tick
     assert res.traces["time"].iloc[-1] == res.failed_at
+
+
+@pytest.mark.parametrize("logged", [False, True])
+@pytest.mark.parametrize("log_step", [None, 0.75])
+@pytest.mark.parametrize("width", [1, 3])
+def test_a_non_finite_output_that_lasts_one_tick_is_caught(logged, log_step, width):
+    """r = 1 except r(2.5) = 10 (two steps summed), so 1e308 * r overflows to inf at that
+    one tick only (between logged rows when log_step is 3 steps): the run fails there."""
+    h = 0.25
+    s = System(step=h, log_step=log_step)
+    s.add("v", Constant(value=[1e308, 0.0, 3.0][:width] if width > 1 else 1e308))
+    s.add("r1", Step(t0=2.5, before=1.0, after=10.0))
+    s.add("r2", Step(t0=2.75, before=0.0, after=-9.0))
+    s.add("r", Sum(signs="++"))
+    s.connect("r1.y", "r.u1")
+    s.connect("r2.y", "r.u2")
+    if width > 1:
+        s.add("rr", Mux(n=width))
+        for i in range(1, width + 1):
+            s.connect("r.y", f"rr.u{i}")
+    s.add("g", Product(ops="**"))
+    s.connect("v.y", "g.u1")
+    s.connect("rr.y" if width > 1 else "r.y", "g.u2")
+    res = s.run(t_end=10.0, log=["r.y", "g.y"] if logged else ["r.y"])
+    assert res.status == "failed" and res.failed_block == "g", res.reason
+    assert res.failed_port == ("y[0]" if width > 1 else "y")
+    assert res.failed_at == 2.5
 
 
 DIV0 = """

@@ -21,7 +21,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from legcosim.runner import diagram
+from legcosim.runner import diagram, store
+from legcosim.runner.errors import DiagramError
 from legcosim.runner.cli import main
 
 EXE = os.path.join(os.path.dirname(sys.executable), "legcosim")
@@ -195,3 +196,43 @@ def test_sigterm_removes_the_extraction_folder(faulty_fmus, work, tmp_path):
     tr = pd.read_csv(work / "o" / "traces.csv")
     np.testing.assert_allclose(tr["f.y"], 2.0 * tr["time"], rtol=1e-9, atol=1e-6)
     assert_clean(tmp_path)
+
+
+def test_exit_in_an_fmu_without_isolate_fails_the_run_with_its_traces(faulty_fmus, work,
+                                                                      tmp_path):
+    """exit(0) in doStep of an in-process FMU: the exit handler of runner.stream marks the
+    run failed at the right block and time, keeps every finished row and exits 1."""
+    shutil.copy(faulty_fmus[("faulty_native", 2)], work / "f.fmu")
+    d = diagram_file(work, "f.fmu", "mode: 2, t_fail: 0.5")
+    r = subprocess.run([EXE, "run", d, "--out", "out", "-q"], capture_output=True, text=True,
+                       env=dict(os.environ, TMPDIR=str(tmp_path / "tmp")), timeout=120)
+    assert r.returncode == 1, r.stderr
+    assert r.stderr.count("\n") == 1 and "Traceback" not in r.stderr, r.stderr
+    assert r.stderr.startswith(f"{d}: run failed at t = 0.5 s in block 'f': native code in "
+                               "block 'f' called exit(0) during the run"), r.stderr
+    assert "isolate: true" in r.stderr and "traces up to t = 0.5 s kept in out" in r.stderr
+    df, meta = store.read_run("out")
+    assert meta["status"] == "failed" and meta["failed_block"] == "f"
+    assert meta["failed_at"] == 0.5
+    t = df["time"].to_numpy()
+    assert len(t) == 501 and t[-1] == pytest.approx(0.5, abs=1e-12)
+    np.testing.assert_allclose(df["f.y"], 2.0 * t, rtol=0, atol=1e-12)  # y' = 2 exactly
+    assert_clean(tmp_path)  # the extraction folder is gone too
+
+
+def test_segfault_without_isolate_keeps_the_streamed_rows(faulty_fmus, work, tmp_path):
+    """A segfault cannot run Python: faulthandler says where, the exit status is the
+    signal's, and the folder holds the incomplete run up to the last flush (here every
+    chunk of 2000 ticks: the fault at t = 5 s comes after the chunks ending at 3.999 s)."""
+    shutil.copy(faulty_fmus[("faulty_native", 2)], work / "f.fmu")
+    d = diagram_file(work, "f.fmu", "mode: 1, t_fail: 5.0", t_end=10.0)
+    r = subprocess.run([EXE, "run", d, "--out", "out", "-q"], capture_output=True, text=True,
+                       env=dict(os.environ, LEGCOSIM_STREAM_INTERVAL="0"), timeout=120)
+    assert r.returncode == -signal.SIGSEGV, r.stderr
+    assert r.stderr.startswith("Fatal Python error: Segmentation fault"), r.stderr
+    assert "in update" in r.stderr and "<legcosim loop" in r.stderr  # where: the loop's call
+    with pytest.raises(DiagramError, match="an incomplete run"):
+        store.read_run("out")
+    df, meta = store.read_run("out", allow_incomplete=True)
+    assert meta["status"] == "incomplete" and len(df) == meta["rows"] == 4000
+    np.testing.assert_allclose(df["f.y"], 2.0 * df["time"], rtol=0, atol=1e-9)

@@ -217,7 +217,9 @@ def test_sigkill_keeps_the_previous_run_and_the_next_run_cleans_up(tmp_path):
     assert subprocess.run([exe, "run", str(d), "--out", str(out), "--t-end", "0.5", "-q"]
                           ).returncode == 0
     before = (out / "traces.parquet").read_bytes()
-    p = subprocess.Popen([exe, "run", str(d), "--out", str(out), "--force", "-q"])
+    # killed before its first streamed flush (runner.stream): the earlier run stays whole
+    p = subprocess.Popen([exe, "run", str(d), "--out", str(out), "--force", "-q"],
+                         env=dict(os.environ, LEGCOSIM_STREAM_INTERVAL="3600"))
     deadline = time.monotonic() + 60
     while not any(f.startswith(".r.staging-") for f in os.listdir(tmp_path)):
         assert time.monotonic() < deadline and p.poll() is None

@@ -3,14 +3,15 @@
 A zip entry that would land outside the extraction folder (an absolute path, a drive letter,
 a backslash or a ``..`` component) is refused here, before anything is extracted, because
 ``fmpy.extract`` lets ``..`` through and relies on :mod:`zipfile` silently rewriting it; so is
-an archive that would unpack to more than ``MAX_UNPACKED_BYTES`` and one without a binary for
-this platform. Errors are one-line :class:`BlockError`\\ s naming the ``path`` parameter.
+an archive that would unpack to more than ``MAX_UNPACKED_BYTES`` (alone, or with the other
+FMUs this process has unpacked) and one without a binary for this platform. Errors are one-line :class:`BlockError`\\ s naming the ``path`` parameter.
 """
 from __future__ import annotations
 
 import re
 import shutil
 import tempfile
+import threading
 import zipfile
 from pathlib import Path
 
@@ -19,12 +20,17 @@ from legcosim.blocks.base import BlockError
 from .errors import one_line
 
 __all__ = ["MAX_UNPACKED_BYTES", "file_key", "archive_names", "library_entry", "check_binary",
-           "extract"]
+           "extract", "remove", "live_folders"]
 
-# an FMU that would unpack to more than this is refused (a zip bomb, or not an FMU)
+# an FMU that would unpack to more than this is refused (a zip bomb, or not an FMU), and so
+# is one that would bring this process's extraction folders together past it (sweep and
+# threshold workers share it: each gets 1/workers)
 MAX_UNPACKED_BYTES = 4 * 2**30
 
 _ARCHIVE_CACHE: dict = {}
+_SIZES: dict = {}          # file_key -> bytes the archive unpacks to
+_LIVE: dict = {}           # this process's extraction folders -> their unpacked bytes
+_LIVE_LOCK = threading.Lock()
 _DRIVE = re.compile(r"^[A-Za-z]:")
 
 
@@ -74,6 +80,7 @@ def archive_names(path: Path) -> frozenset:
                          f"(more than {MAX_UNPACKED_BYTES / 2**30:g} GiB)", "path")
     names = frozenset(i.filename for i in infos)
     _ARCHIVE_CACHE[key] = names
+    _SIZES[key] = total
     return names
 
 
@@ -100,11 +107,35 @@ def check_binary(path: Path, names: frozenset, fmi_version: int, ident: str) -> 
 def extract(path: Path) -> str:
     """Extract the (checked) FMU into a fresh temporary folder and return the folder; the
     folder is removed again if extraction fails."""
-    folder = tempfile.mkdtemp(prefix="legcosim_fmu_")
+    archive_names(path)
+    need = _SIZES[file_key(path)]
+    with _LIVE_LOCK:
+        held = sum(_LIVE.values())
+        if held + need > MAX_UNPACKED_BYTES:
+            raise BlockError(f"FMU '{path}' is refused: unpacking it ({need / 2**20:.1f} MiB) "
+                             f"would bring this process's unpacked FMUs to "
+                             f"{(held + need) / 2**30:.2f} GiB (at most "
+                             f"{MAX_UNPACKED_BYTES / 2**30:g} GiB; {len(_LIVE)} unpacked now)",
+                             "path")
+        folder = tempfile.mkdtemp(prefix="legcosim_fmu_")
+        _LIVE[folder] = need
     try:
         with zipfile.ZipFile(path) as zf:
             zf.extractall(folder)
     except BaseException:
-        shutil.rmtree(folder, ignore_errors=True)
+        remove(folder)
         raise
     return folder
+
+
+def remove(folder: str) -> None:
+    """Remove an extraction folder made by :func:`extract` (its bytes leave the budget)."""
+    shutil.rmtree(folder, ignore_errors=True)
+    with _LIVE_LOCK:
+        _LIVE.pop(folder, None)
+
+
+def live_folders() -> list[str]:
+    """This process's extraction folders (removed by the exit path of runner.stream)."""
+    with _LIVE_LOCK:
+        return list(_LIVE)

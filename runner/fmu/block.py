@@ -47,7 +47,6 @@ import logging
 import math
 import operator
 import os
-import shutil
 from pathlib import Path
 from typing import Any
 
@@ -56,6 +55,7 @@ import numpy as np
 from legcosim.blocks.base import REQUIRED, Block, BlockError, Param, Port, TerminateSimulation
 
 from .archive import archive_names, check_binary, extract, library_entry
+from .archive import remove as remove_folder
 from .calls import NativeCalls
 from .description import load
 from .errors import FMUError, one_line, status_name
@@ -238,6 +238,8 @@ class FMUBlock(GeneralStep, Block):
             raise self._error(f"cannot read the FMU: {e}") from None
         try:
             return extract(self._path)
+        except BlockError as e:  # the process's budget for unpacked FMUs
+            raise self._error(str(e)) from None
         except Exception as e:  # noqa: BLE001 - a corrupt member, a full disk, ...
             raise self._error(f"cannot extract the FMU: {type(e).__name__}: {e}") from None
 
@@ -558,7 +560,7 @@ class FMUBlock(GeneralStep, Block):
             LOGS.pop(self._env_id, None)
             self._env_id = 0
         if self._unzipdir:
-            shutil.rmtree(self._unzipdir, ignore_errors=True)
+            remove_folder(self._unzipdir)
             self._unzipdir = None
 
     def close(self) -> None:
