@@ -1,6 +1,8 @@
 """``legcosim reproduce``: registered through the ``legcosim.commands`` entry point."""
 from __future__ import annotations
 
+import sys
+
 
 def register(sub) -> None:
     p = sub.add_parser("reproduce", help="run the thesis' experiment set and write a report")
@@ -13,6 +15,21 @@ def register(sub) -> None:
 def _cmd(a) -> int:
     from . import report
 
-    path = report.reproduce(a.out, workers=a.workers, quick=a.quick)
+    bar = None
+    if sys.stderr.isatty():  # progress on a terminal only: pipes stay clean
+        from tqdm import tqdm
+
+        bar = tqdm(unit="run", leave=False, desc="reproduce")
+
+    def progress(step):
+        if bar.desc != step:
+            bar.set_description_str(step, refresh=False)
+        bar.update(1)
+    try:
+        path = report.reproduce(a.out, workers=a.workers, quick=a.quick,
+                                progress=progress if bar is not None else None)
+    finally:
+        if bar is not None:
+            bar.close()
     print(path)
     return 0

@@ -1,7 +1,7 @@
 """The experiments of ``legcosim reproduce``: the thesis' numbers, the run configuration, and
 the runs themselves (thresholds by bisection, the calibration check, the figure runs).
 
-Only the public API of the runner is used (``runner.diagram.load``, ``runner.search``).
+Only the public API of the runner is used (``runner.diagram.load``, ``runner.bracket``).
 """
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import time
 from dataclasses import dataclass, field
 
 from legcosim.runner import diagram as _diagram
-from legcosim.runner import search
+from legcosim.runner import bracket, search
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 DIAGRAM_DIR = os.path.normpath(os.path.join(HERE, os.pardir, "diagrams"))
@@ -98,13 +98,15 @@ def diagram_path(model: str) -> str:
 # ---------------------------------------------------------------------------------------------
 
 
-def run_model(model: str, F: float, base=(), stop: bool = False) -> dict:
+def run_model(model: str, F: float, base=(), stop: bool = False,
+              engine: str | None = "best") -> dict:
     """One run of ``model`` with force.F = F; returns status, failure time and the slim
-    traces (the columns in KEEP)."""
+    traces (the columns in KEEP). ``engine``: as for ``runner.search.probe``."""
     ov = list(base) + [f"force.F={float(F)!r}", f"fail.stop={'true' if stop else 'false'}"]
     t0 = time.perf_counter()
     loaded = _diagram.load(diagram_path(model), overrides=ov)
-    res = loaded.system.run()
+    res = search.run_best(loaded.system) if engine == "best" else \
+        loaded.system.run(engine=engine)
     tr = res.traces
     cols = [c for c in tr.columns if c.startswith(KEEP)]
     return dict(model=model, F=float(F), status=res.status, failed_at=res.failed_at,
@@ -115,13 +117,32 @@ def _run_job(args):
     return run_model(*args)
 
 
-def _probe_job(args):
-    path, overrides = args
-    return search.probe(path, list(overrides))
+def warm_up(job) -> dict:
+    """Compile (or load from the cache) the step loop of ``(model, overrides)``, with a run
+    of one tick: the runs after it, in any process, find the loop in the cache."""
+    model, extra = job
+    loaded = _diagram.load(diagram_path(model), overrides=list(extra))
+    res = search.run_best(loaded.system, t_end=loaded.system.step)
+    return dict(model=model, overrides=list(extra), engine=res.info.get("engine"),
+                compile_s=res.info.get("compile_s", 0.0))
 
 
-def _map(ex, fn, jobs):
-    return list(ex.map(fn, jobs)) if ex is not None else [fn(j) for j in jobs]
+def _map(ex, fn, jobs, tick=None):
+    """``[fn(j) for j in jobs]``, in ``ex`` when given; ``tick()`` after each job."""
+    if ex is None:
+        out = []
+        for j in jobs:
+            out.append(fn(j))
+            if tick:
+                tick()
+        return out
+    futs = [ex.submit(fn, j) for j in jobs]
+    if tick:
+        from concurrent.futures import as_completed
+
+        for _ in as_completed(futs):
+            tick()
+    return [f.result() for f in futs]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -144,68 +165,122 @@ def read_limits() -> dict:
                 l1=float(conv.params["hip"]["l1"]), l2=float(conv.params["hip"]["l2"]))
 
 
-def find_thresholds(cfg: Config, workers: int, ex=None, models=MODELS) -> dict:
-    """runner.search.threshold on force.F for each model (bracket cfg.lo..cfg.hi)."""
-    out = {}
-    for m in models:
-        lo = 0.0 if m == MONO else cfg.lo
-        r = search.threshold(diagram_path(m), "force.F", lo, cfg.hi, tol=cfg.tol,
-                             workers=workers, overrides=cfg.base(), executor=ex)
-        d = r.as_dict()
-        d["lo"], d["hi"] = lo, cfg.hi
-        d["failed_at"] = next((p["failed_at"] for p in r.probes
-                               if p["value"] == r.lowest_failure and p["status"] != "ok"), None)
-        out[m] = d
-    return out
+def known_runs(runs: dict | None, model: str) -> tuple:
+    """``(F, passed)`` of the figure runs of ``model``: the same diagram and overrides as its
+    threshold runs (``fail.stop`` only decides whether a failed run goes on), so a search
+    starts from them instead of running those forces again."""
+    return tuple((F, r["status"] == "ok") for (m, F), r in sorted((runs or {}).items())
+                 if m == model)
 
 
-def muscle_strength_sensitivity(cfg: Config, workers: int, ex=None) -> dict:
+def threshold_spec(cfg: Config, model: str, extra=(), lo: float | None = None,
+                   hi: float | None = None, runs: dict | None = None,
+                   guess: float | None = None) -> bracket.Spec:
+    """The force.F search of ``model`` (bracket cfg.lo..cfg.hi; figure runs and a guess
+    only save runs: every bound found is a run's result). The first probes around a guess
+    are a tenth of the bracket apart on each side (at least 4 tol): a guess 20-30 N off
+    then costs about as many runs as none."""
+    lo = cfg.lo if lo is None else lo
+    hi = cfg.hi if hi is None else hi
+    return bracket.Spec(diagram_path(model), "force.F", lo, hi, cfg.tol,
+                        tuple(cfg.base()) + tuple(extra), guess,
+                        max(4.0 * cfg.tol, 0.1 * (hi - lo)),
+                        known_runs(runs, model) if not extra else (), engine="best")
+
+
+def threshold_row(r, spec) -> dict:
+    """A search result as the report keeps it (bracket, runs, failure time at the bound)."""
+    d = r.as_dict()
+    d["lo"], d["hi"] = spec.lo, spec.hi
+    d["failed_at"] = next((p["failed_at"] for p in r.probes
+                           if p["value"] == r.lowest_failure and p["status"] != "ok"), None)
+    return d
+
+
+def run_searches(specs: dict, workers: int, ex=None, tick=None) -> dict:
+    """Several searches at once (``runner.bracket``): {name: Threshold}."""
+    if not specs:
+        return {}
+    cb = (lambda n, states: tick()) if tick else None
+    res = bracket.run(list(specs.values()), workers, ex, cb)
+    return dict(zip(specs, res))
+
+
+def find_thresholds(cfg: Config, workers: int, ex=None, models=MODELS, runs=None,
+                    tick=None) -> dict:
+    """runner.bracket searches on force.F for each model, all at once (bracket
+    cfg.lo..cfg.hi; the mono leg from 0); ``runs``: figure runs to start from."""
+    specs = {m: threshold_spec(cfg, m, lo=0.0 if m == MONO else None, runs=runs)
+             for m in models}
+    res = run_searches(specs, workers, ex, tick)
+    return {m: threshold_row(res[m], specs[m]) for m in models}
+
+
+SENSITIVITY_MODELS = ("case1_muscle", "case2_muscle")
+
+
+def sensitivity_specs(cfg: Config, thresholds: dict | None = None) -> dict:
     """The muscle thresholds again with each muscle as strong as a conventional joint
     (gear.N_muscle = gear.N_conv, 1.5x the conventional leg's total actuator torque) instead
     of Table 4.3a's equal total torque (2/3 of a joint each): which muscle strength the
-    thesis' numbers are consistent with. Not a calibration: nothing is fitted."""
+    thesis' numbers are consistent with. Not a calibration: nothing is fitted. The search
+    starts around the baseline threshold times the strength ratio (a guess: it only saves
+    runs)."""
+    lim = read_limits()
+    ratio = lim["tau_conv"] / lim["T_muscle"]
+    out = {}
+    for m in SENSITIVITY_MODELS:
+        base = (thresholds or {}).get(m, {}).get("threshold")
+        out[m] = threshold_spec(cfg, m, [f"gear.N_muscle={lim['N_conv']!r}"],
+                                hi=max(cfg.hi, 150.0),
+                                guess=None if base is None else base * ratio)
+    return out
+
+
+def sensitivity_rows(specs: dict, res: dict) -> dict:
     N = read_limits()["N_conv"]
-    extra = Config(**{**cfg.__dict__, "hi": max(cfg.hi, 150.0),
-                      "extra": list(cfg.extra) + [f"gear.N_muscle={N!r}"]})
-    out = find_thresholds(extra, workers, ex, models=("case1_muscle", "case2_muscle"))
-    return {m: dict(d, N_muscle=N) for m, d in out.items()}
+    return {m: dict(threshold_row(res[m], s), N_muscle=N) for m, s in specs.items()}
+
+
+def muscle_strength_sensitivity(cfg: Config, workers: int, ex=None,
+                                thresholds: dict | None = None) -> dict:
+    """:func:`sensitivity_specs`, run."""
+    specs = sensitivity_specs(cfg, thresholds)
+    return sensitivity_rows(specs, run_searches(specs, workers, ex))
+
+
+def calibration_spec(cfg: Config, target: float = 43.0) -> bracket.Spec:
+    """The search behind :func:`calibrate`: the smallest gear.N_conv (in cfg.cal_bracket, to
+    cfg.cal_tol) with which case1_conventional carries ``target`` (runs pass for larger
+    ratios); it starts around the parameter file's value (a guess: it only saves runs)."""
+    lo, hi = cfg.cal_bracket
+    return bracket.Spec(diagram_path("case1_conventional"), "gear.N_conv", lo, hi,
+                               cfg.cal_tol, tuple(cfg.base()) + (f"force.F={target!r}",),
+                               read_limits()["N_conv"], 2.0 * cfg.cal_tol, (),
+                               passes_above=True, engine="best")
+
+
+def calibration_row(r, spec, target: float = 43.0) -> dict:
+    if r.errors:
+        raise RuntimeError(f"calibration run N_conv={r.errors[0]['value']} invalid: "
+                           f"{r.errors[0]['error']}")
+    if r.threshold is None or r.lowest_failure is None:
+        return dict(target_N=target, bracket=[spec.lo, spec.hi], N_conv=None, runs=r.runs,
+                    note="target not bracketed", wall_s=r.wall_s)
+    return dict(target_N=target, N_conv=r.threshold, fails_at=r.lowest_failure, runs=r.runs,
+                wall_s=r.wall_s)
 
 
 def calibrate(cfg: Config, workers: int, ex=None, target: float = 43.0) -> dict:
     """Re-derive gear.N_conv: the smallest gear ratio (to cfg.cal_tol) with which
     case1_conventional carries the target force (a run passes for larger ratios)."""
-    path = diagram_path("case1_conventional")
-    base = cfg.base() + [f"force.F={target!r}"]
-    lo, hi = cfg.cal_bracket
-    t0 = time.perf_counter()
-    runs = 0
-
-    def passes(values):
-        nonlocal runs
-        rows = _map(ex, _probe_job, [(path, base + [f"gear.N_conv={v!r}"]) for v in values])
-        runs += len(values)
-        for v, r in zip(values, rows):
-            if r["status"] == "error":
-                raise RuntimeError(f"calibration run N_conv={v} invalid: {r['error']}")
-        return [r["status"] == "ok" for r in rows]
-
-    ok_lo, ok_hi = passes([lo, hi])
-    if ok_lo or not ok_hi:
-        return dict(target_N=target, bracket=[lo, hi], N_conv=None, runs=runs,
-                    note="target not bracketed", wall_s=time.perf_counter() - t0)
-    a, b = lo, hi                                  # a fails, b passes
-    n = max(1, workers)
-    while b - a > cfg.cal_tol:
-        vals = [a + (b - a) * (i + 1) / (n + 1) for i in range(n)]
-        res = passes(vals)
-        b = min([b] + [v for v, ok in zip(vals, res) if ok])
-        a = max([a] + [v for v, ok in zip(vals, res) if not ok and v < b])
-    return dict(target_N=target, N_conv=b, fails_at=a, runs=runs,
-                wall_s=time.perf_counter() - t0)
+    spec = calibration_spec(cfg, target)
+    return calibration_row(run_searches({"cal": spec}, workers, ex)["cal"], spec, target)
 
 
-def run_figure_jobs(cfg: Config, ex=None) -> dict:
-    """All runs of the selected FIGURE_RUNS groups (deduplicated), keyed (model, F)."""
+def figure_jobs(cfg: Config) -> list:
+    """The runs of the selected FIGURE_RUNS groups (deduplicated), plus the F = 0 and the
+    claims' runs: ``(model, F, overrides)``, longest first."""
     jobs = []
     for g in cfg.groups:
         for m, F in FIGURE_RUNS[g]:
@@ -220,7 +295,12 @@ def run_figure_jobs(cfg: Config, ex=None) -> dict:
             jobs.append((m, F, tuple(cfg.base())))
     # longest first (muscle models, then passing runs) keeps both workers busy
     jobs.sort(key=lambda j: ("muscle" not in j[0] and "mono" not in j[0], j[1]))
-    return {(r["model"], r["F"]): r for r in _map(ex, _run_job, jobs)}
+    return jobs
+
+
+def run_figure_jobs(cfg: Config, ex=None, tick=None) -> dict:
+    """All runs of :func:`figure_jobs`, keyed (model, F)."""
+    return {(r["model"], r["F"]): r for r in _map(ex, _run_job, figure_jobs(cfg), tick)}
 
 
 # ---------------------------------------------------------------------------------------------

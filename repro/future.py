@@ -11,9 +11,7 @@ efficiency); ``gear_eff`` divides the load torque by eta while the motor drives 
 """
 from __future__ import annotations
 
-from legcosim.runner import search
-
-from .experiments import Config, diagram_path
+from .experiments import Config, run_searches, threshold_row, threshold_spec
 
 #: maxon GP 42 C, 3 stages: maximum efficiency 72 % (catalogue)
 GEAR_EFF = 0.72
@@ -28,16 +26,28 @@ FUTURE = {
 }
 
 
-def future_thresholds(cfg: Config, workers: int, ex=None) -> dict:
-    """Threshold (force.F, bisection as for the baselines) of each FUTURE experiment."""
+def future_specs(cfg: Config, thresholds: dict | None = None) -> dict:
+    """The force.F search of each FUTURE experiment (bracket as for the baselines), started
+    around its baseline's threshold when known (a guess: it only saves runs)."""
+    return {name: threshold_spec(cfg, model, extra,
+                                 guess=(thresholds or {}).get(model, {}).get("threshold"))
+            for name, (model, extra) in FUTURE.items()}
+
+
+def future_rows(specs: dict, res: dict) -> dict:
     out = {}
     for name, (model, extra) in FUTURE.items():
-        r = search.threshold(diagram_path(model), "force.F", cfg.lo, cfg.hi, tol=cfg.tol,
-                             workers=workers, overrides=cfg.base() + extra, executor=ex)
-        d = r.as_dict()
-        d.update(model=model, overrides=extra, lo=cfg.lo, hi=cfg.hi)
-        out[name] = d
+        if name in specs:
+            out[name] = dict(threshold_row(res[name], specs[name]), model=model,
+                             overrides=extra)
     return out
+
+
+def future_thresholds(cfg: Config, workers: int, ex=None,
+                      thresholds: dict | None = None) -> dict:
+    """Threshold (force.F) of each FUTURE experiment: :func:`future_specs`, run."""
+    specs = future_specs(cfg, thresholds)
+    return future_rows(specs, run_searches(specs, workers, ex))
 
 
 def future_text(future: dict, thresholds: dict, thesis: dict) -> list[str]:

@@ -1,8 +1,8 @@
 """``legcosim reproduce``: the thesis' Chapter 4 experiment set as one report.
 
-:func:`reproduce` runs the diagrams of ``diagrams/`` (four failure thresholds by parallel
-bisection, a set of figure runs, a calibration check), evaluates the static force polytopes of
-Sec. 2.4, and writes ``README.md``, ``results.json``, ``details.json`` and PNG figures into the
+:func:`reproduce` runs the diagrams of ``diagrams/`` (a set of figure runs, four failure
+thresholds by bisection started from those runs, a calibration check), evaluates the static
+force polytopes of Sec. 2.4, and writes ``README.md``, ``results.json``, ``details.json`` and PNG figures into the
 report folder. It returns the README's path and prints nothing (``repro/cli.py`` prints).
 
 The modules: ``experiments`` (the thesis' numbers, the configuration, the runs), ``metrics``
@@ -24,8 +24,11 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 
 from .experiments import (FIGURE_RUNS, FULL, KEEP, MODELS, MONO, QUICK, QUICK_GROUPS,  # noqa: F401
-                          T_ON, THESIS, Config, calibrate, diagram_path, find_thresholds,
-                          muscle_strength_sensitivity, read_limits, run_figure_jobs, run_model)
+                          T_ON, THESIS, Config, calibrate, calibration_row, calibration_spec,
+                          diagram_path, find_thresholds, muscle_strength_sensitivity,
+                          read_limits, run_figure_jobs, run_model, run_searches,
+                          sensitivity_rows, sensitivity_specs, threshold_row, threshold_spec,
+                          warm_up, _map)
 from .metrics import (biarticular, deflection, polytope_data, saturation, self_stability,  # noqa: F401
                       static_analysis, tracking_error_mm)
 from .text import _fmt, discussion, orderings, render_readme  # noqa: F401
@@ -182,8 +185,9 @@ def make_figures(out: str, runs: dict, limits: dict, poly: list, static: dict,
 
 
 def reproduce(out: str = "report", workers: int | None = None, quick: bool = False,
-              config: Config | None = None) -> str:
-    """Run the experiment set and write the report into ``out``; returns README.md's path."""
+              config: Config | None = None, progress=None) -> str:
+    """Run the experiment set and write the report into ``out``; returns README.md's path.
+    ``progress(step)`` is called after each run (``step``: what the run was for)."""
     t_start = time.perf_counter()
     cfg = config if config is not None else (QUICK if quick else FULL)
     workers = max(1, workers if workers else min(2, os.cpu_count() or 1))
@@ -191,27 +195,45 @@ def reproduce(out: str = "report", workers: int | None = None, quick: bool = Fal
     limits = read_limits()
     timing = {}
     ex = ProcessPoolExecutor(max_workers=workers) if workers > 1 else None
+    from .future import FUTURE, future_rows, future_specs
+
+    def step(name):
+        return (lambda: progress(name)) if progress is not None else None
     try:
+        # 1. the figure runs (all forces a figure or claim needs), 2. the thresholds of the
+        # diagrams as shipped, starting from the figure runs' results, with the calibration
+        # check, 3. the variants' thresholds, started around their baselines'. Each step
+        # runs its searches at once, so both workers stay busy.
         t0 = time.perf_counter()
-        thr = find_thresholds(cfg, workers, ex)
-        timing["thresholds_s"] = time.perf_counter() - t0
-        if cfg.mono_threshold:
-            t0 = time.perf_counter()
-            thr.update(find_thresholds(cfg, workers, ex, models=(MONO,)))
-            timing["mono_threshold_s"] = time.perf_counter() - t0
+        # 0. each diagram's compiled loop, once (in parallel; the runs then load it)
+        warm = [(m, tuple(cfg.base())) for m in MODELS + (MONO,)]
+        warm += [(m, tuple(cfg.base()) + tuple(extra)) for m, extra in FUTURE.values()
+                 if cfg.future]
+        loops = _map(ex, warm_up, warm)
+        timing["compile_s"] = time.perf_counter() - t0
         t0 = time.perf_counter()
-        sens = muscle_strength_sensitivity(cfg, workers, ex) if cfg.sensitivity else {}
-        timing["sensitivity_s"] = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        from .future import future_thresholds
-        fut = future_thresholds(cfg, workers, ex) if cfg.future else {}
-        timing["future_s"] = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        cal = calibrate(cfg, workers, ex) if cfg.calibrate else None
-        timing["calibration_s"] = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        runs = run_figure_jobs(cfg, ex)
+        runs = run_figure_jobs(cfg, ex, step("figure runs"))
         timing["runs_s"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        models = MODELS + ((MONO,) if cfg.mono_threshold else ())
+        specs = {m: threshold_spec(cfg, m, lo=0.0 if m == MONO else None, runs=runs)
+                 for m in models}
+        if cfg.calibrate:
+            specs["calibration"] = calibration_spec(cfg)
+        res = run_searches(specs, workers, ex, step("thresholds"))
+        thr = {m: threshold_row(res[m], specs[m]) for m in models}
+        cal = calibration_row(res["calibration"], specs["calibration"]) \
+            if cfg.calibrate else None
+        timing["thresholds_s"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        sens_specs = sensitivity_specs(cfg, thr) if cfg.sensitivity else {}
+        fut_specs = future_specs(cfg, thr) if cfg.future else {}
+        res = run_searches({**{("sens", k): v for k, v in sens_specs.items()},
+                            **{("fut", k): v for k, v in fut_specs.items()}},
+                           workers, ex, step("variant thresholds"))
+        sens = sensitivity_rows(sens_specs, {k: res[("sens", k)] for k in sens_specs})
+        fut = future_rows(fut_specs, {k: res[("fut", k)] for k in fut_specs})
+        timing["variant_thresholds_s"] = time.perf_counter() - t0
     finally:
         if ex is not None:
             ex.shutdown()
@@ -271,7 +293,8 @@ def reproduce(out: str = "report", workers: int | None = None, quick: bool = Fal
                         vertical_max_N=p["vertical_max"],
                         vertices_N={k: v.tolist() for k, v in p["polys"].items()
                                     if k != "allocation_one_way"}) for p in poly],
-        figures=figs, timing_s={k: round(v, 2) for k, v in timing.items()})
+        figures=figs, timing_s={k: round(v, 2) for k, v in timing.items()},
+        loops=[dict(l, compile_s=round(l["compile_s"], 2)) for l in loops])
     write_results(os.path.join(out, "results.json"), results)
     write_json(os.path.join(out, "details.json"), details)
     readme = os.path.join(out, "README.md")

@@ -6,7 +6,6 @@ work for any diagram with a failure criterion (a monitor block).
 """
 from __future__ import annotations
 
-import math
 import os
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -16,8 +15,29 @@ from typing import Any, Callable
 from .errors import DiagramError
 
 
-def probe(path: str, overrides: list[str], metrics: Callable | None = None) -> dict:
+def run_best(system, **kw):
+    """``system.run(**kw)`` with the compiled loop when every block has a kernel (compiled
+    on first use, then loaded from the cache), else with the interpreted loop; an engine the
+    diagram or ``$LEGCOSIM_ENGINE`` names wins. For many runs of one diagram, where one
+    compilation serves them all (the loop reads parameter values at run time)."""
+    if getattr(system, "engine", None) or os.environ.get("LEGCOSIM_ENGINE"):
+        return system.run(**kw)
+    from . import compiled
+    from .engine import WiringError
+
+    if compiled.available():
+        try:
+            return system.run(engine="compiled", **kw)
+        except WiringError as e:  # refused before the loop: a block without a kernel
+            if not e.message.startswith("cannot compile the step loop"):
+                raise
+    return system.run(engine="python", **kw)
+
+
+def probe(path: str, overrides: list[str], metrics: Callable | None = None,
+          engine: str | None = None) -> dict:
     """Run ``path`` with ``overrides``; return status, failure time and optional metrics.
+    ``engine``: as ``System.run``'s, or ``"best"`` (:func:`run_best`).
 
     A run that raises (a broken parameter set) is reported, never raised.
     """
@@ -26,7 +46,7 @@ def probe(path: str, overrides: list[str], metrics: Callable | None = None) -> d
     t0 = time.perf_counter()
     try:
         loaded = diagram.load(path, overrides=overrides)
-        res = loaded.system.run()
+        res = run_best(loaded.system) if engine == "best" else loaded.system.run(engine=engine)
     except DiagramError as e:
         return dict(status="error", error=str(e), wall_s=time.perf_counter() - t0)
     except Exception as e:  # noqa: BLE001 - a sweep row, not a crash
@@ -138,13 +158,6 @@ def map_contained(fn, jobs: list, workers: int, crash_row: Callable[[Any, str], 
     return out
 
 
-def _probe_value(args):
-    path, param, value, extra = args
-    r = probe(path, list(extra) + [f"{param}={value!r}"])
-    r["value"] = value
-    return r
-
-
 @dataclass
 class Threshold:
     """Result of :func:`threshold`: the largest passing value found, and the bracket."""
@@ -155,95 +168,44 @@ class Threshold:
     wall_s: float
     probes: list[dict] = field(default_factory=list)
     errors: list[dict] = field(default_factory=list)  # probes whose process died
+    reused: int = 0           # earlier runs (``known``) the search started from
 
     def as_dict(self) -> dict:
         d = dict(threshold=self.threshold, lowest_failure=self.lowest_failure,
                  runs=self.runs, wall_s=round(self.wall_s, 3))
+        if self.reused:
+            d["reused_runs"] = self.reused
         if self.errors:
             d["errors"] = [dict(value=e["value"], error=e["error"]) for e in self.errors]
         return d
 
 
-class _Crashed(Exception):
-    def __init__(self, errors):
-        super().__init__("a probe crashed")
-        self.errors = errors
-
-
 def threshold(path: str, param: str, lo: float, hi: float, tol: float = 0.5,
               workers: int | None = None, overrides: list[str] | tuple = (),
-              executor=None, progress: Callable | None = None) -> Threshold:
+              executor=None, progress: Callable | None = None, guess: float | None = None,
+              spread: float | None = None, known=(), engine: str | None = None) -> Threshold:
     """The largest value of ``param`` (``block.param``) in ``[lo, hi]`` for which the run
     does not fail, assuming runs pass below and fail above a single threshold.
 
-    Each round runs ``workers`` probes in parallel, evenly inside the current bracket, and
-    shrinks it to the interval between the highest passing and the lowest failing probe,
-    until it is narrower than ``tol`` (or than the float spacing: no value is left strictly
-    inside). ``lo`` and ``hi`` are probed first. ``progress(runs, bracket_width)`` is called
-    after each round.
+    ``lo`` and ``hi`` are probed first (or, with a ``guess``, values around it, farther
+    and farther until one passes and one fails; ``known``: ``(value, passed)`` pairs of
+    earlier runs with the same diagram and overrides). Then the bracket between the highest
+    passing and the lowest failing value is bisected until it is at most ``tol`` wide (or
+    no float is left inside), ``workers`` runs at a time (see :mod:`.bracket`).
+    ``progress(runs, bracket_width)`` is called after each run; ``engine`` as for
+    :func:`probe`.
 
     A probe whose process dies (a segfault or ``exit()`` in an FMU) ends the search: the
     result then has ``errors`` (rows with the value and why) and no threshold.
     """
-    if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
-        raise DiagramError(f"--lo {lo} and --hi {hi} must be finite with lo < hi",
-                           "<command line>")
-    if not tol > 0:
-        raise DiagramError("--tol must be > 0", "<command line>")
+    from . import bracket
+
+    spec = bracket.Spec(path, param, lo, hi, tol, tuple(overrides), guess, spread,
+                        tuple(known), engine=engine)
+    cb = None
+    if progress is not None:
+        def cb(runs, states):
+            a, b = states[0].bracket()
+            progress(runs, None if a is None or b is None else b - a)
     workers = max(1, workers or os.cpu_count() or 1)
-    t0 = time.perf_counter()
-    probes: list[dict] = []
-    own = executor is None
-    ex = ProcessPoolExecutor(max_workers=workers, initializer=quiet_worker,
-                             initargs=(workers,)) if own else executor
-    a_b: list = []
-
-    def crash(job, why):
-        return dict(status="error", error=why, crashed=True, value=job[2])
-
-    def run_all(values):
-        jobs = [(path, param, v, tuple(overrides)) for v in values]
-        out = map_contained(_probe_value, jobs, workers, crash, executor=ex)
-        probes.extend(out)
-        for r in out:
-            if r["status"] == "error" and not r.get("crashed"):
-                raise DiagramError(f"run with {param}={r['value']!r} is invalid: {r['error']}",
-                                   path)
-        errors = [r for r in out if r["status"] == "error"]
-        if errors:
-            raise _Crashed(errors)
-        if progress is not None:
-            progress(len(probes), (a_b[1] - a_b[0]) if a_b else None)
-        return out
-
-    try:
-        ok_hi, bad_lo = None, None
-        for r in run_all([lo, hi]):
-            if r["status"] == "ok":
-                ok_hi = r["value"] if ok_hi is None else max(ok_hi, r["value"])
-            else:
-                bad_lo = r["value"] if bad_lo is None else min(bad_lo, r["value"])
-        if ok_hi is None or (bad_lo is not None and bad_lo <= lo) or bad_lo is None:
-            # lo fails, or hi passes: nothing to bisect
-            return Threshold(ok_hi, bad_lo, len(probes), time.perf_counter() - t0, probes)
-        a, b = ok_hi, bad_lo
-        a_b[:] = [a, b]
-        while b - a > tol:
-            n = workers
-            # probes strictly inside (a, b); none left: the bracket is at float spacing
-            values = sorted({v for v in (a + (b - a) * (i + 1) / (n + 1) for i in range(n))
-                             if a < v < b})
-            if not values:
-                break
-            out = run_all(values)
-            b = min([b] + [r["value"] for r in out if r["status"] != "ok"])
-            # a non-monotone outcome (a pass above a failure) keeps the lower bracket
-            a = max([a] + [r["value"] for r in out if r["status"] == "ok" and r["value"] < b])
-            a_b[:] = [a, b]
-        return Threshold(a, b, len(probes), time.perf_counter() - t0, probes)
-    except _Crashed as c:
-        return Threshold(None, None, len(probes), time.perf_counter() - t0, probes,
-                         errors=c.errors)
-    finally:
-        if own and ex is not None:
-            ex.shutdown()
+    return bracket.run([spec], workers, executor, cb)[0]
