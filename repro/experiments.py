@@ -174,6 +174,15 @@ def known_runs(runs: dict | None, model: str) -> tuple:
                  if m == model)
 
 
+def known_middle(runs: dict | None, model: str) -> float | None:
+    """The middle of the bracket that ``model``'s figure runs give (the highest passing
+    force below the lowest failing one), or None: a guess for a variant's threshold."""
+    pts = known_runs(runs, model)
+    b = min((F for F, ok in pts if not ok), default=None)
+    a = max((F for F, ok in pts if ok and (b is None or F < b)), default=None)
+    return None if a is None or b is None else 0.5 * (a + b)
+
+
 def threshold_spec(cfg: Config, model: str, extra=(), lo: float | None = None,
                    hi: float | None = None, runs: dict | None = None,
                    guess: float | None = None) -> bracket.Spec:

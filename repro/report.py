@@ -28,7 +28,7 @@ from .experiments import (FIGURE_RUNS, FULL, KEEP, MODELS, MONO, QUICK, QUICK_GR
                           diagram_path, find_thresholds, muscle_strength_sensitivity,
                           read_limits, run_figure_jobs, run_model, run_searches,
                           sensitivity_rows, sensitivity_specs, threshold_row, threshold_spec,
-                          warm_up, _map)
+                          known_middle, warm_up, _map)
 from .metrics import (biarticular, deflection, polytope_data, saturation, self_stability,  # noqa: F401
                       static_analysis, tracking_error_mm)
 from .text import _fmt, discussion, orderings, render_readme  # noqa: F401
@@ -205,41 +205,39 @@ def reproduce(out: str = "report", workers: int | None = None, quick: bool = Fal
 
     def step(name):
         return (lambda: progress(name)) if progress is not None else None
+
     try:
-        # 1. the figure runs (all forces a figure or claim needs), 2. the thresholds of the
-        # diagrams as shipped, starting from the figure runs' results, with the calibration
-        # check, 3. the variants' thresholds, started around their baselines'. Each step
-        # runs its searches at once, so both workers stay busy.
-        t0 = time.perf_counter()
         # 0. each diagram's compiled loop, once (in parallel; the runs then load it)
+        t0 = time.perf_counter()
         warm = [(m, tuple(cfg.base())) for m in MODELS + (MONO,)]
         warm += [(m, tuple(cfg.base()) + tuple(extra)) for m, extra in FUTURE.values()
                  if cfg.future]
         loops = _map(ex, warm_up, warm)
         timing["compile_s"] = time.perf_counter() - t0
+        # 1. the figure runs (every force a figure or claim needs)
         t0 = time.perf_counter()
         runs = run_figure_jobs(cfg, ex, step("figure runs"))
         timing["runs_s"] = time.perf_counter() - t0
+        # 2. every threshold search at once (so that both workers stay busy and the slowest
+        # search starts first): the shipped diagrams' from their figure runs, the variants'
+        # around their baselines' figure-run brackets, the calibration around N_conv
         t0 = time.perf_counter()
         models = MODELS + ((MONO,) if cfg.mono_threshold else ())
-        specs = {m: threshold_spec(cfg, m, lo=0.0 if m == MONO else None, runs=runs)
+        specs = {("base", m): threshold_spec(cfg, m, lo=0.0 if m == MONO else None, runs=runs)
                  for m in models}
         if cfg.calibrate:
-            specs["calibration"] = calibration_spec(cfg)
+            specs[("cal", "")] = calibration_spec(cfg)
+        near = {m: {"threshold": known_middle(runs, m)} for m in MODELS}
+        sens_specs = sensitivity_specs(cfg, near) if cfg.sensitivity else {}
+        fut_specs = future_specs(cfg, near) if cfg.future else {}
+        specs.update({("sens", k): v for k, v in sens_specs.items()})
+        specs.update({("fut", k): v for k, v in fut_specs.items()})
         res = run_searches(specs, workers, ex, step("thresholds"))
-        thr = {m: threshold_row(res[m], specs[m]) for m in models}
-        cal = calibration_row(res["calibration"], specs["calibration"]) \
-            if cfg.calibrate else None
-        timing["thresholds_s"] = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        sens_specs = sensitivity_specs(cfg, thr) if cfg.sensitivity else {}
-        fut_specs = future_specs(cfg, thr) if cfg.future else {}
-        res = run_searches({**{("sens", k): v for k, v in sens_specs.items()},
-                            **{("fut", k): v for k, v in fut_specs.items()}},
-                           workers, ex, step("variant thresholds"))
+        thr = {m: threshold_row(res[("base", m)], specs[("base", m)]) for m in models}
+        cal = calibration_row(res[("cal", "")], specs[("cal", "")]) if cfg.calibrate else None
         sens = sensitivity_rows(sens_specs, {k: res[("sens", k)] for k in sens_specs})
         fut = future_rows(fut_specs, {k: res[("fut", k)] for k in fut_specs})
-        timing["variant_thresholds_s"] = time.perf_counter() - t0
+        timing["thresholds_s"] = time.perf_counter() - t0
     finally:
         if ex is not None:
             ex.shutdown()
