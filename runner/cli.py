@@ -99,7 +99,7 @@ def _cmd_run(a) -> int:
 
     cli_exit.install()  # exit() in native code during the run: a failed run, exit 1
     try:
-        with native_stdout_to_stderr():
+        with native_stdout_to_stderr(), cli_exit.watch_signals():
             loaded, res = api.run(a.diagram, overrides=a.set or (), t_end=a.t_end,
                                   step=a.step, out=a.out, force=a.force, progress=prog,
                                   engine=a.engine, notify=lambda m: print(m, file=sys.stderr),

@@ -497,7 +497,8 @@ class System:
                 k1 = min(k + chunk, n_ticks + 1)
                 j0 = j
                 try:
-                    with np.errstate(invalid="ignore"):  # non-finite values fail the run below
+                    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+                        # (non-finite values fail the run below, with one line)
                         j = fn(k, k1, n_ticks, v, T, j)
                 except codegen.Fail as f:
                     k, j = f.k, f.j

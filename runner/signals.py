@@ -71,6 +71,16 @@ def received() -> int | None:
     return _state["first"]
 
 
+def handled() -> int:
+    """How many SIGINT/SIGTERM the handler has seen since :func:`install`."""
+    return _state["count"]
+
+
+def in_critical() -> bool:
+    """Whether a section that must not be interrupted (a write) is in progress."""
+    return _state["critical"] > 0
+
+
 def exit_status(default: int = 130) -> int:
     """128 + the number of the first signal received."""
     s = _state["first"]

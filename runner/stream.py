@@ -178,16 +178,31 @@ class Stream:
     def exited(self, status: int) -> str:
         """The process is exiting inside the run (``exit(status)`` in native code): flush,
         mark the run failed, return the line to print."""
-        block, t, T, j = _where_in_loop()
+        return self._abandon(sys._getframe(1), lambda who: (
+            f"native code{who} called exit({status}) during the run (an FMU's own code?); "
+            "run the FMU with isolate: true (or legcosim run --isolate-fmus) to contain it"))
+
+    def hung(self, signame: str, frame, grace: float) -> str:
+        """A signal came and the run did not reach a tick boundary within ``grace`` seconds
+        (``frame``: the main thread's, stuck in native code): flush, mark the run failed and
+        interrupted, return the line to print."""
+        return self._abandon(frame, lambda who: (
+            f"stopped by {signame}: native code{who} did not return within {grace:g} s (an "
+            "FMU hanging?); run the FMU with isolate: true and timeout: SECONDS to contain "
+            "it"), interrupted=True)
+
+    def _abandon(self, frame, why, interrupted: bool = False) -> str:
+        block, t, T, j = _where_in_loop(frame)
         if T is not None and (self.T is None or T is self.T) and self.j <= j <= len(T):
             self.T, self.j = T, j  # with the rows of the chunk in progress, finished before
         if t is None and self.T is not None and self.j:
             t = float(self.T[self.j - 1, 0])
         who = f" in block '{block}'" if block else ""
-        reason = (f"native code{who} called exit({status}) during the run (an FMU's own "
-                  "code?); run the FMU with isolate: true (or legcosim run --isolate-fmus) to "
-                  "contain it")
-        ok = self.flush("failed", dict(failed_at=t, failed_block=block, reason=reason))
+        reason = why(who)
+        extra = dict(failed_at=t, failed_block=block, reason=reason)
+        if interrupted:
+            extra["interrupted"] = True
+        ok = self.flush("failed", extra)
         kept = (f"traces up to t = {float(self.T[self.flushed - 1, 0]):.6g} s kept in "
                 f"{self.folder.shown}" if ok and self.flushed else "no traces kept")
         at = f"t = {t:.6g} s" if t is not None else "an unknown time"
@@ -207,13 +222,13 @@ def _write_text_synced(path: str, text: str) -> None:
         os.fsync(f.fileno())
 
 
-def _where_in_loop():
+def _where_in_loop(frame):
     """(block, time, trace array, rows finished) of the block call in progress, from the
-    Python frames of this thread: the block method's ``self``, the generated step loop's
+    Python frames from ``frame`` outwards: the block method's ``self``, the generated step loop's
     ``k`` (tick), ``T`` and ``j`` (next trace row); None for what is not found."""
     from legcosim.blocks.base import Block
 
-    f = sys._getframe(1)
+    f = frame
     block = t = T = j = None
     while f is not None:
         self_ = f.f_locals.get("self")

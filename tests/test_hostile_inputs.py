@@ -175,3 +175,34 @@ def test_transfer_function_order_is_capped(tmp_path, capsys):
     rc, msg = quick(["validate", str(d)], capsys)
     assert rc == 2 and msg.startswith(f"{d}:4: ") and "denominator degree 6000: at most 100" \
         in msg, msg
+
+
+@pytest.mark.parametrize("width", [1, 2])
+def test_unlogged_unstable_block_fails_at_the_overflow(tmp_path, capsys, width):
+    """x' = 50 x + 1 from x = 0 (exact zero-order hold), not logged: x(t) = (e^(50 t) - 1) / 50
+    passes the largest float at t* = (ln(max) + ln 50) / 50 = 14.27 s; the run fails there in
+    one line naming the port, with no numpy warning on stderr."""
+    import math
+
+    import numpy as np
+
+    A = "[[50.0]]" if width == 1 else "[[50.0, 0.0], [0.0, 50.0]]"
+    B = "[[1.0]]" if width == 1 else "[[1.0], [1.0]]"
+    C = "[[1.0]]" if width == 1 else "[[1.0, 0.0], [0.0, 1.0]]"
+    d = tmp_path / "unstable.yaml"
+    d.write_text("simulation: {t_end: 100.0, step: 1.0e-3}\nblocks:\n  u: {type: step}\n"
+                 f"  bad: {{type: state_space, A: {A}, B: {B}, C: {C}}}\n"
+                 "connections: [u.y -> bad.u]\nlog: [u.y]\n")
+    import warnings
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        rc = main(["run", str(d), "--out", str(tmp_path / "o"), "-q"])
+    assert [w for w in caught if issubclass(w.category, RuntimeWarning)] == []
+    err = one_line(capsys)
+    assert rc == 1
+    port = "bad.y" if width == 1 else "bad.y[0]"
+    assert f"in block 'bad': non-finite value in '{port}'" in err
+    t_star = (math.log(np.finfo(float).max) + math.log(50.0)) / 50.0
+    t_fail = float(err.split("run failed at t = ")[1].split(" s")[0])
+    assert abs(t_fail - t_star) <= 2e-3

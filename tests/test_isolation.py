@@ -227,7 +227,8 @@ def test_segfault_without_isolate_keeps_the_streamed_rows(faulty_fmus, work, tmp
     shutil.copy(faulty_fmus[("faulty_native", 2)], work / "f.fmu")
     d = diagram_file(work, "f.fmu", "mode: 1, t_fail: 5.0", t_end=10.0)
     r = subprocess.run([EXE, "run", d, "--out", "out", "-q"], capture_output=True, text=True,
-                       env=dict(os.environ, LEGCOSIM_STREAM_INTERVAL="0"), timeout=120)
+                       env=dict(os.environ, LEGCOSIM_STREAM_INTERVAL="0",
+                                TMPDIR=str(tmp_path / "tmp")), timeout=120)
     assert r.returncode == -signal.SIGSEGV, r.stderr
     assert r.stderr.startswith("Fatal Python error: Segmentation fault"), r.stderr
     assert "in update" in r.stderr and "<legcosim loop" in r.stderr  # where: the loop's call
@@ -236,3 +237,36 @@ def test_segfault_without_isolate_keeps_the_streamed_rows(faulty_fmus, work, tmp
     df, meta = store.read_run("out", allow_incomplete=True)
     assert meta["status"] == "incomplete" and len(df) == meta["rows"] == 4000
     np.testing.assert_allclose(df["f.y"], 2.0 * df["time"], rtol=0, atol=1e-9)
+    left = os.listdir(tmp_path / "tmp")  # the dead process's extraction folder...
+    assert len(left) == 1 and left[0].startswith("legcosim_fmu_"), left
+    d0 = diagram_file(work, "f.fmu", "mode: 0", t_end=0.01)
+    assert main(["run", d0, "--out", "again", "-q"]) == 0
+    assert_clean(tmp_path)  # ...is removed by the next process that unpacks an FMU
+
+
+def test_hang_without_isolate_still_stops_on_ctrl_c(faulty_fmus, work, tmp_path):
+    """An endless loop in doStep never returns to Python, so its signal handler cannot run:
+    the CLI's watcher thread notices SIGINT and, with no tick boundary reached within 3 s,
+    ends the run as failed and interrupted with its rows (exit 130)."""
+    shutil.copy(faulty_fmus[("faulty_native", 3)], work / "f.fmu")
+    d = diagram_file(work, "f.fmu", "mode: 3, t_fail: 0.5")
+    p = subprocess.Popen([EXE, "run", d, "--out", "out", "-q"], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True,
+                         env=dict(os.environ, TMPDIR=str(tmp_path / "tmp")))
+    time.sleep(3.0)  # loaded and hanging at t = 0.5 s (a fraction of a second of work)
+    assert p.poll() is None
+    t0 = time.monotonic()
+    p.send_signal(signal.SIGINT)
+    out, err = p.communicate(timeout=60)
+    assert p.returncode == 130, err
+    assert time.monotonic() - t0 < 30
+    assert err.count("\n") == 1 and "Traceback" not in err and out == "", err
+    assert err.startswith(f"{d}: run failed at t = 0.5 s in block 'f': stopped by SIGINT: "
+                          "native code in block 'f' did not return within 3 s"), err
+    df, meta = store.read_run("out")
+    assert meta["status"] == "failed" and meta["interrupted"] is True
+    assert meta["failed_at"] == 0.5 and meta["failed_block"] == "f"
+    t = df["time"].to_numpy()
+    assert len(t) == 501 and t[-1] == pytest.approx(0.5, abs=1e-12)
+    np.testing.assert_allclose(df["f.y"], 2.0 * t, rtol=0, atol=1e-12)
+    assert_clean(tmp_path)

@@ -8,6 +8,7 @@ FMUs this process has unpacked) and one without a binary for this platform. Erro
 """
 from __future__ import annotations
 
+import os
 import re
 import shutil
 import tempfile
@@ -31,6 +32,7 @@ _ARCHIVE_CACHE: dict = {}
 _SIZES: dict = {}          # file_key -> bytes the archive unpacks to
 _LIVE: dict = {}           # this process's extraction folders -> their unpacked bytes
 _LIVE_LOCK = threading.Lock()
+_STALE = re.compile(r"^legcosim_fmu_(\d+)_")
 _DRIVE = re.compile(r"^[A-Za-z]:")
 
 
@@ -117,7 +119,9 @@ def extract(path: Path) -> str:
                              f"{(held + need) / 2**30:.2f} GiB (at most "
                              f"{MAX_UNPACKED_BYTES / 2**30:g} GiB; {len(_LIVE)} unpacked now)",
                              "path")
-        folder = tempfile.mkdtemp(prefix="legcosim_fmu_")
+        if not _LIVE:
+            _remove_stale()
+        folder = tempfile.mkdtemp(prefix=f"legcosim_fmu_{os.getpid()}_")
         _LIVE[folder] = need
     try:
         with zipfile.ZipFile(path) as zf:
@@ -126,6 +130,27 @@ def extract(path: Path) -> str:
         remove(folder)
         raise
     return folder
+
+
+def _remove_stale() -> None:
+    """Extraction folders of legcosim processes that died without removing them (a segfault
+    or SIGKILL in native code): ``legcosim_fmu_PID_*`` in the temp folder whose process is
+    gone."""
+    tmp = tempfile.gettempdir()
+    try:
+        entries = os.listdir(tmp)
+    except OSError:
+        return
+    for e in entries:
+        m = _STALE.match(e)
+        if m is None or int(m.group(1)) == os.getpid():
+            continue
+        try:
+            os.kill(int(m.group(1)), 0)
+        except ProcessLookupError:
+            shutil.rmtree(os.path.join(tmp, e), ignore_errors=True)
+        except (PermissionError, OverflowError, OSError):
+            pass  # alive (someone else's), or not a pid
 
 
 def remove(folder: str) -> None:
