@@ -1,21 +1,29 @@
 """Block kernels: one text of a block's arithmetic, run by Python and compiled by the engine.
 
-A block with scalar ports may describe its behaviour as a :class:`Kernel`: a few Python
-statements in plain float arithmetic over
+A block may describe its behaviour as a :class:`Kernel`: a few Python statements in plain
+float arithmetic over
 
-``t``             the time,
-``u0, u1, ...``   its inputs (floats, in port order),
-``y0, y1, ...``   its outputs (the ``outputs`` statements assign every one of them),
-``self.NAME``     its parameters and the attributes that ``setup`` computed (read only), and
-                  the state attributes listed in ``state`` (floats the ``update`` statements
-                  assign),
+``t``               the time,
+``u0, u1, ...``     its scalar inputs (floats, in port order),
+``u2_0, u2_1, ...`` the elements of a vector input (here port 2, of width 2 or more),
+``y0, y1, ...``     its scalar outputs and ``y1_0, y1_1, ...`` the elements of a vector
+                    output (the ``outputs`` statements assign every one of them),
+``self.NAME``       its parameters and the attributes that ``setup`` computed (numbers, read
+                    only), and the state attributes listed in ``state`` (numbers the
+                    statements assign; ``outputs`` may assign them too, e.g. a start-up flag),
 
-and calls of the ``functions`` it lists (module-level functions in plain float arithmetic that
-call only :mod:`math` and each other). :func:`python_methods` turns the statements into the
-block's ``outputs``/``update`` (the interpreted path runs exactly this text); the engine's
-compiled path (:mod:`legcosim.runner.compiled`) renames ``self.NAME`` to locals of one
-generated loop and compiles it with numba. Both execute the same IEEE operations in the same
-order, so the traces are bit-identical.
+calls of the ``functions`` it lists (module-level functions in plain float arithmetic that
+call only :mod:`math` and each other; they may return tuples), and ``raise StopSimulation``
+(a monitor ending the run; the block's ``failure()`` gives the message). Port widths are
+known after the diagram's widths are resolved, so a block with vector ports writes its text
+then (``_kernel`` is called after ``setup``), one statement per element where it needs to.
+
+:func:`python_methods` turns the statements into the block's ``outputs``/``update`` (the
+interpreted path runs exactly this text: vector inputs are unpacked into the element names,
+vector outputs packed into arrays); the engine's compiled path
+(:mod:`legcosim.runner.compiled`) renames every element and every ``self.NAME`` to a local
+of one generated loop and compiles it with numba. Both execute the same IEEE operations in
+the same order, so the traces are bit-identical.
 
 Blocks know nothing of the engine: a kernel is a description, not a compiled object.
 """
@@ -26,12 +34,16 @@ import re
 from dataclasses import dataclass
 from typing import Callable
 
+import numpy as np
+
+from .base import StopSimulation
+
 _SELF = re.compile(r"\bself\.([A-Za-z_]\w*)")
 
 
 @dataclass(frozen=True)
 class Kernel:
-    """The arithmetic of a block with scalar ports (see the module docstring)."""
+    """The arithmetic of a block (see the module docstring)."""
 
     outputs: str = ""
     update: str = ""
@@ -46,19 +58,42 @@ class Kernel:
         return list(seen)
 
 
+def port_names(kind: str, i: int, width: int) -> list[str]:
+    """The kernel's names of port ``i`` (``kind`` "u" or "y"): ``["u0"]`` for a scalar,
+    ``["u0_0", "u0_1", ...]`` for a vector."""
+    if width == 1:
+        return [f"{kind}{i}"]
+    return [f"{kind}{i}_{e}" for e in range(width)]
+
+
 def _indent(stmts: str, pad: str) -> str:
     lines = [ln for ln in stmts.strip("\n").splitlines()]
     return "\n".join(pad + ln for ln in lines) if lines else pad + "pass"
 
 
-def python_methods(kernel: Kernel, n_in: int, n_out: int):
-    """``(outputs(self, t, *u), update(self, t, *u))`` running the kernel's statements."""
-    us = ", ".join(f"u{i}" for i in range(n_in))
-    ys = "".join(f"y{i}, " for i in range(n_out))
-    args = "self, t" + (", " + us if us else "")
-    src = (f"def outputs({args}):\n{_indent(kernel.outputs, '    ')}\n    return ({ys})\n"
-           f"def update({args}):\n{_indent(kernel.update, '    ')}\n")
-    env: dict = {"math": math}
+def python_methods(kernel: Kernel, in_widths, out_widths):
+    """``(outputs(self, t, *u), update(self, t, *u))`` running the kernel's statements.
+    ``in_widths``/``out_widths``: the port widths (or just the number of ports, all scalar)."""
+    if isinstance(in_widths, int):
+        in_widths = [1] * in_widths
+    if isinstance(out_widths, int):
+        out_widths = [1] * out_widths
+    # inputs default to None: a stateful block's outputs need none of them
+    args = "self, t" + "".join(f", u{i}=None" for i in range(len(in_widths)))
+
+    def unpack(stmts):  # the vector inputs the statements read
+        return "".join(f"    {', '.join(port_names('u', i, w))}, = u{i}.tolist()\n"
+                       for i, w in enumerate(in_widths)
+                       if w > 1 and re.search(rf"\bu{i}_\d", stmts))
+    ys = []
+    for i, w in enumerate(out_widths):
+        names = port_names("y", i, w)
+        ys.append(names[0] if w == 1 else f"_array(({', '.join(names)},))")
+    ret = "".join(y + ", " for y in ys)
+    src = (f"def outputs({args}):\n{unpack(kernel.outputs)}{_indent(kernel.outputs, '    ')}\n"
+           f"    return ({ret})\n"
+           f"def update({args}):\n{unpack(kernel.update)}{_indent(kernel.update, '    ')}\n")
+    env: dict = {"math": math, "_array": np.array, "StopSimulation": StopSimulation}
     for f in kernel.functions:
         env[f.__name__] = f
     exec(compile(src, f"<kernel {id(kernel):x}>", "exec"), env)  # noqa: S102 - our own text
@@ -67,10 +102,10 @@ def python_methods(kernel: Kernel, n_in: int, n_out: int):
 
 class KernelBlock:
     """Mixin for a block that may describe itself by a kernel: the subclass implements
-    ``_kernel()`` (``None`` for an instance it cannot describe, e.g. one with vector ports).
-    ``kernel()`` caches it; ``kernel_methods()`` gives the bound ``outputs``/``update`` that
-    run its statements, which the block's own methods and the engine's interpreted loop both
-    call."""
+    ``_kernel()`` (``None`` for an instance it cannot describe). ``kernel()`` gives it;
+    ``kernel_methods()`` gives the bound ``outputs``/``update`` that run its statements,
+    which the block's own methods and the engine's interpreted loop both call (a block used
+    outside a diagram gets its declared port widths)."""
 
     def _kernel(self) -> Kernel | None:  # pragma: no cover - overridden
         return None
@@ -78,13 +113,20 @@ class KernelBlock:
     def kernel(self) -> Kernel | None:
         return self._kernel()
 
+    def port_widths(self) -> tuple[list[int], list[int]]:
+        """The resolved port widths (declared ones for a block used outside a diagram)."""
+        iw = list(self.in_widths) or [self._static_width(p) or 1 for p in self.in_ports]
+        ow = list(self.out_widths) or [self._static_width(p) or 1 for p in self.out_ports]
+        return iw, ow
+
     def kernel_methods(self):
         k = self.kernel()
         if k is None:
             return None
         d = self.__dict__
-        key = (k.outputs, k.update)
+        iw, ow = self.port_widths()
+        key = (k.outputs, k.update, tuple(iw), tuple(ow))
         if d.get("_kernel_key") != key:
-            o, u = python_methods(k, len(self.in_ports), len(self.out_ports))
+            o, u = python_methods(k, iw, ow)
             d["_kernel_fns"], d["_kernel_key"] = (o.__get__(self), u.__get__(self)), key
         return d["_kernel_fns"]

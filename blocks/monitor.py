@@ -11,14 +11,11 @@ is still reported failed at that time. Diagrams use it to state their failure cr
 """
 from __future__ import annotations
 
-import math
-
-import numpy as np
-
-from .base import Block, Param, Port, StopSimulation, nonnegative, positive
+from .base import Block, Param, Port, nonnegative, positive
+from .kernel import Kernel, KernelBlock, port_names
 
 
-class BoundMonitor(Block):
+class BoundMonitor(KernelBlock, Block):
     """Fail the run when |u - ref| exceeds tol (after t_start)."""
 
     type_name = "bound_monitor"
@@ -36,28 +33,45 @@ class BoundMonitor(Block):
     )
 
     def setup(self) -> None:
-        self.first: tuple[float, str] | None = None
         self.worst = 0.0
+        self._t_first = -1.0     # time and deviation of the first violation (-1: none yet)
+        self._d_first = 0.0
+
+    def _kernel(self):
+        if not self.in_widths:
+            return None
+        w = self.in_widths[0]
+        u, r = port_names("u", 0, w), port_names("u", 1, w)
+        if w == 1:
+            ln = ["d = abs(u0 - u1)"]
+        elif self.norm == "max":   # the largest |u_i - ref_i|; NaN wins, as in numpy's max
+            ln = [f"d = abs({u[0]} - {r[0]})"]
+            for a, b in zip(u[1:], r[1:]):
+                ln += [f"e = abs({a} - {b})", "if e > d or e != e:", "    d = e"]
+        else:
+            ln = ["d = " + " + ".join(f"({a} - {b}) * ({a} - {b})" for a, b in zip(u, r)),
+                  "d = math.sqrt(d)"]
+        ln += ["if d > self.worst or d != d:", "    self.worst = d",
+               "if (d > self.tol or d != d) and self._t_first < 0.0:",
+               "    self._t_first = t", "    self._d_first = d"]
+        if self.stop:
+            ln += ["    raise StopSimulation"]
+        body = "\n".join("    " + x for x in ln)
+        return Kernel(outputs=f"if t >= self.t_start - 1e-12:\n{body}",
+                      state=("worst", "_t_first", "_d_first"))
 
     def outputs(self, t, u, ref):
-        if t < self.t_start - 1e-12:
-            return ()
-        if isinstance(u, float):
-            d = abs(u - ref)
-        elif self.norm == "max":
-            d = float(np.max(np.abs(u - ref)))
-        else:
-            d = float(np.sqrt(np.sum((u - ref) ** 2)))
-        if d > self.worst or math.isnan(d):
-            self.worst = d
-        if (d > self.tol or math.isnan(d)) and self.first is None:
-            what = self.what or "deviation"
-            p = next((p for p in range(4, 18) if f"{d:.{p}g}" != f"{self.tol:.{p}g}"), 17)
-            msg = f"{what}: |u - ref| = {d:.{p}g} > {self.tol:g} at t = {t:.6g} s"
-            self.first = (t, msg)
-            if self.stop:
-                raise StopSimulation(msg)
-        return ()
+        return self.kernel_methods()[0](t, u, ref)
+
+    @property
+    def first(self) -> tuple[float, str] | None:
+        """(time, message) of the first violation, or None."""
+        if self._t_first < 0.0:
+            return None
+        t, d = self._t_first, self._d_first
+        what = self.what or "deviation"
+        p = next((p for p in range(4, 18) if f"{d:.{p}g}" != f"{self.tol:.{p}g}"), 17)
+        return t, f"{what}: |u - ref| = {d:.{p}g} > {self.tol:g} at t = {t:.6g} s"
 
     def failure(self):
         return self.first

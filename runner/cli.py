@@ -125,8 +125,13 @@ def _cmd_run(a) -> int:
             print(res.traceback, end="", file=sys.stderr)
         return EXIT_FAILED
     if not a.quiet:
-        print(f"ok: {loaded.t_end:g} s simulated in {res.wall_s:.3f} s ({rt:.1f}x real time)"
-              f"{where}")
+        how = ""
+        if res.info.get("engine") == "compiled":
+            how = (f"; compiled loop, compiled now in {res.info['compile_s']:.1f} s"
+                   if res.info.get("compiled_now") else
+                   f"; compiled loop from the cache, loaded in {res.info['compile_s']:.2f} s")
+        print(f"ok: {loaded.t_end:g} s simulated in {res.wall_s:.3f} s ({rt:.1f}x real time"
+              f"{how}){where}")
     return EXIT_OK
 
 

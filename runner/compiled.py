@@ -101,6 +101,27 @@ def _function_source(f: Callable) -> str:
     return ast.unparse(fn)
 
 
+def _collect(f: Callable, funcs: dict, numbers: dict) -> None:
+    """``f`` and what it reads of its module: the functions it calls (recursively, callees
+    first) and its numeric constants (``T_ON_TOLERANCE = 1e-09``; ``repr`` of a float reads
+    back exactly)."""
+    if f.__name__ in funcs:
+        if funcs[f.__name__] is not f:
+            raise TypeError(f"two kernel functions are named '{f.__name__}'")
+        return
+    funcs[f.__name__] = f  # placeholder against recursion; re-inserted after its callees
+    g = f.__globals__
+    for name in f.__code__.co_names:
+        v = g.get(name)
+        if inspect.isfunction(v):
+            _collect(v, funcs, numbers)
+        elif isinstance(v, (int, float)) and not isinstance(v, bool):
+            if numbers.setdefault(name, v) != v:
+                raise TypeError(f"kernel functions read two values of '{name}'")
+    del funcs[f.__name__]
+    funcs[f.__name__] = f
+
+
 @dataclass
 class Prepared:
     loop: Callable
@@ -113,6 +134,7 @@ class Prepared:
     path: str
     compiled: bool         # True: this run compiled it (no cache entry before)
     compile_s: float
+    widths: list           # width of each slot (V holds one entry per element, in order)
 
 
 def _write_atomic(path: str, text: str) -> None:
@@ -123,62 +145,177 @@ def _write_atomic(path: str, text: str) -> None:
     os.replace(tmp, path)
 
 
+def _elements(ident: dict, slot: dict, blocks) -> dict:
+    """The loop's locals of every output port: one per element (``ik__y0_1``)."""
+    from legcosim.blocks.kernel import port_names
+
+    out = {}
+    for (n, pi) in slot:
+        w = blocks[n].out_widths[pi]
+        out[(n, pi)] = [f"{ident[n]}__{x}" for x in port_names("y", pi, w)]
+    return out
+
+
+def _selected(elems: list[str], sel) -> list[str]:
+    if sel is None:
+        return elems
+    if isinstance(sel, int):
+        return [elems[sel]]
+    return elems[sel]
+
+
+_NAMES = re.compile(r"(?<![\w.])(self\.[A-Za-z_]\w*|[uy]\d+(?:_\d+)?)\b")
+
+
+def _kernel_function(stmts: str, state: tuple, outputs: list[str], funcs: dict,
+                     numbers: dict) -> tuple[str, list, list, list] | None:
+    """One kernel text as the source of a module with one numba function ``kf``: arguments
+    ``t``, the inputs it reads (``u0``, ``u2_1``), the constants and state it reads
+    (``self.X`` -> ``a__X``); it returns ``outputs`` and the state it assigns, in that order.
+    Returns ``(source, inputs, attributes, assigned state)`` or ``None`` for no statements."""
+    text = textwrap.dedent(stmts).strip("\n")
+    if not text.strip():
+        return None
+    tree = ast.parse(text)
+    stored = {n.attr for n in ast.walk(tree) if isinstance(n, ast.Attribute)
+              and isinstance(n.ctx, ast.Store) and isinstance(n.value, ast.Name)
+              and n.value.id == "self"}
+    ins, attrs = {}, {}
+    for m in _NAMES.finditer(text):
+        w = m.group(1)
+        if w.startswith("self."):
+            attrs.setdefault(w[5:], None)
+        elif w[0] == "u":
+            ins.setdefault(w, None)
+    ins = sorted(ins, key=lambda w: tuple(int(x) for x in w[1:].split("_")))
+    attrs = list(attrs)
+    bad = stored - set(state)
+    if bad:
+        raise TypeError(f"kernel assigns self.{sorted(bad)[0]}, which is not in its state")
+    written = [a for a in attrs if a in stored]
+    body = re.sub(r"(?<![\w.])self\.([A-Za-z_]\w*)", r"a__\1", text)
+    rets = list(outputs) + [f"a__{a}" for a in written]
+    args = ", ".join(["t"] + ins + [f"a__{a}" for a in attrs])
+    src = ["import math", "import numba", "from legcosim.blocks.base import StopSimulation", ""]
+    src += [f"{name} = {value!r}" for name, value in numbers.items()]
+    for f in funcs.values():
+        src += ["", "@numba.njit(cache=True)", _function_source(f)]
+    src += ["", "", "@numba.njit(cache=True)", f"def kf({args}):"]
+    src += ["    " + ln for ln in body.splitlines()]
+    src.append(f"    return ({''.join(r + ', ' for r in rets)})" if rets else "    return 0.0")
+    return "\n".join(src) + "\n", ins, attrs, written
+
+
+def _load(d: str, kind: str, text: str, tag: str):
+    """The module of ``text`` in the cache folder ``d`` (``<kind>_<hash>.py``), imported
+    under a name of its own (numba's cache finds a function's module through
+    ``sys.modules``); ``(module, cached)`` where ``cached``: numba's cache holds it."""
+    from importlib.metadata import version
+
+    key = hashlib.sha256("\n".join([_FORMAT, tag, text, version("numba"), np.__version__,
+                                    sys.version]).encode()).hexdigest()[:20]
+    path = os.path.join(d, f"{kind}_{key}.py")
+    name = f"legcosim_{kind}_{key}"
+    mod = sys.modules.get(name)
+    if mod is not None and getattr(mod, "__file__", None) != path:
+        mod = None  # the same text from another cache folder
+    fn = "loop" if kind == "loop" else "kf"
+    pyc = os.path.join(d, "__pycache__")
+    cached = (mod is not None and bool(getattr(mod, fn).signatures)) or (
+        os.path.exists(path) and os.path.isdir(pyc) and any(
+            f.startswith(f"{kind}_{key}.") and f.endswith(".nbi") for f in os.listdir(pyc)))
+    if not os.path.exists(path):
+        _write_atomic(path, text)
+    return path, name, mod, cached
+
+
+def _import(path: str, name: str, mod):
+    if mod is None:
+        spec = importlib.util.spec_from_file_location(name, path)
+        mod = importlib.util.module_from_spec(spec)
+        sys.modules[name] = mod
+        spec.loader.exec_module(mod)
+    return mod
+
+
 def prepare(system, comp, cols, slot, label: str = "diagram",
             notify: Callable[[str], None] | None = None,
             only_if_cached: bool = False) -> Prepared | None:
     """Generate, load (compiling it unless cached) and warm up the loop. Call after every
     block's ``setup`` (the constants are read then). ``only_if_cached``: return ``None``
     instead of compiling. ``compile_s`` is the whole time taken here (importing numba,
-    generating, compiling or loading from the cache)."""
-    from importlib.metadata import version
+    generating, compiling or loading from the cache).
+
+    Each distinct kernel text becomes one numba function in a module of its own (the 15
+    motors of a muscle diagram share one), which the loop calls with the locals of its
+    inputs, constants and state; so a diagram compiles its loop and only the kernels no
+    other diagram compiled before."""
+    from legcosim.blocks.kernel import port_names
 
     t_start = time.perf_counter()
     order, driver, period = comp["order"], comp["driver"], comp["period"]
     blocks = system.blocks
     ident = codegen.identifiers(order)
-    out_local = {(n, pi): f"{ident[n]}__y{pi}" for (n, pi) in slot}
-    consts, state, body_o, body_u, funcs = [], [], [], [], {}
+    out_local = _elements(ident, slot, blocks)
+    d = cache_dir()
+    os.makedirs(d, exist_ok=True)
+    consts, state, body_o, body_u, kmods = {}, {}, [], [], {}
     for n in order:
         blk = blocks[n]
         k = blk.kernel()
+        funcs, numbers = {}, {}
         for f in k.functions:
-            funcs.setdefault(f.__name__, f)
+            _collect(f, funcs, numbers)
         prefix = f"{ident[n]}__"
         ins = {}
         for pi in range(len(blk.in_ports)):
             _ci, s, si = driver[(n, pi)]
-            ins[f"u{pi}"] = out_local[(s.block, si)]
-        outs = {f"y{pi}": out_local[(n, pi)] for pi in range(len(blk.out_ports))}
-        for name in k.names():
-            (state if name in k.state else consts).append((n, name))
+            src = _selected(out_local[(s.block, si)], s.sel)
+            ins.update(zip(port_names("u", pi, blk.in_widths[pi]), src))
+        ynames = [y for pi in range(len(blk.out_ports))
+                  for y in port_names("y", pi, blk.out_widths[pi])]
+        outs = [x for pi in range(len(blk.out_ports)) for x in out_local[(n, pi)]]
         tn = type(blk).type_name or type(blk).__name__
-        for body, stmts, what in ((body_o, k.outputs, "outputs"), (body_u, k.update, "update")):
-            lines = _rename(stmts, prefix, ins, outs)
-            if not lines:
+        for body, stmts, what, ys in ((body_o, k.outputs, "outputs", ynames),
+                                      (body_u, k.update, "update", [])):
+            made = _kernel_function(stmts, k.state, ys, funcs, numbers)
+            if made is None:
                 continue
+            text, used, attrs, written = made
+            if text not in kmods:
+                kmods[text] = (f"kf{len(kmods)}", _load(d, "kern", text, ""))
+            fname = kmods[text][0]
+            for a in attrs:
+                (state if a in k.state else consts).setdefault((n, a), f"{prefix}a{a}")
+            args = ", ".join(["t"] + [ins[u] for u in used] + [f"{prefix}a{a}" for a in attrs])
+            targets = (outs if what == "outputs" else []) + [f"{prefix}a{a}" for a in written]
+            call = f"{fname}({args})"
+            if targets:
+                call = f"{''.join(x + ', ' for x in targets)}= {call}"
             pad = "        "
-            body.append(f"{pad}# {n} ({tn}): {what}")
             if period[n] != 1:
                 body.append(f"{pad}if k % {period[n]} == 0:")
                 pad += "    "
-            body += [pad + ln for ln in lines]
-    for (n, name) in consts + state:
+            body.append(f"{pad}{call}  # {n} ({tn}): {what}")
+    for (n, name) in list(consts) + list(state):
         v = getattr(blocks[n], name)
         if isinstance(v, (bool, int, float, np.floating, np.integer)):
             continue
         raise TypeError(f"block '{n}': kernel attribute '{name}' is {type(v).__name__}, "
                         "not a number")
-    src = [f"# legcosim compiled step loop for {label}: {len(order)} blocks (generated)",
-           "import math", "import numba", ""]
-    for name, f in funcs.items():
-        src += ["@numba.njit(cache=True)", _function_source(f), ""]
-    src += ["@numba.njit(cache=True)",
+    # (no diagram name in the text: diagrams of one structure share the loop and its cache)
+    src = [f"# legcosim compiled step loop: {len(order)} blocks (generated)",
+           "import math", "import numba", "from legcosim.runner.compiled import kernel", ""]
+    for text, (fname, (path, mname, _m, _c)) in kmods.items():
+        src.append(f"{fname} = kernel({os.path.basename(path)!r}, {mname!r})")
+    src += ["", "", "@numba.njit(cache=True)",
             "def loop(k0, k1, N, h, P, X, V, T, j, le):"]
-    for i, (n, name) in enumerate(consts):
-        src.append(f"    {ident[n]}__a{name} = P[{i}]")
-    for i, (n, name) in enumerate(state):
-        src.append(f"    {ident[n]}__a{name} = X[{i}]")
-    locs = [out_local[key] for key in sorted(slot, key=slot.get)]
+    consts_l, state_l = list(consts), list(state)
+    for i, key in enumerate(consts_l):
+        src.append(f"    {consts[key]} = P[{i}]")
+    for i, key in enumerate(state_l):
+        src.append(f"    {state[key]} = X[{i}]")
+    locs = [x for key in sorted(slot, key=slot.get) for x in out_local[key]]
     for i, name in enumerate(locs):
         src.append(f"    {name} = V[{i}]")
     src += ["    status = 0", "    k = k0", "    while k < k1:", "        t = k * h"]
@@ -186,9 +323,10 @@ def prepare(system, comp, cols, slot, label: str = "diagram",
     src.append("        if k % le == 0:")
     src.append("            T[j, 0] = t")
     ci = 1
-    for (n, pi) in cols:
-        src.append(f"            T[j, {ci}] = {out_local[(n, pi)]}")
-        ci += 1
+    for key in cols:
+        for x in out_local[key]:
+            src.append(f"            T[j, {ci}] = {x}")
+            ci += 1
     src.append("            j += 1")
     if locs:
         src.append("        chk = " + " + ".join(f"({x} - {x})" for x in locs[:1]))
@@ -198,64 +336,98 @@ def prepare(system, comp, cols, slot, label: str = "diagram",
     src += ["        if k == N:", "            break"]
     src += body_u
     src.append("        k += 1")
-    for i, (n, name) in enumerate(state):
-        src.append(f"    X[{i}] = {ident[n]}__a{name}")
+    for i, key in enumerate(state_l):
+        src.append(f"    X[{i}] = {state[key]}")
     for i, name in enumerate(locs):
         src.append(f"    V[{i}] = {name}")
     src += ["    return j, k, status", ""]
     text = "\n".join(src)
-    key = hashlib.sha256("\n".join([_FORMAT, text, version("numba"), np.__version__,
-                                    sys.version]).encode()).hexdigest()[:20]
-    d = cache_dir()
-    os.makedirs(d, exist_ok=True)
-    path = os.path.join(d, f"loop_{key}.py")
-    name = f"legcosim_loop_{key}"
-    mod = sys.modules.get(name)
-    if mod is not None and getattr(mod, "__file__", None) != path:
-        mod = None  # the same loop from another cache folder
-    pyc = os.path.join(d, "__pycache__")
-    cached = (mod is not None and bool(mod.loop.signatures)) or (
-        os.path.exists(path) and os.path.isdir(pyc) and any(
-            f.startswith(f"loop_{key}.") and f.endswith(".nbi") for f in os.listdir(pyc)))
+    path, name, mod, cached = _load(d, "loop", text, "")
     if only_if_cached and not cached:
         return None
-    if not os.path.exists(path):
-        _write_atomic(path, text)
     if not cached and notify is not None:
-        notify(f"compiling the step loop of {label} ({len(order)} blocks; once, then cached)")
-    if mod is None:  # numba's cache finds the functions' module through sys.modules
-        spec = importlib.util.spec_from_file_location(name, path)
-        mod = importlib.util.module_from_spec(spec)
-        sys.modules[name] = mod
-        spec.loader.exec_module(mod)
+        new = sum(not c for _f, (_p, _n, _m, c) in kmods.values())
+        notify(f"compiling the step loop of {label} ({len(order)} blocks, {new} new "
+               f"kernel{'s' if new != 1 else ''}; once, then cached)")
+    mod = _import(path, name, mod)
     import numba  # noqa: F401 - the generated module needs it
 
-    P = np.array([float(getattr(blocks[n], a)) for n, a in consts], dtype=np.float64)
-    X = np.array([float(getattr(blocks[n], a)) for n, a in state], dtype=np.float64)
+    P = np.array([float(getattr(blocks[n], a)) for n, a in consts_l], dtype=np.float64)
+    X = np.array([float(getattr(blocks[n], a)) for n, a in state_l], dtype=np.float64)
     V = np.zeros(len(locs))
-    T0 = np.zeros((1, 1 + len(cols)))
+    T0 = np.zeros((1, ci))
     mod.loop(0, 0, 0, float(system.step), P, X.copy(), V.copy(), T0, 0, 1)  # compile or load
-    return Prepared(loop=mod.loop, P=P, X=X, V=V, consts=consts, state=state, source=text,
-                    path=path, compiled=not cached, compile_s=time.perf_counter() - t_start)
+    widths = [blocks[n].out_widths[pi] for (n, pi) in sorted(slot, key=slot.get)]
+    return Prepared(loop=mod.loop, P=P, X=X, V=V, consts=consts_l, state=state_l, source=text,
+                    path=path, compiled=not cached, compile_s=time.perf_counter() - t_start,
+                    widths=widths)
 
 
-def step_function(system, prep: Prepared, log_every: int):
+def kernel(filename: str, name: str):
+    """The ``kf`` of a kernel module in the cache folder (what a generated loop calls)."""
+    path = os.path.join(cache_dir(), filename)
+    return _import(path, name, sys.modules.get(name)).kf
+
+
+def to_values(prep: Prepared, v: list) -> None:
+    """The held outputs ``V`` into the interpreted loop's value list (arrays for vectors)."""
+    a = 0
+    for i, w in enumerate(prep.widths):
+        v[i] = float(prep.V[a]) if w == 1 else prep.V[a:a + w].copy()
+        a += w
+
+
+def from_values(prep: Prepared, v: list) -> None:
+    """The interpreted loop's values back into ``V``."""
+    a = 0
+    for i, w in enumerate(prep.widths):
+        prep.V[a:a + w] = np.asarray(v[i], dtype=float).reshape(-1)
+        a += w
+
+
+def read_state(system, prep: Prepared) -> None:
+    """The blocks' kernel state into ``X`` (after the interpreted loop ran a chunk)."""
+    for i, (n, name) in enumerate(prep.state):
+        prep.X[i] = float(getattr(system.blocks[n], name))
+
+
+def step_function(system, prep: Prepared, log_every: int, replay: Callable | None = None):
     """A function with the interpreted loop's interface, ``fn(k0, k1, N, v, T, j) -> j``,
-    running the compiled loop; a non-finite output raises :class:`codegen.Fail` as there."""
+    running the compiled loop.
+
+    A chunk in which anything goes wrong (a non-finite output, an exception such as a
+    monitor's ``StopSimulation``, a division by zero) is replayed from its start by
+    ``replay``, the interpreted loop of the same schedule: the state at the chunk's start is
+    given back to the blocks, and the same operations reach the same tick, so the failure is
+    reported exactly as the interpreted loop reports it (block, port, time, exception and
+    traceback). Without ``replay`` a non-finite output raises :class:`codegen.Fail` here."""
     h = float(system.step)
     loop, P, X, V = prep.loop, prep.P, prep.X, prep.V
 
     def fn(k0, k1, N, v, T, j):
-        j, k, status = loop(k0, k1, N, h, P, X, V, T, j, log_every)
-        if status == 2:
-            for i in range(len(V)):
-                v[i] = float(V[i])
-            raise codegen.Fail(k, -1, j, codegen.NonFinite(k))
-        return j
+        X0, V0 = X.copy(), V.copy()
+        try:
+            j2, k, status = loop(k0, k1, N, h, P, X, V, T, j, log_every)
+        except Exception:  # noqa: BLE001 - replayed below, where it is reported
+            if replay is None:
+                raise
+            status = 3
+        if status == 0:
+            return j2
+        if replay is None:
+            to_values(prep, v)
+            raise codegen.Fail(k, -1, j2, codegen.NonFinite(k))
+        X[:] = X0
+        V[:] = V0
+        write_back(system, prep)
+        to_values(prep, v)
+        try:
+            return replay(k0, k1, N, v, T, j)
+        finally:  # the loop did not fail in Python after all: continue compiled from here
+            read_state(system, prep)
+            from_values(prep, v)
 
     return fn
-
-
 def write_back(system, prep: Prepared) -> None:
     """Give the blocks their state after a compiled run (``pid.integral`` and the like)."""
     for i, (n, name) in enumerate(prep.state):

@@ -48,10 +48,11 @@ _CONN_RE = re.compile(r"^\s*([A-Za-z_][\w-]*)\.(.+?)\s*(?:\[\s*(-?\d+)?\s*(:)?\s
 
 MAX_TRACE_BYTES = 4_000_000_000  # preallocated trace array
 # engine "auto" runs a diagram's compiled loop when one is in the cache (``engine="compiled"``
-# compiled it once: numba takes about 0.1-0.25 s per block) and blocks x ticks reaches this
-# (loading numba and the cached code takes about a second; the interpreted loop about 1 us per
-# block and tick). It never compiles by itself: a run starts at once and stays interruptible.
-AUTO_CACHED_WORK = 1_000_000
+# compiled it once: seconds to a minute for a leg diagram, less for kernels that another
+# diagram compiled already) and blocks x ticks reaches this (loading numba and the cached
+# code takes a few tenths of a second; the interpreted loop about 1-3 us per block and tick).
+# It never compiles by itself: a run starts at once and stays interruptible.
+AUTO_CACHED_WORK = 300_000
 
 
 class WiringError(DiagramError):
@@ -467,8 +468,6 @@ class System:
             if status == "ok" and mode != "python":
                 why = compiled.why_not(self, order) if compiled.available() else \
                     "numba is not installed"
-                if why is None and any(self.blocks[n].out_widths[pi] != 1 for n, pi in cols):
-                    why = "a logged port is a vector"
                 if why is None:
                     # auto: the loop if it is cached and the run not too short
                     worth = mode != "auto" or (n_ticks + 1) * len(order) >= AUTO_CACHED_WORK
@@ -482,7 +481,7 @@ class System:
                                               f"{type(e).__name__}: {e}", ("sim", "engine"))
                         prep = None  # auto: the interpreted loop runs the same kernels
                     if prep is not None:
-                        fn = compiled.step_function(self, prep, log_every)
+                        fn = compiled.step_function(self, prep, log_every, replay=fn)
                         wall0 += prep.compile_s  # the engine wall is the loop's, as before
                 elif mode == "compiled":
                     raise WiringError(f"cannot compile the step loop: {why}", ("sim", "engine"))
@@ -506,7 +505,10 @@ class System:
                         if isinstance(f.exc, KeyboardInterrupt):
                             interrupted, reason = True, "interrupted"
                         elif isinstance(f.exc, StopSimulation):
-                            reason = str(f.exc)
+                            # a kernel raises the bare class: the block states the reason
+                            why_stop = self.blocks[failed_block].failure() \
+                                if failed_block is not None else None
+                            reason = str(f.exc) or (why_stop[1] if why_stop else "stopped")
                         else:
                             reason = f"{type(f.exc).__name__}: {f.exc}"
                             exc = f.exc

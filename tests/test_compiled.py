@@ -112,15 +112,26 @@ def test_a_non_finite_output_fails_the_compiled_run_like_the_interpreted_one():
 
 
 def test_a_block_without_kernel_runs_interpreted_or_is_refused_when_compiled_is_asked():
+    from legcosim.blocks.base import Block, Port
+
+    class Twice(Block):  # a user's block: plain outputs, no kernel
+        type_name = "twice"
+        in_ports = (Port("u", 2),)
+        out_ports = (Port("y", 2),)
+
+        def outputs(self, t, u):
+            return (2.0 * u,)
+
     def build():
         s = System(step=1e-3)
-        s.add("v", Constant(value=[1.0, 2.0]))  # a vector port: no kernel
-        s.add("g", Gain(K=2.0))
+        s.add("v", Constant(value=[1.0, 2.0]))
+        s.add("g", Twice())
         s.connect("v.y", "g.u")
         return s
     r = build().run(t_end=0.01)
     assert r.ok and r.info["engine"] == "python"
-    with pytest.raises(WiringError, match="block 'v' \\(constant\\) has no kernel"):
+    assert list(r.traces["g.y[1]"].unique()) == [4.0]
+    with pytest.raises(WiringError, match="block 'g' \\(twice\\) has no kernel"):
         build().run(t_end=0.01, engine="compiled")
 
 

@@ -158,8 +158,15 @@ class Sum(KernelBlock, Block):
         return _same_width_rule(self, in_widths, "sum")
 
     def _kernel(self):
-        if self.out_widths != [1]:
-            return None
+        w = self.out_widths[0] if self.out_widths else 1
+        if w != 1:  # element by element: the operations of numpy's element-wise self._f
+            lines = []
+            for e in range(w):
+                y = f"u0_{e}" if self.signs[0] == "+" else f"-u0_{e}"
+                for i, c in enumerate(self.signs[1:]):
+                    y = f"{y} {c} u{i + 1}_{e}"
+                lines.append(f"y0_{e} = {y}")
+            return Kernel(outputs="\n".join(lines))
         # the same operations, in the same order, as self._f
         special = {"+": "u0", "-": "-u0", "++": "u0 + u1", "+-": "u0 - u1", "-+": "u1 - u0",
                    "--": "-u0 - u1", "+++": "u0 + u1 + u2"}

@@ -4,9 +4,10 @@ from __future__ import annotations
 import numpy as np
 
 from ..base import REQUIRED, Block, BlockError, Param, Port, at_least
+from ..kernel import Kernel, KernelBlock, port_names
 
 
-class Mux(Block):
+class Mux(KernelBlock, Block):
     """Multiplexer.  ``y = [u_1; u_2; ...; u_n]`` (concatenation).
 
     With ``widths`` (list of ints) the inputs ``u1 .. un`` have those widths; without it, ``n``
@@ -63,6 +64,14 @@ class Mux(Block):
             a += w
         self._slices = sl
 
+    def _kernel(self):
+        """Copies: y's elements are the inputs' elements, in order."""
+        if not self.in_widths:
+            return None
+        src = [x for i, w in enumerate(self.in_widths) for x in port_names("u", i, w)]
+        return Kernel(outputs="\n".join(f"{y} = {x}" for y, x in
+                                         zip(port_names("y", 0, len(src)), src)))
+
     def outputs(self, t, *u):
         if self._total == 1:
             return (u[0],)
@@ -74,7 +83,7 @@ class Mux(Block):
         return (y,)
 
 
-class Demux(Block):
+class Demux(KernelBlock, Block):
     """Demultiplexer.  ``y_i = u[a_i : a_i + w_i]`` with ``a_i = w_1 + ... + w_{i-1}``.
 
     Outputs ``y1 .. yn`` with the given ``widths`` (width-1 outputs are floats); the input
@@ -110,6 +119,11 @@ class Demux(Block):
                              f"to {self._total}")
         return [self._total], list(self.widths_)
 
+    def _kernel(self):
+        src = port_names("u", 0, self._total)
+        dst = [y for i, w in enumerate(self.widths_) for y in port_names("y", i, w)]
+        return Kernel(outputs="\n".join(f"{y} = {x}" for y, x in zip(dst, src)))
+
     def outputs(self, t, u):
         if self._total == 1:
             return (u,)
@@ -118,7 +132,7 @@ class Demux(Block):
         return tuple(float(u[a]) if one else u[a:b].copy() for a, b, one in self._slices)
 
 
-class Index(Block):
+class Index(KernelBlock, Block):
     """Element or slice of a vector.  ``select = i``: ``y = u[i]`` (a float);
     ``select = [start, stop]``: ``y = u[start:stop]`` (width stop - start; a float when 1).
     Negative indices count from the end as in Python; the selection must lie inside the input.
@@ -183,6 +197,13 @@ class Index(Block):
                 raise BlockError("input width is not resolved")
             self._a, self._b = self._resolve(self.in_widths[0])
         self._one = (self._b - self._a) == 1
+
+    def _kernel(self):
+        if self._a is None or not self.in_widths:
+            return None
+        src = port_names("u", 0, self.in_widths[0])[self._a:self._b]
+        dst = port_names("y", 0, self._b - self._a)
+        return Kernel(outputs="\n".join(f"{y} = {x}" for y, x in zip(dst, src)))
 
     def outputs(self, t, u):
         if not isinstance(u, np.ndarray):

@@ -25,7 +25,12 @@ class Constant(KernelBlock, Block):
         return self._y
 
     def _kernel(self):
-        return Kernel(outputs="y0 = self.value") if isinstance(self.value, float) else None
+        if isinstance(self.value, float):
+            return Kernel(outputs="y0 = self.value")
+        for e, x in enumerate(self.value.tolist()):  # the elements as numbers
+            setattr(self, f"_value_{e}", x)
+        return Kernel(outputs="\n".join(f"y0_{e} = self._value_{e}"
+                                         for e in range(self.value.size)))
 
 
 class Step(KernelBlock, Block):

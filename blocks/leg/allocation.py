@@ -52,6 +52,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..base import REQUIRED, Block, BlockError, Param, Port
+from ..kernel import Kernel, KernelBlock
 from .kinematics import LEGS
 
 CONFIGS = ("conventional", "mono_bi", "mono_only", "qp")
@@ -110,6 +111,19 @@ def saturate(T, M, unilateral_bi=False):
     if unilateral_bi and T.size == 3:
         lo[2] = 0.0
     return np.minimum(np.maximum(T, lo), M)
+
+
+def mono_bi_core(k00, k01, k10, k11, k20, k21, unilateral, t0, t1):
+    """``T = K tau`` on floats (K = ``allocation_matrix``); with ``unilateral`` a negative
+    biarticular torque T2 is added to T0 and T1 and set to 0 (Eq. 3.23-3.24)."""
+    T0 = k00 * t0 + k01 * t1
+    T1 = k10 * t0 + k11 * t1
+    T2 = k20 * t0 + k21 * t1
+    if unilateral != 0.0 and T2 < 0.0:
+        T0 += T2
+        T1 += T2
+        T2 = 0.0
+    return T0, T1, T2
 
 
 def knee_overflow(T2, tau_par_knee, M2, M13):
@@ -237,7 +251,7 @@ def table_4_3(tau_max=1.0):
 # ---------------------------------------------------------------------------------------------
 
 
-class Allocation(Block):
+class Allocation(KernelBlock, Block):
     """Joint torques to actuator torques (Sec. 3.2.4, Eq. 3.18-3.25, Appendix A.5).
 
     config "conventional": T = tau clipped to +-T_max per joint (width 2).
@@ -304,6 +318,8 @@ class Allocation(Block):
     def setup(self):
         M = [float(m) for m in self.T_max]
         self._M = M
+        for i, m in enumerate(M):
+            setattr(self, f"_M{i}", m)
         if self.config == "qp":
             from .qp import BoundedQP
             lo = [-m for m in M]
@@ -316,68 +332,62 @@ class Allocation(Block):
         if self.config == "mono_bi":
             K = allocation_matrix(M[:3])
             self._K = tuple(float(v) for v in K.ravel())
+            self._k00, self._k01, self._k10, self._k11, self._k20, self._k21 = self._K
         self._lo_bi = 0.0 if self.unilateral_bi else -M[min(2, len(M) - 1)]
+
+    @staticmethod
+    def _clip(v: str, m: str, lo: str | None = None) -> str:
+        """Kernel statement: v clipped to [-m, m] (or [lo, m])."""
+        lo = lo or f"-{m}"
+        return f"{v} = {m} if {v} > {m} else ({lo} if {v} < {lo} else {v})"
+
+    def _kernel(self):
+        """The class docstring's mapping as kernel text (config qp: no kernel)."""
+        cfg, sat, clip = self.config, self.saturate, self._clip
+        if cfg == "qp":
+            return None
+        ln = ["t0 = u0_0", "t1 = u0_1"]
+        mono_bi = ("mono_bi_core(self._k00, self._k01, self._k10, self._k11, self._k20, "
+                   "self._k21, self.unilateral_bi, {}, {})")
+        if self.hip_pair:  # ``allocate(..., tau_par=...)`` on floats
+            ln += ["p0 = u1_0", "p1 = u1_1", "b0 = t0 - p0", "b1 = t1 - p1"]
+            ln += ["T4, T2, T5 = " + mono_bi.format("b0", "b1") if cfg == "mono_bi" else
+                   "T4, T2, T5 = b0, b1, 0.0"]
+            ln += ["T4 += p0"]
+            if not sat:
+                ln += ["y0_0, y0_1, y0_2, y0_3, y0_4 = T4, T2 + p1, T5, 0.0, 0.0"]
+            else:
+                ln += [clip("T4", "self._M0"), clip("T5", "self._M2", "self._lo_bi"),
+                       "T2, T1, T3 = knee_overflow(T2, p1, self._M1, min(self._M3, self._M4))",
+                       "y0_0, y0_1, y0_2, y0_3, y0_4 = T4, T2, T5, T1, T3"]
+        elif cfg == "mono_bi":
+            ln += ["T0, T1, T2 = " + mono_bi.format("t0", "t1")]
+            if sat:
+                ln += [clip("T0", "self._M0"), clip("T1", "self._M1"),
+                       clip("T2", "self._M2", "self._lo_bi")]
+            ln += ["y0_0, y0_1, y0_2 = T0, T1, T2"]
+        else:
+            if sat:
+                ln += [clip("t0", "self._M0"), clip("t1", "self._M1")]
+            ln += ["y0_0, y0_1 = t0, t1" if cfg == "conventional" else
+                   "y0_0, y0_1, y0_2 = t0, t1, 0.0"]
+        return Kernel(outputs="\n".join(ln), functions=(mono_bi_core, knee_overflow))
 
     def outputs(self, t, tau, tau_par=None):
         if self.config == "qp":
             demand = (tau[0], tau[1], 0.0) if self.hip_pair else tau
             return (self._qp.solve(demand),)
         if self.hip_pair:
-            return (self._hip_pair(tau, tau_par),)
-        t0, t1 = tau.tolist()
-        M = self._M
-        cfg = self.config
-        if cfg == "mono_bi":
-            T0, T1, T2 = self._mono_bi(t0, t1)
-            if self.saturate:
-                m0, m1, m2 = M
-                T0 = m0 if T0 > m0 else (-m0 if T0 < -m0 else T0)
-                T1 = m1 if T1 > m1 else (-m1 if T1 < -m1 else T1)
-                lo = self._lo_bi
-                T2 = m2 if T2 > m2 else (lo if T2 < lo else T2)
-            return (np.array((T0, T1, T2)),)
-        if self.saturate:
-            m0, m1 = M[0], M[1]
-            t0 = m0 if t0 > m0 else (-m0 if t0 < -m0 else t0)
-            t1 = m1 if t1 > m1 else (-m1 if t1 < -m1 else t1)
-        if cfg == "conventional":
-            return (np.array((t0, t1)),)
-        return (np.array((t0, t1, 0.0)),)
+            return self.kernel_methods()[0](t, tau, tau_par)
+        return self.kernel_methods()[0](t, tau)
 
     def _mono_bi(self, t0: float, t1: float) -> tuple[float, float, float]:
-        """``T = K tau`` on floats; with ``unilateral_bi`` a negative biarticular torque T2 is
-        added to T0 and T1 and set to 0 (Eq. 3.23-3.24), as in ``allocate``."""
-        k00, k01, k10, k11, k20, k21 = self._K
-        T0 = k00 * t0 + k01 * t1
-        T1 = k10 * t0 + k11 * t1
-        T2 = k20 * t0 + k21 * t1
-        if self.unilateral_bi and T2 < 0.0:
-            T0 += T2
-            T1 += T2
-            T2 = 0.0
-        return T0, T1, T2
-
-    def _hip_pair(self, tau, tau_par):
-        """``allocate(..., tau_par=...)`` on floats (the block's per-tick path)."""
-        p0, p1 = tau_par.tolist()
-        t0, t1 = tau.tolist()
-        b0, b1 = t0 - p0, t1 - p1
-        if self.config == "mono_bi":
-            T4, T2, T5 = self._mono_bi(b0, b1)
-        else:
-            T4, T2, T5 = b0, b1, 0.0
-        T4 += p0
-        if not self.saturate:
-            return np.array((T4, T2 + p1, T5, 0.0, 0.0))
-        m4, m2, m5, m1, m3 = self._M
-        T4 = m4 if T4 > m4 else (-m4 if T4 < -m4 else T4)
-        lo = self._lo_bi
-        T5 = m5 if T5 > m5 else (lo if T5 < lo else T5)
-        T2, T1, T3 = knee_overflow(T2, p1, m2, min(m1, m3))
-        return np.array((T4, T2, T5, T1, T3))
+        """``T = K tau`` on floats with the Eq. 3.23-3.24 fold (``mono_bi_core``)."""
+        return mono_bi_core(self._k00, self._k01, self._k10, self._k11, self._k20, self._k21,
+                            self.unilateral_bi, t0, t1)
 
 
 __all__ = ["CONFIGS", "knee_overflow", "allocation_matrix", "allocate_2norm", "allocate_equal",
-           "allocate_legon", "allocate_legoff", "unilateral", "saturate", "allocate",
+           "allocate_legon", "allocate_legoff", "mono_bi_core", "unilateral", "saturate", "allocate",
            "TABLE_CONFIGS", "max_equal_joint_torque", "max_equal_joint_torque_2norm",
            "table_4_3", "Allocation"]

@@ -63,23 +63,13 @@ class CoContractedReference(MuscleReference):
                  "(negative values count as 0)"),)
         self._mask = paired_wires(self.names).astype(float)
 
-    def setup(self) -> None:
-        super().setup()
-        self._c = 0.0
-
-    def tensions(self, T) -> np.ndarray:
-        f = MuscleReference.tensions(self, T)
-        if self._c == 0.0:
-            self._fl = f.tolist()
-            return f
-        g = f + self._c * self._mask
-        self._fl = g.tolist()
-        return g
+    def _cocontraction(self) -> list[str]:
+        """f_w += max(c, 0) on the paired wires (input c = u3)."""
+        return ["cc = u3 if u3 > 0.0 else 0.0"] + [
+            f"f{w} = f{w} + cc" for w in range(self.n_wires) if self._mask[w]]
 
     def outputs(self, t, T, q_ref, qd_ref, c=0.0):
-        self._c = c if c > 0.0 else 0.0
-        return super().outputs(t, T, q_ref, qd_ref)
+        return self.kernel_methods()[0](t, T, q_ref, qd_ref, c)
 
     def update(self, t, T, q_ref, qd_ref, c=0.0) -> None:
-        self._c = c if c > 0.0 else 0.0
-        super().update(t, T, q_ref, qd_ref)
+        self.kernel_methods()[1](t, T, q_ref, qd_ref, c)

@@ -20,6 +20,7 @@ the wire spring replaced by the gear's much stiffer one.
 from __future__ import annotations
 
 from ..base import Block, Param, Port, nonnegative, positive
+from ..kernel import Kernel, KernelBlock
 
 _STIFF = Param("k_g", 1.0e4, "N m/rad",
                "torsional stiffness of the gear (harmonic-drive class, 1e4 N m/rad)",
@@ -27,7 +28,7 @@ _STIFF = Param("k_g", 1.0e4, "N m/rad",
 _DAMP = Param("b_g", 2.0, "N m s/rad", "torsional damping of the gear", check=nonnegative)
 
 
-class DriveReference(Block):
+class DriveReference(KernelBlock, Block):
     """Motor position references of a conventional leg: x_ref = q_ref + T / k_g."""
 
     type_name = "drive_reference"
@@ -40,11 +41,17 @@ class DriveReference(Block):
     def setup(self) -> None:
         self._inv_k = 1.0 / self.k_g
 
+    _KERNEL = Kernel(outputs="y0_0 = u1_0 + u0_0 * self._inv_k\n"
+                             "y0_1 = u1_1 + u0_1 * self._inv_k")
+
+    def _kernel(self):
+        return self._KERNEL
+
     def outputs(self, t, T, q_ref):
-        return (q_ref + T * self._inv_k,)
+        return self.kernel_methods()[0](t, T, q_ref)
 
 
-class DriveForce(Block):
+class DriveForce(KernelBlock, Block):
     """Joint torques of a conventional leg's gear springs and their reaction on the motors:
     tau = k_g (x - q) + b_g (xd - qd), load = -tau."""
 
@@ -58,9 +65,15 @@ class DriveForce(Block):
                  Port("load", 2, "N m", "torque the joint exerts on each motor's output"))
     params = (_STIFF, _DAMP)
 
+    _KERNEL = Kernel(outputs="\n".join(
+        f"y0_{e} = self.k_g * (u0_{e} - u2_{e}) + self.b_g * (u1_{e} - u3_{e})\n"
+        f"y1_{e} = -y0_{e}" for e in range(2)))
+
+    def _kernel(self):
+        return self._KERNEL
+
     def outputs(self, t, x, xd, q, qd):
-        tau = self.k_g * (x - q) + self.b_g * (xd - qd)
-        return tau, -tau
+        return self.kernel_methods()[0](t, x, xd, q, qd)
 
 
 __all__ = ["DriveReference", "DriveForce"]

@@ -48,6 +48,7 @@ import math
 import numpy as np
 
 from ..base import Block, Param, Port
+from ..kernel import Kernel, KernelBlock
 from .kinematics import DEFAULT_LINKS, LEGS, Links, check_leg, link_params
 
 
@@ -144,7 +145,7 @@ def energy(leg, q, qd, links: Links = DEFAULT_LINKS):
     return kinetic_energy(leg, q, qd, links) + potential_energy(leg, q, links)
 
 
-class InverseDynamics(Block):
+class InverseDynamics(KernelBlock, Block):
     """Inverse dynamics tau = D(q) qdd + C(q, qd) qd + g(q) of one leg (Eq. 3.10-3.17).
 
     Stance (q = [theta3, theta2], tau = [tau3, tau2]): Eq. 3.12-3.13, which are right (3.14-3.15
@@ -165,14 +166,17 @@ class InverseDynamics(Block):
 
     def setup(self):
         c = chain_dynamics(self.leg, Links.of(self))
-        self._c = c[3:]
+        self._alpha, self._beta, self._delta, self._G0, self._G1 = c[3:]
+
+    _KERNEL = Kernel(outputs="y0_0, y0_1 = id_core(self._alpha, self._beta, self._delta, "
+                             "self._G0, self._G1, u0_0, u0_1, u1_0, u1_1, u2_0, u2_1)",
+                     functions=(id_core,))
+
+    def _kernel(self):
+        return self._KERNEL
 
     def outputs(self, t, q, qd, qdd):
-        q0, q1 = q.tolist()
-        w0, w1 = qd.tolist()
-        a0, a1 = qdd.tolist()
-        alpha, beta, delta, G0, G1 = self._c
-        return (np.array(id_core(alpha, beta, delta, G0, G1, q0, q1, w0, w1, a0, a1)),)
+        return self.kernel_methods()[0](t, q, qd, qdd)
 
 
 __all__ = ["chain_dynamics", "id_core", "mass_matrix", "coriolis", "gravity", "bias",

@@ -39,6 +39,7 @@ import math
 import numpy as np
 
 from ..base import Block, Param, Port, nonnegative
+from ..kernel import Kernel, KernelBlock
 from .kinematics import L1, L2, link_params
 
 # the master's time may fall a rounding error short of t_on (t = k dt)
@@ -117,7 +118,7 @@ def tau_perpendicular(q, F_world, l1=L1, l2=L2):
     return feedforward_torque(q, split_world(q, F_world, l1, l2)[1], l1, l2)
 
 
-class HipForce(Block):
+class HipForce(KernelBlock, Block):
     """Downward external force at the stance hip and the torques that cancel it.
 
     F = (0, -F) for t >= t_on (else 0), tau_ff = -J^T F (Eq. 3.26-3.27; the rows are in q
@@ -140,22 +141,33 @@ class HipForce(Block):
               Param("t_on", 0.3, "s", "time the force is switched on"),
               ) + link_params()
 
+    _KERNEL = Kernel(outputs="""\
+fx, fz = world_force(t, self.F, self.t_on)
+if fz == 0.0 and fx == 0.0:
+    y0_0 = y0_1 = y1_0 = y1_1 = y2_0 = y2_1 = y3_0 = y3_1 = 0.0
+else:
+    q0 = u0_0
+    q1 = u0_1
+    l1 = self.l1
+    l2 = self.l2
+    y1_0, y1_1 = tau_ff_core(l1, l2, q0, q1, fx, fz)
+    x = l1 * math.cos(q0 + q1) + l2 * math.cos(q0)
+    zz = l1 * math.sin(q0 + q1) + l2 * math.sin(q0)
+    r = math.sqrt(x * x + zz * zz)
+    c = x / r
+    s = zz / r
+    fpar = -(c * fx + s * fz)
+    y3_0, y3_1 = tau_ff_core(l1, l2, q0, q1, -c * fpar, -s * fpar)
+    y0_0 = fx
+    y0_1 = fz
+    y2_0 = fpar
+    y2_1 = -s * fx + c * fz""", functions=(world_force, tau_ff_core))
+
+    def _kernel(self):
+        return self._KERNEL
+
     def outputs(self, t, q):
-        fx, fz = world_force(t, self.F, self.t_on)
-        if fz == 0.0 and fx == 0.0:
-            z = np.zeros(2)
-            return z, z.copy(), z.copy(), z.copy()
-        q0, q1 = q.tolist()
-        l1, l2 = self.l1, self.l2
-        t0, t1 = tau_ff_core(l1, l2, q0, q1, fx, fz)
-        x = l1 * math.cos(q0 + q1) + l2 * math.cos(q0)
-        zz = l1 * math.sin(q0 + q1) + l2 * math.sin(q0)
-        r = math.sqrt(x * x + zz * zz)
-        c, s = x / r, zz / r
-        fpar = -(c * fx + s * fz)
-        p0, p1 = tau_ff_core(l1, l2, q0, q1, -c * fpar, -s * fpar)
-        return (np.array((fx, fz)), np.array((t0, t1)),
-                np.array((fpar, -s * fx + c * fz)), np.array((p0, p1)))
+        return self.kernel_methods()[0](t, q)
 
 
 __all__ = ["world_force", "tau_ff_core", "feedforward_torque", "hip_angle", "force_angle",

@@ -51,6 +51,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..base import Block, Param, Port, nonnegative, positive
+from ..kernel import Kernel, KernelBlock
 
 LEGS = ("stance", "swing")
 
@@ -325,7 +326,7 @@ def _branch_check(v):
     return None if v in (1, -1) else "must be +1 or -1"
 
 
-class LegIK(Block):
+class LegIK(KernelBlock, Block):
     """Inverse kinematics of one leg with rates and accelerations.
 
     q = ik(p) (Eq. 3.7 corrected: the offset angle is atan2(lb sin q1, la + lb cos q1) with the
@@ -355,16 +356,18 @@ class LegIK(Block):
         self._s, self._la, self._lb = chain_geometry(self.leg, self.l1, self.l2)
         self._b = default_branch(self.leg) if self.branch is None else self.branch
 
+    _KERNEL = Kernel(outputs="y0_0, y0_1, y1_0, y1_1, y2_0, y2_1 = ik_core(self._s, "
+                             "self._la, self._lb, self._b, u0_0, u0_1, u1_0, u1_1, u2_0, u2_1)",
+                     functions=(ik_core,))
+
+    def _kernel(self):
+        return self._KERNEL
+
     def outputs(self, t, p, v, a):
-        px, pz = p.tolist()
-        vx, vz = v.tolist()
-        ax, az = a.tolist()
-        q0, q1, w0, w1, a0, a1 = ik_core(self._s, self._la, self._lb, self._b,
-                                         px, pz, vx, vz, ax, az)
-        return np.array((q0, q1)), np.array((w0, w1)), np.array((a0, a1))
+        return self.kernel_methods()[0](t, p, v, a)
 
 
-class LegFK(Block):
+class LegFK(KernelBlock, Block):
     """Forward kinematics of one leg: p = p(q) (Eq. 3.8 for the stance hip) and v = J(q) qd
     (Eq. 3.9, columns in q order). Also the two components of p as scalars ``x`` and ``z``
     for logging. Stance: hip relative to the ankle (the world frame); swing: ankle relative to
@@ -384,11 +387,17 @@ class LegFK(Block):
     def setup(self):
         self._s, self._la, self._lb = chain_geometry(self.leg, self.l1, self.l2)
 
+    _KERNEL = Kernel(outputs="y0_0, y0_1, y1_0, y1_1 = fk_core(self._s, self._la, self._lb, "
+                             "u0_0, u0_1, u1_0, u1_1)\n"
+                             "y2 = y0_0\n"
+                             "y3 = y0_1",
+                     functions=(fk_core,))
+
+    def _kernel(self):
+        return self._KERNEL
+
     def outputs(self, t, q, qd):
-        q0, q1 = q.tolist()
-        w0, w1 = qd.tolist()
-        px, pz, vx, vz = fk_core(self._s, self._la, self._lb, q0, q1, w0, w1)
-        return np.array((px, pz)), np.array((vx, vz)), px, pz
+        return self.kernel_methods()[0](t, q, qd)
 
 
 __all__ = ["Links", "DEFAULT_LINKS", "link_params", "LINK_PARAM_NAMES", "chain_geometry",

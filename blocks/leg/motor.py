@@ -11,6 +11,7 @@ import math
 import numpy as np
 
 from ..base import Block, BlockError, Param, Port, nonnegative, positive
+from ..kernel import Kernel, KernelBlock
 from ..discrete import zoh  # noqa: F401 - also imported from here by blocks.leg.muscle
 
 
@@ -26,7 +27,18 @@ def motor_matrices(J: float, b: float, Kt: float, Ke: float, L: float, R: float)
     return A, B
 
 
-class DCMotor(Block):
+def gear_torque_core(tau, om, gear_eff, tau_c, omega_c):
+    """``DCMotor.gear_torque`` on floats (see there)."""
+    if tau * om > 0.0:
+        tau = tau * gear_eff
+    else:
+        tau = tau / gear_eff
+    if tau_c != 0.0:
+        tau -= tau_c * math.tanh(om / omega_c)
+    return tau
+
+
+class DCMotor(KernelBlock, Block):
     r"""DC motor with transmission, position PD + disturbance observer, current loop and
     voltage/current limits.
 
@@ -246,78 +258,86 @@ class DCMotor(Block):
         tau/eta. Coulomb friction opposes the motion: -tau_c tanh(om/omega_c), a smooth sign
         that is 0 at rest. Viscous gear friction b_gear is part of the exact matrices (b).
         Evaluated at the start of the step and held over it, like the load."""
-        if tau * om > 0.0:
-            tau = tau * self.gear_eff
+        return gear_torque_core(tau, om, self.gear_eff, self.tau_c, self.omega_c)
+
+    _STATE = ("_th", "_om", "_i", "_w", "_V", "_rprev", "_first", "_pending")
+
+    def _kernel(self):
+        """The algorithm of the class docstring as kernel text (one text for both paths;
+        flags are the floats 1.0/0.0)."""
+        gear = self.gear_eff != 1.0 or self.tau_c != 0.0
+        out = []
+        if self.start == "reference":  # start on the reference (feedthrough at t = 0 only)
+            out += ["if self._pending:",
+                    "    self._th = u0 * self._inv_ratio",
+                    "    self._pending = 0.0"]
+        out += ["om = self._om",
+                "y0 = self.ratio * self._th",
+                "y1 = self.ratio * om",
+                "y2 = self._i",
+                "y3 = self._V",
+                "y4 = self._w + self._gJn * om"]
+        up = ["th = self._th", "om = self._om", "i = self._i",
+              "i_max = self.i_max", "V_max = self.V_max"]
+        if self.mode == "position":
+            up += ["tau_hat = self._w + self._gJn * om",
+                   "r = u0 * self._inv_ratio",
+                   "if self._first:",
+                   "    self._rprev = r",
+                   "    self._first = 0.0"]
+            if self.start == "reference":  # static equilibrium under the first load
+                up += ["    t0 = self.ratio * u1"]
+                if gear:
+                    up += ["    t0 = gear_torque_core(t0, 0.0, self.gear_eff, self.tau_c, "
+                           "self.omega_c)"]
+                up += ["    i = min(max(-t0 / self.Kt, -i_max), i_max)",
+                       "    self._i = i",
+                       "    self._w = -self._Ktn * i",
+                       "    tau_hat = self._w"]
+            up += ["a_star = self._Kp * (r - th) + self._Kd * ((r - self._rprev) * "
+                   "self._inv_dt - om)"]
+            up += ["i_ref = (self._Jn * a_star - tau_hat) / self._Ktn" if self.dob else
+                   "i_ref = self._Jn * a_star / self._Ktn"]
+            up += ["if i_ref > i_max:",
+                   "    i_ref = i_max",
+                   "elif i_ref < -i_max:",
+                   "    i_ref = -i_max",
+                   "V = self.R * i_ref + self.Ke * om + self.Kc * (i_ref - i)",
+                   "self._rprev = r"]
         else:
-            tau = tau / self.gear_eff
-        if self.tau_c:
-            tau -= self.tau_c * math.tanh(om / self.omega_c)
-        return tau
+            up += ["V = u0"]
+        up += ["if V > V_max:",
+               "    V = V_max",
+               "elif V < -V_max:",
+               "    V = -V_max",
+               "tau = self.ratio * u1"]
+        if gear:  # gear efficiency and Coulomb friction (off by default)
+            up += ["tau = gear_torque_core(tau, om, self.gear_eff, self.tau_c, self.omega_c)"]
+        up += ["g2V = self._g2V",
+               "c0 = self._p21 * om + self._p22 * i + self._g2T * tau",
+               "i_next = c0 + g2V * V",
+               "if i_next > i_max:",
+               "    V = (i_max - c0) / g2V",
+               "    if V > V_max:",
+               "        V = V_max",
+               "    elif V < -V_max:",
+               "        V = -V_max",
+               "elif i_next < -i_max:",
+               "    V = (-i_max - c0) / g2V",
+               "    if V > V_max:",
+               "        V = V_max",
+               "    elif V < -V_max:",
+               "        V = -V_max",
+               "self._w = self._ag * self._w + self._1mag * (-self._Ktn * i - self._gJn * om)",
+               "self._th = th + self._p01 * om + self._p02 * i + self._g0V * V + self._g0T * tau",
+               "self._om = self._p11 * om + self._p12 * i + self._g1V * V + self._g1T * tau",
+               "self._i = c0 + g2V * V",
+               "self._V = V"]
+        return Kernel(outputs="\n".join(out), update="\n".join(up), state=self._STATE,
+                      functions=(gear_torque_core,) if gear else ())
 
     def outputs(self, t, ref=0.0, load=0.0):
-        if self._pending:  # start on the reference (feedthrough at t = 0 only)
-            self._th = ref * self._inv_ratio
-            self._pending = False
-        om = self._om
-        rt = self.ratio
-        return (rt * self._th, rt * om, self._i, self._V, self._w + self._gJn * om)
+        return self.kernel_methods()[0](t, ref, load)
 
     def update(self, t, ref, load) -> None:
-        th = self._th
-        om = self._om
-        i = self._i
-        i_max = self.i_max
-        V_max = self.V_max
-        if self._position:
-            tau_hat = self._w + self._gJn * om
-            r = ref * self._inv_ratio
-            if self._first:
-                self._rprev = r
-                self._first = False
-                if self.start == "reference":  # static equilibrium under the first load
-                    t0 = self.ratio * load
-                    if self._gear:
-                        t0 = self.gear_torque(t0, 0.0)
-                    i = self._i = min(max(-t0 / self.Kt, -i_max), i_max)
-                    self._w = -self._Ktn * i
-                    tau_hat = self._w
-            a_star = self._Kp * (r - th) + self._Kd * ((r - self._rprev) * self._inv_dt - om)
-            if self.dob:
-                i_ref = (self._Jn * a_star - tau_hat) / self._Ktn
-            else:
-                i_ref = self._Jn * a_star / self._Ktn
-            if i_ref > i_max:
-                i_ref = i_max
-            elif i_ref < -i_max:
-                i_ref = -i_max
-            V = self.R * i_ref + self.Ke * om + self.Kc * (i_ref - i)
-            self._rprev = r
-        else:
-            V = ref
-        if V > V_max:
-            V = V_max
-        elif V < -V_max:
-            V = -V_max
-        tau = self.ratio * load
-        if self._gear:  # gear efficiency and Coulomb friction (off by default)
-            tau = self.gear_torque(tau, om)
-        g2V = self._g2V
-        c0 = self._p21 * om + self._p22 * i + self._g2T * tau
-        i_next = c0 + g2V * V
-        if i_next > i_max:
-            V = (i_max - c0) / g2V
-            if V > V_max:
-                V = V_max
-            elif V < -V_max:
-                V = -V_max
-        elif i_next < -i_max:
-            V = (-i_max - c0) / g2V
-            if V > V_max:
-                V = V_max
-            elif V < -V_max:
-                V = -V_max
-        self._w = self._ag * self._w + self._1mag * (-self._Ktn * i - self._gJn * om)
-        self._th = th + self._p01 * om + self._p02 * i + self._g0V * V + self._g0T * tau
-        self._om = self._p11 * om + self._p12 * i + self._g1V * V + self._g1T * tau
-        self._i = c0 + g2V * V
-        self._V = V
+        self.kernel_methods()[1](t, ref, load)

@@ -42,6 +42,7 @@ import math
 import numpy as np
 
 from ..base import Block, BlockError, Param, Port, nonnegative, positive
+from ..kernel import Kernel, KernelBlock, python_methods
 from .kinematics import TABLE_4_1
 from .motor import zoh
 
@@ -109,18 +110,26 @@ def wire_positions(leg: str, q, dx, r_j: float = TABLE_4_1["r"], q_zero=(0.0, 0.
     return r_j * (S @ qq) + np.broadcast_to(np.asarray(dx, float), (S.shape[0],))
 
 
-def pelvis_balance(c, hb, k) -> float:
+def _balance_sum(c, hb, k, z):
+    """sum_w hb_w max(0, c_w + k hb_w z) (summed in wire order)."""
+    g = 0.0
+    for i in range(len(c)):
+        v = c[i] + k * hb[i] * z
+        g += hb[i] * (v if v > 0.0 else 0.0)
+    return g
+
+
+def pelvis_balance(c, hb, k):
     """The z with sum_w hb_w max(0, c_w + k hb_w z) = 0 (k > 0, hb_w = +-1): the pelvis
     balance of the stance hip wires. The sum is nondecreasing and piecewise linear in z, so
     the root is found exactly between its breakpoints; where the sum is zero on an interval
-    (every wire slack) the z of that interval closest to 0 is returned."""
-    def g(z):
-        return sum(h * max(0.0, ci + k * h * z) for ci, h in zip(c, hb))
-
-    pts = sorted(-ci / (k * h) for ci, h in zip(c, hb))
-    vals = [g(p) for p in pts]
-    lo_z, hi_z = -math.inf, math.inf           # g <= 0 on (-inf, lo_z], g >= 0 on [hi_z, inf)
-    for p, gv in zip(pts, vals):
+    (every wire slack) the z of that interval closest to 0 is returned. Plain float
+    arithmetic over sequences (a kernel function of ``muscle_force``)."""
+    pts = sorted([-c[i] / (k * hb[i]) for i in range(len(c))])
+    lo_z = -math.inf                           # g <= 0 on (-inf, lo_z], g >= 0 on [hi_z, inf)
+    hi_z = math.inf
+    for p in pts:
+        gv = _balance_sum(c, hb, k, p)
         if gv <= 0.0:
             lo_z = p
         if gv >= 0.0 and hi_z == math.inf:
@@ -129,12 +138,16 @@ def pelvis_balance(c, hb, k) -> float:
         return min(max(0.0, hi_z), lo_z)
     # g is linear between lo_z and hi_z (or beyond the last breakpoint on one side)
     if lo_z == -math.inf:                      # root left of every breakpoint
-        z1, z2 = hi_z - 1.0, hi_z
+        z1 = hi_z - 1.0
+        z2 = hi_z
     elif hi_z == math.inf:                     # root right of every breakpoint
-        z1, z2 = lo_z, lo_z + 1.0
+        z1 = lo_z
+        z2 = lo_z + 1.0
     else:
-        z1, z2 = lo_z, hi_z
-    g1, g2 = g(z1), g(z2)
+        z1 = lo_z
+        z2 = hi_z
+    g1 = _balance_sum(c, hb, k, z1)
+    g2 = _balance_sum(c, hb, k, z2)
     if g2 == g1:
         return min(max(0.0, z1), z2)
     return z1 - g1 * (z2 - z1) / (g2 - g1)
@@ -175,7 +188,7 @@ def _check_q_zero(blk):
         raise BlockError("q_zero must have 2 elements [fixed joint, knee]", "q_zero")
 
 
-class _Wires(Block):
+class _Wires(KernelBlock, Block):
     """Common to the muscle blocks: the leg's wire layout (names, moment-arm signs)."""
 
     def __init__(self, name: str = "", dt: float = 1e-3, **values):
@@ -264,94 +277,113 @@ class MuscleReference(_Wires):
         Bm = np.array([[0.0], [1.0 / m]])
         Phi, Gam = zoh(A, Bm, dt)
         self.Phi, self.Gam = Phi, Gam
-        n = self.n_wires
-        # every wire runs the same filter: (dx, dx')_{k+1} = Phi (dx, dx')_k + Gam f_k,
-        # kept as float lists (faster than numpy on 5-6 wires)
-        self._p = (float(Phi[0, 0]), float(Phi[0, 1]), float(Phi[1, 0]), float(Phi[1, 1]),
-                   float(Gam[0, 0]), float(Gam[1, 0]))
+        # every wire runs the same filter: (dx, dx')_{k+1} = Phi (dx, dx')_k + Gam f_k
+        (self._p00, self._p01, self._p10, self._p11, self._g0, self._g1) = (
+            float(Phi[0, 0]), float(Phi[0, 1]), float(Phi[1, 0]), float(Phi[1, 1]),
+            float(Gam[0, 0]), float(Gam[1, 0]))
         self._A = self.r_j * self.S
-        self._arms = tuple((float(a0), float(a1)) for a0, a1 in self._A)
-        self._qz = (float(self.q_zero[0]), float(self.q_zero[1]))
+        for w, (a0, a1) in enumerate(self._A.tolist()):   # moment arms a_w
+            setattr(self, f"_a{w}_0", a0)
+            setattr(self, f"_a{w}_1", a1)
+        self._qz0, self._qz1 = float(self.q_zero[0]), float(self.q_zero[1])
         # pretension torque of the wires that are not in antagonistic pairs (stance e5)
         unpaired = self.leg == "stance" and self.bi
         self._pre_tau = self.r_j * self.f_pre if unpaired else 0.0
         self._unilateral = unpaired
         self._inv_r = 1.0 / self.r_j
-        self._dx = [0.0] * n
-        self._dxd = [0.0] * n
-        self._f = np.zeros(n)
-        self._fl = [0.0] * n
-        self._Tkey = None
+        for w in range(self.n_wires):                      # filter state (dx, dx')
+            setattr(self, f"_dx{w}", 0.0)
+            setattr(self, f"_dxd{w}", 0.0)
         self._first = True
 
-    def tensions(self, T) -> np.ndarray:
-        """Target tensions f_ref for muscle torques T (3), in wire order (an internal buffer:
-        copy it to keep it)."""
-        T0, T1, T2 = float(T[0]), float(T[1]), float(T[2])
-        key = tuple(T.tolist()) if self.hip else (T0, T1, T2)
-        if key == self._Tkey:
-            return self._f
-        self._Tkey = key
-        if not self.bi or (self._unilateral and T2 < 0.0):
-            T0 += T2
-            T1 += T2
-            T2 = 0.0
-        T0 -= self._pre_tau
-        T1 -= self._pre_tau
-        inv = self._inv_r
-        fp = self.f_pre
-        f = self._f
+    @property
+    def _dx(self):
+        return [getattr(self, f"_dx{w}") for w in range(self.n_wires)]
+
+    @property
+    def _dxd(self):
+        return [getattr(self, f"_dxd{w}") for w in range(self.n_wires)]
+
+    def _cocontraction(self) -> list[str]:
+        """Statements that change the tensions f0, f1, ... (none here; muscle_reference_cc)."""
+        return []
+
+    def _tension_lines(self) -> list[str]:
+        """Kernel statements: the tensions f0, f1, ... (wire order) from T = u0_0, u0_1, ..."""
+        n_T = 5 if self.hip else 3
+        unilateral = self.leg == "stance" and self.bi   # as in setup
+        ln = [f"T{j} = u0_{j}" for j in range(n_T)]
+        if not self.bi:
+            ln += ["T0 += T2", "T1 += T2", "T2 = 0.0"]
+        elif unilateral:
+            ln += ["if T2 < 0.0:", "    T0 += T2", "    T1 += T2", "    T2 = 0.0"]
+        ln += ["T0 -= self._pre_tau", "T1 -= self._pre_tau", "inv = self._inv_r",
+               "fp = self.f_pre"]
         es = self.extensor_sign
         if es < 0:
-            T0, T1, T2m = -T0, -T1, -T2
+            ln += ["T0 = -T0", "T1 = -T1", "T2m = -T2"]
         else:
-            T2m = T2
-        f[0] = (T0 if T0 > 0.0 else 0.0) * inv + fp
-        f[1] = (-T0 if T0 < 0.0 else 0.0) * inv + fp
-        f[2] = (T1 if T1 > 0.0 else 0.0) * inv + fp
-        f[3] = (-T1 if T1 < 0.0 else 0.0) * inv + fp
-        if self.bi:
-            if self._unilateral:
-                f[4] = T2 * inv + fp
-            else:
-                f[4] = (T2m if T2m > 0.0 else 0.0) * inv + fp
-                f[5] = (-T2m if T2m < 0.0 else 0.0) * inv + fp
+            ln += ["T2m = T2"]
+        pairs = [("T0", 0), ("T1", 2)]
+        if self.bi and not unilateral:
+            pairs.append(("T2m", 4))
         if self.hip:                      # e1 f1 e3 f3 after the others (pairs, Eq. 3.1)
             k = 5 if self.bi else 4
-            for j, Tj in enumerate((float(T[3]), float(T[4]))):
-                Tj = Tj if es > 0 else -Tj
-                f[k + 2 * j] = (Tj if Tj > 0.0 else 0.0) * inv + fp
-                f[k + 2 * j + 1] = (-Tj if Tj < 0.0 else 0.0) * inv + fp
-        self._fl = f.tolist()
-        return f
+            for j, Tn in enumerate(("T3", "T4")):
+                if es < 0:
+                    ln.append(f"{Tn} = -{Tn}")
+                pairs.append((Tn, k + 2 * j))
+        for Tn, w in pairs:
+            ln += [f"f{w} = ({Tn} if {Tn} > 0.0 else 0.0) * inv + fp",
+                   f"f{w + 1} = (-{Tn} if {Tn} < 0.0 else 0.0) * inv + fp"]
+        if self.bi and unilateral:
+            ln.append("f4 = T2 * inv + fp")
+        return ln + self._cocontraction()
 
-    def _start(self, f):
-        self._first = False
+    def _start_lines(self) -> list[str]:
+        ln = ["if self._first:", "    self._first = 0.0"]
         if self.steady_start:
-            self._dx = (f / self.K).tolist()
-            self._dxd = [0.0] * self.n_wires
+            for w in range(self.n_wires):
+                ln += [f"    self._dx{w} = f{w} / self.K", f"    self._dxd{w} = 0.0"]
+        return ln
+
+    def _kernel(self):
+        n = self.n_wires
+        head = self._tension_lines() + self._start_lines()
+        out = head + ["q0 = u1_0 - self._qz0", "q1 = u1_1 - self._qz1",
+                      "w0 = u2_0", "w1 = u2_1"]
+        for w in range(n):
+            out += [f"y0_{w} = self._a{w}_0 * q0 + self._a{w}_1 * q1 + self._dx{w}",
+                    f"y1_{w} = self._a{w}_0 * w0 + self._a{w}_1 * w1 + self._dxd{w}",
+                    f"y2_{w} = f{w}"]
+        up = list(head)
+        for w in range(n):
+            up += [f"dx{w} = self._p00 * self._dx{w} + self._p01 * self._dxd{w} + "
+                   f"self._g0 * f{w}",
+                   f"self._dxd{w} = self._p10 * self._dx{w} + self._p11 * self._dxd{w} + "
+                   f"self._g1 * f{w}",
+                   f"self._dx{w} = dx{w}"]
+        state = ("_first",) + tuple(f"_dx{w}" for w in range(n)) + \
+            tuple(f"_dxd{w}" for w in range(n))
+        return Kernel(outputs="\n".join(out), update="\n".join(up), state=state)
+
+    def tensions(self, T, *extra) -> np.ndarray:
+        """Target tensions f_ref for muscle torques T (3, or 5 with ``hip``), in wire order:
+        the kernel's own statements (``extra``: the further inputs they read, e.g. c)."""
+        k = Kernel(outputs="\n".join(self._tension_lines() + [
+            f"y0_{w} = f{w}" for w in range(self.n_wires)]))
+        key = (k.outputs, len(T))
+        if self.__dict__.get("_tension_key") != key:
+            iw = [len(T), 2, 2] + [1] * len(extra)
+            self._tension_fn = python_methods(k, iw, [self.n_wires])[0]
+            self._tension_key = key
+        return self._tension_fn(self, 0.0, np.asarray(T, float), None, None, *extra)[0]
 
     def outputs(self, t, T, q_ref, qd_ref):
-        f = self.tensions(T)
-        if self._first:
-            self._start(f)
-        q0, q1 = q_ref.tolist()
-        w0, w1 = qd_ref.tolist()
-        q0 -= self._qz[0]
-        q1 -= self._qz[1]
-        arms = self._arms
-        x = [a0 * q0 + a1 * q1 + d for (a0, a1), d in zip(arms, self._dx)]
-        v = [a0 * w0 + a1 * w1 + d for (a0, a1), d in zip(arms, self._dxd)]
-        return np.array(x), np.array(v), f.copy()
+        return self.kernel_methods()[0](t, T, q_ref, qd_ref)
 
     def update(self, t, T, q_ref, qd_ref) -> None:
-        f = self.tensions(T)
-        if self._first:
-            self._start(f)
-        p00, p01, p10, p11, g0, g1 = self._p
-        dx, dxd, fl = self._dx, self._dxd, self._fl
-        self._dx = [p00 * a + p01 * b + g0 * c for a, b, c in zip(dx, dxd, fl)]
-        self._dxd = [p10 * a + p11 * b + g1 * c for a, b, c in zip(dx, dxd, fl)]
+        self.kernel_methods()[1](t, T, q_ref, qd_ref)
 
 
 class MuscleForce(_Wires):
@@ -407,60 +439,62 @@ class MuscleForce(_Wires):
         n0 = self.n_wires - 4 if self.hip else self.n_wires
         self._n0 = n0
         self._hb = tuple(float(v) for v in self.side[n0:]) if self.hip else ()
+        for j, hb in enumerate(self._hb):
+            setattr(self, f"_hb{j}", hb)
         self._beta = 0.0
         self._beta_rate = 0.0
         self._A = self.r_j * self.S
-        self._a0 = self._A[:, 0].copy()
-        self._a1 = self._A[:, 1].copy()
-        self._AT = self._A.T.copy()
-        self._arms = tuple((float(a0), float(a1)) for a0, a1 in self._A)
+        for w, (a0, a1) in enumerate(self._A.tolist()):   # moment arms a_w
+            setattr(self, f"_a{w}_0", a0)
+            setattr(self, f"_a{w}_1", a1)
         self._qz0, self._qz1 = float(self.q_zero[0]), float(self.q_zero[1])
-        self._f = np.zeros(self.n_wires)
 
-    def outputs(self, t, x, v, q, qd):
-        # float arithmetic over the few wires: about 3x faster than numpy on 5-6 elements
-        K, B = self.K, self.B
-        q0, q1 = q.tolist()
-        w0, w1 = qd.tolist()
-        c0 = K * (q0 - self._qz0) + B * w0
-        c1 = K * (q1 - self._qz1) + B * w1
-        f = []
-        t0 = t1 = 0.0
-        n0 = self._n0
-        xs, vs = x.tolist(), v.tolist()
-        for (a0, a1), xi, vi in zip(self._arms[:n0], xs[:n0], vs[:n0]):
-            fi = K * xi + B * vi - a0 * c0 - a1 * c1
-            if fi < 0.0:
-                fi = 0.0
-            f.append(fi)
-            t0 += a0 * fi
-            t1 += a1 * fi
+    def _kernel(self):
+        """The class docstring's statements, wire by wire (wire w: inputs u0_w, u1_w)."""
+        n = self.n_wires
+        n0 = n - 4 if self.hip else n
+        out = ["K = self.K", "B = self.B",
+               "c0 = K * (u2_0 - self._qz0) + B * u3_0",
+               "c1 = K * (u2_1 - self._qz1) + B * u3_1",
+               "t0 = 0.0", "t1 = 0.0"]
+
+        def force(w, fi):
+            return [f"if {fi} < 0.0:", f"    {fi} = 0.0",
+                    f"t0 += self._a{w}_0 * {fi}", f"t1 += self._a{w}_1 * {fi}"]
+
+        for w in range(n0):
+            out.append(f"f{w} = K * u0_{w} + B * u1_{w} - self._a{w}_0 * c0 - "
+                       f"self._a{w}_1 * c1")
+            out += force(w, f"f{w}")
+        up = []
         if self.hip:
             # pre-clip forces of e1 f1 e3 f3 at beta (and beta' = 0), then the pelvis balance
-            r = self.r_j
-            kb = K * r * self._beta if B > 0.0 else 0.0      # B = 0: z is beta itself
-            cw = [K * xi + B * vi - a0 * c0 - a1 * c1 + kb * hb
-                  for (a0, a1), xi, vi, hb in zip(self._arms[n0:], xs[n0:], vs[n0:], self._hb)]
-            kz = B * r if B > 0.0 else K * r
-            z = pelvis_balance(cw, self._hb, kz)
-            if B > 0.0:
-                self._beta_rate = z
-            else:
-                self._beta = z
-                self._beta_rate = 0.0
-            for (a0, a1), c, hb in zip(self._arms[n0:], cw, self._hb):
-                fi = c + kz * hb * z
-                if fi < 0.0:
-                    fi = 0.0
-                f.append(fi)
-                t0 += a0 * fi
-                t1 += a1 * fi
-        fa = np.array(f)
-        return fa, np.array((t0, t1)), -fa
+            out += ["r = self.r_j",
+                    "kb = K * r * self._beta if B > 0.0 else 0.0",   # B = 0: z is beta itself
+                    "kz = B * r if B > 0.0 else K * r"]
+            for j, w in enumerate(range(n0, n)):
+                out.append(f"cw{j} = K * u0_{w} + B * u1_{w} - self._a{w}_0 * c0 - "
+                           f"self._a{w}_1 * c1 + kb * self._hb{j}")
+            out += ["z = pelvis_balance((cw0, cw1, cw2, cw3), "
+                    "(self._hb0, self._hb1, self._hb2, self._hb3), kz)",
+                    "if B > 0.0:", "    self._beta_rate = z",
+                    "else:", "    self._beta = z", "    self._beta_rate = 0.0"]
+            for j, w in enumerate(range(n0, n)):
+                out.append(f"f{w} = cw{j} + kz * self._hb{j} * z")
+                out += force(w, f"f{w}")
+            up = ["if self.B > 0.0:", "    self._beta += self.dt * self._beta_rate"]
+        for w in range(n):
+            out += [f"y0_{w} = f{w}", f"y2_{w} = -f{w}"]
+        out += ["y1_0 = t0", "y1_1 = t1"]
+        return Kernel(outputs="\n".join(out), update="\n".join(up),
+                      state=("_beta", "_beta_rate") if self.hip else (),
+                      functions=(_balance_sum, pelvis_balance) if self.hip else ())
+
+    def outputs(self, t, x, v, q, qd):
+        return self.kernel_methods()[0](t, x, v, q, qd)
 
     def update(self, t, x, v, q, qd) -> None:
-        if self.hip and self.B > 0.0:
-            self._beta += self.dt * self._beta_rate
+        self.kernel_methods()[1](t, x, v, q, qd)
 
     @property
     def pelvis_angle(self) -> float:

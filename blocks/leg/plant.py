@@ -46,9 +46,9 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 
 from ..base import Block, BlockError, Param, Port, nonnegative, positive
+from ..kernel import Kernel, KernelBlock
 from .dynamics import chain_dynamics
 from .kinematics import LEGS, Links, link_params
 
@@ -60,8 +60,15 @@ def plant_constants(leg, links: Links, damping=0.0):
 
 
 def deriv(c, q0, q1, w0, w1, tau0, tau1, fx, fz):
-    """The state derivative f(x) of the module docstring: (w0, w1, a0, a1)."""
+    """The state derivative f(x) of the module docstring: (w0, w1, a0, a1); ``c`` from
+    ``plant_constants``."""
     sla, slb, alpha, beta, delta, G0, G1, b, _ = c
+    return deriv_core(sla, slb, alpha, beta, delta, G0, G1, b, q0, q1, w0, w1, tau0, tau1,
+                      fx, fz)
+
+
+def deriv_core(sla, slb, alpha, beta, delta, G0, G1, b, q0, q1, w0, w1, tau0, tau1, fx, fz):
+    """f(x) on floats: (w0, w1, a0, a1)."""
     c0 = math.cos(q0)
     s0 = math.sin(q0)
     c01 = math.cos(q0 + q1)
@@ -88,17 +95,30 @@ def rk4_step(c, x, tau, F, dt, n_sub=1):
         fx, fz = float(F[0]), float(F[1])
     else:
         fx = fz = 0.0
+    sla, slb, alpha, beta, delta, G0, G1, b, _ = c
+    return rk4_core(sla, slb, alpha, beta, delta, G0, G1, b, q0, q1, w0, w1, t0, t1, fx, fz,
+                    dt, n_sub)
+
+
+def rk4_core(sla, slb, alpha, beta, delta, G0, G1, b, q0, q1, w0, w1, t0, t1, fx, fz, dt,
+             n_sub):
+    """``rk4_step`` on floats (the F of a swing leg already replaced by 0): the new
+    (q0, q1, w0, w1)."""
     h = dt / n_sub
     hh = 0.5 * h
     h6 = h / 6.0
     for _ in range(n_sub):
-        a1, b1, c1, d1 = deriv(c, q0, q1, w0, w1, t0, t1, fx, fz)
-        a2, b2, c2, d2 = deriv(c, q0 + hh * a1, q1 + hh * b1, w0 + hh * c1, w1 + hh * d1,
-                               t0, t1, fx, fz)
-        a3, b3, c3, d3 = deriv(c, q0 + hh * a2, q1 + hh * b2, w0 + hh * c2, w1 + hh * d2,
-                               t0, t1, fx, fz)
-        a4, b4, c4, d4 = deriv(c, q0 + h * a3, q1 + h * b3, w0 + h * c3, w1 + h * d3,
-                               t0, t1, fx, fz)
+        a1, b1, c1, d1 = deriv_core(sla, slb, alpha, beta, delta, G0, G1, b,
+                                    q0, q1, w0, w1, t0, t1, fx, fz)
+        a2, b2, c2, d2 = deriv_core(sla, slb, alpha, beta, delta, G0, G1, b,
+                                    q0 + hh * a1, q1 + hh * b1, w0 + hh * c1, w1 + hh * d1,
+                                    t0, t1, fx, fz)
+        a3, b3, c3, d3 = deriv_core(sla, slb, alpha, beta, delta, G0, G1, b,
+                                    q0 + hh * a2, q1 + hh * b2, w0 + hh * c2, w1 + hh * d2,
+                                    t0, t1, fx, fz)
+        a4, b4, c4, d4 = deriv_core(sla, slb, alpha, beta, delta, G0, G1, b,
+                                    q0 + h * a3, q1 + h * b3, w0 + h * c3, w1 + h * d3,
+                                    t0, t1, fx, fz)
         q0 = q0 + h6 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
         q1 = q1 + h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
         w0 = w0 + h6 * (c1 + 2.0 * c2 + 2.0 * c3 + c4)
@@ -110,7 +130,7 @@ def _vec2(v):
     return None if v.size == 2 else "must have 2 entries"
 
 
-class LegPlant(Block):
+class LegPlant(KernelBlock, Block):
     """Rigid two-link leg, D(q) qdd + C(q, qd) qd + g(q) = tau + J^T F - damping qd, integrated
     with classic RK4 (n_sub sub-steps per sample period, inputs held).
 
@@ -167,26 +187,43 @@ class LegPlant(Block):
         else:
             q = self.q0
         w = (0.0, 0.0) if self.qd0 is None else self.qd0
-        self._x = (float(q[0]), float(q[1]), float(w[0]), float(w[1]))
+        self._q0, self._q1, self._w0, self._w1 = (float(q[0]), float(q[1]), float(w[0]),
+                                                  float(w[1]))
         self._pending = self.start == "reference"
+        (self._sla, self._slb, self._alpha, self._beta, self._delta, self._G0, self._G1,
+         self._b, _) = self._c
         if not self.dt > 0:
             raise BlockError("leg_plant needs a sample period dt > 0")
 
     @property
     def state(self):
         """The state (q0, q1, qd0, qd1)."""
-        return self._x
+        return (self._q0, self._q1, self._w0, self._w1)
+
+    def _kernel(self):
+        """``rk4_step`` as kernel text: state q0, q1, qd0, qd1 (a swing leg ignores F)."""
+        out = []
+        if self.start == "reference":
+            out += ["if self._pending:",
+                    "    self._q0 = u2_0",
+                    "    self._q1 = u2_1",
+                    "    self._w0 = u3_0",
+                    "    self._w1 = u3_1",
+                    "    self._pending = 0.0"]
+        out += ["y0_0 = self._q0", "y0_1 = self._q1", "y1_0 = self._w0", "y1_1 = self._w1"]
+        F = "u1_0, u1_1" if self.leg == "stance" else "0.0, 0.0"
+        up = ("self._q0, self._q1, self._w0, self._w1 = rk4_core(self._sla, self._slb, "
+              "self._alpha, self._beta, self._delta, self._G0, self._G1, self._b, self._q0, "
+              f"self._q1, self._w0, self._w1, u0_0, u0_1, {F}, self.dt, int(self.n_sub))")
+        return Kernel(outputs="\n".join(out), update=up,
+                      state=("_q0", "_q1", "_w0", "_w1", "_pending"),
+                      functions=(deriv_core, rk4_core))
 
     def outputs(self, t, *u):
-        if self._pending:
-            q, w = u[2], u[3]
-            self._x = (float(q[0]), float(q[1]), float(w[0]), float(w[1]))
-            self._pending = False
-        x = self._x
-        return np.array(x[0:2]), np.array(x[2:4])
+        return self.kernel_methods()[0](t, *u)
 
-    def update(self, t, tau, F, *init):
-        self._x = rk4_step(self._c, self._x, tau.tolist(), F.tolist(), self.dt, self.n_sub)
+    def update(self, t, *u):
+        self.kernel_methods()[1](t, *u)
 
 
-__all__ = ["plant_constants", "deriv", "rk4_step", "LegPlant"]
+__all__ = ["plant_constants", "deriv", "deriv_core", "rk4_step", "rk4_core", "LegPlant"]

@@ -42,6 +42,7 @@ import math
 import numpy as np
 
 from ..base import Block, Param, Port, nonnegative, positive
+from ..kernel import Kernel, KernelBlock
 from .kinematics import (DEFAULT_LINKS, L1, L2, Links, chain_geometry,
                          default_branch, ik_core, link_params)
 
@@ -142,7 +143,7 @@ def _case_check(v):
     return None if v in (1, 2) else "must be 1 (fixed knee, cubic) or 2 (constant height/speed)"
 
 
-class Trajectory(Block):
+class Trajectory(KernelBlock, Block):
     """Reference hip and swing-ankle trajectories (Sec. 3.2.2, Eq. 3.4-3.6; Sec. 4.2).
 
     Case1: hip x is the rest-to-rest cubic of Eq. 3.4 between the stance hip at
@@ -183,11 +184,21 @@ class Trajectory(Block):
         self._L2 = (self.l1 * self.l1 + self.l2 * self.l2
                     + 2.0 * self.l1 * self.l2 * math.cos(self.knee))
 
+    _KERNEL = Kernel(
+        outputs="h = hip_core(self.case, self.T, self._x0, self._z0, self._x1, self._z1, "
+                "self._L2, t)\n"
+                "y0_0, y0_1, y1_0, y1_1, y2_0, y2_1 = h\n"
+                "y3_0, y3_1, y4_0, y4_1, y5_0, y5_1 = swing_core(self.T, self.lift, self._x0, "
+                "self._x1, t, h)\n"
+                "y6 = y0_0\n"
+                "y7 = y0_1",
+        functions=(hip_core, swing_core))
+
+    def _kernel(self):
+        return self._KERNEL
+
     def outputs(self, t):
-        h = hip_core(self.case, self.T, self._x0, self._z0, self._x1, self._z1, self._L2, t)
-        s = swing_core(self.T, self.lift, self._x0, self._x1, t, h)
-        return (np.array(h[0:2]), np.array(h[2:4]), np.array(h[4:6]),
-                np.array(s[0:2]), np.array(s[2:4]), np.array(s[4:6]), h[0], h[1])
+        return self.kernel_methods()[0](t)
 
 
 __all__ = ["hip_endpoints", "hip_core", "swing_core", "reference", "reference_joints",
