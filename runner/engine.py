@@ -539,8 +539,11 @@ class System:
                 if progress is not None:
                     progress(min(k, n_ticks), n_ticks)
         except KeyboardInterrupt:
-            status, failed_at, reason, interrupted = "failed", min(k, n_ticks) * h, \
-                "interrupted", True
+            # the signal may land between a chunk's return (rows up to j written) and k's
+            # advance: the time reached is at least that of the last row
+            t_row = float(T[j - 1, 0]) if j > 0 else 0.0
+            status, failed_at, reason, interrupted = "failed", max(min(k, n_ticks) * h,
+                                                                   t_row), "interrupted", True
         finally:
             wall = _time.perf_counter() - wall0
             if prep is not None:
