@@ -16,6 +16,17 @@ finite, the updates. The operations are the kernels' own, in the same order, and
 IEEE semantics (no fast-math, no contraction), so the traces equal the interpreted path's bit
 for bit (the tests check it). The cache folder: ``$LEGCOSIM_CACHE_DIR``, else
 ``$XDG_CACHE_HOME/legcosim`` or ``~/.cache/legcosim``.
+
+Kernels that call native code (the ``fmu`` block's, :mod:`legcosim.runner.fmu.compiled`) add
+three things, all generic: ``ints`` (attributes holding integers -- C addresses, sizes -- read
+at run time from an int64 array ``Q``, so the cached machine code holds no address),
+``imports`` (numba functions of other modules their statements call; the modules' source is
+part of the cache key) and ``escapes`` (the ``update`` statements may set ``escape`` to a
+nonzero code: the loop stops at that point and :mod:`legcosim.runner.handover` lets the
+block's ``resume_update`` finish that update in Python; the run goes on interpreted). Such a
+block may also say, by ``needs_python()``, that the next tick must run interpreted (its
+initialization finishes in its first ``outputs`` call). Their statements are always inlined
+into the loop.
 """
 from __future__ import annotations
 
@@ -36,7 +47,7 @@ import numpy as np
 
 from . import codegen
 
-_FORMAT = "legcosim compiled loop 1"  # change to invalidate every cached loop
+_FORMAT = "legcosim compiled loop 3"  # change to invalidate every cached loop
 _LOCAL_OK = {"t", "math", "True", "False"}
 
 
@@ -60,7 +71,9 @@ def why_not(system, order) -> str | None:
         blk = system.blocks[n]
         k = blk.kernel() if hasattr(blk, "kernel") else None
         if k is None:
-            return f"block '{n}' ({type(blk).type_name or type(blk).__name__}) has no kernel"
+            why = blk.why_not_compiled() if hasattr(blk, "why_not_compiled") else None
+            return (f"block '{n}' ({type(blk).type_name or type(blk).__name__}) has no kernel"
+                    + (f": {why}" if why else ""))
     return None
 
 
@@ -135,6 +148,13 @@ class Prepared:
     compiled: bool         # True: this run compiled it (no cache entry before)
     compile_s: float
     widths: list           # width of each slot (V holds one entry per element, in order)
+    Q: np.ndarray = None   # integers (C addresses, sizes), in the order the loop reads them
+    ints: list = None      # (block, attribute)
+    comp: dict = None      # the schedule, the logged ports, the slots and the label: what the
+    cols: list = None      # interpreted loop needs when a run hands over to it
+    slot: dict = None
+    label: str = ""
+    handed: bool = False   # the interpreted loop holds the state now (no write_back)
 
 
 def _write_atomic(path: str, text: str) -> None:
@@ -162,6 +182,31 @@ def _selected(elems: list[str], sel) -> list[str]:
     if isinstance(sel, int):
         return [elems[sel]]
     return elems[sel]
+
+
+INLINE_LINES = 12  # kernels of at most this many statements (and no functions) are inlined
+
+
+def _native(k) -> bool:
+    return bool(getattr(k, "ints", ()) or getattr(k, "imports", ()) or
+                getattr(k, "escapes", False))
+
+
+def _inline(k, stmts: str) -> bool:
+    """Whether the loop holds these statements itself rather than calling a function of
+    them: short ones without function calls (sources, sums, gains, mux, a monitor), and
+    native kernels. Copies and a few operations cost nothing inlined, and they compile fast
+    either way."""
+    return _native(k) or "raise StopSimulation" in stmts or (not k.functions and len(
+        [ln for ln in stmts.splitlines() if ln.strip()]) <= INLINE_LINES)
+
+
+def _module_source(mod: str) -> str:
+    """The source hash of an imported module (part of the cache key: numba does not notice
+    when a function that a cached loop calls changes)."""
+    spec = importlib.util.find_spec(mod)
+    with open(spec.origin, "rb") as f:
+        return hashlib.sha256(f.read()).hexdigest()
 
 
 _NAMES = re.compile(r"(?<![\w.])(self\.[A-Za-z_]\w*|[uy]\d+(?:_\d+)?)\b")
@@ -260,9 +305,15 @@ def prepare(system, comp, cols, slot, label: str = "diagram",
     d = cache_dir()
     os.makedirs(d, exist_ok=True)
     consts, state, body_o, body_u, kmods = {}, {}, [], [], {}
-    for n in order:
+    ints, imports = {}, {}
+    for bi, n in enumerate(order):
         blk = blocks[n]
         k = blk.kernel()
+        kints = set(getattr(k, "ints", ()))
+        for mod, names in getattr(k, "imports", ()):
+            imports.setdefault(mod, set()).update(names)
+        # the schedule index of a block that may raise, kept for a failure's report
+        mark = f"where = {bi}" if (k.functions or "raise" in k.outputs + k.update) else None
         funcs, numbers = {}, {}
         for f in k.functions:
             _collect(f, funcs, numbers)
@@ -278,6 +329,32 @@ def prepare(system, comp, cols, slot, label: str = "diagram",
         tn = type(blk).type_name or type(blk).__name__
         for body, stmts, what, ys in ((body_o, k.outputs, "outputs", ynames),
                                       (body_u, k.update, "update", [])):
+            if _inline(k, stmts):  # a few statements: into the loop itself
+                lines = _rename(stmts, prefix, ins, dict(zip(ynames, outs)))
+                if not lines:
+                    continue
+                for a in k.names():
+                    if re.search(rf"\bself\.{a}\b", stmts):
+                        (ints if a in kints else state if a in k.state else consts
+                         ).setdefault((n, a), f"{prefix}a{a}")
+                lines = [ln if ln.strip() != "raise StopSimulation" else
+                         ln.replace("raise StopSimulation", "status = 4\n" +
+                                    ln[:len(ln) - len(ln.lstrip())] + "break")
+                         for ln in lines]
+                lines = "\n".join(lines).splitlines()
+                pad = "        "
+                body.append(f"{pad}# {n} ({tn}): {what}")
+                if period[n] != 1:
+                    body.append(f"{pad}if k % {period[n]} == 0:")
+                    pad += "    "
+                if mark:
+                    body.append(pad + mark)
+                body += [pad + ln for ln in lines]
+                if what == "update" and getattr(k, "escapes", False):
+                    body += [f"{pad}if {prefix}tescape != 0:",
+                             f"{pad}    status = 3", f"{pad}    where = {bi}",
+                             f"{pad}    code = {prefix}tescape", f"{pad}    break"]
+                continue
             made = _kernel_function(stmts, k.state, ys, funcs, numbers)
             if made is None:
                 continue
@@ -296,7 +373,12 @@ def prepare(system, comp, cols, slot, label: str = "diagram",
             if period[n] != 1:
                 body.append(f"{pad}if k % {period[n]} == 0:")
                 pad += "    "
+            if mark:
+                body.append(pad + mark)
             body.append(f"{pad}{call}  # {n} ({tn}): {what}")
+    for (n, name) in ints:
+        if not isinstance(getattr(blocks[n], name), (int, np.integer)):
+            raise TypeError(f"block '{n}': kernel integer '{name}' is not an integer")
     for (n, name) in list(consts) + list(state):
         v = getattr(blocks[n], name)
         if isinstance(v, (bool, int, float, np.floating, np.integer)):
@@ -305,20 +387,28 @@ def prepare(system, comp, cols, slot, label: str = "diagram",
                         "not a number")
     # (no diagram name in the text: diagrams of one structure share the loop and its cache)
     src = [f"# legcosim compiled step loop: {len(order)} blocks (generated)",
-           "import math", "import numba", "from legcosim.runner.compiled import kernel", ""]
+           "import math", "import numba", "from legcosim.blocks.base import StopSimulation",
+           "from legcosim.runner.compiled import kernel"]
+    src += [f"from {mod} import {', '.join(sorted(names))}" for mod, names in imports.items()]
+    src.append("")
     for text, (fname, (path, mname, _m, _c)) in kmods.items():
         src.append(f"{fname} = kernel({os.path.basename(path)!r}, {mname!r})")
     src += ["", "", "@numba.njit(cache=True)",
-            "def loop(k0, k1, N, h, P, X, V, T, j, le):"]
-    consts_l, state_l = list(consts), list(state)
+            "def loop(k0, k1, N, h, P, Q, X, V, T, j, le):"]
+    consts_l, state_l, ints_l = list(consts), list(state), list(ints)
     for i, key in enumerate(consts_l):
         src.append(f"    {consts[key]} = P[{i}]")
+    for i, key in enumerate(ints_l):
+        src.append(f"    {ints[key]} = Q[{i}]")
     for i, key in enumerate(state_l):
         src.append(f"    {state[key]} = X[{i}]")
     locs = [x for key in sorted(slot, key=slot.get) for x in out_local[key]]
     for i, name in enumerate(locs):
         src.append(f"    {name} = V[{i}]")
-    src += ["    status = 0", "    k = k0", "    while k < k1:", "        t = k * h"]
+    # status: 0 ok, 2 a non-finite output, 3 a native kernel escaped, 4 a monitor stopped
+    # the run (``raise StopSimulation`` of an inlined kernel, in the block ``where``)
+    src += ["    status = 0", "    where = -1", "    code = 0", "    k = k0",
+            "    while k < k1:", "        t = k * h"]
     src += body_o
     src.append("        if k % le == 0:")
     src.append("            T[j, 0] = t")
@@ -335,14 +425,15 @@ def prepare(system, comp, cols, slot, label: str = "diagram",
         src += ["        if chk != 0.0:", "            status = 2", "            break"]
     src += ["        if k == N:", "            break"]
     src += body_u
-    src.append("        k += 1")
+    src += ["        k += 1"]
     for i, key in enumerate(state_l):
         src.append(f"    X[{i}] = {state[key]}")
     for i, name in enumerate(locs):
         src.append(f"    V[{i}] = {name}")
-    src += ["    return j, k, status", ""]
+    src += ["    return j, k, status, where, code", ""]
     text = "\n".join(src)
-    path, name, mod, cached = _load(d, "loop", text, "")
+    deps = "\n".join(_module_source(mod) for mod in sorted(imports))
+    path, name, mod, cached = _load(d, "loop", text, deps)
     if only_if_cached and not cached:
         return None
     if not cached and notify is not None:
@@ -354,13 +445,15 @@ def prepare(system, comp, cols, slot, label: str = "diagram",
 
     P = np.array([float(getattr(blocks[n], a)) for n, a in consts_l], dtype=np.float64)
     X = np.array([float(getattr(blocks[n], a)) for n, a in state_l], dtype=np.float64)
+    Q = np.array([int(getattr(blocks[n], a)) for n, a in ints_l], dtype=np.int64)
     V = np.zeros(len(locs))
     T0 = np.zeros((1, ci))
-    mod.loop(0, 0, 0, float(system.step), P, X.copy(), V.copy(), T0, 0, 1)  # compile or load
+    mod.loop(0, 0, 0, float(system.step), P, Q, X.copy(), V.copy(), T0, 0, 1)  # compile/load
     widths = [blocks[n].out_widths[pi] for (n, pi) in sorted(slot, key=slot.get)]
     return Prepared(loop=mod.loop, P=P, X=X, V=V, consts=consts_l, state=state_l, source=text,
                     path=path, compiled=not cached, compile_s=time.perf_counter() - t_start,
-                    widths=widths)
+                    widths=widths, Q=Q, ints=ints_l, comp=comp, cols=cols, slot=slot,
+                    label=label)
 
 
 def kernel(filename: str, name: str):
@@ -393,30 +486,56 @@ def read_state(system, prep: Prepared) -> None:
 
 def step_function(system, prep: Prepared, log_every: int, replay: Callable | None = None):
     """A function with the interpreted loop's interface, ``fn(k0, k1, N, v, T, j) -> j``,
-    running the compiled loop.
+    running the compiled loop. Blocks that escape or need Python for some ticks go through
+    :mod:`.handover`.
 
     A chunk in which anything goes wrong (a non-finite output, an exception such as a
     monitor's ``StopSimulation``, a division by zero) is replayed from its start by
     ``replay``, the interpreted loop of the same schedule: the state at the chunk's start is
     given back to the blocks, and the same operations reach the same tick, so the failure is
     reported exactly as the interpreted loop reports it (block, port, time, exception and
-    traceback). Without ``replay`` a non-finite output raises :class:`codegen.Fail` here."""
+    traceback). A diagram with native kernels (an FMU's state cannot be set back) or without
+    ``replay`` fails at the tick instead: a non-finite output as the interpreted loop reports
+    it, an exception naming the block that raised (a monitor's message from its state)."""
     h = float(system.step)
-    loop, P, X, V = prep.loop, prep.P, prep.X, prep.V
+    loop, P, Q, X, V = prep.loop, prep.P, prep.Q, prep.X, prep.V
+    order = prep.comp["order"]
+    hand = None
+    if any(hasattr(system.blocks[n], "needs_python") or hasattr(system.blocks[n],
+                                                                  "resume_update")
+           for n in order):
+        from .handover import Handover
+
+        hand = Handover(system, prep)
+        replay = None
 
     def fn(k0, k1, N, v, T, j):
-        X0, V0 = X.copy(), V.copy()
+        if hand is not None:
+            k0, j = hand.before(k0, k1, N, v, T, j)
+            if k0 >= k1:
+                return j
+        X0, V0 = (X.copy(), V.copy()) if replay is not None else (None, None)
         try:
-            j2, k, status = loop(k0, k1, N, h, P, X, V, T, j, log_every)
-        except Exception:  # noqa: BLE001 - replayed below, where it is reported
-            if replay is None:
-                raise
-            status = 3
+            j2, k, status, where, code = loop(k0, k1, N, h, P, Q, X, V, T, j, log_every)
+        except Exception as e:  # noqa: BLE001 - a kernel function raised (numba unwound)
+            if replay is None:  # the tick is lost with the loop's frame: the chunk's start
+                raise codegen.Fail(k0, -1, j, e) from e
+            status = 5
         if status == 0:
             return j2
+        if status == 3:
+            return hand.escaped(k, where, code, k1, N, v, T, j2)
         if replay is None:
             to_values(prep, v)
-            raise codegen.Fail(k, -1, j2, codegen.NonFinite(k))
+            if status == 2:
+                raise codegen.Fail(k, -1, j2, codegen.NonFinite(k))
+            write_back(system, prep)  # a monitor's message comes from its state
+            blk = system.blocks[order[where]]
+            from legcosim.blocks.base import StopSimulation
+
+            exc = StopSimulation() if blk.kind == "sink" else RuntimeError(
+                "raised in the compiled loop (run with engine python for the exception)")
+            raise codegen.Fail(k, where, j2, exc)
         X[:] = X0
         V[:] = V0
         write_back(system, prep)
@@ -428,8 +547,12 @@ def step_function(system, prep: Prepared, log_every: int, replay: Callable | Non
             from_values(prep, v)
 
     return fn
+
+
 def write_back(system, prep: Prepared) -> None:
     """Give the blocks their state after a compiled run (``pid.integral`` and the like)."""
+    if prep.handed:  # the interpreted loop ran last: the blocks have it
+        return
     for i, (n, name) in enumerate(prep.state):
         setattr(system.blocks[n], name, float(prep.X[i]))
 
