@@ -163,9 +163,6 @@ else:
     y2_0 = fpar
     y2_1 = -s * fx + c * fz""", functions=(world_force, tau_ff_core))
 
-    def _kernel(self):
-        return self._KERNEL
-
     def outputs(self, t, q):
         return self.kernel_methods()[0](t, q)
 

@@ -194,9 +194,6 @@ class Trajectory(KernelBlock, Block):
                 "y7 = y0_1",
         functions=(hip_core, swing_core))
 
-    def _kernel(self):
-        return self._KERNEL
-
     def outputs(self, t):
         return self.kernel_methods()[0](t)
 
