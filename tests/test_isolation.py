@@ -64,8 +64,11 @@ def assert_failed_at_half(rc, cap, d, how):
 
 def start_run_until(d, tmp, prefix):
     """Start ``legcosim run d`` with TMPDIR ``tmp``; return the process once a file whose name
-    starts with ``prefix`` (a worker's or an extraction folder) is in ``tmp`` (within 60 s)."""
-    p = subprocess.Popen([EXE, "run", d, "--out", "o"], stdout=subprocess.PIPE,
+    starts with ``prefix`` (a worker's or an extraction folder) is in ``tmp`` (within 60 s).
+    The interpreted loop: a compiled loop in the cache would finish a long run before the
+    signal, or still be loading numba when it comes."""
+    p = subprocess.Popen([EXE, "run", d, "--out", "o", "--engine", "python"],
+                         stdout=subprocess.PIPE,
                          stderr=subprocess.PIPE, text=True, env=dict(os.environ, TMPDIR=str(tmp)))
     deadline = time.monotonic() + 60
     while not any(f.startswith(prefix) for f in os.listdir(tmp)):
