@@ -36,3 +36,18 @@ def atomic_write(path: str | os.PathLike, write: Callable[[str], object]) -> Non
         except FileNotFoundError:
             pass
         raise
+
+
+def fsync_dir(path: str) -> None:
+    """Flush a folder's entries (new or renamed files) to disk; best effort: a folder that
+    cannot be opened or synced (some file systems) is left as it is."""
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)

@@ -33,6 +33,7 @@ def versions() -> dict[str, str]:
 
 # The atomic write is public in runner.files; the old private names stay importable.
 from .files import atomic_write as _atomic_write  # noqa: E402
+from .files import fsync_dir as _fsync_dir  # noqa: E402
 from .files import umask as _umask  # noqa: E402,F401
 
 
@@ -234,19 +235,6 @@ class RunFolder:
         self.close()
 
 
-def _fsync_dir(path: str) -> None:
-    try:
-        fd = os.open(path, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
-
-
 def _file_info(path: str, rows: int) -> dict:
     h = hashlib.sha256()
     with open(path, "rb") as f:
@@ -350,14 +338,7 @@ def read_run(run: str, allow_incomplete: bool = False) -> tuple[pd.DataFrame, di
             raise DiagramError("no traces.csv or traces.parquet in this folder", run)
         meta: dict = {}
         if os.path.exists(meta_p):
-            try:
-                with open(meta_p) as f:
-                    meta = json.load(f)
-                if not isinstance(meta, dict):
-                    raise ValueError("not a mapping")
-            except (ValueError, OSError) as e:
-                raise DiagramError(f"run.json is unreadable ({e}); the folder is not a "
-                                   "complete run", run) from None
+            meta = _read_meta(run, meta_p)
         elif not allow_incomplete:
             raise DiagramError("traces but no run.json: an incomplete run (interrupted while "
                                "it was written?)", run)
@@ -387,11 +368,8 @@ def read_run(run: str, allow_incomplete: bool = False) -> tuple[pd.DataFrame, di
     return _read_traces(run, run), {}
 
 
-def _read_streamed(run: str, meta_p: str, allow_incomplete: bool):
-    """A folder the run streamed into (runner.stream) and did not finish: run.json and the
-    Parquet parts. Refused when incomplete unless ``allow_incomplete``."""
-    from .stream import read_parts
-
+def _read_meta(run: str, meta_p: str) -> dict:
+    """The run folder's ``run.json`` (a mapping); a DiagramError when it cannot be read."""
     try:
         with open(meta_p) as f:
             meta = json.load(f)
@@ -400,6 +378,15 @@ def _read_streamed(run: str, meta_p: str, allow_incomplete: bool):
     except (ValueError, OSError) as e:
         raise DiagramError(f"run.json is unreadable ({e}); the folder is not a complete run",
                            run) from None
+    return meta
+
+
+def _read_streamed(run: str, meta_p: str, allow_incomplete: bool):
+    """A folder the run streamed into (runner.stream) and did not finish: run.json and the
+    Parquet parts. Refused when incomplete unless ``allow_incomplete``."""
+    from .stream import read_parts
+
+    meta = _read_meta(run, meta_p)
     t = meta.get("t_flushed")
     upto = f"{meta.get('rows', 0)} rows up to t = {t:.6g} s" if isinstance(t, (int, float)) \
         else "no rows"

@@ -35,6 +35,7 @@ import numpy as np
 
 from . import signals
 from .files import atomic_write
+from .files import fsync_dir as _fsync_dir
 
 INTERVAL_S = 1.0  # wall time between flushes (and before the first one)
 PARTS = "traces.parts"
@@ -48,19 +49,6 @@ def interval() -> float:
     except ValueError:
         return INTERVAL_S
     return v if v >= 0 else INTERVAL_S
-
-
-def _fsync_dir(path: str) -> None:
-    try:
-        fd = os.open(path, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
 
 
 def read_parts(folder: str):

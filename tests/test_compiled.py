@@ -5,11 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from legcosim.blocks.generic import (PID, Clock, Constant, DiscreteStateSpace, Gain, Ramp,
-                                     Saturation, Sine, StateSpace, Step, Sum, TransferFunction,
-                                     Mux)
+from legcosim.blocks.generic import (Clock, Constant, DiscreteStateSpace, Gain, Mux, Ramp, Sine,
+                                     StateSpace, Sum, TransferFunction)
 from legcosim.runner import compiled, engine
 from legcosim.runner.engine import System, WiringError
+
+from ._loops import assert_same_result, pd_loop, run_both
 
 pytestmark = pytest.mark.skipif(not compiled.available(), reason="numba is a dependency")
 
@@ -19,36 +20,8 @@ A = [[0.0, 1.0, 0.0], [0.0, -b / J, Kt / J], [0.0, -Ke / L, -R / L]]
 
 
 def motor_loop(pid=None, sample_time=None):
-    s = System(step=1e-4)
-    s.add("ref", Step(t0=0.01, before=0.0, after=1.0))
-    s.add("err", Sum(signs="+-"))
-    s.add("pd", PID(**(pid or dict(Kp=10.0, Kd=0.02, Tf=2e-4))), sample_time=sample_time)
-    s.add("sat", Saturation(lower=-24.0, upper=24.0))
-    s.add("motor", StateSpace(A=A, B=[[0.0], [0.0], [1.0 / L]], C=[[1.0, 0.0, 0.0]]))
-    s.connect("sat.y", "motor.u")
-    s.connect("ref.y", "err.u1")
-    s.connect("motor.y", "err.u2")
-    s.connect("err.y", "pd.e")
-    s.connect("pd.u", "sat.u")
-    return s
-
-
-def both(build, t_end, log=None):
-    a = build().run(t_end=t_end, engine="python", log=log)
-    sc = build()
-    c = sc.run(t_end=t_end, engine="compiled", log=log)
-    assert a.info["engine"] == "python" and c.info["engine"] == "compiled"
-    return a, c, sc
-
-
-def assert_identical(a, c):
-    assert list(a.traces.columns) == list(c.traces.columns)
-    assert a.status == c.status and a.failed_block == c.failed_block
-    assert a.failed_at == c.failed_at
-    x, y = a.traces.to_numpy(), c.traces.to_numpy()
-    assert x.shape == y.shape
-    # bit for bit: the same IEEE operations in the same order
-    assert np.array_equal(x.view(np.int64), y.view(np.int64))
+    return pd_loop(StateSpace(A=A, B=[[0.0], [0.0], [1.0 / L]], C=[[1.0, 0.0, 0.0]]),
+                   pid=pid, sample_time=sample_time)
 
 
 @pytest.mark.parametrize("pid", [
@@ -58,9 +31,9 @@ def assert_identical(a, c):
     dict(Kp=10.0, Ki=50.0, lower=-5.0, upper=5.0, antiwindup="none"),
 ])
 def test_motor_loop_compiled_equals_interpreted_bit_for_bit(pid):
-    a, c, sc = both(lambda: motor_loop(pid), 0.1)
+    a, c, sc = run_both(lambda: motor_loop(pid), 0.1)
     assert a.ok
-    assert_identical(a, c)
+    assert_same_result(a, c)
     # the loop settles on the reference (a physical check that both paths ran the loop)
     assert abs(c.traces["motor.y"].iloc[-1] - 1.0) < 0.05
     # the PID's integral is written back to the block after a compiled run
@@ -90,9 +63,9 @@ def test_multirate_sources_and_linear_blocks_compiled_equal_interpreted():
         s.connect("lag.y", "osc.u")
         s.connect("osc.y", "tf.u")
         return s
-    a, c, _ = both(build, 1.0)
+    a, c, _ = run_both(build, 1.0)
     assert a.ok
-    assert_identical(a, c)
+    assert_same_result(a, c)
     # the first-order lag y = x + 0.1 u: a finite, non-trivial response
     assert np.ptp(c.traces["tf.y"]) > 0.0
 
@@ -106,9 +79,9 @@ def test_a_non_finite_output_fails_the_compiled_run_like_the_interpreted_one():
         s.connect("r.y", "big.u")
         s.connect("big.y", "over.u")
         return s
-    a, c, _ = both(build, 1.0, log=["r.y"])
+    a, c, _ = run_both(build, 1.0, log=["r.y"])
     assert c.status == "failed" and c.failed_block == "over" and c.failed_port == "y"
-    assert_identical(a, c)
+    assert_same_result(a, c)
 
 
 def test_a_block_without_kernel_runs_interpreted_or_is_refused_when_compiled_is_asked():
@@ -142,4 +115,4 @@ def test_the_compiled_loop_is_cached_on_disk_and_reused_for_other_parameter_valu
     monkeypatch.setattr(engine, "AUTO_CACHED_WORK", 1)
     auto = motor_loop().run(t_end=0.01)
     assert auto.info["engine"] == "compiled"
-    assert_identical(first, auto)
+    assert_same_result(first, auto)

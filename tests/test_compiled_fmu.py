@@ -14,9 +14,11 @@ import numpy as np
 import pytest
 import yaml
 
-from legcosim.blocks.generic import PID, Constant, Saturation, Step, Sum
+from legcosim.blocks.generic import Constant
 from legcosim.runner import compiled, fmubuild
 from legcosim.runner.engine import System, WiringError
+
+from ._loops import pd_loop, run_both
 from legcosim.runner.fmu import FMUBlock
 from legcosim.runner.fmu.calls import NativeCalls
 from legcosim.runner.fmuown import build_from_description
@@ -47,49 +49,18 @@ def types_fmus(tmp_path_factory):
     return {n: str(build_from_description(SRC / n, out)) for n in ("types2", "types3")}
 
 
-def assert_same_result(a, c):
-    """The compiled run ``c`` reproduces the interpreted run ``a``."""
-    assert a.info["engine"] == "python" and c.info["engine"] == "compiled"
-    assert (c.status, c.failed_at, c.failed_block, c.failed_port, c.reason) == \
-        (a.status, a.failed_at, a.failed_block, a.failed_port, a.reason)
-    assert type(c.exception) is type(a.exception)
-    assert list(a.traces.columns) == list(c.traces.columns)
-    x, y = a.traces.to_numpy(), c.traces.to_numpy()
-    assert x.shape == y.shape
-    assert np.array_equal(x.view(np.int64), y.view(np.int64))  # bit for bit
-
-
-def both(build, t_end, log=None):
-    a = build().run(t_end=t_end, engine="python", log=log)
-    c = build().run(t_end=t_end, engine="compiled", log=log)
-    assert_same_result(a, c)
-    return a, c
-
-
 # ---- the dc_motor FMU in a position loop --------------------------------------------------
 
 def motor_loop(path, sample_time=None):
-    s = System(step=1e-4)
-    s.add("ref", Step(t0=0.01, before=0.0, after=1.0))
-    s.add("err", Sum(signs="+-"))
-    s.add("pd", PID(Kp=10.0, Kd=0.02, Tf=2e-4))
-    s.add("sat", Saturation(lower=-24.0, upper=24.0))
-    s.add("motor", FMUBlock(path=path, mode="voltage"), sample_time=sample_time)
-    s.add("noload", Constant(value=0.0))
-    s.connect("sat.y", "motor.ref")
-    s.connect("noload.y", "motor.load")
-    s.connect("ref.y", "err.u1")
-    s.connect("motor.x", "err.u2")
-    s.connect("err.y", "pd.e")
-    s.connect("pd.u", "sat.u")
-    return s
+    return pd_loop(FMUBlock(path=path, mode="voltage"), u="ref", y="x", load="load",
+                   plant_sample_time=sample_time)
 
 
 @pytest.mark.parametrize("version,sample_time", [(2, None), (3, 2e-4)])
 def test_motor_fmu_loop_compiled_equals_interpreted_bit_for_bit(motor_fmus, version,
                                                                sample_time):
     log = ["motor.x", "motor.v", "motor.i", "sat.y"]
-    a, c = both(lambda: motor_loop(motor_fmus[version], sample_time), 0.1, log)
+    a, c, _ = run_both(lambda: motor_loop(motor_fmus[version], sample_time), 0.1, log)
     assert c.ok
     tr = c.traces
     # the loop moved the motor to the 1 rad reference (the 24 V limit and the 5 A current
@@ -134,7 +105,7 @@ def fault_diagram(path, sample_time=None, **params):
 @pytest.mark.parametrize("version", (2, 3))
 def test_an_error_status_of_do_step_fails_the_compiled_run_as_the_interpreted_one(
         faulty_fmus, version):
-    a, c = both(fault_diagram(faulty_fmus[("faulty_step", version)], t_fail=0.05), 0.1)
+    a, c, _ = run_both(fault_diagram(faulty_fmus[("faulty_step", version)], t_fail=0.05), 0.1)
     assert c.status == "failed" and c.failed_block == "f" and c.failed_at == 0.05
     assert f"fmi{version}DoStep returned Error at t=0.05" in c.reason
     assert "simulated fault" in c.reason  # the FMU's log message, from the compiled loop
@@ -144,7 +115,7 @@ def test_an_error_status_of_do_step_fails_the_compiled_run_as_the_interpreted_on
 
 
 def test_a_sample_period_of_the_fmu_is_kept_up_to_the_fault(faulty_fmus):
-    a, c = both(fault_diagram(faulty_fmus[("faulty_step", 2)], sample_time=2e-3,
+    a, c, _ = run_both(fault_diagram(faulty_fmus[("faulty_step", 2)], sample_time=2e-3,
                               t_fail=0.05), 0.1)
     assert c.failed_at == 0.05 and "fmi2DoStep returned Error" in c.reason
 
@@ -153,7 +124,7 @@ def test_a_sample_period_of_the_fmu_is_kept_up_to_the_fault(faulty_fmus):
 @pytest.mark.parametrize("kind,text", [(0, "z=nan"), (2, "z=-inf")])
 def test_a_nonfinite_output_fails_the_compiled_run_as_the_interpreted_one(
         faulty_fmus, version, kind, text):
-    a, c = both(fault_diagram(faulty_fmus[("faulty_nan", version)], t_bad=0.03, kind=kind),
+    a, c, _ = run_both(fault_diagram(faulty_fmus[("faulty_nan", version)], t_bad=0.03, kind=kind),
                 0.1)
     assert c.status == "failed" and c.failed_block == "f"
     assert c.failed_at == pytest.approx(0.03, abs=1e-12)
@@ -237,7 +208,7 @@ def test_every_status_of_every_call_is_handled_as_on_the_interpreted_path(
     if version == 3 and function == "DoStep" and status == 2:
         text = "returned Discard at t=0.004"
     keep = inject(monkeypatch, name, status, from_call)
-    a, c = both(fault_diagram(faulty_fmus[("faulty_step", version)], t_fail=1.0), 0.05)
+    a, c, _ = run_both(fault_diagram(faulty_fmus[("faulty_step", version)], t_fail=1.0), 0.05)
     assert keep  # the thunk was used
     assert c.status == run_status, c.reason
     if text is not None:
@@ -265,7 +236,7 @@ def test_a_stop_request_ends_the_compiled_run_as_the_interpreted_one(types_fmus,
         return s
 
     assert build().blocks["ball"].kernel() is not None
-    a, c = both(build, 2.0)
+    a, c, _ = run_both(build, 2.0)
     assert c.status == "terminated"
     assert "asked to stop the simulation at t=0.55" in c.reason or \
         "asked to stop the simulation at t=0.6" in c.reason

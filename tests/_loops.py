@@ -1,0 +1,54 @@
+"""Helpers of the compiled-loop tests (tests/test_compiled.py, tests/test_compiled_fmu.py):
+the PD position loop of bench/motor_loop.py around a motor plant, and one diagram run by the
+interpreted and by the compiled loop side by side."""
+from __future__ import annotations
+
+import numpy as np
+
+from legcosim.blocks.generic import PID, Constant, Saturation, Step, Sum
+from legcosim.runner.engine import System
+
+
+def pd_loop(plant, u="u", y="y", pid=None, sample_time=None, plant_sample_time=None,
+            load=None):
+    """A 0 -> 1 reference step at 10 ms, a sum, a PD (``pid``, default Kp = 10 V/rad,
+    Kd = 0.02 V s/rad, Tf = 0.2 ms) and a 24 V saturation driving the block ``plant``
+    (``motor``: input port ``u``, angle output ``y``; ``load``: an input port held at 0)."""
+    s = System(step=1e-4)
+    s.add("ref", Step(t0=0.01, before=0.0, after=1.0))
+    s.add("err", Sum(signs="+-"))
+    s.add("pd", PID(**(pid or dict(Kp=10.0, Kd=0.02, Tf=2e-4))), sample_time=sample_time)
+    s.add("sat", Saturation(lower=-24.0, upper=24.0))
+    s.add("motor", plant, sample_time=plant_sample_time)
+    if load is not None:
+        s.add("noload", Constant(value=0.0))
+        s.connect("noload.y", f"motor.{load}")
+    s.connect("sat.y", f"motor.{u}")
+    s.connect("ref.y", "err.u1")
+    s.connect(f"motor.{y}", "err.u2")
+    s.connect("err.y", "pd.e")
+    s.connect("pd.u", "sat.u")
+    return s
+
+
+def assert_same_result(a, c):
+    """The run ``c`` reproduces the run ``a``: status, failure, traces bit for bit (the same
+    IEEE operations in the same order)."""
+    assert (c.status, c.failed_at, c.failed_block, c.failed_port, c.reason) == \
+        (a.status, a.failed_at, a.failed_block, a.failed_port, a.reason)
+    assert type(c.exception) is type(a.exception)
+    assert list(a.traces.columns) == list(c.traces.columns)
+    x, y = a.traces.to_numpy(), c.traces.to_numpy()
+    assert x.shape == y.shape
+    assert np.array_equal(x.view(np.int64), y.view(np.int64))
+
+
+def run_both(build, t_end, log=None):
+    """Run ``build()`` with the interpreted and with the compiled loop; check that they give
+    the same result; return (interpreted result, compiled result, the compiled System)."""
+    a = build().run(t_end=t_end, engine="python", log=log)
+    sc = build()
+    c = sc.run(t_end=t_end, engine="compiled", log=log)
+    assert a.info["engine"] == "python" and c.info["engine"] == "compiled"
+    assert_same_result(a, c)
+    return a, c, sc
