@@ -25,7 +25,8 @@ part of the cache key) and ``escapes`` (the ``update`` statements may set ``esca
 nonzero code: the loop stops at that point and :mod:`legcosim.runner.handover` lets the
 block's ``resume_update`` finish that update in Python; the run goes on interpreted). Such a
 block may also say, by ``needs_python()``, that the next tick must run interpreted (its
-initialization finishes in its first ``outputs`` call).
+initialization finishes in its first ``outputs`` call). Their statements are always inlined
+into the loop.
 """
 from __future__ import annotations
 
@@ -46,7 +47,7 @@ import numpy as np
 
 from . import codegen
 
-_FORMAT = "legcosim compiled loop 2"  # change to invalidate every cached loop
+_FORMAT = "legcosim compiled loop 3"  # change to invalidate every cached loop
 _LOCAL_OK = {"t", "math", "True", "False"}
 
 
@@ -113,6 +114,27 @@ def _function_source(f: Callable) -> str:
     return ast.unparse(fn)
 
 
+def _collect(f: Callable, funcs: dict, numbers: dict) -> None:
+    """``f`` and what it reads of its module: the functions it calls (recursively, callees
+    first) and its numeric constants (``T_ON_TOLERANCE = 1e-09``; ``repr`` of a float reads
+    back exactly)."""
+    if f.__name__ in funcs:
+        if funcs[f.__name__] is not f:
+            raise TypeError(f"two kernel functions are named '{f.__name__}'")
+        return
+    funcs[f.__name__] = f  # placeholder against recursion; re-inserted after its callees
+    g = f.__globals__
+    for name in f.__code__.co_names:
+        v = g.get(name)
+        if inspect.isfunction(v):
+            _collect(v, funcs, numbers)
+        elif isinstance(v, (int, float)) and not isinstance(v, bool):
+            if numbers.setdefault(name, v) != v:
+                raise TypeError(f"kernel functions read two values of '{name}'")
+    del funcs[f.__name__]
+    funcs[f.__name__] = f
+
+
 @dataclass
 class Prepared:
     loop: Callable
@@ -125,6 +147,7 @@ class Prepared:
     path: str
     compiled: bool         # True: this run compiled it (no cache entry before)
     compile_s: float
+    widths: list           # width of each slot (V holds one entry per element, in order)
     Q: np.ndarray = None   # integers (C addresses, sizes), in the order the loop reads them
     ints: list = None      # (block, attribute)
     comp: dict = None      # the schedule, the logged ports, the slots and the label: what the
@@ -142,88 +165,258 @@ def _write_atomic(path: str, text: str) -> None:
     os.replace(tmp, path)
 
 
+def _elements(ident: dict, slot: dict, blocks) -> dict:
+    """The loop's locals of every output port: one per element (``ik__y0_1``)."""
+    from legcosim.blocks.kernel import port_names
+
+    out = {}
+    for (n, pi) in slot:
+        w = blocks[n].out_widths[pi]
+        out[(n, pi)] = [f"{ident[n]}__{x}" for x in port_names("y", pi, w)]
+    return out
+
+
+def _selected(elems: list[str], sel) -> list[str]:
+    if sel is None:
+        return elems
+    if isinstance(sel, int):
+        return [elems[sel]]
+    return elems[sel]
+
+
+INLINE_LINES = 12  # kernels of at most this many statements (and no functions) are inlined
+
+
+def _native(k) -> bool:
+    return bool(getattr(k, "ints", ()) or getattr(k, "imports", ()) or
+                getattr(k, "escapes", False))
+
+
+def _inline(k, stmts: str) -> bool:
+    """Whether the loop holds these statements itself rather than calling a function of
+    them: short ones without function calls (sources, sums, gains, mux, a monitor), and
+    native kernels. Copies and a few operations cost nothing inlined, and they compile fast
+    either way."""
+    return _native(k) or "raise StopSimulation" in stmts or (not k.functions and len(
+        [ln for ln in stmts.splitlines() if ln.strip()]) <= INLINE_LINES)
+
+
+def _module_source(mod: str) -> str:
+    """The source hash of an imported module (part of the cache key: numba does not notice
+    when a function that a cached loop calls changes)."""
+    spec = importlib.util.find_spec(mod)
+    with open(spec.origin, "rb") as f:
+        return hashlib.sha256(f.read()).hexdigest()
+
+
+_NAMES = re.compile(r"(?<![\w.])(self\.[A-Za-z_]\w*|[uy]\d+(?:_\d+)?)\b")
+
+
+def _kernel_function(stmts: str, state: tuple, outputs: list[str], funcs: dict,
+                     numbers: dict) -> tuple[str, list, list, list] | None:
+    """One kernel text as the source of a module with one numba function ``kf``: arguments
+    ``t``, the inputs it reads (``u0``, ``u2_1``), the constants and state it reads
+    (``self.X`` -> ``a__X``); it returns ``outputs`` and the state it assigns, in that order.
+    Returns ``(source, inputs, attributes, assigned state)`` or ``None`` for no statements."""
+    text = textwrap.dedent(stmts).strip("\n")
+    if not text.strip():
+        return None
+    tree = ast.parse(text)
+    stored = {n.attr for n in ast.walk(tree) if isinstance(n, ast.Attribute)
+              and isinstance(n.ctx, ast.Store) and isinstance(n.value, ast.Name)
+              and n.value.id == "self"}
+    ins, attrs = {}, {}
+    for m in _NAMES.finditer(text):
+        w = m.group(1)
+        if w.startswith("self."):
+            attrs.setdefault(w[5:], None)
+        elif w[0] == "u":
+            ins.setdefault(w, None)
+    ins = sorted(ins, key=lambda w: tuple(int(x) for x in w[1:].split("_")))
+    attrs = list(attrs)
+    bad = stored - set(state)
+    if bad:
+        raise TypeError(f"kernel assigns self.{sorted(bad)[0]}, which is not in its state")
+    written = [a for a in attrs if a in stored]
+    body = re.sub(r"(?<![\w.])self\.([A-Za-z_]\w*)", r"a__\1", text)
+    rets = list(outputs) + [f"a__{a}" for a in written]
+    args = ", ".join(["t"] + ins + [f"a__{a}" for a in attrs])
+    src = ["import math", "import numba", "from legcosim.blocks.base import StopSimulation", ""]
+    src += [f"{name} = {value!r}" for name, value in numbers.items()]
+    for f in funcs.values():
+        src += ["", "@numba.njit(cache=True)", _function_source(f)]
+    src += ["", "", "@numba.njit(cache=True)", f"def kf({args}):"]
+    src += ["    " + ln for ln in body.splitlines()]
+    src.append(f"    return ({''.join(r + ', ' for r in rets)})" if rets else "    return 0.0")
+    return "\n".join(src) + "\n", ins, attrs, written
+
+
+def _load(d: str, kind: str, text: str, tag: str):
+    """The module of ``text`` in the cache folder ``d`` (``<kind>_<hash>.py``), imported
+    under a name of its own (numba's cache finds a function's module through
+    ``sys.modules``); ``(module, cached)`` where ``cached``: numba's cache holds it."""
+    from importlib.metadata import version
+
+    key = hashlib.sha256("\n".join([_FORMAT, tag, text, version("numba"), np.__version__,
+                                    sys.version]).encode()).hexdigest()[:20]
+    path = os.path.join(d, f"{kind}_{key}.py")
+    name = f"legcosim_{kind}_{key}"
+    mod = sys.modules.get(name)
+    if mod is not None and getattr(mod, "__file__", None) != path:
+        mod = None  # the same text from another cache folder
+    fn = "loop" if kind == "loop" else "kf"
+    pyc = os.path.join(d, "__pycache__")
+    cached = (mod is not None and bool(getattr(mod, fn).signatures)) or (
+        os.path.exists(path) and os.path.isdir(pyc) and any(
+            f.startswith(f"{kind}_{key}.") and f.endswith(".nbi") for f in os.listdir(pyc)))
+    if not os.path.exists(path):
+        _write_atomic(path, text)
+    return path, name, mod, cached
+
+
+def _import(path: str, name: str, mod):
+    if mod is None:
+        spec = importlib.util.spec_from_file_location(name, path)
+        mod = importlib.util.module_from_spec(spec)
+        sys.modules[name] = mod
+        spec.loader.exec_module(mod)
+    return mod
+
+
 def prepare(system, comp, cols, slot, label: str = "diagram",
             notify: Callable[[str], None] | None = None,
             only_if_cached: bool = False) -> Prepared | None:
     """Generate, load (compiling it unless cached) and warm up the loop. Call after every
     block's ``setup`` (the constants are read then). ``only_if_cached``: return ``None``
     instead of compiling. ``compile_s`` is the whole time taken here (importing numba,
-    generating, compiling or loading from the cache)."""
-    from importlib.metadata import version
+    generating, compiling or loading from the cache).
+
+    Each distinct kernel text becomes one numba function in a module of its own (the 15
+    motors of a muscle diagram share one), which the loop calls with the locals of its
+    inputs, constants and state; so a diagram compiles its loop and only the kernels no
+    other diagram compiled before."""
+    from legcosim.blocks.kernel import port_names
 
     t_start = time.perf_counter()
     order, driver, period = comp["order"], comp["driver"], comp["period"]
     blocks = system.blocks
     ident = codegen.identifiers(order)
-    out_local = {(n, pi): f"{ident[n]}__y{pi}" for (n, pi) in slot}
-    consts, state, body_o, body_u, funcs = [], [], [], [], {}
-    ints, imports = [], {}
-    for n in order:
+    out_local = _elements(ident, slot, blocks)
+    d = cache_dir()
+    os.makedirs(d, exist_ok=True)
+    consts, state, body_o, body_u, kmods = {}, {}, [], [], {}
+    ints, imports = {}, {}
+    for bi, n in enumerate(order):
         blk = blocks[n]
         k = blk.kernel()
+        kints = set(getattr(k, "ints", ()))
+        for mod, names in getattr(k, "imports", ()):
+            imports.setdefault(mod, set()).update(names)
+        # the schedule index of a block that may raise, kept for a failure's report
+        mark = f"where = {bi}" if (k.functions or "raise" in k.outputs + k.update) else None
+        funcs, numbers = {}, {}
         for f in k.functions:
-            funcs.setdefault(f.__name__, f)
+            _collect(f, funcs, numbers)
         prefix = f"{ident[n]}__"
         ins = {}
         for pi in range(len(blk.in_ports)):
             _ci, s, si = driver[(n, pi)]
-            ins[f"u{pi}"] = out_local[(s.block, si)]
-        outs = {f"y{pi}": out_local[(n, pi)] for pi in range(len(blk.out_ports))}
-        kints = set(getattr(k, "ints", ()))
-        for name in k.names():
-            (ints if name in kints else state if name in k.state else consts).append((n, name))
-        for mod, names in getattr(k, "imports", ()):
-            imports.setdefault(mod, set()).update(names)
+            src = _selected(out_local[(s.block, si)], s.sel)
+            ins.update(zip(port_names("u", pi, blk.in_widths[pi]), src))
+        ynames = [y for pi in range(len(blk.out_ports))
+                  for y in port_names("y", pi, blk.out_widths[pi])]
+        outs = [x for pi in range(len(blk.out_ports)) for x in out_local[(n, pi)]]
         tn = type(blk).type_name or type(blk).__name__
-        for body, stmts, what in ((body_o, k.outputs, "outputs"), (body_u, k.update, "update")):
-            lines = _rename(stmts, prefix, ins, outs)
-            if not lines:
+        for body, stmts, what, ys in ((body_o, k.outputs, "outputs", ynames),
+                                      (body_u, k.update, "update", [])):
+            if _inline(k, stmts):  # a few statements: into the loop itself
+                lines = _rename(stmts, prefix, ins, dict(zip(ynames, outs)))
+                if not lines:
+                    continue
+                for a in k.names():
+                    if re.search(rf"\bself\.{a}\b", stmts):
+                        (ints if a in kints else state if a in k.state else consts
+                         ).setdefault((n, a), f"{prefix}a{a}")
+                lines = [ln if ln.strip() != "raise StopSimulation" else
+                         ln.replace("raise StopSimulation", "status = 4\n" +
+                                    ln[:len(ln) - len(ln.lstrip())] + "break")
+                         for ln in lines]
+                lines = "\n".join(lines).splitlines()
+                pad = "        "
+                body.append(f"{pad}# {n} ({tn}): {what}")
+                if period[n] != 1:
+                    body.append(f"{pad}if k % {period[n]} == 0:")
+                    pad += "    "
+                if mark:
+                    body.append(pad + mark)
+                body += [pad + ln for ln in lines]
+                if what == "update" and getattr(k, "escapes", False):
+                    body += [f"{pad}if {prefix}tescape != 0:",
+                             f"{pad}    status = 3", f"{pad}    where = {bi}",
+                             f"{pad}    code = {prefix}tescape", f"{pad}    break"]
                 continue
+            made = _kernel_function(stmts, k.state, ys, funcs, numbers)
+            if made is None:
+                continue
+            text, used, attrs, written = made
+            if text not in kmods:
+                kmods[text] = (f"kf{len(kmods)}", _load(d, "kern", text, ""))
+            fname = kmods[text][0]
+            for a in attrs:
+                (state if a in k.state else consts).setdefault((n, a), f"{prefix}a{a}")
+            args = ", ".join(["t"] + [ins[u] for u in used] + [f"{prefix}a{a}" for a in attrs])
+            targets = (outs if what == "outputs" else []) + [f"{prefix}a{a}" for a in written]
+            call = f"{fname}({args})"
+            if targets:
+                call = f"{''.join(x + ', ' for x in targets)}= {call}"
             pad = "        "
-            body.append(f"{pad}# {n} ({tn}): {what}")
             if period[n] != 1:
                 body.append(f"{pad}if k % {period[n]} == 0:")
                 pad += "    "
-            body += [pad + ln for ln in lines]
-            if what == "update" and getattr(k, "escapes", False):
-                body += [f"{pad}if {prefix}tescape != 0:",
-                         f"{pad}    status = 3", f"{pad}    where = {order.index(n)}",
-                         f"{pad}    code = {prefix}tescape", f"{pad}    break"]
+            if mark:
+                body.append(pad + mark)
+            body.append(f"{pad}{call}  # {n} ({tn}): {what}")
     for (n, name) in ints:
         if not isinstance(getattr(blocks[n], name), (int, np.integer)):
             raise TypeError(f"block '{n}': kernel integer '{name}' is not an integer")
-    for (n, name) in consts + state:
+    for (n, name) in list(consts) + list(state):
         v = getattr(blocks[n], name)
         if isinstance(v, (bool, int, float, np.floating, np.integer)):
             continue
         raise TypeError(f"block '{n}': kernel attribute '{name}' is {type(v).__name__}, "
                         "not a number")
-    src = [f"# legcosim compiled step loop for {label}: {len(order)} blocks (generated)",
-           "import math", "import numba"]
+    # (no diagram name in the text: diagrams of one structure share the loop and its cache)
+    src = [f"# legcosim compiled step loop: {len(order)} blocks (generated)",
+           "import math", "import numba", "from legcosim.blocks.base import StopSimulation",
+           "from legcosim.runner.compiled import kernel"]
     src += [f"from {mod} import {', '.join(sorted(names))}" for mod, names in imports.items()]
     src.append("")
-    for name, f in funcs.items():
-        src += ["@numba.njit(cache=True)", _function_source(f), ""]
-    src += ["@numba.njit(cache=True)",
+    for text, (fname, (path, mname, _m, _c)) in kmods.items():
+        src.append(f"{fname} = kernel({os.path.basename(path)!r}, {mname!r})")
+    src += ["", "", "@numba.njit(cache=True)",
             "def loop(k0, k1, N, h, P, Q, X, V, T, j, le):"]
-    for i, (n, name) in enumerate(consts):
-        src.append(f"    {ident[n]}__a{name} = P[{i}]")
-    for i, (n, name) in enumerate(ints):
-        src.append(f"    {ident[n]}__a{name} = Q[{i}]")
-    for i, (n, name) in enumerate(state):
-        src.append(f"    {ident[n]}__a{name} = X[{i}]")
-    locs = [out_local[key] for key in sorted(slot, key=slot.get)]
+    consts_l, state_l, ints_l = list(consts), list(state), list(ints)
+    for i, key in enumerate(consts_l):
+        src.append(f"    {consts[key]} = P[{i}]")
+    for i, key in enumerate(ints_l):
+        src.append(f"    {ints[key]} = Q[{i}]")
+    for i, key in enumerate(state_l):
+        src.append(f"    {state[key]} = X[{i}]")
+    locs = [x for key in sorted(slot, key=slot.get) for x in out_local[key]]
     for i, name in enumerate(locs):
         src.append(f"    {name} = V[{i}]")
-    src += ["    status = 0", "    where = -1", "    code = 0", "    k = k0", "    while k < k1:",
-            "        t = k * h"]
+    # status: 0 ok, 2 a non-finite output, 3 a native kernel escaped, 4 a monitor stopped
+    # the run (``raise StopSimulation`` of an inlined kernel, in the block ``where``)
+    src += ["    status = 0", "    where = -1", "    code = 0", "    k = k0",
+            "    while k < k1:", "        t = k * h"]
     src += body_o
     src.append("        if k % le == 0:")
     src.append("            T[j, 0] = t")
     ci = 1
-    for (n, pi) in cols:
-        src.append(f"            T[j, {ci}] = {out_local[(n, pi)]}")
-        ci += 1
+    for key in cols:
+        for x in out_local[key]:
+            src.append(f"            T[j, {ci}] = {x}")
+            ci += 1
     src.append("            j += 1")
     if locs:
         src.append("        chk = " + " + ".join(f"({x} - {x})" for x in locs[:1]))
@@ -232,86 +425,126 @@ def prepare(system, comp, cols, slot, label: str = "diagram",
         src += ["        if chk != 0.0:", "            status = 2", "            break"]
     src += ["        if k == N:", "            break"]
     src += body_u
-    src.append("        k += 1")
-    for i, (n, name) in enumerate(state):
-        src.append(f"    X[{i}] = {ident[n]}__a{name}")
+    src += ["        k += 1"]
+    for i, key in enumerate(state_l):
+        src.append(f"    X[{i}] = {state[key]}")
     for i, name in enumerate(locs):
         src.append(f"    V[{i}] = {name}")
     src += ["    return j, k, status, where, code", ""]
     text = "\n".join(src)
-    deps = [_module_source(mod) for mod in sorted(imports)]
-    key = hashlib.sha256("\n".join([_FORMAT, text, version("numba"), np.__version__,
-                                    sys.version] + deps).encode()).hexdigest()[:20]
-    d = cache_dir()
-    os.makedirs(d, exist_ok=True)
-    path = os.path.join(d, f"loop_{key}.py")
-    name = f"legcosim_loop_{key}"
-    mod = sys.modules.get(name)
-    if mod is not None and getattr(mod, "__file__", None) != path:
-        mod = None  # the same loop from another cache folder
-    pyc = os.path.join(d, "__pycache__")
-    cached = (mod is not None and bool(mod.loop.signatures)) or (
-        os.path.exists(path) and os.path.isdir(pyc) and any(
-            f.startswith(f"loop_{key}.") and f.endswith(".nbi") for f in os.listdir(pyc)))
+    deps = "\n".join(_module_source(mod) for mod in sorted(imports))
+    path, name, mod, cached = _load(d, "loop", text, deps)
     if only_if_cached and not cached:
         return None
-    if not os.path.exists(path):
-        _write_atomic(path, text)
     if not cached and notify is not None:
-        notify(f"compiling the step loop of {label} ({len(order)} blocks; once, then cached)")
-    if mod is None:  # numba's cache finds the functions' module through sys.modules
-        spec = importlib.util.spec_from_file_location(name, path)
-        mod = importlib.util.module_from_spec(spec)
-        sys.modules[name] = mod
-        spec.loader.exec_module(mod)
+        new = sum(not c for _f, (_p, _n, _m, c) in kmods.values())
+        notify(f"compiling the step loop of {label} ({len(order)} blocks, {new} new "
+               f"kernel{'s' if new != 1 else ''}; once, then cached)")
+    mod = _import(path, name, mod)
     import numba  # noqa: F401 - the generated module needs it
 
-    P = np.array([float(getattr(blocks[n], a)) for n, a in consts], dtype=np.float64)
-    X = np.array([float(getattr(blocks[n], a)) for n, a in state], dtype=np.float64)
-    Q = np.array([int(getattr(blocks[n], a)) for n, a in ints], dtype=np.int64)
+    P = np.array([float(getattr(blocks[n], a)) for n, a in consts_l], dtype=np.float64)
+    X = np.array([float(getattr(blocks[n], a)) for n, a in state_l], dtype=np.float64)
+    Q = np.array([int(getattr(blocks[n], a)) for n, a in ints_l], dtype=np.int64)
     V = np.zeros(len(locs))
-    T0 = np.zeros((1, 1 + len(cols)))
+    T0 = np.zeros((1, ci))
     mod.loop(0, 0, 0, float(system.step), P, Q, X.copy(), V.copy(), T0, 0, 1)  # compile/load
-    return Prepared(loop=mod.loop, P=P, X=X, V=V, consts=consts, state=state, source=text,
+    widths = [blocks[n].out_widths[pi] for (n, pi) in sorted(slot, key=slot.get)]
+    return Prepared(loop=mod.loop, P=P, X=X, V=V, consts=consts_l, state=state_l, source=text,
                     path=path, compiled=not cached, compile_s=time.perf_counter() - t_start,
-                    Q=Q, ints=ints, comp=comp, cols=cols, slot=slot, label=label)
+                    widths=widths, Q=Q, ints=ints_l, comp=comp, cols=cols, slot=slot,
+                    label=label)
 
 
-def _module_source(mod: str) -> str:
-    """The source of an imported module (part of the cache key: numba does not notice when
-    a function that a cached loop calls changes)."""
-    spec = importlib.util.find_spec(mod)
-    with open(spec.origin, "rb") as f:
-        return hashlib.sha256(f.read()).hexdigest()
+def kernel(filename: str, name: str):
+    """The ``kf`` of a kernel module in the cache folder (what a generated loop calls)."""
+    path = os.path.join(cache_dir(), filename)
+    return _import(path, name, sys.modules.get(name)).kf
 
 
-def step_function(system, prep: Prepared, log_every: int):
+def to_values(prep: Prepared, v: list) -> None:
+    """The held outputs ``V`` into the interpreted loop's value list (arrays for vectors)."""
+    a = 0
+    for i, w in enumerate(prep.widths):
+        v[i] = float(prep.V[a]) if w == 1 else prep.V[a:a + w].copy()
+        a += w
+
+
+def from_values(prep: Prepared, v: list) -> None:
+    """The interpreted loop's values back into ``V``."""
+    a = 0
+    for i, w in enumerate(prep.widths):
+        prep.V[a:a + w] = np.asarray(v[i], dtype=float).reshape(-1)
+        a += w
+
+
+def read_state(system, prep: Prepared) -> None:
+    """The blocks' kernel state into ``X`` (after the interpreted loop ran a chunk)."""
+    for i, (n, name) in enumerate(prep.state):
+        prep.X[i] = float(getattr(system.blocks[n], name))
+
+
+def step_function(system, prep: Prepared, log_every: int, replay: Callable | None = None):
     """A function with the interpreted loop's interface, ``fn(k0, k1, N, v, T, j) -> j``,
-    running the compiled loop; a non-finite output raises :class:`codegen.Fail` as there.
-    Blocks that escape or need Python for some ticks go through :mod:`.handover`."""
+    running the compiled loop. Blocks that escape or need Python for some ticks go through
+    :mod:`.handover`.
+
+    A chunk in which anything goes wrong (a non-finite output, an exception such as a
+    monitor's ``StopSimulation``, a division by zero) is replayed from its start by
+    ``replay``, the interpreted loop of the same schedule: the state at the chunk's start is
+    given back to the blocks, and the same operations reach the same tick, so the failure is
+    reported exactly as the interpreted loop reports it (block, port, time, exception and
+    traceback). A diagram with native kernels (an FMU's state cannot be set back) or without
+    ``replay`` fails at the tick instead: a non-finite output as the interpreted loop reports
+    it, an exception naming the block that raised (a monitor's message from its state)."""
     h = float(system.step)
     loop, P, Q, X, V = prep.loop, prep.P, prep.Q, prep.X, prep.V
+    order = prep.comp["order"]
     hand = None
     if any(hasattr(system.blocks[n], "needs_python") or hasattr(system.blocks[n],
                                                                   "resume_update")
-           for n in prep.comp["order"]):
+           for n in order):
         from .handover import Handover
 
         hand = Handover(system, prep)
+        replay = None
 
     def fn(k0, k1, N, v, T, j):
         if hand is not None:
             k0, j = hand.before(k0, k1, N, v, T, j)
             if k0 >= k1:
                 return j
-        j, k, status, where, code = loop(k0, k1, N, h, P, Q, X, V, T, j, log_every)
-        if status == 2:
-            for i in range(len(V)):
-                v[i] = float(V[i])
-            raise codegen.Fail(k, -1, j, codegen.NonFinite(k))
+        X0, V0 = (X.copy(), V.copy()) if replay is not None else (None, None)
+        try:
+            j2, k, status, where, code = loop(k0, k1, N, h, P, Q, X, V, T, j, log_every)
+        except Exception as e:  # noqa: BLE001 - a kernel function raised (numba unwound)
+            if replay is None:  # the tick is lost with the loop's frame: the chunk's start
+                raise codegen.Fail(k0, -1, j, e) from e
+            status = 5
+        if status == 0:
+            return j2
         if status == 3:
-            return hand.escaped(k, where, code, k1, N, v, T, j)
-        return j
+            return hand.escaped(k, where, code, k1, N, v, T, j2)
+        if replay is None:
+            to_values(prep, v)
+            if status == 2:
+                raise codegen.Fail(k, -1, j2, codegen.NonFinite(k))
+            write_back(system, prep)  # a monitor's message comes from its state
+            blk = system.blocks[order[where]]
+            from legcosim.blocks.base import StopSimulation
+
+            exc = StopSimulation() if blk.kind == "sink" else RuntimeError(
+                "raised in the compiled loop (run with engine python for the exception)")
+            raise codegen.Fail(k, where, j2, exc)
+        X[:] = X0
+        V[:] = V0
+        write_back(system, prep)
+        to_values(prep, v)
+        try:
+            return replay(k0, k1, N, v, T, j)
+        finally:  # the loop did not fail in Python after all: continue compiled from here
+            read_state(system, prep)
+            from_values(prep, v)
 
     return fn
 
