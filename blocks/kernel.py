@@ -78,6 +78,20 @@ def python_methods(kernel: Kernel, in_widths, out_widths):
         in_widths = [1] * in_widths
     if isinstance(out_widths, int):
         out_widths = [1] * out_widths
+    key = (kernel.outputs, kernel.update, tuple(in_widths), tuple(out_widths),
+           kernel.functions)
+    hit = _METHODS.get(key)
+    if hit is None:  # blocks with the same text share the functions (15 motors: one compile)
+        if len(_METHODS) > 4096:
+            _METHODS.clear()
+        hit = _METHODS[key] = _python_methods(kernel, in_widths, out_widths)
+    return hit
+
+
+_METHODS: dict = {}
+
+
+def _python_methods(kernel: Kernel, in_widths, out_widths):
     # inputs default to None: a stateful block's outputs need none of them
     args = "self, t" + "".join(f", u{i}=None" for i in range(len(in_widths)))
 
