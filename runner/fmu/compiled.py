@@ -24,11 +24,14 @@ from __future__ import annotations
 import ctypes
 from dataclasses import dataclass
 
+from legcosim.blocks import kernel as _kernel_module
 from legcosim.blocks.kernel import Kernel
 
 __all__ = ["CompiledFMU", "NativeKernel"]
 
 _NBCALLS = "legcosim.runner.fmu.nbcalls"
+# the compiled loop passes vector ports as element locals (once blocks.kernel names them)
+_VECTORS = hasattr(_kernel_module, "port_names")
 _SET, _STEP, _GET, _NONFINITE = 1, 2, 3, 4  # as in .nbcalls (kept free of a numba import)
 
 
@@ -46,6 +49,12 @@ class NativeKernel(Kernel):
     escapes: bool = False
 
 
+def _names(kind: str, i: int, width: int) -> list[str]:
+    """A kernel's names of port ``i``: ``u0`` for a scalar, ``u0_0``, ``u0_1``, ... for a
+    vector (as :func:`legcosim.blocks.kernel.port_names` where it exists)."""
+    return [f"{kind}{i}"] if width == 1 else [f"{kind}{i}_{e}" for e in range(width)]
+
+
 _ADDR = ("set", "step", "get", "instance", "in_vr", "out_vr", "in_buf", "out_buf")
 
 
@@ -60,7 +69,7 @@ class CompiledFMU:
             return "it has ports of other types than Float64"
         if self._direct:
             return "its outputs depend directly on its inputs"
-        if any(p.width != 1 for p in self.in_ports + self.out_ports):
+        if any(p.width != 1 for p in self.in_ports + self.out_ports) and not _VECTORS:
             return "it has vector ports"
         return None
 
@@ -68,17 +77,23 @@ class CompiledFMU:
         if self.why_not_compiled() is not None:
             return None
         v = self.fmi_version
-        n_in, n_out = len(self.in_ports), len(self.out_ports)
-        outputs = "\n".join(f"y{i} = fmu_peek(self._nc_out_buf, {i})" for i in range(n_out))
-        upd = [f"fmu_poke(self._nc_in_buf, {i}, u{i})" for i in range(n_in)]
+        # the element names of the compiled loop: u0 for a scalar port, u1_0, u1_1, ... for
+        # the elements of a vector port; the buffers hold the values in port order
+        ins = [x for i, g in enumerate(self._in_groups) for x in _names("u", i, g.width)]
+        outs = [x for i, g in enumerate(self._out_groups) for x in _names("y", i, g.width)]
+        nvr_in = sum(len(g.variables) for g in self._in_groups)
+        nvr_out = sum(len(g.variables) for g in self._out_groups)
+        outputs = "\n".join(f"{y} = fmu_peek(self._nc_out_buf, {i})" for i, y in enumerate(outs))
+        upd = [f"fmu_poke(self._nc_in_buf, {i}, {u})" for i, u in enumerate(ins)]
         common = ("self._nc_set, self._nc_step, self._nc_get, self._nc_instance, "
                   "self._nc_in_vr, {nin}self._nc_in_buf, self._nc_out_vr, {nout}"
                   "self._nc_out_buf, t, self.dt")
         if v == 2:
-            args = common.format(nin=f"{n_in}, ", nout=f"{n_out}, ")
+            args = common.format(nin=f"{nvr_in}, ", nout=f"{nvr_out}, ")
             upd.append(f"escape = fmi2_update({args})")
         else:
-            args = common.format(nin=f"{n_in}, {n_in}, ", nout=f"{n_out}, {n_out}, ")
+            args = common.format(nin=f"{nvr_in}, {len(ins)}, ",
+                                 nout=f"{nvr_out}, {len(outs)}, ")
             upd.append(f"escape = fmi3_update({args}, self._nc_ev, self._nc_term, "
                        "self._nc_early, self._nc_last)")
         ints = tuple(f"_nc_{a}" for a in _ADDR) + (
@@ -115,6 +130,38 @@ class CompiledFMU:
         (what ``outputs`` returns) current before the interpreted loop takes over."""
         if self._slave is not None and self._native is not None:
             self._convert_outputs()
+
+    def checkpoint(self) -> bool:
+        """Save the FMU's state (``getFMUstate``), the output buffer and the length of the
+        log, so that :meth:`restore` can take the block back here (a compiled chunk replayed
+        by the interpreted loop). False when the FMU cannot (``canGetAndSetFMUstate``
+        false, or the call failed): then nothing is saved."""
+        s = self._slave
+        cs = self.model_description.coSimulation
+        if s is None or self._failed or not getattr(cs, "canGetAndSetFMUstate", False):
+            return False
+        old = self.__dict__.get("_nc_saved")
+        try:
+            state = s.getFMUState()
+        except Exception:  # noqa: BLE001 - the FMU refused: no replay for it
+            return False
+        if old is not None:
+            try:
+                s.freeFMUState(old[0])
+            except Exception:  # noqa: BLE001
+                pass
+        self.__dict__["_nc_saved"] = (state, tuple(self._out_buf), list(self.log))
+        return True
+
+    def restore(self) -> None:
+        """Back to the last :meth:`checkpoint` (the FMU's state, the outputs it had, its log
+        as it was)."""
+        state, out, log = self.__dict__["_nc_saved"]
+        self._call(f"fmi{self.fmi_version}SetFMUstate", self._slave.setFMUState, state)
+        self._out_buf[:len(out)] = out
+        self._convert_outputs()
+        self.log.clear()
+        self.log.extend(log)
 
     def resume_update(self, code: int, t, *u) -> None:
         """Finish the update at ``t`` that the compiled loop left with escape ``code``
