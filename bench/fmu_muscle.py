@@ -13,7 +13,14 @@ Measured in one process, one after the other:
    wrapper around those calls);
 4. ``fmpy_api``: the same calls through fmpy's high-level ``FMU3Slave.setFloat64`` /
    ``doStep`` / ``getFloat64`` (what a script using fmpy directly would pay);
-5. ``python_diagram``: case1_muscle.yaml, the same diagram with the Python blocks.
+5. ``python_diagram``: case1_muscle.yaml, the same diagram with the Python blocks;
+6. ``pathsim``: PathSim's DC-motor loop of ``bench/motor_loop.py`` (RK4, dt 1e-4, as long),
+   when PathSim is installed: ``speedup_vs_pathsim`` is its wall time over the diagram's
+   engine wall (``wall_s`` of run.json), the yardstick of issue #14.
+
+The diagram runs in the compiled step loop (``--engine compiled``, the default: the FMUs are
+called through their C function pointers from the loop); its first run compiles into the
+cache unless it is there (``compile_s``); ``--engine python`` for the interpreted loop.
 
 Reported ratios: ``diagram / raw_fmi`` (the whole master -- the other 60 Python blocks,
 the schedule, logging and the fmu wrapper -- relative to the bare FMI calls it makes) and
@@ -124,6 +131,9 @@ def main(argv=None) -> int:
     ap.add_argument("--build", action="store_true", help="rebuild the FMUs first")
     ap.add_argument("--no-python", action="store_true", help="skip the Python-block diagram")
     ap.add_argument("--repeat", type=int, default=3, help="repetitions, minimum reported")
+    ap.add_argument("--engine", choices=("compiled", "python", "auto"), default="compiled",
+                    help="the diagram's step loop (default: compiled)")
+    ap.add_argument("--no-pathsim", action="store_true", help="skip PathSim's motor loop")
     args = ap.parse_args(argv)
     rep = max(1, args.repeat)
 
@@ -139,9 +149,15 @@ def main(argv=None) -> int:
     wall = raw = wrapped = api = pwall = math.inf
     engine = math.inf
     ploaded = None if args.no_python else diagram.load(PY_DIAGRAM, t_end=args.t_end)
+    first = sysm.run(engine=args.engine)  # compiles (or loads) the loop: not timed
+    if not first.ok:
+        raise RuntimeError(f"diagram run failed: {first.reason}")
+    ps_wall = math.inf
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    from motor_loop import run_pathsim
     for _ in range(rep):  # interleaved, so that load changes hit every measurement alike
         t0 = time.perf_counter()
-        res = sysm.run()
+        res = sysm.run(engine=args.engine)
         w = time.perf_counter() - t0
         if not res.ok:
             raise RuntimeError(f"diagram run failed: {res.reason}")
@@ -151,10 +167,13 @@ def main(argv=None) -> int:
         api = min(api, bare_loop(blocks, n_steps, dt, "fmpy_api"))
         if ploaded is not None:
             t0 = time.perf_counter()
-            pres = ploaded.system.run()
+            pres = ploaded.system.run(engine=args.engine)
             pwall = min(pwall, time.perf_counter() - t0)
             if not pres.ok:
                 raise RuntimeError(f"Python diagram run failed: {pres.reason}")
+        ps = None if args.no_pathsim else run_pathsim(1e-4, args.t_end)
+        if ps is not None:
+            ps_wall = min(ps_wall, ps[0])
     out = {
         "t_end": args.t_end, "steps": n_steps, "fmu_instances": len(blocks),
         "blocks": len(sysm.blocks), "fmi_version": 3,
@@ -165,8 +184,13 @@ def main(argv=None) -> int:
         "fmpy_api_over_raw_fmi": api / raw,
         "raw_fmi_us_per_instance_step": raw / (n_steps * len(blocks)) * 1e6,
         "fmu_block_us_per_instance_step": wrapped / (n_steps * len(blocks)) * 1e6,
-        "python_diagram_wall_s": None,
+        "python_diagram_wall_s": None, "engine": res.info["engine"],
+        "compile_s": first.info["compile_s"], "compiled_now": first.info["compiled_now"],
+        "pathsim_motor_loop_wall_s": None if math.isinf(ps_wall) else ps_wall,
     }
+    if not math.isinf(ps_wall):
+        out["speedup_vs_pathsim"] = ps_wall / engine
+        out["speedup_vs_pathsim_wall"] = ps_wall / wall
     if ploaded is not None:
         out["python_diagram_wall_s"] = pwall
         out["python_realtime_factor"] = args.t_end / pwall
@@ -176,8 +200,9 @@ def main(argv=None) -> int:
     print(f"case1_muscle_fmu.yaml: {len(sysm.blocks)} blocks, {len(blocks)} FMI 3.0 FMU "
           f"instances, {n_steps} steps of {dt:g} s ({args.t_end:g} s simulated), best of "
           f"{rep}")
-    print(f"  diagram:     wall {wall:.3f} s (engine loop {engine:.3f} s), real-time "
-          f"factor {out['realtime_factor']:.2f}")
+    print(f"  diagram:     wall {wall:.3f} s (engine loop {engine:.3f} s, {out['engine']}), "
+          f"real-time factor {out['realtime_factor']:.2f}; first run: compile/load "
+          f"{out['compile_s']:.2f} s{' (compiled now)' if out['compiled_now'] else ''}")
     print(f"  raw FMI:     {raw:.3f} s for the same set/doStep/get calls in a bare loop "
           f"({out['raw_fmi_us_per_instance_step']:.2f} us per instance and step)")
     print(f"  fmu block:   {wrapped:.3f} s calling the blocks' update() "
@@ -189,6 +214,11 @@ def main(argv=None) -> int:
     if out["python_diagram_wall_s"] is not None:
         print(f"  case1_muscle.yaml (Python blocks): wall {out['python_diagram_wall_s']:.3f} s, "
               f"real-time factor {out['python_realtime_factor']:.2f}")
+    if out["pathsim_motor_loop_wall_s"] is not None:
+        print(f"  PathSim DC-motor loop (RK4, dt 1e-4, same time): wall "
+              f"{out['pathsim_motor_loop_wall_s']:.3f} s; the diagram's engine is "
+              f"{out['speedup_vs_pathsim']:.1f}x faster (wall incl. setup: "
+              f"{out['speedup_vs_pathsim_wall']:.1f}x)")
     return 0
 
 
