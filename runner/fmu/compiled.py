@@ -131,38 +131,6 @@ class CompiledFMU:
         if self._slave is not None and self._native is not None:
             self._convert_outputs()
 
-    def checkpoint(self) -> bool:
-        """Save the FMU's state (``getFMUstate``), the output buffer and the length of the
-        log, so that :meth:`restore` can take the block back here (a compiled chunk replayed
-        by the interpreted loop). False when the FMU cannot (``canGetAndSetFMUstate``
-        false, or the call failed): then nothing is saved."""
-        s = self._slave
-        cs = self.model_description.coSimulation
-        if s is None or self._failed or not getattr(cs, "canGetAndSetFMUstate", False):
-            return False
-        old = self.__dict__.get("_nc_saved")
-        try:
-            state = s.getFMUState()
-        except Exception:  # noqa: BLE001 - the FMU refused: no replay for it
-            return False
-        if old is not None:
-            try:
-                s.freeFMUState(old[0])
-            except Exception:  # noqa: BLE001
-                pass
-        self.__dict__["_nc_saved"] = (state, tuple(self._out_buf), list(self.log))
-        return True
-
-    def restore(self) -> None:
-        """Back to the last :meth:`checkpoint` (the FMU's state, the outputs it had, its log
-        as it was)."""
-        state, out, log = self.__dict__["_nc_saved"]
-        self._call(f"fmi{self.fmi_version}SetFMUstate", self._slave.setFMUState, state)
-        self._out_buf[:len(out)] = out
-        self._convert_outputs()
-        self.log.clear()
-        self.log.extend(log)
-
     def resume_update(self, code: int, t, *u) -> None:
         """Finish the update at ``t`` that the compiled loop left with escape ``code``
         (``16 * stage + status``), as :meth:`FMUBlock.update` goes on after that call."""
