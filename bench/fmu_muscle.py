@@ -18,9 +18,11 @@ Measured in one process, one after the other:
    when PathSim is installed: ``speedup_vs_pathsim`` is its wall time over the diagram's
    engine wall (``wall_s`` of run.json), the yardstick of issue #14.
 
-The diagram runs in the compiled step loop (``--engine compiled``, the default: the FMUs are
-called through their C function pointers from the loop); its first run compiles into the
-cache unless it is there (``compile_s``); ``--engine python`` for the interpreted loop.
+``--engine compiled`` runs the diagram in the compiled step loop (the FMUs called through
+their C function pointers from the loop; every block needs a kernel); its first, untimed run
+compiles into the cache unless it is there (``compile_s``). The default ``auto`` is the
+engine's: compiled when cached and worth it, else the interpreted loop; ``python`` forces
+the interpreted loop.
 
 Reported ratios: ``diagram / raw_fmi`` (the whole master -- the other 60 Python blocks,
 the schedule, logging and the fmu wrapper -- relative to the bare FMI calls it makes) and
@@ -131,8 +133,8 @@ def main(argv=None) -> int:
     ap.add_argument("--build", action="store_true", help="rebuild the FMUs first")
     ap.add_argument("--no-python", action="store_true", help="skip the Python-block diagram")
     ap.add_argument("--repeat", type=int, default=3, help="repetitions, minimum reported")
-    ap.add_argument("--engine", choices=("compiled", "python", "auto"), default="compiled",
-                    help="the diagram's step loop (default: compiled)")
+    ap.add_argument("--engine", choices=("compiled", "python", "auto"), default="auto",
+                    help="the diagram's step loop (default: auto)")
     ap.add_argument("--no-pathsim", action="store_true", help="skip PathSim's motor loop")
     args = ap.parse_args(argv)
     rep = max(1, args.repeat)
