@@ -18,7 +18,7 @@ from legcosim.blocks.generic import Constant
 from legcosim.runner import compiled, fmubuild
 from legcosim.runner.engine import System, WiringError
 
-from ._loops import pd_loop, run_both
+from ._loops import assert_same_result, pd_loop, run_both
 from legcosim.runner.fmu import FMUBlock
 from legcosim.runner.fmu.calls import NativeCalls
 from legcosim.runner.fmuown import build_from_description
@@ -267,3 +267,39 @@ def test_typed_isolated_and_vector_fmus_stay_interpreted(types_fmus, test_fmus, 
                                           "isolated"):
         build().run(t_end=0.01, engine="compiled")
 
+
+
+# ---- case1_muscle_fmu: 15 wire motors and 2 leg plants as FMUs -----------------------------
+
+ROOT = Path(__file__).resolve().parents[1]
+MUSCLE_MOTORS = ["m_e4", "m_f4", "m_e2", "m_f2", "m_e5", "m_st_e1", "m_st_f1", "m_st_e3",
+                 "m_st_f3", "m_e1", "m_f1", "m_sw_e2", "m_sw_f2", "m_e3", "m_f3"]
+# as in test_compiled_diagrams: a hip force from 0.02 s that the leg holds within the shipped
+# 1 cm tolerance, and one that makes it fail (the monitor stops the run) within 1 mm
+MUSCLE_CASES = {"holds": (["force.F=30", "force.t_on=0.02"], 0.12),
+                "fails": (["force.F=100", "force.t_on=0.02", "failure.tol=0.001"], 0.12)}
+
+
+@pytest.mark.parametrize("case", MUSCLE_CASES)
+def test_case1_muscle_fmu_compiled_equals_interpreted_bit_for_bit(project_fmus, case):
+    from legcosim.runner import api
+
+    path = str(ROOT / "diagrams" / "case1_muscle_fmu.yaml")
+    over, t_end = MUSCLE_CASES[case]
+    over = over + [f"{m}.path={project_fmus[('dc_motor_wire', 3)]}" for m in MUSCLE_MOTORS]
+    over += [f"{p}.path={project_fmus[('leg_plant', 3)]}" for p in ("plant_st", "plant_sw")]
+    loaded, a = api.run(path, overrides=over, t_end=t_end, engine="python")
+    fmus = [n for n, b in loaded.system.blocks.items() if isinstance(b, FMUBlock)]
+    assert len(fmus) == 17
+    assert compiled.why_not(loaded.system, loaded.system.compile()["order"]) is None
+    _, c = api.run(path, overrides=over, t_end=t_end, engine="compiled")
+    assert_same_result(a, c)
+    hip_err = np.hypot(c.traces["hip.p[0]"] - c.traces["ref.p[0]"],
+                       c.traces["hip.p[1]"] - c.traces["ref.p[1]"])
+    if case == "holds":
+        assert c.ok, c.reason
+        assert hip_err.max() < 0.01 and len(c.traces) == round(t_end / 1e-3) + 1
+    else:
+        assert c.status == "failed" and c.failed_block == "fail"
+        assert "hip position error" in c.reason and 0.02 < c.failed_at < t_end
+        assert hip_err.max() <= 0.001
