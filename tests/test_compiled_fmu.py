@@ -250,8 +250,9 @@ def test_typed_isolated_and_vector_fmus_stay_interpreted(types_fmus, test_fmus, 
     typed = FMUBlock("t", dt=0.1, path=types_fmus["types2"])
     assert typed.kernel() is None and "other types than Float64" in typed.why_not_compiled()
     vec = FMUBlock("v", dt=0.1, path=str(test_fmus[("lagvec", 3)]))
-    if any(p.width > 1 for p in vec.in_ports + vec.out_ports):
-        assert vec.kernel() is None and "vector" in vec.why_not_compiled()
+    # vector ports compile (element locals); the loop with them is case1_muscle_fmu's
+    assert any(p.width > 1 for p in vec.in_ports + vec.out_ports)
+    assert vec.kernel() is not None and "y0_1 = fmu_peek" in vec.kernel().outputs
 
     def build():
         s = System(step=1e-3)
