@@ -30,6 +30,7 @@ def _cmd(a) -> int:
                                 progress=progress if bar is not None else None)
     finally:
         if bar is not None:
+            bar.refresh()  # the last count, whatever tqdm's redraw interval skipped
             bar.close()
     print(path)
     return 0

@@ -309,7 +309,8 @@ def _cmd_threshold(a) -> int:
     try:
         with native_stdout_to_stderr():
             r = search.threshold(a.diagram, a.param, a.lo, a.hi, tol=a.tol,
-                                 workers=a.workers, overrides=a.set or (), progress=progress)
+                                 workers=a.workers, overrides=a.set or (), progress=progress,
+                                 engine=a.engine)
     finally:
         if bar is not None:
             bar.close()
@@ -346,6 +347,7 @@ def _cmd_sweep(a) -> int:
         try:
             with native_stdout_to_stderr():
                 df = sweep.run_sweep(a.sweep, workers=a.workers, scheduler=a.scheduler,
+                                     engine=a.engine,
                                      progress=bar.update if bar else None)
         finally:
             if bar:
@@ -512,12 +514,18 @@ def build_parser() -> argparse.ArgumentParser:
     th.add_argument("--workers", type=int, default=None, help="parallel runs (default: cores)")
     th.add_argument("--set", action="append", metavar="BLOCK.PARAM=VALUE")
     th.add_argument("--json", action="store_true")
+    th.add_argument("--engine", choices=("best", "auto", "python", "compiled"), default="best",
+                    help="step loop of the runs (default best: compiled, once, when every "
+                    "block has a kernel, else interpreted)")
     th.set_defaults(fn=_cmd_threshold)
 
     sw = sub.add_parser("sweep", help="run diagrams over a grid or list of parameter sets")
     sw.add_argument("sweep")
     sw.add_argument("--workers", type=int, default=None)
     sw.add_argument("--scheduler", metavar="ADDRESS", help="a Dask distributed scheduler")
+    sw.add_argument("--engine", choices=("best", "auto", "python", "compiled"), default="best",
+                    help="step loop of the runs (default best: compiled, once, when every "
+                    "block has a kernel, else interpreted)")
     sw.add_argument("--out", help="folder for results.parquet and results.csv")
     sw.add_argument("--force", action="store_true")
     sw.set_defaults(fn=_cmd_sweep)

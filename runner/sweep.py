@@ -76,9 +76,9 @@ def _crash_row(job, why: str) -> dict[str, Any]:
 
 
 def _run_one(job) -> dict[str, Any]:
-    path, overrides, params, metrics = job
+    path, overrides, params, metrics = job[:4]
     row = dict(params)
-    row.update(probe(path, list(overrides), metrics))
+    row.update(probe(path, list(overrides), metrics, engine=job[4] if len(job) > 4 else None))
     return row
 
 
@@ -147,9 +147,12 @@ def load_sweep(path: str) -> tuple[list[tuple], list[str]]:
 
 
 def run_sweep(path: str, workers: int | None = None, scheduler: str | None = None,
-              progress=None) -> pd.DataFrame:
-    """Run every job of a sweep file; one row per run, in the file's order."""
+              progress=None, engine: str | None = "best") -> pd.DataFrame:
+    """Run every job of a sweep file; one row per run, in the file's order. ``engine``: as
+    for ``search.probe`` (default ``best``: each worker compiles a diagram's loop once, or
+    loads it from the cache, and reuses it for every parameter set)."""
     jobs, _ = load_sweep(path)
+    jobs = [j + (engine,) for j in jobs]
     t0 = time.perf_counter()
     rows: list[dict] = [None] * len(jobs)  # type: ignore[list-item]
     if scheduler:
