@@ -514,18 +514,18 @@ def build_parser() -> argparse.ArgumentParser:
     th.add_argument("--workers", type=int, default=None, help="parallel runs (default: cores)")
     th.add_argument("--set", action="append", metavar="BLOCK.PARAM=VALUE")
     th.add_argument("--json", action="store_true")
-    th.add_argument("--engine", choices=("best", "auto", "python", "compiled"), default="best",
-                    help="step loop of the runs (default best: compiled, once, when every "
-                    "block has a kernel, else interpreted)")
+    th.add_argument("--engine", choices=("auto", "python", "compiled", "best"), default=None,
+                    help="step loop of the runs (default: the diagram's, else auto; best: "
+                    "compiled, once per worker, when every block has a kernel)")
     th.set_defaults(fn=_cmd_threshold)
 
     sw = sub.add_parser("sweep", help="run diagrams over a grid or list of parameter sets")
     sw.add_argument("sweep")
     sw.add_argument("--workers", type=int, default=None)
     sw.add_argument("--scheduler", metavar="ADDRESS", help="a Dask distributed scheduler")
-    sw.add_argument("--engine", choices=("best", "auto", "python", "compiled"), default="best",
-                    help="step loop of the runs (default best: compiled, once, when every "
-                    "block has a kernel, else interpreted)")
+    sw.add_argument("--engine", choices=("auto", "python", "compiled", "best"), default=None,
+                    help="step loop of the runs (default: the diagram's, else auto; best: "
+                    "compiled, once per worker, when every block has a kernel)")
     sw.add_argument("--out", help="folder for results.parquet and results.csv")
     sw.add_argument("--force", action="store_true")
     sw.set_defaults(fn=_cmd_sweep)

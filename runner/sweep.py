@@ -147,10 +147,10 @@ def load_sweep(path: str) -> tuple[list[tuple], list[str]]:
 
 
 def run_sweep(path: str, workers: int | None = None, scheduler: str | None = None,
-              progress=None, engine: str | None = "best") -> pd.DataFrame:
+              progress=None, engine: str | None = None) -> pd.DataFrame:
     """Run every job of a sweep file; one row per run, in the file's order. ``engine``: as
-    for ``search.probe`` (default ``best``: each worker compiles a diagram's loop once, or
-    loads it from the cache, and reuses it for every parameter set)."""
+    for ``search.probe`` (``best``: each worker compiles a diagram's loop once, or loads it
+    from the cache, and reuses it for every parameter set)."""
     jobs, _ = load_sweep(path)
     jobs = [j + (engine,) for j in jobs]
     t0 = time.perf_counter()
