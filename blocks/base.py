@@ -317,6 +317,11 @@ class Block:
         """``(time, reason)`` if this block judged the run failed without stopping it."""
         return None
 
+    def stop_request(self) -> tuple[float, str] | None:
+        """``(time, reason)`` if this block's model asked to end the run in a way no later
+        call could raise (a request in the last step): the run is then ``terminated``."""
+        return None
+
     @classmethod
     def has_update(cls) -> bool:
         return cls.update is not Block.update

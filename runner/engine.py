@@ -536,6 +536,13 @@ class System:
                 k = k1
                 if progress is not None:
                     progress(min(k, n_ticks), n_ticks)
+            if status == "ok":  # a stop request in the last step: no later call raises it
+                for name in order:
+                    req = self.blocks[name].stop_request()
+                    if req is not None:
+                        status, failed_at, failed_block, reason = ("terminated", req[0], name,
+                                                                   req[1])
+                        break
         except KeyboardInterrupt:
             status, failed_at, reason, interrupted = "failed", min(k, n_ticks) * h, \
                 "interrupted", True

@@ -3,7 +3,7 @@ native code) ends the run as *failed* instead of ending or freezing legcosim.
 
 :func:`isolate` turns a block instance into a proxy: the instance keeps its ports, widths,
 name and sample period (the master sees no difference), while ``setup``, ``outputs``,
-``update``, ``reset``, ``failure`` and ``close`` are sent to a copy of the block built in a
+``update``, ``reset``, ``failure``, ``stop_request`` and ``close`` are sent to a copy of the block built in a
 worker process (``python -m legcosim.runner.isolate``, its own session so that a terminal's
 Ctrl-C reaches only legcosim, killed when legcosim dies). Values go through a pipe as raw
 float64 (the time, then the inputs concatenated; the outputs back the same way).
@@ -44,8 +44,9 @@ from legcosim.blocks.base import BlockError
 
 # operations (first byte of a request)
 _SETUP, _OUTPUTS, _UPDATE, _RESET, _FAILURE, _CLOSE = b"S", b"O", b"U", b"R", b"F", b"C"
+_STOP_REQUEST = b"T"
 _NAMES = {_SETUP: "setup", _OUTPUTS: "outputs", _UPDATE: "update", _RESET: "reset",
-          _FAILURE: "failure", _CLOSE: "close"}
+          _FAILURE: "failure", _CLOSE: "close", _STOP_REQUEST: "stop_request"}
 # replies: b"K" + float64 payload, b"P" + pickle, b"E" + pickled (module, class, message)
 _CLOSE_WAIT = 5.0  # seconds a worker gets to close before it is killed
 
@@ -229,6 +230,11 @@ class Isolated:
             return None
         return self._call(_FAILURE, None)
 
+    def stop_request(self):
+        if self.proc is None or self._dead is not None:
+            return None
+        return self._call(_STOP_REQUEST, None)
+
     def close(self) -> None:
         proc, self.proc = self.proc, None
         try:
@@ -277,6 +283,7 @@ def isolate(block, factory: tuple, timeout: float | None = None) -> Isolated:
     iso = Isolated(block, factory, timeout)
     block.setup, block.outputs, block.update = iso.setup, iso.outputs, iso.update
     block.reset, block.failure, block.close = iso.reset, iso.failure, iso.close
+    block.stop_request = iso.stop_request
     block.isolated = iso
     return iso
 
@@ -349,6 +356,8 @@ def _worker(r_fd: int, w_fd: int, parent: int) -> None:
                 rep.send_bytes(b"K")
             elif op == _FAILURE:
                 rep.send_bytes(b"P" + pickle.dumps(blk.failure()))
+            elif op == _STOP_REQUEST:
+                rep.send_bytes(b"P" + pickle.dumps(blk.stop_request()))
             elif op == _CLOSE:
                 if blk is not None:
                     blk.close()

@@ -249,7 +249,7 @@ def test_inspect_lists_every_variable_and_what_it_becomes(fmus, capsys):
     assert "an alias of 'h'" in lines["height"]
     assert "output not offered: a String variable" in lines["msg"]
     assert "not settable: it is the independent variable" in lines["time"]
-    assert len(lines) == 29  # every variable of the model description, aliases included
+    assert len(lines) == 30  # every variable of the model description, aliases included
     assert cli.main(["inspect", fmus["types2"], "--json"]) == 0
     info = json.loads(capsys.readouterr().out)
     assert info["refused"] is None and info["fmi_version"] == "2.0"
@@ -277,3 +277,81 @@ def test_inspect_names_what_the_block_refuses(tmp_path, fmus, capsys):
     assert "does not support co-simulation (it offers model exchange only)" in out
     assert cli.main(["inspect", str(tmp_path / "nothing.fmu")]) == 2
     assert "not found" in capsys.readouterr().err
+
+
+def _ball_diagram(tmp_path, fmu, extra, t_end=2.0):
+    d = tmp_path / "d.yaml"
+    d.write_text(f"""
+simulation: {{t_end: {t_end}, step: {DT}}}
+blocks:
+  x: {{type: constant, value: 1.0}}
+  z: {{type: constant, value: 0.0}}
+  ball: {{type: fmu, path: {fmu}, {extra}}}
+connections:
+  - z.y -> ball.n
+  - z.y -> ball.b
+  - x.y -> ball.e
+  - x.y -> ball.x
+log: [ball.h, ball.acc]
+""")
+    return d
+
+
+def _meta_and_traces(folder):
+    import pandas as pd
+    meta = json.loads((folder / "run.json").read_text())
+    files = sorted(folder.glob("traces.*"))
+    tr = pd.read_parquet(files[-1]) if files[-1].suffix == ".parquet" else pd.read_csv(files[-1])
+    return meta, tr
+
+
+@pytest.mark.parametrize("isolate", [False, True])
+def test_a_stop_request_in_the_last_step_is_terminated_not_ok(fmus, tmp_path, isolate):
+    # h = 1.95 falls to 0 in the last step (1.9 -> 2.0 = t_end): no later update raises the
+    # request, the engine asks the block (stop_request) after the loop
+    d = _ball_diagram(tmp_path, fmus["types2"], f"h: 1.95, isolate: {str(isolate).lower()}")
+    rc = cli.main(["run", str(d), "--out", str(tmp_path / "r"), "--quiet"])
+    assert rc == 0
+    meta, tr = _meta_and_traces(tmp_path / "r")
+    assert meta["status"] == "terminated" and meta["terminated_by"] == "ball"
+    assert meta["terminated_at"] == pytest.approx(2.0)
+    assert "asked to stop the simulation at t=1.95 " in meta["reason"]
+    assert tr["time"].iloc[-1] == pytest.approx(2.0) and tr["ball.h"].iloc[-1] == 0.0
+    assert len(tr) == 21  # every sample, the last one included
+
+
+def test_a_discard_without_a_stop_request_fails_at_that_step(fmus, tmp_path):
+    # FMI 2.0 fmi2DoStep: Discard = only a subinterval computed; "If possible, the master
+    # should retry the simulation with a shorter communication step size" -- a fixed-step
+    # master cannot, so the run fails at the step, saying so, with the traces before it
+    d = _ball_diagram(tmp_path, fmus["types2"], "h: 0.55, ask_stop: false")
+    rc = cli.main(["run", str(d), "--out", str(tmp_path / "r"), "--quiet"])
+    assert rc == 1
+    meta, tr = _meta_and_traces(tmp_path / "r")
+    assert meta["status"] == "failed" and meta["failed_at"] == pytest.approx(0.5)
+    r = meta["reason"]
+    assert "fmi2DoStep returned Discard at t=0.5, dt=0.1 without asking to stop" in r
+    assert "it computed up to t=0.55" in r and "fixed grid" in r
+    assert tr["time"].iloc[-1] == pytest.approx(0.5)
+    np.testing.assert_allclose(tr["ball.h"], 0.55 - np.arange(6) * DT,
+                               atol=1e-12)
+
+
+def _run3(fmus, on_zero, sig):
+    names = [n for n in sig.dtype.names if n != "time"]
+    blk = FMUBlock("t", dt=DT, path=fmus["types3"], h=0.55, on_zero=on_zero, inputs=["u"] + names)
+    return run_block(blk, sig, names, const=[np.array([1.0, 2.0, 3.0])])
+
+
+def test_fmi3_discard_and_an_early_return_that_was_not_allowed_fail_clearly(fmus):
+    ints = [("i8", np.int8), ("u8", np.uint8), ("i16", np.int16), ("u16", np.uint16),
+            ("i32", np.int32), ("u32", np.uint32), ("i64", np.int64), ("u64", np.uint64)]
+    sig = signals(ints + [("b", np.bool_), ("e", np.int64), ("f", np.float32)], 30)
+    with pytest.raises(FMUError, match=r"fmi3DoStep returned Discard at t=0\.5, dt=0\.1 "
+                       r"without asking to stop; it computed up to t=0\.55\b.*fixed grid"):
+        _run3(fmus, 1, sig)
+    with pytest.raises(FMUError, match=r"fmi3DoStep returned OK with earlyReturn = true at "
+                       r"t=0\.5.*lastSuccessfulTime=0\.55.*earlyReturnAllowed = false"):
+        _run3(fmus, 2, sig)
+    rows, stop = _run3(fmus, 0, sig)  # the default: a request to stop, as before
+    assert stop is not None and len(rows) == 7

@@ -316,6 +316,7 @@ class FMUBlock(GeneralStep, Block):
                                                                    c.out_np, c.out_mv)
         self._set_args, self._get_args, self._step_tail = c.set_args, c.get_args, c.step_tail
         self._names, self._term, self._flags = c.names, c.term, c.flags
+        self._flag_word = c.flag_word
         self._f_set, self._f_step, self._f_get = c.f_set, c.f_step, c.f_get
         # (a, b): the values of port i in the Float64 buffer (None: a port of another type)
         self._in_slices, self._out_slices = [], []
@@ -519,7 +520,7 @@ class FMUBlock(GeneralStep, Block):
                 raise self._fail(self._names[0], st,
                                  detail=f" for inputs {self._input_text(u)} at t={t!r}")
         st = self._f_step(self._cp, ctypes.c_double(t), self._dt_c, *self._step_tail)
-        if st or (self._term is not None and self._term.value):
+        if st or (self._flag_word is not None and self._flag_word.value):
             self._step_status(t, st)
             if self._stop is not None:
                 return

@@ -32,7 +32,8 @@ class NativeCalls:
     prebuilt argument tuples of ``f_set(*set_args)``, ``f_get(*get_args)`` and
     ``f_step(cp, c_double(t), dt_c, *step_tail)``; ``names`` are the FMI names of the three.
     For FMI 3.0, ``flags`` are the doStep out-flags (eventHandlingNeeded,
-    terminateSimulation, earlyReturn, lastSuccessfulTime), read after each step.
+    terminateSimulation, earlyReturn, lastSuccessfulTime), read after each step; the three
+    booleans are views of the one word ``flag_word`` (non-zero when any is set).
     """
 
     def __init__(self, slave, fmi_version: int, in_vr: list[int], out_vr: list[int],
@@ -68,11 +69,15 @@ class NativeCalls:
             self.names = ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal")
             self.step_tail = (ctypes.c_int(1),)  # noSetFMUStatePriorToCurrentPoint
             self.flags = None
-            self.term = None
+            self.term = self.flag_word = None
         else:
             self.names = ("fmi3SetFloat64", "fmi3DoStep", "fmi3GetFloat64")
             # eventHandlingNeeded, terminateSimulation, earlyReturn, lastSuccessfulTime
-            self.flags = (ctypes.c_bool(False), ctypes.c_bool(False), ctypes.c_bool(False),
+            # the three booleans share one 4-byte word: a single read of ``flag_word``
+            # tells whether any is set (the per-step test stays one attribute read)
+            self.flag_word = w = ctypes.c_uint32(0)
+            self.flags = (ctypes.c_bool.from_buffer(w, 0), ctypes.c_bool.from_buffer(w, 1),
+                          ctypes.c_bool.from_buffer(w, 2),
                           ctypes.c_double(0.0))  # kept alive with this object
             self.term = self.flags[1]
             self.step_tail = (ctypes.c_bool(True),) + tuple(ctypes.byref(x) for x in self.flags)

@@ -30,7 +30,8 @@ def _cmd(a) -> int:
     if a.json:
         print(json.dumps(info, indent=1))
         return 0
-    print(f"{info['model_name']} (FMI {info['fmi_version']}): {info['description']}")
+    about = f": {info['description']}" if info["description"] else ""
+    print(f"{info['model_name']} (FMI {info['fmi_version']}){about}")
     print("the fmu block runs it" if info["refused"] is None
           else f"REFUSED by the fmu block: {info['refused']}")
     cols = ("name", "type", "causality", "variability", "initial", "start", "unit", "becomes")

@@ -137,8 +137,8 @@ def _value_reference_problems(md) -> list[str]:
 def load(path: Path, validate: bool = True):
     """``(model description, FMI major version)`` of the FMU file ``path`` after every check
     that needs no instance: a safe archive, a readable and (if ``validate``) valid model
-    description, unique value references, co-simulation support, FMI 2.0 or 3.0 and a binary
-    for this platform. Raises a one-line BlockError naming ``path`` otherwise."""
+    description, unique value references, co-simulation support, no Clock variables (they need Event
+    Mode), FMI 2.0 or 3.0 and a binary for this platform. Raises a one-line BlockError naming ``path`` otherwise."""
     names = archive_names(path)  # before anything reads (or later extracts) the archive
     try:
         md = model_description(path)
@@ -164,6 +164,12 @@ def load(path: Path, validate: bool = True):
         offers = f" (it offers {' and '.join(kinds)} only)" if kinds else ""
         raise BlockError(f"FMU '{path}' does not support co-simulation{offers}; the fmu "
                          "block runs co-simulation FMUs", "path")
+    clocks = [v.name for v in md.modelVariables if v.type == "Clock" and v.alias is None]
+    if clocks:
+        shown = ", ".join(f"'{c}'" for c in clocks[:3]) + (" ..." if len(clocks) > 3 else "")
+        raise BlockError(f"FMU '{path}' has Clock variables ({shown}): clocks need Event Mode "
+                         "(FMI 3.0: an FMU with clocks must be instantiated with eventModeUsed "
+                         "= true), which the fmu block does not run", "path")
     if md.fmiVersion == "2.0":
         version = 2
     elif md.fmiVersion.startswith("3."):

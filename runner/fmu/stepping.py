@@ -6,7 +6,8 @@ getters. Stop requests: FMI 2.0 ``fmi2DoStep`` returning Discard with
 ``fmi2GetBooleanStatus(fmi2Terminated)`` true, FMI 3.0 ``terminateSimulation = true``. The
 outputs the FMU then has are kept as the last sample (logged at the end of the step) and the
 next ``update`` raises :class:`TerminateSimulation`, so the run ends with status
-``terminated`` at that time, the reason naming the FMU's time and its last log messages. The
+``terminated`` at that time, the reason naming the FMU's time and its last log messages (a request in the run's last
+step, after which no ``update`` follows, is reported by :meth:`stop_request`). The
 block instantiates FMI 3.0 FMUs with ``earlyReturnAllowed = false``, so a step that does not
 ask to stop is complete (FMI 3.0: earlyReturn may only be true when allowed).
 """
@@ -19,7 +20,16 @@ from legcosim.blocks.base import TerminateSimulation
 from .errors import FMUError
 from .typed import from_fmi, setter_name, to_fmi
 
-__all__ = ["GeneralStep"]
+__all__ = ["GeneralStep", "DISCARD"]
+
+# FMI 2.0 (fmi2DoStep) on Discard: "If possible, the master should retry the simulation with
+# a shorter communication step size" -- which needs the FMU state saved before the step
+# (fmi2GetFMUState/fmi2SetFMUState) and a master that can change its step. The fmu block
+# steps on the diagram's fixed grid of integer ticks (and tells the FMU so with
+# noSetFMUStatePriorToCurrentPoint = true), so it cannot: the run fails at that step.
+DISCARD = ("FMI's remedy is to redo the step with a shorter communication step (restoring "
+           "the FMU state saved before it); the fmu block steps on the diagram's fixed grid "
+           "and cannot, so the run fails here (a smaller step may avoid the discard)")
 
 _sum = sum
 
@@ -76,7 +86,7 @@ class GeneralStep:
         for i, g, _set in self._typed_in:
             self._set_typed(i, g, u[i], t)
         st = self._f_step(self._cp, ctypes.c_double(t), self._dt_c, *self._step_tail)
-        if st or (self._term is not None and self._term.value):
+        if st or (self._flag_word is not None and self._flag_word.value):
             self._step_status(t, st)
             if self._stop is not None:
                 return
@@ -93,7 +103,8 @@ class GeneralStep:
         """After a doStep that did not simply succeed: a Warning is fine; a request to stop
         (FMI 2.0: Discard and fmi2Terminated; FMI 3.0: terminateSimulation) keeps the
         outputs as the last sample and ends the run at the next update; anything else
-        fails."""
+        fails. A Discard without a request to stop fails with :data:`DISCARD` (why a
+        fixed-step master cannot retry)."""
         end = t + self.dt
         if self.fmi_version == 2:
             if st == 1:
@@ -103,23 +114,39 @@ class GeneralStep:
                 s = self._slave
                 try:
                     terminated = bool(s.getBooleanStatus(fmi2Terminated))
+                except Exception:  # noqa: BLE001 - status function not provided
+                    terminated = False
+                try:
                     when = float(s.getRealStatus(fmi2LastSuccessfulTime))
-                except Exception:  # noqa: BLE001 - status functions not provided
-                    terminated, when = False, t
+                except Exception:  # noqa: BLE001
+                    when = None
                 if terminated:
-                    self._request_stop(t, when, "fmi2DoStep returned Discard and "
+                    self._request_stop(t, t if when is None else when,
+                                       "fmi2DoStep returned Discard and "
                                        "fmi2GetBooleanStatus(fmi2Terminated) is true")
                     return
-                raise self._fail(self._names[1], st, detail=f" at t={t!r}, dt={self.dt!r} "
-                                 "(the FMU rejected the step without asking to stop; the "
-                                 "block does not retry smaller steps)")
+                raise self._discarded(t, when)
             raise self._fail(self._names[1], st, detail=f" at t={t!r}, dt={self.dt!r}")
-        if st > 1:
+        early, last = self._flags[2].value, self._flags[3].value
+        if st == 2 and not self._term.value:
+            raise self._discarded(t, last)
+        if st > 2:
             raise self._fail(self._names[1], st, detail=f" at t={t!r}, dt={self.dt!r}")
         if self._term.value:  # lastSuccessfulTime is the FMU's time if it returned early
-            early, last = self._flags[2].value, self._flags[3].value
             self._request_stop(t, last if early else end,
                                "fmi3DoStep returned terminateSimulation = true")
+        elif early:  # not allowed: the block instantiates with earlyReturnAllowed = false
+            raise self._fail(self._names[1], st, detail=(
+                f" with earlyReturn = true at t={t!r}, dt={self.dt!r} (it stopped at "
+                f"lastSuccessfulTime={last!r} without asking to end the simulation, but the "
+                "block instantiated it with earlyReturnAllowed = false, so FMI 3.0 does not "
+                "allow an early return; the fmu block steps on a fixed grid)"))
+
+    def _discarded(self, t, when):
+        """The FMUError for a Discard without a request to stop."""
+        upto = "" if when is None else f"; it computed up to t={when!r}"
+        return self._fail(self._names[1], 2, detail=(
+            f" at t={t!r}, dt={self.dt!r} without asking to stop{upto}. {DISCARD}"))
 
     def _request_stop(self, t, when: float, how: str) -> None:
         """Keep the outputs the FMU has now as the last sample; the next update ends the run
@@ -131,5 +158,12 @@ class GeneralStep:
         self._stop = TerminateSimulation(
             f"FMU block '{self.name}' ({self._path.name}) asked to stop the simulation at "
             f"t={when:.12g} in the step from t={t!r}: {how}{self._messages()}")
+        self._stop_at = t + self.dt  # the time of the last sample (the end of this step)
         self._pending = True
+
+    def stop_request(self):
+        """``(time of the last sample, reason)`` if the FMU asked to stop and no later
+        ``update`` raised it (a request in the run's last step), else None."""
+        stop = self._stop
+        return None if stop is None else (self._stop_at, str(stop))
 

@@ -6,7 +6,8 @@
  *   count += 1,  nb = !b,  e_out = e,  info = strlen(label)
  *   h     -= drop * dt; when h would fall to <= 0 the step stops at the crossing (h = 0):
  *            fmi2DoStep returns fmi2Discard, fmi2GetBooleanStatus(fmi2Terminated) is true
- *            and fmi2GetRealStatus(fmi2LastSuccessfulTime) is the crossing time.
+ *            and fmi2GetRealStatus(fmi2LastSuccessfulTime) is the crossing time; with
+ *            ask_stop = false the step is only discarded (fmi2Terminated stays false).
  */
 #include <stdarg.h>
 #include <stdio.h>
@@ -32,7 +33,7 @@ typedef struct {
     int state;
     Callbacks cb;
     double time, last;
-    int terminated;
+    int terminated, ask_stop, discarded;
     int k, mode;
     char label[64];
     double drop;
@@ -53,7 +54,7 @@ static St fail(Inst *c, const char *text) {
 static void defaults(Inst *c) {
     c->k = 2; c->mode = 1; strcpy(c->label, "abc"); c->drop = 1.0;
     c->n = 0; c->b = 0; c->e = 1; c->x = 0.0; c->h = 1.0; c->time = 0.0; c->last = 0.0;
-    c->terminated = 0;
+    c->terminated = 0; c->ask_stop = 1; c->discarded = 0;
 }
 
 EXPORT const char *fmi2GetTypesPlatform(void) { return "default"; }
@@ -96,7 +97,7 @@ EXPORT St fmi2Terminate(void *p) { ((Inst *)p)->state = Terminated; return OK; }
 EXPORT St fmi2Reset(void *p) { Inst *c = p; defaults(c); c->state = Instantiated; return OK; }
 
 static St can_set(Inst *c, unsigned vr) {
-    if (vr >= 1 && vr <= 4) return c->state == Instantiated ? OK
+    if ((vr >= 1 && vr <= 4) || vr == 16) return c->state == Instantiated ? OK
         : fail(c, "parameters can only be set before initialisation");
     if (vr >= 5 && vr <= 8) return OK;
     if (vr == 14) return c->state == Instantiated ? OK
@@ -164,6 +165,7 @@ EXPORT St fmi2GetBoolean(void *p, const unsigned vr[], size_t nvr, int v[]) {
     for (size_t i = 0; i < nvr; i++) switch (vr[i]) {
         case 6: v[i] = c->b; break;
         case 11: v[i] = c->nb; break;
+        case 16: v[i] = c->ask_stop; break;
         default: return fail(c, "GetBoolean: unknown value reference");
     }
     return OK;
@@ -172,6 +174,7 @@ EXPORT St fmi2SetBoolean(void *p, const unsigned vr[], size_t nvr, const int v[]
     Inst *c = p;
     for (size_t i = 0; i < nvr; i++) {
         if (can_set(c, vr[i]) != OK) return Error;
+        if (vr[i] == 16) { c->ask_stop = v[i] != 0; continue; }
         if (vr[i] != 6) return fail(c, "SetBoolean: not a Boolean");
         c->b = v[i] != 0;
     }
@@ -199,17 +202,20 @@ EXPORT St fmi2SetString(void *p, const unsigned vr[], size_t nvr, const char *co
 
 EXPORT St fmi2DoStep(void *p, double t, double dt, int noSetPrior) {
     Inst *c = p; (void)noSetPrior;
-    if (c->state != Step || c->terminated) return fail(c, "DoStep: not in step mode");
+    if (c->state != Step || c->terminated || c->discarded)
+        return fail(c, "DoStep: not in step mode");
     double s = c->mode == 1 ? 1.0 : -1.0;
     c->acc += (s * c->k * c->n + c->x) * dt;
     c->count += 1; c->nb = !c->b; c->e_out = c->e;
     if (c->drop > 0.0 && c->h - c->drop * dt <= 0.0) {
         c->last = t + c->h / c->drop;
         c->h = 0.0;
-        c->terminated = 1;
+        c->terminated = c->ask_stop;
+        c->discarded = !c->ask_stop;
         c->time = c->last;
         if (c->cb.logger) c->cb.logger(c->cb.componentEnvironment, "types2", OK, "logEvents",
-                                       "h reached 0 at t = %.6g: stop", c->last);
+                                       c->ask_stop ? "h reached 0 at t = %.6g: stop"
+                                       : "h reached 0 at t = %.6g: step discarded", c->last);
         return Discard;
     }
     c->h -= c->drop * dt;

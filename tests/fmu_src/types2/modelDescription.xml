@@ -33,6 +33,7 @@
     <ScalarVariable name="info" valueReference="13" causality="output" variability="discrete" initial="calculated"><Integer/></ScalarVariable>
     <ScalarVariable name="h" valueReference="14" causality="output" variability="continuous" initial="exact" description="height, falls at drop until 0, then the FMU asks to stop"><Real start="1" unit="m"/></ScalarVariable>
     <ScalarVariable name="msg" valueReference="15" causality="output" variability="discrete" initial="calculated"><String/></ScalarVariable>
+    <ScalarVariable name="ask_stop" valueReference="16" causality="parameter" variability="fixed" description="when h reaches 0: true asks to stop (Discard and fmi2Terminated), false only discards the step"><Boolean start="true"/></ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs>

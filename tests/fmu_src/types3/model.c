@@ -8,7 +8,9 @@
  *   nb = !b,  e_out = e,  f_out = f * gain (Float32 arithmetic)
  *   h     -= drop * dt; when h would fall to <= 0, h = 0 and terminateSimulation = true
  *            (with earlyReturnAllowed also earlyReturn = true and lastSuccessfulTime = the
- *            crossing; otherwise the step is complete)
+ *            crossing; otherwise the step is complete). Parameter on_zero changes what the
+ *            crossing does: 0 as above, 1 fmi3Discard without terminateSimulation,
+ *            2 earlyReturn = true without terminateSimulation (even when not allowed)
  * info = 100 strlen(label) + size(blob), msg = "label=<label>".
  * The structural parameter n may only be set in Configuration Mode (as in the Modelica
  * Reference FMUs); other parameters in Instantiated; h (initial="exact") too.
@@ -41,6 +43,7 @@ typedef struct {
     size_t blob_size;
     double drop;
     double u[NMAX];
+    int8_t on_zero;
     int8_t i8; uint8_t u8; int16_t i16; uint16_t u16;
     int32_t i32; uint32_t u32; int64_t i64; uint64_t u64;
     bool b;
@@ -64,6 +67,7 @@ static void logf_(Inst *c, int status, const char *text) {
 static St fail(Inst *c, const char *text) { logf_(c, Error, text); return Error; }
 
 static void defaults(Inst *c) {
+    c->on_zero = 0;
     c->n = 3; c->gain = 2.0f; c->mode = 1; strcpy(c->label, "abc");
     c->blob[0] = 1; c->blob[1] = 2; c->blob_size = 2; c->drop = 1.0;
     memset(c->u, 0, sizeof c->u); c->i8 = 0; c->u8 = 0; c->i16 = 0; c->u16 = 0; c->i32 = 0;
@@ -128,7 +132,7 @@ EXPORT St fmi3SetDebugLogging(void *p, bool on, size_t n, const char *const cat[
 static St can_set(Inst *c, unsigned vr) {
     if (vr == 1) return c->state == Configuration ? OK
         : fail(c, "n is a structural parameter: set it in Configuration Mode");
-    if (vr >= 2 && vr <= 6) return c->state == Instantiated ? OK
+    if (vr >= 2 && vr <= 7) return c->state == Instantiated ? OK
         : fail(c, "parameters can only be set before initialisation");
     if (vr >= 10 && vr <= 21) return OK;
     if (vr == 36) return c->state == Instantiated ? OK
@@ -167,8 +171,8 @@ GETTER(Float32, float,
 SETTER(Float32, float,
     case 2: c->gain = v[k++]; break;
     case 21: c->f = v[k++]; break;)
-GETTER(Int8, int8_t, case 11: v[k++] = c->i8; break;)
-SETTER(Int8, int8_t, case 11: c->i8 = v[k++]; break;)
+GETTER(Int8, int8_t, case 7: v[k++] = c->on_zero; break; case 11: v[k++] = c->i8; break;)
+SETTER(Int8, int8_t, case 7: c->on_zero = v[k++]; break; case 11: c->i8 = v[k++]; break;)
 GETTER(UInt8, uint8_t, case 12: v[k++] = c->u8; break;)
 SETTER(UInt8, uint8_t, case 12: c->u8 = v[k++]; break;)
 GETTER(Int16, int16_t, case 13: v[k++] = c->i16; break;)
@@ -236,6 +240,16 @@ EXPORT St fmi3DoStep(void *p, double t, double dt, bool noSetPrior, bool *eventN
     double hdt = dt;
     if (c->drop > 0.0 && c->h - c->drop * dt <= 0.0) {  /* the crossing ends the step */
         hdt = c->h / c->drop;
+        if (c->on_zero == 1) {  /* discard the step, no request to stop */
+            *lastTime = t + hdt;
+            logf_(c, OK, "h reached 0: step discarded");
+            return Discard;
+        }
+        if (c->on_zero == 2) {  /* return early without asking to stop */
+            *early = true; *lastTime = t + hdt;
+            c->h = 0.0; c->time = t + hdt;
+            return OK;
+        }
         *terminate = true;
         if (c->earlyAllowed && hdt < dt) { *early = true; *lastTime = t + hdt; }
     }

@@ -23,6 +23,7 @@
     <String name="label" valueReference="4" causality="parameter" variability="fixed"><Start value="abc"/></String>
     <Binary name="blob" valueReference="5" causality="parameter" variability="fixed"><Start value="0102"/></Binary>
     <Float64 name="drop" valueReference="6" causality="parameter" variability="fixed" start="1" unit="m/s" description="fall rate of h"/>
+    <Int8 name="on_zero" valueReference="7" causality="parameter" variability="fixed" start="0" description="what h reaching 0 does: 0 terminateSimulation, 1 Discard, 2 earlyReturn without terminateSimulation"/>
     <Float64 name="u" valueReference="10" causality="input" start="0"><Dimension valueReference="1"/></Float64>
     <Int8 name="i8" valueReference="11" causality="input" variability="discrete" start="0"/>
     <UInt8 name="u8" valueReference="12" causality="input" variability="discrete" start="0"/>
