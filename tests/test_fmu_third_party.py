@@ -226,3 +226,79 @@ def test_inspect_third_party_fmus(fmus, capsys):
     assert 'not settable: it has initial="calculated"' in lines["derx"]
     assert cli.main(["inspect", fmus["ball2_invalid"]]) == 1
     assert "InitialUnknowns" in capsys.readouterr().out
+
+
+def _container(lag: Path, out: Path) -> str:
+    """An FMI 3.0 container FMU made by fmpy (its own prebuilt binary) holding two of our
+    FMI 3.0 lag FMUs in series: u -> first -> second."""
+    import uuid
+
+    from fmpy import read_model_description
+    from fmpy.container_fmu.cli import create_container_fmu
+    from fmpy.container_fmu.config import Component, Configuration, Connection
+    from fmpy.model_description import CoSimulation, ModelDescription, ModelVariable, Unknown
+
+    inner = read_model_description(str(lag))
+    v = {x.name: x for x in inner.modelVariables}
+    first = Component(name="first", filename=Path(lag), modelDescription=inner)
+    second = Component(name="second", filename=Path(lag), modelDescription=inner)
+    md = ModelDescription()
+    md.fmiVersion, md.modelName = "3.0", "twolags"
+    md.description = "two first-order lags in series (fmpy container FMU)"
+    md.instantiationToken = str(uuid.uuid4())
+    md.coSimulation = CoSimulation(modelIdentifier="container_fmu")
+    md.coSimulation.fixedInternalStepSize = 0.01  # the container steps its FMUs with it
+
+    def var(name, vr, causality, start=None, variability="continuous"):
+        x = ModelVariable(name=name, valueReference=vr, type="Float64", causality=causality,
+                          variability=variability)
+        x.start = start
+        return x
+    u, y1, y2 = var("u", 1, "input", "1"), var("y1", 2, "output"), var("y2", 3, "output")
+    tau1 = var("tau1", 4, "parameter", "0.1", "fixed")
+    tau2 = var("tau2", 5, "parameter", "0.3", "fixed")
+    md.modelVariables += [var("time", 0, "independent"), u, y1, y2, tau1, tau2]
+    md.outputs += [Unknown(variable=y1), Unknown(variable=y2)]
+    md.initialUnknowns += [Unknown(variable=y1), Unknown(variable=y2)]
+    cfg = Configuration(
+        parallelDoStep=False, modelDescription=md, components=[first, second],
+        connections=[Connection(startElement=first, startConnectors=[v["y"]],
+                                endElement=second, endConnectors=[v["u"]])],
+        variableMappings={u: [(first, v["u"])], y1: [(first, v["y"])],
+                          y2: [(second, v["y"])], tau1: [(first, v["tau"])],
+                          tau2: [(second, v["tau"])]})
+    work = out / "container_work"
+    work.mkdir()
+    path = (out / "twolags.fmu").resolve()
+    create_container_fmu(cfg, work, path)
+    return str(path)
+
+
+def test_fmpy_container_fmu_equals_fmpy_and_the_exact_lag(test_fmus, tmp_path):
+    fmu = _container(test_fmus[("lag", 3)], tmp_path)
+    assert fmpy.validation.validate_fmu(fmu) == []
+    n, dt = 100, 0.01
+    k = np.arange(n + 1)
+    sig = np.zeros(n + 1, dtype=[("time", float), ("u", float)])
+    sig["time"], sig["u"] = k * dt, np.where(k < 50, 1.0, -0.5)
+    start = {"tau1": 0.05, "tau2": 0.2}
+    ref = fmpy.simulate_fmu(fmu, step_size=dt, stop_time=n * dt, output_interval=dt,
+                            start_values=start, input=sig)
+    blk = FMUBlock("c", dt=dt, path=fmu, **start)
+    blk.setup()
+    rows = []
+    try:
+        for i in range(n + 1):
+            rows.append(blk.outputs(i * dt, float(sig["u"][i])))
+            if i < n:
+                blk.update(i * dt, float(sig["u"][i]))
+    finally:
+        blk.close()
+    assert len(rows) == len(ref)
+    for row, r in zip(rows, ref):
+        assert close(row[0], r["y1"]) and close(row[1], r["y2"]), (r["time"], row)
+    # and y1 is the exact zero-order-hold lag of u (independent of fmpy)
+    a, y = np.exp(-dt / 0.05), 0.0
+    for i in range(n):
+        y = a * y + (1.0 - a) * sig["u"][i]
+        assert abs(rows[i + 1][0] - y) <= 1e-12
