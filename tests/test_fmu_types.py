@@ -355,3 +355,33 @@ def test_fmi3_discard_and_an_early_return_that_was_not_allowed_fail_clearly(fmus
         _run3(fmus, 2, sig)
     rows, stop = _run3(fmus, 0, sig)  # the default: a request to stop, as before
     assert stop is not None and len(rows) == 7
+
+
+def test_an_fmu_instantiable_once_per_process_gets_one_instance(tmp_path):
+    # FMI 2.0 / 3.0 canBeInstantiatedOnlyOncePerProcess = true: a second live instance in
+    # the same process is refused in one line; after close, or in a worker, it is fine
+    import shutil
+    src = tmp_path / "once2"
+    shutil.copytree(SRC / "types2", src)
+    md = src / "modelDescription.xml"
+    md.write_text(md.read_text().replace('<CoSimulation modelIdentifier="types2"',
+                                         '<CoSimulation modelIdentifier="types2" '
+                                         'canBeInstantiatedOnlyOncePerProcess="true"'))
+    fmu = str(build_from_description(src, tmp_path))
+    a = FMUBlock("a", dt=DT, path=fmu)
+    b = FMUBlock("b", dt=DT, path=fmu)
+    c = FMUBlock("c", dt=DT, path=fmu, isolate=True)
+    a.setup()
+    try:
+        with pytest.raises(FMUError, match=r"^FMU block 'b' \(once2\.fmu\): the FMU declares "
+                           r"canBeInstantiatedOnlyOncePerProcess = true and block 'a' "
+                           r"already has an instance.*isolate: true"):
+            b.setup()
+        c.setup()  # in its own process
+        assert c.outputs(0.0, 0.0, 0.0, 1.0, 0.0)[0] == 0.0
+        a.reset()  # the owner may start afresh
+    finally:
+        a.close()
+        c.close()
+    b.setup()  # the instance is free again
+    b.close()

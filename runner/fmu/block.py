@@ -44,7 +44,6 @@ from __future__ import annotations
 import collections
 import ctypes
 import logging
-import math
 import operator
 import os
 import shutil
@@ -251,6 +250,7 @@ class FMUBlock(CompiledFMU, GeneralStep, Block):
         self._bad = None
         self.log.clear()
         md = self.model_description
+        self._claim_instance()
         self._unzipdir = self._extract()
         kw = dict(guid=md.guid, unzipDirectory=self._unzipdir,
                   modelIdentifier=md.coSimulation.modelIdentifier,
@@ -445,27 +445,6 @@ class FMUBlock(CompiledFMU, GeneralStep, Block):
             self._y = tuple(float(buf[a]) if b - a == 1 else buf[a:b].copy()
                             for a, b in self._out_slices)
 
-    def _nonfinite(self, t_out: float, when: str) -> FMUError | None:
-        """An FMUError naming the non-finite values in the output buffer (None if all are
-        finite: the caller's quick test is a sum, which may overflow)."""
-        bad = []
-        for g, ab in zip(self._out_groups, self._out_slices):
-            if ab is None:
-                continue
-            for k in range(ab[0], ab[1]):
-                x = self._out_buf[k]
-                if not math.isfinite(x):
-                    label = g.name if g.width == 1 else f"{g.name}[{k - ab[0] + 1}]"
-                    if len(g.variables) == g.width:
-                        label = g.variables[k - ab[0]].name
-                    bad.append(f"{label}={x!r}")
-        if not bad:
-            return None
-        more = f" and {len(bad) - 4} more" if len(bad) > 4 else ""
-        return FMUError(f"FMU block '{self.name}' ({self._path.name}): non-finite output "
-                        f"{', '.join(bad[:4])}{more} at t={t_out:.12g} ({when})"
-                        f"{self._messages()}", self._names[2], 0, tuple(self.log))
-
     # -- stepping ---------------------------------------------------------------------------
     def outputs(self, t, *u):
         if self._pending:
@@ -537,9 +516,6 @@ class FMUBlock(CompiledFMU, GeneralStep, Block):
                 self._bad = bad
                 self._pending = True
 
-    def _input_text(self, u) -> str:
-        return ", ".join(f"{p.name}={x!r}" for p, x in zip(self.in_ports, u))
-
     # -- reset / close ----------------------------------------------------------------------
     def reset(self) -> None:
         if self._slave is not None and not self._failed:
@@ -589,6 +565,8 @@ class FMUBlock(CompiledFMU, GeneralStep, Block):
                         pass
         finally:
             self._cleanup_files()
+            if not self._fatal:  # an abandoned instance still exists
+                self._release_instance()
 
     def __del__(self):  # a last resort; the runner calls close()
         try:

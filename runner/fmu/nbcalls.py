@@ -195,13 +195,14 @@ def fmi2_update(f_set, f_step, f_get, comp, in_vr, n_in, in_buf, out_vr, n_out, 
 def fmi3_update(f_set, f_step, f_get, inst, in_vr, nvr_in, n_in, in_buf, out_vr, nvr_out,
                 n_out, out_buf, t, dt, ev, term, early, last):
     """One FMI 3.0 update; ``ev``, ``term``, ``early``, ``last``: the addresses of the doStep
-    out-flags (terminateSimulation is read here, the others by the Python side)."""
+    out-flags (terminateSimulation and earlyReturn are read here, the others by the Python
+    side: an early return the block did not allow fails there)."""
     if nvr_in:
         st = _fmi3_rw(f_set, inst, in_vr, nvr_in, in_buf, n_in)
         if st > 1:
             return 16 * SET + st
     st = _fmi3_do_step(f_step, inst, t, dt, ev, term, early, last)
-    if st > 1 or _peek_u8(term) != 0:  # a failure, or the FMU asks to stop
+    if st > 1 or _peek_u8(term) != 0 or _peek_u8(early) != 0:  # a failure, a stop request
         return 16 * STEP + st
     st = _fmi3_rw(f_get, inst, out_vr, nvr_out, out_buf, n_out)
     if st > 1:

@@ -1,4 +1,5 @@
-"""The FMU block's general step and the FMU's own stop request (a mixin of FMUBlock).
+"""The FMU block's general step, the FMU's own stop request and the faults of a step (a
+mixin of FMUBlock).
 
 The general step serves FMUs with ports of other types than Float64 (:mod:`.typed`): the
 Float64 ports still go through the raw calls, the others through fmpy's typed setters and
@@ -6,14 +7,19 @@ getters. Stop requests: FMI 2.0 ``fmi2DoStep`` returning Discard with
 ``fmi2GetBooleanStatus(fmi2Terminated)`` true, FMI 3.0 ``terminateSimulation = true``. The
 outputs the FMU then has are kept as the last sample (logged at the end of the step) and the
 next ``update`` raises :class:`TerminateSimulation`, so the run ends with status
-``terminated`` at that time, the reason naming the FMU's time and its last log messages (a request in the run's last
-step, after which no ``update`` follows, is reported by :meth:`stop_request`). The
-block instantiates FMI 3.0 FMUs with ``earlyReturnAllowed = false``, so a step that does not
-ask to stop is complete (FMI 3.0: earlyReturn may only be true when allowed).
+``terminated`` at that time, the reason naming the FMU's time and its last log messages; a
+request in the run's last step, after which no ``update`` follows, is reported to the master
+by :meth:`stop_request`. A Discard without a request to stop fails the run at that step
+(:data:`DISCARD` says why). The block instantiates FMI 3.0 FMUs with
+``earlyReturnAllowed = false``, so a step that does not ask to stop is complete; an FMU that
+returns early anyway (FMI 3.0: earlyReturn may only be true when allowed) fails the run.
+An FMU that declares ``canBeInstantiatedOnlyOncePerProcess = true`` gets one live instance
+per process (:meth:`_claim_instance`; an isolated block has a process of its own).
 """
 from __future__ import annotations
 
 import ctypes
+import math
 
 from legcosim.blocks.base import TerminateSimulation
 
@@ -32,6 +38,9 @@ DISCARD = ("FMI's remedy is to redo the step with a shorter communication step (
            "and cannot, so the run fails here (a smaller step may avoid the discard)")
 
 _sum = sum
+# (modelIdentifier, guid) -> the block holding the one instance of an FMU that declares
+# canBeInstantiatedOnlyOncePerProcess = true
+_ONCE: dict = {}
 
 
 class GeneralStep:
@@ -147,6 +156,52 @@ class GeneralStep:
         upto = "" if when is None else f"; it computed up to t={when!r}"
         return self._fail(self._names[1], 2, detail=(
             f" at t={t!r}, dt={self.dt!r} without asking to stop{upto}. {DISCARD}"))
+
+    def _nonfinite(self, t_out: float, when: str) -> FMUError | None:
+        """An FMUError naming the non-finite values in the output buffer (None if all are
+        finite: the caller's quick test is a sum, which may overflow)."""
+        bad = []
+        for g, ab in zip(self._out_groups, self._out_slices):
+            if ab is None:
+                continue
+            for k in range(ab[0], ab[1]):
+                x = self._out_buf[k]
+                if not math.isfinite(x):
+                    label = g.name if g.width == 1 else f"{g.name}[{k - ab[0] + 1}]"
+                    if len(g.variables) == g.width:
+                        label = g.variables[k - ab[0]].name
+                    bad.append(f"{label}={x!r}")
+        if not bad:
+            return None
+        more = f" and {len(bad) - 4} more" if len(bad) > 4 else ""
+        return FMUError(f"FMU block '{self.name}' ({self._path.name}): non-finite output "
+                        f"{', '.join(bad[:4])}{more} at t={t_out:.12g} ({when})"
+                        f"{self._messages()}", self._names[2], 0, tuple(self.log))
+
+    def _input_text(self, u) -> str:
+        return ", ".join(f"{p.name}={x!r}" for p, x in zip(self.in_ports, u))
+
+    def _claim_instance(self) -> None:
+        """FMI 2.0 / 3.0 ``canBeInstantiatedOnlyOncePerProcess = true``: one live instance
+        of the FMU per process (an isolated block runs in a process of its own)."""
+        cs = self.model_description.coSimulation
+        if not getattr(cs, "canBeInstantiatedOnlyOncePerProcess", False):
+            return
+        key = (cs.modelIdentifier, self.model_description.guid)
+        owner = _ONCE.get(key)
+        if owner is not None and owner is not self:
+            raise FMUError(
+                f"FMU block '{self.name}' ({self._path.name}): the FMU declares "
+                f"canBeInstantiatedOnlyOncePerProcess = true and block '{owner.name}' already "
+                "has an instance of it in this process; give the others 'isolate: true' "
+                "(each runs in a worker process of its own)", "instantiate")
+        _ONCE[key] = self
+
+    def _release_instance(self) -> None:
+        cs = self.model_description.coSimulation
+        key = (cs.modelIdentifier, self.model_description.guid)
+        if _ONCE.get(key) is self:
+            del _ONCE[key]
 
     def _request_stop(self, t, when: float, how: str) -> None:
         """Keep the outputs the FMU has now as the last sample; the next update ends the run
