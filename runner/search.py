@@ -49,6 +49,11 @@ def quiet_worker(share: int = 1) -> None:
         os.dup2(2, 1)
     except OSError:
         pass
+    import signal
+
+    # the pool ends its idle workers with SIGTERM when another worker died (a crash inside
+    # an FMU): they end quietly, not through legcosim's handler (a traceback on stderr)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     import faulthandler
 
     faulthandler.disable()  # a crash in native code is reported by the parent, in one line
