@@ -71,10 +71,29 @@ def received() -> int | None:
     return _state["first"]
 
 
+def handled() -> int:
+    """How many SIGINT/SIGTERM the handler has seen since :func:`install`."""
+    return _state["count"]
+
+
+def in_critical() -> bool:
+    """Whether a section that must not be interrupted (a write) is in progress."""
+    return _state["critical"] > 0
+
+
 def exit_status(default: int = 130) -> int:
     """128 + the number of the first signal received."""
     s = _state["first"]
     return 128 + int(s) if s is not None else default
+
+
+def raise_held(before: int | None) -> None:
+    """After a :func:`critical` section inside a run (a streamed flush): if the first signal
+    came during it (``received()`` was ``before``, None), raise it now, as it would have been
+    raised outside the section."""
+    s = _state["first"]
+    if before is None and s is not None and _state["installed"] and _state["count"] == 1:
+        _raise(s)
 
 
 @contextlib.contextmanager

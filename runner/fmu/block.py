@@ -46,7 +46,6 @@ import ctypes
 import logging
 import operator
 import os
-import shutil
 from pathlib import Path
 from typing import Any
 
@@ -55,6 +54,7 @@ import numpy as np
 from legcosim.blocks.base import REQUIRED, Block, BlockError, Param, Port, TerminateSimulation
 
 from .archive import archive_names, check_binary, extract, library_entry
+from .archive import remove as remove_folder
 from .calls import NativeCalls
 from .compiled import CompiledFMU
 from .description import load
@@ -238,6 +238,8 @@ class FMUBlock(CompiledFMU, GeneralStep, Block):
             raise self._error(f"cannot read the FMU: {e}") from None
         try:
             return extract(self._path)
+        except BlockError as e:  # the process's budget for unpacked FMUs
+            raise self._error(str(e)) from None
         except Exception as e:  # noqa: BLE001 - a corrupt member, a full disk, ...
             raise self._error(f"cannot extract the FMU: {type(e).__name__}: {e}") from None
 
@@ -462,13 +464,7 @@ class FMUBlock(CompiledFMU, GeneralStep, Block):
             raise FMUError(f"FMU block '{self.name}': direct feedthrough needs Float64 ports "
                            "only", "getReal")
         if self._nin:
-            buf = self._in_np
-            for (a, b), x in zip(self._in_slices, u):
-                buf[a:b] = x
-            st = self._f_set(*self._set_args)
-            if st > 1:
-                raise self._fail(self._names[0], st,
-                                 detail=f" for inputs {self._input_text(u)} at t={t!r}")
+            self._set_inputs(t, u)
         st = self._f_get(*self._get_args)
         if st > 1:
             raise self._fail(self._names[2], st, detail=f" at t={t!r}")
@@ -487,18 +483,7 @@ class FMUBlock(CompiledFMU, GeneralStep, Block):
             raise FMUError(f"FMU block '{self.name}': the FMU is not set up or failed "
                            "before; call reset()", "doStep")
         if self._nin:
-            if self._in_scalar:
-                self._in_buf[:] = u
-            elif self._in_vector:
-                _concatenate(u, out=self._in_np)
-            else:
-                buf = self._in_np
-                for (a, b), x in zip(self._in_slices, u):
-                    buf[a:b] = x
-            st = self._f_set(*self._set_args)
-            if st > 1:
-                raise self._fail(self._names[0], st,
-                                 detail=f" for inputs {self._input_text(u)} at t={t!r}")
+            self._set_inputs(t, u)
         st = self._f_step(self._cp, ctypes.c_double(t), self._dt_c, *self._step_tail)
         if st or (self._flag_word is not None and self._flag_word.value):
             self._step_status(t, st)
@@ -515,6 +500,21 @@ class FMUBlock(CompiledFMU, GeneralStep, Block):
             if bad is not None:  # raised by the next outputs(), at the time it belongs to
                 self._bad = bad
                 self._pending = True
+
+    def _set_inputs(self, t, u) -> None:
+        """Set the Float64 inputs ``u`` (one fmi2SetReal / fmi3SetFloat64 call)."""
+        if self._in_scalar:
+            self._in_buf[:] = u
+        elif self._in_vector:
+            _concatenate(u, out=self._in_np)
+        else:
+            buf = self._in_np
+            for (a, b), x in zip(self._in_slices, u):
+                buf[a:b] = x
+        st = self._f_set(*self._set_args)
+        if st > 1:
+            raise self._fail(self._names[0], st,
+                             detail=f" for inputs {self._input_text(u)} at t={t!r}")
 
     # -- reset / close ----------------------------------------------------------------------
     def reset(self) -> None:
@@ -536,7 +536,7 @@ class FMUBlock(CompiledFMU, GeneralStep, Block):
             LOGS.pop(self._env_id, None)
             self._env_id = 0
         if self._unzipdir:
-            shutil.rmtree(self._unzipdir, ignore_errors=True)
+            remove_folder(self._unzipdir)
             self._unzipdir = None
 
     def close(self) -> None:
