@@ -121,12 +121,10 @@ class Stream:
                 self._start()
             out = self.folder.out
             if self.T is not None and self.j > self.flushed:
-                import pandas as pd
-
                 self.parts += 1
                 part = os.path.join(out, PARTS, f"part-{self.parts:06d}.parquet")
-                df = pd.DataFrame(self.T[self.flushed:self.j], columns=self.columns)
-                atomic_write(part, lambda p: _write_synced(df, p))
+                rows = self.T[self.flushed:self.j]
+                atomic_write(part, lambda p: _write_synced(rows, self.columns, p))
                 self.flushed = self.j
             self._write_meta(out, status, extra)
             _fsync_dir(os.path.join(out, PARTS))
@@ -195,6 +193,10 @@ class Stream:
         block, t, T, j = _where_in_loop(frame)
         if T is not None and (self.T is None or T is self.T) and self.j <= j <= len(T):
             self.T, self.j = T, j  # with the rows of the chunk in progress, finished before
+        elif T is None and self.T is not None:  # the compiled loop (no Python frame): its
+            # rows so far are those with a time (a row is written whole, then blocks update)
+            nan = np.flatnonzero(np.isnan(self.T[self.j:, 0]))
+            self.j += int(nan[0]) if nan.size else len(self.T) - self.j
         if t is None and self.T is not None and self.j:
             t = float(self.T[self.j - 1, 0])
         who = f" in block '{block}'" if block else ""
@@ -209,8 +211,14 @@ class Stream:
         return f"{self.meta.get('diagram', 'run')}: run failed at {at}{who}: {reason}; {kept}"
 
 
-def _write_synced(df, path: str) -> None:
-    df.to_parquet(path)
+def _write_synced(rows: np.ndarray, columns: list[str], path: str) -> None:
+    """``rows`` as a Parquet file, one float column each (pyarrow directly: a third of the
+    time pandas takes for a wide trace), on disk before it is renamed into place."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    cols = np.ascontiguousarray(rows.T)
+    pq.write_table(pa.table([pa.array(c) for c in cols], names=list(columns)), path)
     with open(path, "rb") as f:
         os.fsync(f.fileno())
 

@@ -66,7 +66,9 @@ def start_run_until(d, tmp, prefix):
     """Start ``legcosim run d`` with TMPDIR ``tmp``; return the process once a file whose name
     starts with ``prefix`` (a worker's or an extraction folder) is in ``tmp`` (within 60 s)."""
     p = subprocess.Popen([EXE, "run", d, "--out", "o"], stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, text=True, env=dict(os.environ, TMPDIR=str(tmp)))
+                         stderr=subprocess.PIPE, text=True,
+                         env=dict(os.environ, TMPDIR=str(tmp),  # and a cache of its own: no
+                                  LEGCOSIM_CACHE_DIR=str(tmp.parent / "cache")))  # loop loads
     deadline = time.monotonic() + 60
     while not any(f.startswith(prefix) for f in os.listdir(tmp)):
         assert time.monotonic() < deadline and p.poll() is None, p.communicate()
@@ -198,21 +200,29 @@ def test_sigterm_removes_the_extraction_folder(faulty_fmus, work, tmp_path):
     assert_clean(tmp_path)
 
 
+@pytest.mark.parametrize("engine", ["python", "compiled"])
 def test_exit_in_an_fmu_without_isolate_fails_the_run_with_its_traces(faulty_fmus, work,
-                                                                      tmp_path):
-    """exit(0) in doStep of an in-process FMU: the exit handler of runner.stream marks the
-    run failed at the right block and time, keeps every finished row and exits 1."""
+                                                                      tmp_path, engine):
+    """exit(0) in doStep of an in-process FMU: the CLI's exit handler (runner.cli_exit) marks
+    the run failed at the right time (and block: the compiled loop has no Python frame to
+    tell it), keeps every finished row and exits 1."""
     shutil.copy(faulty_fmus[("faulty_native", 2)], work / "f.fmu")
     d = diagram_file(work, "f.fmu", "mode: 2, t_fail: 0.5")
-    r = subprocess.run([EXE, "run", d, "--out", "out", "-q"], capture_output=True, text=True,
-                       env=dict(os.environ, TMPDIR=str(tmp_path / "tmp")), timeout=120)
+    r = subprocess.run([EXE, "run", d, "--out", "out", "-q", "--engine", engine],
+                       capture_output=True, text=True, timeout=300,
+                       env=dict(os.environ, TMPDIR=str(tmp_path / "tmp"),
+                                LEGCOSIM_CACHE_DIR=str(tmp_path / "cache")))  # its own loop
     assert r.returncode == 1, r.stderr
-    assert r.stderr.count("\n") == 1 and "Traceback" not in r.stderr, r.stderr
-    assert r.stderr.startswith(f"{d}: run failed at t = 0.5 s in block 'f': native code in "
-                               "block 'f' called exit(0) during the run"), r.stderr
-    assert "isolate: true" in r.stderr and "traces up to t = 0.5 s kept in out" in r.stderr
+    err = "".join(ln for ln in r.stderr.splitlines(True)
+                  if not ln.startswith("compiling the step loop"))  # the compile notice
+    assert err.count("\n") == 1 and "Traceback" not in err, err
+    who = " in block 'f'" if engine == "python" else ""
+    assert err.startswith(f"{d}: run failed at t = 0.5 s{who}: native code{who} called "
+                          "exit(0) during the run"), err
+    assert "isolate: true" in err and "traces up to t = 0.5 s kept in out" in err
     df, meta = store.read_run("out")
-    assert meta["status"] == "failed" and meta["failed_block"] == "f"
+    assert meta["status"] == "failed"
+    assert meta["failed_block"] == ("f" if engine == "python" else None)
     assert meta["failed_at"] == 0.5
     t = df["time"].to_numpy()
     assert len(t) == 501 and t[-1] == pytest.approx(0.5, abs=1e-12)
