@@ -20,7 +20,7 @@ the trace row, as the interpreted loop does, so the run's result and message are
 """
 from __future__ import annotations
 
-from . import codegen
+from . import codegen, compiled
 
 __all__ = ["Handover"]
 
@@ -48,8 +48,7 @@ class Handover:
         if not self.in_python:
             for i, (n, name) in enumerate(p.state):
                 setattr(blocks[n], name, float(p.X[i]))
-            for i in range(len(p.V)):
-                v[i] = float(p.V[i])
+            compiled.to_values(p, v)
             for n in p.comp["order"]:
                 sync = getattr(blocks[n], "sync_from_compiled", None)
                 if sync is not None:
@@ -61,8 +60,7 @@ class Handover:
         if self.in_python:
             for i, (n, name) in enumerate(p.state):
                 p.X[i] = float(getattr(blocks[n], name))
-            for i in range(len(p.V)):
-                p.V[i] = v[i]
+            compiled.from_values(p, v)
         self.in_python = p.handed = False
 
     def before(self, k0, k1, N, v, T, j):
