@@ -548,6 +548,13 @@ class System:
                     on_chunk(T, j, colnames)
                 if progress is not None:
                     progress(min(k, n_ticks), n_ticks)
+            if status == "ok":  # a stop request in the last step: no later call raises it
+                for name in order:
+                    req = self.blocks[name].stop_request()
+                    if req is not None:
+                        status, failed_at, failed_block, reason = ("terminated", req[0], name,
+                                                                   req[1])
+                        break
         except KeyboardInterrupt:
             # the signal may land between a chunk's return (rows up to j written) and k's
             # advance: the time reached is at least that of the last row
