@@ -61,6 +61,7 @@ from .compiled import CompiledFMU
 from .description import load
 from .errors import FMUError, one_line, status_name
 from .logs import LOGS, fmi2_callbacks, fmi3_logger, new_env_id
+from .unload import free_instance, free_library
 from .ports import plan_parameters, port_groups, select, structural_values, unit
 from .stepping import GeneralStep
 from .typed import getter_name, setter_name
@@ -290,7 +291,7 @@ class FMUBlock(CompiledFMU, GeneralStep, Block):
         except BaseException:  # no instance: unload the library, remove the files
             if slave is not None:
                 try:
-                    slave.freeLibrary()
+                    free_library(slave)
                 except Exception:  # noqa: BLE001
                     pass
             self._cleanup_files()
@@ -583,7 +584,7 @@ class FMUBlock(CompiledFMU, GeneralStep, Block):
                 finally:
                     self._initialized = False
                     try:
-                        slave.freeInstance()
+                        free_instance(slave, self.fmi_version)
                     except Exception:
                         pass
         finally:
