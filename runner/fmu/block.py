@@ -584,7 +584,7 @@ class FMUBlock(CompiledFMU, GeneralStep, Block):
                 finally:
                     self._initialized = False
                     try:
-                        free_instance(slave, self.fmi_version)
+                        free_instance(slave)
                     except Exception:
                         pass
         finally:

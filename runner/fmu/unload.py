@@ -17,12 +17,14 @@ next instantiation makes a new one. Other binaries do not export the name and ar
 """
 from __future__ import annotations
 
-__all__ = ["free_instance", "free_library"]
+__all__ = ["free_instance", "free_library", "release_pythonfmu_state"]
 
 _PYTHONFMU_RELEASE = "finalizePythonInterpreter"
 
 
-def _release_pythonfmu_state(slave) -> None:
+def release_pythonfmu_state(slave) -> None:
+    """Empty a pythonfmu binary's global state pointer (nothing for other binaries). An
+    instance still alive keeps the state until it is freed."""
     try:
         f = getattr(slave.dll, _PYTHONFMU_RELEASE)
     except AttributeError:  # not a pythonfmu binary
@@ -32,19 +34,17 @@ def _release_pythonfmu_state(slave) -> None:
 
 
 def free_library(slave) -> None:
-    """Unload the binary of ``slave`` (no instance alive, or none made)."""
+    """Unload the binary of ``slave`` (no instance made)."""
     try:
-        _release_pythonfmu_state(slave)
+        release_pythonfmu_state(slave)
     finally:
         slave.freeLibrary()
 
 
-def free_instance(slave, fmi_version: int) -> None:
-    """fmpy's ``slave.freeInstance()``: free the instance, then unload the binary."""
-    comp = slave.component
-    if fmi_version == 2:
-        slave.fmi2FreeInstance(comp)
-    else:
-        slave.fmi3FreeInstance(comp)
-    free_library(slave)
-
+def free_instance(slave) -> None:
+    """fmpy's ``slave.freeInstance()`` (free the instance, unload the binary), the pythonfmu
+    state released first."""
+    try:
+        release_pythonfmu_state(slave)
+    finally:
+        slave.freeInstance()
