@@ -1,6 +1,7 @@
-"""Helpers of the compiled-loop tests (tests/test_compiled.py, tests/test_compiled_fmu.py):
-the PD position loop of bench/motor_loop.py around a motor plant, and one diagram run by the
-interpreted and by the compiled loop side by side."""
+"""Helpers of the compiled-loop tests (tests/test_compiled.py, tests/test_compiled_fmu.py,
+tests/test_compiled_diagrams.py): the PD position loop of bench/motor_loop.py around a motor
+plant, one diagram run by the interpreted and by the compiled loop side by side, and the
+physical outcome of a leg diagram run."""
 from __future__ import annotations
 
 import numpy as np
@@ -52,3 +53,20 @@ def run_both(build, t_end, log=None):
     assert a.info["engine"] == "python" and c.info["engine"] == "compiled"
     assert_same_result(a, c)
     return a, c, sc
+
+
+def assert_leg_outcome(c, case, t_end):
+    """The leg run ``c`` (logging ``hip.p`` and ``ref.p``) ``"holds"``: it ends ok with every
+    sample and a Euclidean hip error below 1 cm; or it ``"fails"``: the ``fail`` monitor
+    (tolerance 1 mm) stopped it after the force onset at 0.02 s, at the first sample beyond
+    1 mm, so the logged error before it stays within 1 mm. Returns the hip error."""
+    hip_err = np.hypot(c.traces["hip.p[0]"] - c.traces["ref.p[0]"],
+                       c.traces["hip.p[1]"] - c.traces["ref.p[1]"])
+    if case == "holds":
+        assert c.ok, c.reason
+        assert hip_err.max() < 0.01 and len(c.traces) == round(t_end / 1e-3) + 1
+    else:
+        assert c.status == "failed" and c.failed_block == "fail"
+        assert "hip position error" in c.reason and 0.02 < c.failed_at < t_end
+        assert hip_err.max() <= 0.001
+    return hip_err

@@ -15,6 +15,8 @@ import pytest
 
 from legcosim.runner import api, compiled
 
+from ._loops import assert_leg_outcome
+
 pytestmark = pytest.mark.skipif(not compiled.available(), reason="numba is a dependency")
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -48,14 +50,7 @@ def test_compiled_equals_interpreted_bit_for_bit(name, case):
     assert list(a.traces.columns) == list(c.traces.columns)
     x, y = a.traces.to_numpy(), c.traces.to_numpy()
     assert x.shape == y.shape and np.array_equal(x.view(np.int64), y.view(np.int64))
-    hip_err = np.hypot(c.traces["hip.p[0]"] - c.traces["ref.p[0]"],
-                       c.traces["hip.p[1]"] - c.traces["ref.p[1]"])
-    if case == "holds":
-        assert c.ok, c.reason
-        assert hip_err.max() < 0.01 and len(c.traces) == round(t_end / 1e-3) + 1
-    else:
-        assert c.status == "failed" and c.failed_block == "fail"
-        assert "hip position error" in c.reason and 0.02 < c.failed_at < t_end
-        # the monitor stopped at the first sample beyond 1 mm: the logged error before it
-        # stays below, the last logged ones approach it
-        assert hip_err.max() <= 0.001 and hip_err.iloc[-1] > 0.0005
+    hip_err = assert_leg_outcome(c, case, t_end)
+    if case == "fails":
+        # the last logged samples approach the 1 mm bound
+        assert hip_err.iloc[-1] > 0.0005

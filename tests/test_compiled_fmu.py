@@ -18,7 +18,7 @@ from legcosim.blocks.generic import Constant
 from legcosim.runner import compiled, fmubuild
 from legcosim.runner.engine import System, WiringError
 
-from ._loops import assert_same_result, pd_loop, run_both
+from ._loops import assert_leg_outcome, assert_same_result, pd_loop, run_both
 from legcosim.runner.fmu import FMUBlock
 from legcosim.runner.fmu.calls import NativeCalls
 from legcosim.runner.fmuown import build_from_description
@@ -295,12 +295,4 @@ def test_case1_muscle_fmu_compiled_equals_interpreted_bit_for_bit(project_fmus, 
     assert compiled.why_not(loaded.system, loaded.system.compile()["order"]) is None
     _, c = api.run(path, overrides=over, t_end=t_end, engine="compiled")
     assert_same_result(a, c)
-    hip_err = np.hypot(c.traces["hip.p[0]"] - c.traces["ref.p[0]"],
-                       c.traces["hip.p[1]"] - c.traces["ref.p[1]"])
-    if case == "holds":
-        assert c.ok, c.reason
-        assert hip_err.max() < 0.01 and len(c.traces) == round(t_end / 1e-3) + 1
-    else:
-        assert c.status == "failed" and c.failed_block == "fail"
-        assert "hip position error" in c.reason and 0.02 < c.failed_at < t_end
-        assert hip_err.max() <= 0.001
+    assert_leg_outcome(c, case, t_end)

@@ -14,9 +14,11 @@ import fmpy
 import numpy as np
 import pytest
 
-from legcosim.blocks.base import BlockError, TerminateSimulation
+from legcosim.blocks.base import BlockError
 from legcosim.runner import cli
 from legcosim.runner.fmu import FMUBlock
+
+from . import _fmusteps
 
 SRC = Path(__file__).parent / "fmu_src" / "pythonfmu"
 DT = 0.05
@@ -57,23 +59,9 @@ def close(a, b) -> bool:
 def step_block(blk, sig, names, n):
     """The block stepped n times with the table's inputs; the rows of outputs (n + 1
     samples, fewer if the FMU asked to stop) and the stop request."""
-    rows, stop = [], None
-    blk.setup()
-    try:
-        for k in range(n + 1):
-            u = [np.array(sig[nm][k], dtype=float) if np.ndim(sig[nm][k]) else
-                 float(sig[nm][k]) for nm in names]
-            rows.append(blk.outputs(k * DT, *u))
-            if k == n:
-                break
-            try:
-                blk.update(k * DT, *u)
-            except TerminateSimulation as e:
-                stop = e
-                break
-    finally:
-        blk.close()
-    return rows, stop
+    return _fmusteps.step_block(
+        blk, lambda k: [np.array(sig[nm][k], dtype=float) if np.ndim(sig[nm][k]) else
+                        float(sig[nm][k]) for nm in names], n, DT)
 
 
 def compare(rows, ref, outputs):

@@ -12,10 +12,12 @@ import fmpy
 import numpy as np
 import pytest
 
-from legcosim.blocks.base import BlockError, TerminateSimulation
+from legcosim.blocks.base import BlockError
 from legcosim.runner import cli
 from legcosim.runner.fmu import FMUBlock, FMUError
 from legcosim.runner.fmuown import build_from_description
+
+from . import _fmusteps
 
 SRC = Path(__file__).parent / "fmu_src"
 DT = 0.1
@@ -56,21 +58,9 @@ def close(a, b) -> bool:
 def run_block(blk, sig, names, const=()):
     """Our block stepped with the table's inputs (after the constant wires ``const``);
     the rows of outputs and the stop request."""
-    rows, stop = [], None
-    blk.setup()
-    try:
-        for k in range(len(sig)):
-            t = k * DT
-            u = list(const) + [sig[nm][k].item() for nm in names]
-            rows.append(blk.outputs(t, *u))
-            try:
-                blk.update(t, *u)
-            except TerminateSimulation as e:
-                stop = e
-                break
-    finally:
-        blk.close()
-    return rows, stop
+    return _fmusteps.step_block(
+        blk, lambda k: list(const) + [sig[nm][k].item() for nm in names], len(sig), DT,
+        final_sample=False)
 
 
 def test_fmi3_every_type_alias_array_and_stop_equal_fmpy(fmus):
@@ -208,29 +198,12 @@ def test_structural_parameter_sizes_the_arrays_in_configuration_mode(fmus):
 
 
 def test_a_stop_request_ends_the_run_cleanly(fmus, tmp_path, capsys):
-    d = tmp_path / "d.yaml"
-    d.write_text(f"""
-simulation: {{t_end: 2.0, step: {DT}}}
-blocks:
-  x: {{type: constant, value: 1.0}}
-  z: {{type: constant, value: 0.0}}
-  ball: {{type: fmu, path: {fmus['types2']}, h: 0.55}}
-connections:
-  - z.y -> ball.n
-  - z.y -> ball.b
-  - x.y -> ball.e
-  - x.y -> ball.x
-log: [ball.h, ball.acc]
-""")
-    rc = cli.main(["run", str(d), "--out", str(tmp_path / "r"), "--quiet"])
-    assert rc == 0
-    meta = json.loads((tmp_path / "r" / "run.json").read_text())
+    d = _ball_diagram(tmp_path, fmus["types2"], "h: 0.55")
+    assert cli.main(["run", str(d), "--out", str(tmp_path / "r"), "--quiet"]) == 0
+    meta, tr = _meta_and_traces(tmp_path / "r")
     assert meta["status"] == "terminated"
     assert meta["terminated_at"] == pytest.approx(0.6) and meta["terminated_by"] == "ball"
     assert "asked to stop the simulation at t=0.55" in meta["reason"]
-    import pandas as pd
-    files = list((tmp_path / "r").glob("traces.*"))
-    tr = pd.read_parquet(files[0]) if files[0].suffix == ".parquet" else pd.read_csv(files[0])
     assert tr["time"].iloc[-1] == pytest.approx(0.6)    # the last sample is kept
     assert tr["ball.h"].iloc[-1] == 0.0
     assert tr["ball.acc"].iloc[-1] == pytest.approx(0.6)  # x = 1 integrated over 6 steps
