@@ -3,8 +3,10 @@
 The package splits along the block's seams: ``errors`` (FMUError, message helpers), ``logs``
 (FMU log messages), ``archive`` (zip safety, the platform binary, extraction),
 ``description`` (modelDescription.xml: reading, validation, value-reference checks),
-``ports`` (variables -> ports and parameters), ``calls`` (the raw per-step C calls) and
-``block`` (the :class:`FMUBlock` life cycle). Importing the package registers the ``fmu`` type.
+``ports`` (variables -> ports and parameters), ``calls`` (the raw per-step C calls),
+``lifecycle`` (set up, initialise, reset, close), ``stepping`` (the general step, stop
+requests), ``compiled`` (the block in the compiled loop) and ``block`` (:class:`FMUBlock`:
+construction and the Float64 step). Importing the package registers the ``fmu`` type.
 """
 from __future__ import annotations
 
