@@ -33,13 +33,10 @@ from .engine import System, WiringError
 from .errors import DiagramError
 from . import includes, units
 from .expr import ExprError, evaluate
-from .yamlio import LList, LMap, _Loader, load_file
+from .merge import Merged, Where, read
+from .yamlio import LMap, _Loader
 
-TOP_KEYS = ("include", "python", "params", "simulation", "blocks", "connections", "log",
-            "description")
-SIM_KEYS = ("t_end", "step", "log_step", "sample_times")
 BLOCK_META = ("type", "from", "sample_time", "description")
-MAX_INCLUDE_DEPTH = 16
 MAX_TICKS = 10 ** 12  # steps per run (or per sample period): integer time stays exact
 MAX_ERRORS = 20  # problems reported at once
 
@@ -59,12 +56,6 @@ def types() -> dict[str, type[Block]]:
 
 
 @dataclass
-class Where:
-    file: str
-    line: int | None
-
-
-@dataclass
 class Loaded:
     """A loaded diagram: the system plus what ``run.json`` records about it."""
 
@@ -78,139 +69,6 @@ class Loaded:
     units: dict[str, str] = field(default_factory=dict)  # "block.port" -> declared unit
     block_where: dict[str, Where] = field(default_factory=dict)  # where each block is defined
     conn_where: list[Where] = field(default_factory=list)  # one per system.connections entry
-
-
-class _Merged:
-    def __init__(self):
-        self.params = LMap()
-        self.params.file, self.params.line, self.params.lines = "", 1, {}
-        self.sim: dict[str, tuple[Any, Where]] = {}
-        self.sample_times: dict[str, tuple[Any, Where]] = {}
-        self.blocks: dict[str, tuple[LMap, Where]] = {}
-        self.connections: list[tuple[str, Where]] = []
-        self.log: list[tuple[str, Where]] | None = None
-        self.files: list[str] = []
-        self.dirs: dict[str, str] = {}  # shown file name -> its real directory
-        self.python: list[tuple[str, Where]] = []  # block files, in the order given
-        self.budget = includes.Budget()
-
-
-def _deep_merge(dst: LMap, src: LMap) -> None:
-    for k, v in src.items():
-        if isinstance(v, LMap) and isinstance(dst.get(k), LMap):
-            _deep_merge(dst[k], v)
-        else:
-            dst[k] = v
-            dst.lines[k] = src.line_of(k)
-            if not hasattr(dst, "srcfile"):
-                dst.srcfile = {}
-            dst.srcfile[k] = src.file
-
-
-def _read(path: str, shown: str, m: _Merged, stack: list[str]) -> None:
-    real = os.path.realpath(path)
-    if real in stack:
-        chain = " -> ".join(os.path.basename(s) for s in stack + [real])
-        raise DiagramError(f"include cycle: {chain}", shown)
-    if len(stack) > MAX_INCLUDE_DEPTH:
-        raise DiagramError("includes nest too deeply", shown)
-    doc = load_file(path, shown)
-    m.files.append(shown)
-    m.dirs[shown] = os.path.dirname(real)
-    if not isinstance(doc, LMap):
-        raise DiagramError("a diagram must be a mapping of include/params/simulation/blocks/"
-                           "connections/log", shown, getattr(doc, "line", 1))
-    for k in doc:
-        if k not in TOP_KEYS:
-            raise DiagramError(f"unknown top-level key '{k}'{_mean(k, TOP_KEYS)} (known: "
-                               f"{', '.join(TOP_KEYS)})", shown, doc.line_of(k))
-    inc = doc.get("include", [])
-    if isinstance(inc, str):
-        inc = [inc]
-    if not isinstance(inc, list):
-        raise DiagramError("'include' must be a file name or a list of file names", shown,
-                           doc.line_of("include"))
-    for i, item in enumerate(inc):
-        line = inc.line_of(i) if isinstance(inc, LList) else doc.line_of("include")
-        if not isinstance(item, str) or not item.strip():
-            raise DiagramError(f"include entry must be a file name, got {item!r}", shown, line)
-        treal, shown_inc = includes.resolve_include(item, real, shown, line)
-        if treal in stack + [real]:
-            chain = " -> ".join(os.path.basename(x) for x in stack + [real, treal])
-            raise DiagramError(f"include cycle: {chain}", shown, line)
-        includes.check_regular(treal, shown, line, f"include '{item}': ")
-        if not treal.endswith(includes.YAML_EXT):
-            raise DiagramError(f"include '{item}': not a YAML file (.yaml or .yml)", shown, line)
-        m.budget.take(treal, shown, line)
-        try:
-            _read(treal, shown_inc, m, stack + [real])
-        except DiagramError as e:
-            if e.file == shown_inc and e.message == "no such file":
-                raise DiagramError(f"include '{item}': no such file", shown, line) from None
-            raise
-    if "python" in doc:
-        py = doc["python"]
-        if isinstance(py, str):
-            py = [py]
-        if not isinstance(py, list) or not all(isinstance(x, str) and x for x in py):
-            raise DiagramError("'python' must be a .py file name or a list of them (relative "
-                               "to this file)", shown, doc.line_of("python"))
-        for i, item in enumerate(py):
-            line = py.line_of(i) if isinstance(py, LList) else doc.line_of("python")
-            m.python.append((os.path.join(os.path.dirname(real), item), Where(shown, line)))
-    if "params" in doc:
-        p = doc["params"]
-        if not isinstance(p, LMap):
-            raise DiagramError("'params' must be a mapping", shown, doc.line_of("params"))
-        _deep_merge(m.params, p)
-    if "simulation" in doc:
-        s = doc["simulation"]
-        if not isinstance(s, LMap):
-            raise DiagramError("'simulation' must be a mapping", shown, doc.line_of("simulation"))
-        for k, v in s.items():
-            if k not in SIM_KEYS:
-                raise DiagramError(f"unknown simulation setting '{k}'{_mean(k, SIM_KEYS)} "
-                                   f"(known: {', '.join(SIM_KEYS)})", shown, s.line_of(k))
-            if k == "sample_times":
-                if not isinstance(v, LMap):
-                    raise DiagramError("'sample_times' must map block names to seconds", shown,
-                                       s.line_of(k))
-                for b, st in v.items():
-                    m.sample_times[b] = (st, Where(shown, v.line_of(b)))
-            else:
-                m.sim[k] = (v, Where(shown, s.line_of(k)))
-    if "blocks" in doc:
-        b = doc["blocks"]
-        if not isinstance(b, LMap):
-            raise DiagramError("'blocks' must map block names to their definitions", shown,
-                               doc.line_of("blocks"))
-        for name, spec in b.items():
-            if not isinstance(spec, LMap):
-                raise DiagramError(f"block '{name}' must be a mapping with at least 'type'",
-                                   shown, b.line_of(name))
-            m.blocks[str(name)] = (spec, Where(shown, b.line_of(name)))
-    if "connections" in doc:
-        c = doc["connections"]
-        if not isinstance(c, LList):
-            raise DiagramError("'connections' must be a list of 'src.port -> dst.port'", shown,
-                               doc.line_of("connections"))
-        for i, item in enumerate(c):
-            w = Where(shown, c.line_of(i))
-            if isinstance(item, LMap) and set(item) == {"from", "to"}:
-                tos = item["to"] if isinstance(item["to"], list) else [item["to"]]
-                for t in tos:
-                    m.connections.append((f"{item['from']} -> {t}", w))
-            elif isinstance(item, str):
-                m.connections.append((item, w))
-            else:
-                raise DiagramError("a connection is 'src.port -> dst.port' or "
-                                   "{from: src.port, to: dst.port}", shown, w.line)
-    if "log" in doc:
-        lg = doc["log"]
-        if not isinstance(lg, LList) or not all(isinstance(x, str) for x in lg):
-            raise DiagramError("'log' must be a list of block.port names", shown,
-                               doc.line_of("log"))
-        m.log = (m.log or []) + [(x, Where(shown, lg.line_of(i))) for i, x in enumerate(lg)]
 
 
 class _Resolver:
@@ -275,9 +133,9 @@ def load(path: str, overrides: list[str] | tuple = (), t_end: float | None = Non
     includes.check_regular(path, shown)
     real = os.path.realpath(path)
     root = os.path.dirname(real)
-    m = _Merged()
+    m = Merged()
     m.budget.take(real, shown, None)
-    _read(path, shown, m, [])
+    read(path, shown, m, [])
     with open(real, "rb") as f:
         sha = hashlib.sha256(f.read()).hexdigest()
     if not m.blocks:

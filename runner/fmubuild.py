@@ -14,7 +14,6 @@ stderr.
 from __future__ import annotations
 
 import importlib.resources
-import json
 import os
 import shutil
 import subprocess
