@@ -1,13 +1,23 @@
-"""Helpers of the compiled-loop tests (tests/test_compiled.py, tests/test_compiled_fmu.py,
-tests/test_compiled_diagrams.py): the PD position loop of bench/motor_loop.py around a motor
-plant, one diagram run by the interpreted and by the compiled loop side by side, and the
-physical outcome of a leg diagram run."""
+"""Helpers of the engine-level tests: the first-order lag y' = 5 (1 - y), y(0) = 0 (tests/test_caps.py,
+tests/test_stream.py), and for the compiled-loop tests (tests/test_compiled.py,
+tests/test_compiled_fmu.py, tests/test_compiled_diagrams.py) the PD position loop of
+bench/motor_loop.py around a motor plant, one diagram run by the interpreted and by the
+compiled loop side by side, and the physical outcome of a leg diagram run."""
 from __future__ import annotations
 
 import numpy as np
 
-from legcosim.blocks.generic import PID, Constant, Saturation, Step, Sum
+from legcosim.blocks.generic import PID, Constant, Saturation, StateSpace, Step, Sum
 from legcosim.runner.engine import System
+
+
+def lag_system() -> System:
+    """A unit step into the lag y' = -5 y + 5 u (y = 1 - exp(-5 t)), 1 ms steps."""
+    s = System(step=1e-3)
+    s.add("u", Constant(value=1.0))
+    s.add("lag", StateSpace(A=[[-5.0]], B=[[5.0]], C=[[1.0]]))
+    s.connect("u.y", "lag.u")
+    return s
 
 
 def pd_loop(plant, u="u", y="y", pid=None, sample_time=None, plant_sample_time=None,

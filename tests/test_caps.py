@@ -10,18 +10,11 @@ import zipfile
 import pytest
 
 import legcosim.runner.fmu.archive as fmu_archive
-from legcosim.blocks.generic import Constant, StateSpace
 from legcosim.runner import engine, tracebudget
-from legcosim.runner.engine import System, WiringError
+from legcosim.runner.engine import WiringError
 from legcosim.runner.fmu import FMUBlock, FMUError
 
-
-def lag():
-    s = System(step=1e-3)
-    s.add("u", Constant(value=1.0))
-    s.add("lag", StateSpace(A=[[-5.0]], B=[[5.0]], C=[[1.0]]))
-    s.connect("u.y", "lag.u")
-    return s
+from ._loops import lag_system
 
 
 def test_trace_cap_counts_every_array_alive_in_the_process(monkeypatch):
@@ -29,18 +22,18 @@ def test_trace_cap_counts_every_array_alive_in_the_process(monkeypatch):
     base = tracebudget.held()
     one = 1001 * 3 * 8  # 1 s at 1 ms: 1001 rows of time, u.y, lag.y
     monkeypatch.setattr(engine, "MAX_TRACE_BYTES", base + int(1.5 * one))
-    a = lag().run(t_end=1.0)
+    a = lag_system().run(t_end=1.0)
     assert a.ok and tracebudget.held() == base + one  # the result keeps its array
     with pytest.raises(WiringError, match=r"this process already holds .* GB of traces"):
-        lag().run(t_end=1.0)
+        lag_system().run(t_end=1.0)
     assert tracebudget.held() == base + one  # the refused run took nothing
     del a
     gc.collect()
     assert tracebudget.held() == base  # freed with the result
-    b = lag().run(t_end=1.0)
+    b = lag_system().run(t_end=1.0)
     assert b.ok and len(b.traces) == 1001
     with pytest.raises(WiringError, match=r"the traces would take .* \(2001 rows x 3 columns\)"):
-        lag().run(t_end=2.0)  # alone more than the cap
+        lag_system().run(t_end=2.0)  # alone more than the cap
 
 
 def test_unpacked_fmu_cap_counts_every_extraction_folder_of_the_process(

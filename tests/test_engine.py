@@ -115,19 +115,24 @@ def test_same_diagram_gives_bit_identical_traces(tmp_path):
     assert np.array_equal(a.to_numpy(), b.to_numpy())
 
 
+def loop(closing: str) -> str:
+    """The loop src -> a (sum) -> b (gain 0.5) -> c -> a, closed by the block ``c``."""
+    return f"""
+        simulation: {{t_end: 0.2, step: 1.0e-3}}
+        blocks:
+          src: {{type: constant, value: 1.0}}
+          a: {{type: sum, signs: "++"}}
+          b: {{type: gain, K: 0.5}}
+          c: {closing}
+        connections: [src.y -> a.u1, a.y -> b.u, b.y -> c.u, c.y -> a.u2]
+    """
+
+
 def test_algebraic_loop_names_every_block_on_the_cycle(tmp_path):
     from legcosim.runner.errors import DiagramError
 
     with pytest.raises(DiagramError) as e:
-        load(tmp_path, """
-            simulation: {t_end: 1.0, step: 1.0e-3}
-            blocks:
-              src: {type: constant, value: 1.0}
-              a: {type: sum, signs: "++"}
-              b: {type: gain, K: 0.5}
-              c: {type: gain, K: 0.5}
-            connections: [src.y -> a.u1, a.y -> b.u, b.y -> c.u, c.y -> a.u2]
-        """)
+        load(tmp_path, loop("{type: gain, K: 0.5}"))  # c: a function block
     msg = str(e.value)
     assert "algebraic loop" in msg
     for blk in ("a", "b", "c"):
@@ -136,16 +141,8 @@ def test_algebraic_loop_names_every_block_on_the_cycle(tmp_path):
 
 
 def test_a_stateful_block_breaks_the_loop(tmp_path):
-    # y_k = 0.5 * (1 + y_{k-1}) -> 1
-    res = run(tmp_path, """
-        simulation: {t_end: 0.2, step: 1.0e-3}
-        blocks:
-          src: {type: constant, value: 1.0}
-          a: {type: sum, signs: "++"}
-          b: {type: gain, K: 0.5}
-          d: {type: unit_delay}
-        connections: [src.y -> a.u1, a.y -> b.u, b.y -> d.u, d.y -> a.u2]
-    """)
+    # the same loop closed by a unit delay: y_k = 0.5 * (1 + y_{k-1}) -> 1
+    res = run(tmp_path, loop("{type: unit_delay}"))
     y = res.traces["b.y"].to_numpy()
     np.testing.assert_allclose(y, 1.0 - 0.5 ** (np.arange(len(y)) + 1), atol=1e-15)
 
@@ -171,33 +168,22 @@ def test_nan_stops_the_run_naming_the_first_block(tmp_path):
     assert np.all(np.isfinite(res.traces[res.traces["time"] < 0.5].to_numpy()))
 
 
-def test_monitor_fails_the_run_at_the_first_violation(tmp_path):
-    res = run(tmp_path, """
-        simulation: {t_end: 1.0, step: 1.0e-3}
+@pytest.mark.parametrize("stop, last_row", [("true", 0.250), ("false", 1.0)])
+def test_monitor_fails_the_run_at_the_first_violation(tmp_path, stop, last_row):
+    # stop: true (the default) ends the run there; stop: false runs on and still reports
+    res = run(tmp_path, f"""
+        simulation: {{t_end: 1.0, step: 1.0e-3}}
         blocks:
-          r: {type: ramp, slope: 1.0}
-          zero: {type: constant, value: 0.0}
-          mon: {type: bound_monitor, tol: 0.25, what: "ramp above 0.25"}
+          r: {{type: ramp, slope: 1.0}}
+          zero: {{type: constant, value: 0.0}}
+          mon: {{type: bound_monitor, tol: 0.25, what: "ramp above 0.25", stop: {stop}}}
         connections: [r.y -> mon.u, zero.y -> mon.ref]
     """)
     assert res.status == "failed"
     assert res.failed_block == "mon"
     assert res.failed_at == pytest.approx(0.251)
     assert "ramp above 0.25" in res.reason
-    assert res.traces["time"].iloc[-1] == pytest.approx(0.250)
-
-
-def test_monitor_without_stop_runs_on_and_still_reports(tmp_path):
-    res = run(tmp_path, """
-        simulation: {t_end: 1.0, step: 1.0e-3}
-        blocks:
-          r: {type: ramp, slope: 1.0}
-          zero: {type: constant, value: 0.0}
-          mon: {type: bound_monitor, tol: 0.25, stop: false}
-        connections: [r.y -> mon.u, zero.y -> mon.ref]
-    """)
-    assert res.status == "failed" and res.failed_at == pytest.approx(0.251)
-    assert res.traces["time"].iloc[-1] == 1.0
+    assert res.traces["time"].iloc[-1] == pytest.approx(last_row)
 
 
 def test_vector_ports_slices_and_columns(tmp_path):

@@ -121,6 +121,15 @@ class Slave:
     def free(self):
         self.fmu.freeInstance()
 
+    def refused(self, call, *words) -> FMICallException:
+        """Run ``call()``: it must fail with an FMI error status, and the FMU's last log
+        message must name each of ``words``; return the exception."""
+        with pytest.raises(FMICallException) as ei:
+            call()
+        last = self.messages[-1][1]
+        assert all(w in last for w in words), last
+        return ei.value
+
 
 @pytest.mark.parametrize("version", (2, 3))
 def test_two_instances_of_one_library_are_independent(test_fmus, version):
@@ -163,20 +172,12 @@ def test_negative_time_constant_is_an_error_with_message(test_fmus, version):
 @pytest.mark.parametrize("version", (2, 3))
 def test_nan_and_out_of_range_values_are_errors(test_fmus, version):
     s = Slave(test_fmus[("oscillator", version)], version)
-    with pytest.raises(FMICallException) as ei:
-        s.set(omega=-1.0)  # below min="0"
-    assert ei.value.status == 3
-    assert "outside" in s.messages[-1][1] and "omega" in s.messages[-1][1]
+    assert s.refused(lambda: s.set(omega=-1.0), "outside", "omega").status == 3  # min="0"
     s.fmu.reset()  # the instance is usable again after reset
     s.init()
-    with pytest.raises(FMICallException) as ei:
-        s.set(a=float("nan"))
-    assert ei.value.status == 3
-    assert "finite" in s.messages[-1][1]
+    assert s.refused(lambda: s.set(a=float("nan")), "finite").status == 3
     # after an error only reset/free are accepted
-    with pytest.raises(FMICallException):
-        s.fmu.doStep(0.0, 0.01)
-    assert "error state" in s.messages[-1][1]
+    s.refused(lambda: s.fmu.doStep(0.0, 0.01), "error state")
     s.free()
 
 
@@ -184,13 +185,9 @@ def test_nan_and_out_of_range_values_are_errors(test_fmus, version):
 def test_setting_outputs_or_parameters_after_init_is_refused(test_fmus, version):
     s = Slave(test_fmus[("lag", version)], version)
     s.init()
-    with pytest.raises(FMICallException):
-        s.set(tau=1.0)  # fixed parameter
-    assert "fixed" in s.messages[-1][1]
+    s.refused(lambda: s.set(tau=1.0), "fixed")  # a fixed parameter
     s.fmu.reset()
-    with pytest.raises(FMICallException):
-        s.set(y=1.0)  # output
-    assert "cannot be set" in s.messages[-1][1]
+    s.refused(lambda: s.set(y=1.0), "cannot be set")  # an output
     s.free()
 
 
@@ -199,9 +196,7 @@ def test_communication_point_must_match_fmu_time(test_fmus, version):
     s = Slave(test_fmus[("lag", version)], version)
     s.init()
     s.fmu.doStep(0.0, 0.1)
-    with pytest.raises(FMICallException):
-        s.fmu.doStep(0.3, 0.1)  # skips [0.1, 0.3)
-    assert "does not match" in s.messages[-1][1]
+    s.refused(lambda: s.fmu.doStep(0.3, 0.1), "does not match")  # skips [0.1, 0.3)
     s.free()
 
 

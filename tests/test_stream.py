@@ -5,17 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from legcosim.blocks.generic import Constant, StateSpace
 from legcosim.runner import compiled
-from legcosim.runner.engine import System
 
-
-def lag_system():
-    s = System(step=1e-3)
-    s.add("u", Constant(value=1.0))
-    s.add("lag", StateSpace(A=[[-5.0]], B=[[5.0]], C=[[1.0]]))
-    s.connect("u.y", "lag.u")
-    return s
+from ._loops import lag_system
 
 
 def collect(engine, t_end, chunk, log_step=None):
