@@ -303,7 +303,8 @@ def fmu_names(src_dir: str | os.PathLike) -> list[str]:
 def build_fmu(src_dir: str | os.PathLike, out_dir: str | os.PathLike,
               fmi_version: int | str = 2, name: str | None = None) -> Path:
     """Build ``<out_dir>/<name>_fmi<2|3>.fmu`` from ``src_dir`` (``model.c`` +
-    ``variables.json`` or ``fmu.yaml``) and the shared glue; return the path of the .fmu.
+    ``variables.json`` or ``fmu.yaml``, any private headers, and the headers of a ``common/``
+    folder beside it) and the shared glue; return the path of the .fmu.
     ``name`` is one of :func:`fmu_names` (default: the first)."""
     import fmpy
 
@@ -320,7 +321,11 @@ def build_fmu(src_dir: str | os.PathLike, out_dir: str | os.PathLike,
     else:
         table = load_table(src)
     ident = table["modelIdentifier"]
-    token = instantiation_token(table, model_c.read_text())
+    # headers the FMUs of one source root share: its common/ folder (tests/fmu_src/common;
+    # the root fmus/ has the glue there, copied below)
+    shared = src.parent / "common"
+    shared = sorted(shared.glob("*.h")) if shared.resolve() != COMMON_DIR.resolve() else []
+    token = instantiation_token(table, "".join(f.read_text() for f in [model_c, *shared]))
     wrapper = f"fmi{version}Functions.c"
     c_sources = ["model.c", "instance.c", wrapper]
     out = Path(out_dir)
@@ -334,6 +339,8 @@ def build_fmu(src_dir: str | os.PathLike, out_dir: str | os.PathLike,
         for f in sorted(src.iterdir()):  # model.c and any private headers / sources
             if f.is_file() and f.suffix in (".c", ".h"):
                 shutil.copy2(f, gen / f.name)
+        for f in shared:
+            shutil.copy2(f, gen / f.name)
         for f in _GLUE + (wrapper,) + _HEADERS[version]:
             shutil.copy2(COMMON_DIR / f, gen / f)
         lib = tmpd / (ident + fmpy.sharedLibraryExtension)

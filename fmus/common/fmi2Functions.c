@@ -31,6 +31,12 @@ static void sink2(ModelInstance *m, Status status, const char *category, const c
         if (!c) return fmi2Error;                                        \
         if (instance_check_state(M, fname, (allowed)) != OK) return fmi2Error; \
     } while (0)
+/* a function of the API that this glue does not provide: it logs "<fname><note> is not
+ * supported" and returns Error */
+#define UNSUPPORTED_FN(fname, note, ...)                                                    \
+    fmi2Status fname(fmi2Component c, __VA_ARGS__) {                                       \
+        return (fmi2Status)instance_unsupported(M, #fname note);                            \
+    }
 
 /* ---- common functions ---------------------------------------------------------------- */
 
@@ -125,16 +131,23 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
         return (fmi2Status)instance_no_variables(M, #fname, type, nvr); \
     }
 
+/* the argument check of every fmi2Get/Set of typed values: both arrays present when there
+ * are any values (the checks of fmi2GetReal/SetReal are in instance.c) */
+#define CHECK_ARGS(fname)                                                                 \
+    do {                                                                                  \
+        if (nvr > 0 && (!vr || !value)) {                                                 \
+            logError(M, "%s: NULL argument", fname);                                      \
+            return fmi2Error;                                                             \
+        }                                                                                 \
+    } while (0)
+
 /* Integer/Enumeration and Boolean values are stored as doubles: convert one at a time */
 #define TYPED_GET(fname, vtype, ctype)                                                    \
     fmi2Status fname(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,          \
                      ctype value[]) {                                                     \
         size_t i;                                                                        \
         CHECK(#fname, ANY_STATE);                                                        \
-        if (nvr > 0 && (!vr || !value)) {                                                \
-            logError(M, "%s: NULL argument", #fname);                                    \
-            return fmi2Error;                                                            \
-        }                                                                                \
+        CHECK_ARGS(#fname);                                                              \
         for (i = 0; i < nvr; i++) {                                                      \
             double x;                                                                    \
             Status s = instance_get_values(M, #fname, vtype, &vr[i], 1, &x);             \
@@ -148,10 +161,7 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
                      const ctype value[]) {                                               \
         size_t i;                                                                        \
         CHECK(#fname, StateInstantiated | StateInitializationMode | StateStepMode);      \
-        if (nvr > 0 && (!vr || !value)) {                                                \
-            logError(M, "%s: NULL argument", #fname);                                    \
-            return fmi2Error;                                                            \
-        }                                                                                \
+        CHECK_ARGS(#fname);                                                              \
         for (i = 0; i < nvr; i++) {                                                      \
             double x = conv;                                                             \
             Status s = instance_set_values(M, #fname, vtype, &vr[i], 1, &x);             \
@@ -211,70 +221,7 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
                                                   size, FMUstate);
 }
 
-fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown_ref[],
-                                        size_t nUnknown, const fmi2ValueReference vKnown_ref[],
-                                        size_t nKnown, const fmi2Real dvKnown[],
-                                        fmi2Real dvUnknown[]) {
-    (void)vUnknown_ref; (void)nUnknown; (void)vKnown_ref; (void)nKnown; (void)dvKnown;
-    (void)dvUnknown;
-    return (fmi2Status)instance_unsupported(M, "fmi2GetDirectionalDerivative");
-}
-
-/* ---- Model Exchange: not provided ---------------------------------------------------- */
-
-#define NOT_ME(call) return (fmi2Status)instance_unsupported(M, call " (Model Exchange)")
-
-fmi2Status fmi2EnterEventMode(fmi2Component c) { NOT_ME("fmi2EnterEventMode"); }
-fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *eventInfo) {
-    (void)eventInfo;
-    NOT_ME("fmi2NewDiscreteStates");
-}
-fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c) { NOT_ME("fmi2EnterContinuousTimeMode"); }
-fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSetFMUStatePriorToCurrentPoint,
-                                       fmi2Boolean *enterEventMode,
-                                       fmi2Boolean *terminateSimulation) {
-    (void)noSetFMUStatePriorToCurrentPoint; (void)enterEventMode; (void)terminateSimulation;
-    NOT_ME("fmi2CompletedIntegratorStep");
-}
-fmi2Status fmi2SetTime(fmi2Component c, fmi2Real time) {
-    (void)time;
-    NOT_ME("fmi2SetTime");
-}
-fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t nx) {
-    (void)x; (void)nx;
-    NOT_ME("fmi2SetContinuousStates");
-}
-fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real derivatives[], size_t nx) {
-    (void)derivatives; (void)nx;
-    NOT_ME("fmi2GetDerivatives");
-}
-fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real eventIndicators[], size_t ni) {
-    (void)eventIndicators; (void)ni;
-    NOT_ME("fmi2GetEventIndicators");
-}
-fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t nx) {
-    (void)x; (void)nx;
-    NOT_ME("fmi2GetContinuousStates");
-}
-fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x_nominal[], size_t nx) {
-    (void)x_nominal; (void)nx;
-    NOT_ME("fmi2GetNominalsOfContinuousStates");
-}
-
 /* ---- Co-Simulation ------------------------------------------------------------------- */
-
-fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                                       const fmi2Integer order[], const fmi2Real value[]) {
-    (void)vr; (void)nvr; (void)order; (void)value;
-    return (fmi2Status)instance_unsupported(M, "fmi2SetRealInputDerivatives");
-}
-
-fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[],
-                                        size_t nvr, const fmi2Integer order[],
-                                        fmi2Real value[]) {
-    (void)vr; (void)nvr; (void)order; (void)value;
-    return (fmi2Status)instance_unsupported(M, "fmi2GetRealOutputDerivatives");
-}
 
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
                       fmi2Real communicationStepSize,
@@ -288,36 +235,24 @@ fmi2Status fmi2CancelStep(fmi2Component c) {
     return (fmi2Status)instance_unsupported(M, "fmi2CancelStep (doStep is synchronous)");
 }
 
-fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) {
-    CHECK("fmi2GetStatus", ANY_STATE);
-    if (s == fmi2DoStepStatus && value) {
-        *value = M->state == StateError ? fmi2Error : fmi2OK;
-        return fmi2OK;
+/* fmi2Get<Type>Status: the value of the one status kind of that type this FMU reports,
+ * Discard for the other kinds */
+#define GET_STATUS(fname, ctype, kind, expr)                                              \
+    fmi2Status fname(fmi2Component c, const fmi2StatusKind s, ctype *value) {            \
+        CHECK(#fname, ANY_STATE);                                                         \
+        if (s != (kind) || !value) return fmi2Discard;                                    \
+        *value = (expr);                                                                  \
+        return fmi2OK;                                                                    \
     }
-    return fmi2Discard;
-}
 
-fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value) {
-    CHECK("fmi2GetRealStatus", ANY_STATE);
-    if (s == fmi2LastSuccessfulTime && value) {
-        *value = M->time;
-        return fmi2OK;
-    }
-    return fmi2Discard;
-}
+GET_STATUS(fmi2GetStatus, fmi2Status, fmi2DoStepStatus,
+           M->state == StateError ? fmi2Error : fmi2OK)
+GET_STATUS(fmi2GetRealStatus, fmi2Real, fmi2LastSuccessfulTime, M->time)
+GET_STATUS(fmi2GetBooleanStatus, fmi2Boolean, fmi2Terminated, fmi2False)
 
 fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value) {
     (void)s; (void)value;
     CHECK("fmi2GetIntegerStatus", ANY_STATE);
-    return fmi2Discard;
-}
-
-fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value) {
-    CHECK("fmi2GetBooleanStatus", ANY_STATE);
-    if (s == fmi2Terminated && value) {
-        *value = fmi2False;
-        return fmi2OK;
-    }
     return fmi2Discard;
 }
 
@@ -326,3 +261,55 @@ fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2Stri
     CHECK("fmi2GetStringStatus", ANY_STATE);
     return fmi2Discard;
 }
+
+/* ---- not provided -------------------------------------------------------------------- */
+
+/* Each logs "<function> is not supported by this FMU" and returns Error. */
+
+fmi2Status fmi2EnterEventMode(fmi2Component c) {
+    return (fmi2Status)instance_unsupported(M, "fmi2EnterEventMode (Model Exchange)");
+}
+
+fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c) {
+    return (fmi2Status)instance_unsupported(M, "fmi2EnterContinuousTimeMode (Model Exchange)");
+}
+
+/* (the parameters after the component are unused) */
+#if defined(__GNUC__)
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wunused-parameter"
+#endif
+
+UNSUPPORTED_FN(fmi2GetDirectionalDerivative, "", const fmi2ValueReference vUnknown_ref[],
+               size_t nUnknown, const fmi2ValueReference vKnown_ref[], size_t nKnown,
+               const fmi2Real dvKnown[], fmi2Real dvUnknown[])
+
+UNSUPPORTED_FN(fmi2NewDiscreteStates, " (Model Exchange)", fmi2EventInfo *eventInfo)
+
+UNSUPPORTED_FN(fmi2CompletedIntegratorStep, " (Model Exchange)",
+               fmi2Boolean noSetFMUStatePriorToCurrentPoint, fmi2Boolean *enterEventMode,
+               fmi2Boolean *terminateSimulation)
+
+UNSUPPORTED_FN(fmi2SetTime, " (Model Exchange)", fmi2Real time)
+
+UNSUPPORTED_FN(fmi2SetContinuousStates, " (Model Exchange)", const fmi2Real x[], size_t nx)
+
+UNSUPPORTED_FN(fmi2GetDerivatives, " (Model Exchange)", fmi2Real derivatives[], size_t nx)
+
+UNSUPPORTED_FN(fmi2GetEventIndicators, " (Model Exchange)", fmi2Real eventIndicators[],
+               size_t ni)
+
+UNSUPPORTED_FN(fmi2GetContinuousStates, " (Model Exchange)", fmi2Real x[], size_t nx)
+
+UNSUPPORTED_FN(fmi2GetNominalsOfContinuousStates, " (Model Exchange)", fmi2Real x_nominal[],
+               size_t nx)
+
+UNSUPPORTED_FN(fmi2SetRealInputDerivatives, "", const fmi2ValueReference vr[], size_t nvr,
+               const fmi2Integer order[], const fmi2Real value[])
+
+UNSUPPORTED_FN(fmi2GetRealOutputDerivatives, "", const fmi2ValueReference vr[], size_t nvr,
+               const fmi2Integer order[], fmi2Real value[])
+
+#if defined(__GNUC__)
+#pragma GCC diagnostic pop
+#endif

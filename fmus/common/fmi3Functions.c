@@ -23,7 +23,21 @@ static void sink3(ModelInstance *m, Status status, const char *category, const c
         if (!instance) return fmi3Error;                                        \
         if (instance_check_state(M, fname, (allowed)) != OK) return fmi3Error;  \
     } while (0)
+/* the argument checks of every fmi3Get/Set of values: one value per value reference, and
+ * both arrays present when there are any */
+#define CHECK_ARGS(fname)                                                                  \
+    do {                                                                                   \
+        if (nValues != nValueReferences || (nValues > 0 && (!valueReferences || !values))) { \
+            logError(M, "%s: bad arguments (nValues %zu, nValueReferences %zu)", fname,     \
+                     nValues, nValueReferences);                                          \
+            return fmi3Error;                                                              \
+        }                                                                                  \
+    } while (0)
 #define UNSUPPORTED(fname) return (fmi3Status)instance_unsupported(M, fname)
+/* a function of the API that this glue does not provide: it logs "<fname><note> is not
+ * supported" and returns Error (its parameters after the instance are unused) */
+#define UNSUPPORTED_FN(fname, note, ...) \
+    fmi3Status fname(fmi3Instance instance, __VA_ARGS__) { UNSUPPORTED(#fname note); }
 
 /* ---- common functions ---------------------------------------------------------------- */
 
@@ -127,11 +141,7 @@ fmi3Status fmi3Reset(fmi3Instance instance) {
 fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference valueReferences[],
                           size_t nValueReferences, fmi3Float64 values[], size_t nValues) {
     CHECK("fmi3GetFloat64", ANY_STATE);
-    if (nValues != nValueReferences) {
-        logError(M, "fmi3GetFloat64: nValues (%zu) must equal nValueReferences (%zu)", nValues,
-                 nValueReferences);
-        return fmi3Error;
-    }
+    CHECK_ARGS("fmi3GetFloat64");
     return (fmi3Status)instance_get_float64(M, "fmi3GetFloat64", valueReferences,
                                             nValueReferences, values);
 }
@@ -139,11 +149,7 @@ fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference valueR
 fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference valueReferences[],
                           size_t nValueReferences, const fmi3Float64 values[], size_t nValues) {
     CHECK("fmi3SetFloat64", StateInstantiated | StateInitializationMode | StateStepMode);
-    if (nValues != nValueReferences) {
-        logError(M, "fmi3SetFloat64: nValues (%zu) must equal nValueReferences (%zu)", nValues,
-                 nValueReferences);
-        return fmi3Error;
-    }
+    CHECK_ARGS("fmi3SetFloat64");
     return (fmi3Status)instance_set_float64(M, "fmi3SetFloat64", valueReferences,
                                             nValueReferences, values);
 }
@@ -185,11 +191,7 @@ NO_SET(fmi3SetUInt64, "UInt64", fmi3UInt64)
                      size_t nValueReferences, ctype values[], size_t nValues) {           \
         size_t i;                                                                        \
         CHECK(#fname, ANY_STATE);                                                        \
-        if (nValues != nValueReferences || (nValues > 0 && (!valueReferences || !values))) { \
-            logError(M, "%s: bad arguments (nValues %zu, nValueReferences %zu)", #fname, \
-                     nValues, nValueReferences);                                         \
-            return fmi3Error;                                                            \
-        }                                                                                \
+        CHECK_ARGS(#fname);                                                              \
         for (i = 0; i < nValueReferences; i++) {                                         \
             double x;                                                                    \
             Status s = instance_get_values(M, #fname, vtype, &valueReferences[i], 1, &x); \
@@ -203,11 +205,7 @@ NO_SET(fmi3SetUInt64, "UInt64", fmi3UInt64)
                      size_t nValueReferences, const ctype values[], size_t nValues) {     \
         size_t i;                                                                        \
         CHECK(#fname, StateInstantiated | StateInitializationMode | StateStepMode);      \
-        if (nValues != nValueReferences || (nValues > 0 && (!valueReferences || !values))) { \
-            logError(M, "%s: bad arguments (nValues %zu, nValueReferences %zu)", #fname, \
-                     nValues, nValueReferences);                                         \
-            return fmi3Error;                                                            \
-        }                                                                                \
+        CHECK_ARGS(#fname);                                                              \
         for (i = 0; i < nValueReferences; i++) {                                         \
             double x = conv;                                                             \
             Status s = instance_set_values(M, #fname, vtype, &valueReferences[i], 1, &x); \
@@ -254,24 +252,6 @@ fmi3Status fmi3SetClock(fmi3Instance instance, const fmi3ValueReference valueRef
     return (fmi3Status)instance_no_variables(M, "fmi3SetClock", "Clock", nValueReferences);
 }
 
-fmi3Status fmi3GetNumberOfVariableDependencies(fmi3Instance instance,
-                                               fmi3ValueReference valueReference,
-                                               size_t *nDependencies) {
-    (void)valueReference; (void)nDependencies;
-    UNSUPPORTED("fmi3GetNumberOfVariableDependencies");
-}
-
-fmi3Status fmi3GetVariableDependencies(fmi3Instance instance, fmi3ValueReference dependent,
-                                       size_t elementIndicesOfDependent[],
-                                       fmi3ValueReference independents[],
-                                       size_t elementIndicesOfIndependents[],
-                                       fmi3DependencyKind dependencyKinds[],
-                                       size_t nDependencies) {
-    (void)dependent; (void)elementIndicesOfDependent; (void)independents;
-    (void)elementIndicesOfIndependents; (void)dependencyKinds; (void)nDependencies;
-    UNSUPPORTED("fmi3GetVariableDependencies");
-}
-
 /* ---- FMU state ----------------------------------------------------------------------- */
 
 fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState *FMUState) {
@@ -313,149 +293,7 @@ fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte seriali
     return (fmi3Status)instance_deserialize_state(M, serializedState, size, FMUState);
 }
 
-/* ---- not provided -------------------------------------------------------------------- */
-
-fmi3Status fmi3GetDirectionalDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[],
-                                        size_t nUnknowns, const fmi3ValueReference knowns[],
-                                        size_t nKnowns, const fmi3Float64 seed[], size_t nSeed,
-                                        fmi3Float64 sensitivity[], size_t nSensitivity) {
-    (void)unknowns; (void)nUnknowns; (void)knowns; (void)nKnowns; (void)seed; (void)nSeed;
-    (void)sensitivity; (void)nSensitivity;
-    UNSUPPORTED("fmi3GetDirectionalDerivative");
-}
-
-fmi3Status fmi3GetAdjointDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[],
-                                    size_t nUnknowns, const fmi3ValueReference knowns[],
-                                    size_t nKnowns, const fmi3Float64 seed[], size_t nSeed,
-                                    fmi3Float64 sensitivity[], size_t nSensitivity) {
-    (void)unknowns; (void)nUnknowns; (void)knowns; (void)nKnowns; (void)seed; (void)nSeed;
-    (void)sensitivity; (void)nSensitivity;
-    UNSUPPORTED("fmi3GetAdjointDerivative");
-}
-
-fmi3Status fmi3EnterConfigurationMode(fmi3Instance instance) {
-    UNSUPPORTED("fmi3EnterConfigurationMode");
-}
-
-fmi3Status fmi3ExitConfigurationMode(fmi3Instance instance) {
-    UNSUPPORTED("fmi3ExitConfigurationMode");
-}
-
-fmi3Status fmi3GetIntervalDecimal(fmi3Instance instance, const fmi3ValueReference valueReferences[],
-                                  size_t nValueReferences, fmi3Float64 intervals[],
-                                  fmi3IntervalQualifier qualifiers[]) {
-    (void)valueReferences; (void)nValueReferences; (void)intervals; (void)qualifiers;
-    UNSUPPORTED("fmi3GetIntervalDecimal");
-}
-
-fmi3Status fmi3GetIntervalFraction(fmi3Instance instance, const fmi3ValueReference valueReferences[],
-                                   size_t nValueReferences, fmi3UInt64 counters[],
-                                   fmi3UInt64 resolutions[], fmi3IntervalQualifier qualifiers[]) {
-    (void)valueReferences; (void)nValueReferences; (void)counters; (void)resolutions;
-    (void)qualifiers;
-    UNSUPPORTED("fmi3GetIntervalFraction");
-}
-
-fmi3Status fmi3GetShiftDecimal(fmi3Instance instance, const fmi3ValueReference valueReferences[],
-                               size_t nValueReferences, fmi3Float64 shifts[]) {
-    (void)valueReferences; (void)nValueReferences; (void)shifts;
-    UNSUPPORTED("fmi3GetShiftDecimal");
-}
-
-fmi3Status fmi3GetShiftFraction(fmi3Instance instance, const fmi3ValueReference valueReferences[],
-                                size_t nValueReferences, fmi3UInt64 counters[],
-                                fmi3UInt64 resolutions[]) {
-    (void)valueReferences; (void)nValueReferences; (void)counters; (void)resolutions;
-    UNSUPPORTED("fmi3GetShiftFraction");
-}
-
-fmi3Status fmi3SetIntervalDecimal(fmi3Instance instance, const fmi3ValueReference valueReferences[],
-                                  size_t nValueReferences, const fmi3Float64 intervals[]) {
-    (void)valueReferences; (void)nValueReferences; (void)intervals;
-    UNSUPPORTED("fmi3SetIntervalDecimal");
-}
-
-fmi3Status fmi3SetIntervalFraction(fmi3Instance instance, const fmi3ValueReference valueReferences[],
-                                   size_t nValueReferences, const fmi3UInt64 counters[],
-                                   const fmi3UInt64 resolutions[]) {
-    (void)valueReferences; (void)nValueReferences; (void)counters; (void)resolutions;
-    UNSUPPORTED("fmi3SetIntervalFraction");
-}
-
-fmi3Status fmi3SetShiftDecimal(fmi3Instance instance, const fmi3ValueReference valueReferences[],
-                               size_t nValueReferences, const fmi3Float64 shifts[]) {
-    (void)valueReferences; (void)nValueReferences; (void)shifts;
-    UNSUPPORTED("fmi3SetShiftDecimal");
-}
-
-fmi3Status fmi3SetShiftFraction(fmi3Instance instance, const fmi3ValueReference valueReferences[],
-                                size_t nValueReferences, const fmi3UInt64 counters[],
-                                const fmi3UInt64 resolutions[]) {
-    (void)valueReferences; (void)nValueReferences; (void)counters; (void)resolutions;
-    UNSUPPORTED("fmi3SetShiftFraction");
-}
-
-fmi3Status fmi3EvaluateDiscreteStates(fmi3Instance instance) {
-    UNSUPPORTED("fmi3EvaluateDiscreteStates");
-}
-
-fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *discreteStatesNeedUpdate,
-                                    fmi3Boolean *terminateSimulation,
-                                    fmi3Boolean *nominalsOfContinuousStatesChanged,
-                                    fmi3Boolean *valuesOfContinuousStatesChanged,
-                                    fmi3Boolean *nextEventTimeDefined, fmi3Float64 *nextEventTime) {
-    (void)discreteStatesNeedUpdate; (void)terminateSimulation;
-    (void)nominalsOfContinuousStatesChanged; (void)valuesOfContinuousStatesChanged;
-    (void)nextEventTimeDefined; (void)nextEventTime;
-    UNSUPPORTED("fmi3UpdateDiscreteStates");
-}
-
-fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance instance) {
-    UNSUPPORTED("fmi3EnterContinuousTimeMode (Model Exchange)");
-}
-
-fmi3Status fmi3CompletedIntegratorStep(fmi3Instance instance,
-                                       fmi3Boolean noSetFMUStatePriorToCurrentPoint,
-                                       fmi3Boolean *enterEventMode,
-                                       fmi3Boolean *terminateSimulation) {
-    (void)noSetFMUStatePriorToCurrentPoint; (void)enterEventMode; (void)terminateSimulation;
-    UNSUPPORTED("fmi3CompletedIntegratorStep (Model Exchange)");
-}
-
-fmi3Status fmi3SetTime(fmi3Instance instance, fmi3Float64 time) {
-    (void)time;
-    UNSUPPORTED("fmi3SetTime (Model Exchange)");
-}
-
-fmi3Status fmi3SetContinuousStates(fmi3Instance instance, const fmi3Float64 continuousStates[],
-                                   size_t nContinuousStates) {
-    (void)continuousStates; (void)nContinuousStates;
-    UNSUPPORTED("fmi3SetContinuousStates (Model Exchange)");
-}
-
-fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance instance, fmi3Float64 derivatives[],
-                                             size_t nContinuousStates) {
-    (void)derivatives; (void)nContinuousStates;
-    UNSUPPORTED("fmi3GetContinuousStateDerivatives (Model Exchange)");
-}
-
-fmi3Status fmi3GetEventIndicators(fmi3Instance instance, fmi3Float64 eventIndicators[],
-                                  size_t nEventIndicators) {
-    (void)eventIndicators; (void)nEventIndicators;
-    UNSUPPORTED("fmi3GetEventIndicators (Model Exchange)");
-}
-
-fmi3Status fmi3GetContinuousStates(fmi3Instance instance, fmi3Float64 continuousStates[],
-                                   size_t nContinuousStates) {
-    (void)continuousStates; (void)nContinuousStates;
-    UNSUPPORTED("fmi3GetContinuousStates (Model Exchange)");
-}
-
-fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance instance, fmi3Float64 nominals[],
-                                             size_t nContinuousStates) {
-    (void)nominals; (void)nContinuousStates;
-    UNSUPPORTED("fmi3GetNominalsOfContinuousStates (Model Exchange)");
-}
+/* ---- Model Exchange queries: no event indicators, no continuous states ----------------- */
 
 fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance instance, size_t *nEventIndicators) {
     CHECK("fmi3GetNumberOfEventIndicators", ANY_STATE);
@@ -476,13 +314,6 @@ fmi3Status fmi3EnterStepMode(fmi3Instance instance) {
     return fmi3OK;
 }
 
-fmi3Status fmi3GetOutputDerivatives(fmi3Instance instance, const fmi3ValueReference valueReferences[],
-                                    size_t nValueReferences, const fmi3Int32 orders[],
-                                    fmi3Float64 values[], size_t nValues) {
-    (void)valueReferences; (void)nValueReferences; (void)orders; (void)values; (void)nValues;
-    UNSUPPORTED("fmi3GetOutputDerivatives");
-}
-
 fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoint,
                       fmi3Float64 communicationStepSize,
                       fmi3Boolean noSetFMUStatePriorToCurrentPoint,
@@ -499,8 +330,112 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
     return (fmi3Status)s;
 }
 
-fmi3Status fmi3ActivateModelPartition(fmi3Instance instance, fmi3ValueReference clockReference,
-                                      fmi3Float64 activationTime) {
-    (void)clockReference; (void)activationTime;
-    UNSUPPORTED("fmi3ActivateModelPartition (Scheduled Execution)");
+/* ---- not provided -------------------------------------------------------------------- */
+
+/* Each logs "<function> is not supported by this FMU" and returns Error (so does
+ * fmi3EnterEventMode above). */
+
+fmi3Status fmi3EnterConfigurationMode(fmi3Instance instance) {
+    UNSUPPORTED("fmi3EnterConfigurationMode");
 }
+
+fmi3Status fmi3ExitConfigurationMode(fmi3Instance instance) {
+    UNSUPPORTED("fmi3ExitConfigurationMode");
+}
+
+fmi3Status fmi3EvaluateDiscreteStates(fmi3Instance instance) {
+    UNSUPPORTED("fmi3EvaluateDiscreteStates");
+}
+
+fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance instance) {
+    UNSUPPORTED("fmi3EnterContinuousTimeMode (Model Exchange)");
+}
+
+/* (the parameters after the instance are unused) */
+#if defined(__GNUC__)
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wunused-parameter"
+#endif
+
+UNSUPPORTED_FN(fmi3GetNumberOfVariableDependencies, "", fmi3ValueReference valueReference,
+               size_t *nDependencies)
+
+UNSUPPORTED_FN(fmi3GetVariableDependencies, "", fmi3ValueReference dependent,
+               size_t elementIndicesOfDependent[], fmi3ValueReference independents[],
+               size_t elementIndicesOfIndependents[], fmi3DependencyKind dependencyKinds[],
+               size_t nDependencies)
+
+UNSUPPORTED_FN(fmi3GetDirectionalDerivative, "", const fmi3ValueReference unknowns[],
+               size_t nUnknowns, const fmi3ValueReference knowns[], size_t nKnowns,
+               const fmi3Float64 seed[], size_t nSeed, fmi3Float64 sensitivity[],
+               size_t nSensitivity)
+
+UNSUPPORTED_FN(fmi3GetAdjointDerivative, "", const fmi3ValueReference unknowns[],
+               size_t nUnknowns, const fmi3ValueReference knowns[], size_t nKnowns,
+               const fmi3Float64 seed[], size_t nSeed, fmi3Float64 sensitivity[],
+               size_t nSensitivity)
+
+UNSUPPORTED_FN(fmi3GetIntervalDecimal, "", const fmi3ValueReference valueReferences[],
+               size_t nValueReferences, fmi3Float64 intervals[],
+               fmi3IntervalQualifier qualifiers[])
+
+UNSUPPORTED_FN(fmi3GetIntervalFraction, "", const fmi3ValueReference valueReferences[],
+               size_t nValueReferences, fmi3UInt64 counters[], fmi3UInt64 resolutions[],
+               fmi3IntervalQualifier qualifiers[])
+
+UNSUPPORTED_FN(fmi3GetShiftDecimal, "", const fmi3ValueReference valueReferences[],
+               size_t nValueReferences, fmi3Float64 shifts[])
+
+UNSUPPORTED_FN(fmi3GetShiftFraction, "", const fmi3ValueReference valueReferences[],
+               size_t nValueReferences, fmi3UInt64 counters[], fmi3UInt64 resolutions[])
+
+UNSUPPORTED_FN(fmi3SetIntervalDecimal, "", const fmi3ValueReference valueReferences[],
+               size_t nValueReferences, const fmi3Float64 intervals[])
+
+UNSUPPORTED_FN(fmi3SetIntervalFraction, "", const fmi3ValueReference valueReferences[],
+               size_t nValueReferences, const fmi3UInt64 counters[],
+               const fmi3UInt64 resolutions[])
+
+UNSUPPORTED_FN(fmi3SetShiftDecimal, "", const fmi3ValueReference valueReferences[],
+               size_t nValueReferences, const fmi3Float64 shifts[])
+
+UNSUPPORTED_FN(fmi3SetShiftFraction, "", const fmi3ValueReference valueReferences[],
+               size_t nValueReferences, const fmi3UInt64 counters[],
+               const fmi3UInt64 resolutions[])
+
+UNSUPPORTED_FN(fmi3UpdateDiscreteStates, "", fmi3Boolean *discreteStatesNeedUpdate,
+               fmi3Boolean *terminateSimulation, fmi3Boolean *nominalsOfContinuousStatesChanged,
+               fmi3Boolean *valuesOfContinuousStatesChanged, fmi3Boolean *nextEventTimeDefined,
+               fmi3Float64 *nextEventTime)
+
+UNSUPPORTED_FN(fmi3CompletedIntegratorStep, " (Model Exchange)",
+               fmi3Boolean noSetFMUStatePriorToCurrentPoint, fmi3Boolean *enterEventMode,
+               fmi3Boolean *terminateSimulation)
+
+UNSUPPORTED_FN(fmi3SetTime, " (Model Exchange)", fmi3Float64 time)
+
+UNSUPPORTED_FN(fmi3SetContinuousStates, " (Model Exchange)",
+               const fmi3Float64 continuousStates[], size_t nContinuousStates)
+
+UNSUPPORTED_FN(fmi3GetContinuousStateDerivatives, " (Model Exchange)",
+               fmi3Float64 derivatives[], size_t nContinuousStates)
+
+UNSUPPORTED_FN(fmi3GetEventIndicators, " (Model Exchange)", fmi3Float64 eventIndicators[],
+               size_t nEventIndicators)
+
+UNSUPPORTED_FN(fmi3GetContinuousStates, " (Model Exchange)", fmi3Float64 continuousStates[],
+               size_t nContinuousStates)
+
+UNSUPPORTED_FN(fmi3GetNominalsOfContinuousStates, " (Model Exchange)", fmi3Float64 nominals[],
+               size_t nContinuousStates)
+
+UNSUPPORTED_FN(fmi3GetOutputDerivatives, "", const fmi3ValueReference valueReferences[],
+               size_t nValueReferences, const fmi3Int32 orders[], fmi3Float64 values[],
+               size_t nValues)
+
+UNSUPPORTED_FN(fmi3ActivateModelPartition, " (Scheduled Execution)",
+               fmi3ValueReference clockReference, fmi3Float64 activationTime)
+
+#if defined(__GNUC__)
+#pragma GCC diagnostic pop
+#endif

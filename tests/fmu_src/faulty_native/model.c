@@ -8,25 +8,14 @@
 #include <stdio.h>
 #include <stdlib.h>
 
-#include "model.h"
-
-struct ModelData {
-    int unused;
-};
-
-const size_t modelDataSize = sizeof(struct ModelData);
-
-Status model_initialize(ModelInstance *m) {
-    V(y) = V(y0);
-    return OK;
-}
+#include "integrator.h"
 
 Status model_do_step(ModelInstance *m, double h) {
     if (V(chatty) != 0.0) {
         printf("faulty_native: doStep at t = %.17g\n", m->time);
         fflush(stdout);
     }
-    if (m->time + 0.5 * h >= V(t_fail)) {
+    if (failing_step(m, h)) {
         int mode = (int)V(mode);
         if (mode == 1) {
             volatile int *p = NULL;
@@ -40,6 +29,5 @@ Status model_do_step(ModelInstance *m, double h) {
             abort();
         }
     }
-    V(y) += V(u) * h;
-    return OK;
+    return integrate(m, h);
 }
