@@ -46,13 +46,19 @@ def test_trace_cap_counts_every_array_alive_in_the_process(monkeypatch):
 def test_unpacked_fmu_cap_counts_every_extraction_folder_of_the_process(
         faulty_fmus, work, monkeypatch):
     shutil.copy(faulty_fmus[("faulty_native", 2)], work / "f.fmu")
+    shutil.copy(work / "f.fmu", work / "g.fmu")  # the same FMU, another file
     with zipfile.ZipFile(work / "f.fmu") as zf:
         size = sum(i.file_size for i in zf.infolist())
     monkeypatch.setattr(fmu_archive, "MAX_UNPACKED_BYTES", int(1.5 * size))
     a = FMUBlock("a", path=str(work / "f.fmu"))
-    b = FMUBlock("b", path=str(work / "f.fmu"))
+    a2 = FMUBlock("a2", path=str(work / "f.fmu"))
+    b = FMUBlock("b", path=str(work / "g.fmu"))
     a.setup()  # one fits
     try:
+        a2.setup()  # a second block of the same file shares its folder: nothing more unpacked
+        assert a2._unzipdir == a._unzipdir and len(fmu_archive.live_folders()) == 1
+        a2.close()
+        assert os.path.isdir(a._unzipdir)  # still a's
         assert len(fmu_archive.live_folders()) == 1
         with pytest.raises(FMUError, match=r"would bring this process's unpacked FMUs to "
                                            r".* GiB \(at most .* GiB; 1 unpacked now\)"):

@@ -36,8 +36,9 @@ output read after ``doStep(t, dt)`` is raised by the next ``outputs(t + dt)`` ca
 fails at the time the value belongs to, with the traces up to the step before. Messages are
 one line; the FMU's last log messages are appended. After Error the FMU is not terminated
 but freed; after Fatal no FMI function is called any more (FMI 2.0 / 3.0: the instance is
-irreparably corrupted), so the instance is left allocated. The extraction folder is removed
-by ``close`` (and by a ``setup`` that fails).
+irreparably corrupted), so the instance is left allocated. The blocks of one FMU file share
+its extraction folder and fmpy's function table (:mod:`.shared`); the last ``close`` (or a
+``setup`` that fails) removes the folder.
 """
 from __future__ import annotations
 
@@ -53,8 +54,7 @@ import numpy as np
 
 from legcosim.blocks.base import REQUIRED, Block, BlockError, Param, Port, TerminateSimulation
 
-from .archive import archive_names, check_binary, extract, library_entry
-from .archive import remove as remove_folder
+from .archive import archive_names, check_binary, library_entry
 from .calls import NativeCalls
 from .compiled import CompiledFMU
 from .description import load
@@ -62,6 +62,7 @@ from .errors import FMUError, one_line, status_name
 from .logs import LOGS, fmi2_callbacks, fmi3_logger, new_env_id
 from .unload import free_instance, free_library
 from .ports import plan_parameters, port_groups, select, structural_values, unit
+from .shared import acquire
 from .stepping import GeneralStep
 from .typed import getter_name, setter_name
 
@@ -169,6 +170,7 @@ class FMUBlock(CompiledFMU, GeneralStep, Block):
 
         self._slave = None
         self._unzipdir: str | None = None
+        self._binary = None     # the unpacked file, shared with the other blocks of it
         self._env_id = 0
         self._failed = False    # an FMI call returned Error/Fatal: no terminate, no stepping
         self._fatal = False     # Fatal: no FMI call at all any more (not even freeInstance)
@@ -227,8 +229,9 @@ class FMUBlock(CompiledFMU, GeneralStep, Block):
                         function)
 
     def _extract(self) -> str:
-        """Extract the FMU into a fresh temporary folder (after checking the archive again:
-        the file may have changed since the block was built) and return the folder."""
+        """The FMU's extraction folder (after checking the archive again: the file may have
+        changed since the block was built), shared with the other live blocks of the same
+        file (:mod:`.shared`)."""
         try:
             names = archive_names(self._path)
             check_binary(self._path, names, self.fmi_version,
@@ -238,7 +241,8 @@ class FMUBlock(CompiledFMU, GeneralStep, Block):
         except OSError as e:  # the file went away
             raise self._error(f"cannot read the FMU: {e}") from None
         try:
-            return extract(self._path)
+            self._binary = acquire(self._path)
+            return self._binary.folder
         except BlockError as e:  # the process's budget for unpacked FMUs
             raise self._error(str(e)) from None
         except Exception as e:  # noqa: BLE001 - a corrupt member, a full disk, ...
@@ -267,7 +271,8 @@ class FMUBlock(CompiledFMU, GeneralStep, Block):
             # fmpy changes the working directory to the binary's folder while loading it and
             # does not change it back when loading fails: restore it in any case
             try:
-                slave = (FMU2Slave if self.fmi_version == 2 else FMU3Slave)(**kw)
+                slave = self._binary.slave(FMU2Slave if self.fmi_version == 2 else FMU3Slave,
+                                           kw)
             except Exception as e:  # noqa: BLE001 - missing or unloadable binary
                 lib = library_entry(self.fmi_version, md.coSimulation.modelIdentifier)
                 text = str(e).replace(self._unzipdir + os.sep, "")
@@ -536,9 +541,9 @@ class FMUBlock(CompiledFMU, GeneralStep, Block):
         if self._env_id:
             LOGS.pop(self._env_id, None)
             self._env_id = 0
-        if self._unzipdir:
-            remove_folder(self._unzipdir)
-            self._unzipdir = None
+        if self._binary is not None:
+            b, self._binary, self._unzipdir = self._binary, None, None
+            b.release()
 
     def close(self) -> None:
         """Terminate (unless the FMU is in its error state) and free the instance, once.
