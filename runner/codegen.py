@@ -78,6 +78,27 @@ def register(src: str, label: str) -> str:
     return filename
 
 
+def layout(system, comp, cols):
+    """The loop's value slots and trace columns: ``(colnames, colblock, slot)``, as
+    :func:`generate` uses them (without generating the loop)."""
+    blocks = system.blocks
+    slot: dict[tuple[str, int], int] = {}
+    for n in comp["order"]:
+        for pi in range(len(blocks[n].out_ports)):
+            slot[(n, pi)] = len(slot)
+    colnames, colblock = ["time"], [None]
+    for (n, pi) in cols:
+        w = blocks[n].out_widths[pi]
+        pname = blocks[n].out_ports[pi].name
+        if w == 1:
+            colnames.append(f"{n}.{pname}")
+            colblock.append(n)
+        else:
+            colnames += [f"{n}.{pname}[{i}]" for i in range(w)]
+            colblock += [n] * w
+    return colnames, colblock, slot
+
+
 def generate(system, comp, cols, label: str = "diagram"):
     """The interpreted loop for ``system`` (compiled schedule ``comp``), logging ``cols``.
 
@@ -85,10 +106,7 @@ def generate(system, comp, cols, label: str = "diagram"):
     order, driver, period = comp["order"], comp["driver"], comp["period"]
     blocks = system.blocks
     ident = identifiers(order)
-    slot: dict[tuple[str, int], int] = {}
-    for n in order:
-        for pi in range(len(blocks[n].out_ports)):
-            slot[(n, pi)] = len(slot)
+    colnames, colblock, slot = layout(system, comp, cols)
     env: dict[str, Any] = {"_Fail": Fail, "_NonFinite": NonFinite, "h": system.step,
                            "_dot": np.dot, "_cat": np.concatenate}
     nsel = itertools.count()
@@ -135,19 +153,11 @@ def generate(system, comp, cols, label: str = "diagram"):
         targets = "".join(f"v[{slot[(n, pi)]}], " for pi in range(nout))
         emit(bi, n, fn, "outputs", targets[:-1] + " = " if nout else "")
     # logging
-    colnames, colblock, lg, ci = ["time"], [None], [], 1
+    lg, ci = [], 1
     for (n, pi) in cols:
         w = blocks[n].out_widths[pi]
-        pname = blocks[n].out_ports[pi].name
         s = slot[(n, pi)]
-        if w == 1:
-            lg.append(f"row[{ci}] = v[{s}]")
-            colnames.append(f"{n}.{pname}")
-            colblock.append(n)
-        else:
-            lg.append(f"row[{ci}:{ci + w}] = v[{s}]")
-            colnames += [f"{n}.{pname}[{i}]" for i in range(w)]
-            colblock += [n] * w
+        lg.append(f"row[{ci}] = v[{s}]" if w == 1 else f"row[{ci}:{ci + w}] = v[{s}]")
         ci += w
     le = 1 if system.log_step is None else round(system.log_step / system.step)
     lines.append(f"{ind}# logged signals")

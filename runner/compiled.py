@@ -212,8 +212,22 @@ def _module_source(mod: str) -> str:
 _NAMES = re.compile(r"(?<![\w.])(self\.[A-Za-z_]\w*|[uy]\d+(?:_\d+)?)\b")
 
 
+_KERNEL_MEMO: dict = {}  # this process's kernel modules, by everything they are made of
+
+
 def _kernel_function(stmts: str, state: tuple, outputs: list[str], funcs: dict,
                      numbers: dict) -> tuple[str, list, list, list] | None:
+    """:func:`_make_kernel_function`, once per process for the same arguments (the 15
+    motors of a muscle diagram, every run of a search)."""
+    key = (stmts, tuple(state), tuple(outputs), tuple(funcs.items()),
+           tuple((k, type(v), v) for k, v in numbers.items()))
+    if key not in _KERNEL_MEMO:
+        _KERNEL_MEMO[key] = _make_kernel_function(stmts, state, outputs, funcs, numbers)
+    return _KERNEL_MEMO[key]
+
+
+def _make_kernel_function(stmts: str, state: tuple, outputs: list[str], funcs: dict,
+                          numbers: dict) -> tuple[str, list, list, list] | None:
     """One kernel text as the source of a module with one numba function ``kf``: arguments
     ``t``, the inputs it reads (``u0``, ``u2_1``), the constants and state it reads
     (``self.X`` -> ``a__X``); it returns ``outputs`` and the state it assigns, in that order.
@@ -506,7 +520,7 @@ def step_function(system, prep: Prepared, log_every: int, replay: Callable | Non
            for n in order):
         from .handover import Handover
 
-        hand = Handover(system, prep)
+        hand = Handover(system, prep, interp=replay)
         replay = None
 
     def fn(k0, k1, N, v, T, j):

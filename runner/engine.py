@@ -433,9 +433,7 @@ class System:
                                   f"the step {h:g} s", ("sim", "log_step"))
             log_every = r
         cols = self._columns(log)
-        fn, colnames, colblock, slot, src, _ = codegen.generate(self, comp, cols,
-                                                                self.label or "diagram")
-        self.source = src
+        colnames, colblock, slot = codegen.layout(self, comp, cols)
         n_rows = n_ticks // log_every + 1
         try:
             T = tracebudget.allocate(n_rows, len(colnames), MAX_TRACE_BYTES)
@@ -466,10 +464,15 @@ class System:
                     break
                 ready.append(name)
             mode = engine or self.engine or os.environ.get("LEGCOSIM_ENGINE") or "auto"
-            if status == "ok":  # again, now that setup fixed each block's kernel
+            # the loop, now that setup fixed each block's kernel
+            try:
                 fn, colnames, colblock, slot, src, _ = codegen.generate(
                     self, comp, cols, self.label or "diagram")
-                self.source = src
+            except Exception:  # noqa: BLE001 - after a failed setup the loop is not needed
+                if status == "ok":
+                    raise
+                fn = src = None
+            self.source = src
             if status == "ok" and mode != "python":
                 why = compiled.why_not(self, order) if compiled.available() else \
                     "numba is not installed"

@@ -28,14 +28,15 @@ __all__ = ["Handover"]
 class Handover:
     """The hand-over state of one compiled run (``prep``: :class:`.compiled.Prepared`)."""
 
-    def __init__(self, system, prep):
+    def __init__(self, system, prep, interp=None):
+        """``interp``: the interpreted loop of the same schedule, if the caller has it."""
         self.system, self.prep = system, prep
         order = prep.comp["order"]
         self.python_blocks = [system.blocks[n] for n in order
                               if hasattr(system.blocks[n], "needs_python")]
         self.in_python = False   # the interpreted side holds the state now
         self.for_good = False    # after an escape: interpreted to the end
-        self._interp = None
+        self._interp = interp
 
     def interp(self):
         if self._interp is None:
