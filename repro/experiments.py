@@ -40,9 +40,14 @@ THESIS = {
     "self_stability": "with e5 the hip x deflection at 80 and 90 N is smaller (Sec. 4.3.2)",
 }
 
+#: the stance wire motors of the muscle diagrams (e4 f4 e2 f2 e5, then #1/#3) and the
+#: conventional stance motors (their currents are kept, repro/limits.py)
+STANCE_MOTORS = ("m_e4", "m_f4", "m_e2", "m_f2", "m_e5", "m_st_e1", "m_st_f1", "m_st_e3",
+                 "m_st_f3", "m_st_ank", "m_st_kne")
 #: columns kept from a run's traces (the figures and metrics need no more)
 KEEP = ("time", "ref.x", "ref.z", "hip.x", "hip.z", "plant_st.q[", "ik_st.q[", "tau_st.y[",
-        "id_st.tau[", "alloc_st.T[", "force.tau_ff[", "id_sw.tau[")
+        "id_st.tau[", "alloc_st.T[", "force.tau_ff[", "id_sw.tau[") + tuple(
+    f"{m}.i" for m in STANCE_MOTORS)
 
 #: figure runs: name -> [(model, F), ...]; each runs to the end (fail.stop=false)
 FIGURE_RUNS = {
@@ -75,6 +80,7 @@ class Config:
     sensitivity: bool = True    # muscle thresholds with full-strength muscles (see below)
     readings: bool = True       # muscle thresholds under other capacity readings (see below)
     future: bool = True         # QP allocation and gear-efficiency thresholds (repro/future.py)
+    limits: bool = True         # the Case2 muscle limit's variants (repro/limits.py)
     quick: bool = False
     extra: list = field(default_factory=list)   # further --set overrides for every run
 
@@ -87,7 +93,7 @@ class Config:
 
 FULL = Config()
 QUICK = Config(tol=4.0, groups=QUICK_GROUPS, calibrate=False, mono_threshold=False,
-               sensitivity=False, readings=False, future=False, quick=True)
+               sensitivity=False, readings=False, future=False, limits=False, quick=True)
 
 
 def diagram_path(model: str) -> str:

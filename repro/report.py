@@ -203,6 +203,7 @@ def reproduce(out: str = "report", workers: int | None = None, quick: bool = Fal
     timing = {}
     ex = ProcessPoolExecutor(max_workers=workers) if workers > 1 else None
     from .future import FUTURE, future_rows, future_specs
+    from .limits import case2_wires, limits_rows, limits_specs, onset_deflection
 
     def step(name):
         return (lambda: progress(name)) if progress is not None else None
@@ -232,15 +233,18 @@ def reproduce(out: str = "report", workers: int | None = None, quick: bool = Fal
         sens_specs = sensitivity_specs(cfg, near) if cfg.sensitivity else {}
         fut_specs = future_specs(cfg, near) if cfg.future else {}
         rd_specs = readings_specs(cfg, near) if cfg.readings else {}
+        lim_specs = limits_specs(cfg, limits, near) if cfg.limits else {}
         specs.update({("sens", k): v for k, v in sens_specs.items()})
         specs.update({("read", k): v for k, v in rd_specs.items()})
         specs.update({("fut", k): v for k, v in fut_specs.items()})
+        specs.update({("lim", k): v for k, v in lim_specs.items()})
         res = run_searches(specs, workers, ex, step("thresholds"))
         thr = {m: threshold_row(res[("base", m)], specs[("base", m)]) for m in models}
         cal = calibration_row(res[("cal", "")], specs[("cal", "")]) if cfg.calibrate else None
         sens = sensitivity_rows(sens_specs, {k: res[("sens", k)] for k in sens_specs})
         fut = future_rows(fut_specs, {k: res[("fut", k)] for k in fut_specs})
         readings = readings_rows(rd_specs, {k: res[("read", k)] for k in rd_specs})
+        lim_rows = limits_rows(lim_specs, {k: res[("lim", k)] for k in lim_specs}, limits)
         timing["thresholds_s"] = time.perf_counter() - t0
     finally:
         if ex is not None:
@@ -267,6 +271,8 @@ def reproduce(out: str = "report", workers: int | None = None, quick: bool = Fal
     static = static_analysis(zero, limits, thr)
     poly = polytope_data(limits, zero)
     stab = self_stability(runs)
+    case2_limits = dict(onset_deflection=onset_deflection(runs),
+                        case2_wires=case2_wires(runs, limits), variants=lim_rows)
     timing["analysis_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     figs = make_figures(out, runs, limits, poly, static, thr, cfg) if cfg.figures else {}
@@ -295,6 +301,7 @@ def reproduce(out: str = "report", workers: int | None = None, quick: bool = Fal
         self_stability=stab,
         muscle_strength_sensitivity=sens,
         capacity_readings=readings,
+        case2_limits=case2_limits,
         future_work=fut,
         static={m: {k: v for k, v in s.items() if k not in ("t", "ideal", "allocation")}
                 for m, s in static.items()},

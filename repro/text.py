@@ -65,6 +65,8 @@ def orderings(results: dict, details: dict, runs: dict) -> list[dict]:
             ok = None if a is None or b is None else bool(b < 0.9 * a)
             rows.append((f"{s['F']:g} N: e5 reduces the hip x deflection (Sec. 4.3.2; by > 10 %)",
                          ok))
+    from .limits import onset_claims
+    rows += onset_claims((details.get("case2_limits") or {}).get("onset_deflection") or [])
     return [dict(claim=c, holds=h) for c, h in rows]
 
 
@@ -312,6 +314,9 @@ def render_readme(results: dict, details: dict, runs: dict, cfg: Config) -> str:
     for line in future_text(details.get("future_work") or {}, details["thresholds"],
                             THESIS["threshold_N"]):
         a(line)
+    from .limits import limits_text
+    for line in limits_text(details, results["threshold_N"], THESIS["threshold_N"]):
+        a(line)
     a(discussion(results, details, runs))
     a("## Files\n")
     a("`results.json` (the headline numbers: `threshold_N`, `tracking_error_mm`, `fail_200N`, "
@@ -461,7 +466,8 @@ def discussion(results: dict, details: dict, runs: dict) -> str:
          "the binding pose at speed) gains over Case1 as the conventional leg does. The "
          "thesis' 70 N, only 2 N above its Case1, suggests that its muscle leg stayed limited "
          "mid-step by the knee; the thesis gives no capacity for #1/#3, and we do not tune "
-         "one to its table (see the readings of Table 4.3 above).\n"
+         "one to its table (see the readings of Table 4.3 above, and the pieces measured in "
+         "'What limits the Case2 muscle leg').\n"
          if gt(rel("case2_muscle"), 10.0) else "\n"))
     a(pelvis_text(runs, details))
     bia = results.get("biarticular") or {}
