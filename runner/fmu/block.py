@@ -36,8 +36,9 @@ output read after ``doStep(t, dt)`` is raised by the next ``outputs(t + dt)`` ca
 fails at the time the value belongs to, with the traces up to the step before. Messages are
 one line; the FMU's last log messages are appended. After Error the FMU is not terminated
 but freed; after Fatal no FMI function is called any more (FMI 2.0 / 3.0: the instance is
-irreparably corrupted), so the instance is left allocated. The extraction folder is removed
-by ``close`` (and by a ``setup`` that fails).
+irreparably corrupted), so the instance is left allocated. The blocks of one FMU file share
+its extraction folder (:mod:`.shared`); the last ``close`` (or a ``setup`` that fails)
+removes it.
 """
 from __future__ import annotations
 
@@ -161,6 +162,7 @@ class FMUBlock(FMULifeCycle, CompiledFMU, GeneralStep, Block):
 
         self._slave = None
         self._unzipdir: str | None = None
+        self._binary = None     # the unpacked file, shared with the other blocks of it
         self._env_id = 0
         self._failed = False    # an FMI call returned Error/Fatal: no terminate, no stepping
         self._fatal = False     # Fatal: no FMI call at all any more (not even freeInstance)
