@@ -31,7 +31,9 @@ into the loop.
 from __future__ import annotations
 
 import ast
+import functools
 import hashlib
+import importlib.metadata
 import importlib.util
 import inspect
 import os
@@ -212,8 +214,22 @@ def _module_source(mod: str) -> str:
 _NAMES = re.compile(r"(?<![\w.])(self\.[A-Za-z_]\w*|[uy]\d+(?:_\d+)?)\b")
 
 
+_MADE: dict = {}  # kernel functions made in this process: a search prepares one per run
+
+
 def _kernel_function(stmts: str, state: tuple, outputs: list[str], funcs: dict,
                      numbers: dict) -> tuple[str, list, list, list] | None:
+    key = (stmts, tuple(state), tuple(outputs), tuple(funcs.items()),
+           tuple((k, type(v), v) for k, v in numbers.items()))
+    if key not in _MADE:
+        if len(_MADE) > 4096:
+            _MADE.clear()
+        _MADE[key] = _make_kernel_function(stmts, state, outputs, funcs, numbers)
+    return _MADE[key]
+
+
+def _make_kernel_function(stmts: str, state: tuple, outputs: list[str], funcs: dict,
+                          numbers: dict) -> tuple[str, list, list, list] | None:
     """One kernel text as the source of a module with one numba function ``kf``: arguments
     ``t``, the inputs it reads (``u0``, ``u2_1``), the constants and state it reads
     (``self.X`` -> ``a__X``); it returns ``outputs`` and the state it assigns, in that order.
@@ -251,13 +267,16 @@ def _kernel_function(stmts: str, state: tuple, outputs: list[str], funcs: dict,
     return "\n".join(src) + "\n", ins, attrs, written
 
 
+@functools.cache
+def _numba_version() -> str:
+    return importlib.metadata.version("numba")
+
+
 def _load(d: str, kind: str, text: str, tag: str):
     """The module of ``text`` in the cache folder ``d`` (``<kind>_<hash>.py``), imported
     under a name of its own (numba's cache finds a function's module through
     ``sys.modules``); ``(module, cached)`` where ``cached``: numba's cache holds it."""
-    from importlib.metadata import version
-
-    key = hashlib.sha256("\n".join([_FORMAT, tag, text, version("numba"), np.__version__,
+    key = hashlib.sha256("\n".join([_FORMAT, tag, text, _numba_version(), np.__version__,
                                     sys.version]).encode()).hexdigest()[:20]
     path = os.path.join(d, f"{kind}_{key}.py")
     name = f"legcosim_{kind}_{key}"
@@ -494,9 +513,10 @@ def step_function(system, prep: Prepared, log_every: int, replay: Callable | Non
     ``replay``, the interpreted loop of the same schedule: the state at the chunk's start is
     given back to the blocks, and the same operations reach the same tick, so the failure is
     reported exactly as the interpreted loop reports it (block, port, time, exception and
-    traceback). A diagram with native kernels (an FMU's state cannot be set back) or without
-    ``replay`` fails at the tick instead: a non-finite output as the interpreted loop reports
-    it, an exception naming the block that raised (a monitor's message from its state)."""
+    traceback), from the failing tick when the loop knows it (it runs up to it again). A
+    diagram with native kernels (an FMU's state cannot be set back) or without ``replay`` fails
+    at the tick instead: a non-finite output as the interpreted loop reports it, an exception
+    naming the block that raised (a monitor's message from its state)."""
     h = float(system.step)
     loop, P, Q, X, V = prep.loop, prep.P, prep.Q, prep.X, prep.V
     order = prep.comp["order"]
@@ -538,6 +558,11 @@ def step_function(system, prep: Prepared, log_every: int, replay: Callable | Non
             raise codegen.Fail(k, where, j2, exc)
         X[:] = X0
         V[:] = V0
+        if status in (2, 4) and k0 < k:  # the failing tick is known: compiled up to it
+            j3, k3, status3, _w, _c = loop(k0, k, N, h, P, Q, X, V, T, j, log_every)
+            k0, j = (k, j3) if status3 == 0 and k3 == k else (k0, j)
+            if k0 != k:  # (cannot happen: the same ticks again) the whole chunk, interpreted
+                X[:], V[:] = X0, V0
         write_back(system, prep)
         to_values(prep, v)
         try:

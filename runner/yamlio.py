@@ -162,12 +162,47 @@ def read_bounded(path: str, shown: str, limit: int = MAX_BYTES) -> bytes:
         os.close(fd)
 
 
+_PARSED: dict = {}  # (text, shown) -> the parsed document, for copies (see load_file)
+PARSED_MAX = 64
+
+
+def _copy(o):
+    """A copy of a parsed document whose maps, lists and line tables are new objects (the
+    scalars are immutable and shared): the loader merges and overrides in place."""
+    if isinstance(o, LMap):
+        m = LMap((k, _copy(v)) for k, v in o.items())
+        m.__dict__.update({k: dict(v) if isinstance(v, dict) else v
+                           for k, v in o.__dict__.items()})
+        return m
+    if isinstance(o, LList):
+        seq = LList(_copy(v) for v in o)
+        seq.__dict__.update({k: list(v) if isinstance(v, list) else v
+                             for k, v in o.__dict__.items()})
+        return seq
+    if isinstance(o, (str, int, float, bool, type(None))):
+        return o
+    import copy
+
+    return copy.deepcopy(o)
+
+
 def load_file(path: str, shown: str | None = None):
-    """Load a YAML file; ``shown`` is the name used in messages (default: ``path``)."""
+    """Load a YAML file; ``shown`` is the name used in messages (default: ``path``).
+
+    The file is read every time; a text parsed before in this process (the same bytes, the
+    same name) is not parsed again but copied (parsing is most of a diagram's load time, and
+    a threshold search or sweep loads the same files for every run)."""
     shown = shown or path
     raw = read_bounded(path, shown)
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError:
         raise DiagramError("not UTF-8 text", shown) from None
-    return load_text(text, shown)
+    key = (text, shown)
+    doc = _PARSED.get(key)
+    if doc is None:
+        doc = load_text(text, shown)
+        if len(_PARSED) >= PARSED_MAX:
+            _PARSED.pop(next(iter(_PARSED)))
+        _PARSED[key] = doc
+    return _copy(doc)
