@@ -349,6 +349,7 @@ def readings_rows(specs: dict, res: dict) -> dict:
         r = threshold_row(res[(name, m)], spec)
         row["thresholds"][m] = r["threshold"]
         row["failed_at"][m] = r["failed_at"]
+        row.setdefault("runs", {})[m] = r["runs"]
     return out
 
 
