@@ -38,7 +38,6 @@ wall times of a shared machine vary by tens of percent from run to run).
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import sys
@@ -48,6 +47,7 @@ import numpy as np
 
 ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), os.pardir)
 sys.path.insert(0, ROOT)
+from _report import report  # noqa: E402 - bench/, beside this file
 
 DIAGRAM = os.path.join(ROOT, "diagrams", "case1_muscle_fmu.yaml")
 PY_DIAGRAM = os.path.join(ROOT, "diagrams", "case1_muscle.yaml")
@@ -177,7 +177,7 @@ def main(argv=None) -> int:
         if ps is not None:
             ps_wall = min(ps_wall, ps[0])
     out = {
-        "t_end": args.t_end, "steps": n_steps, "fmu_instances": len(blocks),
+        "t_end": args.t_end, "steps": n_steps, "step_s": dt, "fmu_instances": len(blocks),
         "blocks": len(sysm.blocks), "fmi_version": 3,
         "repeat": rep, "diagram_wall_s": wall, "diagram_engine_s": engine,
         "realtime_factor": args.t_end / wall,
@@ -196,33 +196,31 @@ def main(argv=None) -> int:
     if ploaded is not None:
         out["python_diagram_wall_s"] = pwall
         out["python_realtime_factor"] = args.t_end / pwall
-    if args.json:
-        print(json.dumps(out))
-        return 0
-    print(f"case1_muscle_fmu.yaml: {len(sysm.blocks)} blocks, {len(blocks)} FMI 3.0 FMU "
-          f"instances, {n_steps} steps of {dt:g} s ({args.t_end:g} s simulated), best of "
-          f"{rep}")
-    print(f"  diagram:     wall {wall:.3f} s (engine loop {engine:.3f} s, {out['engine']}), "
-          f"real-time factor {out['realtime_factor']:.2f}; first run: compile/load "
-          f"{out['compile_s']:.2f} s{' (compiled now)' if out['compiled_now'] else ''}")
-    print(f"  raw FMI:     {raw:.3f} s for the same set/doStep/get calls in a bare loop "
-          f"({out['raw_fmi_us_per_instance_step']:.2f} us per instance and step)")
-    print(f"  fmu block:   {wrapped:.3f} s calling the blocks' update() "
-          f"({out['fmu_block_us_per_instance_step']:.2f} us per instance and step)")
-    print(f"  fmpy API:    {api:.3f} s through FMU3Slave.setFloat64/doStep/getFloat64")
-    print(f"  ratios: diagram / raw FMI = {out['diagram_over_raw_fmi']:.2f}, fmu block / raw "
-          f"FMI = {out['fmu_block_over_raw_fmi']:.2f}, fmpy API / raw FMI = "
-          f"{out['fmpy_api_over_raw_fmi']:.2f}")
-    if out["python_diagram_wall_s"] is not None:
-        print(f"  case1_muscle.yaml (Python blocks): wall {out['python_diagram_wall_s']:.3f} s, "
-              f"real-time factor {out['python_realtime_factor']:.2f}")
-    if out["pathsim_motor_loop_wall_s"] is not None:
-        print(f"  PathSim DC-motor loop (RK4, dt 1e-4, same time): wall "
-              f"{out['pathsim_motor_loop_wall_s']:.3f} s; the diagram's engine is "
-              f"{out['speedup_vs_pathsim']:.1f}x faster (wall incl. setup: "
-              f"{out['speedup_vs_pathsim_wall']:.1f}x)")
-    return 0
+    return report(out, args.json, TEXT)
 
+
+#: the text report of main()'s result (bench/_report.py)
+TEXT = (
+    (None, "case1_muscle_fmu.yaml: {blocks} blocks, {fmu_instances} FMI 3.0 FMU instances, "
+           "{steps} steps of {step_s:g} s ({t_end:g} s simulated), best of {repeat}"),
+    (None, "  diagram:     wall {diagram_wall_s:.3f} s (engine loop {diagram_engine_s:.3f} s, "
+           "{engine}), real-time factor {realtime_factor:.2f}; first run: compile/load "
+           "{compile_s:.2f} s (compiled now: {compiled_now})"),
+    (None, "  raw FMI:     {raw_fmi_s:.3f} s for the same set/doStep/get calls in a bare loop "
+           "({raw_fmi_us_per_instance_step:.2f} us per instance and step)"),
+    (None, "  fmu block:   {fmu_block_s:.3f} s calling the blocks' update() "
+           "({fmu_block_us_per_instance_step:.2f} us per instance and step)"),
+    (None, "  fmpy API:    {fmpy_api_s:.3f} s through FMU3Slave.setFloat64/doStep/getFloat64"),
+    (None, "  ratios: diagram / raw FMI = {diagram_over_raw_fmi:.2f}, fmu block / raw FMI = "
+           "{fmu_block_over_raw_fmi:.2f}, fmpy API / raw FMI = {fmpy_api_over_raw_fmi:.2f}"),
+    ("python_diagram_wall_s", "  case1_muscle.yaml (Python blocks): wall "
+                              "{python_diagram_wall_s:.3f} s, real-time factor "
+                              "{python_realtime_factor:.2f}"),
+    ("pathsim_motor_loop_wall_s", "  PathSim DC-motor loop (RK4, dt 1e-4, same time): wall "
+                                  "{pathsim_motor_loop_wall_s:.3f} s; the diagram's engine is "
+                                  "{speedup_vs_pathsim:.1f}x faster (wall incl. setup: "
+                                  "{speedup_vs_pathsim_wall:.1f}x)"),
+)
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -20,7 +20,6 @@ loop through its C function pointers.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 import time
@@ -28,6 +27,7 @@ import time
 import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), os.pardir))
+from _report import report  # noqa: E402 - bench/, beside this file
 
 # Table 4.2 (Maxon RE40)
 J, b, Kt, Ke, L, R = 1.34e-5, 3.5077e-6, 0.0302, 0.0302, 0.08e-3, 0.316
@@ -187,6 +187,7 @@ def main(argv=None) -> int:
     rtf = args.t_end / wall
     out = {"wall_s": wall, "realtime_factor": rtf, "pathsim_wall_s": None,
            "engine_wall_s": engine_wall, "steps": int(round(args.t_end / args.step)),
+           "step_s": args.step, "t_end": args.t_end,
            "theta_end": float(th[-1]), "overshoot": float(th.max() / STEP - 1.0),
            "motor": args.motor + (f" (FMI {args.fmi})" if args.motor == "fmu" else ""),
            "engine": info["engine"], "compile_s": compile_s,
@@ -199,26 +200,24 @@ def main(argv=None) -> int:
         out["speedup_vs_pathsim"] = pwall / wall
         out["pathsim_theta_end"] = float(pth[-1])
         out["max_abs_diff_rad"] = float(np.max(np.abs(np.interp(t, pt, pth) - th)))
-    if args.json:
-        print(json.dumps(out))
-        return 0
-    print(f"legcosim ({out['engine']} loop): {out['steps']} steps of {args.step:g} s, "
-          f"{args.t_end:g} s simulated ({args.motor}), wall {wall:.4f} s (engine "
-          f"{engine_wall:.4f} s), real-time factor {rtf:.1f}")
-    if first_wall is not None:
-        print(f"  first run on an empty cache: {first_wall:.2f} s, of which compiling "
-              f"{compile_s:.2f} s")
-    print(f"  theta(end) = {out['theta_end']:.6f} rad, overshoot {100 * out['overshoot']:.2f} %")
-    if ps is None:
-        print("PathSim: not installed (pip install pathsim) or skipped")
-    else:
-        print(f"PathSim (RK4, same step): wall {out['pathsim_wall_s']:.3f} s, real-time factor "
-              f"{out['pathsim_realtime_factor']:.2f}; legcosim is "
-              f"{out['speedup_vs_pathsim']:.1f}x faster")
-        print(f"  theta(end) = {out['pathsim_theta_end']:.6f} rad, max |difference| "
-              f"{out['max_abs_diff_rad']:.2e} rad")
-    return 0
+    return report(out, args.json, TEXT)
 
+
+#: the text report of main()'s result (bench/_report.py)
+TEXT = (
+    (None, "legcosim ({engine} loop): {steps} steps of {step_s:g} s, {t_end:g} s simulated "
+           "({motor}), wall {wall_s:.4f} s (engine {engine_wall_s:.4f} s), real-time factor "
+           "{realtime_factor:.1f}"),
+    ("first_run_wall_s", "  first run on an empty cache: {first_run_wall_s:.2f} s, of which "
+                         "compiling {compile_s:.2f} s"),
+    (None, "  theta(end) = {theta_end:.6f} rad, overshoot {overshoot:.2%}"),
+    ("-pathsim_wall_s", "PathSim: not installed (pip install pathsim) or skipped"),
+    ("pathsim_wall_s", "PathSim (RK4, same step): wall {pathsim_wall_s:.3f} s, real-time "
+                       "factor {pathsim_realtime_factor:.2f}; legcosim is "
+                       "{speedup_vs_pathsim:.1f}x faster"),
+    ("pathsim_wall_s", "  theta(end) = {pathsim_theta_end:.6f} rad, max |difference| "
+                       "{max_abs_diff_rad:.2e} rad"),
+)
 
 if __name__ == "__main__":
     sys.exit(main())

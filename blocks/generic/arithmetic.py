@@ -7,6 +7,7 @@ import numpy as np
 
 from ..base import REQUIRED, Block, BlockError, Param, Port
 from ..kernel import Kernel, KernelBlock
+from ._common import _OneInOneOut
 
 
 def _same_width_rule(block: Block, in_widths, what: str):
@@ -25,7 +26,7 @@ def _same_width_rule(block: Block, in_widths, what: str):
     return [ref if w is None else w for w in in_widths], [ref]
 
 
-class Gain(KernelBlock, Block):
+class Gain(_OneInOneOut):
     """Gain.  ``y = K u``.
 
     ``K`` a number: ``y = K u`` element-wise, output width = input width.
@@ -35,9 +36,6 @@ class Gain(KernelBlock, Block):
     """
 
     type_name = "gain"
-    kind = "function"
-    in_ports = (Port("u", "*"),)
-    out_ports = (Port("y", "*"),)
     params = (Param("K", REQUIRED, doc="number, flat list (element-wise) or list of rows (matrix)",
                     kind="array"),)
 
@@ -218,13 +216,10 @@ class Product(Block):
             raise BlockError(f"division by zero at t = {t!r}") from None
 
 
-class Saturation(KernelBlock, Block):
+class Saturation(_OneInOneOut):
     """Saturation.  ``y = min(max(u, lower), upper)`` element-wise; a missing bound is absent."""
 
     type_name = "saturation"
-    kind = "function"
-    in_ports = (Port("u", "*"),)
-    out_ports = (Port("y", "*"),)
     params = (
         Param("lower", None, doc="lower bound (omit for none)"),
         Param("upper", None, doc="upper bound (omit for none)"),

@@ -3,10 +3,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..base import REQUIRED, Block, BlockError, Param, Port
+from ..base import REQUIRED, BlockError, Param, Port
 from ..discrete import zoh
-from ..kernel import Kernel, KernelBlock
-from ._common import _shape
+from ..kernel import Kernel
+from ._common import _OneInOneOut, _shape
 
 
 # a 6001-coefficient transfer function took 73 s and 2.2 GB to set up: orders are bounded
@@ -63,15 +63,11 @@ def _check_abcd(A, B, C, D, names=("A", "B", "C", "D")):
     return A, B, C, D
 
 
-class _LinearDiscrete(KernelBlock, Block):
+class _LinearDiscrete(_OneInOneOut):
     """x_{k+1} = Phi x_k + Gamma u_k,  y_k = C x_k + D u_k  (Phi, Gamma, C, D set by subclasses).
 
     Scalar input when m = 1, scalar output when p = 1. The state is a float when n = 1.
     """
-
-    kind = "function"
-    in_ports = (Port("u", "*"),)
-    out_ports = (Port("y", "*"),)
 
     def _init_system(self, C, D, x0, m, p, n):
         self._C, self._D = C, D

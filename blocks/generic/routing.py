@@ -5,6 +5,7 @@ import numpy as np
 
 from ..base import REQUIRED, Block, BlockError, Param, Port, at_least
 from ..kernel import Kernel, KernelBlock, port_names
+from ._common import _OneInOneOut
 
 
 class Mux(KernelBlock, Block):
@@ -132,16 +133,13 @@ class Demux(KernelBlock, Block):
         return tuple(float(u[a]) if one else u[a:b].copy() for a, b, one in self._slices)
 
 
-class Index(KernelBlock, Block):
+class Index(_OneInOneOut):
     """Element or slice of a vector.  ``select = i``: ``y = u[i]`` (a float);
     ``select = [start, stop]``: ``y = u[start:stop]`` (width stop - start; a float when 1).
     Negative indices count from the end as in Python; the selection must lie inside the input.
     """
 
     type_name = "index"
-    kind = "function"
-    in_ports = (Port("u", "*"),)
-    out_ports = (Port("y", "*"),)
     params = (Param("select", REQUIRED, doc="an index i, or [start, stop] (stop exclusive)",
                     kind="any"),)
 

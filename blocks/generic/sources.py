@@ -33,7 +33,17 @@ class Constant(KernelBlock, Block):
                                          for e in range(self.value.size)))
 
 
-class Step(KernelBlock, Block):
+class _KernelSource(KernelBlock, Block):
+    """A source with the one output ``y(t)`` that its kernel computes (no inputs, no state)."""
+
+    kind = "source"
+    out_ports = (Port("y", 1),)
+
+    def outputs(self, t, *u):
+        return self.kernel_methods()[0](t)
+
+
+class Step(_KernelSource):
     """Step source.  ``y(t) = before`` for ``t < t0``, ``after`` for ``t >= t0``.
 
     The comparison uses a 1e-9 s tolerance (``t >= t0 - 1e-9``) so that a sample instant computed
@@ -41,8 +51,6 @@ class Step(KernelBlock, Block):
     """
 
     type_name = "step"
-    kind = "source"
-    out_ports = (Port("y", 1),)
     params = (
         Param("t0", 0.0, "s", "switching time"),
         Param("before", 0.0, doc="value before t0"),
@@ -52,16 +60,11 @@ class Step(KernelBlock, Block):
     def _kernel(self):
         return Kernel(outputs=f"y0 = self.after if t >= self.t0 - {_T_EPS!r} else self.before")
 
-    def outputs(self, t, *u):
-        return self.kernel_methods()[0](t)
 
-
-class Ramp(KernelBlock, Block):
+class Ramp(_KernelSource):
     """Ramp source.  ``y(t) = offset + slope * max(0, t - t0)``."""
 
     type_name = "ramp"
-    kind = "source"
-    out_ports = (Port("y", 1),)
     params = (
         Param("t0", 0.0, "s", "start time of the ramp"),
         Param("slope", 1.0, "1/s", "rate of change after t0"),
@@ -71,16 +74,11 @@ class Ramp(KernelBlock, Block):
     _KERNEL = Kernel(outputs="d = t - self.t0\n"
                             "y0 = self.offset + self.slope * d if d > 0.0 else self.offset")
 
-    def outputs(self, t, *u):
-        return self.kernel_methods()[0](t)
 
-
-class Sine(KernelBlock, Block):
+class Sine(_KernelSource):
     """Sine source.  ``y(t) = offset + amplitude * sin(2 pi freq t + phase)`` (freq in Hz)."""
 
     type_name = "sine"
-    kind = "source"
-    out_ports = (Port("y", 1),)
     params = (
         Param("amplitude", 1.0),
         Param("freq", 1.0, "Hz", "frequency in hertz (not rad/s)", check=nonnegative),
@@ -94,9 +92,6 @@ class Sine(KernelBlock, Block):
 
     _KERNEL = Kernel(outputs="y0 = self.offset + self.amplitude * math.sin(self._w * t + "
                              "self.phase)")
-
-    def outputs(self, t, *u):
-        return self.kernel_methods()[0](t)
 
 
 class Clock(KernelBlock, Block):
