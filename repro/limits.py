@@ -211,6 +211,8 @@ def limits_text(details: dict, thr: dict, thesis: dict) -> list[str]:
          + ". Each piece of the text that could hold the Case2 muscle leg back is measured "
          "below; nothing is fitted (`details.json` `case2_limits`).\n"]
     a = L.append
+    knee_sat = bool(wires) and any(iv[0][0] < T_ON + 0.05 for m, iv in
+                                   wires["current_limit"].items() if m in ("m_e2", "m_f2"))
     if rows:
         a("**Elasticity at the onset** (Sec. 4.4.1: the muscle leg deflects more than the "
           "conventional one when the force comes on). Max |hip - ref| in the first "
@@ -224,7 +226,14 @@ def limits_text(details: dict, thr: dict, thesis: dict) -> list[str]:
         a("")
         peak = max((max(r["conventional_mm"], r["muscle_mm"]) for r in rows
                     if None not in (r["conventional_mm"], r["muscle_mm"])), default=None)
-        a("The muscle reference feeds the wire stretch forward (Eq. 3.44-3.46: x = r theta + "
+        claims = dict(onset_claims(rows))
+        held = [c.split(":")[0].capitalize() for c, h in claims.items() if h]
+        a("The thesis' claim holds in " + (" and ".join(held) if held else "neither case")
+          + ". "
+          + ("In Case2 the knee pair e2/f2 is at its current limit right after the onset "
+             "(below), so the muscle leg gives a little there. "
+             if "Case2" in held and knee_sat else "")
+          + "The muscle reference feeds the wire stretch forward (Eq. 3.44-3.46: x = r theta + "
           "dx with m dx'' + B dx' + K dx = f), so a wire is stretched by f/K before the load "
           "arrives, and every motor holds its wire with a position loop and a disturbance "
           "observer: the leg is only as soft as those loops are slow."
@@ -279,7 +288,14 @@ def _verdict(var: dict, thr: dict, thesis: dict) -> str:
         band = n2 <= thesis["case2_muscle"] <= c2
         out.append(f"Without #1/#3 the legs carry {n1:.1f} (Case1) and {n2:.1f} N (Case2)"
                    + (f": the thesis' {thesis['case2_muscle']:g} N lies between the stance leg "
-                      "with and without its hip pairs" if band else "") + ".")
+                      "with and without its hip pairs" if band else "") + "."
+                   + (f" In Case1 they change the threshold by {n1 - c1:+.1f} N only (the leg "
+                      "fails at the ankle at the end of the step, which #3 does not reach); "
+                      f"in Case2 by {n2 - c2:+.1f} N: there the knee, which needs an extending "
+                      "torque that the one-way e5 cannot give, is the joint they carry."
+                      if abs(n1 - c1) <= 0.05 * c1 and n2 < 0.9 * c2 else "")
+                   + (" How much of the knee the thesis' #1/#3 carried, the text does not say "
+                      "(no capacity, stiffness or pretension is given for them)." if band else ""))
     ks = [(get(n, "case1_muscle"), get(n, "case2_muscle")) for n in ("soft_wires", "stiff_wires")]
     if all(None not in k for k in ks) and None not in (c1, c2):
         lo2 = min(k[1] for k in ks)
