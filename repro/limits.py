@@ -279,7 +279,7 @@ def _verdict(var: dict, thr: dict, thesis: dict) -> str:
     un = get("hip_pairs_uncommanded", "case2_muscle")
     n1, n2 = get("no_hip_pairs", "case1_muscle"), get("no_hip_pairs", "case2_muscle")
     if un is not None and c2 is not None:
-        out.append(f"Giving #3 no torque moves Case2 from {c2:.1f} to {un:.1f} N: "
+        out.append(f"With #3 given no torque Case2 carries {un:.1f} N (the diagrams: {c2:.1f} N): "
                    + ("the knee overflow rule is not what carries the leg; the #1/#3 wires, "
                       "held in place by their unsaturated motors, take the knee's shortfall "
                       "elastically (a deflected joint stretches them, Eq. 3.52/3.54)."
