@@ -3,8 +3,9 @@ loading the binary and instantiating the FMU (``setup``), binding the raw calls 
 (:class:`~.calls.NativeCalls`), setting parameters and initialising (FMI 2.0: setupExperiment
 and initialization mode; FMI 3.0: configuration mode for structural parameters, then
 initialization mode), ``reset`` (fmiReset, or a fresh instance) and ``close`` (terminate and
-free once; after Fatal the instance is left alone, FMI 2.0 / 3.0). Every failed FMI call
-becomes an :class:`~.errors.FMUError` naming the function, its status and the FMU's last log
+free once; after Fatal the instance is left alone, FMI 2.0 / 3.0). The blocks of one FMU
+file share its extraction folder and fmpy's function table (:mod:`.shared`). Every failed FMI
+call becomes an :class:`~.errors.FMUError` naming the function, its status and the FMU's last log
 messages (:meth:`FMULifeCycle._fail`). The block's construction and its Float64 step are in
 :mod:`.block`, the general step and the stop requests in :mod:`.stepping`.
 """
@@ -16,11 +17,11 @@ import os
 
 from legcosim.blocks.base import BlockError
 
-from .archive import archive_names, check_binary, extract, library_entry
-from .archive import remove as remove_folder
+from .archive import archive_names, check_binary, library_entry
 from .calls import NativeCalls
 from .errors import FMUError, one_line, status_name
 from .logs import LOGS, fmi2_callbacks, fmi3_logger, new_env_id
+from .shared import acquire
 from .typed import getter_name, setter_name
 from .unload import free_instance, free_library
 
@@ -69,8 +70,9 @@ class FMULifeCycle:
                         function)
 
     def _extract(self) -> str:
-        """Extract the FMU into a fresh temporary folder (after checking the archive again:
-        the file may have changed since the block was built) and return the folder."""
+        """The FMU's extraction folder (after checking the archive again: the file may have
+        changed since the block was built), shared with the other live blocks of the same
+        file (:mod:`.shared`)."""
         try:
             names = archive_names(self._path)
             check_binary(self._path, names, self.fmi_version,
@@ -80,7 +82,8 @@ class FMULifeCycle:
         except OSError as e:  # the file went away
             raise self._error(f"cannot read the FMU: {e}") from None
         try:
-            return extract(self._path)
+            self._binary = acquire(self._path)
+            return self._binary.folder
         except BlockError as e:  # the process's budget for unpacked FMUs
             raise self._error(str(e)) from None
         except Exception as e:  # noqa: BLE001 - a corrupt member, a full disk, ...
@@ -109,7 +112,8 @@ class FMULifeCycle:
             # fmpy changes the working directory to the binary's folder while loading it and
             # does not change it back when loading fails: restore it in any case
             try:
-                slave = (FMU2Slave if self.fmi_version == 2 else FMU3Slave)(**kw)
+                slave = self._binary.slave(FMU2Slave if self.fmi_version == 2 else FMU3Slave,
+                                           kw)
             except Exception as e:  # noqa: BLE001 - missing or unloadable binary
                 lib = library_entry(self.fmi_version, md.coSimulation.modelIdentifier)
                 text = str(e).replace(self._unzipdir + os.sep, "")
@@ -260,9 +264,9 @@ class FMULifeCycle:
         if self._env_id:
             LOGS.pop(self._env_id, None)
             self._env_id = 0
-        if self._unzipdir:
-            remove_folder(self._unzipdir)
-            self._unzipdir = None
+        if self._binary is not None:
+            b, self._binary, self._unzipdir = self._binary, None, None
+            b.release()
 
     def close(self) -> None:
         """Terminate (unless the FMU is in its error state) and free the instance, once.
