@@ -125,7 +125,7 @@ def test_bad_parameter_value_raises_with_the_fmu_message(test_fmus, version):
         b.setup()
     e = ei.value
     assert e.status == 3 and e.function == f"fmi{version}ExitInitializationMode"
-    assert "tau = -0.5 must be > 0" in str(e)
+    assert "lag: parameter 'tau' = -0.5 must be > 0" in str(e)
     assert any(s == 3 and "tau" in m for s, m in [(s, m) for s, _c, m in e.messages])
     assert list(good.log) == []
     assert b._slave is None and b._unzipdir is None  # freed and cleaned up on failure

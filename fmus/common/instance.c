@@ -275,6 +275,20 @@ Status instance_do_step(ModelInstance *m, double t, double h) {
     return s;
 }
 
+Status check_parameters(ModelInstance *m, const char *model, const ParameterCheck checks[],
+                        size_t n) {
+    size_t k;
+    for (k = 0; k < n; k++) {
+        double x = m->v[checks[k].vr];
+        if (checks[k].strict ? !(x > 0.0) : !(x >= 0.0)) {
+            logError(m, "%s: parameter '%s' = %g must be %s", model, checks[k].name, x,
+                     checks[k].strict ? "> 0" : ">= 0");
+            return Error;
+        }
+    }
+    return OK;
+}
+
 Status instance_unsupported(ModelInstance *m, const char *function) {
     if (!m) return Error;
     logError(m, "%s is not supported by this FMU", function);

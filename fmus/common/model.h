@@ -14,7 +14,8 @@
  *   const size_t modelDataSize = sizeof(struct ModelData);
  *   Status model_initialize(ModelInstance *m);
  *       Called when leaving initialization mode (and when outputs are read in
- *       initialization mode). Check the parameters (logError + return Error on a bad value),
+ *       initialization mode). Check the parameters (logError + return Error on a bad value;
+ *       check_parameters checks a table of positive ones),
  *       precompute the discretisation into m->data and set the initial outputs in m->v.
  *       Must not depend on having been called before (it may be called more than once).
  *   Status model_do_step(ModelInstance *m, double h);
@@ -104,6 +105,18 @@ Status model_do_step(ModelInstance *m, double h);
 
 /* provided by instance.c */
 extern const VariableInfo modelVariables[NUMBER_OF_VARIABLES];
+
+/* A parameter that model_initialize requires to be > 0 (strict) or >= 0. */
+typedef struct {
+    unsigned vr;
+    const char *name;
+    int strict;
+} ParameterCheck;
+
+/* Check the n parameters of `checks`: on the first bad value log "<model>: parameter '<name>'
+ * = <value> must be > 0" (or ">= 0") and return Error; else OK. */
+Status check_parameters(ModelInstance *m, const char *model, const ParameterCheck checks[],
+                        size_t n);
 
 void logError(ModelInstance *m, const char *format, ...)
 #ifdef __GNUC__

@@ -56,20 +56,13 @@ static int is_code(double x) { return x == 0.0 || x == 1.0; }
 
 Status model_initialize(ModelInstance *m) {
     struct ModelData *d = D;
-    static const struct { unsigned vr; const char *name; int strict; } checks[] = {
+    static const ParameterCheck checks[] = {
         {VR_J, "J", 1}, {VR_b, "b", 0}, {VR_Kt, "Kt", 1}, {VR_Ke, "Ke", 1}, {VR_L, "L", 1},
         {VR_R, "R", 1}, {VR_Jn, "Jn", 0}, {VR_Ktn, "Ktn", 0}, {VR_ratio, "ratio", 1},
         {VR_wp, "wp", 1}, {VR_zeta, "zeta", 1}, {VR_g_dob, "g_dob", 1}, {VR_wc, "wc", 1},
         {VR_V_max, "V_max", 1}, {VR_i_max, "i_max", 1}};
-    size_t k;
-    for (k = 0; k < sizeof(checks) / sizeof(checks[0]); k++) {
-        double x = m->v[checks[k].vr];
-        if (checks[k].strict ? !(x > 0.0) : !(x >= 0.0)) {
-            logError(m, "dc_motor: parameter '%s' = %g must be %s", checks[k].name, x,
-                     checks[k].strict ? "> 0" : ">= 0");
-            return Error;
-        }
-    }
+    if (check_parameters(m, "dc_motor", checks, sizeof(checks) / sizeof(checks[0])) != OK)
+        return Error;
     if (!is_code(V(start)) || !is_code(V(dob)) || !is_code(V(mode))) {
         logError(m, "dc_motor: start, dob and mode are codes 0 or 1 (start = %g, dob = %g, "
                     "mode = %g)", V(start), V(dob), V(mode));

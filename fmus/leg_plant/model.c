@@ -39,18 +39,11 @@ const size_t modelDataSize = sizeof(struct ModelData);
 Status model_initialize(ModelInstance *m) {
     struct ModelData *d = D;
     double lc1, lc2, I1, I2, s, ma, la, lca, Ia, mb, lb, lcb, Ib;
-    static const struct { unsigned vr; const char *name; int strict; } checks[] = {
+    static const ParameterCheck checks[] = {
         {VR_m1, "m1", 1}, {VR_m2, "m2", 1}, {VR_l1, "l1", 1}, {VR_l2, "l2", 1},
         {VR_r1, "r1", 0}, {VR_r2, "r2", 0}, {VR_g, "g", 0}, {VR_damping, "damping", 0}};
-    size_t k;
-    for (k = 0; k < sizeof(checks) / sizeof(checks[0]); k++) {
-        double x = m->v[checks[k].vr];
-        if (checks[k].strict ? !(x > 0.0) : !(x >= 0.0)) {
-            logError(m, "leg_plant: parameter '%s' = %g must be %s", checks[k].name, x,
-                     checks[k].strict ? "> 0" : ">= 0");
-            return Error;
-        }
-    }
+    if (check_parameters(m, "leg_plant", checks, sizeof(checks) / sizeof(checks[0])) != OK)
+        return Error;
     if (!(V(lc1) >= 0.0 || V(lc1) == -1.0) || !(V(lc2) >= 0.0 || V(lc2) == -1.0)) {
         logError(m, "leg_plant: lc1 = %g, lc2 = %g: each must be >= 0, or -1 for half the "
                     "link length", V(lc1), V(lc2));

@@ -17,10 +17,8 @@ const size_t modelDataSize = sizeof(struct ModelData);
 
 Status model_initialize(ModelInstance *m) {
     struct ModelData *d = (struct ModelData *)m->data;
-    if (!(V(tau) > 0.0)) {
-        logError(m, "parameter tau = %g must be > 0", V(tau));
-        return Error;
-    }
+    static const ParameterCheck checks[] = {{VR_tau, "tau", 1}};
+    if (check_parameters(m, "lag", checks, 1) != OK) return Error;
     d->h = 0.0;
     V(y) = V(y0);
     return OK;

@@ -18,10 +18,8 @@ const size_t modelDataSize = sizeof(struct ModelData);
 
 Status model_initialize(ModelInstance *m) {
     struct ModelData *d = (struct ModelData *)m->data;
-    if (!(V(omega) > 0.0)) {
-        logError(m, "parameter omega = %g must be > 0", V(omega));
-        return Error;
-    }
+    static const ParameterCheck checks[] = {{VR_omega, "omega", 1}};
+    if (check_parameters(m, "oscillator", checks, 1) != OK) return Error;
     d->h = 0.0;
     V(x) = V(x0);
     V(v) = V(v0);
