@@ -139,9 +139,16 @@ def _intervals_text(iv: list[dict]) -> str:
                      + (" (e5 slack)" if c["e5_slack"] else "") for c in iv)
 
 
-def static_analysis(zero_runs: dict, limits: dict, thresholds: dict, step: int = 5) -> dict:
+#: the keys of a static_analysis row that need no threshold
+CAPACITY_KEYS = ("t", "ideal", "allocation", "min_ideal", "min_allocation", "at_onset_ideal",
+                 "at_onset_allocation")
+
+
+def static_analysis(zero_runs: dict, limits: dict, thresholds: dict, step: int = 5,
+                    capacity: dict | None = None) -> dict:
     """Static load capacity along each model's step (``polytope.static_capacity``) and the
-    intervals in which an actuator clips at the measured threshold."""
+    intervals in which an actuator clips at the measured threshold. ``capacity``: this
+    function's result without thresholds, computed before (the capacity needs none)."""
     from . import polytope as P
 
     out = {}
@@ -153,24 +160,31 @@ def static_analysis(zero_runs: dict, limits: dict, thresholds: dict, step: int =
     for model, run in zero_runs.items():
         cfg, M = spec[model]
         tr = run["traces"]
-        t = tr["time"].to_numpy()
-        m = t >= T_ON - 1e-12
-        if not np.any(m):
-            continue
-        q = tr[["ik_st.q[0]", "ik_st.q[1]"]].to_numpy()[m][::step]
-        tau0 = tr[["id_st.tau[0]", "id_st.tau[1]"]].to_numpy()[m][::step]
-        cap = P.static_capacity(q, tau0, cfg, M)
-        tt = t[m][::step]
-        row = dict(t=tt.tolist(), ideal=cap["ideal"].tolist(), allocation=cap["allocation"].tolist(),
-                   min_ideal=float(cap["ideal"].min()), min_allocation=float(cap["allocation"].min()),
-                   at_onset_ideal=float(cap["ideal"][0]),
-                   at_onset_allocation=float(cap["allocation"][0]))
+        if capacity is not None:
+            if model not in capacity:
+                continue
+            row = {k: v for k, v in capacity[model].items() if k in CAPACITY_KEYS}
+        else:
+            t = tr["time"].to_numpy()
+            m = t >= T_ON - 1e-12
+            if not np.any(m):
+                continue
+            q = tr[["ik_st.q[0]", "ik_st.q[1]"]].to_numpy()[m][::step]
+            tau0 = tr[["id_st.tau[0]", "id_st.tau[1]"]].to_numpy()[m][::step]
+            cap = P.static_capacity(q, tau0, cfg, M)
+            row = dict(t=t[m][::step].tolist(), ideal=cap["ideal"].tolist(),
+                       allocation=cap["allocation"].tolist(),
+                       min_ideal=float(cap["ideal"].min()),
+                       min_allocation=float(cap["allocation"].min()),
+                       at_onset_ideal=float(cap["ideal"][0]),
+                       at_onset_allocation=float(cap["allocation"][0]))
         thr = (thresholds.get(model) or {}).get("threshold")
         if thr is not None and cfg != "mono_only_hip":
             row["saturation_at_threshold"] = saturation(tr, thr, cfg, M, limits["l1"],
                                                         limits["l2"])
-            below = np.flatnonzero(cap["allocation"] < thr)
-            row["capacity_below_threshold_from_s"] = float(tt[below[0]]) if below.size else None
+            below = np.flatnonzero(np.asarray(row["allocation"]) < thr)
+            row["capacity_below_threshold_from_s"] = float(row["t"][below[0]]) \
+                if below.size else None
         out[model] = row
     return out
 

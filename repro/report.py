@@ -19,7 +19,7 @@ import json
 import math
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 
 import numpy as np
 
@@ -191,6 +191,43 @@ def make_figures(out: str, runs: dict, limits: dict, poly: list, static: dict,
     return made
 
 
+def _from_runs(out: str, runs: dict, limits: dict, cfg: Config) -> dict:
+    """The parts of the report that need only the figure runs: the metrics, the static
+    capacity (without the thresholds) and every figure but the capacity's. :func:`reproduce`
+    makes them in a thread while its workers run the threshold searches."""
+    from .limits import case2_wires, onset_deflection
+
+    t0 = time.perf_counter()
+    zero = {m: runs[(m, 0.0)] for m in MODELS + (MONO,) if (m, 0.0) in runs}
+    track = {m: tracking_error_mm(zero[m]["traces"]) for m in MODELS}
+    track_late = {m: tracking_error_mm(zero[m]["traces"], 0.1) for m in MODELS}
+    if MONO in zero:
+        track_late[MONO] = tracking_error_mm(zero[MONO]["traces"], 0.1)
+
+    def failed(m, F):
+        r = runs.get((m, float(F)))
+        return None if r is None else r["status"] != "ok"
+
+    fail_200 = {"conventional": failed("case1_conventional", 200),
+                "muscle": failed("case1_muscle", 200)}
+    fail_75 = {"conventional": failed("case2_conventional", 75),
+               "muscle": failed("case2_muscle", 75)}
+    from legcosim.blocks.leg.allocation import table_4_3
+
+    out_ = dict(zero=zero, track=track, track_late=track_late, fail_200=fail_200,
+                fail_75=fail_75, table=table_4_3(1.0),
+                capacity=static_analysis(zero, limits, {}), poly=polytope_data(limits, zero),
+                stab=self_stability(runs),
+                case2_limits=dict(onset_deflection=onset_deflection(runs),
+                                  case2_wires=case2_wires(runs, limits)))
+    out_["analysis_s"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    out_["figs"] = make_figures(out, runs, limits, out_["poly"], {}, {}, cfg) \
+        if cfg.figures else {}
+    out_["figures_s"] = time.perf_counter() - t0
+    return out_
+
+
 def reproduce(out: str = "report", workers: int | None = None, quick: bool = False,
               config: Config | None = None, progress=None) -> str:
     """Run the experiment set and write the report into ``out``; returns README.md's path.
@@ -202,8 +239,9 @@ def reproduce(out: str = "report", workers: int | None = None, quick: bool = Fal
     limits = read_limits()
     timing = {}
     ex = ProcessPoolExecutor(max_workers=workers) if workers > 1 else None
+    side = ThreadPoolExecutor(1)
     from .future import FUTURE, future_rows, future_specs
-    from .limits import case2_wires, limits_rows, limits_specs, onset_deflection
+    from .limits import limits_rows, limits_specs
 
     def step(name):
         return (lambda: progress(name)) if progress is not None else None
@@ -220,6 +258,8 @@ def reproduce(out: str = "report", workers: int | None = None, quick: bool = Fal
         t0 = time.perf_counter()
         runs = run_figure_jobs(cfg, ex, step("figure runs"))
         timing["runs_s"] = time.perf_counter() - t0
+        # what needs only the figure runs (analysis, figures) is made in a thread meanwhile
+        early = side.submit(_from_runs, out, runs, limits, cfg)
         # 2. every threshold search at once (so that both workers stay busy and the slowest
         # search starts first): the shipped diagrams' from their figure runs, the variants'
         # around their baselines' figure-run brackets, the calibration around N_conv
@@ -246,37 +286,24 @@ def reproduce(out: str = "report", workers: int | None = None, quick: bool = Fal
         readings = readings_rows(rd_specs, {k: res[("read", k)] for k in rd_specs})
         lim_rows = limits_rows(lim_specs, {k: res[("lim", k)] for k in lim_specs}, limits)
         timing["thresholds_s"] = time.perf_counter() - t0
+        run_count = dict(figure=len(runs), searches=sum(r.runs for r in res.values()))
     finally:
         if ex is not None:
             ex.shutdown()
+        side.shutdown(wait=True)
 
+    part = early.result()
     t0 = time.perf_counter()
-    zero = {m: runs[(m, 0.0)] for m in MODELS + (MONO,) if (m, 0.0) in runs}
-    track = {m: tracking_error_mm(zero[m]["traces"]) for m in MODELS}
-    track_late = {m: tracking_error_mm(zero[m]["traces"], 0.1) for m in MODELS}
-    if MONO in zero:
-        track_late[MONO] = tracking_error_mm(zero[MONO]["traces"], 0.1)
-
-    def failed(m, F):
-        r = runs.get((m, float(F)))
-        return None if r is None else r["status"] != "ok"
-
-    fail_200 = {"conventional": failed("case1_conventional", 200),
-                "muscle": failed("case1_muscle", 200)}
-    fail_75 = {"conventional": failed("case2_conventional", 75),
-               "muscle": failed("case2_muscle", 75)}
-    from legcosim.blocks.leg.allocation import table_4_3
-
-    table = table_4_3(1.0)
-    static = static_analysis(zero, limits, thr)
-    poly = polytope_data(limits, zero)
-    stab = self_stability(runs)
-    case2_limits = dict(onset_deflection=onset_deflection(runs),
-                        case2_wires=case2_wires(runs, limits), variants=lim_rows)
-    timing["analysis_s"] = time.perf_counter() - t0
+    static = static_analysis(part["zero"], limits, thr, capacity=part["capacity"])
+    case2_limits = dict(part["case2_limits"], variants=lim_rows)
+    timing["analysis_s"] = part["analysis_s"] + time.perf_counter() - t0
     t0 = time.perf_counter()
-    figs = make_figures(out, runs, limits, poly, static, thr, cfg) if cfg.figures else {}
-    timing["figures_s"] = time.perf_counter() - t0
+    figs = part["figs"]
+    if cfg.figures:  # the one figure that shows the thresholds
+        figs.update(make_figures(out, {}, limits, [], static, thr, cfg))
+    timing["figures_s"] = part["figures_s"] + time.perf_counter() - t0
+    track, track_late, stab, poly = (part[k] for k in ("track", "track_late", "stab", "poly"))
+    fail_200, fail_75, table = part["fail_200"], part["fail_75"], part["table"]
 
     threshold_N = {m: thr[m]["threshold"] for m in MODELS}
     calibration = dict(parameter="gear.N_conv", value=limits["N_conv"],
@@ -310,6 +337,7 @@ def reproduce(out: str = "report", workers: int | None = None, quick: bool = Fal
                         vertices_N={k: v.tolist() for k, v in p["polys"].items()
                                     if k != "allocation_one_way"}) for p in poly],
         figures=figs, timing_s={k: round(v, 2) for k, v in timing.items()},
+        run_count=dict(run_count, total=sum(run_count.values())),
         loops=[dict(l, compile_s=round(l["compile_s"], 2)) for l in loops])
     write_results(os.path.join(out, "results.json"), results)
     write_json(os.path.join(out, "details.json"), details)

@@ -73,8 +73,8 @@ def test_reproduce_progress_only_on_a_terminal(tmp_path, monkeypatch, capsys, te
     cap = capsys.readouterr()
     assert cap.out == str(tmp_path / "r" / "README.md") + "\n"
     details = json.loads((tmp_path / "r" / "details.json").read_text())
-    runs = len(details["runs"]) + sum(t["runs"] for t in details["thresholds"].values()) + \
-        sum(n for r in details["capacity_readings"].values() for n in r["runs"].values())
+    runs = details["run_count"]["total"]
+    assert runs == len(details["runs"]) + details["run_count"]["searches"] > len(details["runs"])
     if terminal:
         text = sys.stderr.getvalue()
         assert "thresholds" in text and f"{runs}run" in text.replace(" ", "")
