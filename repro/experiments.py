@@ -5,6 +5,7 @@ Only the public API of the runner is used (``runner.diagram.load``, ``runner.bra
 """
 from __future__ import annotations
 
+import dataclasses
 import os
 import time
 from dataclasses import dataclass, field
@@ -215,12 +216,37 @@ def threshold_row(r, spec) -> dict:
 
 
 def run_searches(specs: dict, workers: int, ex=None, tick=None) -> dict:
-    """Several searches at once (``runner.bracket``): {name: Threshold}."""
+    """Several searches at once (``runner.bracket``): {name: Threshold}. A spec whose
+    ``after`` is another's name waits for that one (``bracket.Spec.after``)."""
     if not specs:
         return {}
     cb = (lambda n, states: tick()) if tick else None
-    res = bracket.run(list(specs.values()), workers, ex, cb)
+    index = {k: i for i, k in enumerate(specs)}
+    todo = [s if s.after is None else dataclasses.replace(s, after=index[s.after])
+            for s in specs.values()]
+    res = bracket.run(todo, workers, ex, cb)
     return dict(zip(specs, res))
+
+
+def after_baselines(specs: dict, near: dict) -> dict:
+    """``specs`` whose guess is a multiple of their model's figure-run guess ``near``, made
+    to wait for that model's baseline search ``("base", model)`` and to start around its
+    threshold times the same multiple instead (a better guess: it only saves runs). The
+    searches of the model's own diagram and overrides of a parameter near its nominal value
+    (a multiple of 1) start within 4 tol of it, the others with their own spread."""
+    out = dict(specs)
+    paths = {diagram_path(m): m for m in MODELS}
+    for k, s in specs.items():
+        m = paths.get(s.path)
+        g0 = (near.get(m) or {}).get("threshold")
+        b = specs.get(("base", m))
+        if k[0] == "base" or b is None or s.guess is None or not g0 or \
+                (s.param, s.passes_above) != (b.param, b.passes_above):
+            continue
+        scale = s.guess / g0
+        out[k] = dataclasses.replace(s, after=("base", m), guess_scale=scale,
+                                     spread=4.0 * s.tol if scale == 1.0 else s.spread)
+    return out
 
 
 def find_thresholds(cfg: Config, workers: int, ex=None, models=MODELS, runs=None,

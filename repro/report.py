@@ -29,7 +29,7 @@ from .experiments import (FIGURE_RUNS, FULL, KEEP, MODELS, MONO, QUICK, QUICK_GR
                           read_limits, run_figure_jobs, run_model, run_searches,
                           sensitivity_rows, sensitivity_specs, threshold_row, threshold_spec,
                           known_middle, warm_up, _map, capacity_readings, readings_rows,
-                          readings_specs, READINGS)
+                          readings_specs, READINGS, after_baselines)
 from .metrics import (biarticular, deflection, polytope_data, saturation, self_stability,  # noqa: F401
                       static_analysis, tracking_error_mm)
 from .text import _fmt, discussion, orderings, render_readme  # noqa: F401
@@ -278,7 +278,7 @@ def reproduce(out: str = "report", workers: int | None = None, quick: bool = Fal
         specs.update({("read", k): v for k, v in rd_specs.items()})
         specs.update({("fut", k): v for k, v in fut_specs.items()})
         specs.update({("lim", k): v for k, v in lim_specs.items()})
-        res = run_searches(specs, workers, ex, step("thresholds"))
+        res = run_searches(after_baselines(specs, near), workers, ex, step("thresholds"))
         thr = {m: threshold_row(res[("base", m)], specs[("base", m)]) for m in models}
         cal = calibration_row(res[("cal", "")], specs[("cal", "")]) if cfg.calibrate else None
         sens = sensitivity_rows(sens_specs, {k: res[("sens", k)] for k in sens_specs})

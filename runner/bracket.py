@@ -13,7 +13,9 @@ Before a bracket exists a search probes ``lo`` and ``hi``, or, with a ``guess``,
 fails; ``known`` results (runs done already with the same diagram and overrides, e.g. a
 figure's) count as probes. With ``passes_above`` the roles of the two sides swap (the
 search runs on -value). Every bound of the final bracket is a run's result, so a guess
-only changes how many runs the search takes, never what it may conclude.
+only changes how many runs the search takes, never what it may conclude. A search may wait
+for an earlier one (``after``): it starts once that one is done, its guess ``guess_scale``
+times that search's result (a variant of a diagram, around the diagram's own threshold).
 """
 from __future__ import annotations
 
@@ -42,6 +44,8 @@ class Spec:
     known: tuple = ()               # ((value, passed), ...) from earlier runs
     passes_above: bool = False      # runs pass above the threshold and fail below it
     engine: str | None = None       # as for search.probe ("best": compiled when it can be)
+    after: int | None = None        # index of an earlier search this one waits for: its
+    guess_scale: float = 1.0        # guess is then guess_scale x that search's threshold
 
 
 class _State:
@@ -56,8 +60,10 @@ class _State:
         if s.passes_above:  # internally the search is on x = -value
             s = Spec(s.path, s.param, -s.hi, -s.lo, s.tol, s.overrides,
                      None if s.guess is None else -s.guess, s.spread,
-                     tuple((-v, p) for v, p in s.known), engine=s.engine)
+                     tuple((-v, p) for v, p in s.known), engine=s.engine, after=s.after,
+                     guess_scale=s.guess_scale)
         self.spec = s
+        self.waiting = s.after is not None
         self.ok = [float(v) for v, p in s.known if p and s.lo <= v <= s.hi]
         self.bad = [float(v) for v, p in s.known if not p and s.lo <= v <= s.hi]
         self.reused = len(self.ok) + len(self.bad)
@@ -65,13 +71,27 @@ class _State:
         self.errors: list[dict] = []
         self.pending: dict[float, str] = {}   # value -> "down" | "up" | "mid"
         self.max_pending = max(1, max_pending)
-        g = s.guess
-        self.guess = None if g is None or not math.isfinite(g) else min(max(g, s.lo), s.hi)
+        self.set_guess(s.guess)
         sp = s.spread if s.spread is not None else 2.0 * s.tol
         self.step = {"down": sp, "up": sp}
         self.t0 = time.perf_counter()
         self.wall = 0.0
         self.finished = False
+
+    def set_guess(self, g) -> None:
+        s = self.spec
+        self.guess = None if g is None or not math.isfinite(g) else min(max(g, s.lo), s.hi)
+
+    def start_after(self, other: "_State") -> None:
+        """``other`` (the search this one waits for) is done: start, around its result."""
+        self.waiting = False
+        self.t0 = time.perf_counter()
+        if other.errors:
+            return
+        a, b = (None if x is None else other.sign * x for x in other.bracket())
+        v = a if b is None else b if a is None else 0.5 * (a + b)
+        if v is not None:
+            self.set_guess(self.sign * self.spec.guess_scale * v)
 
     def bracket(self):
         b = min(self.bad, default=None)
@@ -112,7 +132,7 @@ class _State:
         """The next value worth probing now, or None; ``k``: how many probes this search
         gets now (with none out, the first of ``k`` equally spaced ones: the others follow as
         midpoints of the largest gaps)."""
-        if self.done() or len(self.pending) >= self.max_pending:
+        if self.waiting or self.done() or len(self.pending) >= self.max_pending:
             return None
         s = self.spec
         a, b = self.bracket()
@@ -187,17 +207,24 @@ def run(specs: list[Spec], workers: int = 1, executor=None,
 
     n = max(1, workers)
     states = [_State(s, n) for s in specs]
+    for i, s in enumerate(specs):
+        if s.after is not None and not 0 <= s.after < i:
+            raise ValueError(f"search {i} waits for search {s.after}: only for an earlier one")
     done_runs = 0
 
     def crash_row(st, v, why):
         return dict(status="error", error=why, crashed=True, value=st.sign * v + 0.0)
 
     def pick(free: int):
+        for st, sp in zip(states, specs):  # a search waiting for one that is done starts
+            if st.waiting and states[sp.after].done():
+                st.start_after(states[sp.after])
         # a search whose runs one after the other would take longer than all the work left
         # spread over the workers is the critical path: it gets probes in parallel
         done = [p["wall_s"] for st in states for p in st.probes if p.get("wall_s")]
         mean = sum(done) / len(done) if done else 1.0
-        chain = {st: st.remaining() * st.run_s(mean) for st in states if not st.done()}
+        chain = {st: st.remaining() * st.run_s(mean) for st in states
+                 if not st.done() and not st.waiting}
         live = sorted(chain, key=lambda st: -chain[st])
         share = sum(chain.values()) / n
         eager = [st for st in live

@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 _serial = itertools.count(1)
+_CODE: dict = {}  # generated source -> its code object (its linecache entry stays)
 
 
 class Fail(Exception):
@@ -208,7 +209,13 @@ def generate(system, comp, cols, label: str = "diagram"):
               "        raise _Fail(k, c, j, e) from e",
               "    return j", ""]
     src = "\n".join(lines)
-    filename = register(src, label)
-    code = compile(src, filename, "exec")
+    code = _CODE.get(src)  # the same source in every run of a search: compiled once
+    if code is None:
+        if len(_CODE) >= 256:
+            _CODE.clear()
+        code = _CODE[src] = compile(src, register(src, label), "exec")
+    filename = code.co_filename
+    if filename not in linecache.cache:  # (cleared meanwhile: tracebacks show its lines)
+        linecache.cache[filename] = (len(src), None, src.splitlines(True), filename)
     exec(code, env)  # noqa: S102 - our own generated straight-line schedule
     return env["_step"], colnames, colblock, slot, src, filename

@@ -108,6 +108,11 @@ def _rename(stmts: str, prefix: str, inputs: dict, outputs: dict) -> list[str]:
     return _TOKEN.sub(sub, text).splitlines()
 
 
+@functools.lru_cache(maxsize=4096)  # the same statements in every run of a search
+def _renamed(stmts: str, prefix: str, inputs: tuple, outputs: tuple) -> list[str]:
+    return _rename(stmts, prefix, dict(inputs), dict(outputs))
+
+
 def _function_source(f: Callable) -> str:
     src = textwrap.dedent(inspect.getsource(f))
     tree = ast.parse(src)
@@ -267,6 +272,9 @@ def _make_kernel_function(stmts: str, state: tuple, outputs: list[str], funcs: d
     return "\n".join(src) + "\n", ins, attrs, written
 
 
+_SEEN: set = set()  # the modules this process found in numba's cache
+
+
 @functools.cache
 def _numba_version() -> str:
     return importlib.metadata.version("numba")
@@ -285,9 +293,11 @@ def _load(d: str, kind: str, text: str, tag: str):
         mod = None  # the same text from another cache folder
     fn = "loop" if kind == "loop" else "kf"
     pyc = os.path.join(d, "__pycache__")
-    cached = (mod is not None and bool(getattr(mod, fn).signatures)) or (
+    cached = path in _SEEN or (mod is not None and bool(getattr(mod, fn).signatures)) or (
         os.path.exists(path) and os.path.isdir(pyc) and any(
             f.startswith(f"{kind}_{key}.") and f.endswith(".nbi") for f in os.listdir(pyc)))
+    if cached:  # (once in numba's cache, always: no listing of the cache folder per run)
+        _SEEN.add(path)
     if not os.path.exists(path):
         _write_atomic(path, text)
     return path, name, mod, cached
@@ -349,7 +359,7 @@ def prepare(system, comp, cols, slot, label: str = "diagram",
         for body, stmts, what, ys in ((body_o, k.outputs, "outputs", ynames),
                                       (body_u, k.update, "update", [])):
             if _inline(k, stmts):  # a few statements: into the loop itself
-                lines = _rename(stmts, prefix, ins, dict(zip(ynames, outs)))
+                lines = _renamed(stmts, prefix, tuple(ins.items()), tuple(zip(ynames, outs)))
                 if not lines:
                     continue
                 for a in k.names():

@@ -50,8 +50,11 @@ def _dotted(node) -> str | None:
     return None
 
 
-def evaluate(text: str, lookup: Callable[[str], Any]) -> Any:
-    """Evaluate ``text``; ``lookup(name)`` resolves dotted parameter names."""
+_TREES: dict = {}  # expression text -> its checked tree (a diagram load reads the same ones)
+
+
+def _parse(text: str):
+    """The syntax tree of ``text``, checked for length and depth (ExprError otherwise)."""
     if len(text) > 2000:
         raise ExprError("expression too long")
     try:
@@ -67,6 +70,17 @@ def evaluate(text: str, lookup: Callable[[str], Any]) -> Any:
         if d > MAX_DEPTH:
             raise ExprError(f"expression nests too deeply (more than {MAX_DEPTH} levels)")
         stack.extend((c, d + 1) for c in ast.iter_child_nodes(node))
+    return tree
+
+
+def evaluate(text: str, lookup: Callable[[str], Any]) -> Any:
+    """Evaluate ``text``; ``lookup(name)`` resolves dotted parameter names."""
+    tree = _TREES.get(text)
+    if tree is None:
+        tree = _parse(text)
+        if len(_TREES) >= 4096:
+            _TREES.clear()
+        _TREES[text] = tree
 
     def ev(n):
         if isinstance(n, ast.Expression):

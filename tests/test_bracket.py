@@ -84,3 +84,25 @@ def test_ends_of_the_range_decide_as_before(lag):
     r = bracket.run([bracket.Spec(lag, "u.after", 2.0, 3.0, tol=0.01, guess=2.5)],
                     workers=2)[0]
     assert r.threshold is None and r.lowest_failure == 2.0
+
+
+def test_a_search_after_another_starts_around_its_threshold(tmp_path):
+    # the second lag fails the monitor at three times the step height of the first: waiting
+    # for the first search and starting at 3x its result, the second needs only a few runs
+    paths = []
+    for i, tol in enumerate((0.5, 1.5)):
+        d = tmp_path / str(i)
+        d.mkdir()
+        paths.append(lag_file(d, tol))
+    first = bracket.Spec(paths[0], "u.after", 0.1, 50.0, tol=1e-3)
+    alone = bracket.run([bracket.Spec(paths[1], "u.after", 0.1, 50.0, tol=1e-3)],
+                        workers=1)[0]
+    for workers in (1, 2):
+        res = bracket.run([first, bracket.Spec(paths[1], "u.after", 0.1, 50.0, tol=1e-3,
+                                               spread=2e-3, after=0, guess_scale=3.0)],
+                          workers=workers)
+        _brackets(res[0], 0.5 / E5, 1e-3)
+        _brackets(res[1], 1.5 / E5, 1e-3)
+        assert res[1].runs <= 6 < alone.runs
+    with pytest.raises(ValueError, match="only for an earlier one"):
+        bracket.run([bracket.Spec(paths[0], "u.after", 0.1, 5.0, after=0)], workers=1)
