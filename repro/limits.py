@@ -286,7 +286,12 @@ def _verdict(var: dict, thr: dict, thesis: dict) -> str:
                       if abs(un - c2) <= 0.05 * c2 else "the knee overflow rule matters."))
     if None not in (n1, n2, c1, c2):
         band = n2 <= thesis["case2_muscle"] <= c2
-        out.append(f"Without #1/#3 the legs carry {n1:.1f} (Case1) and {n2:.1f} N (Case2)"
+        ft = ((var.get("no_hip_pairs") or {}).get("failed_at") or {}).get("case2_muscle")
+        out.append(f"Without #1/#3 the legs carry {n1:.1f} (Case1) and {n2:.1f} N (Case2"
+                   + (f"; just above it the Case2 leg fails at t = {ft:.2f} s"
+                      + (", mid-step at the bent knee: the kind of limit the thesis' small "
+                         "gain from Case1 to Case2 suggests" if ft < 0.8 else "") if ft else "")
+                   + ")"
                    + (f": the thesis' {thesis['case2_muscle']:g} N lies between the stance leg "
                       "with and without its hip pairs" if band else "") + "."
                    + (f" In Case1 they change the threshold by {n1 - c1:+.1f} N only (the leg "

@@ -460,14 +460,15 @@ def discussion(results: dict, details: dict, runs: dict) -> str:
       "cannot take goes to the hip-knee pair #3 with T1 = -T3 (Fig. 3.8, Eq. 3.30), which "
       "gives the knee a second muscle's worth of extending torque. Clipping at the threshold "
       f"force (reference motion, #3 taking the knee overflow): {_intervals_text(c2m)}. "
-      + ("Our Case2 muscle leg carries more than the thesis' 70 N: with #3 at the same "
-         "capacity as every other muscle the knee is no longer the weak joint, and the leg "
+      + ("Our Case2 muscle leg carries more than the thesis' 70 N: with the hip pairs #1/#3 "
+         "on the knee (by the overflow rule, and elastically: their position-held wires "
+         "stretch as the knee gives) the knee is no longer the weak joint, and the leg "
          "fails at the ankle at the end of the step like the others, where Case2 (crossing "
          "the binding pose at speed) gains over Case1 as the conventional leg does. The "
          "thesis' 70 N, only 2 N above its Case1, suggests that its muscle leg stayed limited "
-         "mid-step by the knee; the thesis gives no capacity for #1/#3, and we do not tune "
-         "one to its table (see the readings of Table 4.3 above, and the pieces measured in "
-         "'What limits the Case2 muscle leg').\n"
+         "mid-step by the knee; the thesis gives no capacity, stiffness or pretension for "
+         "#1/#3, and we do not tune one to its table (see the readings of Table 4.3 above, "
+         "and the pieces measured in 'What limits the Case2 muscle leg').\n"
          if gt(rel("case2_muscle"), 10.0) else "\n"))
     a(pelvis_text(runs, details))
     bia = results.get("biarticular") or {}
