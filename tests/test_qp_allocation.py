@@ -22,7 +22,7 @@ M = np.array([2.0, 3.0, 1.5])
 @pytest.mark.parametrize("tau", [[0.5, 1.0], [1.0, -0.3], [2.5, 3.5], [-1.2, -2.0]])
 def test_scipy_path_equals_closed_form_without_active_bounds(tau):
     q = BoundedQP(A, M)
-    T = q.solve(tau, fast=False)
+    T = q.solve_scipy(tau)
     want = allocate_2norm(tau, M)
     assert np.all(np.abs(want) < M)  # the case: no bound active
     assert np.max(np.abs(T - want)) <= 1e-12
@@ -31,7 +31,7 @@ def test_scipy_path_equals_closed_form_without_active_bounds(tau):
 @pytest.mark.parametrize("tau", [[-1.0, 2.0], [0.3, -0.8], [-2.0, -1.0]])
 def test_unilateral_bi_equals_the_eq_3_23_fold(tau):
     q = BoundedQP(A, M, lo=[-M[0], -M[1], 0.0])
-    T = q.solve(tau, fast=False)
+    T = q.solve_scipy(tau)
     want = unilateral(allocate_2norm(tau, M))
     assert want[2] == 0.0 and np.all(np.abs(want) <= M)
     assert np.max(np.abs(T - want)) <= 1e-12

@@ -54,6 +54,7 @@ import numpy as np
 from ..base import REQUIRED, Block, BlockError, Param, Port
 from ..kernel import Kernel, KernelBlock
 from .kinematics import LEGS
+from .qp import allocation_layout, qp_2x3, qp_3x5
 
 CONFIGS = ("conventional", "mono_bi", "mono_only", "qp")
 
@@ -320,15 +321,15 @@ class Allocation(KernelBlock, Block):
         self._M = M
         for i, m in enumerate(M):
             setattr(self, f"_M{i}", m)
-        if self.config == "qp":
-            from .qp import BoundedQP
+        if self.config == "qp":  # the kernel's A (flat) and lower bounds (qp.qp_allocate)
             lo = [-m for m in M]
             if self.unilateral_bi:
                 lo[2] = 0.0
-            A = [[1, 0, 1], [0, 1, 1]]
-            if self.hip_pair:  # [T4, T2, T5, T1, T3]; rows: ankle, knee, pelvis balance
-                A = [[1, 0, 1, 0, 0], [0, 1, 1, 0, 1], [0, 0, 0, 1, 1]]
-            self._qp = BoundedQP(A, M, lo)
+            A = [v for row in allocation_layout(self.hip_pair) for v in row]
+            for i, v in enumerate(A):
+                setattr(self, f"_qa{i}", v)
+            for i, v in enumerate(lo):
+                setattr(self, f"_qlo{i}", v)
         if self.config == "mono_bi":
             K = allocation_matrix(M[:3])
             self._K = tuple(float(v) for v in K.ravel())
@@ -342,10 +343,16 @@ class Allocation(KernelBlock, Block):
         return f"{v} = {m} if {v} > {m} else ({lo} if {v} < {lo} else {v})"
 
     def _kernel(self):
-        """The class docstring's mapping as kernel text (config qp: no kernel)."""
+        """The class docstring's mapping as kernel text."""
         cfg, sat, clip = self.config, self.saturate, self._clip
-        if cfg == "qp":
-            return None
+        if cfg == "qp":  # qp_2x3 / qp_3x5 (blocks/leg/qp.py; the demand of the pelvis row: 0)
+            n = int(self.T_max.size)
+            fn = qp_3x5 if self.hip_pair else qp_2x3
+            args = ([f"self._qa{i}" for i in range(n * (3 if self.hip_pair else 2))] +
+                    [f"self._M{i}" for i in range(n)] + [f"self._qlo{i}" for i in range(n)] +
+                    ["u0_0", "u0_1"] + (["0.0"] if self.hip_pair else []))
+            outs = ", ".join(f"y0_{i}" for i in range(n))
+            return Kernel(outputs=f"{outs} = {fn.__name__}({', '.join(args)})", functions=(fn,))
         ln = ["t0 = u0_0", "t1 = u0_1"]
         mono_bi = ("mono_bi_core(self._k00, self._k01, self._k10, self._k11, self._k20, "
                    "self._k21, self.unilateral_bi, {}, {})")
@@ -374,9 +381,6 @@ class Allocation(KernelBlock, Block):
         return Kernel(outputs="\n".join(ln), functions=(mono_bi_core, knee_overflow))
 
     def outputs(self, t, tau, tau_par=None):
-        if self.config == "qp":
-            demand = (tau[0], tau[1], 0.0) if self.hip_pair else tau
-            return (self._qp.solve(demand),)
         if self.hip_pair:
             return self.kernel_methods()[0](t, tau, tau_par)
         return self.kernel_methods()[0](t, tau)

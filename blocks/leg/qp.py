@@ -1,8 +1,8 @@
 """Bounded quadratic-program torque allocation (the thesis' future work, Sec. 5: "optimal
 torque distribution with the actuator limits").
 
-Problem (actuator torques T, n entries; joint-torque map A, m x n; maxima M; lower bounds lo,
-0 for a muscle that only pulls, -M otherwise)::
+Problem (actuator torques T, n entries; joint-torque map A, m x n of full row rank; maxima M;
+lower bounds lo, 0 for a muscle that only pulls, -M otherwise)::
 
     stage 1:  tau* = A T1,  T1 = argmin ||A T - tau||^2      s.t. lo <= T <= M
     stage 2:  T    = argmin sum_i (T_i / M_i)^2              s.t. A T = tau*, lo <= T <= M
@@ -12,26 +12,418 @@ Stage 1 is only needed when tau is outside the set of joint torques the actuator
 a reachable tau, tau* = tau. Stage 2 is the thesis' weighted 2-norm allocation with the bounds
 as constraints instead of clipping afterwards.
 
-Without active bounds the optimum is the closed form of the equality-constrained problem
-(Lagrange: T = W A^T (A W A^T)^-1 tau with W = diag(M^2); ``allocation.allocate_2norm`` for
-the 2 x 3 case), because the problem is convex and that point satisfies its KKT conditions;
-:meth:`BoundedQP.solve` returns it directly when it is within the bounds. Otherwise stage 1
-is scipy's bounded least squares (``lsq_linear``, BVLS) and stage 2 scipy's SLSQP, whose
-result is then polished: with the bounds SLSQP found active held fixed, the remaining
-equality-constrained problem is solved exactly by its KKT system (the same closed form on the
-free variables), and the active set is checked (feasibility and the signs of the bound
-multipliers) before the polished point replaces SLSQP's. ``solve(..., fast=False)`` always
-goes through scipy (the tests use it to check scipy's path against the closed form).
+The kernel (:func:`bounded_qp`, plain float loops that numba compiles; the block's Python
+path runs the same functions) solves both stages exactly by their active sets. In the
+variables x = T / M (B = A diag(M), bounds lo/M <= x <= 1) an active set fixes some x_i at a
+bound and leaves the others free:
+
+* stage 2 on a set whose free columns span R^m: the minimum of |x|^2 on {B x = b} is
+  x_F = B_F^T lam with (B_F B_F^T) lam = b - B_fixed x_fixed (Lagrange, the closed form of
+  ``allocation.allocate_2norm`` on the free entries). It is the optimum iff the free x_i lie
+  within their bounds and the bound multipliers mu_i = x_i - (B^T lam)_i have their signs
+  (>= 0 at a lower bound, <= 0 at an upper one): the KKT conditions, sufficient because the
+  problem is convex. Such a set always exists (the constraints are linear, so multipliers
+  exist; B has full row rank, so their polyhedron has a vertex, where m independent columns
+  are "free": x_F's plus bound entries whose mu is 0), also when tau* lies on the boundary.
+* stage 1 on a set whose free columns are independent: x_F solves the normal equations
+  (B_F^T B_F) x_F = B_F^T (tau - B_fixed x_fixed); optimal iff x_F is within its bounds and
+  the gradient g = B^T (B x - tau) is >= 0 at a lower bound, <= 0 at an upper one (a vertex
+  of the solution set has independent free columns, so one such set is optimal).
+
+Order (deterministic: the same float operations in Python and compiled): stage 2 on tau by a
+few primal-dual active-set steps from the unconstrained closed form (the bounds it violates
+become active, a bound whose multiplier has the wrong sign is released); if none satisfies
+the conditions within ``QP_TOL``, stage 1 by enumerating the active sets (entry i's state is
+digit i of a base-3 counter: free, lower, upper), then stage 2 on tau* (or on tau if it is
+reachable to ``QP_REACH``, as before) by the same steps and, failing them, by enumeration.
+An enumeration stops at the first set that satisfies the conditions; if rounding leaves none
+within the tolerance, the set with the smallest violation is taken (first in order on ties).
+
+:meth:`BoundedQP.solve_scipy` solves the same problem independently: scipy's bounded least
+squares (``lsq_linear``, BVLS) and SLSQP, then an exact KKT polish on the active set SLSQP
+found (kept only if it checks). The tests compare the kernel with it.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-__all__ = ["BoundedQP"]
+__all__ = ["BoundedQP", "allocation_layout", "bounded_qp", "qp_allocate", "qp_2x3", "qp_3x5",
+           "QP_TOL", "QP_REACH"]
+
+#: an active set is accepted when its bound violation and its multiplier-sign violation
+#: (normalised: x = T/M, mu relative to 1 + |B^T lam|) are at most this
+QP_TOL = 1e-12
+#: the demand counts as reachable when stage 1's A T1 is this close to it (relative)
+QP_REACH = 1e-9
+#: a pivot below this times the largest entry makes a system singular (dependent columns)
+QP_PIVOT = 1e-12
+
+
+def allocation_layout(hip_pair: bool):
+    """The ``allocation`` block's A (tau = A T): [[ankle], [knee]] over [T4, T2, T5] (swing
+    [T1, T2, T3]); with the hip pair over [T4, T2, T5, T1, T3] and a third row, the pelvis
+    balance T1 + T3 (demand 0: #1 and #3 put no net torque on the hip, Eq. 3.30)."""
+    if hip_pair:
+        return [[1.0, 0.0, 1.0, 0.0, 0.0], [0.0, 1.0, 1.0, 0.0, 1.0], [0.0, 0.0, 0.0, 1.0, 1.0]]
+    return [[1.0, 0.0, 1.0], [0.0, 1.0, 1.0]]
+
+
+def _solve(S, r, k):
+    """``(ok, z)`` with S z = r (k x k, flat row-major) by Gaussian elimination with partial
+    pivoting; ok is False when a pivot falls below QP_PIVOT times the largest entry."""
+    a = [0.0] * (k * k)
+    z = [0.0] * k
+    big = 0.0
+    for i in range(k * k):
+        a[i] = S[i]
+        if abs(S[i]) > big:
+            big = abs(S[i])
+    for i in range(k):
+        z[i] = r[i]
+    if big == 0.0:
+        return False, z
+    for c in range(k):
+        p = c
+        pv = abs(a[c * k + c])
+        for i in range(c + 1, k):
+            if abs(a[i * k + c]) > pv:
+                p = i
+                pv = abs(a[i * k + c])
+        if pv <= QP_PIVOT * big:
+            return False, z
+        if p != c:
+            for j in range(k):
+                tmp = a[c * k + j]
+                a[c * k + j] = a[p * k + j]
+                a[p * k + j] = tmp
+            tmp = z[c]
+            z[c] = z[p]
+            z[p] = tmp
+        for i in range(c + 1, k):
+            f = a[i * k + c] / a[c * k + c]
+            for j in range(c, k):
+                a[i * k + j] = a[i * k + j] - f * a[c * k + j]
+            z[i] = z[i] - f * z[c]
+    for c in range(k - 1, -1, -1):
+        s = z[c]
+        for j in range(c + 1, k):
+            s = s - a[c * k + j] * z[j]
+        z[c] = s / a[c * k + c]
+    return True, z
+
+
+def _fix(B, n, m, xlo, b, state, x):
+    """x_i at its bound for every fixed entry (state 1: lower, 2: upper); returns
+    ``(r, nf)``: b - B_fixed x_fixed and the number of free entries."""
+    r = [0.0] * m
+    for j in range(m):
+        r[j] = b[j]
+    nf = 0
+    for i in range(n):
+        st = state[i]
+        if st == 0:
+            nf += 1
+        else:
+            v = xlo[i] if st == 1 else 1.0
+            x[i] = v
+            for j in range(m):
+                r[j] = r[j] - B[j * n + i] * v
+    return r, nf
+
+
+def _stage2_point(B, n, m, xlo, b, state, x, mu):
+    """The minimum of |x|^2 on {B x = b} with the fixed entries at their bounds and the free
+    ones unbounded, into x (and the bound multipliers into mu, 0 where free); returns the
+    violation of the module docstring's conditions (math.inf: the free columns do not span)."""
+    r, nf = _fix(B, n, m, xlo, b, state, x)
+    if nf < m:
+        return math.inf
+    S = [0.0] * (m * m)
+    for j in range(m):
+        for c in range(j, m):
+            s = 0.0
+            for i in range(n):
+                if state[i] == 0:
+                    s = s + B[j * n + i] * B[c * n + i]
+            S[j * m + c] = s
+            S[c * m + j] = s
+    ok, lam = _solve(S, r, m)
+    if not ok:
+        return math.inf
+    viol = 0.0
+    for i in range(n):
+        g = 0.0
+        for j in range(m):
+            g = g + B[j * n + i] * lam[j]
+        st = state[i]
+        if st == 0:
+            x[i] = g
+            mu[i] = 0.0
+            e = g - 1.0
+            if xlo[i] - g > e:
+                e = xlo[i] - g
+        else:
+            mu[i] = x[i] - g
+            e = (mu[i] if st == 2 else -mu[i]) / (1.0 + abs(g))
+        if e > viol:
+            viol = e
+    return viol
+
+
+def _near(mask, sub, n, guess, state):
+    """An active set near ``guess``: the entries in the bit mask ``mask`` differ from it,
+    entry i by 1 or 2 states (0 free, 1 lower, 2 upper, cyclically) as the next bit of
+    ``sub`` says; returns ``(free entries, entries that differ)``."""
+    nf = 0
+    nd = 0
+    for i in range(n):
+        st = guess[i]
+        if (mask >> i) & 1:
+            st = (st + 1 + ((sub >> nd) & 1)) % 3
+            nd += 1
+        state[i] = st
+        if st == 0:
+            nf += 1
+    return nf, nd
+
+
+def _popcount(mask):
+    c = 0
+    while mask:
+        c += mask & 1
+        mask = mask >> 1
+    return c
+
+
+def _stage2_steps(B, n, m, xlo, b, x, guess):
+    """Stage 2 on target b by primal-dual active-set steps from the closed form: the best
+    point into x and its active set into ``guess``; returns its violation (<= QP_TOL: the
+    optimum)."""
+    state = [0] * n
+    nxt = [0] * n
+    cx = [0.0] * n
+    mu = [0.0] * n
+    best = math.inf
+    for _ in range(2 * n + 2):
+        v = _stage2_point(B, n, m, xlo, b, state, cx, mu)
+        if v < best:
+            best = v
+            for i in range(n):
+                x[i] = cx[i]
+                guess[i] = state[i]
+        if v <= QP_TOL or v == math.inf:
+            break
+        same = True
+        for i in range(n):
+            st = state[i]
+            nw = st
+            if st == 0:
+                if cx[i] > 1.0 + QP_TOL:
+                    nw = 2
+                elif cx[i] < xlo[i] - QP_TOL:
+                    nw = 1
+            elif (st == 1 and mu[i] < -QP_TOL) or (st == 2 and mu[i] > QP_TOL):
+                nw = 0
+            nxt[i] = nw
+            if nw != st:
+                same = False
+        if same:
+            break
+        for i in range(n):
+            state[i] = nxt[i]
+    return best
+
+
+def _stage2_search(B, n, m, xlo, b, x, guess, best):
+    """Stage 2 by enumeration, the active sets nearest to ``guess`` first (x holds the best
+    point so far, of violation ``best``); returns the violation of the point left in x."""
+    state = [0] * n
+    cx = [0.0] * n
+    mu = [0.0] * n
+    for dist in range(1, n + 1):
+        for mask in range(1 << n):
+            if _popcount(mask) != dist:
+                continue
+            for sub in range(1 << dist):
+                nf, nd = _near(mask, sub, n, guess, state)
+                if nf < m:
+                    continue
+                v = _stage2_point(B, n, m, xlo, b, state, cx, mu)
+                if v < best:
+                    best = v
+                    for i in range(n):
+                        x[i] = cx[i]
+                    if v <= QP_TOL:
+                        return best
+    return best
+
+
+def _stage1_point(B, n, m, xlo, tau, state, x, gscale):
+    """The least-squares point with the fixed entries at their bounds and independent free
+    columns (at most m), into x; returns its violation (math.inf: dependent free columns)."""
+    r, nf = _fix(B, n, m, xlo, tau, state, x)
+    if nf > m:
+        return math.inf
+    idx = [0] * n
+    k = 0
+    for i in range(n):
+        if state[i] == 0:
+            idx[k] = i
+            k += 1
+    viol = 0.0
+    if nf > 0:
+        G = [0.0] * (nf * nf)
+        h = [0.0] * nf
+        for a in range(nf):
+            ia = idx[a]
+            for c in range(a, nf):
+                ic = idx[c]
+                s = 0.0
+                for j in range(m):
+                    s = s + B[j * n + ia] * B[j * n + ic]
+                G[a * nf + c] = s
+                G[c * nf + a] = s
+            s = 0.0
+            for j in range(m):
+                s = s + B[j * n + ia] * r[j]
+            h[a] = s
+        ok, z = _solve(G, h, nf)
+        if not ok:
+            return math.inf
+        for a in range(nf):
+            ia = idx[a]
+            x[ia] = z[a]
+            e = z[a] - 1.0
+            if xlo[ia] - z[a] > e:
+                e = xlo[ia] - z[a]
+            if e > viol:
+                viol = e
+    d = [0.0] * m
+    for j in range(m):
+        s = -tau[j]
+        for i in range(n):
+            s = s + B[j * n + i] * x[i]
+        d[j] = s
+    for i in range(n):
+        st = state[i]
+        if st != 0:
+            g = 0.0
+            for j in range(m):
+                g = g + B[j * n + i] * d[j]
+            e = (g if st == 2 else -g) / gscale
+            if e > viol:
+                viol = e
+    return viol
+
+
+def _stage1(B, n, m, xlo, tau, guess, x):
+    """Stage 1 into x (a vertex of the least-squares solutions), enumerating the active sets
+    nearest to ``guess`` first; returns its violation."""
+    bmax = 0.0
+    for i in range(m * n):
+        if abs(B[i]) > bmax:
+            bmax = abs(B[i])
+    tmax = 0.0
+    for j in range(m):
+        if abs(tau[j]) > tmax:
+            tmax = abs(tau[j])
+    gscale = bmax * (bmax + tmax)
+    if gscale == 0.0:
+        gscale = 1.0
+    state = [0] * n
+    cx = [0.0] * n
+    best = math.inf
+    for dist in range(n + 1):
+        for mask in range(1 << n):
+            if _popcount(mask) != dist:
+                continue
+            for sub in range(1 << dist):
+                nf, nd = _near(mask, sub, n, guess, state)
+                if nf > m:
+                    continue
+                v = _stage1_point(B, n, m, xlo, tau, state, cx, gscale)
+                if v < best:
+                    best = v
+                    for i in range(n):
+                        x[i] = cx[i]
+                    if v <= QP_TOL:
+                        return best
+    return best
+
+
+def bounded_qp(B, n, m, xlo, tau):
+    """The two-stage problem in x = T/M (B = A diag(M), m x n flat row-major; bounds
+    xlo <= x <= 1): x as a list."""
+    x = [0.0] * n
+    guess = [0] * n
+    if _stage2_steps(B, n, m, xlo, tau, x, guess) > QP_TOL:
+        for i in range(n):  # the bounds that stage 2's best step reached
+            guess[i] = 2 if x[i] >= 1.0 else (1 if x[i] <= xlo[i] else 0)
+        x1 = [0.0] * n
+        _stage1(B, n, m, xlo, tau, guess, x1)
+        target = [0.0] * m
+        dist = 0.0
+        norm = 0.0
+        for j in range(m):
+            s = 0.0
+            for i in range(n):
+                s = s + B[j * n + i] * x1[i]
+            target[j] = s
+            dist = dist + (s - tau[j]) * (s - tau[j])
+            norm = norm + tau[j] * tau[j]
+        if math.sqrt(dist) <= QP_REACH * (1.0 + math.sqrt(norm)):
+            for j in range(m):
+                target[j] = tau[j]
+        best = _stage2_steps(B, n, m, xlo, target, x, guess)
+        if best > QP_TOL:
+            _stage2_search(B, n, m, xlo, target, x, guess, best)
+    for i in range(n):
+        if x[i] > 1.0:
+            x[i] = 1.0
+        elif x[i] < xlo[i]:
+            x[i] = xlo[i]
+    return x
+
+
+def qp_allocate(A, M, lo, tau):
+    """T (a list) for joint torques ``tau`` (m), A (m x n, flat row-major), maxima M and
+    lower bounds lo (n each): :func:`bounded_qp` in T's units."""
+    n = len(M)
+    m = len(tau)
+    B = [0.0] * (m * n)
+    for j in range(m):
+        for i in range(n):
+            B[j * n + i] = A[j * n + i] * M[i]
+    xlo = [0.0] * n
+    for i in range(n):
+        xlo[i] = lo[i] / M[i]
+    x = bounded_qp(B, n, m, xlo, tau)
+    T = [0.0] * n
+    for i in range(n):
+        T[i] = x[i] * M[i]
+    return T
+
+
+def qp_2x3(a00, a01, a02, a10, a11, a12, M0, M1, M2, lo0, lo1, lo2, t0, t1):
+    """:func:`qp_allocate` for 2 joints and 3 actuators on floats (the block's kernel)."""
+    T = qp_allocate([a00, a01, a02, a10, a11, a12], [M0, M1, M2], [lo0, lo1, lo2],
+                    [t0, t1])
+    return T[0], T[1], T[2]
+
+
+def qp_3x5(a00, a01, a02, a03, a04, a10, a11, a12, a13, a14, a20, a21, a22, a23, a24,
+           M0, M1, M2, M3, M4, lo0, lo1, lo2, lo3, lo4, t0, t1, t2):
+    """:func:`qp_allocate` for 3 rows and 5 actuators on floats (the hip pair's kernel)."""
+    T = qp_allocate([a00, a01, a02, a03, a04, a10, a11, a12, a13, a14,
+                     a20, a21, a22, a23, a24], [M0, M1, M2, M3, M4],
+                    [lo0, lo1, lo2, lo3, lo4], [t0, t1, t2])
+    return T[0], T[1], T[2], T[3], T[4]
 
 
 class BoundedQP:
-    """min sum (T/M)^2 s.t. A T = tau (or the nearest reachable tau), lo <= T <= hi."""
+    """min sum (T/M)^2 s.t. A T = tau (or the nearest reachable tau), lo <= T <= M."""
 
     def __init__(self, A, M, lo=None):
         self.A = np.atleast_2d(np.asarray(A, float))
@@ -44,8 +436,16 @@ class BoundedQP:
         self.w = self.M ** 2  # W = diag(M^2): the inverse weights of the objective
         AW = self.A * self.w
         self._K = AW.T @ np.linalg.inv(AW @ self.A.T)  # closed form T = K tau
+        self._args = ([float(v) for v in self.A.ravel()], [float(v) for v in self.M],
+                      [float(v) for v in self.lo])
 
-    # -- the closed form, on a subset of free actuators --------------------------------------
+    def solve(self, tau) -> np.ndarray:
+        """The kernel's solution (:func:`qp_allocate`)."""
+        A, M, lo = self._args
+        tau = [float(v) for v in np.asarray(tau, float).reshape(-1)]
+        return np.array(qp_allocate(A, M, lo, tau))
+
+    # -- the independent path: scipy, then an exact polish -----------------------------------
     def _kkt(self, tau, free, fixed_vals):
         """Minimise sum (T/M)^2 over the free entries with the others fixed (exact)."""
         T = fixed_vals.copy()
@@ -58,17 +458,14 @@ class BoundedQP:
         T[free] = wf * (Af.T @ lam)
         return T, lam
 
-    def solve(self, tau, fast: bool = True) -> np.ndarray:
-        tau = np.asarray(tau, float).reshape(-1)
-        if fast:
-            T0 = self._K @ tau
-            if np.all(T0 <= self.hi) and np.all(T0 >= self.lo):
-                return T0
+    def solve_scipy(self, tau, polish: bool = True) -> np.ndarray:
+        """The two stages by scipy: ``lsq_linear`` (BVLS) and SLSQP (then :meth:`_polish`)."""
         from scipy.optimize import lsq_linear, minimize
 
+        tau = np.asarray(tau, float).reshape(-1)
         st1 = lsq_linear(self.A, tau, bounds=(self.lo, self.hi), method="bvls", tol=1e-14)
         target = tau
-        if np.linalg.norm(self.A @ st1.x - tau) > 1e-9 * (1.0 + np.linalg.norm(tau)):
+        if np.linalg.norm(self.A @ st1.x - tau) > QP_REACH * (1.0 + np.linalg.norm(tau)):
             target = self.A @ st1.x
         x0 = np.clip(self._K @ target, self.lo, self.hi)
         inv_w = 1.0 / self.w
@@ -79,7 +476,7 @@ class BoundedQP:
                                      "jac": lambda T: self.A}],
                        options={"ftol": 1e-15, "maxiter": 200})
         T = np.clip(res.x, self.lo, self.hi)
-        return self._polish(target, T)
+        return self._polish(target, T) if polish else T
 
     def _polish(self, tau, T):
         """Exact optimum on the active set that ``T`` suggests (kept only if it checks)."""
