@@ -1,0 +1,99 @@
+"""One run of case1_muscle with the bounded-QP allocation (both ``allocation`` blocks
+``config=qp``, 1 s simulated) in three ways, side by side in this process:
+
+``scipy``        the interpreted loop with the QP solved as before its kernel: the closed form
+                 when it is within the bounds, else scipy (lsq_linear + SLSQP + exact polish,
+                 ``BoundedQP.solve_scipy``);
+``interpreted``  the interpreted loop running the QP kernel in Python;
+``compiled``     the compiled loop (the kernel compiled with the diagram; the compile or cache
+                 load is not part of the wall).
+
+and, for reference, the same diagram with the 2-norm allocation (``mono_bi``, as shipped)
+interpreted and compiled. Walls are the engine's (what ``run.json`` reports), the best of
+``--repeat`` rounds; ``max_rel_diff`` is the largest difference between the scipy run's traces
+and the compiled kernel's (relative to max(1, |trace|)).
+
+    python bench/qp_allocation.py [--json] [--repeat N] [--force F]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+
+import numpy as np
+
+from legcosim.blocks.leg import qp
+from legcosim.runner import api
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+DIAGRAM = os.path.join(HERE, "..", "diagrams", "case1_muscle.yaml")
+QP = ["alloc_st.config=qp", "alloc_sw.config=qp"]
+_SOLVERS: dict = {}
+
+
+def scipy_allocate(A, M, lo, tau):
+    """``qp.qp_allocate`` as the block did it before the kernel."""
+    key = (tuple(A), tuple(M), tuple(lo))
+    q = _SOLVERS.get(key)
+    if q is None:
+        q = _SOLVERS[key] = qp.BoundedQP(np.reshape(A, (len(tau), len(M))), M, lo)
+    T0 = q._K @ np.asarray(tau)
+    if np.all(T0 <= q.hi) and np.all(T0 >= q.lo):
+        return list(T0)
+    return list(q.solve_scipy(tau))
+
+
+def one(over, engine, scipy=False):
+    kernel = qp.qp_allocate
+    if scipy:
+        qp.qp_allocate = scipy_allocate
+    try:
+        _, r = api.run(DIAGRAM, overrides=over, engine=engine)
+    finally:
+        qp.qp_allocate = kernel
+    return r
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--json", action="store_true")
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--force", type=float, default=69.0)
+    a = ap.parse_args(argv)
+    base = [f"force.F={a.force!r}"]
+    runs = {"scipy": (base + QP, "python", True), "interpreted": (base + QP, "python", False),
+            "compiled": (base + QP, "compiled", False),
+            "mono_bi_interpreted": (base, "python", False),
+            "mono_bi_compiled": (base, "compiled", False)}
+    one(base + QP, "compiled")  # compile or load the loops before timing
+    one(base, "compiled")
+    wall = {k: float("inf") for k in runs}
+    last = {}
+    for _ in range(a.repeat):  # interleaved rounds: load changes hit every variant alike
+        for k, (over, engine, scipy) in runs.items():
+            r = one(over, engine, scipy)
+            wall[k] = min(wall[k], r.wall_s)
+            last[k] = r
+    x, y = last["scipy"].traces.to_numpy(), last["compiled"].traces.to_numpy()
+    diff = (float(np.max(np.abs(x - y) / np.maximum(1.0, np.max(np.abs(x), axis=0))))
+            if x.shape == y.shape else None)
+    out = {"force": a.force, "status": {k: r.status for k, r in last.items()},
+           "wall_s": {k: round(v, 4) for k, v in wall.items()},
+           "scipy_over_interpreted": round(wall["scipy"] / wall["interpreted"], 2),
+           "scipy_over_compiled": round(wall["scipy"] / wall["compiled"], 1),
+           "interpreted_over_compiled": round(wall["interpreted"] / wall["compiled"], 1),
+           "qp_over_mono_bi_interpreted": round(wall["interpreted"] /
+                                                wall["mono_bi_interpreted"], 2),
+           "qp_over_mono_bi_compiled": round(wall["compiled"] / wall["mono_bi_compiled"], 2),
+           "max_rel_diff": diff}
+    if a.json:
+        print(json.dumps(out, indent=2))
+    else:
+        for k, v in out.items():
+            print(f"{k:28s} {v}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
