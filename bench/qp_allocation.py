@@ -18,8 +18,8 @@ and the compiled kernel's (relative to max(1, |trace|)).
 from __future__ import annotations
 
 import argparse
-import json
 import os
+import sys
 
 import numpy as np
 
@@ -27,6 +27,9 @@ from legcosim.blocks.leg import qp
 from legcosim.runner import api
 
 HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
+from _report import report  # noqa: E402 - bench/, beside this file
+
 DIAGRAM = os.path.join(HERE, "..", "diagrams", "case1_muscle.yaml")
 QP = ["alloc_st.config=qp", "alloc_sw.config=qp"]
 _SOLVERS: dict = {}
@@ -87,12 +90,19 @@ def main(argv=None) -> int:
                                                 wall["mono_bi_interpreted"], 2),
            "qp_over_mono_bi_compiled": round(wall["compiled"] / wall["mono_bi_compiled"], 2),
            "max_rel_diff": diff}
-    if a.json:
-        print(json.dumps(out, indent=2))
-    else:
-        for k, v in out.items():
-            print(f"{k:28s} {v}")
-    return 0
+    return report(out, a.json, TEXT)
+
+
+#: the text report of main()'s result (bench/_report.py)
+TEXT = ((None, "case1_muscle with allocation qp, 1 s simulated, force.F = {force} N: {status}"),
+        (None, "engine wall [s], best of the rounds: {wall_s}"),
+        (None, "scipy path / kernel interpreted: {scipy_over_interpreted}x; "
+               "scipy path / kernel compiled: {scipy_over_compiled}x; "
+               "interpreted / compiled: {interpreted_over_compiled}x"),
+        (None, "QP / mono_bi: interpreted {qp_over_mono_bi_interpreted}x, "
+               "compiled {qp_over_mono_bi_compiled}x"),
+        ("max_rel_diff", "largest trace difference, scipy path vs compiled kernel: "
+                         "{max_rel_diff:.1e}"))
 
 
 if __name__ == "__main__":
