@@ -19,7 +19,7 @@ import json
 import math
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 
 import numpy as np
 
@@ -29,7 +29,7 @@ from .experiments import (FIGURE_RUNS, FULL, KEEP, MODELS, MONO, QUICK, QUICK_GR
                           read_limits, run_figure_jobs, run_model, run_searches,
                           sensitivity_rows, sensitivity_specs, threshold_row, threshold_spec,
                           known_middle, warm_up, _map, capacity_readings, readings_rows,
-                          readings_specs, READINGS)
+                          readings_specs, READINGS, after_baselines)
 from .metrics import (biarticular, deflection, polytope_data, saturation, self_stability,  # noqa: F401
                       static_analysis, tracking_error_mm)
 from .text import _fmt, discussion, orderings, render_readme  # noqa: F401
@@ -191,64 +191,11 @@ def make_figures(out: str, runs: dict, limits: dict, poly: list, static: dict,
     return made
 
 
-def reproduce(out: str = "report", workers: int | None = None, quick: bool = False,
-              config: Config | None = None, progress=None) -> str:
-    """Run the experiment set and write the report into ``out``; returns README.md's path.
-    ``progress(step)`` is called after each run (``step``: what the run was for)."""
-    t_start = time.perf_counter()
-    cfg = config if config is not None else (QUICK if quick else FULL)
-    workers = max(1, workers if workers else min(2, os.cpu_count() or 1))
-    os.makedirs(out, exist_ok=True)
-    limits = read_limits()
-    timing = {}
-    ex = ProcessPoolExecutor(max_workers=workers) if workers > 1 else None
-    from .future import FUTURE, future_rows, future_specs
-    from .limits import case2_wires, limits_rows, limits_specs, onset_deflection
-
-    def step(name):
-        return (lambda: progress(name)) if progress is not None else None
-
-    try:
-        # 0. each diagram's compiled loop, once (in parallel; the runs then load it)
-        t0 = time.perf_counter()
-        warm = [(m, tuple(cfg.base())) for m in MODELS + (MONO,)]
-        warm += [(m, tuple(cfg.base()) + tuple(extra)) for m, extra in FUTURE.values()
-                 if cfg.future]
-        loops = _map(ex, warm_up, warm)
-        timing["compile_s"] = time.perf_counter() - t0
-        # 1. the figure runs (every force a figure or claim needs)
-        t0 = time.perf_counter()
-        runs = run_figure_jobs(cfg, ex, step("figure runs"))
-        timing["runs_s"] = time.perf_counter() - t0
-        # 2. every threshold search at once (so that both workers stay busy and the slowest
-        # search starts first): the shipped diagrams' from their figure runs, the variants'
-        # around their baselines' figure-run brackets, the calibration around N_conv
-        t0 = time.perf_counter()
-        models = MODELS + ((MONO,) if cfg.mono_threshold else ())
-        specs = {("base", m): threshold_spec(cfg, m, lo=0.0 if m == MONO else None, runs=runs)
-                 for m in models}
-        if cfg.calibrate:
-            specs[("cal", "")] = calibration_spec(cfg)
-        near = {m: {"threshold": known_middle(runs, m)} for m in MODELS}
-        sens_specs = sensitivity_specs(cfg, near) if cfg.sensitivity else {}
-        fut_specs = future_specs(cfg, near) if cfg.future else {}
-        rd_specs = readings_specs(cfg, near) if cfg.readings else {}
-        lim_specs = limits_specs(cfg, limits, near) if cfg.limits else {}
-        specs.update({("sens", k): v for k, v in sens_specs.items()})
-        specs.update({("read", k): v for k, v in rd_specs.items()})
-        specs.update({("fut", k): v for k, v in fut_specs.items()})
-        specs.update({("lim", k): v for k, v in lim_specs.items()})
-        res = run_searches(specs, workers, ex, step("thresholds"))
-        thr = {m: threshold_row(res[("base", m)], specs[("base", m)]) for m in models}
-        cal = calibration_row(res[("cal", "")], specs[("cal", "")]) if cfg.calibrate else None
-        sens = sensitivity_rows(sens_specs, {k: res[("sens", k)] for k in sens_specs})
-        fut = future_rows(fut_specs, {k: res[("fut", k)] for k in fut_specs})
-        readings = readings_rows(rd_specs, {k: res[("read", k)] for k in rd_specs})
-        lim_rows = limits_rows(lim_specs, {k: res[("lim", k)] for k in lim_specs}, limits)
-        timing["thresholds_s"] = time.perf_counter() - t0
-    finally:
-        if ex is not None:
-            ex.shutdown()
+def _from_runs(out: str, runs: dict, limits: dict, cfg: Config) -> dict:
+    """The parts of the report that need only the figure runs: the metrics, the static
+    capacity (without the thresholds) and every figure but the capacity's. :func:`reproduce`
+    makes them in a thread while its workers run the threshold searches."""
+    from .limits import case2_wires, onset_deflection
 
     t0 = time.perf_counter()
     zero = {m: runs[(m, 0.0)] for m in MODELS + (MONO,) if (m, 0.0) in runs}
@@ -267,16 +214,96 @@ def reproduce(out: str = "report", workers: int | None = None, quick: bool = Fal
                "muscle": failed("case2_muscle", 75)}
     from legcosim.blocks.leg.allocation import table_4_3
 
-    table = table_4_3(1.0)
-    static = static_analysis(zero, limits, thr)
-    poly = polytope_data(limits, zero)
-    stab = self_stability(runs)
-    case2_limits = dict(onset_deflection=onset_deflection(runs),
-                        case2_wires=case2_wires(runs, limits), variants=lim_rows)
-    timing["analysis_s"] = time.perf_counter() - t0
+    out_ = dict(zero=zero, track=track, track_late=track_late, fail_200=fail_200,
+                fail_75=fail_75, table=table_4_3(1.0),
+                capacity=static_analysis(zero, limits, {}), poly=polytope_data(limits, zero),
+                stab=self_stability(runs),
+                case2_limits=dict(onset_deflection=onset_deflection(runs),
+                                  case2_wires=case2_wires(runs, limits)))
+    out_["analysis_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    figs = make_figures(out, runs, limits, poly, static, thr, cfg) if cfg.figures else {}
-    timing["figures_s"] = time.perf_counter() - t0
+    out_["figs"] = make_figures(out, runs, limits, out_["poly"], {}, {}, cfg) \
+        if cfg.figures else {}
+    out_["figures_s"] = time.perf_counter() - t0
+    return out_
+
+
+def reproduce(out: str = "report", workers: int | None = None, quick: bool = False,
+              config: Config | None = None, progress=None) -> str:
+    """Run the experiment set and write the report into ``out``; returns README.md's path.
+    ``progress(step)`` is called after each run (``step``: what the run was for)."""
+    t_start = time.perf_counter()
+    cfg = config if config is not None else (QUICK if quick else FULL)
+    workers = max(1, workers if workers else min(2, os.cpu_count() or 1))
+    os.makedirs(out, exist_ok=True)
+    limits = read_limits()
+    timing = {}
+    ex = ProcessPoolExecutor(max_workers=workers) if workers > 1 else None
+    side = ThreadPoolExecutor(1)
+    from .future import FUTURE, future_rows, future_specs
+    from .limits import limits_rows, limits_specs
+
+    def step(name):
+        return (lambda: progress(name)) if progress is not None else None
+
+    try:
+        # 0. each diagram's compiled loop, once (in parallel; the runs then load it)
+        t0 = time.perf_counter()
+        warm = [(m, tuple(cfg.base())) for m in MODELS + (MONO,)]
+        warm += [(m, tuple(cfg.base()) + tuple(extra)) for m, extra in FUTURE.values()
+                 if cfg.future]
+        loops = _map(ex, warm_up, warm)
+        timing["compile_s"] = time.perf_counter() - t0
+        # 1. the figure runs (every force a figure or claim needs)
+        t0 = time.perf_counter()
+        runs = run_figure_jobs(cfg, ex, step("figure runs"))
+        timing["runs_s"] = time.perf_counter() - t0
+        # what needs only the figure runs (analysis, figures) is made in a thread meanwhile
+        early = side.submit(_from_runs, out, runs, limits, cfg)
+        # 2. every threshold search at once (so that both workers stay busy and the slowest
+        # search starts first): the shipped diagrams' from their figure runs, the variants'
+        # around their baselines' figure-run brackets, the calibration around N_conv
+        t0 = time.perf_counter()
+        models = MODELS + ((MONO,) if cfg.mono_threshold else ())
+        specs = {("base", m): threshold_spec(cfg, m, lo=0.0 if m == MONO else None, runs=runs)
+                 for m in models}
+        if cfg.calibrate:
+            specs[("cal", "")] = calibration_spec(cfg)
+        near = {m: {"threshold": known_middle(runs, m)} for m in MODELS}
+        sens_specs = sensitivity_specs(cfg, near) if cfg.sensitivity else {}
+        fut_specs = future_specs(cfg, near) if cfg.future else {}
+        rd_specs = readings_specs(cfg, near) if cfg.readings else {}
+        lim_specs = limits_specs(cfg, limits, near) if cfg.limits else {}
+        specs.update({("sens", k): v for k, v in sens_specs.items()})
+        specs.update({("read", k): v for k, v in rd_specs.items()})
+        specs.update({("fut", k): v for k, v in fut_specs.items()})
+        specs.update({("lim", k): v for k, v in lim_specs.items()})
+        res = run_searches(after_baselines(specs, near), workers, ex, step("thresholds"))
+        thr = {m: threshold_row(res[("base", m)], specs[("base", m)]) for m in models}
+        cal = calibration_row(res[("cal", "")], specs[("cal", "")]) if cfg.calibrate else None
+        sens = sensitivity_rows(sens_specs, {k: res[("sens", k)] for k in sens_specs})
+        fut = future_rows(fut_specs, {k: res[("fut", k)] for k in fut_specs})
+        readings = readings_rows(rd_specs, {k: res[("read", k)] for k in rd_specs})
+        lim_rows = limits_rows(lim_specs, {k: res[("lim", k)] for k in lim_specs}, limits)
+        timing["thresholds_s"] = time.perf_counter() - t0
+        run_count = dict(figure=len(runs), searches=sum(r.runs for r in res.values()))
+    finally:
+        if ex is not None:
+            ex.shutdown()
+        side.shutdown(wait=True)
+
+    part = early.result()
+    t0 = time.perf_counter()
+    static = static_analysis(part["zero"], limits, thr, capacity=part["capacity"])
+    case2_limits = dict(part["case2_limits"], variants=lim_rows)
+    timing["analysis_s"] = part["analysis_s"] + time.perf_counter() - t0
+    t0 = time.perf_counter()
+    figs = part["figs"]
+    if cfg.figures:  # the one figure that shows the thresholds
+        figs.update(make_figures(out, {}, limits, [], static, thr, cfg))
+    timing["figures_s"] = part["figures_s"] + time.perf_counter() - t0
+    track, track_late, stab, poly = (part[k] for k in ("track", "track_late", "stab", "poly"))
+    fail_200, fail_75, table = part["fail_200"], part["fail_75"], part["table"]
 
     threshold_N = {m: thr[m]["threshold"] for m in MODELS}
     calibration = dict(parameter="gear.N_conv", value=limits["N_conv"],
@@ -310,6 +337,7 @@ def reproduce(out: str = "report", workers: int | None = None, quick: bool = Fal
                         vertices_N={k: v.tolist() for k, v in p["polys"].items()
                                     if k != "allocation_one_way"}) for p in poly],
         figures=figs, timing_s={k: round(v, 2) for k, v in timing.items()},
+        run_count=dict(run_count, total=sum(run_count.values())),
         loops=[dict(l, compile_s=round(l["compile_s"], 2)) for l in loops])
     write_results(os.path.join(out, "results.json"), results)
     write_json(os.path.join(out, "details.json"), details)
