@@ -9,6 +9,10 @@ import dataclasses
 import os
 import time
 from dataclasses import dataclass, field
+from fractions import Fraction
+from importlib import resources
+
+import yaml
 
 from legcosim.runner import diagram as _diagram
 from legcosim.runner import bracket, search
@@ -317,22 +321,17 @@ def calibration_row(r, spec, target: float = 43.0) -> dict:
 #: the stance leg's hip-pair motors (#1 e1/f1, #3 e3/f3; diagrams/parts/muscle_stance.yaml)
 HIP_MOTORS = ("m_st_e1", "m_st_f1", "m_st_e3", "m_st_f3")
 
-#: readings of the thesis' capacity rule (Sec. 4.3.1, Table 4.3) for a leg with #1-#5:
-#: name -> (rule, each of #2/#4/#5, each of #1/#3, in units of the conventional joint's tau_max)
-READINGS = {
-    "whole_leg_equal_total": (
-        "Table 4.3a over the whole leg: the five muscles #1-#5 share the total of the "
-        "conventional leg's three joint motors (hip, knee, ankle)", 3 / 5, 3 / 5),
-    "hip_pairs_share_the_hip_motor": (
-        "Table 4.3a for #2/#4/#5 (the total of the knee and ankle motors, as the thesis "
-        "simulated them); #1 and #3 share the conventional hip motor's total", 2 / 3, 1 / 2),
-    "stance_equal_total": (
-        "Table 4.3a over the stance leg: all five stance muscles share the total of its two "
-        "joint motors (knee, ankle)", 2 / 5, 2 / 5),
-    "table_4_3b": (
-        "Table 4.3b: muscles sized so that the mono-bi set's maximum joint torque equals "
-        "tau_max", 1 / 2, 1 / 2),
-}
+def _load_readings() -> dict:
+    """repro/capacity_readings.yaml as {name: (rule, each of #2/#4/#5, each of #1/#3)}, the
+    maxima in units of the conventional joint's tau_max."""
+    text = resources.files("legcosim.repro").joinpath("capacity_readings.yaml").read_text()
+    return {name: (r["rule"], float(Fraction(r["muscles_2_4_5"])),
+                   float(Fraction(r["hip_pairs_1_3"])))
+            for name, r in yaml.safe_load(text).items()}
+
+
+#: readings of the thesis' capacity rule (Sec. 4.3.1, Table 4.3) for a leg with #1-#5
+READINGS = _load_readings()
 
 
 def reading_overrides(name: str, limits: dict, ratio_muscle: float) -> list[str]:

@@ -71,6 +71,16 @@ class DCMotor(KernelBlock, Block):
     V = R i_ref + Ke omega + Kc (i_ref - i), the pole is ae - (1-ae) Kc / R).
     Jn, Ktn default to J, Kt.
 
+    **Bandwidth ladder** (the defaults of wp, g_dob and wc; one design, so one place):
+    wp = 300 rad/s for the position loop, fast enough for references that change on the 1 s
+    gait time scale (about 50 Hz, 30x the step's bandwidth); the observer a decade above it,
+    g_dob = 3000 rad/s, so the loop sees a nearly disturbance-free nominal plant; the current
+    loop wc = 12566 rad/s (2 kHz) 4x above the observer and 3x above the open-loop electrical
+    corner R/L = 3950 rad/s. At dt = 1e-4 s the Nyquist rate pi/dt = 31416 rad/s is 10x above
+    the observer (the sampled observer is close to its continuous design) and 2.5x above the
+    current loop (pole 0.285 per sample; deadbeat, wc -> infinity, would lean on the exact
+    model more than the drive's sensing justifies).
+
     **Initial state**: theta = x0/ratio, omega = 0, i = 0, observer state w = 0,
     V_last = 0, first = true. With ``start: reference`` (position mode) the first
     ``outputs`` call sets theta = ref/ratio (the reference input is then a feedthrough input,
@@ -160,23 +170,14 @@ class DCMotor(KernelBlock, Block):
         Param("ratio", 1.0, "m/rad|rad/rad", "output displacement per motor radian (wire: "
               "r_p/N; joint gear: 1/N). Default 1: direct drive, output = motor angle",
               check=positive),
-        Param("wp", 300.0, "rad/s", "position-loop bandwidth (Kp = wp^2, Kd = 2 zeta wp). "
-              "300 rad/s: a decade below the observer, two below the current loop, and "
-              "fast enough for wire references that change on the 1 s gait time scale",
-              check=positive),
+        Param("wp", 300.0, "rad/s", "position-loop bandwidth (Kp = wp^2, Kd = 2 zeta wp; "
+              "the bandwidth ladder in the docstring says why 300)", check=positive),
         Param("zeta", 1.0, "", "position-loop damping ratio (1: critically damped, no "
               "overshoot of the nominal loop)", check=positive),
-        Param("g_dob", 3000.0, "rad/s", "observer low-pass cut-off. 3000 rad/s: 10x the "
-              "position loop (the loop sees a nearly disturbance-free nominal plant), 4x below "
-              "the current loop and 10x below the Nyquist rate pi/dt = 31416 rad/s at "
-              "dt = 1e-4 s, so the sampled observer is close to its continuous design",
+        Param("g_dob", 3000.0, "rad/s", "observer low-pass cut-off (ladder: 10x wp)",
               check=positive),
         Param("wc", 12566.0, "rad/s", "current-loop bandwidth: the sampled closed-loop "
-              "current pole is placed at exp(-wc dt). 12566 rad/s (2 kHz): 3x faster than the "
-              "open-loop electrical corner R/L = 3950 rad/s, 4x above the observer, 2.5x below "
-              "the Nyquist rate at dt = 1e-4 s (pole 0.285 per sample; deadbeat would be "
-              "wc -> infinity, which the exact-model assumption does not justify)",
-              check=positive),
+              "current pole sits at exp(-wc dt) (ladder: 2 kHz)", check=positive),
         Param("V_max", 24.0, "V", "voltage limit (App. B)", check=positive),
         Param("i_max", 5.0, "A", "current limit (App. B)", check=positive),
         Param("x0", 0.0, "m|rad", "initial output position (start: x0)"),

@@ -60,11 +60,9 @@ params:
     R: 0.316                   # resistance [ohm]
     V_max: 24.0                # voltage limiter [V] (App. B)
     i_max: 5.0                 # current limiter [A] (App. B)
-    wp: 300.0                  # position-loop bandwidth [rad/s]: ~50 Hz, 30x the step's
-                               # bandwidth and well inside the 10 kHz sampling
-    zeta: 1.0                  # critically damped position loop
-    g_dob: 3000.0              # observer bandwidth [rad/s]: 10x the position loop, 1/10 of
-                               # the sampling rate (2 pi x 10 kHz / 20)
+    wp: 300.0                  # position-loop bandwidth [rad/s] and observer bandwidth
+    zeta: 1.0                  # [rad/s]: the dc_motor block's defaults; why these values:
+    g_dob: 3000.0              # its "bandwidth ladder" (`legcosim blocks dc_motor`)
     dob: true
 
   gear:
