@@ -215,16 +215,19 @@ def threshold_row(r, spec) -> dict:
     return d
 
 
-def run_searches(specs: dict, workers: int, ex=None, tick=None) -> dict:
+def run_searches(specs: dict, workers: int, ex=None, tick=None, on_done=None) -> dict:
     """Several searches at once (``runner.bracket``): {name: Threshold}. A spec whose
-    ``after`` is another's name waits for that one (``bracket.Spec.after``)."""
+    ``after`` is another's name waits for that one (``bracket.Spec.after``);
+    ``on_done(name, threshold)`` as soon as a search is done."""
     if not specs:
         return {}
     cb = (lambda n, states: tick()) if tick else None
-    index = {k: i for i, k in enumerate(specs)}
+    names = list(specs)
+    index = {k: i for i, k in enumerate(names)}
     todo = [s if s.after is None else dataclasses.replace(s, after=index[s.after])
             for s in specs.values()]
-    res = bracket.run(todo, workers, ex, cb)
+    done = None if on_done is None else (lambda i, r: on_done(names[i], r))
+    res = bracket.run(todo, workers, ex, cb, done)
     return dict(zip(specs, res))
 
 

@@ -18,6 +18,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import sys
 import time
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 
@@ -228,6 +229,19 @@ def _from_runs(out: str, runs: dict, limits: dict, cfg: Config) -> dict:
     return out_
 
 
+def _with_thresholds(out: str, early, limits: dict, thr: dict, cfg: Config) -> dict:
+    """The static analysis at the baselines' thresholds ``thr`` and the one figure that shows
+    them, after :func:`_from_runs` (``early``)."""
+    part = early.result()
+    t0 = time.perf_counter()
+    static = static_analysis(part["zero"], limits, thr, capacity=part["capacity"])
+    t1 = time.perf_counter()
+    figs = make_figures(out, {}, limits, [], static, thr, cfg) if cfg.figures else {}
+    return dict(thresholds={m: r["threshold"] for m, r in thr.items()}, static=static,
+                figs=figs, analysis_s=t1 - t0,
+                figures_s=time.perf_counter() - t1)
+
+
 def reproduce(out: str = "report", workers: int | None = None, quick: bool = False,
               config: Config | None = None, progress=None) -> str:
     """Run the experiment set and write the report into ``out``; returns README.md's path.
@@ -278,7 +292,23 @@ def reproduce(out: str = "report", workers: int | None = None, quick: bool = Fal
         specs.update({("read", k): v for k, v in rd_specs.items()})
         specs.update({("fut", k): v for k, v in fut_specs.items()})
         specs.update({("lim", k): v for k, v in lim_specs.items()})
-        res = run_searches(after_baselines(specs, near), workers, ex, step("thresholds"))
+        # the static analysis at the thresholds and the capacity figure follow (in the
+        # thread) as soon as the baselines' searches are done
+        base_done, late = {}, []
+
+        def on_done(name, r):
+            if name[0] == "base":
+                base_done[name[1]] = threshold_row(r, specs[name])
+                if len(base_done) == len(models):
+                    late.append(side.submit(_with_thresholds, out, early, limits,
+                                            dict(base_done), cfg))
+        old_switch = sys.getswitchinterval()
+        sys.setswitchinterval(5e-4)  # the thread holds the GIL: results wait less for it
+        try:
+            res = run_searches(after_baselines(specs, near), workers, ex,
+                               step("thresholds"), on_done)
+        finally:
+            sys.setswitchinterval(old_switch)
         thr = {m: threshold_row(res[("base", m)], specs[("base", m)]) for m in models}
         cal = calibration_row(res[("cal", "")], specs[("cal", "")]) if cfg.calibrate else None
         sens = sensitivity_rows(sens_specs, {k: res[("sens", k)] for k in sens_specs})
@@ -293,15 +323,15 @@ def reproduce(out: str = "report", workers: int | None = None, quick: bool = Fal
         side.shutdown(wait=True)
 
     part = early.result()
-    t0 = time.perf_counter()
-    static = static_analysis(part["zero"], limits, thr, capacity=part["capacity"])
+    at = late[0].result() if late else None
+    final = {m: r["threshold"] for m, r in thr.items()}
+    if at is None or at["thresholds"] != final:  # (a search done is final: never here)
+        at = _with_thresholds(out, early, limits, thr, cfg)
+    static = at["static"]
     case2_limits = dict(part["case2_limits"], variants=lim_rows)
-    timing["analysis_s"] = part["analysis_s"] + time.perf_counter() - t0
-    t0 = time.perf_counter()
-    figs = part["figs"]
-    if cfg.figures:  # the one figure that shows the thresholds
-        figs.update(make_figures(out, {}, limits, [], static, thr, cfg))
-    timing["figures_s"] = part["figures_s"] + time.perf_counter() - t0
+    timing["analysis_s"] = part["analysis_s"] + at["analysis_s"]
+    figs = dict(part["figs"], **at["figs"])
+    timing["figures_s"] = part["figures_s"] + at["figures_s"]
     track, track_late, stab, poly = (part[k] for k in ("track", "track_late", "stab", "poly"))
     fail_200, fail_75, table = part["fail_200"], part["fail_75"], part["table"]
 

@@ -195,12 +195,14 @@ def _probe_job(args):
 
 
 def run(specs: list[Spec], workers: int = 1, executor=None,
-        progress: Callable[[int, list], None] | None = None) -> list:
+        progress: Callable[[int, list], None] | None = None,
+        on_done: Callable[[int, Any], None] | None = None) -> list:
     """Run the searches; returns one :class:`legcosim.runner.search.Threshold` per spec.
 
     ``executor``: a process pool to use (else one of ``workers`` processes is made, or, with
     one worker, the runs are made in this process). ``progress(runs_done, states)`` after
-    each run. A run that kills its worker ends that search with ``errors``; the others go on
+    each run; ``on_done(i, threshold)`` as soon as search ``i`` is done (while the others
+    go on). A run that kills its worker ends that search with ``errors``; the others go on
     in a fresh pool.
     """
     from .search import Threshold, quiet_worker, run_alone
@@ -244,12 +246,23 @@ def run(specs: list[Spec], workers: int = 1, executor=None,
         s = st.spec
         return (s.path, s.param, st.sign * v + 0.0, tuple(s.overrides), s.engine)
 
+    told: set = set()
+
+    def tell():
+        for i, st in enumerate(states):
+            if on_done is not None and i not in told and st.done() and not st.pending:
+                told.add(i)
+                on_done(i, _result(st, Threshold))
+
     def finish_one(st, v, how, row):
         nonlocal done_runs
         st.record(v, how, row)
         done_runs += 1
         if progress is not None:
             progress(done_runs, states)
+        tell()
+
+    tell()
 
     if executor is None and n == 1:
         while (nxt := pick(1)) is not None:

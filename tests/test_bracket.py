@@ -106,3 +106,25 @@ def test_a_search_after_another_starts_around_its_threshold(tmp_path):
         assert res[1].runs <= 6 < alone.runs
     with pytest.raises(ValueError, match="only for an earlier one"):
         bracket.run([bracket.Spec(paths[0], "u.after", 0.1, 5.0, after=0)], workers=1)
+
+
+def test_each_search_is_reported_once_when_done_with_its_final_result(tmp_path):
+    paths = []
+    for i, tol in enumerate((0.5, 1.5)):
+        d = tmp_path / str(i)
+        d.mkdir()
+        paths.append(lag_file(d, tol))
+    # the first search is done before any run (its known runs bracket it within tol)
+    specs = [bracket.Spec(paths[0], "u.after", 0.1, 50.0, tol=0.1,
+                          known=((0.5, True), (0.55, False))),
+             bracket.Spec(paths[1], "u.after", 0.1, 50.0, tol=1e-3)]
+    for workers in (1, 2):
+        told = []
+        res = bracket.run(specs, workers=workers,
+                          on_done=lambda i, r: told.append((i, r, len(told))))
+        assert sorted(i for i, _, _ in told) == [0, 1]
+        assert told[0][0] == 0 and told[0][1].runs == 0   # at once, before any run
+        for i, r, _ in told:
+            assert (r.threshold, r.lowest_failure, r.runs) == \
+                (res[i].threshold, res[i].lowest_failure, res[i].runs)
+        _brackets(res[1], 1.5 / E5, 1e-3)
