@@ -228,7 +228,9 @@ def run(specs: list[Spec], workers: int = 1, executor=None,
         chain = {st: st.remaining() * st.run_s(mean) for st in states
                  if not st.done() and not st.waiting}
         live = sorted(chain, key=lambda st: -chain[st])
-        share = sum(chain.values()) / n
+        wait = [st for st in states if st.waiting]  # their work is left too
+        share = (sum(chain.values()) + sum(st.remaining() * st.run_s(mean) for st in wait)) / n
+        waiting = len(wait)
         eager = [st for st in live
                  if not (st.pending and st.bisecting()) or chain[st] > share]
         for spec_only in (True, False):
@@ -236,7 +238,8 @@ def run(specs: list[Spec], workers: int = 1, executor=None,
                 if spec_only and st not in eager:
                     continue     # bisecting, one probe out: others first
                 # slots no other search wants go to this one: its first probe makes room
-                k = max(1, free - (len(eager) - 1)) if st in eager else 1
+                # (a search that waits counts as one that wants a worker: it soon will)
+                k = max(1, free - (len(eager) + waiting - 1)) if st in eager else 1
                 nv = st.next_value(k)
                 if nv is not None:
                     return st, nv
