@@ -195,12 +195,14 @@ def _probe_job(args):
 
 
 def run(specs: list[Spec], workers: int = 1, executor=None,
-        progress: Callable[[int, list], None] | None = None) -> list:
+        progress: Callable[[int, list], None] | None = None,
+        on_done: Callable[[int, Any], None] | None = None) -> list:
     """Run the searches; returns one :class:`legcosim.runner.search.Threshold` per spec.
 
     ``executor``: a process pool to use (else one of ``workers`` processes is made, or, with
     one worker, the runs are made in this process). ``progress(runs_done, states)`` after
-    each run. A run that kills its worker ends that search with ``errors``; the others go on
+    each run; ``on_done(i, threshold)`` as soon as search ``i`` is done (while the others
+    go on). A run that kills its worker ends that search with ``errors``; the others go on
     in a fresh pool.
     """
     from .search import Threshold, quiet_worker, run_alone
@@ -226,7 +228,9 @@ def run(specs: list[Spec], workers: int = 1, executor=None,
         chain = {st: st.remaining() * st.run_s(mean) for st in states
                  if not st.done() and not st.waiting}
         live = sorted(chain, key=lambda st: -chain[st])
-        share = sum(chain.values()) / n
+        wait = [st for st in states if st.waiting]  # their work is left too
+        share = (sum(chain.values()) + sum(st.remaining() * st.run_s(mean) for st in wait)) / n
+        waiting = len(wait)
         eager = [st for st in live
                  if not (st.pending and st.bisecting()) or chain[st] > share]
         for spec_only in (True, False):
@@ -234,7 +238,8 @@ def run(specs: list[Spec], workers: int = 1, executor=None,
                 if spec_only and st not in eager:
                     continue     # bisecting, one probe out: others first
                 # slots no other search wants go to this one: its first probe makes room
-                k = max(1, free - (len(eager) - 1)) if st in eager else 1
+                # (a search that waits counts as one that wants a worker: it soon will)
+                k = max(1, free - (len(eager) + waiting - 1)) if st in eager else 1
                 nv = st.next_value(k)
                 if nv is not None:
                     return st, nv
@@ -244,12 +249,23 @@ def run(specs: list[Spec], workers: int = 1, executor=None,
         s = st.spec
         return (s.path, s.param, st.sign * v + 0.0, tuple(s.overrides), s.engine)
 
+    told: set = set()
+
+    def tell():
+        for i, st in enumerate(states):
+            if on_done is not None and i not in told and st.done() and not st.pending:
+                told.add(i)
+                on_done(i, _result(st, Threshold))
+
     def finish_one(st, v, how, row):
         nonlocal done_runs
         st.record(v, how, row)
         done_runs += 1
         if progress is not None:
             progress(done_runs, states)
+        tell()
+
+    tell()
 
     if executor is None and n == 1:
         while (nxt := pick(1)) is not None:
