@@ -141,7 +141,7 @@ def test_enumeration_finds_the_active_set_from_any_start(layout):
         xlo = [float(v) for v in lo / M]
         b = [float(v) for v in A @ T]
         x = [0.0] * n
-        v = qp._stage2_search(B, n, m, xlo, b, x, [2] * n, math.inf)
+        v = qp._enumerate(2, B, n, m, xlo, b, [2] * n, x, math.inf, 1.0)
         assert v <= qp.QP_TOL
         assert np.max(np.abs(np.array(x) * M - T)) <= 1e-9 * np.max(M)
 

@@ -236,21 +236,26 @@ def _stage2_steps(B, n, m, xlo, b, x, guess):
     return best
 
 
-def _stage2_search(B, n, m, xlo, b, x, guess, best):
-    """Stage 2 by enumeration, the active sets nearest to ``guess`` first (x holds the best
-    point so far, of violation ``best``); returns the violation of the point left in x."""
+def _enumerate(stage, B, n, m, xlo, t, guess, x, best, gscale):
+    """The active sets nearest to ``guess`` first, for stage 2 (``t`` = the joint torque
+    b, at least m free entries) or stage 1 (``t`` = tau, at most m free entries, violations
+    scaled by ``gscale``); x holds the best point so far, of violation ``best``. Returns the
+    violation of the point left in x."""
     state = [0] * n
     cx = [0.0] * n
     mu = [0.0] * n
-    for dist in range(1, n + 1):
+    for dist in range(1 if stage == 2 else 0, n + 1):
         for mask in range(1 << n):
             if _popcount(mask) != dist:
                 continue
             for sub in range(1 << dist):
                 nf, nd = _near(mask, sub, n, guess, state)
-                if nf < m:
+                if (nf < m) if stage == 2 else (nf > m):
                     continue
-                v = _stage2_point(B, n, m, xlo, b, state, cx, mu)
+                if stage == 2:
+                    v = _stage2_point(B, n, m, xlo, t, state, cx, mu)
+                else:
+                    v = _stage1_point(B, n, m, xlo, t, state, cx, gscale)
                 if v < best:
                     best = v
                     for i in range(n):
@@ -332,25 +337,7 @@ def _stage1(B, n, m, xlo, tau, guess, x):
     gscale = bmax * (bmax + tmax)
     if gscale == 0.0:
         gscale = 1.0
-    state = [0] * n
-    cx = [0.0] * n
-    best = math.inf
-    for dist in range(n + 1):
-        for mask in range(1 << n):
-            if _popcount(mask) != dist:
-                continue
-            for sub in range(1 << dist):
-                nf, nd = _near(mask, sub, n, guess, state)
-                if nf > m:
-                    continue
-                v = _stage1_point(B, n, m, xlo, tau, state, cx, gscale)
-                if v < best:
-                    best = v
-                    for i in range(n):
-                        x[i] = cx[i]
-                    if v <= QP_TOL:
-                        return best
-    return best
+    return _enumerate(1, B, n, m, xlo, tau, guess, x, math.inf, gscale)
 
 
 def bounded_qp(B, n, m, xlo, tau):
@@ -378,7 +365,7 @@ def bounded_qp(B, n, m, xlo, tau):
                 target[j] = tau[j]
         best = _stage2_steps(B, n, m, xlo, target, x, guess)
         if best > QP_TOL:
-            _stage2_search(B, n, m, xlo, target, x, guess, best)
+            _enumerate(2, B, n, m, xlo, target, guess, x, best, 1.0)
     for i in range(n):
         if x[i] > 1.0:
             x[i] = 1.0
