@@ -47,12 +47,15 @@ _CONN_RE = re.compile(r"^\s*([A-Za-z_][\w-]*)\.(.+?)\s*(?:\[\s*(-?\d+)?\s*(:)?\s
 
 
 MAX_TRACE_BYTES = 4_000_000_000  # the trace arrays alive in this process, together
-# engine "auto" runs a diagram's compiled loop when one is in the cache (``engine="compiled"``
-# compiled it once: seconds to a minute for a leg diagram, less for kernels that another
-# diagram compiled already) and blocks x ticks reaches this (loading numba and the cached
-# code takes a few tenths of a second; the interpreted loop about 1-3 us per block and tick).
-# It never compiles by itself: a run starts at once and stays interruptible.
+# engine "auto" (the default) runs the compiled loop of a diagram whose blocks all have
+# kernels once blocks x ticks reaches these (the interpreted loop: 1-3 us per block and
+# tick). A cached loop loads in hundredths of a second (a new process adds ~0.5 s of numba
+# import). Compiling takes seconds to half a minute (a leg diagram), once: the cache serves
+# every later run of the structure (any parameter values, Case1 and Case2). So a 1 s leg
+# run (37 blocks x 10 001 ticks) compiles, a short test run does not (AUTO_COMPILE_WORK >=
+# AUTO_CACHED_WORK). It says so through ``notify``; engine "python" never compiles.
 AUTO_CACHED_WORK = 300_000
+AUTO_COMPILE_WORK = 300_000
 
 
 class WiringError(DiagramError):
@@ -407,8 +410,9 @@ class System:
         ``engine``: ``"python"`` (the generated Python loop), ``"compiled"`` (one numba loop;
         every block needs a kernel, else WiringError) or ``"auto"`` (default, or
         ``$LEGCOSIM_ENGINE``: the compiled loop when every block has a kernel, numba is
-        installed, the loop is in the cache and the run not too short, see
-        ``AUTO_CACHED_WORK``; auto never compiles).
+        installed and the run is long enough: from ``AUTO_CACHED_WORK`` blocks x ticks when
+        the loop is cached, and from ``AUTO_COMPILE_WORK`` it compiles it first; a loop
+        that fails to compile falls back to the interpreted one).
         ``notify(message)`` hears that the compiled loop is being compiled (not cached yet).
         ``info`` of the result says which engine ran and the compile/load time.
         """
@@ -477,12 +481,17 @@ class System:
                 why = compiled.why_not(self, order) if compiled.available() else \
                     "numba is not installed"
                 if why is None:
-                    # auto: the loop if it is cached and the run not too short
-                    worth = mode != "auto" or (n_ticks + 1) * len(order) >= AUTO_CACHED_WORK
+                    # auto: the cached loop, or compile it, when the run is long enough
+                    work = (n_ticks + 1) * len(order)
+                    worth = mode != "auto" or work >= AUTO_CACHED_WORK
+                    hear = notify
+                    if mode == "auto" and notify is not None:
+                        def hear(m):
+                            notify(f"{m}; engine python skips it")
                     try:
                         prep = None if not worth else compiled.prepare(
-                            self, comp, cols, slot, self.label or "diagram", notify,
-                            only_if_cached=mode == "auto")
+                            self, comp, cols, slot, self.label or "diagram", hear,
+                            only_if_cached=mode == "auto" and work < AUTO_COMPILE_WORK)
                     except Exception as e:  # noqa: BLE001 - no cache folder, a numba error
                         if mode == "compiled":
                             raise WiringError(f"cannot compile the step loop: "

@@ -127,3 +127,29 @@ def test_the_compiled_loop_is_cached_on_disk_and_reused_for_other_parameter_valu
     auto = motor_loop().run(t_end=0.01)
     assert auto.info["engine"] == "compiled"
     assert_same_result(first, auto)
+
+
+def test_auto_compiles_a_run_long_enough_to_pay_once_says_so_and_python_never_does(
+        tmp_path, monkeypatch):
+    monkeypatch.setenv("LEGCOSIM_CACHE_DIR", str(tmp_path))
+    # the rule in blocks x ticks: here a 10 ms run of the 5-block loop (101 ticks at 0.1 ms)
+    monkeypatch.setattr(engine, "AUTO_CACHED_WORK", 5 * 101)
+    monkeypatch.setattr(engine, "AUTO_COMPILE_WORK", 5 * 101)
+    heard = []
+    short = motor_loop().run(t_end=0.005, notify=heard.append)  # too short: interpreted
+    assert short.info["engine"] == "python" and heard == []
+    assert not list(tmp_path.glob("loops/loop_*.py"))
+    py = motor_loop().run(t_end=0.01, engine="python", notify=heard.append)
+    assert py.info["engine"] == "python" and heard == []  # the escape hatch never compiles
+    first = motor_loop().run(t_end=0.01, notify=heard.append)  # long enough: compiles
+    assert first.info["engine"] == "compiled" and first.info["compiled_now"]
+    assert len(heard) == 1 and "compiling the step loop" in heard[0] and \
+        heard[0].endswith("engine python skips it")
+    assert len(list(tmp_path.glob("loops/loop_*.py"))) == 1
+    heard.clear()
+    again = motor_loop(dict(Kp=20.0, Kd=0.01)).run(t_end=0.02, notify=heard.append)
+    assert again.info["engine"] == "compiled" and not again.info["compiled_now"]
+    assert heard == []  # the cached loop serves other values and lengths
+    assert_same_result(py, first)
+    monkeypatch.setattr(engine, "AUTO_COMPILE_WORK", 10**12)  # cached loops are still used
+    assert motor_loop().run(t_end=0.01).info["engine"] == "compiled"
