@@ -47,7 +47,7 @@ import numpy as np
 
 from . import codegen
 
-_FORMAT = "legcosim compiled loop 3"  # change to invalidate every cached loop
+_FORMAT = "legcosim compiled loop 4"  # change to invalidate every cached loop
 _LOCAL_OK = {"t", "math", "True", "False"}
 
 
@@ -155,6 +155,7 @@ class Prepared:
     slot: dict = None
     label: str = ""
     handed: bool = False   # the interpreted loop holds the state now (no write_back)
+    hand: object = None    # the run's handover.Handover, if it has one
 
 
 def _write_atomic(path: str, text: str) -> None:
@@ -327,7 +328,10 @@ def prepare(system, comp, cols, slot, label: str = "diagram",
         for mod, names in getattr(k, "imports", ()):
             imports.setdefault(mod, set()).update(names)
         # the schedule index of a block that may raise, kept for a failure's report
-        mark = f"where = {bi}" if (k.functions or "raise" in k.outputs + k.update) else None
+        # (and in W[1], which outlives an exception numba raises out of the loop)
+        text_k = k.outputs + k.update
+        mark = f"where = {bi}; W[1] = {bi}" if (k.functions or any(
+            op in text_k for op in ("raise", "/", "%", "**", "math."))) else None
         funcs, numbers = {}, {}
         for f in k.functions:
             _collect(f, funcs, numbers)
@@ -408,7 +412,7 @@ def prepare(system, comp, cols, slot, label: str = "diagram",
     for text, (fname, (path, mname, _m, _c)) in kmods.items():
         src.append(f"{fname} = kernel({os.path.basename(path)!r}, {mname!r})")
     src += ["", "", "@numba.njit(cache=True)",
-            "def loop(k0, k1, N, h, P, Q, X, V, T, j, le):"]
+            "def loop(k0, k1, N, h, P, Q, X, V, T, j, le, W):"]
     consts_l, state_l, ints_l = list(consts), list(state), list(ints)
     for i, key in enumerate(consts_l):
         src.append(f"    {consts[key]} = P[{i}]")
@@ -421,8 +425,10 @@ def prepare(system, comp, cols, slot, label: str = "diagram",
         src.append(f"    {name} = V[{i}]")
     # status: 0 ok, 2 a non-finite output, 3 a native kernel escaped, 4 a monitor stopped
     # the run (``raise StopSimulation`` of an inlined kernel, in the block ``where``)
-    src += ["    status = 0", "    where = -1", "    code = 0", "    k = k0",
-            "    while k < k1:", "        t = k * h"]
+    # W: the tick, the block and the trace row reached, for an exception that numba raises
+    # out of the loop (its locals are lost then)
+    src += ["    status = 0", "    where = -1", "    code = 0", "    k = k0", "    W[2] = j",
+            "    while k < k1:", "        t = k * h", "        W[0] = k"]
     src += body_o
     src.append("        if k % le == 0:")
     src.append("            T[j, 0] = t")
@@ -432,6 +438,7 @@ def prepare(system, comp, cols, slot, label: str = "diagram",
             src.append(f"            T[j, {ci}] = {x}")
             ci += 1
     src.append("            j += 1")
+    src.append("            W[2] = j")
     if locs:
         src.append("        chk = " + " + ".join(f"({x} - {x})" for x in locs[:1]))
         for x in locs[1:]:
@@ -462,7 +469,8 @@ def prepare(system, comp, cols, slot, label: str = "diagram",
     Q = np.array([int(getattr(blocks[n], a)) for n, a in ints_l], dtype=np.int64)
     V = np.zeros(len(locs))
     T0 = np.zeros((1, ci))
-    mod.loop(0, 0, 0, float(system.step), P, Q, X.copy(), V.copy(), T0, 0, 1)  # compile/load
+    mod.loop(0, 0, 0, float(system.step), P, Q, X.copy(), V.copy(), T0, 0, 1,
+             np.zeros(3, dtype=np.int64))  # compile or load
     widths = [blocks[n].out_widths[pi] for (n, pi) in sorted(slot, key=slot.get)]
     return Prepared(loop=mod.loop, P=P, X=X, V=V, consts=consts_l, state=state_l, source=text,
                     path=path, compiled=not cached, compile_s=time.perf_counter() - t_start,
@@ -506,13 +514,16 @@ def step_function(system, prep: Prepared, log_every: int, replay: Callable | Non
     A chunk in which anything goes wrong (a non-finite output, an exception such as a
     monitor's ``StopSimulation``, a division by zero) is replayed from its start by
     ``replay``, the interpreted loop of the same schedule: the state at the chunk's start is
-    given back to the blocks, and the same operations reach the same tick, so the failure is
-    reported exactly as the interpreted loop reports it (block, port, time, exception and
-    traceback). A diagram with native kernels (an FMU's state cannot be set back) or without
-    ``replay`` fails at the tick instead: a non-finite output as the interpreted loop reports
-    it, an exception naming the block that raised (a monitor's message from its state)."""
+    given back to the blocks (an FMU's by fmiSetFMUstate, saved at the chunk's start), and
+    the same operations reach the same tick, so the failure is reported exactly as the
+    interpreted loop reports it (block, port, time, exception and traceback). Without
+    ``replay``, or with a block that cannot set its state back (an FMU without
+    canGetAndSetFMUstate), it fails at the tick instead: a non-finite output as the
+    interpreted loop reports it, an exception naming the block that raised (a monitor's
+    message from its state)."""
     h = float(system.step)
     loop, P, Q, X, V = prep.loop, prep.P, prep.Q, prep.X, prep.V
+    W = np.zeros(3, dtype=np.int64)
     order = prep.comp["order"]
     hand = None
     if any(hasattr(system.blocks[n], "needs_python") or hasattr(system.blocks[n],
@@ -520,20 +531,23 @@ def step_function(system, prep: Prepared, log_every: int, replay: Callable | Non
            for n in order):
         from .handover import Handover
 
-        hand = Handover(system, prep, interp=replay)
-        replay = None
+        hand = prep.hand = Handover(system, prep, interp=replay)
+        if not hand.can_rewind():
+            replay = None
 
     def fn(k0, k1, N, v, T, j):
         if hand is not None:
             k0, j = hand.before(k0, k1, N, v, T, j)
             if k0 >= k1:
                 return j
+            if replay is not None:
+                hand.save()
         X0, V0 = (X.copy(), V.copy()) if replay is not None else (None, None)
         try:
-            j2, k, status, where, code = loop(k0, k1, N, h, P, Q, X, V, T, j, log_every)
+            j2, k, status, where, code = loop(k0, k1, N, h, P, Q, X, V, T, j, log_every, W)
         except Exception as e:  # noqa: BLE001 - a kernel function raised (numba unwound)
-            if replay is None:  # the tick is lost with the loop's frame: the chunk's start
-                raise codegen.Fail(k0, -1, j, e) from e
+            if replay is None:  # at the tick, block and row the loop wrote into W
+                raise codegen.Fail(int(W[0]), int(W[1]), int(W[2]), e) from e
             status = 5
         if status == 0:
             return j2
@@ -552,6 +566,8 @@ def step_function(system, prep: Prepared, log_every: int, replay: Callable | Non
             raise codegen.Fail(k, where, j2, exc)
         X[:] = X0
         V[:] = V0
+        if hand is not None:
+            hand.rewind()
         write_back(system, prep)
         to_values(prep, v)
         try:
@@ -565,6 +581,8 @@ def step_function(system, prep: Prepared, log_every: int, replay: Callable | Non
 
 def write_back(system, prep: Prepared) -> None:
     """Give the blocks their state after a compiled run (``pid.integral`` and the like)."""
+    if prep.hand is not None:
+        prep.hand.drop()
     if prep.handed:  # the interpreted loop ran last: the blocks have it
         return
     for i, (n, name) in enumerate(prep.state):

@@ -12,6 +12,12 @@ FMU; :mod:`legcosim.runner.fmu.compiled`). They say so in two ways:
   after it in the schedule run as the interpreted loop runs them, and the run goes on in the
   interpreted loop to its end.
 
+A failure in the compiled loop that is not theirs (an exception in a kernel, a non-finite
+output, a monitor stopping the run) is replayed from the chunk's start by the interpreted
+loop, to report it exactly as that loop does, when every such block can set its state back
+(:meth:`Handover.can_rewind`: an FMU's fmiGetFMUstate / fmiSetFMUstate, saved at each chunk's
+start); otherwise it is reported at the tick the compiled loop reached.
+
 Either way the state moves with the run: the kernel state (``X``) and held outputs (``V``) of
 the compiled loop become block attributes and the value list ``v`` of the interpreted loop
 (and back), and every block with ``sync_from_compiled()`` brings its Python-side copies up to
@@ -43,6 +49,29 @@ class Handover:
             p = self.prep
             self._interp = codegen.generate(self.system, p.comp, p.cols, p.label)[0]
         return self._interp
+
+    def can_rewind(self) -> bool:
+        """Whether every such block can save and restore its state (``can_rewind()``,
+        ``save_state()``, ``restore_state()``, ``drop_state()``: an FMU with
+        canGetAndSetFMUstate), so that a failing chunk can be replayed from its start."""
+        return all(getattr(b, "can_rewind", lambda: False)() for b in self.python_blocks)
+
+    def save(self) -> None:
+        """Save their states at the start of a compiled chunk."""
+        for b in self.python_blocks:
+            b.save_state()
+
+    def rewind(self) -> None:
+        """Set their states back to the chunk's start (for the interpreted replay)."""
+        for b in self.python_blocks:
+            b.restore_state()
+
+    def drop(self) -> None:
+        """Free the saved states (the run is over)."""
+        for b in self.python_blocks:
+            drop = getattr(b, "drop_state", None)
+            if drop is not None:
+                drop()
 
     def to_python(self, v) -> None:
         p, blocks = self.prep, self.system.blocks

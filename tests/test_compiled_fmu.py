@@ -6,6 +6,7 @@ must give the same result -- status, time, block, message, traces."""
 from __future__ import annotations
 
 import ctypes
+import math
 import re
 import shutil
 from pathlib import Path
@@ -14,7 +15,9 @@ import numpy as np
 import pytest
 import yaml
 
-from legcosim.blocks.generic import Constant
+from legcosim.blocks.base import Block, Port
+from legcosim.blocks.generic import Constant, Ramp
+from legcosim.blocks.kernel import Kernel, KernelBlock
 from legcosim.runner import compiled, fmubuild
 from legcosim.runner.engine import System, WiringError
 
@@ -296,3 +299,61 @@ def test_case1_muscle_fmu_compiled_equals_interpreted_bit_for_bit(project_fmus, 
     _, c = api.run(path, overrides=over, t_end=t_end, engine="compiled")
     assert_same_result(a, c)
     assert_leg_outcome(c, case, t_end)
+
+
+# ---- an exception in a kernel of a diagram with FMUs ----------------------------------------
+
+def _root(x):
+    if x < 0.0:
+        raise ValueError("root of a negative number")
+    return math.sqrt(x)
+
+
+class Root(KernelBlock, Block):
+    """y = sqrt(u), raising below 0: a kernel function that raises inside the compiled loop."""
+
+    type_name = "root_test"
+    kind = "function"
+    in_ports = (Port("u", 1),)
+    out_ports = (Port("y", 1),)
+    _KERNEL = Kernel(outputs="y0 = _root(u0)", functions=(_root,))
+
+
+def root_diagram(path):
+    def build():  # u = 1 - 80 t crosses 0 at t = 12.5 ms: the root raises at 13 ms
+        s = System(step=1e-3)
+        s.add("u", Ramp(offset=1.0, slope=-80.0))
+        s.add("f", FMUBlock(path=str(path), tau=0.01))
+        s.add("root", Root())
+        s.connect("u.y", "f.u")
+        s.connect("f.y", "root.u")
+        return s
+    return build
+
+
+@pytest.mark.parametrize("version", (2, 3))
+def test_a_kernel_exception_with_fmus_is_replayed_from_the_saved_fmu_states(test_fmus, version):
+    # the chunk (2000 ticks) starts at t = 0: the FMU's state is set back there and the
+    # interpreted loop replays it, so the failure is the interpreted loop's, at its tick
+    a, c, _ = run_both(root_diagram(test_fmus[("lag", version)]), 0.05)
+    assert c.status == "failed" and c.failed_block == "root"
+    assert c.reason == "ValueError: root of a negative number"
+    # the lag y' = (u - y)/tau follows the ramp down; it first goes negative at this sample
+    y = a.traces["f.y"].to_numpy()
+    assert y[-1] >= 0.0 and c.failed_at == pytest.approx(len(y) * 1e-3, abs=1e-12)
+    assert "_root" in c.traceback and "ValueError" in c.traceback
+
+
+@pytest.mark.parametrize("version", (2, 3))
+def test_without_fmu_states_a_kernel_exception_is_reported_at_its_tick(test_fmus, version,
+                                                                        monkeypatch):
+    # an FMU that cannot set its state back (canGetAndSetFMUstate false): no replay; the
+    # compiled loop itself says where it was (tick, block, trace row) when numba raised
+    a = root_diagram(test_fmus[("lag", version)])().run(t_end=0.05, engine="python")
+    monkeypatch.setattr(FMUBlock, "can_rewind", lambda self: False)
+    heard = []
+    monkeypatch.setattr(FMUBlock, "save_state", lambda self: heard.append(self.name))
+    c = root_diagram(test_fmus[("lag", version)])().run(t_end=0.05, engine="compiled")
+    assert c.info["engine"] == "compiled" and heard == []  # no state saved, no replay
+    assert_same_result(a, c)  # status, time, block, reason, exception type, traces
+    assert c.failed_at > 0.01 and c.failed_block == "root"

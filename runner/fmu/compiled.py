@@ -87,7 +87,7 @@ class CompiledFMU:
         upd = [f"fmu_poke(self._nc_in_buf, {i}, {u})" for i, u in enumerate(ins)]
         common = ("self._nc_set, self._nc_step, self._nc_get, self._nc_instance, "
                   "self._nc_in_vr, {nin}self._nc_in_buf, self._nc_out_vr, {nout}"
-                  "self._nc_out_buf, t, self.dt")
+                  "self._nc_out_buf, t, self.dt, self._nc_noset")
         if v == 2:
             args = common.format(nin=f"{nvr_in}, ", nout=f"{nvr_out}, ")
             upd.append(f"escape = fmi2_update({args})")
@@ -96,7 +96,7 @@ class CompiledFMU:
                                  nout=f"{nvr_out}, {len(outs)}, ")
             upd.append(f"escape = fmi3_update({args}, self._nc_ev, self._nc_term, "
                        "self._nc_early, self._nc_last)")
-        ints = tuple(f"_nc_{a}" for a in _ADDR) + (
+        ints = tuple(f"_nc_{a}" for a in _ADDR) + ("_nc_noset",) + (
             ("_nc_ev", "_nc_term", "_nc_early", "_nc_last") if v == 3 else ())
         return NativeKernel(outputs=outputs, update="\n".join(upd), ints=ints,
                             imports=((_NBCALLS, ("fmu_peek", "fmu_poke",
@@ -116,6 +116,9 @@ class CompiledFMU:
         if c.flags is not None:
             for k, f in zip(("ev", "term", "early", "last"), c.flags):
                 d[k] = ctypes.addressof(f)
+        # doStep's noSetFMUStatePriorToCurrentPoint: false for an FMU whose state the loop
+        # may set back (a failing chunk is replayed from its start, see .handover)
+        d["noset"] = 0 if self.can_rewind() else 1
         self.__dict__["_nc_cache"] = (c, d)
         return d
 
@@ -124,6 +127,35 @@ class CompiledFMU:
         finish at the first ``outputs``, a failure or stop request pending, no instance."""
         return bool(self._pending or self._slave is None or self._failed
                     or self._native is None)
+
+    def can_rewind(self) -> bool:
+        """Whether the FMU can save and restore its state (``canGetAndSetFMUstate``): the
+        compiled loop then replays a failing chunk from its start with the interpreted one."""
+        return bool(getattr(self.model_description.coSimulation, "canGetAndSetFMUstate",
+                            False))
+
+    def save_state(self) -> None:
+        """fmiGetFMUstate now (at the start of a compiled chunk); the previous one is freed."""
+        self.drop_state()
+        s = self._slave
+        name = "fmi2GetFMUstate" if self.fmi_version == 2 else "fmi3GetFMUState"
+        self.__dict__["_nc_saved"] = (s, self._call(name, s.getFMUState))
+
+    def restore_state(self) -> None:
+        """fmiSetFMUstate back to the saved state, and read its outputs (the block's copy)."""
+        s, state = self.__dict__["_nc_saved"]
+        name = "fmi2SetFMUstate" if self.fmi_version == 2 else "fmi3SetFMUState"
+        self._call(name, s.setFMUState, state)
+        self._read_outputs()
+
+    def drop_state(self) -> None:
+        """Free the saved state (before the instance is freed)."""
+        saved = self.__dict__.pop("_nc_saved", None)
+        if saved is not None and saved[0] is self._slave and not self._fatal:
+            try:
+                saved[0].freeFMUState(saved[1])
+            except Exception:  # noqa: BLE001 - the instance failed meanwhile: nothing to do
+                pass
 
     def sync_from_compiled(self) -> None:
         """The compiled loop read the outputs into the buffer: make the Python-side copy
@@ -161,6 +193,6 @@ def _address_property(key: str):
                     doc=f"the kernel's integer '{key}' (see CompiledFMU._nc_addresses)")
 
 
-for _k in _ADDR + ("ev", "term", "early", "last"):
+for _k in _ADDR + ("noset", "ev", "term", "early", "last"):
     setattr(CompiledFMU, f"_nc_{_k}", _address_property(_k))
 del _k

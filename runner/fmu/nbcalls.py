@@ -126,41 +126,43 @@ def _fmi3_rw(typingctx, f, inst, vr, nvr, buf, nval):
 
 
 @intrinsic
-def _fmi2_do_step(typingctx, f, comp, t, dt):
-    """``fmi2DoStep(c, t, dt, noSetFMUStatePriorToCurrentPoint = fmi2True)``."""
-    _check_ints(f, comp)
+def _fmi2_do_step(typingctx, f, comp, t, dt, noset):
+    """``fmi2DoStep(c, t, dt, noSetFMUStatePriorToCurrentPoint = noset)`` (0 or 1)."""
+    _check_ints(f, comp, noset)
 
     def codegen(context, builder, sig, args):
         fi, c = _ints(context, builder, sig, args[:2])
         tt, hh = _f64(context, builder, sig, args, 2), _f64(context, builder, sig, args, 3)
+        ns = builder.trunc(context.cast(builder, args[4], sig.args[4], types.int64), _I32)
         # fmi2Boolean is an int
         fnty = ir.FunctionType(_I32, [_PTR, _DBL, _DBL, _I32])
         fp = builder.inttoptr(fi, fnty.as_pointer())
-        r = builder.call(fp, [builder.inttoptr(c, _PTR), tt, hh, ir.Constant(_I32, 1)])
+        r = builder.call(fp, [builder.inttoptr(c, _PTR), tt, hh, ns])
         return _status(builder, r)
 
-    return types.int64(f, comp, t, dt), codegen
+    return types.int64(f, comp, t, dt, noset), codegen
 
 
 @intrinsic
-def _fmi3_do_step(typingctx, f, inst, t, dt, ev, term, early, last):
-    """``fmi3DoStep(inst, t, dt, noSetFMUStatePriorToCurrentPoint = true,
+def _fmi3_do_step(typingctx, f, inst, t, dt, noset, ev, term, early, last):
+    """``fmi3DoStep(inst, t, dt, noSetFMUStatePriorToCurrentPoint = noset,
     &eventHandlingNeeded, &terminateSimulation, &earlyReturn, &lastSuccessfulTime)``, the
     four out-parameters given by their addresses."""
-    _check_ints(f, inst, ev, term, early, last)
+    _check_ints(f, inst, noset, ev, term, early, last)
 
     def codegen(context, builder, sig, args):
         fi, c = _ints(context, builder, sig, args[:2])
         tt, hh = _f64(context, builder, sig, args, 2), _f64(context, builder, sig, args, 3)
+        ns = builder.trunc(context.cast(builder, args[4], sig.args[4], types.int64), _I32)
         fl = [builder.inttoptr(context.cast(builder, args[i], sig.args[i], types.int64), _PTR)
-              for i in range(4, 8)]
-        # a C bool argument is passed zero-extended in a register: i32 1 is exact
+              for i in range(5, 9)]
+        # a C bool argument is passed zero-extended in a register: i32 0 / 1 is exact
         fnty = ir.FunctionType(_I32, [_PTR, _DBL, _DBL, _I32, _PTR, _PTR, _PTR, _PTR])
         fp = builder.inttoptr(fi, fnty.as_pointer())
-        r = builder.call(fp, [builder.inttoptr(c, _PTR), tt, hh, ir.Constant(_I32, 1)] + fl)
+        r = builder.call(fp, [builder.inttoptr(c, _PTR), tt, hh, ns] + fl)
         return _status(builder, r)
 
-    return types.int64(f, inst, t, dt, ev, term, early, last), codegen
+    return types.int64(f, inst, t, dt, noset, ev, term, early, last), codegen
 
 
 @numba.njit(cache=True)
@@ -174,13 +176,15 @@ def _finite(out_buf, n_out):
 
 @numba.njit(cache=True)
 def fmi2_update(f_set, f_step, f_get, comp, in_vr, n_in, in_buf, out_vr, n_out, out_buf,
-                t, dt):
-    """One FMI 2.0 update (the inputs are in ``in_buf`` already); 0 or an escape code."""
+                t, dt, noset):
+    """One FMI 2.0 update (the inputs are in ``in_buf`` already); 0 or an escape code.
+    ``noset``: doStep's noSetFMUStatePriorToCurrentPoint (0 when the loop may set the
+    FMU's state back to replay a failing chunk)."""
     if n_in:
         st = _fmi2_rw(f_set, comp, in_vr, n_in, in_buf)
         if st > 1:
             return 16 * SET + st
-    st = _fmi2_do_step(f_step, comp, t, dt)
+    st = _fmi2_do_step(f_step, comp, t, dt, noset)
     if st > 1:  # Warning is fine; Discard (a stop request?), Error, Fatal: Python decides
         return 16 * STEP + st
     st = _fmi2_rw(f_get, comp, out_vr, n_out, out_buf)
@@ -193,7 +197,7 @@ def fmi2_update(f_set, f_step, f_get, comp, in_vr, n_in, in_buf, out_vr, n_out, 
 
 @numba.njit(cache=True)
 def fmi3_update(f_set, f_step, f_get, inst, in_vr, nvr_in, n_in, in_buf, out_vr, nvr_out,
-                n_out, out_buf, t, dt, ev, term, early, last):
+                n_out, out_buf, t, dt, noset, ev, term, early, last):
     """One FMI 3.0 update; ``ev``, ``term``, ``early``, ``last``: the addresses of the doStep
     out-flags (terminateSimulation and earlyReturn are read here, the others by the Python
     side: an early return the block did not allow fails there)."""
@@ -201,7 +205,7 @@ def fmi3_update(f_set, f_step, f_get, inst, in_vr, nvr_in, n_in, in_buf, out_vr,
         st = _fmi3_rw(f_set, inst, in_vr, nvr_in, in_buf, n_in)
         if st > 1:
             return 16 * SET + st
-    st = _fmi3_do_step(f_step, inst, t, dt, ev, term, early, last)
+    st = _fmi3_do_step(f_step, inst, t, dt, noset, ev, term, early, last)
     if st > 1 or _peek_u8(term) != 0 or _peek_u8(early) != 0:  # a failure, a stop request
         return 16 * STEP + st
     st = _fmi3_rw(f_get, inst, out_vr, nvr_out, out_buf, n_out)
