@@ -39,8 +39,9 @@ def _start(tmp_path, text):
     d = tmp_path / "d.yaml"
     d.write_text(text)
     out = tmp_path / "run"
-    p = subprocess.Popen([EXE, "run", str(d), "--out", str(out)], stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, text=True)
+    # the interpreted loop: these long runs would otherwise compile first (engine auto)
+    p = subprocess.Popen([EXE, "run", str(d), "--out", str(out), "--engine", "python"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     return p, out, tmp_path / ".run.lock"
 
 
