@@ -21,8 +21,8 @@ Measured in one process, one after the other:
 ``--engine compiled`` runs the diagram in the compiled step loop (the FMUs called through
 their C function pointers from the loop; every block needs a kernel); its first, untimed run
 compiles into the cache unless it is there (``compile_s``). The default ``auto`` is the
-engine's: compiled when cached and worth it, else the interpreted loop; ``python`` forces
-the interpreted loop.
+engine's: for this 1 s run the compiled loop (compiled first when it is not cached);
+``python`` forces the interpreted loop.
 
 Reported ratios: ``diagram / raw_fmi`` (the whole master -- the other 60 Python blocks,
 the schedule, logging and the fmu wrapper -- relative to the bare FMI calls it makes) and
