@@ -40,7 +40,7 @@ import pandas as pd
 
 from legcosim.blocks.base import Block, BlockError, StopSimulation, TerminateSimulation, did_you_mean
 
-from . import codegen, compiled, tracebudget
+from . import codegen, compiled, compiled_run, tracebudget
 from .errors import DiagramError
 
 _CONN_RE = re.compile(r"^\s*([A-Za-z_][\w-]*)\.(.+?)\s*(?:\[\s*(-?\d+)?\s*(:)?\s*(-?\d+)?\s*\])?\s*$")
@@ -498,7 +498,7 @@ class System:
                                               f"{type(e).__name__}: {e}", ("sim", "engine"))
                         prep = None  # auto: the interpreted loop runs the same kernels
                     if prep is not None:
-                        fn = compiled.step_function(self, prep, log_every, replay=fn)
+                        fn = compiled_run.step_function(self, prep, log_every, replay=fn)
                         wall0 += prep.compile_s  # the engine wall is the loop's, as before
                 elif mode == "compiled":
                     raise WiringError(f"cannot compile the step loop: {why}", ("sim", "engine"))
@@ -576,7 +576,7 @@ class System:
         finally:
             wall = _time.perf_counter() - wall0
             if prep is not None:
-                compiled.write_back(self, prep)
+                compiled_run.write_back(self, prep)
             for name in ready:
                 try:
                     self.blocks[name].close()

@@ -26,7 +26,7 @@ the trace row, as the interpreted loop does, so the run's result and message are
 """
 from __future__ import annotations
 
-from . import codegen, compiled
+from . import codegen, compiled_run
 
 __all__ = ["Handover"]
 
@@ -66,6 +66,13 @@ class Handover:
         for b in self.python_blocks:
             b.restore_state()
 
+    def sync(self) -> None:
+        """The compiled loop ran on: bring the blocks' Python-side copies up to date."""
+        for b in self.python_blocks:
+            sync = getattr(b, "sync_from_compiled", None)
+            if sync is not None:
+                sync()
+
     def drop(self) -> None:
         """Free the saved states (the run is over)."""
         for b in self.python_blocks:
@@ -78,7 +85,7 @@ class Handover:
         if not self.in_python:
             for i, (n, name) in enumerate(p.state):
                 setattr(blocks[n], name, float(p.X[i]))
-            compiled.to_values(p, v)
+            compiled_run.to_values(p, v)
             for n in p.comp["order"]:
                 sync = getattr(blocks[n], "sync_from_compiled", None)
                 if sync is not None:
@@ -90,7 +97,7 @@ class Handover:
         if self.in_python:
             for i, (n, name) in enumerate(p.state):
                 p.X[i] = float(getattr(blocks[n], name))
-            compiled.from_values(p, v)
+            compiled_run.from_values(p, v)
         self.in_python = p.handed = False
 
     def before(self, k0, k1, N, v, T, j):
