@@ -160,8 +160,6 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
 
     first_wall, compile_s = None, 0.0
-    if args.motor == "dc_motor" and args.engine == "compiled":
-        args.engine = "auto"  # the dc_motor block has no kernel yet: the interpreted loop
     import tempfile
 
     fmu_dir = tempfile.TemporaryDirectory(prefix="motor_loop_fmu_")
