@@ -15,7 +15,8 @@ block of period n only when ``k % n == 0``), the logged row, a check that every 
 finite, the updates. The operations are the kernels' own, in the same order, and numba keeps
 IEEE semantics (no fast-math, no contraction), so the traces equal the interpreted path's bit
 for bit (the tests check it). The cache folder: ``$LEGCOSIM_CACHE_DIR``, else
-``$XDG_CACHE_HOME/legcosim`` or ``~/.cache/legcosim``.
+``$XDG_CACHE_HOME/legcosim`` or ``~/.cache/legcosim``. :mod:`.compiled_run` runs a prepared
+loop chunk by chunk (hand-over to the interpreted loop, replay of a failing chunk).
 
 Kernels that call native code (the ``fmu`` block's, :mod:`legcosim.runner.fmu.compiled`) add
 three things, all generic: ``ints`` (attributes holding integers -- C addresses, sizes -- read
@@ -49,7 +50,7 @@ import numpy as np
 
 from . import codegen
 
-_FORMAT = "legcosim compiled loop 3"  # change to invalidate every cached loop
+_FORMAT = "legcosim compiled loop 4"  # change to invalidate every cached loop
 _LOCAL_OK = {"t", "math", "True", "False"}
 
 
@@ -162,6 +163,7 @@ class Prepared:
     slot: dict = None
     label: str = ""
     handed: bool = False   # the interpreted loop holds the state now (no write_back)
+    hand: object = None    # the run's handover.Handover, if it has one
 
 
 def _write_atomic(path: str, text: str) -> None:
@@ -342,7 +344,10 @@ def prepare(system, comp, cols, slot, label: str = "diagram",
         for mod, names in getattr(k, "imports", ()):
             imports.setdefault(mod, set()).update(names)
         # the schedule index of a block that may raise, kept for a failure's report
-        mark = f"where = {bi}" if (k.functions or "raise" in k.outputs + k.update) else None
+        # (and in W[1], which outlives an exception numba raises out of the loop)
+        text_k = k.outputs + k.update
+        mark = f"where = {bi}; W[1] = {bi}" if (k.functions or any(
+            op in text_k for op in ("raise", "/", "%", "**", "math."))) else None
         funcs, numbers = {}, {}
         for f in k.functions:
             _collect(f, funcs, numbers)
@@ -423,7 +428,7 @@ def prepare(system, comp, cols, slot, label: str = "diagram",
     for text, (fname, (path, mname, _m, _c)) in kmods.items():
         src.append(f"{fname} = kernel({os.path.basename(path)!r}, {mname!r})")
     src += ["", "", "@numba.njit(cache=True)",
-            "def loop(k0, k1, N, h, P, Q, X, V, T, j, le):"]
+            "def loop(k0, k1, N, h, P, Q, X, V, T, j, le, W):"]
     consts_l, state_l, ints_l = list(consts), list(state), list(ints)
     for i, key in enumerate(consts_l):
         src.append(f"    {consts[key]} = P[{i}]")
@@ -436,8 +441,10 @@ def prepare(system, comp, cols, slot, label: str = "diagram",
         src.append(f"    {name} = V[{i}]")
     # status: 0 ok, 2 a non-finite output, 3 a native kernel escaped, 4 a monitor stopped
     # the run (``raise StopSimulation`` of an inlined kernel, in the block ``where``)
-    src += ["    status = 0", "    where = -1", "    code = 0", "    k = k0",
-            "    while k < k1:", "        t = k * h"]
+    # W: the tick, the block and the trace row reached, for an exception that numba raises
+    # out of the loop (its locals are lost then)
+    src += ["    status = 0", "    where = -1", "    code = 0", "    k = k0", "    W[2] = j",
+            "    while k < k1:", "        t = k * h", "        W[0] = k"]
     src += body_o
     src.append("        if k % le == 0:")
     src.append("            T[j, 0] = t")
@@ -447,6 +454,7 @@ def prepare(system, comp, cols, slot, label: str = "diagram",
             src.append(f"            T[j, {ci}] = {x}")
             ci += 1
     src.append("            j += 1")
+    src.append("            W[2] = j")
     if locs:
         src.append("        chk = " + " + ".join(f"({x} - {x})" for x in locs[:1]))
         for x in locs[1:]:
@@ -477,7 +485,8 @@ def prepare(system, comp, cols, slot, label: str = "diagram",
     Q = np.array([int(getattr(blocks[n], a)) for n, a in ints_l], dtype=np.int64)
     V = np.zeros(len(locs))
     T0 = np.zeros((1, ci))
-    mod.loop(0, 0, 0, float(system.step), P, Q, X.copy(), V.copy(), T0, 0, 1)  # compile/load
+    mod.loop(0, 0, 0, float(system.step), P, Q, X.copy(), V.copy(), T0, 0, 1,
+             np.zeros(3, dtype=np.int64))  # compile or load
     widths = [blocks[n].out_widths[pi] for (n, pi) in sorted(slot, key=slot.get)]
     return Prepared(loop=mod.loop, P=P, X=X, V=V, consts=consts_l, state=state_l, source=text,
                     path=path, compiled=not cached, compile_s=time.perf_counter() - t_start,
@@ -489,106 +498,3 @@ def kernel(filename: str, name: str):
     """The ``kf`` of a kernel module in the cache folder (what a generated loop calls)."""
     path = os.path.join(cache_dir(), filename)
     return _import(path, name, sys.modules.get(name)).kf
-
-
-def to_values(prep: Prepared, v: list) -> None:
-    """The held outputs ``V`` into the interpreted loop's value list (arrays for vectors)."""
-    a = 0
-    for i, w in enumerate(prep.widths):
-        v[i] = float(prep.V[a]) if w == 1 else prep.V[a:a + w].copy()
-        a += w
-
-
-def from_values(prep: Prepared, v: list) -> None:
-    """The interpreted loop's values back into ``V``."""
-    a = 0
-    for i, w in enumerate(prep.widths):
-        prep.V[a:a + w] = np.asarray(v[i], dtype=float).reshape(-1)
-        a += w
-
-
-def read_state(system, prep: Prepared) -> None:
-    """The blocks' kernel state into ``X`` (after the interpreted loop ran a chunk)."""
-    for i, (n, name) in enumerate(prep.state):
-        prep.X[i] = float(getattr(system.blocks[n], name))
-
-
-def step_function(system, prep: Prepared, log_every: int, replay: Callable | None = None):
-    """A function with the interpreted loop's interface, ``fn(k0, k1, N, v, T, j) -> j``,
-    running the compiled loop. Blocks that escape or need Python for some ticks go through
-    :mod:`.handover`.
-
-    A chunk in which anything goes wrong (a non-finite output, an exception such as a
-    monitor's ``StopSimulation``, a division by zero) is replayed from its start by
-    ``replay``, the interpreted loop of the same schedule: the state at the chunk's start is
-    given back to the blocks, and the same operations reach the same tick, so the failure is
-    reported exactly as the interpreted loop reports it (block, port, time, exception and
-    traceback), from the failing tick when the loop knows it (it runs up to it again). A
-    diagram with native kernels (an FMU's state cannot be set back) or without ``replay`` fails
-    at the tick instead: a non-finite output as the interpreted loop reports it, an exception
-    naming the block that raised (a monitor's message from its state)."""
-    h = float(system.step)
-    loop, P, Q, X, V = prep.loop, prep.P, prep.Q, prep.X, prep.V
-    order = prep.comp["order"]
-    hand = None
-    if any(hasattr(system.blocks[n], "needs_python") or hasattr(system.blocks[n],
-                                                                  "resume_update")
-           for n in order):
-        from .handover import Handover
-
-        hand = Handover(system, prep, interp=replay)
-        replay = None
-
-    def fn(k0, k1, N, v, T, j):
-        if hand is not None:
-            k0, j = hand.before(k0, k1, N, v, T, j)
-            if k0 >= k1:
-                return j
-        X0, V0 = (X.copy(), V.copy()) if replay is not None else (None, None)
-        try:
-            j2, k, status, where, code = loop(k0, k1, N, h, P, Q, X, V, T, j, log_every)
-        except Exception as e:  # noqa: BLE001 - a kernel function raised (numba unwound)
-            if replay is None:  # the tick is lost with the loop's frame: the chunk's start
-                raise codegen.Fail(k0, -1, j, e) from e
-            status = 5
-        if status == 0:
-            return j2
-        if status == 3:
-            return hand.escaped(k, where, code, k1, N, v, T, j2)
-        if replay is None:
-            to_values(prep, v)
-            if status == 2:
-                raise codegen.Fail(k, -1, j2, codegen.NonFinite(k))
-            write_back(system, prep)  # a monitor's message comes from its state
-            blk = system.blocks[order[where]]
-            from legcosim.blocks.base import StopSimulation
-
-            exc = StopSimulation() if blk.kind == "sink" else RuntimeError(
-                "raised in the compiled loop (run with engine python for the exception)")
-            raise codegen.Fail(k, where, j2, exc)
-        X[:] = X0
-        V[:] = V0
-        if status in (2, 4) and k0 < k:  # the failing tick is known: compiled up to it
-            j3, k3, status3, _w, _c = loop(k0, k, N, h, P, Q, X, V, T, j, log_every)
-            k0, j = (k, j3) if status3 == 0 and k3 == k else (k0, j)
-            if k0 != k:  # (cannot happen: the same ticks again) the whole chunk, interpreted
-                X[:], V[:] = X0, V0
-        write_back(system, prep)
-        to_values(prep, v)
-        try:
-            return replay(k0, k1, N, v, T, j)
-        finally:  # the loop did not fail in Python after all: continue compiled from here
-            read_state(system, prep)
-            from_values(prep, v)
-
-    return fn
-
-
-def write_back(system, prep: Prepared) -> None:
-    """Give the blocks their state after a compiled run (``pid.integral`` and the like)."""
-    if prep.handed:  # the interpreted loop ran last: the blocks have it
-        return
-    for i, (n, name) in enumerate(prep.state):
-        setattr(system.blocks[n], name, float(prep.X[i]))
-
-
