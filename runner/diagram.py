@@ -434,6 +434,10 @@ class DiagramErrors(DiagramError):
     """Several independent problems: ``str()`` is one ``FILE:LINE: message`` line each."""
 
     def __init__(self, errors: list[DiagramError]):
+        unique: dict[str, DiagramError] = {}  # one problem found by two checks: said once
+        for e in errors:
+            unique.setdefault(str(e), e)
+        errors = list(unique.values())
         super().__init__(errors[0].message, errors[0].file, errors[0].line)
         self.errors = errors
 

@@ -5,6 +5,7 @@ import glob
 import os
 import re
 
+import pytest
 import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -52,15 +53,20 @@ def diagrams(draw):
     return yaml.safe_dump(doc)
 
 
+def _assert_error_lines(e):
+    """One FILE:LINE: message line per independent problem, none said twice."""
+    lines = str(e).splitlines()
+    assert lines and all(re.match(r"^\S+?(:\d+)?: \S", x) for x in lines), str(e)
+    assert len(lines) == len(set(lines)) and len(lines) <= diagram.MAX_ERRORS + 1, str(e)
+
+
 def _check(tmp_path, text):
     p = tmp_path / "fuzz.yaml"
     p.write_text(text)
     try:
         ld = diagram.load(str(p))
-    except DiagramError as e:  # one FILE:LINE: message line per independent problem
-        lines = str(e).splitlines()
-        assert lines and all(re.match(r"^\S+?(:\d+)?: \S", x) for x in lines), str(e)
-        assert len(lines) == len(set(lines)) and len(lines) <= diagram.MAX_ERRORS + 1
+    except DiagramError as e:
+        _assert_error_lines(e)
         return
     res = ld.system.run(t_end=min(ld.t_end, 20 * ld.step))
     assert res.status in ("ok", "failed")
@@ -107,8 +113,20 @@ def test_mutated_real_diagrams_only_raise_diagram_errors(tmp_path, data):
         try:
             ld = diagram.load(p)
         except DiagramError as e:
-            assert "\n" not in str(e)
+            _assert_error_lines(e)
             return
         ld.system.run(t_end=min(ld.t_end, 10 * ld.step))
     finally:
         os.unlink(p)
+
+
+def test_a_problem_two_checks_find_is_said_once(tmp_path):
+    # a stray comma in a fan-out: the empty endpoint is found by two checks, once in the output
+    p = tmp_path / "d.yaml"
+    p.write_text("simulation: {t_end: 0.01, step: 1.0e-3}\nblocks:\n"
+                 "  c: {type: constant, value: 1.0}\nconnections:\n  - c.y -> ,nope.u\n")
+    with pytest.raises(DiagramError) as e:
+        diagram.load(str(p))
+    lines = str(e.value).splitlines()
+    assert sorted(lines) == sorted(set(lines)) and any("'nope'" in x for x in lines), lines
+    assert any("'' is not of the form" in x for x in lines), lines
