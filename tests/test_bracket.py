@@ -86,14 +86,20 @@ def test_ends_of_the_range_decide_as_before(lag):
     assert r.threshold is None and r.lowest_failure == 2.0
 
 
-def test_a_search_after_another_starts_around_its_threshold(tmp_path):
-    # the second lag fails the monitor at three times the step height of the first: waiting
-    # for the first search and starting at 3x its result, the second needs only a few runs
+def _two_lags(tmp_path):
+    """Two lag diagrams whose monitors fail at a step height of 0.5 and 1.5 / E5."""
     paths = []
     for i, tol in enumerate((0.5, 1.5)):
         d = tmp_path / str(i)
         d.mkdir()
         paths.append(lag_file(d, tol))
+    return paths
+
+
+def test_a_search_after_another_starts_around_its_threshold(tmp_path):
+    # the second lag fails the monitor at three times the step height of the first: waiting
+    # for the first search and starting at 3x its result, the second needs only a few runs
+    paths = _two_lags(tmp_path)
     first = bracket.Spec(paths[0], "u.after", 0.1, 50.0, tol=1e-3)
     alone = bracket.run([bracket.Spec(paths[1], "u.after", 0.1, 50.0, tol=1e-3)],
                         workers=1)[0]
@@ -109,11 +115,7 @@ def test_a_search_after_another_starts_around_its_threshold(tmp_path):
 
 
 def test_each_search_is_reported_once_when_done_with_its_final_result(tmp_path):
-    paths = []
-    for i, tol in enumerate((0.5, 1.5)):
-        d = tmp_path / str(i)
-        d.mkdir()
-        paths.append(lag_file(d, tol))
+    paths = _two_lags(tmp_path)
     # the first search is done before any run (its known runs bracket it within tol)
     specs = [bracket.Spec(paths[0], "u.after", 0.1, 50.0, tol=0.1,
                           known=((0.5, True), (0.55, False))),
