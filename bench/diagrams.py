@@ -8,9 +8,11 @@ interpreted loop runs (``compile_s`` 0, ``not_compiled`` says why).
 
 ``wall_s``: the best of the repeated runs of ``System.run`` (from the call to the traces:
 setup, loop and DataFrame, not the compile/load time); ``engine_wall_s``: the engine's own
-wall of that run (what ``run.json`` reports); ``first_engine_wall_s``: the engine wall of
-the diagram's first run (with ``--only NAME``, the process's first: what one ``legcosim run``
-reports, including the imports blocks do in ``setup``, e.g. scipy's for the muscles);
+wall of that run, its stepping loop (``run.json``'s ``wall_s``, timed as PathSim's
+``Simulation.run``); ``setup_s``: the blocks' setup before the loop in the diagram's first
+run (``run.json``'s ``setup_s``: with ``--only NAME`` the process's first, what one
+``legcosim run`` reports, including the imports blocks do in ``setup``, e.g. scipy's for the
+muscles); ``first_engine_wall_s``: the engine wall of the diagram's first run;
 ``realtime_factor``: simulated seconds per ``wall_s``. With ``--pathsim`` the DC-motor loop
 of ``motor_loop.py`` runs in PathSim before and after the diagrams, in this process, and
 ``vs_pathsim`` is the mean PathSim wall over ``engine_wall_s`` (``first_vs_pathsim``: over
@@ -55,6 +57,7 @@ def measure(path: str, repeat: int) -> dict:
     return dict(blocks=len(ld.system.blocks), wall_s=round(wall, 4),
                 engine_wall_s=round(res.wall_s, 4),
                 first_engine_wall_s=round(first.wall_s, 4) if first is not None else None,
+                setup_s=round(first.info.get("setup_s", 0.0), 4) if first is not None else None,
                 compile_s=round(first.info["compile_s"], 4) if first is not None else 0.0,
                 compiled_now=bool(first is not None and first.info.get("compiled_now")),
                 cached_s=round(cached, 4) if first is not None else 0.0,

@@ -23,6 +23,7 @@ def run_meta(loaded: _diagram.Loaded, result: RunResult, extra: dict | None = No
         "wall_s": round(result.wall_s, 6),
         "engine": result.info.get("engine", "python"),
         "compile_s": round(result.info.get("compile_s", 0.0), 6),
+        "setup_s": round(result.info.get("setup_s", 0.0), 6),
         "versions": versions(),
         "parameters": loaded.params,
         "schedule": result.info.get("schedule", []),

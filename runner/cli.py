@@ -138,7 +138,7 @@ def _cmd_run(a) -> int:
                    if res.info.get("compiled_now") else
                    f"; compiled loop from the cache, loaded in {res.info['compile_s']:.2f} s")
         print(f"ok: {loaded.t_end:g} s simulated in {res.wall_s:.3f} s ({rt:.1f}x real time"
-              f"{how}){where}")
+              f"{how}; setup {res.info.get('setup_s', 0.0):.2f} s){where}")
     return EXIT_OK
 
 

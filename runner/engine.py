@@ -19,9 +19,8 @@ blocks and registered with ``linecache``, so a block's exception keeps a readabl
 the :class:`RunResult`), and, when every block describes itself by a kernel, one numba-compiled
 loop (:mod:`.compiled`, cached on disk) giving bit-identical traces. The loop runs in chunks of
 ticks; ``KeyboardInterrupt`` (SIGINT, or SIGTERM turned into one by the CLI) raised inside a
-chunk of the Python loop stops it at that tick, and for the compiled loop when the chunk
-returns (a chunk is 2000 ticks, milliseconds); the run then ends ``interrupted`` with the traces
-so far.
+chunk of the Python loop stops it at that tick, the compiled loop when its chunk (2000 ticks,
+milliseconds) returns; the run then ends ``interrupted`` with the traces so far.
 """
 from __future__ import annotations
 
@@ -499,9 +498,10 @@ class System:
                         prep = None  # auto: the interpreted loop runs the same kernels
                     if prep is not None:
                         fn = compiled_run.step_function(self, prep, log_every, replay=fn)
-                        wall0 += prep.compile_s  # the engine wall is the loop's, as before
                 elif mode == "compiled":
                     raise WiringError(f"cannot compile the step loop: {why}", ("sim", "engine"))
+            t_loop = _time.perf_counter()  # wall_s: the loop's; setup_s: setup, cache load
+            setup_s, wall0 = t_loop - wall0 - (prep.compile_s if prep else 0.0), t_loop
             if status == "ok" and on_chunk is not None:
                 on_chunk(T, 0, colnames)  # the trace array, before the first tick
             while status == "ok" and k <= n_ticks:
@@ -595,5 +595,6 @@ class System:
                                    schedule=list(order),
                                    engine="compiled" if prep is not None else "python",
                                    compile_s=prep.compile_s if prep is not None else 0.0,
+                                   setup_s=setup_s,
                                    compiled_now=bool(prep is not None and prep.compiled)),
                          failed_port=failed_port, exception=exc, traceback=tb, source=src)

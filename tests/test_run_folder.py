@@ -234,3 +234,35 @@ def test_sigkill_keeps_the_previous_run_and_the_next_run_cleans_up(tmp_path):
     assert main(["run", str(d), "--out", str(out), "--force", "-q", "--t-end", "0.2"]) == 0
     assert hidden(tmp_path) == []  # its leftovers removed under the lock
     assert len(store.read_run(str(out))[0]) == 201
+
+
+SLOW_SETUP = '''
+import time
+from legcosim.blocks import Block, Port
+
+
+class slow_setup(Block):
+    """Sleeps 0.3 s in setup, then passes its input through."""
+    type_name = "slow_setup"
+    kind = "function"
+    in_ports = (Port("u", 1),)
+    out_ports = (Port("y", 1),)
+
+    def setup(self):
+        time.sleep(0.3)
+
+    def outputs(self, t, u):
+        return (u,)
+'''
+
+
+def test_run_json_keeps_the_setup_out_of_the_engine_wall(tmp_path, monkeypatch):
+    # wall_s is the stepping loop's (as a peer's run() is timed); setup_s holds the 0.3 s
+    (tmp_path / "b.py").write_text(SLOW_SETUP)
+    (tmp_path / "d.yaml").write_text(
+        "python: [b.py]\nsimulation: {t_end: 0.01, step: 1.0e-3}\n"
+        "blocks: {c: {type: clock}, s: {type: slow_setup}}\nconnections: [c.t -> s.u]\n")
+    monkeypatch.chdir(tmp_path)
+    assert main(["run", "d.yaml", "--out", "r", "-q", "--engine", "python"]) == 0
+    _, meta = store.read_run("r")
+    assert meta["setup_s"] >= 0.3 and 0.0 < meta["wall_s"] < 0.3, meta
