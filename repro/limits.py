@@ -38,7 +38,6 @@ NO_TORQUE = 1.0e-3
 NO_CURRENT = 1.0e-6
 
 
-
 def _base_K() -> float:
     from legcosim.runner import diagram as _diagram
 
