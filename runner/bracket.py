@@ -23,7 +23,7 @@ import math
 import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Callable
 
 from .errors import DiagramError
@@ -58,10 +58,8 @@ class _State:
             raise DiagramError("--tol must be > 0", "<command line>")
         self.sign = -1.0 if s.passes_above else 1.0
         if s.passes_above:  # internally the search is on x = -value
-            s = Spec(s.path, s.param, -s.hi, -s.lo, s.tol, s.overrides,
-                     None if s.guess is None else -s.guess, s.spread,
-                     tuple((-v, p) for v, p in s.known), engine=s.engine, after=s.after,
-                     guess_scale=s.guess_scale)
+            s = replace(s, lo=-s.hi, hi=-s.lo, guess=None if s.guess is None else -s.guess,
+                        known=tuple((-v, p) for v, p in s.known), passes_above=False)
         self.spec = s
         self.waiting = s.after is not None
         self.ok = [float(v) for v, p in s.known if p and s.lo <= v <= s.hi]

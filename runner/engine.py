@@ -25,7 +25,6 @@ milliseconds) returns; the run then ends ``interrupted`` with the traces so far.
 from __future__ import annotations
 
 import heapq
-import linecache
 import math
 import os
 import re

@@ -7,6 +7,7 @@ functions. Nothing else is accepted.
 from __future__ import annotations
 
 import ast
+import functools
 import math
 import operator as op
 from typing import Any, Callable
@@ -50,9 +51,7 @@ def _dotted(node) -> str | None:
     return None
 
 
-_TREES: dict = {}  # expression text -> its checked tree (a diagram load reads the same ones)
-
-
+@functools.lru_cache(maxsize=4096)  # a diagram load reads the same expressions again
 def _parse(text: str):
     """The syntax tree of ``text``, checked for length and depth (ExprError otherwise)."""
     if len(text) > 2000:
@@ -75,12 +74,7 @@ def _parse(text: str):
 
 def evaluate(text: str, lookup: Callable[[str], Any]) -> Any:
     """Evaluate ``text``; ``lookup(name)`` resolves dotted parameter names."""
-    tree = _TREES.get(text)
-    if tree is None:
-        tree = _parse(text)
-        if len(_TREES) >= 4096:
-            _TREES.clear()
-        _TREES[text] = tree
+    tree = _parse(text)
 
     def ev(n):
         if isinstance(n, ast.Expression):

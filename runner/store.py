@@ -5,6 +5,7 @@ Also reading runs back (``read_run``); comparing runs is ``runner.compare``, plo
 """
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import math
@@ -22,6 +23,12 @@ from .errors import DiagramError
 
 
 def versions() -> dict[str, str]:
+    """The versions of Python and of the packages a run depends on (a copy to keep)."""
+    return dict(_versions())
+
+
+@functools.cache  # each lookup scans the installed packages; a process's versions are fixed
+def _versions() -> dict[str, str]:
     out = {"python": platform.python_version()}
     for pkg in ("legcosim", "fmpy", "numpy", "scipy", "pandas"):
         try:

@@ -76,9 +76,9 @@ def _crash_row(job, why: str) -> dict[str, Any]:
 
 
 def _run_one(job) -> dict[str, Any]:
-    path, overrides, params, metrics = job[:4]
+    path, overrides, params, metrics, engine = job
     row = dict(params)
-    row.update(probe(path, list(overrides), metrics, engine=job[4] if len(job) > 4 else None))
+    row.update(probe(path, list(overrides), metrics, engine=engine))
     return row
 
 

@@ -318,7 +318,6 @@ class Allocation(KernelBlock, Block):
 
     def setup(self):
         M = [float(m) for m in self.T_max]
-        self._M = M
         for i, m in enumerate(M):
             setattr(self, f"_M{i}", m)
         if self.config == "qp":  # the kernel's A (flat) and lower bounds (qp.qp_allocate)
@@ -384,11 +383,6 @@ class Allocation(KernelBlock, Block):
         if self.hip_pair:
             return self.kernel_methods()[0](t, tau, tau_par)
         return self.kernel_methods()[0](t, tau)
-
-    def _mono_bi(self, t0: float, t1: float) -> tuple[float, float, float]:
-        """``T = K tau`` on floats with the Eq. 3.23-3.24 fold (``mono_bi_core``)."""
-        return mono_bi_core(self._k00, self._k01, self._k10, self._k11, self._k20, self._k21,
-                            self.unilateral_bi, t0, t1)
 
 
 __all__ = ["CONFIGS", "knee_overflow", "allocation_matrix", "allocate_2norm", "allocate_equal",

@@ -239,7 +239,6 @@ class DCMotor(KernelBlock, Block):
         self.Kc = R * (ae - math.exp(-self.wc * dt)) / (1.0 - ae)
         self._inv_dt = 1.0 / dt
         self._inv_ratio = 1.0 / self.ratio
-        self._position = self.mode == "position"
         # state
         self._th = self.x0 / self.ratio
         self._om = 0.0

@@ -296,14 +296,6 @@ class MuscleReference(_Wires):
             setattr(self, f"_dxd{w}", 0.0)
         self._first = True
 
-    @property
-    def _dx(self):
-        return [getattr(self, f"_dx{w}") for w in range(self.n_wires)]
-
-    @property
-    def _dxd(self):
-        return [getattr(self, f"_dxd{w}") for w in range(self.n_wires)]
-
     def _cocontraction(self) -> list[str]:
         """Statements that change the tensions f0, f1, ... (none here; muscle_reference_cc)."""
         return []

@@ -24,15 +24,12 @@ from __future__ import annotations
 import ctypes
 from dataclasses import dataclass
 
-from legcosim.blocks import kernel as _kernel_module
-from legcosim.blocks.kernel import Kernel
+from legcosim.blocks.kernel import Kernel, port_names
 
 __all__ = ["CompiledFMU", "NativeKernel"]
 
 _NBCALLS = "legcosim.runner.fmu.nbcalls"
-# the compiled loop passes vector ports as element locals (once blocks.kernel names them)
-_VECTORS = hasattr(_kernel_module, "port_names")
-_SET, _STEP, _GET, _NONFINITE = 1, 2, 3, 4  # as in .nbcalls (kept free of a numba import)
+_SET, _STEP, _GET = 1, 2, 3  # as in .nbcalls (kept free of a numba import)
 
 
 @dataclass(frozen=True)
@@ -49,12 +46,6 @@ class NativeKernel(Kernel):
     escapes: bool = False
 
 
-def _names(kind: str, i: int, width: int) -> list[str]:
-    """A kernel's names of port ``i``: ``u0`` for a scalar, ``u0_0``, ``u0_1``, ... for a
-    vector (as :func:`legcosim.blocks.kernel.port_names` where it exists)."""
-    return [f"{kind}{i}"] if width == 1 else [f"{kind}{i}_{e}" for e in range(width)]
-
-
 _ADDR = ("set", "step", "get", "instance", "in_vr", "out_vr", "in_buf", "out_buf")
 
 
@@ -69,8 +60,6 @@ class CompiledFMU:
             return "it has ports of other types than Float64"
         if self._direct:
             return "its outputs depend directly on its inputs"
-        if any(p.width != 1 for p in self.in_ports + self.out_ports) and not _VECTORS:
-            return "it has vector ports"
         return None
 
     def kernel(self) -> NativeKernel | None:
@@ -79,8 +68,8 @@ class CompiledFMU:
         v = self.fmi_version
         # the element names of the compiled loop: u0 for a scalar port, u1_0, u1_1, ... for
         # the elements of a vector port; the buffers hold the values in port order
-        ins = [x for i, g in enumerate(self._in_groups) for x in _names("u", i, g.width)]
-        outs = [x for i, g in enumerate(self._out_groups) for x in _names("y", i, g.width)]
+        ins = [x for i, g in enumerate(self._in_groups) for x in port_names("u", i, g.width)]
+        outs = [x for i, g in enumerate(self._out_groups) for x in port_names("y", i, g.width)]
         nvr_in = sum(len(g.variables) for g in self._in_groups)
         nvr_out = sum(len(g.variables) for g in self._out_groups)
         outputs = "\n".join(f"{y} = fmu_peek(self._nc_out_buf, {i})" for i, y in enumerate(outs))
