@@ -410,7 +410,8 @@ class System:
         ``$LEGCOSIM_ENGINE``: the compiled loop when every block has a kernel, numba is
         installed and the run is long enough: from ``AUTO_CACHED_WORK`` blocks x ticks when
         the loop is cached, and from ``AUTO_COMPILE_WORK`` it compiles it first; a loop
-        that fails to compile falls back to the interpreted one).
+        that fails to compile falls back to the interpreted one) or ``"best"`` (as auto for
+        any run length: compiled, compiling it first if needed, whenever every block can be).
         ``notify(message)`` hears that the compiled loop is being compiled (not cached yet).
         ``info`` of the result says which engine ran and the compile/load time.
         """

@@ -22,16 +22,7 @@ def run_best(system, **kw):
     compilation serves them all (the loop reads parameter values at run time)."""
     if getattr(system, "engine", None) or os.environ.get("LEGCOSIM_ENGINE"):
         return system.run(**kw)
-    from . import compiled
-    from .engine import WiringError
-
-    if compiled.available():
-        try:
-            return system.run(engine="compiled", **kw)
-        except WiringError as e:  # refused before the loop: a block without a kernel
-            if not e.message.startswith("cannot compile the step loop"):
-                raise
-    return system.run(engine="python", **kw)
+    return system.run(engine="best", **kw)  # decided after one setup of the blocks
 
 
 def probe(path: str, overrides: list[str], metrics: Callable | None = None,
