@@ -163,7 +163,8 @@ def _map(ex, fn, jobs, tick=None):
 
 
 def read_limits() -> dict:
-    """Actuator limits and the calibrated gear as the loader resolves them."""
+    """Actuator limits, the calibrated gear and the wires' ratio and stiffness as the loader
+    resolves them (two diagram loads; :func:`reproduce` reads them once and passes them on)."""
     conv = _diagram.load(diagram_path("case1_conventional"))
     mus = _diagram.load(diagram_path("case1_muscle"))
     tau = [float(v) for v in conv.params["alloc_st"]["T_max"]]
@@ -175,7 +176,9 @@ def read_limits() -> dict:
                 failure=dict(tol_m=float(fail["tol"]), norm=str(fail["norm"]),
                              what=str(fail["what"])),
                 N_conv=1.0 / float(m["ratio"]), Kt=float(m["Kt"]), i_max=float(m["i_max"]),
-                l1=float(conv.params["hip"]["l1"]), l2=float(conv.params["hip"]["l2"]))
+                l1=float(conv.params["hip"]["l1"]), l2=float(conv.params["hip"]["l2"]),
+                ratio_muscle=float(mus.params["m_e4"]["ratio"]),
+                K_wire=float(mus.params["mus_st"]["K"]))
 
 
 def known_runs(runs: dict | None, model: str) -> tuple:
@@ -269,14 +272,15 @@ def find_thresholds(cfg: Config, workers: int, ex=None, models=MODELS, runs=None
 SENSITIVITY_MODELS = ("case1_muscle", "case2_muscle")
 
 
-def sensitivity_specs(cfg: Config, thresholds: dict | None = None) -> dict:
+def sensitivity_specs(cfg: Config, thresholds: dict | None = None,
+                      limits: dict | None = None) -> dict:
     """The muscle thresholds again with each muscle as strong as a conventional joint
     (gear.N_muscle = gear.N_conv, 1.5x the conventional leg's total actuator torque) instead
     of Table 4.3a's equal total torque (2/3 of a joint each): which muscle strength the
     thesis' numbers are consistent with. Not a calibration: nothing is fitted. The search
     starts around the baseline threshold times the strength ratio (a guess: it only saves
-    runs)."""
-    lim = read_limits()
+    runs). ``limits``: :func:`read_limits`' result, when the caller has it."""
+    lim = limits or read_limits()
     ratio = lim["tau_conv"] / lim["T_muscle"]
     out = {}
     for m in SENSITIVITY_MODELS:
@@ -287,8 +291,8 @@ def sensitivity_specs(cfg: Config, thresholds: dict | None = None) -> dict:
     return out
 
 
-def sensitivity_rows(specs: dict, res: dict) -> dict:
-    N = read_limits()["N_conv"]
+def sensitivity_rows(specs: dict, res: dict, limits: dict | None = None) -> dict:
+    N = (limits or read_limits())["N_conv"]
     return {m: dict(threshold_row(res[m], s), N_muscle=N) for m, s in specs.items()}
 
 
@@ -299,14 +303,15 @@ def muscle_strength_sensitivity(cfg: Config, workers: int, ex=None,
     return sensitivity_rows(specs, run_searches(specs, workers, ex))
 
 
-def calibration_spec(cfg: Config, target: float = 43.0) -> bracket.Spec:
+def calibration_spec(cfg: Config, target: float = 43.0,
+                     limits: dict | None = None) -> bracket.Spec:
     """The search behind :func:`calibrate`: the smallest gear.N_conv (in cfg.cal_bracket, to
     cfg.cal_tol) with which case1_conventional carries ``target`` (runs pass for larger
     ratios); it starts around the parameter file's value (a guess: it only saves runs)."""
     lo, hi = cfg.cal_bracket
     return bracket.Spec(diagram_path("case1_conventional"), "gear.N_conv", lo, hi,
                                cfg.cal_tol, tuple(cfg.base()) + (f"force.F={target!r}",),
-                               read_limits()["N_conv"], 2.0 * cfg.cal_tol, (),
+                               (limits or read_limits())["N_conv"], 2.0 * cfg.cal_tol, (),
                                passes_above=True, engine="best")
 
 
@@ -344,21 +349,28 @@ def reading_overrides(name: str, limits: dict, ratio_muscle: float) -> list[str]
     N = limits["N_conv"] * m_rest
     out = [f"gear.N_muscle={N!r}"]
     if m_hip != m_rest:
-        T = limits["tau_conv"] * m_rest
-        Th = limits["tau_conv"] * m_hip
-        out.append(f"alloc_st.T_max=[{T!r}, {T!r}, {T!r}, {Th!r}, {Th!r}]")
-        # the same pulley: the wire ratio r_p/N scales with 1/N (ratio_muscle is at N_muscle)
-        r = ratio_muscle * limits["T_muscle"] / Th
-        out += [f"{b}.ratio={r!r}" for b in HIP_MOTORS]
+        out += hip_pair_overrides(limits, limits["tau_conv"] * m_rest,
+                                  limits["tau_conv"] * m_hip, ratio_muscle)
     return out
 
 
-def readings_specs(cfg: Config, thresholds: dict | None = None) -> dict:
+def hip_pair_overrides(limits: dict, T: float, Th: float, ratio_muscle: float) -> list[str]:
+    """The --set overrides that give #1/#3 the maximum joint torque ``Th`` [N m] (#2/#4/#5:
+    ``T``): their allocation maxima, and their four motors behind the same RE40 and pulley
+    with the gear scaled to match (Kt i_max N r_j / r_p = Th; ``ratio_muscle`` = r_p / N
+    is the diagrams' wire ratio, at ``limits["T_muscle"]``)."""
+    r = ratio_muscle * limits["T_muscle"] / Th    # r_p / N scales with 1/N
+    return ([f"alloc_st.T_max=[{T!r}, {T!r}, {T!r}, {Th!r}, {Th!r}]"]
+            + [f"{b}.ratio={r!r}" for b in HIP_MOTORS])
+
+
+def readings_specs(cfg: Config, thresholds: dict | None = None,
+                   limits: dict | None = None) -> dict:
     """The searches of each reading in READINGS for the two muscle models: {(reading,
     model): spec}. The search starts around the baseline threshold scaled by the muscles'
     strength (a guess: it only saves runs)."""
-    limits = read_limits()
-    ratio = float(_diagram.load(diagram_path("case1_muscle")).params["m_e4"]["ratio"])
+    limits = limits or read_limits()
+    ratio = limits["ratio_muscle"]
     base_m = limits["T_muscle"] / limits["tau_conv"]
     out = {}
     for name, (_, m_rest, _) in READINGS.items():

@@ -242,3 +242,39 @@ def capacity(curves, thresholds, path, title):
     ax.legend(fontsize=7, ncol=2)
     ax.set_title(title, fontsize=10)
     return _save(fig, path)
+
+
+def hip_pair_capacity(rows, path, title, thesis, band, diagrams_fraction):
+    """Muscle thresholds against the #1/#3 capacity: ``rows`` as ``limits.sweep_rows`` (the
+    fraction of tau_max, the thresholds per model, where each point comes from); ``thesis``
+    {model: N} and the Case2 ``band`` drawn as lines, the diagrams' capacity marked."""
+    fig, ax = plt.subplots(figsize=(7.6, 4.6))
+    ax.axhspan(band[0], band[1], color="tab:red", alpha=0.10,
+               label=f"Case2 within 10 % of the thesis ({band[0]:g}-{band[1]:g} N)")
+    for model, color, name in (("case1_muscle", "tab:blue", "Case1"),
+                               ("case2_muscle", "tab:red", "Case2")):
+        pts = [(r["tau_max_fraction"], r["thresholds"].get(model)) for r in rows
+               if r["thresholds"].get(model) is not None]
+        if not pts:
+            continue
+        x, y = zip(*pts)
+        ax.plot(x, y, "o-", color=color, lw=1.5, ms=4, label=f"{name} muscle, measured")
+        ax.axhline(thesis[model], color=color, lw=0.9, ls="--",
+                   label=f"thesis {name}: {thesis[model]:g} N")
+        for r in rows:
+            v = r["thresholds"].get(model)
+            if r["source"] == "no_hip_pairs" and v is not None and name == "Case2":
+                ax.annotate("0: #1/#3 removed (no_hip_pairs)", (r["tau_max_fraction"], v),
+                            fontsize=7, textcoords="offset points", xytext=(6, -10))
+    ax.axvline(diagrams_fraction, color="k", lw=0.8, ls=":")
+    ax.annotate("the diagrams: as #2/#4/#5", (diagrams_fraction, 0.97),
+                xycoords=("data", "axes fraction"), fontsize=7, ha="right", va="top",
+                textcoords="offset points", xytext=(-4, 0))
+    ax.set_xlim(-0.02, max(0.7, diagrams_fraction + 0.03))
+    ax.set_ylim(40, 100)
+    ax.set_xlabel("capacity of #1/#3 (maximum joint torque) [tau_max of a conventional joint]")
+    ax.set_ylabel("largest force that passes [N]")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7, loc="lower right", framealpha=0.95)
+    ax.set_title(title, fontsize=10)
+    return _save(fig, path)

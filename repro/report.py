@@ -255,7 +255,8 @@ def reproduce(out: str = "report", workers: int | None = None, quick: bool = Fal
     ex = ProcessPoolExecutor(max_workers=workers) if workers > 1 else None
     side = ThreadPoolExecutor(1)
     from .future import FUTURE, future_rows, future_specs
-    from .limits import limits_rows, limits_specs
+    from .limits import (CASE2_BAND, band_capacity, limits_rows, limits_specs, sweep_rows,
+                         sweep_specs)
 
     def step(name):
         return (lambda: progress(name)) if progress is not None else None
@@ -282,16 +283,18 @@ def reproduce(out: str = "report", workers: int | None = None, quick: bool = Fal
         specs = {("base", m): threshold_spec(cfg, m, lo=0.0 if m == MONO else None, runs=runs)
                  for m in models}
         if cfg.calibrate:
-            specs[("cal", "")] = calibration_spec(cfg)
+            specs[("cal", "")] = calibration_spec(cfg, limits=limits)
         near = {m: {"threshold": known_middle(runs, m)} for m in MODELS}
-        sens_specs = sensitivity_specs(cfg, near) if cfg.sensitivity else {}
+        sens_specs = sensitivity_specs(cfg, near, limits) if cfg.sensitivity else {}
         fut_specs = future_specs(cfg, near) if cfg.future else {}
-        rd_specs = readings_specs(cfg, near) if cfg.readings else {}
+        rd_specs = readings_specs(cfg, near, limits) if cfg.readings else {}
         lim_specs = limits_specs(cfg, limits, near) if cfg.limits else {}
+        sw_specs = sweep_specs(cfg, limits, near) if cfg.limits else {}
         specs.update({("sens", k): v for k, v in sens_specs.items()})
         specs.update({("read", k): v for k, v in rd_specs.items()})
         specs.update({("fut", k): v for k, v in fut_specs.items()})
         specs.update({("lim", k): v for k, v in lim_specs.items()})
+        specs.update({("cap", k): v for k, v in sw_specs.items()})
         # the static analysis at the thresholds and the capacity figure follow (in the
         # thread) as soon as the baselines' searches are done
         base_done, late = {}, []
@@ -311,10 +314,12 @@ def reproduce(out: str = "report", workers: int | None = None, quick: bool = Fal
             sys.setswitchinterval(old_switch)
         thr = {m: threshold_row(res[("base", m)], specs[("base", m)]) for m in models}
         cal = calibration_row(res[("cal", "")], specs[("cal", "")]) if cfg.calibrate else None
-        sens = sensitivity_rows(sens_specs, {k: res[("sens", k)] for k in sens_specs})
+        sens = sensitivity_rows(sens_specs, {k: res[("sens", k)] for k in sens_specs}, limits)
         fut = future_rows(fut_specs, {k: res[("fut", k)] for k in fut_specs})
         readings = readings_rows(rd_specs, {k: res[("read", k)] for k in rd_specs})
         lim_rows = limits_rows(lim_specs, {k: res[("lim", k)] for k in lim_specs}, limits)
+        sweep = sweep_rows(sw_specs, {k: res[("cap", k)] for k in sw_specs}, limits, thr,
+                           lim_rows) if sw_specs else []
         timing["thresholds_s"] = time.perf_counter() - t0
         run_count = dict(figure=len(runs), searches=sum(r.runs for r in res.values()))
     finally:
@@ -329,9 +334,23 @@ def reproduce(out: str = "report", workers: int | None = None, quick: bool = Fal
         at = _with_thresholds(out, early, limits, thr, cfg)
     static = at["static"]
     case2_limits = dict(part["case2_limits"], variants=lim_rows)
+    if sweep:
+        case2_limits["capacity_sweep"] = dict(
+            what="#1/#3 at a fraction of tau_max (allocation maxima and their motors' gear), "
+                 "#2/#4/#5 at the diagrams' 2/3; 0: the no_hip_pairs variant, 2/3: the "
+                 "diagrams", rows=sweep, case2_band_N=list(CASE2_BAND),
+            case2_band_capacity=band_capacity(sweep))
     timing["analysis_s"] = part["analysis_s"] + at["analysis_s"]
     figs = dict(part["figs"], **at["figs"])
-    timing["figures_s"] = part["figures_s"] + at["figures_s"]
+    if sweep and cfg.figures:
+        from .figures import hip_pair_capacity
+        t0 = time.perf_counter()
+        figs["hip_pair_capacity"] = os.path.basename(hip_pair_capacity(
+            sweep, os.path.join(out, "fig_hip_pair_capacity.png"),
+            "muscle thresholds against the capacity of the stance hip pairs #1/#3",
+            THESIS["threshold_N"], CASE2_BAND, limits["T_muscle"] / limits["tau_conv"]))
+        timing["figures_s"] = time.perf_counter() - t0
+    timing["figures_s"] = timing.get("figures_s", 0.0) + part["figures_s"] + at["figures_s"]
     track, track_late, stab, poly = (part[k] for k in ("track", "track_late", "stab", "poly"))
     fail_200, fail_75, table = part["fail_200"], part["fail_75"], part["table"]
 

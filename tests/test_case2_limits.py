@@ -93,3 +93,58 @@ def test_onset_deflection_is_the_peak_hip_error_after_the_onset():
         assert r["muscle_mm"] == pytest.approx(0.2 * r["F"] / 55.0, rel=1e-9)
     claims = dict(L.onset_claims(rows))
     assert list(claims.values()) == [True]
+
+
+def test_sweep_sets_the_hip_pair_capacity_through_the_motor_constants():
+    # the capacity of a hip-pair wire motor, from its own constants: Kt i_max / ratio is the
+    # largest wire tension, times the moment arm r_j the largest joint torque. The sweep's
+    # fractions give that capacity (and the allocation the same maximum); #2/#4/#5 keep the
+    # diagrams' capacity; the top end, 2/3, is the diagrams' own leg.
+    lim = E.read_limits()
+    base = diagram.load(E.diagram_path("case2_muscle")).params
+    for frac, value in (("1/4", 0.25), ("1/12", 1.0 / 12.0), ("2/3", 2.0 / 3.0)):
+        prm = diagram.load(E.diagram_path("case2_muscle"),
+                           overrides=L.sweep_overrides(frac, lim)).params
+        r_j = float(prm["mus_st"]["r_j"])
+        for m in E.HIP_MOTORS:
+            mo = prm[m]
+            cap = float(mo["Kt"]) * float(mo["i_max"]) / float(mo["ratio"]) * r_j
+            assert cap == pytest.approx(value * lim["tau_conv"], rel=1e-12)
+        T = [float(v) for v in prm["alloc_st"]["T_max"]]
+        assert T[3] == T[4] == pytest.approx(value * lim["tau_conv"], rel=1e-12)
+        assert T[:3] == pytest.approx([float(v) for v in base["alloc_st"]["T_max"]][:3])
+        for m in ("m_e4", "m_f4", "m_e2", "m_f2", "m_e5"):
+            assert float(prm[m]["ratio"]) == float(base[m]["ratio"])
+    top = diagram.load(E.diagram_path("case2_muscle"), overrides=L.sweep_overrides("2/3", lim))
+    for m in E.HIP_MOTORS:
+        assert float(top.params[m]["ratio"]) == pytest.approx(float(base[m]["ratio"]),
+                                                              rel=1e-12)
+
+
+def test_band_capacity_and_the_75N_outcome_on_a_linear_sweep():
+    # thresholds 50 + 120 c (N) cross 63 at c = 13/120, 77 at 27/120, exactly between points
+    rows = [dict(tau_max_fraction=c, thresholds={"case2_muscle": 50.0 + 120.0 * c})
+            for c in (0.0, 0.1, 0.2, 0.3)]
+    lo, hi = L.band_capacity(rows)
+    assert lo == pytest.approx(13.0 / 120.0, rel=1e-12)
+    assert hi == pytest.approx(27.0 / 120.0, rel=1e-12)
+    assert L.band_capacity(rows, edges=(100.0,)) == [None]
+    assert L._fails_at(dict(threshold=70.0, lowest_failure=70.5), 75.0) is True
+    assert L._fails_at(dict(threshold=80.0, lowest_failure=80.5), 75.0) is False
+    assert L._fails_at(dict(threshold=74.8, lowest_failure=75.3), 75.0) is None
+
+
+def test_case2_threshold_grows_with_the_hip_pair_capacity():
+    # the knee of the bent Case2 leg is carried by #1/#3 in proportion to their capacity:
+    # #1/#3 removed < 1/12 tau_max < 1/4 tau_max, each step by more than two tolerances
+    # (the stance phase up to the mid-step failures, t_end 0.6 s; 1 N tolerance)
+    cfg = E.Config(t_end=0.6, tol=1.0)
+    lim = E.read_limits()
+    ovs = [L.variants(lim)["no_hip_pairs"][2], L.sweep_overrides("1/12", lim),
+           L.sweep_overrides("1/4", lim)]
+    specs = {k: E.threshold_spec(cfg, "case2_muscle", ov, lo=40.0, hi=100.0, guess=70.0)
+             for k, ov in enumerate(ovs)}
+    res = E.run_searches(specs, 1)
+    thr = [res[k].threshold for k in range(3)]
+    assert None not in thr
+    assert thr[0] + 2.0 < thr[1] and thr[1] + 2.0 < thr[2], thr
