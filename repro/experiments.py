@@ -51,7 +51,8 @@ STANCE_MOTORS = ("m_e4", "m_f4", "m_e2", "m_f2", "m_e5", "m_st_e1", "m_st_f1", "
                  "m_st_f3", "m_st_ank", "m_st_kne")
 #: columns kept from a run's traces (the figures and metrics need no more)
 KEEP = ("time", "ref.x", "ref.z", "hip.x", "hip.z", "plant_st.q[", "ik_st.q[", "tau_st.y[",
-        "id_st.tau[", "alloc_st.T[", "force.tau_ff[", "id_sw.tau[") + tuple(
+        "id_st.tau[", "alloc_st.T[", "force.tau_ff[", "force.tau_par[", "mus_st.f[",
+        "id_sw.tau[") + tuple(
     f"{m}.i" for m in STANCE_MOTORS)
 
 #: figure runs: name -> [(model, F), ...]; each runs to the end (fail.stop=false)
@@ -178,7 +179,7 @@ def read_limits() -> dict:
                 N_conv=1.0 / float(m["ratio"]), Kt=float(m["Kt"]), i_max=float(m["i_max"]),
                 l1=float(conv.params["hip"]["l1"]), l2=float(conv.params["hip"]["l2"]),
                 ratio_muscle=float(mus.params["m_e4"]["ratio"]),
-                K_wire=float(mus.params["mus_st"]["K"]))
+                K_wire=float(mus.params["mus_st"]["K"]), r_j=float(mus.params["mus_st"]["r_j"]))
 
 
 def known_runs(runs: dict | None, model: str) -> tuple:

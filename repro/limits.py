@@ -18,19 +18,15 @@ each is measured here, not fitted:
   the allocation giving #3 no torque but its wires kept (``hip_pairs_uncommanded``), and
   with #1/#3 removed (``no_hip_pairs``: the allocation gives them nothing and their four
   motors carry no current, so their wires go slack; the rest of the routing is unchanged),
-  and the muscle thresholds as a function of the one value of #1/#3 the thesis leaves out,
-  their capacity (``capacity_sweep``: #1/#3 at a fraction of tau_max, #2/#4/#5 kept at the
-  diagrams' 2/3; its ends are ``no_hip_pairs`` and the diagrams).
+  and, in ``repro/hip_pairs.py``, the muscle thresholds as a function of the one value of
+  #1/#3 the thesis leaves out, their capacity, and two readings of how #1/#3 take the knee.
 """
 from __future__ import annotations
 
 import numpy as np
 
-from fractions import Fraction
-
 from .experiments import SENSITIVITY_MODELS as MUSCLE_MODELS
-from .experiments import (HIP_MOTORS, STANCE_MOTORS, T_ON, Config, hip_pair_overrides,
-                          threshold_row, threshold_spec)
+from .experiments import HIP_MOTORS, STANCE_MOTORS, T_ON, Config, threshold_row, threshold_spec
 
 #: the force of the Case2 run whose wires are examined (the thesis: both models fail at 75 N)
 CASE2_F = 75.0
@@ -42,14 +38,6 @@ K_FACTOR = 10.0
 #: and their motors' current limit [A] (1e-6 A is 3e-8 N m at the rotor)
 NO_TORQUE = 1.0e-3
 NO_CURRENT = 1.0e-6
-#: the #1/#3 capacities of the sweep, as fractions of the conventional joint's tau_max
-#: (#2/#4/#5 stay at the diagrams' 2/3). Its ends are measured already: 0 is the
-#: ``no_hip_pairs`` variant, 2/3 the diagrams. The gear that sets a capacity (the same
-#: motor and pulley) is sound down to about 1/100; far below it the wire ratio r_p/N grows
-#: so large that the wire motor's position loop is no longer resolved at the base step.
-SWEEP = ("1/24", "1/12", "1/8", "1/6", "5/24", "1/4", "1/3", "1/2")
-#: the thesis' Case2 muscle threshold and the Done-when's band around it [N]
-CASE2_BAND = (63.0, 77.0)
 
 
 def variants(limits: dict) -> dict:
@@ -95,84 +83,6 @@ def limits_rows(specs: dict, res: dict, limits: dict) -> dict:
         r = threshold_row(res[(name, m)], spec)
         for k in ("threshold", "failed_at", "lowest_failure"):
             row["thresholds" if k == "threshold" else k][m] = r[k]
-    return out
-
-
-def sweep_overrides(frac: str, limits: dict) -> list[str]:
-    """#1/#3 at ``frac`` x tau_max, #2/#4/#5 as in the diagrams (the capacity readings'
-    overrides, ``experiments.hip_pair_overrides``)."""
-    return hip_pair_overrides(limits, float(limits["T_muscle"]),
-                              float(limits["tau_conv"]) * float(Fraction(frac)),
-                              float(limits["ratio_muscle"]))
-
-
-def sweep_specs(cfg: Config, limits: dict, thresholds: dict | None = None) -> dict:
-    """The threshold searches of the #1/#3 capacity sweep: {(fraction, model): spec},
-    started around the model's baseline (a guess: it only saves runs)."""
-    out = {}
-    for c in SWEEP:
-        for m in MUSCLE_MODELS:
-            base = (thresholds or {}).get(m, {}).get("threshold")
-            out[(c, m)] = threshold_spec(cfg, m, sweep_overrides(c, limits),
-                                         lo=min(cfg.lo, 10.0), guess=base)
-    return out
-
-
-def _fails_at(row: dict, F: float) -> bool | None:
-    """Whether ``F`` fails by a search's bracket (its runs pass below and fail above one
-    threshold, as the search assumes); None when ``F`` lies inside the bracket."""
-    a, b = row["threshold"], row["lowest_failure"]
-    if b is not None and b <= F:
-        return True
-    if a is not None and a >= F:
-        return False
-    return None
-
-
-def sweep_rows(specs: dict, res: dict, limits: dict, baseline: dict, rows: dict) -> list:
-    """The sweep as rows by capacity, from 0 (the ``no_hip_pairs`` variant in ``rows``, the
-    limits variants' rows) to 2/3 (the diagrams' ``baseline`` threshold rows): each with the
-    fraction, #1/#3's maximum torque, the threshold, failure time and 75 N outcome per
-    model, and where it comes from."""
-    tau = float(limits["tau_conv"])
-    by = {}
-    for (c, m), spec in specs.items():
-        by.setdefault(c, {})[m] = threshold_row(res[(c, m)], spec)
-    cut = rows.get("no_hip_pairs") or {}
-    ends = [("0", "no_hip_pairs",
-             {m: dict(threshold=cut["thresholds"][m], failed_at=cut["failed_at"].get(m),
-                      lowest_failure=cut.get("lowest_failure", {}).get(m))
-              for m in MUSCLE_MODELS if m in cut.get("thresholds", {})}),
-            (str(Fraction(limits["T_muscle"] / tau).limit_denominator(100)), "the diagrams",
-             {m: baseline.get(m) for m in MUSCLE_MODELS})]
-    pts = [(c, "sweep", by[c]) for c in SWEEP if c in by]
-    out = []
-    for c, src, r in sorted([ends[0]] + pts + [ends[1]], key=lambda e: float(Fraction(e[0]))):
-        if not any(r.values()):
-            continue
-        out.append(dict(fraction=c, tau_max_fraction=float(Fraction(c)),
-                        T_hip_Nm=tau * float(Fraction(c)), source=src,
-                        thresholds={m: (r.get(m) or {}).get("threshold") for m in r},
-                        failed_at={m: (r.get(m) or {}).get("failed_at") for m in r},
-                        fails_75N={m: None if not r.get(m) else _fails_at(r[m], CASE2_F)
-                                   for m in r}))
-    return out
-
-
-def band_capacity(rows: list, model: str = "case2_muscle", edges=CASE2_BAND) -> list:
-    """The #1/#3 capacities [fraction of tau_max] at which ``model``'s threshold first
-    crosses each force in ``edges``, by linear interpolation between the measured neighbours
-    (None where the sweep does not cross it)."""
-    pts = [(r["tau_max_fraction"], r["thresholds"].get(model)) for r in rows
-           if r["thresholds"].get(model) is not None]
-    out = []
-    for edge in edges:
-        x = None
-        for (c0, t0), (c1, t1) in zip(pts, pts[1:]):
-            if (t0 - edge) * (t1 - edge) <= 0 and t0 != t1:
-                x = c0 + (edge - t0) * (c1 - c0) / (t1 - t0)
-                break
-        out.append(x)
     return out
 
 
@@ -277,7 +187,8 @@ def limits_text(details: dict, thr: dict, thesis: dict) -> list[str]:
     var = lim.get("variants") or {}
     wires = lim.get("case2_wires")
     sweep = (lim.get("capacity_sweep") or {}).get("rows") or []
-    if not (rows or var or wires or sweep):
+    routing = lim.get("routing") or []
+    if not (rows or var or wires or sweep or routing):
         return []
 
     def f(v, spec=".1f"):
@@ -350,76 +261,11 @@ def limits_text(details: dict, thr: dict, thesis: dict) -> list[str]:
               f"{f(t.get('case2_muscle'))} |")
         a("")
         a(_verdict(var, thr, thesis))
+    from .hip_pairs import routing_text, sweep_text
     if sweep:
         L += sweep_text(sweep, thesis, (details.get("figures") or {}).get("hip_pair_capacity"))
-    return L
-
-
-def sweep_text(rows: list, thesis: dict, fig: str | None = None) -> list[str]:
-    """The report's paragraph on the #1/#3 capacity sweep (``sweep_rows``)."""
-    def f(v, spec=".1f"):
-        return "–" if v is None else format(v, spec)
-
-    def yn(v):
-        return "–" if v is None else ("fails" if v else "passes")
-    L = [f"**The capacity of #1/#3** (`details.json` `case2_limits.capacity_sweep`). The one "
-         "value of #1/#3 the thesis leaves out that moves Case2 is their capacity. Here #1/#3 "
-         "get a fraction of tau_max (their allocation maximum and, through the same motor "
-         "and pulley, their gear), while #2/#4/#5 keep the diagrams' 2/3; thresholds [N] "
-         f"(thesis: Case1 {thesis['case1_muscle']:g}, Case2 {thesis['case2_muscle']:g}):\n",
-         "| #1/#3 capacity [tau_max] | [N m] | Case1 muscle | Case2 muscle | Case2 at "
-         # the 75 N outcome from the search's bracket (runs pass below one threshold)
-         f"{CASE2_F:g} N | Case2 just above its threshold fails at [s] |", "|---|---:|---:|---:|---|---:|"]
-    for r in rows:
-        src = {"no_hip_pairs": " (`no_hip_pairs`)", "the diagrams": " (the diagrams)"}.get(
-            r["source"], "")
-        t = r["thresholds"]
-        L.append(f"| {r['fraction']}{src} | {r['T_hip_Nm']:.2f} | {f(t.get('case1_muscle'))} | "
-                 f"{f(t.get('case2_muscle'))} | {yn(r['fails_75N'].get('case2_muscle'))} | "
-                 f"{f(r['failed_at'].get('case2_muscle'), '.2f')} |")
-    L.append("")
-    if fig:
-        L += [f"![thresholds against the #1/#3 capacity]({fig})\n",
-              "*Muscle thresholds against the capacity of #1/#3; the band is the thesis' "
-              "Case2 within 10 %.*\n"]
-    lo, hi = band_capacity(rows)
-    (mid,) = band_capacity(rows, edges=(thesis["case2_muscle"],))
-    inside = [r for r in rows if r["thresholds"].get("case2_muscle") is not None and
-              CASE2_BAND[0] <= r["thresholds"]["case2_muscle"] <= CASE2_BAND[1]]
-    c1 = [r["thresholds"].get("case1_muscle") for r in inside
-          if r["thresholds"].get("case1_muscle") is not None]
-    diag = next((r["tau_max_fraction"] for r in rows if r["source"] == "the diagrams"), None)
-    from .experiments import READINGS
-    hips = [h for _, _, h in READINGS.values()] + ([diag] if diag else [])
-
-    def frac(x):
-        return str(Fraction(x).limit_denominator(12))
-    out = []
-    if lo is not None and hi is not None:
-        out.append(f"Case2 lies within {CASE2_BAND[0]:g}-{CASE2_BAND[1]:g} N only for #1/#3 "
-                   f"capacities between about {lo:.3f} and {hi:.3f} tau_max (interpolated "
-                   "between the measured neighbours)"
-                   + (f", {lo / diag:.0%}-{hi / diag:.0%} of the other muscles' {frac(diag)}"
-                      if diag else "")
-                   + (f"; {thesis['case2_muscle']:g} N at about {mid:.3f}" if mid else "")
-                   + (f"; there Case1 stays at {min(c1):.1f}"
-                      + (f"-{max(c1):.1f}" if max(c1) > min(c1) else "") + " N" if c1 else "")
-                   + ".")
-        (c75,) = band_capacity(rows, edges=(CASE2_F,))
-        if c75 is not None:
-            out.append(f"Case2 fails at {CASE2_F:g} N, as in the thesis, only below about "
-                       f"{c75:.3f} tau_max.")
-    else:
-        out.append("The sweep does not cross the thesis' Case2 band.")
-    out.append("No sentence of the thesis gives #1/#3 a capacity: Sec. 3.3.1 and Fig. 3.8 "
-               "route F_parallel's knee torque and the knee overflow to them and Eq. 3.30 sets "
-               "T1 = -T3, but Table 4.3 and Eq. 4.6 size only three-muscle sets, and every "
-               "reading of that rule for five muscles gives #1/#3 between "
-               f"{frac(min(hips))} and {frac(max(hips))} (`capacity_readings`). The Done-when's Case2 band is therefore reachable only "
-               "by fitting a second parameter (the #1/#3 capacity, to Case2 muscle) beside the "
-               "one calibrated gear.N_conv, which the rule of one calibrated value forbids; the "
-               "diagrams keep 2/3.")
-    L.append(" ".join(out) + "\n")
+    if routing:
+        L += routing_text(routing, var, sweep)
     return L
 
 

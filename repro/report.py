@@ -196,6 +196,7 @@ def _from_runs(out: str, runs: dict, limits: dict, cfg: Config) -> dict:
     """The parts of the report that need only the figure runs: the metrics, the static
     capacity (without the thresholds) and every figure but the capacity's. :func:`reproduce`
     makes them in a thread while its workers run the threshold searches."""
+    from .hip_pairs import routing_readings
     from .limits import case2_wires, onset_deflection
 
     t0 = time.perf_counter()
@@ -220,7 +221,8 @@ def _from_runs(out: str, runs: dict, limits: dict, cfg: Config) -> dict:
                 capacity=static_analysis(zero, limits, {}), poly=polytope_data(limits, zero),
                 stab=self_stability(runs),
                 case2_limits=dict(onset_deflection=onset_deflection(runs),
-                                  case2_wires=case2_wires(runs, limits)))
+                                  case2_wires=case2_wires(runs, limits),
+                                  routing=routing_readings(runs, limits)))
     out_["analysis_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     out_["figs"] = make_figures(out, runs, limits, out_["poly"], {}, {}, cfg) \
@@ -255,8 +257,8 @@ def reproduce(out: str = "report", workers: int | None = None, quick: bool = Fal
     ex = ProcessPoolExecutor(max_workers=workers) if workers > 1 else None
     side = ThreadPoolExecutor(1)
     from .future import FUTURE, future_rows, future_specs
-    from .limits import (CASE2_BAND, band_capacity, limits_rows, limits_specs, sweep_rows,
-                         sweep_specs)
+    from .hip_pairs import CASE2_BAND, band_capacity, sweep_rows, sweep_specs
+    from .limits import limits_rows, limits_specs
 
     def step(name):
         return (lambda: progress(name)) if progress is not None else None

@@ -326,6 +326,26 @@ def render_readme(results: dict, details: dict, runs: dict, cfg: Config) -> str:
     return "\n".join(L) + "\n"
 
 
+def _sweep_sentence(details: dict) -> str:
+    """The capacity of #1/#3 at which the Case2 muscle threshold would be the thesis' (the
+    capacity sweep of repro/hip_pairs.py), or ''."""
+    from .hip_pairs import CASE2_BAND, band_capacity
+
+    rows = ((details.get("case2_limits") or {}).get("capacity_sweep") or {}).get("rows")
+    if not rows:
+        return ""
+    lo, hi = band_capacity(rows)
+    (mid,) = band_capacity(rows, edges=(THESIS["threshold_N"]["case2_muscle"],))
+    diag = next((r["fraction"] for r in rows if r["source"] == "the diagrams"), None)
+    if None in (lo, hi, mid, diag):
+        return ""
+    return (f" Measured over that capacity, Case2 muscle would be "
+            f"{THESIS['threshold_N']['case2_muscle']:g} N at about {mid:.2f} tau_max and within "
+            f"{CASE2_BAND[0]:g}-{CASE2_BAND[1]:g} N for {lo:.2f}-{hi:.2f} tau_max, against the "
+            f"diagrams' {diag}: a value no sentence of the thesis gives, so the Case2 target "
+            "could only be met by fitting it.")
+
+
 def _frac(x: float) -> str:
     for n, d in ((2, 3), (1, 2), (3, 5), (2, 5), (1, 1)):
         if abs(x - n / d) < 1e-9:
@@ -468,7 +488,8 @@ def discussion(results: dict, details: dict, runs: dict) -> str:
          "thesis' 70 N, only 2 N above its Case1, suggests that its muscle leg stayed limited "
          "mid-step by the knee; the thesis gives no capacity, stiffness or pretension for "
          "#1/#3, and we do not tune one to its table (see the readings of Table 4.3 above, "
-         "and the pieces measured in 'What limits the Case2 muscle leg').\n"
+         "and the pieces measured in 'What limits the Case2 muscle leg')."
+         + _sweep_sentence(details) + "\n"
          if gt(rel("case2_muscle"), 10.0) else "\n"))
     a(pelvis_text(runs, details))
     bia = results.get("biarticular") or {}

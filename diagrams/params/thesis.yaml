@@ -78,7 +78,9 @@ params:
     # each muscle's maximum joint torque is 2/3 of a conventional joint's. The rule is applied
     # to each three-muscle set of Eq. 4.5: #2/#4/#5 (knee and ankle, the set the thesis
     # simulates for the stance leg) and #1/#2/#3 (hip and knee); the hip pairs #1/#3 of the
-    # stance leg get the same, as the thesis gives them no other capacity. Other readings of
+    # stance leg get the same, as the thesis gives them no other capacity (the one value of
+    # #1/#3 that moves Case2: `legcosim reproduce` measures the muscle thresholds over it and
+    # reports which capacity the thesis' Case2 would need; a fit, so not used). Other readings of
     # the rule for five muscles (the whole leg's total: 3/5; #1/#3 sharing the hip motor: 1/2;
     # the stance leg's total: 2/5; Table 4.3b: 1/2) are run by `legcosim reproduce` and
     # reported beside this one; none is chosen from its result. With the wire pulley equal
