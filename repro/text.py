@@ -312,7 +312,7 @@ def render_readme(results: dict, details: dict, runs: dict, cfg: Config) -> str:
         a(line)
     from .future import future_text
     for line in future_text(details.get("future_work") or {}, details["thresholds"],
-                            THESIS["threshold_N"]):
+                            THESIS["threshold_N"], details.get("limits")):
         a(line)
     from .limits import limits_text
     for line in limits_text(details, results["threshold_N"], THESIS["threshold_N"]):
