@@ -21,7 +21,8 @@ from legcosim.blocks.kernel import Kernel, KernelBlock
 from legcosim.runner import compiled, fmubuild
 from legcosim.runner.engine import System, WiringError
 
-from ._loops import assert_leg_outcome, assert_same_result, pd_loop, run_both
+from ._loops import (LEG_CASES, assert_leg_outcome, assert_same_result, pd_loop, run_both,
+                     run_file_both)
 from legcosim.runner.fmu import FMUBlock
 from legcosim.runner.fmu.calls import NativeCalls
 from legcosim.runner.fmuown import build_from_description
@@ -82,8 +83,7 @@ def test_the_fmu_loop_holds_no_address_and_is_reused_from_the_cache(motor_fmus, 
     assert first.info["compiled_now"] and not again.info["compiled_now"]
     assert len(list((tmp_path / "loops").glob("loop_*.py"))) == 1
     # a new instance (other addresses) in the same cached machine code, the same traces
-    x, y = first.traces.to_numpy(), again.traces.to_numpy()
-    assert np.array_equal(x.view(np.int64), y.view(np.int64))
+    assert_same_result(first, again)
     # the addresses are read at run time from Q; the generated code holds no number that
     # could be one
     text = next((tmp_path / "loops").glob("loop_*.py")).read_text()
@@ -278,26 +278,16 @@ def test_typed_isolated_and_vector_fmus_stay_interpreted(types_fmus, test_fmus, 
 ROOT = Path(__file__).resolve().parents[1]
 MUSCLE_MOTORS = ["m_e4", "m_f4", "m_e2", "m_f2", "m_e5", "m_st_e1", "m_st_f1", "m_st_e3",
                  "m_st_f3", "m_e1", "m_f1", "m_sw_e2", "m_sw_f2", "m_e3", "m_f3"]
-# as in test_compiled_diagrams: a hip force from 0.02 s that the leg holds within the shipped
-# 1 cm tolerance, and one that makes it fail (the monitor stops the run) within 1 mm
-MUSCLE_CASES = {"holds": (["force.F=30", "force.t_on=0.02"], 0.12),
-                "fails": (["force.F=100", "force.t_on=0.02", "failure.tol=0.001"], 0.12)}
 
 
-@pytest.mark.parametrize("case", MUSCLE_CASES)
+@pytest.mark.parametrize("case", LEG_CASES)
 def test_case1_muscle_fmu_compiled_equals_interpreted_bit_for_bit(project_fmus, case):
-    from legcosim.runner import api
-
-    path = str(ROOT / "diagrams" / "case1_muscle_fmu.yaml")
-    over, t_end = MUSCLE_CASES[case]
+    over, t_end = LEG_CASES[case]
     over = over + [f"{m}.path={project_fmus[('dc_motor_wire', 3)]}" for m in MUSCLE_MOTORS]
     over += [f"{p}.path={project_fmus[('leg_plant', 3)]}" for p in ("plant_st", "plant_sw")]
-    loaded, a = api.run(path, overrides=over, t_end=t_end, engine="python")
+    loaded, _, c = run_file_both(str(ROOT / "diagrams" / "case1_muscle_fmu.yaml"), over, t_end)
     fmus = [n for n, b in loaded.system.blocks.items() if isinstance(b, FMUBlock)]
     assert len(fmus) == 17
-    assert compiled.why_not(loaded.system, loaded.system.compile()["order"]) is None
-    _, c = api.run(path, overrides=over, t_end=t_end, engine="compiled")
-    assert_same_result(a, c)
     assert_leg_outcome(c, case, t_end)
 
 

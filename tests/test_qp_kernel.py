@@ -24,7 +24,7 @@ from legcosim.blocks.leg import qp
 from legcosim.blocks.leg.qp import BoundedQP, allocation_layout
 from legcosim.runner import api, compiled
 
-from ._loops import assert_leg_outcome
+from ._loops import LEG_CASES, assert_leg_outcome, run_file_both
 
 ROOT = Path(__file__).resolve().parents[1]
 LAYOUTS = {"swing": (False, False), "stance": (False, True), "hip_pair": (True, True)}
@@ -147,23 +147,13 @@ def test_enumeration_finds_the_active_set_from_any_start(layout):
 
 
 QP = ["alloc_st.config=qp", "alloc_sw.config=qp"]
-CASES = {"holds": (["force.F=30", "force.t_on=0.02"], 0.12),
-         "fails": (["force.F=100", "force.t_on=0.02", "failure.tol=0.001"], 0.12)}
 
 
 @pytest.mark.skipif(not compiled.available(), reason="numba is a dependency")
-@pytest.mark.parametrize("case", CASES)
+@pytest.mark.parametrize("case", LEG_CASES)
 def test_case1_muscle_qp_compiled_equals_interpreted_bit_for_bit(case):
-    path = str(ROOT / "diagrams" / "case1_muscle.yaml")
-    over, t_end = CASES[case]
-    loaded, a = api.run(path, overrides=over + QP, t_end=t_end, engine="python")
-    assert compiled.why_not(loaded.system, loaded.system.compile()["order"]) is None
-    _, c = api.run(path, overrides=over + QP, t_end=t_end, engine="compiled")
-    assert a.info["engine"] == "python" and c.info["engine"] == "compiled"
-    assert (a.status, a.failed_at, a.failed_block, a.reason) == \
-        (c.status, c.failed_at, c.failed_block, c.reason)
-    x, y = a.traces.to_numpy(), c.traces.to_numpy()
-    assert x.shape == y.shape and np.array_equal(x.view(np.int64), y.view(np.int64))
+    over, t_end = LEG_CASES[case]
+    _, _, c = run_file_both(str(ROOT / "diagrams" / "case1_muscle.yaml"), over + QP, t_end)
     assert_leg_outcome(c, case, t_end)
 
 

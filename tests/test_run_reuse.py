@@ -7,10 +7,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from legcosim.runner import api, compiled, diagram, yamlio
+
+from ._loops import assert_same_result, run_file_both
 
 ROOT = Path(__file__).resolve().parents[1]
 CONV = str(ROOT / "diagrams" / "case1_conventional.yaml")
@@ -45,15 +46,9 @@ def test_a_failure_in_a_later_chunk_is_reported_as_the_interpreted_loop_does():
     # case1_conventional with 50 N fails near t = 0.95 s: in the fifth chunk of 2000 ticks,
     # which the compiled loop runs again up to the failing tick, the interpreted loop from it
     over = ["force.F=50", "fail.stop=true"]
-    _, a = api.run(CONV, overrides=over, engine="python")
-    _, c = api.run(CONV, overrides=over, engine="compiled")
+    _, a, c = run_file_both(CONV, over)
     assert a.status == "failed" and a.failed_at > 0.8
-    assert c.info["engine"] == "compiled"
-    assert (a.status, a.failed_at, a.failed_block, a.reason) == \
-        (c.status, c.failed_at, c.failed_block, c.reason)
-    x, y = a.traces.to_numpy(), c.traces.to_numpy()
-    assert x.shape == y.shape and np.array_equal(x.view(np.int64), y.view(np.int64))
     # and again in this process (the kernels made for the first run serve the second)
     _, c2 = api.run(CONV, overrides=over, engine="compiled")
     assert not c2.info["compiled_now"]
-    assert np.array_equal(c2.traces.to_numpy().view(np.int64), y.view(np.int64))
+    assert_same_result(c, c2)
