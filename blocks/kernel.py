@@ -120,7 +120,9 @@ class KernelBlock:
     (``None`` for an instance it cannot describe). ``kernel()`` gives it;
     ``kernel_methods()`` gives the bound ``outputs``/``update`` that run its statements,
     which the block's own methods and the engine's interpreted loop both call (a block used
-    outside a diagram gets its declared port widths)."""
+    outside a diagram gets its declared port widths). The block's ``outputs`` runs the
+    kernel's (an instance without a kernel: the next class's ``outputs``); a block whose
+    kernel has ``update`` statements derives from :class:`KernelStateBlock` instead."""
 
     _KERNEL: Kernel | None = None
 
@@ -147,3 +149,17 @@ class KernelBlock:
             o, u = python_methods(k, iw, ow)
             d["_kernel_fns"], d["_kernel_key"] = (o.__get__(self), u.__get__(self)), key
         return d["_kernel_fns"]
+
+    def outputs(self, t, *u):
+        km = self.kernel_methods()
+        if km is None:
+            return super().outputs(t, *u)  # type: ignore[misc] - the block class's
+        return km[0](t, *u)
+
+
+class KernelStateBlock(KernelBlock):
+    """A :class:`KernelBlock` whose kernel has ``update`` statements: its ``update`` runs them.
+    (A class of its own: a block that has an ``update`` is stateful, ``Block.has_update``.)"""
+
+    def update(self, t, *u) -> None:
+        self.kernel_methods()[1](t, *u)

@@ -60,9 +60,6 @@ class BoundMonitor(KernelBlock, Block):
         return Kernel(outputs=f"if t >= self.t_start - 1e-12:\n{body}",
                       state=("worst", "_t_first", "_d_first"))
 
-    def outputs(self, t, u, ref):
-        return self.kernel_methods()[0](t, u, ref)
-
     @property
     def first(self) -> tuple[float, str] | None:
         """(time, message) of the first violation, or None."""

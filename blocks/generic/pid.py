@@ -4,10 +4,10 @@ from __future__ import annotations
 import math
 
 from ..base import Block, BlockError, Param, Port, nonnegative, positive
-from ..kernel import Kernel, KernelBlock
+from ..kernel import Kernel, KernelStateBlock
 
 
-class PID(KernelBlock, Block):
+class PID(KernelStateBlock, Block):
     """Discrete PID controller on the error input ``e``, sample period dt (the block's dt).
 
     ``v_k = Kp e_k + I_k + D_k``,   ``u_k = sat(v_k, lower, upper)`` (output port ``u``).
@@ -103,12 +103,6 @@ class PID(KernelBlock, Block):
                                   "self._hi else v",
                 update=self._V + "\n".join(upd), state=("_I", "_D", "_ep", "_started"))
         return k
-
-    def outputs(self, t, e):
-        return self.kernel_methods()[0](t, e)
-
-    def update(self, t, e):
-        self.kernel_methods()[1](t, e)
 
     @property
     def integral(self) -> float:

@@ -39,9 +39,6 @@ class _KernelSource(KernelBlock, Block):
     kind = "source"
     out_ports = (Port("y", 1),)
 
-    def outputs(self, t, *u):
-        return self.kernel_methods()[0](t)
-
 
 class Step(_KernelSource):
     """Step source.  ``y(t) = before`` for ``t < t0``, ``after`` for ``t >= t0``.

@@ -379,11 +379,6 @@ class Allocation(KernelBlock, Block):
                    "y0_0, y0_1, y0_2 = t0, t1, 0.0"]
         return Kernel(outputs="\n".join(ln), functions=(mono_bi_core, knee_overflow))
 
-    def outputs(self, t, tau, tau_par=None):
-        if self.hip_pair:
-            return self.kernel_methods()[0](t, tau, tau_par)
-        return self.kernel_methods()[0](t, tau)
-
 
 __all__ = ["CONFIGS", "knee_overflow", "allocation_matrix", "allocate_2norm", "allocate_equal",
            "allocate_legon", "allocate_legoff", "mono_bi_core", "unilateral", "saturate", "allocate",

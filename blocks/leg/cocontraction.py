@@ -67,9 +67,3 @@ class CoContractedReference(MuscleReference):
         """f_w += max(c, 0) on the paired wires (input c = u3)."""
         return ["cc = u3 if u3 > 0.0 else 0.0"] + [
             f"f{w} = f{w} + cc" for w in range(self.n_wires) if self._mask[w]]
-
-    def outputs(self, t, T, q_ref, qd_ref, c=0.0):
-        return self.kernel_methods()[0](t, T, q_ref, qd_ref, c)
-
-    def update(self, t, T, q_ref, qd_ref, c=0.0) -> None:
-        self.kernel_methods()[1](t, T, q_ref, qd_ref, c)

@@ -44,9 +44,6 @@ class DriveReference(KernelBlock, Block):
     _KERNEL = Kernel(outputs="y0_0 = u1_0 + u0_0 * self._inv_k\n"
                              "y0_1 = u1_1 + u0_1 * self._inv_k")
 
-    def outputs(self, t, T, q_ref):
-        return self.kernel_methods()[0](t, T, q_ref)
-
 
 class DriveForce(KernelBlock, Block):
     """Joint torques of a conventional leg's gear springs and their reaction on the motors:
@@ -65,9 +62,6 @@ class DriveForce(KernelBlock, Block):
     _KERNEL = Kernel(outputs="\n".join(
         f"y0_{e} = self.k_g * (u0_{e} - u2_{e}) + self.b_g * (u1_{e} - u3_{e})\n"
         f"y1_{e} = -y0_{e}" for e in range(2)))
-
-    def outputs(self, t, x, xd, q, qd):
-        return self.kernel_methods()[0](t, x, xd, q, qd)
 
 
 __all__ = ["DriveReference", "DriveForce"]

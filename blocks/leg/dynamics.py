@@ -172,9 +172,6 @@ class InverseDynamics(KernelBlock, Block):
                              "self._G0, self._G1, u0_0, u0_1, u1_0, u1_1, u2_0, u2_1)",
                      functions=(id_core,))
 
-    def outputs(self, t, q, qd, qdd):
-        return self.kernel_methods()[0](t, q, qd, qdd)
-
 
 __all__ = ["chain_dynamics", "id_core", "mass_matrix", "coriolis", "gravity", "bias",
            "inverse_dynamics", "forward_dynamics", "potential_energy", "kinetic_energy",

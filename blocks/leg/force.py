@@ -163,9 +163,6 @@ else:
     y2_0 = fpar
     y2_1 = -s * fx + c * fz""", functions=(world_force, tau_ff_core))
 
-    def outputs(self, t, q):
-        return self.kernel_methods()[0](t, q)
-
 
 __all__ = ["world_force", "tau_ff_core", "feedforward_torque", "hip_angle", "force_angle",
            "parallel_perpendicular", "split_world", "tau_parallel", "tau_parallel_equal_links",

@@ -360,9 +360,6 @@ class LegIK(KernelBlock, Block):
                              "self._la, self._lb, self._b, u0_0, u0_1, u1_0, u1_1, u2_0, u2_1)",
                      functions=(ik_core,))
 
-    def outputs(self, t, p, v, a):
-        return self.kernel_methods()[0](t, p, v, a)
-
 
 class LegFK(KernelBlock, Block):
     """Forward kinematics of one leg: p = p(q) (Eq. 3.8 for the stance hip) and v = J(q) qd
@@ -389,9 +386,6 @@ class LegFK(KernelBlock, Block):
                              "y2 = y0_0\n"
                              "y3 = y0_1",
                      functions=(fk_core,))
-
-    def outputs(self, t, q, qd):
-        return self.kernel_methods()[0](t, q, qd)
 
 
 __all__ = ["Links", "DEFAULT_LINKS", "link_params", "LINK_PARAM_NAMES", "chain_geometry",

@@ -11,7 +11,7 @@ import math
 import numpy as np
 
 from ..base import Block, BlockError, Param, Port, nonnegative, positive
-from ..kernel import Kernel, KernelBlock
+from ..kernel import Kernel, KernelStateBlock
 from ..discrete import zoh  # noqa: F401 - also imported from here by blocks.leg.muscle
 
 
@@ -38,7 +38,7 @@ def gear_torque_core(tau, om, gear_eff, tau_c, omega_c):
     return tau
 
 
-class DCMotor(KernelBlock, Block):
+class DCMotor(KernelStateBlock, Block):
     r"""DC motor with transmission, position PD + disturbance observer, current loop and
     voltage/current limits.
 
@@ -335,9 +335,3 @@ class DCMotor(KernelBlock, Block):
                "self._V = V"]
         return Kernel(outputs="\n".join(out), update="\n".join(up), state=self._STATE,
                       functions=(gear_torque_core,) if gear else ())
-
-    def outputs(self, t, ref=0.0, load=0.0):
-        return self.kernel_methods()[0](t, ref, load)
-
-    def update(self, t, ref, load) -> None:
-        self.kernel_methods()[1](t, ref, load)

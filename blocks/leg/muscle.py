@@ -42,7 +42,7 @@ import math
 import numpy as np
 
 from ..base import Block, BlockError, Param, Port, nonnegative, positive
-from ..kernel import Kernel, KernelBlock, python_methods
+from ..kernel import Kernel, KernelStateBlock, python_methods
 from .kinematics import TABLE_4_1
 from .motor import zoh
 
@@ -188,7 +188,7 @@ def _check_q_zero(blk):
         raise BlockError("q_zero must have 2 elements [fixed joint, knee]", "q_zero")
 
 
-class _Wires(KernelBlock, Block):
+class _Wires(KernelStateBlock, Block):
     """Common to the muscle blocks: the leg's wire layout (names, moment-arm signs)."""
 
     def __init__(self, name: str = "", dt: float = 1e-3, **values):
@@ -197,7 +197,6 @@ class _Wires(KernelBlock, Block):
         self.names, self.S, self.src, self.side = wire_layout(self.leg, self.bi,
                                                               self.extensor_sign, self.hip)
         self.n_wires = len(self.names)
-
 
 
 class MuscleReference(_Wires):
@@ -371,12 +370,6 @@ class MuscleReference(_Wires):
             self._tension_key = key
         return self._tension_fn(self, 0.0, np.asarray(T, float), None, None, *extra)[0]
 
-    def outputs(self, t, T, q_ref, qd_ref):
-        return self.kernel_methods()[0](t, T, q_ref, qd_ref)
-
-    def update(self, t, T, q_ref, qd_ref) -> None:
-        self.kernel_methods()[1](t, T, q_ref, qd_ref)
-
 
 class MuscleForce(_Wires):
     r"""Wire tensions and joint torques from the motor positions and the joint motion
@@ -481,12 +474,6 @@ class MuscleForce(_Wires):
         return Kernel(outputs="\n".join(out), update="\n".join(up),
                       state=("_beta", "_beta_rate") if self.hip else (),
                       functions=(_balance_sum, pelvis_balance) if self.hip else ())
-
-    def outputs(self, t, x, v, q, qd):
-        return self.kernel_methods()[0](t, x, v, q, qd)
-
-    def update(self, t, x, v, q, qd) -> None:
-        self.kernel_methods()[1](t, x, v, q, qd)
 
     @property
     def pelvis_angle(self) -> float:

@@ -48,7 +48,7 @@ import math
 
 
 from ..base import Block, BlockError, Param, Port, nonnegative, positive
-from ..kernel import Kernel, KernelBlock
+from ..kernel import Kernel, KernelStateBlock
 from .dynamics import chain_dynamics
 from .kinematics import LEGS, Links, link_params
 
@@ -130,7 +130,7 @@ def _vec2(v):
     return None if v.size == 2 else "must have 2 entries"
 
 
-class LegPlant(KernelBlock, Block):
+class LegPlant(KernelStateBlock, Block):
     """Rigid two-link leg, D(q) qdd + C(q, qd) qd + g(q) = tau + J^T F - damping qd, integrated
     with classic RK4 (n_sub sub-steps per sample period, inputs held).
 
@@ -218,12 +218,6 @@ class LegPlant(KernelBlock, Block):
         return Kernel(outputs="\n".join(out), update=up,
                       state=("_q0", "_q1", "_w0", "_w1", "_pending"),
                       functions=(deriv_core, rk4_core))
-
-    def outputs(self, t, *u):
-        return self.kernel_methods()[0](t, *u)
-
-    def update(self, t, *u):
-        self.kernel_methods()[1](t, *u)
 
 
 __all__ = ["plant_constants", "deriv", "deriv_core", "rk4_step", "rk4_core", "LegPlant"]

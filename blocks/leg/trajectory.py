@@ -194,9 +194,6 @@ class Trajectory(KernelBlock, Block):
                 "y7 = y0_1",
         functions=(hip_core, swing_core))
 
-    def outputs(self, t):
-        return self.kernel_methods()[0](t)
-
 
 __all__ = ["hip_endpoints", "hip_core", "swing_core", "reference", "reference_joints",
            "initial_state", "Trajectory", "DEG", "THETA3_START", "THETA3_END", "KNEE", "LIFT"]
