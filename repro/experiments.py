@@ -256,16 +256,6 @@ def after_baselines(specs: dict, near: dict) -> dict:
     return out
 
 
-def find_thresholds(cfg: Config, workers: int, ex=None, models=MODELS, runs=None,
-                    tick=None) -> dict:
-    """runner.bracket searches on force.F for each model, all at once (bracket
-    cfg.lo..cfg.hi; the mono leg from 0); ``runs``: figure runs to start from."""
-    specs = {m: threshold_spec(cfg, m, lo=0.0 if m == MONO else None, runs=runs)
-             for m in models}
-    res = run_searches(specs, workers, ex, tick)
-    return {m: threshold_row(res[m], specs[m]) for m in models}
-
-
 SENSITIVITY_MODELS = ("case1_muscle", "case2_muscle")
 
 
@@ -292,17 +282,11 @@ def sensitivity_rows(specs: dict, res: dict) -> dict:
     return {m: dict(threshold_row(res[m], s), N_muscle=N) for m, s in specs.items()}
 
 
-def muscle_strength_sensitivity(cfg: Config, workers: int, ex=None,
-                                thresholds: dict | None = None) -> dict:
-    """:func:`sensitivity_specs`, run."""
-    specs = sensitivity_specs(cfg, thresholds)
-    return sensitivity_rows(specs, run_searches(specs, workers, ex))
-
-
 def calibration_spec(cfg: Config, target: float = 43.0) -> bracket.Spec:
-    """The search behind :func:`calibrate`: the smallest gear.N_conv (in cfg.cal_bracket, to
-    cfg.cal_tol) with which case1_conventional carries ``target`` (runs pass for larger
-    ratios); it starts around the parameter file's value (a guess: it only saves runs)."""
+    """The calibration's search (re-deriving gear.N_conv): the smallest gear.N_conv (in
+    cfg.cal_bracket, to cfg.cal_tol) with which case1_conventional carries ``target`` (runs
+    pass for larger ratios); it starts around the parameter file's value (a guess: it only
+    saves runs)."""
     lo, hi = cfg.cal_bracket
     return bracket.Spec(diagram_path("case1_conventional"), "gear.N_conv", lo, hi,
                                cfg.cal_tol, tuple(cfg.base()) + (f"force.F={target!r}",),
@@ -385,22 +369,6 @@ def readings_rows(specs: dict, res: dict) -> dict:
         row["failed_at"][m] = r["failed_at"]
         row.setdefault("runs", {})[m] = r["runs"]
     return out
-
-
-def capacity_readings(cfg: Config, workers: int, ex=None,
-                      thresholds: dict | None = None) -> dict:
-    """The muscle thresholds under each reading in READINGS (the diagrams use Table 4.3a per
-    three-muscle set: every muscle 2/3 tau_max). Reported, not fitted: nothing is chosen
-    from these numbers."""
-    specs = readings_specs(cfg, thresholds)
-    return readings_rows(specs, run_searches(specs, workers, ex))
-
-
-def calibrate(cfg: Config, workers: int, ex=None, target: float = 43.0) -> dict:
-    """Re-derive gear.N_conv: the smallest gear ratio (to cfg.cal_tol) with which
-    case1_conventional carries the target force (a run passes for larger ratios)."""
-    spec = calibration_spec(cfg, target)
-    return calibration_row(run_searches({"cal": spec}, workers, ex)["cal"], spec, target)
 
 
 def figure_jobs(cfg: Config) -> list:

@@ -25,12 +25,11 @@ from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 import numpy as np
 
 from .experiments import (FIGURE_RUNS, FULL, KEEP, MODELS, MONO, QUICK, QUICK_GROUPS,  # noqa: F401
-                          T_ON, THESIS, Config, calibrate, calibration_row, calibration_spec,
-                          diagram_path, find_thresholds, muscle_strength_sensitivity,
-                          read_limits, run_figure_jobs, run_model, run_searches,
+                          T_ON, THESIS, Config, calibration_row, calibration_spec,
+                          diagram_path, read_limits, run_figure_jobs, run_model, run_searches,
                           sensitivity_rows, sensitivity_specs, threshold_row, threshold_spec,
-                          known_middle, warm_up, _map, capacity_readings, readings_rows,
-                          readings_specs, READINGS, after_baselines)
+                          known_middle, warm_up, _map, readings_rows, readings_specs,
+                          READINGS, after_baselines)
 from .metrics import (biarticular, deflection, polytope_data, saturation, self_stability,  # noqa: F401
                       static_analysis, tracking_error_mm)
 from .text import _fmt, discussion, orderings, render_readme  # noqa: F401

@@ -334,7 +334,7 @@ def _frac(x: float) -> str:
 
 
 def readings_text(readings: dict, thr: dict) -> list[str]:
-    """The capacity readings' section (``experiments.capacity_readings``)."""
+    """The capacity readings' section (``experiments.readings_rows``)."""
     if not readings:
         return []
     L = ["## The muscles' capacity: readings of Table 4.3 for #1-#5\n",
