@@ -312,7 +312,7 @@ def render_readme(results: dict, details: dict, runs: dict, cfg: Config) -> str:
         a(line)
     from .future import future_text
     for line in future_text(details.get("future_work") or {}, details["thresholds"],
-                            THESIS["threshold_N"]):
+                            THESIS["threshold_N"], details.get("limits")):
         a(line)
     from .limits import limits_text
     for line in limits_text(details, results["threshold_N"], THESIS["threshold_N"]):
@@ -354,7 +354,7 @@ def _frac(x: float) -> str:
 
 
 def readings_text(readings: dict, thr: dict) -> list[str]:
-    """The capacity readings' section (``experiments.capacity_readings``)."""
+    """The capacity readings' section (``experiments.readings_rows``)."""
     if not readings:
         return []
     L = ["## The muscles' capacity: readings of Table 4.3 for #1-#5\n",
