@@ -27,7 +27,11 @@ from .limits import CASE2_F
 #: ``no_hip_pairs`` variant, 2/3 the diagrams. The gear that sets a capacity (the same
 #: motor and pulley) is sound down to about 1/100; far below it the wire ratio r_p/N grows
 #: so large that the wire motor's position loop is no longer resolved at the base step.
-SWEEP = ("1/24", "1/12", "1/8", "1/6", "5/24", "1/4", "1/3", "1/2")
+SWEEP = ("1/24", "1/12", "1/8", "1/6", "5/24", "1/4", "1/3")
+#: the fractions at which Case1 is searched too: where Case2 comes near the thesis' band
+#: (the question is whether Case1 keeps the thesis' 68 N there); the ends 0 and 2/3 give it
+#: at the two extremes (a first sweep of every fraction found Case1 flat between them)
+SWEEP_CASE1 = ("1/12", "1/8", "1/6")
 #: the thesis' Case2 muscle threshold and the Done-when's band around it [N]
 CASE2_BAND = (63.0, 77.0)
 
@@ -46,6 +50,8 @@ def sweep_specs(cfg: Config, limits: dict, thresholds: dict | None = None) -> di
     out = {}
     for c in SWEEP:
         for m in MUSCLE_MODELS:
+            if m == "case1_muscle" and c not in SWEEP_CASE1:
+                continue
             base = (thresholds or {}).get(m, {}).get("threshold")
             out[(c, m)] = threshold_spec(cfg, m, sweep_overrides(c, limits),
                                          lo=min(cfg.lo, 10.0), guess=base)
