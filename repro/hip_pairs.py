@@ -233,14 +233,20 @@ def sweep_text(rows: list, thesis: dict, fig: str | None = None) -> list[str]:
 
     def yn(v):
         return "–" if v is None else ("fails" if v else "passes")
+
+    def frac(x):
+        return str(Fraction(x).limit_denominator(12))
+    diag = next((r["tau_max_fraction"] for r in rows if r["source"] == "the diagrams"), None)
+    kept = frac(diag) if diag else "capacity"
     L = [f"**The capacity of #1/#3** (`details.json` `case2_limits.capacity_sweep`). The one "
          "value of #1/#3 the thesis leaves out that moves Case2 is their capacity. Here #1/#3 "
          "get a fraction of tau_max (their allocation maximum and, through the same motor "
-         "and pulley, their gear), while #2/#4/#5 keep the diagrams' 2/3; thresholds [N] "
+         f"and pulley, their gear), while #2/#4/#5 keep the diagrams' {kept}; thresholds [N] "
          f"(thesis: Case1 {thesis['case1_muscle']:g}, Case2 {thesis['case2_muscle']:g}):\n",
          "| #1/#3 capacity [tau_max] | [N m] | Case1 muscle | Case2 muscle | Case2 at "
          # the 75 N outcome from the search's bracket (runs pass below one threshold)
-         f"{CASE2_F:g} N | Case2 just above its threshold fails at [s] |", "|---|---:|---:|---:|---|---:|"]
+         f"{CASE2_F:g} N (by the bracket) | Case2 just above its threshold fails at [s] |",
+         "|---|---:|---:|---:|---|---:|"]
     for r in rows:
         src = {"no_hip_pairs": " (`no_hip_pairs`)", "the diagrams": " (the diagrams)"}.get(
             r["source"], "")
@@ -259,12 +265,8 @@ def sweep_text(rows: list, thesis: dict, fig: str | None = None) -> list[str]:
               CASE2_BAND[0] <= r["thresholds"]["case2_muscle"] <= CASE2_BAND[1]]
     c1 = [r["thresholds"].get("case1_muscle") for r in inside
           if r["thresholds"].get("case1_muscle") is not None]
-    diag = next((r["tau_max_fraction"] for r in rows if r["source"] == "the diagrams"), None)
     from .experiments import READINGS
     hips = [h for _, _, h in READINGS.values()] + ([diag] if diag else [])
-
-    def frac(x):
-        return str(Fraction(x).limit_denominator(12))
     out = []
     if lo is not None and hi is not None:
         out.append(f"Case2 lies within {CASE2_BAND[0]:g}-{CASE2_BAND[1]:g} N only for #1/#3 "
@@ -286,9 +288,10 @@ def sweep_text(rows: list, thesis: dict, fig: str | None = None) -> list[str]:
                "route F_parallel's knee torque and the knee overflow to them and Eq. 3.30 sets "
                "T1 = -T3, but Table 4.3 and Eq. 4.6 size only three-muscle sets, and every "
                "reading of that rule for five muscles gives #1/#3 between "
-               f"{frac(min(hips))} and {frac(max(hips))} (`capacity_readings`). The Done-when's Case2 band is therefore reachable only "
-               "by fitting a second parameter (the #1/#3 capacity, to Case2 muscle) beside the "
+               f"{frac(min(hips))} and {frac(max(hips))} (`capacity_readings`). The thesis' "
+               "Case2 (within 10 %) is therefore reachable only by fitting a second parameter "
+               "(the #1/#3 capacity, to Case2 muscle) beside the "
                "one calibrated gear.N_conv, which the rule of one calibrated value forbids; the "
-               "diagrams keep 2/3.")
+               f"diagrams keep {kept}.")
     L.append(" ".join(out) + "\n")
     return L
