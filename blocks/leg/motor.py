@@ -38,6 +38,60 @@ def gear_torque_core(tau, om, gear_eff, tau_c, omega_c):
     return tau
 
 
+def _gear_trial(tm, om, i, V, p11, p12, g1V, g1T, p21, p22, g2V, g2T, i_max, V_max):
+    """One step of the motor with the gear's torque ``tm`` held over it: ``(omega at the
+    step's end, V after the hard current limit, d omega_end / d tm)`` (the hard limit of
+    the class docstring, which the step then applies with the torque chosen)."""
+    c0 = p21 * om + p22 * i + g2T * tm
+    i_next = c0 + g2V * V
+    k = g1T
+    if i_next > i_max or i_next < -i_max:
+        V = ((i_max if i_next > i_max else -i_max) - c0) / g2V
+        k = g1T - g1V * g2T / g2V
+        if V > V_max:
+            V, k = V_max, g1T
+        elif V < -V_max:
+            V, k = -V_max, g1T
+    return p11 * om + p12 * i + g1V * V + g1T * tm, V, k
+
+
+def gear_step(tau, om, i, V, gear_eff, tau_c, omega_c, p11, p12, g1V, g1T, p21, p22, g2V,
+              g2T, i_max, V_max):
+    """The torque a lossy gear passes to the motor over one step, and the step's voltage
+    after the hard current limit: ``(tau_m, V)``. ``tau``: the load torque (motor side),
+    ``om, i``: the state at the step's start, ``V``: the commanded voltage (clamped).
+
+    The gear loses power in the direction it flows, decided by the motion over the step (at
+    its end, where the held torque has acted): moving along the load (the load drives the
+    motor) the motor gets eta tau; against it (the motor drives the load) it supplies
+    tau/eta. Neither consistent: the gear is at rest and its friction holds the motor there
+    with the torque in [eta tau, tau/eta] that ends the step at omega = 0 (the stuck phase
+    of a lossy gear; omega_end is increasing and piecewise linear in the torque, so Newton's
+    steps find it). The step map is continuous in the state and the gear never gives energy.
+    Coulomb friction adds -tau_c tanh(om/omega_c) (explicit, smooth)."""
+    fr = tau_c * math.tanh(om / omega_c) if tau_c != 0.0 else 0.0
+    t_in = gear_eff * tau - fr
+    w, Vi, k = _gear_trial(t_in, om, i, V, p11, p12, g1V, g1T, p21, p22, g2V, g2T, i_max,
+                           V_max)
+    if tau * w > 0.0:
+        return t_in, Vi
+    t_out = tau / gear_eff - fr
+    w_out, Vo, _k = _gear_trial(t_out, om, i, V, p11, p12, g1V, g1T, p21, p22, g2V, g2T,
+                                i_max, V_max)
+    if tau * w_out < 0.0 or t_out == t_in:
+        return t_out, Vo
+    lo, hi = min(t_in, t_out), max(t_in, t_out)
+    tol = 1e-12 * (abs(w) + abs(w_out))
+    t = t_in
+    for _n in range(8):
+        t = min(max(t - w / k, lo), hi)
+        w, Vi, k = _gear_trial(t, om, i, V, p11, p12, g1V, g1T, p21, p22, g2V, g2T, i_max,
+                               V_max)
+        if abs(w) <= tol:
+            break
+    return t, Vi
+
+
 class DCMotor(KernelStateBlock, Block):
     r"""DC motor with transmission, position PD + disturbance observer, current loop and
     voltage/current limits.
@@ -113,6 +167,10 @@ class DCMotor(KernelStateBlock, Block):
         om = Phi[1,1]*om + Phi[1,2]*i + Gam[1,0]*V + Gam[1,1]*tau_ex       # step (old
         i  = c0 + Gam[2,0]*V                                               # th, om, i)
         V_last      = V
+
+    With ``gear_eff`` < 1 or ``tau_c`` > 0, ``tau_ex = ratio*load`` is followed by
+    ``tau_ex, V = gear_step(tau_ex, om, i, V, ...)`` (the torque the gear passes and the V of
+    the hard limit; the hard-limit lines then leave V as it is).
 
     **outputs(t)** (state only, so the block breaks algebraic loops):
     x = ratio*th, v = ratio*om, i, V = V_last (the voltage applied over the last period,
@@ -192,7 +250,8 @@ class DCMotor(KernelStateBlock, Block):
         # gear friction and efficiency (thesis future work; off by default, see gear_torque)
         Param("gear_eff", 1.0, "", "gear efficiency eta: the load torque reaches the motor "
               "divided by eta while the motor drives the load and times eta while the load "
-              "drives the motor. 1: ideal gear (off)",
+              "drives the motor; at rest the gear holds anything in between (gear_step). "
+              "1: ideal gear (off)",
               check=lambda v: None if 0.0 < v <= 1.0 else "must be in (0, 1]"),
         Param("tau_c", 0.0, "N m", "Coulomb friction of the gear, motor side (0: off)",
               check=nonnegative),
@@ -254,10 +313,12 @@ class DCMotor(KernelStateBlock, Block):
         through a gear of efficiency eta with Coulomb friction, at motor speed ``om``.
 
         Power flows into the motor when tau*om > 0 (the load drives it): the motor gets
-        eta tau. Otherwise the motor drives the load (or holds it, om = 0) and must supply
-        tau/eta. Coulomb friction opposes the motion: -tau_c tanh(om/omega_c), a smooth sign
-        that is 0 at rest. Viscous gear friction b_gear is part of the exact matrices (b).
-        Evaluated at the start of the step and held over it, like the load."""
+        eta tau. Otherwise the motor drives the load and must supply tau/eta; at om = 0 this
+        gives the motor-drives value (the start: reference equilibrium uses it). Coulomb
+        friction opposes the motion: -tau_c tanh(om/omega_c), a smooth sign that is 0 at
+        rest. Viscous gear friction b_gear is part of the exact matrices (b). The step itself
+        uses :func:`gear_step`, which decides the direction by the motion over the step and
+        holds the gear at rest in the band in between; held over the step, like the load."""
         return gear_torque_core(tau, om, self.gear_eff, self.tau_c, self.omega_c)
 
     _STATE = ("_th", "_om", "_i", "_w", "_V", "_rprev", "_first", "_pending")
@@ -312,7 +373,9 @@ class DCMotor(KernelStateBlock, Block):
                "    V = -V_max",
                "tau = self.ratio * u1"]
         if gear:  # gear efficiency and Coulomb friction (off by default)
-            up += ["tau = gear_torque_core(tau, om, self.gear_eff, self.tau_c, self.omega_c)"]
+            up += ["tau, V = gear_step(tau, om, i, V, self.gear_eff, self.tau_c, self.omega_c, "
+                   "self._p11, self._p12, self._g1V, self._g1T, self._p21, self._p22, "
+                   "self._g2V, self._g2T, i_max, V_max)"]
         up += ["g2V = self._g2V",
                "c0 = self._p21 * om + self._p22 * i + self._g2T * tau",
                "i_next = c0 + g2V * V",
@@ -334,4 +397,4 @@ class DCMotor(KernelStateBlock, Block):
                "self._i = c0 + g2V * V",
                "self._V = V"]
         return Kernel(outputs="\n".join(out), update="\n".join(up), state=self._STATE,
-                      functions=(gear_torque_core,) if gear else ())
+                      functions=(gear_torque_core, gear_step) if gear else ())
