@@ -29,6 +29,7 @@ Blocks know nothing of the engine: a kernel is a description, not a compiled obj
 """
 from __future__ import annotations
 
+import functools
 import math
 import re
 from dataclasses import dataclass
@@ -49,6 +50,9 @@ class Kernel:
     update: str = ""
     state: tuple[str, ...] = ()
     functions: tuple[Callable, ...] = ()
+
+    def __deepcopy__(self, memo):  # immutable: a copy of a block shares its kernel
+        return self
 
     def names(self) -> list[str]:
         """Every ``self.NAME`` the statements use, in order of first use."""
@@ -120,15 +124,36 @@ class KernelBlock:
     (``None`` for an instance it cannot describe). ``kernel()`` gives it;
     ``kernel_methods()`` gives the bound ``outputs``/``update`` that run its statements,
     which the block's own methods and the engine's interpreted loop both call (a block used
-    outside a diagram gets its declared port widths)."""
+    outside a diagram gets its declared port widths).
+
+    Both are made once and kept until the block's next ``setup`` (a subclass's own
+    ``setup`` is wrapped to drop them when it returns): the text follows the parameters, the
+    port widths and what ``setup`` computed, all of which are fixed from one ``setup`` to the
+    next, and a block called directly every step (an exported FMU's ``doStep``) does not
+    write its text again each time."""
 
     _KERNEL: Kernel | None = None
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        own = cls.__dict__.get("setup")
+        if own is not None and not getattr(own, "_drops_kernel", False):
+            cls.setup = _dropping_kernel(own)
+
+    def setup(self) -> None:  # (for a subclass without a setup of its own)
+        super().setup()
+        self.__dict__.pop("_kernel_made", None)
+
+    setup._drops_kernel = True
 
     def _kernel(self) -> Kernel | None:
         return self._KERNEL
 
     def kernel(self) -> Kernel | None:
-        return self._kernel()
+        made = self.__dict__.get("_kernel_made")
+        if made is None:
+            made = self.__dict__["_kernel_made"] = [self._kernel(), None]
+        return made[0]
 
     def port_widths(self) -> tuple[list[int], list[int]]:
         """The resolved port widths (declared ones for a block used outside a diagram)."""
@@ -140,10 +165,21 @@ class KernelBlock:
         k = self.kernel()
         if k is None:
             return None
-        d = self.__dict__
-        iw, ow = self.port_widths()
-        key = (k.outputs, k.update, tuple(iw), tuple(ow))
-        if d.get("_kernel_key") != key:
-            o, u = python_methods(k, iw, ow)
-            d["_kernel_fns"], d["_kernel_key"] = (o.__get__(self), u.__get__(self)), key
-        return d["_kernel_fns"]
+        made = self.__dict__["_kernel_made"]
+        if made[1] is None:
+            o, u = python_methods(k, *self.port_widths())
+            made[1] = (o.__get__(self), u.__get__(self))
+        return made[1]
+
+
+def _dropping_kernel(setup):
+    """``setup`` followed by dropping the kernel and methods made before it returned."""
+    @functools.wraps(setup)
+    def wrapped(self, *args, **kwargs):
+        try:
+            return setup(self, *args, **kwargs)
+        finally:
+            self.__dict__.pop("_kernel_made", None)
+
+    wrapped._drops_kernel = True
+    return wrapped

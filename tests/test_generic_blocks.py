@@ -269,6 +269,24 @@ def test_pid_anti_windup(aw):
     assert abs(e[-1]) < 1e-9
 
 
+def test_pid_follows_parameters_changed_between_setups():
+    """A block's kernel is made once per setup: an anti-windup mode changed before the next
+    setup is the one that runs (the clamped integral stays at the limit, the plain one winds
+    up), equal to a fresh block's run bit for bit."""
+    K, T, dt, n = 1.0, 0.1, 1e-3, 2000
+    pid = ready(PID(dt=dt, Kp=2.0, Ki=10.0, lower=-1.0, upper=1.0, antiwindup="clamp"))
+    clamped = run_loop(pid, lag_plant(K, T, dt), lambda t: 3.0, n)
+    pid.antiwindup = "none"
+    pid.setup()
+    plain = run_loop(pid, lag_plant(K, T, dt), lambda t: 3.0, n)
+    fresh = run_loop(ready(PID(dt=dt, Kp=2.0, Ki=10.0, lower=-1.0, upper=1.0,
+                               antiwindup="none")), lag_plant(K, T, dt), lambda t: 3.0, n)
+    assert abs(clamped[3, -1]) <= 1.0
+    # the unclamped integral of an error that stays >= 2 (y <= 1) grows by >= Ki dt 2 a step
+    assert plain[3, -1] >= 10.0 * dt * 2.0 * n
+    np.testing.assert_array_equal(plain, fresh)
+
+
 def test_pid_parameter_errors():
     with pytest.raises(BlockError, match="lower = 1.0 must be smaller than upper = -1.0"):
         PID(lower=1.0, upper=-1.0)

@@ -118,22 +118,17 @@ class _LinearDiscrete(_OneInOneOut):
         self._drow = np.ascontiguousarray(self._D[0, :]) if p == 1 else None
         self._set_state(self._x0)
 
-    def _kernel(self):
-        d = self.__dict__
-        if "_kern" not in d:  # the text depends on the shape (and D = 0) only
-            n = self._n
-            if not (self._m == 1 and self._p == 1 and n <= self.KERNEL_MAX_N):
-                d["_kern"] = None
-                return None
-            xs = [f"self._x_{i}" for i in range(n)]
-            upd = [f"n{i} = " + " + ".join([f"self._phi_{i}_{jj} * {xs[jj]}" for jj in range(n)]
-                                           + [f"self._g_{i} * u0"]) for i in range(n)]
-            upd += [f"{xs[i]} = n{i}" for i in range(n)]
-            upd.append("self._y0 = " + " + ".join(f"self._c_{i} * n{i}" for i in range(n)))
-            d["_kern"] = Kernel(
-                outputs="y0 = self._y0 + self._d * u0" if self._feed else "y0 = self._y0",
-                update="\n".join(upd), state=tuple(f"_x_{i}" for i in range(n)) + ("_y0",))
-        return d["_kern"]
+    def _kernel(self):  # the text depends on the shape (and D = 0) only
+        n = self._n
+        if not (self._m == 1 and self._p == 1 and n <= self.KERNEL_MAX_N):
+            return None
+        xs = [f"self._x_{i}" for i in range(n)]
+        upd = [f"n{i} = " + " + ".join([f"self._phi_{i}_{jj} * {xs[jj]}" for jj in range(n)]
+                                       + [f"self._g_{i} * u0"]) for i in range(n)]
+        upd += [f"{xs[i]} = n{i}" for i in range(n)]
+        upd.append("self._y0 = " + " + ".join(f"self._c_{i} * n{i}" for i in range(n)))
+        return Kernel(outputs="y0 = self._y0 + self._d * u0" if self._feed else "y0 = self._y0",
+                      update="\n".join(upd), state=tuple(f"_x_{i}" for i in range(n)) + ("_y0",))
 
     def _set_state(self, x):
         if self._kmode:

@@ -86,23 +86,19 @@ class PID(KernelBlock, Block):
           "D = self._beta * self._D + self._gamma * (u0 - ep)\n"
           "v = self.Kp * u0 + self._I + D\n")
 
-    def _kernel(self):
-        k = self.__dict__.get("_kern")
-        if k is None:  # the text depends on the limits and the anti-windup mode only
-            aw = "none" if self.lower is None and self.upper is None else self.antiwindup
-            upd = ["dI = self._kidt * u0"]
-            if aw == "clamp":
-                upd += ["if (v > self._hi and dI > 0.0) or (v < self._lo and dI < 0.0):",
-                        "    dI = 0.0"]
-            elif aw == "backcalc":
-                upd += ["u = self._lo if v < self._lo else self._hi if v > self._hi else v",
-                        "dI += self._bc * (u - v)"]
-            upd += ["self._I += dI", "self._D = D", "self._ep = u0", "self._started = 1.0"]
-            k = self._kern = Kernel(
-                outputs=self._V + "y0 = self._lo if v < self._lo else self._hi if v > "
-                                  "self._hi else v",
-                update=self._V + "\n".join(upd), state=("_I", "_D", "_ep", "_started"))
-        return k
+    def _kernel(self):  # the text depends on the limits and the anti-windup mode only
+        aw = "none" if self.lower is None and self.upper is None else self.antiwindup
+        upd = ["dI = self._kidt * u0"]
+        if aw == "clamp":
+            upd += ["if (v > self._hi and dI > 0.0) or (v < self._lo and dI < 0.0):",
+                    "    dI = 0.0"]
+        elif aw == "backcalc":
+            upd += ["u = self._lo if v < self._lo else self._hi if v > self._hi else v",
+                    "dI += self._bc * (u - v)"]
+        upd += ["self._I += dI", "self._D = D", "self._ep = u0", "self._started = 1.0"]
+        return Kernel(outputs=self._V + "y0 = self._lo if v < self._lo else self._hi if v > "
+                                        "self._hi else v",
+                      update=self._V + "\n".join(upd), state=("_I", "_D", "_ep", "_started"))
 
     def outputs(self, t, e):
         return self.kernel_methods()[0](t, e)
