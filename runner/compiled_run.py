@@ -16,7 +16,8 @@ import numpy as np
 from . import codegen
 from .compiled import Prepared
 
-__all__ = ["step_function", "write_back", "to_values", "from_values", "read_state"]
+__all__ = ["step_function", "write_back", "to_values", "from_values", "read_state",
+           "give_state"]
 
 
 def to_values(prep: Prepared, v: list) -> None:
@@ -39,6 +40,12 @@ def read_state(system, prep: Prepared) -> None:
     """The blocks' kernel state into ``X`` (after the interpreted loop ran a chunk)."""
     for i, (n, name) in enumerate(prep.state):
         prep.X[i] = float(getattr(system.blocks[n], name))
+
+
+def give_state(system, prep: Prepared) -> None:
+    """``X`` into the blocks' kernel state attributes (before the interpreted loop runs)."""
+    for i, (n, name) in enumerate(prep.state):
+        setattr(system.blocks[n], name, float(prep.X[i]))
 
 
 def step_function(system, prep: Prepared, log_every: int, replay: Callable | None = None):
@@ -130,9 +137,7 @@ def write_back(system, prep: Prepared) -> None:
     """Give the blocks their state after a compiled run (``pid.integral`` and the like)."""
     if prep.hand is not None:
         prep.hand.drop()
-    if prep.handed:  # the interpreted loop ran last: the blocks have it
-        return
-    for i, (n, name) in enumerate(prep.state):
-        setattr(system.blocks[n], name, float(prep.X[i]))
+    if not prep.handed:  # (else the interpreted loop ran last: the blocks have it)
+        give_state(system, prep)
 
 

@@ -40,6 +40,8 @@ class Handover:
         order = prep.comp["order"]
         self.python_blocks = [system.blocks[n] for n in order
                               if hasattr(system.blocks[n], "needs_python")]
+        self._synced = [system.blocks[n] for n in order
+                        if hasattr(system.blocks[n], "sync_from_compiled")]
         self.in_python = False   # the interpreted side holds the state now
         self.for_good = False    # after an escape: interpreted to the end
         self._interp = interp
@@ -68,10 +70,8 @@ class Handover:
 
     def sync(self) -> None:
         """The compiled loop ran on: bring the blocks' Python-side copies up to date."""
-        for b in self.python_blocks:
-            sync = getattr(b, "sync_from_compiled", None)
-            if sync is not None:
-                sync()
+        for b in self._synced:
+            b.sync_from_compiled()
 
     def drop(self) -> None:
         """Free the saved states (the run is over)."""
@@ -81,22 +81,17 @@ class Handover:
                 drop()
 
     def to_python(self, v) -> None:
-        p, blocks = self.prep, self.system.blocks
+        p = self.prep
         if not self.in_python:
-            for i, (n, name) in enumerate(p.state):
-                setattr(blocks[n], name, float(p.X[i]))
+            compiled_run.give_state(self.system, p)
             compiled_run.to_values(p, v)
-            for n in p.comp["order"]:
-                sync = getattr(blocks[n], "sync_from_compiled", None)
-                if sync is not None:
-                    sync()
+            self.sync()
         self.in_python = p.handed = True
 
     def to_compiled(self, v) -> None:
-        p, blocks = self.prep, self.system.blocks
+        p = self.prep
         if self.in_python:
-            for i, (n, name) in enumerate(p.state):
-                p.X[i] = float(getattr(blocks[n], name))
+            compiled_run.read_state(self.system, p)
             compiled_run.from_values(p, v)
         self.in_python = p.handed = False
 
