@@ -210,6 +210,22 @@ def _inline(k, stmts: str) -> bool:
         [ln for ln in stmts.splitlines() if ln.strip()]) <= INLINE_LINES)
 
 
+def _open(body: list, period: int, mark: str | None, comment: str | None = None) -> str:
+    """Start a block's statements in the loop's ``body``: the ``comment`` line, the guard of
+    its sample ``period`` (ticks), the ``mark`` of a block that may fail; return the
+    indentation of its statements."""
+    pad = "        "
+    if comment:
+        body.append(pad + comment)
+    if period != 1:
+        body.append(f"{pad}if k % {period} == 0:")
+        pad += "    "
+    if mark:
+        body.append(pad + mark)
+    return pad
+
+
+@functools.lru_cache(maxsize=None)  # the module this process imported: read once
 def _module_source(mod: str) -> str:
     """The source hash of an imported module (part of the cache key: numba does not notice
     when a function that a cached loop calls changes)."""
@@ -376,13 +392,7 @@ def prepare(system, comp, cols, slot, label: str = "diagram",
                                     ln[:len(ln) - len(ln.lstrip())] + "break")
                          for ln in lines]
                 lines = "\n".join(lines).splitlines()
-                pad = "        "
-                body.append(f"{pad}# {n} ({tn}): {what}")
-                if period[n] != 1:
-                    body.append(f"{pad}if k % {period[n]} == 0:")
-                    pad += "    "
-                if mark:
-                    body.append(pad + mark)
+                pad = _open(body, period[n], mark, f"# {n} ({tn}): {what}")
                 body += [pad + ln for ln in lines]
                 if what == "update" and getattr(k, "escapes", False):
                     body += [f"{pad}if {prefix}tescape != 0:",
@@ -403,12 +413,7 @@ def prepare(system, comp, cols, slot, label: str = "diagram",
             call = f"{fname}({args})"
             if targets:
                 call = f"{''.join(x + ', ' for x in targets)}= {call}"
-            pad = "        "
-            if period[n] != 1:
-                body.append(f"{pad}if k % {period[n]} == 0:")
-                pad += "    "
-            if mark:
-                body.append(pad + mark)
+            pad = _open(body, period[n], mark)
             body.append(f"{pad}{call}  # {n} ({tn}): {what}")
     for (n, name) in ints:
         if not isinstance(getattr(blocks[n], name), (int, np.integer)):
