@@ -100,14 +100,15 @@ def layout(system, comp, cols):
     return colnames, colblock, slot
 
 
-def generate(system, comp, cols, label: str = "diagram"):
-    """The interpreted loop for ``system`` (compiled schedule ``comp``), logging ``cols``.
+def generate(system, comp, cols, label: str = "diagram", laid=None):
+    """The interpreted loop for ``system`` (compiled schedule ``comp``), logging ``cols``;
+    ``laid``: what :func:`layout` gave for them, if the caller has it.
 
     Returns ``(fn, colnames, colblock, slot, source, filename)``."""
     order, driver, period = comp["order"], comp["driver"], comp["period"]
     blocks = system.blocks
     ident = identifiers(order)
-    colnames, colblock, slot = layout(system, comp, cols)
+    colnames, colblock, slot = layout(system, comp, cols) if laid is None else laid
     env: dict[str, Any] = {"_Fail": Fail, "_NonFinite": NonFinite, "h": system.step,
                            "_dot": np.dot, "_cat": np.concatenate}
     nsel = itertools.count()

@@ -470,7 +470,7 @@ class System:
             # the loop, now that setup fixed each block's kernel
             try:
                 fn, colnames, colblock, slot, src, _ = codegen.generate(
-                    self, comp, cols, self.label or "diagram")
+                    self, comp, cols, self.label or "diagram", (colnames, colblock, slot))
             except Exception:  # noqa: BLE001 - after a failed setup the loop is not needed
                 if status == "ok":
                     raise
