@@ -1,10 +1,13 @@
 """Memory caps that hold per process: trace arrays alive together (runs and the results a
-script keeps), FMU extraction folders unpacked together."""
+script keeps), FMU extraction folders unpacked together; the removal of the extraction
+folders that dead processes left."""
 from __future__ import annotations
 
 import gc
 import os
 import shutil
+import subprocess
+import sys
 import zipfile
 
 import pytest
@@ -66,3 +69,32 @@ def test_unpacked_fmu_cap_counts_every_extraction_folder_of_the_process(
     b.close()
     assert not os.path.exists(folder) and fmu_archive.live_folders() == []
     assert os.listdir(os.environ["TMPDIR"]) == []
+
+
+def test_folders_of_dead_processes_are_removed_once_per_process(faulty_fmus, work):
+    """The first extraction of a process removes the extraction folders whose process is
+    gone and keeps those of live processes (its parent's, its own); later extractions of
+    the process do not look again, the next process does."""
+    shutil.copy(faulty_fmus[("faulty_native", 2)], work / "f.fmu")
+    tmp = os.environ["TMPDIR"]
+    child = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
+                           capture_output=True, text=True, check=True)
+    dead = int(child.stdout)  # a process that has ended
+
+    def folder(pid, tag):
+        os.mkdir(os.path.join(tmp, f"legcosim_fmu_{pid}_{tag}"))
+        return f"legcosim_fmu_{pid}_{tag}"
+
+    live = {folder(os.getppid(), "parent"), folder(os.getpid(), "own")}
+    folder(dead, "a")
+    fmu_archive.remove(fmu_archive.extract(work / "f.fmu"))
+    assert set(os.listdir(tmp)) == live
+    later = folder(dead, "b")  # left after this process looked
+    fmu_archive.remove(fmu_archive.extract(work / "f.fmu"))
+    assert set(os.listdir(tmp)) == live | {later}
+    code = ("from pathlib import Path; from legcosim.runner.fmu import archive; "
+            "archive.remove(archive.extract(Path('f.fmu')))")
+    subprocess.run([sys.executable, "-c", code], check=True, cwd=work)
+    assert set(os.listdir(tmp)) == live  # the next process removed it
+    for name in live:
+        os.rmdir(os.path.join(tmp, name))

@@ -32,6 +32,7 @@ _ARCHIVE_CACHE: dict = {}
 _SIZES: dict = {}          # file_key -> bytes the archive unpacks to
 _LIVE: dict = {}           # this process's extraction folders -> their unpacked bytes
 _LIVE_LOCK = threading.Lock()
+_SCANNED: set = set()      # (pid, temp folder) whose stale folders were removed
 _STALE = re.compile(r"^legcosim_fmu_(\d+)_")
 _DRIVE = re.compile(r"^[A-Za-z]:")
 
@@ -119,8 +120,7 @@ def extract(path: Path) -> str:
                              f"{(held + need) / 2**30:.2f} GiB (at most "
                              f"{MAX_UNPACKED_BYTES / 2**30:g} GiB; {len(_LIVE)} unpacked now)",
                              "path")
-        if not _LIVE:
-            _remove_stale()
+        _remove_stale()
         folder = tempfile.mkdtemp(prefix=f"legcosim_fmu_{os.getpid()}_")
         _LIVE[folder] = need
     try:
@@ -135,8 +135,13 @@ def extract(path: Path) -> str:
 def _remove_stale() -> None:
     """Extraction folders of legcosim processes that died without removing them (a segfault
     or SIGKILL in native code): ``legcosim_fmu_PID_*`` in the temp folder whose process is
-    gone."""
+    gone (no process of that id: a live one, someone else's or this one, keeps its folder).
+    Once per process and temp folder: a folder left by a process that dies later is removed
+    by the next process that unpacks an FMU (a forked worker is a process of its own)."""
     tmp = tempfile.gettempdir()
+    if (os.getpid(), tmp) in _SCANNED:
+        return
+    _SCANNED.add((os.getpid(), tmp))
     try:
         entries = os.listdir(tmp)
     except OSError:
