@@ -10,26 +10,28 @@ from .store import RunFolder, versions, write_run
 from .stream import Stream
 
 
+def stream_meta(loaded: _diagram.Loaded) -> dict:
+    """What ``run.json`` says of every run of ``loaded`` (the diagram, its times, the
+    versions, parameters and units, when): the whole of it while the run is streamed
+    (incomplete), the start of :func:`run_meta`."""
+    return {"diagram": loaded.path, "diagram_sha256": loaded.sha256, "t_end": loaded.t_end,
+            "step": loaded.step, "versions": versions(), "parameters": loaded.params,
+            "units": loaded.units, "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+
+
 def run_meta(loaded: _diagram.Loaded, result: RunResult, extra: dict | None = None) -> dict:
     """The content of ``run.json`` for a run of ``loaded``."""
-    meta = {
-        "diagram": loaded.path,
-        "diagram_sha256": loaded.sha256,
+    meta = stream_meta(loaded)
+    meta.update({
         "files": [],
         "status": result.status,
-        "t_end": loaded.t_end,
-        "step": loaded.step,
         "ticks": result.ticks,
         "wall_s": round(result.wall_s, 6),
         "engine": result.info.get("engine", "python"),
         "compile_s": round(result.info.get("compile_s", 0.0), 6),
         "setup_s": round(result.info.get("setup_s", 0.0), 6),
-        "versions": versions(),
-        "parameters": loaded.params,
         "schedule": result.info.get("schedule", []),
-        "units": loaded.units,
-        "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
-    }
+    })
     if result.status == "terminated":  # a clean end requested by a block's model (an FMU)
         meta["terminated_at"] = result.failed_at
         meta["terminated_by"] = result.failed_block
@@ -43,13 +45,6 @@ def run_meta(loaded: _diagram.Loaded, result: RunResult, extra: dict | None = No
     if extra:
         meta.update(extra)
     return meta
-
-
-def stream_meta(loaded: _diagram.Loaded) -> dict:
-    """What ``run.json`` says about a run of ``loaded`` while it is streamed (incomplete)."""
-    return {"diagram": loaded.path, "diagram_sha256": loaded.sha256, "t_end": loaded.t_end,
-            "step": loaded.step, "versions": versions(), "parameters": loaded.params,
-            "units": loaded.units, "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
 
 
 def isolate_fmus(system) -> int:
