@@ -409,6 +409,13 @@ class _Formatter(argparse.ArgumentDefaultsHelpFormatter):
         return super()._get_help_string(action)
 
 
+def _runs_engine(p) -> None:
+    """``--engine`` of the commands that make many runs (threshold, sweep)."""
+    p.add_argument("--engine", choices=("auto", "python", "compiled", "best"), default=None,
+                   help="step loop of the runs (default: the diagram's, else auto; best: "
+                   "compiled, once per worker, when every block has a kernel)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="legcosim", formatter_class=_Formatter,
                 description="Block-diagram co-simulation of a biped leg (Python blocks and "
@@ -519,18 +526,14 @@ def build_parser() -> argparse.ArgumentParser:
     th.add_argument("--workers", type=int, default=None, help="parallel runs (default: cores)")
     th.add_argument("--set", action="append", metavar="BLOCK.PARAM=VALUE")
     th.add_argument("--json", action="store_true")
-    th.add_argument("--engine", choices=("auto", "python", "compiled", "best"), default=None,
-                    help="step loop of the runs (default: the diagram's, else auto; best: "
-                    "compiled, once per worker, when every block has a kernel)")
+    _runs_engine(th)
     th.set_defaults(fn=_cmd_threshold)
 
     sw = sub.add_parser("sweep", help="run diagrams over a grid or list of parameter sets")
     sw.add_argument("sweep")
     sw.add_argument("--workers", type=int, default=None)
     sw.add_argument("--scheduler", metavar="ADDRESS", help="a Dask distributed scheduler")
-    sw.add_argument("--engine", choices=("auto", "python", "compiled", "best"), default=None,
-                    help="step loop of the runs (default: the diagram's, else auto; best: "
-                    "compiled, once per worker, when every block has a kernel)")
+    _runs_engine(sw)
     sw.add_argument("--out", help="folder for results.parquet and results.csv")
     sw.add_argument("--force", action="store_true")
     sw.set_defaults(fn=_cmd_sweep)
