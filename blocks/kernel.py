@@ -124,13 +124,15 @@ class KernelBlock:
     (``None`` for an instance it cannot describe). ``kernel()`` gives it;
     ``kernel_methods()`` gives the bound ``outputs``/``update`` that run its statements,
     which the block's own methods and the engine's interpreted loop both call (a block used
-    outside a diagram gets its declared port widths).
+    outside a diagram gets its declared port widths). The block's ``outputs`` runs the
+    kernel's (an instance without a kernel: the next class's ``outputs``); a block whose
+    kernel has ``update`` statements derives from :class:`KernelStateBlock` instead.
 
-    Both are made once and kept until the block's next ``setup`` (a subclass's own
-    ``setup`` is wrapped to drop them when it returns): the text follows the parameters, the
-    port widths and what ``setup`` computed, all of which are fixed from one ``setup`` to the
-    next, and a block called directly every step (an exported FMU's ``doStep``) does not
-    write its text again each time."""
+    The kernel and its methods are made once and kept until the block's next ``setup`` (a
+    subclass's own ``setup`` is wrapped to drop them when it returns): the text follows the
+    parameters, the port widths and what ``setup`` computed, all of which are fixed from one
+    ``setup`` to the next, and a block called directly every step (an exported FMU's
+    ``doStep``) does not write its text again each time."""
 
     _KERNEL: Kernel | None = None
 
@@ -170,6 +172,20 @@ class KernelBlock:
             o, u = python_methods(k, *self.port_widths())
             made[1] = (o.__get__(self), u.__get__(self))
         return made[1]
+
+    def outputs(self, t, *u):
+        km = self.kernel_methods()
+        if km is None:
+            return super().outputs(t, *u)  # type: ignore[misc] - the block class's
+        return km[0](t, *u)
+
+
+class KernelStateBlock(KernelBlock):
+    """A :class:`KernelBlock` whose kernel has ``update`` statements: its ``update`` runs them.
+    (A class of its own: a block that has an ``update`` is stateful, ``Block.has_update``.)"""
+
+    def update(self, t, *u) -> None:
+        self.kernel_methods()[1](t, *u)
 
 
 def _dropping_kernel(setup):
