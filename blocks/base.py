@@ -130,8 +130,22 @@ def did_you_mean(word: Any, options, n: int = 1) -> str:
     """
     import difflib
 
-    close = difflib.get_close_matches(str(word), [str(o) for o in options], n=n)
+    close = difflib.get_close_matches(str(word), list(dict.fromkeys(map(str, options))), n=n)
     return f"; did you mean {' or '.join(repr(c) for c in close)}?" if close else ""
+
+
+def summary(doc: str, limit: int = 110) -> str:
+    """The first paragraph of a docstring as one line; past ``limit`` characters, its
+    sentences that fit (at least the first; a sentence ends at a full stop before a capital
+    letter or a backquote)."""
+    import re
+
+    text = " ".join(doc.strip().split("\n\n")[0].split())
+    if len(text) <= limit:
+        return text
+    ends = [m.start() + 1 for m in re.finditer(r"(?<!\.)\.\s+(?=[A-Z`])", text)]
+    fit = [e for e in ends if e <= limit]
+    return text[:fit[-1]] if fit else text[:ends[0]] if ends else text
 
 
 def _convert(p: Param, v: Any) -> Any:
@@ -328,10 +342,14 @@ class Block:
 
     @classmethod
     def describe(cls) -> dict:
+        import inspect
+
+        doc = inspect.cleandoc(cls.__doc__ or "")
         return {
             "type": cls.type_name,
             "kind": f"{cls.kind}; {cls.kind_rule}" if cls.kind_rule else cls.kind,
-            "doc": (cls.__doc__ or "").strip(),
+            "summary": summary(doc),
+            "doc": doc,
             "inputs": [(p.name, p.width, p.unit, p.doc) for p in cls.in_ports],
             "outputs": [(p.name, p.width, p.unit, p.doc) for p in cls.out_ports],
             "params": [(p.name, p.default, p.unit, p.doc) for p in cls.param_specs()],

@@ -6,9 +6,12 @@ import sys
 
 def register(sub) -> None:
     p = sub.add_parser("reproduce", help="run the thesis' experiment set and write a report")
-    p.add_argument("--out", default="report", help="report folder (default: report/)")
-    p.add_argument("--workers", type=int, default=None)
-    p.add_argument("--quick", action="store_true", help="coarser threshold tolerance")
+    p.add_argument("--out", default="report", metavar="DIR",
+                   help="report folder: README.md, figures, results")
+    p.add_argument("--workers", type=int, default=None, help="parallel runs (default: cores)")
+    p.add_argument("--quick", action="store_true", help="a first look: thresholds to 4 N "
+                   "(not 0.5 N), fewer figures, no calibration, sensitivity or future-work "
+                   "runs")
     p.set_defaults(fn=_cmd)
 
 

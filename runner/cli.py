@@ -19,12 +19,6 @@ from .errors import DiagramError
 EXIT_OK, EXIT_FAILED, EXIT_INVALID, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):  # one line, status 2
-        sys.stderr.write(f"{self.prog}: {message}\n")
-        raise SystemExit(EXIT_INVALID)
-
-
 class _Progress:
     """A tqdm bar that appears only when a run has taken more than ~2 s and stderr is a
     terminal."""
@@ -137,7 +131,8 @@ def _cmd_run(a) -> int:
             how = (f"; compiled loop, compiled now in {res.info['compile_s']:.1f} s"
                    if res.info.get("compiled_now") else
                    f"; compiled loop from the cache, loaded in {res.info['compile_s']:.2f} s")
-        print(f"ok: {loaded.t_end:g} s simulated in {res.wall_s:.3f} s ({rt:.1f}x real time"
+        speed = f"{rt:.1f}" if rt >= 1 else f"{rt:.2g}"  # 0.018x, not 0.0x
+        print(f"ok: {loaded.t_end:g} s simulated in {res.wall_s:.3f} s ({speed}x real time"
               f"{how}; setup {res.info.get('setup_s', 0.0):.2f} s){where}")
     return EXIT_OK
 
@@ -173,8 +168,9 @@ def _cmd_blocks(a) -> int:
     if not a.type:
         width = max(len(t) for t in reg)
         for t, cls in reg.items():
-            first = (cls.__doc__ or "").strip().splitlines()
-            print(f"{t:<{width}}  {cls.kind:<8}  {first[0] if first else ''}")
+            print(f"{t:<{width}}  {cls.kind:<8}  {cls.describe()['summary']}")
+        print("\n`legcosim blocks TYPE` describes one: ports, parameters (units, defaults), "
+              "equations")
         return EXIT_OK
     if a.type not in reg:
         from legcosim.blocks.base import did_you_mean
@@ -182,15 +178,27 @@ def _cmd_blocks(a) -> int:
         raise DiagramError(f"unknown block type '{a.type}'{did_you_mean(a.type, reg)}",
                            "<command line>")
     d = reg[a.type].describe()
-    print(f"{d['type']} ({d['kind']})\n")
-    print(d["doc"] + "\n")
-    for title, key in (("inputs", "inputs"), ("outputs", "outputs")):
+    print(f"{d['type']} ({d['kind']}): {d['summary']}\n")
+
+    def table(title, rows):
         print(f"{title}:")
-        for name, w, unit, doc in d[key] or [("(none)", "", "", "")]:
-            print(f"  {name:<12} width {w!s:<4} [{unit}]  {doc}" if w != "" else f"  {name}")
-    print("parameters:")
-    for name, default, unit, doc in d["params"] or [("(none)", "", "", "")]:
-        print(f"  {name:<12} = {default!r:<14} [{unit}]  {doc}")
+        if not rows:
+            print("  (none)")
+        w = [max([0] + [len(r[i]) for r in rows]) for i in range(3)]
+        for r in rows:
+            print(f"  {r[0]:<{w[0]}}  {r[1]:<{w[1]}}  {r[2]:<{w[2]}}  {r[3]}".rstrip())
+
+    def default(v):
+        return f"{v:.6g}" if isinstance(v, float) else repr(v)
+
+    for title in ("inputs", "outputs"):
+        table(title, [(n, f"width {w}", f"[{u}]" if u else "", doc) for n, w, u, doc in d[title]]
+              if d[title] or a.type != "fmu" else [(f"the FMU's {title}", "", "", "")])
+    table("parameters", [(n, f"= {default(v)}", f"[{u}]" if u else "", doc)
+                         for n, v, u, doc in d["params"]])
+    rest = d["doc"].split("\n\n", 1)[1] if "\n\n" in d["doc"] else ""
+    if rest.strip():
+        print("\n" + rest)
     return EXIT_OK
 
 
@@ -400,155 +408,12 @@ def _version() -> str:
         return "unknown"
 
 
-class _Formatter(argparse.ArgumentDefaultsHelpFormatter):
-    """Shows defaults, but not the noise "(default: None)" / "(default: False)"."""
-
-    def _get_help_string(self, action):
-        if action.default in (None, False, argparse.SUPPRESS) or not action.help:
-            return action.help
-        return super()._get_help_string(action)
-
-
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="legcosim", formatter_class=_Formatter,
-                description="Block-diagram co-simulation of a biped leg (Python blocks and "
-                "FMI 2.0/3.0 FMUs on a fixed-step master).",
-                epilog="exit status: 0 ok, 1 run failed or runs differ, 2 invalid input, "
-                "130 interrupted. `legcosim COMMAND --help` describes one command.")
-    p.add_argument("--version", action="version", version=f"legcosim {_version()}")
-    sub = p.add_subparsers(dest="cmd", metavar="COMMAND", parser_class=_Parser)
-    _add = sub.add_parser
+    """The parser of every command (:mod:`runner.cli_args`), calling this module's
+    ``_cmd_*``."""
+    from . import cli_args
 
-    def add_parser(name, **kw):
-        kw.setdefault("formatter_class", _Formatter)
-        kw.setdefault("description", kw.get("help"))
-        return _add(name, **kw)
-
-    sub.add_parser = add_parser
-
-    r = sub.add_parser("run", help="run a diagram and store its traces")
-    r.add_argument("diagram", help="a diagram file, or the name of a shipped diagram")
-    r.add_argument("--set", action="append", metavar="BLOCK.PARAM=VALUE",
-                   help="override a block parameter (or a named params entry); repeatable")
-    r.add_argument("--t-end", type=float, help="end time [s] (default: the diagram's)")
-    r.add_argument("--step", type=float, help="base step [s] (default: the diagram's)")
-    r.add_argument("--out", help="run folder for traces.csv, traces.parquet and run.json "
-                   "(default: a new folder runs/DIAGRAM-DATE-TIME)")
-    r.add_argument("--force", action="store_true", help="overwrite an existing run folder")
-    r.add_argument("--isolate-fmus", action="store_true", help="run every FMU in a worker "
-                   "process: a crash, exit() or hang inside one fails the run (like "
-                   "'isolate: true' on each fmu block)")
-    r.add_argument("-q", "--quiet", action="store_true")
-    r.add_argument("--engine", choices=("auto", "python", "compiled"), default=None,
-                   help="step loop: generated Python, or compiled with numba when every "
-                   "block has a kernel (default auto: compiled when that pays off)")
-    r.add_argument("--debug", action="store_true",
-                   help="on failure, print the failing block's traceback (through the loop)")
-    r.set_defaults(fn=_cmd_run)
-
-    v = sub.add_parser("validate", help="check a diagram without running it")
-    v.add_argument("diagram", help="a diagram file, or the name of a shipped diagram")
-    v.add_argument("--set", action="append", metavar="BLOCK.PARAM=VALUE")
-    v.add_argument("--schedule", action="store_true",
-                   help="print the execution order and each block's rate")
-    v.set_defaults(fn=_cmd_validate)
-
-    sh = sub.add_parser("show", help="the merged diagram as text: blocks (type, sample time, "
-                        "file:line), connections, execution order")
-    sh.add_argument("diagram", help="a diagram file, or the name of a shipped diagram")
-    sh.add_argument("--set", action="append", metavar="BLOCK.PARAM=VALUE")
-    sh.set_defaults(fn=_cmd_show)
-
-    dr = sub.add_parser("draw", help="a picture of the diagram: blocks with their ports, "
-                        "connections, one band per file")
-    dr.add_argument("diagram", help="a diagram file, or the name of a shipped diagram")
-    dr.add_argument("-o", "--output", required=True, metavar="FILE",
-                    help="picture file: .png, .svg, .pdf, or .dot (Graphviz source)")
-    dr.add_argument("--engine", choices=("auto", "dot", "matplotlib"), default="auto",
-                    help="auto: Graphviz' dot when it is installed, else matplotlib")
-    dr.add_argument("--title")
-    dr.add_argument("--set", action="append", metavar="BLOCK.PARAM=VALUE")
-    dr.set_defaults(fn=_cmd_draw)
-
-    dg = sub.add_parser("diagrams", help="list the shipped diagrams, or copy them to a folder")
-    dg.add_argument("--copy", metavar="DIR", help="copy every shipped diagram, part and "
-                    "parameter file into DIR (keeping their folders, so includes still work)")
-    dg.add_argument("--force", action="store_true", help="overwrite files already in DIR")
-    dg.set_defaults(fn=_cmd_diagrams)
-
-    b = sub.add_parser("blocks", help="list block types, or describe one")
-    b.add_argument("type", nargs="?")
-    b.set_defaults(fn=_cmd_blocks)
-
-    c = sub.add_parser("compare", help="compare two runs signal by signal")
-    c.add_argument("run_a")
-    c.add_argument("run_b")
-    c.add_argument("--signals", nargs="+", help="signals or ports to compare (default: all)")
-    c.add_argument("--rtol", type=float, default=1e-6, help="relative tolerance")
-    c.add_argument("--atol", type=float, default=1e-9, help="absolute tolerance")
-    c.add_argument("--interpolate", action="store_true",
-                   help="compare runs on different time grids or lengths: B interpolated "
-                   "onto A's samples over the span both cover")
-    c.add_argument("--allow-failed", action="store_true",
-                   help="compare the traces of runs that did not finish")
-    c.add_argument("--only-failed", action="store_true", help="list only failing signals")
-    c.add_argument("--plot", metavar="FILE", help="|A - B| against the tolerance band "
-                   "(.png, .pdf or .svg)")
-    c.add_argument("--json", action="store_true", help="print the result as JSON")
-    c.add_argument("--incomplete", action="store_true", help="also read run folders that are "
-                   "incomplete or do not match their run.json (refused by default)")
-    c.set_defaults(fn=_cmd_compare)
-
-    pl = sub.add_parser("plot", help="plot signals of one or more runs")
-    pl.add_argument("runs", nargs="+")
-    pl.add_argument("--signals", nargs="+", required=True,
-                    help="one subplot each; a,b overlays a and b")
-    pl.add_argument("-o", "--output", required=True, metavar="FILE",
-                    help="figure file; the format follows the extension (.png, .pdf, .svg)")
-    pl.add_argument("--title")
-    pl.add_argument("--incomplete", action="store_true", help="also read run folders that are "
-                    "incomplete or do not match their run.json (refused by default)")
-    pl.set_defaults(fn=_cmd_plot)
-
-    th = sub.add_parser("threshold", help="largest parameter value for which a run passes")
-    th.add_argument("diagram")
-    th.add_argument("--param", required=True, metavar="BLOCK.PARAM")
-    th.add_argument("--lo", type=float, required=True)
-    th.add_argument("--hi", type=float, required=True)
-    th.add_argument("--tol", type=float, default=0.5, help="bracket width at which to stop")
-    th.add_argument("--workers", type=int, default=None, help="parallel runs (default: cores)")
-    th.add_argument("--set", action="append", metavar="BLOCK.PARAM=VALUE")
-    th.add_argument("--json", action="store_true")
-    th.add_argument("--engine", choices=("auto", "python", "compiled", "best"), default=None,
-                    help="step loop of the runs (default: the diagram's, else auto; best: "
-                    "compiled, once per worker, when every block has a kernel)")
-    th.set_defaults(fn=_cmd_threshold)
-
-    sw = sub.add_parser("sweep", help="run diagrams over a grid or list of parameter sets")
-    sw.add_argument("sweep")
-    sw.add_argument("--workers", type=int, default=None)
-    sw.add_argument("--scheduler", metavar="ADDRESS", help="a Dask distributed scheduler")
-    sw.add_argument("--engine", choices=("auto", "python", "compiled", "best"), default=None,
-                    help="step loop of the runs (default: the diagram's, else auto; best: "
-                    "compiled, once per worker, when every block has a kernel)")
-    sw.add_argument("--out", help="folder for results.parquet and results.csv")
-    sw.add_argument("--force", action="store_true")
-    sw.set_defaults(fn=_cmd_sweep)
-
-    bf = sub.add_parser("build-fmus", help="build the plant FMUs (FMI 2.0 and 3.0)")
-    bf.add_argument("--out", default=None, help="output folder (default: fmus/build of a source "
-                    "checkout, where the shipped diagrams look for them; after a non-editable "
-                    "install the user cache, ~/.cache/legcosim/fmus, where the shipped "
-                    "diagrams find them)")
-    bf.set_defaults(fn=_cmd_build_fmus)
-
-    # commands contributed by other packages (entry point group "legcosim.commands"): each
-    # entry point is a function register(subparsers) that adds its parser and sets `fn`
-    from importlib.metadata import entry_points
-
-    for ep in sorted(entry_points(group="legcosim.commands"), key=lambda e: e.name):
-        ep.load()(sub)
-    return p
+    return cli_args.build_parser(sys.modules[__name__], _version())
 
 
 def main(argv: list[str] | None = None) -> int:

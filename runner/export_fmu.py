@@ -173,11 +173,11 @@ def block_spec(cls: type[Block], values: dict | None = None, widths: dict | None
         lv = version("legcosim")
     except PackageNotFoundError:
         lv = "unknown"
-    doc = (cls.__doc__ or "").strip()
+    doc = cls.describe()["summary"]
     spec = {
         "type": cls.type_name, "module": cls.__module__, "class": cls.__qualname__,
         "kind": blk.kind, "legcosim_version": lv,
-        "description": description or (doc.splitlines()[0] if doc else cls.type_name),
+        "description": description or doc or cls.type_name,
         "inputs": [[p.name, int(w)] for p, w in zip(blk.in_ports, ins)],
         "outputs": [[p.name, int(w)] for p, w in zip(blk.out_ports, outs)],
         "feedthrough": [i for i, p in enumerate(blk.in_ports) if p.feedthrough],

@@ -51,24 +51,34 @@ def register_export_fmu(sub) -> None:
     from .export_fmu import DEFAULT_STEP
 
     p = sub.add_parser("export-fmu", help="export one block type as an FMI 2.0 "
-                       "co-simulation FMU (needs legcosim at run time)")
+                       "co-simulation FMU (needs legcosim at run time)",
+                       epilog="examples:\n  legcosim export-fmu dc_motor -o m.fmu\n"
+                       "  legcosim export-fmu allocation --set config=mono_bi -o a.fmu\n"
+                       "  legcosim export-fmu gain --width u=3 --set K=2 -o g.fmu\n")
     p.add_argument("block_type", help="a block type (see `legcosim blocks`)")
     p.add_argument("--set", action="append", metavar="PARAM=VALUE",
-                   help="a parameter value fixed as the FMU's default; repeatable")
+                   help="a parameter value fixed as the FMU's default (a unit converts, as "
+                   "in a diagram: 'L=0.08 mH'); repeatable")
     p.add_argument("--width", action="append", metavar="INPUT=N",
                    help="width of an input whose width the block inherits ('*'; default 1)")
-    p.add_argument("--dt", type=float, default=DEFAULT_STEP,
-                   help=f"default step [s] (DefaultExperiment; default {DEFAULT_STEP:g})")
-    p.add_argument("--fmi", type=int, default=2, choices=(2, 3), help="FMI version (2)")
-    p.add_argument("-o", "--output", required=True, metavar="FMU")
+    p.add_argument("--dt", type=float, default=DEFAULT_STEP, metavar="SECONDS",
+                   help="default step [s] (the FMU's DefaultExperiment)")
+    p.add_argument("--fmi", type=int, default=2, choices=(2, 3),
+                   help="FMI version; 3 is refused (pythonfmu makes FMI 2.0)")
+    p.add_argument("-o", "--output", required=True, metavar="FMU", help="the .fmu file to write")
     p.set_defaults(fn=_export_fmu)
 
 
 def register_export_ssp(sub) -> None:
+    from .cli_args import DIAGRAM, SET
+
     p = sub.add_parser("export-ssp", help="export a diagram as an SSP package (FMI 2.0 "
-                       "components; runs in fmpy.ssp.simulate_ssp)")
-    p.add_argument("diagram")
-    p.add_argument("--set", action="append", metavar="BLOCK.PARAM=VALUE")
-    p.add_argument("--t-end", type=float, help="stop time of the default experiment")
-    p.add_argument("-o", "--output", required=True, metavar="SSP")
+                       "components; runs in fmpy.ssp.simulate_ssp)",
+                       epilog="examples:\n  legcosim export-ssp case1_conventional -o c1.ssp\n"
+                       "  legcosim run c1.ssp --t-end 0.02 --out runs/c1_ssp\n")
+    p.add_argument("diagram", help=DIAGRAM)
+    p.add_argument("--set", action="append", metavar="BLOCK.PARAM=VALUE", help=SET)
+    p.add_argument("--t-end", type=float, metavar="SECONDS",
+                   help="stop time [s] of the default experiment (default: the diagram's)")
+    p.add_argument("-o", "--output", required=True, metavar="SSP", help="the .ssp file to write")
     p.set_defaults(fn=_export_ssp)

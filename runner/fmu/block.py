@@ -71,6 +71,10 @@ class FMUBlock(FMULifeCycle, CompiledFMU, GeneralStep, Block):
     Equations: those of the FMU. The block itself implements the zero-order-hold master
     protocol: y(t_k) are the outputs read after ``doStep(t_{k-1}, dt)`` (after initialisation
     for k = 0), and the inputs u(t_k) are held over [t_k, t_k + dt].
+
+    Its ports are the FMU's inputs and outputs (variables ``q[1]``, ``q[2]`` form the vector
+    port ``q``); its FMU parameters are set directly (``e: 0.5``) or in ``parameters:``.
+    ``legcosim inspect X.fmu`` lists what a given FMU becomes.
     """
 
     type_name = "fmu"
