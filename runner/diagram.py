@@ -113,13 +113,13 @@ class _Resolver:
 
 def _parse_set(item: str) -> tuple[str, Any]:
     if "=" not in item:
-        raise DiagramError(f"--set '{item}': expected NAME=VALUE", "<command line>")
+        raise DiagramError("expected BLOCK.PARAM=VALUE (or GROUP.KEY=VALUE)", f"--set {item}")
     key, val = item.split("=", 1)
     key = key.strip()
     try:  # the diagram files' number rules (YAML 1.2 floats: 1e5, 6e-1)
         value = yaml.load(val, Loader=_Loader) if val.strip() else ""  # noqa: S506 - safe
     except yaml.YAMLError:
-        raise DiagramError(f"--set '{item}': cannot parse the value", "<command line>") from None
+        raise DiagramError("cannot parse the value", f"--set {item}") from None
     return key, value
 
 
@@ -155,12 +155,12 @@ def load(path: str, overrides: list[str] | tuple = (), t_end: float | None = Non
         parts = key.split(".")
         for part in parts[:-1]:
             if not isinstance(node.get(part), dict):
-                raise DiagramError(f"--set {key}: no block or parameter group '{head}'"
-                                   f"{_mean(head, list(m.blocks) + list(m.params))}", cl)
+                raise DiagramError(f"no block or parameter group '{head}'"
+                                   f"{_mean(head, list(m.blocks) + list(m.params))}", origin)
             node = node[part]
         if parts[-1] not in node:
-            raise DiagramError(f"--set {key}: no block or parameter '{key}'"
-                               f"{_mean(head, list(m.blocks) + list(m.params))}", cl)
+            raise DiagramError(f"no block or parameter '{key}'"
+                               f"{_mean(head, list(m.blocks) + list(m.params))}", origin)
         node[parts[-1]] = value
         if isinstance(node, LMap):  # errors about this value name the --set, not the file
             node.lines[parts[-1]] = None
@@ -168,6 +168,16 @@ def load(path: str, overrides: list[str] | tuple = (), t_end: float | None = Non
                 node.srcfile = {}
             node.srcfile[parts[-1]] = origin
     res = _Resolver(m.params)
+
+    def seconds(what, v, w):  # "300 ms" -> 0.3; anything else as it is
+        pv = units.parse(v) if isinstance(v, str) else None
+        if pv is None:
+            return v
+        try:  # to 15 digits: "100 us" is the step 1e-4, not pint's 9.999999999999999e-05
+            return float(f"{units.convert(pv[0], pv[1], 's'):.15g}")
+        except ValueError as e:
+            raise DiagramError(f"{what} is a time in s; '{v}' is not ({e})", w.file,
+                               w.line) from None
 
     def sim_value(key, default, cli):
         if cli is not None:
@@ -184,6 +194,7 @@ def load(path: str, overrides: list[str] | tuple = (), t_end: float | None = Non
     def number(key, v, w, allow_none=False):
         if v is None and allow_none:
             return None
+        v = seconds(f"simulation.{key}", v, w)
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v) \
                 or v <= 0:
             raise DiagramError(f"simulation.{key} must be a positive number, got {v!r}",
@@ -263,6 +274,10 @@ def load(path: str, overrides: list[str] | tuple = (), t_end: float | None = Non
                 values[k] = v
                 where_param[(name, k)] = Where(w.file, spec.line_of(k))
             for k, (v, origin) in block_over.get(name, {}).items():
+                inner = values.get("parameters")
+                if tname == "fmu" and isinstance(inner, dict) and k in inner:
+                    values["parameters"] = {**inner, k: v}  # --set e=... of `parameters: {e:}`
+                    continue
                 values[k] = v
                 where_param[(name, k)] = Where(origin, None)
             known = {p.name: p for p in cls.param_specs()}
@@ -316,12 +331,18 @@ def load(path: str, overrides: list[str] | tuple = (), t_end: float | None = Non
             except ExprError as e:
                 sw = where_param[(name, "sample_time")]
                 raise DiagramError(f"block '{name}': sample_time: {e}", sw.file, sw.line) from None
+            if isinstance(st, str):
+                st = seconds(f"block '{name}': sample_time", st, where_param[(name, "sample_time")])
             if isinstance(st, (int, float)) and not isinstance(st, bool) and st > 0 \
                     and not st / h <= MAX_TICKS:
                 sw = where_param[(name, "sample_time")]
                 raise DiagramError(f"block '{name}': sample_time {st:g} s is {st / h:.3g} steps; "
                                    f"at most {MAX_TICKS:.0e}", sw.file, sw.line)
-            system.add(name, blk, sample_time=st)
+            try:
+                system.add(name, blk, sample_time=st)
+            except WiringError as e:  # a block name that is no identifier
+                blk.close()
+                raise DiagramError(str(e), w.file, w.line) from None
             resolved[name] = {"type": tname, **{k: _plain(v) for k, v in final.items()}}
             if st is not None:
                 resolved[name]["sample_time"] = st

@@ -77,9 +77,15 @@ def resolve_diagram(arg: str) -> tuple[str, str]:
     if arg.startswith(PREFIX):
         rel = arg[len(PREFIX):]
         return _shipped_path(rel, arg, None), arg
-    if os.path.exists(arg) or os.sep in arg or "/" in arg or arg.endswith(YAML_EXT):
+    if os.path.exists(arg):
         return arg, arg
     names = [n for n, _, _ in shipped()]
+    if os.sep in arg or "/" in arg or arg.endswith(YAML_EXT):
+        stem = os.path.splitext(os.path.basename(arg))[0]
+        if stem in names:  # diagrams/case1_muscle.yaml outside a checkout
+            raise DiagramError(f"no such file; the shipped diagram '{stem}' is found by its "
+                               f"name alone: `legcosim run {stem}`", arg)
+        return arg, arg
     if arg in names:
         return _shipped_path(arg + ".yaml", arg, None), f"{PREFIX}{arg}.yaml"
     from legcosim.blocks.base import did_you_mean

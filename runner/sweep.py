@@ -2,7 +2,7 @@
 
 A sweep file (YAML)::
 
-    diagrams: [case1_conventional.yaml, case1_muscle.yaml]   # relative to the sweep file
+    diagrams: [case1_conventional.yaml, case1_muscle]   # relative to the sweep file, or shipped
     set: ["ref.T=1.0"]                    # fixed overrides for every run (optional)
     grid:                                 # the Cartesian product of these values ...
       force.F: [40, 50, 60]
@@ -98,12 +98,21 @@ def load_sweep(path: str) -> tuple[list[tuple], list[str]]:
     if not isinstance(diagrams, list) or not diagrams:
         raise DiagramError("'diagrams' must list at least one diagram file", path,
                            doc.line_of("diagrams"))
-    dpaths = []
+    dpaths, shown = [], {}
     for i, d in enumerate(diagrams):
         p = os.path.normpath(os.path.join(base, str(d)))
+        shown[p] = os.path.relpath(p, base)
         if not os.path.isfile(p):
             line = diagrams.line_of(i) if isinstance(diagrams, LList) else doc.line
-            raise DiagramError(f"diagram '{d}': no such file", path, line)
+            from . import includes
+
+            try:  # a shipped diagram by name (case1_muscle) or as legcosim:case1_muscle.yaml
+                p = includes.resolve_diagram(str(d))[0]
+                shown[p] = str(d)
+            except DiagramError as e:
+                raise DiagramError(f"diagram '{d}': {e.message}", path, line) from None
+            if not os.path.isfile(p):
+                raise DiagramError(f"diagram '{d}': no such file", path, line)
         dpaths.append(p)
     fixed = [str(x) for x in doc.get("set", []) or []]
     sets: list[dict] = []
@@ -142,7 +151,7 @@ def load_sweep(path: str) -> tuple[list[tuple], list[str]]:
         for s in sets:
             over = fixed + [f"{k}={v!r}" if not isinstance(v, str) else f"{k}={v}"
                             for k, v in s.items()]
-            jobs.append((d, over, {"diagram": os.path.relpath(d, base), **s}, metrics))
+            jobs.append((d, over, {"diagram": shown[d], **s}, metrics))
     return jobs, dpaths
 
 

@@ -90,6 +90,20 @@ def _convert(node, loader: "_Loader", file: str, budget: list):
     return loader.construct_object(node, deep=True)
 
 
+# the usual slips, said plainly before PyYAML's own words
+_HINTS = (("found character '\\t'", "a tab; YAML indents with spaces only"),
+          ("expected <block end>", "a line indented more or less than the lines it belongs "
+           "with"),
+          ("mapping values are not allowed here", "a ':' YAML cannot place here (a key "
+           "indented under a value, or a value with ': ' that needs quotes)"),
+          ("expected ',' or '}'", "a '{...}' not closed, or a missing comma"),
+          ("expected ',' or ']'", "a '[...]' not closed, or a missing comma"))
+
+
+def _hint(msg: str) -> str:
+    return next((f"{hint}; PyYAML: " for pattern, hint in _HINTS if pattern in msg), "")
+
+
 def load_text(text: str, file: str):
     """Parse one YAML document into LMap/LList/scalars, raising DiagramError on any problem."""
     loader = _Loader(text)
@@ -100,7 +114,7 @@ def load_text(text: str, file: str):
             mark = e.problem_mark or e.context_mark
             line = mark.line + 1 if mark else None
             msg = " ".join(str(x) for x in (e.context, e.problem) if x)
-            raise DiagramError(f"YAML syntax error: {msg}", file, line) from None
+            raise DiagramError(f"YAML syntax error: {_hint(msg)}{msg}", file, line) from None
         except yaml.YAMLError as e:
             raise DiagramError(f"YAML error: {e}", file) from None
         except RecursionError:

@@ -1,0 +1,107 @@
+"""What a new user met trying legcosim from an empty folder, each now one clear line or the
+expected result: times with units, a shipped diagram named by its checkout path, ``--set``
+errors that name the ``--set``, ``--set`` of an FMU parameter given in ``parameters:``,
+shipped diagrams in a sweep file, an FMU's full description."""
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+
+from legcosim.blocks.base import did_you_mean
+from legcosim.runner import diagram, sweep
+from legcosim.runner.cli import main
+from legcosim.runner.errors import DiagramError
+
+MOTOR = """\
+simulation: {t_end: %s, step: %s}
+blocks:
+  ref:  {type: step, t0: 5 ms, after: 0.2}
+  load: {type: constant, value: -1.0}
+  m:    {type: dc_motor, ratio: 0.03, sample_time: %s}
+connections: [ref.y -> m.ref, load.y -> m.load]
+"""
+
+
+def test_simulation_times_with_units_give_the_same_run_bit_for_bit(tmp_path):
+    plain, units = tmp_path / "plain.yaml", tmp_path / "units.yaml"
+    plain.write_text(MOTOR % ("0.02", "1.0e-4", "2.0e-4"))
+    units.write_text(MOTOR % ("20 ms", "100 us", "0.2 ms"))
+    a, b = diagram.load(str(plain)), diagram.load(str(units))
+    assert (b.t_end, b.step) == (a.t_end, a.step) == (0.02, 1e-4)
+    ta, tb = a.system.run().traces, b.system.run().traces
+    assert list(ta.columns) == list(tb.columns) and len(ta) == 201
+    assert np.array_equal(ta.to_numpy(), tb.to_numpy())  # bit-identical
+    assert ta["m.x"].iloc[-1] != 0.0  # the motor moved (on every other tick: sample_time)
+
+
+def test_a_shipped_diagram_named_by_its_checkout_path_says_how_to_run_it(tmp_path, capsys,
+                                                                         monkeypatch):
+    monkeypatch.chdir(tmp_path)  # an empty folder: there is no diagrams/ here
+    assert main(["validate", "diagrams/case1_muscle.yaml"]) == 2
+    assert capsys.readouterr().err == (
+        "diagrams/case1_muscle.yaml: no such file; the shipped diagram 'case1_muscle' is found "
+        "by its name alone: `legcosim run case1_muscle`\n")
+    assert main(["validate", "case1_muscle"]) == 0
+
+
+def test_a_wrong_set_names_the_set(tmp_path):
+    p = tmp_path / "m.yaml"
+    p.write_text(MOTOR % ("0.02", "1.0e-4", "2.0e-4"))
+    for item, msg in [("mm.dob=false", "--set mm.dob=false: no block or parameter group 'mm'; "
+                                       "did you mean 'm'?"),
+                      ("m.dob", "--set m.dob: expected BLOCK.PARAM=VALUE (or GROUP.KEY=VALUE)"),
+                      ("m.dob=[", "--set m.dob=[: cannot parse the value")]:
+        with pytest.raises(DiagramError) as e:
+            diagram.load(str(p), overrides=[item])
+        assert str(e.value) == msg
+
+
+def test_did_you_mean_names_each_candidate_once():
+    assert did_you_mean("ee", ["g", "e", "e", "substeps"], n=3) == "; did you mean 'e'?"
+
+
+@pytest.mark.parametrize("version", (2, 3))
+def test_set_changes_an_fmu_parameter_given_in_parameters(tmp_path, test_fmus, version):
+    p = tmp_path / "lag.yaml"
+    p.write_text(f"simulation: {{t_end: 0.2, step: 1.0e-3}}\nblocks:\n"
+                 f"  u: {{type: constant, value: 1.0}}\n"
+                 f"  f: {{type: fmu, path: {test_fmus[('lag', version)]}, "
+                 f"parameters: {{tau: 0.05}}}}\nconnections: [u.y -> f.u]\n")
+    for tau, over in [(0.05, []), (0.02, ["f.tau=0.02"])]:
+        ld = diagram.load(str(p), overrides=over)
+        assert ld.params["f"]["parameters"] == {"tau": tau}
+        df = ld.system.run().traces
+        t = df["time"].to_numpy()
+        # tau y' = u - y from y = 0, exact under the zero-order hold: y = 1 - exp(-t / tau)
+        np.testing.assert_allclose(df["f.y"], 1 - np.exp(-t / tau), rtol=0, atol=1e-12)
+
+
+def test_a_sweep_file_names_shipped_diagrams(tmp_path):
+    s = tmp_path / "sweep.yaml"
+    s.write_text("diagrams: [case1_conventional, 'legcosim:case1_muscle.yaml']\n"
+                 "grid: {force.F: [40, 60]}\n")
+    jobs, paths = sweep.load_sweep(str(s))
+    assert [os.path.basename(p) for p in paths] == ["case1_conventional.yaml",
+                                                     "case1_muscle.yaml"]
+    assert all(os.path.isfile(p) for p in paths)
+    assert [(j[2]["diagram"], j[2]["force.F"]) for j in jobs] == [
+        ("case1_conventional", 40), ("case1_conventional", 60),
+        ("legcosim:case1_muscle.yaml", 40), ("legcosim:case1_muscle.yaml", 60)]
+    s.write_text("diagrams: [case1_conventionl]\n")
+    with pytest.raises(DiagramError) as e:
+        sweep.load_sweep(str(s))
+    assert str(e.value).startswith(f"{s}:1: diagram 'case1_conventionl': no such file, nor a "
+                                   "shipped diagram; did you mean 'case1_conventional'?")
+
+
+def test_an_exported_fmu_carries_the_blocks_whole_first_sentence(tmp_path):
+    from fmpy import read_model_description
+
+    from legcosim.runner.export_fmu import export_fmu
+
+    out = export_fmu("dc_motor", str(tmp_path / "m.fmu"), {}, {})
+    assert read_model_description(str(out)).description == (
+        "DC motor with transmission, position PD + disturbance observer, current loop and "
+        "voltage/current limits.")
