@@ -1,6 +1,6 @@
 """The README stays true: every command in its ``sh`` blocks runs, as a user would run it, in
-an empty folder holding the files the README shows (a fenced block whose first line is
-``# NAME``)."""
+an empty folder holding only the files the README shows (a fenced block whose first line is
+``# NAME``): no checkout beside it, the shipped diagrams by name."""
 from __future__ import annotations
 
 import os
@@ -9,9 +9,8 @@ import shlex
 import subprocess
 import sys
 
+import pandas as pd
 import pytest
-
-from legcosim.runner import includes
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 README = os.path.join(ROOT, "README.md")
@@ -19,7 +18,8 @@ BIN = os.path.dirname(sys.executable)
 # run elsewhere: `make` targets (the Makefile and CI run them), the long experiment set
 # (tests/test_repro.py), and the Dask cluster commands, which take a real HOST (their options
 # are checked below)
-SKIP = (("make",), ("dask",), ("legcosim", "reproduce"), ("legcosim", "sweep"))
+SKIP = (("make",), ("dask",), ("legcosim", "reproduce"))
+CLUSTER = "tcp://HOST:8786"
 
 
 def blocks(kind: str) -> list[str]:
@@ -32,7 +32,7 @@ def commands() -> list[list[str]]:
     for b in blocks("sh"):
         for line in b.splitlines():
             argv = shlex.split(line, comments=True)
-            if argv and not any(tuple(argv[:len(s)]) == s for s in SKIP):
+            if argv and not any(tuple(argv[:len(s)]) == s for s in SKIP) and CLUSTER not in argv:
                 out.append(argv)
     return out
 
@@ -42,7 +42,7 @@ def test_the_readme_shows_commands_and_files():
     assert len(cmds) >= 7 and all(c[0] == "legcosim" for c in cmds), cmds
     named = [b.splitlines()[0] for k in ("yaml", "python") for b in blocks(k)
              if b.startswith("# ") and re.match(r"# [\w.]+\.(yaml|py)\b", b)]
-    assert {"# lag.yaml", "# my_blocks.py"} <= {n.split(",")[0] for n in named}
+    assert {"# lag.yaml", "# my_blocks.py", "# sweep.yaml"} <= {n.split(",")[0] for n in named}
 
 
 def test_every_readme_command_runs(tmp_path):
@@ -51,7 +51,6 @@ def test_every_readme_command_runs(tmp_path):
             m = re.match(r"# ([\w.]+\.(?:yaml|py))\b", b)
             if m:
                 (tmp_path / m.group(1)).write_text(b)
-    os.symlink(includes.shipped_root(), tmp_path / "diagrams")
     env = dict(os.environ, PATH=BIN + os.pathsep + os.environ.get("PATH", ""))
     for argv in commands():
         r = subprocess.run(argv, cwd=tmp_path, env=env, capture_output=True, text=True,
@@ -62,6 +61,9 @@ def test_every_readme_command_runs(tmp_path):
     for f in ("lag.png", "lever.png", "case1_muscle.png"):
         assert (tmp_path / f).read_bytes()[:4] == b"\x89PNG", f
     assert (tmp_path / "runs" / "m60" / "run.json").exists()
+    rows = pd.read_csv(tmp_path / "sweep" / "results.csv")
+    assert list(rows["diagram"]) == ["case1_conventional"] * 2 + ["case1_muscle"] * 2
+    assert set(rows["status"]) <= {"ok", "failed"}  # a leg may fall; none is an error
 
 
 @pytest.mark.parametrize("argv, option", [(["dask", "scheduler", "--help"], "--port"),
