@@ -47,6 +47,12 @@ class Formatter(argparse.ArgumentDefaultsHelpFormatter):
         return super()._fill_text(text, width, indent)
 
 
+def _runs_engine(p) -> None:
+    """``--engine`` of the commands that make many runs (threshold, sweep)."""
+    p.add_argument("--engine", choices=("auto", "python", "compiled", "best"), default=None,
+                   help=ENGINE)
+
+
 def examples(*lines: str) -> str:
     """An epilog: ``examples:`` and one command per line."""
     return "examples:\n" + "".join(f"  {line}\n" for line in lines)
@@ -201,8 +207,7 @@ def build_parser(cmds, version: str) -> argparse.ArgumentParser:
     th.add_argument("--workers", type=int, default=None, help="parallel runs (default: cores)")
     th.add_argument("--set", action="append", metavar="BLOCK.PARAM=VALUE", help=SET)
     th.add_argument("--json", action="store_true", help="print the result as one JSON object")
-    th.add_argument("--engine", choices=("auto", "python", "compiled", "best"), default=None,
-                    help=ENGINE)
+    _runs_engine(th)
     th.set_defaults(fn=cmds._cmd_threshold)
 
     sw = sub.add_parser("sweep", help="run diagrams over a grid or list of parameter sets",
@@ -218,8 +223,7 @@ def build_parser(cmds, version: str) -> argparse.ArgumentParser:
                     help="parallel runs on this machine (default: cores)")
     sw.add_argument("--scheduler", metavar="ADDRESS", help="a Dask distributed scheduler, "
                     "tcp://HOST:8786 (instead of local workers)")
-    sw.add_argument("--engine", choices=("auto", "python", "compiled", "best"), default=None,
-                    help=ENGINE)
+    _runs_engine(sw)
     sw.add_argument("--out", metavar="DIR", help="folder for results.parquet and results.csv")
     sw.add_argument("--force", action="store_true", help="replace the results already in --out")
     sw.set_defaults(fn=cmds._cmd_sweep)
