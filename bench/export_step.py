@@ -3,17 +3,23 @@
 The block (default ``dc_motor`` in position mode; ``--block allocation`` the mono_bi
 allocation) is exported to a temporary folder, loaded with fmpy's ``FMU2Slave`` in this
 process (pythonfmu runs the block's Python code here), initialised, its inputs set once, and
-stepped ``--steps`` times (1e-4 s each); the time per doStep is the minimum over
-``--repeat`` rounds.
+stepped ``--steps`` times (1e-4 s each); with ``--get`` every output is read after each
+doStep, as a master reads them. The time per step is the minimum over ``--repeat`` rounds.
 
-``--peer uncached`` times, in the same process and alternating round by round with the
-normal block, a second instance of the same FMU whose block runs with the kernel lookup of
-legcosim before ``KernelBlock.kernel()`` was cached (the kernel text rebuilt and compared on
-every ``outputs``/``update`` call): the ratio of the two is what the cache saves per step.
-The peer's blocks give the same outputs (checked at the end).
+A peer, a second instance of the same FMU, is timed in the same process, alternating round
+by round with the normal one (both give the same outputs, checked at the end):
 
-    .venv/bin/python bench/export_step.py [--block dc_motor|allocation] [--peer uncached]
-                                          [--steps N] [--repeat N] [--json]
+``--peer uncached`` (default) its block looks its kernel up as legcosim did before
+    ``KernelBlock`` kept it from one ``setup`` to the next (the kernel text written again and
+    compared on every ``outputs``/``update`` call);
+``--peer copy`` its outputs are read on a deep copy of the block (what every getter did
+    before a kernel block's outputs were read on the block itself; still the way for a block
+    without a kernel);
+``--peer none``.
+
+    .venv/bin/python bench/export_step.py [--block dc_motor|allocation] [--get]
+                                          [--peer uncached|copy|none] [--steps N] [--repeat N]
+                                          [--json]
 """
 from __future__ import annotations
 
@@ -90,7 +96,8 @@ def _slave_of(fmu_name: str):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--block", choices=sorted(BLOCKS), default="dc_motor")
-    ap.add_argument("--peer", choices=("none", "uncached"), default="uncached")
+    ap.add_argument("--peer", choices=("uncached", "copy", "none"), default="uncached")
+    ap.add_argument("--get", action="store_true", help="read every output after each doStep")
     ap.add_argument("--steps", type=int, default=20000)
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--json", action="store_true")
@@ -101,22 +108,28 @@ def main(argv=None) -> int:
     values, inputs = BLOCKS[a.block]
     with tempfile.TemporaryDirectory() as d:
         path = str(export_fmu(a.block, os.path.join(d, "x.fmu"), values))
-        runs = {"cached": _open(path, "cached")}
-        if a.peer == "uncached":
-            runs["uncached"] = _open(path, "uncached")
-            slave = _slave_of("uncached")
-            slave._blk.__class__ = _uncached(type(slave._blk))
+        runs = {"this": _open(path, "this")}
+        if a.peer != "none":
+            runs["peer"] = _open(path, "peer")
+            slave = _slave_of("peer")
+            if a.peer == "uncached":
+                slave._blk.__class__ = _uncached(type(slave._blk))
+            else:
+                slave._assigned = lambda blk: None  # every read on a copy of the block
         for fmu, ins, _outs in runs.values():
             vals = [float(inputs.get(v.name, 0.1)) if inputs else 0.1 for v in ins]
             fmu.setReal([v.valueReference for v in ins], vals)
         best = {k: float("inf") for k in runs}
         t = {k: 0.0 for k in runs}
         for _r in range(a.repeat):
-            for k, (fmu, _ins, _outs) in runs.items():
+            for k, (fmu, _ins, outs) in runs.items():
+                get = fmu.getReal if a.get else None
                 t0 = time.perf_counter()
                 for _ in range(a.steps):
                     fmu.doStep(currentCommunicationPoint=t[k], communicationStepSize=DT)
                     t[k] += DT
+                    if get is not None:
+                        get(outs)
                 best[k] = min(best[k], (time.perf_counter() - t0) / a.steps)
         ys = {k: fmu.getReal(outs) for k, (fmu, _i, outs) in runs.items()}
         same = len({tuple(y) for y in ys.values()}) == 1
@@ -124,16 +137,17 @@ def main(argv=None) -> int:
             fmu.terminate()
             fmu.freeInstance()
             shutil.rmtree(fmu.folder, ignore_errors=True)
-    out = {"block": a.block, "steps": a.steps, "repeat": a.repeat,
-           "dostep_us": best["cached"] * 1e6,
-           "uncached_dostep_us": best["uncached"] * 1e6 if "uncached" in best else None,
+    out = {"block": a.block, "steps": a.steps, "repeat": a.repeat, "get": a.get,
+           "what": "doStep + read outputs" if a.get else "doStep", "peer": a.peer,
+           "step_us": best["this"] * 1e6,
+           "peer_step_us": best["peer"] * 1e6 if "peer" in best else None,
            "same_outputs": same}
-    out["ratio"] = (out["uncached_dostep_us"] / out["dostep_us"]
-                    if out["uncached_dostep_us"] is not None else None)
+    out["ratio"] = (out["peer_step_us"] / out["step_us"]
+                    if out["peer_step_us"] is not None else None)
     return report(out, a.json, (
-        (None, "{block}: one doStep {dostep_us:.2f} us (best of {repeat} x {steps} steps)"),
-        ("ratio", "  peer with the uncached kernel lookup: {uncached_dostep_us:.2f} us, "
-                  "{ratio:.2f}x (same outputs: {same_outputs})"),
+        (None, "{block}: {what} {step_us:.2f} us (best of {repeat} x {steps} steps)"),
+        ("ratio", "  peer {peer}: {peer_step_us:.2f} us, {ratio:.2f}x (same outputs: "
+                  "{same_outputs})"),
     ))
 
 

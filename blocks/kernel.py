@@ -29,9 +29,11 @@ Blocks know nothing of the engine: a kernel is a description, not a compiled obj
 """
 from __future__ import annotations
 
+import ast
 import functools
 import math
 import re
+import textwrap
 from dataclasses import dataclass
 from typing import Callable
 
@@ -60,6 +62,17 @@ class Kernel:
         for m in _SELF.finditer(self.outputs + "\n" + self.update):
             seen.setdefault(m.group(1), None)
         return list(seen)
+
+
+def assigned(stmts: str) -> set[str]:
+    """The ``NAME`` of every ``self.NAME`` that the statements assign (``=``, ``+=``, a
+    tuple's element): all that running them can change of the block."""
+    text = textwrap.dedent(stmts).strip("\n")
+    if not text.strip():
+        return set()
+    return {n.attr for n in ast.walk(ast.parse(text)) if isinstance(n, ast.Attribute)
+            and isinstance(n.ctx, ast.Store) and isinstance(n.value, ast.Name)
+            and n.value.id == "self"}
 
 
 def port_names(kind: str, i: int, width: int) -> list[str]:

@@ -260,10 +260,9 @@ def _make_kernel_function(stmts: str, state: tuple, outputs: list[str], funcs: d
     text = textwrap.dedent(stmts).strip("\n")
     if not text.strip():
         return None
-    tree = ast.parse(text)
-    stored = {n.attr for n in ast.walk(tree) if isinstance(n, ast.Attribute)
-              and isinstance(n.ctx, ast.Store) and isinstance(n.value, ast.Name)
-              and n.value.id == "self"}
+    from legcosim.blocks.kernel import assigned
+
+    stored = assigned(text)
     ins, attrs = {}, {}
     for m in _NAMES.finditer(text):
         w = m.group(1)

@@ -14,9 +14,10 @@ process that loads the FMU. The script imports this module, so at run time the F
 Protocol (the engine's, see ``runner/engine.py``): at tick k the block's outputs are
 ``outputs(t_k, u_k)``, then ``update(t_k, u_k)`` advances it to t_{k+1}.
 
-* Getting an output computes ``outputs(t_k, u)`` from the inputs set so far, on a copy of the
-  block (so a getter never changes the block: blocks may change state in ``outputs``, e.g. a
-  motor that starts on its reference). A function block's outputs therefore follow its inputs
+* Getting an output computes ``outputs(t_k, u)`` from the inputs set so far and leaves the
+  block as it was (a getter never changes the block: blocks may change state in ``outputs``,
+  e.g. a motor that starts on its reference): a block whose outputs are its kernel's gets back
+  the attributes its ``outputs`` statements assign, any other block is called on a copy. A function block's outputs therefore follow its inputs
   at the same communication point (direct feedthrough, declared in ModelStructure), a stateful
   block's do not.
 * ``doStep(t_k, h)`` calls the block's own ``outputs(t_k, u)`` and ``update(t_k, u)`` and moves
@@ -46,6 +47,8 @@ from pythonfmu import Fmi2Slave as _PyFmi2Slave
 from pythonfmu.enums import Fmi2Status
 from pythonfmu.variables import Boolean, Integer, Real, String
 
+from legcosim.blocks.kernel import KernelBlock, assigned
+
 __all__ = ["BlockSlave"]
 
 _TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
@@ -73,6 +76,7 @@ class BlockSlave(_PyFmi2Slave):
         self._t0 = 0.0
         self._blk = None
         self._y = None          # cached outputs for the current inputs and tick
+        self._peek_kernel = self._peek_names = None  # see _assigned
         self._k = 0             # tick
         self._j = 0             # communication step within the tick
         self._stepped = False
@@ -177,13 +181,42 @@ class BlockSlave(_PyFmi2Slave):
                 nan = math.nan if self._broken else 0.0
                 return [nan if w == 1 else np.full(w, nan) for _n, w in self.SPEC["outputs"]]
             try:
-                y = copy.deepcopy(self._blk).outputs(self._time(), *self._u)
+                y = self._peek(self._time())
             except Exception as e:  # noqa: BLE001 - reported through the log, outputs NaN
                 self._error(f"outputs at t = {self._time()!r}", e)
                 return [math.nan if w == 1 else np.full(w, math.nan)
                         for _n, w in self.SPEC["outputs"]]
             self._y = list(y)
         return self._y
+
+    def _peek(self, t):
+        """The block's outputs at ``t`` for the inputs set so far, the block left as it was: a
+        block whose outputs are its kernel's gets back the attributes the kernel's ``outputs``
+        statements assign (all they can change), any other block is called on a copy."""
+        blk = self._blk
+        names = self._assigned(blk)
+        if names is None:
+            return copy.deepcopy(blk).outputs(t, *self._u)
+        d = blk.__dict__
+        saved = {n: d[n] for n in names if n in d}
+        try:
+            return blk.outputs(t, *self._u)
+        finally:
+            for n in names:
+                if n in saved:
+                    d[n] = saved[n]
+                else:
+                    d.pop(n, None)
+
+    def _assigned(self, blk):
+        """What the kernel's ``outputs`` statements assign, ``None`` for a block whose
+        ``outputs`` is not its kernel's (or that has no kernel)."""
+        k = blk.kernel() if type(blk).outputs is KernelBlock.outputs else None
+        if k is None:
+            return None
+        if self._peek_kernel is not k:  # (made again at each setup)
+            self._peek_kernel, self._peek_names = k, tuple(sorted(assigned(k.outputs)))
+        return self._peek_names
 
     # -- FMI --------------------------------------------------------------------------------
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):

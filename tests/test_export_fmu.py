@@ -186,3 +186,41 @@ def test_inherited_width_from_the_command_line(tmp_path):
 def test_exporting_an_fmu_block_is_refused(tmp_path):
     with pytest.raises(ExportError, match="FMU already"):
         export_fmu("fmu", tmp_path / "x.fmu")
+
+
+def test_reading_outputs_leaves_the_exported_block_as_it_was(fmus):
+    """A getter computes the outputs from the block's state and gives back what they change:
+    the motor that starts on its reference shows x = ref(0) for each reference set before the
+    first doStep (a read latches none), and reading every output twice a step leaves the
+    trajectory of the Python block started on the last one."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    path = str(fmus["motor_ref"])
+    md = read_model_description(path)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    outs = [vr[n] for n in ("x", "v", "i", "V", "tau_hat")]
+    folder = extract(path)
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=folder,
+                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="m")
+    try:
+        fmu.instantiate()
+        fmu.setupExperiment(startTime=0.0)
+        fmu.enterInitializationMode()
+        fmu.exitInitializationMode()
+        for ref in (0.3, 0.5):
+            fmu.setReal([vr["ref"], vr["load"]], [ref, -0.02])
+            x0 = _python_motor(0, ref, -0.02, start="reference")[0, 0]
+            assert fmu.getReal([vr["x"]]) == [x0] and abs(x0 - ref) < 1e-15
+        rows = []
+        for k in range(40):
+            rows.append(fmu.getReal(outs))
+            assert fmu.getReal(outs) == rows[-1]
+            fmu.doStep(currentCommunicationPoint=k * 1e-4, communicationStepSize=1e-4)
+        fmu.terminate()
+    finally:
+        fmu.freeInstance()
+        shutil.rmtree(folder, ignore_errors=True)
+    want = _python_motor(39, 0.5, -0.02, start="reference")
+    np.testing.assert_array_equal(np.array(rows), want)
+    assert np.ptp(want[:, 2]) > 0.0  # the current moved: a trajectory, not a constant
