@@ -282,7 +282,9 @@ def _cmd_compare(a) -> int:
         print(f"{len(cmp.table) - bad} passed, {bad} failed (rtol={a.rtol:g}, atol={a.atol:g})"
               f": the runs {verdict}")
     if a.plot:
-        compare.plot_differences(cmp, a.plot, rtol=a.rtol, atol=a.atol)
+        compare.plot_differences(cmp, a.plot, rtol=a.rtol, atol=a.atol,
+                                 names=(a.run_a, a.run_b), units={**(mb or {}).get("units", {}),
+                                                                  **(ma or {}).get("units", {})})
         if not a.json:
             print(f"difference plot: {a.plot}")
     return EXIT_OK if cmp.passed else EXIT_FAILED

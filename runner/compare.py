@@ -187,32 +187,37 @@ def to_records(cmp: Comparison) -> dict:
 
 
 def plot_differences(cmp: Comparison, out: str, rtol: float, atol: float,
-                     max_signals: int = 8) -> None:
-    """|a - b| of the worst signals against the tolerance band atol + rtol*|b|."""
-    from .plot import figure_out, pyplot
+                     max_signals: int = 8, names: tuple[str, str] = ("A", "B"),
+                     units: dict | None = None) -> None:
+    """|a - b| of the worst signals against the tolerance band atol + rtol*|b|; ``names``
+    of the two runs for the title, ``units`` (port -> unit, run.json's) for the y axes."""
+    from .plot import _unit_label, figure_out, pyplot
 
     plt = pyplot()
-    names = [s for s in cmp.table["signal"] if s in cmp.diffs][:max_signals]
-    if not names:
+    shown = [s for s in cmp.table["signal"] if s in cmp.diffs][:max_signals]
+    if not shown:
         raise DiagramError("nothing to plot: no signal was compared", out)
-    fig, axes = plt.subplots(len(names), 1, figsize=(8, 1.9 * len(names) + 0.8), sharex=True,
+    fig, axes = plt.subplots(len(shown), 1, figsize=(8, 1.9 * len(shown) + 0.9), sharex=True,
                              squeeze=False)
-    for ax, c in zip(axes[:, 0], names):
+    for k, (ax, c) in enumerate(zip(axes[:, 0], shown)):
         x, y = cmp.diffs[c]
         d = np.abs(x - y)
         band = atol + rtol * np.abs(y)
         floor = max(np.nanmin(band[band > 0]) if np.any(band > 0) else 1e-300, 1e-300) * 1e-3
         ax.fill_between(cmp.time, floor, band, color="tab:green", alpha=0.2, lw=0,
-                        label="tolerance atol + rtol|B|")
+                        label="tolerance atol + rtol |B|")
         ax.plot(cmp.time, np.maximum(d, floor), color="tab:red", lw=1.0, label="|A - B|")
         ax.set_yscale("log")
-        ax.set_ylabel(c, fontsize=8)
-        ax.grid(True, alpha=0.3, which="both")
+        ax.set_ylabel(f"|A - B| {c}" + _unit_label([c], units or {}), fontsize=8)
+        ax.grid(True, alpha=0.3, which="major")
         bad = d > band
         if bad.any():
-            ax.plot(cmp.time[bad], d[bad], "x", color="tab:red", ms=3)
-        ax.legend(loc="best", fontsize=7)
+            ax.plot(cmp.time[bad], d[bad], "x", color="tab:red", ms=3,
+                    label="outside the tolerance")
+        if k == 0:
+            ax.legend(loc="best", fontsize=7)
     axes[-1, 0].set_xlabel("time [s]")
-    fig.suptitle(f"A - B against the tolerance (rtol={rtol:g}, atol={atol:g})", fontsize=10)
+    fig.suptitle(f"A = {names[0]}, B = {names[1]}: |A - B| against the tolerance "
+                 f"(rtol={rtol:g}, atol={atol:g})", fontsize=10)
     fig.tight_layout()
     figure_out(fig, out)

@@ -121,12 +121,24 @@ def test_failures_first_and_time_of_the_largest_difference(runs, capsys):
     assert "u.y" in table and "lag.y" in table and "zero.y" not in table
 
 
-def test_difference_plot(runs, tmp_path, capsys):
+def test_difference_plot(runs, tmp_path, capsys, monkeypatch):
     a, c = runs("a"), runs("c", "--set", "u.after=1.001")
     png = str(tmp_path / "new" / "d.png")
     assert main(["compare", a, c, "--plot", png]) == 1
     with open(png, "rb") as f:
         assert f.read(8) == b"\x89PNG\r\n\x1a\n"
+    figs = []
+    monkeypatch.setattr(plot, "figure_out", lambda fig, out: figs.append(fig))
+    clk = tmp_path / "clock.yaml"
+    clk.write_text(CLOCK % "1.0")
+    d, e = str(tmp_path / "d"), str(tmp_path / "e")
+    assert main(["run", str(clk), "--out", d, "-q"]) == 0
+    assert main(["run", str(clk), "--out", e, "-q", "--set", "g.K=2.5"]) == 0
+    assert main(["compare", d, e, "--plot", png]) == 1
+    fig = figs[0]
+    assert fig._suptitle.get_text().startswith(f"A = {d}, B = {e}: |A - B| against")
+    labels = [ax.get_ylabel() for ax in fig.axes]
+    assert labels[0] == "|A - B| g.y" and "|A - B| c.t [s]" in labels  # clock time in s
 
 
 def test_plot_formats_folders_units_and_per_run_lookup(tmp_path, capsys):
