@@ -105,3 +105,18 @@ def test_an_exported_fmu_carries_the_blocks_whole_first_sentence(tmp_path):
     assert read_model_description(str(out)).description == (
         "DC motor with transmission, position PD + disturbance observer, current loop and "
         "voltage/current limits.")
+
+
+def test_a_missing_fmu_of_ones_own_is_just_not_found(tmp_path):
+    from legcosim.runner.fmubuild import FMUS_DIR
+
+    p = tmp_path / "f.yaml"
+    for path, hint in [(tmp_path / "Ball.fmu", False),
+                       (FMUS_DIR / "build" / "no_such_fmi2.fmu", True)]:
+        p.write_text(f"simulation: {{t_end: 1.0, step: 0.1}}\nblocks:\n"
+                     f"  f: {{type: fmu, path: {path}}}\n")
+        with pytest.raises(DiagramError) as e:
+            diagram.load(str(p))
+        msg = f"{p}:3: block 'f' (fmu): FMU file '{path}' not found"
+        assert str(e.value).startswith(msg) and ("legcosim build-fmus" in str(e.value)) == hint
+        assert hint or str(e.value) == msg

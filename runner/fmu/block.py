@@ -109,13 +109,14 @@ class FMUBlock(FMULifeCycle, CompiledFMU, GeneralStep, Block):
         self.output_names = self.__dict__.pop("outputs")
         path = Path(self.path)
         if not path.is_file():
-            from ..fmubuild import built_fmu, default_out_dir
+            from ..fmubuild import FMUS_DIR, built_fmu, default_out_dir
 
             path = built_fmu(path) or path
-        if not path.is_file():
-            raise BlockError(f"FMU file '{self.path}' not found (the shipped FMUs are built by "
-                             f"`legcosim build-fmus` or `make fmus`, into {default_out_dir()})",
-                             "path")
+            if not path.is_file():  # the build hint only where a shipped diagram looks
+                shipped = path.parent.resolve() == (FMUS_DIR / "build").resolve()
+                raise BlockError(f"FMU file '{self.path}' not found" + (
+                    f" (the shipped FMUs are built by `legcosim build-fmus` or `make fmus`, "
+                    f"into {default_out_dir()})" if shipped else ""), "path")
         md, self.fmi_version = load(path, self.validate)
         self.model_description = md
         self._path = path
