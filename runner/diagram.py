@@ -77,6 +77,7 @@ class _Resolver:
     def __init__(self, params: LMap):
         self.params = params
         self.busy: set[str] = set()
+        self.from_set: list[str] = []  # the --set items the last lookups read
 
     def lookup(self, name: str):
         node: Any = self.params
@@ -87,6 +88,9 @@ class _Resolver:
                 prefix = ".".join(parts[:i])
                 opts = [(prefix + "." if prefix else "") + str(k) for k in here]
                 raise ExprError(f"unknown parameter '{name}'{_mean(name, opts)}")
+            origin = getattr(node, "srcfile", {}).get(part)
+            if origin and i == len(parts) - 1 and origin.startswith("--set"):
+                self.from_set.append(origin)
             node = node[part]
         if name in self.busy:
             raise ExprError(f"parameter '{name}' refers to itself")
@@ -289,9 +293,11 @@ def load(path: str, overrides: list[str] | tuple = (), t_end: float | None = Non
                                        f"{_mean(k, known)} (known: {', '.join(known) or 'none'})",
                                        pw.file, pw.line)
                 try:
+                    res.from_set.clear()
                     v = res.value(v)
                 except ExprError as e:
-                    raise DiagramError(f"block '{name}': parameter '{k}': {e}", pw.file,
+                    via = f" (it reads {', '.join(res.from_set)})" if res.from_set else ""
+                    raise DiagramError(f"block '{name}': parameter '{k}': {e}{via}", pw.file,
                                        pw.line) from None
                 p = known.get(k)
                 if p is not None and isinstance(v, str) and p.kind in ("float", "any") and \

@@ -120,3 +120,19 @@ def test_a_missing_fmu_of_ones_own_is_just_not_found(tmp_path):
         msg = f"{p}:3: block 'f' (fmu): FMU file '{path}' not found"
         assert str(e.value).startswith(msg) and ("legcosim build-fmus" in str(e.value)) == hint
         assert hint or str(e.value) == msg
+
+
+def test_an_expression_that_fails_on_a_set_value_names_the_set(tmp_path):
+    p = tmp_path / "g.yaml"
+    p.write_text("params:\n  gear: {N: 34.2}\nsimulation: {t_end: 0.01, step: 1.0e-3}\n"
+                 "blocks:\n  k: {type: constant, value: '= 1 / gear.N'}\n")
+    assert diagram.load(str(p), overrides=["gear.N=50"]).params["k"]["value"] == 1 / 50
+    for value, why in [("3kg", "arithmetic on a non-number ('3kg')"), ("0", "division by zero")]:
+        with pytest.raises(DiagramError) as e:
+            diagram.load(str(p), overrides=[f"gear.N={value}"])
+        assert str(e.value) == (f"{p}:5: block 'k': parameter 'value': {why} "
+                                f"(it reads --set gear.N={value})")
+    p.write_text(p.read_text().replace("gear.N'", "gear.M'"))
+    with pytest.raises(DiagramError) as e:
+        diagram.load(str(p))
+    assert str(e.value).endswith("unknown parameter 'gear.M'; did you mean 'gear.N'?")
