@@ -51,6 +51,13 @@ def shipped() -> list[tuple[str, str, str]]:
                         break
             desc = " ".join(words)
             desc = re.split(r"\.\s+(?=[A-Z])", desc)[0].rstrip(".:")
+            if len(desc) > 160:  # a long first sentence: up to its first colon outside ()
+                depth = 0
+                for i, ch in enumerate(desc):
+                    depth += (ch == "(") - (ch == ")")
+                    if ch == ":" and depth == 0 and desc[i + 1:i + 2] == " ":
+                        desc = desc[:i]
+                        break
             out.append((f[:-5], p, desc))
     return out
 

@@ -136,3 +136,16 @@ def test_an_expression_that_fails_on_a_set_value_names_the_set(tmp_path):
     with pytest.raises(DiagramError) as e:
         diagram.load(str(p))
     assert str(e.value).endswith("unknown parameter 'gear.M'; did you mean 'gear.N'?")
+
+
+def test_the_diagram_list_says_what_each_is_in_one_line():
+    from legcosim.runner import includes
+
+    desc = {n: d for n, _, d in includes.shipped()}
+    # a first sentence past 160 characters ends at its first colon outside parentheses
+    assert desc["case1_muscle_cocontraction"] == (
+        "Case1, muscle actuation, with co-contraction of the stance leg's antagonistic wires "
+        "(the thesis' future work, stiffness control)")
+    assert desc["case1_mono_only"].endswith("e5 in the stance leg (Sec. 4.3.2)")
+    assert "build them with `legcosim build-fmus`" in desc["case1_muscle_fmu"]  # kept: in ()
+    assert desc["case1_muscle"].endswith("each wire wound by its own DC motor")  # short: whole
