@@ -105,3 +105,47 @@ def test_an_exported_fmu_carries_the_blocks_whole_first_sentence(tmp_path):
     assert read_model_description(str(out)).description == (
         "DC motor with transmission, position PD + disturbance observer, current loop and "
         "voltage/current limits.")
+
+
+def test_a_missing_fmu_of_ones_own_is_just_not_found(tmp_path):
+    from legcosim.runner.fmubuild import FMUS_DIR
+
+    p = tmp_path / "f.yaml"
+    for path, hint in [(tmp_path / "Ball.fmu", False),
+                       (FMUS_DIR / "build" / "no_such_fmi2.fmu", True)]:
+        p.write_text(f"simulation: {{t_end: 1.0, step: 0.1}}\nblocks:\n"
+                     f"  f: {{type: fmu, path: {path}}}\n")
+        with pytest.raises(DiagramError) as e:
+            diagram.load(str(p))
+        msg = f"{p}:3: block 'f' (fmu): FMU file '{path}' not found"
+        assert str(e.value).startswith(msg) and ("legcosim build-fmus" in str(e.value)) == hint
+        assert hint or str(e.value) == msg
+
+
+def test_an_expression_that_fails_on_a_set_value_names_the_set(tmp_path):
+    p = tmp_path / "g.yaml"
+    p.write_text("params:\n  gear: {N: 34.2}\nsimulation: {t_end: 0.01, step: 1.0e-3}\n"
+                 "blocks:\n  k: {type: constant, value: '= 1 / gear.N'}\n")
+    assert diagram.load(str(p), overrides=["gear.N=50"]).params["k"]["value"] == 1 / 50
+    for value, why in [("3kg", "arithmetic on a non-number ('3kg')"), ("0", "division by zero")]:
+        with pytest.raises(DiagramError) as e:
+            diagram.load(str(p), overrides=[f"gear.N={value}"])
+        assert str(e.value) == (f"{p}:5: block 'k': parameter 'value': {why} "
+                                f"(it reads --set gear.N={value})")
+    p.write_text(p.read_text().replace("gear.N'", "gear.M'"))
+    with pytest.raises(DiagramError) as e:
+        diagram.load(str(p))
+    assert str(e.value).endswith("unknown parameter 'gear.M'; did you mean 'gear.N'?")
+
+
+def test_the_diagram_list_says_what_each_is_in_one_line():
+    from legcosim.runner import includes
+
+    desc = {n: d for n, _, d in includes.shipped()}
+    # a first sentence past 160 characters ends at its first colon outside parentheses
+    assert desc["case1_muscle_cocontraction"] == (
+        "Case1, muscle actuation, with co-contraction of the stance leg's antagonistic wires "
+        "(the thesis' future work, stiffness control)")
+    assert desc["case1_mono_only"].endswith("e5 in the stance leg (Sec. 4.3.2)")
+    assert "build them with `legcosim build-fmus`" in desc["case1_muscle_fmu"]  # kept: in ()
+    assert desc["case1_muscle"].endswith("each wire wound by its own DC motor")  # short: whole
