@@ -8,11 +8,12 @@ import glob
 import os
 import re
 import subprocess
-import sys
 
 import pytest
 
 from legcosim.runner.cli import main
+
+from ._cli import EXE
 
 HERE = os.path.join(os.path.dirname(__file__), "hostile")
 FILES = sorted(f for f in glob.glob(os.path.join(HERE, "[0-9]*.yaml")) if os.path.isfile(f))
@@ -52,7 +53,6 @@ def test_directory_instead_of_a_file(capsys):
 
 
 def test_no_traceback_from_the_process():
-    exe = os.path.join(os.path.dirname(sys.executable), "legcosim")
     for path in FILES[:5] + FILES[-5:]:
-        r = subprocess.run([exe, "run", path], capture_output=True, text=True)
+        r = subprocess.run([EXE, "run", path], capture_output=True, text=True)
         assert r.returncode == 2 and "Traceback" not in r.stderr and r.stderr.count("\n") == 1

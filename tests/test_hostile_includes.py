@@ -3,31 +3,29 @@ from __future__ import annotations
 
 import os
 import subprocess
-import sys
 
 import pytest
 
 from legcosim.runner import includes
 from legcosim.runner.cli import main
 
+from ._cli import EXE, one_line as said_once
+
 TAIL = "simulation: {t_end: 1, step: 0.5}\nblocks: {c: {type: clock}}\n"
 
 
 def one_line(capsys, argv):
     assert main(argv) == 2
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1, err
-    return err.strip()
+    return said_once(capsys)
 
 
 def test_fifo_include_and_fifo_diagram_are_refused_without_blocking(tmp_path):
     os.mkfifo(tmp_path / "f.yaml")
     d = tmp_path / "d.yaml"
     d.write_text("include: [f.yaml]\n" + TAIL)
-    exe = os.path.join(os.path.dirname(sys.executable), "legcosim")
     for target, msg in ((d, f"{d}:1: include 'f.yaml': not a regular file"),
                         (tmp_path / "f.yaml", f"{tmp_path / 'f.yaml'}: not a regular file")):
-        r = subprocess.run([exe, "validate", str(target)], capture_output=True, text=True,
+        r = subprocess.run([EXE, "validate", str(target)], capture_output=True, text=True,
                            timeout=60)  # an open() of the FIFO would block forever
         assert r.returncode == 2 and r.stderr.startswith(msg), r.stderr
 

@@ -14,21 +14,10 @@ import pytest
 from legcosim.runner import expr
 from legcosim.runner.cli import main
 
-EXE = os.path.join(os.path.dirname(sys.executable), "legcosim")
+from ._cli import EXE, one_line
+from ._texts import LAG_BLOCKS as LAG
 
 SIM = "simulation: {t_end: 1.0, step: 1.0e-3}\n"
-LAG = """\
-blocks:
-  u: {type: step, t0: 0.0, after: 1.0}
-  lag: {type: state_space, A: [[-5.0]], B: [[5.0]], C: [[1.0]]}
-connections: [u.y -> lag.u]
-"""
-
-
-def one_line(capsys):
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "Traceback" not in err, err
-    return err.strip()
 
 
 def quick(argv, capsys, limit=10.0):

@@ -17,9 +17,9 @@ import pytest
 from legcosim.repro import report
 from legcosim.runner.cli import main
 
+from ._cli import EXE
 from ._texts import lag_file
 
-EXE = os.path.join(os.path.dirname(sys.executable), "legcosim")
 SHORT = report.Config(lo=10.0, hi=20.0, tol=5.0, t_end=0.05, groups=("torques",),
                       figures=False, calibrate=False, mono_threshold=False,
                       sensitivity=False, future=False)

@@ -17,26 +17,15 @@ from legcosim.runner import store
 from legcosim.runner.cli import main
 from legcosim.runner.errors import DiagramError
 
-LAG = """\
-simulation: {t_end: %(t_end)s, step: 1.0e-3}
-blocks:
-  u: {type: step, t0: 0.0, after: 1.0}
-  lag: {type: state_space, A: [[-5.0]], B: [[5.0]], C: [[1.0]]}
-connections: [u.y -> lag.u]
-"""
+from ._cli import EXE, one_line
+from ._texts import lag_step
 
 
 @pytest.fixture
 def diag(tmp_path):
     p = tmp_path / "lag.yaml"
-    p.write_text(LAG % {"t_end": 1.0})
+    p.write_text(lag_step(1.0))
     return str(p)
-
-
-def one_line(capsys):
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "Traceback" not in err, err
-    return err.strip()
 
 
 def hidden(folder):
@@ -113,7 +102,7 @@ def test_force_replaces_the_whole_folder(diag, tmp_path):
 def test_impossible_out_is_refused_before_simulating(tmp_path, capsys, make, fragment,
                                                       monkeypatch):
     long = tmp_path / "long.yaml"
-    long.write_text(LAG % {"t_end": 5000.0})  # minutes, if it were simulated
+    long.write_text(lag_step(5000.0))  # minutes, if it were simulated
     (tmp_path / "file.txt").write_text("x")
     (tmp_path / "other").mkdir()
     (tmp_path / "other" / "notes.txt").write_text("mine")
@@ -208,17 +197,15 @@ def test_plot_bounds(diag, tmp_path, capsys):
 def test_sigkill_keeps_the_previous_run_and_the_next_run_cleans_up(tmp_path):
     import signal
     import subprocess
-    import sys
 
-    exe = os.path.join(os.path.dirname(sys.executable), "legcosim")
     d = tmp_path / "long.yaml"
-    d.write_text(LAG % {"t_end": 5000.0})
+    d.write_text(lag_step(5000.0))
     out = tmp_path / "r"
-    assert subprocess.run([exe, "run", str(d), "--out", str(out), "--t-end", "0.5", "-q"]
+    assert subprocess.run([EXE, "run", str(d), "--out", str(out), "--t-end", "0.5", "-q"]
                           ).returncode == 0
     before = (out / "traces.parquet").read_bytes()
     # killed before its first streamed flush (runner.stream): the earlier run stays whole
-    p = subprocess.Popen([exe, "run", str(d), "--out", str(out), "--force", "-q"],
+    p = subprocess.Popen([EXE, "run", str(d), "--out", str(out), "--force", "-q"],
                          env=dict(os.environ, LEGCOSIM_STREAM_INTERVAL="3600"))
     deadline = time.monotonic() + 60
     while not any(f.startswith(".r.staging-") for f in os.listdir(tmp_path)):

@@ -50,21 +50,14 @@ import json  # noqa: E402
 import os  # noqa: E402
 import signal  # noqa: E402
 import subprocess  # noqa: E402
-import sys  # noqa: E402
 import time  # noqa: E402
 
 from legcosim.runner import store  # noqa: E402
 from legcosim.runner.cli import main  # noqa: E402
 from legcosim.runner.errors import DiagramError  # noqa: E402
 
-EXE = os.path.join(os.path.dirname(sys.executable), "legcosim")
-LAG = """\
-simulation: {t_end: %s, step: 1.0e-3}
-blocks:
-  u: {type: step, t0: 0.0, after: 1.0}
-  lag: {type: state_space, A: [[-5.0]], B: [[5.0]], C: [[1.0]]}
-connections: [u.y -> lag.u]
-"""
+from ._cli import EXE, one_line  # noqa: E402
+from ._texts import lag_step  # noqa: E402
 
 
 def env(interval):
@@ -79,15 +72,9 @@ def read_json(path):
         return None
 
 
-def one_line(capsys):
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "Traceback" not in err, err
-    return err.strip()
-
-
 def test_sigkill_mid_run_leaves_a_readable_incomplete_run(tmp_path, capsys):
     d = tmp_path / "long.yaml"
-    d.write_text(LAG % 100000.0)  # minutes of work: it is killed long before the end
+    d.write_text(lag_step(100000.0))  # minutes of work: it is killed long before the end
     out = tmp_path / "r"
     p = subprocess.Popen([EXE, "run", str(d), "--out", str(out), "-q"], env=env(0.2))
     try:
@@ -138,7 +125,7 @@ def test_sigkill_mid_run_leaves_a_readable_incomplete_run(tmp_path, capsys):
 
 def test_a_streamed_run_that_finishes_is_an_ordinary_run(tmp_path):
     d = tmp_path / "lag.yaml"
-    d.write_text(LAG % 3.0)
+    d.write_text(lag_step(3.0))
     out = tmp_path / "r"
     r = subprocess.run([EXE, "run", str(d), "--out", str(out), "-q"], env=env(0),
                        capture_output=True, text=True)
