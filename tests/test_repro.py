@@ -34,17 +34,35 @@ def lp_support(q, A, lo, hi, d):
     return -r.fun
 
 
-@pytest.mark.parametrize("q", POSTURES)
-@pytest.mark.parametrize("config,one_way", [("conventional", False), ("mono_bi", False),
-                                            ("mono_bi", True)])
-def test_force_polygon_support_equals_lp(q, config, one_way):
-    rng = np.random.default_rng(1)
-    A, lo, hi = P.limits_box(config, TAU if config == "conventional" else TM, one_way)
+def assert_support_is_lp(q, A, lo, hi, seed):
+    """The support function of the force polygon at ``q`` equals ``lp_support`` along 12
+    random directions."""
+    rng = np.random.default_rng(seed)
     V = P.force_polygon(q, A, lo, hi)
     for _ in range(12):
         d = rng.normal(size=2)
         d /= np.linalg.norm(d)
         assert P.support(V, d) == pytest.approx(lp_support(q, A, lo, hi, d), rel=1e-9, abs=1e-9)
+
+
+def lp_capacity(A, lo, hi, g, tau0):
+    """The ideal static capacity: max F >= 0 subject to tau0 + F g = A T, lo <= T <= hi (an LP
+    over (T, F))."""
+    n = A.shape[1]
+    c = np.zeros(n + 1)
+    c[-1] = -1.0
+    r = linprog(c, A_eq=np.hstack([A, -g[:, None]]), b_eq=tau0,
+                bounds=list(zip(lo, hi)) + [(0, None)], method="highs")
+    assert r.success
+    return -r.fun
+
+
+@pytest.mark.parametrize("q", POSTURES)
+@pytest.mark.parametrize("config,one_way", [("conventional", False), ("mono_bi", False),
+                                            ("mono_bi", True)])
+def test_force_polygon_support_equals_lp(q, config, one_way):
+    A, lo, hi = P.limits_box(config, TAU if config == "conventional" else TM, one_way)
+    assert_support_is_lp(q, A, lo, hi, seed=1)
 
 
 @pytest.mark.parametrize("q", POSTURES)
@@ -129,13 +147,8 @@ def test_static_capacity_against_brute_force():
             # ideal: LP max F s.t. tau0 + F g = A T, T in the limits
             A, lo, hi = P.limits_box("conventional" if cfg == "conventional" else "mono_bi",
                                      M[0], cfg == "mono_bi")
-            n = A.shape[1]
-            c = np.zeros(n + 1)
-            c[-1] = -1.0
-            A_eq = np.hstack([A, -g[k][:, None]])
-            r = linprog(c, A_eq=A_eq, b_eq=tau0[k], bounds=list(zip(lo, hi)) + [(0, None)],
-                        method="highs")
-            assert cap["ideal"][k] == pytest.approx(-r.fun, abs=1e-7)
+            assert cap["ideal"][k] == pytest.approx(lp_capacity(A, lo, hi, g[k], tau0[k]),
+                                                    abs=1e-7)
             # allocation: just below the capacity delivered, just above (within the scan) not
             Fa = cap["allocation"][k]
             if Fa >= 300.0:                      # the scan's end: no exit found
@@ -151,14 +164,9 @@ TH = 0.4 * TM          # a hip-pair capacity M13 different from T_max, so that i
 @pytest.mark.parametrize("q", POSTURES)
 def test_hip_pair_force_polygon_support_equals_lp(q):
     # the stance leg of the diagrams: [T4, T2, T5, T3], tau = (T4 + T5, T2 + T5 + T3)
-    rng = np.random.default_rng(11)
     A, lo, hi = P.limits_box("mono_bi_hip", TM, True, TH)
     assert A.shape == (2, 4) and lo[3] == -TH and hi[3] == TH and lo[2] == 0.0
-    V = P.force_polygon(q, A, lo, hi)
-    for _ in range(12):
-        d = rng.normal(size=2)
-        d /= np.linalg.norm(d)
-        assert P.support(V, d) == pytest.approx(lp_support(q, A, lo, hi, d), rel=1e-9, abs=1e-9)
+    assert_support_is_lp(q, A, lo, hi, seed=11)
 
 
 def test_hip_pair_sweeps_the_one_way_hexagon_along_the_knee():
@@ -199,11 +207,7 @@ def test_hip_pair_static_capacity_against_brute_force():
     cap = P.static_capacity(q, tau0, "mono_bi_hip", M, dF=0.01)
     A, lo, hi = P.limits_box("mono_bi_hip", TM, True, TH)
     for k in range(len(q)):
-        c = np.zeros(5)
-        c[-1] = -1.0
-        r = linprog(c, A_eq=np.hstack([A, -g[k][:, None]]), b_eq=tau0[k],
-                    bounds=list(zip(lo, hi)) + [(0, None)], method="highs")
-        assert cap["ideal"][k] == pytest.approx(-r.fun, abs=1e-7)
+        assert cap["ideal"][k] == pytest.approx(lp_capacity(A, lo, hi, g[k], tau0[k]), abs=1e-7)
         Fa = cap["allocation"][k]
         if 0.0 < Fa < 300.0:
             for F, ok in ((Fa, True), (Fa + 0.011, False)):
