@@ -9,6 +9,8 @@ import pytest
 
 from legcosim.runner import diagram
 
+from ._loops import assert_same_result
+
 
 def load(tmp_path, text, name="d.yaml", **kw):
     p = tmp_path / name
@@ -109,10 +111,9 @@ def test_same_diagram_gives_bit_identical_traces(tmp_path):
           err: {type: sum, signs: "+-"}
         connections: [s.y -> err.u1, plant.y -> err.u2, err.y -> ctrl.e, ctrl.u -> plant.u]
     """
-    a = run(tmp_path, text).traces
-    b = run(tmp_path, text).traces
-    assert a.shape == b.shape
-    assert np.array_equal(a.to_numpy(), b.to_numpy())
+    a, b = run(tmp_path, text), run(tmp_path, text)
+    assert a.ok and len(a.traces) == 1001
+    assert_same_result(a, b)
 
 
 def loop(closing: str) -> str:

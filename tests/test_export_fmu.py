@@ -108,6 +108,18 @@ def _diagram_copy(tmp_path: Path) -> Path:
     return d
 
 
+def _python_equals_exported(d: Path, python: str, exported: str, over, t_end: float):
+    """The diagram ``python`` and ``exported`` (the same with exported FMUs) run to ``t_end``:
+    both ok, the same columns and rows, traces equal to 1e-12; returns the Python run's."""
+    _, py = api.run(str(d / python), overrides=over, t_end=t_end)
+    _, fm = api.run(str(d / exported), overrides=over, t_end=t_end)
+    assert py.status == fm.status == "ok"
+    a, b = py.traces, fm.traces
+    assert list(a.columns) == list(b.columns) and len(a) == len(b)
+    assert np.max(np.abs(a.to_numpy() - b.to_numpy())) <= 1e-12
+    return a
+
+
 def test_case1_conventional_with_exported_motor_fmus_equals_python(fmus, tmp_path):
     d = _diagram_copy(tmp_path)
     shutil.copy(fmus["motor_ref"], d / "mref.fmu")
@@ -115,14 +127,9 @@ def test_case1_conventional_with_exported_motor_fmus_equals_python(fmus, tmp_pat
     for m in ("m_st_ank", "m_st_kne", "m_sw_hip", "m_sw_kne"):
         lines.append(f"  {m}: {{type: fmu, path: mref.fmu, from: motor, ratio: $ratio.conv}}")
     (d / "c1_exported.yaml").write_text("\n".join(lines) + "\n")
-    over = ["force.F=43", "force.t_on=0.02"]
-    _, py = api.run(str(d / "case1_conventional.yaml"), overrides=over, t_end=0.08)
-    _, fm = api.run(str(d / "c1_exported.yaml"), overrides=over, t_end=0.08)
-    assert py.status == fm.status == "ok"
-    a, b = py.traces, fm.traces
-    assert list(a.columns) == list(b.columns) and len(a) == len(b) == 81
-    diff = np.max(np.abs(a.to_numpy() - b.to_numpy()))
-    assert diff <= 1e-12
+    a = _python_equals_exported(d, "case1_conventional.yaml", "c1_exported.yaml",
+                                ["force.F=43", "force.t_on=0.02"], 0.08)
+    assert len(a) == 81
     # the motors did work against the force step (the comparison is not of constants)
     assert np.ptp(a["m_st_kne.i"].to_numpy()) > 0.1
 
@@ -142,13 +149,8 @@ def test_case1_muscle_with_exported_allocation_fmus_equals_python(fmus, tmp_path
 
     loaded = diagram.load(str(d / "c1m_exported.yaml"))
     assert loaded.system.blocks["alloc_st"].kind == "function"
-    over = ["force.F=40", "force.t_on=0.02"]
-    _, py = api.run(str(d / "case1_muscle.yaml"), overrides=over, t_end=0.06)
-    _, fm = api.run(str(d / "c1m_exported.yaml"), overrides=over, t_end=0.06)
-    assert py.status == fm.status == "ok"
-    a, b = py.traces, fm.traces
-    assert list(a.columns) == list(b.columns)
-    assert np.max(np.abs(a.to_numpy() - b.to_numpy())) <= 1e-12
+    a = _python_equals_exported(d, "case1_muscle.yaml", "c1m_exported.yaml",
+                                ["force.F=40", "force.t_on=0.02"], 0.06)
     assert np.ptp(a["alloc_st.T[1]"].to_numpy()) > 0.0  # the allocation's output moved
 
 
