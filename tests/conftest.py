@@ -4,8 +4,9 @@
 FMI 2.0 and 3.0; ``faulty_fmus`` builds the deliberately faulty ones there (``faulty_*``:
 tests/test_fmu_faults.py); ``project_fmus`` builds the FMUs of ``fmus/`` (the plant models: ``dc_motor``,
 ``dc_motor_wire``, ``dc_motor_voltage``, ``leg_plant``).
-All return a dict ``{(name, fmi_version): Path}``. A machine without a C compiler skips the
-tests that need them.
+These return a dict ``{(name, fmi_version): Path}``; ``types_fmus`` builds the hand-written
+FMUs ``tests/fmu_src/types2`` and ``types3`` (every variable type) as ``{name: str path}``.
+A machine without a C compiler skips the tests that need them.
 """
 from __future__ import annotations
 
@@ -16,6 +17,7 @@ from pathlib import Path
 import pytest
 
 from legcosim.runner import fmubuild
+from legcosim.runner.fmuown import build_from_description
 
 FMU_SRC = Path(__file__).resolve().parent / "fmu_src"
 
@@ -48,6 +50,12 @@ def faulty_fmus(tmp_path_factory) -> dict:
 @pytest.fixture(scope="session")
 def project_fmus(tmp_path_factory) -> dict:
     return _build(fmubuild.FMUS_DIR, tmp_path_factory.mktemp("project_fmus"))
+
+
+@pytest.fixture(scope="session")
+def types_fmus(tmp_path_factory) -> dict:
+    out = tmp_path_factory.mktemp("types_fmus")
+    return {n: str(build_from_description(FMU_SRC / n, out)) for n in ("types2", "types3")}
 
 
 @pytest.fixture

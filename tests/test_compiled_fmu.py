@@ -25,11 +25,8 @@ from ._loops import (LEG_CASES, assert_leg_outcome, assert_same_result, pd_loop,
                      run_file_both)
 from legcosim.runner.fmu import FMUBlock
 from legcosim.runner.fmu.calls import NativeCalls
-from legcosim.runner.fmuown import build_from_description
 
 pytestmark = pytest.mark.skipif(not compiled.available(), reason="numba is a dependency")
-
-SRC = Path(__file__).parent / "fmu_src"
 
 
 @pytest.fixture(scope="module")
@@ -45,12 +42,6 @@ def motor_fmus(tmp_path_factory):
     spec["initialDependencies"]["x"].remove("ref")
     (src / "fmu.yaml").write_text(yaml.safe_dump(spec))
     return {v: str(fmubuild.build_fmu(src, out, v, "dc_motor_voltage")) for v in (2, 3)}
-
-
-@pytest.fixture(scope="module")
-def types_fmus(tmp_path_factory):
-    out = tmp_path_factory.mktemp("types_fmus")
-    return {n: str(build_from_description(SRC / n, out)) for n in ("types2", "types3")}
 
 
 # ---- the dc_motor FMU in a position loop --------------------------------------------------

@@ -23,12 +23,6 @@ SRC = Path(__file__).parent / "fmu_src"
 DT = 0.1
 
 
-@pytest.fixture(scope="module")
-def fmus(tmp_path_factory):
-    out = tmp_path_factory.mktemp("types_fmus")
-    return {n: str(build_from_description(SRC / n, out)) for n in ("types2", "types3")}
-
-
 def signals(names_types, n):
     """Piecewise-constant input tables (a value per communication point)."""
     k = np.arange(n)
@@ -63,18 +57,18 @@ def run_block(blk, sig, names, const=()):
         final_sample=False)
 
 
-def test_fmi3_every_type_alias_array_and_stop_equal_fmpy(fmus):
+def test_fmi3_every_type_alias_array_and_stop_equal_fmpy(types_fmus):
     ints = [("i8", np.int8), ("u8", np.uint8), ("i16", np.int16), ("u16", np.uint16),
             ("i32", np.int32), ("u32", np.uint32), ("i64", np.int64), ("u64", np.uint64)]
     names_types = ints + [("b", np.bool_), ("e", np.int64), ("f", np.float32)]
     sig = signals(names_types, 30)
     start = {"u": [1.0, 2.0, 3.0], "mode": 2, "label": "hello", "blob": "010203",
              "h": 0.55, "gain": 0.75}
-    ref = fmpy.simulate_fmu(fmus["types3"], step_size=DT, stop_time=3.0, output_interval=DT,
+    ref = fmpy.simulate_fmu(types_fmus["types3"], step_size=DT, stop_time=3.0, output_interval=DT,
                             start_values=start, input=sig)
     # ours: the enumeration by its item name, the Binary as bytes, the array input by wire
     names = [n for n, _ in names_types]
-    blk = FMUBlock("t", dt=DT, path=fmus["types3"], mode="sub", label="hello",
+    blk = FMUBlock("t", dt=DT, path=types_fmus["types3"], mode="sub", label="hello",
                    blob=b"\x01\x02\x03", h=0.55, gain=0.75,
                    inputs=["u"] + names,
                    outputs=["y", "total", "count", "nb", "e_out", "f_out", "h", "height",
@@ -100,14 +94,14 @@ def test_fmi3_every_type_alias_array_and_stop_equal_fmpy(fmus):
     assert rows[k + 1][1] == float(expect) and expect > 2**52
 
 
-def test_fmi2_every_type_and_discard_terminated_equal_fmpy(fmus):
+def test_fmi2_every_type_and_discard_terminated_equal_fmpy(types_fmus):
     names_types = [("n", np.int32), ("b", np.bool_), ("e", np.int32), ("x", np.float64)]
     sig = signals(names_types, 30)
     start = {"mode": 2, "label": "hello", "h": 0.55, "k": 3}
-    ref = fmpy.simulate_fmu(fmus["types2"], step_size=DT, stop_time=3.0, output_interval=DT,
+    ref = fmpy.simulate_fmu(types_fmus["types2"], step_size=DT, stop_time=3.0, output_interval=DT,
                             start_values=start, input=sig)
     names = [n for n, _ in names_types]
-    blk = FMUBlock("t", dt=DT, path=fmus["types2"], mode="sub", label="hello", h=0.55, k=3)
+    blk = FMUBlock("t", dt=DT, path=types_fmus["types2"], mode="sub", label="hello", h=0.55, k=3)
     assert [p.name for p in blk.out_ports] == ["acc", "count", "nb", "e_out", "info", "h"]
     rows, stop = run_block(blk, sig, names)
     assert stop is not None and "fmi2GetBooleanStatus(fmi2Terminated) is true" in str(stop)
@@ -117,26 +111,27 @@ def test_fmi2_every_type_and_discard_terminated_equal_fmpy(fmus):
             assert close(row[i], r[name]), (name, row[i], r[name])
 
 
-def test_enumerations_booleans_and_integers_are_checked(fmus):
-    a = FMUBlock("t", dt=DT, path=fmus["types3"], mode="sub")
-    b = FMUBlock("t", dt=DT, path=fmus["types3"], mode=2)
+def test_enumerations_booleans_and_integers_are_checked(types_fmus):
+    a = FMUBlock("t", dt=DT, path=types_fmus["types3"], mode="sub")
+    b = FMUBlock("t", dt=DT, path=types_fmus["types3"], mode=2)
     assert a._param_plan == b._param_plan
     with pytest.raises(BlockError, match=r"items: add, sub; did you mean 'sub'"):
-        FMUBlock("t", dt=DT, path=fmus["types3"], mode="subb")
+        FMUBlock("t", dt=DT, path=types_fmus["types3"], mode="subb")
     with pytest.raises(BlockError, match=r"items: add \(1\), sub \(2\)"):
-        FMUBlock("t", dt=DT, path=fmus["types2"], mode=3)
+        FMUBlock("t", dt=DT, path=types_fmus["types2"], mode=3)
     with pytest.raises(BlockError, match=r"'gain' \(Float32\) cannot be set to 'x'"):
-        FMUBlock("t", dt=DT, path=fmus["types3"], gain="x")
+        FMUBlock("t", dt=DT, path=types_fmus["types3"], gain="x")
     with pytest.raises(BlockError, match=r"'k' \(Integer\) cannot be set to 1.5 \(an "
                                          r"integer is needed\)"):
-        FMUBlock("t", dt=DT, path=fmus["types2"], k=1.5)
+        FMUBlock("t", dt=DT, path=types_fmus["types2"], k=1.5)
     with pytest.raises(BlockError, match=r"'k' \(Integer\) cannot be set to 4294967296 "
                                          r"\(outside \[-2147483648, 2147483647\]\)"):
-        FMUBlock("t", dt=DT, path=fmus["types2"], k=2**32)
+        FMUBlock("t", dt=DT, path=types_fmus["types2"], k=2**32)
     with pytest.raises(BlockError, match=r"'blob' \(Binary\) cannot be set to 'zz' \(bytes"):
-        FMUBlock("t", dt=DT, path=fmus["types3"], blob="zz")
-    assert FMUBlock("t", dt=DT, path=fmus["types3"], blob="0a0b")._param_plan[0][3] == [b"\n\x0b"]
-    blk = FMUBlock("t", dt=DT, path=fmus["types3"])
+        FMUBlock("t", dt=DT, path=types_fmus["types3"], blob="zz")
+    assert FMUBlock("t", dt=DT, path=types_fmus["types3"],
+                    blob="0a0b")._param_plan[0][3] == [b"\n\x0b"]
+    blk = FMUBlock("t", dt=DT, path=types_fmus["types3"])
     blk.setup()
     names = [p.name for p in blk.in_ports]
     u = [np.zeros(3)] + [0.0] * (len(names) - 1)
@@ -164,21 +159,21 @@ def test_enumerations_booleans_and_integers_are_checked(fmus):
         blk.close()
 
 
-def test_string_outputs_and_not_settable_variables_say_why(fmus):
+def test_string_outputs_and_not_settable_variables_say_why(types_fmus):
     with pytest.raises(BlockError, match=r"output 'msg' cannot be a port: it is a String "
                                          r"variable"):
-        FMUBlock("t", dt=DT, path=fmus["types3"], outputs=["msg"])
+        FMUBlock("t", dt=DT, path=types_fmus["types3"], outputs=["msg"])
     with pytest.raises(BlockError, match=r"'count' cannot be set: it has "
                                          r"initial=\"calculated\"; FMI 3.0"):
-        FMUBlock("t", dt=DT, path=fmus["types3"], count=1)
+        FMUBlock("t", dt=DT, path=types_fmus["types3"], count=1)
     with pytest.raises(BlockError, match=r"'i8' cannot be set: it is an input"):
-        FMUBlock("t", dt=DT, path=fmus["types3"], i8=1)
+        FMUBlock("t", dt=DT, path=types_fmus["types3"], i8=1)
 
 
-def test_structural_parameter_sizes_the_arrays_in_configuration_mode(fmus):
+def test_structural_parameter_sizes_the_arrays_in_configuration_mode(types_fmus):
     # n = 5 is accepted only in Configuration Mode by the FMU (like the Reference FMUs);
     # y[i] = gain * u[i] * t for constant u (mode add)
-    blk = FMUBlock("t", dt=DT, path=fmus["types3"], n=5, drop=0.0,
+    blk = FMUBlock("t", dt=DT, path=types_fmus["types3"], n=5, drop=0.0,
                    inputs=["u"], outputs=["y", "height"])
     assert blk.in_ports[0].width == 5 and blk.out_ports[0].width == 5
     u = np.arange(1.0, 6.0)
@@ -192,13 +187,13 @@ def test_structural_parameter_sizes_the_arrays_in_configuration_mode(fmus):
     finally:
         blk.close()
     with pytest.raises(BlockError, match=r"parameter 'u'.*|'u' cannot be set: it is an input"):
-        FMUBlock("t", dt=DT, path=fmus["types3"], u=[1.0, 2.0])
+        FMUBlock("t", dt=DT, path=types_fmus["types3"], u=[1.0, 2.0])
     with pytest.raises(BlockError, match=r"structural parameter 'n' must be an integer"):
-        FMUBlock("t", dt=DT, path=fmus["types3"], n=2.5)
+        FMUBlock("t", dt=DT, path=types_fmus["types3"], n=2.5)
 
 
-def test_a_stop_request_ends_the_run_cleanly(fmus, tmp_path, capsys):
-    d = _ball_diagram(tmp_path, fmus["types2"], "h: 0.55")
+def test_a_stop_request_ends_the_run_cleanly(types_fmus, tmp_path, capsys):
+    d = _ball_diagram(tmp_path, types_fmus["types2"], "h: 0.55")
     assert cli.main(["run", str(d), "--out", str(tmp_path / "r"), "--quiet"]) == 0
     meta, tr = _meta_and_traces(tmp_path / "r")
     assert meta["status"] == "terminated"
@@ -209,8 +204,8 @@ def test_a_stop_request_ends_the_run_cleanly(fmus, tmp_path, capsys):
     assert tr["ball.acc"].iloc[-1] == pytest.approx(0.6)  # x = 1 integrated over 6 steps
 
 
-def test_inspect_lists_every_variable_and_what_it_becomes(fmus, capsys):
-    assert cli.main(["inspect", fmus["types3"]]) == 0
+def test_inspect_lists_every_variable_and_what_it_becomes(types_fmus, capsys):
+    assert cli.main(["inspect", types_fmus["types3"]]) == 0
     out = capsys.readouterr().out
     lines = {ln.split()[0]: ln for ln in out.splitlines()[3:]}
     assert "parameter; set in Configuration Mode" in lines["n"]
@@ -223,7 +218,7 @@ def test_inspect_lists_every_variable_and_what_it_becomes(fmus, capsys):
     assert "output not offered: a String variable" in lines["msg"]
     assert "not settable: it is the independent variable" in lines["time"]
     assert len(lines) == 30  # every variable of the model description, aliases included
-    assert cli.main(["inspect", fmus["types2"], "--json"]) == 0
+    assert cli.main(["inspect", types_fmus["types2"], "--json"]) == 0
     info = json.loads(capsys.readouterr().out)
     assert info["refused"] is None and info["fmi_version"] == "2.0"
     by = {r["name"]: r for r in info["variables"]}
@@ -231,9 +226,9 @@ def test_inspect_lists_every_variable_and_what_it_becomes(fmus, capsys):
     assert by["msg"]["becomes"].startswith("output not offered")
 
 
-def test_inspect_names_what_the_block_refuses(tmp_path, fmus, capsys):
+def test_inspect_names_what_the_block_refuses(tmp_path, types_fmus, capsys):
     import zipfile
-    src = zipfile.ZipFile(fmus["types2"])
+    src = zipfile.ZipFile(types_fmus["types2"])
     me = tmp_path / "me.fmu"
     with zipfile.ZipFile(me, "w") as zf:
         for info in src.infolist():
@@ -279,10 +274,10 @@ def _meta_and_traces(folder):
 
 
 @pytest.mark.parametrize("isolate", [False, True])
-def test_a_stop_request_in_the_last_step_is_terminated_not_ok(fmus, tmp_path, isolate):
+def test_a_stop_request_in_the_last_step_is_terminated_not_ok(types_fmus, tmp_path, isolate):
     # h = 1.95 falls to 0 in the last step (1.9 -> 2.0 = t_end): no later update raises the
     # request, the engine asks the block (stop_request) after the loop
-    d = _ball_diagram(tmp_path, fmus["types2"], f"h: 1.95, isolate: {str(isolate).lower()}")
+    d = _ball_diagram(tmp_path, types_fmus["types2"], f"h: 1.95, isolate: {str(isolate).lower()}")
     rc = cli.main(["run", str(d), "--out", str(tmp_path / "r"), "--quiet"])
     assert rc == 0
     meta, tr = _meta_and_traces(tmp_path / "r")
@@ -293,11 +288,11 @@ def test_a_stop_request_in_the_last_step_is_terminated_not_ok(fmus, tmp_path, is
     assert len(tr) == 21  # every sample, the last one included
 
 
-def test_a_discard_without_a_stop_request_fails_at_that_step(fmus, tmp_path):
+def test_a_discard_without_a_stop_request_fails_at_that_step(types_fmus, tmp_path):
     # FMI 2.0 fmi2DoStep: Discard = only a subinterval computed; "If possible, the master
     # should retry the simulation with a shorter communication step size" -- a fixed-step
     # master cannot, so the run fails at the step, saying so, with the traces before it
-    d = _ball_diagram(tmp_path, fmus["types2"], "h: 0.55, ask_stop: false")
+    d = _ball_diagram(tmp_path, types_fmus["types2"], "h: 0.55, ask_stop: false")
     rc = cli.main(["run", str(d), "--out", str(tmp_path / "r"), "--quiet"])
     assert rc == 1
     meta, tr = _meta_and_traces(tmp_path / "r")
@@ -310,23 +305,24 @@ def test_a_discard_without_a_stop_request_fails_at_that_step(fmus, tmp_path):
                                atol=1e-12)
 
 
-def _run3(fmus, on_zero, sig):
+def _run3(types_fmus, on_zero, sig):
     names = [n for n in sig.dtype.names if n != "time"]
-    blk = FMUBlock("t", dt=DT, path=fmus["types3"], h=0.55, on_zero=on_zero, inputs=["u"] + names)
+    blk = FMUBlock("t", dt=DT, path=types_fmus["types3"], h=0.55, on_zero=on_zero,
+                   inputs=["u"] + names)
     return run_block(blk, sig, names, const=[np.array([1.0, 2.0, 3.0])])
 
 
-def test_fmi3_discard_and_an_early_return_that_was_not_allowed_fail_clearly(fmus):
+def test_fmi3_discard_and_an_early_return_that_was_not_allowed_fail_clearly(types_fmus):
     ints = [("i8", np.int8), ("u8", np.uint8), ("i16", np.int16), ("u16", np.uint16),
             ("i32", np.int32), ("u32", np.uint32), ("i64", np.int64), ("u64", np.uint64)]
     sig = signals(ints + [("b", np.bool_), ("e", np.int64), ("f", np.float32)], 30)
     with pytest.raises(FMUError, match=r"fmi3DoStep returned Discard at t=0\.5, dt=0\.1 "
                        r"without asking to stop; it computed up to t=0\.55\b.*fixed grid"):
-        _run3(fmus, 1, sig)
+        _run3(types_fmus, 1, sig)
     with pytest.raises(FMUError, match=r"fmi3DoStep returned OK with earlyReturn = true at "
                        r"t=0\.5.*lastSuccessfulTime=0\.55.*earlyReturnAllowed = false"):
-        _run3(fmus, 2, sig)
-    rows, stop = _run3(fmus, 0, sig)  # the default: a request to stop, as before
+        _run3(types_fmus, 2, sig)
+    rows, stop = _run3(types_fmus, 0, sig)  # the default: a request to stop, as before
     assert stop is not None and len(rows) == 7
 
 
