@@ -134,14 +134,12 @@ def test_case1_ankle_brakes_the_fall_so_the_lossy_gear_needs_eta_of_the_current(
 
 
 def test_the_lossy_gear_compiled_equals_interpreted_bit_for_bit():
-    from legcosim.runner import api, compiled
+    from legcosim.runner import compiled
+
+    from ._loops import run_file_both
 
     if not compiled.available():
         pytest.skip("numba is a dependency")
     over = [f"{m}.gear_eff=0.72" for m in ("m_st_ank", "m_st_kne", "m_sw_hip", "m_sw_kne")]
     over += ["m_sw_hip.tau_c=0.002", "force.F=60", "force.t_on=0.02"]
-    _, a = api.run(CONV, overrides=over, t_end=0.12, engine="python")
-    _, c = api.run(CONV, overrides=over, t_end=0.12, engine="compiled")
-    assert a.info["engine"] == "python" and c.info["engine"] == "compiled"
-    x, y = a.traces.to_numpy(), c.traces.to_numpy()
-    assert x.shape == y.shape and np.array_equal(x.view(np.int64), y.view(np.int64))
+    run_file_both(CONV, over, 0.12)
