@@ -16,13 +16,17 @@ def random_q():
     return np.array([RNG.uniform(0.8, 2.4), RNG.uniform(0.05, 1.5)])
 
 
+def random_case():
+    """Random link lengths l1, l2 (0.1-0.4 m), a posture q and a hip force F (|F_i| < 100 N)."""
+    l1, l2 = RNG.uniform(0.1, 0.4, 2)
+    return l1, l2, random_q(), RNG.uniform(-100, 100, 2)
+
+
 def test_tau_ff_is_minus_the_virtual_work_gradient():
     # generalised force of F at the hip = d(F . p(q))/dq; the cancelling torque is minus that
     h = 1e-6
     for _ in range(30):
-        l1, l2 = RNG.uniform(0.1, 0.4, 2)
-        q = random_q()
-        F = RNG.uniform(-100, 100, 2)
+        l1, l2, q, F = random_case()
         work = lambda qq: float(F @ K.fk_stance(qq, l1, l2))  # noqa: E731
         grad = np.array([(work(q + h * d) - work(q - h * d)) / (2 * h) for d in np.eye(2)])
         assert Fo.feedforward_torque(q, F, l1, l2) == pytest.approx(-grad, abs=1e-7)
@@ -51,9 +55,7 @@ def test_eq_3_27_rows_are_swapped():
 
 def test_parallel_perpendicular_recompose_and_match_eq_3_29():
     for _ in range(30):
-        l1, l2 = RNG.uniform(0.1, 0.4, 2)
-        q = random_q()
-        F = RNG.uniform(-100, 100, 2)
+        l1, l2, q, F = random_case()
         par, perp = Fo.split_world(q, F, l1, l2)
         assert par + perp == pytest.approx(F, abs=1e-12)
         u = -K.fk_stance(q, l1, l2) / np.linalg.norm(K.fk_stance(q, l1, l2))
@@ -75,9 +77,7 @@ def test_parallel_perpendicular_recompose_and_match_eq_3_29():
 
 def test_split_torques_add_up_and_parallel_needs_no_ankle_torque():
     for _ in range(20):
-        l1, l2 = RNG.uniform(0.1, 0.4, 2)
-        q = random_q()
-        F = RNG.uniform(-100, 100, 2)
+        l1, l2, q, F = random_case()
         tp = Fo.tau_parallel(q, F, l1, l2)
         tn = Fo.tau_perpendicular(q, F, l1, l2)
         assert tp + tn == pytest.approx(Fo.feedforward_torque(q, F, l1, l2), abs=1e-12)
