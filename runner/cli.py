@@ -309,7 +309,13 @@ def _cmd_plot(a) -> int:
 def _cmd_threshold(a) -> int:
     from . import diagram, search
 
-    diagram.load(a.diagram, overrides=(a.set or []) + [f"{a.param}={a.lo!r}"])  # check first
+    probe = f"{a.param}={a.lo!r}"
+    try:  # check first; a mistyped --param is named as such, not as the --set it becomes
+        diagram.load(a.diagram, overrides=(a.set or []) + [probe])
+    except DiagramError as e:
+        if e.file == f"--set {probe}":
+            e.file = f"--param {a.param}"
+        raise
     bar = None
     if sys.stderr.isatty():  # progress on a terminal only: pipes and --json stay clean
         from tqdm import tqdm

@@ -146,7 +146,6 @@ def load(path: str, overrides: list[str] | tuple = (), t_end: float | None = Non
         raise DiagramError("the diagram defines no blocks", shown, 1)
 
     # --set overrides: block parameters (blk.param=v) or named params (name.sub=v)
-    cl = "<command line>"
     block_over: dict[str, dict[str, Any]] = {}
     for item in overrides:
         key, value = _parse_set(item)
@@ -184,8 +183,8 @@ def load(path: str, overrides: list[str] | tuple = (), t_end: float | None = Non
                                w.line) from None
 
     def sim_value(key, default, cli):
-        if cli is not None:
-            return cli, Where(cl, None)
+        if cli is not None:  # --t-end / --step
+            return cli, Where(f"--{key.replace('_', '-')} {cli}", None)
         if key in m.sim:
             v, w = m.sim[key]
             try:

@@ -342,7 +342,12 @@ def read_run(run: str, allow_incomplete: bool = False) -> tuple[pd.DataFrame, di
         if os.path.isdir(os.path.join(run, "traces.parts")) and os.path.exists(meta_p):
             return _read_streamed(run, meta_p, allow_incomplete)
         if not os.path.exists(pq) and not os.path.exists(csv):
-            raise DiagramError("no traces.csv or traces.parquet in this folder", run)
+            inside = sorted(d for d in os.listdir(run)
+                            if os.path.isfile(os.path.join(run, d, "run.json")))
+            hint = (f"; it holds runs: name one, {os.path.join(run, inside[0])}"
+                    + (f" (or {len(inside) - 1} more)" if len(inside) > 1 else "")
+                    if inside else "")
+            raise DiagramError(f"no traces.csv or traces.parquet in this folder{hint}", run)
         meta: dict = {}
         if os.path.exists(meta_p):
             meta = _read_meta(run, meta_p)

@@ -149,3 +149,30 @@ def test_the_diagram_list_says_what_each_is_in_one_line():
     assert desc["case1_mono_only"].endswith("e5 in the stance leg (Sec. 4.3.2)")
     assert "build them with `legcosim build-fmus`" in desc["case1_muscle_fmu"]  # kept: in ()
     assert desc["case1_muscle"].endswith("each wire wound by its own DC motor")  # short: whole
+
+
+def test_command_line_slips_name_the_option(tmp_path, capsys):
+    p = tmp_path / "m.yaml"
+    p.write_text(MOTOR % ("0.02", "1.0e-4", "2.0e-4"))
+    for argv, line in [
+            (["run", str(p), "--t-end", "0.02005", "-q"], "--t-end 0.02005: simulation.t_end "
+             "0.02005 s is not an integer multiple of the step 0.0001 s"),
+            (["run", str(p), "--step", "0", "-q"],
+             "--step 0.0: simulation.step must be a positive number, got 0.0"),
+            (["threshold", str(p), "--param", "load.valu", "--lo", "0", "--hi", "1"],
+             "--param load.valu: block 'load' (constant): unknown parameter 'valu'; did you "
+             "mean 'value'? (known: value)")]:
+        assert main(argv) == 2
+        assert capsys.readouterr().err == line + "\n"
+
+
+def test_plotting_a_folder_of_runs_names_one_of_them(tmp_path, capsys):
+    p = tmp_path / "m.yaml"
+    p.write_text(MOTOR % ("0.02", "1.0e-4", "2.0e-4"))
+    runs = tmp_path / "runs"
+    for name in ("a", "b"):
+        assert main(["run", str(p), "--out", str(runs / name), "-q"]) == 0
+    assert main(["plot", str(runs), "--signals", "m.x", "-o", str(tmp_path / "x.png")]) == 2
+    assert capsys.readouterr().err == (f"{runs}: no traces.csv or traces.parquet in this "
+                                       f"folder; it holds runs: name one, {runs / 'a'} "
+                                       "(or 1 more)\n")
