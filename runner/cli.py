@@ -273,6 +273,10 @@ def _cmd_compare(a) -> int:
         for line in cmp.notes:
             print(f"note: {line}")
         if len(table):
+            units = {**(mb or {}).get("units", {}), **(ma or {}).get("units", {})}
+            table = table.copy()
+            table.insert(table.columns.get_loc("max_abs") + 1, "unit",
+                         [units.get(compare.port_of(c), "") or "-" for c in table["signal"]])
             with pd.option_context("display.max_rows", None, "display.width", 160):
                 print(table.to_string(index=False, na_rep="-", formatters={
                     "max_abs": "{:.3e}".format, "max_rel": "{:.3e}".format,

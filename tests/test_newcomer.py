@@ -176,3 +176,15 @@ def test_plotting_a_folder_of_runs_names_one_of_them(tmp_path, capsys):
     assert capsys.readouterr().err == (f"{runs}: no traces.csv or traces.parquet in this "
                                        f"folder; it holds runs: name one, {runs / 'a'} "
                                        "(or 1 more)\n")
+
+
+def test_compare_prints_each_signals_unit(tmp_path, capsys):
+    p = tmp_path / "m.yaml"
+    p.write_text(MOTOR % ("0.02", "1.0e-4", "2.0e-4"))
+    a, b = str(tmp_path / "a"), str(tmp_path / "b")
+    assert main(["run", str(p), "--out", a, "-q"]) == 0
+    assert main(["run", str(p), "--out", b, "-q", "--set", "m.wp=100"]) == 0
+    assert main(["compare", a, b]) == 1
+    rows = {line.split()[0]: line.split() for line in capsys.readouterr().out.splitlines()}
+    assert rows["signal"][:4] == ["signal", "passed", "max_abs", "unit"]
+    assert rows["m.i"][3] == "A" and rows["m.V"][3] == "V" and rows["ref.y"][3] == "-"
