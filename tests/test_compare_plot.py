@@ -91,7 +91,7 @@ def test_width_mismatch_fails(tmp_path, capsys):
     capsys.readouterr()
     assert main(["compare", *outs]) == 1
     out = capsys.readouterr().out
-    assert "v.y   False         -         -     - width 2 in A, 3 in B" in out
+    assert "v.y   False         -    -         -     - width 2 in A, 3 in B" in out
     assert "v.y[" not in out and "2 passed, 1 failed" in out  # c.t and g.y pass
 
 
