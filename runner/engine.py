@@ -24,7 +24,6 @@ milliseconds) returns; the run then ends ``interrupted`` with the traces so far.
 """
 from __future__ import annotations
 
-import heapq
 import math
 import os
 import re
@@ -36,13 +35,10 @@ from typing import Any, Callable
 import numpy as np
 import pandas as pd
 
-from legcosim.blocks.base import Block, BlockError, StopSimulation, TerminateSimulation, did_you_mean
+from legcosim.blocks.base import Block, StopSimulation, TerminateSimulation
 
-from . import codegen, compiled, compiled_run, tracebudget
-from .errors import DiagramError
-
-_CONN_RE = re.compile(r"^\s*([A-Za-z_][\w-]*)\.(.+?)\s*(?:\[\s*(-?\d+)?\s*(:)?\s*(-?\d+)?\s*\])?\s*$")
-
+from . import codegen, compiled, compiled_run, tracebudget, wiring
+from .wiring import Endpoint, WiringError, parse_endpoint  # noqa: F401 - imported from here too
 
 MAX_TRACE_BYTES = 4_000_000_000  # the trace arrays alive in this process, together
 # engine "auto" (the default) runs the compiled loop of a diagram whose blocks all have
@@ -54,48 +50,6 @@ MAX_TRACE_BYTES = 4_000_000_000  # the trace arrays alive in this process, toget
 # AUTO_CACHED_WORK). It says so through ``notify``; engine "python" never compiles.
 AUTO_CACHED_WORK = 300_000
 AUTO_COMPILE_WORK = 300_000
-
-
-class WiringError(DiagramError):
-    """A wiring problem found by :meth:`System.compile`. ``ref`` says what it is about:
-    ``("block", name)``, ``("param", name, param)``, ``("conn", index)`` or ``("sim", key)``."""
-
-    def __init__(self, message: str, ref: tuple = ()):
-        super().__init__(message)
-        self.ref = ref
-
-
-@dataclass
-class Endpoint:
-    block: str
-    port: str
-    sel: slice | int | None = None
-
-    def __str__(self) -> str:
-        s = f"{self.block}.{self.port}"
-        if isinstance(self.sel, int):
-            s += f"[{self.sel}]"
-        elif isinstance(self.sel, slice):
-            s += f"[{'' if self.sel.start is None else self.sel.start}:" \
-                 f"{'' if self.sel.stop is None else self.sel.stop}]"
-        return s
-
-
-def parse_endpoint(text: str) -> Endpoint:
-    """``"blk.port"``, ``"blk.port[2]"`` or ``"blk.port[0:2]"``."""
-    m = _CONN_RE.match(text)
-    if not m:
-        raise ValueError(f"'{text}' is not of the form block.port, block.port[i] or "
-                         "block.port[a:b]")
-    blk, port, a, colon, b = m.groups()
-    sel: slice | int | None = None
-    if colon:
-        sel = slice(int(a) if a is not None else None, int(b) if b is not None else None)
-    elif a is not None:
-        sel = int(a)
-    elif text.rstrip().endswith("]"):
-        raise ValueError(f"'{text}': empty index")
-    return Endpoint(blk, port.strip(), sel)
 
 
 @dataclass
@@ -120,41 +74,6 @@ class RunResult:
     @property
     def ok(self) -> bool:
         return self.status == "ok"
-
-
-def _topological_order(names: list[str], deps: dict[str, list[str]]) -> list[str]:
-    """Depth-first post-order over the feedthrough dependencies, with an explicit stack (no
-    recursion limit): each block after the blocks it reads at the same instant. Raises on a
-    cycle, naming every block on it."""
-    order: list[str] = []
-    state = {n: 0 for n in names}  # 0 new, 1 on the stack, 2 done
-    for root in names:
-        if state[root]:
-            continue
-        stack, pos = [root], [0]
-        state[root] = 1
-        while stack:
-            n = stack[-1]
-            i = pos[-1]
-            if i < len(deps[n]):
-                pos[-1] = i + 1
-                d = deps[n][i]
-                if state[d] == 1:
-                    cyc = stack[stack.index(d):] + [d]
-                    raise WiringError("algebraic loop: " + " -> ".join(reversed(cyc)) +
-                                      " (every block on the cycle has direct feedthrough; "
-                                      "insert a stateful block such as unit_delay)",
-                                      ("block", d))
-                if state[d] == 0:
-                    state[d] = 1
-                    stack.append(d)
-                    pos.append(0)
-            else:
-                stack.pop()
-                pos.pop()
-                state[n] = 2
-                order.append(n)
-    return order
 
 
 class System:
@@ -207,146 +126,13 @@ class System:
 
     # -- checking and scheduling --------------------------------------------------------
     def _port_index(self, ep: Endpoint, outputs: bool, idx: int) -> int:
-        if ep.block not in self.blocks:
-            raise WiringError(f"unknown block '{ep.block}'{did_you_mean(ep.block, self.blocks)}",
-                              ("conn", idx))
-        blk = self.blocks[ep.block]
-        ports = blk.out_ports if outputs else blk.in_ports
-        names = [p.name for p in ports]
-        if ep.port not in names:
-            what = "output" if outputs else "input"
-            known = ", ".join(names) if names else "none"
-            raise WiringError(f"block '{ep.block}': unknown {what} port '{ep.port}'"
-                              f"{did_you_mean(ep.port, names)} (known: {known})", ("conn", idx))
-        return names.index(ep.port)
+        return wiring.port_index(self, ep, outputs, idx)
 
     def compile(self):
-        if self._compiled is not None:
-            return self._compiled
-        h = self.step
-        names = list(self.blocks)
-        # sample periods in ticks
-        period: dict[str, int] = {}
-        for n in names:
-            st = self.sample_times[n]
-            if st is None:
-                period[n] = 1
-                continue
-            if not (isinstance(st, (int, float)) and math.isfinite(st) and st > 0):
-                raise WiringError(f"block '{n}': sample time must be a positive number, got "
-                                  f"{st!r}", ("sample", n))
-            r = round(st / h)
-            if r < 1 or abs(r * h - st) > 1e-9 * st:
-                raise WiringError(f"block '{n}': sample time {st:g} s is not an integer multiple "
-                                  f"of the step {h:g} s", ("sample", n))
-            period[n] = r
-        # drivers of each input
-        driver: dict[tuple[str, int], tuple[int, Endpoint, int]] = {}
-        for ci, (s, d) in enumerate(self.connections):
-            si = self._port_index(s, True, ci)
-            di = self._port_index(d, False, ci)
-            key = (d.block, di)
-            if key in driver:
-                first = driver[key][0]
-                raise WiringError(f"input '{d}' has two drivers: '{self.connections[first][0]}' "
-                                  f"and '{s}'", ("conn", ci))
-            driver[key] = (ci, s, si)
-        for n in names:
-            for pi, p in enumerate(self.blocks[n].in_ports):
-                if (n, pi) not in driver:
-                    raise WiringError(f"block '{n}': input '{p.name}' is not connected",
-                                      ("block", n))
-        # widths: fixed-point propagation
-        outw: dict[str, list[int | None]] = {n: [None] * len(self.blocks[n].out_ports)
-                                              for n in names}
-        inw: dict[str, list[int | None]] = {}
-
-        def sel_width(w, sel, ci, ep):
-            if w is None or sel is None:
-                return w
-            if isinstance(sel, int):
-                if not -w <= sel < w:
-                    raise WiringError(f"'{ep}': index {sel} out of range for width {w}",
-                                      ("conn", ci))
-                return 1
-            k = len(range(*sel.indices(w)))
-            if k < 1:
-                raise WiringError(f"'{ep}': empty slice of a width-{w} port", ("conn", ci))
-            return k
-
-        # passes in declaration order, as a sweep over every block would do, but each pass
-        # visits only the blocks whose drivers changed (a long chain listed in reverse order
-        # needs one pass per link, each of them short)
-        index = {n: i for i, n in enumerate(names)}
-        consumers: dict[str, set[int]] = {n: set() for n in names}
-        for (dn, _pi), (_ci, s, _si) in driver.items():
-            consumers[s.block].add(index[dn])
-        todo = list(range(len(names)))
-        for _ in range(len(names) + 2):
-            if not todo:
-                break
-            heapq.heapify(todo)
-            later: set[int] = set()
-            queued = set(todo)
-            while todo:
-                i = heapq.heappop(todo)
-                queued.discard(i)
-                n = names[i]
-                blk = self.blocks[n]
-                ins = []
-                for pi in range(len(blk.in_ports)):
-                    ci, s, si = driver[(n, pi)]
-                    ins.append(sel_width(outw[s.block][si], s.sel, ci, s))
-                try:
-                    iw, ow = blk.widths(ins)
-                except BlockError as e:
-                    raise WiringError(f"block '{n}': {e}", ("block", n)) from None
-                for pi, (a, b) in enumerate(zip(ins, iw)):
-                    if a is not None and b is not None and a != b:
-                        ci, s, _ = driver[(n, pi)]
-                        raise WiringError(f"width mismatch: '{s}' gives {a} but '{n}."
-                                          f"{blk.in_ports[pi].name}' takes {b}", ("conn", ci))
-                if list(ow) != outw[n]:
-                    outw[n] = list(ow)
-                    for c in consumers[n]:
-                        if c > i:
-                            if c not in queued:
-                                heapq.heappush(todo, c)
-                                queued.add(c)
-                        else:
-                            later.add(c)
-                inw[n] = list(iw)
-            todo = sorted(later)
-        for n in names:
-            blk = self.blocks[n]
-            for pi, w in enumerate(inw[n]):
-                if w is None:
-                    raise WiringError(f"block '{n}': cannot determine the width of input "
-                                      f"'{blk.in_ports[pi].name}'", ("block", n))
-            for pi, w in enumerate(outw[n]):
-                if w is None or w < 1:
-                    raise WiringError(f"block '{n}': cannot determine the width of output "
-                                      f"'{blk.out_ports[pi].name}'", ("block", n))
-            # indexing a scalar port
-            for pi in range(len(blk.in_ports)):
-                ci, s, si = driver[(n, pi)]
-                if s.sel is not None and outw[s.block][si] == 1:
-                    raise WiringError(f"'{s}': cannot index a scalar port", ("conn", ci))
-            blk.in_widths = [int(w) for w in inw[n]]
-            blk.out_widths = [int(w) for w in outw[n]]
-        # schedule: topological order over feedthrough edges
-        feed = {n: self.blocks[n].kind in ("function", "sink") for n in names}
-        deps: dict[str, list[str]] = {n: [] for n in names}
-        for n in names:
-            for pi, port in enumerate(self.blocks[n].in_ports):
-                if feed[n] or port.feedthrough:
-                    src = driver[(n, pi)][1].block
-                    if src not in deps[n]:
-                        deps[n].append(src)
-        order = _topological_order(names, deps)
-        for n in names:
-            self.blocks[n].dt = period[n] * h
-        self._compiled = dict(order=order, driver=driver, period=period)
+        """The checked wiring and schedule (:func:`.wiring.check`), kept until the diagram
+        changes."""
+        if self._compiled is None:
+            self._compiled = wiring.check(self)
         return self._compiled
 
     def schedule(self) -> list[dict]:
