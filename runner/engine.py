@@ -240,6 +240,7 @@ class System:
         status, failed_at, failed_block, reason, interrupted = "ok", None, None, None, False
         failed_port = exc = tb = None
         prep = None
+        setup_s = src = None  # known once the loop starts
         ready: list[str] = []
         try:
             for name in order:
@@ -361,6 +362,8 @@ class System:
                                                                    t_row), "interrupted", True
         finally:
             wall = _time.perf_counter() - wall0
+            if setup_s is None:  # a signal during setup: the loop never started
+                setup_s, wall = wall, 0.0
             if prep is not None:
                 compiled_run.write_back(self, prep)
             for name in ready:

@@ -47,10 +47,12 @@ def _start(tmp_path, text):
 
 def _wait_for(cond, p, timeout=60):
     deadline = time.monotonic() + timeout
-    while not cond() and time.monotonic() < deadline:
-        assert p.poll() is None, p.communicate()
+    while not cond():
+        if p.poll() is not None or time.monotonic() > deadline:
+            why = f"exit status {p.returncode}" if p.returncode is not None else "timeout"
+            p.kill()  # (communicate on a live process would wait for the whole run)
+            pytest.fail(f"not seen ({why}): {p.communicate()[1][-3000:]}")
         time.sleep(0.02)
-    assert cond()
 
 
 def _clean(tmp_path):
@@ -60,10 +62,14 @@ def _clean(tmp_path):
 
 @pytest.mark.parametrize("sig,status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_signal_keeps_partial_traces(tmp_path, sig, status):
-    p, out, lock = _start(tmp_path, LONG)
-    _wait_for(lock.exists, p)  # loaded and locked: the simulation is starting
-    time.sleep(1.0)
-    assert p.poll() is None, p.communicate()
+    p, out, _lock = _start(tmp_path, LONG)
+
+    def stepping():  # the run streams into --out once a second: rows past t = 0 are done
+        try:
+            return json.loads((out / "run.json").read_text())["rows"] >= 2
+        except (OSError, ValueError, KeyError):
+            return False
+    _wait_for(stepping, p, timeout=300)
     p.send_signal(sig)
     _, err = p.communicate(timeout=60)
     assert p.returncode == status, err
@@ -113,3 +119,44 @@ def test_critical_section_holds_a_signal_until_it_ends():
     finally:
         signal.signal(signal.SIGINT, old)
     assert done == [True]
+
+
+def test_a_signal_during_setup_ends_the_run_as_interrupted_at_zero():
+    """SIGINT that lands in a block's setup (a slow FMU instantiation, a loaded machine):
+    the run ends failed and interrupted at t = 0 with no rows, every block set up so far
+    closed, and no exception of its own."""
+    from legcosim.blocks import Block, Port
+    from legcosim.runner.engine import System
+
+    closed = []
+
+    class Src(Block):
+        type_name = "src"
+        kind = "function"
+        out_ports = (Port("y", 1),)
+
+        def outputs(self, t):
+            return (1.0,)
+
+        def close(self):
+            closed.append(self.name)
+
+    class Interrupted(Src):
+        type_name = "interrupted"
+        in_ports = (Port("u", 1),)
+
+        def setup(self):
+            raise KeyboardInterrupt
+
+        def outputs(self, t, u):
+            return (u,)
+
+    s = System(step=1e-3)
+    s.add("a", Src())
+    s.add("b", Interrupted())
+    s.connect("a.y", "b.u")
+    res = s.run(t_end=0.01, engine="python")
+    assert res.status == "failed" and res.interrupted and res.reason == "interrupted"
+    assert res.failed_at == 0.0 and res.ticks == 0 and len(res.traces) == 0
+    assert res.info["setup_s"] >= 0.0 and res.wall_s == 0.0
+    assert closed == ["a"]  # b's setup did not finish: only a is closed
