@@ -401,7 +401,8 @@ def _read_streamed(run: str, meta_p: str, allow_incomplete: bool):
         raise DiagramError(f"an incomplete run (status: incomplete in run.json; the process "
                            f"writing it was killed or crashed; {upto} on disk; --incomplete "
                            "reads them)", run)
-    df = read_parts(run)
+    n = meta.get("parts")
+    df = read_parts(run, n if isinstance(n, int) and not isinstance(n, bool) else None)
     if df is None:
         if not meta.get("rows"):
             import pandas as pd

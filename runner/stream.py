@@ -51,13 +51,17 @@ def interval() -> float:
     return v if v >= 0 else INTERVAL_S
 
 
-def read_parts(folder: str):
+def read_parts(folder: str, parts: int | None = None):
     """The rows of an incomplete run's ``traces.parts`` as one DataFrame (parts in order;
-    a part left half-written by a power cut ends the list)."""
+    a part left half-written by a power cut ends the list). ``parts``: how many run.json
+    records; a later one (a flush killed between renaming its part into place and rewriting
+    run.json) is not part of the run yet."""
     import pandas as pd
 
     d = os.path.join(folder, PARTS)
     names = sorted(n for n in os.listdir(d) if n.startswith("part-") and n.endswith(".parquet"))
+    if parts is not None:
+        names = names[:parts]  # (numbered from 1 on, as written)
     frames = []
     for n in names:
         try:

@@ -48,6 +48,7 @@ def test_each_chunk_hands_over_its_final_rows(engine, log_step):
 # -- a real SIGKILL of a child `legcosim run` --------------------------------------------------
 import json  # noqa: E402
 import os  # noqa: E402
+import shutil  # noqa: E402
 import signal  # noqa: E402
 import subprocess  # noqa: E402
 import sys  # noqa: E402
@@ -115,6 +116,16 @@ def test_sigkill_mid_run_leaves_a_readable_incomplete_run(tmp_path, capsys):
     assert final["t_flushed"] == t[-1]
     # the lag's step response y = 1 - exp(-5 t) (to the integrator's accuracy)
     assert np.allclose(df["lag.y"], 1 - np.exp(-5 * t), rtol=0, atol=1e-9)
+    # a kill between a flush's renaming its part into place and its rewriting run.json
+    # leaves one part more than run.json records: not part of the run (the same rows read)
+    parts = out / "traces.parts"
+    assert sorted(os.listdir(parts))[:final["parts"]] == [
+        f"part-{i:06d}.parquet" for i in range(1, final["parts"] + 1)]
+    extra = parts / f"part-{final['parts'] + 1:06d}.parquet"
+    if not extra.exists():  # (the kill came before the next part, as it usually does)
+        shutil.copy(parts / f"part-{final['parts']:06d}.parquet", extra)
+    df_again, _ = store.read_run(str(out), allow_incomplete=True)
+    assert df_again.equals(df)
     # compare and plot refuse it in one line (exit 2) and, when asked, read it with a note
     png = str(tmp_path / "p.png")
     assert main(["plot", str(out), "--signals", "lag.y", "-o", png]) == 2
