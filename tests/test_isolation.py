@@ -15,6 +15,7 @@ import signal
 import subprocess
 import sys
 import textwrap
+import threading
 import time
 
 import numpy as np
@@ -62,19 +63,40 @@ def assert_failed_at_half(rc, cap, d, how):
     np.testing.assert_allclose(tr["f.y"], 2.0 * t, rtol=0, atol=1e-12)  # y' = 2 exactly
 
 
-def start_run_until(d, tmp, prefix):
-    """Start ``legcosim run d`` with TMPDIR ``tmp``; return the process once a file whose name
-    starts with ``prefix`` (a worker's or an extraction folder) is in ``tmp`` (within 60 s).
+def start_run_until(d, tmp, cond, what):
+    """Start ``legcosim run d`` with TMPDIR ``tmp``; return the process once ``cond()`` holds
+    (within 300 s, however loaded the machine: else it is killed and the test fails).
     The interpreted loop: a compiled loop in the cache would finish a long run before the
     signal, or still be loading numba when it comes."""
     p = subprocess.Popen([EXE, "run", d, "--out", "o", "--engine", "python"],
                          stdout=subprocess.PIPE,
                          stderr=subprocess.PIPE, text=True, env=dict(os.environ, TMPDIR=str(tmp)))
-    deadline = time.monotonic() + 60
-    while not any(f.startswith(prefix) for f in os.listdir(tmp)):
-        assert time.monotonic() < deadline and p.poll() is None, p.communicate()
-        time.sleep(0.05)
+    wait_until(cond, p, what)
     return p
+
+
+def wait_until(cond, p, what, timeout=300.0):
+    """Poll ``cond()`` until it holds while ``p`` runs; fail (killing ``p``) if ``p`` ends
+    first or ``timeout`` seconds pass."""
+    deadline = time.monotonic() + timeout
+    while not cond():
+        if p.poll() is not None or time.monotonic() > deadline:
+            why = f"exit status {p.returncode}" if p.returncode is not None else "timeout"
+            p.kill()
+            try:
+                err = p.communicate(timeout=60)[1] or ""
+            except (ValueError, subprocess.TimeoutExpired):  # a reader thread has stderr
+                err = ""
+            pytest.fail(f"{what} not seen ({why}): {err[-3000:]}")
+        time.sleep(0.05)
+
+
+CHATTY = "faulty_native: doStep at t = "  # what the FMU prints per doStep with chatty: 1
+
+
+def step_times(lines) -> list[float]:
+    """The start times of the doSteps that a chatty FMU announced (before misbehaving)."""
+    return [float(ln[len(CHATTY):]) for ln in lines if ln.startswith(CHATTY)]
 
 
 def assert_clean(tmp_path):
@@ -135,13 +157,20 @@ def test_fmu_stdout_never_reaches_legcosim_stdout(faulty_fmus, work, tmp_path):
 
 def test_ctrl_c_ends_a_hanging_isolated_fmu(faulty_fmus, work, tmp_path):
     shutil.copy(faulty_fmus[("faulty_native", 3)], work / "f.fmu")
-    d = diagram_file(work, "f.fmu", "isolate: true, mode: 3, t_fail: 0.5")
-    p = start_run_until(d, tmp_path / "tmp", "legcosim_worker_")
-    time.sleep(3.0)  # the worker is in its endless loop at t = 0.5 s by now
+    d = diagram_file(work, "f.fmu", "isolate: true, mode: 3, t_fail: 0.5, chatty: 1")
+    tmp = tmp_path / "tmp"
+
+    def hanging():  # the worker's log has the step at t = 0.5 s: it is in its endless loop
+        logs = [tmp / f / "output.log" for f in os.listdir(tmp)
+                if f.startswith("legcosim_worker_")]
+        return any(t >= 0.5 - 0.5e-3 for log in logs if log.exists()
+                   for t in step_times(log.read_text().splitlines()))
+    p = start_run_until(d, tmp, hanging, "the worker's doStep at t = 0.5 s")
     p.send_signal(signal.SIGINT)
-    _, err = p.communicate(timeout=60)
+    _, err = p.communicate(timeout=120)
     assert p.returncode == 130, err
     assert "interrupted at t = 0.5 s; partial traces kept" in err
+    assert CHATTY not in err  # the worker's prints stay in its log
     assert len(pd.read_csv(work / "o" / "traces.csv")) == 501
     assert_clean(tmp_path)
 
@@ -190,8 +219,9 @@ def test_nan_fmu_parameter_is_written_as_text(faulty_fmus, work, tmp_path, capsy
 def test_sigterm_removes_the_extraction_folder(faulty_fmus, work, tmp_path):
     shutil.copy(faulty_fmus[("faulty_native", 2)], work / "f.fmu")
     d = diagram_file(work, "f.fmu", "mode: 0", t_end=2000.0)
-    p = start_run_until(d, tmp_path / "tmp", "legcosim_fmu_")
-    time.sleep(1.0)
+    # the run streams into o/ once a second: its run.json says the loop is under way
+    p = start_run_until(d, tmp_path / "tmp", lambda: (work / "o" / "run.json").exists(),
+                        "the streamed o/run.json")
     p.send_signal(signal.SIGTERM)
     _, err = p.communicate(timeout=60)
     assert p.returncode == 143, err
@@ -258,19 +288,33 @@ def test_segfault_without_isolate_keeps_the_streamed_rows(faulty_fmus, work, tmp
 def test_hang_without_isolate_still_stops_on_ctrl_c(faulty_fmus, work, tmp_path):
     """An endless loop in doStep never returns to Python, so its signal handler cannot run:
     the CLI's watcher thread notices SIGINT and, with no tick boundary reached within 3 s,
-    ends the run as failed and interrupted with its rows (exit 130)."""
+    ends the run as failed and interrupted with its rows (exit 130). The FMU announces each
+    doStep (chatty; the CLI sends native stdout to stderr): SIGINT comes once it announced
+    the step at t = 0.5 s, the one that never returns."""
     shutil.copy(faulty_fmus[("faulty_native", 3)], work / "f.fmu")
-    d = diagram_file(work, "f.fmu", "mode: 3, t_fail: 0.5")
+    d = diagram_file(work, "f.fmu", "mode: 3, t_fail: 0.5, chatty: 1")
     p = subprocess.Popen([EXE, "run", d, "--out", "out", "-q"], stdout=subprocess.PIPE,
                          stderr=subprocess.PIPE, text=True,
                          env=dict(os.environ, TMPDIR=str(tmp_path / "tmp")))
-    time.sleep(3.0)  # loaded and hanging at t = 0.5 s (a fraction of a second of work)
-    assert p.poll() is None
+    lines: list[str] = []
+
+    def read():
+        for ln in p.stderr:
+            lines.append(ln)
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    wait_until(lambda: any(t >= 0.5 - 0.5e-3 for t in step_times(list(lines))), p,
+               "the doStep at t = 0.5 s")
     t0 = time.monotonic()
     p.send_signal(signal.SIGINT)
-    out, err = p.communicate(timeout=60)
-    assert p.returncode == 130, err
-    assert time.monotonic() - t0 < 30
+    p.wait(timeout=120)
+    reader.join(60)
+    out = p.stdout.read()
+    assert p.returncode == 130, lines[-3:]
+    assert time.monotonic() - t0 < 60
+    # one doStep per tick up to the hanging one; then the CLI's one line, nothing else
+    np.testing.assert_allclose(step_times(lines), np.arange(501) * 1e-3, rtol=0, atol=1e-12)
+    err = "".join(ln for ln in lines if not ln.startswith(CHATTY))
     assert err.count("\n") == 1 and "Traceback" not in err and out == "", err
     assert err.startswith(f"{d}: run failed at t = 0.5 s in block 'f': stopped by SIGINT: "
                           "native code in block 'f' did not return within 3 s"), err
