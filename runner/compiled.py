@@ -2,7 +2,7 @@
 
 When every block of a diagram describes itself by a :class:`~legcosim.blocks.kernel.Kernel`
 (plain float statements), :func:`prepare` writes the schedule as one Python module: the
-kernels' helper functions (their source, unchanged) and a loop over ticks in which every
+kernels (each function they call compiled once, in a module of its own) and a loop over ticks in which every
 block's ``self.NAME`` became a local variable (``pd__a_I``; its temporaries ``pd__tv``), every input the local of its driver
 and every output a local held from tick to tick. numba compiles it (``cache=True``) and keeps
 the machine code beside the module in a cache folder, under a file name that is a hash of the
@@ -131,16 +131,61 @@ def _collect(f: Callable, funcs: dict, numbers: dict) -> None:
             raise TypeError(f"two kernel functions are named '{f.__name__}'")
         return
     funcs[f.__name__] = f  # placeholder against recursion; re-inserted after its callees
+    calls, own = _reads(f)
+    for v in calls:
+        _collect(v, funcs, numbers)
+    for name, v in own.items():
+        if numbers.setdefault(name, v) != v:
+            raise TypeError(f"kernel functions read two values of '{name}'")
+    del funcs[f.__name__]
+    funcs[f.__name__] = f
+
+
+def _reads(f: Callable) -> tuple[list, dict]:
+    """The other module-level functions ``f`` calls and the numeric constants it reads."""
+    calls, numbers = [], {}
     g = f.__globals__
     for name in f.__code__.co_names:
         v = g.get(name)
         if inspect.isfunction(v):
-            _collect(v, funcs, numbers)
+            if v is not f:
+                calls.append(v)
         elif isinstance(v, (int, float)) and not isinstance(v, bool):
-            if numbers.setdefault(name, v) != v:
-                raise TypeError(f"kernel functions read two values of '{name}'")
-    del funcs[f.__name__]
-    funcs[f.__name__] = f
+            numbers[name] = v
+    return calls, numbers
+
+
+_HEADER = ["import math", "import numba", "from legcosim.blocks.base import StopSimulation"]
+_HELPERS: dict = {}  # function -> (file name, text, [(file name, text) of it and its callees])
+
+
+def _helper(f: Callable, busy: tuple = ()) -> tuple[str, str, list]:
+    """The module of one kernel function ``f`` (``fn_<hash>.py``): its constants, its callees
+    bound from their own modules (:func:`helper`) and its source, as one numba function.
+    Every kernel that calls ``f`` imports it from there, so a function that several kernels
+    call (a solver, an integrator step) is compiled once, not once per kernel. The name is a
+    hash of the text, which names the callees' modules: a change anywhere below renames it.
+    Returns ``(file name, text, modules)``, ``modules`` the ``(file name, text)`` of ``f``'s
+    module and its callees', callees first."""
+    hit = _HELPERS.get(f)
+    if hit is not None:
+        return hit
+    if f in busy:
+        raise TypeError(f"kernel functions call each other in a cycle: "
+                        f"{' -> '.join(g.__name__ for g in busy + (f,))}")
+    calls, numbers = _reads(f)
+    src = _HEADER + ["from legcosim.runner.compiled import helper", ""]
+    mods: list = []
+    for c in calls:
+        cname, _ctext, cmods = _helper(c, busy + (f,))
+        mods += [m for m in cmods if m not in mods]
+        src.append(f"{c.__name__} = helper({cname!r}, {c.__name__!r})")
+    src += [f"{name} = {value!r}" for name, value in numbers.items()]
+    src += ["", "", "@numba.njit(cache=True)", _function_source(f)]
+    text = "\n".join(src) + "\n"
+    name = f"fn_{_key(text, '')}.py"
+    hit = _HELPERS[f] = (name, text, mods + [(name, text)])
+    return hit
 
 
 @dataclass
@@ -224,23 +269,24 @@ _NAMES = re.compile(r"(?<![\w.])(self\.[A-Za-z_]\w*|[uy]\d+(?:_\d+)?)\b")
 _KERNEL_MEMO: dict = {}  # this process's kernel modules, by everything they are made of
 
 
-def _kernel_function(stmts: str, state: tuple, outputs: list[str], funcs: dict,
-                     numbers: dict) -> tuple[str, list, list, list] | None:
+def _kernel_function(stmts: str, state: tuple, outputs: list[str], functions: tuple
+                     ) -> tuple[str, list, list, list, list] | None:
     """:func:`_make_kernel_function`, once per process for the same arguments (the 15
     motors of a muscle diagram, every run of a search)."""
-    key = (stmts, tuple(state), tuple(outputs), tuple(funcs.items()),
-           tuple((k, type(v), v) for k, v in numbers.items()))
+    key = (stmts, tuple(state), tuple(outputs), tuple(functions))
     if key not in _KERNEL_MEMO:
-        _KERNEL_MEMO[key] = _make_kernel_function(stmts, state, outputs, funcs, numbers)
+        _KERNEL_MEMO[key] = _make_kernel_function(stmts, state, outputs, functions)
     return _KERNEL_MEMO[key]
 
 
-def _make_kernel_function(stmts: str, state: tuple, outputs: list[str], funcs: dict,
-                          numbers: dict) -> tuple[str, list, list, list] | None:
+def _make_kernel_function(stmts: str, state: tuple, outputs: list[str], functions: tuple
+                          ) -> tuple[str, list, list, list, list] | None:
     """One kernel text as the source of a module with one numba function ``kf``: arguments
     ``t``, the inputs it reads (``u0``, ``u2_1``), the constants and state it reads
     (``self.X`` -> ``a__X``); it returns ``outputs`` and the state it assigns, in that order.
-    Returns ``(source, inputs, attributes, assigned state)`` or ``None`` for no statements."""
+    The functions it calls come from their own modules (:func:`_helper`). Returns
+    ``(source, inputs, attributes, assigned state, helper modules)`` or ``None`` for no
+    statements."""
     text = textwrap.dedent(stmts).strip("\n")
     if not text.strip():
         return None
@@ -264,14 +310,16 @@ def _make_kernel_function(stmts: str, state: tuple, outputs: list[str], funcs: d
     body = re.sub(r"(?<![\w.])self\.([A-Za-z_]\w*)", r"a__\1", text)
     rets = list(outputs) + [f"a__{a}" for a in written]
     args = ", ".join(["t"] + ins + [f"a__{a}" for a in attrs])
-    src = ["import math", "import numba", "from legcosim.blocks.base import StopSimulation", ""]
-    src += [f"{name} = {value!r}" for name, value in numbers.items()]
-    for f in funcs.values():
-        src += ["", "@numba.njit(cache=True)", _function_source(f)]
+    src = _HEADER + ["from legcosim.runner.compiled import helper", ""]
+    mods: list = []
+    for f in functions:
+        fname, _ftext, fmods = _helper(f)
+        mods += [m for m in fmods if m not in mods]
+        src.append(f"{f.__name__} = helper({fname!r}, {f.__name__!r})")
     src += ["", "", "@numba.njit(cache=True)", f"def kf({args}):"]
     src += ["    " + ln for ln in body.splitlines()]
     src.append(f"    return ({''.join(r + ', ' for r in rets)})" if rets else "    return 0.0")
-    return "\n".join(src) + "\n", ins, attrs, written
+    return "\n".join(src) + "\n", ins, attrs, written, mods
 
 
 _SEEN: set = set()  # the modules this process found in numba's cache
@@ -282,12 +330,17 @@ def _numba_version() -> str:
     return importlib.metadata.version("numba")
 
 
+def _key(text: str, tag: str) -> str:
+    """The cache key of a generated module: its text, ``tag`` and the versions."""
+    return hashlib.sha256("\n".join([_FORMAT, tag, text, _numba_version(), np.__version__,
+                                     sys.version]).encode()).hexdigest()[:20]
+
+
 def _load(d: str, kind: str, text: str, tag: str):
     """The module of ``text`` in the cache folder ``d`` (``<kind>_<hash>.py``), imported
     under a name of its own (numba's cache finds a function's module through
     ``sys.modules``); ``(module, cached)`` where ``cached``: numba's cache holds it."""
-    key = hashlib.sha256("\n".join([_FORMAT, tag, text, _numba_version(), np.__version__,
-                                    sys.version]).encode()).hexdigest()[:20]
+    key = _key(text, tag)
     path = os.path.join(d, f"{kind}_{key}.py")
     name = f"legcosim_{kind}_{key}"
     mod = sys.modules.get(name)
@@ -303,6 +356,11 @@ def _load(d: str, kind: str, text: str, tag: str):
     if not os.path.exists(path):
         _write_atomic(path, text)
     return path, name, mod, cached
+
+
+def _write_once(path: str, text: str) -> None:
+    if not os.path.exists(path):
+        _write_atomic(path, text)
 
 
 def _import(path: str, name: str, mod):
@@ -324,8 +382,10 @@ def prepare(system, comp, cols, slot, label: str = "diagram",
 
     Each distinct kernel text becomes one numba function in a module of its own (the 15
     motors of a muscle diagram share one), which the loop calls with the locals of its
-    inputs, constants and state; so a diagram compiles its loop and only the kernels no
-    other diagram compiled before."""
+    inputs, constants and state; each function a kernel calls is one more module
+    (:func:`_helper`), shared by every kernel that calls it (the QP solver of the stance and
+    the swing allocation, the leg plant's RK4 step); so a diagram compiles its loop and
+    only the kernels and functions no other diagram compiled before."""
     from legcosim.blocks.kernel import port_names
 
     t_start = time.perf_counter()
@@ -348,8 +408,8 @@ def prepare(system, comp, cols, slot, label: str = "diagram",
         text_k = k.outputs + k.update
         mark = f"where = {bi}; W[1] = {bi}" if (k.functions or any(
             op in text_k for op in ("raise", "/", "%", "**", "math."))) else None
-        funcs, numbers = {}, {}
-        for f in k.functions:
+        funcs, numbers = {}, {}  # (refused as ever: two functions of one name, a constant
+        for f in k.functions:    # of two values; each is compiled in a module of its own)
             _collect(f, funcs, numbers)
         prefix = f"{ident[n]}__"
         ins = {}
@@ -389,10 +449,12 @@ def prepare(system, comp, cols, slot, label: str = "diagram",
                              f"{pad}    status = 3", f"{pad}    where = {bi}",
                              f"{pad}    code = {prefix}tescape", f"{pad}    break"]
                 continue
-            made = _kernel_function(stmts, k.state, ys, funcs, numbers)
+            made = _kernel_function(stmts, k.state, ys, tuple(k.functions))
             if made is None:
                 continue
-            text, used, attrs, written = made
+            text, used, attrs, written, helpers = made
+            for hname, htext in helpers:  # (before the kernel module that imports them)
+                _write_once(os.path.join(d, hname), htext)
             if text not in kmods:
                 kmods[text] = (f"kf{len(kmods)}", _load(d, "kern", text, ""))
             fname = kmods[text][0]
@@ -492,6 +554,13 @@ def prepare(system, comp, cols, slot, label: str = "diagram",
                     path=path, compiled=not cached, compile_s=time.perf_counter() - t_start,
                     widths=widths, Q=Q, ints=ints_l, comp=comp, cols=cols, slot=slot,
                     label=label)
+
+
+def helper(filename: str, fn: str):
+    """Function ``fn`` of a helper module in the cache folder (what a kernel module binds)."""
+    name = f"legcosim_{filename[:-3]}"
+    return getattr(_import(os.path.join(cache_dir(), filename), name, sys.modules.get(name)),
+                   fn)
 
 
 def kernel(filename: str, name: str):
