@@ -108,6 +108,18 @@ def _diagram_copy(tmp_path: Path) -> Path:
     return d
 
 
+def _python_equals_exported(d: Path, python: str, exported: str, over, t_end: float):
+    """The diagram ``python`` and ``exported`` (the same with exported FMUs) run to ``t_end``:
+    both ok, the same columns and rows, traces equal to 1e-12; returns the Python run's."""
+    _, py = api.run(str(d / python), overrides=over, t_end=t_end)
+    _, fm = api.run(str(d / exported), overrides=over, t_end=t_end)
+    assert py.status == fm.status == "ok"
+    a, b = py.traces, fm.traces
+    assert list(a.columns) == list(b.columns) and len(a) == len(b)
+    assert np.max(np.abs(a.to_numpy() - b.to_numpy())) <= 1e-12
+    return a
+
+
 def test_case1_conventional_with_exported_motor_fmus_equals_python(fmus, tmp_path):
     d = _diagram_copy(tmp_path)
     shutil.copy(fmus["motor_ref"], d / "mref.fmu")
@@ -115,14 +127,9 @@ def test_case1_conventional_with_exported_motor_fmus_equals_python(fmus, tmp_pat
     for m in ("m_st_ank", "m_st_kne", "m_sw_hip", "m_sw_kne"):
         lines.append(f"  {m}: {{type: fmu, path: mref.fmu, from: motor, ratio: $ratio.conv}}")
     (d / "c1_exported.yaml").write_text("\n".join(lines) + "\n")
-    over = ["force.F=43", "force.t_on=0.02"]
-    _, py = api.run(str(d / "case1_conventional.yaml"), overrides=over, t_end=0.08)
-    _, fm = api.run(str(d / "c1_exported.yaml"), overrides=over, t_end=0.08)
-    assert py.status == fm.status == "ok"
-    a, b = py.traces, fm.traces
-    assert list(a.columns) == list(b.columns) and len(a) == len(b) == 81
-    diff = np.max(np.abs(a.to_numpy() - b.to_numpy()))
-    assert diff <= 1e-12
+    a = _python_equals_exported(d, "case1_conventional.yaml", "c1_exported.yaml",
+                                ["force.F=43", "force.t_on=0.02"], 0.08)
+    assert len(a) == 81
     # the motors did work against the force step (the comparison is not of constants)
     assert np.ptp(a["m_st_kne.i"].to_numpy()) > 0.1
 
@@ -142,13 +149,8 @@ def test_case1_muscle_with_exported_allocation_fmus_equals_python(fmus, tmp_path
 
     loaded = diagram.load(str(d / "c1m_exported.yaml"))
     assert loaded.system.blocks["alloc_st"].kind == "function"
-    over = ["force.F=40", "force.t_on=0.02"]
-    _, py = api.run(str(d / "case1_muscle.yaml"), overrides=over, t_end=0.06)
-    _, fm = api.run(str(d / "c1m_exported.yaml"), overrides=over, t_end=0.06)
-    assert py.status == fm.status == "ok"
-    a, b = py.traces, fm.traces
-    assert list(a.columns) == list(b.columns)
-    assert np.max(np.abs(a.to_numpy() - b.to_numpy())) <= 1e-12
+    a = _python_equals_exported(d, "case1_muscle.yaml", "c1m_exported.yaml",
+                                ["force.F=40", "force.t_on=0.02"], 0.06)
     assert np.ptp(a["alloc_st.T[1]"].to_numpy()) > 0.0  # the allocation's output moved
 
 
@@ -186,3 +188,41 @@ def test_inherited_width_from_the_command_line(tmp_path):
 def test_exporting_an_fmu_block_is_refused(tmp_path):
     with pytest.raises(ExportError, match="FMU already"):
         export_fmu("fmu", tmp_path / "x.fmu")
+
+
+def test_reading_outputs_leaves_the_exported_block_as_it_was(fmus):
+    """A getter computes the outputs from the block's state and gives back what they change:
+    the motor that starts on its reference shows x = ref(0) for each reference set before the
+    first doStep (a read latches none), and reading every output twice a step leaves the
+    trajectory of the Python block started on the last one."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    path = str(fmus["motor_ref"])
+    md = read_model_description(path)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    outs = [vr[n] for n in ("x", "v", "i", "V", "tau_hat")]
+    folder = extract(path)
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=folder,
+                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="m")
+    try:
+        fmu.instantiate()
+        fmu.setupExperiment(startTime=0.0)
+        fmu.enterInitializationMode()
+        fmu.exitInitializationMode()
+        for ref in (0.3, 0.5):
+            fmu.setReal([vr["ref"], vr["load"]], [ref, -0.02])
+            x0 = _python_motor(0, ref, -0.02, start="reference")[0, 0]
+            assert fmu.getReal([vr["x"]]) == [x0] and abs(x0 - ref) < 1e-15
+        rows = []
+        for k in range(40):
+            rows.append(fmu.getReal(outs))
+            assert fmu.getReal(outs) == rows[-1]
+            fmu.doStep(currentCommunicationPoint=k * 1e-4, communicationStepSize=1e-4)
+        fmu.terminate()
+    finally:
+        fmu.freeInstance()
+        shutil.rmtree(folder, ignore_errors=True)
+    want = _python_motor(39, 0.5, -0.02, start="reference")
+    np.testing.assert_array_equal(np.array(rows), want)
+    assert np.ptp(want[:, 2]) > 0.0  # the current moved: a trajectory, not a constant

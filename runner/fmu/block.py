@@ -71,6 +71,10 @@ class FMUBlock(FMULifeCycle, CompiledFMU, GeneralStep, Block):
     Equations: those of the FMU. The block itself implements the zero-order-hold master
     protocol: y(t_k) are the outputs read after ``doStep(t_{k-1}, dt)`` (after initialisation
     for k = 0), and the inputs u(t_k) are held over [t_k, t_k + dt].
+
+    Its ports are the FMU's inputs and outputs (variables ``q[1]``, ``q[2]`` form the vector
+    port ``q``); its FMU parameters are set directly (``e: 0.5``) or in ``parameters:``.
+    ``legcosim inspect X.fmu`` lists what a given FMU becomes.
     """
 
     type_name = "fmu"
@@ -105,13 +109,14 @@ class FMUBlock(FMULifeCycle, CompiledFMU, GeneralStep, Block):
         self.output_names = self.__dict__.pop("outputs")
         path = Path(self.path)
         if not path.is_file():
-            from ..fmubuild import built_fmu, default_out_dir
+            from ..fmubuild import FMUS_DIR, built_fmu, default_out_dir
 
             path = built_fmu(path) or path
-        if not path.is_file():
-            raise BlockError(f"FMU file '{self.path}' not found (the shipped FMUs are built by "
-                             f"`legcosim build-fmus` or `make fmus`, into {default_out_dir()})",
-                             "path")
+            if not path.is_file():  # the build hint only where a shipped diagram looks
+                shipped = path.parent.resolve() == (FMUS_DIR / "build").resolve()
+                raise BlockError(f"FMU file '{self.path}' not found" + (
+                    f" (the shipped FMUs are built by `legcosim build-fmus` or `make fmus`, "
+                    f"into {default_out_dir()})" if shipped else ""), "path")
         md, self.fmi_version = load(path, self.validate)
         self.model_description = md
         self._path = path
