@@ -188,3 +188,24 @@ def test_compare_prints_each_signals_unit(tmp_path, capsys):
     rows = {line.split()[0]: line.split() for line in capsys.readouterr().out.splitlines()}
     assert rows["signal"][:4] == ["signal", "passed", "max_abs", "unit"]
     assert rows["m.i"][3] == "A" and rows["m.V"][3] == "V" and rows["ref.y"][3] == "-"
+
+
+@pytest.mark.parametrize("version", (2, 3))
+def test_an_fmu_parameter_takes_a_unit_the_fmu_declares(tmp_path, test_fmus, version):
+    p = tmp_path / "lag.yaml"
+    p.write_text(f"simulation: {{t_end: 0.2, step: 1.0e-3}}\nblocks:\n"
+                 f"  u: {{type: constant, value: 1.0}}\n"
+                 f"  f: {{type: fmu, path: {test_fmus[('lag', version)]}, tau: 50 ms}}\n"
+                 f"connections: [u.y -> f.u]\n")
+    df = diagram.load(str(p)).system.run().traces
+    t = df["time"].to_numpy()
+    np.testing.assert_allclose(df["f.y"], 1 - np.exp(-t / 0.05), rtol=0, atol=1e-12)
+    with pytest.raises(DiagramError) as e:
+        diagram.load(str(p), overrides=["f.tau=50 kg"])
+    vtype = "Float64" if version == 3 else "Real"
+    assert str(e.value) == (f"--set f.tau=50 kg: block 'f' (fmu): parameter 'tau' ({vtype}) "
+                            "cannot be set to '50 kg': the FMU's unit is s (kg is [mass]; s is "
+                            "[time])")
+    with pytest.raises(DiagramError, match=r"parameter 'y0' \(\w+\) cannot be set to '1 m': "
+                                           "the FMU declares no unit for it"):
+        diagram.load(str(p), overrides=["f.y0=1 m"])

@@ -277,6 +277,16 @@ def convert(v, vtype: str, x, key: str, where: str | None):
         # whose parameter is a Float64 code)
         if isinstance(x, (bool, int, float, np.floating, np.integer, np.bool_)):
             return float(x)
+        from .. import units
+
+        q = units.parse(x) if isinstance(x, str) else None
+        if q is not None:  # "50 ms": converted to the unit the FMU declares
+            if not unit(v):
+                raise bad(": the FMU declares no unit for it; give a plain number")
+            try:
+                return units.convert(q[0], q[1], unit(v))
+            except ValueError as e:
+                raise bad(f": the FMU's unit is {unit(v)} ({e})") from None
         raise bad()
     if vtype in INT_RANGES:
         if isinstance(x, (bool, np.bool_)):
