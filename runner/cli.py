@@ -273,6 +273,10 @@ def _cmd_compare(a) -> int:
         for line in cmp.notes:
             print(f"note: {line}")
         if len(table):
+            units = {**(mb or {}).get("units", {}), **(ma or {}).get("units", {})}
+            table = table.copy()
+            table.insert(table.columns.get_loc("max_abs") + 1, "unit",
+                         [units.get(compare.port_of(c), "") or "-" for c in table["signal"]])
             with pd.option_context("display.max_rows", None, "display.width", 160):
                 print(table.to_string(index=False, na_rep="-", formatters={
                     "max_abs": "{:.3e}".format, "max_rel": "{:.3e}".format,
@@ -309,7 +313,13 @@ def _cmd_plot(a) -> int:
 def _cmd_threshold(a) -> int:
     from . import diagram, search
 
-    diagram.load(a.diagram, overrides=(a.set or []) + [f"{a.param}={a.lo!r}"])  # check first
+    probe = f"{a.param}={a.lo!r}"
+    try:  # check first; a mistyped --param is named as such, not as the --set it becomes
+        diagram.load(a.diagram, overrides=(a.set or []) + [probe])
+    except DiagramError as e:
+        if e.file == f"--set {probe}":
+            e.file = f"--param {a.param}"
+        raise
     bar = None
     if sys.stderr.isatty():  # progress on a terminal only: pipes and --json stay clean
         from tqdm import tqdm

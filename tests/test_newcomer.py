@@ -149,3 +149,63 @@ def test_the_diagram_list_says_what_each_is_in_one_line():
     assert desc["case1_mono_only"].endswith("e5 in the stance leg (Sec. 4.3.2)")
     assert "build them with `legcosim build-fmus`" in desc["case1_muscle_fmu"]  # kept: in ()
     assert desc["case1_muscle"].endswith("each wire wound by its own DC motor")  # short: whole
+
+
+def test_command_line_slips_name_the_option(tmp_path, capsys):
+    p = tmp_path / "m.yaml"
+    p.write_text(MOTOR % ("0.02", "1.0e-4", "2.0e-4"))
+    for argv, line in [
+            (["run", str(p), "--t-end", "0.02005", "-q"], "--t-end 0.02005: simulation.t_end "
+             "0.02005 s is not an integer multiple of the step 0.0001 s"),
+            (["run", str(p), "--step", "0", "-q"],
+             "--step 0.0: simulation.step must be a positive number, got 0.0"),
+            (["threshold", str(p), "--param", "load.valu", "--lo", "0", "--hi", "1"],
+             "--param load.valu: block 'load' (constant): unknown parameter 'valu'; did you "
+             "mean 'value'? (known: value)")]:
+        assert main(argv) == 2
+        assert capsys.readouterr().err == line + "\n"
+
+
+def test_plotting_a_folder_of_runs_names_one_of_them(tmp_path, capsys):
+    p = tmp_path / "m.yaml"
+    p.write_text(MOTOR % ("0.02", "1.0e-4", "2.0e-4"))
+    runs = tmp_path / "runs"
+    for name in ("a", "b"):
+        assert main(["run", str(p), "--out", str(runs / name), "-q"]) == 0
+    assert main(["plot", str(runs), "--signals", "m.x", "-o", str(tmp_path / "x.png")]) == 2
+    assert capsys.readouterr().err == (f"{runs}: no traces.csv or traces.parquet in this "
+                                       f"folder; it holds runs: name one, {runs / 'a'} "
+                                       "(or 1 more)\n")
+
+
+def test_compare_prints_each_signals_unit(tmp_path, capsys):
+    p = tmp_path / "m.yaml"
+    p.write_text(MOTOR % ("0.02", "1.0e-4", "2.0e-4"))
+    a, b = str(tmp_path / "a"), str(tmp_path / "b")
+    assert main(["run", str(p), "--out", a, "-q"]) == 0
+    assert main(["run", str(p), "--out", b, "-q", "--set", "m.wp=100"]) == 0
+    assert main(["compare", a, b]) == 1
+    rows = {line.split()[0]: line.split() for line in capsys.readouterr().out.splitlines()}
+    assert rows["signal"][:4] == ["signal", "passed", "max_abs", "unit"]
+    assert rows["m.i"][3] == "A" and rows["m.V"][3] == "V" and rows["ref.y"][3] == "-"
+
+
+@pytest.mark.parametrize("version", (2, 3))
+def test_an_fmu_parameter_takes_a_unit_the_fmu_declares(tmp_path, test_fmus, version):
+    p = tmp_path / "lag.yaml"
+    p.write_text(f"simulation: {{t_end: 0.2, step: 1.0e-3}}\nblocks:\n"
+                 f"  u: {{type: constant, value: 1.0}}\n"
+                 f"  f: {{type: fmu, path: {test_fmus[('lag', version)]}, tau: 50 ms}}\n"
+                 f"connections: [u.y -> f.u]\n")
+    df = diagram.load(str(p)).system.run().traces
+    t = df["time"].to_numpy()
+    np.testing.assert_allclose(df["f.y"], 1 - np.exp(-t / 0.05), rtol=0, atol=1e-12)
+    with pytest.raises(DiagramError) as e:
+        diagram.load(str(p), overrides=["f.tau=50 kg"])
+    vtype = "Float64" if version == 3 else "Real"
+    assert str(e.value) == (f"--set f.tau=50 kg: block 'f' (fmu): parameter 'tau' ({vtype}) "
+                            "cannot be set to '50 kg': the FMU's unit is s (kg is [mass]; s is "
+                            "[time])")
+    with pytest.raises(DiagramError, match=r"parameter 'y0' \(\w+\) cannot be set to '1 m': "
+                                           "the FMU declares no unit for it"):
+        diagram.load(str(p), overrides=["f.y0=1 m"])
