@@ -24,9 +24,9 @@ from .limits import CASE2_F
 
 #: the #1/#3 capacities of the sweep, as fractions of the conventional joint's tau_max
 #: (#2/#4/#5 stay at the diagrams' 2/3). Its ends are measured already: 0 is the
-#: ``no_hip_pairs`` variant, 2/3 the diagrams. The gear that sets a capacity (the same
-#: motor and pulley) is sound down to about 1/100; far below it the wire ratio r_p/N grows
-#: so large that the wire motor's position loop is no longer resolved at the base step.
+#: ``no_hip_pairs`` variant (unpowered motors), 2/3 the diagrams. The gear that sets a
+#: capacity is not taken toward 0: at 1/100 Case2 gave 57.5 N (the unpowered motors: 57.2),
+#: at 1/1000 60.3 N, and at 1/10000 the leg failed before the force came on.
 SWEEP = ("1/24", "1/12", "1/8", "1/6", "5/24", "1/4", "1/3")
 #: the fractions at which Case1 is searched too: where Case2 comes near the thesis' band
 #: (the question is whether Case1 keeps the thesis' 68 N there); the ends 0 and 2/3 give it
