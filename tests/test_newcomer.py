@@ -58,17 +58,23 @@ def test_a_wrong_set_names_the_set(tmp_path):
         assert str(e.value) == msg
 
 
+def _lag_diagram(tmp_path, fmu, settings):
+    """A constant 1 into the first-order lag FMU, the FMU's block written with ``settings``."""
+    p = tmp_path / "lag.yaml"
+    p.write_text(f"simulation: {{t_end: 0.2, step: 1.0e-3}}\nblocks:\n"
+                 f"  u: {{type: constant, value: 1.0}}\n"
+                 f"  f: {{type: fmu, path: {fmu}, {settings}}}\n"
+                 f"connections: [u.y -> f.u]\n")
+    return p
+
+
 def test_did_you_mean_names_each_candidate_once():
     assert did_you_mean("ee", ["g", "e", "e", "substeps"], n=3) == "; did you mean 'e'?"
 
 
 @pytest.mark.parametrize("version", (2, 3))
 def test_set_changes_an_fmu_parameter_given_in_parameters(tmp_path, test_fmus, version):
-    p = tmp_path / "lag.yaml"
-    p.write_text(f"simulation: {{t_end: 0.2, step: 1.0e-3}}\nblocks:\n"
-                 f"  u: {{type: constant, value: 1.0}}\n"
-                 f"  f: {{type: fmu, path: {test_fmus[('lag', version)]}, "
-                 f"parameters: {{tau: 0.05}}}}\nconnections: [u.y -> f.u]\n")
+    p = _lag_diagram(tmp_path, test_fmus[("lag", version)], "parameters: {tau: 0.05}")
     for tau, over in [(0.05, []), (0.02, ["f.tau=0.02"])]:
         ld = diagram.load(str(p), overrides=over)
         assert ld.params["f"]["parameters"] == {"tau": tau}
@@ -192,11 +198,7 @@ def test_compare_prints_each_signals_unit(tmp_path, capsys):
 
 @pytest.mark.parametrize("version", (2, 3))
 def test_an_fmu_parameter_takes_a_unit_the_fmu_declares(tmp_path, test_fmus, version):
-    p = tmp_path / "lag.yaml"
-    p.write_text(f"simulation: {{t_end: 0.2, step: 1.0e-3}}\nblocks:\n"
-                 f"  u: {{type: constant, value: 1.0}}\n"
-                 f"  f: {{type: fmu, path: {test_fmus[('lag', version)]}, tau: 50 ms}}\n"
-                 f"connections: [u.y -> f.u]\n")
+    p = _lag_diagram(tmp_path, test_fmus[("lag", version)], "tau: 50 ms")
     df = diagram.load(str(p)).system.run().traces
     t = df["time"].to_numpy()
     np.testing.assert_allclose(df["f.y"], 1 - np.exp(-t / 0.05), rtol=0, atol=1e-12)
