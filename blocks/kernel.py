@@ -109,8 +109,11 @@ _METHODS: dict = {}
 
 
 def _python_methods(kernel: Kernel, in_widths, out_widths):
-    # inputs default to None: a stateful block's outputs need none of them
-    args = "self, t" + "".join(f", u{i}=None" for i in range(len(in_widths)))
+    # a stateful block's outputs need none of its inputs: a direct call may leave them out
+    # (a scalar then reads 0.0, as a block's own ``outputs(t, ref=0.0, ...)`` did; a vector
+    # None, which its unpacking refuses)
+    args = "self, t" + "".join(f", u{i}={'0.0' if w == 1 else 'None'}"
+                               for i, w in enumerate(in_widths))
 
     def unpack(stmts):  # the vector inputs the statements read
         return "".join(f"    {', '.join(port_names('u', i, w))}, = u{i}.tolist()\n"

@@ -38,9 +38,7 @@ class BoundMonitor(KernelBlock, Block):
         self._d_first = 0.0
 
     def _kernel(self):
-        if not self.in_widths:
-            return None
-        w = self.in_widths[0]
+        w = self.port_widths()[0][0]  # the wired width; called directly, the declared one
         u, r = port_names("u", 0, w), port_names("u", 1, w)
         if w == 1:
             ln = ["d = abs(u0 - u1)"]

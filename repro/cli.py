@@ -10,8 +10,9 @@ def register(sub) -> None:
                    help="report folder: README.md, figures, results")
     p.add_argument("--workers", type=int, default=None, help="parallel runs (default: cores)")
     p.add_argument("--quick", action="store_true", help="a first look: thresholds to 4 N "
-                   "(not 0.5 N), fewer figures, no calibration, sensitivity or future-work "
-                   "runs")
+                   "(not 0.5 N), fewer figures; no calibration, sensitivity, capacity "
+                   "readings, Case2-limit variants, #1/#3 capacity sweep, future-work or "
+                   "mono-only threshold runs")
     p.set_defaults(fn=_cmd)
 
 

@@ -271,7 +271,9 @@ def hip_pair_capacity(rows, path, title, thesis, band, diagrams_fraction):
                 xycoords=("data", "axes fraction"), fontsize=7, ha="right", va="top",
                 textcoords="offset points", xytext=(-4, 0))
     ax.set_xlim(-0.02, max(0.7, diagrams_fraction + 0.03))
-    ax.set_ylim(40, 100)
+    ys = [v for r in rows for v in r["thresholds"].values() if v is not None]
+    ys += list(band) + [thesis[m] for m in ("case1_muscle", "case2_muscle")]
+    ax.set_ylim(10 * (min(ys) // 10) - 5, 10 * (max(ys) // 10) + 15)
     ax.set_xlabel("capacity of #1/#3 (maximum joint torque) [tau_max of a conventional joint]")
     ax.set_ylabel("largest force that passes [N]")
     ax.grid(True, alpha=0.3)

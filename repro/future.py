@@ -13,7 +13,7 @@ drives the motor (one value both ways, as the catalogue gives one; a back-drivin
 efficiency below the forward one would only add to the effect explained next).
 
 The lossy gear carries MORE hip force than the ideal one, and that is physics, not a sign
-error: at the end of the Case1 step the stance leg falls forward over the ankle and the
+error: from mid-step on the Case1 stance leg falls forward over the ankle and the
 ankle motor brakes it, so the joint back-drives the motor and the gear's friction takes
 (1 - eta) of the joint torque off the motor (tests/test_gear_power_flow.py pins the power
 flow and the currents). The control experiment ``case1_conventional_ankle_imax_eta`` (ideal
@@ -116,7 +116,7 @@ def gear_text(future: dict, thresholds: dict, limits: dict | None = None) -> lis
               f"and {a[1]:.1f} N" + (": the same, so the braking ankle accounts for the "
                                       "whole gain." if same else "."))
     base = (thresholds.get("case1_conventional") or {}).get("threshold")
-    if base and a[1] is not None and a[0] > base / eta:
+    if base and a[0] is not None and a[0] > base / eta:
         s += (f" The gain exceeds the baseline's {base:.1f} N / eta = {base / eta:.1f} N "
               "because the leg's own weight takes a share of the ankle torque that does not "
               "grow with the hip force: all of the extra holding torque, (1/eta - 1) tau_conv"

@@ -217,11 +217,11 @@ def routing_text(rows: list, var: dict, sweep: list) -> list[str]:
     b = ("*Fig. 3.8 read as \"only F_parallel's knee torque overflows to #3\"* (#2 keeps its "
          "2-norm share of the rest, clipped, and #3 gets what is left of tau_par): this differs "
          "from the diagrams' rule (#3 gets the knee demand beyond M2) only while #2's share "
-         f"of the rest alone exceeds M2. In these runs that share peaks at {share:.2f} M2, so "
-         "both rules give the same T2 and T3 at every step "
-         f"(largest difference {diff:.1e} N m, rounding): " +
-         ("identical here; no threshold run is needed." if share < 1.0 and diff < 1e-9
-          else "they differ in these runs."))
+         f"of the rest alone exceeds M2. In these runs that share peaks at {share:.2f} M2, " +
+         ("so both rules give the same T2 and T3 at every step (largest difference "
+          f"{diff:.1e} N m, rounding): identical here; no threshold run is needed."
+          if share < 1.0 and diff < 1e-9 else
+          f"and the two rules differ by up to {diff:.2g} N m in these runs."))
     L += [a + "\n", b + "\n"]
     return L
 
@@ -268,7 +268,11 @@ def sweep_text(rows: list, thesis: dict, fig: str | None = None) -> list[str]:
     from .experiments import READINGS
     hips = [h for _, _, h in READINGS.values()] + ([diag] if diag else [])
     out = []
-    if lo is not None and hi is not None:
+    if inside and (lo is None or hi is None):
+        out.append("Case2 lies within " f"{CASE2_BAND[0]:g}-{CASE2_BAND[1]:g} N at #1/#3 "
+                   "capacities of " + ", ".join(r["fraction"] for r in inside)
+                   + " tau_max (the sweep does not reach both edges of the band).")
+    elif lo is not None and hi is not None:
         out.append(f"Case2 lies within {CASE2_BAND[0]:g}-{CASE2_BAND[1]:g} N only for #1/#3 "
                    f"capacities between about {lo:.3f} and {hi:.3f} tau_max (interpolated "
                    "between the measured neighbours)"
@@ -284,14 +288,17 @@ def sweep_text(rows: list, thesis: dict, fig: str | None = None) -> list[str]:
                        f"{c75:.3f} tau_max.")
     else:
         out.append("The sweep does not cross the thesis' Case2 band.")
+    diag_inside = any(r["source"] == "the diagrams" for r in inside)
     out.append("No sentence of the thesis gives #1/#3 a capacity: Sec. 3.3.1 and Fig. 3.8 "
                "route F_parallel's knee torque and the knee overflow to them and Eq. 3.30 sets "
                "T1 = -T3, but Table 4.3 and Eq. 4.6 size only three-muscle sets, and every "
                "reading of that rule for five muscles gives #1/#3 between "
-               f"{frac(min(hips))} and {frac(max(hips))} (`capacity_readings`). The thesis' "
-               "Case2 (within 10 %) is therefore reachable only by fitting a second parameter "
-               "(the #1/#3 capacity, to Case2 muscle) beside the "
-               "one calibrated gear.N_conv, which the rule of one calibrated value forbids; the "
-               f"diagrams keep {kept}.")
+               f"{frac(min(hips))} and {frac(max(hips))} (`capacity_readings`)."
+               + (f" The diagrams' {kept} already puts Case2 within 10 % of the thesis."
+                  if diag_inside else
+                  " The thesis' Case2 (within 10 %) is therefore reachable only by fitting a "
+                  "second parameter (the #1/#3 capacity, to Case2 muscle) beside the one "
+                  "calibrated gear.N_conv, which the rule of one calibrated value forbids; the "
+                  f"diagrams keep {kept}."))
     L.append(" ".join(out) + "\n")
     return L

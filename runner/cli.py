@@ -196,7 +196,9 @@ def _cmd_blocks(a) -> int:
               if d[title] or a.type != "fmu" else [(f"the FMU's {title}", "", "", "")])
     table("parameters", [(n, f"= {default(v)}", f"[{u}]" if u else "", doc)
                          for n, v, u, doc in d["params"]])
-    rest = d["doc"].split("\n\n", 1)[1] if "\n\n" in d["doc"] else ""
+    first, _, rest = d["doc"].partition("\n\n")
+    if " ".join(first.split()) != d["summary"]:  # the header cut the first paragraph short
+        rest = first + ("\n\n" + rest if rest.strip() else "")
     if rest.strip():
         print("\n" + rest)
     return EXIT_OK

@@ -22,8 +22,8 @@ INCOMPLETE = ("also read run folders that are incomplete or do not match their r
               "(refused by default)")
 ENGINE = ("step loop of the runs: python (generated Python), compiled (numba; every block "
           "needs a kernel), auto (compiled when the run is long enough to pay), best "
-          "(compiled, once per worker, when every block has a kernel) (default: the "
-          "diagram's, else auto)")
+          "(compiled, once per worker, when every block has a kernel) (default: "
+          "$LEGCOSIM_ENGINE, else auto)")
 
 
 class Parser(argparse.ArgumentParser):
@@ -106,7 +106,7 @@ def build_parser(cmds, version: str) -> argparse.ArgumentParser:
                    help="step loop: python (generated Python), compiled (numba, when every "
                    "block has a kernel; the first run of a diagram compiles it, up to half "
                    "a minute, later runs load it from the cache), auto (compiled when the "
-                   "run is long enough to pay) (default: auto)")
+                   "run is long enough to pay) (default: $LEGCOSIM_ENGINE, else auto)")
     r.add_argument("--debug", action="store_true",
                    help="on failure, print the failing block's traceback (through the loop)")
     r.set_defaults(fn=cmds._cmd_run)

@@ -563,11 +563,16 @@ def prepare(system, comp, cols, slot, label: str = "diagram",
 def helper(filename: str, fn: str):
     """Function ``fn`` of a helper module in the cache folder (what a kernel module binds)."""
     name = f"legcosim_{filename[:-3]}"
-    return getattr(_import(os.path.join(cache_dir(), filename), name, sys.modules.get(name)),
-                   fn)
+    return getattr(_cached_module(os.path.join(cache_dir(), filename), name), fn)
 
 
 def kernel(filename: str, name: str):
     """The ``kf`` of a kernel module in the cache folder (what a generated loop calls)."""
-    path = os.path.join(cache_dir(), filename)
-    return _import(path, name, sys.modules.get(name)).kf
+    return _cached_module(os.path.join(cache_dir(), filename), name).kf
+
+
+def _cached_module(path: str, name: str):
+    """Module ``name`` from ``path``: the imported one unless it came from another cache
+    folder (``LEGCOSIM_CACHE_DIR`` changed within the process)."""
+    mod = sys.modules.get(name)
+    return _import(path, name, mod if getattr(mod, "__file__", None) == path else None)

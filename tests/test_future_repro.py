@@ -33,3 +33,7 @@ def test_gear_text_compares_the_brackets_it_was_given():
     apart = " ".join(gear_text({"case1_conventional_eta72": row(55.0, 55.5),
                                 CONTROL: row(73.8, 74.3)}, base, lim))
     assert "the same" not in apart and "exceeds" not in apart
+    # a lossy search that fails at its lower end has no threshold: no comparison, no crash
+    low = " ".join(gear_text({"case1_conventional_eta72": row(None, 20.0),
+                              CONTROL: row(73.8, 74.3)}, base, lim))
+    assert "braking" in low and "exceeds" not in low and "fails between" not in low

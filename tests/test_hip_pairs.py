@@ -3,6 +3,8 @@ constants), Case2 grows with it, the band edges are interpolated exactly, and th
 readings of Fig. 3.8's overflow agree exactly where the text says they must."""
 from __future__ import annotations
 
+from fractions import Fraction
+
 import numpy as np
 import pytest
 
@@ -50,6 +52,71 @@ def test_band_capacity_and_the_75N_outcome_on_a_linear_sweep():
     assert H._fails_at(dict(threshold=70.0, lowest_failure=70.5), 75.0) is True
     assert H._fails_at(dict(threshold=80.0, lowest_failure=80.5), 75.0) is False
     assert H._fails_at(dict(threshold=74.8, lowest_failure=75.3), 75.0) is None
+
+
+def _sweep(case2):
+    """Synthetic sweep rows in ``sweep_rows``' shape: Case2 thresholds at 0, 1/6, 1/3, 2/3."""
+    out = []
+    for c, v in zip(("0", "1/6", "1/3", "2/3"), case2):
+        src = {"0": "no_hip_pairs", "2/3": "the diagrams"}.get(c, "sweep")
+        f = float(Fraction(c))
+        out.append(dict(fraction=c, tau_max_fraction=f, T_hip_Nm=5.0 * f, source=src,
+                        thresholds={"case1_muscle": 68.0, "case2_muscle": v},
+                        failed_at={"case2_muscle": 0.5}, fails_75N={"case2_muscle": v < 75}))
+    return out
+
+
+THESIS = {"case1_muscle": 68.0, "case2_muscle": 70.0}
+
+
+def test_sweep_text_says_what_its_rows_show():
+    # both band edges crossed, the diagrams' point above the band: a second fitted value
+    text = " ".join(H.sweep_text(_sweep((57.0, 70.0, 84.0, 84.0)), THESIS))
+    assert "only for #1/#3 capacities between about" in text
+    assert "reachable only by fitting a second parameter" in text
+    # only the lower edge crossed and the diagrams' own point inside: no claim of a fit,
+    # and no claim that the sweep misses the band
+    text = " ".join(H.sweep_text(_sweep((57.0, 60.0, 66.0, 70.0)), THESIS))
+    assert "does not cross" not in text and "fitting a second parameter" not in text
+    assert "at #1/#3 capacities of 1/3, 2/3 tau_max" in text
+    assert "already puts Case2 within 10 %" in text
+    # never inside the band
+    text = " ".join(H.sweep_text(_sweep((40.0, 45.0, 50.0, 55.0)), THESIS))
+    assert "does not cross the thesis' Case2 band" in text
+
+
+def test_routing_text_says_the_rules_differ_when_the_share_saturates_2():
+    def row(share, diff):
+        return dict(F=75.0, share_peak_of_M2=share, rules_max_diff_Nm=diff,
+                    asked_of_3_peak_Nm=1.0, asked_of_3_peak_tau_max=0.2,
+                    commanded_T3_peak_Nm=1.0, wires_13_knee_peak_Nm=1.6)
+    sweep = _sweep((57.0, 70.0, 84.0, 84.0))
+    same = " ".join(H.routing_text([row(0.5, 1e-16)], {}, sweep))
+    assert "both rules give the same T2 and T3" in same and "identical here" in same
+    apart = " ".join(H.routing_text([row(1.2, 0.3)], {}, sweep))
+    assert "same T2" not in apart and "differ by up to 0.3 N m" in apart
+
+
+def test_capacity_figure_shows_every_threshold(tmp_path):
+    from legcosim.repro.figures import hip_pair_capacity
+    rows = _sweep((20.0, 70.0, 120.0, 130.0))
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    seen = {}
+    real_save = plt.Figure.savefig
+
+    def keep(fig, *a, **k):
+        seen["ylim"] = fig.axes[0].get_ylim()
+        return real_save(fig, *a, **k)
+    plt.Figure.savefig = keep
+    try:
+        hip_pair_capacity(rows, str(tmp_path / "c.png"), "t", THESIS, (63.0, 77.0), 2 / 3)
+    finally:
+        plt.Figure.savefig = real_save
+    lo, hi = seen["ylim"]
+    assert lo < 20.0 and hi > 130.0
+    assert (tmp_path / "c.png").stat().st_size > 0
 
 
 def test_case2_threshold_grows_with_the_hip_pair_capacity():

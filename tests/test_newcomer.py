@@ -211,3 +211,26 @@ def test_an_fmu_parameter_takes_a_unit_the_fmu_declares(tmp_path, test_fmus, ver
     with pytest.raises(DiagramError, match=r"parameter 'y0' \(\w+\) cannot be set to '1 m': "
                                            "the FMU declares no unit for it"):
         diagram.load(str(p), overrides=["f.y0=1 m"])
+
+
+def test_blocks_type_prints_the_whole_first_paragraph(capsys):
+    # the header line is the summary; a first paragraph cut short there is printed whole
+    # below the tables (product's equation lives in it)
+    assert main(["blocks", "product"]) == 0
+    out = capsys.readouterr().out
+    assert "u_1^{e_1} * u_2^{e_2}" in out and out.startswith("product (function): ")
+
+
+def test_kernel_blocks_called_directly_compute():
+    # outside a diagram a kernel block runs on its declared widths: the bound monitor
+    # records a deviation, a motor started at its reference gives its outputs from the state
+    from legcosim.blocks.leg.motor import DCMotor
+    from legcosim.blocks.monitor import BoundMonitor
+
+    m = BoundMonitor("m", tol=0.1, stop=False)
+    m.setup()
+    m.outputs(1.0, 5.0, 0.0)
+    assert m.worst == 5.0
+    d = DCMotor("d", start="reference")
+    d.setup()
+    assert d.outputs(0.0) == (0.0, 0.0, 0.0, 0.0, 0.0)
