@@ -251,6 +251,7 @@ def _cmd_compare(a) -> int:
 
     da, ma = store.read_run(a.run_a, allow_incomplete=a.incomplete)
     db, mb = store.read_run(a.run_b, allow_incomplete=a.incomplete)
+    units = {**(mb or {}).get("units", {}), **(ma or {}).get("units", {})}
     _flag_incomplete(a.run_a, da, ma)
     _flag_incomplete(a.run_b, db, mb)
     if a.plot:
@@ -275,7 +276,6 @@ def _cmd_compare(a) -> int:
         for line in cmp.notes:
             print(f"note: {line}")
         if len(table):
-            units = {**(mb or {}).get("units", {}), **(ma or {}).get("units", {})}
             table = table.copy()
             table.insert(table.columns.get_loc("max_abs") + 1, "unit",
                          [units.get(compare.port_of(c), "") or "-" for c in table["signal"]])
@@ -289,8 +289,7 @@ def _cmd_compare(a) -> int:
               f": the runs {verdict}")
     if a.plot:
         compare.plot_differences(cmp, a.plot, rtol=a.rtol, atol=a.atol,
-                                 names=(a.run_a, a.run_b), units={**(mb or {}).get("units", {}),
-                                                                  **(ma or {}).get("units", {})})
+                                 names=(a.run_a, a.run_b), units=units)
         if not a.json:
             print(f"difference plot: {a.plot}")
     return EXIT_OK if cmp.passed else EXIT_FAILED

@@ -110,6 +110,7 @@ def port_index(system, ep: Endpoint, outputs: bool, idx: int) -> int:
                           f"{did_you_mean(ep.port, names)} (known: {known})", ("conn", idx))
     return names.index(ep.port)
 
+
 def check(system) -> dict:
     """Check the wiring of ``system`` (a :class:`~legcosim.runner.engine.System`) and schedule
     it: sample periods in ticks, one driver per input, port widths (set on the blocks, with

@@ -66,7 +66,7 @@ def test_lifting_costs_one_over_eta_lowering_pays_eta(eta, load):
     for loss in (loss_up, loss_dn):
         assert loss[10:].min() >= -1e-15 and (loss.sum() > 0.0) == (eta < 1.0)
         # starting from rest the held torque of a step that ends at rest (stuck) may return
-        # a trace of energy while the current settles within the step: 1e-7 of the loss
+        # a trace of energy while the current settles within the step: at most 1e-6 of the loss
         assert -loss[loss < 0].sum() <= 1e-6 * abs(loss.sum()) + 1e-12
     dth = 0.2 * DT * N
     assert abs(loss_up[-1] - (1 / eta - 1) * abs(load) / N * dth) <= 1e-9

@@ -63,7 +63,11 @@ def test_every_readme_command_runs(tmp_path):
     assert (tmp_path / "runs" / "m60" / "run.json").exists()
     rows = pd.read_csv(tmp_path / "sweep" / "results.csv")
     assert list(rows["diagram"]) == ["case1_conventional"] * 2 + ["case1_muscle"] * 2
-    assert set(rows["status"]) <= {"ok", "failed"}  # a leg may fall; none is an error
+    # the conventional leg carries 43 N (its calibration), the muscle leg 68 N: at 60 N only
+    # the conventional one falls, and a run that passes kept its hip within the 1 cm bound
+    assert list(rows["status"]) == ["ok", "failed", "ok", "ok"], rows
+    ok = rows["status"] == "ok"
+    assert (rows.loc[ok, "error_hip"] < 0.01).all() and (rows.loc[~ok, "error_hip"] > 5e-3).all()
 
 
 @pytest.mark.parametrize("argv, option", [(["dask", "scheduler", "--help"], "--port"),
