@@ -171,6 +171,11 @@ def routing_readings(runs: dict, limits: dict, model: str = "case2_muscle") -> l
     return out
 
 
+def diagrams_row(sweep: list, key: str):
+    """``key`` of the sweep row at the diagrams' own #1/#3 capacity (None if it is missing)."""
+    return next((r[key] for r in sweep if r["source"] == "the diagrams"), None)
+
+
 def routing_text(rows: list, var: dict, sweep: list) -> list[str]:
     """The report's paragraph on two readings of how #1/#3 take the knee (from
     :func:`routing_readings`)."""
@@ -180,7 +185,7 @@ def routing_text(rows: list, var: dict, sweep: list) -> list[str]:
     diff = max(r["rules_max_diff_Nm"] for r in rows)
     un = ((var.get("hip_pairs_uncommanded") or {}).get("thresholds") or {}).get("case2_muscle")
     cut = ((var.get("no_hip_pairs") or {}).get("thresholds") or {}).get("case2_muscle")
-    diag = next((r["tau_max_fraction"] for r in sweep if r["source"] == "the diagrams"), None)
+    diag = diagrams_row(sweep, "tau_max_fraction")
     L = [f"**Two readings of how #1/#3 take the knee**, measured in the Case2 muscle runs at "
          f"{Fs} N (`details.json` `case2_limits.routing`):\n",
          "| F [N] | #2's share of the rest / M2 | asked of #3 [N m] | [tau_max] | #3 "
@@ -236,7 +241,7 @@ def sweep_text(rows: list, thesis: dict, fig: str | None = None) -> list[str]:
 
     def frac(x):
         return str(Fraction(x).limit_denominator(12))
-    diag = next((r["tau_max_fraction"] for r in rows if r["source"] == "the diagrams"), None)
+    diag = diagrams_row(rows, "tau_max_fraction")
     kept = frac(diag) if diag else "capacity"
     L = [f"**The capacity of #1/#3** (`details.json` `case2_limits.capacity_sweep`). The one "
          "value of #1/#3 the thesis leaves out that moves Case2 is their capacity. Here #1/#3 "

@@ -329,14 +329,14 @@ def render_readme(results: dict, details: dict, runs: dict, cfg: Config) -> str:
 def _sweep_sentence(details: dict) -> str:
     """The capacity of #1/#3 at which the Case2 muscle threshold would be the thesis' (the
     capacity sweep of repro/hip_pairs.py), or ''."""
-    from .hip_pairs import CASE2_BAND, band_capacity
+    from .hip_pairs import CASE2_BAND, band_capacity, diagrams_row
 
     rows = ((details.get("case2_limits") or {}).get("capacity_sweep") or {}).get("rows")
     if not rows:
         return ""
     lo, hi = band_capacity(rows)
     (mid,) = band_capacity(rows, edges=(THESIS["threshold_N"]["case2_muscle"],))
-    diag = next((r["fraction"] for r in rows if r["source"] == "the diagrams"), None)
+    diag = diagrams_row(rows, "fraction")
     if None in (lo, hi, mid, diag):
         return ""
     return (f" Measured over that capacity, Case2 muscle would be "

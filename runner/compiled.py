@@ -358,9 +358,7 @@ def _load(d: str, kind: str, text: str, tag: str):
     key = _key(text, tag)
     path = os.path.join(d, f"{kind}_{key}.py")
     name = f"legcosim_{kind}_{key}"
-    mod = sys.modules.get(name)
-    if mod is not None and getattr(mod, "__file__", None) != path:
-        mod = None  # the same text from another cache folder
+    mod = _imported(path, name)
     fn = "loop" if kind == "loop" else "kf"
     pyc = os.path.join(d, "__pycache__")
     cached = path in _SEEN or (mod is not None and bool(getattr(mod, fn).signatures)) or (
@@ -572,7 +570,12 @@ def kernel(filename: str, name: str):
 
 
 def _cached_module(path: str, name: str):
-    """Module ``name`` from ``path``: the imported one unless it came from another cache
-    folder (``LEGCOSIM_CACHE_DIR`` changed within the process)."""
+    """Module ``name`` from ``path``, imported once."""
+    return _import(path, name, _imported(path, name))
+
+
+def _imported(path: str, name: str):
+    """Module ``name`` if it is imported from ``path``, else None (the same text from another
+    cache folder: ``LEGCOSIM_CACHE_DIR`` changed within the process)."""
     mod = sys.modules.get(name)
-    return _import(path, name, mod if getattr(mod, "__file__", None) == path else None)
+    return mod if getattr(mod, "__file__", None) == path else None

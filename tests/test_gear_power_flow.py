@@ -134,12 +134,9 @@ def test_case1_ankle_brakes_the_fall_so_the_lossy_gear_needs_eta_of_the_current(
 
 
 def test_the_lossy_gear_compiled_equals_interpreted_bit_for_bit():
-    from legcosim.runner import compiled
-
+    # numba is a dependency (pyproject.toml): without it this fails, it does not skip
     from ._loops import run_file_both
 
-    if not compiled.available():
-        pytest.skip("numba is a dependency")
     over = [f"{m}.gear_eff=0.72" for m in ("m_st_ank", "m_st_kne", "m_sw_hip", "m_sw_kne")]
     over += ["m_sw_hip.tau_c=0.002", "force.F=60", "force.t_on=0.02"]
     run_file_both(CONV, over, 0.12)
