@@ -1,26 +1,24 @@
 """The fixed-step master.
 
 A :class:`System` holds named block instances and connections. ``compile()`` checks the
-wiring (ports, drivers, widths, sample times, algebraic loops), computes the schedule once
-(a topological order of the direct-feedthrough dependencies) and generates the step loop as
-Python source, so that the hot loop is straight-line code over a preallocated value list and
-a preallocated trace array. Time is kept as integer ticks: ``t = k * step``.
+wiring (ports, drivers, widths, sample times, algebraic loops) and computes the schedule once
+(a topological order of the direct-feedthrough dependencies). ``run`` lays the diagram out as
+data (:class:`.loop.Plan`: one signal vector, index arrays, the blocks' parameter and state
+arrays) and walks it tick by tick. Time is kept as integer ticks: ``t = k * step``.
 
 Each tick ``k``: every block whose sample hits (``k % n == 0``, ``n`` = its sample period in
 base steps) computes its outputs in schedule order (the others hold theirs), the logged
 signals are copied into the trace array, then every block with state advances by its own
 period with the inputs of this tick held (zero-order hold). FMUs are ordinary stateful blocks
 to the master: it knows nothing about the models it runs. After the outputs, every output is
-checked for NaN/inf every tick (logged signals from the trace rows, at their exact
-tick): a non-finite value fails the run naming block, port and time.
+checked for NaN/inf every tick: a non-finite value fails the run naming block, port and time.
 
-Two loops run the same schedule: the generated Python loop (:mod:`.codegen`; named after the
-blocks and registered with ``linecache``, so a block's exception keeps a readable traceback on
-the :class:`RunResult`), and, when every block describes itself by a kernel, one numba-compiled
-loop (:mod:`.compiled`, cached on disk) giving bit-identical traces. The loop runs in chunks of
-ticks; ``KeyboardInterrupt`` (SIGINT, or SIGTERM turned into one by the CLI) raised inside a
-chunk of the Python loop stops it at that tick, the compiled loop when its chunk (2000 ticks,
-milliseconds) returns; the run then ends ``interrupted`` with the traces so far.
+The walker is one compiled loop (:mod:`.nbloop`) that calls each block's kernel functions
+compiled once per function (:mod:`.jit`, cached on disk), or with ``engine="python"`` the same
+functions called by Python; blocks without a kernel are called back in Python from either.
+The traces are bit-identical. The loop runs in chunks of ticks; ``KeyboardInterrupt`` (SIGINT,
+or SIGTERM turned into one by the CLI) stops it when its chunk (2000 ticks, milliseconds)
+returns; the run then ends ``interrupted`` with the traces so far.
 """
 from __future__ import annotations
 
@@ -37,19 +35,18 @@ import pandas as pd
 
 from legcosim.blocks.base import Block, StopSimulation, TerminateSimulation
 
-from . import codegen, compiled, compiled_run, tracebudget, wiring
+from . import jit, loop, tracebudget, wiring
 from .wiring import Endpoint, WiringError, parse_endpoint  # noqa: F401 - imported from here too
 
 MAX_TRACE_BYTES = 4_000_000_000  # the trace arrays alive in this process, together
-# engine "auto" (the default) runs the compiled loop of a diagram whose blocks all have
-# kernels once blocks x ticks reaches these (the interpreted loop: 1-3 us per block and
-# tick). A cached loop loads in hundredths of a second (a new process adds ~0.5 s of numba
-# import). Compiling takes seconds to half a minute (a leg diagram), once: the cache serves
-# every later run of the structure (any parameter values, Case1 and Case2). So a 1 s leg
-# run (37 blocks x 10 001 ticks) compiles, a short test run does not (AUTO_COMPILE_WORK >=
-# AUTO_CACHED_WORK). It says so through ``notify``; engine "python" never compiles.
-AUTO_CACHED_WORK = 300_000
-AUTO_COMPILE_WORK = 300_000
+ENGINES = ("auto", "compiled", "best", "python")  # auto = best = compiled when numba is there
+
+
+def _new_kernels(plan) -> int:
+    """How many of the plan's kernel functions this process has not compiled or loaded."""
+    fns = {id(f): f for k in plan.kernels if k is not None for f in (k.outputs, k.update)
+           if f is not None}
+    return sum(1 for f in fns.values() if not jit.known(f))
 
 
 @dataclass
@@ -68,8 +65,7 @@ class RunResult:
     info: dict = field(default_factory=dict)
     failed_port: str | None = None     # "port" or "port[i]" of a non-finite output
     exception: BaseException | None = None  # what the failing block raised
-    traceback: str | None = None       # its traceback, through the generated loop
-    source: str | None = None          # the generated step loop (also in linecache)
+    traceback: str | None = None       # its traceback
 
     @property
     def ok(self) -> bool:
@@ -96,7 +92,6 @@ class System:
         self.log: list[str] | None = None  # None: every output port
         self.label: str | None = None  # names the generated loop (the diagram's file)
         self.engine: str | None = None  # "python", "compiled" or "auto" (see run)
-        self.source: str | None = None  # the last generated step loop
         self._compiled = None
 
     # -- building ---------------------------------------------------------------------
@@ -191,14 +186,12 @@ class System:
         ``columns``, ``time`` first) are final (the run folder streams them to disk, see
         :class:`runner.stream.Stream`).
 
-        ``engine``: ``"python"`` (the generated Python loop), ``"compiled"`` (one numba loop;
-        every block needs a kernel, else WiringError) or ``"auto"`` (default, or
-        ``$LEGCOSIM_ENGINE``: the compiled loop when every block has a kernel, numba is
-        installed and the run is long enough: from ``AUTO_CACHED_WORK`` blocks x ticks when
-        the loop is cached, and from ``AUTO_COMPILE_WORK`` it compiles it first; a loop
-        that fails to compile falls back to the interpreted one) or ``"best"`` (as auto for
-        any run length: compiled, compiling it first if needed, whenever every block can be).
-        ``notify(message)`` hears that the compiled loop is being compiled (not cached yet).
+        ``engine``: ``"python"`` (the kernels called by Python), ``"auto"`` (default, or
+        ``$LEGCOSIM_ENGINE``; ``"best"`` and ``"compiled"`` alike, but ``"compiled"`` refuses to
+        run without numba): the compiled loop, each kernel function compiled once (cached on
+        disk); a block without a kernel, or whose kernel numba cannot compile, is called in
+        Python from it (``info["interpreted"]``: block -> why).
+        ``notify(message)`` hears that kernel functions are being compiled (not cached yet).
         ``info`` of the result says which engine ran and the compile/load time.
         """
         t_end = self.t_end if t_end is None else t_end
@@ -222,25 +215,19 @@ class System:
                                   f"the step {h:g} s", ("sim", "log_step"))
             log_every = r
         cols = self._columns(log)
-        colnames, colblock, slot = codegen.layout(self, comp, cols)
+        colnames, colblock, slot = loop.layout(self, comp, cols)
         n_rows = n_ticks // log_every + 1
         try:
             T = tracebudget.allocate(n_rows, len(colnames), MAX_TRACE_BYTES)
         except tracebudget.TraceCapError as e:
             raise WiringError(str(e), ("sim", "log_step")) from None
-        # every slot starts as a zero of its port's width: a stateful block's outputs call
-        # at t = 0 may see (and must ignore) inputs that are computed later in the tick
-        v: list[Any] = []
-        for name in comp["order"]:
-            blk = self.blocks[name]
-            v += [0.0 if w == 1 else np.zeros(w) for w in blk.out_widths]
         order = comp["order"]
         wall0 = _time.perf_counter()
         k, j = 0, 0
         status, failed_at, failed_block, reason, interrupted = "ok", None, None, None, False
         failed_port = exc = tb = None
-        prep = None
-        setup_s = src = None  # known once the loop starts
+        setup_s = None  # known once the loop starts
+        compile_s, compiled_now, lp, plan = 0.0, False, None, None
         ready: list[str] = []
         try:
             for name in order:
@@ -254,41 +241,26 @@ class System:
                     break
                 ready.append(name)
             mode = engine or self.engine or os.environ.get("LEGCOSIM_ENGINE") or "auto"
-            # the loop, now that setup fixed each block's kernel
-            try:
-                fn, colnames, colblock, slot, src, _ = codegen.generate(
-                    self, comp, cols, self.label or "diagram", (colnames, colblock, slot))
-            except Exception:  # noqa: BLE001 - after a failed setup the loop is not needed
-                if status == "ok":
-                    raise
-                fn = src = None
-            self.source = src
-            if status == "ok" and mode != "python":
-                why = compiled.why_not(self, order) if compiled.available() else \
-                    "numba is not installed"
-                if why is None:
-                    # auto: the cached loop, or compile it, when the run is long enough
-                    work = (n_ticks + 1) * len(order)
-                    worth = mode != "auto" or work >= AUTO_CACHED_WORK
-                    hear = notify
-                    if mode == "auto" and notify is not None:
-                        def hear(m):
-                            notify(f"{m}; engine python skips it")
-                    try:
-                        prep = None if not worth else compiled.prepare(
-                            self, comp, cols, slot, self.label or "diagram", hear,
-                            only_if_cached=mode == "auto" and work < AUTO_COMPILE_WORK)
-                    except Exception as e:  # noqa: BLE001 - no cache folder, a numba error
-                        if mode == "compiled":
-                            raise WiringError(f"cannot compile the step loop: "
-                                              f"{type(e).__name__}: {e}", ("sim", "engine"))
-                        prep = None  # auto: the interpreted loop runs the same kernels
-                    if prep is not None:
-                        fn = compiled_run.step_function(self, prep, log_every, replay=fn)
-                elif mode == "compiled":
-                    raise WiringError(f"cannot compile the step loop: {why}", ("sim", "engine"))
+            if mode not in ENGINES:
+                raise WiringError(f"unknown engine {mode!r}; known: {', '.join(ENGINES)}",
+                                  ("sim", "engine"))
+            if status == "ok":
+                plan = loop.Plan(self, comp, cols, slot)
+                use = mode != "python" and jit.available()
+                if mode == "compiled" and not use:
+                    raise WiringError("cannot compile the step loop: numba is not installed",
+                                      ("sim", "engine"))
+                before = dict(jit.stats)
+                if use and notify is not None:
+                    new = _new_kernels(plan)
+                    if new:
+                        notify(f"compiling {new} kernel function{'s' if new != 1 else ''} "
+                               "(once, then cached)")
+                lp = loop.Loop(plan, log_every, compiled=use)
+                compile_s = jit.stats["seconds"] - before["seconds"]
+                compiled_now = jit.stats["compiled"] > before["compiled"]
             t_loop = _time.perf_counter()  # wall_s: the loop's; setup_s: setup, cache load
-            setup_s, wall0 = t_loop - wall0 - (prep.compile_s if prep else 0.0), t_loop
+            setup_s, wall0 = t_loop - wall0 - compile_s, t_loop
             if status == "ok" and on_chunk is not None:
                 on_chunk(T, 0, colnames)  # the trace array, before the first tick
             while status == "ok" and k <= n_ticks:
@@ -297,13 +269,13 @@ class System:
                 try:
                     with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
                         # (non-finite values fail the run below, with one line)
-                        j = fn(k, k1, n_ticks, v, T, j)
-                except codegen.Fail as f:
+                        j = lp.chunk(k, k1, n_ticks, T, j)
+                except loop.Fail as f:
                     k, j = f.k, f.j
                     failed_at = f.k * h
                     status = "failed"
-                    if isinstance(f.exc, codegen.NonFinite):
-                        where = codegen.first_nonfinite(self, order, slot, v)
+                    if isinstance(f.exc, loop.NonFinite):
+                        where = plan.first_nonfinite()
                         failed_block, failed_port = where if where else (None, None)
                         reason = (f"non-finite value in '{failed_block}.{failed_port}'"
                                   if where else "non-finite value")
@@ -323,23 +295,6 @@ class System:
                         if isinstance(f.exc, TerminateSimulation):
                             status = "terminated"
                     j0 = min(j0, j)
-                # a logged value that went non-finite before the loop noticed (a vector port
-                # logged every tick is checked only here): the first one, in schedule order
-                bad = ~np.isfinite(T[j0:j])
-                if bad.any():
-                    rows, cs = np.nonzero(bad)
-                    row = int(rows.min())
-                    c = int(cs[rows == row].min())
-                    t_bad = float(T[j0 + row, 0])
-                    if failed_at is None or t_bad < failed_at or (
-                            t_bad == failed_at and failed_port is not None):
-                        name = colnames[c]
-                        status, failed_block, failed_at = "failed", colblock[c], t_bad
-                        failed_port = name[len(colblock[c]) + 1:]
-                        reason = f"non-finite value in '{name}'"
-                        interrupted, exc, tb = False, None, None
-                        j = j0 + row + 1
-                        k = int(round(failed_at / h))
                 if status != "ok":
                     break
                 k = k1
@@ -364,8 +319,6 @@ class System:
             wall = _time.perf_counter() - wall0
             if setup_s is None:  # a signal during setup: the loop never started
                 setup_s, wall = wall, 0.0
-            if prep is not None:
-                compiled_run.write_back(self, prep)
             for name in ready:
                 try:
                     self.blocks[name].close()
@@ -382,8 +335,9 @@ class System:
                          ticks=min(k, n_ticks), interrupted=interrupted,
                          info=dict(step=h, t_end=t_end, log_every=log_every,
                                    schedule=list(order),
-                                   engine="compiled" if prep is not None else "python",
-                                   compile_s=prep.compile_s if prep is not None else 0.0,
-                                   setup_s=setup_s,
-                                   compiled_now=bool(prep is not None and prep.compiled)),
-                         failed_port=failed_port, exception=exc, traceback=tb, source=src)
+                                   engine="compiled" if lp is not None and lp.compiled
+                                   else "python",
+                                   compile_s=compile_s, setup_s=setup_s,
+                                   compiled_now=compiled_now,
+                                   interpreted=dict(plan.interpreted) if plan else {}),
+                         failed_port=failed_port, exception=exc, traceback=tb)

@@ -1,0 +1,173 @@
+"""Compiling block kernel functions with numba: once per function, cached on disk.
+
+:func:`address` compiles one kernel function (``outputs(p, s, u, y, t)`` or
+``update(p, s, u, t)``, :mod:`legcosim.blocks.kernel`) for its one signature over C-contiguous
+float64 arrays, and gives the address of its native entry point, which the generic loop
+(:mod:`.nbloop`) calls through a function pointer. The module-level functions a kernel calls
+(found from the names its code uses, recursively) are compiled with it
+(``numba.extending.register_jitable``), so a user's block and its helpers compile as written.
+
+Cache: numba's on-disk cache, in a folder of its own per function, named by a digest of the
+function's source and of every helper it reaches (a helper edited in another file is a new
+digest, which numba's own cache, keyed by the function's file alone, would not see) and the
+numba, numpy and Python versions. So a new diagram, an include or a structural edit compiles
+nothing new; only a new or edited function pays for its own compile. The folder:
+``$LEGCOSIM_CACHE_DIR``, else ``$XDG_CACHE_HOME/legcosim`` or ``~/.cache/legcosim``.
+
+numba semantics chosen to match the interpreted path: ``error_model="numpy"`` (``x / 0.0`` is
+inf, as for numpy scalars) and ``boundscheck=True`` (an index out of range raises IndexError
+instead of reading memory). This module imports numba when it is used, not when imported.
+"""
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import importlib.metadata
+import importlib.util
+import inspect
+import os
+import sys
+import time
+import types as pytypes
+import warnings
+from typing import Callable
+
+_FORMAT = "legcosim kernel 1"  # change to invalidate every cached function
+OUTPUTS, UPDATE = "outputs", "update"
+
+
+class CompileError(Exception):
+    """A kernel function numba cannot compile (the message is numba's first line)."""
+
+
+def available() -> bool:
+    """Whether numba is installed (without importing it: that takes half a second)."""
+    return importlib.util.find_spec("numba") is not None
+
+
+def cache_dir() -> str:
+    d = os.environ.get("LEGCOSIM_CACHE_DIR")
+    if not d:
+        base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"),
+                                                                ".cache")
+        d = os.path.join(base, "legcosim")
+    return d
+
+
+def signature(which: str):
+    """The numba signature of a kernel's ``outputs`` or ``update``."""
+    from numba import types
+
+    a = types.float64[::1]
+    if which == OUTPUTS:
+        return types.void(a, a, a, a, types.float64)
+    return types.void(a, a, a, types.float64)
+
+
+def helpers(fn: Callable) -> list[Callable]:
+    """The module-level Python functions ``fn`` calls, directly or through each other (in
+    the order first reached; numba dispatchers and builtins are not helpers)."""
+    seen: dict[int, Callable] = {}
+
+    def names(code):
+        yield from code.co_names
+        for c in code.co_consts:
+            if isinstance(c, pytypes.CodeType):
+                yield from names(c)
+
+    def visit(f):
+        for n in names(f.__code__):
+            g = f.__globals__.get(n)
+            if isinstance(g, pytypes.FunctionType) and id(g) not in seen and g is not fn:
+                seen[id(g)] = g
+                visit(g)
+
+    visit(fn)
+    return list(seen.values())
+
+
+def _source(f: Callable) -> str:
+    try:
+        return inspect.getsource(f)
+    except (OSError, TypeError):  # no file (typed at a prompt): its code object instead
+        c = f.__code__
+        return repr((c.co_code, c.co_consts, c.co_names))
+
+
+def digest(fn: Callable) -> str:
+    """The cache key of ``fn``: its source, its helpers' and the versions."""
+    parts = [_FORMAT, sys.version, importlib.metadata.version("numba"),
+             importlib.metadata.version("numpy")]
+    for f in [fn] + helpers(fn):
+        parts += [f.__module__ or "", f.__qualname__, _source(f)]
+    return hashlib.sha256("\0".join(parts).encode()).hexdigest()[:24]
+
+
+_OPTIONS = dict(error_model="numpy", boundscheck=True)
+_JITABLE: set[int] = set()
+_DONE: dict[tuple[int, str], tuple[int, object]] = {}
+stats = {"compiled": 0, "loaded": 0, "seconds": 0.0}  # of this process
+
+
+@contextlib.contextmanager
+def numba_cache(folder: str):
+    """numba's cache folder set to ``folder`` while dispatchers are made."""
+    from numba.core import config
+
+    old = config.CACHE_DIR
+    config.CACHE_DIR = folder
+    try:
+        yield
+    finally:
+        config.CACHE_DIR = old
+
+
+def address(fn: Callable, which: str) -> int:
+    """The native address of ``fn`` compiled as a kernel's ``which`` (``outputs`` or
+    ``update``); raises :class:`CompileError` when numba cannot compile it."""
+    key = (id(fn), which)
+    hit = _DONE.get(key)
+    if hit is not None and hit[1] is not None and getattr(hit[1], "py_func", None) is fn:
+        return hit[0]
+    t0 = time.perf_counter()
+    import numba
+    from numba.extending import register_jitable
+
+    for h in helpers(fn):
+        if id(h) not in _JITABLE:
+            register_jitable(**_OPTIONS)(h)
+            _JITABLE.add(id(h))
+    sig = signature(which)
+    folder = os.path.join(cache_dir(), "kernels", digest(fn))
+    try:
+        with numba_cache(folder), warnings.catch_warnings():
+            warnings.simplefilter("ignore", numba.NumbaWarning)  # (a function it cannot cache)
+            disp = numba.njit(sig, cache=True, **_OPTIONS)(fn)
+    except Exception as e:  # noqa: BLE001 - numba's typing errors are many classes
+        first = next((ln.strip() for ln in str(e).splitlines() if ln.strip()), type(e).__name__)
+        raise CompileError(first) from None
+    cres = disp.overloads[sig.args]
+    addr = int(cres.library.get_pointer_to_function(cres.fndesc.llvm_func_name))
+    _DONE[key] = (addr, disp)
+    hits = sum(disp.stats.cache_hits.values())
+    stats["loaded" if hits else "compiled"] += 1
+    stats["seconds"] += time.perf_counter() - t0
+    return addr
+
+
+def known(fn: Callable) -> bool:
+    """Whether ``fn`` is compiled in this process or waits in the cache (no compile)."""
+    if any(k[0] == id(fn) and getattr(v[1], "py_func", None) is fn for k, v in _DONE.items()):
+        return True
+    folder = os.path.join(cache_dir(), "kernels", digest(fn))
+    return os.path.isdir(folder) and any(f.endswith(".nbi") for _r, _d, fs in os.walk(folder)
+                                         for f in fs)
+
+
+def loop_module():
+    """:mod:`.nbloop`, imported with numba's cache in this cache folder."""
+    mod = sys.modules.get("legcosim.runner.nbloop")
+    if mod is None:
+        with numba_cache(os.path.join(cache_dir(), "loop")):
+            from . import nbloop as mod
+    return mod
