@@ -321,80 +321,107 @@ class DCMotor(KernelStateBlock, Block):
         holds the gear at rest in the band in between; held over the step, like the load."""
         return gear_torque_core(tau, om, self.gear_eff, self.tau_c, self.omega_c)
 
-    _STATE = ("_th", "_om", "_i", "_w", "_V", "_rprev", "_first", "_pending")
+    # p: the constants of the step, in this order (``pack``); s: the state
+    P_NAMES = ("ratio", "_inv_ratio", "_inv_dt", "_Kp", "_Kd", "_Jn", "_Ktn", "_gJn", "_ag",
+               "_1mag", "R", "Ke", "Kc", "Kt", "i_max", "V_max", "_p01", "_p02", "_p11",
+               "_p12", "_p21", "_p22", "_g0V", "_g0T", "_g1V", "_g1T", "_g2V", "_g2T",
+               "gear_eff", "tau_c", "omega_c")
+    S_NAMES = ("th", "om", "i", "w", "V", "rprev", "first", "pending")
 
-    def _kernel(self):
-        """The algorithm of the class docstring as kernel text (one text for both paths;
-        flags are the floats 1.0/0.0)."""
-        gear = self.gear_eff != 1.0 or self.tau_c != 0.0
-        out = []
-        if self.start == "reference":  # start on the reference (feedthrough at t = 0 only)
-            out += ["if self._pending:",
-                    "    self._th = u0 * self._inv_ratio",
-                    "    self._pending = 0.0"]
-        out += ["om = self._om",
-                "y0 = self.ratio * self._th",
-                "y1 = self.ratio * om",
-                "y2 = self._i",
-                "y3 = self._V",
-                "y4 = self._w + self._gJn * om"]
-        up = ["th = self._th", "om = self._om", "i = self._i",
-              "i_max = self.i_max", "V_max = self.V_max"]
-        if self.mode == "position":
-            up += ["tau_hat = self._w + self._gJn * om",
-                   "r = u0 * self._inv_ratio",
-                   "if self._first:",
-                   "    self._rprev = r",
-                   "    self._first = 0.0"]
-            if self.start == "reference":  # static equilibrium under the first load
-                up += ["    t0 = self.ratio * u1"]
-                if gear:
-                    up += ["    t0 = gear_torque_core(t0, 0.0, self.gear_eff, self.tau_c, "
-                           "self.omega_c)"]
-                up += ["    i = min(max(-t0 / self.Kt, -i_max), i_max)",
-                       "    self._i = i",
-                       "    self._w = -self._Ktn * i",
-                       "    tau_hat = self._w"]
-            up += ["a_star = self._Kp * (r - th) + self._Kd * ((r - self._rprev) * "
-                   "self._inv_dt - om)"]
-            up += ["i_ref = (self._Jn * a_star - tau_hat) / self._Ktn" if self.dob else
-                   "i_ref = self._Jn * a_star / self._Ktn"]
-            up += ["if i_ref > i_max:",
-                   "    i_ref = i_max",
-                   "elif i_ref < -i_max:",
-                   "    i_ref = -i_max",
-                   "V = self.R * i_ref + self.Ke * om + self.Kc * (i_ref - i)",
-                   "self._rprev = r"]
+    def pack(self):
+        flags = [1.0 if self.mode == "position" else 0.0, 1.0 if self.dob else 0.0,
+                 1.0 if self.start == "reference" else 0.0, 1.0 if self._gear else 0.0]
+        p = [float(getattr(self, n)) for n in self.P_NAMES] + flags
+        s = [self._th, self._om, self._i, self._w, self._V, self._rprev,
+             1.0 if self._first else 0.0, 1.0 if self._pending else 0.0]
+        return p, s
+
+    KERNEL = None  # set below the class: Kernel(motor_outputs, motor_update)
+
+
+# the layout of p and s (DCMotor.P_NAMES, then four flags; DCMotor.S_NAMES)
+(RATIO, INV_RATIO, INV_DT, KP, KD, JN, KTN, GJN, AG, ONE_M_AG, R, KE, KC, KT, I_MAX, V_MAX,
+ P01, P02, P11, P12, P21, P22, G0V, G0T, G1V, G1T, G2V, G2T, GEAR_EFF, TAU_C, OMEGA_C,
+ POSITION, DOB, START_REF, GEAR) = range(35)
+TH, OM, I, W, VL, RPREV, FIRST, PENDING = range(8)
+
+
+def motor_outputs(p, s, u, y, t):
+    """outputs(t) of the class docstring: x, v, i, V, tau_hat (and, with ``start:
+    reference``, the initial position from the reference at the first call)."""
+    if s[PENDING] != 0.0:  # start on the reference (feedthrough at t = 0 only)
+        s[TH] = u[0] * p[INV_RATIO]
+        s[PENDING] = 0.0
+    om = s[OM]
+    y[0] = p[RATIO] * s[TH]
+    y[1] = p[RATIO] * om
+    y[2] = s[I]
+    y[3] = s[VL]
+    y[4] = s[W] + p[GJN] * om
+
+
+def motor_update(p, s, u, t):
+    """update(t, ref, load) of the class docstring, line for line."""
+    th = s[TH]
+    om = s[OM]
+    i = s[I]
+    i_max = p[I_MAX]
+    V_max = p[V_MAX]
+    if p[POSITION] != 0.0:
+        tau_hat = s[W] + p[GJN] * om
+        r = u[0] * p[INV_RATIO]
+        if s[FIRST] != 0.0:
+            s[RPREV] = r
+            s[FIRST] = 0.0
+            if p[START_REF] != 0.0:  # static equilibrium under the first load
+                t0 = p[RATIO] * u[1]
+                if p[GEAR] != 0.0:
+                    t0 = gear_torque_core(t0, 0.0, p[GEAR_EFF], p[TAU_C], p[OMEGA_C])
+                i = min(max(-t0 / p[KT], -i_max), i_max)
+                s[I] = i
+                s[W] = -p[KTN] * i
+                tau_hat = s[W]
+        a_star = p[KP] * (r - th) + p[KD] * ((r - s[RPREV]) * p[INV_DT] - om)
+        if p[DOB] != 0.0:
+            i_ref = (p[JN] * a_star - tau_hat) / p[KTN]
         else:
-            up += ["V = u0"]
-        up += ["if V > V_max:",
-               "    V = V_max",
-               "elif V < -V_max:",
-               "    V = -V_max",
-               "tau = self.ratio * u1"]
-        if gear:  # gear efficiency and Coulomb friction (off by default)
-            up += ["tau, V = gear_step(tau, om, i, V, self.gear_eff, self.tau_c, self.omega_c, "
-                   "self._p11, self._p12, self._g1V, self._g1T, self._p21, self._p22, "
-                   "self._g2V, self._g2T, i_max, V_max)"]
-        up += ["g2V = self._g2V",
-               "c0 = self._p21 * om + self._p22 * i + self._g2T * tau",
-               "i_next = c0 + g2V * V",
-               "if i_next > i_max:",
-               "    V = (i_max - c0) / g2V",
-               "    if V > V_max:",
-               "        V = V_max",
-               "    elif V < -V_max:",
-               "        V = -V_max",
-               "elif i_next < -i_max:",
-               "    V = (-i_max - c0) / g2V",
-               "    if V > V_max:",
-               "        V = V_max",
-               "    elif V < -V_max:",
-               "        V = -V_max",
-               "self._w = self._ag * self._w + self._1mag * (-self._Ktn * i - self._gJn * om)",
-               "self._th = th + self._p01 * om + self._p02 * i + self._g0V * V + self._g0T * tau",
-               "self._om = self._p11 * om + self._p12 * i + self._g1V * V + self._g1T * tau",
-               "self._i = c0 + g2V * V",
-               "self._V = V"]
-        return Kernel(outputs="\n".join(out), update="\n".join(up), state=self._STATE,
-                      functions=(gear_torque_core, gear_step) if gear else ())
+            i_ref = p[JN] * a_star / p[KTN]
+        if i_ref > i_max:
+            i_ref = i_max
+        elif i_ref < -i_max:
+            i_ref = -i_max
+        V = p[R] * i_ref + p[KE] * om + p[KC] * (i_ref - i)
+        s[RPREV] = r
+    else:
+        V = u[0]
+    if V > V_max:
+        V = V_max
+    elif V < -V_max:
+        V = -V_max
+    tau = p[RATIO] * u[1]
+    if p[GEAR] != 0.0:  # gear efficiency and Coulomb friction (off by default)
+        tau, V = gear_step(tau, om, i, V, p[GEAR_EFF], p[TAU_C], p[OMEGA_C], p[P11], p[P12],
+                           p[G1V], p[G1T], p[P21], p[P22], p[G2V], p[G2T], i_max, V_max)
+    g2V = p[G2V]
+    c0 = p[P21] * om + p[P22] * i + p[G2T] * tau
+    i_next = c0 + g2V * V
+    if i_next > i_max:
+        V = (i_max - c0) / g2V
+        if V > V_max:
+            V = V_max
+        elif V < -V_max:
+            V = -V_max
+    elif i_next < -i_max:
+        V = (-i_max - c0) / g2V
+        if V > V_max:
+            V = V_max
+        elif V < -V_max:
+            V = -V_max
+    s[W] = p[AG] * s[W] + p[ONE_M_AG] * (-p[KTN] * i - p[GJN] * om)
+    s[TH] = th + p[P01] * om + p[P02] * i + p[G0V] * V + p[G0T] * tau
+    s[OM] = p[P11] * om + p[P12] * i + p[G1V] * V + p[G1T] * tau
+    s[I] = c0 + g2V * V
+    s[VL] = V
+
+
+DCMotor.KERNEL = Kernel(motor_outputs, motor_update)
