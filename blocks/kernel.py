@@ -35,6 +35,14 @@ from typing import Callable, ClassVar
 import numpy as np
 
 
+class Escape(Exception):
+    """Raised by a kernel function that hands this one call back to Python: the engine then
+    calls the block's ``escaped(phase, t, *u)`` (phase 0: outputs, whose return values are
+    the outputs; 1: update), which finishes the call as the block's Python methods would
+    (an FMU's status that needs its log, its initialization at the first outputs), and goes
+    on compiled with the next block."""
+
+
 @dataclass(frozen=True)
 class Kernel:
     """The arithmetic of a block: ``outputs(p, s, u, y, t)`` and (a stateful block)
@@ -42,6 +50,8 @@ class Kernel:
 
     outputs: Callable | None = None
     update: Callable | None = None
+    native: bool = False  # its functions call native code: compiled only (the Python walker
+    #                       calls the block's own methods instead)
 
     def __deepcopy__(self, memo):  # immutable: a copy of a block shares its kernel
         return self
@@ -133,9 +143,14 @@ class KernelBlock:
         ow = list(self.out_widths) or [self._static_width(p) or 1 for p in self.out_ports]
         return iw, ow
 
+    def escaped(self, phase: int, t, *u):
+        """Finish a call that the kernel handed back (:class:`Escape`); the default runs the
+        block's Python method again."""
+        return self.outputs(t, *u) if phase == 0 else self.update(t, *u)
+
     def outputs(self, t, *u):
         k = self.kernel()
-        if k is None or k.outputs is None:
+        if k is None or k.outputs is None or k.native:
             return super().outputs(t, *u)  # type: ignore[misc] - the block class's
         p, s = self.arrays()
         iw, ow = self.port_widths()
@@ -150,7 +165,7 @@ class KernelStateBlock(KernelBlock):
 
     def update(self, t, *u) -> None:
         k = self.kernel()
-        if k is None or k.update is None:
+        if k is None or k.update is None or k.native:
             return super().update(t, *u)  # type: ignore[misc]
         p, s = self.arrays()
         k.update(p, s, as_elements(u, self.port_widths()[0]), t)

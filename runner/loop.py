@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from legcosim.blocks.kernel import offsets
+from legcosim.blocks.kernel import Escape, offsets
 
 __all__ = ["Fail", "NonFinite", "Plan", "Loop", "layout"]
 
@@ -71,6 +71,11 @@ def layout(system, comp, cols):
 
 def _kernel_of(blk):
     return blk.kernel() if hasattr(blk, "kernel") and hasattr(blk, "arrays") else None
+
+
+def _python_kernel(k):
+    """The kernel the Python walker may call as Python (not a native one)."""
+    return None if k is None or k.native else k
 
 
 class Plan:
@@ -198,7 +203,7 @@ class Loop:
     def _python_call(self, b: int, ph: int, t: float) -> None:
         p = self.plan
         blk = p.blocks[b]
-        k = p.kernels[b]
+        k = _python_kernel(p.kernels[b])
         if k is not None:  # a kernel numba could not compile: its functions, in Python
             pv, sv, uv, yv = p.views[b]
             np.take(p.X, p.G[p.uu[b]:p.uu[b + 1]], out=uv)
@@ -228,9 +233,12 @@ class Loop:
         p, W = self.plan, self.W
         run = self.nb.run
         while True:
+            escaped = False
             try:
                 st = run(0, k1, n_ticks, p.step, self.le, self.fo, self.fu, p.per, p.P, p.pp,
                          p.S, p.ss, p.U, p.uu, p.G, p.X, p.yy, T, p.cols, W)
+            except Escape:
+                st, escaped = 1, True
             except BaseException as e:  # noqa: BLE001 - a kernel raised: at W
                 raise Fail(int(W[0]), int(W[2]), int(W[3]), e) from e
             if st == 0:
@@ -239,7 +247,12 @@ class Loop:
             if st == 2:
                 raise Fail(k, -1, int(W[3]), NonFinite(k))
             try:
-                self._python_call(b, ph, k * p.step)
+                if escaped:  # the kernel handed this call back: the block finishes it
+                    r = p.blocks[b].escaped(ph, k * p.step, *p.port_values(b))
+                    if ph == 0:
+                        p.set_outputs(b, r)
+                else:
+                    self._python_call(b, ph, k * p.step)
             except BaseException as e:  # noqa: BLE001 - reported by the master
                 raise Fail(k, b, int(W[3]), e) from e
             W[2] = b + 1
@@ -250,6 +263,7 @@ class Loop:
         per = p.per.tolist()
         outs, upds = [], []
         for b, (blk, kern) in enumerate(zip(p.blocks, p.kernels)):
+            kern = _python_kernel(kern)
             pv, sv, uv, yv = p.views[b]
             g = p.G[p.uu[b]:p.uu[b + 1]]
             if kern is not None:
