@@ -1,6 +1,7 @@
 """Library entry points used by the CLI (and by users' scripts): load, run, store."""
 from __future__ import annotations
 
+import os
 import time
 from typing import Callable
 
@@ -19,6 +20,23 @@ def stream_meta(loaded: _diagram.Loaded) -> dict:
             "units": loaded.units, "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
 
 
+_IMPORTED = time.time()  # (where the process start cannot be read)
+
+
+def process_seconds() -> float:
+    """Seconds since this process started (from ``/proc`` on Linux; elsewhere since this
+    module was imported): ``process_s`` of ``run.json``, taken when it is written, the
+    run's last step."""
+    try:
+        with open("/proc/self/stat") as f:
+            start = int(f.read().rsplit(")", 1)[1].split()[19])
+        with open("/proc/uptime") as f:
+            up = float(f.read().split()[0])
+        return max(0.0, up - start / os.sysconf("SC_CLK_TCK"))
+    except (OSError, ValueError, IndexError, AttributeError):
+        return time.time() - _IMPORTED
+
+
 def run_meta(loaded: _diagram.Loaded, result: RunResult, extra: dict | None = None) -> dict:
     """The content of ``run.json`` for a run of ``loaded``."""
     meta = stream_meta(loaded)
@@ -30,8 +48,11 @@ def run_meta(loaded: _diagram.Loaded, result: RunResult, extra: dict | None = No
         "engine": result.info.get("engine", "python"),
         "compile_s": round(result.info.get("compile_s", 0.0), 6),
         "setup_s": round(result.info.get("setup_s", 0.0), 6),
+        "process_s": round(process_seconds(), 6),
         "schedule": result.info.get("schedule", []),
     })
+    if result.info.get("interpreted"):  # blocks called in Python: which and why
+        meta["interpreted"] = dict(result.info["interpreted"])
     if result.status == "terminated":  # a clean end requested by a block's model (an FMU)
         meta["terminated_at"] = result.failed_at
         meta["terminated_by"] = result.failed_block

@@ -102,6 +102,10 @@ def _cmd_run(a) -> int:
         prog.close()
     rt = loaded.t_end / res.wall_s if res.wall_s > 0 else float("inf")
     where = f" -> {a.out}" if a.out else ""
+    slow = res.info.get("interpreted") if res.info.get("engine") == "compiled" else None
+    if slow and not a.quiet:
+        print("note: ran in Python inside the compiled loop: " + "; ".join(
+            f"block '{n}' ({why})" for n, why in slow.items()), file=sys.stderr)
     from . import signals
 
     if res.interrupted:
@@ -128,9 +132,9 @@ def _cmd_run(a) -> int:
     if not a.quiet:
         how = ""
         if res.info.get("engine") == "compiled":
-            how = (f"; compiled loop, compiled now in {res.info['compile_s']:.1f} s"
+            how = (f"; compiled, kernels compiled now in {res.info['compile_s']:.1f} s"
                    if res.info.get("compiled_now") else
-                   f"; compiled loop from the cache, loaded in {res.info['compile_s']:.2f} s")
+                   f"; compiled, kernels from the cache in {res.info['compile_s']:.2f} s")
         speed = f"{rt:.1f}" if rt >= 1 else f"{rt:.2g}"  # 0.018x, not 0.0x
         print(f"ok: {loaded.t_end:g} s simulated in {res.wall_s:.3f} s ({speed}x real time"
               f"{how}; setup {res.info.get('setup_s', 0.0):.2f} s){where}")
@@ -150,11 +154,11 @@ def _cmd_validate(a) -> int:
             print(f"  {i + 1:>3}. {r['name']:<16} {r['type']:<18} {r['kind']:<9} "
                   f"{rate} ({r['sample_time']:g} s){', updates' if r['update'] else ''}"
                   f"{', kernel' if r['kernel'] else ''}")
-        from . import compiled
-
-        why = compiled.why_not(loaded.system, [r["name"] for r in loaded.system.schedule()])
-        print("compiled loop: possible (every block has a kernel)" if why is None else
-              f"compiled loop: not possible ({why}); the interpreted loop runs")
+        rows = loaded.system.schedule()
+        python = [r["name"] for r in rows if not r["kernel"]]
+        print("compiled loop: every block has a kernel" if not python else
+              f"compiled loop: {len(python)} block(s) without a kernel run in Python: "
+              f"{', '.join(python)}")
     return EXIT_OK
 
 

@@ -105,6 +105,46 @@ def digest(fn: Callable) -> str:
 
 _OPTIONS = dict(error_model="numpy", boundscheck=True)
 _JITABLE: set[int] = set()
+_DIGESTS: dict[int, tuple[Callable, str]] = {}  # kernel function -> its digest, for the locator
+_LOCATOR = None
+
+
+def _install_locator():
+    """Put a locator in front of numba's for the kernel functions: their cache folder is
+    ``kernels/<digest>`` and their source stamp the digest (numba's own stamp, the hash of the
+    whole file, would recompile every kernel of a file when one changes)."""
+    global _LOCATOR
+    if _LOCATOR is not None:
+        return
+    from numba.core import caching
+
+    base = getattr(caching, "UserProvidedCacheLocator", None) or \
+        caching._UserProvidedCacheLocator  # (the name before numba 0.61)
+    impl = getattr(caching, "CacheImpl", None) or caching._CacheImpl
+
+    class DigestLocator(base):
+        def __init__(self, py_func, py_file, key):
+            super().__init__(py_func, py_file)
+            self._key = key
+            self._cache_path = os.path.join(cache_dir(), "kernels", key)
+
+        def get_source_stamp(self):
+            return self._key
+
+        @classmethod
+        def from_function(cls, py_func, py_file):
+            hit = _DIGESTS.get(id(py_func))
+            if hit is None or hit[0] is not py_func:
+                return None
+            self = cls(py_func, py_file, hit[1])
+            try:
+                self.ensure_cache_path()
+            except OSError:
+                return None
+            return self
+
+    impl._locator_classes.insert(0, DigestLocator)
+    _LOCATOR = DigestLocator
 _DONE: dict[tuple[int, str], tuple[int, object]] = {}
 stats = {"compiled": 0, "loaded": 0, "seconds": 0.0}  # of this process
 
@@ -138,9 +178,10 @@ def address(fn: Callable, which: str) -> int:
             register_jitable(**_OPTIONS)(h)
             _JITABLE.add(id(h))
     sig = signature(which)
-    folder = os.path.join(cache_dir(), "kernels", digest(fn))
+    _install_locator()
+    _DIGESTS[id(fn)] = (fn, digest(fn))
     try:
-        with numba_cache(folder), warnings.catch_warnings():
+        with warnings.catch_warnings():
             warnings.simplefilter("ignore", numba.NumbaWarning)  # (a function it cannot cache)
             disp = numba.njit(sig, cache=True, **_OPTIONS)(fn)
     except Exception as e:  # noqa: BLE001 - numba's typing errors are many classes

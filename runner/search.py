@@ -16,10 +16,9 @@ from .errors import DiagramError
 
 
 def run_best(system, **kw):
-    """``system.run(**kw)`` with the compiled loop when every block has a kernel (compiled
-    on first use, then loaded from the cache), else with the interpreted loop; an engine the
-    diagram or ``$LEGCOSIM_ENGINE`` names wins. For many runs of one diagram, where one
-    compilation serves them all (the loop reads parameter values at run time)."""
+    """``system.run(**kw)`` with the compiled loop (each kernel function compiled on first
+    use, then loaded from the cache); an engine the diagram or ``$LEGCOSIM_ENGINE`` names
+    wins."""
     if getattr(system, "engine", None) or os.environ.get("LEGCOSIM_ENGINE"):
         return system.run(**kw)
     return system.run(engine="best", **kw)  # decided after one setup of the blocks

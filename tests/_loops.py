@@ -9,12 +9,12 @@ from __future__ import annotations
 import numpy as np
 
 from legcosim.blocks.generic import PID, Constant, Saturation, StateSpace, Step, Sum
-from legcosim.runner import api, compiled
+from legcosim.runner import api
 from legcosim.runner.engine import System
 
 # A force on the hip from t = 0.02 s. Every leg holds 30 N within the shipped 1 cm tolerance
 # over 0.12 s; with 100 N and 1 mm every leg fails within 0.05 s (the monitor stops the run:
-# in the compiled loop a StopSimulation, replayed by the interpreted loop). Case name ->
+# a StopSimulation its kernel raises, in either loop). Case name ->
 # (overrides, t_end), the case names those of ``assert_leg_outcome``.
 LEG_CASES = {"holds": (["force.F=30", "force.t_on=0.02"], 0.12),
              "fails": (["force.F=100", "force.t_on=0.02", "failure.tol=0.001"], 0.12)}
@@ -79,9 +79,9 @@ def run_file_both(path, overrides=(), t_end=None):
     loop; check that the compiled loop takes every block of it and gives the same result;
     return (the interpreted run's loaded diagram, interpreted result, compiled result)."""
     loaded, a = api.run(path, overrides=overrides, t_end=t_end, engine="python")
-    assert compiled.why_not(loaded.system, loaded.system.compile()["order"]) is None
     _, c = api.run(path, overrides=overrides, t_end=t_end, engine="compiled")
     assert a.info["engine"] == "python" and c.info["engine"] == "compiled"
+    assert c.info["interpreted"] == {}  # every block compiled
     assert_same_result(a, c)
     return loaded, a, c
 

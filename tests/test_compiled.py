@@ -1,18 +1,23 @@
-"""The compiled step loop (numba) against the interpreted loop: the same kernels' statements,
-so the traces must be bit-identical; plus what the user sees (fallback, NaN, state)."""
+"""The compiled step loop (numba) against the interpreted one: the same kernel functions, so
+the traces must be bit-identical; plus what the user sees (own blocks, blocks numba cannot
+compile, NaN, state, the per-function cache)."""
 from __future__ import annotations
+
+import math
+import sys
+import textwrap
 
 import numpy as np
 import pytest
 
 from legcosim.blocks.generic import (Clock, Constant, DiscreteStateSpace, Gain, Ramp, Sine,
                                      StateSpace, Sum, TransferFunction)
-from legcosim.runner import compiled, engine
-from legcosim.runner.engine import System, WiringError
+from legcosim.runner import jit
+from legcosim.runner.engine import System
 
 from ._loops import assert_same_result, pd_loop, run_both
 
-pytestmark = pytest.mark.skipif(not compiled.available(), reason="numba is a dependency")
+pytestmark = pytest.mark.skipif(not jit.available(), reason="numba is a dependency")
 
 # Table 4.2 motor (theta, omega, i) under a PD on the angle, as in bench/motor_loop.py
 J, b, Kt, Ke, L, R = 1.34e-5, 3.5077e-6, 0.0302, 0.0302, 0.08e-3, 0.316
@@ -32,10 +37,10 @@ def motor_loop(pid=None, sample_time=None):
 ])
 def test_motor_loop_compiled_equals_interpreted_bit_for_bit(pid):
     a, c, sc = run_both(lambda: motor_loop(pid), 0.1)
-    assert a.ok
+    assert a.ok and c.info["interpreted"] == {}
     # the loop settles on the reference (a physical check that both paths ran the loop)
     assert abs(c.traces["motor.y"].iloc[-1] - 1.0) < 0.05
-    # the PID's integral is written back to the block after a compiled run
+    # the PID's integral is the block's state after a compiled run
     if pid.get("Ki"):
         assert sc.blocks["pd"].integral != 0.0
 
@@ -63,7 +68,7 @@ def test_multirate_sources_and_linear_blocks_compiled_equal_interpreted():
         s.connect("osc.y", "tf.u")
         return s
     a, c, _ = run_both(build, 1.0)
-    assert a.ok
+    assert a.ok and c.info["interpreted"] == {}
     # the first-order lag y = x + 0.1 u: a finite, non-trivial response
     assert np.ptp(c.traces["tf.y"]) > 0.0
 
@@ -78,75 +83,139 @@ def test_a_non_finite_output_fails_the_compiled_run_like_the_interpreted_one():
         s.connect("big.y", "over.u")
         return s
     a, c, _ = run_both(build, 1.0, log=["r.y"])
+    # 1e308 * r overflows once 4 r 1e308 > max double, r > 0.449...: at t = 0.45 s
     assert c.status == "failed" and c.failed_block == "over" and c.failed_port == "y"
+    assert c.failed_at == pytest.approx(0.45)
 
 
-def test_a_block_without_kernel_runs_interpreted_or_is_refused_when_compiled_is_asked():
-    from legcosim.blocks.base import Block, Port
+OWN = '''
+import math
 
-    class Twice(Block):  # a user's block: plain outputs, no kernel
-        type_name = "twice"
-        in_ports = (Port("u", 2),)
-        out_ports = (Port("y", 2),)
+from legcosim.blocks.base import Block, Param, Port
+from legcosim.blocks.kernel import Kernel, KernelBlock, KernelStateBlock
 
-        def outputs(self, t, u):
-            return (2.0 * u,)
 
+def leak_outputs(p, s, u, y, t):
+    """y = x"""
+    y[0] = s[0]
+
+
+def leak_update(p, s, u, t):
+    """x' = -a x + u over one step, exactly: x <- e x + (1 - e) u / a with e = exp(-a dt)"""
+    s[0] = p[1] * s[0] + (1.0 - p[1]) * u[0] / p[0]
+
+
+class Leak(KernelStateBlock, Block):
+    type_name = "own_leak"
+    kind = "stateful"
+    in_ports = (Port("u", 1),)
+    out_ports = (Port("y", 1),)
+    params = (Param("a", 2.0),)
+    KERNEL = Kernel(leak_outputs, leak_update)
+
+    def pack(self):
+        return [self.a, math.exp(-self.a * self.dt)], [0.0]
+
+
+def opaque_outputs(p, s, u, y, t):
+    y[0] = float(str(u[0]))  # a Python object: numba cannot compile this
+
+
+class Opaque(KernelBlock, Block):
+    type_name = "own_opaque"
+    in_ports = (Port("u", 1),)
+    out_ports = (Port("y", 1),)
+    KERNEL = Kernel(opaque_outputs)
+
+
+class Plain(Block):  # no kernel: Python methods only
+    type_name = "own_plain"
+    in_ports = (Port("u", 2),)
+    out_ports = (Port("y", 2),)
+
+    def outputs(self, t, u):
+        return (2.0 * u,)
+'''
+
+
+@pytest.fixture
+def own(tmp_path, monkeypatch):
+    """A user's block module in a file of its own, with a private kernel cache."""
+    monkeypatch.setenv("LEGCOSIM_CACHE_DIR", str(tmp_path / "cache"))
+    (tmp_path / "own_blocks_mod.py").write_text(textwrap.dedent(OWN))
+    monkeypatch.syspath_prepend(str(tmp_path))
+    sys.modules.pop("own_blocks_mod", None)
+    import own_blocks_mod
+    yield own_blocks_mod
+    sys.modules.pop("own_blocks_mod", None)
+
+
+def test_a_users_block_compiles_once_and_a_new_diagram_of_it_compiles_nothing(own):
+    def chain(n):
+        s = System(step=1e-3)
+        s.add("u", Constant(value=1.0))
+        prev = "u.y"
+        for i in range(n):
+            s.add(f"l{i}", own.Leak(a=1.0 + i))
+            s.connect(prev, f"l{i}.u")
+            prev = f"l{i}.y"
+        return s
+    heard = []
+    before = dict(jit.stats)
+    a, c, _ = run_both(lambda: chain(2), 1.0)
+    assert c.info["interpreted"] == {}
+    # x(1) of the first leak: (1 - exp(-1)) / 1, exactly the discrete step's value
+    assert c.traces["l0.y"].iloc[-1] == pytest.approx(1.0 - math.exp(-1.0), rel=1e-12)
+    compiled = jit.stats["compiled"] - before["compiled"]
+    assert compiled >= 1
+    # another structure (five blocks, other wiring): nothing new to compile, no message
+    before = dict(jit.stats)
+    r = chain(5).run(t_end=0.5, notify=heard.append)
+    assert r.info["engine"] == "compiled" and not r.info["compiled_now"] and heard == []
+    assert jit.stats["compiled"] == before["compiled"]
+
+
+def test_blocks_numba_cannot_compile_or_without_kernel_run_in_python_and_are_named(own):
     def build():
         s = System(step=1e-3)
         s.add("v", Constant(value=[1.0, 2.0]))
-        s.add("g", Twice())
+        s.add("g", own.Plain())
+        s.add("c", Constant(value=0.5))
+        s.add("o", own.Opaque())
+        s.add("l", own.Leak())
         s.connect("v.y", "g.u")
+        s.connect("c.y", "o.u")
+        s.connect("o.y", "l.u")
         return s
-    r = build().run(t_end=0.01)
-    assert r.ok and r.info["engine"] == "python"
-    assert list(r.traces["g.y[1]"].unique()) == [4.0]
-    with pytest.raises(WiringError, match="block 'g' \\(twice\\) has no kernel"):
-        build().run(t_end=0.01, engine="compiled")
+    a, c, _ = run_both(build, 0.05)
+    assert set(c.info["interpreted"]) == {"g", "o"}
+    assert "no kernel" in c.info["interpreted"]["g"]
+    assert "numba cannot compile" in c.info["interpreted"]["o"]
+    assert list(c.traces["g.y[1]"].unique()) == [4.0]
+    assert list(c.traces["o.y"].unique()) == [0.5]
 
 
-def test_the_compiled_loop_is_cached_on_disk_and_reused_for_other_parameter_values(
-        tmp_path, monkeypatch):
-    monkeypatch.setenv("LEGCOSIM_CACHE_DIR", str(tmp_path))
-    heard = []
-    first = motor_loop().run(t_end=0.01, engine="compiled", notify=heard.append)
-    assert first.info["compiled_now"] and len(heard) == 1 and "compiling" in heard[0]
-    files = list((tmp_path / "loops").glob("loop_*.py"))
-    assert len(files) == 1
-    # another gain: the same loop (values are read at run time), no compilation
-    heard.clear()
-    again = motor_loop(dict(Kp=20.0, Kd=0.01)).run(t_end=0.01, engine="compiled",
-                                                    notify=heard.append)
-    assert not again.info["compiled_now"] and heard == []
-    assert list((tmp_path / "loops").glob("loop_*.py")) == files
-    # auto uses a cached loop for a run that is long enough (here: any)
-    monkeypatch.setattr(engine, "AUTO_CACHED_WORK", 1)
-    auto = motor_loop().run(t_end=0.01)
-    assert auto.info["engine"] == "compiled"
-    assert_same_result(first, auto)
+def test_the_kernel_cache_is_keyed_by_source_and_survives_the_process(own, tmp_path):
+    import subprocess
 
-
-def test_auto_compiles_a_run_long_enough_to_pay_once_says_so_and_python_never_does(
-        tmp_path, monkeypatch):
-    monkeypatch.setenv("LEGCOSIM_CACHE_DIR", str(tmp_path))
-    # the rule in blocks x ticks: here a 10 ms run of the 5-block loop (101 ticks at 0.1 ms)
-    monkeypatch.setattr(engine, "AUTO_CACHED_WORK", 5 * 101)
-    monkeypatch.setattr(engine, "AUTO_COMPILE_WORK", 5 * 101)
-    heard = []
-    short = motor_loop().run(t_end=0.005, notify=heard.append)  # too short: interpreted
-    assert short.info["engine"] == "python" and heard == []
-    assert not list(tmp_path.glob("loops/loop_*.py"))
-    py = motor_loop().run(t_end=0.01, engine="python", notify=heard.append)
-    assert py.info["engine"] == "python" and heard == []  # the escape hatch never compiles
-    first = motor_loop().run(t_end=0.01, notify=heard.append)  # long enough: compiles
-    assert first.info["engine"] == "compiled" and first.info["compiled_now"]
-    assert len(heard) == 1 and "compiling the step loop" in heard[0] and \
-        heard[0].endswith("engine python skips it")
-    assert len(list(tmp_path.glob("loops/loop_*.py"))) == 1
-    heard.clear()
-    again = motor_loop(dict(Kp=20.0, Kd=0.01)).run(t_end=0.02, notify=heard.append)
-    assert again.info["engine"] == "compiled" and not again.info["compiled_now"]
-    assert heard == []  # the cached loop serves other values and lengths
-    assert_same_result(py, first)
-    monkeypatch.setattr(engine, "AUTO_COMPILE_WORK", 10**12)  # cached loops are still used
-    assert motor_loop().run(t_end=0.01).info["engine"] == "compiled"
+    script = textwrap.dedent(f'''
+        import sys
+        sys.path.insert(0, {str(tmp_path)!r})
+        from legcosim.runner import jit
+        import own_blocks_mod as m
+        jit.address(m.leak_outputs, "outputs"); jit.address(m.leak_update, "update")
+        print(jit.stats["compiled"], jit.stats["loaded"])
+    ''')
+    env = {**__import__("os").environ}
+    run = lambda: subprocess.run([sys.executable, "-c", script], env=env, check=True,  # noqa: E731
+                                 capture_output=True, text=True).stdout.split()
+    assert run() == ["2", "0"]       # a cold cache: both compiled
+    assert run() == ["0", "2"]       # a new process: both loaded
+    d1 = jit.digest(own.leak_update)
+    src = (tmp_path / "own_blocks_mod.py").read_text()
+    (tmp_path / "own_blocks_mod.py").write_text(src.replace("(1.0 - p[1]) * u[0]",
+                                                            "(1.0 - p[1]) * (u[0] + 0.0)"))
+    assert run() == ["1", "1"]       # the edited function alone compiles again
+    sys.modules.pop("own_blocks_mod", None)
+    import own_blocks_mod
+    assert jit.digest(own_blocks_mod.leak_update) != d1
