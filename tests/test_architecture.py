@@ -113,3 +113,56 @@ def test_no_file_over_600_lines():
     long = {_rel(p): n for layer in LAYERS for p in _files(layer)
             if (n := len(p.read_text().splitlines())) > MAX_LINES}
     assert not long, f"over {MAX_LINES} lines (split along a seam): {long}"
+
+
+def _docstrings(tree) -> set[int]:
+    """ids of the docstring constants of a module, its classes and functions."""
+    out = set()
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)):
+            body = node.body
+            if body and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant):
+                out.add(id(body[0].value))
+    return out
+
+
+def _is_code(text: str) -> bool:
+    """Whether ``text`` parses as Python statements one of which assigns, branches, returns
+    or raises (block behaviour held as a string)."""
+    try:
+        tree = ast.parse(text)
+    except SyntaxError:
+        return False
+    return any(isinstance(n, (ast.Assign, ast.AugAssign, ast.AnnAssign, ast.If, ast.Return,
+                              ast.Raise)) for n in ast.walk(tree))
+
+
+def test_no_block_holds_behaviour_as_source_strings():
+    """Block behaviour is Python functions (blocks/kernel.py), never code in strings."""
+    found = []
+    for p in _files("blocks"):
+        tree = ast.parse(p.read_text())
+        docs = _docstrings(tree)
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Constant) and isinstance(node.value, str) and \
+                    id(node) not in docs and _is_code(node.value):
+                found.append(f"{p.relative_to(ROOT)}:{node.lineno}")
+            elif isinstance(node, ast.JoinedStr):  # an f-string that makes a statement
+                parts = "".join(v.value if isinstance(v, ast.Constant) else "x"
+                                for v in node.values)
+                if _is_code(parts):
+                    found.append(f"{p.relative_to(ROOT)}:{node.lineno}")
+    assert found == []
+    assert _is_code("y0 = u0 * self.K") and not _is_code("a plain sentence: y = K u")
+
+
+def test_nothing_runs_strings_as_code():
+    """No ``exec``/``eval``/``compile`` of source anywhere in the library."""
+    found = []
+    for layer in LAYERS:
+        for p in _files(layer):
+            for node in ast.walk(ast.parse(p.read_text())):
+                if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and \
+                        node.func.id in ("exec", "eval", "compile"):
+                    found.append(f"{p.relative_to(ROOT)}:{node.lineno}: {node.func.id}")
+    assert found == []

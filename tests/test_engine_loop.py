@@ -1,9 +1,9 @@
-"""The generated step loop as a user debugging a diagram sees it, the iterative scheduler and
-the per-tick check that every block output is finite (logged or not)."""
+"""The step loop as a user debugging a diagram sees it (a block's exception with its own source
+line in the traceback), the iterative scheduler and the per-tick check that every block
+output is finite (logged or not)."""
 from __future__ import annotations
 
 import inspect
-import linecache
 import math
 import traceback
 
@@ -12,7 +12,6 @@ import pytest
 
 from legcosim.blocks.base import Block, Port
 from legcosim.blocks.generic import Constant, Gain, Mux, Product, Ramp, Step, Sum
-from legcosim.runner import codegen
 from legcosim.runner.engine import System
 
 
@@ -35,28 +34,22 @@ def _raise_line() -> int:
     return first + next(i for i, s in enumerate(src) if "BREAKS-HERE" in s)
 
 
-def test_a_raising_block_shows_a_traceback_through_the_named_loop():
+@pytest.mark.parametrize("engine", ["python", "compiled"])
+def test_a_raising_block_shows_its_own_line_in_the_traceback(engine):
     s = System(step=0.01)
     s.label = "buggy.yaml"
     s.add("src", Constant(value=2.0))
     s.add("my_block", Breaks())
     s.connect("src.y", "my_block.u")
-    res = s.run(t_end=1.0)
+    res = s.run(t_end=1.0, engine=engine)
     assert res.status == "failed" and res.failed_block == "my_block"
     assert res.failed_at == pytest.approx(0.25)
     assert isinstance(res.exception, ValueError)
     frames = traceback.extract_tb(res.exception.__traceback__)
-    # the loop's frame: its own file name, a line that names the block and what it calls
-    loop = [f for f in frames if f.filename.startswith("<legcosim loop")]
-    assert len(loop) == 1 and "buggy.yaml" in loop[0].filename
-    assert "my_block__outputs(" in loop[0].line and "# my_block (breaks)" in loop[0].line
-    # the line is served by linecache (debuggers and traceback printing use it)
-    assert linecache.getline(loop[0].filename, loop[0].lineno).strip() == loop[0].line
     # the innermost frame is the block's own source line
     assert frames[-1].filename == __file__ and frames[-1].lineno == _raise_line()
-    # the formatted traceback kept on the result shows both
-    assert "my_block__outputs(" in res.traceback and "BREAKS-HERE" in res.traceback
-    assert res.source is not None and "def _step" in res.source
+    # the formatted traceback kept on the result shows it
+    assert "BREAKS-HERE" in res.traceback
     # the traces are kept up to the failure (rows for t < 0.25)
     assert res.traces["time"].iloc[-1] == pytest.approx(0.24)
 
