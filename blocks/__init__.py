@@ -13,7 +13,8 @@ from __future__ import annotations
 from functools import lru_cache
 from types import ModuleType
 
-from .base import REQUIRED, Block, BlockError, Param, Port
+from .base import REQUIRED, Block, BlockError, Param, Port, StopSimulation
+from .kernel import Kernel, KernelBlock, KernelStateBlock
 
 GROUP = "legcosim.blocks"
 
