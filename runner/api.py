@@ -106,5 +106,5 @@ def run(path: str, overrides=(), t_end: float | None = None, step: float | None 
         with Stream(folder, stream_meta(loaded)) as stream:
             result = loaded.system.run(progress=progress, engine=engine, notify=notify,
                                        on_chunk=stream)
-        write_run(out, result.traces, run_meta(loaded, result), folder=folder)
+        write_run(out, (result.columns, result.table), run_meta(loaded, result), folder=folder)
     return loaded, result

@@ -31,7 +31,6 @@ from dataclasses import dataclass, field
 from typing import Any, Callable
 
 import numpy as np
-import pandas as pd
 
 from legcosim.blocks.base import Block, StopSimulation, TerminateSimulation
 
@@ -51,9 +50,11 @@ def _new_kernels(plan) -> int:
 
 @dataclass
 class RunResult:
-    """The outcome of a run: traces (a DataFrame, ``time`` first), status and timing."""
+    """The outcome of a run: traces (``table``, a float array whose columns are ``columns``,
+    ``time`` first; as a DataFrame: ``traces``), status and timing."""
 
-    traces: pd.DataFrame
+    table: np.ndarray
+    columns: list[str]
     status: str = "ok"                 # "ok", "failed" or "terminated" (a block's model
     #                                    asked to stop: a clean end, not a failure)
     failed_at: float | None = None     # simulated time of the failure (or termination)
@@ -70,6 +71,17 @@ class RunResult:
     @property
     def ok(self) -> bool:
         return self.status == "ok"
+
+    @property
+    def traces(self):
+        """The traces as a pandas DataFrame (made on first use: a run that only writes its
+        folder never imports pandas)."""
+        df = self.__dict__.get("_traces")
+        if df is None:
+            
+            df = self.__dict__["_traces"] = pd.DataFrame(self.table, columns=self.columns,
+                                                         copy=False)
+        return df
 
 
 class System:
@@ -329,8 +341,7 @@ class System:
                 f = self.blocks[name].failure()
                 if f is not None and (failed_at is None or f[0] < failed_at):
                     status, failed_at, failed_block, reason = "failed", f[0], name, f[1]
-        df = pd.DataFrame(T[:j], columns=colnames, copy=False)  # T lives as long as df
-        return RunResult(traces=df, status=status, failed_at=failed_at,
+        return RunResult(table=T[:j], columns=list(colnames), status=status, failed_at=failed_at,
                          failed_block=failed_block, reason=reason, wall_s=wall,
                          ticks=min(k, n_ticks), interrupted=interrupted,
                          info=dict(step=h, t_end=t_end, log_every=log_every,

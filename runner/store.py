@@ -17,7 +17,6 @@ from importlib import metadata
 from typing import Any
 
 import numpy as np
-import pandas as pd
 
 from .errors import DiagramError
 
@@ -258,22 +257,50 @@ def prepare_out(out: str, force: bool, marker: str = "run.json") -> None:
     RunFolder(out, force, files).close()
 
 
-def write_files(folder: str, traces: pd.DataFrame, meta: dict[str, Any]) -> None:
-    """Write ``traces.csv``, ``traces.parquet`` and then ``run.json`` (listing both with row
-    count, size and SHA-256) into ``folder``."""
-    meta = dict(meta)
-    files = []
+def _table(traces) -> tuple[list[str], np.ndarray]:
+    """``(columns, rows)`` of a trace table given as a DataFrame or as ``(columns, rows)``."""
+    if isinstance(traces, tuple):
+        return [str(c) for c in traces[0]], np.asarray(traces[1], dtype=float)
+    return [str(c) for c in traces.columns], traces.to_numpy(dtype=float)
+
+
+def _csv_header(columns: list[str]) -> str:
+    import csv
+    import io
+
+    buf = io.StringIO()
+    csv.writer(buf, lineterminator="\n").writerow(columns)  # quoted only where needed
+    return buf.getvalue()
+
+
+def write_trace_files(folder: str, columns: list[str], rows: np.ndarray) -> list[dict]:
+    """``traces.csv`` and ``traces.parquet`` of one float table, by pyarrow (its C++ writers;
+    the CSV's numbers are the shortest text that reads back to the same double); their
+    ``files`` entries for ``run.json``."""
+    import pyarrow as pa
+    import pyarrow.csv as pcsv
+    import pyarrow.parquet as pq
+
+    cols = np.ascontiguousarray(rows.T) if rows.size else np.zeros((len(columns), 0))
+    table = pa.table([pa.array(c, type=pa.float64()) for c in cols], names=list(columns))
     csv = os.path.join(folder, "traces.csv")
-    traces.to_csv(csv, index=False, float_format="%.17g")
-    files.append(_file_info(csv, len(traces)))
-    try:
-        pq = os.path.join(folder, "traces.parquet")
-        traces.to_parquet(pq)
-        files.append(_file_info(pq, len(traces)))
-    except ImportError:  # pyarrow missing: CSV stays authoritative
-        meta["parquet"] = "unavailable (pyarrow not installed)"
-    meta["files"] = files
-    meta["columns"] = [str(c) for c in traces.columns]
+    with open(csv, "wb") as f:
+        f.write(_csv_header(columns).encode())
+        pcsv.write_csv(table, f, pcsv.WriteOptions(include_header=False))
+    pqt = os.path.join(folder, "traces.parquet")
+    pq.write_table(table, pqt)
+    n = len(rows)
+    return [_file_info(csv, n), _file_info(pqt, n)]
+
+
+def write_files(folder: str, traces, meta: dict[str, Any]) -> None:
+    """Write ``traces.csv``, ``traces.parquet`` and then ``run.json`` (listing both with row
+    count, size and SHA-256) into ``folder``. ``traces``: a DataFrame or ``(columns,
+    rows)``."""
+    meta = dict(meta)
+    columns, rows = _table(traces)
+    meta["files"] = write_trace_files(folder, columns, rows)
+    meta["columns"] = columns
     text = json.dumps(_jsonable(meta), indent=2, default=_json_default, allow_nan=False)
     with open(os.path.join(folder, "run.json"), "w") as f:
         f.write(text + "\n")
@@ -281,7 +308,7 @@ def write_files(folder: str, traces: pd.DataFrame, meta: dict[str, Any]) -> None
         os.fsync(f.fileno())
 
 
-def write_run(out: str, traces: pd.DataFrame, meta: dict[str, Any], force: bool = True,
+def write_run(out: str, traces, meta: dict[str, Any], force: bool = True,
               folder: RunFolder | None = None) -> None:
     """Write a whole run folder ``out`` as one transaction (see :class:`RunFolder`)."""
     rf = folder or RunFolder(out, force)
@@ -438,6 +465,8 @@ def _sha256(path: str) -> str:
 
 def _read_traces(path: str, shown: str) -> pd.DataFrame:
     """A traces file as a DataFrame with a numeric ``time`` column; one-line errors."""
+    import pandas as pd
+
     try:
         if path.endswith(".parquet"):
             df = pd.read_parquet(path)

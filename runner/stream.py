@@ -224,9 +224,12 @@ def _write_text_synced(path: str, text: str) -> None:
 
 def _where_in_loop(frame):
     """(block, time, trace array, rows finished) of the block call in progress, from the
-    Python frames from ``frame`` outwards: the block method's ``self``, the generated step loop's
-    ``k`` (tick), ``T`` and ``j`` (next trace row); None for what is not found."""
+    Python frames from ``frame`` outwards: the block method's ``self``, and the step loop's
+    walker (:class:`runner.loop.Loop`): its tick, trace array and next row (the compiled
+    walker keeps them in ``W``, with the block it called); None for what is not found."""
     from legcosim.blocks.base import Block
+
+    from .loop import Loop
 
     f = frame
     block = t = T = j = None
@@ -234,13 +237,20 @@ def _where_in_loop(frame):
         self_ = f.f_locals.get("self")
         if block is None and isinstance(self_, Block):
             block = self_.name
-        if f.f_code.co_filename.startswith("<legcosim loop"):
-            k, h = f.f_locals.get("k"), f.f_globals.get("h")
-            if isinstance(k, int) and isinstance(h, float):
-                t = k * h
-            if isinstance(f.f_locals.get("j"), int) and \
-                    isinstance(f.f_locals.get("T"), np.ndarray):
-                T, j = f.f_locals["T"], f.f_locals["j"]
+        if isinstance(self_, Loop) and f.f_code.co_name in ("_chunk_python",
+                                                              "_chunk_compiled"):
+            W = self_.W
+            if f.f_code.co_name == "_chunk_python":
+                k, j = f.f_locals.get("k"), f.f_locals.get("j")
+            else:
+                k, j = int(W[0]), int(W[3])
+                b = int(W[2])
+                if block is None and 0 <= b < len(self_.plan.order):
+                    block = self_.plan.order[b]
+            if isinstance(k, int):
+                t = k * self_.plan.step
+            if isinstance(j, int) and isinstance(f.f_locals.get("T"), np.ndarray):
+                T = f.f_locals["T"]
             break
         f = f.f_back
     return block, t, T, j

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from legcosim.runner import api, compiled, diagram, yamlio
+from legcosim.runner import api, diagram, jit, yamlio
 
 from ._loops import assert_same_result, run_file_both
 
@@ -41,7 +41,7 @@ def test_an_override_does_not_leak_into_the_next_load():
     assert again.params["force"]["F"] != 99.5
 
 
-@pytest.mark.skipif(not compiled.available(), reason="numba is a dependency")
+@pytest.mark.skipif(not jit.available(), reason="numba is a dependency")
 def test_a_failure_in_a_later_chunk_is_reported_as_the_interpreted_loop_does():
     # case1_conventional with 50 N fails near t = 0.95 s: in the fifth chunk of 2000 ticks,
     # which the compiled loop runs again up to the failing tick, the interpreted loop from it

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from legcosim.runner import compiled
+from legcosim.runner import jit
 
 from ._loops import lag_system
 
@@ -22,7 +22,7 @@ def collect(engine, t_end, chunk, log_step=None):
     return res, seen
 
 
-ENGINES = ["python"] + (["compiled"] if compiled.available() else [])
+ENGINES = ["python"] + (["compiled"] if jit.available() else [])
 
 
 @pytest.mark.parametrize("engine", ENGINES)
