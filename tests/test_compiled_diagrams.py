@@ -1,10 +1,11 @@
 """Every shipped diagram without FMUs runs through the compiled loop, with traces equal bit
-for bit to the interpreted loop's (the same kernel statements in the same order), including
-a run that fails: the failing chunk is replayed by the interpreted loop, so block, time and
-reason are the same.
+for bit to the interpreted loop's (the same kernel functions, the same operations in the same
+order), including a run that fails: both stop at the same tick in the same block with the
+same reason. And what a user runs from the command line runs compiled: a shipped diagram, the
+README's own block, a diagram of generic blocks.
 
-Each distinct diagram structure compiles once (numba's disk cache, ``$LEGCOSIM_CACHE_DIR``);
-Case1 and Case2 of one actuation share their loop (only parameter values differ).
+Each kernel function compiles once (numba's disk cache, ``$LEGCOSIM_CACHE_DIR``): every
+diagram after the first finds the functions it shares with it in the cache.
 """
 from __future__ import annotations
 
@@ -12,11 +13,16 @@ from pathlib import Path
 
 import pytest
 
-from legcosim.runner import compiled
+import json
+import re
+import subprocess
+import sys
+
+from legcosim.runner import jit
 
 from ._loops import LEG_CASES, assert_leg_outcome, run_file_both
 
-pytestmark = pytest.mark.skipif(not compiled.available(), reason="numba is a dependency")
+pytestmark = pytest.mark.skipif(not jit.available(), reason="numba is a dependency")
 
 ROOT = Path(__file__).resolve().parents[1]
 PYTHON_DIAGRAMS = sorted(p.name for p in (ROOT / "diagrams").glob("*.yaml")
@@ -38,3 +44,51 @@ def test_compiled_equals_interpreted_bit_for_bit(name, case):
     if case == "fails":
         # the last logged samples approach the 1 mm bound
         assert hip_err.iloc[-1] > 0.0005
+
+
+GENERIC = """
+simulation: {t_end: 1.0, step: 1.0e-3}
+blocks:
+  src: {type: sine, amplitude: 2.0, freq: 1.0}
+  d: {type: unit_delay}
+  int: {type: integrator}
+connections: [src.y -> d.u, d.y -> int.u]
+"""
+
+
+def _readme_files() -> dict[str, str]:
+    text = (ROOT / "README.md").read_text()
+    out = {}
+    for b in re.findall(r"```(?:yaml|python)\n(.*?)```", text, flags=re.S):
+        m = re.match(r"# ([\w.]+\.(?:yaml|py))\b", b)
+        if m and m.group(1) in ("leg.yaml", "my_blocks.py"):
+            out[m.group(1)] = b
+    return out
+
+
+def test_what_a_user_runs_runs_compiled_the_second_time(tmp_path):
+    """The second run of a shipped diagram, of the README's own-block example and of a
+    sine -> unit_delay -> integrator diagram: ``"engine": "compiled"``, no block in Python."""
+    files = _readme_files()
+    assert set(files) == {"leg.yaml", "my_blocks.py"}
+    for name, text in files.items():
+        (tmp_path / name).write_text(text)
+    (tmp_path / "generic.yaml").write_text(GENERIC)
+    exe = [sys.executable, "-m", "legcosim.runner.cli"]
+    for diagram, extra in (("case1_conventional", ["--t-end", "0.2"]), ("leg.yaml", []),
+                           ("generic.yaml", [])):
+        for _ in range(2):
+            r = subprocess.run(exe + ["run", diagram, "--out", "o", "--force"] + extra,
+                               cwd=tmp_path, capture_output=True, text=True)
+            assert r.returncode in (0, 1), r.stderr
+        meta = json.loads((tmp_path / "o" / "run.json").read_text())
+        assert meta["engine"] == "compiled" and "interpreted" not in meta, (diagram, meta)
+        assert meta["process_s"] > meta["wall_s"] > 0.0
+    # x(1 s) = dt sum_{m=0}^{998} 2 sin(2 pi m dt): a whole period of the delayed sine but
+    # its last sample, so -2 dt sin(2 pi 0.999) = 2 dt sin(2 pi dt)
+    import math
+
+    import pandas as pd
+
+    tr = pd.read_csv(tmp_path / "o" / "traces.csv")
+    assert tr["int.y"].iloc[-1] == pytest.approx(2e-3 * math.sin(2 * math.pi * 1e-3), rel=1e-9)
