@@ -15,7 +15,7 @@ from importlib import resources
 import yaml
 
 from legcosim.runner import diagram as _diagram
-from legcosim.runner import bracket, search
+from legcosim.runner import bracket, jit, search
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 DIAGRAM_DIR = os.path.normpath(os.path.join(HERE, os.pardir, "diagrams"))
@@ -128,6 +128,16 @@ def run_model(model: str, F: float, base=(), stop: bool = False,
 
 def _run_job(args):
     return run_model(*args)
+
+
+def kernel_jobs(jobs) -> list[tuple[str, str, str]]:
+    """The kernel functions of the diagrams of ``(model, overrides)`` jobs, each once: what
+    :func:`legcosim.runner.jit.compile_named` compiles, one per worker at a time."""
+    out: list = []
+    for model, extra in jobs:
+        loaded = _diagram.load(diagram_path(model), overrides=list(extra))
+        out += [j for j in jit.kernel_functions(loaded.system.blocks.values()) if j not in out]
+    return out
 
 
 def warm_up(job) -> dict:

@@ -28,7 +28,7 @@ from .experiments import (FIGURE_RUNS, FULL, KEEP, MODELS, MONO, QUICK, QUICK_GR
                           T_ON, THESIS, Config, calibration_row, calibration_spec,
                           diagram_path, read_limits, run_figure_jobs, run_model, run_searches,
                           sensitivity_rows, sensitivity_specs, threshold_row, threshold_spec,
-                          known_middle, warm_up, _map, readings_rows, readings_specs,
+                          known_middle, kernel_jobs, warm_up, _map, readings_rows, readings_specs,
                           READINGS, after_baselines)
 from .metrics import (biarticular, deflection, polytope_data, saturation, self_stability,  # noqa: F401
                       static_analysis, tracking_error_mm)
@@ -263,11 +263,15 @@ def reproduce(out: str = "report", workers: int | None = None, quick: bool = Fal
         return (lambda: progress(name)) if progress is not None else None
 
     try:
-        # 0. each diagram's compiled loop, once (in parallel; the runs then load it)
+        # 0. every kernel function of the diagrams, compiled (or loaded) once, one per
+        # worker at a time; then each diagram's first run in each worker loads them
         t0 = time.perf_counter()
         warm = [(m, tuple(cfg.base())) for m in MODELS + (MONO,)]
         warm += [(m, tuple(cfg.base()) + tuple(extra)) for m, extra in FUTURE.values()
                  if cfg.future]
+        from legcosim.runner import jit
+
+        _map(ex, jit.compile_named, kernel_jobs(warm))
         loops = _map(ex, warm_up, warm)
         timing["compile_s"] = time.perf_counter() - t0
         # 1. the figure runs (every force a figure or claim needs)

@@ -205,6 +205,40 @@ def known(fn: Callable) -> bool:
                                          for f in fs)
 
 
+def kernel_functions(blocks) -> list[tuple[str, str, str]]:
+    """``(module, qualname, which)`` of the kernel functions of ``blocks`` (each once, in
+    order): what :func:`compile_named` takes, in any process."""
+    out: list[tuple[str, str, str]] = []
+    for blk in blocks:
+        try:
+            k = blk.kernel() if hasattr(blk, "kernel") and hasattr(blk, "arrays") else None
+        except Exception:  # noqa: BLE001 - a block that can say so only after setup
+            k = None
+        for f, which in ((getattr(k, "outputs", None), OUTPUTS),
+                         (getattr(k, "update", None), UPDATE)):
+            job = (f.__module__, f.__qualname__, which) if f is not None else None
+            if job is not None and job not in out:
+                out.append(job)
+    return out
+
+
+def compile_named(job: tuple[str, str, str]) -> bool:
+    """Compile (or load) the kernel function ``(module, qualname, which)``; whether it
+    compiled (False: numba cannot, or it was in the cache)."""
+    import importlib
+
+    module, name, which = job
+    f = importlib.import_module(module)
+    for part in name.split("."):
+        f = getattr(f, part)
+    before = stats["compiled"]
+    try:
+        address(f, which)
+    except CompileError:
+        return False
+    return stats["compiled"] > before
+
+
 def loop_module():
     """:mod:`.nbloop`, imported with numba's cache in this cache folder."""
     mod = sys.modules.get("legcosim.runner.nbloop")
