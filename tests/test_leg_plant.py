@@ -149,6 +149,77 @@ def test_block(leg):
     assert b.outputs(0.0)[0] == pytest.approx(q0, abs=1e-15)
     c = LegPlant(leg=leg, q0=[1.0, 0.2], qd0=[0.5, 0.0])
     c.setup()
-    assert c.state == (1.0, 0.2, 0.5, 0.0)
+    assert list(c.state) == [1.0, 0.2, 0.5, 0.0, 0.0]   # q0, q1, qd0, qd1; nothing pending
     with pytest.raises(Exception):
         LegPlant(q0=[1.0, 2.0, 3.0])
+
+
+@pytest.mark.parametrize("leg", LEGS)
+def test_block_starts_on_the_q_init_qd_init_inputs(leg):
+    b = LegPlant(leg=leg, dt=1e-4, start="reference")
+    b.setup()
+    assert b.state[4] == 1.0                                # pending until the first outputs
+    tau, F = np.array([0.5, -0.2]), np.array([3.0, -20.0])
+    qi, qdi = np.array([1.1, 0.3]), np.array([0.2, -0.4])
+    q, qd = b.outputs(0.0, tau, F, qi, qdi)
+    assert np.array_equal(q, qi) and np.array_equal(qd, qdi) and b.state[4] == 0.0
+    b.update(0.0, tau, F, qi, qdi)
+    expect = rk4_step(plant_constants(leg, L0), (*qi, *qdi), tau, F, 1e-4)
+    q, qd = b.outputs(1e-4, tau, F, qi + 1.0, qdi + 1.0)    # read at t = 0 only
+    assert np.array_equal(np.concatenate([q, qd]), expect)
+
+
+def _leg_chain(leg, case):
+    """Trajectory -> IK -> inverse dynamics -> plant (started on the reference), the hip
+    force on the plant's posture and back into it, FK of the plant: every block of
+    blocks/leg/{trajectory,kinematics,dynamics,force,plant}.py."""
+    from legcosim.blocks.leg.dynamics import InverseDynamics
+    from legcosim.blocks.leg.force import HipForce
+    from legcosim.blocks.leg.kinematics import LegFK, LegIK
+    from legcosim.blocks.leg.trajectory import Trajectory
+    from legcosim.runner.engine import System
+
+    s = System(step=1e-4)
+    s.add("ref", Trajectory(case=case, T=0.5))
+    s.add("ik", LegIK(leg=leg))
+    s.add("id", InverseDynamics(leg=leg))
+    s.add("plant", LegPlant(leg=leg, start="reference", n_sub=2, damping=0.05))
+    s.add("force", HipForce(F=30.0, t_on=0.05))
+    s.add("fk", LegFK(leg=leg))
+    ports = ("p", "v", "a") if leg == "stance" else ("ps", "vs", "as_")
+    for src, dst in zip(ports, ("p", "v", "a")):
+        s.connect(f"ref.{src}", f"ik.{dst}")
+    for x in ("q", "qd", "qdd"):
+        s.connect(f"ik.{x}", f"id.{x}")
+    s.connect("id.tau", "plant.tau")
+    s.connect("ik.q", "plant.q_init")
+    s.connect("ik.qd", "plant.qd_init")
+    s.connect("plant.q", "force.q")
+    s.connect("force.F", "plant.F")
+    s.connect("plant.q", "fk.q")
+    s.connect("plant.qd", "fk.qd")
+    return s
+
+
+@pytest.mark.parametrize("leg", LEGS)
+@pytest.mark.parametrize("case", (1, 2))
+def test_leg_chain_compiled_equals_interpreted_bit_for_bit(leg, case):
+    from legcosim.runner import jit
+
+    if not jit.available():
+        pytest.skip("numba is not installed")
+    a = _leg_chain(leg, case).run(t_end=0.2, engine="python")
+    c = _leg_chain(leg, case).run(t_end=0.2, engine="compiled")
+    assert a.ok and c.ok and c.info["interpreted"] == {}   # every block compiled
+    assert a.columns == c.columns
+    assert np.array_equal(a.table.view(np.int64), c.table.view(np.int64))
+    col = {n: i for i, n in enumerate(c.columns)}
+    T = c.table
+    q = T[:, [col["plant.q[0]"], col["plant.q[1]"]]]
+    # the plant started on the reference; the FK of its posture is the block's output
+    q0, _ = initial_state(case, leg, T=0.5)
+    assert np.array_equal(q[0], q0)
+    k = len(T) // 2
+    assert [T[k, col["fk.p[0]"]], T[k, col["fk.p[1]"]]] == pytest.approx(K.fk(leg, q[k]),
+                                                                         abs=1e-15)
+    assert np.ptp(q[:, 0]) > 1e-3                           # it moved

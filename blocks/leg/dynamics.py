@@ -145,6 +145,19 @@ def energy(leg, q, qd, links: Links = DEFAULT_LINKS):
     return kinetic_energy(leg, q, qd, links) + potential_energy(leg, q, links)
 
 
+ID_ALPHA, ID_BETA, ID_DELTA, ID_G0, ID_G1 = range(5)  # InverseDynamics' p
+
+
+def id_outputs(p, s, u, y, t):
+    """InverseDynamics: u = (q, qd, qdd), y = tau = D(q) qdd + C(q, qd) qd + g(q) (Eq. 3.10,
+    D, C, g of the module docstring; Eq. 3.12-3.13 stance, corrected 3.16-3.17 swing) by
+    :func:`id_core`; p = (alpha, beta, delta, G0, G1)."""
+    tau0, tau1 = id_core(p[ID_ALPHA], p[ID_BETA], p[ID_DELTA], p[ID_G0], p[ID_G1],
+                         u[0], u[1], u[2], u[3], u[4], u[5])
+    y[0] = tau0
+    y[1] = tau1
+
+
 class InverseDynamics(KernelBlock, Block):
     """Inverse dynamics tau = D(q) qdd + C(q, qd) qd + g(q) of one leg (Eq. 3.10-3.17).
 
@@ -168,9 +181,12 @@ class InverseDynamics(KernelBlock, Block):
         c = chain_dynamics(self.leg, Links.of(self))
         self._alpha, self._beta, self._delta, self._G0, self._G1 = c[3:]
 
-    _KERNEL = Kernel(outputs="y0_0, y0_1 = id_core(self._alpha, self._beta, self._delta, "
-                             "self._G0, self._G1, u0_0, u0_1, u1_0, u1_1, u2_0, u2_1)",
-                     functions=(id_core,))
+    def pack(self):
+        """p = (alpha, beta, delta, G0, G1) of the module docstring (``ID_ALPHA`` ...
+        ``ID_G1``); no state."""
+        return [self._alpha, self._beta, self._delta, self._G0, self._G1], []
+
+    KERNEL = Kernel(outputs=id_outputs)
 
 
 __all__ = ["chain_dynamics", "id_core", "mass_matrix", "coriolis", "gravity", "bias",

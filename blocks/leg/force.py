@@ -118,6 +118,46 @@ def tau_perpendicular(q, F_world, l1=L1, l2=L2):
     return feedforward_torque(q, split_world(q, F_world, l1, l2)[1], l1, l2)
 
 
+HF_F, HF_T_ON, HF_L1, HF_L2 = range(4)  # HipForce's p
+
+
+def hip_force_outputs(p, s, u, y, t):
+    """HipForce: u = q = [theta3, theta2], y = (F, tau_ff, par_perp, tau_par); p = (F, t_on,
+    l1, l2).
+
+    F_world = (0, -F) from t_on on (:func:`world_force`), else every output is 0. Then
+    tau_ff = -J^T F_world (Eq. 3.26-3.27, rows in q order; :func:`tau_ff_core`); with the hip
+    x = l1 cos(q0 + q1) + l2 cos q0, z = l1 sin(q0 + q1) + l2 sin q0, r = sqrt(x^2 + z^2),
+    c = x/r = cos phi, sn = z/r = sin phi (Eq. 3.28):
+    F_parallel = -(c Fx + sn Fz), F_perpendicular = -sn Fx + c Fz (Eq. 3.29) and
+    tau_par = -J^T (F_parallel u) with u = -(c, sn) (Eq. 3.30, sign corrected)."""
+    fx, fz = world_force(t, p[HF_F], p[HF_T_ON])
+    if fz == 0.0 and fx == 0.0:
+        for k in range(8):
+            y[k] = 0.0
+    else:
+        q0 = u[0]
+        q1 = u[1]
+        l1 = p[HF_L1]
+        l2 = p[HF_L2]
+        t0, t1 = tau_ff_core(l1, l2, q0, q1, fx, fz)
+        x = l1 * math.cos(q0 + q1) + l2 * math.cos(q0)
+        zz = l1 * math.sin(q0 + q1) + l2 * math.sin(q0)
+        r = math.sqrt(x * x + zz * zz)
+        c = x / r
+        sn = zz / r
+        fpar = -(c * fx + sn * fz)
+        p0, p1 = tau_ff_core(l1, l2, q0, q1, -c * fpar, -sn * fpar)
+        y[0] = fx
+        y[1] = fz
+        y[2] = t0
+        y[3] = t1
+        y[4] = fpar
+        y[5] = -sn * fx + c * fz
+        y[6] = p0
+        y[7] = p1
+
+
 class HipForce(KernelBlock, Block):
     """Downward external force at the stance hip and the torques that cancel it.
 
@@ -141,27 +181,11 @@ class HipForce(KernelBlock, Block):
               Param("t_on", 0.3, "s", "time the force is switched on"),
               ) + link_params()
 
-    _KERNEL = Kernel(outputs="""\
-fx, fz = world_force(t, self.F, self.t_on)
-if fz == 0.0 and fx == 0.0:
-    y0_0 = y0_1 = y1_0 = y1_1 = y2_0 = y2_1 = y3_0 = y3_1 = 0.0
-else:
-    q0 = u0_0
-    q1 = u0_1
-    l1 = self.l1
-    l2 = self.l2
-    y1_0, y1_1 = tau_ff_core(l1, l2, q0, q1, fx, fz)
-    x = l1 * math.cos(q0 + q1) + l2 * math.cos(q0)
-    zz = l1 * math.sin(q0 + q1) + l2 * math.sin(q0)
-    r = math.sqrt(x * x + zz * zz)
-    c = x / r
-    s = zz / r
-    fpar = -(c * fx + s * fz)
-    y3_0, y3_1 = tau_ff_core(l1, l2, q0, q1, -c * fpar, -s * fpar)
-    y0_0 = fx
-    y0_1 = fz
-    y2_0 = fpar
-    y2_1 = -s * fx + c * fz""", functions=(world_force, tau_ff_core))
+    def pack(self):
+        """p = (F, t_on, l1, l2) (``HF_F`` ... ``HF_L2``); no state."""
+        return [self.F, self.t_on, self.l1, self.l2], []
+
+    KERNEL = Kernel(outputs=hip_force_outputs)
 
 
 __all__ = ["world_force", "tau_ff_core", "feedforward_torque", "hip_angle", "force_angle",

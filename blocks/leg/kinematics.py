@@ -318,6 +318,41 @@ def jacobian_swing(q, l1=L1, l2=L2):
 
 
 # ---------------------------------------------------------------------------------------------
+# kernel functions of the blocks (p: the numbers ``pack`` gives; no state)
+# ---------------------------------------------------------------------------------------------
+
+IK_S, IK_LA, IK_LB, IK_BRANCH = range(4)   # LegIK's p
+FK_S, FK_LA, FK_LB = range(3)              # LegFK's p
+
+
+def ik_outputs(p, s, u, y, t):
+    """LegIK: u = (p, v, a), y = (q, qd, qdd) by :func:`ik_core`: q = ik(p) (Eq. 3.7
+    corrected), qd = J^-1 v, qdd = J^-1 (a - Jdot qd) (J of Eq. 3.9, columns in q order);
+    p = (s, la, lb, branch) of the module docstring."""
+    q0, q1, w0, w1, a0, a1 = ik_core(p[IK_S], p[IK_LA], p[IK_LB], p[IK_BRANCH],
+                                     u[0], u[1], u[2], u[3], u[4], u[5])
+    y[0] = q0
+    y[1] = q1
+    y[2] = w0
+    y[3] = w1
+    y[4] = a0
+    y[5] = a1
+
+
+def fk_outputs(p, s, u, y, t):
+    """LegFK: u = (q, qd), y = (p, v, x, z) by :func:`fk_core`: p = s (la e(q0) + lb e(q0 +
+    q1)) (Eq. 3.8 for the stance hip), v = J qd (Eq. 3.9), x = p[0], z = p[1];
+    p = (s, la, lb)."""
+    px, pz, vx, vz = fk_core(p[FK_S], p[FK_LA], p[FK_LB], u[0], u[1], u[2], u[3])
+    y[0] = px
+    y[1] = pz
+    y[2] = vx
+    y[3] = vz
+    y[4] = px
+    y[5] = pz
+
+
+# ---------------------------------------------------------------------------------------------
 # blocks
 # ---------------------------------------------------------------------------------------------
 
@@ -356,9 +391,11 @@ class LegIK(KernelBlock, Block):
         self._s, self._la, self._lb = chain_geometry(self.leg, self.l1, self.l2)
         self._b = default_branch(self.leg) if self.branch is None else self.branch
 
-    _KERNEL = Kernel(outputs="y0_0, y0_1, y1_0, y1_1, y2_0, y2_1 = ik_core(self._s, "
-                             "self._la, self._lb, self._b, u0_0, u0_1, u1_0, u1_1, u2_0, u2_1)",
-                     functions=(ik_core,))
+    def pack(self):
+        """p = (s, la, lb, branch) (``IK_S`` ... ``IK_BRANCH``); no state."""
+        return [self._s, self._la, self._lb, float(self._b)], []
+
+    KERNEL = Kernel(outputs=ik_outputs)
 
 
 class LegFK(KernelBlock, Block):
@@ -381,11 +418,11 @@ class LegFK(KernelBlock, Block):
     def setup(self):
         self._s, self._la, self._lb = chain_geometry(self.leg, self.l1, self.l2)
 
-    _KERNEL = Kernel(outputs="y0_0, y0_1, y1_0, y1_1 = fk_core(self._s, self._la, self._lb, "
-                             "u0_0, u0_1, u1_0, u1_1)\n"
-                             "y2 = y0_0\n"
-                             "y3 = y0_1",
-                     functions=(fk_core,))
+    def pack(self):
+        """p = (s, la, lb) (``FK_S``, ``FK_LA``, ``FK_LB``); no state."""
+        return [self._s, self._la, self._lb], []
+
+    KERNEL = Kernel(outputs=fk_outputs)
 
 
 __all__ = ["Links", "DEFAULT_LINKS", "link_params", "LINK_PARAM_NAMES", "chain_geometry",

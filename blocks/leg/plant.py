@@ -126,6 +126,47 @@ def rk4_core(sla, slb, alpha, beta, delta, G0, G1, b, q0, q1, w0, w1, t0, t1, fx
     return q0, q1, w0, w1
 
 
+# the layout of LegPlant's p and s (LegPlant.pack)
+(PL_SLA, PL_SLB, PL_ALPHA, PL_BETA, PL_DELTA, PL_G0, PL_G1, PL_B, PL_DT, PL_NSUB,
+ PL_FORCE) = range(11)
+PL_Q0, PL_Q1, PL_W0, PL_W1, PL_PENDING = range(5)
+
+
+def plant_outputs(p, s, u, y, t):
+    """LegPlant: y = (q, qd) = the state (q0, q1, qd0, qd1). With ``start: reference`` the
+    first call first sets the state to the inputs q_init, qd_init (u[4:8], read at t = 0
+    only)."""
+    if s[PL_PENDING] != 0.0:
+        s[PL_Q0] = u[4]
+        s[PL_Q1] = u[5]
+        s[PL_W0] = u[6]
+        s[PL_W1] = u[7]
+        s[PL_PENDING] = 0.0
+    y[0] = s[PL_Q0]
+    y[1] = s[PL_Q1]
+    y[2] = s[PL_W0]
+    y[3] = s[PL_W1]
+
+
+def plant_update(p, s, u, t):
+    """LegPlant: one sample period dt of D(q) qdd + C(q, qd) qd + g(q) = tau + J^T F - b qd,
+    n_sub classic RK4 sub-steps with u = (tau, F) held (:func:`rk4_core`, the exact float
+    sequence of the module docstring); a swing leg (use_force = 0) takes F = (0, 0)."""
+    if p[PL_FORCE] != 0.0:
+        fx = u[2]
+        fz = u[3]
+    else:
+        fx = 0.0
+        fz = 0.0
+    q0, q1, w0, w1 = rk4_core(p[PL_SLA], p[PL_SLB], p[PL_ALPHA], p[PL_BETA], p[PL_DELTA],
+                              p[PL_G0], p[PL_G1], p[PL_B], s[PL_Q0], s[PL_Q1], s[PL_W0],
+                              s[PL_W1], u[0], u[1], fx, fz, p[PL_DT], int(p[PL_NSUB]))
+    s[PL_Q0] = q0
+    s[PL_Q1] = q1
+    s[PL_W0] = w0
+    s[PL_W1] = w1
+
+
 def _vec2(v):
     return None if v.size == 2 else "must have 2 entries"
 
@@ -195,29 +236,15 @@ class LegPlant(KernelStateBlock, Block):
         if not self.dt > 0:
             raise BlockError("leg_plant needs a sample period dt > 0")
 
-    @property
-    def state(self):
-        """The state (q0, q1, qd0, qd1)."""
-        return (self._q0, self._q1, self._w0, self._w1)
+    def pack(self):
+        """p = (sla, slb, alpha, beta, delta, G0, G1, b, dt, n_sub, use_force) (``PL_SLA``
+        ... ``PL_FORCE``); s = (q0, q1, qd0, qd1, pending) (``PL_Q0`` ... ``PL_PENDING``;
+        pending: 1.0 until the first ``outputs`` of ``start: reference``)."""
+        return ([self._sla, self._slb, self._alpha, self._beta, self._delta, self._G0,
+                 self._G1, self._b, self.dt, float(self.n_sub), 1.0 if self._c[8] else 0.0],
+                [self._q0, self._q1, self._w0, self._w1, 1.0 if self._pending else 0.0])
 
-    def _kernel(self):
-        """``rk4_step`` as kernel text: state q0, q1, qd0, qd1 (a swing leg ignores F)."""
-        out = []
-        if self.start == "reference":
-            out += ["if self._pending:",
-                    "    self._q0 = u2_0",
-                    "    self._q1 = u2_1",
-                    "    self._w0 = u3_0",
-                    "    self._w1 = u3_1",
-                    "    self._pending = 0.0"]
-        out += ["y0_0 = self._q0", "y0_1 = self._q1", "y1_0 = self._w0", "y1_1 = self._w1"]
-        F = "u1_0, u1_1" if self.leg == "stance" else "0.0, 0.0"
-        up = ("self._q0, self._q1, self._w0, self._w1 = rk4_core(self._sla, self._slb, "
-              "self._alpha, self._beta, self._delta, self._G0, self._G1, self._b, self._q0, "
-              f"self._q1, self._w0, self._w1, u0_0, u0_1, {F}, self.dt, int(self.n_sub))")
-        return Kernel(outputs="\n".join(out), update=up,
-                      state=("_q0", "_q1", "_w0", "_w1", "_pending"),
-                      functions=(deriv_core, rk4_core))
+    KERNEL = Kernel(plant_outputs, plant_update)
 
 
 __all__ = ["plant_constants", "deriv", "deriv_core", "rk4_step", "rk4_core", "LegPlant"]

@@ -139,6 +139,25 @@ def initial_state(case, leg, branch=None, links: Links = DEFAULT_LINKS, **traj):
     return q, qd
 
 
+TR_CASE, TR_T, TR_X0, TR_Z0, TR_X1, TR_Z1, TR_L2, TR_LIFT = range(8)  # Trajectory's p
+
+
+def trajectory_outputs(p, s, u, y, t):
+    """Trajectory: y = (p, v, a, ps, vs, as_, x, z) at time t; p = (case, T, x0, z0, x1, z1,
+    L^2, lift). The stance hip by :func:`hip_core` (Case1: the cubic of Eq. 3.4 with
+    z = sqrt(L^2 - x^2), Eq. 3.5-3.6; Case2: constant velocity), the swing ankle relative to
+    the hip by :func:`swing_core` (x - x0 - x1, lift sin^2(pi t/T) - z), x = p[0], z = p[1]
+    (the module docstring)."""
+    T = p[TR_T]
+    x0 = p[TR_X0]
+    x1 = p[TR_X1]
+    h = hip_core(p[TR_CASE], T, x0, p[TR_Z0], x1, p[TR_Z1], p[TR_L2], t)
+    y[0], y[1], y[2], y[3], y[4], y[5] = h
+    y[6], y[7], y[8], y[9], y[10], y[11] = swing_core(T, p[TR_LIFT], x0, x1, t, h)
+    y[12] = y[0]
+    y[13] = y[1]
+
+
 def _case_check(v):
     return None if v in (1, 2) else "must be 1 (fixed knee, cubic) or 2 (constant height/speed)"
 
@@ -184,15 +203,13 @@ class Trajectory(KernelBlock, Block):
         self._L2 = (self.l1 * self.l1 + self.l2 * self.l2
                     + 2.0 * self.l1 * self.l2 * math.cos(self.knee))
 
-    _KERNEL = Kernel(
-        outputs="h = hip_core(self.case, self.T, self._x0, self._z0, self._x1, self._z1, "
-                "self._L2, t)\n"
-                "y0_0, y0_1, y1_0, y1_1, y2_0, y2_1 = h\n"
-                "y3_0, y3_1, y4_0, y4_1, y5_0, y5_1 = swing_core(self.T, self.lift, self._x0, "
-                "self._x1, t, h)\n"
-                "y6 = y0_0\n"
-                "y7 = y0_1",
-        functions=(hip_core, swing_core))
+    def pack(self):
+        """p = (case, T, x0, z0, x1, z1, L^2, lift) (``TR_CASE`` ... ``TR_LIFT``); no
+        state."""
+        return [float(self.case), self.T, self._x0, self._z0, self._x1, self._z1, self._L2,
+                self.lift], []
+
+    KERNEL = Kernel(outputs=trajectory_outputs)
 
 
 __all__ = ["hip_endpoints", "hip_core", "swing_core", "reference", "reference_joints",
