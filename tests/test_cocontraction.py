@@ -65,6 +65,10 @@ def test_added_tension_keeps_the_torques():
     assert np.allclose(fb - fa, 40.0 * mask)
     A = R * b.S
     assert np.allclose(A.T @ fa, A.T @ fb)  # the joint torques of the tensions are equal
+    # tensions() runs the kernel's own tension functions: c as the extra input, 0 without it
+    assert np.array_equal(b.tensions(T, 40.0), fb)
+    assert np.array_equal(b.tensions(T, -3.0), fa) and np.array_equal(b.tensions(T), fa)
+    assert np.array_equal(a.tensions(T), fa)
 
 
 def test_zero_cocontraction_is_case1_muscle():

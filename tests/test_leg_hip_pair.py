@@ -16,8 +16,8 @@ import pytest
 from legcosim.blocks.leg import allocation as Al
 from legcosim.blocks.leg.allocation import Allocation
 from legcosim.blocks.leg.kinematics import fk_stance
-from legcosim.blocks.leg.muscle import (MuscleForce, MuscleReference, pelvis_balance,
-                                        wire_layout)
+from legcosim.blocks.leg.muscle import (MuscleForce, MuscleReference, _balance_sum,
+                                        pelvis_balance, wire_layout)
 
 R = 0.03
 DEG = math.pi / 180.0
@@ -96,6 +96,45 @@ def test_pelvis_balance_is_exact():
     assert pelvis_balance([-1.0, -1.0, -2.0, -2.0], [1, -1, 1, -1], 10.0) == 0.0
 
 
+def _bracket_by_sorting(c, hb, k):
+    """The breakpoints' bracket of the root as a scan of the sorted breakpoints: the last
+    with sum <= 0 and the first with sum >= 0 (the form pelvis_balance had before its
+    kernel form, which finds them without sorting)."""
+    lo, hi = -math.inf, math.inf
+    for p in sorted(-c[i] / (k * hb[i]) for i in range(len(c))):
+        g = _balance_sum(c, hb, k, p)
+        if g <= 0.0:
+            lo = p
+        if g >= 0.0 and hi == math.inf:
+            hi = p
+    return lo, hi
+
+
+def test_pelvis_balance_brackets_like_a_sorted_scan_bit_for_bit():
+    """pelvis_balance finds the bracket [lo_z, hi_z] without sorting (a kernel takes no
+    lists): the same numbers as the sorted scan, ties and signed zeros included, so the
+    root it returns is the sorted scan's bit for bit."""
+    rng = np.random.default_rng(17)
+    for n in range(3000):
+        if n % 2:
+            c, k = rng.integers(-3, 4, 4).astype(float), float(rng.integers(1, 4))  # ties
+        else:
+            c, k = rng.uniform(-40, 40, 4), rng.uniform(0.5, 200.0)
+        if n % 5 == 0:
+            c[rng.integers(0, 4)] = -0.0
+        hb = [1.0, -1.0, 1.0, -1.0] if n % 3 else [-1.0, 1.0, 1.0, -1.0]
+        lo, hi = _bracket_by_sorting(list(c), hb, k)
+        z = pelvis_balance(tuple(c), tuple(hb), k)
+        if lo >= hi:
+            want = min(max(0.0, hi), lo)
+        else:
+            z1, z2 = ((hi - 1.0, hi) if lo == -math.inf else
+                      (lo, lo + 1.0) if hi == math.inf else (lo, hi))
+            g1, g2 = _balance_sum(c, hb, k, z1), _balance_sum(c, hb, k, z2)
+            want = min(max(0.0, z1), z2) if g2 == g1 else z1 - g1 * (z2 - z1) / (g2 - g1)
+        assert math.copysign(1.0, z) == math.copysign(1.0, want) and z == want
+
+
 def elastic_energy(blk, x, q, beta):
     """sum K/2 max(dx, 0)^2 of the stance wires for a pelvis rotated by beta (B = 0)."""
     E = 0.0
@@ -151,6 +190,7 @@ def test_hip_pair_torque_is_a_knee_torque_over_a_run():
         assert pair[0] == pytest.approx(0.0, abs=1e-9)
         assert pair[1] == pytest.approx(R * (f[7] - f[8]), abs=1e-12)
     assert blk.pelvis_angle != 0.0
+    assert blk.pelvis_angle == blk.state[0]          # beta, the block's state (s = [beta, beta'])
 
 
 M = [2.0, 1.5, 2.5, 1.8, 1.8]

@@ -6,6 +6,8 @@ import pytest
 from hypothesis import assume, given, settings, strategies as st
 from scipy.integrate import solve_ivp
 
+from legcosim.blocks.base import Block, Param, Port
+from legcosim.blocks.kernel import Kernel, KernelBlock
 from legcosim.blocks.leg.motor import DCMotor
 from legcosim.blocks.leg.muscle import MuscleForce, MuscleReference, wire_layout, wire_positions
 
@@ -235,3 +237,142 @@ def test_motors_hold_the_wire_references_and_deliver_the_allocation_torques():
     assert np.allclose(Kt * i, ratio * f, rtol=1e-4)   # the motors pull (i > 0)
     tau_hat = np.array([y[4] for y in ys])
     assert np.allclose(tau_hat, -ratio * f, rtol=1e-4)  # the observer sees the wire tension
+
+
+# -- the kernels: one function per block type, compiled == interpreted bit for bit ----------
+
+def _table_outputs(p, s, u, y, t):
+    """Row round(t / step) of the table in p = [width, step, rows...]."""
+    n = int(p[0])
+    k = int(t / p[1] + 0.5)
+    for e in range(n):
+        y[e] = p[2 + k * n + e]
+
+
+class _Table(KernelBlock, Block):
+    """A source of random rows (a kernel block of the test's own): ``n`` wide, from ``seed``;
+    every ninth row is made negative (negative torques, slack wires)."""
+
+    type_name = "test_random_table"
+    kind = "source"
+    out_ports = (Port("y", "n"),)
+    params = (Param("n", 1, kind="int"), Param("seed", 0, kind="int"), Param("scale", 1.0),
+              Param("mean", 0.0))
+    KERNEL = Kernel(outputs=_table_outputs)
+
+    def pack(self):
+        rng = np.random.default_rng(self.seed)
+        tab = self.mean + self.scale * rng.standard_normal((402, self.n))
+        tab[::9] = self.mean - np.abs(tab[::9])
+        return [float(self.n), DT] + tab.reshape(-1).tolist(), []
+
+
+def _table(n, seed, scale=1.0, mean=0.0):
+    return _Table(n=n, seed=seed, scale=scale, mean=mean)
+
+
+def _ref_configs():
+    for leg, bi, hip in (("stance", True, False), ("stance", False, False),
+                         ("swing", True, False), ("swing", False, False),
+                         ("stance", True, True), ("stance", False, True)):
+        for es in (1, -1):
+            for steady in (True, False):
+                for cc in (False, True):
+                    yield dict(leg=leg, bi=bi, hip=hip, extensor_sign=es,
+                               steady_start=steady), cc
+
+
+def _force_configs():
+    for leg, bi, hip in (("stance", True, False), ("stance", False, False),
+                         ("swing", True, False), ("swing", False, False),
+                         ("stance", True, True), ("stance", False, True)):
+        for Bw in (B, 0.0):
+            for es in (1, -1):
+                yield dict(leg=leg, bi=bi, hip=hip, B=Bw, extensor_sign=es)
+
+
+def _both_engines(build, t_end=0.04):
+    from legcosim.runner import jit
+
+    if not jit.available():
+        pytest.skip("numba is not installed")
+    a = build().run(t_end=t_end, engine="python")
+    c = build().run(t_end=t_end, engine="compiled")
+    assert a.ok and c.ok, (a.reason, c.reason)
+    assert c.info["engine"] == "compiled" and c.info["interpreted"] == {}
+    x, y = a.traces.to_numpy(), c.traces.to_numpy()
+    assert list(a.traces.columns) == list(c.traces.columns) and x.shape == y.shape
+    assert np.array_equal(x.view(np.int64), y.view(np.int64))
+    return c
+
+
+def test_reference_kernels_compiled_equal_interpreted_for_every_configuration():
+    from legcosim.blocks.leg.cocontraction import CoContractedReference
+    from legcosim.runner.engine import System
+
+    for i, (cfg, cc) in enumerate(_ref_configs()):
+        def build():
+            s = System(step=DT)
+            s.add("T", _table(5 if cfg["hip"] else 3, 10 * i, 3.0))
+            s.add("q", _table(2, 10 * i + 1, 0.5, 0.4))
+            s.add("qd", _table(2, 10 * i + 2, 2.0))
+            s.add("m", (CoContractedReference if cc else MuscleReference)(
+                q_zero=[0.3, -0.1], **cfg))
+            for src, dst in (("T", "T"), ("q", "q_ref"), ("qd", "qd_ref")):
+                s.connect(f"{src}.y", f"m.{dst}")
+            if cc:
+                s.add("c", _table(1, 10 * i + 3, 10.0, 3.0))
+                s.connect("c.y", "m.c")
+            return s
+        c = _both_engines(build)
+        f_ref = c.traces[[k for k in c.traces.columns if k.startswith("m.f_ref")]].to_numpy()
+        assert f_ref.min() >= 5.0 - 1e-12       # no wire pushes, every one keeps f_pre
+
+
+def test_force_kernels_compiled_equal_interpreted_for_every_configuration():
+    from legcosim.runner.engine import System
+
+    for i, cfg in enumerate(_force_configs()):
+        n = len(wire_layout(cfg["leg"], cfg["bi"], hip=cfg["hip"])[0])
+
+        def build():
+            s = System(step=DT)
+            s.add("x", _table(n, 10 * i, 4e-4, 2e-4))
+            s.add("v", _table(n, 10 * i + 1, 0.01))
+            s.add("q", _table(2, 10 * i + 2, 0.01))
+            s.add("qd", _table(2, 10 * i + 3, 0.5))
+            s.add("m", MuscleForce(**cfg))
+            for p in ("x", "v", "q", "qd"):
+                s.connect(f"{p}.y", f"m.{p}")
+            return s
+        c = _both_engines(build)
+        f = c.traces[[k for k in c.traces.columns if k.startswith("m.f[")]].to_numpy()
+        assert (f == 0.0).any() and (f > 0.0).any()      # slack and pulling wires both ran
+        if cfg["hip"]:   # the pelvis balance held at every tick
+            hb = np.array([1.0, -1.0, 1.0, -1.0])
+            assert np.abs(f[:, -4:] @ hb).max() <= 1e-9 * np.abs(f[:, -4:]).sum(axis=1).max()
+
+
+def test_drive_kernels_compiled_equal_interpreted_and_follow_their_equations():
+    from legcosim.blocks.leg.drive import DriveForce, DriveReference
+    from legcosim.runner.engine import System
+
+    def build():
+        s = System(step=DT)
+        for i, p in enumerate(("a", "b", "c", "d", "e", "g")):
+            s.add(p, _table(2, 300 + i, 2.0))
+        s.add("dr", DriveReference(k_g=3.3e3))
+        s.add("df", DriveForce(k_g=7.7e3, b_g=1.3))
+        s.connect("a.y", "dr.T")
+        s.connect("b.y", "dr.q_ref")
+        for p, q in zip(("c", "d", "e", "g"), ("x", "xd", "q", "qd")):
+            s.connect(f"{p}.y", f"df.{q}")
+        return s
+    c = _both_engines(build)
+    tr = c.traces
+    for e in range(2):
+        col = lambda n: tr[f"{n}.y[{e}]"].to_numpy()   # noqa: E731
+        assert np.array_equal(tr[f"dr.x_ref[{e}]"], col("b") + col("a") * (1.0 / 3.3e3))
+        tau = 7.7e3 * (col("c") - col("e")) + 1.3 * (col("d") - col("g"))
+        assert np.array_equal(tr[f"df.tau[{e}]"], tau)
+        assert np.array_equal(tr[f"df.load[{e}]"], -tau)

@@ -7,7 +7,9 @@ pair's joint torque r_j (e - f) does not change; its wires are stretched further
 
 Implementation: ``muscle_reference_cc`` is ``muscle_reference`` with an input c added to the
 target tension of every paired wire before its muscle filter (Eq. 3.44), so that x_ref and
-v_ref follow consistently (statically x_ref grows by c/K on paired wires)::
+v_ref follow consistently (statically x_ref grows by c/K on paired wires). It runs the same
+kernel functions (``reference_outputs``/``reference_update``): its p has the co-contraction
+flag set and a per-wire mask of the paired wires (``reference_cc``, ``reference_tension``)::
 
     f_ref'_w = f_ref_w + max(c, 0)     (w in a pair),      f_ref'_w = f_ref_w    (otherwise)
 
@@ -63,7 +65,6 @@ class CoContractedReference(MuscleReference):
                  "(negative values count as 0)"),)
         self._mask = paired_wires(self.names).astype(float)
 
-    def _cocontraction(self) -> list[str]:
-        """f_w += max(c, 0) on the paired wires (input c = u3)."""
-        return ["cc = u3 if u3 > 0.0 else 0.0"] + [
-            f"f{w} = f{w} + cc" for w in range(self.n_wires) if self._mask[w]]
+    def cocontraction_mask(self) -> np.ndarray:
+        """f_w += max(c, 0) on the paired wires (the kernel's per-wire flag in p, RW_MASK)."""
+        return self._mask

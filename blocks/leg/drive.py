@@ -28,8 +28,25 @@ _STIFF = Param("k_g", 1.0e4, "N m/rad",
 _DAMP = Param("b_g", 2.0, "N m s/rad", "torsional damping of the gear", check=nonnegative)
 
 
+def drive_reference_outputs(p, s, u, y, t):
+    """x_ref_e = q_ref_e + T_e / k_g, computed as q_ref_e + T_e * (1/k_g) (e = 0, 1;
+    u = [T, q_ref], p = [1/k_g])."""
+    y[0] = u[2] + u[0] * p[0]
+    y[1] = u[3] + u[1] * p[0]
+
+
+def drive_force_outputs(p, s, u, y, t):
+    """tau_e = k_g (x_e - q_e) + b_g (xd_e - qd_e), load_e = -tau_e (e = 0, 1;
+    u = [x, xd, q, qd], y = [tau, load], p = [k_g, b_g])."""
+    for e in range(2):
+        y[e] = p[0] * (u[e] - u[4 + e]) + p[1] * (u[2 + e] - u[6 + e])
+        y[2 + e] = -y[e]
+
+
 class DriveReference(KernelBlock, Block):
-    """Motor position references of a conventional leg: x_ref = q_ref + T / k_g."""
+    """Motor position references of a conventional leg: x_ref = q_ref + T / k_g.
+
+    Kernel ``drive_reference_outputs``; p = [1/k_g], no state."""
 
     type_name = "drive_reference"
     kind = "function"
@@ -41,13 +58,17 @@ class DriveReference(KernelBlock, Block):
     def setup(self) -> None:
         self._inv_k = 1.0 / self.k_g
 
-    _KERNEL = Kernel(outputs="y0_0 = u1_0 + u0_0 * self._inv_k\n"
-                             "y0_1 = u1_1 + u0_1 * self._inv_k")
+    def pack(self):
+        return [self._inv_k], []
+
+    KERNEL = Kernel(drive_reference_outputs)
 
 
 class DriveForce(KernelBlock, Block):
     """Joint torques of a conventional leg's gear springs and their reaction on the motors:
-    tau = k_g (x - q) + b_g (xd - qd), load = -tau."""
+    tau = k_g (x - q) + b_g (xd - qd), load = -tau.
+
+    Kernel ``drive_force_outputs``; p = [k_g, b_g], no state."""
 
     type_name = "drive_force"
     kind = "function"
@@ -59,9 +80,10 @@ class DriveForce(KernelBlock, Block):
                  Port("load", 2, "N m", "torque the joint exerts on each motor's output"))
     params = (_STIFF, _DAMP)
 
-    _KERNEL = Kernel(outputs="\n".join(
-        f"y0_{e} = self.k_g * (u0_{e} - u2_{e}) + self.b_g * (u1_{e} - u3_{e})\n"
-        f"y1_{e} = -y0_{e}" for e in range(2)))
+    def pack(self):
+        return [float(self.k_g), float(self.b_g)], []
+
+    KERNEL = Kernel(drive_force_outputs)
 
 
 __all__ = ["DriveReference", "DriveForce"]

@@ -37,14 +37,17 @@ and the force the wire exerts on its motor's output, signed like x_w, is load_w 
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from ..base import Block, BlockError, Param, Port, nonnegative, positive
-from ..kernel import Kernel, KernelStateBlock, python_methods
+from ..kernel import Kernel, KernelStateBlock
 from .kinematics import TABLE_4_1
 from .motor import zoh
+from .muscle_kernels import (F_A, F_BETA, R_NT, R_T0, R_T1, R_T2, R_T2M, R_T3, R_T4,
+                             R_WIRES, force_outputs, force_update, reference_cc,
+                             reference_outputs, reference_tension, reference_torques,
+                             reference_update)
+from .muscle_kernels import _balance_sum, pelvis_balance  # noqa: F401 - imported from here
 
 LEG_CHOICES = ("stance", "swing")
 
@@ -108,49 +111,6 @@ def wire_positions(leg: str, q, dx, r_j: float = TABLE_4_1["r"], q_zero=(0.0, 0.
     _, S, _, _ = wire_layout(leg, bi, extensor_sign, hip)
     qq = np.asarray(q, float) - np.asarray(q_zero, float)
     return r_j * (S @ qq) + np.broadcast_to(np.asarray(dx, float), (S.shape[0],))
-
-
-def _balance_sum(c, hb, k, z):
-    """sum_w hb_w max(0, c_w + k hb_w z) (summed in wire order)."""
-    g = 0.0
-    for i in range(len(c)):
-        v = c[i] + k * hb[i] * z
-        g += hb[i] * (v if v > 0.0 else 0.0)
-    return g
-
-
-def pelvis_balance(c, hb, k):
-    """The z with sum_w hb_w max(0, c_w + k hb_w z) = 0 (k > 0, hb_w = +-1): the pelvis
-    balance of the stance hip wires. The sum is nondecreasing and piecewise linear in z, so
-    the root is found exactly between its breakpoints; where the sum is zero on an interval
-    (every wire slack) the z of that interval closest to 0 is returned. Plain float
-    arithmetic over sequences (a kernel function of ``muscle_force``)."""
-    pts = sorted([-c[i] / (k * hb[i]) for i in range(len(c))])
-    lo_z = -math.inf                           # g <= 0 on (-inf, lo_z], g >= 0 on [hi_z, inf)
-    hi_z = math.inf
-    for p in pts:
-        gv = _balance_sum(c, hb, k, p)
-        if gv <= 0.0:
-            lo_z = p
-        if gv >= 0.0 and hi_z == math.inf:
-            hi_z = p
-    if lo_z >= hi_z:                           # g == 0 on [hi_z, lo_z]
-        return min(max(0.0, hi_z), lo_z)
-    # g is linear between lo_z and hi_z (or beyond the last breakpoint on one side)
-    if lo_z == -math.inf:                      # root left of every breakpoint
-        z1 = hi_z - 1.0
-        z2 = hi_z
-    elif hi_z == math.inf:                     # root right of every breakpoint
-        z1 = lo_z
-        z2 = lo_z + 1.0
-    else:
-        z1 = lo_z
-        z2 = hi_z
-    g1 = _balance_sum(c, hb, k, z1)
-    g2 = _balance_sum(c, hb, k, z2)
-    if g2 == g1:
-        return min(max(0.0, z1), z2)
-    return z1 - g1 * (z2 - z1) / (g2 - g1)
 
 
 _COMMON = (
@@ -238,6 +198,12 @@ class MuscleReference(_Wires):
 
     Direct feedthrough from q_ref, qd_ref, T (f_ref): kind "function"; the filter state is
     advanced in ``update``.
+
+    Kernel (``reference_outputs``/``reference_update``, one pair of functions for every leg,
+    ``bi``, ``hip``, ``extensor_sign`` and the co-contraction variant): p holds the flags,
+    the filter constants and, per wire, its moment arm, which (processed) torque it serves
+    and how (extensor, flexor, unilateral), and whether it takes the co-contraction tension
+    (``R_*``, ``RW_*`` in ``muscle_kernels``); s = [first, dx_0 .. dx_{n-1}, dx'_0 .. dx'_{n-1}].
     """
 
     type_name = "muscle_reference"
@@ -280,95 +246,66 @@ class MuscleReference(_Wires):
         (self._p00, self._p01, self._p10, self._p11, self._g0, self._g1) = (
             float(Phi[0, 0]), float(Phi[0, 1]), float(Phi[1, 0]), float(Phi[1, 1]),
             float(Gam[0, 0]), float(Gam[1, 0]))
-        self._A = self.r_j * self.S
-        for w, (a0, a1) in enumerate(self._A.tolist()):   # moment arms a_w
-            setattr(self, f"_a{w}_0", a0)
-            setattr(self, f"_a{w}_1", a1)
+        self._A = self.r_j * self.S                        # moment arms a_w (rows)
         self._qz0, self._qz1 = float(self.q_zero[0]), float(self.q_zero[1])
         # pretension torque of the wires that are not in antagonistic pairs (stance e5)
         unpaired = self.leg == "stance" and self.bi
         self._pre_tau = self.r_j * self.f_pre if unpaired else 0.0
         self._unilateral = unpaired
         self._inv_r = 1.0 / self.r_j
-        for w in range(self.n_wires):                      # filter state (dx, dx')
-            setattr(self, f"_dx{w}", 0.0)
-            setattr(self, f"_dxd{w}", 0.0)
-        self._first = True
 
-    def _cocontraction(self) -> list[str]:
-        """Statements that change the tensions f0, f1, ... (none here; muscle_reference_cc)."""
-        return []
-
-    def _tension_lines(self) -> list[str]:
-        """Kernel statements: the tensions f0, f1, ... (wire order) from T = u0_0, u0_1, ..."""
-        n_T = 5 if self.hip else 3
-        unilateral = self.leg == "stance" and self.bi   # as in setup
-        ln = [f"T{j} = u0_{j}" for j in range(n_T)]
-        if not self.bi:
-            ln += ["T0 += T2", "T1 += T2", "T2 = 0.0"]
-        elif unilateral:
-            ln += ["if T2 < 0.0:", "    T0 += T2", "    T1 += T2", "    T2 = 0.0"]
-        ln += ["T0 -= self._pre_tau", "T1 -= self._pre_tau", "inv = self._inv_r",
-               "fp = self.f_pre"]
-        es = self.extensor_sign
-        if es < 0:
-            ln += ["T0 = -T0", "T1 = -T1", "T2m = -T2"]
-        else:
-            ln += ["T2m = T2"]
-        pairs = [("T0", 0), ("T1", 2)]
-        if self.bi and not unilateral:
-            pairs.append(("T2m", 4))
-        if self.hip:                      # e1 f1 e3 f3 after the others (pairs, Eq. 3.1)
+    def _wire_roles(self) -> list[tuple[int, int]]:
+        """Per wire: (which processed torque it serves: index into ``reference_torques``'s
+        tuple, how: +1 extensor, -1 flexor, 0 the unilateral e5)."""
+        roles: list[tuple[int, int]] = [(0, 0)] * self.n_wires
+        pairs = [(R_T0, 0), (R_T1, 2)]
+        if self.bi and not self._unilateral:
+            pairs.append((R_T2M, 4))                        # swing e3 f3
+        if self.hip:                                        # e1 f1 e3 f3 after the others
             k = 5 if self.bi else 4
-            for j, Tn in enumerate(("T3", "T4")):
-                if es < 0:
-                    ln.append(f"{Tn} = -{Tn}")
-                pairs.append((Tn, k + 2 * j))
-        for Tn, w in pairs:
-            ln += [f"f{w} = ({Tn} if {Tn} > 0.0 else 0.0) * inv + fp",
-                   f"f{w + 1} = (-{Tn} if {Tn} < 0.0 else 0.0) * inv + fp"]
-        if self.bi and unilateral:
-            ln.append("f4 = T2 * inv + fp")
-        return ln + self._cocontraction()
+            pairs += [(R_T3, k), (R_T4, k + 2)]
+        for j, w in pairs:
+            roles[w] = (j, 1)
+            roles[w + 1] = (j, -1)
+        if self.bi and self._unilateral:
+            roles[4] = (R_T2, 0)                            # stance e5
+        return roles
 
-    def _start_lines(self) -> list[str]:
-        ln = ["if self._first:", "    self._first = 0.0"]
-        if self.steady_start:
-            for w in range(self.n_wires):
-                ln += [f"    self._dx{w} = f{w} / self.K", f"    self._dxd{w} = 0.0"]
-        return ln
+    def cocontraction_mask(self) -> np.ndarray | None:
+        """The wires the co-contraction input adds to (None: no such input; see
+        muscle_reference_cc)."""
+        return None
 
-    def _kernel(self):
-        n = self.n_wires
-        head = self._tension_lines() + self._start_lines()
-        out = head + ["q0 = u1_0 - self._qz0", "q1 = u1_1 - self._qz1",
-                      "w0 = u2_0", "w1 = u2_1"]
-        for w in range(n):
-            out += [f"y0_{w} = self._a{w}_0 * q0 + self._a{w}_1 * q1 + self._dx{w}",
-                    f"y1_{w} = self._a{w}_0 * w0 + self._a{w}_1 * w1 + self._dxd{w}",
-                    f"y2_{w} = f{w}"]
-        up = list(head)
-        for w in range(n):
-            up += [f"dx{w} = self._p00 * self._dx{w} + self._p01 * self._dxd{w} + "
-                   f"self._g0 * f{w}",
-                   f"self._dxd{w} = self._p10 * self._dx{w} + self._p11 * self._dxd{w} + "
-                   f"self._g1 * f{w}",
-                   f"self._dx{w} = dx{w}"]
-        state = ("_first",) + tuple(f"_dx{w}" for w in range(n)) + \
-            tuple(f"_dxd{w}" for w in range(n))
-        return Kernel(outputs="\n".join(out), update="\n".join(up), state=state)
+    def pack(self):
+        mask = self.cocontraction_mask()
+        p = [float(self.n_wires), 5.0 if self.hip else 3.0, 1.0 if self.bi else 0.0,
+             1.0 if self._unilateral else 0.0, 1.0 if self.hip else 0.0,
+             1.0 if self.extensor_sign < 0 else 0.0, 1.0 if self.steady_start else 0.0,
+             0.0 if mask is None else 1.0,
+             float(self._pre_tau), float(self._inv_r), float(self.f_pre), float(self.K),
+             self._qz0, self._qz1, self._p00, self._p01, self._p10, self._p11, self._g0,
+             self._g1]
+        assert len(p) == R_WIRES
+        for w, (j, how) in enumerate(self._wire_roles()):
+            p += [float(self._A[w, 0]), float(self._A[w, 1]), float(j), float(how),
+                  0.0 if mask is None else float(mask[w])]
+        s = [1.0] + [0.0] * (2 * self.n_wires)             # first, dx_w, dx'_w
+        return p, s
 
     def tensions(self, T, *extra) -> np.ndarray:
         """Target tensions f_ref for muscle torques T (3, or 5 with ``hip``), in wire order:
-        the kernel's own statements (``extra``: the further inputs they read, e.g. c)."""
-        k = Kernel(outputs="\n".join(self._tension_lines() + [
-            f"y0_{w} = f{w}" for w in range(self.n_wires)]))
-        key = (k.outputs, len(T))
-        if self.__dict__.get("_tension_key") != key:
-            iw = [len(T), 2, 2] + [1] * len(extra)
-            self._tension_fn = python_methods(k, iw, [self.n_wires])[0]
-            self._tension_key = key
-        return self._tension_fn(self, 0.0, np.asarray(T, float), None, None, *extra)[0]
+        the kernel's own functions (``extra``: the further inputs they read, e.g. c)."""
+        p, _s = self.arrays()
+        nT = int(p[R_NT])
+        ex = np.asarray(extra, float).reshape(-1)
+        u = np.zeros(nT + 5 + ex.size)             # (a missing c reads 0)
+        u[:nT] = np.asarray(T, float)[:nT]
+        u[nT + 4:nT + 4 + ex.size] = ex
+        tv = reference_torques(p, u)
+        cc = reference_cc(p, u)
+        return np.array([reference_tension(p, tv, w, cc) for w in range(self.n_wires)])
+
+    KERNEL = Kernel(reference_outputs, reference_update)
 
 
 class MuscleForce(_Wires):
@@ -402,6 +339,11 @@ class MuscleForce(_Wires):
     monotone in beta'), and ``update`` advances beta by beta' dt (relaxation time B/K = 15 ms,
     150 ticks); with B = 0 the balance is solved for beta itself. The pair therefore puts only
     a knee torque on the leg and nothing can prop the leg against a fixed pelvis.
+
+    Kernel (``force_outputs``/``force_update``, one pair of functions for every leg, ``bi``
+    and ``hip``): p holds n, the number of wires before the hip wires, the flags, K, B, q_zero,
+    r_j, dt, the hip wires' signs hb and the moment arms a_w (``F_*`` in ``muscle_kernels``);
+    s = [beta, beta'] with ``hip``, empty without.
     """
 
     type_name = "muscle_force"
@@ -424,58 +366,23 @@ class MuscleForce(_Wires):
         n0 = self.n_wires - 4 if self.hip else self.n_wires
         self._n0 = n0
         self._hb = tuple(float(v) for v in self.side[n0:]) if self.hip else ()
-        for j, hb in enumerate(self._hb):
-            setattr(self, f"_hb{j}", hb)
-        self._beta = 0.0
-        self._beta_rate = 0.0
-        self._A = self.r_j * self.S
-        for w, (a0, a1) in enumerate(self._A.tolist()):   # moment arms a_w
-            setattr(self, f"_a{w}_0", a0)
-            setattr(self, f"_a{w}_1", a1)
+        self._A = self.r_j * self.S                        # moment arms a_w (rows)
         self._qz0, self._qz1 = float(self.q_zero[0]), float(self.q_zero[1])
 
-    def _kernel(self):
-        """The class docstring's statements, wire by wire (wire w: inputs u0_w, u1_w)."""
-        n = self.n_wires
-        n0 = n - 4 if self.hip else n
-        out = ["K = self.K", "B = self.B",
-               "c0 = K * (u2_0 - self._qz0) + B * u3_0",
-               "c1 = K * (u2_1 - self._qz1) + B * u3_1",
-               "t0 = 0.0", "t1 = 0.0"]
-
-        def force(w, fi):
-            return [f"if {fi} < 0.0:", f"    {fi} = 0.0",
-                    f"t0 += self._a{w}_0 * {fi}", f"t1 += self._a{w}_1 * {fi}"]
-
-        for w in range(n0):
-            out.append(f"f{w} = K * u0_{w} + B * u1_{w} - self._a{w}_0 * c0 - "
-                       f"self._a{w}_1 * c1")
-            out += force(w, f"f{w}")
-        up = []
-        if self.hip:
-            # pre-clip forces of e1 f1 e3 f3 at beta (and beta' = 0), then the pelvis balance
-            out += ["r = self.r_j",
-                    "kb = K * r * self._beta if B > 0.0 else 0.0",   # B = 0: z is beta itself
-                    "kz = B * r if B > 0.0 else K * r"]
-            for j, w in enumerate(range(n0, n)):
-                out.append(f"cw{j} = K * u0_{w} + B * u1_{w} - self._a{w}_0 * c0 - "
-                           f"self._a{w}_1 * c1 + kb * self._hb{j}")
-            out += ["z = pelvis_balance((cw0, cw1, cw2, cw3), "
-                    "(self._hb0, self._hb1, self._hb2, self._hb3), kz)",
-                    "if B > 0.0:", "    self._beta_rate = z",
-                    "else:", "    self._beta = z", "    self._beta_rate = 0.0"]
-            for j, w in enumerate(range(n0, n)):
-                out.append(f"f{w} = cw{j} + kz * self._hb{j} * z")
-                out += force(w, f"f{w}")
-            up = ["if self.B > 0.0:", "    self._beta += self.dt * self._beta_rate"]
-        for w in range(n):
-            out += [f"y0_{w} = f{w}", f"y2_{w} = -f{w}"]
-        out += ["y1_0 = t0", "y1_1 = t1"]
-        return Kernel(outputs="\n".join(out), update="\n".join(up),
-                      state=("_beta", "_beta_rate") if self.hip else (),
-                      functions=(_balance_sum, pelvis_balance) if self.hip else ())
+    def pack(self):
+        hb = list(self._hb) if self.hip else [0.0] * 4
+        p = [float(self.n_wires), float(self._n0), 1.0 if self.hip else 0.0, float(self.K),
+             float(self.B), self._qz0, self._qz1, float(self.r_j), float(self.dt)] + hb
+        assert len(p) == F_A
+        for w in range(self.n_wires):
+            p += [float(self._A[w, 0]), float(self._A[w, 1])]
+        s = [0.0, 0.0] if self.hip else []                 # beta, beta'
+        return p, s
 
     @property
     def pelvis_angle(self) -> float:
         """beta: the free pelvis' rotation (rad) that balances the hip wires (``hip``)."""
-        return self._beta
+        return float(self.state[F_BETA]) if self.hip else 0.0
+
+    KERNEL = Kernel(force_outputs, force_update)
+
