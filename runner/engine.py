@@ -78,7 +78,8 @@ class RunResult:
         folder never imports pandas)."""
         df = self.__dict__.get("_traces")
         if df is None:
-            
+            import pandas as pd
+
             df = self.__dict__["_traces"] = pd.DataFrame(self.table, columns=self.columns,
                                                          copy=False)
         return df
@@ -269,6 +270,10 @@ class System:
                         notify(f"compiling {new} kernel function{'s' if new != 1 else ''} "
                                "(once, then cached)")
                 lp = loop.Loop(plan, log_every, compiled=use)
+                while jit.notes:  # what the cache did (a corrupt entry rebuilt, refused)
+                    m = jit.notes.pop(0)
+                    if notify is not None:
+                        notify(m)
                 compile_s = jit.stats["seconds"] - before["seconds"]
                 compiled_now = jit.stats["compiled"] > before["compiled"]
             t_loop = _time.perf_counter()  # wall_s: the loop's; setup_s: setup, cache load

@@ -26,6 +26,7 @@ import importlib.metadata
 import importlib.util
 import inspect
 import os
+import shutil
 import sys
 import time
 import types as pytypes
@@ -147,6 +148,24 @@ def _install_locator():
     _LOCATOR = DigestLocator
 _DONE: dict[tuple[int, str], tuple[int, object]] = {}
 stats = {"compiled": 0, "loaded": 0, "seconds": 0.0}  # of this process
+notes: list[str] = []  # what the cache did that a user should hear (taken by the engine)
+
+
+def cache_refused() -> str | None:
+    """Why the cache folder is not used (``None``: it is): it is made ``0700``; one that
+    others may write to, or that another user owns, is refused (a planted entry would run
+    as this user's code), and kernels are then compiled in memory only."""
+    d = cache_dir()
+    try:
+        os.makedirs(d, mode=0o700, exist_ok=True)
+        st = os.stat(d)
+    except OSError as e:
+        return f"cache folder {d} cannot be made ({e.strerror})"
+    if hasattr(os, "getuid") and st.st_uid != os.getuid():
+        return f"cache folder {d} belongs to another user"
+    if st.st_mode & 0o022:
+        return f"cache folder {d} is writable by other users"
+    return None
 
 
 @contextlib.contextmanager
@@ -179,14 +198,27 @@ def address(fn: Callable, which: str) -> int:
             _JITABLE.add(id(h))
     sig = signature(which)
     _install_locator()
-    _DIGESTS[id(fn)] = (fn, digest(fn))
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", numba.NumbaWarning)  # (a function it cannot cache)
-            disp = numba.njit(sig, cache=True, **_OPTIONS)(fn)
-    except Exception as e:  # noqa: BLE001 - numba's typing errors are many classes
-        first = next((ln.strip() for ln in str(e).splitlines() if ln.strip()), type(e).__name__)
-        raise CompileError(first) from None
+    key = digest(fn)
+    _DIGESTS[id(fn)] = (fn, key)
+    why = cache_refused()
+    folder = os.path.join(cache_dir(), "kernels", key)
+    for attempt in (0, 1):
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", numba.NumbaWarning)  # (one it cannot cache)
+                disp = numba.njit(sig, cache=why is None, **_OPTIONS)(fn)
+            break
+        except Exception as e:  # noqa: BLE001 - numba's typing errors are many classes
+            typing = isinstance(e, numba.core.errors.NumbaError)
+            if attempt == 0 and not typing and why is None and os.path.isdir(folder):
+                # a corrupt or truncated cache entry (its own folder): rebuilt, and said
+                shutil.rmtree(folder, ignore_errors=True)
+                notes.append(f"the cached kernel {fn.__module__}.{fn.__qualname__} was "
+                             f"unreadable ({type(e).__name__}); compiled it again")
+                continue
+            first = next((ln.strip() for ln in str(e).splitlines() if ln.strip()),
+                         type(e).__name__)
+            raise CompileError(first) from None
     cres = disp.overloads[sig.args]
     addr = int(cres.library.get_pointer_to_function(cres.fndesc.llvm_func_name))
     _DONE[key] = (addr, disp)
@@ -243,6 +275,14 @@ def loop_module():
     """:mod:`.nbloop`, imported with numba's cache in this cache folder."""
     mod = sys.modules.get("legcosim.runner.nbloop")
     if mod is None:
-        with numba_cache(os.path.join(cache_dir(), "loop")):
+        why = cache_refused()
+        if why is not None:
+            import tempfile
+
+            notes.append(f"{why}: compiling without the cache")
+            folder = tempfile.mkdtemp(prefix="legcosim-loop-")
+        else:
+            folder = os.path.join(cache_dir(), "loop")
+        with numba_cache(folder):
             from . import nbloop as mod
     return mod

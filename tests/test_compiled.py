@@ -219,3 +219,36 @@ def test_the_kernel_cache_is_keyed_by_source_and_survives_the_process(own, tmp_p
     sys.modules.pop("own_blocks_mod", None)
     import own_blocks_mod
     assert jit.digest(own_blocks_mod.leak_update) != d1
+
+
+def test_a_corrupt_cache_entry_is_rebuilt_and_a_shared_cache_folder_refused(own, tmp_path,
+                                                                            monkeypatch):
+    """A truncated cache file is deleted and compiled again, with one line; a cache folder
+    that others may write to is not used (a planted entry would run as this user's code)."""
+    import subprocess
+
+    script = textwrap.dedent(f'''
+        import sys
+        sys.path.insert(0, {str(tmp_path)!r})
+        from legcosim.runner import jit
+        import own_blocks_mod as m
+        jit.address(m.leak_update, "update")
+        print(jit.stats["compiled"], jit.stats["loaded"], "|".join(jit.notes))
+    ''')
+    run = lambda: subprocess.run([sys.executable, "-c", script], check=True,  # noqa: E731
+                                 capture_output=True, text=True).stdout.strip()
+    assert run().startswith("1 0")
+    cache = tmp_path / "cache"
+    files = sorted((cache / "kernels").rglob("*.nb*"))
+    assert files
+    for f in files:
+        f.write_bytes(f.read_bytes()[:7])  # truncated (a full disk, a kill while writing)
+    out = run()
+    assert out.startswith("1 0") and "unreadable" in out and "compiled it again" in out
+    assert run().startswith("0 1")  # rebuilt: loaded again
+    cache.chmod(0o777)
+    try:
+        out = run()
+        assert out.startswith("1 0") and "writable by other users" in out
+    finally:
+        cache.chmod(0o700)
