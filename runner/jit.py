@@ -161,11 +161,18 @@ def cache_refused() -> str | None:
         st = os.stat(d)
     except OSError as e:
         return f"cache folder {d} cannot be made ({e.strerror})"
+    why = None
     if hasattr(os, "getuid") and st.st_uid != os.getuid():
-        return f"cache folder {d} belongs to another user"
-    if st.st_mode & 0o022:
-        return f"cache folder {d} is writable by other users"
-    return None
+        why = f"cache folder {d} belongs to another user"
+    elif st.st_mode & 0o022:
+        why = f"cache folder {d} is writable by other users"
+    if why is not None and why not in _REFUSED:  # said once per process
+        _REFUSED.add(why)
+        notes.append(f"{why}: compiling without the cache")
+    return why
+
+
+_REFUSED: set[str] = set()
 
 
 @contextlib.contextmanager
@@ -279,7 +286,6 @@ def loop_module():
         if why is not None:
             import tempfile
 
-            notes.append(f"{why}: compiling without the cache")
             folder = tempfile.mkdtemp(prefix="legcosim-loop-")
         else:
             folder = os.path.join(cache_dir(), "loop")
