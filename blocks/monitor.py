@@ -11,8 +11,45 @@ is still reported failed at that time. Diagrams use it to state their failure cr
 """
 from __future__ import annotations
 
-from .base import Block, Param, Port, nonnegative, positive
-from .kernel import Kernel, KernelBlock, port_names
+import math
+
+from .base import Block, Param, Port, StopSimulation, nonnegative, positive
+from .kernel import Kernel, KernelBlock
+
+# the layout of p and s (BoundMonitor.pack)
+TOL, T_START, EUCLID, STOP = range(4)
+WORST, T_FIRST, D_FIRST = range(3)
+
+
+def monitor_outputs(p, s, u, y, t):
+    """From ``t >= t_start - 1e-12``: the deviation ``d`` of u (the first w = len(u)/2
+    elements) from ref (the next w): ``|u - ref|`` for w = 1; else ``max_i |u_i - ref_i|``
+    (norm max; NaN wins, as in numpy's max) or ``sqrt(sum_i (u_i - ref_i)^2)`` (euclid,
+    summed left to right). ``worst = d`` when d is larger (or NaN); the first ``d > tol``
+    (or NaN) records ``t_first = t``, ``d_first = d`` and, with ``stop``, raises
+    StopSimulation."""
+    if t >= p[T_START] - 1e-12:
+        w = len(u) // 2
+        if w == 1:
+            d = abs(u[0] - u[1])
+        elif p[EUCLID] == 0.0:
+            d = abs(u[0] - u[w])
+            for i in range(1, w):
+                e = abs(u[i] - u[w + i])
+                if e > d or e != e:
+                    d = e
+        else:
+            d = (u[0] - u[w]) * (u[0] - u[w])
+            for i in range(1, w):
+                d = d + (u[i] - u[w + i]) * (u[i] - u[w + i])
+            d = math.sqrt(d)
+        if d > s[WORST] or d != d:
+            s[WORST] = d
+        if (d > p[TOL] or d != d) and s[T_FIRST] < 0.0:
+            s[T_FIRST] = t
+            s[D_FIRST] = d
+            if p[STOP] != 0.0:
+                raise StopSimulation
 
 
 class BoundMonitor(KernelBlock, Block):
@@ -32,38 +69,26 @@ class BoundMonitor(KernelBlock, Block):
         Param("what", "", "", "name of the criterion, used in the failure message", kind="str"),
     )
 
-    def setup(self) -> None:
-        self.worst = 0.0
-        self._t_first = -1.0     # time and deviation of the first violation (-1: none yet)
-        self._d_first = 0.0
+    KERNEL = Kernel(outputs=monitor_outputs)
 
-    def _kernel(self):
-        w = self.port_widths()[0][0]  # the wired width; called directly, the declared one
-        u, r = port_names("u", 0, w), port_names("u", 1, w)
-        if w == 1:
-            ln = ["d = abs(u0 - u1)"]
-        elif self.norm == "max":   # the largest |u_i - ref_i|; NaN wins, as in numpy's max
-            ln = [f"d = abs({u[0]} - {r[0]})"]
-            for a, b in zip(u[1:], r[1:]):
-                ln += [f"e = abs({a} - {b})", "if e > d or e != e:", "    d = e"]
-        else:
-            ln = ["d = " + " + ".join(f"({a} - {b}) * ({a} - {b})" for a, b in zip(u, r)),
-                  "d = math.sqrt(d)"]
-        ln += ["if d > self.worst or d != d:", "    self.worst = d",
-               "if (d > self.tol or d != d) and self._t_first < 0.0:",
-               "    self._t_first = t", "    self._d_first = d"]
-        if self.stop:
-            ln += ["    raise StopSimulation"]
-        body = "\n".join("    " + x for x in ln)
-        return Kernel(outputs=f"if t >= self.t_start - 1e-12:\n{body}",
-                      state=("worst", "_t_first", "_d_first"))
+    def pack(self):
+        """p: tol, t_start, euclid (1.0 for norm euclid), stop (1.0/0.0); s: worst = 0 and the
+        time and deviation of the first violation (t_first = -1: none yet; d_first = 0)."""
+        return ([self.tol, self.t_start, 1.0 if self.norm == "euclid" else 0.0,
+                 1.0 if self.stop else 0.0], [0.0, -1.0, 0.0])
+
+    @property
+    def worst(self) -> float:
+        """The largest deviation seen so far (NaN once one was NaN)."""
+        return float(self.state[WORST])
 
     @property
     def first(self) -> tuple[float, str] | None:
         """(time, message) of the first violation, or None."""
-        if self._t_first < 0.0:
+        s = self.state
+        if s[T_FIRST] < 0.0:
             return None
-        t, d = self._t_first, self._d_first
+        t, d = float(s[T_FIRST]), float(s[D_FIRST])
         what = self.what or "deviation"
         p = next((p for p in range(4, 18) if f"{d:.{p}g}" != f"{self.tol:.{p}g}"), 17)
         return t, f"{what}: |u - ref| = {d:.{p}g} > {self.tol:g} at t = {t:.6g} s"

@@ -17,10 +17,15 @@ from legcosim.blocks.generic import (
 
 
 def ready(block, in_widths=None):
-    """Resolve widths and set up, as the master does."""
+    """Resolve widths and set up, as the master does. ``in_widths``: the drivers' widths
+    (default: what the block resolves by itself, 1 for an inherited width it leaves open); a
+    block's widths are fixed from one setup to the next, as in a diagram."""
     if in_widths is None:
         in_widths = [None] * len(block.in_ports)
+        ins, _outs = block.widths(in_widths)
+        in_widths = [1 if w is None else w for w in ins]
     ins, outs = block.widths(in_widths)
+    assert None not in ins and None not in outs
     block.in_widths, block.out_widths = list(ins), list(outs)
     block.setup()
     return block
@@ -158,7 +163,7 @@ def test_state_space_with_feedthrough_and_vector_input():
     # x(dt) for dx = -2x + 5 from x = 1: 2.5 + (1 - 2.5) e^{-2 dt}
     x1 = 2.5 - 1.5 * math.exp(-2 * dt)
     np.testing.assert_allclose(ss.outputs(dt, u)[0], [x1 + 1.0, 2 * x1 - 1.0], atol=1e-13)
-    np.testing.assert_allclose(ss.state, [x1], atol=1e-13)
+    np.testing.assert_allclose(ss.x, [x1], atol=1e-13)
     ss.reset()
     np.testing.assert_allclose(ss.outputs(0.0, u)[0], y0, atol=0)
 
@@ -270,9 +275,9 @@ def test_pid_anti_windup(aw):
 
 
 def test_pid_follows_parameters_changed_between_setups():
-    """A block's kernel is made once per setup: an anti-windup mode changed before the next
-    setup is the one that runs (the clamped integral stays at the limit, the plain one winds
-    up), equal to a fresh block's run bit for bit."""
+    """A block's parameter and state arrays are packed once per setup: an anti-windup mode
+    changed before the next setup is the one that runs (the clamped integral stays at the
+    limit, the plain one winds up), equal to a fresh block's run bit for bit."""
     K, T, dt, n = 1.0, 0.1, 1e-3, 2000
     pid = ready(PID(dt=dt, Kp=2.0, Ki=10.0, lower=-1.0, upper=1.0, antiwindup="clamp"))
     clamped = run_loop(pid, lag_plant(K, T, dt), lambda t: 3.0, n)
@@ -436,7 +441,7 @@ def test_sum_signs_and_width_errors():
     s3 = ready(Sum(signs=["-", "+", "-"]))
     assert [p.name for p in s3.in_ports] == ["u1", "u2", "u3"]
     assert s3.outputs(0.0, 1.0, 10.0, 100.0) == (-91.0,)
-    s4 = ready(Sum(signs=[1, -1, 1, 1]))
+    s4 = ready(Sum(signs=[1, -1, 1, 1]), [2, 2, 2, 2])
     np.testing.assert_array_equal(
         s4.outputs(0.0, np.ones(2), np.array([2.0, 0.0]), np.ones(2), np.ones(2))[0], [1.0, 3.0])
     assert ready(Sum(signs="-")).outputs(0.0, 2.0) == (-2.0,)
@@ -457,9 +462,25 @@ def test_product():
     p3 = ready(Product(ops="/**"))
     assert p3.outputs(0.0, 4.0, 2.0, 3.0) == (1.5,)
     np.testing.assert_array_equal(
-        ready(Product()).outputs(0.0, np.array([1.0, 2.0]), np.array([3.0, 4.0]))[0], [3.0, 8.0])
-    with pytest.raises(BlockError, match="division by zero"):
-        p.outputs(0.0, 1.0, 0.0)
+        ready(Product(), [2, 2]).outputs(0.0, np.array([1.0, 2.0]), np.array([3.0, 4.0]))[0],
+        [3.0, 8.0])
+    # division by zero is IEEE (inf, nan for 0/0) ...
+    with np.errstate(divide="ignore", invalid="ignore"):
+        assert p.outputs(0.0, 1.0, 0.0) == (math.inf,)
+        assert math.isnan(p.outputs(0.0, 0.0, 0.0)[0])
+    # ... which fails a run at that sample, naming the product's output
+    from legcosim.runner.engine import System
+
+    for engine in ("python", "compiled"):
+        sy = System(step=0.1)
+        sy.add("one", Constant(value=1.0))
+        sy.add("den", Step(t0=0.3, before=2.0, after=0.0))
+        sy.add("q", Product(ops="*/"))
+        sy.connect("one.y", "q.u1")
+        sy.connect("den.y", "q.u2")
+        res = sy.run(t_end=1.0, engine=engine)
+        assert (res.status, res.failed_block, res.failed_port) == ("failed", "q", "y"), engine
+        assert res.failed_at == pytest.approx(0.3) and "non-finite value in 'q.y'" in res.reason
     with pytest.raises(BlockError, match="'ops' must be a string of"):
         Product(ops="*+")
     with pytest.raises(BlockError, match="product needs equal widths"):
@@ -472,7 +493,8 @@ def test_saturation_bounds():
         y = s.outputs(0.0, float(x))[0]
         assert y == min(max(x, -1.0), 2.0)
         assert type(y) is float
-    np.testing.assert_array_equal(s.outputs(0.0, np.array([-3.0, 0.5, 9.0]))[0], [-1.0, 0.5, 2.0])
+    sv = ready(Saturation(lower=-1.0, upper=2.0), [3])
+    np.testing.assert_array_equal(sv.outputs(0.0, np.array([-3.0, 0.5, 9.0]))[0], [-1.0, 0.5, 2.0])
     assert ready(Saturation(lower=0.0)).outputs(0.0, 1e9) == (1e9,)
     with pytest.raises(BlockError, match="lower = 3.0 is greater than upper = 2.0"):
         Saturation(lower=3.0, upper=2.0)
@@ -510,8 +532,10 @@ def test_sources():
     cv = ready(Constant(value=[1, 2, 3]))
     assert cv.out_ports[0].width == 3 and cv.widths([]) == ([], [3])
     v = cv.outputs(0.0)[0]
+    v[0] = 5.0  # a value handed downstream: changing it does not change the constant
+    np.testing.assert_array_equal(cv.outputs(0.0)[0], [1.0, 2.0, 3.0])
     with pytest.raises(ValueError):
-        v[0] = 5.0  # read-only: nobody can change the constant downstream
+        cv.value[0] = 5.0  # and the parameter itself is read-only
     st = ready(Step(t0=0.3, before=1.0, after=-2.0))
     dt = 1e-4
     ys = [st.outputs(k * dt)[0] for k in range(6000)]
@@ -610,3 +634,59 @@ def test_describe_reports_the_kind_rule_of_parameter_dependent_kinds():
     assert reg["gain"].describe()["kind"] == "function"
     assert StateSpace(A=[[-1.0]], B=[1.0], C=[1.0]).kind == "stateful"
     assert StateSpace(A=[[-1.0]], B=[1.0], C=[1.0], D=[[0.5]]).kind == "function"
+
+
+# -- the block form: every generic block compiles; compiled == interpreted ----------------------
+
+def _every_block_diagram():
+    from legcosim.blocks.monitor import BoundMonitor
+    from legcosim.runner.engine import System
+
+    s = System(step=1e-3)
+    blocks = dict(
+        sin=Sine(freq=3.0, amplitude=2.0), clk=Clock(), st=Step(t0=0.05, after=-1.5),
+        rmp=Ramp(t0=0.02, slope=2.0), c3=Constant(value=[1.0, -2.0, 0.5]),
+        mux=Mux(n=3), sum3=Sum(signs="+-"), g_s=Gain(K=0.5),
+        g_m=Gain(K=[[1.0, 2.0, 3.0], [0.5, -1.0, 2.0]]), g_v=Gain(K=[1.0, -1.0]),
+        prod=Product(ops="**"), quot=Product(ops="/*"), sat=Saturation(lower=-1.0, upper=1.0),
+        dem=Demux(widths=[1, 1]), idx=Index(select=[0, 2]), ud=UnitDelay(x0=[0.0, 0.5]),
+        integ=Integrator(x0=[0.0, 0.0]), zoh=ZOH(x0=0.0, period=3e-3),
+        pid=PID(Kp=2.0, Ki=5.0, Kd=0.01, Tf=0.01, lower=-1.0, upper=1.0,
+                antiwindup="backcalc"),
+        pid2=PID(Kp=1.0, Ki=20.0, upper=0.2),
+        ss=StateSpace(A=[[0.0, 1.0], [-49.0, -1.0]], B=[[0.0, 0.0], [1.0, 2.0]],
+                      C=[[1.0, 0.0], [0.0, 1.0]], D=[[0.1, 0.0], [0.0, 0.2]]),
+        dss=DiscreteStateSpace(Ad=0.9, Bd=1.0, Cd=1.0), tf=TransferFunction(num=[1.0],
+                                                                             den=[0.1, 1.0]),
+        tfg=TransferFunction(num=[2.0], den=[1.0]), log=Logger(n=2),
+        mon=BoundMonitor(tol=100.0, norm="euclid"), mon1=BoundMonitor(tol=50.0, stop=False))
+    for n, b in blocks.items():
+        s.add(n, b)
+    for src, dst in [("sin.y", "mux.u1"), ("clk.t", "mux.u2"), ("st.y", "mux.u3"),
+                     ("c3.y", "sum3.u1"), ("mux.y", "sum3.u2"), ("sum3.y", "g_s.u"),
+                     ("g_s.y", "g_m.u"), ("g_m.y", "g_v.u"), ("g_v.y", "prod.u1"),
+                     ("g_m.y", "prod.u2"), ("c3.y", "quot.u1"), ("sum3.y", "quot.u2"),
+                     ("prod.y", "sat.u"), ("sat.y", "dem.u"), ("mux.y", "idx.u"),
+                     ("idx.y", "ud.u"), ("ud.y", "integ.u"), ("dem.y1", "zoh.u"),
+                     ("zoh.y", "pid.e"), ("rmp.y", "pid2.e"), ("integ.y", "ss.u"),
+                     ("pid.u", "dss.u"), ("dem.y2", "tf.u"), ("tf.y", "tfg.u"),
+                     ("ss.y", "log.u1"), ("tfg.y", "log.u2"), ("ss.y", "mon.u"),
+                     ("idx.y", "mon.ref"), ("dss.y", "mon1.u"), ("pid2.u", "mon1.ref")]:
+        s.connect(src, dst)
+    return s
+
+
+def test_every_generic_block_runs_compiled_bit_identical_to_the_interpreted_run():
+    from ._loops import run_both
+
+    a, c, _s = run_both(_every_block_diagram, 0.3)
+    assert a.ok and c.info["interpreted"] == {}  # every block compiled
+    assert len(c.traces) == 301 and np.all(np.isfinite(c.traces.to_numpy()))
+    # the blocks did what they state: the PID saturates, the delay delays, the integrator
+    # adds dt u each step
+    assert c.traces["pid2.u"].max() == 0.2
+    for i in (0, 1):
+        ud, x = c.traces[f"ud.y[{i}]"].to_numpy(), c.traces[f"integ.y[{i}]"].to_numpy()
+        np.testing.assert_array_equal(ud[1:], c.traces[f"idx.y[{i}]"].to_numpy()[:-1])
+        np.testing.assert_array_equal(x[1:], x[:-1] + 1e-3 * ud[:-1])
+        assert np.any(x != 0.0)

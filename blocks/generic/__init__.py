@@ -17,6 +17,12 @@ Port values: width-1 ports carry Python floats, wider ports 1-D float numpy arra
 modify an array they received or returned; stateful blocks copy vectors they store, so a value
 handed downstream is never changed afterwards.
 
+Every block here is in the block form of ``blocks.kernel``: its behaviour is a module-level
+``outputs(p, s, u, y, t)`` (and, with state, ``update(p, s, u, t)``) over float arrays, one
+function per block type for every width and shape (vector and matrix parameters are flattened
+into ``p`` with their sizes; the functions loop over ``len(u)``/``len(y)``), so the compiled
+engine compiles every one of them. Each block's ``pack`` states what ``p`` and ``s`` hold.
+
 The blocks live in one module per family (``sources``, ``arithmetic``, ``routing``, ``memory``,
 ``pid``, ``linear``, ``sinks``); this package re-exports them all, and the import order below is
 the order in which ``legcosim blocks`` lists them.

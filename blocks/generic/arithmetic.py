@@ -3,8 +3,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from ..base import REQUIRED, Block, BlockError, Param, Port
 from ..kernel import Kernel, KernelBlock
 from ._common import _OneInOneOut
@@ -26,18 +24,47 @@ def _same_width_rule(block: Block, in_widths, what: str):
     return [ref if w is None else w for w in in_widths], [ref]
 
 
+# p of a gain: the form (0 number, 1 element-wise, 2 matrix), m, n, then K's elements
+# (row-major for a matrix)
+GAIN_FORM, GAIN_M, GAIN_N, GAIN_K = range(4)
+
+
+def gain_outputs(p, s, u, y, t):
+    """``y = K u``: a number ``y_i = K u_i``; element-wise ``y_i = K_i u_i``; an m x n matrix
+    ``y_i = K_i0 u_0 + K_i1 u_1 + ... + K_i(n-1) u_(n-1)`` (summed in that order)."""
+    form = p[GAIN_FORM]
+    if form == 0.0:
+        k = p[GAIN_K]
+        for i in range(len(y)):
+            y[i] = k * u[i]
+    elif form == 1.0:
+        for i in range(len(y)):
+            y[i] = p[GAIN_K + i] * u[i]
+    else:
+        m = int(p[GAIN_M])
+        n = int(p[GAIN_N])
+        for i in range(m):
+            r = GAIN_K + i * n
+            acc = p[r] * u[0]
+            for j in range(1, n):
+                acc = acc + p[r + j] * u[j]
+            y[i] = acc
+
+
 class Gain(_OneInOneOut):
     """Gain.  ``y = K u``.
 
     ``K`` a number: ``y = K u`` element-wise, output width = input width.
     ``K`` a flat list of length n: element-wise ``y_i = K_i u_i`` (input and output width n).
     ``K`` a list of rows (m x n matrix): ``y = K u``, input width n (a scalar input when n = 1),
-    output width m (a scalar output when m = 1).
+    output width m (a scalar output when m = 1); each ``y_i`` is summed left to right.
     """
 
     type_name = "gain"
     params = (Param("K", REQUIRED, doc="number, flat list (element-wise) or list of rows (matrix)",
                     kind="array"),)
+
+    KERNEL = Kernel(outputs=gain_outputs)
 
     def __init__(self, name: str = "", dt: float = 1e-3, **values):
         super().__init__(name, dt, **values)
@@ -46,11 +73,7 @@ class Gain(_OneInOneOut):
         if K.ndim == 0:
             self.K = float(K)
         if K.ndim == 2:
-            m, n = K.shape
-            self._m, self._n = m, n
-            self._Kcol = np.ascontiguousarray(K[:, 0]) if n == 1 else None
-            self._Krow = np.ascontiguousarray(K[0, :]) if m == 1 else None
-            self._k11 = float(K[0, 0]) if m == n == 1 else None
+            self._m, self._n = K.shape
 
     def widths(self, in_widths):
         w = in_widths[0]
@@ -68,24 +91,15 @@ class Gain(_OneInOneOut):
                              f"{n})", "K")
         return [n], [m]
 
-    def _kernel(self):
-        if self.out_widths != [1] or self.in_widths != [1]:
-            return None
-        if self._mode == "matrix":
-            return Kernel(outputs="y0 = self._k11 * u0")
-        return Kernel(outputs="y0 = self.K * u0") if self._mode == "scalar" else None
-
-    def outputs(self, t, u):
-        mode = self._mode
-        if mode != "matrix":
-            return (self.K * u,)
-        if self._k11 is not None:
-            return (self._k11 * u,)
-        if self._n == 1:
-            return (self._Kcol * u,)
-        if self._m == 1:
-            return (float(self._Krow @ u),)
-        return (self.K @ u,)
+    def pack(self):
+        """p: the form (0 a number, 1 element-wise, 2 a matrix), m, n, K's elements (row-major;
+        m = n = 1 for a number, m = n = its length element-wise); no state."""
+        if self._mode == "scalar":
+            return [0.0, 1.0, 1.0, self.K], ()
+        K = self.K
+        if self._mode == "vector":
+            return [1.0, float(K.size), float(K.size)] + K.tolist(), ()
+        return [2.0, float(self._m), float(self._n)] + K.reshape(-1).tolist(), ()
 
 
 def _parse_signs(block: Block, v) -> tuple[float, ...]:
@@ -110,11 +124,28 @@ def _parse_signs(block: Block, v) -> tuple[float, ...]:
     return tuple(out_s)
 
 
+def sum_outputs(p, s, u, y, t):
+    """``y = s_1 u_1 + s_2 u_2 + ... + s_n u_n`` element by element, left to right: ``y = u_1``
+    (``-u_1``), then ``y = y + u_i`` (``y - u_i``). p: the n signs as +1.0/-1.0; the inputs of
+    width w = len(y) lie side by side in u."""
+    w = len(y)
+    n = len(p)
+    for e in range(w):
+        acc = u[e] if p[0] > 0.0 else -u[e]
+        for i in range(1, n):
+            if p[i] > 0.0:
+                acc = acc + u[i * w + e]
+            else:
+                acc = acc - u[i * w + e]
+        y[e] = acc
+
+
 class Sum(KernelBlock, Block):
     """Signed sum.  ``y = s_1 u_1 + s_2 u_2 + ... + s_n u_n`` with ``s_i`` = +1/-1 from ``signs``.
 
     The instance has inputs ``u1 .. un`` (n = number of signs). All inputs must have the same
-    width; a scalar is NOT broadcast to a vector (a mismatch raises BlockError).
+    width; a scalar is NOT broadcast to a vector (a mismatch raises BlockError). Element by
+    element, left to right: ``y = s_1 u_1``, then ``y = y + u_i`` or ``y = y - u_i``.
     """
 
     type_name = "sum"
@@ -124,65 +155,47 @@ class Sum(KernelBlock, Block):
     params = (Param("signs", "++", doc="string like '+-' or list of '+'/'-' (or +1/-1)",
                     kind="any"),)
 
+    KERNEL = Kernel(outputs=sum_outputs)
+
     def __init__(self, name: str = "", dt: float = 1e-3, **values):
         super().__init__(name, dt, **values)
         s = _parse_signs(self, self.signs)
         self.signs = "".join("+" if x > 0 else "-" for x in s)
         self.in_ports = tuple(Port(f"u{i + 1}", "*") for i in range(len(s)))
-        key = self.signs
-        if key == "+":
-            f = lambda a: a  # noqa: E731
-        elif key == "-":
-            f = lambda a: -a  # noqa: E731
-        elif key == "++":
-            f = lambda a, b: a + b  # noqa: E731
-        elif key == "+-":
-            f = lambda a, b: a - b  # noqa: E731
-        elif key == "-+":
-            f = lambda a, b: b - a  # noqa: E731
-        elif key == "--":
-            f = lambda a, b: -a - b  # noqa: E731
-        elif key == "+++":
-            f = lambda a, b, c: a + b + c  # noqa: E731
-        else:
-            def f(*u, _s=s):
-                y = u[0] if _s[0] > 0 else -u[0]
-                for si, ui in zip(_s[1:], u[1:]):
-                    y = y + ui if si > 0 else y - ui
-                return y
-        self._f = f
 
     def widths(self, in_widths):
         return _same_width_rule(self, in_widths, "sum")
 
-    def _kernel(self):
-        w = self.out_widths[0] if self.out_widths else 1
-        if w != 1:  # element by element: the operations of numpy's element-wise self._f
-            lines = []
-            for e in range(w):
-                y = f"u0_{e}" if self.signs[0] == "+" else f"-u0_{e}"
-                for i, c in enumerate(self.signs[1:]):
-                    y = f"{y} {c} u{i + 1}_{e}"
-                lines.append(f"y0_{e} = {y}")
-            return Kernel(outputs="\n".join(lines))
-        # the same operations, in the same order, as self._f
-        special = {"+": "u0", "-": "-u0", "++": "u0 + u1", "+-": "u0 - u1", "-+": "u1 - u0",
-                   "--": "-u0 - u1", "+++": "u0 + u1 + u2"}
-        if self.signs in special:
-            return Kernel(outputs=f"y0 = {special[self.signs]}")
-        lines = ["y0 = u0" if self.signs[0] == "+" else "y0 = -u0"]
-        lines += [f"y0 = y0 {c} u{i + 1}" for i, c in enumerate(self.signs[1:])]
-        return Kernel(outputs="\n".join(lines))
-
-    def outputs(self, t, *u):
-        return (self._f(*u),)
+    def pack(self):
+        """p: the signs as +1.0/-1.0, one per input; no state."""
+        return [1.0 if c == "+" else -1.0 for c in self.signs], ()
 
 
-class Product(Block):
+def product_outputs(p, s, u, y, t):
+    """``y = u_1^{e_1} * u_2^{e_2} * ...`` element by element, left to right: ``y = u_1``
+    (``1.0 / u_1`` when e_1 = -1), then ``y = y * u_i`` (``y / u_i``). p: 1.0 for each '/',
+    0.0 for each '*'; the inputs of width w = len(y) lie side by side in u. Division by zero
+    is IEEE (inf, or nan for 0/0)."""
+    w = len(y)
+    n = len(p)
+    for e in range(w):
+        acc = 1.0 / u[e] if p[0] != 0.0 else u[e]
+        for i in range(1, n):
+            if p[i] != 0.0:
+                acc = acc / u[i * w + e]
+            else:
+                acc = acc * u[i * w + e]
+        y[e] = acc
+
+
+class Product(KernelBlock, Block):
     """Element-wise product/quotient.  ``y = u_1^{e_1} * u_2^{e_2} * ... `` with ``e_i = +1`` for
     ``'*'`` and ``-1`` for ``'/'`` in ``ops`` (so ``'*/'`` gives ``u1 / u2`` and ``'/*'`` gives
-    ``u2 / u1``). Inputs ``u1 .. un``, equal widths (no broadcasting). A scalar division by
-    zero raises BlockError; vector division follows IEEE (inf/nan).
+    ``u2 / u1``). Inputs ``u1 .. un``, equal widths (no broadcasting). Division by zero gives
+    IEEE inf (nan for 0/0), which fails the run at that sample naming the output.
+
+    Element by element, left to right: ``y = u_1`` (``1 / u_1`` for a leading '/'), then
+    ``y = y * u_i`` or ``y = y / u_i``.
     """
 
     type_name = "product"
@@ -193,31 +206,38 @@ class Product(Block):
                     check=lambda v: None if v and set(v) <= {"*", "/"} else
                     f"must be a string of '*' and '/', one per input, got {v!r}"),)
 
+    KERNEL = Kernel(outputs=product_outputs)
+
     def __init__(self, name: str = "", dt: float = 1e-3, **values):
         super().__init__(name, dt, **values)
         self.in_ports = tuple(Port(f"u{i + 1}", "*") for i in range(len(self.ops)))
-        self._div = tuple(c == "/" for c in self.ops)
 
     def widths(self, in_widths):
         return _same_width_rule(self, in_widths, "product")
 
-    def outputs(self, t, *u):
-        ops = self.ops
-        try:
-            if ops == "**":
-                return (u[0] * u[1],)
-            if ops == "*/":
-                return (u[0] / u[1],)
-            y = 1.0 / u[0] if self._div[0] else u[0]
-            for d, ui in zip(self._div[1:], u[1:]):
-                y = y / ui if d else y * ui
-            return (y,)
-        except ZeroDivisionError:
-            raise BlockError(f"division by zero at t = {t!r}") from None
+    def pack(self):
+        """p: 1.0 for each '/', 0.0 for each '*', one per input; no state."""
+        return [1.0 if c == "/" else 0.0 for c in self.ops], ()
+
+
+# p of a saturation: lower, upper (-inf, inf where absent)
+SAT_LO, SAT_HI = range(2)
+
+
+def saturation_outputs(p, s, u, y, t):
+    """``y_i = lower if u_i < lower else upper if u_i > upper else u_i`` (numpy's ``clip``
+    element for element, NaN passing through)."""
+    lo = p[SAT_LO]
+    hi = p[SAT_HI]
+    for i in range(len(y)):
+        x = u[i]
+        y[i] = lo if x < lo else hi if x > hi else x
 
 
 class Saturation(_OneInOneOut):
-    """Saturation.  ``y = min(max(u, lower), upper)`` element-wise; a missing bound is absent."""
+    """Saturation.  ``y = min(max(u, lower), upper)`` element-wise; a missing bound is absent.
+
+    Each element: ``lower if u < lower else upper if u > upper else u``."""
 
     type_name = "saturation"
     params = (
@@ -225,22 +245,15 @@ class Saturation(_OneInOneOut):
         Param("upper", None, doc="upper bound (omit for none)"),
     )
 
+    KERNEL = Kernel(outputs=saturation_outputs)
+
     def __init__(self, name: str = "", dt: float = 1e-3, **values):
         super().__init__(name, dt, **values)
         if self.lower is not None and self.upper is not None and self.lower > self.upper:
             raise BlockError(f"lower = {self.lower} is greater than upper = {self.upper}",
                        "lower")
-        self._lo = -math.inf if self.lower is None else self.lower
-        self._hi = math.inf if self.upper is None else self.upper
 
-    _KERNEL = Kernel(outputs="y0 = self._lo if u0 < self._lo else self._hi if u0 > self._hi "
-                             "else u0")
-
-    def _kernel(self):
-        return self._KERNEL if self.out_widths == [1] else None
-
-    def outputs(self, t, u):
-        if isinstance(u, np.ndarray):
-            return (np.clip(u, self._lo, self._hi),)
-        lo, hi = self._lo, self._hi
-        return (lo if u < lo else hi if u > hi else u,)
+    def pack(self):
+        """p: lower, upper (-inf, inf for a missing bound); no state."""
+        return [-math.inf if self.lower is None else self.lower,
+                math.inf if self.upper is None else self.upper], ()

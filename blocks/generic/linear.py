@@ -5,7 +5,7 @@ import numpy as np
 
 from ..base import REQUIRED, BlockError, Param, Port
 from ..discrete import zoh
-from ..kernel import Kernel
+from ..kernel import Kernel, KernelStateBlock
 from ._common import _OneInOneOut, _shape
 
 
@@ -63,17 +63,76 @@ def _check_abcd(A, B, C, D, names=("A", "B", "C", "D")):
     return A, B, C, D
 
 
-class _LinearDiscrete(_OneInOneOut):
+# the layout of p of a linear system: n, m, p (states, inputs, outputs), feed (1.0: D u is
+# added, the block is a function block), then Phi (n x n), Gamma (n x m), C (p x n), D (p x m),
+# each row-major; s: x (n), then n elements of scratch space for the update
+LIN_N, LIN_M, LIN_P, LIN_FEED, LIN_MATS = range(5)
+
+
+def linear_outputs(p, s, u, y, t):
+    """``y_i = (C x)_i + (D u)_i`` (``(C x)_i`` alone when D = 0, ``(D u)_i`` alone when
+    n = 0), each product summed left to right: ``(C x)_i = C_i0 x_0 + C_i1 x_1 + ...``."""
+    n = int(p[LIN_N])
+    m = int(p[LIN_M])
+    q = len(y)
+    c = LIN_MATS + n * n + n * m
+    d = c + q * n
+    feed = p[LIN_FEED] != 0.0
+    for i in range(q):
+        if n > 0:
+            r = c + i * n
+            cx = p[r] * s[0]
+            for j in range(1, n):
+                cx = cx + p[r + j] * s[j]
+            if feed:
+                r = d + i * m
+                du = p[r] * u[0]
+                for j in range(1, m):
+                    du = du + p[r + j] * u[j]
+                y[i] = cx + du
+            else:
+                y[i] = cx
+        else:
+            r = d + i * m
+            du = p[r] * u[0]
+            for j in range(1, m):
+                du = du + p[r + j] * u[j]
+            y[i] = du
+
+
+def linear_update(p, s, u, t):
+    """``x_{k+1} = Phi x_k + Gamma u_k``: row i is ``(Phi_i0 x_0 + Phi_i1 x_1 + ...) +
+    (Gamma_i0 u_0 + Gamma_i1 u_1 + ...)``, every row from the old x (the new one in the
+    scratch space first)."""
+    n = int(p[LIN_N])
+    m = int(p[LIN_M])
+    g = LIN_MATS + n * n
+    for i in range(n):
+        r = LIN_MATS + i * n
+        a = p[r] * s[0]
+        for j in range(1, n):
+            a = a + p[r + j] * s[j]
+        r = g + i * m
+        b = p[r] * u[0]
+        for j in range(1, m):
+            b = b + p[r + j] * u[j]
+        s[n + i] = a + b
+    for i in range(n):
+        s[i] = s[n + i]
+
+
+class _LinearDiscrete(KernelStateBlock, _OneInOneOut):
     """x_{k+1} = Phi x_k + Gamma u_k,  y_k = C x_k + D u_k  (Phi, Gamma, C, D set by subclasses).
 
-    Scalar input when m = 1, scalar output when p = 1. The state is a float when n = 1.
+    Scalar input when m = 1, scalar output when p = 1.
     """
+
+    KERNEL = Kernel(outputs=linear_outputs, update=linear_update)
 
     def _init_system(self, C, D, x0, m, p, n):
         self._C, self._D = C, D
         self._n, self._m, self._p = n, m, p
         self.kind = "function" if np.any(D != 0.0) else "stateful"
-        self._feed = self.kind == "function"
         self.in_ports = (Port("u", m),)
         self.out_ports = (Port("y", p),)
         if x0 is None:
@@ -96,91 +155,29 @@ class _LinearDiscrete(_OneInOneOut):
     def _discrete(self) -> tuple[np.ndarray, np.ndarray]:
         raise NotImplementedError
 
-    KERNEL_MAX_N = 8  # SISO systems up to this order run as unrolled float arithmetic
-
     def setup(self):
-        Phi, Gam = self._discrete()
+        self._Phi, self._Gam = self._discrete()
         self._dt_setup = self.dt
-        n, m, p = self._n, self._m, self._p
-        self._Phi, self._Gam = Phi, Gam
-        # SISO of low order: Python floats (no numpy calls), the block's kernel
-        self._kmode = self._kernel() is not None
-        if self._kmode:
-            for i in range(n):
-                for jj in range(n):
-                    setattr(self, f"_phi_{i}_{jj}", float(Phi[i, jj]))
-                setattr(self, f"_g_{i}", float(Gam[i, 0]))
-                setattr(self, f"_c_{i}", float(self._C[0, i]))
-            self._d = float(self._D[0, 0])
-        self._gcol = np.ascontiguousarray(Gam[:, 0]) if m == 1 else None
-        self._dcol = np.ascontiguousarray(self._D[:, 0]) if m == 1 else None
-        self._crow = np.ascontiguousarray(self._C[0, :]) if p == 1 else None
-        self._drow = np.ascontiguousarray(self._D[0, :]) if p == 1 else None
-        self._set_state(self._x0)
 
-    def _kernel(self):  # the text depends on the shape (and D = 0) only
+    def pack(self):
+        """p: n, m, p, feed (1.0 when D != 0: a function block), Phi, Gamma, C, D (row-major,
+        LIN_*); s: x (x0), then n elements of scratch space (0)."""
         n = self._n
-        if not (self._m == 1 and self._p == 1 and n <= self.KERNEL_MAX_N):
-            return None
-        xs = [f"self._x_{i}" for i in range(n)]
-        upd = [f"n{i} = " + " + ".join([f"self._phi_{i}_{jj} * {xs[jj]}" for jj in range(n)]
-                                       + [f"self._g_{i} * u0"]) for i in range(n)]
-        upd += [f"{xs[i]} = n{i}" for i in range(n)]
-        upd.append("self._y0 = " + " + ".join(f"self._c_{i} * n{i}" for i in range(n)))
-        return Kernel(outputs="y0 = self._y0 + self._d * u0" if self._feed else "y0 = self._y0",
-                      update="\n".join(upd), state=tuple(f"_x_{i}" for i in range(n)) + ("_y0",))
-
-    def _set_state(self, x):
-        if self._kmode:
-            y = None
-            for i in range(self._n):
-                setattr(self, f"_x_{i}", float(x[i]))
-                cx = self.__dict__[f"_c_{i}"] * float(x[i])
-                y = cx if y is None else y + cx
-            self._y0 = y
-        else:
-            self._x = np.array(x, dtype=float)
-            self._y0 = self._Cx(self._x)
-
-    def _Cx(self, x):
-        if self._p == 1:
-            return float(self._crow @ x)
-        return self._C @ x
+        p = [float(n), float(self._m), float(self._p), 1.0 if self.kind == "function" else 0.0]
+        for a in (self._Phi, self._Gam, self._C, self._D):
+            p += np.asarray(a, dtype=float).reshape(-1).tolist()
+        return p, self._x0.tolist() + [0.0] * n
 
     def reset(self):
         if getattr(self, "_dt_setup", None) != self.dt:
             self.setup()  # first call, or dt changed: (re)discretise
         else:
-            self._set_state(self._x0)
+            self.state[:] = self.pack()[1]  # the initial state, in the arrays in use
 
     @property
-    def state(self) -> np.ndarray:
+    def x(self) -> np.ndarray:
         """The current state x_k (a copy)."""
-        if self._kmode:
-            return np.array([self.__dict__[f"_x_{i}"] for i in range(self._n)])
-        return self._x.copy()
-
-    def outputs(self, t, u):
-        if self._kmode:
-            return self.kernel_methods()[0](t, u)
-        if not self._feed:
-            return (self._y0,)
-        if self._m == 1:
-            return (self._y0 + (self._d * u if self._p == 1 else self._dcol * u),)
-        if self._p == 1:
-            return (self._y0 + float(self._drow @ u),)
-        return (self._y0 + self._D @ u,)
-
-    def update(self, t, u):
-        if self._kmode:
-            self.kernel_methods()[1](t, u)
-            return
-        if self._m == 1:
-            x = self._Phi @ self._x + self._gcol * u
-        else:
-            x = self._Phi @ self._x + self._Gam @ u
-        self._x = x
-        self._y0 = self._Cx(x)
+        return self.state[:self._n].copy()
 
 
 def _abcd_params(s: str) -> tuple[Param, ...]:
@@ -300,28 +297,6 @@ class TransferFunction(_LinearDiscrete):
         return [1], [1]
 
     def _discrete(self):
+        if self._gain is not None:  # no state
+            return np.zeros((0, 0)), np.zeros((0, 1))
         return zoh(self._A, self._B, self.dt)
-
-    def setup(self):
-        if self._gain is not None:
-            self._Phi = None
-            return
-        super().setup()
-
-    def reset(self):
-        if self._gain is None:
-            super().reset()
-
-    def _kernel(self):
-        if self._gain is not None:
-            return Kernel(outputs="y0 = self._gain * u0")
-        return super()._kernel()
-
-    def outputs(self, t, u):
-        if self._gain is not None:
-            return (self._gain * u,)
-        return super().outputs(t, u)
-
-    def update(self, t, u):
-        if self._gain is None:
-            super().update(t, u)

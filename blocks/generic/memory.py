@@ -1,14 +1,20 @@
 """Discrete memory: unit delay, integrator, zero-order hold."""
 from __future__ import annotations
 
-import numpy as np
-
 from ..base import Block, BlockError, Param, Port, positive
+from ..kernel import Kernel, KernelStateBlock
 from ._common import _width_of
 
 
-class _Memory(Block):
-    """Shared part of stateful blocks whose state has the width of ``x0``."""
+def memory_outputs(p, s, u, y, t):
+    """``y = x``: the first len(y) elements of the state."""
+    for i in range(len(y)):
+        y[i] = s[i]
+
+
+class _Memory(KernelStateBlock, Block):
+    """Shared part of stateful blocks whose state has the width of ``x0`` (the first elements
+    of s: x, initially x0)."""
 
     kind = "stateful"
     in_ports = (Port("u", "*"),)
@@ -29,11 +35,18 @@ class _Memory(Block):
                              f"of {w} values to match", "x0")
         return [n], [n]
 
-    def setup(self):
-        self._x = self.x0 if isinstance(self.x0, float) else np.array(self.x0, dtype=float)
+    def _x0(self) -> list[float]:
+        return [self.x0] if isinstance(self.x0, float) else self.x0.tolist()
 
-    def outputs(self, t, *u):
-        return (self._x,)
+    def pack(self):
+        """No p; s: x (x0)."""
+        return (), self._x0()
+
+
+def unit_delay_update(p, s, u, t):
+    """``x_{k+1} = u_k``."""
+    for i in range(len(u)):
+        s[i] = u[i]
 
 
 class UnitDelay(_Memory):
@@ -44,8 +57,14 @@ class UnitDelay(_Memory):
     type_name = "unit_delay"
     params = (Param("x0", 0.0, doc="initial output (number or list)", kind="number_or_vector"),)
 
-    def update(self, t, u):
-        self._x = u if isinstance(u, float) else np.array(u, dtype=float)
+    KERNEL = Kernel(outputs=memory_outputs, update=unit_delay_update)
+
+
+def integrator_update(p, s, u, t):
+    """``x_{k+1} = x_k + dt u_k`` (p: dt)."""
+    dt = p[0]
+    for i in range(len(u)):
+        s[i] = s[i] + dt * u[i]
 
 
 class Integrator(_Memory):
@@ -57,8 +76,24 @@ class Integrator(_Memory):
     type_name = "integrator"
     params = (Param("x0", 0.0, doc="initial state (number or list)", kind="number_or_vector"),)
 
-    def update(self, t, u):
-        self._x = self._x + self.dt * u
+    KERNEL = Kernel(outputs=memory_outputs, update=integrator_update)
+
+    def pack(self):
+        """p: dt; s: x (x0)."""
+        return [self.dt], self._x0()
+
+
+def zoh_update(p, s, u, t):
+    """Sample ``h = u_k`` when the update counter ``c`` is 0, then ``c = c + 1``, back to 0
+    at ``m`` (p: m; s: h, then c)."""
+    n = len(u)
+    if s[n] == 0.0:
+        for i in range(n):
+            s[i] = u[i]
+    c = s[n] + 1.0
+    if c == p[0]:
+        c = 0.0
+    s[n] = c
 
 
 class ZOH(_Memory):
@@ -86,6 +121,8 @@ class ZOH(_Memory):
                                    "(default: dt)", check=positive),
     )
 
+    KERNEL = Kernel(outputs=memory_outputs, update=zoh_update)
+
     def setup(self):
         super().setup()
         if self.period is None:
@@ -97,11 +134,7 @@ class ZOH(_Memory):
                 raise BlockError(f"period = {self.period} s is not an integer multiple of the "
                                  f"block's sample period dt = {self.dt} s", "period")
             self._m = int(m)
-        self._k = 0
 
-    def update(self, t, u):
-        if self._k == 0:
-            self._x = u if isinstance(u, float) else np.array(u, dtype=float)
-        self._k += 1
-        if self._k == self._m:
-            self._k = 0
+    def pack(self):
+        """p: m; s: the held sample h (x0), then the update counter ``k % m`` (0)."""
+        return [float(self._m)], self._x0() + [0.0]

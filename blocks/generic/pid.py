@@ -50,6 +50,8 @@ class PID(KernelStateBlock, Block):
               check=positive),
     )
 
+    KERNEL = None  # set below the class: Kernel(pid_outputs, pid_update)
+
     def __init__(self, name: str = "", dt: float = 1e-3, **values):
         super().__init__(name, dt, **values)
         if self.lower is not None and self.upper is not None and self.lower >= self.upper:
@@ -76,31 +78,66 @@ class PID(KernelStateBlock, Block):
                 raise BlockError(f"Tt = {Tt} s is shorter than dt = {dt} s: the discrete "
                                  f"back-calculation would overshoot", "Tt")
             self._bc = dt / Tt
-        self._I = 0.0
-        self._D = 0.0
-        self._ep = 0.0       # e_{k-1}
-        self._started = 0.0  # 0.0 before the first update: e_{-1} = e_0
 
-    # v_k and D_k, the start of both kernels
-    _V = ("ep = u0 if self._started == 0.0 else self._ep\n"
-          "D = self._beta * self._D + self._gamma * (u0 - ep)\n"
-          "v = self.Kp * u0 + self._I + D\n")
-
-    def _kernel(self):  # the text depends on the limits and the anti-windup mode only
-        aw = "none" if self.lower is None and self.upper is None else self.antiwindup
-        upd = ["dI = self._kidt * u0"]
-        if aw == "clamp":
-            upd += ["if (v > self._hi and dI > 0.0) or (v < self._lo and dI < 0.0):",
-                    "    dI = 0.0"]
-        elif aw == "backcalc":
-            upd += ["u = self._lo if v < self._lo else self._hi if v > self._hi else v",
-                    "dI += self._bc * (u - v)"]
-        upd += ["self._I += dI", "self._D = D", "self._ep = u0", "self._started = 1.0"]
-        return Kernel(outputs=self._V + "y0 = self._lo if v < self._lo else self._hi if v > "
-                                        "self._hi else v",
-                      update=self._V + "\n".join(upd), state=("_I", "_D", "_ep", "_started"))
+    def pack(self):
+        """p: Kp, beta = Tf/(Tf+dt), gamma = Kd/(Tf+dt), Ki dt, lower, upper (-inf/inf when
+        absent), the anti-windup mode (AW_NONE, AW_CLAMP, AW_BACKCALC; none without limits),
+        dt/Tt (backcalc, else 0); s: I_k, D_{k-1}, e_{k-1}, started, all 0 (started = 0 before
+        the first update: e_{-1} = e_0)."""
+        aw = {"none": AW_NONE, "clamp": AW_CLAMP, "backcalc": AW_BACKCALC}[self._aw]
+        bc = self._bc if self._aw == "backcalc" else 0.0
+        p = [self.Kp, self._beta, self._gamma, self._kidt, self._lo, self._hi, aw, bc]
+        return p, [0.0, 0.0, 0.0, 0.0]
 
     @property
     def integral(self) -> float:
         """The integral state I_k (for monitoring and tests)."""
-        return self._I
+        return float(self.state[PID_I])
+
+
+# the layout of p and s (PID.pack)
+KP, BETA, GAMMA, KIDT, LO, HI, AW, BC = range(8)
+PID_I, PID_D, PID_EP, PID_STARTED = range(4)
+AW_NONE, AW_CLAMP, AW_BACKCALC = 0.0, 1.0, 2.0
+
+
+def _pid_v(p, s, e):
+    """``(v_k, D_k)`` for the error ``e``: ``e_{k-1}`` (``e`` before the first update),
+    ``D_k = beta D_{k-1} + gamma (e_k - e_{k-1})``, ``v_k = Kp e_k + I_k + D_k``."""
+    ep = e if s[PID_STARTED] == 0.0 else s[PID_EP]
+    D = p[BETA] * s[PID_D] + p[GAMMA] * (e - ep)
+    v = p[KP] * e + s[PID_I] + D
+    return v, D
+
+
+def pid_outputs(p, s, u, y, t):
+    """``u_k = sat(v_k, lower, upper)`` (the class docstring)."""
+    v, _D = _pid_v(p, s, u[0])
+    lo = p[LO]
+    hi = p[HI]
+    y[0] = lo if v < lo else hi if v > hi else v
+
+
+def pid_update(p, s, u, t):
+    """``I_{k+1} = I_k + Ki dt e_k`` with the anti-windup of the class docstring (clamp: the
+    increment is 0 while ``v_k`` is beyond a limit and it pushes further out; backcalc: plus
+    ``(dt/Tt)(u_k - v_k)``), then ``D``, ``e_{k-1}`` and the start flag advance."""
+    e = u[0]
+    v, D = _pid_v(p, s, e)
+    lo = p[LO]
+    hi = p[HI]
+    dI = p[KIDT] * e
+    aw = p[AW]
+    if aw == AW_CLAMP:
+        if (v > hi and dI > 0.0) or (v < lo and dI < 0.0):
+            dI = 0.0
+    elif aw == AW_BACKCALC:
+        sat = lo if v < lo else hi if v > hi else v
+        dI += p[BC] * (sat - v)
+    s[PID_I] += dI
+    s[PID_D] = D
+    s[PID_EP] = e
+    s[PID_STARTED] = 1.0
+
+
+PID.KERNEL = Kernel(pid_outputs, pid_update)

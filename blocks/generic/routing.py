@@ -4,8 +4,15 @@ from __future__ import annotations
 import numpy as np
 
 from ..base import REQUIRED, Block, BlockError, Param, Port, at_least
-from ..kernel import Kernel, KernelBlock, port_names
+from ..kernel import Kernel, KernelBlock
 from ._common import _OneInOneOut
+
+
+def copy_outputs(p, s, u, y, t):
+    """``y_i = u_i``: the outputs' elements are the inputs' elements, in order (a mux
+    concatenates its inputs, a demux splits its input: the same copy)."""
+    for i in range(len(y)):
+        y[i] = u[i]
 
 
 class Mux(KernelBlock, Block):
@@ -25,6 +32,8 @@ class Mux(KernelBlock, Block):
         Param("n", 2, doc="number of inputs of inherited width (when widths is omitted)",
               kind="int", check=at_least(1)),
     )
+
+    KERNEL = Kernel(outputs=copy_outputs)
 
     def __init__(self, name: str = "", dt: float = 1e-3, **values):
         super().__init__(name, dt, **values)
@@ -56,32 +65,6 @@ class Mux(KernelBlock, Block):
             ws = list(self.in_widths) if self.in_widths else None
         if ws is None:
             raise BlockError("input widths are not resolved (give 'widths' or connect all inputs)")
-        self._ws = ws
-        self._total = sum(ws)
-        self._all_scalar = all(w == 1 for w in ws)
-        sl, a = [], 0
-        for w in ws:
-            sl.append((a, a + w))
-            a += w
-        self._slices = sl
-
-    def _kernel(self):
-        """Copies: y's elements are the inputs' elements, in order."""
-        if not self.in_widths:
-            return None
-        src = [x for i, w in enumerate(self.in_widths) for x in port_names("u", i, w)]
-        return Kernel(outputs="\n".join(f"{y} = {x}" for y, x in
-                                         zip(port_names("y", 0, len(src)), src)))
-
-    def outputs(self, t, *u):
-        if self._total == 1:
-            return (u[0],)
-        if self._all_scalar:
-            return (np.array(u, dtype=float),)
-        y = np.empty(self._total)
-        for (a, b), ui in zip(self._slices, u):
-            y[a:b] = ui
-        return (y,)
 
 
 class Demux(KernelBlock, Block):
@@ -98,6 +81,8 @@ class Demux(KernelBlock, Block):
     params = (Param("widths", REQUIRED, doc="output widths, e.g. [1, 1] or [2, 1]",
                     kind="int_list", check=at_least(1)),)
 
+    KERNEL = Kernel(outputs=copy_outputs)
+
     def __setattr__(self, key, value):  # ``widths`` is a method of Block: see Mux
         object.__setattr__(self, "widths_" if key == "widths" else key, value)
 
@@ -106,12 +91,6 @@ class Demux(KernelBlock, Block):
         ws = self.widths_
         self.out_ports = tuple(Port(f"y{i + 1}", w) for i, w in enumerate(ws))
         self._total = sum(ws)
-        sl, a = [], 0
-        for w in ws:
-            sl.append((a, a + w, w == 1))
-            a += w
-        self._slices = tuple(sl)
-        self._all_scalar = all(w == 1 for w in ws)
 
     def widths(self, in_widths):  # type: ignore[override]
         w = in_widths[0]
@@ -120,17 +99,12 @@ class Demux(KernelBlock, Block):
                              f"to {self._total}")
         return [self._total], list(self.widths_)
 
-    def _kernel(self):
-        src = port_names("u", 0, self._total)
-        dst = [y for i, w in enumerate(self.widths_) for y in port_names("y", i, w)]
-        return Kernel(outputs="\n".join(f"{y} = {x}" for y, x in zip(dst, src)))
 
-    def outputs(self, t, u):
-        if self._total == 1:
-            return (u,)
-        if self._all_scalar:
-            return tuple(u.tolist())
-        return tuple(float(u[a]) if one else u[a:b].copy() for a, b, one in self._slices)
+def index_outputs(p, s, u, y, t):
+    """``y_i = u_(a + i)``, p: the first selected element ``a`` (non-negative)."""
+    a = int(p[0])
+    for i in range(len(y)):
+        y[i] = u[a + i]
 
 
 class Index(_OneInOneOut):
@@ -142,6 +116,8 @@ class Index(_OneInOneOut):
     type_name = "index"
     params = (Param("select", REQUIRED, doc="an index i, or [start, stop] (stop exclusive)",
                     kind="any"),)
+
+    KERNEL = Kernel(outputs=index_outputs)
 
     def __init__(self, name: str = "", dt: float = 1e-3, **values):
         super().__init__(name, dt, **values)
@@ -194,18 +170,8 @@ class Index(_OneInOneOut):
             if not self.in_widths:
                 raise BlockError("input width is not resolved")
             self._a, self._b = self._resolve(self.in_widths[0])
-        self._one = (self._b - self._a) == 1
 
-    def _kernel(self):
-        if self._a is None or not self.in_widths:
-            return None
-        src = port_names("u", 0, self.in_widths[0])[self._a:self._b]
-        dst = port_names("y", 0, self._b - self._a)
-        return Kernel(outputs="\n".join(f"{y} = {x}" for y, x in zip(dst, src)))
+    def pack(self):
+        """p: the first selected element (counted from 0, non-negative); no state."""
+        return [float(self._a)], ()
 
-    def outputs(self, t, u):
-        if not isinstance(u, np.ndarray):
-            return (u,)  # width-1 input, select 0 / -1 / [0, 1]
-        if self._one:
-            return (float(u[self._a]),)
-        return (u[self._a:self._b].copy(),)

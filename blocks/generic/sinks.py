@@ -2,11 +2,14 @@
 from __future__ import annotations
 
 from ..base import Block, BlockError, Param, Port, at_least
+from ..kernel import Kernel, KernelBlock
 
 
-class Logger(Block):
+class Logger(KernelBlock, Block):
     """Sink that names signals to log. It records nothing itself (the master records traces);
     inputs ``u1 .. un`` of inherited width, n from ``signals`` (labels) or ``n``.
+
+    Its kernel is empty (no functions, no p, no state): the loop has nothing to call.
     """
 
     type_name = "logger"
@@ -18,6 +21,8 @@ class Logger(Block):
         Param("signals", None, doc="labels of the inputs u1..un, e.g. [hip.x, hip.z]",
               kind="any"),
     )
+
+    KERNEL = Kernel()
 
     def __init__(self, name: str = "", dt: float = 1e-3, **values):
         super().__init__(name, dt, **values)
@@ -39,7 +44,4 @@ class Logger(Block):
 
     def widths(self, in_widths):
         return list(in_widths), []
-
-    def outputs(self, t, *u):
-        return ()
 

@@ -8,6 +8,12 @@ from ..kernel import Kernel, KernelBlock
 from ._common import _T_EPS, _width_of
 
 
+def constant_outputs(p, s, u, y, t):
+    """``y = value``: ``y_i = p_i`` (p holds the value's elements)."""
+    for i in range(len(y)):
+        y[i] = p[i]
+
+
 class Constant(KernelBlock, Block):
     """Constant source.  ``y(t) = value``  (scalar or vector; the output width is its length)."""
 
@@ -16,21 +22,16 @@ class Constant(KernelBlock, Block):
     out_ports = (Port("y", "*", doc="the constant"),)
     params = (Param("value", REQUIRED, doc="number or list of numbers", kind="number_or_vector"),)
 
+    KERNEL = Kernel(outputs=constant_outputs)
+
     def __init__(self, name: str = "", dt: float = 1e-3, **values):
         super().__init__(name, dt, **values)
         self.out_ports = (Port("y", _width_of(self.value), doc="the constant"),)
-        self._y = (self.value,)
 
-    def outputs(self, t, *u):
-        return self._y
-
-    def _kernel(self):
-        if isinstance(self.value, float):
-            return Kernel(outputs="y0 = self.value")
-        for e, x in enumerate(self.value.tolist()):  # the elements as numbers
-            setattr(self, f"_value_{e}", x)
-        return Kernel(outputs="\n".join(f"y0_{e} = self._value_{e}"
-                                         for e in range(self.value.size)))
+    def pack(self):
+        """p: the elements of ``value``; no state."""
+        v = self.value
+        return ([v] if isinstance(v, float) else v.tolist()), ()
 
 
 class _KernelSource(KernelBlock, Block):
@@ -38,6 +39,15 @@ class _KernelSource(KernelBlock, Block):
 
     kind = "source"
     out_ports = (Port("y", 1),)
+
+
+# p of a step: t0, before, after
+STEP_T0, STEP_BEFORE, STEP_AFTER = range(3)
+
+
+def step_outputs(p, s, u, y, t):
+    """``y = after if t >= t0 - 1e-9 else before``."""
+    y[0] = p[STEP_AFTER] if t >= p[STEP_T0] - _T_EPS else p[STEP_BEFORE]
 
 
 class Step(_KernelSource):
@@ -54,8 +64,21 @@ class Step(_KernelSource):
         Param("after", 1.0, doc="value from t0 on"),
     )
 
-    def _kernel(self):
-        return Kernel(outputs=f"y0 = self.after if t >= self.t0 - {_T_EPS!r} else self.before")
+    KERNEL = Kernel(outputs=step_outputs)
+
+    def pack(self):
+        """p: t0, before, after (STEP_*); no state."""
+        return [self.t0, self.before, self.after], ()
+
+
+# p of a ramp: t0, slope, offset
+RAMP_T0, RAMP_SLOPE, RAMP_OFFSET = range(3)
+
+
+def ramp_outputs(p, s, u, y, t):
+    """``d = t - t0``; ``y = offset + slope * d`` if ``d > 0`` else ``offset``."""
+    d = t - p[RAMP_T0]
+    y[0] = p[RAMP_OFFSET] + p[RAMP_SLOPE] * d if d > 0.0 else p[RAMP_OFFSET]
 
 
 class Ramp(_KernelSource):
@@ -68,8 +91,20 @@ class Ramp(_KernelSource):
         Param("offset", 0.0, doc="value up to t0"),
     )
 
-    _KERNEL = Kernel(outputs="d = t - self.t0\n"
-                            "y0 = self.offset + self.slope * d if d > 0.0 else self.offset")
+    KERNEL = Kernel(outputs=ramp_outputs)
+
+    def pack(self):
+        """p: t0, slope, offset (RAMP_*); no state."""
+        return [self.t0, self.slope, self.offset], ()
+
+
+# p of a sine: offset, amplitude, w = 2 pi freq, phase
+SINE_OFFSET, SINE_AMPLITUDE, SINE_W, SINE_PHASE = range(4)
+
+
+def sine_outputs(p, s, u, y, t):
+    """``y = offset + amplitude * sin(w t + phase)``, ``w = 2 pi freq``."""
+    y[0] = p[SINE_OFFSET] + p[SINE_AMPLITUDE] * math.sin(p[SINE_W] * t + p[SINE_PHASE])
 
 
 class Sine(_KernelSource):
@@ -83,12 +118,16 @@ class Sine(_KernelSource):
         Param("offset", 0.0),
     )
 
-    def __init__(self, name: str = "", dt: float = 1e-3, **values):
-        super().__init__(name, dt, **values)
-        self._w = 2.0 * math.pi * self.freq
+    KERNEL = Kernel(outputs=sine_outputs)
 
-    _KERNEL = Kernel(outputs="y0 = self.offset + self.amplitude * math.sin(self._w * t + "
-                             "self.phase)")
+    def pack(self):
+        """p: offset, amplitude, w = 2 pi freq, phase (SINE_*); no state."""
+        return [self.offset, self.amplitude, 2.0 * math.pi * self.freq, self.phase], ()
+
+
+def clock_outputs(p, s, u, y, t):
+    """``y = t``."""
+    y[0] = t
 
 
 class Clock(KernelBlock, Block):
@@ -98,7 +137,4 @@ class Clock(KernelBlock, Block):
     kind = "source"
     out_ports = (Port("t", 1, "s", "simulation time"),)
 
-    _KERNEL = Kernel(outputs="y0 = t")
-
-    def outputs(self, t, *u):
-        return (float(t),)
+    KERNEL = Kernel(outputs=clock_outputs)
