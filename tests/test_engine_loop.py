@@ -144,12 +144,31 @@ def test_a_non_finite_output_that_lasts_one_tick_is_caught(logged, log_step, wid
 
 DIV0 = """
 simulation: {t_end: 1.0, step: 1.0e-3}
+python: [breaking.py]
 blocks:
   one: {type: constant, value: 1.0}
   r: {type: ramp, t0: 0.0, slope: -1.0, offset: 0.5}
   q: {type: product, ops: "*/"}
   slow: {type: gain, K: 2.0, sample_time: 0.01}
-connections: [one.y -> q.u1, r.y -> q.u2, q.y -> slow.u]
+  brk: {type: breaking}
+connections: [one.y -> q.u1, r.y -> q.u2, q.y -> slow.u, r.y -> brk.u]
+"""
+
+BREAKING = """
+from legcosim.blocks import Block, Kernel, KernelBlock, Port
+
+
+def breaking_outputs(p, s, u, y, t):
+    if u[0] < 0.1505:
+        raise ValueError("input below 0.1505")  # BREAKING-LINE
+    y[0] = u[0]
+
+
+class Breaking(KernelBlock, Block):
+    type_name = "breaking"
+    in_ports = (Port("u", 1),)
+    out_ports = (Port("y", 1),)
+    KERNEL = Kernel(breaking_outputs)
 """
 
 
@@ -159,18 +178,28 @@ def test_cli_debug_prints_the_failing_blocks_traceback_and_validate_the_schedule
 
     p = tmp_path / "div0.yaml"
     p.write_text(DIV0)
+    (tmp_path / "breaking.py").write_text(BREAKING)
+    # the ramp 0.5 - t: the kernel raises from t = 0.35 s on (0.5 - t < 0.1505), before the
+    # division by zero at t = 0.5 s
+    for engine in ("python", "compiled"):
+        assert cli.main(["run", str(p), "-q", "--engine", engine]) == 1
+        err = capsys.readouterr().err
+        assert "block 'brk'" in err and "input below 0.1505" in err and "t = 0.35 s" in err
+        assert "Traceback" not in err  # one line without --debug
+    assert cli.main(["run", str(p), "-q", "--debug", "--engine", "python"]) == 1
+    err = capsys.readouterr().err
+    # the kernel function's own line, interpreted
+    assert "Traceback" in err and "BREAKING-LINE" in err and "breaking.py" in err
+    # without the breaking block: the division by zero is inf, a non-finite output
+    p.write_text(DIV0.replace(", r.y -> brk.u", "").replace("  brk: {type: breaking}\n", ""))
     assert cli.main(["run", str(p), "-q"]) == 1
     err = capsys.readouterr().err
-    assert "block 'q'" in err and "Traceback" not in err  # one line without --debug
-    assert cli.main(["run", str(p), "-q", "--debug"]) == 1
-    err = capsys.readouterr().err
-    assert "Traceback" in err and "q__outputs(" in err and "# q (product)" in err
-    assert "generic" in err  # the product block's own source file is in the traceback
+    assert "t = 0.5 s" in err and "non-finite value in 'q.y'" in err
     assert cli.main(["validate", str(p), "--schedule"]) == 0
     out = capsys.readouterr().out.splitlines()
     rows = [ln.split() for ln in out if ln.strip()[:1].isdigit()]
     assert [r[1] for r in rows] == ["one", "r", "q", "slow"]
     slow = next(ln for ln in out if " slow " in ln)
     assert "every 10 steps (0.01 s)" in slow and "kernel" in slow
-    # product has no kernel: the schedule says why the loop cannot be compiled
-    assert "compiled loop: not possible (block 'q' (product) has no kernel)" in out[-1]
+    # every block has a kernel: the schedule says so
+    assert out[-1] == "compiled loop: every block has a kernel"
