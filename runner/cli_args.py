@@ -20,10 +20,9 @@ SET = ("BLOCK.PARAM=VALUE sets a block parameter, GROUP.KEY=VALUE a named value 
        "repeatable")
 INCOMPLETE = ("also read run folders that are incomplete or do not match their run.json "
               "(refused by default)")
-ENGINE = ("step loop of the runs: python (generated Python), compiled (numba; every block "
-          "needs a kernel), auto (compiled when the run is long enough to pay), best "
-          "(compiled, once per worker, when every block has a kernel) (default: "
-          "$LEGCOSIM_ENGINE, else auto)")
+ENGINE = ("step loop of the runs: compiled (the kernels compiled by numba, each once, then "
+          "from the cache), python (the same kernel functions run as Python), auto and best "
+          "(compiled when numba is installed) (default: $LEGCOSIM_ENGINE, else auto)")
 
 
 class Parser(argparse.ArgumentParser):
@@ -103,12 +102,13 @@ def build_parser(cmds, version: str) -> argparse.ArgumentParser:
     r.add_argument("-q", "--quiet", action="store_true", help="no progress bar and no 'ok' "
                    "line (problems are still reported on stderr)")
     r.add_argument("--engine", choices=("auto", "python", "compiled"), default=None,
-                   help="step loop: python (generated Python), compiled (numba, when every "
-                   "block has a kernel; the first run of a diagram compiles it, up to half "
-                   "a minute, later runs load it from the cache), auto (compiled when the "
-                   "run is long enough to pay) (default: $LEGCOSIM_ENGINE, else auto)")
+                   help="step loop: compiled (the kernels compiled by numba, each once, then "
+                   "from the cache), python (the same kernel functions run as Python: "
+                   "breakpoints, tracebacks), auto (compiled when numba is installed) "
+                   "(default: $LEGCOSIM_ENGINE, else auto)")
     r.add_argument("--debug", action="store_true",
-                   help="on failure, print the failing block's traceback (through the loop)")
+                   help="on failure, print the failing block's traceback (with --engine "
+                   "python, down to the kernel function's line)")
     r.set_defaults(fn=cmds._cmd_run)
 
     v = sub.add_parser("validate", help="check a diagram without running it",
