@@ -269,12 +269,14 @@ class System:
                     if new:
                         notify(f"compiling {new} kernel function{'s' if new != 1 else ''} "
                                "(once, then cached)")
+                t_c = _time.perf_counter()
                 lp = loop.Loop(plan, log_every, compiled=use)
                 while jit.notes:  # what the cache did (a corrupt entry rebuilt, refused)
                     m = jit.notes.pop(0)
                     if notify is not None:
                         notify(m)
-                compile_s = jit.stats["seconds"] - before["seconds"]
+                # compiling or loading the kernels and the loop (numba's import included)
+                compile_s = _time.perf_counter() - t_c if use else 0.0
                 compiled_now = jit.stats["compiled"] > before["compiled"]
             t_loop = _time.perf_counter()  # wall_s: the loop's; setup_s: setup, cache load
             setup_s, wall0 = t_loop - wall0 - compile_s, t_loop

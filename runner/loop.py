@@ -197,7 +197,10 @@ class Loop:
                 why = blk.why_not_compiled() if hasattr(blk, "why_not_compiled") else None
                 p.interpreted[p.order[b]] = why or "it has no kernel"
             self.fo[b], self.fu[b] = fo, fu
-        self._T0 = np.zeros((1, len(p.cols) + 1))
+        # the loop itself, compiled or loaded now (zero ticks), not in the first chunk's time
+        self.nb.run(0, 0, 0, p.step, self.le, self.fo, self.fu, p.per, p.P, p.pp, p.S, p.ss,
+                    p.U, p.uu, p.G, p.X, p.yy, np.zeros((1, len(p.cols) + 1)), p.cols,
+                    np.zeros(4, dtype=np.int64))
 
     # -- one Python call (a Python block in either walker) ------------------------------
     def _python_call(self, b: int, ph: int, t: float) -> None:
