@@ -15,8 +15,8 @@ nothing new; only a new or edited function pays for its own compile. The folder:
 ``$LEGCOSIM_CACHE_DIR``, else ``$XDG_CACHE_HOME/legcosim`` or ``~/.cache/legcosim``.
 
 numba semantics chosen to match the interpreted path: ``error_model="numpy"`` (``x / 0.0`` is
-inf, as for numpy scalars) and ``boundscheck=True`` (an index out of range raises IndexError
-instead of reading memory). This module imports numba when it is used, not when imported.
+inf, as for numpy scalars), and for kernels outside legcosim ``boundscheck=True`` (an index
+out of range raises IndexError instead of reading memory; :func:`options`). This module imports numba when it is used, not when imported.
 """
 from __future__ import annotations
 
@@ -104,7 +104,13 @@ def digest(fn: Callable) -> str:
     return hashlib.sha256("\0".join(parts).encode()).hexdigest()[:24]
 
 
-_OPTIONS = dict(error_model="numpy", boundscheck=True)
+def options(f: Callable) -> dict:
+    """numba's options for a kernel function or helper: numpy's error model always; bounds
+    checks for code outside legcosim (a user's index out of range raises IndexError, as in
+    Python); legcosim's own kernels index within the layouts their tests check, and compile
+    and run faster without them."""
+    own = (f.__module__ or "").startswith("legcosim.")
+    return dict(error_model="numpy", boundscheck=not own)
 _JITABLE: set[int] = set()
 _DIGESTS: dict[int, tuple[Callable, str]] = {}  # kernel function -> its digest, for the locator
 _LOCATOR = None
@@ -201,7 +207,7 @@ def address(fn: Callable, which: str) -> int:
 
     for h in helpers(fn):
         if id(h) not in _JITABLE:
-            register_jitable(**_OPTIONS)(h)
+            register_jitable(**options(h))(h)
             _JITABLE.add(id(h))
     sig = signature(which)
     _install_locator()
@@ -213,7 +219,7 @@ def address(fn: Callable, which: str) -> int:
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", numba.NumbaWarning)  # (one it cannot cache)
-                disp = numba.njit(sig, cache=why is None, **_OPTIONS)(fn)
+                disp = numba.njit(sig, cache=why is None, **options(fn))(fn)
             break
         except Exception as e:  # noqa: BLE001 - numba's typing errors are many classes
             typing = isinstance(e, numba.core.errors.NumbaError)
