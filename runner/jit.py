@@ -33,7 +33,7 @@ import types as pytypes
 import warnings
 from typing import Callable
 
-_FORMAT = "legcosim kernel 1"  # change to invalidate every cached function
+_FORMAT = "legcosim kernel 2"  # change to invalidate every cached function
 OUTPUTS, UPDATE = "outputs", "update"
 
 
