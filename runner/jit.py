@@ -21,10 +21,10 @@ out of range raises IndexError instead of reading memory; :func:`options`). This
 from __future__ import annotations
 
 import contextlib
+import functools
 import hashlib
 import importlib.metadata
 import importlib.util
-import inspect
 import os
 import shutil
 import sys
@@ -87,21 +87,39 @@ def helpers(fn: Callable) -> list[Callable]:
     return list(seen.values())
 
 
-def _source(f: Callable) -> str:
-    try:
-        return inspect.getsource(f)
-    except (OSError, TypeError):  # no file (typed at a prompt): its code object instead
-        c = f.__code__
-        return repr((c.co_code, c.co_consts, c.co_names))
+def _code_text(code) -> str:
+    """What a code object computes, as text: its bytecode, names and constants (nested code
+    objects likewise), not its line numbers or file name: an edit that changes what a
+    function does changes this; moving it or editing a comment does not."""
+    consts = [_code_text(c) if isinstance(c, pytypes.CodeType) else repr(c)
+              for c in code.co_consts]
+    return repr((code.co_code.hex(), code.co_names, code.co_varnames, code.co_freevars,
+                 code.co_argcount, code.co_flags, consts))
+
+
+_KEYS: dict[int, tuple[Callable, str]] = {}
+
+
+@functools.cache
+def _versions() -> tuple[str, str]:
+    return importlib.metadata.version("numba"), importlib.metadata.version("numpy")
 
 
 def digest(fn: Callable) -> str:
-    """The cache key of ``fn``: its source, its helpers' and the versions."""
-    parts = [_FORMAT, sys.version, importlib.metadata.version("numba"),
-             importlib.metadata.version("numpy")]
+    """The cache key of ``fn``: what it and every helper it reaches compute (their code
+    objects), the module-level numbers they read, and the versions."""
+    hit = _KEYS.get(id(fn))
+    if hit is not None and hit[0] is fn:
+        return hit[1]
+    parts = [_FORMAT, sys.version, *_versions()]
     for f in [fn] + helpers(fn):
-        parts += [f.__module__ or "", f.__qualname__, _source(f)]
-    return hashlib.sha256("\0".join(parts).encode()).hexdigest()[:24]
+        g = f.__globals__
+        numbers = sorted((n, repr(g[n])) for n in f.__code__.co_names
+                         if isinstance(g.get(n), (int, float, bool, str, tuple)))
+        parts += [f.__module__ or "", f.__qualname__, _code_text(f.__code__), repr(numbers)]
+    key = hashlib.sha256("\0".join(parts).encode()).hexdigest()[:24]
+    _KEYS[id(fn)] = (fn, key)
+    return key
 
 
 def options(f: Callable) -> dict:
