@@ -277,12 +277,12 @@ def write_trace_files(folder: str, columns: list[str], rows: np.ndarray) -> list
     """``traces.csv`` and ``traces.parquet`` of one float table, by pyarrow (its C++ writers;
     the CSV's numbers are the shortest text that reads back to the same double); their
     ``files`` entries for ``run.json``."""
-    import pyarrow as pa
     import pyarrow.csv as pcsv
     import pyarrow.parquet as pq
 
-    cols = np.ascontiguousarray(rows.T) if rows.size else np.zeros((len(columns), 0))
-    table = pa.table([pa.array(c, type=pa.float64()) for c in cols], names=list(columns))
+    from .arrow import float_table
+
+    table = float_table(columns, rows)
     csv = os.path.join(folder, "traces.csv")
     with open(csv, "wb") as f:
         f.write(_csv_header(columns).encode())

@@ -206,11 +206,11 @@ class Stream:
 def _write_synced(rows: np.ndarray, columns: list[str], path: str) -> None:
     """``rows`` as a Parquet file, one float column each (pyarrow directly: a third of the
     time pandas takes for a wide trace), on disk before it is renamed into place."""
-    import pyarrow as pa
     import pyarrow.parquet as pq
 
-    cols = np.ascontiguousarray(rows.T)
-    pq.write_table(pa.table([pa.array(c) for c in cols], names=list(columns)), path)
+    from .arrow import float_table
+
+    pq.write_table(float_table(columns, rows), path)
     with open(path, "rb") as f:
         os.fsync(f.fileno())
 
