@@ -302,6 +302,60 @@ def compile_named(job: tuple[str, str, str]) -> bool:
     return stats["compiled"] > before
 
 
+def _size(f: Callable) -> int:
+    """A measure of the work of compiling ``f``: the bytecode of it and its helpers."""
+    return sum(len(g.__code__.co_code) for g in [f] + helpers(f))
+
+
+def _importable(f: Callable) -> bool:
+    """Whether another process finds ``f`` by its module and name (a module of a package,
+    not a diagram's ``python:`` file loaded under a name of its own)."""
+    mod = sys.modules.get(f.__module__ or "")
+    spec = getattr(mod, "__spec__", None)
+    return spec is not None and spec.name == f.__module__ and \
+        "<locals>" not in f.__qualname__ and importlib.util.find_spec(f.__module__) is not None
+
+
+def compile_all(jobs: list[tuple[Callable, str]], workers: int | None = None) -> None:
+    """Compile (or load) every ``(function, which)``; the ones not in the cache are shared
+    with a second process when there are several and a second core (each is compiled once,
+    in one of the two; this process then loads the other's from the cache)."""
+    todo = [(f, w) for f, w in jobs if not known(f)]
+    workers = (os.cpu_count() or 1) - 1 if workers is None else workers
+    far = []
+    if workers >= 1 and len(todo) >= 4 and cache_refused() is None:
+        todo.sort(key=lambda j: -_size(j[0]))
+        load = {"here": 0, "there": 3000}  # (the other process starts: numba's import)
+        here = []
+        for f, w in todo:
+            side = "there" if _importable(f) and load["there"] < load["here"] else "here"
+            (far if side == "there" else here).append((f, w))
+            load[side] += _size(f)
+        todo = here
+    pool = None
+    if far:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"))
+        futs = [pool.submit(compile_named, (f.__module__, f.__qualname__, w)) for f, w in far]
+    try:
+        for f, w in todo:
+            try:
+                address(f, w)
+            except CompileError:
+                pass  # (the engine asks again, and says why)
+        if pool is not None:
+            for fut in futs:
+                try:
+                    fut.result()
+                except Exception:  # noqa: BLE001 - compiled here instead, when asked
+                    pass
+    finally:
+        if pool is not None:
+            pool.shutdown()
+
+
 def loop_module():
     """:mod:`.nbloop`, imported with numba's cache in this cache folder."""
     mod = sys.modules.get("legcosim.runner.nbloop")

@@ -180,6 +180,10 @@ class Loop:
 
         p = self.plan
         self.nb = jit.loop_module()
+        # every kernel function of the plan, those not in the cache compiled by two processes
+        jit.compile_all([(f, w) for k in p.kernels if k is not None
+                         for f, w in ((k.outputs, jit.OUTPUTS), (k.update, jit.UPDATE))
+                         if f is not None])
         nb = len(p.blocks)
         self.fo = np.zeros(nb, dtype=np.int64)
         self.fu = np.zeros(nb, dtype=np.int64)
