@@ -63,7 +63,7 @@ def run(k0, k1, n_ticks, h, le, fo, fu, per, P, pp, S, ss, U, uu, G, X, yy, T, c
         if ph == 0:
             while b < nb:
                 a = fo[b]
-                if a != 0 and k % per[b] == 0:
+                if a != 0 and (per[b] == 1 or k % per[b] == 0):
                     W[1] = 0
                     W[2] = b
                     if a < 0:
@@ -73,7 +73,7 @@ def run(k0, k1, n_ticks, h, le, fo, fu, per, P, pp, S, ss, U, uu, G, X, yy, T, c
                     call_outputs(a, P[pp[b]:pp[b + 1]], S[ss[b]:ss[b + 1]],
                                  U[uu[b]:uu[b + 1]], X[yy[b]:yy[b + 1]], t)
                 b += 1
-            if k % le == 0:
+            if le == 1 or k % le == 0:
                 T[j, 0] = t
                 for c in range(cols.size):
                     T[j, c + 1] = X[cols[c]]
@@ -93,7 +93,7 @@ def run(k0, k1, n_ticks, h, le, fo, fu, per, P, pp, S, ss, U, uu, G, X, yy, T, c
             b = 0
         while b < nb:
             a = fu[b]
-            if a != 0 and k % per[b] == 0:
+            if a != 0 and (per[b] == 1 or k % per[b] == 0):
                 W[1] = 1
                 W[2] = b
                 if a < 0:
