@@ -50,6 +50,7 @@ from typing import Any
 import numpy as np
 
 from legcosim.blocks.base import REQUIRED, Block, BlockError, Param, Port, TerminateSimulation
+from legcosim.blocks.kernel import KernelBlock
 
 from .calls import NativeCalls
 from .compiled import CompiledFMU
@@ -65,7 +66,7 @@ _concatenate = np.concatenate
 _sum = sum
 
 
-class FMUBlock(FMULifeCycle, CompiledFMU, GeneralStep, Block):
+class FMUBlock(FMULifeCycle, CompiledFMU, GeneralStep, KernelBlock, Block):
     """A co-simulation FMU (FMI 2.0 or 3.0) stepped with the block's sample period.
 
     Equations: those of the FMU. The block itself implements the zero-order-hold master
@@ -289,8 +290,7 @@ class FMUBlock(FMULifeCycle, CompiledFMU, GeneralStep, Block):
             bad = self._nonfinite(t + self.dt, f"read after {self._names[1]}(t={t!r}, "
                                   f"dt={self.dt!r})")
             if bad is not None:  # raised by the next outputs(), at the time it belongs to
-                self._bad = bad
-                self._pending = True
+                self._pend_bad(bad)
 
     def _set_inputs(self, t, u) -> None:
         """Set the Float64 inputs ``u`` (one fmi2SetReal / fmi3SetFloat64 call)."""

@@ -1,56 +1,82 @@
-"""The ``fmu`` block in the compiled step loop (a mixin of :class:`~.block.FMUBlock`).
+"""The ``fmu`` block in the compiled engine (a mixin of :class:`~.block.FMUBlock`).
 
-An FMU block with Float64 scalar ports, not isolated and without direct feedthrough describes
-itself to :mod:`legcosim.runner.compiled` by a kernel whose statements call the FMU through
-its C function pointers (:mod:`.nbcalls`): ``outputs`` reads the output buffer, ``update``
-writes the inputs into the input buffer and calls set / doStep / get -- the calls of
-:meth:`FMUBlock.update`, with the same arguments (the time ``k * h`` of the loop, the block's
-``dt``), so the traces are bit-identical to the interpreted path. Every address (functions,
-instance, value references, buffers, FMI 3.0 out-flags) is an integer attribute that the loop
-reads at run time (``ints``), never a constant of the cached machine code.
+An FMU block that is not isolated, has Float64 ports only (scalar or vector) and no direct
+feedthrough describes itself by the kernel ``Kernel(fmu_outputs, fmu_update, native=True)``
+of :mod:`.nbcalls`: ``fmu_outputs`` reads the output buffer, ``fmu_update`` writes the inputs
+into the input buffer and calls set / doStep / get through the FMU's C function pointers --
+the calls of :meth:`FMUBlock.update`, with the same arguments (the time ``k * h`` of the loop,
+the block's ``dt``), so the traces are bit-identical to the interpreted path. What the FMU is
+(addresses of the functions, the instance, the value references, the buffers, the FMI 3.0
+out-flags; the counts, ``dt``, ``noSetFMUStatePriorToCurrentPoint``) is the block's
+parameter array ``p`` (:meth:`CompiledFMU.pack`, after ``setup``), never a constant of the
+cached machine code. The kernel is native: only the compiled engine calls it; the
+interpreted engine calls the block's own methods.
 
 Everything but the plain step goes back to Python: a status the interpreted path does not
-simply accept (Discard, Error, Fatal; the FMU's request to stop; a non-finite output) makes the
-kernel *escape* (``escape = code``, :mod:`.nbcalls`), and :meth:`CompiledFMU.resume_update`
-finishes that update as :meth:`FMUBlock.update` would (the same exception and message, the same
-stop request); the run then goes on in the interpreted loop. While the block has work that
-only Python does (finishing initialization at the first ``outputs``, a pending failure or stop)
-:meth:`CompiledFMU.needs_python` says so and the engine runs those ticks interpreted. The
-FMU's log messages reach the block's log as before (its C callbacks are called from the
-loop). This module does not import numba; the generated loop imports :mod:`.nbcalls`.
+simply accept (Discard, Error, Fatal; the FMU's request to stop; a non-finite output) makes
+the kernel store its escape code in the state array and raise
+:class:`~legcosim.blocks.kernel.Escape`, and :meth:`CompiledFMU.escaped` finishes that call
+as :meth:`FMUBlock.update` would (the same exception and message, the same stop request).
+While the block has work that only Python does (finishing initialization at the first
+``outputs``, a pending failure or stop, no instance) the flag ``s[NEEDS_PY]`` is set and the
+block's Python methods run its calls; the Python side keeps that flag current
+(:meth:`CompiledFMU._sync_flag`). The FMU's log messages reach the block's log as before (its
+C callbacks are called from the loop). This module does not import numba.
+
+Layouts (the same numbers in :mod:`.nbcalls`, which checks them when imported): ``p`` as
+:data:`P_NAMES`, ``s`` as :data:`S_NAMES`.
 """
 from __future__ import annotations
 
 import ctypes
-from dataclasses import dataclass
 
-from legcosim.blocks.kernel import Kernel, port_names
+from legcosim.blocks.kernel import Kernel
 
-__all__ = ["CompiledFMU", "NativeKernel"]
+from .errors import FMUError
 
-_NBCALLS = "legcosim.runner.fmu.nbcalls"
-_SET, _STEP, _GET = 1, 2, 3  # as in .nbcalls (kept free of a numba import)
+__all__ = ["CompiledFMU", "KERNEL", "P_NAMES", "S_NAMES"]
 
-
-@dataclass(frozen=True)
-class NativeKernel(Kernel):
-    """A kernel that calls native code: ``ints`` are attributes holding integers (addresses,
-    sizes) the compiled loop reads at run time, ``imports`` ``(module, names)`` of the
-    numba-callable functions its statements call, ``escapes``: its ``update`` may assign
-    ``escape`` a nonzero code, on which the loop stops and the block's ``resume_update`` runs
-    (see :mod:`legcosim.runner.compiled`). It has no Python form: on the interpreted path the
-    block runs its own methods."""
-
-    ints: tuple[str, ...] = ()
-    imports: tuple[tuple[str, tuple[str, ...]], ...] = ()
-    escapes: bool = False
+P_NAMES = ("version", "set", "step", "get", "instance", "in_vr", "out_vr", "in_buf",
+           "out_buf", "nvr_in", "n_in", "nvr_out", "n_out", "dt", "noset", "ev", "term",
+           "early", "last")
+(VERSION, F_SET, F_STEP, F_GET, INST, IN_VR, OUT_VR, IN_BUF, OUT_BUF, NVR_IN, N_IN, NVR_OUT,
+ N_OUT, DT, NOSET, EV, TERM, EARLY, LAST) = range(19)
+S_NAMES = ("needs_python", "code", "stepped")
+NEEDS_PY, CODE, STEPPED = range(3)
+SET, STEP, GET, NONFINITE = 1, 2, 3, 4  # stages of an escape code (16 * stage + status)
+EXACT = 2 ** 53  # integers below this are exact as doubles
 
 
-_ADDR = ("set", "step", "get", "instance", "in_vr", "out_vr", "in_buf", "out_buf")
+def _nbcalls():
+    from . import nbcalls
+
+    return nbcalls
+
+
+class _FMUKernel(Kernel):
+    """``Kernel(nbcalls.fmu_outputs, nbcalls.fmu_update, native=True)``, whose functions
+    import :mod:`.nbcalls` (and numba) when the compiled engine first reads them: a run with
+    ``engine="python"`` or a block that is only built imports no numba."""
+
+    native = True
+
+    def __init__(self):  # (the fields are the properties below)
+        pass
+
+    outputs = property(lambda self: _nbcalls().fmu_outputs)
+    update = property(lambda self: _nbcalls().fmu_update)
+    __eq__ = object.__eq__
+    __hash__ = object.__hash__
+
+    def __repr__(self) -> str:
+        return "Kernel(fmu_outputs, fmu_update, native=True)  # legcosim.runner.fmu.nbcalls"
+
+
+KERNEL = _FMUKernel()
 
 
 class CompiledFMU:
-    """Methods of :class:`FMUBlock` for the compiled step loop."""
+    """Methods of :class:`FMUBlock` for the compiled engine."""
 
     def why_not_compiled(self) -> str | None:
         """``None`` when the block can run in the compiled loop, else why not."""
@@ -60,112 +86,102 @@ class CompiledFMU:
             return "it has ports of other types than Float64"
         if self._direct:
             return "its outputs depend directly on its inputs"
+        bad = [k for k, a in self._addresses().items() if not 0 <= a < EXACT]
+        if bad:
+            return (f"the address of its {P_NAMES[bad[0]]} ({self._addresses()[bad[0]]:#x}) "
+                    "is not exact as a double")
         return None
 
-    def kernel(self) -> NativeKernel | None:
-        if self.why_not_compiled() is not None:
-            return None
-        v = self.fmi_version
-        # the element names of the compiled loop: u0 for a scalar port, u1_0, u1_1, ... for
-        # the elements of a vector port; the buffers hold the values in port order
-        ins = [x for i, g in enumerate(self._in_groups) for x in port_names("u", i, g.width)]
-        outs = [x for i, g in enumerate(self._out_groups) for x in port_names("y", i, g.width)]
-        nvr_in = sum(len(g.variables) for g in self._in_groups)
-        nvr_out = sum(len(g.variables) for g in self._out_groups)
-        outputs = "\n".join(f"{y} = fmu_peek(self._nc_out_buf, {i})" for i, y in enumerate(outs))
-        upd = [f"fmu_poke(self._nc_in_buf, {i}, {u})" for i, u in enumerate(ins)]
-        common = ("self._nc_set, self._nc_step, self._nc_get, self._nc_instance, "
-                  "self._nc_in_vr, {nin}self._nc_in_buf, self._nc_out_vr, {nout}"
-                  "self._nc_out_buf, t, self.dt, self._nc_noset")
-        if v == 2:
-            args = common.format(nin=f"{nvr_in}, ", nout=f"{nvr_out}, ")
-            upd.append(f"escape = fmi2_update({args})")
-        else:
-            args = common.format(nin=f"{nvr_in}, {len(ins)}, ",
-                                 nout=f"{nvr_out}, {len(outs)}, ")
-            upd.append(f"escape = fmi3_update({args}, self._nc_ev, self._nc_term, "
-                       "self._nc_early, self._nc_last)")
-        ints = tuple(f"_nc_{a}" for a in _ADDR) + ("_nc_noset",) + (
-            ("_nc_ev", "_nc_term", "_nc_early", "_nc_last") if v == 3 else ())
-        return NativeKernel(outputs=outputs, update="\n".join(upd), ints=ints,
-                            imports=((_NBCALLS, ("fmu_peek", "fmu_poke",
-                                                 f"fmi{v}_update")),),
-                            escapes=True)
+    def kernel(self) -> Kernel | None:
+        return KERNEL if self.why_not_compiled() is None else None
 
-    def _nc_addresses(self) -> dict:
-        """The integers of the kernel for the set-up instance (cached per instance)."""
-        c = self.native()
-        cache = self.__dict__.get("_nc_cache")
-        if cache is not None and cache[0] is c:
-            return cache[1]
-        a = c.addresses()
-        d = {k: int(a[k]) for k in ("set", "step", "get", "instance", "in_buf", "out_buf")}
-        d["in_vr"] = ctypes.addressof(c.in_vr)
-        d["out_vr"] = ctypes.addressof(c.out_vr)
+    def _addresses(self) -> dict[int, int]:
+        """Index in ``p`` -> address, for the set-up instance (empty without one)."""
+        c = self._native
+        if self._slave is None or c is None:
+            return {}
+        a = {F_SET: c.address(c.names[0]), F_STEP: c.address(c.names[1]),
+             F_GET: c.address(c.names[2]), INST: c.comp, IN_VR: ctypes.addressof(c.in_vr),
+             OUT_VR: ctypes.addressof(c.out_vr), IN_BUF: ctypes.addressof(c.in_buf),
+             OUT_BUF: ctypes.addressof(c.out_buf)}
         if c.flags is not None:
-            for k, f in zip(("ev", "term", "early", "last"), c.flags):
-                d[k] = ctypes.addressof(f)
-        # doStep's noSetFMUStatePriorToCurrentPoint: false for an FMU whose state the loop
-        # may set back (a failing chunk is replayed from its start, see .handover)
-        d["noset"] = 0 if self.can_rewind() else 1
-        self.__dict__["_nc_cache"] = (c, d)
-        return d
+            for k, f in zip((EV, TERM, EARLY, LAST), c.flags):
+                a[k] = ctypes.addressof(f)
+        return {k: int(v) for k, v in a.items()}
 
-    def needs_python(self) -> bool:
-        """True while the next tick needs the block's Python methods: initialization to
+    def pack(self):
+        """``p`` (:data:`P_NAMES`: the addresses, counts, ``dt`` and doStep's
+        noSetFMUStatePriorToCurrentPoint of the set-up instance, as the Python step passes
+        them) and ``s`` (:data:`S_NAMES`). Without an instance the addresses are 0 and the
+        kernel hands every call to Python. Refuses an address not exact as a double."""
+        p = [0.0] * len(P_NAMES)
+        p[VERSION] = float(self.fmi_version)
+        p[DT] = float(self.dt)
+        p[NOSET] = 1.0
+        c = self._native
+        for k, a in self._addresses().items():
+            if not 0 <= a < EXACT:
+                raise FMUError(f"FMU block '{self.name}': the address of its {P_NAMES[k]} "
+                               f"({a:#x}) is not exact as a double", "pack")
+            p[k] = float(a)
+        if self._slave is not None and c is not None:
+            p[NVR_IN], p[N_IN], p[NVR_OUT], p[N_OUT] = c.nvr_in, c.nin, c.nvr_out, c.nout
+            p[DT] = c.dt_c.value                     # doStep's communicationStepSize
+            p[NOSET] = float(int(c.step_tail[0].value))
+        return p, [1.0 if self._needs_python() else 0.0, 0.0, 0.0]
+
+    def _needs_python(self) -> bool:
+        """True while the next call needs the block's Python methods: initialization to
         finish at the first ``outputs``, a failure or stop request pending, no instance."""
         return bool(self._pending or self._slave is None or self._failed
                     or self._native is None)
 
-    def can_rewind(self) -> bool:
-        """Whether the FMU can save and restore its state (``canGetAndSetFMUstate``): the
-        compiled loop then replays a failing chunk from its start with the interpreted one."""
-        return bool(getattr(self.model_description.coSimulation, "canGetAndSetFMUstate",
-                            False))
+    def _sync_flag(self) -> None:
+        """Keep ``s[NEEDS_PY]`` current (called wherever :meth:`_needs_python` may change)."""
+        a = self.__dict__.get("_arrays")
+        if a is not None and a[1].size > NEEDS_PY:
+            a[1][NEEDS_PY] = 1.0 if self._needs_python() else 0.0
 
-    def save_state(self) -> None:
-        """fmiGetFMUstate now (at the start of a compiled chunk); the previous one is freed."""
-        self.drop_state()
-        s = self._slave
-        name = "fmi2GetFMUstate" if self.fmi_version == 2 else "fmi3GetFMUState"
-        self.__dict__["_nc_saved"] = (s, self._call(name, s.getFMUState))
+    def _take_outputs(self, stage: int = 0) -> None:
+        """After compiled steps the output buffer is newer than the Python copy ``_y`` (what
+        ``outputs`` returns): bring it up to date (not from a get that failed)."""
+        a = self.__dict__.get("_arrays")
+        if a is not None and a[1].size > STEPPED and a[1][STEPPED] != 0.0:
+            a[1][STEPPED] = 0.0
+            if stage != GET and self._native is not None:
+                self._convert_outputs()
 
-    def restore_state(self) -> None:
-        """fmiSetFMUstate back to the saved state, and read its outputs (the block's copy)."""
-        s, state = self.__dict__["_nc_saved"]
-        name = "fmi2SetFMUstate" if self.fmi_version == 2 else "fmi3SetFMUState"
-        self._call(name, s.setFMUState, state)
-        self._read_outputs()
+    def escaped(self, phase: int, t, *u):
+        """Finish the call the kernel handed back (phase 0: ``outputs``, returning them; 1:
+        ``update``) as the Python method would: with escape code 0 the whole call, else the
+        rest of the update after the compiled FMI calls (:meth:`_resume`)."""
+        s = self.state
+        code = int(s[CODE])
+        s[CODE] = 0.0
+        try:
+            self._take_outputs(code // 16)
+            if phase == 0:
+                return self.outputs(t, *u)
+            if code == 0:
+                return self.update(t, *u)
+            return self._resume(code, t, *u)
+        finally:
+            self._sync_flag()
 
-    def drop_state(self) -> None:
-        """Free the saved state (before the instance is freed)."""
-        saved = self.__dict__.pop("_nc_saved", None)
-        if saved is not None and saved[0] is self._slave and not self._fatal:
-            try:
-                saved[0].freeFMUState(saved[1])
-            except Exception:  # noqa: BLE001 - the instance failed meanwhile: nothing to do
-                pass
-
-    def sync_from_compiled(self) -> None:
-        """The compiled loop read the outputs into the buffer: make the Python-side copy
-        (what ``outputs`` returns) current before the interpreted loop takes over."""
-        if self._slave is not None and self._native is not None:
-            self._convert_outputs()
-
-    def resume_update(self, code: int, t, *u) -> None:
-        """Finish the update at ``t`` that the compiled loop left with escape ``code``
+    def _resume(self, code: int, t, *u) -> None:
+        """Finish the update at ``t`` that the kernel left with escape ``code``
         (``16 * stage + status``), as :meth:`FMUBlock.update` goes on after that call."""
         stage, st = divmod(int(code), 16)
-        if stage == _SET:
+        if stage == SET:
             raise self._fail(self._names[0], st,
                              detail=f" for inputs {self._input_text(u)} at t={t!r}")
-        if stage == _STEP:
+        if stage == STEP:
             self._step_status(t, st)
             if self._stop is not None:
                 return
             st = self._f_get(*self._get_args)
-            stage = _GET
-        if stage == _GET and st > 1:
+            stage = GET
+        if stage == GET and st > 1:
             raise self._fail(self._names[2], st, detail=f" after the step from t={t!r}")
         self._convert_outputs()
         x = sum(self._out_mv)
@@ -173,15 +189,4 @@ class CompiledFMU:
             bad = self._nonfinite(t + self.dt, f"read after {self._names[1]}(t={t!r}, "
                                   f"dt={self.dt!r})")
             if bad is not None:  # raised by the next outputs(), at the time it belongs to
-                self._bad = bad
-                self._pending = True
-
-
-def _address_property(key: str):
-    return property(lambda self: self._nc_addresses()[key],
-                    doc=f"the kernel's integer '{key}' (see CompiledFMU._nc_addresses)")
-
-
-for _k in _ADDR + ("noset", "ev", "term", "early", "last"):
-    setattr(CompiledFMU, f"_nc_{_k}", _address_property(_k))
-del _k
+                self._pend_bad(bad)

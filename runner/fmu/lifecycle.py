@@ -48,6 +48,7 @@ class FMULifeCycle:
             self._failed = True
         if status is not None and status >= 4:
             self._fatal = True
+        self._sync_flag()
         label = status_name(status)
         msg = (f"FMU block '{self.name}' ({self._path.name}): {function} "
                f"returned {label}{detail}{self._messages()}")
@@ -94,6 +95,7 @@ class FMULifeCycle:
         from fmpy.fmi3 import FMU3Slave
         if self._slave is not None or self._unzipdir:  # set up before: start afresh
             self.close()
+        self.__dict__.pop("_arrays", None)  # a new instance: pack() anew (its addresses)
         self._failed = self._fatal = False
         self._bad = None
         self.log.clear()
@@ -229,6 +231,7 @@ class FMULifeCycle:
             # so that bad parameter values fail in setup, not at the first step
             self._read_outputs()
             self._pending = self._in_init = True
+            self._sync_flag()
             return
         self._exit_initialization()
 
@@ -240,6 +243,7 @@ class FMULifeCycle:
             self._call("fmi3ExitInitializationMode", s.exitInitializationMode)
         self._initialized = True
         self._pending = self._in_init = False
+        self._sync_flag()
         self._read_outputs()
         bad = self._nonfinite(0.0, "the initial outputs")
         if bad is not None:
@@ -273,8 +277,10 @@ class FMULifeCycle:
 
         After Fatal no FMI function may be called for the FMU (FMI 2.0 / 3.0): the instance
         and its library are then left as they are (only the files are removed)."""
+        self._take_outputs()  # (after a compiled run: the outputs it ended with)
         slave, self._slave = self._slave, None
         self._pending = self._in_init = False
+        self._sync_flag()
         try:
             if slave is not None and self._fatal:
                 self._abandoned = slave  # keep the object; never call into it again

@@ -105,8 +105,7 @@ class GeneralStep:
             bad = self._nonfinite(t + self.dt, f"read after {self._names[1]}(t={t!r}, "
                                   f"dt={self.dt!r})")
             if bad is not None:
-                self._bad = bad
-                self._pending = True
+                self._pend_bad(bad)
 
     def _step_status(self, t, st) -> None:
         """After a doStep that did not simply succeed: a Warning is fine; a request to stop
@@ -178,6 +177,12 @@ class GeneralStep:
                         f"{', '.join(bad[:4])}{more} at t={t_out:.12g} ({when})"
                         f"{self._messages()}", self._names[2], 0, tuple(self.log))
 
+    def _pend_bad(self, bad: FMUError) -> None:
+        """The non-finite output ``bad``, read after a step, is raised by the next call."""
+        self._bad = bad
+        self._pending = True
+        self._sync_flag()
+
     def _input_text(self, u) -> str:
         return ", ".join(f"{p.name}={x!r}" for p, x in zip(self.in_ports, u))
 
@@ -215,6 +220,7 @@ class GeneralStep:
             f"t={when:.12g} in the step from t={t!r}: {how}{self._messages()}")
         self._stop_at = t + self.dt  # the time of the last sample (the end of this step)
         self._pending = True
+        self._sync_flag()
 
     def stop_request(self):
         """``(time of the last sample, reason)`` if the FMU asked to stop and no later
