@@ -16,10 +16,10 @@ Protocol (the engine's, see ``runner/engine.py``): at tick k the block's outputs
 
 * Getting an output computes ``outputs(t_k, u)`` from the inputs set so far and leaves the
   block as it was (a getter never changes the block: blocks may change state in ``outputs``,
-  e.g. a motor that starts on its reference): a block whose outputs are its kernel's gets back
-  the attributes its ``outputs`` statements assign, any other block is called on a copy. A function block's outputs therefore follow its inputs
-  at the same communication point (direct feedthrough, declared in ModelStructure), a stateful
-  block's do not.
+  e.g. a motor that starts on its reference): a block whose outputs are its kernel's gets its
+  state array back (a kernel block's whole state, ``blk.state``), any other block is called on
+  a copy. A function block's outputs therefore follow its inputs at the same communication
+  point (direct feedthrough, declared in ModelStructure), a stateful block's do not.
 * ``doStep(t_k, h)`` calls the block's own ``outputs(t_k, u)`` and ``update(t_k, u)`` and moves
   to tick k+1. Time is kept as an integer tick: t_k = t_start + k*dt, whatever the master's
   floating-point sum of step sizes.
@@ -47,7 +47,7 @@ from pythonfmu import Fmi2Slave as _PyFmi2Slave
 from pythonfmu.enums import Fmi2Status
 from pythonfmu.variables import Boolean, Integer, Real, String
 
-from legcosim.blocks.kernel import KernelBlock, assigned
+from legcosim.blocks.kernel import KernelBlock
 
 __all__ = ["BlockSlave"]
 
@@ -76,7 +76,6 @@ class BlockSlave(_PyFmi2Slave):
         self._t0 = 0.0
         self._blk = None
         self._y = None          # cached outputs for the current inputs and tick
-        self._peek_kernel = self._peek_names = None  # see _assigned
         self._k = 0             # tick
         self._j = 0             # communication step within the tick
         self._stepped = False
@@ -191,32 +190,17 @@ class BlockSlave(_PyFmi2Slave):
 
     def _peek(self, t):
         """The block's outputs at ``t`` for the inputs set so far, the block left as it was: a
-        block whose outputs are its kernel's gets back the attributes the kernel's ``outputs``
-        statements assign (all they can change), any other block is called on a copy."""
+        block whose outputs are its kernel's gets its state array back (all that a kernel's
+        ``outputs(p, s, u, y, t)`` can change), any other block is called on a copy."""
         blk = self._blk
-        names = self._assigned(blk)
-        if names is None:
+        if not _kernel_outputs(blk):
             return copy.deepcopy(blk).outputs(t, *self._u)
-        d = blk.__dict__
-        saved = {n: d[n] for n in names if n in d}
+        s = blk.state  # (the live array: made again at each setup)
+        saved = s.copy()
         try:
             return blk.outputs(t, *self._u)
         finally:
-            for n in names:
-                if n in saved:
-                    d[n] = saved[n]
-                else:
-                    d.pop(n, None)
-
-    def _assigned(self, blk):
-        """What the kernel's ``outputs`` statements assign, ``None`` for a block whose
-        ``outputs`` is not its kernel's (or that has no kernel)."""
-        k = blk.kernel() if type(blk).outputs is KernelBlock.outputs else None
-        if k is None:
-            return None
-        if self._peek_kernel is not k:  # (made again at each setup)
-            self._peek_kernel, self._peek_names = k, tuple(sorted(assigned(k.outputs)))
-        return self._peek_names
+            s[:] = saved
 
     # -- FMI --------------------------------------------------------------------------------
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
@@ -305,6 +289,15 @@ class BlockSlave(_PyFmi2Slave):
     def terminate(self):
         if self._blk is not None:
             self._blk.close()
+
+
+def _kernel_outputs(blk) -> bool:
+    """Whether ``blk.outputs`` runs its kernel's ``outputs`` function (a Python one) on the
+    block's arrays, so that the state array is all it changes."""
+    if type(blk).outputs is not KernelBlock.outputs:
+        return False
+    k = blk.kernel()
+    return k is not None and k.outputs is not None and not k.native
 
 
 def spec_width(spec: dict, port: int) -> int:
