@@ -7,9 +7,9 @@ passes them without any per-call conversion or type check, which is ~30 % cheape
 than prototypes (and much cheaper than fmpy's POINTER argtypes). Only the communication point
 needs a fresh ``c_double`` per step. ``bench/fmu_muscle.py`` measures the cost.
 
-:class:`NativeCalls` is also the accessor for code that calls the FMU from elsewhere (a
-compiled step loop): ``addresses()`` gives the C function addresses, the instance pointer,
-the value references and the buffer addresses.
+:class:`NativeCalls` is also the accessor for code that calls the FMU from elsewhere (the
+compiled kernel, :mod:`.compiled`): ``addresses()`` gives the C function addresses, the
+instance pointer and the addresses of the value references, the buffers and the out-flags.
 """
 from __future__ import annotations
 
@@ -94,17 +94,20 @@ class NativeCalls:
         """The C address of the FMI function ``name`` in the loaded library."""
         return ctypes.cast(getattr(self._dll, name), _P).value
 
-    def addresses(self) -> dict:
-        """What a caller outside Python needs: the instance pointer, the addresses of the
-        set/doStep/get functions, the value references and the buffer addresses."""
-        return {
-            "fmi_version": self.fmi_version, "instance": self.comp,
-            "set": self.address(self.names[0]), "step": self.address(self.names[1]),
-            "get": self.address(self.names[2]),
-            "in_vr": list(self.in_vr[:self.nvr_in]), "out_vr": list(self.out_vr[:self.nvr_out]),
-            "n_in": self.nin, "n_out": self.nout,
-            "in_buf": ctypes.addressof(self.in_buf), "out_buf": ctypes.addressof(self.out_buf),
-        }
+    def addresses(self) -> dict[str, int]:
+        """What a caller outside Python needs (the compiled kernel, :mod:`.compiled`): the
+        addresses of the set/doStep/get functions, the instance pointer, the value-reference
+        arrays, the buffers and (FMI 3.0) the doStep out-flags, by the names of
+        :data:`.compiled.P_NAMES`."""
+        a = {"set": self.address(self.names[0]), "step": self.address(self.names[1]),
+             "get": self.address(self.names[2]), "instance": self.comp,
+             "in_vr": ctypes.addressof(self.in_vr), "out_vr": ctypes.addressof(self.out_vr),
+             "in_buf": ctypes.addressof(self.in_buf),
+             "out_buf": ctypes.addressof(self.out_buf)}
+        if self.flags is not None:
+            for k, f in zip(("ev", "term", "early", "last"), self.flags):
+                a[k] = ctypes.addressof(f)
+        return {k: int(v) for k, v in a.items()}
 
     def set_some(self, vrs: list[int], values) -> int:
         """Set the Float64 variables ``vrs`` to ``values`` alone (status returned)."""

@@ -28,8 +28,6 @@ Layouts (the same numbers in :mod:`.nbcalls`, which checks them when imported): 
 """
 from __future__ import annotations
 
-import ctypes
-
 from legcosim.blocks.kernel import Kernel
 
 from .errors import FMUError
@@ -86,28 +84,23 @@ class CompiledFMU:
             return "it has ports of other types than Float64"
         if self._direct:
             return "its outputs depend directly on its inputs"
-        bad = [k for k, a in self._addresses().items() if not 0 <= a < EXACT]
-        if bad:
-            return (f"the address of its {P_NAMES[bad[0]]} ({self._addresses()[bad[0]]:#x}) "
-                    "is not exact as a double")
-        return None
+        return self._inexact()
 
     def kernel(self) -> Kernel | None:
         return KERNEL if self.why_not_compiled() is None else None
 
     def _addresses(self) -> dict[int, int]:
         """Index in ``p`` -> address, for the set-up instance (empty without one)."""
-        c = self._native
-        if self._slave is None or c is None:
+        if self._slave is None or self._native is None:
             return {}
-        a = {F_SET: c.address(c.names[0]), F_STEP: c.address(c.names[1]),
-             F_GET: c.address(c.names[2]), INST: c.comp, IN_VR: ctypes.addressof(c.in_vr),
-             OUT_VR: ctypes.addressof(c.out_vr), IN_BUF: ctypes.addressof(c.in_buf),
-             OUT_BUF: ctypes.addressof(c.out_buf)}
-        if c.flags is not None:
-            for k, f in zip((EV, TERM, EARLY, LAST), c.flags):
-                a[k] = ctypes.addressof(f)
-        return {k: int(v) for k, v in a.items()}
+        return {P_NAMES.index(k): a for k, a in self._native.addresses().items()}
+
+    def _inexact(self) -> str | None:
+        """Why an address of the instance cannot be in ``p`` (a double), or None."""
+        for k, a in self._addresses().items():
+            if not 0 <= a < EXACT:
+                return f"the address of its {P_NAMES[k]} ({a:#x}) is not exact as a double"
+        return None
 
     def pack(self):
         """``p`` (:data:`P_NAMES`: the addresses, counts, ``dt`` and doStep's
@@ -118,12 +111,12 @@ class CompiledFMU:
         p[VERSION] = float(self.fmi_version)
         p[DT] = float(self.dt)
         p[NOSET] = 1.0
-        c = self._native
+        bad = self._inexact()
+        if bad is not None:
+            raise FMUError(f"FMU block '{self.name}': {bad}", "pack")
         for k, a in self._addresses().items():
-            if not 0 <= a < EXACT:
-                raise FMUError(f"FMU block '{self.name}': the address of its {P_NAMES[k]} "
-                               f"({a:#x}) is not exact as a double", "pack")
             p[k] = float(a)
+        c = self._native
         if self._slave is not None and c is not None:
             p[NVR_IN], p[N_IN], p[NVR_OUT], p[N_OUT] = c.nvr_in, c.nin, c.nvr_out, c.nout
             p[DT] = c.dt_c.value                     # doStep's communicationStepSize
