@@ -65,19 +65,21 @@ def signature(which: str):
     return types.void(a, a, a, types.float64)
 
 
+def _names(code):
+    """The global (and attribute) names a code object and its nested ones use."""
+    yield from code.co_names
+    for c in code.co_consts:
+        if isinstance(c, pytypes.CodeType):
+            yield from _names(c)
+
+
 def helpers(fn: Callable) -> list[Callable]:
     """The module-level Python functions ``fn`` calls, directly or through each other (in
     the order first reached; numba dispatchers and builtins are not helpers)."""
     seen: dict[int, Callable] = {}
 
-    def names(code):
-        yield from code.co_names
-        for c in code.co_consts:
-            if isinstance(c, pytypes.CodeType):
-                yield from names(c)
-
     def visit(f):
-        for n in names(f.__code__):
+        for n in _names(f.__code__):
             g = f.__globals__.get(n)
             if isinstance(g, pytypes.FunctionType) and id(g) not in seen and g is not fn:
                 seen[id(g)] = g
@@ -95,12 +97,38 @@ def _source(f: Callable) -> str:
         return repr((c.co_code, c.co_consts, c.co_names))
 
 
+def _plain(v) -> bool:
+    """A value numba freezes into the code as a constant, with a repr that is its value."""
+    if isinstance(v, tuple):
+        return all(_plain(x) for x in v)
+    return v is None or isinstance(v, (bool, int, float, complex, str, bytes))
+
+
+def _read_globals(f: Callable) -> list[str]:
+    """What else of its module ``f``'s compiled code holds: the values of the module-level
+    constants it reads (a layout index, a flag) and the source of the numba extensions it
+    calls (an ``@intrinsic``; a dispatcher's Python function)."""
+    out = []
+    for n in sorted(set(_names(f.__code__))):
+        if n not in f.__globals__:
+            continue
+        g = f.__globals__[n]
+        if _plain(g):
+            out.append(f"{n}={g!r}")
+            continue
+        inner = getattr(g, "_defn", None) or getattr(g, "py_func", None)
+        if isinstance(inner, pytypes.FunctionType):  # (with the functions its code calls)
+            out.append(f"{n}: " + "\0".join(_source(h) for h in [inner] + helpers(inner)))
+    return out
+
+
 def digest(fn: Callable) -> str:
-    """The cache key of ``fn``: its source, its helpers' and the versions."""
+    """The cache key of ``fn``: its source, its helpers', the constants and numba
+    extensions they read (:func:`_read_globals`) and the versions."""
     parts = [_FORMAT, sys.version, importlib.metadata.version("numba"),
              importlib.metadata.version("numpy")]
     for f in [fn] + helpers(fn):
-        parts += [f.__module__ or "", f.__qualname__, _source(f)]
+        parts += [f.__module__ or "", f.__qualname__, _source(f)] + _read_globals(f)
     return hashlib.sha256("\0".join(parts).encode()).hexdigest()[:24]
 
 
@@ -211,10 +239,10 @@ def address(fn: Callable, which: str) -> int:
             _JITABLE.add(id(h))
     sig = signature(which)
     _install_locator()
-    key = digest(fn)
-    _DIGESTS[id(fn)] = (fn, key)
+    dkey = digest(fn)
+    _DIGESTS[id(fn)] = (fn, dkey)
     why = cache_refused()
-    folder = os.path.join(cache_dir(), "kernels", key)
+    folder = os.path.join(cache_dir(), "kernels", dkey)
     for attempt in (0, 1):
         try:
             with warnings.catch_warnings():

@@ -124,7 +124,9 @@ def cli(capsys, d, out="out"):
     rc = main(["run", d, "--out", out, "-q"])
     cap = capsys.readouterr()
     assert "Traceback" not in cap.err + cap.out
-    return rc, cap.err
+    # (a kernel cache that does not have the diagram's kernels yet says it compiles them)
+    err = "".join(ln for ln in cap.err.splitlines(True) if not ln.startswith("compiling "))
+    return rc, err
 
 
 def assert_run_failed(err, d, block, t):
