@@ -54,7 +54,7 @@ import numpy as np
 from ..base import REQUIRED, Block, BlockError, Param, Port
 from ..kernel import Kernel, KernelBlock
 from .kinematics import LEGS
-from .qp import allocation_layout, qp_2x3, qp_3x5
+from .qp import allocation_layout, bounded_qp, qp_scaled, qp_workspace
 
 CONFIGS = ("conventional", "mono_bi", "mono_only", "qp")
 
@@ -318,69 +318,153 @@ class Allocation(KernelBlock, Block):
 
     def setup(self):
         M = [float(m) for m in self.T_max]
-        for i, m in enumerate(M):
-            setattr(self, f"_M{i}", m)
-        if self.config == "qp":  # the kernel's A (flat) and lower bounds (qp.qp_allocate)
+        self._M = M
+        self._lo_bi = 0.0 if self.unilateral_bi else -M[min(2, len(M) - 1)]
+        if self.config == "mono_bi":
+            K = allocation_matrix(M[:3])
+            self._K = tuple(float(v) for v in K.ravel())
+        if self.config == "qp":  # B = A diag(M), xlo = lo/M of qp.bounded_qp
             lo = [-m for m in M]
             if self.unilateral_bi:
                 lo[2] = 0.0
             A = [v for row in allocation_layout(self.hip_pair) for v in row]
-            for i, v in enumerate(A):
-                setattr(self, f"_qa{i}", v)
-            for i, v in enumerate(lo):
-                setattr(self, f"_qlo{i}", v)
+            self._qm = len(A) // len(M)
+            self._qB, self._qxlo = qp_scaled(A, M, lo)
+
+    def pack(self):
+        """p: the layout of the index constants below the class (``CFG`` .. ``QXLO``), zeros
+        in the slots a config does not use; s: the QP's scratch (config ``qp``; x, the demand
+        and :func:`qp.qp_workspace`'s floats), else empty."""
+        M = self._M
+        n = len(M)
+        p = [0.0] * P_SIZE
+        p[CFG] = float(CONFIGS.index(self.config))
+        p[SAT] = 1.0 if self.saturate else 0.0
+        p[UNI] = 1.0 if self.unilateral_bi else 0.0
+        p[HIP] = 1.0 if self.hip_pair else 0.0
+        p[NT] = float(n)
+        for i in range(n):
+            p[MX + i] = M[i]
+            p[LO + i] = -M[i]
+        p[LO + 2] = self._lo_bi
+        s: list[float] = []
         if self.config == "mono_bi":
-            K = allocation_matrix(M[:3])
-            self._K = tuple(float(v) for v in K.ravel())
-            self._k00, self._k01, self._k10, self._k11, self._k20, self._k21 = self._K
-        self._lo_bi = 0.0 if self.unilateral_bi else -M[min(2, len(M) - 1)]
+            p[KX:KX + 6] = self._K
+        if self.config == "qp":
+            m = self._qm
+            p[QM] = float(m)
+            p[QB:QB + m * n] = self._qB
+            p[QXLO:QXLO + n] = self._qxlo
+            s = [0.0] * (n + m + qp_workspace(n, m))
+        return p, s
 
-    @staticmethod
-    def _clip(v: str, m: str, lo: str | None = None) -> str:
-        """Kernel statement: v clipped to [-m, m] (or [lo, m])."""
-        lo = lo or f"-{m}"
-        return f"{v} = {m} if {v} > {m} else ({lo} if {v} < {lo} else {v})"
+    KERNEL = None  # set below the class: Kernel(allocation_outputs)
 
-    def _kernel(self):
-        """The class docstring's mapping as kernel text."""
-        cfg, sat, clip = self.config, self.saturate, self._clip
-        if cfg == "qp":  # qp_2x3 / qp_3x5 (blocks/leg/qp.py; the demand of the pelvis row: 0)
-            n = int(self.T_max.size)
-            fn = qp_3x5 if self.hip_pair else qp_2x3
-            args = ([f"self._qa{i}" for i in range(n * (3 if self.hip_pair else 2))] +
-                    [f"self._M{i}" for i in range(n)] + [f"self._qlo{i}" for i in range(n)] +
-                    ["u0_0", "u0_1"] + (["0.0"] if self.hip_pair else []))
-            outs = ", ".join(f"y0_{i}" for i in range(n))
-            return Kernel(outputs=f"{outs} = {fn.__name__}({', '.join(args)})", functions=(fn,))
-        ln = ["t0 = u0_0", "t1 = u0_1"]
-        mono_bi = ("mono_bi_core(self._k00, self._k01, self._k10, self._k11, self._k20, "
-                   "self._k21, self.unilateral_bi, {}, {})")
-        if self.hip_pair:  # ``allocate(..., tau_par=...)`` on floats
-            ln += ["p0 = u1_0", "p1 = u1_1", "b0 = t0 - p0", "b1 = t1 - p1"]
-            ln += ["T4, T2, T5 = " + mono_bi.format("b0", "b1") if cfg == "mono_bi" else
-                   "T4, T2, T5 = b0, b1, 0.0"]
-            ln += ["T4 += p0"]
-            if not sat:
-                ln += ["y0_0, y0_1, y0_2, y0_3, y0_4 = T4, T2 + p1, T5, 0.0, 0.0"]
-            else:
-                ln += [clip("T4", "self._M0"), clip("T5", "self._M2", "self._lo_bi"),
-                       "T2, T1, T3 = knee_overflow(T2, p1, self._M1, min(self._M3, self._M4))",
-                       "y0_0, y0_1, y0_2, y0_3, y0_4 = T4, T2, T5, T1, T3"]
-        elif cfg == "mono_bi":
-            ln += ["T0, T1, T2 = " + mono_bi.format("t0", "t1")]
-            if sat:
-                ln += [clip("T0", "self._M0"), clip("T1", "self._M1"),
-                       clip("T2", "self._M2", "self._lo_bi")]
-            ln += ["y0_0, y0_1, y0_2 = T0, T1, T2"]
+
+# the layout of p (Allocation.pack): config (its index in CONFIGS), the saturate, unilateral_bi
+# and hip_pair flags, the number of actuators n; the maxima M (5 slots) and the lower bounds
+# (-M_i; slot 2: 0 for a unilateral biarticular muscle); mono_bi's K (allocation_matrix, row
+# major); qp: the number of rows m, B = A diag(M) (m x n row major, 15 slots), xlo = lo/M
+CFG, SAT, UNI, HIP, NT = range(5)
+MX, LO, KX, QM, QB, QXLO, P_SIZE = 5, 10, 15, 21, 22, 37, 42
+CONVENTIONAL, MONO_BI, MONO_ONLY, QP = (float(i) for i in range(4))  # CONFIGS' order
+
+
+def qp_outputs(p, s, u, y):
+    """config qp: x = ``bounded_qp`` (qp.py) of the demand tau = (u[0], u[1]) (with the hip
+    pair: and 0, the pelvis row T1 + T3 = 0 of Eq. 3.30), T_i = x_i M_i into y. Scratch: s =
+    x (n), tau (m), the solver's workspace."""
+    n = int(p[NT])
+    m = int(p[QM])
+    x = s[:n]
+    tau = s[n:n + m]
+    tau[0] = u[0]
+    tau[1] = u[1]
+    for j in range(2, m):
+        tau[j] = 0.0
+    bounded_qp(p[QB:QB + m * n], n, m, p[QXLO:QXLO + n], tau, x, s[n + m:])
+    for i in range(n):
+        y[i] = x[i] * p[MX + i]
+
+
+def allocation_outputs(p, s, u, y, t):
+    """The class docstring's mapping, T = y from tau = u[0:2] (and tau_par = u[2:4] with the
+    hip pair), every config:
+
+    * conventional / mono_only: T = (tau0, tau1[, 0]), each clipped to +-M_i if saturating;
+    * mono_bi: T = K tau (Appendix A.5, ``mono_bi_core``), if unilateral the fold of Eq.
+      3.23-3.24, then if saturating T_i clipped to [-M_i, M_i] (T_bi to [lo_bi, M_2]);
+    * hip pair (mono_bi or mono_only): b = tau - tau_par shared as above (mono_only: (b0,
+      b1, 0)), T4 += tau_par0; saturating: T4 clipped to +-M4, T5 to [lo_bi, M5] and
+      ``knee_overflow`` (Fig. 3.8, Eq. 3.30) gives T2, T1 = -T3, T3; else T = (T4, T2 +
+      tau_par1, T5, 0, 0);
+    * qp: :func:`qp_outputs`."""
+    cfg = p[CFG]
+    if cfg == QP:
+        qp_outputs(p, s, u, y)
+        return
+    t0 = u[0]
+    t1 = u[1]
+    if p[HIP] != 0.0:  # ``allocate(..., tau_par=...)`` on floats
+        p0 = u[2]
+        p1 = u[3]
+        b0 = t0 - p0
+        b1 = t1 - p1
+        if cfg == MONO_BI:
+            T4, T2, T5 = mono_bi_core(p[KX], p[KX + 1], p[KX + 2], p[KX + 3], p[KX + 4],
+                                      p[KX + 5], p[UNI], b0, b1)
         else:
-            if sat:
-                ln += [clip("t0", "self._M0"), clip("t1", "self._M1")]
-            ln += ["y0_0, y0_1 = t0, t1" if cfg == "conventional" else
-                   "y0_0, y0_1, y0_2 = t0, t1, 0.0"]
-        return Kernel(outputs="\n".join(ln), functions=(mono_bi_core, knee_overflow))
+            T4, T2, T5 = b0, b1, 0.0
+        T4 += p0
+        if p[SAT] == 0.0:
+            y[0] = T4
+            y[1] = T2 + p1
+            y[2] = T5
+            y[3] = 0.0
+            y[4] = 0.0
+            return
+        M0 = p[MX]
+        T4 = M0 if T4 > M0 else (-M0 if T4 < -M0 else T4)
+        M2 = p[MX + 2]
+        lo = p[LO + 2]
+        T5 = M2 if T5 > M2 else (lo if T5 < lo else T5)
+        T2, T1, T3 = knee_overflow(T2, p1, p[MX + 1], min(p[MX + 3], p[MX + 4]))
+        y[0] = T4
+        y[1] = T2
+        y[2] = T5
+        y[3] = T1
+        y[4] = T3
+        return
+    if cfg == MONO_BI:
+        T0, T1, T2 = mono_bi_core(p[KX], p[KX + 1], p[KX + 2], p[KX + 3], p[KX + 4],
+                                  p[KX + 5], p[UNI], t0, t1)
+        if p[SAT] != 0.0:
+            M0 = p[MX]
+            T0 = M0 if T0 > M0 else (-M0 if T0 < -M0 else T0)
+            M1 = p[MX + 1]
+            T1 = M1 if T1 > M1 else (-M1 if T1 < -M1 else T1)
+            M2 = p[MX + 2]
+            lo = p[LO + 2]
+            T2 = M2 if T2 > M2 else (lo if T2 < lo else T2)
+        y[0] = T0
+        y[1] = T1
+        y[2] = T2
+        return
+    if p[SAT] != 0.0:
+        M0 = p[MX]
+        t0 = M0 if t0 > M0 else (-M0 if t0 < -M0 else t0)
+        M1 = p[MX + 1]
+        t1 = M1 if t1 > M1 else (-M1 if t1 < -M1 else t1)
+    y[0] = t0
+    y[1] = t1
+    if cfg == MONO_ONLY:
+        y[2] = 0.0
+
+
+Allocation.KERNEL = Kernel(allocation_outputs)
 
 
 __all__ = ["CONFIGS", "knee_overflow", "allocation_matrix", "allocate_2norm", "allocate_equal",
            "allocate_legon", "allocate_legoff", "mono_bi_core", "unilateral", "saturate", "allocate",
            "TABLE_CONFIGS", "max_equal_joint_torque", "max_equal_joint_torque_2norm",
-           "table_4_3", "Allocation"]
+           "table_4_3", "Allocation", "allocation_outputs", "qp_outputs"]

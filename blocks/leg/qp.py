@@ -49,8 +49,8 @@ import math
 
 import numpy as np
 
-__all__ = ["BoundedQP", "allocation_layout", "bounded_qp", "qp_allocate", "qp_2x3", "qp_3x5",
-           "QP_TOL", "QP_REACH"]
+__all__ = ["BoundedQP", "allocation_layout", "bounded_qp", "qp_allocate", "qp_scaled",
+           "qp_workspace", "QP_TOL", "QP_REACH"]
 
 #: an active set is accepted when its bound violation and its multiplier-sign violation
 #: (normalised: x = T/M, mu relative to 1 + |B^T lam|) are at most this
@@ -70,20 +70,16 @@ def allocation_layout(hip_pair: bool):
     return [[1.0, 0.0, 1.0], [0.0, 1.0, 1.0]]
 
 
-def _solve(S, r, k):
-    """``(ok, z)`` with S z = r (k x k, flat row-major) by Gaussian elimination with partial
-    pivoting; ok is False when a pivot falls below QP_PIVOT times the largest entry."""
-    a = [0.0] * (k * k)
-    z = [0.0] * k
+def _solve(a, z, k):
+    """Solve ``S z = r`` in place (k x k): ``a[:k*k]`` holds S (flat row-major) and becomes
+    its elimination, ``z[:k]`` holds r and becomes the solution. Gaussian elimination with
+    partial pivoting; False when a pivot falls below QP_PIVOT times the largest entry."""
     big = 0.0
     for i in range(k * k):
-        a[i] = S[i]
-        if abs(S[i]) > big:
-            big = abs(S[i])
-    for i in range(k):
-        z[i] = r[i]
+        if abs(a[i]) > big:
+            big = abs(a[i])
     if big == 0.0:
-        return False, z
+        return False
     for c in range(k):
         p = c
         pv = abs(a[c * k + c])
@@ -92,7 +88,7 @@ def _solve(S, r, k):
                 p = i
                 pv = abs(a[i * k + c])
         if pv <= QP_PIVOT * big:
-            return False, z
+            return False
         if p != c:
             for j in range(k):
                 tmp = a[c * k + j]
@@ -111,13 +107,12 @@ def _solve(S, r, k):
         for j in range(c + 1, k):
             s = s - a[c * k + j] * z[j]
         z[c] = s / a[c * k + c]
-    return True, z
+    return True
 
 
-def _fix(B, n, m, xlo, b, state, x):
-    """x_i at its bound for every fixed entry (state 1: lower, 2: upper); returns
-    ``(r, nf)``: b - B_fixed x_fixed and the number of free entries."""
-    r = [0.0] * m
+def _fix(B, n, m, xlo, b, state, x, r):
+    """x_i at its bound for every fixed entry (``state[i]`` 1: lower, 2: upper; 0: free) and
+    ``r[:m]`` = b - B_fixed x_fixed; returns the number of free entries."""
     for j in range(m):
         r[j] = b[j]
     nf = 0
@@ -130,17 +125,19 @@ def _fix(B, n, m, xlo, b, state, x):
             x[i] = v
             for j in range(m):
                 r[j] = r[j] - B[j * n + i] * v
-    return r, nf
+    return nf
 
 
-def _stage2_point(B, n, m, xlo, b, state, x, mu):
+def _stage2_point(B, n, m, xlo, b, state, x, mu, w):
     """The minimum of |x|^2 on {B x = b} with the fixed entries at their bounds and the free
     ones unbounded, into x (and the bound multipliers into mu, 0 where free); returns the
-    violation of the module docstring's conditions (math.inf: the free columns do not span)."""
-    r, nf = _fix(B, n, m, xlo, b, state, x)
+    violation of the module docstring's conditions (math.inf: the free columns do not span).
+    Scratch: ``w[:m + m*m]``."""
+    lam = w[:m]  # b - B_fixed x_fixed, then (B_F B_F^T)^-1 of it
+    nf = _fix(B, n, m, xlo, b, state, x, lam)
     if nf < m:
         return math.inf
-    S = [0.0] * (m * m)
+    S = w[m:m + m * m]
     for j in range(m):
         for c in range(j, m):
             s = 0.0
@@ -149,8 +146,7 @@ def _stage2_point(B, n, m, xlo, b, state, x, mu):
                     s = s + B[j * n + i] * B[c * n + i]
             S[j * m + c] = s
             S[c * m + j] = s
-    ok, lam = _solve(S, r, m)
-    if not ok:
+    if not _solve(S, lam, m):
         return math.inf
     viol = 0.0
     for i in range(n):
@@ -179,7 +175,7 @@ def _near(mask, sub, n, guess, state):
     nf = 0
     nd = 0
     for i in range(n):
-        st = guess[i]
+        st = int(guess[i])
         if (mask >> i) & 1:
             st = (st + 1 + ((sub >> nd) & 1)) % 3
             nd += 1
@@ -197,17 +193,23 @@ def _popcount(mask):
     return c
 
 
-def _stage2_steps(B, n, m, xlo, b, x, guess):
+def _stage2_steps(B, n, m, xlo, b, x, guess, w):
     """Stage 2 on target b by primal-dual active-set steps from the closed form: the best
     point into x and its active set into ``guess``; returns its violation (<= QP_TOL: the
-    optimum)."""
-    state = [0] * n
-    nxt = [0] * n
-    cx = [0.0] * n
-    mu = [0.0] * n
+    optimum). Scratch: ``w[:4*n + m + m*m]``."""
+    state = w[:n]
+    nxt = w[n:2 * n]
+    cx = w[2 * n:3 * n]
+    mu = w[3 * n:4 * n]
+    rest = w[4 * n:]
+    for i in range(n):
+        state[i] = 0.0
+        nxt[i] = 0.0
+        cx[i] = 0.0
+        mu[i] = 0.0
     best = math.inf
     for _ in range(2 * n + 2):
-        v = _stage2_point(B, n, m, xlo, b, state, cx, mu)
+        v = _stage2_point(B, n, m, xlo, b, state, cx, mu, rest)
         if v < best:
             best = v
             for i in range(n):
@@ -221,11 +223,11 @@ def _stage2_steps(B, n, m, xlo, b, x, guess):
             nw = st
             if st == 0:
                 if cx[i] > 1.0 + QP_TOL:
-                    nw = 2
+                    nw = 2.0
                 elif cx[i] < xlo[i] - QP_TOL:
-                    nw = 1
+                    nw = 1.0
             elif (st == 1 and mu[i] < -QP_TOL) or (st == 2 and mu[i] > QP_TOL):
-                nw = 0
+                nw = 0.0
             nxt[i] = nw
             if nw != st:
                 same = False
@@ -236,14 +238,19 @@ def _stage2_steps(B, n, m, xlo, b, x, guess):
     return best
 
 
-def _enumerate(stage, B, n, m, xlo, t, guess, x, best, gscale):
+def _enumerate(stage, B, n, m, xlo, t, guess, x, best, gscale, w):
     """The active sets nearest to ``guess`` first, for stage 2 (``t`` = the joint torque
     b, at least m free entries) or stage 1 (``t`` = tau, at most m free entries, violations
     scaled by ``gscale``); x holds the best point so far, of violation ``best``. Returns the
-    violation of the point left in x."""
-    state = [0] * n
-    cx = [0.0] * n
-    mu = [0.0] * n
+    violation of the point left in x. Scratch: ``w[:4*n + 3*m + m*m]``."""
+    state = w[:n]
+    cx = w[n:2 * n]
+    mu = w[2 * n:3 * n]
+    rest = w[3 * n:]
+    for i in range(n):
+        state[i] = 0.0
+        cx[i] = 0.0
+        mu[i] = 0.0
     for dist in range(1 if stage == 2 else 0, n + 1):
         for mask in range(1 << n):
             if _popcount(mask) != dist:
@@ -253,9 +260,9 @@ def _enumerate(stage, B, n, m, xlo, t, guess, x, best, gscale):
                 if (nf < m) if stage == 2 else (nf > m):
                     continue
                 if stage == 2:
-                    v = _stage2_point(B, n, m, xlo, t, state, cx, mu)
+                    v = _stage2_point(B, n, m, xlo, t, state, cx, mu, rest)
                 else:
-                    v = _stage1_point(B, n, m, xlo, t, state, cx, gscale)
+                    v = _stage1_point(B, n, m, xlo, t, state, cx, gscale, rest)
                 if v < best:
                     best = v
                     for i in range(n):
@@ -265,13 +272,15 @@ def _enumerate(stage, B, n, m, xlo, t, guess, x, best, gscale):
     return best
 
 
-def _stage1_point(B, n, m, xlo, tau, state, x, gscale):
+def _stage1_point(B, n, m, xlo, tau, state, x, gscale, w):
     """The least-squares point with the fixed entries at their bounds and independent free
-    columns (at most m), into x; returns its violation (math.inf: dependent free columns)."""
-    r, nf = _fix(B, n, m, xlo, tau, state, x)
+    columns (at most m), into x; returns its violation (math.inf: dependent free columns).
+    Scratch: ``w[:n + 3*m + m*m]``."""
+    r = w[:m]
+    nf = _fix(B, n, m, xlo, tau, state, x, r)
     if nf > m:
         return math.inf
-    idx = [0] * n
+    idx = w[m:m + n]
     k = 0
     for i in range(n):
         if state[i] == 0:
@@ -279,12 +288,12 @@ def _stage1_point(B, n, m, xlo, tau, state, x, gscale):
             k += 1
     viol = 0.0
     if nf > 0:
-        G = [0.0] * (nf * nf)
-        h = [0.0] * nf
+        z = w[m + n:m + n + nf]  # B_F^T r, then the free x
+        G = w[m + n + m:m + n + m + nf * nf]
         for a in range(nf):
-            ia = idx[a]
+            ia = int(idx[a])
             for c in range(a, nf):
-                ic = idx[c]
+                ic = int(idx[c])
                 s = 0.0
                 for j in range(m):
                     s = s + B[j * n + ia] * B[j * n + ic]
@@ -293,19 +302,18 @@ def _stage1_point(B, n, m, xlo, tau, state, x, gscale):
             s = 0.0
             for j in range(m):
                 s = s + B[j * n + ia] * r[j]
-            h[a] = s
-        ok, z = _solve(G, h, nf)
-        if not ok:
+            z[a] = s
+        if not _solve(G, z, nf):
             return math.inf
         for a in range(nf):
-            ia = idx[a]
+            ia = int(idx[a])
             x[ia] = z[a]
             e = z[a] - 1.0
             if xlo[ia] - z[a] > e:
                 e = xlo[ia] - z[a]
             if e > viol:
                 viol = e
-    d = [0.0] * m
+    d = w[m + n + m + m * m:m + n + m + m * m + m]
     for j in range(m):
         s = -tau[j]
         for i in range(n):
@@ -323,9 +331,9 @@ def _stage1_point(B, n, m, xlo, tau, state, x, gscale):
     return viol
 
 
-def _stage1(B, n, m, xlo, tau, guess, x):
+def _stage1(B, n, m, xlo, tau, guess, x, w):
     """Stage 1 into x (a vertex of the least-squares solutions), enumerating the active sets
-    nearest to ``guess`` first; returns its violation."""
+    nearest to ``guess`` first; returns its violation. Scratch: as :func:`_enumerate`."""
     bmax = 0.0
     for i in range(m * n):
         if abs(B[i]) > bmax:
@@ -337,20 +345,32 @@ def _stage1(B, n, m, xlo, tau, guess, x):
     gscale = bmax * (bmax + tmax)
     if gscale == 0.0:
         gscale = 1.0
-    return _enumerate(1, B, n, m, xlo, tau, guess, x, math.inf, gscale)
+    return _enumerate(1, B, n, m, xlo, tau, guess, x, math.inf, gscale, w)
 
 
-def bounded_qp(B, n, m, xlo, tau):
+def qp_workspace(n, m):
+    """The number of scratch floats :func:`bounded_qp` needs for n actuators and m rows."""
+    steps = 4 * n + m + m * m
+    enum = 3 * n + max(m + m * m, n + 3 * m + m * m)
+    return 2 * n + m + max(steps, enum)
+
+
+def bounded_qp(B, n, m, xlo, tau, x, w):
     """The two-stage problem in x = T/M (B = A diag(M), m x n flat row-major; bounds
-    xlo <= x <= 1): x as a list."""
-    x = [0.0] * n
-    guess = [0] * n
-    if _stage2_steps(B, n, m, xlo, tau, x, guess) > QP_TOL:
+    xlo <= x <= 1; tau: m): the solution into ``x[:n]``. ``w``: scratch of at least
+    :func:`qp_workspace` floats (nothing is read from it before it is written)."""
+    guess = w[:n]
+    x1 = w[n:2 * n]
+    target = w[2 * n:2 * n + m]
+    rest = w[2 * n + m:]
+    for i in range(n):
+        x[i] = 0.0
+        guess[i] = 0.0
+    if _stage2_steps(B, n, m, xlo, tau, x, guess, rest) > QP_TOL:
         for i in range(n):  # the bounds that stage 2's best step reached
-            guess[i] = 2 if x[i] >= 1.0 else (1 if x[i] <= xlo[i] else 0)
-        x1 = [0.0] * n
-        _stage1(B, n, m, xlo, tau, guess, x1)
-        target = [0.0] * m
+            guess[i] = 2.0 if x[i] >= 1.0 else (1.0 if x[i] <= xlo[i] else 0.0)
+            x1[i] = 0.0
+        _stage1(B, n, m, xlo, tau, guess, x1, rest)
         dist = 0.0
         norm = 0.0
         for j in range(m):
@@ -363,50 +383,39 @@ def bounded_qp(B, n, m, xlo, tau):
         if math.sqrt(dist) <= QP_REACH * (1.0 + math.sqrt(norm)):
             for j in range(m):
                 target[j] = tau[j]
-        best = _stage2_steps(B, n, m, xlo, target, x, guess)
+        best = _stage2_steps(B, n, m, xlo, target, x, guess, rest)
         if best > QP_TOL:
-            _enumerate(2, B, n, m, xlo, target, guess, x, best, 1.0)
+            _enumerate(2, B, n, m, xlo, target, guess, x, best, 1.0, rest)
     for i in range(n):
         if x[i] > 1.0:
             x[i] = 1.0
         elif x[i] < xlo[i]:
             x[i] = xlo[i]
-    return x
+
+
+def qp_scaled(A, M, lo):
+    """``(B, xlo)`` of :func:`bounded_qp` for A (m x n, flat row-major), maxima M and lower
+    bounds lo (n each): B = A diag(M), xlo = lo/M (floats, in this order of operations)."""
+    n = len(M)
+    m = len(A) // n
+    B = [0.0] * (m * n)
+    for j in range(m):
+        for i in range(n):
+            B[j * n + i] = float(A[j * n + i]) * float(M[i])
+    xlo = [float(lo[i]) / float(M[i]) for i in range(n)]
+    return B, xlo
 
 
 def qp_allocate(A, M, lo, tau):
     """T (a list) for joint torques ``tau`` (m), A (m x n, flat row-major), maxima M and
-    lower bounds lo (n each): :func:`bounded_qp` in T's units."""
+    lower bounds lo (n each): :func:`bounded_qp` in T's units (T = x M)."""
     n = len(M)
     m = len(tau)
-    B = [0.0] * (m * n)
-    for j in range(m):
-        for i in range(n):
-            B[j * n + i] = A[j * n + i] * M[i]
-    xlo = [0.0] * n
-    for i in range(n):
-        xlo[i] = lo[i] / M[i]
-    x = bounded_qp(B, n, m, xlo, tau)
-    T = [0.0] * n
-    for i in range(n):
-        T[i] = x[i] * M[i]
-    return T
-
-
-def qp_2x3(a00, a01, a02, a10, a11, a12, M0, M1, M2, lo0, lo1, lo2, t0, t1):
-    """:func:`qp_allocate` for 2 joints and 3 actuators on floats (the block's kernel)."""
-    T = qp_allocate([a00, a01, a02, a10, a11, a12], [M0, M1, M2], [lo0, lo1, lo2],
-                    [t0, t1])
-    return T[0], T[1], T[2]
-
-
-def qp_3x5(a00, a01, a02, a03, a04, a10, a11, a12, a13, a14, a20, a21, a22, a23, a24,
-           M0, M1, M2, M3, M4, lo0, lo1, lo2, lo3, lo4, t0, t1, t2):
-    """:func:`qp_allocate` for 3 rows and 5 actuators on floats (the hip pair's kernel)."""
-    T = qp_allocate([a00, a01, a02, a03, a04, a10, a11, a12, a13, a14,
-                     a20, a21, a22, a23, a24], [M0, M1, M2, M3, M4],
-                    [lo0, lo1, lo2, lo3, lo4], [t0, t1, t2])
-    return T[0], T[1], T[2], T[3], T[4]
+    B, xlo = qp_scaled(A, M, lo)
+    x = np.zeros(n)
+    bounded_qp(np.array(B), n, m, np.array(xlo), np.array(tau, dtype=float), x,
+               np.zeros(qp_workspace(n, m)))
+    return [float(x[i]) * float(M[i]) for i in range(n)]
 
 
 class BoundedQP:
