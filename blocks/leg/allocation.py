@@ -370,23 +370,6 @@ MX, LO, KX, QM, QB, QXLO, P_SIZE = 5, 10, 15, 21, 22, 37, 42
 CONVENTIONAL, MONO_BI, MONO_ONLY, QP = (float(i) for i in range(4))  # CONFIGS' order
 
 
-def qp_outputs(p, s, u, y):
-    """config qp: x = ``bounded_qp`` (qp.py) of the demand tau = (u[0], u[1]) (with the hip
-    pair: and 0, the pelvis row T1 + T3 = 0 of Eq. 3.30), T_i = x_i M_i into y. Scratch: s =
-    x (n), tau (m), the solver's workspace."""
-    n = int(p[NT])
-    m = int(p[QM])
-    x = s[:n]
-    tau = s[n:n + m]
-    tau[0] = u[0]
-    tau[1] = u[1]
-    for j in range(2, m):
-        tau[j] = 0.0
-    bounded_qp(p[QB:QB + m * n], n, m, p[QXLO:QXLO + n], tau, x, s[n + m:])
-    for i in range(n):
-        y[i] = x[i] * p[MX + i]
-
-
 def allocation_outputs(p, s, u, y, t):
     """The class docstring's mapping, T = y from tau = u[0:2] (and tau_par = u[2:4] with the
     hip pair), every config:
@@ -398,67 +381,65 @@ def allocation_outputs(p, s, u, y, t):
       b1, 0)), T4 += tau_par0; saturating: T4 clipped to +-M4, T5 to [lo_bi, M5] and
       ``knee_overflow`` (Fig. 3.8, Eq. 3.30) gives T2, T1 = -T3, T3; else T = (T4, T2 +
       tau_par1, T5, 0, 0);
-    * qp: :func:`qp_outputs`."""
+    * qp: x = ``bounded_qp`` (qp.py) of the demand (tau0, tau1) (with the hip pair: and 0,
+      the pelvis row T1 + T3 = 0 of Eq. 3.30; tau_par is not routed separately), T_i =
+      x_i M_i. Its scratch is s: x (n), the demand (m), the solver's workspace."""
     cfg = p[CFG]
     if cfg == QP:
-        qp_outputs(p, s, u, y)
+        n = int(p[NT])
+        m = int(p[QM])
+        x = s[:n]
+        b = s[n:n + m]
+        b[0] = u[0]
+        b[1] = u[1]
+        for j in range(2, m):
+            b[j] = 0.0
+        bounded_qp(p[QB:QB + m * n], n, m, p[QXLO:QXLO + n], b, x, s[n + m:])
+        for i in range(n):
+            y[i] = x[i] * p[MX + i]
         return
     t0 = u[0]
     t1 = u[1]
-    if p[HIP] != 0.0:  # ``allocate(..., tau_par=...)`` on floats
+    hip = p[HIP] != 0.0
+    sat = p[SAT] != 0.0
+    M0 = p[MX]
+    M1 = p[MX + 1]
+    M2 = p[MX + 2]
+    lo = p[LO + 2]
+    p0 = 0.0
+    p1 = 0.0
+    if hip:  # ``allocate(..., tau_par=...)`` on floats: tau - tau_par is shared
         p0 = u[2]
         p1 = u[3]
-        b0 = t0 - p0
-        b1 = t1 - p1
-        if cfg == MONO_BI:
-            T4, T2, T5 = mono_bi_core(p[KX], p[KX + 1], p[KX + 2], p[KX + 3], p[KX + 4],
-                                      p[KX + 5], p[UNI], b0, b1)
-        else:
-            T4, T2, T5 = b0, b1, 0.0
-        T4 += p0
-        if p[SAT] == 0.0:
-            y[0] = T4
-            y[1] = T2 + p1
-            y[2] = T5
-            y[3] = 0.0
-            y[4] = 0.0
-            return
-        M0 = p[MX]
-        T4 = M0 if T4 > M0 else (-M0 if T4 < -M0 else T4)
-        M2 = p[MX + 2]
-        lo = p[LO + 2]
-        T5 = M2 if T5 > M2 else (lo if T5 < lo else T5)
-        T2, T1, T3 = knee_overflow(T2, p1, p[MX + 1], min(p[MX + 3], p[MX + 4]))
-        y[0] = T4
-        y[1] = T2
-        y[2] = T5
-        y[3] = T1
-        y[4] = T3
-        return
+        t0 = t0 - p0
+        t1 = t1 - p1
     if cfg == MONO_BI:
         T0, T1, T2 = mono_bi_core(p[KX], p[KX + 1], p[KX + 2], p[KX + 3], p[KX + 4],
                                   p[KX + 5], p[UNI], t0, t1)
-        if p[SAT] != 0.0:
-            M0 = p[MX]
+    else:
+        T0, T1, T2 = t0, t1, 0.0
+    T3 = 0.0  # the hip pair: [T4, T2, T5, T1, T3] = [T0, T1, T2, T3, T4]
+    T4 = 0.0
+    if hip:
+        T0 += p0
+        if sat:
             T0 = M0 if T0 > M0 else (-M0 if T0 < -M0 else T0)
-            M1 = p[MX + 1]
-            T1 = M1 if T1 > M1 else (-M1 if T1 < -M1 else T1)
-            M2 = p[MX + 2]
-            lo = p[LO + 2]
             T2 = M2 if T2 > M2 else (lo if T2 < lo else T2)
-        y[0] = T0
-        y[1] = T1
+            T1, T3, T4 = knee_overflow(T1, p1, M1, min(p[MX + 3], p[MX + 4]))
+        else:
+            T1 = T1 + p1
+    elif sat:
+        T0 = M0 if T0 > M0 else (-M0 if T0 < -M0 else T0)
+        T1 = M1 if T1 > M1 else (-M1 if T1 < -M1 else T1)
+        if cfg == MONO_BI:
+            T2 = M2 if T2 > M2 else (lo if T2 < lo else T2)
+    y[0] = T0
+    y[1] = T1
+    if len(y) > 2:
         y[2] = T2
-        return
-    if p[SAT] != 0.0:
-        M0 = p[MX]
-        t0 = M0 if t0 > M0 else (-M0 if t0 < -M0 else t0)
-        M1 = p[MX + 1]
-        t1 = M1 if t1 > M1 else (-M1 if t1 < -M1 else t1)
-    y[0] = t0
-    y[1] = t1
-    if cfg == MONO_ONLY:
-        y[2] = 0.0
+    if len(y) > 3:
+        y[3] = T3
+        y[4] = T4
 
 
 Allocation.KERNEL = Kernel(allocation_outputs)
@@ -467,4 +448,4 @@ Allocation.KERNEL = Kernel(allocation_outputs)
 __all__ = ["CONFIGS", "knee_overflow", "allocation_matrix", "allocate_2norm", "allocate_equal",
            "allocate_legon", "allocate_legoff", "mono_bi_core", "unilateral", "saturate", "allocate",
            "TABLE_CONFIGS", "max_equal_joint_torque", "max_equal_joint_torque_2norm",
-           "table_4_3", "Allocation", "allocation_outputs", "qp_outputs"]
+           "table_4_3", "Allocation", "allocation_outputs"]

@@ -70,49 +70,21 @@ def allocation_layout(hip_pair: bool):
     return [[1.0, 0.0, 1.0], [0.0, 1.0, 1.0]]
 
 
-def _solve(a, z, k):
-    """Solve ``S z = r`` in place (k x k): ``a[:k*k]`` holds S (flat row-major) and becomes
-    its elimination, ``z[:k]`` holds r and becomes the solution. Gaussian elimination with
-    partial pivoting; False when a pivot falls below QP_PIVOT times the largest entry."""
-    big = 0.0
-    for i in range(k * k):
-        if abs(a[i]) > big:
-            big = abs(a[i])
-    if big == 0.0:
-        return False
-    for c in range(k):
-        p = c
-        pv = abs(a[c * k + c])
-        for i in range(c + 1, k):
-            if abs(a[i * k + c]) > pv:
-                p = i
-                pv = abs(a[i * k + c])
-        if pv <= QP_PIVOT * big:
-            return False
-        if p != c:
-            for j in range(k):
-                tmp = a[c * k + j]
-                a[c * k + j] = a[p * k + j]
-                a[p * k + j] = tmp
-            tmp = z[c]
-            z[c] = z[p]
-            z[p] = tmp
-        for i in range(c + 1, k):
-            f = a[i * k + c] / a[c * k + c]
-            for j in range(c, k):
-                a[i * k + j] = a[i * k + j] - f * a[c * k + j]
-            z[i] = z[i] - f * z[c]
-    for c in range(k - 1, -1, -1):
-        s = z[c]
-        for j in range(c + 1, k):
-            s = s - a[c * k + j] * z[j]
-        z[c] = s / a[c * k + c]
-    return True
+def _point(stage, B, n, m, xlo, b, state, x, mu, gscale, w):
+    """The point of one active set (``state[i]``: 0 free, 1 at the lower bound, 2 at the
+    upper one; the fixed entries are put at their bounds in x), with r = b - B_fixed x_fixed:
 
+    * stage 2: the minimum of |x|^2 on {B x = b} with the free entries unbounded:
+      x_F = B_F^T lam, (B_F B_F^T) lam = r (m x m), the bound multipliers into mu (0 where
+      free); needs at least m free entries;
+    * stage 1: the least-squares point, (B_F^T B_F) x_F = B_F^T r (nf x nf), at most m free
+      entries (the gradient's violations scaled by ``gscale``).
 
-def _fix(B, n, m, xlo, b, state, x, r):
-    """x_i at its bound for every fixed entry (``state[i]`` 1: lower, 2: upper; 0: free) and
-    ``r[:m]`` = b - B_fixed x_fixed; returns the number of free entries."""
+    Both systems by Gaussian elimination with partial pivoting (a pivot below QP_PIVOT times
+    the largest entry: dependent columns). Returns the violation of the module docstring's
+    conditions (math.inf: the free columns do not span / are dependent). Scratch:
+    ``w[:n + 3*m + m*m]``."""
+    r = w[:m]
     for j in range(m):
         r[j] = b[j]
     nf = 0
@@ -125,197 +97,109 @@ def _fix(B, n, m, xlo, b, state, x, r):
             x[i] = v
             for j in range(m):
                 r[j] = r[j] - B[j * n + i] * v
-    return nf
-
-
-def _stage2_point(B, n, m, xlo, b, state, x, mu, w):
-    """The minimum of |x|^2 on {B x = b} with the fixed entries at their bounds and the free
-    ones unbounded, into x (and the bound multipliers into mu, 0 where free); returns the
-    violation of the module docstring's conditions (math.inf: the free columns do not span).
-    Scratch: ``w[:m + m*m]``."""
-    lam = w[:m]  # b - B_fixed x_fixed, then (B_F B_F^T)^-1 of it
-    nf = _fix(B, n, m, xlo, b, state, x, lam)
-    if nf < m:
-        return math.inf
-    S = w[m:m + m * m]
-    for j in range(m):
-        for c in range(j, m):
-            s = 0.0
-            for i in range(n):
-                if state[i] == 0:
-                    s = s + B[j * n + i] * B[c * n + i]
-            S[j * m + c] = s
-            S[c * m + j] = s
-    if not _solve(S, lam, m):
-        return math.inf
-    viol = 0.0
-    for i in range(n):
-        g = 0.0
+    idx = w[m:m + n]  # stage 1: the free entries
+    if stage == 2:
+        if nf < m:
+            return math.inf
+        k = m
+        z = r  # r, then lam
+        a = w[2 * m + n:2 * m + n + m * m]
         for j in range(m):
-            g = g + B[j * n + i] * lam[j]
-        st = state[i]
-        if st == 0:
-            x[i] = g
-            mu[i] = 0.0
-            e = g - 1.0
-            if xlo[i] - g > e:
-                e = xlo[i] - g
-        else:
-            mu[i] = x[i] - g
-            e = (mu[i] if st == 2 else -mu[i]) / (1.0 + abs(g))
-        if e > viol:
-            viol = e
-    return viol
-
-
-def _near(mask, sub, n, guess, state):
-    """An active set near ``guess``: the entries in the bit mask ``mask`` differ from it,
-    entry i by 1 or 2 states (0 free, 1 lower, 2 upper, cyclically) as the next bit of
-    ``sub`` says; returns ``(free entries, entries that differ)``."""
-    nf = 0
-    nd = 0
-    for i in range(n):
-        st = int(guess[i])
-        if (mask >> i) & 1:
-            st = (st + 1 + ((sub >> nd) & 1)) % 3
-            nd += 1
-        state[i] = st
-        if st == 0:
-            nf += 1
-    return nf, nd
-
-
-def _popcount(mask):
-    c = 0
-    while mask:
-        c += mask & 1
-        mask = mask >> 1
-    return c
-
-
-def _stage2_steps(B, n, m, xlo, b, x, guess, w):
-    """Stage 2 on target b by primal-dual active-set steps from the closed form: the best
-    point into x and its active set into ``guess``; returns its violation (<= QP_TOL: the
-    optimum). Scratch: ``w[:4*n + m + m*m]``."""
-    state = w[:n]
-    nxt = w[n:2 * n]
-    cx = w[2 * n:3 * n]
-    mu = w[3 * n:4 * n]
-    rest = w[4 * n:]
-    for i in range(n):
-        state[i] = 0.0
-        nxt[i] = 0.0
-        cx[i] = 0.0
-        mu[i] = 0.0
-    best = math.inf
-    for _ in range(2 * n + 2):
-        v = _stage2_point(B, n, m, xlo, b, state, cx, mu, rest)
-        if v < best:
-            best = v
-            for i in range(n):
-                x[i] = cx[i]
-                guess[i] = state[i]
-        if v <= QP_TOL or v == math.inf:
-            break
-        same = True
+            for c in range(j, m):
+                s = 0.0
+                for i in range(n):
+                    if state[i] == 0:
+                        s = s + B[j * n + i] * B[c * n + i]
+                a[j * m + c] = s
+                a[c * m + j] = s
+    else:
+        if nf > m:
+            return math.inf
+        k = nf
+        z = w[m + n:m + n + nf]  # B_F^T r, then x_F
+        a = w[2 * m + n:2 * m + n + nf * nf]
+        q = 0
         for i in range(n):
-            st = state[i]
-            nw = st
-            if st == 0:
-                if cx[i] > 1.0 + QP_TOL:
-                    nw = 2.0
-                elif cx[i] < xlo[i] - QP_TOL:
-                    nw = 1.0
-            elif (st == 1 and mu[i] < -QP_TOL) or (st == 2 and mu[i] > QP_TOL):
-                nw = 0.0
-            nxt[i] = nw
-            if nw != st:
-                same = False
-        if same:
-            break
-        for i in range(n):
-            state[i] = nxt[i]
-    return best
-
-
-def _enumerate(stage, B, n, m, xlo, t, guess, x, best, gscale, w):
-    """The active sets nearest to ``guess`` first, for stage 2 (``t`` = the joint torque
-    b, at least m free entries) or stage 1 (``t`` = tau, at most m free entries, violations
-    scaled by ``gscale``); x holds the best point so far, of violation ``best``. Returns the
-    violation of the point left in x. Scratch: ``w[:4*n + 3*m + m*m]``."""
-    state = w[:n]
-    cx = w[n:2 * n]
-    mu = w[2 * n:3 * n]
-    rest = w[3 * n:]
-    for i in range(n):
-        state[i] = 0.0
-        cx[i] = 0.0
-        mu[i] = 0.0
-    for dist in range(1 if stage == 2 else 0, n + 1):
-        for mask in range(1 << n):
-            if _popcount(mask) != dist:
-                continue
-            for sub in range(1 << dist):
-                nf, nd = _near(mask, sub, n, guess, state)
-                if (nf < m) if stage == 2 else (nf > m):
-                    continue
-                if stage == 2:
-                    v = _stage2_point(B, n, m, xlo, t, state, cx, mu, rest)
-                else:
-                    v = _stage1_point(B, n, m, xlo, t, state, cx, gscale, rest)
-                if v < best:
-                    best = v
-                    for i in range(n):
-                        x[i] = cx[i]
-                    if v <= QP_TOL:
-                        return best
-    return best
-
-
-def _stage1_point(B, n, m, xlo, tau, state, x, gscale, w):
-    """The least-squares point with the fixed entries at their bounds and independent free
-    columns (at most m), into x; returns its violation (math.inf: dependent free columns).
-    Scratch: ``w[:n + 3*m + m*m]``."""
-    r = w[:m]
-    nf = _fix(B, n, m, xlo, tau, state, x, r)
-    if nf > m:
-        return math.inf
-    idx = w[m:m + n]
-    k = 0
-    for i in range(n):
-        if state[i] == 0:
-            idx[k] = i
-            k += 1
-    viol = 0.0
-    if nf > 0:
-        z = w[m + n:m + n + nf]  # B_F^T r, then the free x
-        G = w[m + n + m:m + n + m + nf * nf]
-        for a in range(nf):
-            ia = int(idx[a])
-            for c in range(a, nf):
+            if state[i] == 0:
+                idx[q] = i
+                q += 1
+        for q in range(nf):
+            iq = int(idx[q])
+            for c in range(q, nf):
                 ic = int(idx[c])
                 s = 0.0
                 for j in range(m):
-                    s = s + B[j * n + ia] * B[j * n + ic]
-                G[a * nf + c] = s
-                G[c * nf + a] = s
+                    s = s + B[j * n + iq] * B[j * n + ic]
+                a[q * nf + c] = s
+                a[c * nf + q] = s
             s = 0.0
             for j in range(m):
-                s = s + B[j * n + ia] * r[j]
-            z[a] = s
-        if not _solve(G, z, nf):
+                s = s + B[j * n + iq] * r[j]
+            z[q] = s
+    if k > 0:  # a z = (the right side in z): z becomes the solution
+        big = 0.0
+        for i in range(k * k):
+            if abs(a[i]) > big:
+                big = abs(a[i])
+        if big == 0.0:
             return math.inf
-        for a in range(nf):
-            ia = int(idx[a])
-            x[ia] = z[a]
-            e = z[a] - 1.0
-            if xlo[ia] - z[a] > e:
-                e = xlo[ia] - z[a]
+        for c in range(k):
+            p = c
+            pv = abs(a[c * k + c])
+            for i in range(c + 1, k):
+                if abs(a[i * k + c]) > pv:
+                    p = i
+                    pv = abs(a[i * k + c])
+            if pv <= QP_PIVOT * big:
+                return math.inf
+            if p != c:
+                for j in range(k):
+                    tmp = a[c * k + j]
+                    a[c * k + j] = a[p * k + j]
+                    a[p * k + j] = tmp
+                tmp = z[c]
+                z[c] = z[p]
+                z[p] = tmp
+            for i in range(c + 1, k):
+                f = a[i * k + c] / a[c * k + c]
+                for j in range(c, k):
+                    a[i * k + j] = a[i * k + j] - f * a[c * k + j]
+                z[i] = z[i] - f * z[c]
+        for c in range(k - 1, -1, -1):
+            s = z[c]
+            for j in range(c + 1, k):
+                s = s - a[c * k + j] * z[j]
+            z[c] = s / a[c * k + c]
+    viol = 0.0
+    if stage == 2:
+        for i in range(n):
+            g = 0.0
+            for j in range(m):
+                g = g + B[j * n + i] * z[j]
+            st = state[i]
+            if st == 0:
+                x[i] = g
+                mu[i] = 0.0
+                e = g - 1.0
+                if xlo[i] - g > e:
+                    e = xlo[i] - g
+            else:
+                mu[i] = x[i] - g
+                e = (mu[i] if st == 2 else -mu[i]) / (1.0 + abs(g))
             if e > viol:
                 viol = e
-    d = w[m + n + m + m * m:m + n + m + m * m + m]
+        return viol
+    for q in range(nf):
+        iq = int(idx[q])
+        x[iq] = z[q]
+        e = z[q] - 1.0
+        if xlo[iq] - z[q] > e:
+            e = xlo[iq] - z[q]
+        if e > viol:
+            viol = e
+    d = w[2 * m + n + m * m:3 * m + n + m * m]
     for j in range(m):
-        s = -tau[j]
+        s = -b[j]
         for i in range(n):
             s = s + B[j * n + i] * x[i]
         d[j] = s
@@ -331,61 +215,153 @@ def _stage1_point(B, n, m, xlo, tau, state, x, gscale, w):
     return viol
 
 
-def _stage1(B, n, m, xlo, tau, guess, x, w):
-    """Stage 1 into x (a vertex of the least-squares solutions), enumerating the active sets
-    nearest to ``guess`` first; returns its violation. Scratch: as :func:`_enumerate`."""
-    bmax = 0.0
-    for i in range(m * n):
-        if abs(B[i]) > bmax:
-            bmax = abs(B[i])
-    tmax = 0.0
-    for j in range(m):
-        if abs(tau[j]) > tmax:
-            tmax = abs(tau[j])
-    gscale = bmax * (bmax + tmax)
-    if gscale == 0.0:
-        gscale = 1.0
-    return _enumerate(1, B, n, m, xlo, tau, guess, x, math.inf, gscale, w)
-
-
 def qp_workspace(n, m):
     """The number of scratch floats :func:`bounded_qp` needs for n actuators and m rows."""
-    steps = 4 * n + m + m * m
-    enum = 3 * n + max(m + m * m, n + 3 * m + m * m)
-    return 2 * n + m + max(steps, enum)
+    return 7 * n + 4 * m + m * m
 
 
 def bounded_qp(B, n, m, xlo, tau, x, w):
     """The two-stage problem in x = T/M (B = A diag(M), m x n flat row-major; bounds
     xlo <= x <= 1; tau: m): the solution into ``x[:n]``. ``w``: scratch of at least
-    :func:`qp_workspace` floats (nothing is read from it before it is written)."""
+    :func:`qp_workspace` floats (nothing is read from it before it is written).
+
+    In the order of the module docstring, four phases (each ends the solve when it reaches
+    the optimum):
+
+    0. stage 2 on b = tau by primal-dual active-set steps from the closed form (all entries
+       free): the bounds the point violates become active, a bound whose multiplier has the
+       wrong sign is released; the best point into x, its active set into ``guess``;
+    1. stage 1 on tau by enumerating the active sets nearest to ``guess`` (the bounds that
+       phase 0's best point reached) first, into x1; its joint torque is the target (tau
+       itself when it is within QP_REACH of it);
+    2. stage 2 on the target by the steps of phase 0;
+    3. stage 2 on the target by enumerating the sets nearest to phase 2's ``guess``.
+
+    An enumeration visits the sets at distance 0 (stage 1 only), 1, ... n from ``guess``: at
+    distance ``dist`` the entries in a bit mask of ``dist`` bits differ from ``guess``, entry
+    i by 1 or 2 states (0 free, 1 lower, 2 upper, cyclically) as the next bit of ``sub``
+    says; it stops at the first set within QP_TOL, else keeps the one of least violation."""
     guess = w[:n]
     x1 = w[n:2 * n]
     target = w[2 * n:2 * n + m]
-    rest = w[2 * n + m:]
+    state = w[2 * n + m:3 * n + m]
+    nxt = w[3 * n + m:4 * n + m]
+    cx = w[4 * n + m:5 * n + m]
+    mu = w[5 * n + m:6 * n + m]
+    rest = w[6 * n + m:]
     for i in range(n):
         x[i] = 0.0
         guess[i] = 0.0
-    if _stage2_steps(B, n, m, xlo, tau, x, guess, rest) > QP_TOL:
-        for i in range(n):  # the bounds that stage 2's best step reached
-            guess[i] = 2.0 if x[i] >= 1.0 else (1.0 if x[i] <= xlo[i] else 0.0)
-            x1[i] = 0.0
-        _stage1(B, n, m, xlo, tau, guess, x1, rest)
-        dist = 0.0
-        norm = 0.0
-        for j in range(m):
-            s = 0.0
-            for i in range(n):
-                s = s + B[j * n + i] * x1[i]
-            target[j] = s
-            dist = dist + (s - tau[j]) * (s - tau[j])
-            norm = norm + tau[j] * tau[j]
-        if math.sqrt(dist) <= QP_REACH * (1.0 + math.sqrt(norm)):
+    b = tau
+    best = math.inf
+    gscale = 1.0
+    for ph in range(4):
+        for i in range(n):
+            state[i] = 0.0
+            nxt[i] = 0.0
+            cx[i] = 0.0
+            mu[i] = 0.0
+        if ph == 0 or ph == 2:  # stage 2 by steps
+            best = math.inf
+            for _ in range(2 * n + 2):
+                v = _point(2, B, n, m, xlo, b, state, cx, mu, 1.0, rest)
+                if v < best:
+                    best = v
+                    for i in range(n):
+                        x[i] = cx[i]
+                        guess[i] = state[i]
+                if v <= QP_TOL or v == math.inf:
+                    break
+                same = True
+                for i in range(n):
+                    st = state[i]
+                    nw = st
+                    if st == 0:
+                        if cx[i] > 1.0 + QP_TOL:
+                            nw = 2.0
+                        elif cx[i] < xlo[i] - QP_TOL:
+                            nw = 1.0
+                    elif (st == 1 and mu[i] < -QP_TOL) or (st == 2 and mu[i] > QP_TOL):
+                        nw = 0.0
+                    nxt[i] = nw
+                    if nw != st:
+                        same = False
+                if same:
+                    break
+                for i in range(n):
+                    state[i] = nxt[i]
+            if best <= QP_TOL:
+                break
+            if ph == 0:  # stage 1's start and scale
+                for i in range(n):  # the bounds that stage 2's best step reached
+                    guess[i] = 2.0 if x[i] >= 1.0 else (1.0 if x[i] <= xlo[i] else 0.0)
+                    x1[i] = 0.0
+                bmax = 0.0
+                for i in range(m * n):
+                    if abs(B[i]) > bmax:
+                        bmax = abs(B[i])
+                tmax = 0.0
+                for j in range(m):
+                    if abs(tau[j]) > tmax:
+                        tmax = abs(tau[j])
+                gscale = bmax * (bmax + tmax)
+                if gscale == 0.0:
+                    gscale = 1.0
+            continue
+        stage = 1 if ph == 1 else 2  # an enumeration
+        xo = x1 if ph == 1 else x
+        gs = gscale if ph == 1 else 1.0
+        if ph == 1:
+            best = math.inf
+        done = False
+        for dist in range(1 if stage == 2 else 0, n + 1):
+            for mask in range(1 << n):
+                bits = 0
+                rem = mask
+                while rem:
+                    bits += rem & 1
+                    rem = rem >> 1
+                if bits != dist:
+                    continue
+                for sub in range(1 << dist):
+                    nf = 0
+                    nd = 0
+                    for i in range(n):
+                        st = int(guess[i])
+                        if (mask >> i) & 1:
+                            st = (st + 1 + ((sub >> nd) & 1)) % 3
+                            nd += 1
+                        state[i] = st
+                        if st == 0:
+                            nf += 1
+                    if (nf < m) if stage == 2 else (nf > m):
+                        continue
+                    v = _point(stage, B, n, m, xlo, b, state, cx, mu, gs, rest)
+                    if v < best:
+                        best = v
+                        for i in range(n):
+                            xo[i] = cx[i]
+                        if v <= QP_TOL:
+                            done = True
+                            break
+                if done:
+                    break
+            if done:
+                break
+        if ph == 1:  # stage 1's joint torque: the target
+            dist2 = 0.0
+            norm = 0.0
             for j in range(m):
-                target[j] = tau[j]
-        best = _stage2_steps(B, n, m, xlo, target, x, guess, rest)
-        if best > QP_TOL:
-            _enumerate(2, B, n, m, xlo, target, guess, x, best, 1.0, rest)
+                s = 0.0
+                for i in range(n):
+                    s = s + B[j * n + i] * x1[i]
+                target[j] = s
+                dist2 = dist2 + (s - tau[j]) * (s - tau[j])
+                norm = norm + tau[j] * tau[j]
+            if math.sqrt(dist2) <= QP_REACH * (1.0 + math.sqrt(norm)):
+                for j in range(m):
+                    target[j] = tau[j]
+            b = target
     for i in range(n):
         if x[i] > 1.0:
             x[i] = 1.0
