@@ -394,7 +394,7 @@ def allocation_outputs(p, s, u, y, t):
         b[1] = u[1]
         for j in range(2, m):
             b[j] = 0.0
-        bounded_qp(p[QB:QB + m * n], n, m, p[QXLO:QXLO + n], b, x, s[n + m:])
+        bounded_qp(p[QB:QB + m * n], n, m, p[QXLO:QXLO + n], b, x, s[n + m:], 0)
         for i in range(n):
             y[i] = x[i] * p[MX + i]
         return

@@ -70,232 +70,274 @@ def allocation_layout(hip_pair: bool):
     return [[1.0, 0.0, 1.0], [0.0, 1.0, 1.0]]
 
 
-def _point(stage, B, n, m, xlo, b, state, x, mu, gscale, w):
-    """The point of one active set (``state[i]``: 0 free, 1 at the lower bound, 2 at the
-    upper one; the fixed entries are put at their bounds in x), with r = b - B_fixed x_fixed:
-
-    * stage 2: the minimum of |x|^2 on {B x = b} with the free entries unbounded:
-      x_F = B_F^T lam, (B_F B_F^T) lam = r (m x m), the bound multipliers into mu (0 where
-      free); needs at least m free entries;
-    * stage 1: the least-squares point, (B_F^T B_F) x_F = B_F^T r (nf x nf), at most m free
-      entries (the gradient's violations scaled by ``gscale``).
-
-    Both systems by Gaussian elimination with partial pivoting (a pivot below QP_PIVOT times
-    the largest entry: dependent columns). Returns the violation of the module docstring's
-    conditions (math.inf: the free columns do not span / are dependent). Scratch:
-    ``w[:n + 3*m + m*m]``."""
-    r = w[:m]
-    for j in range(m):
-        r[j] = b[j]
-    nf = 0
-    for i in range(n):
-        st = state[i]
-        if st == 0:
-            nf += 1
-        else:
-            v = xlo[i] if st == 1 else 1.0
-            x[i] = v
-            for j in range(m):
-                r[j] = r[j] - B[j * n + i] * v
-    idx = w[m:m + n]  # stage 1: the free entries
-    if stage == 2:
-        if nf < m:
-            return math.inf
-        k = m
-        z = r  # r, then lam
-        a = w[2 * m + n:2 * m + n + m * m]
-        for j in range(m):
-            for c in range(j, m):
-                s = 0.0
-                for i in range(n):
-                    if state[i] == 0:
-                        s = s + B[j * n + i] * B[c * n + i]
-                a[j * m + c] = s
-                a[c * m + j] = s
-    else:
-        if nf > m:
-            return math.inf
-        k = nf
-        z = w[m + n:m + n + nf]  # B_F^T r, then x_F
-        a = w[2 * m + n:2 * m + n + nf * nf]
-        q = 0
-        for i in range(n):
-            if state[i] == 0:
-                idx[q] = i
-                q += 1
-        for q in range(nf):
-            iq = int(idx[q])
-            for c in range(q, nf):
-                ic = int(idx[c])
-                s = 0.0
-                for j in range(m):
-                    s = s + B[j * n + iq] * B[j * n + ic]
-                a[q * nf + c] = s
-                a[c * nf + q] = s
-            s = 0.0
-            for j in range(m):
-                s = s + B[j * n + iq] * r[j]
-            z[q] = s
-    if k > 0:  # a z = (the right side in z): z becomes the solution
-        big = 0.0
-        for i in range(k * k):
-            if abs(a[i]) > big:
-                big = abs(a[i])
-        if big == 0.0:
-            return math.inf
-        for c in range(k):
-            p = c
-            pv = abs(a[c * k + c])
-            for i in range(c + 1, k):
-                if abs(a[i * k + c]) > pv:
-                    p = i
-                    pv = abs(a[i * k + c])
-            if pv <= QP_PIVOT * big:
-                return math.inf
-            if p != c:
-                for j in range(k):
-                    tmp = a[c * k + j]
-                    a[c * k + j] = a[p * k + j]
-                    a[p * k + j] = tmp
-                tmp = z[c]
-                z[c] = z[p]
-                z[p] = tmp
-            for i in range(c + 1, k):
-                f = a[i * k + c] / a[c * k + c]
-                for j in range(c, k):
-                    a[i * k + j] = a[i * k + j] - f * a[c * k + j]
-                z[i] = z[i] - f * z[c]
-        for c in range(k - 1, -1, -1):
-            s = z[c]
-            for j in range(c + 1, k):
-                s = s - a[c * k + j] * z[j]
-            z[c] = s / a[c * k + c]
-    viol = 0.0
-    if stage == 2:
-        for i in range(n):
-            g = 0.0
-            for j in range(m):
-                g = g + B[j * n + i] * z[j]
-            st = state[i]
-            if st == 0:
-                x[i] = g
-                mu[i] = 0.0
-                e = g - 1.0
-                if xlo[i] - g > e:
-                    e = xlo[i] - g
-            else:
-                mu[i] = x[i] - g
-                e = (mu[i] if st == 2 else -mu[i]) / (1.0 + abs(g))
-            if e > viol:
-                viol = e
-        return viol
-    for q in range(nf):
-        iq = int(idx[q])
-        x[iq] = z[q]
-        e = z[q] - 1.0
-        if xlo[iq] - z[q] > e:
-            e = xlo[iq] - z[q]
-        if e > viol:
-            viol = e
-    d = w[2 * m + n + m * m:3 * m + n + m * m]
-    for j in range(m):
-        s = -b[j]
-        for i in range(n):
-            s = s + B[j * n + i] * x[i]
-        d[j] = s
-    for i in range(n):
-        st = state[i]
-        if st != 0:
-            g = 0.0
-            for j in range(m):
-                g = g + B[j * n + i] * d[j]
-            e = (g if st == 2 else -g) / gscale
-            if e > viol:
-                viol = e
-    return viol
-
-
 def qp_workspace(n, m):
     """The number of scratch floats :func:`bounded_qp` needs for n actuators and m rows."""
-    return 7 * n + 4 * m + m * m
+    return 6 * n + 4 * m + m * m
 
 
-def bounded_qp(B, n, m, xlo, tau, x, w):
+def bounded_qp(B, n, m, xlo, tau, x, w, start):
     """The two-stage problem in x = T/M (B = A diag(M), m x n flat row-major; bounds
-    xlo <= x <= 1; tau: m): the solution into ``x[:n]``. ``w``: scratch of at least
-    :func:`qp_workspace` floats (nothing is read from it before it is written).
+    xlo <= x <= 1; tau: m): the solution into ``x[:n]``; returns the violation of the
+    optimality conditions it reached (<= QP_TOL unless rounding left none within it). ``w``:
+    scratch of at least :func:`qp_workspace` floats (nothing is read from it before it is
+    written, except with ``start`` 3). ``start``: 0 (the solve); 3 runs only phase 3 on tau
+    from the active set in ``w[:n]`` (for the tests).
 
-    In the order of the module docstring, four phases (each ends the solve when it reaches
-    the optimum):
+    In the order of the module docstring, four phases (the solve ends with the first phase
+    that reaches the optimum):
 
-    0. stage 2 on b = tau by primal-dual active-set steps from the closed form (all entries
+    0. stage 2 on b = tau by primal-dual active-set steps from the closed form (every entry
        free): the bounds the point violates become active, a bound whose multiplier has the
-       wrong sign is released; the best point into x, its active set into ``guess``;
+       wrong sign is released (at most 2n + 2 points); the best point into x, its active set
+       into ``guess``;
     1. stage 1 on tau by enumerating the active sets nearest to ``guess`` (the bounds that
-       phase 0's best point reached) first, into x1; its joint torque is the target (tau
-       itself when it is within QP_REACH of it);
+       phase 0's best point reached) first, into x1; its joint torque B x1 is the target
+       (tau itself when within QP_REACH of it);
     2. stage 2 on the target by the steps of phase 0;
     3. stage 2 on the target by enumerating the sets nearest to phase 2's ``guess``.
 
     An enumeration visits the sets at distance 0 (stage 1 only), 1, ... n from ``guess``: at
-    distance ``dist`` the entries in a bit mask of ``dist`` bits differ from ``guess``, entry
-    i by 1 or 2 states (0 free, 1 lower, 2 upper, cyclically) as the next bit of ``sub``
-    says; it stops at the first set within QP_TOL, else keeps the one of least violation."""
-    guess = w[:n]
-    x1 = w[n:2 * n]
-    target = w[2 * n:2 * n + m]
-    state = w[2 * n + m:3 * n + m]
-    nxt = w[3 * n + m:4 * n + m]
-    cx = w[4 * n + m:5 * n + m]
-    mu = w[5 * n + m:6 * n + m]
-    rest = w[6 * n + m:]
+    distance ``dist`` the entries in a bit mask of ``dist`` bits (masks in increasing order)
+    differ from ``guess``, entry i by 1 or 2 states (0 free, 1 lower, 2 upper, cyclically) as
+    the next bit of ``sub`` says; it skips the sets with too few (stage 2: < m) or too many
+    (stage 1: > m) free entries and stops at the first within QP_TOL, else keeps the one of
+    least violation (the first on ties).
+
+    The point of an active set (``state``; the fixed entries at their bounds), with
+    r = b - B_fixed x_fixed, the free entries F:
+
+    * stage 2: the minimum of |x|^2 on {B x = b}: x_F = B_F^T lam, (B_F B_F^T) lam = r
+      (m x m; needs |F| >= m), the bound multipliers mu_i = x_i - (B^T lam)_i;
+    * stage 1: the least-squares point, (B_F^T B_F) x_F = B_F^T r (|F| x |F|, |F| <= m);
+      the gradient g = B^T (B x - tau) at the bounds, scaled by bmax (bmax + max|tau|).
+
+    Each system by Gaussian elimination with partial pivoting (a pivot at most QP_PIVOT
+    times the largest entry: dependent columns, the set is skipped). Its violation: of the
+    bounds by the free entries, of the signs by the bound multipliers (>= 0 at a lower
+    bound, <= 0 at an upper one; relative to 1 + |B^T lam|) or by the gradient (stage 1).
+
+    The layout of ``w``: guess, x1 (n each), the target (m), the active set, its point, its
+    multipliers (n each), r / lam / stage 1's B x - tau (m), the free entries (n), stage 1's
+    right side / solution (m), the system (m*m)."""
+    GS = 0
+    X1 = n
+    TG = 2 * n
+    ST = 2 * n + m
+    CX = 3 * n + m
+    MU = 4 * n + m
+    R = 5 * n + m
+    ID = 5 * n + 2 * m
+    Z1 = 6 * n + 2 * m
+    AA = 6 * n + 3 * m
     for i in range(n):
         x[i] = 0.0
-        guess[i] = 0.0
+        if start == 0:
+            w[GS + i] = 0.0
     b = tau
     best = math.inf
     gscale = 1.0
-    for ph in range(4):
+    for ph in range(start, 4):
+        steps = ph == 0 or ph == 2
+        stage = 1 if ph == 1 else 2
         for i in range(n):
-            state[i] = 0.0
-            nxt[i] = 0.0
-            cx[i] = 0.0
-            mu[i] = 0.0
-        if ph == 0 or ph == 2:  # stage 2 by steps
+            w[ST + i] = 0.0
+            w[CX + i] = 0.0
+            w[MU + i] = 0.0
+        if ph != 3:
             best = math.inf
-            for _ in range(2 * n + 2):
-                v = _point(2, B, n, m, xlo, b, state, cx, mu, 1.0, rest)
-                if v < best:
-                    best = v
+        it = 0  # steps: the points so far
+        dist = 1 if stage == 2 else 0  # enumeration: the next set (dist, mask, sub)
+        mask = 0
+        bits = 0
+        sub = -1
+        while True:
+            # -- the next active set into state
+            if steps:
+                if it == 2 * n + 2:
+                    break
+                it += 1
+            else:
+                left = False
+                while True:
+                    sub += 1
+                    while sub >= (1 << dist) or bits != dist:  # the next mask of dist bits
+                        sub = 0
+                        mask += 1
+                        if mask == 1 << n:
+                            mask = 0
+                            dist += 1
+                            if dist > n:
+                                left = True
+                                break
+                        bits = 0
+                        rem = mask
+                        while rem:
+                            bits += rem & 1
+                            rem = rem >> 1
+                    if left:
+                        break
+                    nf = 0
+                    nd = 0
                     for i in range(n):
-                        x[i] = cx[i]
-                        guess[i] = state[i]
+                        si = int(w[GS + i])
+                        if (mask >> i) & 1:
+                            si = (si + 1 + ((sub >> nd) & 1)) % 3
+                            nd += 1
+                        w[ST + i] = si
+                        if si == 0:
+                            nf += 1
+                    if not ((nf < m) if stage == 2 else (nf > m)):
+                        break
+                if left:
+                    break
+            # -- its point into cx (and mu), its violation v
+            for j in range(m):
+                w[R + j] = b[j]
+            nf = 0
+            for i in range(n):
+                st = w[ST + i]
+                if st == 0:
+                    w[ID + nf] = i
+                    nf += 1
+                else:
+                    bound = xlo[i] if st == 1 else 1.0
+                    w[CX + i] = bound
+                    for j in range(m):
+                        w[R + j] = w[R + j] - B[j * n + i] * bound
+            ok = nf >= m if stage == 2 else nf <= m
+            k = m if stage == 2 else nf  # the system's size, its right side at z
+            z = R if stage == 2 else Z1
+            if ok:
+                L = nf if stage == 2 else m  # the Gram sums' length
+                for q in range(k):
+                    for c in range(q, k):
+                        s = 0.0
+                        for el in range(L):
+                            if stage == 2:  # B_F B_F^T: rows q, c over the free columns
+                                i = int(w[ID + el])
+                                s = s + B[q * n + i] * B[c * n + i]
+                            else:  # B_F^T B_F: free columns q, c over the rows
+                                s = s + B[el * n + int(w[ID + q])] * B[el * n + int(w[ID + c])]
+                        w[AA + q * k + c] = s
+                        w[AA + c * k + q] = s
+                    if stage == 1:
+                        iq = int(w[ID + q])
+                        s = 0.0
+                        for j in range(m):
+                            s = s + B[j * n + iq] * w[R + j]
+                        w[Z1 + q] = s
+            if ok and k > 0:  # A z = (the right side in z): z becomes the solution
+                big = 0.0
+                for i in range(k * k):
+                    e = abs(w[AA + i])
+                    if e > big:
+                        big = e
+                ok = big != 0.0
+                for c in range(k):
+                    if not ok:
+                        break
+                    p = c
+                    pv = abs(w[AA + c * k + c])
+                    for i in range(c + 1, k):
+                        e = abs(w[AA + i * k + c])
+                        if e > pv:
+                            p = i
+                            pv = e
+                    if pv <= QP_PIVOT * big:
+                        ok = False
+                        break
+                    if p != c:
+                        for j in range(k):
+                            tmp = w[AA + c * k + j]
+                            w[AA + c * k + j] = w[AA + p * k + j]
+                            w[AA + p * k + j] = tmp
+                        tmp = w[z + c]
+                        w[z + c] = w[z + p]
+                        w[z + p] = tmp
+                    for i in range(c + 1, k):
+                        f = w[AA + i * k + c] / w[AA + c * k + c]
+                        for j in range(c, k):
+                            w[AA + i * k + j] = w[AA + i * k + j] - f * w[AA + c * k + j]
+                        w[z + i] = w[z + i] - f * w[z + c]
+                if ok:
+                    for c in range(k - 1, -1, -1):
+                        s = w[z + c]
+                        for j in range(c + 1, k):
+                            s = s - w[AA + c * k + j] * w[z + j]
+                        w[z + c] = s / w[AA + c * k + c]
+            v = math.inf
+            if ok:
+                v = 0.0
+                if stage == 1:  # x_F; then B x - tau into r
+                    for q in range(nf):
+                        iq = int(w[ID + q])
+                        zq = w[Z1 + q]
+                        w[CX + iq] = zq
+                        e = zq - 1.0
+                        if xlo[iq] - zq > e:
+                            e = xlo[iq] - zq
+                        if e > v:
+                            v = e
+                    for j in range(m):
+                        s = -b[j]
+                        for i in range(n):
+                            s = s + B[j * n + i] * w[CX + i]
+                        w[R + j] = s
+                for i in range(n):  # B^T lam (stage 2), the gradient (stage 1)
+                    g = 0.0
+                    for j in range(m):
+                        g = g + B[j * n + i] * w[R + j]
+                    st = w[ST + i]
+                    if stage == 1:
+                        e = 0.0 if st == 0 else (g if st == 2 else -g) / gscale
+                    elif st == 0:
+                        w[CX + i] = g
+                        w[MU + i] = 0.0
+                        e = g - 1.0
+                        if xlo[i] - g > e:
+                            e = xlo[i] - g
+                    else:
+                        mu = w[CX + i] - g
+                        w[MU + i] = mu
+                        e = (mu if st == 2 else -mu) / (1.0 + abs(g))
+                    if e > v:
+                        v = e
+            # -- the best point so far; the next step
+            if v < best:
+                best = v
+                for i in range(n):
+                    if ph == 1:
+                        w[X1 + i] = w[CX + i]
+                    else:
+                        x[i] = w[CX + i]
+                    if steps:
+                        w[GS + i] = w[ST + i]
+                if not steps and v <= QP_TOL:
+                    break
+            if steps:
                 if v <= QP_TOL or v == math.inf:
                     break
                 same = True
                 for i in range(n):
-                    st = state[i]
+                    st = w[ST + i]
                     nw = st
                     if st == 0:
-                        if cx[i] > 1.0 + QP_TOL:
+                        if w[CX + i] > 1.0 + QP_TOL:
                             nw = 2.0
-                        elif cx[i] < xlo[i] - QP_TOL:
+                        elif w[CX + i] < xlo[i] - QP_TOL:
                             nw = 1.0
-                    elif (st == 1 and mu[i] < -QP_TOL) or (st == 2 and mu[i] > QP_TOL):
+                    elif (st == 1 and w[MU + i] < -QP_TOL) or (st == 2 and w[MU + i] > QP_TOL):
                         nw = 0.0
-                    nxt[i] = nw
                     if nw != st:
+                        w[ST + i] = nw
                         same = False
                 if same:
                     break
-                for i in range(n):
-                    state[i] = nxt[i]
+        # -- the end of a phase
+        if steps:
             if best <= QP_TOL:
                 break
-            if ph == 0:  # stage 1's start and scale
-                for i in range(n):  # the bounds that stage 2's best step reached
-                    guess[i] = 2.0 if x[i] >= 1.0 else (1.0 if x[i] <= xlo[i] else 0.0)
-                    x1[i] = 0.0
+            if ph == 0:  # stage 1's start (the bounds stage 2's best point reached), scale
                 bmax = 0.0
                 for i in range(m * n):
                     if abs(B[i]) > bmax:
@@ -307,66 +349,29 @@ def bounded_qp(B, n, m, xlo, tau, x, w):
                 gscale = bmax * (bmax + tmax)
                 if gscale == 0.0:
                     gscale = 1.0
-            continue
-        stage = 1 if ph == 1 else 2  # an enumeration
-        xo = x1 if ph == 1 else x
-        gs = gscale if ph == 1 else 1.0
-        if ph == 1:
-            best = math.inf
-        done = False
-        for dist in range(1 if stage == 2 else 0, n + 1):
-            for mask in range(1 << n):
-                bits = 0
-                rem = mask
-                while rem:
-                    bits += rem & 1
-                    rem = rem >> 1
-                if bits != dist:
-                    continue
-                for sub in range(1 << dist):
-                    nf = 0
-                    nd = 0
-                    for i in range(n):
-                        st = int(guess[i])
-                        if (mask >> i) & 1:
-                            st = (st + 1 + ((sub >> nd) & 1)) % 3
-                            nd += 1
-                        state[i] = st
-                        if st == 0:
-                            nf += 1
-                    if (nf < m) if stage == 2 else (nf > m):
-                        continue
-                    v = _point(stage, B, n, m, xlo, b, state, cx, mu, gs, rest)
-                    if v < best:
-                        best = v
-                        for i in range(n):
-                            xo[i] = cx[i]
-                        if v <= QP_TOL:
-                            done = True
-                            break
-                if done:
-                    break
-            if done:
-                break
-        if ph == 1:  # stage 1's joint torque: the target
+                for i in range(n):
+                    w[GS + i] = 2.0 if x[i] >= 1.0 else (1.0 if x[i] <= xlo[i] else 0.0)
+                    w[X1 + i] = 0.0
+        elif ph == 1:  # stage 1's joint torque: the target
             dist2 = 0.0
             norm = 0.0
             for j in range(m):
                 s = 0.0
                 for i in range(n):
-                    s = s + B[j * n + i] * x1[i]
-                target[j] = s
+                    s = s + B[j * n + i] * w[X1 + i]
+                w[TG + j] = s
                 dist2 = dist2 + (s - tau[j]) * (s - tau[j])
                 norm = norm + tau[j] * tau[j]
+            b = w[TG:TG + m]
             if math.sqrt(dist2) <= QP_REACH * (1.0 + math.sqrt(norm)):
                 for j in range(m):
-                    target[j] = tau[j]
-            b = target
+                    w[TG + j] = tau[j]
     for i in range(n):
         if x[i] > 1.0:
             x[i] = 1.0
         elif x[i] < xlo[i]:
             x[i] = xlo[i]
+    return best
 
 
 def qp_scaled(A, M, lo):
@@ -390,7 +395,7 @@ def qp_allocate(A, M, lo, tau):
     B, xlo = qp_scaled(A, M, lo)
     x = np.zeros(n)
     bounded_qp(np.array(B), n, m, np.array(xlo), np.array(tau, dtype=float), x,
-               np.zeros(qp_workspace(n, m)))
+               np.zeros(qp_workspace(n, m)), 0)
     return [float(x[i]) * float(M[i]) for i in range(n)]
 
 
