@@ -23,7 +23,7 @@ import sys
 
 import numpy as np
 
-from legcosim.blocks.leg import qp
+from legcosim.blocks.leg import allocation, qp
 from legcosim.runner import api
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -35,26 +35,30 @@ QP = ["alloc_st.config=qp", "alloc_sw.config=qp"]
 _SOLVERS: dict = {}
 
 
-def scipy_allocate(A, M, lo, tau):
-    """``qp.qp_allocate`` as the block did it before the kernel."""
-    key = (tuple(A), tuple(M), tuple(lo))
+def scipy_bounded_qp(B, n, m, xlo, tau, x, w, start):
+    """``qp.bounded_qp`` (the block's QP in x = T/M: B = A diag(M), xlo <= x <= 1) as the
+    block did it before the kernel: the closed form when it is within the bounds, else scipy
+    (``BoundedQP.solve_scipy``), on the same problem (A = B, M = 1, lo = xlo)."""
+    key = (tuple(B), tuple(xlo))
     q = _SOLVERS.get(key)
     if q is None:
-        q = _SOLVERS[key] = qp.BoundedQP(np.reshape(A, (len(tau), len(M))), M, lo)
-    T0 = q._K @ np.asarray(tau)
-    if np.all(T0 <= q.hi) and np.all(T0 >= q.lo):
-        return list(T0)
-    return list(q.solve_scipy(tau))
+        q = _SOLVERS[key] = qp.BoundedQP(np.reshape(B, (m, n)), np.ones(n), xlo)
+    x0 = q._K @ np.asarray(tau)
+    if np.all(x0 <= q.hi) and np.all(x0 >= q.lo):
+        x[:n] = x0
+    else:
+        x[:n] = q.solve_scipy(np.asarray(tau))
+    return 0.0
 
 
 def one(over, engine, scipy=False):
-    kernel = qp.qp_allocate
+    kernel = allocation.bounded_qp  # the name the block's kernel calls (the python engine)
     if scipy:
-        qp.qp_allocate = scipy_allocate
+        allocation.bounded_qp = scipy_bounded_qp
     try:
         _, r = api.run(DIAGRAM, overrides=over, engine=engine)
     finally:
-        qp.qp_allocate = kernel
+        allocation.bounded_qp = kernel
     return r
 
 

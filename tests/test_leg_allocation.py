@@ -1,12 +1,18 @@
-"""Muscle torque allocation against independent optimisation, and Table 4.3."""
+"""Muscle torque allocation against independent optimisation, and Table 4.3; the block's
+kernel (one function over p and s for every config) compiled, bit for bit the interpreted
+run and the block's own outputs, and the QP's scratch in s carrying nothing between calls."""
 import numpy as np
 import pytest
 import scipy.linalg
 from scipy.optimize import minimize
 
-from legcosim.blocks.base import BlockError
+from legcosim.blocks.base import Block, BlockError, Port
+from legcosim.blocks.kernel import Kernel, KernelBlock
 from legcosim.blocks.leg import allocation as Al
 from legcosim.blocks.leg.allocation import Allocation
+from legcosim.blocks.leg.qp import qp_workspace
+from legcosim.runner import jit
+from legcosim.runner.engine import System
 
 RNG = np.random.default_rng(5)
 A = np.array([[1.0, 0.0, 1.0], [0.0, 1.0, 1.0]])   # tau = A T, T = [fixed mono, knee mono, bi]
@@ -152,3 +158,122 @@ def test_block_conventional_and_mono_only():
         Allocation(config="mono_bi", T_max=[1.0, 2.0])
     with pytest.raises(BlockError):
         Allocation(config="conventional")
+
+
+# --- the kernel (allocation_outputs over p and s) -------------------------------------------
+
+def table_outputs(p, s, u, y, t):
+    """Row k = round(t / dt) of the table in p[1:] (p[0] = 1/dt), len(y) values a row."""
+    k = int(t * p[0] + 0.5)
+    w = len(y)
+    for i in range(w):
+        y[i] = p[1 + k * w + i]
+
+
+class Table(KernelBlock, Block):
+    """A source replaying rows of (tau, tau_par): a kernel of its own, so the diagram below is
+    compiled whole."""
+
+    type_name = "table"
+    kind = "source"
+    out_ports = (Port("tau", 2), Port("tau_par", 2))
+    KERNEL = Kernel(table_outputs)
+
+    def __init__(self, rows, dt):
+        super().__init__("src", dt)
+        self.rows = np.asarray(rows, float)
+
+    def pack(self):
+        return [1.0 / self.dt] + [float(v) for v in self.rows.ravel()], []
+
+
+#: every config with its variants (saturate, unilateral_bi, the hip pair, T_max sizes)
+SAT = (True, False)
+KERNEL_CONFIGS = (
+    [dict(config="conventional", T_max=[2.0, 3.0], saturate=s) for s in SAT]
+    + [dict(config=c, leg=leg, T_max=M, saturate=s, unilateral_bi=uni)
+       for c in ("mono_bi", "qp") for leg in ("stance", "swing") for uni in (True, False)
+       for M in ([3.0, 4.0, 5.0], [0.7, 3.1, 1.9]) for s in SAT]
+    + [dict(config="mono_only", leg=leg, T_max=M, saturate=s) for leg in ("stance", "swing")
+       for M in ([2.0, 3.0], [2.0, 3.0, 9.0]) for s in SAT]
+    + [dict(config=c, leg="stance", hip_pair=True, T_max=M, saturate=s, unilateral_bi=uni)
+       for c in ("mono_bi", "mono_only", "qp") for uni in (True, False) for s in SAT
+       for M in ([3.0, 1.5, 2.0, 1.8, 2.2], [0.6, 2.7, 1.1, 2.9, 0.8])])
+
+
+def _demands(M, n=200, seed=0):
+    """Joint torques 0.3 to 5 times the maxima (inside, saturated and out of reach), every
+    7th with a biarticular muscle pulling the wrong way, and F_parallel's torques."""
+    rng = np.random.default_rng(seed)
+    rows = []
+    for k in range(n):
+        tau = rng.normal(0.0, [0.3, 1.0, 2.0, 5.0][k % 4] * np.mean(M), 2)
+        if k % 7 == 0:
+            tau[1] = -tau[0]
+        rows.append([tau[0], tau[1], 0.0 if k % 3 else rng.normal(0.0, 0.3),
+                     rng.normal(0.0, np.mean(M))])
+    return np.array(rows)
+
+
+def test_kernel_layout():
+    """One outputs function for every config; p has its fixed layout, s is the QP's scratch
+    (empty for the other configs)."""
+    for kw in KERNEL_CONFIGS:
+        b = Allocation(**kw)
+        b.setup()
+        assert b.kernel() is Allocation.KERNEL and b.kernel().update is None
+        p, s = b.arrays()
+        assert p.size == Al.P_SIZE and p[Al.CFG] == Al.CONFIGS.index(kw["config"])
+        assert list(p[Al.MX:Al.MX + len(kw["T_max"])]) == kw["T_max"]
+        n = len(kw["T_max"])
+        m = 3 if kw.get("hip_pair") else 2
+        assert s.size == (n + m + qp_workspace(n, m) if kw["config"] == "qp" else 0)
+
+
+def test_qp_scratch_carries_nothing_between_calls():
+    """The solver writes its scratch (s) before it reads it: garbage left in s does not
+    change a result, bit for bit."""
+    rng = np.random.default_rng(2)
+    for kw in KERNEL_CONFIGS:
+        if kw["config"] != "qp":
+            continue
+        b = Allocation(**kw)
+        b.setup()
+        fresh = Allocation(**kw)
+        for row in _demands(kw["T_max"], n=60):
+            b.state[:] = rng.choice([np.nan, np.inf, -1e300, 7.0, 2.0], b.state.size)
+            fresh.setup()
+            u = (row[:2], row[2:]) if kw.get("hip_pair") else (row[:2],)
+            (T,) = b.outputs(0.0, *u)
+            (F,) = fresh.outputs(0.0, *u)
+            assert np.array_equal(T.view(np.int64), F.view(np.int64)), kw
+
+
+@pytest.mark.skipif(not jit.available(), reason="numba is a dependency")
+def test_every_config_compiled_equals_interpreted_bit_for_bit():
+    """Each config in a diagram: the compiled kernel (no block left to Python) gives the
+    interpreted run's traces, and both the block's own outputs, to the bit."""
+    dt = 1e-3
+    for kw in KERNEL_CONFIGS:
+        rows = _demands(kw["T_max"])
+
+        def build():
+            s = System(step=dt)
+            s.add("src", Table(rows, dt))
+            s.add("alloc", Allocation(**kw))
+            s.connect("src.tau", "alloc.tau")
+            if kw.get("hip_pair"):
+                s.connect("src.tau_par", "alloc.tau_par")
+            return s
+
+        t_end = (len(rows) - 1) * dt
+        a = build().run(t_end=t_end, engine="python", log=["alloc.T"])
+        c = build().run(t_end=t_end, engine="compiled", log=["alloc.T"])
+        assert a.ok and c.ok and c.info["engine"] == "compiled" and c.info["interpreted"] == {}
+        x, y = a.traces.to_numpy(), c.traces.to_numpy()
+        assert np.array_equal(x.view(np.int64), y.view(np.int64)), kw
+        b = Allocation(**kw)
+        b.setup()
+        own = np.array([b.outputs(0.0, r[:2], r[2:])[0] if kw.get("hip_pair") else
+                        b.outputs(0.0, r[:2])[0] for r in rows])
+        assert np.array_equal(own.view(np.int64), x[:, 1:].view(np.int64)), kw

@@ -9,7 +9,9 @@ and out of reach): T equals scipy's (BVLS + SLSQP, polished) to 1e-9; the KKT co
 both stages hold to 1e-12 (checked by numpy code of their own: feasibility, stage 1's gradient
 signs, stage 2's stationarity and bound-multiplier signs with multipliers found by least
 squares); a reachable demand is met (A T = tau to rounding), an unreachable one gets
-lsq_linear's nearest reachable joint torque.
+lsq_linear's nearest reachable joint torque; the stage-2 enumeration alone (phase 3 of
+``bounded_qp``) finds the optimum from the farthest start; the ``allocation`` block's kernel
+(config qp) gives ``BoundedQP.solve`` to the bit.
 """
 from __future__ import annotations
 
@@ -20,9 +22,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from legcosim.blocks.leg import qp
+from legcosim.blocks.leg import allocation, qp
 from legcosim.blocks.leg.qp import BoundedQP, allocation_layout
-from legcosim.runner import api, compiled
+from legcosim.runner import api, jit
 
 from ._loops import LEG_CASES, assert_leg_outcome, run_file_both
 
@@ -132,24 +134,45 @@ def test_the_kkt_check_rejects_the_clipped_allocation():
 
 @pytest.mark.parametrize("layout", LAYOUTS)
 def test_enumeration_finds_the_active_set_from_any_start(layout):
-    """Stage 2's enumeration (the fallback when the active-set steps stop short) reaches the
-    optimum that the steps found, from the farthest start (every entry at its upper bound)."""
+    """Stage 2's enumeration (phase 3 of ``bounded_qp``, the fallback when the active-set
+    steps stop short) reaches the optimum that the steps found, from the farthest start
+    (every entry at its upper bound)."""
     for A, M, lo, tau in itertools.islice(_problems(*LAYOUTS[layout], seed=11), 120):
         T = BoundedQP(A, M, lo).solve(tau)
         m, n = A.shape
-        B = [float(v) for v in (A * M).ravel()]
-        xlo = [float(v) for v in lo / M]
-        b = [float(v) for v in A @ T]
-        x = [0.0] * n
-        v = qp._enumerate(2, B, n, m, xlo, b, [2] * n, x, math.inf, 1.0)
+        B = (A * M).ravel()
+        xlo = lo / M
+        b = A @ T
+        x = np.zeros(n)
+        w = np.zeros(qp.qp_workspace(n, m))
+        w[:n] = 2.0  # the start: every entry at its upper bound
+        v = qp.bounded_qp(B, n, m, xlo, b, x, w, 3)
         assert v <= qp.QP_TOL
-        assert np.max(np.abs(np.array(x) * M - T)) <= 1e-9 * np.max(M)
+        assert np.max(np.abs(x * M - T)) <= 1e-9 * np.max(M)
+
+
+def test_the_kernel_is_the_block_s_solver_bit_for_bit():
+    """``BoundedQP.solve`` (``qp_allocate``: B = A diag(M), xlo = lo/M, T = x M) is what the
+    ``allocation`` block's kernel computes for config qp, to the bit, in every layout."""
+    from legcosim.blocks.leg.allocation import Allocation
+
+    for layout, (hip, uni) in LAYOUTS.items():
+        for A, M, lo, tau in itertools.islice(_problems(hip, uni, seed=3), 60):
+            blk = Allocation(leg="stance" if uni else "swing", config="qp", T_max=M,
+                             hip_pair=hip)
+            blk.setup()
+            if hip and tau[2] != 0.0:
+                continue  # the block's pelvis row demands 0
+            u = (tau[:2], np.zeros(2)) if hip else (tau[:2],)
+            (T,) = blk.outputs(0.0, *u)
+            want = BoundedQP(A, M, lo).solve(tau)
+            assert np.array_equal(T.view(np.int64), want.view(np.int64)), layout
 
 
 QP = ["alloc_st.config=qp", "alloc_sw.config=qp"]
 
 
-@pytest.mark.skipif(not compiled.available(), reason="numba is a dependency")
+@pytest.mark.skipif(not jit.available(), reason="numba is a dependency")
 @pytest.mark.parametrize("case", LEG_CASES)
 def test_case1_muscle_qp_compiled_equals_interpreted_bit_for_bit(case):
     over, t_end = LEG_CASES[case]
@@ -157,18 +180,20 @@ def test_case1_muscle_qp_compiled_equals_interpreted_bit_for_bit(case):
     assert_leg_outcome(c, case, t_end)
 
 
-def _scipy_allocate(A, M, lo, tau):
-    """The block's QP before the kernel: the closed form when it is within the bounds, else
-    scipy (``BoundedQP.solve_scipy``)."""
-    n, m = len(M), len(tau)
-    q = BoundedQP(np.reshape(A, (m, n)), M, lo)
-    T0 = q._K @ np.asarray(tau)
-    if np.all(T0 <= q.hi) and np.all(T0 >= q.lo):
-        return list(T0)
-    return list(q.solve_scipy(tau))
+def _scipy_bounded_qp(B, n, m, xlo, tau, x, w, start):
+    """``qp.bounded_qp`` (the block's QP, in x = T/M: B = A diag(M), bounds xlo <= x <= 1) as
+    the block did it before the kernel: the closed form when it is within the bounds, else
+    scipy (``BoundedQP.solve_scipy``), on the same problem (A = B, M = 1, lo = xlo)."""
+    q = BoundedQP(np.reshape(B, (m, n)), np.ones(n), xlo)
+    x0 = q._K @ np.asarray(tau)
+    if np.all(x0 <= q.hi) and np.all(x0 >= q.lo):
+        x[:n] = x0
+    else:
+        x[:n] = q.solve_scipy(np.asarray(tau))
+    return 0.0
 
 
-@pytest.mark.skipif(not compiled.available(), reason="numba is a dependency")
+@pytest.mark.skipif(not jit.available(), reason="numba is a dependency")
 def test_case1_muscle_qp_run_near_the_threshold_equals_the_scipy_path(monkeypatch):
     """A whole 1 s run at 69 N (the QP threshold is about there; the stance demand is out of
     reach on hundreds of ticks): the compiled kernel's run and the interpreted run with scipy
@@ -176,7 +201,7 @@ def test_case1_muscle_qp_run_near_the_threshold_equals_the_scipy_path(monkeypatc
     path = str(ROOT / "diagrams" / "case1_muscle.yaml")
     over = ["force.F=69"] + QP
     _, c = api.run(path, overrides=over, engine="compiled")
-    monkeypatch.setattr(qp, "qp_allocate", _scipy_allocate)
+    monkeypatch.setattr(allocation, "bounded_qp", _scipy_bounded_qp)  # (the python engine)
     _, s = api.run(path, overrides=over, engine="python")
     assert (s.status, s.failed_at, s.failed_block) == (c.status, c.failed_at, c.failed_block)
     x, y = s.traces.to_numpy(), c.traces.to_numpy()

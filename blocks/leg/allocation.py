@@ -272,6 +272,11 @@ class Allocation(KernelBlock, Block):
     ``hip_pair`` (stance): adds #1 and #3, T = [T4, T2, T5, T1, T3]; tau - tau_par is shared
     as above, #2 takes its share plus F_parallel's knee torque up to its maximum and the rest
     goes to #3 with T1 = -T3 (Eq. 3.30, Fig. 3.8; see the module docstring).
+
+    One kernel function, :func:`allocation_outputs`, serves every config: the config, the
+    flags, the maxima and the constants of ``setup`` are numbers in p (``pack``); config qp
+    keeps the solver's scratch in the state s, which carries nothing from one call to the
+    next (the block stays a function of its inputs).
     """
 
     type_name = "allocation"
@@ -345,8 +350,7 @@ class Allocation(KernelBlock, Block):
         p[NT] = float(n)
         for i in range(n):
             p[MX + i] = M[i]
-            p[LO + i] = -M[i]
-        p[LO + 2] = self._lo_bi
+        p[LO_BI] = self._lo_bi
         s: list[float] = []
         if self.config == "mono_bi":
             p[KX:KX + 6] = self._K
@@ -362,11 +366,12 @@ class Allocation(KernelBlock, Block):
 
 
 # the layout of p (Allocation.pack): config (its index in CONFIGS), the saturate, unilateral_bi
-# and hip_pair flags, the number of actuators n; the maxima M (5 slots) and the lower bounds
-# (-M_i; slot 2: 0 for a unilateral biarticular muscle); mono_bi's K (allocation_matrix, row
-# major); qp: the number of rows m, B = A diag(M) (m x n row major, 15 slots), xlo = lo/M
+# and hip_pair flags, the number of actuators n; the maxima M (5 slots); lo_bi, the
+# biarticular muscle's lower bound (0 if unilateral, else -M_2); mono_bi's K
+# (allocation_matrix, row major); qp: the number of rows m, B = A diag(M) (m x n row major,
+# 15 slots), xlo = lo/M (5 slots)
 CFG, SAT, UNI, HIP, NT = range(5)
-MX, LO, KX, QM, QB, QXLO, P_SIZE = 5, 10, 15, 21, 22, 37, 42
+MX, LO_BI, KX, QM, QB, QXLO, P_SIZE = 5, 10, 11, 17, 18, 33, 38
 CONVENTIONAL, MONO_BI, MONO_ONLY, QP = (float(i) for i in range(4))  # CONFIGS' order
 
 
@@ -405,7 +410,7 @@ def allocation_outputs(p, s, u, y, t):
     M0 = p[MX]
     M1 = p[MX + 1]
     M2 = p[MX + 2]
-    lo = p[LO + 2]
+    lo = p[LO_BI]
     p0 = 0.0
     p1 = 0.0
     if hip:  # ``allocate(..., tau_par=...)`` on floats: tau - tau_par is shared

@@ -12,8 +12,8 @@ Stage 1 is only needed when tau is outside the set of joint torques the actuator
 a reachable tau, tau* = tau. Stage 2 is the thesis' weighted 2-norm allocation with the bounds
 as constraints instead of clipping afterwards.
 
-The kernel (:func:`bounded_qp`, plain float loops that numba compiles; the block's Python
-path runs the same functions) solves both stages exactly by their active sets. In the
+The kernel (:func:`bounded_qp`, plain float loops over arrays that numba compiles; the
+block's Python path runs the same function) solves both stages exactly by their active sets. In the
 variables x = T / M (B = A diag(M), bounds lo/M <= x <= 1) an active set fixes some x_i at a
 bound and leaves the others free:
 
@@ -38,6 +38,13 @@ digit i of a base-3 counter: free, lower, upper), then stage 2 on tau* (or on ta
 reachable to ``QP_REACH``, as before) by the same steps and, failing them, by enumeration.
 An enumeration stops at the first set that satisfies the conditions; if rounding leaves none
 within the tolerance, the set with the smallest violation is taken (first in order on ties).
+
+:func:`bounded_qp` is one function over a scratch array it is given (the allocation block's
+state; nothing is read from it before it is written, so it carries nothing from one call to
+the next and no tick allocates): its phases, the point of an active set and the elimination
+are written inline, since numba compiles a chain of small functions much more slowly (each
+level of calls re-optimises and re-emits all the code it links: the same algorithm as ten
+small functions took more than twice as long to compile cold).
 
 :meth:`BoundedQP.solve_scipy` solves the same problem independently: scipy's bounded least
 squares (``lsq_linear``, BVLS) and SLSQP, then an exact KKT polish on the active set SLSQP
@@ -417,7 +424,7 @@ class BoundedQP:
                       [float(v) for v in self.lo])
 
     def solve(self, tau) -> np.ndarray:
-        """The kernel's solution (:func:`qp_allocate`)."""
+        """The kernel's solution (:func:`qp_allocate`, run by Python)."""
         A, M, lo = self._args
         tau = [float(v) for v in np.asarray(tau, float).reshape(-1)]
         return np.array(qp_allocate(A, M, lo, tau))
