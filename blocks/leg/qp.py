@@ -12,8 +12,8 @@ Stage 1 is only needed when tau is outside the set of joint torques the actuator
 a reachable tau, tau* = tau. Stage 2 is the thesis' weighted 2-norm allocation with the bounds
 as constraints instead of clipping afterwards.
 
-The kernel (:func:`bounded_qp`, plain float loops that numba compiles; the block's Python
-path runs the same functions) solves both stages exactly by their active sets. In the
+The kernel (:func:`bounded_qp`, plain float loops over arrays that numba compiles; the
+block's Python path runs the same function) solves both stages exactly by their active sets. In the
 variables x = T / M (B = A diag(M), bounds lo/M <= x <= 1) an active set fixes some x_i at a
 bound and leaves the others free:
 
@@ -39,6 +39,13 @@ reachable to ``QP_REACH``, as before) by the same steps and, failing them, by en
 An enumeration stops at the first set that satisfies the conditions; if rounding leaves none
 within the tolerance, the set with the smallest violation is taken (first in order on ties).
 
+:func:`bounded_qp` is one function over a scratch array it is given (the allocation block's
+state; nothing is read from it before it is written, so it carries nothing from one call to
+the next and no tick allocates): its phases, the point of an active set and the elimination
+are written inline, since numba compiles a chain of small functions much more slowly (each
+level of calls re-optimises and re-emits all the code it links: the same algorithm as ten
+small functions took more than twice as long to compile cold).
+
 :meth:`BoundedQP.solve_scipy` solves the same problem independently: scipy's bounded least
 squares (``lsq_linear``, BVLS) and SLSQP, then an exact KKT polish on the active set SLSQP
 found (kept only if it checks). The tests compare the kernel with it.
@@ -49,8 +56,8 @@ import math
 
 import numpy as np
 
-__all__ = ["BoundedQP", "allocation_layout", "bounded_qp", "qp_allocate", "qp_2x3", "qp_3x5",
-           "QP_TOL", "QP_REACH"]
+__all__ = ["BoundedQP", "allocation_layout", "bounded_qp", "qp_allocate", "qp_scaled",
+           "qp_workspace", "QP_TOL", "QP_REACH"]
 
 #: an active set is accepted when its bound violation and its multiplier-sign violation
 #: (normalised: x = T/M, mu relative to 1 + |B^T lam|) are at most this
@@ -70,343 +77,333 @@ def allocation_layout(hip_pair: bool):
     return [[1.0, 0.0, 1.0], [0.0, 1.0, 1.0]]
 
 
-def _solve(S, r, k):
-    """``(ok, z)`` with S z = r (k x k, flat row-major) by Gaussian elimination with partial
-    pivoting; ok is False when a pivot falls below QP_PIVOT times the largest entry."""
-    a = [0.0] * (k * k)
-    z = [0.0] * k
-    big = 0.0
-    for i in range(k * k):
-        a[i] = S[i]
-        if abs(S[i]) > big:
-            big = abs(S[i])
-    for i in range(k):
-        z[i] = r[i]
-    if big == 0.0:
-        return False, z
-    for c in range(k):
-        p = c
-        pv = abs(a[c * k + c])
-        for i in range(c + 1, k):
-            if abs(a[i * k + c]) > pv:
-                p = i
-                pv = abs(a[i * k + c])
-        if pv <= QP_PIVOT * big:
-            return False, z
-        if p != c:
-            for j in range(k):
-                tmp = a[c * k + j]
-                a[c * k + j] = a[p * k + j]
-                a[p * k + j] = tmp
-            tmp = z[c]
-            z[c] = z[p]
-            z[p] = tmp
-        for i in range(c + 1, k):
-            f = a[i * k + c] / a[c * k + c]
-            for j in range(c, k):
-                a[i * k + j] = a[i * k + j] - f * a[c * k + j]
-            z[i] = z[i] - f * z[c]
-    for c in range(k - 1, -1, -1):
-        s = z[c]
-        for j in range(c + 1, k):
-            s = s - a[c * k + j] * z[j]
-        z[c] = s / a[c * k + c]
-    return True, z
+def qp_workspace(n, m):
+    """The number of scratch floats :func:`bounded_qp` needs for n actuators and m rows."""
+    return 6 * n + 4 * m + m * m
 
 
-def _fix(B, n, m, xlo, b, state, x):
-    """x_i at its bound for every fixed entry (state 1: lower, 2: upper); returns
-    ``(r, nf)``: b - B_fixed x_fixed and the number of free entries."""
-    r = [0.0] * m
-    for j in range(m):
-        r[j] = b[j]
-    nf = 0
-    for i in range(n):
-        st = state[i]
-        if st == 0:
-            nf += 1
-        else:
-            v = xlo[i] if st == 1 else 1.0
-            x[i] = v
-            for j in range(m):
-                r[j] = r[j] - B[j * n + i] * v
-    return r, nf
-
-
-def _stage2_point(B, n, m, xlo, b, state, x, mu):
-    """The minimum of |x|^2 on {B x = b} with the fixed entries at their bounds and the free
-    ones unbounded, into x (and the bound multipliers into mu, 0 where free); returns the
-    violation of the module docstring's conditions (math.inf: the free columns do not span)."""
-    r, nf = _fix(B, n, m, xlo, b, state, x)
-    if nf < m:
-        return math.inf
-    S = [0.0] * (m * m)
-    for j in range(m):
-        for c in range(j, m):
-            s = 0.0
-            for i in range(n):
-                if state[i] == 0:
-                    s = s + B[j * n + i] * B[c * n + i]
-            S[j * m + c] = s
-            S[c * m + j] = s
-    ok, lam = _solve(S, r, m)
-    if not ok:
-        return math.inf
-    viol = 0.0
-    for i in range(n):
-        g = 0.0
-        for j in range(m):
-            g = g + B[j * n + i] * lam[j]
-        st = state[i]
-        if st == 0:
-            x[i] = g
-            mu[i] = 0.0
-            e = g - 1.0
-            if xlo[i] - g > e:
-                e = xlo[i] - g
-        else:
-            mu[i] = x[i] - g
-            e = (mu[i] if st == 2 else -mu[i]) / (1.0 + abs(g))
-        if e > viol:
-            viol = e
-    return viol
-
-
-def _near(mask, sub, n, guess, state):
-    """An active set near ``guess``: the entries in the bit mask ``mask`` differ from it,
-    entry i by 1 or 2 states (0 free, 1 lower, 2 upper, cyclically) as the next bit of
-    ``sub`` says; returns ``(free entries, entries that differ)``."""
-    nf = 0
-    nd = 0
-    for i in range(n):
-        st = guess[i]
-        if (mask >> i) & 1:
-            st = (st + 1 + ((sub >> nd) & 1)) % 3
-            nd += 1
-        state[i] = st
-        if st == 0:
-            nf += 1
-    return nf, nd
-
-
-def _popcount(mask):
-    c = 0
-    while mask:
-        c += mask & 1
-        mask = mask >> 1
-    return c
-
-
-def _stage2_steps(B, n, m, xlo, b, x, guess):
-    """Stage 2 on target b by primal-dual active-set steps from the closed form: the best
-    point into x and its active set into ``guess``; returns its violation (<= QP_TOL: the
-    optimum)."""
-    state = [0] * n
-    nxt = [0] * n
-    cx = [0.0] * n
-    mu = [0.0] * n
-    best = math.inf
-    for _ in range(2 * n + 2):
-        v = _stage2_point(B, n, m, xlo, b, state, cx, mu)
-        if v < best:
-            best = v
-            for i in range(n):
-                x[i] = cx[i]
-                guess[i] = state[i]
-        if v <= QP_TOL or v == math.inf:
-            break
-        same = True
-        for i in range(n):
-            st = state[i]
-            nw = st
-            if st == 0:
-                if cx[i] > 1.0 + QP_TOL:
-                    nw = 2
-                elif cx[i] < xlo[i] - QP_TOL:
-                    nw = 1
-            elif (st == 1 and mu[i] < -QP_TOL) or (st == 2 and mu[i] > QP_TOL):
-                nw = 0
-            nxt[i] = nw
-            if nw != st:
-                same = False
-        if same:
-            break
-        for i in range(n):
-            state[i] = nxt[i]
-    return best
-
-
-def _enumerate(stage, B, n, m, xlo, t, guess, x, best, gscale):
-    """The active sets nearest to ``guess`` first, for stage 2 (``t`` = the joint torque
-    b, at least m free entries) or stage 1 (``t`` = tau, at most m free entries, violations
-    scaled by ``gscale``); x holds the best point so far, of violation ``best``. Returns the
-    violation of the point left in x."""
-    state = [0] * n
-    cx = [0.0] * n
-    mu = [0.0] * n
-    for dist in range(1 if stage == 2 else 0, n + 1):
-        for mask in range(1 << n):
-            if _popcount(mask) != dist:
-                continue
-            for sub in range(1 << dist):
-                nf, nd = _near(mask, sub, n, guess, state)
-                if (nf < m) if stage == 2 else (nf > m):
-                    continue
-                if stage == 2:
-                    v = _stage2_point(B, n, m, xlo, t, state, cx, mu)
-                else:
-                    v = _stage1_point(B, n, m, xlo, t, state, cx, gscale)
-                if v < best:
-                    best = v
-                    for i in range(n):
-                        x[i] = cx[i]
-                    if v <= QP_TOL:
-                        return best
-    return best
-
-
-def _stage1_point(B, n, m, xlo, tau, state, x, gscale):
-    """The least-squares point with the fixed entries at their bounds and independent free
-    columns (at most m), into x; returns its violation (math.inf: dependent free columns)."""
-    r, nf = _fix(B, n, m, xlo, tau, state, x)
-    if nf > m:
-        return math.inf
-    idx = [0] * n
-    k = 0
-    for i in range(n):
-        if state[i] == 0:
-            idx[k] = i
-            k += 1
-    viol = 0.0
-    if nf > 0:
-        G = [0.0] * (nf * nf)
-        h = [0.0] * nf
-        for a in range(nf):
-            ia = idx[a]
-            for c in range(a, nf):
-                ic = idx[c]
-                s = 0.0
-                for j in range(m):
-                    s = s + B[j * n + ia] * B[j * n + ic]
-                G[a * nf + c] = s
-                G[c * nf + a] = s
-            s = 0.0
-            for j in range(m):
-                s = s + B[j * n + ia] * r[j]
-            h[a] = s
-        ok, z = _solve(G, h, nf)
-        if not ok:
-            return math.inf
-        for a in range(nf):
-            ia = idx[a]
-            x[ia] = z[a]
-            e = z[a] - 1.0
-            if xlo[ia] - z[a] > e:
-                e = xlo[ia] - z[a]
-            if e > viol:
-                viol = e
-    d = [0.0] * m
-    for j in range(m):
-        s = -tau[j]
-        for i in range(n):
-            s = s + B[j * n + i] * x[i]
-        d[j] = s
-    for i in range(n):
-        st = state[i]
-        if st != 0:
-            g = 0.0
-            for j in range(m):
-                g = g + B[j * n + i] * d[j]
-            e = (g if st == 2 else -g) / gscale
-            if e > viol:
-                viol = e
-    return viol
-
-
-def _stage1(B, n, m, xlo, tau, guess, x):
-    """Stage 1 into x (a vertex of the least-squares solutions), enumerating the active sets
-    nearest to ``guess`` first; returns its violation."""
-    bmax = 0.0
-    for i in range(m * n):
-        if abs(B[i]) > bmax:
-            bmax = abs(B[i])
-    tmax = 0.0
-    for j in range(m):
-        if abs(tau[j]) > tmax:
-            tmax = abs(tau[j])
-    gscale = bmax * (bmax + tmax)
-    if gscale == 0.0:
-        gscale = 1.0
-    return _enumerate(1, B, n, m, xlo, tau, guess, x, math.inf, gscale)
-
-
-def bounded_qp(B, n, m, xlo, tau):
+def bounded_qp(B, n, m, xlo, tau, x, w, start):
     """The two-stage problem in x = T/M (B = A diag(M), m x n flat row-major; bounds
-    xlo <= x <= 1): x as a list."""
-    x = [0.0] * n
-    guess = [0] * n
-    if _stage2_steps(B, n, m, xlo, tau, x, guess) > QP_TOL:
-        for i in range(n):  # the bounds that stage 2's best step reached
-            guess[i] = 2 if x[i] >= 1.0 else (1 if x[i] <= xlo[i] else 0)
-        x1 = [0.0] * n
-        _stage1(B, n, m, xlo, tau, guess, x1)
-        target = [0.0] * m
-        dist = 0.0
-        norm = 0.0
-        for j in range(m):
-            s = 0.0
-            for i in range(n):
-                s = s + B[j * n + i] * x1[i]
-            target[j] = s
-            dist = dist + (s - tau[j]) * (s - tau[j])
-            norm = norm + tau[j] * tau[j]
-        if math.sqrt(dist) <= QP_REACH * (1.0 + math.sqrt(norm)):
+    xlo <= x <= 1; tau: m): the solution into ``x[:n]``; returns the violation of the
+    optimality conditions it reached (<= QP_TOL unless rounding left none within it). ``w``:
+    scratch of at least :func:`qp_workspace` floats (nothing is read from it before it is
+    written, except with ``start`` 3). ``start``: 0 (the solve); 3 runs only phase 3 on tau
+    from the active set in ``w[:n]`` (for the tests).
+
+    In the order of the module docstring, four phases (the solve ends with the first phase
+    that reaches the optimum):
+
+    0. stage 2 on b = tau by primal-dual active-set steps from the closed form (every entry
+       free): the bounds the point violates become active, a bound whose multiplier has the
+       wrong sign is released (at most 2n + 2 points); the best point into x, its active set
+       into ``guess``;
+    1. stage 1 on tau by enumerating the active sets nearest to ``guess`` (the bounds that
+       phase 0's best point reached) first, into x1; its joint torque B x1 is the target
+       (tau itself when within QP_REACH of it);
+    2. stage 2 on the target by the steps of phase 0;
+    3. stage 2 on the target by enumerating the sets nearest to phase 2's ``guess``.
+
+    An enumeration visits the sets at distance 0 (stage 1 only), 1, ... n from ``guess``: at
+    distance ``dist`` the entries in a bit mask of ``dist`` bits (masks in increasing order)
+    differ from ``guess``, entry i by 1 or 2 states (0 free, 1 lower, 2 upper, cyclically) as
+    the next bit of ``sub`` says; it skips the sets with too few (stage 2: < m) or too many
+    (stage 1: > m) free entries and stops at the first within QP_TOL, else keeps the one of
+    least violation (the first on ties).
+
+    The point of an active set (``state``; the fixed entries at their bounds), with
+    r = b - B_fixed x_fixed, the free entries F:
+
+    * stage 2: the minimum of |x|^2 on {B x = b}: x_F = B_F^T lam, (B_F B_F^T) lam = r
+      (m x m; needs |F| >= m), the bound multipliers mu_i = x_i - (B^T lam)_i;
+    * stage 1: the least-squares point, (B_F^T B_F) x_F = B_F^T r (|F| x |F|, |F| <= m);
+      the gradient g = B^T (B x - tau) at the bounds, scaled by bmax (bmax + max|tau|).
+
+    Each system by Gaussian elimination with partial pivoting (a pivot at most QP_PIVOT
+    times the largest entry: dependent columns, the set is skipped). Its violation: of the
+    bounds by the free entries, of the signs by the bound multipliers (>= 0 at a lower
+    bound, <= 0 at an upper one; relative to 1 + |B^T lam|) or by the gradient (stage 1).
+
+    The layout of ``w``: guess, x1 (n each), the target (m), the active set, its point, its
+    multipliers (n each), r / lam / stage 1's B x - tau (m), the free entries (n), stage 1's
+    right side / solution (m), the system (m*m)."""
+    GS = 0
+    X1 = n
+    TG = 2 * n
+    ST = 2 * n + m
+    CX = 3 * n + m
+    MU = 4 * n + m
+    R = 5 * n + m
+    ID = 5 * n + 2 * m
+    Z1 = 6 * n + 2 * m
+    AA = 6 * n + 3 * m
+    for i in range(n):
+        x[i] = 0.0
+        if start == 0:
+            w[GS + i] = 0.0
+    b = tau
+    best = math.inf
+    gscale = 1.0
+    for ph in range(start, 4):
+        steps = ph == 0 or ph == 2
+        stage = 1 if ph == 1 else 2
+        for i in range(n):
+            w[ST + i] = 0.0
+            w[CX + i] = 0.0
+            w[MU + i] = 0.0
+        if ph != 3:
+            best = math.inf
+        it = 0  # steps: the points so far
+        dist = 1 if stage == 2 else 0  # enumeration: the next set (dist, mask, sub)
+        mask = 0
+        bits = 0
+        sub = -1
+        while True:
+            # -- the next active set into state
+            if steps:
+                if it == 2 * n + 2:
+                    break
+                it += 1
+            else:
+                left = False
+                while True:
+                    sub += 1
+                    while sub >= (1 << dist) or bits != dist:  # the next mask of dist bits
+                        sub = 0
+                        mask += 1
+                        if mask == 1 << n:
+                            mask = 0
+                            dist += 1
+                            if dist > n:
+                                left = True
+                                break
+                        bits = 0
+                        rem = mask
+                        while rem:
+                            bits += rem & 1
+                            rem = rem >> 1
+                    if left:
+                        break
+                    nf = 0
+                    nd = 0
+                    for i in range(n):
+                        si = int(w[GS + i])
+                        if (mask >> i) & 1:
+                            si = (si + 1 + ((sub >> nd) & 1)) % 3
+                            nd += 1
+                        w[ST + i] = si
+                        if si == 0:
+                            nf += 1
+                    if not ((nf < m) if stage == 2 else (nf > m)):
+                        break
+                if left:
+                    break
+            # -- its point into cx (and mu), its violation v
             for j in range(m):
-                target[j] = tau[j]
-        best = _stage2_steps(B, n, m, xlo, target, x, guess)
-        if best > QP_TOL:
-            _enumerate(2, B, n, m, xlo, target, guess, x, best, 1.0)
+                w[R + j] = b[j]
+            nf = 0
+            for i in range(n):
+                st = w[ST + i]
+                if st == 0:
+                    w[ID + nf] = i
+                    nf += 1
+                else:
+                    bound = xlo[i] if st == 1 else 1.0
+                    w[CX + i] = bound
+                    for j in range(m):
+                        w[R + j] = w[R + j] - B[j * n + i] * bound
+            ok = nf >= m if stage == 2 else nf <= m
+            k = m if stage == 2 else nf  # the system's size, its right side at z
+            z = R if stage == 2 else Z1
+            if ok:
+                L = nf if stage == 2 else m  # the Gram sums' length
+                for q in range(k):
+                    for c in range(q, k):
+                        s = 0.0
+                        for el in range(L):
+                            if stage == 2:  # B_F B_F^T: rows q, c over the free columns
+                                i = int(w[ID + el])
+                                s = s + B[q * n + i] * B[c * n + i]
+                            else:  # B_F^T B_F: free columns q, c over the rows
+                                s = s + B[el * n + int(w[ID + q])] * B[el * n + int(w[ID + c])]
+                        w[AA + q * k + c] = s
+                        w[AA + c * k + q] = s
+                    if stage == 1:
+                        iq = int(w[ID + q])
+                        s = 0.0
+                        for j in range(m):
+                            s = s + B[j * n + iq] * w[R + j]
+                        w[Z1 + q] = s
+            if ok and k > 0:  # A z = (the right side in z): z becomes the solution
+                big = 0.0
+                for i in range(k * k):
+                    e = abs(w[AA + i])
+                    if e > big:
+                        big = e
+                ok = big != 0.0
+                for c in range(k):
+                    if not ok:
+                        break
+                    p = c
+                    pv = abs(w[AA + c * k + c])
+                    for i in range(c + 1, k):
+                        e = abs(w[AA + i * k + c])
+                        if e > pv:
+                            p = i
+                            pv = e
+                    if pv <= QP_PIVOT * big:
+                        ok = False
+                        break
+                    if p != c:
+                        for j in range(k):
+                            tmp = w[AA + c * k + j]
+                            w[AA + c * k + j] = w[AA + p * k + j]
+                            w[AA + p * k + j] = tmp
+                        tmp = w[z + c]
+                        w[z + c] = w[z + p]
+                        w[z + p] = tmp
+                    for i in range(c + 1, k):
+                        f = w[AA + i * k + c] / w[AA + c * k + c]
+                        for j in range(c, k):
+                            w[AA + i * k + j] = w[AA + i * k + j] - f * w[AA + c * k + j]
+                        w[z + i] = w[z + i] - f * w[z + c]
+                if ok:
+                    for c in range(k - 1, -1, -1):
+                        s = w[z + c]
+                        for j in range(c + 1, k):
+                            s = s - w[AA + c * k + j] * w[z + j]
+                        w[z + c] = s / w[AA + c * k + c]
+            v = math.inf
+            if ok:
+                v = 0.0
+                if stage == 1:  # x_F; then B x - tau into r
+                    for q in range(nf):
+                        iq = int(w[ID + q])
+                        zq = w[Z1 + q]
+                        w[CX + iq] = zq
+                        e = zq - 1.0
+                        if xlo[iq] - zq > e:
+                            e = xlo[iq] - zq
+                        if e > v:
+                            v = e
+                    for j in range(m):
+                        s = -b[j]
+                        for i in range(n):
+                            s = s + B[j * n + i] * w[CX + i]
+                        w[R + j] = s
+                for i in range(n):  # B^T lam (stage 2), the gradient (stage 1)
+                    g = 0.0
+                    for j in range(m):
+                        g = g + B[j * n + i] * w[R + j]
+                    st = w[ST + i]
+                    if stage == 1:
+                        e = 0.0 if st == 0 else (g if st == 2 else -g) / gscale
+                    elif st == 0:
+                        w[CX + i] = g
+                        w[MU + i] = 0.0
+                        e = g - 1.0
+                        if xlo[i] - g > e:
+                            e = xlo[i] - g
+                    else:
+                        mu = w[CX + i] - g
+                        w[MU + i] = mu
+                        e = (mu if st == 2 else -mu) / (1.0 + abs(g))
+                    if e > v:
+                        v = e
+            # -- the best point so far; the next step
+            if v < best:
+                best = v
+                for i in range(n):
+                    if ph == 1:
+                        w[X1 + i] = w[CX + i]
+                    else:
+                        x[i] = w[CX + i]
+                    if steps:
+                        w[GS + i] = w[ST + i]
+                if not steps and v <= QP_TOL:
+                    break
+            if steps:
+                if v <= QP_TOL or v == math.inf:
+                    break
+                same = True
+                for i in range(n):
+                    st = w[ST + i]
+                    nw = st
+                    if st == 0:
+                        if w[CX + i] > 1.0 + QP_TOL:
+                            nw = 2.0
+                        elif w[CX + i] < xlo[i] - QP_TOL:
+                            nw = 1.0
+                    elif (st == 1 and w[MU + i] < -QP_TOL) or (st == 2 and w[MU + i] > QP_TOL):
+                        nw = 0.0
+                    if nw != st:
+                        w[ST + i] = nw
+                        same = False
+                if same:
+                    break
+        # -- the end of a phase
+        if steps:
+            if best <= QP_TOL:
+                break
+            if ph == 0:  # stage 1's start (the bounds stage 2's best point reached), scale
+                bmax = 0.0
+                for i in range(m * n):
+                    if abs(B[i]) > bmax:
+                        bmax = abs(B[i])
+                tmax = 0.0
+                for j in range(m):
+                    if abs(tau[j]) > tmax:
+                        tmax = abs(tau[j])
+                gscale = bmax * (bmax + tmax)
+                if gscale == 0.0:
+                    gscale = 1.0
+                for i in range(n):
+                    w[GS + i] = 2.0 if x[i] >= 1.0 else (1.0 if x[i] <= xlo[i] else 0.0)
+                    w[X1 + i] = 0.0
+        elif ph == 1:  # stage 1's joint torque: the target
+            dist2 = 0.0
+            norm = 0.0
+            for j in range(m):
+                s = 0.0
+                for i in range(n):
+                    s = s + B[j * n + i] * w[X1 + i]
+                w[TG + j] = s
+                dist2 = dist2 + (s - tau[j]) * (s - tau[j])
+                norm = norm + tau[j] * tau[j]
+            b = w[TG:TG + m]
+            if math.sqrt(dist2) <= QP_REACH * (1.0 + math.sqrt(norm)):
+                for j in range(m):
+                    w[TG + j] = tau[j]
     for i in range(n):
         if x[i] > 1.0:
             x[i] = 1.0
         elif x[i] < xlo[i]:
             x[i] = xlo[i]
-    return x
+    return best
+
+
+def qp_scaled(A, M, lo):
+    """``(B, xlo)`` of :func:`bounded_qp` for A (m x n, flat row-major), maxima M and lower
+    bounds lo (n each): B = A diag(M), xlo = lo/M (floats, in this order of operations)."""
+    n = len(M)
+    m = len(A) // n
+    B = [0.0] * (m * n)
+    for j in range(m):
+        for i in range(n):
+            B[j * n + i] = float(A[j * n + i]) * float(M[i])
+    xlo = [float(lo[i]) / float(M[i]) for i in range(n)]
+    return B, xlo
 
 
 def qp_allocate(A, M, lo, tau):
     """T (a list) for joint torques ``tau`` (m), A (m x n, flat row-major), maxima M and
-    lower bounds lo (n each): :func:`bounded_qp` in T's units."""
+    lower bounds lo (n each): :func:`bounded_qp` in T's units (T = x M)."""
     n = len(M)
     m = len(tau)
-    B = [0.0] * (m * n)
-    for j in range(m):
-        for i in range(n):
-            B[j * n + i] = A[j * n + i] * M[i]
-    xlo = [0.0] * n
-    for i in range(n):
-        xlo[i] = lo[i] / M[i]
-    x = bounded_qp(B, n, m, xlo, tau)
-    T = [0.0] * n
-    for i in range(n):
-        T[i] = x[i] * M[i]
-    return T
-
-
-def qp_2x3(a00, a01, a02, a10, a11, a12, M0, M1, M2, lo0, lo1, lo2, t0, t1):
-    """:func:`qp_allocate` for 2 joints and 3 actuators on floats (the block's kernel)."""
-    T = qp_allocate([a00, a01, a02, a10, a11, a12], [M0, M1, M2], [lo0, lo1, lo2],
-                    [t0, t1])
-    return T[0], T[1], T[2]
-
-
-def qp_3x5(a00, a01, a02, a03, a04, a10, a11, a12, a13, a14, a20, a21, a22, a23, a24,
-           M0, M1, M2, M3, M4, lo0, lo1, lo2, lo3, lo4, t0, t1, t2):
-    """:func:`qp_allocate` for 3 rows and 5 actuators on floats (the hip pair's kernel)."""
-    T = qp_allocate([a00, a01, a02, a03, a04, a10, a11, a12, a13, a14,
-                     a20, a21, a22, a23, a24], [M0, M1, M2, M3, M4],
-                    [lo0, lo1, lo2, lo3, lo4], [t0, t1, t2])
-    return T[0], T[1], T[2], T[3], T[4]
+    B, xlo = qp_scaled(A, M, lo)
+    x = np.zeros(n)
+    bounded_qp(np.array(B), n, m, np.array(xlo), np.array(tau, dtype=float), x,
+               np.zeros(qp_workspace(n, m)), 0)
+    return [float(x[i]) * float(M[i]) for i in range(n)]
 
 
 class BoundedQP:
@@ -427,7 +424,7 @@ class BoundedQP:
                       [float(v) for v in self.lo])
 
     def solve(self, tau) -> np.ndarray:
-        """The kernel's solution (:func:`qp_allocate`)."""
+        """The kernel's solution (:func:`qp_allocate`, run by Python)."""
         A, M, lo = self._args
         tau = [float(v) for v in np.asarray(tau, float).reshape(-1)]
         return np.array(qp_allocate(A, M, lo, tau))
