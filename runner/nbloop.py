@@ -9,7 +9,8 @@ through its address (:func:`call_outputs`, :func:`call_update`: numba's own call
 convention, so an exception a kernel raises -- a monitor's ``StopSimulation`` -- comes out of
 the loop as that exception). What :func:`legcosim.runner.loop.run_python` does, tick for tick.
 
-Returns a status: 0 the ticks ran, 1 a Python block is next (at ``W``: tick, phase 0 outputs
+It releases the GIL while it runs (``nogil``): the CLI's signal watcher thread can then end a
+run whose FMU call hangs. Returns a status: 0 the ticks ran, 1 a Python block is next (at ``W``: tick, phase 0 outputs
 / 1 updates, block), 2 an output is not finite after the outputs of tick ``W[0]``. ``W[3]``
 holds the next trace row throughout, so a kernel's exception finds it too.
 """
@@ -48,7 +49,7 @@ def call_update(typingctx, addr, p, s, u, t):
     return types.void(types.int64, _A, _A, _A, types.float64), _caller(_UPD_ARGS)
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, nogil=True, _nrt=False)
 def run(k0, k1, n_ticks, h, le, fo, fu, per, P, pp, S, ss, U, uu, G, X, yy, T, cols, W):
     """Ticks from ``W`` (tick, phase, block) to ``k1`` (see the module docstring).
 
