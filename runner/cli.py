@@ -96,7 +96,7 @@ def _cmd_run(a) -> int:
         with native_stdout_to_stderr(), cli_exit.watch_signals():
             loaded, res = api.run(a.diagram, overrides=a.set or (), t_end=a.t_end,
                                   step=a.step, out=a.out, force=a.force, progress=prog,
-                                  engine=a.engine, notify=lambda m: print(m, file=sys.stderr),
+                                  engine=a.engine, notify=lambda m: _notice(m, a.quiet),
                                   isolate=a.isolate_fmus)
     finally:
         prog.close()
@@ -139,6 +139,13 @@ def _cmd_run(a) -> int:
         print(f"ok: {loaded.t_end:g} s simulated in {res.wall_s:.3f} s ({speed}x real time"
               f"{how}; setup {res.info.get('setup_s', 0.0):.2f} s){where}")
     return EXIT_OK
+
+
+def _notice(message: str, quiet: bool) -> None:
+    """What the engine says while it prepares a run, on stderr: that kernels are being
+    compiled (not with ``-q``), and what the cache did (always)."""
+    if not (quiet and message.startswith("compiling ")):
+        print(message, file=sys.stderr)
 
 
 def _cmd_validate(a) -> int:

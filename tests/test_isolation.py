@@ -235,8 +235,8 @@ def test_sigterm_removes_the_extraction_folder(faulty_fmus, work, tmp_path):
 def test_exit_in_an_fmu_without_isolate_fails_the_run_with_its_traces(faulty_fmus, work,
                                                                       tmp_path, engine):
     """exit(0) in doStep of an in-process FMU: the CLI's exit handler (runner.cli_exit) marks
-    the run failed at the right time (and block: the compiled loop has no Python frame to
-    tell it), keeps every finished row and exits 1."""
+    the run failed at the right time and block (the compiled loop keeps both where the exit
+    handler reads them), keeps every finished row and exits 1."""
     shutil.copy(faulty_fmus[("faulty_native", 2)], work / "f.fmu")
     d = diagram_file(work, "f.fmu", "mode: 2, t_fail: 0.5")
     r = subprocess.run([EXE, "run", d, "--out", "out", "-q", "--engine", engine],
@@ -244,10 +244,9 @@ def test_exit_in_an_fmu_without_isolate_fails_the_run_with_its_traces(faulty_fmu
                        env=dict(os.environ, TMPDIR=str(tmp_path / "tmp"),
                                 LEGCOSIM_CACHE_DIR=str(tmp_path / "cache")))  # its own loop
     assert r.returncode == 1, r.stderr
-    err = "".join(ln for ln in r.stderr.splitlines(True)
-                  if not ln.startswith("compiling the step loop"))  # the compile notice
+    err = r.stderr
     assert err.count("\n") == 1 and "Traceback" not in err, err
-    who = " in block 'f'" if engine == "python" else ""
+    who = " in block 'f'"
     assert err.startswith(f"{d}: run failed at t = 0.5 s{who}: native code{who} called "
                           "exit(0) during the run"), err
     assert "isolate: true" in err and "traces up to t = 0.5 s kept in out" in err
@@ -272,7 +271,7 @@ def test_segfault_without_isolate_keeps_the_streamed_rows(faulty_fmus, work, tmp
                                 TMPDIR=str(tmp_path / "tmp")), timeout=120)
     assert r.returncode == -signal.SIGSEGV, r.stderr
     assert r.stderr.startswith("Fatal Python error: Segmentation fault"), r.stderr
-    assert "in update" in r.stderr and "<legcosim loop" in r.stderr  # where: the loop's call
+    assert "_chunk_compiled" in r.stderr and "loop.py" in r.stderr  # where: the loop's call
     with pytest.raises(DiagramError, match="an incomplete run"):
         store.read_run("out")
     df, meta = store.read_run("out", allow_incomplete=True)
