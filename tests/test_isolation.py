@@ -252,7 +252,7 @@ def test_exit_in_an_fmu_without_isolate_fails_the_run_with_its_traces(faulty_fmu
     assert "isolate: true" in err and "traces up to t = 0.5 s kept in out" in err
     df, meta = store.read_run("out")
     assert meta["status"] == "failed"
-    assert meta["failed_block"] == ("f" if engine == "python" else None)
+    assert meta["failed_block"] == "f"
     assert meta["failed_at"] == 0.5
     t = df["time"].to_numpy()
     assert len(t) == 501 and t[-1] == pytest.approx(0.5, abs=1e-12)
