@@ -118,7 +118,9 @@ def _cmd_run(a) -> int:
               file=sys.stderr)
         return signals.exit_status(EXIT_INTERRUPTED)
     if res.status == "terminated":  # the model asked to stop: a clean end
-        if not a.quiet:
+        if a.quiet:
+            print(a.out)  # -q: only where the run is, for scripts
+        else:
             print(f"terminated at t = {res.failed_at:.6g} s by block '{res.failed_block}': "
                   f"{res.reason}{where}")
         return EXIT_OK
@@ -129,7 +131,9 @@ def _cmd_run(a) -> int:
         if a.debug and res.traceback:
             print(res.traceback, end="", file=sys.stderr)
         return EXIT_FAILED
-    if not a.quiet:
+    if a.quiet:
+        print(a.out)  # -q: only where the run is, for scripts
+    else:
         how = ""
         if res.info.get("engine") == "compiled":
             how = (f"; compiled, kernels compiled now in {res.info['compile_s']:.1f} s"

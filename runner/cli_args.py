@@ -101,7 +101,8 @@ def build_parser(cmds, version: str) -> argparse.ArgumentParser:
                    "process: a crash, exit() or hang inside one fails the run (like "
                    "'isolate: true' on each fmu block)")
     r.add_argument("-q", "--quiet", action="store_true", help="no progress bar and no 'ok' "
-                   "line (problems are still reported on stderr)")
+                   "line: prints only the run folder, for scripts (problems are still "
+                   "reported on stderr)")
     r.add_argument("--engine", choices=("auto", "python", "compiled"), default=None,
                    help="step loop: python (generated Python), compiled (numba, when every "
                    "block has a kernel; the first run of a diagram compiles it, up to half "

@@ -66,7 +66,8 @@ class Loaded:
     t_end: float
     step: float
     files: list[str] = field(default_factory=list)
-    units: dict[str, str] = field(default_factory=dict)  # "block.port" -> declared unit
+    # "block.port" -> its unit, or a list of one unit per element (runner/portunits.py)
+    units: dict[str, Any] = field(default_factory=dict)
     block_where: dict[str, Where] = field(default_factory=dict)  # where each block is defined
     conn_where: list[Where] = field(default_factory=list)  # one per system.connections entry
 
@@ -78,6 +79,8 @@ class _Resolver:
         self.params = params
         self.busy: set[str] = set()
         self.from_set: list[str] = []  # the --set items the last lookups read
+        # (name, value, file, line) of the named values with a unit the last lookups read
+        self.unit_reads: list[tuple] = []
 
     def lookup(self, name: str):
         node: Any = self.params
@@ -91,6 +94,11 @@ class _Resolver:
             origin = getattr(node, "srcfile", {}).get(part)
             if origin and i == len(parts) - 1 and origin.startswith("--set"):
                 self.from_set.append(origin)
+            if i == len(parts) - 1 and isinstance(node[part], str) and \
+                    units.parse(node[part]) is not None:  # a unit no block's from: converted
+                from .groupunits import where_of
+
+                self.unit_reads.append((name, node[part], *where_of(node, part)))
             node = node[part]
         if name in self.busy:
             raise ExprError(f"parameter '{name}' refers to itself")
@@ -236,10 +244,19 @@ def load(path: str, overrides: list[str] | tuple = (), t_end: float | None = Non
     reg = types()
     for py, w in m.python:  # the diagram's own block types: this runs the user's code
         classes = includes.load_python(py, w.file, w.line)
+        bad = [e for c in classes for e in units.declared_errors(c)]
+        if bad:  # a typo in a unit: at the class's line, not when the diagram runs
+            errs = [DiagramError(msg, _shown_path(f), ln) for f, ln, msg in bad]
+            raise DiagramErrors(errs) if len(errs) > 1 else errs[0]
         try:
             add_types(reg, classes, f"python '{os.path.basename(py)}'")
         except BlockError as e:
             raise DiagramError(str(e), w.file, w.line) from None
+    from .groupunits import convert_groups
+
+    unit_errors = convert_groups(m, reg)  # "i_max: 6 A" in a group: converted where written
+    if unit_errors:
+        raise DiagramErrors(unit_errors) if len(unit_errors) > 1 else unit_errors[0]
     resolved: dict[str, dict[str, Any]] = {}
     where_block: dict[str, Where] = {}
     where_param: dict[tuple[str, str], Where] = {}
@@ -293,9 +310,15 @@ def load(path: str, overrides: list[str] | tuple = (), t_end: float | None = Non
                                        pw.file, pw.line)
                 try:
                     res.from_set.clear()
+                    res.unit_reads.clear()
                     v = res.value(v)
                 except ExprError as e:
                     via = f" (it reads {', '.join(res.from_set)})" if res.from_set else ""
+                    if res.unit_reads and "non-number" in str(e):
+                        reads = "; ".join(f"'{n}' = '{x}' at {f}" + (f":{ln}" if ln else "")
+                                          for n, x, f, ln in res.unit_reads)
+                        via += (f" ({reads}: a unit in params is converted where a block "
+                                "takes its group with from:; elsewhere write a plain number)")
                     raise DiagramError(f"block '{name}': parameter '{k}': {e}{via}", pw.file,
                                        pw.line) from None
                 p = known.get(k)
@@ -307,8 +330,15 @@ def load(path: str, overrides: list[str] | tuple = (), t_end: float | None = Non
                     try:
                         v = units.convert(pv[0], pv[1], p.unit)
                     except ValueError as e:
-                        raise DiagramError(f"block '{name}': parameter '{k}' is in {p.unit}; "
-                                           f"'{v}' is not ({e})", pw.file, pw.line) from None
+                        raise _unit_error(name, k, p.unit, f"'{v}' is not ({e})", pw,
+                                          res.unit_reads) from None
+                if p is not None and p.unit and isinstance(v, list) and \
+                        p.kind in ("vector", "number_or_vector", "array", "matrix", "any"):
+                    try:  # [3 cm, 4 cm] or rows of them: each entry converted
+                        v = _convert_list(v, p.unit)
+                    except ValueError as e:
+                        raise _unit_error(name, k, p.unit, str(e), pw, res.unit_reads) \
+                            from None
                 if p is not None and p.kind == "path" and isinstance(v, str) and \
                         not os.path.isabs(v):
                     base = m.dirs.get(pw.file, root)
@@ -375,10 +405,9 @@ def load(path: str, overrides: list[str] | tuple = (), t_end: float | None = Non
     system, conn_where = _wire(system, wiring, m, shown, where_block, where_param, errors)
     if errors:
         raise DiagramErrors(errors) if len(errors) > 1 else errors[0]
-    port_units = {f"{n}.{p.name}": p.unit for n, blk in system.blocks.items()
-                  for p in blk.out_ports if p.unit}
+    from .portunits import port_units
     return Loaded(system=system, path=path, sha256=sha, params=resolved, t_end=te, step=h,
-                  files=m.files, units=port_units, block_where=where_block,
+                  files=m.files, units=port_units(system), block_where=where_block,
                   conn_where=conn_where)
 
 
@@ -472,6 +501,40 @@ class DiagramErrors(DiagramError):
         if len(self.errors) > MAX_ERRORS:
             lines.append(f"... and {len(self.errors) - MAX_ERRORS} more")
         return "\n".join(lines)
+
+
+def _shown_path(path: str) -> str:
+    """``path`` relative to the working folder when it is below it."""
+    try:
+        rel = os.path.relpath(path)
+    except ValueError:  # another drive
+        return path
+    return path if rel.startswith("..") else rel
+
+
+def _unit_error(block, param, unit, why, pw, reads) -> DiagramError:
+    """A unit of the wrong dimension: at the block's line, or, for a value the block read
+    through ``$NAME`` from ``params``, at the line that wrote the value."""
+    if not reads:
+        return DiagramError(f"block '{block}': parameter '{param}' is in {unit}; {why}",
+                            pw.file, pw.line)
+    name, _, file, line = reads[0]
+    at = f"{pw.file}:{pw.line}" if pw.line else pw.file
+    return DiagramError(f"params {name}: block '{block}' reads it as '{param}' in {unit} "
+                        f"({at}); {why}", file, line)
+
+
+def _convert_list(v, unit: str):
+    """A list (or rows) whose ``"<number> <unit>"`` entries are converted to ``unit``."""
+    if isinstance(v, list):
+        return [_convert_list(x, unit) for x in v]
+    pv = units.parse(v) if isinstance(v, str) else None
+    if pv is None:
+        return v
+    try:
+        return units.convert(pv[0], pv[1], unit)
+    except ValueError as e:
+        raise ValueError(f"'{v}' is not ({e})") from None
 
 
 def _plain(v):

@@ -71,3 +71,34 @@ def convert(value: float, unit: str, declared: str) -> float:
 def _dim(u) -> str:
     d = str(registry().get_dimensionality(u))
     return "dimensionless" if d == "dimensionless" else d
+
+
+def declared_errors(cls) -> list[tuple[str, int | None, str]]:
+    """``(file, line, message)`` for each port or parameter unit of the Block class ``cls``
+    that pint does not know (each alternative of ``a|b`` is checked): the line is that of
+    the declaration in the class's source, else the class statement's."""
+    import inspect
+
+    try:
+        file = inspect.getsourcefile(cls) or "?"
+        src, first = inspect.getsourcelines(cls)
+    except (OSError, TypeError):
+        file, src, first = "?", [], None
+    out = []
+    decls = [("input port", p) for p in getattr(cls, "in_ports", ())] + \
+        [("output port", p) for p in getattr(cls, "out_ports", ())] + \
+        [("parameter", p) for p in getattr(cls, "params", ())]
+    for what, d in decls:
+        unit = getattr(d, "unit", "") or ""
+        for alt in unit.split("|") if unit else ():
+            try:
+                _unit(alt)
+            except ValueError:
+                line = first
+                for i, text in enumerate(src):  # the line that declares it
+                    if (f'"{d.name}"' in text or f"'{d.name}'" in text) and unit in text:
+                        line = first + i
+                        break
+                out.append((file, line, f"block type '{cls.type_name}': {what} '{d.name}' has "
+                            f"the unit '{unit}', which pint does not know ('{alt.strip()}')"))
+    return out

@@ -97,7 +97,14 @@ _HINTS = (("found character '\\t'", "a tab; YAML indents with spaces only"),
           ("mapping values are not allowed here", "a ':' YAML cannot place here (a key "
            "indented under a value, or a value with ': ' that needs quotes)"),
           ("expected ',' or '}'", "a '{...}' not closed, or a missing comma"),
-          ("expected ',' or ']'", "a '[...]' not closed, or a missing comma"))
+          ("expected ',' or ']'", "a '[...]' not closed, or a missing comma"),
+          ("while scanning a quoted scalar", "a quoted text not closed"),
+          ("could not find expected ':'", "a line that is neither 'key: value' nor '- item'"))
+
+
+# PyYAML's contexts that begin where the mistake is (the problem is found lines later)
+_OPENED = ("while parsing a flow", "while scanning a quoted scalar",
+           "while scanning a simple key")
 
 
 def _hint(msg: str) -> str:
@@ -114,6 +121,12 @@ def load_text(text: str, file: str):
             mark = e.problem_mark or e.context_mark
             line = mark.line + 1 if mark else None
             msg = " ".join(str(x) for x in (e.context, e.problem) if x)
+            ctx = e.context_mark
+            if ctx is not None and e.problem_mark is not None and ctx.line != mark.line and \
+                    str(e.context or "").startswith(_OPENED):
+                # an unclosed '{', '[' or quote, or a key without ':': the line that opened it
+                msg += f" (at line {line})"
+                line = ctx.line + 1
             raise DiagramError(f"YAML syntax error: {_hint(msg)}{msg}", file, line) from None
         except yaml.YAMLError as e:
             raise DiagramError(f"YAML error: {e}", file) from None
