@@ -306,7 +306,12 @@ def _cmd_compare(a) -> int:
 def _cmd_plot(a) -> int:
     from . import plot, store
 
-    plot.check_output(a.output)
+    if a.output is None and not a.show:
+        raise DiagramError("give -o FILE (.png, .pdf, .svg), --show, or both", "<command line>")
+    if a.output is not None:
+        plot.check_output(a.output)
+    if a.show:
+        plot.pyplot(window=True)  # no window possible: said before the runs are read
     runs = []
     for r in a.runs:
         df, meta = store.read_run(r, allow_incomplete=a.incomplete)
@@ -314,8 +319,12 @@ def _cmd_plot(a) -> int:
         if _flag_incomplete(r, df, meta):
             name += " (incomplete)"
         runs.append((name, df, meta))
-    plot.plot(runs, a.signals, a.output, title=a.title)
-    print(a.output)
+    kw = dict(title=a.title, unit=a.unit, xlim=a.xlim)
+    if a.output is not None:
+        plot.plot(runs, a.signals, a.output, **kw)
+        print(a.output)
+    if a.show:
+        plot.show(runs, a.signals, **kw)
     return EXIT_OK
 
 

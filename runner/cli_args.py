@@ -179,16 +179,32 @@ def build_parser(cmds, version: str) -> argparse.ArgumentParser:
     c.add_argument("--incomplete", action="store_true", help=INCOMPLETE)
     c.set_defaults(fn=cmds._cmd_compare)
 
-    pl = sub.add_parser("plot", help="plot signals of one or more runs", epilog=examples(
-        "legcosim plot runs/c1m --signals ref.x,hip.x ref.z,hip.z -o hip.png",
-        "legcosim plot runs/a runs/b --signals m.i -o current.pdf --title 'motor current'"))
+    pl = sub.add_parser("plot", help="plot signals, or expressions over them, of one or more "
+                        "runs", epilog=examples(
+                            "legcosim plot runs/c1m --signals ref.x,hip.x ref.z,hip.z -o hip.png",
+                            "legcosim plot runs/c1m --signals 'hip.x - ref.x' --unit mm -o e.png",
+                            "legcosim plot runs/a runs/b --signals m.i -o current.pdf "
+                            "--title 'motor current'",
+                            "legcosim plot runs/c1m --signals hip.z --xlim 0.3 0.5 --show"))
     pl.add_argument("runs", nargs="+", metavar="RUN",
-                    help="run folders (or trace files); each run gets its own line style")
+                    help="run folders (or trace files); each run gets its own line style, and "
+                    "a run that failed is marked where it failed, on every panel")
     pl.add_argument("--signals", nargs="+", required=True, metavar="SIGNAL",
-                    help="one subplot per entry; a,b overlays a and b; a vector port "
-                    "(hip.p) draws every element")
-    pl.add_argument("-o", "--output", required=True, metavar="FILE",
-                    help="figure file; the format follows the extension (.png, .pdf, .svg)")
+                    help="one panel per entry; a,b overlays a and b; a vector port (hip.p) "
+                    "draws every element; an entry may be an expression over signals: "
+                    "'hip.x - ref.x', '1e3 * hypot(hip.p[0] - ref.p[0], hip.p[1] - ref.p[1])' "
+                    "(numbers, + - * / **, sqrt, abs, hypot, sin, cos, atan2, min, max, ...)")
+    pl.add_argument("--unit", nargs="+", metavar="UNIT",
+                    help="convert to this unit (through pint; the axis says it): one for every "
+                    "panel, or one per --signals entry, '-' keeping a panel's own: --unit mm, "
+                    "--unit mm deg")
+    pl.add_argument("--xlim", nargs=2, type=float, metavar=("T0", "T1"),
+                    help="the time window to show [s]")
+    pl.add_argument("-o", "--output", metavar="FILE",
+                    help="figure file; the format follows the extension (.png, .pdf, .svg); "
+                    "required unless --show")
+    pl.add_argument("--show", action="store_true",
+                    help="open the figure in a window (matplotlib's interactive backend)")
     pl.add_argument("--title", help="the figure's title (default: none)")
     pl.add_argument("--incomplete", action="store_true", help=INCOMPLETE)
     pl.set_defaults(fn=cmds._cmd_plot)

@@ -1,8 +1,10 @@
-"""Arithmetic in diagram values: ``"= 2/3 * motor.tau_max"`` or ``"$motor.R"``.
+"""Arithmetic in diagram values (``"= 2/3 * motor.tau_max"`` or ``"$motor.R"``) and over
+signals (``legcosim plot --signals "hip.x - ref.x"``).
 
 A small, safe evaluator over Python's ``ast``: numbers, + - * / // % **, unary signs,
 parentheses, lists, dotted names (looked up in the diagram's ``params``) and a few math
-functions. Nothing else is accepted.
+functions. Nothing else is accepted. :func:`evaluate_signals` is the same language over
+arrays (numpy arrays, or pint quantities of them), with signal elements ``hip.p[0]``.
 """
 from __future__ import annotations
 
@@ -115,5 +117,88 @@ def evaluate(text: str, lookup: Callable[[str], Any]) -> Any:
                 return CONSTS[name]
             return lookup(name)
         raise ExprError(f"unsupported syntax in expression '{text.strip()}'")
+
+    return ev(tree)
+
+
+def _signal_name(n) -> str | None:
+    """``hip.x`` or ``hip.p[0]`` (a dotted name, optionally indexed by an integer)."""
+    if isinstance(n, ast.Subscript):
+        base = _dotted(n.value)
+        idx = n.slice
+        if base is not None and isinstance(idx, ast.Constant) and isinstance(idx.value, int) \
+                and not isinstance(idx.value, bool):
+            return f"{base}[{idx.value}]"
+        return None
+    return _dotted(n)
+
+
+def signal_names(text: str) -> list[str]:
+    """The signal names ``text`` reads, in order, once each (constants and functions not)."""
+    tree = _parse(text)
+    out: list[str] = []
+    stack = [tree]
+    while stack:
+        n = stack.pop()
+        name = _signal_name(n) if isinstance(n, (ast.Attribute, ast.Name, ast.Subscript)) \
+            else None
+        if name is not None:
+            if name not in CONSTS and name not in out:
+                out.append(name)
+            continue
+        if isinstance(n, ast.Call):
+            stack.extend(reversed(n.args))
+            continue
+        stack.extend(reversed(list(ast.iter_child_nodes(n))))
+    return out
+
+
+def _array_funcs():
+    import numpy as np
+
+    return {"sqrt": np.sqrt, "sin": np.sin, "cos": np.cos, "tan": np.tan, "exp": np.exp,
+            "log": np.log, "abs": np.abs, "atan2": np.arctan2, "hypot": np.hypot,
+            "min": np.minimum, "max": np.maximum, "asin": np.arcsin, "acos": np.arccos,
+            "atan": np.arctan}
+
+
+def evaluate_signals(text: str, lookup: Callable[[str], Any]) -> Any:
+    """Evaluate ``text`` over signals: ``lookup(name)`` gives an array (or a pint quantity)
+    for ``hip.x`` or ``hip.p[0]``; arithmetic is numpy's (and pint's, for quantities, so
+    that ``hip.x - ref.x`` keeps ``m`` and ``hip.x - hip.q`` is refused)."""
+    tree = _parse(text)
+    funcs = _array_funcs()
+
+    def ev(n):
+        if isinstance(n, ast.Expression):
+            return ev(n.body)
+        if isinstance(n, ast.Constant) and isinstance(n.value, (int, float)) \
+                and not isinstance(n.value, bool):
+            return n.value
+        if isinstance(n, ast.BinOp) and type(n.op) in _BIN:
+            a, b = ev(n.left), ev(n.right)
+            try:
+                return _BIN[type(n.op)](a, b)
+            except ZeroDivisionError:
+                raise ExprError("division by zero") from None
+            except Exception as e:  # noqa: BLE001 - pint's DimensionalityError and friends
+                raise ExprError(str(e)) from None
+        if isinstance(n, ast.UnaryOp) and type(n.op) in _UN:
+            return _UN[type(n.op)](ev(n.operand))
+        if isinstance(n, ast.Call) and isinstance(n.func, ast.Name) and n.func.id in funcs \
+                and not n.keywords:
+            args = [ev(a) for a in n.args]
+            try:
+                return funcs[n.func.id](*args)
+            except Exception as e:  # noqa: BLE001 - wrong arguments, units a function refuses
+                raise ExprError(f"{n.func.id}(): {e}") from None
+        name = _signal_name(n) if isinstance(n, (ast.Attribute, ast.Name, ast.Subscript)) \
+            else None
+        if name is not None:
+            if name in CONSTS:
+                return CONSTS[name]
+            return lookup(name)
+        raise ExprError(f"unsupported syntax in expression '{text.strip()}' (signals, numbers, "
+                        "+ - * / **, parentheses and " + ", ".join(funcs) + ")")
 
     return ev(tree)
