@@ -276,8 +276,12 @@ def _cmd_compare(a) -> int:
         if a.only_failed:
             rec["signals"] = [r for r in rec["signals"] if not r["passed"]]
         print(json.dumps(rec, allow_nan=False))
+    elif not a.all:  # what matters, in at most 15 lines
+        print("\n".join(compare.summary(cmp, (a.run_a, a.run_b), units)))
     else:
         import pandas as pd
+
+        from .portunits import column_unit
 
         for line in cmp.problems:
             print(f"FAIL: {line}")
@@ -286,11 +290,12 @@ def _cmd_compare(a) -> int:
         if len(table):
             table = table.copy()
             table.insert(table.columns.get_loc("max_abs") + 1, "unit",
-                         [units.get(compare.port_of(c), "") or "-" for c in table["signal"]])
-            with pd.option_context("display.max_rows", None, "display.width", 160):
+                         [column_unit(units, c) or "-" for c in table["signal"]])
+            t6 = lambda x: "-" if x != x else f"{x:.6g}"  # noqa: E731
+            with pd.option_context("display.max_rows", None, "display.width", 200):
                 print(table.to_string(index=False, na_rep="-", formatters={
                     "max_abs": "{:.3e}".format, "max_rel": "{:.3e}".format,
-                    "t_max": lambda x: "-" if x != x else f"{x:.6g}"}))
+                    "rms": "{:.3e}".format, "t_max": t6, "t_first": t6}))
         bad = int((~cmp.table["passed"]).sum())
         verdict = "differ" if not cmp.passed else "match"
         print(f"{len(cmp.table) - bad} passed, {bad} failed (rtol={a.rtol:g}, atol={a.atol:g})"

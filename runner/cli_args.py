@@ -155,9 +155,13 @@ def build_parser(cmds, version: str) -> argparse.ArgumentParser:
                    "with units and defaults, then its equations")
     b.set_defaults(fn=cmds._cmd_blocks)
 
-    c = sub.add_parser("compare", help="compare two runs signal by signal", epilog=examples(
-        "legcosim compare runs/a runs/b",
-        "legcosim compare runs/a runs/b --signals hip.x hip.z --atol 1e-6 --plot diff.png"))
+    c = sub.add_parser("compare", help="compare two runs signal by signal: by default a "
+                       "summary of at most 15 lines (each run's status, the first time the "
+                       "runs part, the signals that differ most)", epilog=examples(
+                           "legcosim compare runs/a runs/b",
+                           "legcosim compare runs/a runs/b --all --only-failed",
+                           "legcosim compare runs/a runs/b --signals hip.x hip.z --atol 1e-6 "
+                           "--plot diff.png"))
     c.add_argument("run_a", help="run folder A (or a traces.csv / traces.parquet)")
     c.add_argument("run_b", help="run folder B, the reference of the relative tolerance")
     c.add_argument("--signals", nargs="+", metavar="SIGNAL",
@@ -168,11 +172,16 @@ def build_parser(cmds, version: str) -> argparse.ArgumentParser:
     c.add_argument("--atol", type=float, default=1e-9,
                    help="absolute tolerance, in each signal's own unit")
     c.add_argument("--interpolate", action="store_true",
-                   help="compare runs on different time grids or lengths: B interpolated "
-                   "onto A's samples over the span both cover")
+                   help="compare runs on different time grids (steps): B interpolated onto "
+                   "A's samples over the span both cover (runs of different length on the "
+                   "same grid are compared over the time both cover without it)")
     c.add_argument("--allow-failed", action="store_true",
                    help="compare the traces of runs that did not finish")
-    c.add_argument("--only-failed", action="store_true", help="list only failing signals")
+    c.add_argument("--all", action="store_true",
+                   help="a table of every signal (pass/fail, max |A - B|, unit, max relative, "
+                   "when, RMS, first time beyond the tolerance) instead of the summary")
+    c.add_argument("--only-failed", action="store_true",
+                   help="with --all or --json: list only failing signals")
     c.add_argument("--plot", metavar="FILE", help="|A - B| against the tolerance band "
                    "(.png, .pdf or .svg)")
     c.add_argument("--json", action="store_true", help="print the result as JSON")
