@@ -15,8 +15,8 @@ nothing new; only a new or edited function pays for its own compile. The folder:
 ``$LEGCOSIM_CACHE_DIR``, else ``$XDG_CACHE_HOME/legcosim`` or ``~/.cache/legcosim``.
 
 numba semantics chosen to match the interpreted path: ``error_model="numpy"`` (``x / 0.0`` is
-inf, as for numpy scalars) and ``boundscheck=True`` (an index out of range raises IndexError
-instead of reading memory). This module imports numba when it is used, not when imported.
+inf, as for numpy scalars), and for kernels outside legcosim ``boundscheck=True`` (an index
+out of range raises IndexError instead of reading memory; :func:`options`). This module imports numba when it is used, not when imported.
 """
 from __future__ import annotations
 
@@ -26,13 +26,14 @@ import importlib.metadata
 import importlib.util
 import inspect
 import os
+import shutil
 import sys
 import time
 import types as pytypes
 import warnings
 from typing import Callable
 
-_FORMAT = "legcosim kernel 1"  # change to invalidate every cached function
+_FORMAT = "legcosim kernel 2"  # change to invalidate every cached function
 OUTPUTS, UPDATE = "outputs", "update"
 
 
@@ -103,7 +104,13 @@ def digest(fn: Callable) -> str:
     return hashlib.sha256("\0".join(parts).encode()).hexdigest()[:24]
 
 
-_OPTIONS = dict(error_model="numpy", boundscheck=True)
+def options(f: Callable) -> dict:
+    """numba's options for a kernel function or helper: numpy's error model always; bounds
+    checks for code outside legcosim (a user's index out of range raises IndexError, as in
+    Python); legcosim's own kernels index within the layouts their tests check, and compile
+    and run faster without them."""
+    own = (f.__module__ or "").startswith("legcosim.")
+    return dict(error_model="numpy", boundscheck=not own)
 _JITABLE: set[int] = set()
 _DIGESTS: dict[int, tuple[Callable, str]] = {}  # kernel function -> its digest, for the locator
 _LOCATOR = None
@@ -147,6 +154,31 @@ def _install_locator():
     _LOCATOR = DigestLocator
 _DONE: dict[tuple[int, str], tuple[int, object]] = {}
 stats = {"compiled": 0, "loaded": 0, "seconds": 0.0}  # of this process
+notes: list[str] = []  # what the cache did that a user should hear (taken by the engine)
+
+
+def cache_refused() -> str | None:
+    """Why the cache folder is not used (``None``: it is): it is made ``0700``; one that
+    others may write to, or that another user owns, is refused (a planted entry would run
+    as this user's code), and kernels are then compiled in memory only."""
+    d = cache_dir()
+    try:
+        os.makedirs(d, mode=0o700, exist_ok=True)
+        st = os.stat(d)
+    except OSError as e:
+        return f"cache folder {d} cannot be made ({e.strerror})"
+    why = None
+    if hasattr(os, "getuid") and st.st_uid != os.getuid():
+        why = f"cache folder {d} belongs to another user"
+    elif st.st_mode & 0o022:
+        why = f"cache folder {d} is writable by other users"
+    if why is not None and why not in _REFUSED:  # said once per process
+        _REFUSED.add(why)
+        notes.append(f"{why}: compiling without the cache")
+    return why
+
+
+_REFUSED: set[str] = set()
 
 
 @contextlib.contextmanager
@@ -175,18 +207,31 @@ def address(fn: Callable, which: str) -> int:
 
     for h in helpers(fn):
         if id(h) not in _JITABLE:
-            register_jitable(**_OPTIONS)(h)
+            register_jitable(**options(h))(h)
             _JITABLE.add(id(h))
     sig = signature(which)
     _install_locator()
-    _DIGESTS[id(fn)] = (fn, digest(fn))
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", numba.NumbaWarning)  # (a function it cannot cache)
-            disp = numba.njit(sig, cache=True, **_OPTIONS)(fn)
-    except Exception as e:  # noqa: BLE001 - numba's typing errors are many classes
-        first = next((ln.strip() for ln in str(e).splitlines() if ln.strip()), type(e).__name__)
-        raise CompileError(first) from None
+    key = digest(fn)
+    _DIGESTS[id(fn)] = (fn, key)
+    why = cache_refused()
+    folder = os.path.join(cache_dir(), "kernels", key)
+    for attempt in (0, 1):
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", numba.NumbaWarning)  # (one it cannot cache)
+                disp = numba.njit(sig, cache=why is None, **options(fn))(fn)
+            break
+        except Exception as e:  # noqa: BLE001 - numba's typing errors are many classes
+            typing = isinstance(e, numba.core.errors.NumbaError)
+            if attempt == 0 and not typing and why is None and os.path.isdir(folder):
+                # a corrupt or truncated cache entry (its own folder): rebuilt, and said
+                shutil.rmtree(folder, ignore_errors=True)
+                notes.append(f"the cached kernel {fn.__module__}.{fn.__qualname__} was "
+                             f"unreadable ({type(e).__name__}); compiled it again")
+                continue
+            first = next((ln.strip() for ln in str(e).splitlines() if ln.strip()),
+                         type(e).__name__)
+            raise CompileError(first) from None
     cres = disp.overloads[sig.args]
     addr = int(cres.library.get_pointer_to_function(cres.fndesc.llvm_func_name))
     _DONE[key] = (addr, disp)
@@ -243,6 +288,13 @@ def loop_module():
     """:mod:`.nbloop`, imported with numba's cache in this cache folder."""
     mod = sys.modules.get("legcosim.runner.nbloop")
     if mod is None:
-        with numba_cache(os.path.join(cache_dir(), "loop")):
+        why = cache_refused()
+        if why is not None:
+            import tempfile
+
+            folder = tempfile.mkdtemp(prefix="legcosim-loop-")
+        else:
+            folder = os.path.join(cache_dir(), "loop")
+        with numba_cache(folder):
             from . import nbloop as mod
     return mod
