@@ -68,6 +68,12 @@ class Comparison:
     shorter: str | None = None      # "A" or "B": the run that ends first, when lengths differ
     rtol: float = 0.0
     atol: float = 0.0
+    names: tuple = ("A", "B")      # the runs' names, for the summary
+    units: dict = field(default_factory=dict)  # run.json's units, for the summary
+
+    def summary(self, top: int = SUMMARY_TOP) -> list[str]:
+        """:func:`summary` of this comparison: at most ``9 + top`` lines."""
+        return summary(self, top=top)
 
     @property
     def first(self) -> dict | None:
@@ -213,8 +219,10 @@ def compare(a: pd.DataFrame, b: pd.DataFrame, meta_a: dict | None = None,
     else:
         table = table.drop(columns="_score")
         problems.append("no signal to compare")
+    units = {**(meta_b or {}).get("units", {}), **(meta_a or {}).get("units", {})}
     return Comparison(table=table, problems=problems, notes=notes, time=t, diffs=diffs,
-                      meta=(meta_a, meta_b), shorter=shorter, rtol=rtol, atol=atol)
+                      meta=(meta_a, meta_b), shorter=shorter, rtol=rtol, atol=atol,
+                      units=units)
 
 
 def to_records(cmp: Comparison) -> dict:
@@ -254,7 +262,7 @@ def _status_line(meta: dict | None) -> str:
     return end[1] if end else f"status '{st['status']}'"
 
 
-def summary(cmp: Comparison, names: tuple[str, str] = ("A", "B"), units: dict | None = None,
+def summary(cmp: Comparison, names: tuple[str, str] | None = None, units: dict | None = None,
             top: int = SUMMARY_TOP) -> list[str]:
     """What matters, in at most ``9 + top`` lines: each run's status (where it failed and
     why), the time span compared, the signals the runs share, the first time any signal
@@ -262,6 +270,8 @@ def summary(cmp: Comparison, names: tuple[str, str] = ("A", "B"), units: dict | 
     and RMS of |A - B|, and when the max is) and the verdict."""
     from .portunits import column_unit
 
+    names = names or cmp.names
+    units = cmp.units if units is None else units
     lines = [f"{k} = {n}: {_status_line(m)}" for k, n, m in zip("AB", names, cmp.meta)]
     lines += [f"FAIL: {p}" for p in cmp.problems if not p.startswith("run ")]
     lines += [f"note: {x}" for x in cmp.notes if not x.startswith("run ")]

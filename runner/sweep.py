@@ -84,14 +84,18 @@ def _run_one(job) -> dict[str, Any]:
 
 def load_sweep(path: str) -> tuple[list[tuple], list[str]]:
     """Jobs ``(diagram, overrides, row params, metrics)`` of a sweep file."""
-    doc = load_file(path)
+    return sweep_jobs(load_file(path), path, os.path.dirname(os.path.abspath(path)))
+
+
+def sweep_jobs(doc, path: str, base: str) -> tuple[list[tuple], list[str]]:
+    """Jobs of a sweep given as a parsed document (``path``: its name in messages; ``base``:
+    the folder its diagram names are relative to)."""
     if not isinstance(doc, LMap):
         raise DiagramError("a sweep file must be a mapping", path, 1)
     for k in doc:
         if k not in SWEEP_KEYS:
             raise DiagramError(f"unknown sweep key '{k}' (known: {', '.join(SWEEP_KEYS)})",
                                path, doc.line_of(k))
-    base = os.path.dirname(os.path.abspath(path))
     diagrams = doc.get("diagrams")
     if isinstance(diagrams, str):
         diagrams = [diagrams]
@@ -160,7 +164,12 @@ def run_sweep(path: str, workers: int | None = None, scheduler: str | None = Non
     """Run every job of a sweep file; one row per run, in the file's order. ``engine``: as
     for ``search.probe`` (``best``: each worker compiles a diagram's loop once, or loads it
     from the cache, and reuses it for every parameter set)."""
-    jobs, _ = load_sweep(path)
+    return run_jobs(load_sweep(path)[0], workers, scheduler, progress, engine)
+
+
+def run_jobs(jobs: list[tuple], workers: int | None = None, scheduler: str | None = None,
+             progress=None, engine: str | None = None) -> pd.DataFrame:
+    """Run the jobs of :func:`sweep_jobs` (see :func:`run_sweep`)."""
     jobs = [j + (engine,) for j in jobs]
     t0 = time.perf_counter()
     rows: list[dict] = [None] * len(jobs)  # type: ignore[list-item]
