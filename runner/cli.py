@@ -421,6 +421,26 @@ def _cmd_sweep(a) -> int:
     return EXIT_FAILED if n_err else EXIT_OK
 
 
+def _cmd_reference(a) -> int:
+    from . import reference
+
+    text = reference.text()
+    if a.output is None:
+        print(text, end="")
+        return EXIT_OK
+    from .files import atomic_write
+
+    def write(p):
+        with open(p, "w", encoding="utf-8") as f:
+            f.write(text)
+    try:
+        atomic_write(a.output, write)
+    except OSError as e:
+        raise DiagramError(f"cannot write: {e.strerror or e}", a.output) from None
+    print(a.output)
+    return EXIT_OK
+
+
 def _cmd_build_fmus(a) -> int:
     from . import fmubuild
 

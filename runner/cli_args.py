@@ -254,6 +254,12 @@ def build_parser(cmds, version: str) -> argparse.ArgumentParser:
     sw.add_argument("--force", action="store_true", help="replace the results already in --out")
     sw.set_defaults(fn=cmds._cmd_sweep)
 
+    rf = sub.add_parser("reference", help="the diagram reference: every key of a diagram "
+                        "file and every block type's ports and parameters (Markdown)",
+                        epilog=examples("legcosim reference -o REFERENCE.md"))
+    rf.add_argument("-o", "--output", metavar="FILE", help="write it to FILE (default: print)")
+    rf.set_defaults(fn=cmds._cmd_reference)
+
     bf = sub.add_parser("build-fmus", help="compile the C FMUs (DC motor variants, leg plant; "
                         "FMI 2.0 and 3.0) for this platform")
     bf.add_argument("--out", default=None, metavar="DIR", help="output folder (default: "

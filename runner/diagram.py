@@ -36,7 +36,7 @@ from .expr import ExprError, evaluate
 from .merge import Merged, Where, read
 from .yamlio import LMap, _Loader
 
-BLOCK_META = ("type", "from", "sample_time", "description")
+from .schema import BLOCK_META  # noqa: E402 - the keys of a block that are no parameters
 MAX_TICKS = 10 ** 12  # steps per run (or per sample period): integer time stays exact
 MAX_ERRORS = 20  # problems reported at once
 

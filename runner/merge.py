@@ -22,9 +22,7 @@ from .yamlio import LList, LMap, load_file
 
 __all__ = ["Merged", "SIM_KEYS", "TOP_KEYS", "Where", "deep_merge", "read"]
 
-TOP_KEYS = ("include", "python", "params", "simulation", "blocks", "connections", "log",
-            "description")
-SIM_KEYS = ("t_end", "step", "log_step", "sample_times")
+from .schema import SIM_KEYS, TOP_KEYS  # noqa: E402 - the keys and their meaning, once
 MAX_INCLUDE_DEPTH = 16
 
 
