@@ -21,10 +21,10 @@ out of range raises IndexError instead of reading memory; :func:`options`). This
 from __future__ import annotations
 
 import contextlib
+import functools
 import hashlib
 import importlib.metadata
 import importlib.util
-import inspect
 import os
 import shutil
 import sys
@@ -87,21 +87,39 @@ def helpers(fn: Callable) -> list[Callable]:
     return list(seen.values())
 
 
-def _source(f: Callable) -> str:
-    try:
-        return inspect.getsource(f)
-    except (OSError, TypeError):  # no file (typed at a prompt): its code object instead
-        c = f.__code__
-        return repr((c.co_code, c.co_consts, c.co_names))
+def _code_text(code) -> str:
+    """What a code object computes, as text: its bytecode, names and constants (nested code
+    objects likewise), not its line numbers or file name: an edit that changes what a
+    function does changes this; moving it or editing a comment does not."""
+    consts = [_code_text(c) if isinstance(c, pytypes.CodeType) else repr(c)
+              for c in code.co_consts]
+    return repr((code.co_code.hex(), code.co_names, code.co_varnames, code.co_freevars,
+                 code.co_argcount, code.co_flags, consts))
+
+
+_KEYS: dict[int, tuple[Callable, str]] = {}
+
+
+@functools.cache
+def _versions() -> tuple[str, str]:
+    return importlib.metadata.version("numba"), importlib.metadata.version("numpy")
 
 
 def digest(fn: Callable) -> str:
-    """The cache key of ``fn``: its source, its helpers' and the versions."""
-    parts = [_FORMAT, sys.version, importlib.metadata.version("numba"),
-             importlib.metadata.version("numpy")]
+    """The cache key of ``fn``: what it and every helper it reaches compute (their code
+    objects), the module-level numbers they read, and the versions."""
+    hit = _KEYS.get(id(fn))
+    if hit is not None and hit[0] is fn:
+        return hit[1]
+    parts = [_FORMAT, sys.version, *_versions()]
     for f in [fn] + helpers(fn):
-        parts += [f.__module__ or "", f.__qualname__, _source(f)]
-    return hashlib.sha256("\0".join(parts).encode()).hexdigest()[:24]
+        g = f.__globals__
+        numbers = sorted((n, repr(g[n])) for n in f.__code__.co_names
+                         if isinstance(g.get(n), (int, float, bool, str, tuple)))
+        parts += [f.__module__ or "", f.__qualname__, _code_text(f.__code__), repr(numbers)]
+    key = hashlib.sha256("\0".join(parts).encode()).hexdigest()[:24]
+    _KEYS[id(fn)] = (fn, key)
+    return key
 
 
 def options(f: Callable) -> dict:
@@ -282,6 +300,60 @@ def compile_named(job: tuple[str, str, str]) -> bool:
     except CompileError:
         return False
     return stats["compiled"] > before
+
+
+def _size(f: Callable) -> int:
+    """A measure of the work of compiling ``f``: the bytecode of it and its helpers."""
+    return sum(len(g.__code__.co_code) for g in [f] + helpers(f))
+
+
+def _importable(f: Callable) -> bool:
+    """Whether another process finds ``f`` by its module and name (a module of a package,
+    not a diagram's ``python:`` file loaded under a name of its own)."""
+    mod = sys.modules.get(f.__module__ or "")
+    spec = getattr(mod, "__spec__", None)
+    return spec is not None and spec.name == f.__module__ and \
+        "<locals>" not in f.__qualname__ and importlib.util.find_spec(f.__module__) is not None
+
+
+def compile_all(jobs: list[tuple[Callable, str]], workers: int | None = None) -> None:
+    """Compile (or load) every ``(function, which)``; the ones not in the cache are shared
+    with a second process when there are several and a second core (each is compiled once,
+    in one of the two; this process then loads the other's from the cache)."""
+    todo = [(f, w) for f, w in jobs if not known(f)]
+    workers = (os.cpu_count() or 1) - 1 if workers is None else workers
+    far = []
+    if workers >= 1 and len(todo) >= 4 and cache_refused() is None:
+        todo.sort(key=lambda j: -_size(j[0]))
+        load = {"here": 0, "there": 3000}  # (the other process starts: numba's import)
+        here = []
+        for f, w in todo:
+            side = "there" if _importable(f) and load["there"] < load["here"] else "here"
+            (far if side == "there" else here).append((f, w))
+            load[side] += _size(f)
+        todo = here
+    pool = None
+    if far:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"))
+        futs = [pool.submit(compile_named, (f.__module__, f.__qualname__, w)) for f, w in far]
+    try:
+        for f, w in todo:
+            try:
+                address(f, w)
+            except CompileError:
+                pass  # (the engine asks again, and says why)
+        if pool is not None:
+            for fut in futs:
+                try:
+                    fut.result()
+                except Exception:  # noqa: BLE001 - compiled here instead, when asked
+                    pass
+    finally:
+        if pool is not None:
+            pool.shutdown()
 
 
 def loop_module():
