@@ -213,8 +213,10 @@ def compare(a: pd.DataFrame, b: pd.DataFrame, meta_a: dict | None = None,
     table = pd.DataFrame(rows, columns=COLUMNS + ["_score"])
     if len(table):
         # failures first, the worst relative to the signal's size (its peak) on top
-        table = table.assign(_score=table["_score"].fillna(np.inf)).sort_values(
-            ["passed", "_score"], ascending=[True, False], kind="stable")
+        table = table.assign(_score=table["_score"].fillna(np.inf).round(9),
+                             _abs=table["max_abs"].fillna(np.inf)).sort_values(
+            ["passed", "_score", "_abs"], ascending=[True, False, False], kind="stable")
+        table = table.drop(columns="_abs")
         table = table.drop(columns="_score").reset_index(drop=True)
     else:
         table = table.drop(columns="_score")

@@ -37,16 +37,15 @@ def runs(tmp_path):
     return make
 
 
-def test_different_lengths_fail_unless_interpolated(runs, capsys):
+def test_different_lengths_compare_over_the_common_time(runs, capsys):
     a, b = runs("a"), runs("b", "--t-end", "0.5")
     capsys.readouterr()
-    assert main(["compare", a, b]) == 1
+    # the same diagram on the span both cover: identical traces, and the summary says so
+    assert main(["compare", a, b, "--atol", "0", "--rtol", "0"]) == 0
     out = capsys.readouterr().out
-    assert "FAIL: time grids differ: A 0..1 s, 1001 samples" in out
-    assert "B 0..0.5 s, 501 samples" in out
-    # the same diagram on the span both cover: identical traces
+    assert ("note: B ends earlier (501 samples to 0.5 s; A 1001 to 1 s): compared over the "
+            "time both cover, 0..0.5 s") in out
     assert main(["compare", a, b, "--interpolate", "--atol", "0", "--rtol", "0"]) == 0
-    assert "interpolated onto A's samples in 0..0.5 s" in capsys.readouterr().out
 
 
 def test_different_log_steps_fail_and_interpolation_is_linear(runs, tmp_path, capsys):
@@ -73,7 +72,10 @@ def test_different_log_steps_fail_and_interpolation_is_linear(runs, tmp_path, ca
 def test_failed_run_fails_the_comparison_and_is_named(runs, capsys):
     a, f = runs("a"), runs("f", "--set", "mon.tol=0.5")
     capsys.readouterr()
-    assert main(["compare", a, f, "--interpolate"]) == 1
+    assert main(["compare", a, f]) == 1
+    out = capsys.readouterr().out
+    assert f"B = {f}: failed at t = 0.139 s in block 'mon'" in out
+    assert main(["compare", a, f, "--all"]) == 1
     out = capsys.readouterr().out
     assert "FAIL: run B did not finish: status 'failed' at t = 0.139 s in block 'mon'" in out
     assert main(["compare", f, f]) == 1
@@ -89,9 +91,9 @@ def test_width_mismatch_fails(tmp_path, capsys):
         outs.append(str(tmp_path / f"r{w}"))
         assert main(["run", str(p), "--out", outs[-1], "-q"]) == 0
     capsys.readouterr()
-    assert main(["compare", *outs]) == 1
+    assert main(["compare", *outs, "--all"]) == 1
     out = capsys.readouterr().out
-    assert "v.y   False         -    -         -     - width 2 in A, 3 in B" in out
+    assert "v.y   False         -    -         -     -         -       - width 2 in A, 3 in B" in out
     assert "v.y[" not in out and "2 passed, 1 failed" in out  # c.t and g.y pass
 
 
@@ -102,7 +104,8 @@ def test_full_precision(runs, capsys):
     rows = {r["signal"]: r for r in json.loads(capsys.readouterr().out)["signals"]}
     assert rows["u.y"]["max_abs"] == 1.0000000000001 - 1.0  # not rounded to 0 by to_json
     assert rows["zero.y"] == {"signal": "zero.y", "passed": True, "max_abs": 0.0,
-                              "max_rel": 0.0, "t_max": None, "note": ""}
+                              "max_rel": 0.0, "t_max": None, "rms": 0.0, "t_first": None,
+                              "note": ""}
 
 
 def test_failures_first_and_time_of_the_largest_difference(runs, capsys):
@@ -116,7 +119,7 @@ def test_failures_first_and_time_of_the_largest_difference(runs, capsys):
         [("u.y", False), ("lag.y", False), ("zero.y", True)]
     assert rows[0]["max_abs"] == 0.5 and rows[0]["t_max"] == 0.25
     assert rows[1]["t_max"] == 1.0 and rows[1]["max_abs"] < 0.5
-    assert main(["compare", a, c, "--only-failed"]) == 1
+    assert main(["compare", a, c, "--all", "--only-failed"]) == 1
     table = capsys.readouterr().out.split("passed,")[0]
     assert "u.y" in table and "lag.y" in table and "zero.y" not in table
 
@@ -164,7 +167,7 @@ def test_plot_formats_folders_units_and_per_run_lookup(tmp_path, capsys):
     assert [ln.get_label() for ln in ax1.lines] == ["a: g.y", "b: h.y"]
     styles = [ln.get_linestyle() for ln in ax0.lines]
     colours = [ln.get_color() for ln in ax0.lines]
-    assert styles[0] != styles[1] and colours[0] != colours[1]
+    assert styles[0] != styles[1] and colours[0] == colours[1]  # a run: a style
     capsys.readouterr()
     assert main(["plot", a, "--signals", "c.t", "-o", str(tmp_path / "x.jpeg")]) == 2
     assert capsys.readouterr().err.strip().endswith(
