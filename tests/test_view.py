@@ -61,16 +61,17 @@ def test_draw_formats_and_layout(tmp_path, capsys):
     assert text.count(" -> ") == len(ld.system.connections)
     assert text.count("subgraph cluster_") == len(set(w.file for w in ld.block_where.values()))
     # left to right along the signal flow: every connection that is not feedback goes right
-    pos, band, g = view.layout(ld)
+    geo = view.layout(ld)
     order = {n: i for i, n in enumerate(ld.system.compile()["order"])}
-    for u, v in g.edges():
-        if order[u] < order[v]:
-            assert pos[u][0] < pos[v][0], (u, v)
+    for s, d in ld.system.connections:
+        if order[s.block] < order[d.block]:
+            assert geo.columns[s.block] < geo.columns[d.block], (s, d)
+            assert geo.boxes[s.block].x + geo.boxes[s.block].w < geo.boxes[d.block].x
     # blocks of one file share a band, and bands do not overlap
-    for n, (_, y, gn) in pos.items():
-        lo, hi = band[gn]
-        assert lo <= y < hi
-    spans = sorted(band.values())
+    for b in geo.boxes.values():
+        top, bottom = geo.bands[b.group]
+        assert top <= b.y and b.y + b.h <= bottom
+    spans = sorted(geo.bands.values())
     assert all(a[1] <= b[0] for a, b in zip(spans, spans[1:]))
     capsys.readouterr()
     assert main(["draw", "case1_muscle", "-o", str(tmp_path / "m.jpg")]) == 2
