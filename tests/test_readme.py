@@ -52,14 +52,27 @@ def test_every_readme_command_runs(tmp_path):
             if m:
                 (tmp_path / m.group(1)).write_text(b)
     env = dict(os.environ, PATH=BIN + os.pathsep + os.environ.get("PATH", ""))
+    compared = []
     for argv in commands():
         r = subprocess.run(argv, cwd=tmp_path, env=env, capture_output=True, text=True,
                            timeout=600)
-        ok = (0, 1) if argv[1] == "run" else (0,)  # a run may fail (the leg may fall)
+        # a run may fail (the leg may fall), and runs compared may differ
+        ok = (0, 1) if argv[1] in ("run", "compare") else (0,)
         assert r.returncode in ok, f"{shlex.join(argv)}: {r.returncode}\n{r.stderr}"
         assert "Traceback" not in r.stderr, r.stderr
-    for f in ("lag.png", "lever.png", "case1_muscle.png"):
+        if argv[1] == "compare":
+            compared.append(r.stdout.splitlines())
+    for f in ("lag.png", "lever.png", "case1_muscle.png", "hip_error.png"):
         assert (tmp_path / f).read_bytes()[:4] == b"\x89PNG", f
+    # the conventional leg fails at 50 N, the muscle leg does not: compare says so, and when
+    # they first part, in at most 15 lines
+    (summary,) = compared
+    assert len(summary) <= 15, summary
+    assert summary[0].startswith("A = runs/c50: failed at t = ") and "in block 'fail'" in \
+        summary[0]
+    assert summary[1] == "B = runs/m50: ok, ran to t = 1 s"
+    assert any(line.startswith("first beyond the tolerance: t = ") for line in summary)
+    assert summary[-1].endswith("the runs differ")
     assert (tmp_path / "runs" / "m60" / "run.json").exists()
     rows = pd.read_csv(tmp_path / "sweep" / "results.csv")
     assert list(rows["diagram"]) == ["case1_conventional"] * 2 + ["case1_muscle"] * 2
@@ -76,3 +89,31 @@ def test_the_dask_commands_exist(argv, option):
     r = subprocess.run([os.path.join(BIN, argv[0]), *argv[1:]], capture_output=True, text=True,
                        timeout=120)
     assert r.returncode == 0 and option in r.stdout
+
+
+def python_examples() -> list[str]:
+    """The README's Python blocks that are no file of their own (``# NAME.py``)."""
+    return [b for b in blocks("python") if not re.match(r"# [\w.]+\.py\b", b)]
+
+
+def test_the_readme_python_examples_run(tmp_path):
+    """Each Python example runs as a user would run it (a fresh folder, the installed
+    package), and says what the README says it does."""
+    (example,) = python_examples()
+    r = subprocess.run([sys.executable, "-c", example], cwd=tmp_path, capture_output=True,
+                       text=True, timeout=900)
+    assert r.returncode == 0, r.stderr[-3000:]
+    from importlib.metadata import version
+
+    out = r.stdout.splitlines()
+    assert out[0] == f"legcosim {version('legcosim')}"
+    assert out[1].startswith("ok largest hip x error ") and out[1].endswith(" s")
+    status, failed_at, block = out[2].split()
+    assert status == "failed" and 0.3 < float(failed_at) < 1.0 and block == "fail"
+    summary = out[3:out.index(next(x for x in out if x.endswith("the runs differ"))) + 1]
+    assert summary[0].startswith("A = case1_conventional: failed at t = ") and \
+        len(summary) <= 15
+    assert (tmp_path / "c50_hip.png").read_bytes()[:4] == b"\x89PNG"
+    rows = out[len(summary) + 3:]
+    assert rows[0].split() == ["force.F", "status", "failed_at"]
+    assert [x.split()[:2] for x in rows[1:]] == [["40", "ok"], ["60", "failed"]]
