@@ -316,9 +316,11 @@ def load(path: str, overrides: list[str] | tuple = (), t_end: float | None = Non
                     via = f" (it reads {', '.join(res.from_set)})" if res.from_set else ""
                     if res.unit_reads and "non-number" in str(e):
                         reads = "; ".join(f"'{n}' = '{x}' at {f}" + (f":{ln}" if ln else "")
-                                          for n, x, f, ln in res.unit_reads)
-                        via += (f" ({reads}: a unit in params is converted where a block "
-                                "takes its group with from:; elsewhere write a plain number)")
+                                          for n, x, f, ln in res.unit_reads
+                                          if not str(f).startswith("--set"))
+                        via += (f" ({reads + ': ' if reads else ''}a unit in params is "
+                                "converted where a block takes its group with from:; "
+                                "elsewhere write a plain number)")
                     raise DiagramError(f"block '{name}': parameter '{k}': {e}{via}", pw.file,
                                        pw.line) from None
                 p = known.get(k)

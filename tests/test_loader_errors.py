@@ -54,7 +54,7 @@ CASES = {
                                "  c: {type: clock}\n", 1, ["unknown simulation setting 'tend'"]),
     "duplicate key": ("simulation: {t_end: 1.0, step: 1.0e-3}\nblocks:\n  c: {type: clock}\n"
                       "  c: {type: clock}\n", 4, ["duplicate key 'c' (first at line 3)"]),
-    "yaml syntax": ("simulation: {t_end: 1.0, step: 1.0e-3\nblocks:\n  c: {type: clock}\n", 2,
+    "yaml syntax": ("simulation: {t_end: 1.0, step: 1.0e-3\nblocks:\n  c: {type: clock}\n", 1,
                     ["YAML syntax error"]),
     "python tag": ("simulation: {t_end: 1.0, step: 1.0e-3}\nblocks:\n  c: !!python/object:os.system"
                    " {}\n", 3, ["unsupported YAML"]),
@@ -72,7 +72,7 @@ CASES = {
     "yaml indentation": (HEAD.replace("  g: {", " g: {") + "connections: [c.y -> g.u]\n", 4,
                          ["a line indented more or less than the lines it belongs with"]),
     "yaml unclosed brace": (HEAD.replace("K: 2.0}", "K: 2.0") + "connections: [c.y -> g.u]\n",
-                            5, ["a '{...}' not closed, or a missing comma"]),
+                            4, ["a '{...}' not closed, or a missing comma", "(at line 5)"]),
     "step with a wrong unit": (HEAD.replace("step: 1.0e-3", "step: 1 kg") +
                                "connections: [c.y -> g.u]\n", 1,
                                ["simulation.step is a time in s; '1 kg' is not", "[mass]"]),

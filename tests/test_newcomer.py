@@ -133,11 +133,14 @@ def test_an_expression_that_fails_on_a_set_value_names_the_set(tmp_path):
     p.write_text("params:\n  gear: {N: 34.2}\nsimulation: {t_end: 0.01, step: 1.0e-3}\n"
                  "blocks:\n  k: {type: constant, value: '= 1 / gear.N'}\n")
     assert diagram.load(str(p), overrides=["gear.N=50"]).params["k"]["value"] == 1 / 50
-    for value, why in [("3kg", "arithmetic on a non-number ('3kg')"), ("0", "division by zero")]:
+    hint = (" (a unit in params is converted where a block takes its group with from:; "
+            "elsewhere write a plain number)")
+    for value, why, more in [("3kg", "arithmetic on a non-number ('3kg')", hint),
+                             ("0", "division by zero", "")]:
         with pytest.raises(DiagramError) as e:
             diagram.load(str(p), overrides=[f"gear.N={value}"])
         assert str(e.value) == (f"{p}:5: block 'k': parameter 'value': {why} "
-                                f"(it reads --set gear.N={value})")
+                                f"(it reads --set gear.N={value}){more}")
     p.write_text(p.read_text().replace("gear.N'", "gear.M'"))
     with pytest.raises(DiagramError) as e:
         diagram.load(str(p))
@@ -190,7 +193,7 @@ def test_compare_prints_each_signals_unit(tmp_path, capsys):
     a, b = str(tmp_path / "a"), str(tmp_path / "b")
     assert main(["run", str(p), "--out", a, "-q"]) == 0
     assert main(["run", str(p), "--out", b, "-q", "--set", "m.wp=100"]) == 0
-    assert main(["compare", a, b]) == 1
+    assert main(["compare", a, b, "--all"]) == 1
     rows = {line.split()[0]: line.split() for line in capsys.readouterr().out.splitlines()}
     assert rows["signal"][:4] == ["signal", "passed", "max_abs", "unit"]
     assert rows["m.i"][3] == "A" and rows["m.V"][3] == "V" and rows["ref.y"][3] == "-"

@@ -70,7 +70,8 @@ def test_unit_errors_name_the_parameter_and_where_the_value_came_from(muscle, tm
     assert str(e.value) == ("--set mus_st.r_j=3 s: block 'mus_st': parameter 'r_j' is in m; "
                             "'3 s' is not (s is [time]; m is [length])")
     # a named param set from the command line is blamed on the --set, not on thesis.yaml
-    with pytest.raises(DiagramError, match=r"^--set muscle.K=3 s: block '\w+': parameter 'K'"):
+    with pytest.raises(DiagramError, match=r"^--set muscle.K=3 s: params muscle.K: block '\w+' "
+                       r"\(muscle_reference\) takes it as 'K' in N/m \(from: muscle\)"):
         diagram.load(muscle, overrides=["muscle.K=3 s"])
     p = tmp_path / "d.yaml"
     p.write_text(LAG.replace("type: step, after: 1.0", "type: step, after: 1.0, t0: 3 kg"))
