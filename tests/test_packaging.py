@@ -16,8 +16,8 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 # folder of the checkout -> its place in the installed namespace
-MAPPING = {"blocks": "legcosim/blocks", "runner": "legcosim/runner", "repro": "legcosim/repro",
-           "diagrams": "legcosim/diagrams", "fmus": "legcosim/fmus"}
+MAPPING = {"legcosim": "legcosim", "blocks": "legcosim/blocks", "runner": "legcosim/runner",
+           "repro": "legcosim/repro", "diagrams": "legcosim/diagrams", "fmus": "legcosim/fmus"}
 _SKIP = {".git", ".venv", "build", "out", "runs", "report", "__pycache__", ".pytest_cache",
          ".hypothesis", "legcosim.egg-info"}
 
@@ -67,13 +67,14 @@ def test_wheel_installs_one_namespace_only(wheel):
 
 def test_wheel_holds_every_module_diagram_and_fmu_source(wheel):
     names = set(zipfile.ZipFile(wheel).namelist())
-    expected = (_source_files("blocks", (".py",)) + _source_files("runner", (".py",))
+    expected = (_source_files("legcosim", (".py",)) + _source_files("blocks", (".py",))
+                + _source_files("runner", (".py",))
                 + _source_files("repro", (".py", ".yaml"))
                 + _source_files("diagrams", (".yaml", ".py"))
                 + _source_files("fmus", (".c", ".h", ".json", ".yaml", ".txt", ".py")))
     # the sanity of the expectation itself: the shipped diagrams, parts, parameter files and
     # the C sources of both plants are among them
-    for must in ("legcosim/diagrams/case1_muscle.yaml", "legcosim/diagrams/params/thesis.yaml",
+    for must in ("legcosim/__init__.py", "legcosim/diagrams/case1_muscle.yaml", "legcosim/diagrams/params/thesis.yaml",
                  "legcosim/fmus/common/instance.c", "legcosim/fmus/dc_motor/model.c",
                  "legcosim/fmus/leg_plant/fmu.yaml", "legcosim/blocks/generic/__init__.py",
                  "legcosim/repro/capacity_readings.yaml"):
