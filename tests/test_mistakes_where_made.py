@@ -138,3 +138,15 @@ def test_a_mux_of_different_units_is_a_list(tmp_path):
 
     assert column_unit(u, "mx.y[0]") == "s" and column_unit(u, "mx.y[1]") == ""
     assert column_unit({"m.x": "m|rad"}, "m.x") == ""  # an old run.json's alternatives
+
+
+def test_the_run_takes_6_A_and_q_prints_only_the_folder(tmp_path, capsys):
+    p = _load(tmp_path, "include: [legcosim:case1_muscle.yaml]\nparams:\n  motor: {i_max: 6 A}\n")
+    out = str(tmp_path / "r")
+    capsys.readouterr()
+    assert main(["run", p, "--t-end", "0.01", "--engine", "python", "--out", out, "-q"]) == 0
+    assert capsys.readouterr().out == out + "\n"
+    meta = json.load(open(tmp_path / "r" / "run.json"))
+    assert meta["parameters"]["m_e4"]["i_max"] == 6.0
+    assert meta["units"]["m_e4.x"] == "m" and not any("|" in json.dumps(v) for v in
+                                                      meta["units"].values())
