@@ -150,3 +150,10 @@ def test_the_run_takes_6_A_and_q_prints_only_the_folder(tmp_path, capsys):
     assert meta["parameters"]["m_e4"]["i_max"] == 6.0
     assert meta["units"]["m_e4.x"] == "m" and not any("|" in json.dumps(v) for v in
                                                       meta["units"].values())
+
+
+def test_every_installed_blocks_units_are_known_to_pint():
+    from legcosim.blocks import registry
+    from legcosim.runner import units
+
+    assert [e for cls in registry().values() for e in units.declared_errors(cls)] == []
