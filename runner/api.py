@@ -5,19 +5,48 @@ import os
 import time
 from typing import Callable
 
+import math
+
 from . import diagram as _diagram
 from .engine import RunResult
-from .store import RunFolder, versions, write_run
-from .stream import Stream
+from .errors import DiagramError
+from .store import RunFolder, finish_files, versions
+from .stream import Stream, WriteError
+
+CL = "<command line>"
 
 
 def stream_meta(loaded: _diagram.Loaded) -> dict:
     """What ``run.json`` says of every run of ``loaded`` (the diagram, its times, the
     versions, parameters and units, when): the whole of it while the run is streamed
     (incomplete), the start of :func:`run_meta`."""
+    every = log_every(loaded)
     return {"diagram": loaded.path, "diagram_sha256": loaded.sha256, "t_end": loaded.t_end,
-            "step": loaded.step, "versions": versions(), "parameters": loaded.params,
+            "step": loaded.step, "log_step": every * loaded.step, "log_every": every,
+            "versions": versions(), "parameters": loaded.params,
             "units": loaded.units, "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+
+
+def log_every(loaded: _diagram.Loaded) -> int:
+    """Every how many ticks a row is logged (``simulation.log_step`` / ``step``; 1 without
+    it)."""
+    ls = loaded.system.log_step
+    return 1 if ls is None else max(1, round(ls / loaded.step))
+
+
+def set_log_step(loaded: _diagram.Loaded, log_step: float) -> None:
+    """Log every ``log_step`` seconds (``--log-step``: overrides ``simulation.log_step``); a
+    positive integer multiple of the step."""
+    h = loaded.step
+    if isinstance(log_step, bool) or not isinstance(log_step, (int, float)) \
+            or not math.isfinite(log_step) or log_step <= 0:
+        raise DiagramError(f"--log-step must be a positive number of seconds, got "
+                           f"{log_step!r}", CL)
+    r = round(log_step / h)
+    if r < 1 or abs(r * h - log_step) > 1e-9 * log_step:
+        raise DiagramError(f"--log-step {log_step:g} s is not an integer multiple of the step "
+                           f"{h:g} s", CL)
+    loaded.system.log_step = r * h
 
 
 _IMPORTED = time.time()  # (where the process start cannot be read)
@@ -44,11 +73,13 @@ def run_meta(loaded: _diagram.Loaded, result: RunResult, extra: dict | None = No
         "files": [],
         "status": result.status,
         "ticks": result.ticks,
+        "rows": result.info.get("rows", len(result.table)),
         "wall_s": round(result.wall_s, 6),
         "engine": result.info.get("engine", "python"),
         "compile_s": round(result.info.get("compile_s", 0.0), 6),
         "setup_s": round(result.info.get("setup_s", 0.0), 6),
         "process_s": round(process_seconds(), 6),
+        "trace_s": round(result.info.get("trace_s", 0.0), 6),
         "schedule": result.info.get("schedule", []),
     })
     if result.info.get("interpreted"):  # blocks called in Python: which and why
@@ -84,27 +115,52 @@ def isolate_fmus(system) -> int:
 def run(path: str, overrides=(), t_end: float | None = None, step: float | None = None,
         out: str | None = None, force: bool = False,
         progress: Callable[[int, int], None] | None = None, engine: str | None = None,
-        notify: Callable[[str], None] | None = None, isolate: bool = False):
+        notify: Callable[[str], None] | None = None, isolate: bool = False,
+        log_step: float | None = None, csv: bool = False, keep: bool = True):
     """Load and run a diagram; write the run folder when ``out`` is given.
 
     ``engine`` and ``notify`` go to :meth:`runner.engine.System.run` (which loop runs; a
     message when the compiled loop is being compiled). ``isolate`` runs every FMU in a
-    worker process (see :mod:`runner.isolate`).
+    worker process (see :mod:`runner.isolate`). ``log_step``: log a row every so many seconds
+    (overrides ``simulation.log_step``). With ``out``: ``traces.parquet`` is written as the
+    run goes (:mod:`runner.stream`), ``traces.csv`` too with ``csv``; ``keep=False`` keeps
+    no rows in memory (the result's ``table`` is then empty: read the folder with
+    :func:`runner.runs.read_run`, only the columns you need), so memory stays flat however
+    long the run (the command line's way).
 
     Returns ``(loaded, result)``. Invalid input raises :class:`runner.errors.DiagramError`;
     a failed run is a result with ``status == "failed"`` (traces up to the failure).
     """
     loaded = _diagram.load(path, overrides=overrides, t_end=t_end, step=step)
+    if log_step is not None:
+        set_log_step(loaded, log_step)
     if isolate:
         isolate_fmus(loaded.system)
+    return loaded, run_loaded(loaded, out=out, force=force, progress=progress, engine=engine,
+                              notify=notify, csv=csv, keep=keep)
+
+
+def run_loaded(loaded: _diagram.Loaded, out: str | None = None, force: bool = False,
+               progress: Callable[[int, int], None] | None = None,
+               engine: str | None = None, notify: Callable[[str], None] | None = None,
+               csv: bool = False, keep: bool = True) -> RunResult:
+    """Run a loaded diagram (see :func:`run`); its result."""
     if out is None:
-        return loaded, loaded.system.run(progress=progress, engine=engine, notify=notify)
-    # the run folder is checked and locked before the simulation starts; the result is
-    # published as a whole (see store.RunFolder); while it runs, the finished rows stream
-    # into it about every second (see runner.stream: a killed run leaves them readable)
+        return loaded.system.run(progress=progress, engine=engine, notify=notify)
+    # the run folder is checked and locked before the simulation starts; its traces.parquet
+    # grows in the staging folder as the run goes, and about every second the finished rows
+    # also stream into --out as an incomplete run (see runner.stream: a killed run leaves them
+    # readable); at the end the whole folder is published at once (see store.RunFolder)
     with RunFolder(out, force) as folder:
-        with Stream(folder, stream_meta(loaded)) as stream:
-            result = loaded.system.run(progress=progress, engine=engine, notify=notify,
-                                       on_chunk=stream)
-        write_run(out, (result.columns, result.table), run_meta(loaded, result), folder=folder)
-    return loaded, result
+        try:
+            with Stream(folder, stream_meta(loaded)) as stream:
+                result = loaded.system.run(progress=progress, engine=engine, notify=notify,
+                                           on_chunk=stream, keep=keep)
+                stream.finish(result.columns)
+        except WriteError as e:
+            why = getattr(e.cause, "strerror", None) or str(e.cause)
+            raise DiagramError(f"--out {out}: cannot write the traces: {why}", CL) from None
+        result.info["trace_s"] = stream.hook_s
+        meta = run_meta(loaded, result)
+        folder.publish(lambda d: finish_files(d, meta, result.columns, stream.rows, csv=csv))
+    return result

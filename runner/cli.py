@@ -97,7 +97,8 @@ def _cmd_run(a) -> int:
             loaded, res = api.run(a.diagram, overrides=a.set or (), t_end=a.t_end,
                                   step=a.step, out=a.out, force=a.force, progress=prog,
                                   engine=a.engine, notify=lambda m: print(m, file=sys.stderr),
-                                  isolate=a.isolate_fmus)
+                                  isolate=a.isolate_fmus, log_step=a.log_step, csv=a.csv,
+                                  keep=False)
     finally:
         prog.close()
     rt = loaded.t_end / res.wall_s if res.wall_s > 0 else float("inf")
@@ -250,11 +251,28 @@ def _flag_incomplete(run: str, df, meta: dict) -> bool:
     return False
 
 
+def _columns(runs: list[str], signals) -> list:
+    """Per run, the trace columns that ``signals`` need (None: all of them); a signal that
+    no run has is one line with a did-you-mean."""
+    from . import compare, store
+
+    if not signals:
+        return [None] * len(runs)
+    names = [store.columns_of(r) for r in runs]
+    if any(n is None for n in names):
+        return [None] * len(runs)  # (read_run says what is wrong)
+    for s in signals:
+        if not any(compare.columns_for(n, [s])[1:] for n in names):
+            compare.select(names[0], [s])  # raises, naming the closest
+    return [compare.columns_for(n, signals) for n in names]
+
+
 def _cmd_compare(a) -> int:
     from . import compare, store
 
-    da, ma = store.read_run(a.run_a, allow_incomplete=a.incomplete)
-    db, mb = store.read_run(a.run_b, allow_incomplete=a.incomplete)
+    ca, cb = _columns([a.run_a, a.run_b], a.signals)
+    da, ma = store.read_run(a.run_a, allow_incomplete=a.incomplete, columns=ca)
+    db, mb = store.read_run(a.run_b, allow_incomplete=a.incomplete, columns=cb)
     units = {**(mb or {}).get("units", {}), **(ma or {}).get("units", {})}
     _flag_incomplete(a.run_a, da, ma)
     _flag_incomplete(a.run_b, db, mb)
@@ -304,14 +322,24 @@ def _cmd_plot(a) -> int:
 
     plot.check_output(a.output)
     runs = []
-    for r in a.runs:
-        df, meta = store.read_run(r, allow_incomplete=a.incomplete)
+    wanted = [w.strip() for s in a.signals for w in s.split(",") if w.strip()]
+    for r, cols in zip(a.runs, _columns(a.runs, wanted)):
+        df, meta = store.read_run(r, allow_incomplete=a.incomplete, columns=cols)
         name = os.path.basename(os.path.normpath(r))
         if _flag_incomplete(r, df, meta):
             name += " (incomplete)"
         runs.append((name, df, meta))
     plot.plot(runs, a.signals, a.output, title=a.title)
     print(a.output)
+    return EXIT_OK
+
+
+def _cmd_export(a) -> int:
+    from . import tracecsv
+
+    if a.incomplete and a.output is None:
+        raise DiagramError("--incomplete: name the CSV to write with -o FILE", a.run)
+    print(tracecsv.export_csv(a.run, a.output, allow_incomplete=a.incomplete))
     return EXIT_OK
 
 

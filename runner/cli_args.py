@@ -64,8 +64,7 @@ def build_parser(cmds, version: str) -> argparse.ArgumentParser:
                "FMI 2.0/3.0 FMUs on a fixed-step master).",
                epilog=examples(
                    "legcosim diagrams                           # the shipped diagrams",
-                   "legcosim run case1_muscle --out runs/c1m    # traces.csv, traces.parquet, "
-                   "run.json",
+                   "legcosim run case1_muscle --out runs/c1m    # traces.parquet, run.json",
                    "legcosim plot runs/c1m --signals ref.x,hip.x -o hip.png",
                    "legcosim blocks dc_motor                    # one block: ports, "
                    "parameters, equations")
@@ -85,7 +84,8 @@ def build_parser(cmds, version: str) -> argparse.ArgumentParser:
     r = sub.add_parser("run", help="run a diagram and store its traces", epilog=examples(
         "legcosim run case1_muscle --out runs/c1m",
         "legcosim run case1_muscle --set force.F=60 --t-end 0.5 --out runs/f60",
-        "legcosim run my.yaml --set 'm.L=0.08 mH' --engine python --out runs/mine --force"))
+        "legcosim run my.yaml --set 'm.L=0.08 mH' --engine python --out runs/mine --force",
+        "legcosim run case1_muscle --t-end 60 --log-step 0.01 --csv --out runs/long"))
     r.add_argument("diagram", help=DIAGRAM + ", or an SSP package (.ssp)")
     r.add_argument("--set", action="append", metavar="BLOCK.PARAM=VALUE", help=SET)
     r.add_argument("--t-end", type=float, metavar="SECONDS",
@@ -93,9 +93,14 @@ def build_parser(cmds, version: str) -> argparse.ArgumentParser:
     r.add_argument("--step", type=float, metavar="SECONDS", help="base step [s]; the end "
                    "time must be an integer multiple of it (default: the diagram's "
                    "simulation.step)")
-    r.add_argument("--out", metavar="DIR", help="run folder for traces.csv, traces.parquet and "
-                   "run.json (default: a new folder runs/DIAGRAM-DATE-TIME); a folder holding "
-                   "another run is refused without --force")
+    r.add_argument("--log-step", type=float, metavar="SECONDS", help="log a row of traces "
+                   "every so many seconds, an integer multiple of the step (default: the "
+                   "diagram's simulation.log_step, else every step)")
+    r.add_argument("--out", metavar="DIR", help="run folder for traces.parquet and run.json "
+                   "(default: a new folder runs/DIAGRAM-DATE-TIME); a folder holding another "
+                   "run is refused without --force")
+    r.add_argument("--csv", action="store_true", help="also write traces.csv (every number "
+                   "round-trip exact; `legcosim export RUN --csv` makes it later)")
     r.add_argument("--force", action="store_true", help="replace the run already in --out")
     r.add_argument("--isolate-fmus", action="store_true", help="run every FMU in a worker "
                    "process: a crash, exit() or hang inside one fails the run (like "
@@ -191,6 +196,19 @@ def build_parser(cmds, version: str) -> argparse.ArgumentParser:
     pl.add_argument("--title", help="the figure's title (default: none)")
     pl.add_argument("--incomplete", action="store_true", help=INCOMPLETE)
     pl.set_defaults(fn=cmds._cmd_plot)
+
+    ex = sub.add_parser("export", help="write a run's traces in another format",
+                        epilog=examples("legcosim export runs/c1m --csv",
+                                        "legcosim export runs/c1m --csv -o c1m.csv"))
+    ex.add_argument("run", metavar="RUN", help="a run folder (or a traces.parquet)")
+    fmt = ex.add_mutually_exclusive_group(required=True)
+    fmt.add_argument("--csv", action="store_true", help="as CSV (every number round-trip "
+                     "exact): RUN/traces.csv, listed in run.json, or -o FILE")
+    ex.add_argument("-o", "--output", metavar="FILE", help="the file to write (default: the "
+                    "run folder's traces.csv)")
+    ex.add_argument("--incomplete", action="store_true", help="also export a run that did "
+                    "not finish writing (its rows up to the last flush; needs -o)")
+    ex.set_defaults(fn=cmds._cmd_export)
 
     th = sub.add_parser("threshold", help="largest parameter value for which a run passes",
                         epilog=examples("legcosim threshold case1_conventional --param force.F "

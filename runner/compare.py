@@ -34,14 +34,26 @@ def widths(df: pd.DataFrame) -> dict[str, int]:
     return out
 
 
-def select(df: pd.DataFrame, signals) -> list[str]:
-    """Column names for ``signals`` (a port name selects all of its elements)."""
-    cols = [c for c in df.columns if c != "time"]
+def columns_for(names: list[str], signals) -> list[str]:
+    """``time`` and the columns of ``names`` that ``signals`` select (a port name selects all
+    of its elements; a signal not there selects nothing): what to read of a run."""
+    out = ["time"]
+    for s in signals:
+        out += [c for c in names if c != "time" and (c == s or c.startswith(s + "["))
+                and c not in out]
+    return out
+
+
+def select(df, signals) -> list[str]:
+    """Column names for ``signals`` (a port name selects all of its elements); ``df``: a
+    DataFrame or the column names."""
+    names = list(df.columns) if hasattr(df, "columns") else list(df)
+    cols = [c for c in names if c != "time"]
     if not signals:
         return cols
     out = []
     for s in signals:
-        if s in df.columns and s != "time":
+        if s in names and s != "time":
             out.append(s)
             continue
         elems = [c for c in cols if c.startswith(s + "[")]

@@ -78,7 +78,8 @@ class RunResult:
         folder never imports pandas)."""
         df = self.__dict__.get("_traces")
         if df is None:
-            
+            import pandas as pd
+
             df = self.__dict__["_traces"] = pd.DataFrame(self.table, columns=self.columns,
                                                          copy=False)
         return df
@@ -186,8 +187,8 @@ class System:
             progress: Callable[[int, int], None] | None = None, chunk: int = 2000,
             engine: str | None = None,
             notify: Callable[[str], None] | None = None,
-            on_chunk: Callable[[np.ndarray, int, list[str]], None] | None = None
-            ) -> RunResult:
+            on_chunk: Callable[[np.ndarray, int, list[str]], None] | None = None,
+            keep: bool = True) -> RunResult:
         """Run from t = 0 to ``t_end``; returns a RunResult (status ``failed`` when a block
         raised, a signal became NaN/Inf or a monitor stopped the run). ``KeyboardInterrupt``
         ends the run with ``interrupted=True`` and the traces so far.
@@ -196,7 +197,12 @@ class System:
         columns)`` once before the first tick (``j = 0``) and after each chunk that ended
         without a failure, by either loop: rows ``T[:j]`` of the trace array (columns
         ``columns``, ``time`` first) are final (the run folder streams them to disk, see
-        :class:`runner.stream.Stream`).
+        :class:`runner.stream.Stream`); once more after the run when rows came after its last
+        call (a chunk that failed or was interrupted). ``keep=False`` (with ``on_chunk``): the
+        run keeps no rows, so its memory does not grow with its length: the trace array holds
+        one chunk, ``T[:j]`` are the rows since the previous call (after each call the array
+        is cleared for the next chunk), and the result's ``table`` is empty (``info["rows"]``
+        counts the rows logged).
 
         ``engine``: ``"python"`` (the kernels called by Python), ``"auto"`` (default, or
         ``$LEGCOSIM_ENGINE``; ``"best"`` and ``"compiled"`` alike, but ``"compiled"`` refuses to
@@ -229,6 +235,10 @@ class System:
         cols = self._columns(log)
         colnames, colblock, slot = loop.layout(self, comp, cols)
         n_rows = n_ticks // log_every + 1
+        drain = on_chunk is not None and not keep
+        if drain:  # one chunk's rows (a chunk logs at most chunk // log_every + 1)
+            n_rows = min(n_rows, chunk // log_every + 1)
+        handed = given = 0  # rows handed over and cleared (keep=False); T[:given] given
         try:
             T = tracebudget.allocate(n_rows, len(colnames), MAX_TRACE_BYTES)
         except tracebudget.TraceCapError as e:
@@ -312,6 +322,10 @@ class System:
                 k = k1
                 if on_chunk is not None:
                     on_chunk(T, j, colnames)
+                    given = j
+                    if drain:  # the hook has the rows: the array takes the next chunk's
+                        T[:j] = np.nan
+                        handed, j, given = handed + j, 0, 0
                 if progress is not None:
                     progress(min(k, n_ticks), n_ticks)
             if status == "ok":  # a stop request in the last step: no later call raises it
@@ -336,15 +350,18 @@ class System:
                     self.blocks[name].close()
                 except Exception:  # noqa: BLE001 - close everything we can
                     pass
+        if on_chunk is not None and j > given:
+            on_chunk(T, j, colnames)  # the rows of the chunk that failed or was interrupted
         if status in ("ok", "terminated"):
             for name in order:
                 f = self.blocks[name].failure()
                 if f is not None and (failed_at is None or f[0] < failed_at):
                     status, failed_at, failed_block, reason = "failed", f[0], name, f[1]
-        return RunResult(table=T[:j], columns=list(colnames), status=status, failed_at=failed_at,
+        return RunResult(table=T[:0] if drain else T[:j], columns=list(colnames),
+                         status=status, failed_at=failed_at,
                          failed_block=failed_block, reason=reason, wall_s=wall,
                          ticks=min(k, n_ticks), interrupted=interrupted,
-                         info=dict(step=h, t_end=t_end, log_every=log_every,
+                         info=dict(step=h, t_end=t_end, log_every=log_every, rows=handed + j,
                                    schedule=list(order),
                                    engine="compiled" if lp is not None and lp.compiled
                                    else "python",

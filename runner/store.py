@@ -1,7 +1,8 @@
-"""Run folders: ``traces.csv``, ``traces.parquet`` and ``run.json``, written atomically.
+"""Run folders: ``traces.parquet`` (``traces.csv`` when asked) and ``run.json``, written
+atomically.
 
-Also reading runs back (``read_run``); comparing runs is ``runner.compare``, plotting them
-``runner.plot``.
+Reading runs back is :mod:`runner.runs` (``read_run``, also importable from here); comparing
+runs is ``runner.compare``, plotting them ``runner.plot``.
 """
 from __future__ import annotations
 
@@ -29,7 +30,7 @@ def versions() -> dict[str, str]:
 @functools.cache  # each lookup scans the installed packages; a process's versions are fixed
 def _versions() -> dict[str, str]:
     out = {"python": platform.python_version()}
-    for pkg in ("legcosim", "fmpy", "numpy", "scipy", "pandas"):
+    for pkg in ("legcosim", "fmpy", "numpy", "scipy", "pandas", "pyarrow"):
         try:
             out[pkg] = metadata.version(pkg)
         except metadata.PackageNotFoundError:
@@ -143,39 +144,10 @@ class RunFolder:
 
     @property
     def lock_path(self) -> str:
-        return os.path.join(self.parent, f".{self.base}.lock")
+        return lock_path(self.out)
 
     def _lock(self) -> None:
-        import fcntl
-
-        path = self.lock_path
-        for _ in range(20):
-            try:
-                fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
-            except OSError as e:
-                raise DiagramError(f"--out {self.shown}: cannot create the lock file: "
-                                   f"{e.strerror}", CL) from None
-            try:
-                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except OSError:
-                try:
-                    owner = os.read(fd, 64).decode("ascii", "replace").strip() or "unknown"
-                finally:
-                    os.close(fd)
-                raise DiagramError(f"--out {self.shown}: another legcosim process (pid {owner}) "
-                                   "is writing this run folder", CL) from None
-            try:
-                same = os.stat(path).st_ino == os.fstat(fd).st_ino
-            except FileNotFoundError:
-                same = False
-            if not same:  # the owner removed the lock file between our open and flock
-                os.close(fd)
-                continue
-            os.ftruncate(fd, 0)
-            os.write(fd, f"{os.getpid()}\n".encode())
-            self._lockfd = fd
-            return
-        raise DiagramError(f"--out {self.shown}: cannot take the lock {path}", CL)
+        self._lockfd = take_lock(self.out, f"--out {self.shown}")
 
     # -- publishing -----------------------------------------------------------------------
     def publish(self, write) -> None:
@@ -199,11 +171,15 @@ class RunFolder:
             self.put_in_place(self.staging)
             self.staging = None
 
-    def put_in_place(self, folder: str) -> None:
-        """Replace ``--out`` by ``folder`` (beside it) by rename; the old one is removed."""
+    def put_in_place(self, folder: str, hold: bool = True) -> None:
+        """Replace ``--out`` by ``folder`` (beside it) by rename; the old one is removed.
+        ``hold``: SIGINT/SIGTERM wait until it is done (False in a thread other than the
+        main one, where no signal is raised)."""
+        import contextlib
+
         from . import signals
 
-        with signals.critical():
+        with signals.critical() if hold else contextlib.nullcontext():
             old = None
             if os.path.isdir(self.out):
                 old = tempfile.mkdtemp(prefix=f".{self.base}.old-", dir=self.parent)
@@ -227,11 +203,7 @@ class RunFolder:
             shutil.rmtree(self.staging, ignore_errors=True)
             self.staging = None
         if self._lockfd is not None:
-            try:
-                os.unlink(self.lock_path)
-            except OSError:
-                pass
-            os.close(self._lockfd)
+            release_lock(self.out, self._lockfd)
             self._lockfd = None
 
     def __enter__(self) -> "RunFolder":
@@ -239,6 +211,55 @@ class RunFolder:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def lock_path(out: str) -> str:
+    """The lock file of the run folder ``out`` (an absolute path): ``.NAME.lock`` beside it."""
+    parent, base = os.path.split(out)
+    return os.path.join(parent, f".{base}.lock")
+
+
+def take_lock(out: str, label: str) -> int:
+    """Lock the run folder ``out`` (absolute) for this process: ``flock`` on its lock file,
+    which names our pid; a DiagramError (its message starting ``label``: ``--out DIR``) when
+    another process holds it. Returns the file descriptor for :func:`release_lock`."""
+    import fcntl
+
+    path = lock_path(out)
+    for _ in range(20):
+        try:
+            fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        except OSError as e:
+            raise DiagramError(f"{label}: cannot create the lock file: "
+                               f"{e.strerror}", CL) from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            try:
+                owner = os.read(fd, 64).decode("ascii", "replace").strip() or "unknown"
+            finally:
+                os.close(fd)
+            raise DiagramError(f"{label}: another legcosim process (pid {owner}) "
+                               "is writing this run folder", CL) from None
+        try:
+            same = os.stat(path).st_ino == os.fstat(fd).st_ino
+        except FileNotFoundError:
+            same = False
+        if not same:  # the owner removed the lock file between our open and flock
+            os.close(fd)
+            continue
+        os.ftruncate(fd, 0)
+        os.write(fd, f"{os.getpid()}\n".encode())
+        return fd
+    raise DiagramError(f"{label}: cannot take the lock {path}", CL)
+
+
+def release_lock(out: str, fd: int) -> None:
+    try:
+        os.unlink(lock_path(out))
+    except OSError:
+        pass
+    os.close(fd)
 
 
 def _file_info(path: str, rows: int) -> dict:
@@ -264,48 +285,65 @@ def _table(traces) -> tuple[list[str], np.ndarray]:
     return [str(c) for c in traces.columns], traces.to_numpy(dtype=float)
 
 
-def _csv_header(columns: list[str]) -> str:
-    import csv
-    import io
-
-    buf = io.StringIO()
-    csv.writer(buf, lineterminator="\n").writerow(columns)  # quoted only where needed
-    return buf.getvalue()
-
-
-def write_trace_files(folder: str, columns: list[str], rows: np.ndarray) -> list[dict]:
-    """``traces.csv`` and ``traces.parquet`` of one float table, by pyarrow (its C++ writers;
-    the CSV's numbers are the shortest text that reads back to the same double); their
+def write_trace_files(folder: str, columns: list[str], rows: np.ndarray,
+                      csv: bool = False) -> list[dict]:
+    """``traces.parquet`` of one float table (in the row groups of a streamed run:
+    :func:`runner.tracewriter.write_table`) and, with ``csv``, ``traces.csv``; their
     ``files`` entries for ``run.json``."""
-    import pyarrow as pa
-    import pyarrow.csv as pcsv
-    import pyarrow.parquet as pq
+    from .tracewriter import write_table as write_parquet
 
-    cols = np.ascontiguousarray(rows.T) if rows.size else np.zeros((len(columns), 0))
-    table = pa.table([pa.array(c, type=pa.float64()) for c in cols], names=list(columns))
-    csv = os.path.join(folder, "traces.csv")
-    with open(csv, "wb") as f:
-        f.write(_csv_header(columns).encode())
-        pcsv.write_csv(table, f, pcsv.WriteOptions(include_header=False))
+    write_parquet(os.path.join(folder, "traces.parquet"), columns, rows)
+    return trace_file_infos(folder, len(rows), csv)
+
+
+def trace_file_infos(folder: str, rows: int, csv: bool = False) -> list[dict]:
+    """The ``files`` entries of ``folder``'s ``traces.parquet`` (written) and, with ``csv``,
+    of ``traces.csv``, made from it now (:func:`runner.tracecsv.write_csv`)."""
+    from .tracecsv import write_csv
+
     pqt = os.path.join(folder, "traces.parquet")
-    pq.write_table(table, pqt)
-    n = len(rows)
-    return [_file_info(csv, n), _file_info(pqt, n)]
+    infos = [_file_info(pqt, rows)]
+    if csv:
+        path = os.path.join(folder, "traces.csv")
+        write_csv([pqt], path)
+        infos.insert(0, _file_info(path, rows))
+    return infos
 
 
-def write_files(folder: str, traces, meta: dict[str, Any]) -> None:
-    """Write ``traces.csv``, ``traces.parquet`` and then ``run.json`` (listing both with row
-    count, size and SHA-256) into ``folder``. ``traces``: a DataFrame or ``(columns,
-    rows)``."""
-    meta = dict(meta)
-    columns, rows = _table(traces)
-    meta["files"] = write_trace_files(folder, columns, rows)
-    meta["columns"] = columns
+def write_meta(folder: str, meta: dict[str, Any]) -> None:
+    """``FOLDER/run.json`` (``meta``: its content), on disk."""
+    write_meta_file(os.path.join(folder, "run.json"), meta)
+
+
+def write_meta_file(path: str, meta: dict[str, Any]) -> None:
+    """``meta`` as the JSON of a ``run.json`` (non-finite floats as strings) in ``path``, on
+    disk."""
     text = json.dumps(_jsonable(meta), indent=2, default=_json_default, allow_nan=False)
-    with open(os.path.join(folder, "run.json"), "w") as f:
+    with open(path, "w") as f:
         f.write(text + "\n")
         f.flush()
         os.fsync(f.fileno())
+
+
+def write_files(folder: str, traces, meta: dict[str, Any], csv: bool = False) -> None:
+    """Write ``traces.parquet`` (and ``traces.csv`` with ``csv``) and then ``run.json``
+    (listing them with row count, size and SHA-256) into ``folder``. ``traces``: a DataFrame
+    or ``(columns, rows)``."""
+    meta = dict(meta)
+    columns, rows = _table(traces)
+    meta["files"] = write_trace_files(folder, columns, rows, csv)
+    meta["columns"] = columns
+    meta["rows"] = len(rows)
+    write_meta(folder, meta)
+
+
+def finish_files(folder: str, meta: dict[str, Any], columns: list[str], rows: int,
+                 csv: bool = False) -> None:
+    """The end of a run streamed into ``folder`` (``traces.parquet`` written as it went,
+    ``rows`` rows): ``traces.csv`` with ``csv``, then ``run.json``."""
+    meta = dict(meta, files=trace_file_infos(folder, rows, csv), columns=list(columns),
+                rows=int(rows))
+    write_meta(folder, meta)
 
 
 def write_run(out: str, traces, meta: dict[str, Any], force: bool = True,
@@ -355,132 +393,5 @@ def _json_default(o):
     return str(o)
 
 
-def read_run(run: str, allow_incomplete: bool = False) -> tuple[pd.DataFrame, dict]:
-    """Traces and metadata of a run folder (or of a traces file).
-
-    A folder is checked against its ``run.json``: the trace file read must have the row
-    count and SHA-256 recorded there (else the folder mixes two runs), and a folder without
-    ``run.json`` or with ``status: "incomplete"`` is refused unless ``allow_incomplete``.
-    Problems raise :class:`DiagramError` naming the folder.
-    """
-    if os.path.isdir(run):
-        meta_p = os.path.join(run, "run.json")
-        pq, csv = os.path.join(run, "traces.parquet"), os.path.join(run, "traces.csv")
-        if os.path.isdir(os.path.join(run, "traces.parts")) and os.path.exists(meta_p):
-            return _read_streamed(run, meta_p, allow_incomplete)
-        if not os.path.exists(pq) and not os.path.exists(csv):
-            inside = sorted(d for d in os.listdir(run)
-                            if os.path.isfile(os.path.join(run, d, "run.json")))
-            hint = (f"; it holds runs: name one, {os.path.join(run, inside[0])}"
-                    + (f" (or {len(inside) - 1} more)" if len(inside) > 1 else "")
-                    if inside else "")
-            raise DiagramError(f"no traces.csv or traces.parquet in this folder{hint}", run)
-        meta: dict = {}
-        if os.path.exists(meta_p):
-            meta = _read_meta(run, meta_p)
-        elif not allow_incomplete:
-            raise DiagramError("traces but no run.json: an incomplete run (interrupted while "
-                               "it was written?)", run)
-        if meta.get("status") == "incomplete" and not allow_incomplete:
-            raise DiagramError("an incomplete run (status: incomplete in run.json; the "
-                               "process writing it was killed)", run)
-        listed = {f["name"]: f for f in meta.get("files", []) if isinstance(f, dict)}
-        for path in (pq, csv):
-            name = os.path.basename(path)
-            if not os.path.exists(path):
-                continue
-            if name == "traces.parquet" and not _have_parquet():
-                continue
-            info = listed.get(name)
-            if info is not None and not allow_incomplete:
-                got = _sha256(path)
-                if got != info.get("sha256"):
-                    raise DiagramError(f"{name} does not match run.json (another run's file, "
-                                       "or changed since): a mixed folder", run)
-            df = _read_traces(path, run)
-            if info is not None and len(df) != info.get("rows"):
-                raise DiagramError(f"{name} has {len(df)} rows, run.json says "
-                                   f"{info.get('rows')}: a mixed folder", run)
-            return df, meta
-    if not os.path.exists(run):
-        raise DiagramError("no such run folder or file", run)
-    return _read_traces(run, run), {}
-
-
-def _read_meta(run: str, meta_p: str) -> dict:
-    """The run folder's ``run.json`` (a mapping); a DiagramError when it cannot be read."""
-    try:
-        with open(meta_p) as f:
-            meta = json.load(f)
-        if not isinstance(meta, dict):
-            raise ValueError("not a mapping")
-    except (ValueError, OSError) as e:
-        raise DiagramError(f"run.json is unreadable ({e}); the folder is not a complete run",
-                           run) from None
-    return meta
-
-
-def _read_streamed(run: str, meta_p: str, allow_incomplete: bool):
-    """A folder the run streamed into (runner.stream) and did not finish: run.json and the
-    Parquet parts. Refused when incomplete unless ``allow_incomplete``."""
-    from .stream import read_parts
-
-    meta = _read_meta(run, meta_p)
-    t = meta.get("t_flushed")
-    upto = f"{meta.get('rows', 0)} rows up to t = {t:.6g} s" if isinstance(t, (int, float)) \
-        else "no rows"
-    if meta.get("status") == "incomplete" and not allow_incomplete:
-        raise DiagramError(f"an incomplete run (status: incomplete in run.json; the process "
-                           f"writing it was killed or crashed; {upto} on disk; --incomplete "
-                           "reads them)", run)
-    n = meta.get("parts")
-    df = read_parts(run, n if isinstance(n, int) and not isinstance(n, bool) else None)
-    if df is None:
-        if not meta.get("rows"):
-            import pandas as pd
-
-            return pd.DataFrame(columns=meta.get("columns") or ["time"], dtype=float), meta
-        raise DiagramError("traces.parts holds no readable part", run)
-    if len(df) < int(meta.get("rows") or 0) and not allow_incomplete:
-        raise DiagramError(f"traces.parts has {len(df)} rows, run.json says {meta.get('rows')}"
-                           ": parts are missing", run)
-    return df, meta
-
-
-def _have_parquet() -> bool:
-    try:
-        import pyarrow  # noqa: F401
-    except ImportError:
-        return False
-    return True
-
-
-def _sha256(path: str) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
-
-
-def _read_traces(path: str, shown: str) -> pd.DataFrame:
-    """A traces file as a DataFrame with a numeric ``time`` column; one-line errors."""
-    import pandas as pd
-
-    try:
-        if path.endswith(".parquet"):
-            df = pd.read_parquet(path)
-        else:
-            df = pd.read_csv(path)
-    except ImportError:
-        raise DiagramError("reading Parquet needs pyarrow", shown) from None
-    except pd.errors.EmptyDataError:
-        raise DiagramError(f"{os.path.basename(path)} is empty", shown) from None
-    except Exception as e:  # noqa: BLE001 - a corrupt file: pyarrow/pandas errors vary
-        first = (str(e).strip().splitlines() or [type(e).__name__])[0][:200]
-        raise DiagramError(f"cannot read {os.path.basename(path)}: {first}", shown) from None
-    if "time" not in df.columns:
-        raise DiagramError(f"{os.path.basename(path)} has no 'time' column", shown)
-    if not pd.api.types.is_numeric_dtype(df["time"]):
-        raise DiagramError(f"{os.path.basename(path)}: column 'time' is not numeric", shown)
-    return df
+# reading runs (runner.runs), importable from here as before
+from .runs import _sha256, columns_of, read_run  # noqa: E402,F401

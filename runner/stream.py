@@ -1,18 +1,23 @@
-"""Streaming a run's traces to its folder while it runs, so that a killed process leaves a
-readable partial run.
+"""Streaming a run's traces to disk while it runs: its trace file grows as it goes, and a
+killed process leaves a readable partial run.
 
-A :class:`Stream` is the engine's ``on_chunk`` hook (:meth:`runner.engine.System.run`).
-About every ``INTERVAL_S`` seconds of wall time (``$LEGCOSIM_STREAM_INTERVAL``) it writes the
-rows finished since the last flush as one Parquet file ``traces.parts/part-NNNNNN.parquet``
-(each a complete file, written beside and renamed into place, fsynced) and rewrites
-``run.json`` with ``status: "incomplete"``, the rows and the last time flushed. The first
-flush puts this incomplete run in place of ``--out`` (by rename, as the final publish does;
-see :class:`runner.store.RunFolder`), so a run killed within its first ``INTERVAL_S`` leaves
-``--out`` as it was. At the end the whole run is published as usual and replaces the
-incomplete one (traces.csv, traces.parquet and a final run.json; no parts). So SIGKILL or a
-power cut leaves ``--out`` either as it was or holding an incomplete run with everything up
-to the last flush, which :func:`runner.store.read_run` refuses unless asked
-(``--incomplete``). A signal that arrives during a flush waits for it, then stops the run.
+A :class:`Stream` is the engine's ``on_chunk`` hook (:meth:`runner.engine.System.run`, with
+``keep=False`` from the command line: the run then keeps no rows in memory). It hands every
+finished row to a :class:`runner.tracewriter.TraceWriter`, which appends them in row groups to
+the run's ``traces.parquet`` in the staging folder of its :class:`runner.store.RunFolder`
+(a thread encodes them while the loop goes on), and also, for a run that does not reach its
+end, to Parquet parts. About every ``INTERVAL_S`` seconds of wall time
+(``$LEGCOSIM_STREAM_INTERVAL``) the rows since the last flush become one complete part
+``traces.parts/part-NNNNNN.parquet`` (written under a hidden name, fsynced, renamed into
+place) and ``run.json`` is rewritten with ``status: "incomplete"``, the rows and the last
+time flushed. The first flush puts this incomplete run in place of ``--out`` (by rename, as
+the final publish does; see :class:`runner.store.RunFolder`), so a run killed within its
+first ``INTERVAL_S`` leaves ``--out`` as it was. At the end the trace file is closed and the
+whole run is published as usual, replacing the incomplete one (traces.parquet, traces.csv
+when asked, a final run.json; no parts). So SIGKILL or a power cut leaves ``--out`` either
+as it was or holding an incomplete run with everything up to the last flush, which
+:func:`runner.store.read_run` refuses unless asked (``--incomplete``). A signal that arrives
+while the hook hands rows over waits for it, then stops the run.
 
 Native code that calls ``exit()`` inside the run (an FMU's doStep, not isolated) would end the
 process with status 0 and write nothing: :meth:`Stream.exited` flushes every finished row and
@@ -36,9 +41,10 @@ import numpy as np
 from . import signals
 from .files import atomic_write
 from .files import fsync_dir as _fsync_dir
+from .tracewriter import PARTS, TraceWriter, WriteError  # noqa: F401 - WriteError: api's
 
 INTERVAL_S = 1.0  # wall time between flushes (and before the first one)
-PARTS = "traces.parts"
+FLUSH_WAIT_S = 30.0  # the last flush of a run that ends inside (exit(), a hang)
 
 
 def interval() -> float:
@@ -51,31 +57,42 @@ def interval() -> float:
     return v if v >= 0 else INTERVAL_S
 
 
-def read_parts(folder: str, parts: int | None = None):
-    """The rows of an incomplete run's ``traces.parts`` as one DataFrame (parts in order;
-    a part left half-written by a power cut ends the list). ``parts``: how many run.json
-    records; a later one (a flush killed between renaming its part into place and rewriting
-    run.json) is not part of the run yet."""
-    import pandas as pd
-
+def part_names(folder: str, parts: int | None = None) -> list[str]:
+    """The paths of an incomplete run's parts, in order; ``parts``: how many run.json
+    records (a later one, of a flush killed between renaming its part into place and
+    rewriting run.json, is not part of the run yet)."""
     d = os.path.join(folder, PARTS)
     names = sorted(n for n in os.listdir(d) if n.startswith("part-") and n.endswith(".parquet"))
     if parts is not None:
         names = names[:parts]  # (numbered from 1 on, as written)
-    frames = []
-    for n in names:
+    return [os.path.join(d, n) for n in names]
+
+
+def read_parts(folder: str, parts: int | None = None, columns: list[str] | None = None):
+    """The rows of an incomplete run's ``traces.parts`` as one DataFrame (parts in order;
+    a part left half-written by a power cut ends the list; ``parts`` as for
+    :func:`part_names`; ``columns``: only these), or None when no part is readable."""
+    import pandas as pd
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    tables = []
+    for p in part_names(folder, parts):
         try:
-            frames.append(pd.read_parquet(os.path.join(d, n)))
+            tables.append(pq.read_table(p, columns=columns))
         except Exception:  # noqa: BLE001 - a torn last part: keep what came before
             break
-    if not frames:
+    if not tables:
         return None
-    return pd.concat(frames, ignore_index=True)
+    df = pa.concat_tables(tables).to_pandas()
+    return df if columns is None else df[list(columns)]
 
 
 class Stream:
     """The ``on_chunk`` hook that streams a run into ``folder`` (a :class:`RunFolder`);
-    ``meta`` is what ``run.json`` says about the run while it is incomplete."""
+    ``meta`` is what ``run.json`` says about the run while it is incomplete. Use it as a
+    context manager (:func:`current` names it while the run goes on); :meth:`finish` closes
+    the trace file of a run that ended."""
 
     def __init__(self, folder, meta: dict, every: float | None = None):
         self.folder, self.meta = folder, dict(meta)
@@ -84,75 +101,102 @@ class Stream:
         self.pid = os.getpid()
         self.t0 = time.monotonic()
         self.last = self.t0
-        self.T: np.ndarray | None = None
-        self.j = 0            # rows finished (handed over by the engine)
-        self.flushed = 0      # rows on disk
-        self.parts = 0
+        self.T: np.ndarray | None = None  # the trace array of the last call
+        self.writer: TraceWriter | None = None
+        self.home: str | None = None  # the incomplete run's folder: hidden beside --out until
+        #                               the first flush puts it in place of --out
         self.started = False  # the incomplete run is in place of --out
-        self.error: str | None = None  # why streaming stopped (a full disk, --out changed)
         self.columns: list[str] = []
+        self.flushed = 0      # rows on disk in parts (run.json says so)
+        self.parts = 0
+        self.hook_s = 0.0     # time the run spent in this hook
+
+    @property
+    def error(self) -> str | None:
+        """Why streaming into ``--out`` stopped (a full disk, ``--out`` changed), or None."""
+        return self.writer.part_error if self.writer is not None else None
+
+    @property
+    def rows(self) -> int:
+        """Rows handed to the trace file so far."""
+        return self.writer.rows if self.writer is not None else 0
 
     # -- the engine's hook ------------------------------------------------------------------
     def __call__(self, T: np.ndarray, j: int, columns: list[str]) -> None:
-        self.T, self.j, self.columns = T, j, columns
-        now = time.monotonic()
-        if now - self.last >= self.interval:
-            self.last = now
-            before = signals.received()
-            with signals.critical():  # a signal waits for the flush, then stops the run
-                self.flush()
-            signals.raise_held(before)
+        t0 = time.perf_counter()
+        before = signals.received()
+        with signals.critical():  # a signal waits until the rows are handed over
+            if self.writer is None:
+                self._open(columns)
+            self.T = T
+            self._take(T[:j])
+            now = time.monotonic()
+            if now - self.last >= self.interval:
+                self.last = now
+                self.writer.flush(dict(status="incomplete"))
+        self.hook_s += time.perf_counter() - t0
+        signals.raise_held(before)
 
-    def flush(self, status: str = "incomplete", extra: dict | None = None) -> bool:
-        """Write the finished rows not yet on disk (and ``run.json``); False when streaming
-        is off (an error, recorded in ``error``)."""
-        if self.error is not None:
-            return False
-        try:
-            if not self.started:
-                self._start()
-            out = self.folder.out
-            if self.T is not None and self.j > self.flushed:
-                self.parts += 1
-                part = os.path.join(out, PARTS, f"part-{self.parts:06d}.parquet")
-                rows = self.T[self.flushed:self.j]
-                atomic_write(part, lambda p: _write_synced(rows, self.columns, p))
-                self.flushed = self.j
-            self._write_meta(out, status, extra)
-            _fsync_dir(os.path.join(out, PARTS))
-            _fsync_dir(out)
-            return True
-        except Exception as e:  # noqa: BLE001 - a safety net: the run goes on without it
-            self.error = f"{type(e).__name__}: {e}"
-            return False
+    def _take(self, rows: np.ndarray) -> None:
+        """The rows not handed over yet (later than the last one: the engine may show a row
+        again after an interruption)."""
+        w = self.writer
+        if len(rows) and not rows[0, 0] > w.t_last:
+            rows = rows[np.searchsorted(rows[:, 0], w.t_last, side="right"):]
+        if len(rows):
+            w.add(rows)
+
+    def finish(self, columns: list[str]) -> None:
+        """The run (whose columns are ``columns``) ended: its last rows and the trace file's
+        footer (raises :class:`runner.tracewriter.WriteError`)."""
+        if self.writer is None:  # the run ended before its first tick: an empty table
+            self._open(columns)
+        self.writer.close()
+
+    def close(self) -> None:
+        """Stop the writer if it still runs; remove the incomplete run's folder if it never
+        went in place of --out."""
+        if self.writer is not None:
+            self.writer.abandon()
+        if self.home is not None and not self.started:
+            shutil.rmtree(self.home, ignore_errors=True)
+            self.home = None
 
     # -- internals ------------------------------------------------------------------------
-    def _start(self) -> None:
+    def _open(self, columns) -> None:
         rf = self.folder
-        rf.check_target()  # --out may have changed since the run started: then no streaming
-        d = tempfile.mkdtemp(prefix=f".{rf.base}.staging-", dir=rf.parent)
-        try:
-            os.mkdir(os.path.join(d, PARTS))
-            self._write_meta(d, "incomplete", None)
-            rf.streamed_id = self.run_id
-            rf.put_in_place(d)
-        except BaseException:
-            shutil.rmtree(d, ignore_errors=True)
-            raise
-        self.started = True
+        self.columns = list(columns)
+        self.home = tempfile.mkdtemp(prefix=f".{rf.base}.staging-", dir=rf.parent)
+        os.mkdir(os.path.join(self.home, PARTS))
+        self.writer = TraceWriter(os.path.join(rf.staging, "traces.parquet"), self.columns,
+                                  parts_dir=lambda: os.path.join(self.home, PARTS),
+                                  on_flush=self._flushed)
 
-    def _write_meta(self, folder: str, status: str, extra: dict | None) -> None:
-        t_last = float(self.T[self.flushed - 1, 0]) if self.T is not None and self.flushed \
-            else None
+    def _flushed(self, info: dict) -> None:
+        """A part is in place (in the writer thread): run.json says so; the first time, the
+        incomplete run goes in place of --out."""
+        rf = self.folder
+        self._write_meta(self.home, info)
+        if not self.started:
+            rf.check_target()  # --out may have changed since the run started: no streaming
+            rf.streamed_id = self.run_id
+            rf.put_in_place(self.home, hold=False)  # (no signal is raised in this thread)
+            self.home, self.started = rf.out, True
+        else:
+            _fsync_dir(os.path.join(self.home, PARTS))
+            _fsync_dir(self.home)
+        self.flushed, self.parts = info["rows"], info["parts"]
+
+    def _write_meta(self, folder: str, info: dict) -> None:
+        status = info["status"]
         meta = dict(self.meta, status=status, run_id=self.run_id, pid=self.pid,
-                    columns=list(self.columns), rows=self.flushed, parts=self.parts,
-                    t_flushed=t_last, traces=PARTS)
+                    columns=list(self.columns), rows=info["rows"], parts=info["parts"],
+                    t_flushed=info["t_flushed"], traces=PARTS)
         if status == "incomplete":
             meta["reason"] = ("the process writing this run stopped before its end (killed, a "
                               "power cut or a crash): the traces up to the last flush are in "
                               f"{PARTS}/")
-        if extra:
-            meta.update(extra)
+        meta.update(info.get("extra") or {})
         text = json.dumps(meta, indent=2, default=str) + "\n"
         atomic_write(os.path.join(folder, "run.json"), lambda p: _write_text_synced(p, text))
 
@@ -164,6 +208,7 @@ class Stream:
     def __exit__(self, *exc) -> None:
         if _current["stream"] is self:
             _current["stream"] = None
+        self.close()
 
     def exited(self, status: int) -> str:
         """The process is exiting inside the run (``exit(status)`` in native code): flush,
@@ -183,36 +228,31 @@ class Stream:
 
     def _abandon(self, frame, why, interrupted: bool = False) -> str:
         block, t, T, j = _where_in_loop(frame)
-        if T is not None and (self.T is None or T is self.T) and self.j <= j <= len(T):
-            self.T, self.j = T, j  # with the rows of the chunk in progress, finished before
-        elif T is None and self.T is not None:  # the compiled loop (no Python frame): its
-            # rows so far are those with a time (a row is written whole, then blocks update)
-            nan = np.flatnonzero(np.isnan(self.T[self.j:, 0]))
-            self.j += int(nan[0]) if nan.size else len(self.T) - self.j
-        if t is None and self.T is not None and self.j:
-            t = float(self.T[self.j - 1, 0])
+        ok = False
+        if self.writer is not None:
+            if T is not None and isinstance(j, int) and 0 <= j <= len(T):
+                self._take(T[:j])  # with the rows of the chunk in progress, finished before
+            elif T is None and self.T is not None:  # the compiled loop (no Python frame): its
+                # rows so far are those with a time (a row is written whole, then blocks
+                # update; the array's other rows are NaN)
+                self._take(self.T[np.flatnonzero(self.T[:, 0] > self.writer.t_last)])
+            if t is None and self.writer.rows:
+                t = self.writer.t_last
         who = f" in block '{block}'" if block else ""
         reason = why(who)
         extra = dict(failed_at=t, failed_block=block, reason=reason)
         if interrupted:
             extra["interrupted"] = True
-        ok = self.flush("failed", extra)
-        kept = (f"traces up to t = {float(self.T[self.flushed - 1, 0]):.6g} s kept in "
-                f"{self.folder.shown}" if ok and self.flushed else "no traces kept")
+        try:
+            if self.writer is None:
+                self._open(self.columns or ["time"])
+            ok = self.writer.flush(dict(status="failed", extra=extra), wait=FLUSH_WAIT_S)
+        except WriteError:
+            ok = False
+        kept = (f"traces up to t = {self.writer.t_last:.6g} s kept in {self.folder.shown}"
+                if ok and self.flushed else "no traces kept")
         at = f"t = {t:.6g} s" if t is not None else "an unknown time"
         return f"{self.meta.get('diagram', 'run')}: run failed at {at}{who}: {reason}; {kept}"
-
-
-def _write_synced(rows: np.ndarray, columns: list[str], path: str) -> None:
-    """``rows`` as a Parquet file, one float column each (pyarrow directly: a third of the
-    time pandas takes for a wide trace), on disk before it is renamed into place."""
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
-    cols = np.ascontiguousarray(rows.T)
-    pq.write_table(pa.table([pa.array(c) for c in cols], names=list(columns)), path)
-    with open(path, "rb") as f:
-        os.fsync(f.fileno())
 
 
 def _write_text_synced(path: str, text: str) -> None:
