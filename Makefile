@@ -21,7 +21,7 @@ demo: $(STAMP)
 	$(BIN)/legcosim run diagrams/case1_muscle.yaml --set force.F=50 --out out/demo --force
 	$(BIN)/legcosim plot out/demo --signals ref.x,hip.x ref.z,hip.z \
 		--title "case1_muscle, F = 50 N from t = 0.3 s: hip vs reference" -o out/demo/hip.png
-	@echo "traces: out/demo/traces.csv   figure: out/demo/hip.png"
+	@echo "traces: out/demo/traces.parquet   figure: out/demo/hip.png"
 
 test: $(STAMP) fmus
 	$(BIN)/python -m pytest

@@ -33,18 +33,18 @@ def main() -> None:
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
 
-    from legcosim.runner import api, stream
+    from legcosim.runner import api, stream, tracewriter
 
     seen = {}
-    orig = stream.Stream.flush
+    orig = tracewriter.TraceWriter.flush
 
     def counted(self, *args, **kw):
         seen["flushes"] = seen.get("flushes", 0) + 1
         r = orig(self, *args, **kw)
-        seen["rows"] = self.flushed
+        seen["rows"] = self.rows
         return r
 
-    stream.Stream.flush = counted
+    tracewriter.TraceWriter.flush = counted
     work = tempfile.mkdtemp(prefix="legcosim_bench_stream_")
     wall = {"off": [], "on": []}
     try:
@@ -60,7 +60,7 @@ def main() -> None:
                 if mode == "on":
                     last = dict(seen)
     finally:
-        stream.Stream.flush = orig
+        tracewriter.TraceWriter.flush = orig
         shutil.rmtree(work, ignore_errors=True)
     off, on = min(wall["off"]), min(wall["on"])
     rec = dict(diagram=os.path.basename(a.diagram), t_end=a.t_end, repeat=a.repeat,

@@ -24,7 +24,7 @@ def lag(tmp_path):
 
 def test_run_writes_traces_and_metadata(tmp_path, lag, capsys):
     out = str(tmp_path / "run")
-    assert main(["run", lag, "--out", out]) == 0
+    assert main(["run", lag, "--out", out, "--csv"]) == 0
     meta = json.loads(open(os.path.join(out, "run.json")).read())
     assert meta["status"] == "ok"
     assert meta["step"] == 1e-3 and meta["t_end"] == 1.0
@@ -35,7 +35,8 @@ def test_run_writes_traces_and_metadata(tmp_path, lag, capsys):
     pq = pd.read_parquet(os.path.join(out, "traces.parquet"))
     assert list(csv.columns) == ["time", "u.y", "lag.y", "zero.y"]  # schedule order
     # CSV is written with round-trip precision: both files hold the same numbers
-    assert np.array_equal(csv.to_numpy(), pq.to_numpy())
+    assert np.array_equal(csv.to_numpy().view(np.int64), pq.to_numpy().view(np.int64))
+    assert meta["log_step"] == 1e-3 and meta["log_every"] == 1 and meta["rows"] == 1001
     t = csv["time"].to_numpy()
     np.testing.assert_allclose(csv["lag.y"], 1 - np.exp(-5 * t), atol=1e-12)
 
@@ -58,7 +59,7 @@ def test_failed_run_exits_1_and_keeps_partial_traces(tmp_path, lag, capsys):
     # 1 - exp(-5 t) > 0.5  <=>  t > ln(2)/5
     t_fail = np.ceil(np.log(2) / 5 / 1e-3) * 1e-3
     assert meta["failed_at"] == pytest.approx(t_fail)
-    df = pd.read_csv(os.path.join(out, "traces.csv"))
+    df = pd.read_parquet(os.path.join(out, "traces.parquet"))
     assert df["time"].iloc[-1] == pytest.approx(t_fail - 1e-3)
 
 

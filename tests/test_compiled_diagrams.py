@@ -90,5 +90,5 @@ def test_what_a_user_runs_runs_compiled_the_second_time(tmp_path):
 
     import pandas as pd
 
-    tr = pd.read_csv(tmp_path / "o" / "traces.csv")
+    tr = pd.read_parquet(tmp_path / "o" / "traces.parquet")
     assert tr["int.y"].iloc[-1] == pytest.approx(2e-3 * math.sin(2 * math.pi * 1e-3), rel=1e-9)

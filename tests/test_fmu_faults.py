@@ -143,10 +143,7 @@ def assert_refused(err, d, *fragments):
 def read_out(out):
     with open(os.path.join(out, "run.json")) as f:
         meta = json.load(f)
-    csv = pd.read_csv(os.path.join(out, "traces.csv"))
-    pq = pd.read_parquet(os.path.join(out, "traces.parquet"))
-    pd.testing.assert_frame_equal(csv.astype(float), pq, check_exact=False, rtol=0, atol=1e-15)
-    return meta, csv
+    return meta, pd.read_parquet(os.path.join(out, "traces.parquet"))
 
 
 def assert_clean(tmp_path):

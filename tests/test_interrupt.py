@@ -23,7 +23,7 @@ blocks:
 connections: [s.y -> lag.u]
 """
 
-# short to simulate, but ~400 000 rows to write (several seconds of CSV)
+# short to simulate, but ~400 000 rows to write (a CSV of a second or so, with --csv)
 BIG = """\
 simulation: {t_end: 40.0, step: 1.0e-4}
 blocks:
@@ -35,12 +35,12 @@ connections: [s.y -> lag.u]
 EXE = os.path.join(os.path.dirname(sys.executable), "legcosim")
 
 
-def _start(tmp_path, text):
+def _start(tmp_path, text, *extra):
     d = tmp_path / "d.yaml"
     d.write_text(text)
     out = tmp_path / "run"
     # the interpreted loop: these long runs would otherwise compile first (engine auto)
-    p = subprocess.Popen([EXE, "run", str(d), "--out", str(out), "--engine", "python"],
+    p = subprocess.Popen([EXE, "run", str(d), "--out", str(out), "--engine", "python", *extra],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     return p, out, tmp_path / ".run.lock"
 
@@ -76,19 +76,19 @@ def test_signal_keeps_partial_traces(tmp_path, sig, status):
     assert " at t = " in err and "Traceback" not in err and err.count("\n") == 1
     meta = json.loads((out / "run.json").read_text())
     assert meta["status"] == "failed" and meta["interrupted"] is True
-    df = pd.read_csv(out / "traces.csv")
+    df = pd.read_parquet(out / "traces.parquet")
     assert 0 < df["time"].iloc[-1] < 2000.0
     assert abs(df["time"].iloc[-1] - meta["failed_at"]) <= 0.01 + 1e-9
     files = {f["name"]: f for f in meta["files"]}
-    assert files["traces.csv"]["rows"] == len(df)
-    assert sorted(os.listdir(out)) == ["run.json", "traces.csv", "traces.parquet"]
+    assert files["traces.parquet"]["rows"] == len(df) == meta["rows"]
+    assert sorted(os.listdir(out)) == ["run.json", "traces.parquet"]
     _clean(tmp_path)
 
 
 def test_two_signals_while_writing_leave_a_complete_run(tmp_path):
-    p, out, _lock = _start(tmp_path, BIG)
+    p, out, _lock = _start(tmp_path, BIG, "--csv")
 
-    def writing():  # the staging folder has its first file: the run is being written
+    def writing():  # the staging folder has its CSV: the run is being published
         return any(os.path.exists(tmp_path / f / "traces.csv")
                    for f in os.listdir(tmp_path) if f.startswith(".run.staging-"))
     _wait_for(writing, p, timeout=120)

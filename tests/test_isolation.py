@@ -57,7 +57,7 @@ def assert_failed_at_half(rc, cap, d, how):
     meta = json.loads(open("out/run.json").read())
     assert meta["status"] == "failed" and meta["failed_block"] == "f"
     assert meta["failed_at"] == 0.5
-    tr = pd.read_csv("out/traces.csv")
+    tr = pd.read_parquet("out/traces.parquet")
     t = tr["time"].to_numpy()
     assert len(t) == 501 and t[-1] == pytest.approx(0.5, abs=1e-12)
     np.testing.assert_allclose(tr["f.y"], 2.0 * t, rtol=0, atol=1e-12)  # y' = 2 exactly
@@ -171,7 +171,7 @@ def test_ctrl_c_ends_a_hanging_isolated_fmu(faulty_fmus, work, tmp_path):
     assert p.returncode == 130, err
     assert "interrupted at t = 0.5 s; partial traces kept" in err
     assert CHATTY not in err  # the worker's prints stay in its log
-    assert len(pd.read_csv(work / "o" / "traces.csv")) == 501
+    assert len(pd.read_parquet(work / "o" / "traces.parquet")) == 501
     assert_clean(tmp_path)
 
 
@@ -226,7 +226,7 @@ def test_sigterm_removes_the_extraction_folder(faulty_fmus, work, tmp_path):
     _, err = p.communicate(timeout=60)
     assert p.returncode == 143, err
     assert err.startswith("stopped by SIGTERM at t = ") and err.count("\n") == 1, err
-    tr = pd.read_csv(work / "o" / "traces.csv")
+    tr = pd.read_parquet(work / "o" / "traces.parquet")
     np.testing.assert_allclose(tr["f.y"], 2.0 * tr["time"], rtol=1e-9, atol=1e-6)
     assert_clean(tmp_path)
 

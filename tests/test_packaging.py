@@ -12,6 +12,7 @@ import sys
 import zipfile
 from pathlib import Path
 
+import pyarrow.parquet as pq
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -101,9 +102,9 @@ def test_installed_wheel_runs_and_builds_fmus_into_the_user_cache(wheel, tmp_pat
         r = subprocess.run(py + ["run", how, "--t-end", "0.02", "--out", out], cwd=work,
                            env=env, capture_output=True, text=True)
         assert r.returncode == 0, r.stderr
-        header = (work / out / "traces.csv").read_text().splitlines()[0]
-        assert "hip.x" in header
-    assert (work / "r" / "traces.csv").read_bytes() == (work / "r_path" / "traces.csv").read_bytes()
+        assert "hip.x" in pq.read_schema(work / out / "traces.parquet").names
+    assert (work / "r" / "traces.parquet").read_bytes() == \
+        (work / "r_path" / "traces.parquet").read_bytes()
 
     # the shipped FMU diagram needs the FMUs: they are not built yet, and the message says where
     # build-fmus will put them
@@ -124,6 +125,6 @@ def test_installed_wheel_runs_and_builds_fmus_into_the_user_cache(wheel, tmp_pat
     r = subprocess.run(py + ["run", "case1_muscle_fmu", "--t-end", "0.02", "--out", "rf"],
                        cwd=work, env=env, capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
-    assert "hip.x" in (work / "rf" / "traces.csv").read_text().splitlines()[0]
+    assert "hip.x" in pq.read_schema(work / "rf" / "traces.parquet").names
     after = sorted(p for p in site.rglob("*") if "__pycache__" not in p.parts)
     assert after == before  # nothing written into the installed package

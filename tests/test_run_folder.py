@@ -36,7 +36,7 @@ def test_published_run_lists_rows_and_checksums(diag, tmp_path):
     out = tmp_path / "r"
     assert main(["run", diag, "--out", str(out), "-q"]) == 0
     meta = json.loads((out / "run.json").read_text())
-    df = pd.read_csv(out / "traces.csv")
+    df = pd.read_parquet(out / "traces.parquet")
     assert len(df) == 1001  # t = 0, 1 ms, ..., 1 s
     for f in meta["files"]:
         assert f["rows"] == 1001
@@ -78,7 +78,8 @@ def test_traces_without_run_json_need_force(diag, tmp_path, capsys):
     assert main(["run", diag, "--out", str(out)]) == 2
     assert "already holds a run (traces.csv; use --force" in one_line(capsys)
     assert main(["run", diag, "--out", str(out), "--force", "-q"]) == 0
-    assert len(pd.read_csv(out / "traces.csv")) == 1001
+    assert len(pd.read_parquet(out / "traces.parquet")) == 1001
+    assert not (out / "traces.csv").exists()  # the old file went with the old folder
 
 
 def test_force_replaces_the_whole_folder(diag, tmp_path):
@@ -87,7 +88,7 @@ def test_force_replaces_the_whole_folder(diag, tmp_path):
     (out / "traces.parquet").unlink()
     (out / "hip.png").write_bytes(b"x")
     assert main(["run", diag, "--out", str(out), "--force", "-q", "--t-end", "0.5"]) == 0
-    assert sorted(os.listdir(out)) == ["run.json", "traces.csv", "traces.parquet"]
+    assert sorted(os.listdir(out)) == ["run.json", "traces.parquet"]
     assert len(pd.read_parquet(out / "traces.parquet")) == 501
     assert hidden(tmp_path) == []
 

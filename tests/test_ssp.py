@@ -101,7 +101,7 @@ def test_cli_export_ssp_and_run(tmp_path):
     r = subprocess.run(cli + ["run", str(out), "--out", str(tmp_path / "run"), "-q"],
                        capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
-    assert (tmp_path / "run" / "traces.csv").is_file()
+    assert (tmp_path / "run" / "traces.parquet").is_file()
 
 
 def _edited(src: Path, dst: Path, edit) -> Path:

@@ -130,7 +130,7 @@ def test_sigkill_mid_run_leaves_a_readable_incomplete_run(tmp_path, capsys):
     assert main(["run", str(d), "--out", str(out), "-q", "--t-end", "0.2", "--force"]) == 0
     df2, m2 = store.read_run(str(out))
     assert m2["status"] == "ok" and len(df2) == 201
-    assert sorted(os.listdir(out)) == ["run.json", "traces.csv", "traces.parquet"]
+    assert sorted(os.listdir(out)) == ["run.json", "traces.parquet"]
     assert [f for f in os.listdir(tmp_path) if f.startswith(".") and "lock" not in f] == []
 
 
@@ -141,6 +141,6 @@ def test_a_streamed_run_that_finishes_is_an_ordinary_run(tmp_path):
     r = subprocess.run([EXE, "run", str(d), "--out", str(out), "-q"], env=env(0),
                        capture_output=True, text=True)
     assert r.returncode == 0 and r.stderr == ""
-    assert sorted(os.listdir(out)) == ["run.json", "traces.csv", "traces.parquet"]
+    assert sorted(os.listdir(out)) == ["run.json", "traces.parquet"]
     df, meta = store.read_run(str(out))
     assert meta["status"] == "ok" and len(df) == 3001 and "run_id" not in meta
