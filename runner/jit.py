@@ -15,24 +15,25 @@ nothing new; only a new or edited function pays for its own compile. The folder:
 ``$LEGCOSIM_CACHE_DIR``, else ``$XDG_CACHE_HOME/legcosim`` or ``~/.cache/legcosim``.
 
 numba semantics chosen to match the interpreted path: ``error_model="numpy"`` (``x / 0.0`` is
-inf, as for numpy scalars) and ``boundscheck=True`` (an index out of range raises IndexError
-instead of reading memory). This module imports numba when it is used, not when imported.
+inf, as for numpy scalars), and for kernels outside legcosim ``boundscheck=True`` (an index
+out of range raises IndexError instead of reading memory; :func:`options`). This module imports numba when it is used, not when imported.
 """
 from __future__ import annotations
 
 import contextlib
+import functools
 import hashlib
 import importlib.metadata
 import importlib.util
-import inspect
 import os
+import shutil
 import sys
 import time
 import types as pytypes
 import warnings
 from typing import Callable
 
-_FORMAT = "legcosim kernel 1"  # change to invalidate every cached function
+_FORMAT = "legcosim kernel 2"  # change to invalidate every cached function
 OUTPUTS, UPDATE = "outputs", "update"
 
 
@@ -86,24 +87,48 @@ def helpers(fn: Callable) -> list[Callable]:
     return list(seen.values())
 
 
-def _source(f: Callable) -> str:
-    try:
-        return inspect.getsource(f)
-    except (OSError, TypeError):  # no file (typed at a prompt): its code object instead
-        c = f.__code__
-        return repr((c.co_code, c.co_consts, c.co_names))
+def _code_text(code) -> str:
+    """What a code object computes, as text: its bytecode, names and constants (nested code
+    objects likewise), not its line numbers or file name: an edit that changes what a
+    function does changes this; moving it or editing a comment does not."""
+    consts = [_code_text(c) if isinstance(c, pytypes.CodeType) else repr(c)
+              for c in code.co_consts]
+    return repr((code.co_code.hex(), code.co_names, code.co_varnames, code.co_freevars,
+                 code.co_argcount, code.co_flags, consts))
+
+
+_KEYS: dict[int, tuple[Callable, str]] = {}
+
+
+@functools.cache
+def _versions() -> tuple[str, str]:
+    return importlib.metadata.version("numba"), importlib.metadata.version("numpy")
 
 
 def digest(fn: Callable) -> str:
-    """The cache key of ``fn``: its source, its helpers' and the versions."""
-    parts = [_FORMAT, sys.version, importlib.metadata.version("numba"),
-             importlib.metadata.version("numpy")]
+    """The cache key of ``fn``: what it and every helper it reaches compute (their code
+    objects), the module-level numbers they read, and the versions."""
+    hit = _KEYS.get(id(fn))
+    if hit is not None and hit[0] is fn:
+        return hit[1]
+    parts = [_FORMAT, sys.version, *_versions()]
     for f in [fn] + helpers(fn):
-        parts += [f.__module__ or "", f.__qualname__, _source(f)]
-    return hashlib.sha256("\0".join(parts).encode()).hexdigest()[:24]
+        g = f.__globals__
+        numbers = sorted((n, repr(g[n])) for n in f.__code__.co_names
+                         if isinstance(g.get(n), (int, float, bool, str, tuple)))
+        parts += [f.__module__ or "", f.__qualname__, _code_text(f.__code__), repr(numbers)]
+    key = hashlib.sha256("\0".join(parts).encode()).hexdigest()[:24]
+    _KEYS[id(fn)] = (fn, key)
+    return key
 
 
-_OPTIONS = dict(error_model="numpy", boundscheck=True)
+def options(f: Callable) -> dict:
+    """numba's options for a kernel function or helper: numpy's error model always; bounds
+    checks for code outside legcosim (a user's index out of range raises IndexError, as in
+    Python); legcosim's own kernels index within the layouts their tests check, and compile
+    and run faster without them."""
+    own = (f.__module__ or "").startswith("legcosim.")
+    return dict(error_model="numpy", boundscheck=not own)
 _JITABLE: set[int] = set()
 _DIGESTS: dict[int, tuple[Callable, str]] = {}  # kernel function -> its digest, for the locator
 _LOCATOR = None
@@ -147,6 +172,31 @@ def _install_locator():
     _LOCATOR = DigestLocator
 _DONE: dict[tuple[int, str], tuple[int, object]] = {}
 stats = {"compiled": 0, "loaded": 0, "seconds": 0.0}  # of this process
+notes: list[str] = []  # what the cache did that a user should hear (taken by the engine)
+
+
+def cache_refused() -> str | None:
+    """Why the cache folder is not used (``None``: it is): it is made ``0700``; one that
+    others may write to, or that another user owns, is refused (a planted entry would run
+    as this user's code), and kernels are then compiled in memory only."""
+    d = cache_dir()
+    try:
+        os.makedirs(d, mode=0o700, exist_ok=True)
+        st = os.stat(d)
+    except OSError as e:
+        return f"cache folder {d} cannot be made ({e.strerror})"
+    why = None
+    if hasattr(os, "getuid") and st.st_uid != os.getuid():
+        why = f"cache folder {d} belongs to another user"
+    elif st.st_mode & 0o022:
+        why = f"cache folder {d} is writable by other users"
+    if why is not None and why not in _REFUSED:  # said once per process
+        _REFUSED.add(why)
+        notes.append(f"{why}: compiling without the cache")
+    return why
+
+
+_REFUSED: set[str] = set()
 
 
 @contextlib.contextmanager
@@ -175,18 +225,31 @@ def address(fn: Callable, which: str) -> int:
 
     for h in helpers(fn):
         if id(h) not in _JITABLE:
-            register_jitable(**_OPTIONS)(h)
+            register_jitable(**options(h))(h)
             _JITABLE.add(id(h))
     sig = signature(which)
     _install_locator()
-    _DIGESTS[id(fn)] = (fn, digest(fn))
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", numba.NumbaWarning)  # (a function it cannot cache)
-            disp = numba.njit(sig, cache=True, **_OPTIONS)(fn)
-    except Exception as e:  # noqa: BLE001 - numba's typing errors are many classes
-        first = next((ln.strip() for ln in str(e).splitlines() if ln.strip()), type(e).__name__)
-        raise CompileError(first) from None
+    key = digest(fn)
+    _DIGESTS[id(fn)] = (fn, key)
+    why = cache_refused()
+    folder = os.path.join(cache_dir(), "kernels", key)
+    for attempt in (0, 1):
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", numba.NumbaWarning)  # (one it cannot cache)
+                disp = numba.njit(sig, cache=why is None, **options(fn))(fn)
+            break
+        except Exception as e:  # noqa: BLE001 - numba's typing errors are many classes
+            typing = isinstance(e, numba.core.errors.NumbaError)
+            if attempt == 0 and not typing and why is None and os.path.isdir(folder):
+                # a corrupt or truncated cache entry (its own folder): rebuilt, and said
+                shutil.rmtree(folder, ignore_errors=True)
+                notes.append(f"the cached kernel {fn.__module__}.{fn.__qualname__} was "
+                             f"unreadable ({type(e).__name__}); compiled it again")
+                continue
+            first = next((ln.strip() for ln in str(e).splitlines() if ln.strip()),
+                         type(e).__name__)
+            raise CompileError(first) from None
     cres = disp.overloads[sig.args]
     addr = int(cres.library.get_pointer_to_function(cres.fndesc.llvm_func_name))
     _DONE[key] = (addr, disp)
@@ -239,10 +302,71 @@ def compile_named(job: tuple[str, str, str]) -> bool:
     return stats["compiled"] > before
 
 
+def _size(f: Callable) -> int:
+    """A measure of the work of compiling ``f``: the bytecode of it and its helpers."""
+    return sum(len(g.__code__.co_code) for g in [f] + helpers(f))
+
+
+def _importable(f: Callable) -> bool:
+    """Whether another process finds ``f`` by its module and name (a module of a package,
+    not a diagram's ``python:`` file loaded under a name of its own)."""
+    mod = sys.modules.get(f.__module__ or "")
+    spec = getattr(mod, "__spec__", None)
+    return spec is not None and spec.name == f.__module__ and \
+        "<locals>" not in f.__qualname__ and importlib.util.find_spec(f.__module__) is not None
+
+
+def compile_all(jobs: list[tuple[Callable, str]], workers: int | None = None) -> None:
+    """Compile (or load) every ``(function, which)``; the ones not in the cache are shared
+    with a second process when there are several and a second core (each is compiled once,
+    in one of the two; this process then loads the other's from the cache)."""
+    todo = [(f, w) for f, w in jobs if not known(f)]
+    workers = (os.cpu_count() or 1) - 1 if workers is None else workers
+    far = []
+    if workers >= 1 and len(todo) >= 4 and cache_refused() is None:
+        todo.sort(key=lambda j: -_size(j[0]))
+        load = {"here": 0, "there": 3000}  # (the other process starts: numba's import)
+        here = []
+        for f, w in todo:
+            side = "there" if _importable(f) and load["there"] < load["here"] else "here"
+            (far if side == "there" else here).append((f, w))
+            load[side] += _size(f)
+        todo = here
+    pool = None
+    if far:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"))
+        futs = [pool.submit(compile_named, (f.__module__, f.__qualname__, w)) for f, w in far]
+    try:
+        for f, w in todo:
+            try:
+                address(f, w)
+            except CompileError:
+                pass  # (the engine asks again, and says why)
+        if pool is not None:
+            for fut in futs:
+                try:
+                    fut.result()
+                except Exception:  # noqa: BLE001 - compiled here instead, when asked
+                    pass
+    finally:
+        if pool is not None:
+            pool.shutdown()
+
+
 def loop_module():
     """:mod:`.nbloop`, imported with numba's cache in this cache folder."""
     mod = sys.modules.get("legcosim.runner.nbloop")
     if mod is None:
-        with numba_cache(os.path.join(cache_dir(), "loop")):
+        why = cache_refused()
+        if why is not None:
+            import tempfile
+
+            folder = tempfile.mkdtemp(prefix="legcosim-loop-")
+        else:
+            folder = os.path.join(cache_dir(), "loop")
+        with numba_cache(folder):
             from . import nbloop as mod
     return mod

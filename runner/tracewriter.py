@@ -42,10 +42,13 @@ def _schema(columns):
 
 
 def _table(cols: np.ndarray, a: int, b: int, schema):
-    """Rows ``a:b`` of the column-major block ``cols`` as an Arrow table (no copy)."""
+    """Rows ``a:b`` of the column-major block ``cols`` as an Arrow table (no copy; and not
+    by ``pa.array``, which imports pandas: see runner/arrow.py)."""
     import pyarrow as pa
 
-    return pa.Table.from_arrays([pa.array(c[a:b]) for c in cols], schema=schema)
+    return pa.Table.from_arrays([pa.Array.from_buffers(pa.float64(), b - a,
+                                                       [None, pa.py_buffer(c[a:b])])
+                                 for c in cols], schema=schema)
 
 
 def write_table(path: str, columns: list[str], rows: np.ndarray) -> None:
