@@ -122,17 +122,34 @@ def test_a_csv_reads_back_to_the_doubles_of_the_parquet_file(tmp_path, capsys):
                                        sha256=store._sha256(str(out / "traces.csv")))
 
 
-def test_non_finite_values_round_trip_through_the_csv(tmp_path):
+INF = """\
+simulation: {t_end: 1.0, step: 1.0e-3}
+blocks:
+  u: {type: step, t0: 0.0, after: 1.0}
+  x: {type: state_space, A: [[1000.0]], B: [[1.0]], C: [[1.0]]}
+  neg: {type: gain, K: -1.0}
+  d: {type: sum, signs: "+-"}
+connections: [u.y -> x.u, x.y -> neg.u, x.y -> d.u1, x.y -> d.u2]
+"""
+
+
+def test_signed_zeros_and_non_finite_values_round_trip_through_the_csv(tmp_path):
+    # x grows by e per 1 ms step and overflows at t = 0.717 s: the row of that tick is
+    # logged (inf, -inf, inf - inf = nan), then the run fails naming x.y
     d = tmp_path / "inf.yaml"
-    d.write_text("simulation: {t_end: 0.01, step: 1.0e-3}\nblocks:\n"
-                 "  a: {type: constant, value: .inf}\n  b: {type: constant, value: -.inf}\n")
+    d.write_text(INF)
     out = tmp_path / "r"
     r = subprocess.run([EXE, "run", str(d), "--out", str(out), "--csv"], capture_output=True,
                        text=True)
-    assert r.returncode == 1 and "non-finite value in 'a.y'" in r.stderr  # at t = 0
-    assert (out / "traces.csv").read_text() == "time,a.y,b.y\n0,inf,-inf\n"
+    assert r.returncode == 1 and "non-finite value in 'x.y'" in r.stderr
+    lines = (out / "traces.csv").read_text().splitlines()
+    assert lines[:2] == ["time,u.y,x.y,neg.y,d.y", "0,1,0,-0,0"] and len(lines) == 1 + 718
+    assert lines[-1] == "0.717,1,inf,-inf,nan"
+    want = pq.read_table(out / "traces.parquet").to_pandas().to_numpy()
     back = pcsv.read_csv(out / "traces.csv").to_pandas().to_numpy()
-    assert np.array_equal(back, pq.read_table(out / "traces.parquet").to_pandas().to_numpy())
+    nan = np.isnan(want)
+    assert nan.sum() == 1 and np.array_equal(np.isnan(back), nan)  # NaN reads back as NaN
+    assert np.array_equal(bits(back[~nan]), bits(want[~nan]))  # -0.0 and inf with their sign
 
 
 def test_log_step_sets_the_logging_rate_and_run_json_says_it(tmp_path, capsys):
