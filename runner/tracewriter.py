@@ -5,9 +5,9 @@ of rows (:func:`group_rows`: about ``GROUP_BYTES`` of floats, whatever the run's
 a writer thread appends each full group to ``traces.parquet`` with
 ``pyarrow.parquet.ParquetWriter`` while the step loop goes on (pyarrow encodes without the
 GIL). So the memory of a run does not grow with its length: at most a group being filled, one
-waiting and one being written. The file is the same, byte for byte, as
-:func:`write_table` makes of the whole table at once: its bytes depend on the rows alone, not
-on how fast the run went.
+waiting and one being written (a run whose writer is behind waits for it). The file is the
+same, byte for byte, as :func:`write_table` makes of the whole table at once: its bytes
+depend on the rows alone, not on how fast the run went.
 
 For a run killed before its end, the same rows also go to *parts*: complete Parquet files
 ``traces.parts/part-NNNNNN.parquet`` of the rows since the previous part (cheap to write: no
@@ -24,7 +24,7 @@ import threading
 
 import numpy as np
 
-GROUP_BYTES = 8 << 20  # the floats of one row group: 8 MiB (4145 rows of 253 columns)
+GROUP_BYTES = 4 << 20  # the floats of one row group: 4 MiB (2072 rows of 253 columns)
 PARTS = "traces.parts"
 PART_OPTIONS = dict(use_dictionary=False, write_statistics=False, compression="snappy")
 
@@ -97,11 +97,11 @@ class TraceWriter:
         self.error: WriteError | None = None  # the trace file failed: the run cannot be kept
         self.part_error: str | None = None  # the parts failed: streaming stopped
         self.parts = 0                      # parts in place
-        self._cur = np.full((len(columns), self.n), np.nan)
+        self._cur = np.empty((len(columns), self.n))  # (pages in use when written)
         self._fill = 0                      # rows in _cur
         self._part_from = 0                 # rows of _cur already in parts
         self._part = None                   # the open part: (writer, hidden name, number)
-        self._q: queue.Queue = queue.Queue(maxsize=2)
+        self._q: queue.Queue = queue.Queue(maxsize=1)
         self._file = pq.ParquetWriter(path, self.schema)
         self._thread = threading.Thread(target=self._work, name="legcosim-trace-writer",
                                         daemon=True)
@@ -119,7 +119,7 @@ class TraceWriter:
             i += k
             if self._fill == self.n:
                 self._put(("group", self._cur, self.n, self._part_from))
-                self._cur = np.full((len(self.columns), self.n), np.nan)
+                self._cur = np.empty((len(self.columns), self.n))
                 self._fill = self._part_from = 0
         if m:
             self.rows += m
