@@ -14,13 +14,15 @@ For a run killed before its end, the same rows also go to *parts*: complete Parq
 dictionary, no statistics), each written under a hidden name, fsynced and renamed into place
 when the stream asks for it (:meth:`TraceWriter.flush`, about every second); the stream's
 ``on_flush`` callback then writes its ``run.json``. Parts and the callback run in the writer
-thread, one after the other, so what ``run.json`` says is on disk.
+thread, one after the other, so what ``run.json`` says is on disk; the run waits for them, so
+every row it finished before a flush is on disk when it goes on.
 """
 from __future__ import annotations
 
 import os
 import queue
 import threading
+import time
 
 import numpy as np
 
@@ -127,17 +129,21 @@ class TraceWriter:
 
     def flush(self, info: dict, wait: float | None = None) -> bool:
         """A part of the rows added since the previous one, then ``on_flush(info)`` (with
-        ``rows`` and ``t_flushed`` added), in the writer thread; ``wait``: seconds to wait for
-        it (None: do not wait). False when it did not happen (in time)."""
+        ``rows`` and ``t_flushed`` added), in the writer thread; returns when they are done
+        (on disk), or after ``wait`` seconds. False when they did not happen (in time)."""
         self._check()
         info = dict(info, rows=self.rows, t_flushed=self.t_last if self.rows else None)
         self._put(("part", self._cur, self._part_from, self._fill))
         self._part_from = self._fill
         done = threading.Event()
         self._put(("flush", info, done))
-        if wait is None:
-            return True
-        return done.wait(wait) and self.part_error is None
+        deadline = None if wait is None else time.monotonic() + wait
+        while not done.wait(0.5):
+            if not self._thread.is_alive() or (deadline is not None
+                                               and time.monotonic() > deadline):
+                return False
+        self._check()
+        return self.part_error is None
 
     def close(self) -> None:
         """The last rows and the file's footer; raises :class:`WriteError` when the trace file

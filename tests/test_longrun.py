@@ -11,6 +11,8 @@ import os
 import subprocess
 
 import numpy as np
+import pandas as pd
+import pyarrow as pa
 import pyarrow.csv as pcsv
 import pyarrow.parquet as pq
 import pytest
@@ -99,12 +101,21 @@ def test_a_csv_reads_back_to_the_doubles_of_the_parquet_file(tmp_path, capsys):
     text = (out / "traces.csv").read_text()
     lines = text.splitlines()
     assert next(csv.reader([lines[0]])) == table.column_names
-    back = pcsv.read_csv(out / "traces.csv")  # pyarrow's reader ...
-    values = np.array([[float(x) for x in ln.split(",")] for ln in lines[1:]])  # ... Python's
+    # read as doubles (a column of whole numbers would be read as integers: -0.0 as 0) by
+    # pyarrow's reader, pandas' and Python's float()
+    floats = {c: pa.float64() for c in table.column_names}
+    back = pcsv.read_csv(out / "traces.csv",
+                         convert_options=pcsv.ConvertOptions(column_types=floats))
+    frame = pd.read_csv(out / "traces.csv", dtype=float)
+    values = np.array([[float(x) for x in ln.split(",")] for ln in lines[1:]])
+    negzero = 0
     for i, name in enumerate(table.column_names):  # every column, every value, bit for bit
         want = bits(table.column(name).to_numpy())
         assert np.array_equal(bits(back.column(name).to_numpy()), want), name
+        assert np.array_equal(bits(frame[name].to_numpy()), want), name
         assert np.array_equal(bits(values[:, i]), want), name
+        negzero += int((want == np.int64(-2**63)).sum())
+    assert negzero > 0  # (signed zeros among them)
     meta = json.loads((out / "run.json").read_text())
     assert {f["name"] for f in meta["files"]} == {"traces.csv", "traces.parquet"}
     # export makes the same bytes, to a file or into a run folder (listed in its run.json)
