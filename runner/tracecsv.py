@@ -23,29 +23,48 @@ def _header(columns: list[str]) -> bytes:
     return buf.getvalue().encode()
 
 
-def write_csv(sources: list[str], path: str) -> int:
-    """The rows of the Parquet files ``sources`` (one after the other, same columns) as the
-    CSV file ``path``, on disk (fsynced) when it returns; the number of rows."""
-    import pyarrow.csv as pcsv
+def _tables(sources: list[str], parts: bool):
+    """The row groups of the Parquet files ``sources``, in order; ``parts`` (an incomplete
+    run's): each part read whole first, and a part that cannot be read (torn by a power cut)
+    ends them, as :func:`runner.stream.read_parts` reads them."""
     import pyarrow.parquet as pq
+
+    for src in sources:
+        if parts:
+            try:
+                t = pq.read_table(src)
+            except Exception:  # noqa: BLE001 - a torn last part: keep what came before
+                return
+            yield t
+            continue
+        f = pq.ParquetFile(src)
+        for g in range(f.metadata.num_row_groups):
+            yield f.read_row_group(g)
+
+
+def write_csv(sources: list[str], path: str, parts: bool = False,
+              columns: list[str] | None = None) -> int:
+    """The rows of the Parquet files ``sources`` (one after the other, same columns; the
+    parts of an incomplete run with ``parts``) as the CSV file ``path``, on disk (fsynced)
+    when it returns; the number of rows. ``columns``: the header when there is no row."""
+    import pyarrow.csv as pcsv
 
     rows = 0
     with open(path, "wb") as out:
         writer = None
         try:
-            for src in sources:
-                f = pq.ParquetFile(src)
+            for t in _tables(sources, parts):
                 if writer is None:
-                    out.write(_header(f.schema_arrow.names))
-                    writer = pcsv.CSVWriter(out, f.schema_arrow,
+                    out.write(_header(t.schema.names))
+                    writer = pcsv.CSVWriter(out, t.schema,
                                             write_options=pcsv.WriteOptions(include_header=False))
-                for g in range(f.metadata.num_row_groups):
-                    t = f.read_row_group(g)
-                    writer.write_table(t)
-                    rows += t.num_rows
+                writer.write_table(t)
+                rows += t.num_rows
         finally:
             if writer is not None:
                 writer.close()
+        if writer is None and columns:
+            out.write(_header(list(columns)))
         out.flush()
         os.fsync(out.fileno())
     return rows
@@ -76,12 +95,17 @@ def export_csv(run: str, out: str | None = None, allow_incomplete: bool = False)
             return out  # its traces are this CSV already
         raise DiagramError("holds no Parquet traces (its traces are a CSV already)", run)
     fd = store.take_lock(os.path.abspath(run), f"export into {run}") if into_run else None
+    cols = meta.get("columns") if isinstance(meta.get("columns"), list) else None
     try:
+        rows = [0]
         try:
-            rows = [0]
-            atomic_write(out, lambda p: rows.__setitem__(0, write_csv(paths, p)))
+            atomic_write(out, lambda p: rows.__setitem__(
+                0, write_csv(paths, p, parts=kind == "parts", columns=cols)))
         except OSError as e:
             raise DiagramError(f"cannot write: {e.strerror or e}", out) from None
+        except Exception as e:  # noqa: BLE001 - a corrupt trace file: pyarrow's errors vary
+            first = (str(e).strip().splitlines() or [type(e).__name__])[0][:200]
+            raise DiagramError(f"cannot read the traces: {first}", run) from None
         if into_run:
             info = store._file_info(out, rows[0])
             files = [f for f in meta.get("files", []) if isinstance(f, dict)

@@ -3,6 +3,7 @@ partial run folder a killed process leaves, and what compare/plot say about it."
 from __future__ import annotations
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from legcosim.runner import jit
@@ -113,6 +114,13 @@ def test_sigkill_mid_run_leaves_a_readable_incomplete_run(tmp_path, capsys):
         shutil.copy(parts / f"part-{final['parts']:06d}.parquet", extra)
     df_again, _ = store.read_run(str(out), allow_incomplete=True)
     assert df_again.equals(df)
+    # export turns it into a CSV of the same rows (not into the folder, which stays as it is)
+    csv = tmp_path / "killed.csv"
+    assert main(["export", str(out), "--csv", "--incomplete", "-o", str(csv)]) == 0
+    assert capsys.readouterr().out == f"{csv}\n"
+    back = pd.read_csv(csv, dtype=float)
+    assert list(back.columns) == list(df.columns) and len(back) == len(df)
+    assert np.array_equal(back.to_numpy().view(np.int64), df.to_numpy().view(np.int64))
     # compare and plot refuse it in one line (exit 2) and, when asked, read it with a note
     png = str(tmp_path / "p.png")
     assert main(["plot", str(out), "--signals", "lag.y", "-o", png]) == 2
