@@ -3,6 +3,7 @@ partial run folder a killed process leaves, and what compare/plot say about it."
 from __future__ import annotations
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from legcosim.runner import jit
@@ -113,6 +114,13 @@ def test_sigkill_mid_run_leaves_a_readable_incomplete_run(tmp_path, capsys):
         shutil.copy(parts / f"part-{final['parts']:06d}.parquet", extra)
     df_again, _ = store.read_run(str(out), allow_incomplete=True)
     assert df_again.equals(df)
+    # export turns it into a CSV of the same rows (not into the folder, which stays as it is)
+    csv = tmp_path / "killed.csv"
+    assert main(["export", str(out), "--csv", "--incomplete", "-o", str(csv)]) == 0
+    assert capsys.readouterr().out == f"{csv}\n"
+    back = pd.read_csv(csv, dtype=float)
+    assert list(back.columns) == list(df.columns) and len(back) == len(df)
+    assert np.array_equal(back.to_numpy().view(np.int64), df.to_numpy().view(np.int64))
     # compare and plot refuse it in one line (exit 2) and, when asked, read it with a note
     png = str(tmp_path / "p.png")
     assert main(["plot", str(out), "--signals", "lag.y", "-o", png]) == 2
@@ -130,7 +138,7 @@ def test_sigkill_mid_run_leaves_a_readable_incomplete_run(tmp_path, capsys):
     assert main(["run", str(d), "--out", str(out), "-q", "--t-end", "0.2", "--force"]) == 0
     df2, m2 = store.read_run(str(out))
     assert m2["status"] == "ok" and len(df2) == 201
-    assert sorted(os.listdir(out)) == ["run.json", "traces.csv", "traces.parquet"]
+    assert sorted(os.listdir(out)) == ["run.json", "traces.parquet"]
     assert [f for f in os.listdir(tmp_path) if f.startswith(".") and "lock" not in f] == []
 
 
@@ -141,6 +149,6 @@ def test_a_streamed_run_that_finishes_is_an_ordinary_run(tmp_path):
     r = subprocess.run([EXE, "run", str(d), "--out", str(out), "-q"], env=env(0),
                        capture_output=True, text=True)
     assert r.returncode == 0 and r.stderr == ""
-    assert sorted(os.listdir(out)) == ["run.json", "traces.csv", "traces.parquet"]
+    assert sorted(os.listdir(out)) == ["run.json", "traces.parquet"]
     df, meta = store.read_run(str(out))
     assert meta["status"] == "ok" and len(df) == 3001 and "run_id" not in meta
