@@ -359,28 +359,46 @@ def compile_all(jobs: list[tuple[Callable, str]], workers: int | None = None) ->
             (far if side == "there" else here).append((f, w))
             load[side] += _size(f)
         todo = here
-    pool = None
-    if far:
-        import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor
+    child = None
+    if far:  # a new interpreter (not multiprocessing: it would run a user's script again)
+        import json
+        import subprocess
 
-        pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"))
-        futs = [pool.submit(compile_named, (f.__module__, f.__qualname__, w)) for f, w in far]
+        try:
+            child = subprocess.Popen(
+                [sys.executable, "-c", "from legcosim.runner import jit; jit._worker()"],
+                stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            child.stdin.write(json.dumps([[f.__module__, f.__qualname__, w]
+                                          for f, w in far]).encode())
+            child.stdin.close()
+        except OSError:
+            child, todo = None, todo + far
     try:
         for f, w in todo:
             try:
                 address(f, w)
             except CompileError:
                 pass  # (the engine asks again, and says why)
-        if pool is not None:
-            for fut in futs:
-                try:
-                    fut.result()
-                except Exception:  # noqa: BLE001 - compiled here instead, when asked
-                    pass
     finally:
-        if pool is not None:
-            pool.shutdown()
+        if child is not None:
+            try:
+                child.wait(timeout=600)
+            except subprocess.TimeoutExpired:  # compiled here instead, when asked
+                child.kill()
+            except BaseException:
+                child.kill()
+                raise
+
+
+def _worker() -> None:
+    """The second compiling process of :func:`compile_all`: jobs as JSON on stdin."""
+    import json
+
+    for job in json.loads(sys.stdin.read()):
+        try:
+            compile_named(tuple(job))
+        except Exception:  # noqa: BLE001 - the first process compiles it when it asks
+            pass
 
 
 def loop_module():
