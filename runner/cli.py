@@ -344,7 +344,13 @@ def _cmd_plot(a) -> int:
         plot.pyplot(window=True)  # no window possible: said before the runs are read
     runs = []
     wanted = [w.strip() for s in a.signals for w in s.split(",") if w.strip()]
-    for r, cols in zip(a.runs, _columns(a.runs, wanted)):
+    import re
+
+    # plain signal names: read only their columns; an expression: every column (the
+    # plot's evaluator names what it does not know)
+    plain = all(re.fullmatch(r"[\w.\-]+(\[\d+\])?", w) for w in wanted)
+    cols_of = _columns(a.runs, wanted) if plain else [None] * len(a.runs)
+    for r, cols in zip(a.runs, cols_of):
         df, meta = store.read_run(r, allow_incomplete=a.incomplete, columns=cols)
         name = os.path.basename(os.path.normpath(r))
         if _flag_incomplete(r, df, meta):
