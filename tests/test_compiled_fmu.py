@@ -29,8 +29,6 @@ from legcosim.runner.fmu import FMUBlock, FMUError
 from legcosim.runner.fmu import compiled as cf
 from legcosim.runner.fmu.calls import NativeCalls
 
-from ._loops import assert_same_result
-
 pytestmark = pytest.mark.skipif(not jit.available(), reason="numba is a dependency")
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -111,6 +109,19 @@ class Root(KernelBlock, Block):
 
 
 # ---- running a diagram with both engines ---------------------------------------------------
+
+def assert_same_result(a, c):
+    """The run ``c`` reproduces the run ``a``: status, failure, traces bit for bit (a twin of
+    tests/_loops.py's: this module is also imported by its own subprocesses, outside the
+    tests package, where a relative import fails)."""
+    assert (c.status, c.failed_at, c.failed_block, c.failed_port, c.reason) == \
+        (a.status, a.failed_at, a.failed_block, a.failed_port, a.reason)
+    assert type(c.exception) is type(a.exception)
+    assert list(a.traces.columns) == list(c.traces.columns)
+    x, y = a.traces.to_numpy(), c.traces.to_numpy()
+    assert x.shape == y.shape
+    assert np.array_equal(x.view(np.int64), y.view(np.int64))
+
 
 @pytest.fixture
 def escapes(monkeypatch):
