@@ -55,8 +55,9 @@ def one_run(diagram: str, sets: list[str], t_end: float, out: str, csv: bool) ->
     with open(os.path.join(out, "run.json")) as f:
         meta = json.load(f)
     size = {f["name"]: f["bytes"] for f in meta["files"]}
+    rows = meta.get("rows", meta["files"][0]["rows"])  # (a legcosim before #26: no "rows")
     return dict(wall_s=meta["wall_s"], trace_s=meta.get("trace_s", 0.0), process_s=process,
-                rss_mb=ru.ru_maxrss * 1024 / MB, rows=meta["rows"],
+                rss_mb=ru.ru_maxrss * 1024 / MB, rows=rows,
                 parquet_mb=size["traces.parquet"] / MB,
                 csv_mb=size.get("traces.csv", 0) / MB if csv else None)
 

@@ -166,25 +166,28 @@ class Stream:
     def _open(self, columns) -> None:
         rf = self.folder
         self.columns = list(columns)
-        self.home = tempfile.mkdtemp(prefix=f".{rf.base}.staging-", dir=rf.parent)
-        os.mkdir(os.path.join(self.home, PARTS))
-        self.writer = TraceWriter(os.path.join(rf.staging, "traces.parquet"), self.columns,
-                                  parts_dir=lambda: os.path.join(self.home, PARTS),
-                                  on_flush=self._flushed)
+        try:
+            self.home = tempfile.mkdtemp(prefix=f".{rf.base}.staging-", dir=rf.parent)
+            os.mkdir(os.path.join(self.home, PARTS))
+            self.writer = TraceWriter(os.path.join(rf.staging, "traces.parquet"),
+                                      self.columns,
+                                      parts_dir=lambda: os.path.join(self.home, PARTS),
+                                      on_flush=self._flushed)
+        except Exception as e:  # noqa: BLE001 - OSError, or pyarrow's: the run stops
+            raise WriteError(e) from None
 
     def _flushed(self, info: dict) -> None:
         """A part is in place (in the writer thread): run.json says so; the first time, the
         incomplete run goes in place of --out."""
         rf = self.folder
         self._write_meta(self.home, info)
+        _fsync_dir(os.path.join(self.home, PARTS))
+        _fsync_dir(self.home)
         if not self.started:
             rf.check_target()  # --out may have changed since the run started: no streaming
             rf.streamed_id = self.run_id
             rf.put_in_place(self.home, hold=False)  # (no signal is raised in this thread)
             self.home, self.started = rf.out, True
-        else:
-            _fsync_dir(os.path.join(self.home, PARTS))
-            _fsync_dir(self.home)
         self.flushed, self.parts = info["rows"], info["parts"]
 
     def _write_meta(self, folder: str, info: dict) -> None:
