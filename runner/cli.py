@@ -119,7 +119,9 @@ def _cmd_run(a) -> int:
               file=sys.stderr)
         return signals.exit_status(EXIT_INTERRUPTED)
     if res.status == "terminated":  # the model asked to stop: a clean end
-        if not a.quiet:
+        if a.quiet:
+            print(a.out)  # -q: only where the run is, for scripts
+        else:
             print(f"terminated at t = {res.failed_at:.6g} s by block '{res.failed_block}': "
                   f"{res.reason}{where}")
         return EXIT_OK
@@ -130,7 +132,9 @@ def _cmd_run(a) -> int:
         if a.debug and res.traceback:
             print(res.traceback, end="", file=sys.stderr)
         return EXIT_FAILED
-    if not a.quiet:
+    if a.quiet:
+        print(a.out)  # -q: only where the run is, for scripts
+    else:
         how = ""
         if res.info.get("engine") == "compiled":
             how = (f"; compiled, kernels compiled now in {res.info['compile_s']:.1f} s"
@@ -297,8 +301,12 @@ def _cmd_compare(a) -> int:
         if a.only_failed:
             rec["signals"] = [r for r in rec["signals"] if not r["passed"]]
         print(json.dumps(rec, allow_nan=False))
+    elif not a.all:  # what matters, in at most 15 lines
+        print("\n".join(compare.summary(cmp, (a.run_a, a.run_b), units)))
     else:
         import pandas as pd
+
+        from .portunits import column_unit
 
         for line in cmp.problems:
             print(f"FAIL: {line}")
@@ -307,11 +315,12 @@ def _cmd_compare(a) -> int:
         if len(table):
             table = table.copy()
             table.insert(table.columns.get_loc("max_abs") + 1, "unit",
-                         [units.get(compare.port_of(c), "") or "-" for c in table["signal"]])
-            with pd.option_context("display.max_rows", None, "display.width", 160):
+                         [column_unit(units, c) or "-" for c in table["signal"]])
+            t6 = lambda x: "-" if x != x else f"{x:.6g}"  # noqa: E731
+            with pd.option_context("display.max_rows", None, "display.width", 200):
                 print(table.to_string(index=False, na_rep="-", formatters={
                     "max_abs": "{:.3e}".format, "max_rel": "{:.3e}".format,
-                    "t_max": lambda x: "-" if x != x else f"{x:.6g}"}))
+                    "rms": "{:.3e}".format, "t_max": t6, "t_first": t6}))
         bad = int((~cmp.table["passed"]).sum())
         verdict = "differ" if not cmp.passed else "match"
         print(f"{len(cmp.table) - bad} passed, {bad} failed (rtol={a.rtol:g}, atol={a.atol:g})"
@@ -327,7 +336,12 @@ def _cmd_compare(a) -> int:
 def _cmd_plot(a) -> int:
     from . import plot, store
 
-    plot.check_output(a.output)
+    if a.output is None and not a.show:
+        raise DiagramError("give -o FILE (.png, .pdf, .svg), --show, or both", "<command line>")
+    if a.output is not None:
+        plot.check_output(a.output)
+    if a.show:
+        plot.pyplot(window=True)  # no window possible: said before the runs are read
     runs = []
     wanted = [w.strip() for s in a.signals for w in s.split(",") if w.strip()]
     for r, cols in zip(a.runs, _columns(a.runs, wanted)):
@@ -336,8 +350,12 @@ def _cmd_plot(a) -> int:
         if _flag_incomplete(r, df, meta):
             name += " (incomplete)"
         runs.append((name, df, meta))
-    plot.plot(runs, a.signals, a.output, title=a.title)
-    print(a.output)
+    kw = dict(title=a.title, unit=a.unit, xlim=a.xlim)
+    if a.output is not None:
+        plot.plot(runs, a.signals, a.output, **kw)
+        print(a.output)
+    if a.show:
+        plot.show(runs, a.signals, **kw)
     return EXIT_OK
 
 
@@ -436,6 +454,26 @@ def _cmd_sweep(a) -> int:
     print(f"{len(df)} runs: {len(df) - n_bad} ok, {n_bad - n_err} failed, {n_err} errors"
           + (f" -> {a.out}" if a.out else ""))
     return EXIT_FAILED if n_err else EXIT_OK
+
+
+def _cmd_reference(a) -> int:
+    from . import reference
+
+    text = reference.text()
+    if a.output is None:
+        print(text, end="")
+        return EXIT_OK
+    from .files import atomic_write
+
+    def write(p):
+        with open(p, "w", encoding="utf-8") as f:
+            f.write(text)
+    try:
+        atomic_write(a.output, write)
+    except OSError as e:
+        raise DiagramError(f"cannot write: {e.strerror or e}", a.output) from None
+    print(a.output)
+    return EXIT_OK
 
 
 def _cmd_build_fmus(a) -> int:

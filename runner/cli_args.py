@@ -105,7 +105,8 @@ def build_parser(cmds, version: str) -> argparse.ArgumentParser:
                    "process: a crash, exit() or hang inside one fails the run (like "
                    "'isolate: true' on each fmu block)")
     r.add_argument("-q", "--quiet", action="store_true", help="no progress bar and no 'ok' "
-                   "line (problems are still reported on stderr)")
+                   "line: prints only the run folder, for scripts (problems are still "
+                   "reported on stderr)")
     r.add_argument("--engine", choices=("auto", "python", "compiled"), default=None,
                    help="step loop: compiled (the kernels compiled by numba, each once, then "
                    "from the cache), python (the same kernel functions run as Python: "
@@ -159,9 +160,13 @@ def build_parser(cmds, version: str) -> argparse.ArgumentParser:
                    "with units and defaults, then its equations")
     b.set_defaults(fn=cmds._cmd_blocks)
 
-    c = sub.add_parser("compare", help="compare two runs signal by signal", epilog=examples(
-        "legcosim compare runs/a runs/b",
-        "legcosim compare runs/a runs/b --signals hip.x hip.z --atol 1e-6 --plot diff.png"))
+    c = sub.add_parser("compare", help="compare two runs signal by signal: by default a "
+                       "summary of at most 15 lines (each run's status, the first time the "
+                       "runs part, the signals that differ most)", epilog=examples(
+                           "legcosim compare runs/a runs/b",
+                           "legcosim compare runs/a runs/b --all --only-failed",
+                           "legcosim compare runs/a runs/b --signals hip.x hip.z --atol 1e-6 "
+                           "--plot diff.png"))
     c.add_argument("run_a", help="run folder A (or a traces.csv / traces.parquet)")
     c.add_argument("run_b", help="run folder B, the reference of the relative tolerance")
     c.add_argument("--signals", nargs="+", metavar="SIGNAL",
@@ -172,27 +177,48 @@ def build_parser(cmds, version: str) -> argparse.ArgumentParser:
     c.add_argument("--atol", type=float, default=1e-9,
                    help="absolute tolerance, in each signal's own unit")
     c.add_argument("--interpolate", action="store_true",
-                   help="compare runs on different time grids or lengths: B interpolated "
-                   "onto A's samples over the span both cover")
+                   help="compare runs on different time grids (steps): B interpolated onto "
+                   "A's samples over the span both cover (runs of different length on the "
+                   "same grid are compared over the time both cover without it)")
     c.add_argument("--allow-failed", action="store_true",
                    help="compare the traces of runs that did not finish")
-    c.add_argument("--only-failed", action="store_true", help="list only failing signals")
+    c.add_argument("--all", action="store_true",
+                   help="a table of every signal (pass/fail, max |A - B|, unit, max relative, "
+                   "when, RMS, first time beyond the tolerance) instead of the summary")
+    c.add_argument("--only-failed", action="store_true",
+                   help="with --all or --json: list only failing signals")
     c.add_argument("--plot", metavar="FILE", help="|A - B| against the tolerance band "
                    "(.png, .pdf or .svg)")
     c.add_argument("--json", action="store_true", help="print the result as JSON")
     c.add_argument("--incomplete", action="store_true", help=INCOMPLETE)
     c.set_defaults(fn=cmds._cmd_compare)
 
-    pl = sub.add_parser("plot", help="plot signals of one or more runs", epilog=examples(
-        "legcosim plot runs/c1m --signals ref.x,hip.x ref.z,hip.z -o hip.png",
-        "legcosim plot runs/a runs/b --signals m.i -o current.pdf --title 'motor current'"))
+    pl = sub.add_parser("plot", help="plot signals, or expressions over them, of one or more "
+                        "runs", epilog=examples(
+                            "legcosim plot runs/c1m --signals ref.x,hip.x ref.z,hip.z -o hip.png",
+                            "legcosim plot runs/c1m --signals 'hip.x - ref.x' --unit mm -o e.png",
+                            "legcosim plot runs/a runs/b --signals m.i -o current.pdf "
+                            "--title 'motor current'",
+                            "legcosim plot runs/c1m --signals hip.z --xlim 0.3 0.5 --show"))
     pl.add_argument("runs", nargs="+", metavar="RUN",
-                    help="run folders (or trace files); each run gets its own line style")
+                    help="run folders (or trace files); each run gets its own line style, and "
+                    "a run that failed is marked where it failed, on every panel")
     pl.add_argument("--signals", nargs="+", required=True, metavar="SIGNAL",
-                    help="one subplot per entry; a,b overlays a and b; a vector port "
-                    "(hip.p) draws every element")
-    pl.add_argument("-o", "--output", required=True, metavar="FILE",
-                    help="figure file; the format follows the extension (.png, .pdf, .svg)")
+                    help="one panel per entry; a,b overlays a and b; a vector port (hip.p) "
+                    "draws every element; an entry may be an expression over signals: "
+                    "'hip.x - ref.x', '1e3 * hypot(hip.p[0] - ref.p[0], hip.p[1] - ref.p[1])' "
+                    "(numbers, + - * / **, sqrt, abs, hypot, sin, cos, atan2, min, max, ...)")
+    pl.add_argument("--unit", nargs="+", metavar="UNIT",
+                    help="convert to this unit (through pint; the axis says it): one for every "
+                    "panel, or one per --signals entry, '-' keeping a panel's own: --unit mm, "
+                    "--unit mm deg")
+    pl.add_argument("--xlim", nargs=2, type=float, metavar=("T0", "T1"),
+                    help="the time window to show [s]")
+    pl.add_argument("-o", "--output", metavar="FILE",
+                    help="figure file; the format follows the extension (.png, .pdf, .svg); "
+                    "required unless --show")
+    pl.add_argument("--show", action="store_true",
+                    help="open the figure in a window (matplotlib's interactive backend)")
     pl.add_argument("--title", help="the figure's title (default: none)")
     pl.add_argument("--incomplete", action="store_true", help=INCOMPLETE)
     pl.set_defaults(fn=cmds._cmd_plot)
@@ -245,6 +271,12 @@ def build_parser(cmds, version: str) -> argparse.ArgumentParser:
     sw.add_argument("--out", metavar="DIR", help="folder for results.parquet and results.csv")
     sw.add_argument("--force", action="store_true", help="replace the results already in --out")
     sw.set_defaults(fn=cmds._cmd_sweep)
+
+    rf = sub.add_parser("reference", help="the diagram reference: every key of a diagram "
+                        "file and every block type's ports and parameters (Markdown)",
+                        epilog=examples("legcosim reference -o REFERENCE.md"))
+    rf.add_argument("-o", "--output", metavar="FILE", help="write it to FILE (default: print)")
+    rf.set_defaults(fn=cmds._cmd_reference)
 
     bf = sub.add_parser("build-fmus", help="compile the C FMUs (DC motor variants, leg plant; "
                         "FMI 2.0 and 3.0) for this platform")
