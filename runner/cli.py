@@ -262,20 +262,15 @@ def _flag_incomplete(run: str, df, meta: dict) -> bool:
     return False
 
 
-def _columns(runs: list[str], signals) -> list:
-    """Per run, the trace columns that ``signals`` need (None: all of them); a signal that
-    no run has is one line with a did-you-mean."""
-    from . import compare, store
+def _columns(runs: list[str], entries) -> list:
+    """Per run, the trace columns that ``entries`` (signals, ports, expressions) read (None:
+    all of them; see :func:`runner.runs.columns_needed`)."""
+    from . import runs as _runs
+    from . import store
 
-    if not signals:
+    if not entries:
         return [None] * len(runs)
-    names = [store.columns_of(r) for r in runs]
-    if any(n is None for n in names):
-        return [None] * len(runs)  # (read_run says what is wrong)
-    for s in signals:
-        if not any(compare.columns_for(n, [s])[1:] for n in names):
-            compare.select(names[0], [s])  # raises, naming the closest
-    return [compare.columns_for(n, signals) for n in names]
+    return _runs.columns_needed([store.columns_of(r) for r in runs], entries)
 
 
 def _cmd_compare(a) -> int:
@@ -343,7 +338,7 @@ def _cmd_plot(a) -> int:
     if a.show:
         plot.pyplot(window=True)  # no window possible: said before the runs are read
     runs = []
-    wanted = [w.strip() for s in a.signals for w in s.split(",") if w.strip()]
+    wanted = [e for s in a.signals for e in plot.split_entries(s)]
     for r, cols in zip(a.runs, _columns(a.runs, wanted)):
         df, meta = store.read_run(r, allow_incomplete=a.incomplete, columns=cols)
         name = os.path.basename(os.path.normpath(r))

@@ -38,16 +38,6 @@ def widths(df: pd.DataFrame) -> dict[str, int]:
     return out
 
 
-def columns_for(names: list[str], signals) -> list[str]:
-    """``time`` and the columns of ``names`` that ``signals`` select (a port name selects all
-    of its elements; a signal not there selects nothing): what to read of a run."""
-    out = ["time"]
-    for s in signals:
-        out += [c for c in names if c != "time" and (c == s or c.startswith(s + "["))
-                and c not in out]
-    return out
-
-
 def select(df, signals) -> list[str]:
     """Column names for ``signals`` (a port name selects all of its elements); ``df``: a
     DataFrame or the column names."""

@@ -126,19 +126,22 @@ def run(diagram: str, set: Mapping[str, Any] | None = None, t_end: float | None 
                name=os.path.splitext(os.path.basename(str(loaded.path)))[0])
 
 
-def read(folder: str, incomplete: bool = False) -> Run:
-    """A run stored in a folder (by ``legcosim run --out`` or ``run(out=...)``)."""
-    from . import store
+def read(folder: str, incomplete: bool = False, signals=None) -> Run:
+    """A run stored in a folder (by ``legcosim run --out`` or ``run(out=...)``); with
+    ``signals`` (names of signals or ports, or expressions over them) only the columns they
+    need are read from its Parquet file."""
+    from . import runs, store
 
-    df, meta = store.read_run(folder, allow_incomplete=incomplete)
+    cols = runs.columns_needed([store.columns_of(folder)], signals)[0] if signals else None
+    df, meta = store.read_run(folder, allow_incomplete=incomplete, columns=cols)
     return Run(df, meta or {}, out=folder, name=os.path.basename(os.path.normpath(folder)))
 
 
-def _as_run(x) -> tuple[pd.DataFrame, dict]:
+def _as_run(x, signals=None) -> tuple[pd.DataFrame, dict]:
     if isinstance(x, Run):
         return x._raw, x.meta
     if isinstance(x, (str, os.PathLike)):
-        r = read(str(x))
+        r = read(str(x), signals=signals)
         return r._raw, r.meta
     if isinstance(x, pd.DataFrame):
         df = x.reset_index() if "time" not in x.columns and x.index.name == "time" else x
@@ -154,7 +157,7 @@ def compare(a, b, signals=None, rtol: float = 1e-6, atol: float = 1e-9,
     row per signal), ``.first`` (when they first part) and ``.summary()`` lines."""
     from . import compare as _compare
 
-    (da, ma), (db, mb) = _as_run(a), _as_run(b)
+    (da, ma), (db, mb) = _as_run(a, signals), _as_run(b, signals)
     cmp = _compare.compare(da, db, ma, mb, signals=signals, rtol=rtol, atol=atol,
                            interpolate=interpolate, allow_failed=allow_failed)
     cmp.names = tuple(x.name if isinstance(x, Run) else str(x) if isinstance(x, str) else k

@@ -109,6 +109,53 @@ def columns_of(run: str) -> list[str] | None:
         return None
 
 
+def entry_columns(names: list[str], entry: str) -> list[str] | None:
+    """The columns of ``names`` that ``entry`` reads: a signal (``hip.x``, ``hip.p[0]``), a
+    port (``hip.p``: every element) or an expression over signals (``hip.x - ref.x``: the
+    signals it names); None when it is none of these (no such signal here, or not an
+    expression)."""
+    def port(n):
+        return [c for c in names if c != "time" and (c == n or c.startswith(n + "["))]
+
+    cols = port(entry)
+    if cols:
+        return cols
+    from . import expr
+
+    try:
+        signals = expr.signal_names(entry)
+    except Exception:  # noqa: BLE001 - not an expression: the reader says what it is
+        return None
+    out: list[str] = []
+    for n in signals:
+        if n != "time":
+            c = port(n)
+            if not c:
+                return None
+            out += [x for x in c if x not in out]
+    return out if signals else None
+
+
+def columns_needed(runs_names: list[list[str] | None], entries) -> list[list[str] | None]:
+    """Per run (its column names, or None), what to read for ``entries`` (signals, ports,
+    expressions): ``time`` and their columns; None (read every column) without entries, for
+    a run whose columns are not known, and for all runs when an entry is in none of them
+    (then the reader reports it, naming the closest signal)."""
+    entries = list(entries or ())
+    if not entries or any(n is None for n in runs_names):
+        return [None] * len(runs_names)
+    per = [[entry_columns(n, e) for e in entries] for n in runs_names]
+    if any(all(p[i] is None for p in per) for i in range(len(entries))):
+        return [None] * len(runs_names)
+    out = []
+    for p in per:
+        cols = ["time"]
+        for c in p:
+            cols += [x for x in (c or ()) if x not in cols]
+        out.append(cols)
+    return out
+
+
 def _listed(meta: dict) -> dict:
     return {f["name"]: f for f in meta.get("files", []) if isinstance(f, dict) and "name" in f}
 

@@ -233,6 +233,15 @@ def test_compare_and_plot_read_only_the_columns_they_need(tmp_path, capsys, monk
     asked.clear()
     assert main(["plot", str(out), "--signals", "u.y,lag.y", "-o", str(tmp_path / "p.png")]) == 0
     assert asked == [["time", "u.y", "lag.y"]]
+    asked.clear()  # an expression reads the signals it names
+    assert main(["plot", str(out), "--signals", "1e3 * max(lag.y - u.y, zero.y)", "-o",
+                 str(tmp_path / "p.png")]) == 0
+    assert asked == [["time", "lag.y", "u.y", "zero.y"]]
+    asked.clear()
+    import legcosim
+
+    r = legcosim.read(str(out), signals=["lag.y"])  # the Python API, likewise
+    assert asked == [["time", "lag.y"]] and list(r.traces.columns) == ["lag.y"]
     assert main(["compare", str(out), str(out)]) == 0  # every signal: every column
     capsys.readouterr()
     assert main(["compare", str(out), str(out), "--signals", "lag.yy"]) == 2
