@@ -14,6 +14,7 @@ is the median of ``--repeat`` runs. Then the issue's measures: ``(process(30) - 
     .venv/bin/python bench/longrun.py                       # 1, 20, 30, 60 s
     .venv/bin/python bench/longrun.py --t-end 1 30 600      # with the 600 s run
     .venv/bin/python bench/longrun.py --csv --json          # the CSV too; one JSON object
+    .venv/bin/python bench/longrun.py --no-traces           # and the runs without a file
 """
 from __future__ import annotations
 
@@ -62,6 +63,29 @@ def one_run(diagram: str, sets: list[str], t_end: float, out: str, csv: bool) ->
                 csv_mb=size.get("traces.csv", 0) / MB if csv else None)
 
 
+NO_TRACES = """\
+import sys
+import pyarrow.parquet  # noqa: F401 - imported as by a run that writes its traces
+from legcosim.runner import diagram
+loaded = diagram.load(sys.argv[1], overrides=sys.argv[3:], t_end=float(sys.argv[2]))
+res = loaded.system.run(on_chunk=lambda T, j, columns: None, keep=False)
+print(res.wall_s, res.info["rows"])
+"""
+
+
+def no_traces_run(diagram: str, sets: list[str], t_end: float) -> dict:
+    """The same run in a new process, its rows handed to a hook that drops them: the
+    simulation's own time and peak RSS (pyarrow imported, as a run that writes imports it)."""
+    p = subprocess.Popen([sys.executable, "-c", NO_TRACES, diagram, f"{t_end:g}", *sets],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    out = p.stdout.read().decode()
+    err = p.stderr.read().decode(errors="replace")
+    _, status, ru = os.wait4(p.pid, 0)
+    if os.waitstatus_to_exitcode(status) != 0:
+        raise SystemExit(f"the run without traces failed:\n{err}")
+    return dict(wall_s=float(out.split()[0]), rss_mb=ru.ru_maxrss * 1024 / MB)
+
+
 def median_run(args, t_end: float, work: str, csv: bool) -> dict:
     runs = [one_run(args.diagram, args.set, t_end, os.path.join(work, "r"), csv)
             for _ in range(args.repeat)]
@@ -90,6 +114,8 @@ def main() -> int:
     ap.add_argument("--t-end", type=float, nargs="+", default=[1.0, 20.0, 30.0, 60.0])
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--csv", action="store_true", help="also a run with --csv per t_end")
+    ap.add_argument("--no-traces", action="store_true", help="also each run without a trace "
+                    "file (its rows dropped): the simulation's own peak RSS")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     args.set = ["fail.stop=false"] if args.set is None else args.set
@@ -103,6 +129,9 @@ def main() -> int:
             if args.csv:
                 c = median_run(args, t, work, True)
                 rec.update(csv_mb=c["csv_mb"], csv_process_s=c["process_s"])
+            if args.no_traces:
+                n = no_traces_run(args.diagram, args.set, t)
+                rec.update(bare_wall_s=n["wall_s"], bare_rss_mb=n["rss_mb"])
             rows.append(rec)
     finally:
         shutil.rmtree(work, ignore_errors=True)
@@ -130,7 +159,8 @@ def main() -> int:
           f"{out['load'][0]:.2f} before, {out['load'][3]:.2f} after; median of {args.repeat}")
     head = "| t_end | rows | loop (`wall_s`) | of it, traces (`trace_s`) | whole process | " \
            "peak RSS | traces.parquet |" + (" traces.csv | process with --csv |"
-                                            if args.csv else "")
+                                            if args.csv else "") + \
+        (" no trace file: loop, peak RSS |" if args.no_traces else "")
     print(head)
     print("|" + "---|" * head.count(" |"))
     for r in rows:
@@ -139,6 +169,8 @@ def main() -> int:
                 f"{r['parquet_mb']:.1f} MB |")
         if args.csv:
             line += f" {r['csv_mb']:.1f} MB | {r['csv_process_s']:.2f} s |"
+        if args.no_traces:
+            line += f" {r['bare_wall_s']:.3f} s, {r['bare_rss_mb']:.0f} MB |"
         print(line)
     if out["cost_ratio"] is not None:
         print(f"(process(30) - process(1)) / (wall_s(30) - wall_s(1)) = {out['cost_ratio']:.2f} "
