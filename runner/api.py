@@ -27,6 +27,11 @@ def stream_meta(loaded: _diagram.Loaded) -> dict:
             "units": loaded.units, "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
 
 
+def planned_rows(loaded: _diagram.Loaded) -> int:
+    """The rows of traces a run of ``loaded`` logs when it reaches its end."""
+    return round(loaded.t_end / loaded.step) // log_every(loaded) + 1
+
+
 def log_every(loaded: _diagram.Loaded) -> int:
     """Every how many ticks a row is logged (``simulation.log_step`` / ``step``; 1 without
     it)."""
@@ -153,7 +158,7 @@ def run_loaded(loaded: _diagram.Loaded, out: str | None = None, force: bool = Fa
     # readable); at the end the whole folder is published at once (see store.RunFolder)
     with RunFolder(out, force) as folder:
         try:
-            with Stream(folder, stream_meta(loaded)) as stream:
+            with Stream(folder, stream_meta(loaded), planned=planned_rows(loaded)) as stream:
                 result = loaded.system.run(progress=progress, engine=engine, notify=notify,
                                            on_chunk=stream, keep=keep)
                 stream.finish(result.columns)

@@ -94,8 +94,9 @@ class Stream:
     context manager (:func:`current` names it while the run goes on); :meth:`finish` closes
     the trace file of a run that ended."""
 
-    def __init__(self, folder, meta: dict, every: float | None = None):
+    def __init__(self, folder, meta: dict, every: float | None = None, planned: int = 0):
         self.folder, self.meta = folder, dict(meta)
+        self.planned = planned  # the rows the run logs if it reaches its end
         self.interval = interval() if every is None else every
         self.run_id = uuid.uuid4().hex
         self.pid = os.getpid()
@@ -172,7 +173,7 @@ class Stream:
             self.writer = TraceWriter(os.path.join(rf.staging, "traces.parquet"),
                                       self.columns,
                                       parts_dir=lambda: os.path.join(self.home, PARTS),
-                                      on_flush=self._flushed)
+                                      on_flush=self._flushed, planned=self.planned)
         except Exception as e:  # noqa: BLE001 - OSError, or pyarrow's: the run stops
             raise WriteError(e) from None
 

@@ -1,13 +1,16 @@
 """The trace file of a run, written as the run goes (used by :class:`runner.stream.Stream`).
 
 The rows a run hands over are gathered column by column into row groups of a fixed number
-of rows (:func:`group_rows`: about ``GROUP_BYTES`` of floats, whatever the run's length), and
+of rows (:func:`group_rows`: about ``GROUP_BYTES`` of floats; more for a long run), and
 a writer thread appends each full group to ``traces.parquet`` with
 ``pyarrow.parquet.ParquetWriter`` while the step loop goes on (pyarrow encodes without the
-GIL). So the memory of a run does not grow with its length: at most a group being filled, one
-waiting and one being written (a run whose writer is behind waits for it). The file is the
-same, byte for byte, as :func:`write_table` makes of the whole table at once: its bytes
-depend on the rows alone, not on how fast the run went.
+GIL). So a run holds at most a group being filled, one waiting and one being written (a run
+whose writer is behind waits for it), and pyarrow's metadata of the groups written, which
+it keeps for the file's footer (``METADATA_BYTES`` a column a group): for a long run the
+groups grow with the square root of its rows, which keeps the two least together (a 600 s
+run of 253 columns at 1 kHz: 93 groups of 6480 rows). The file is the same, byte for byte,
+as :func:`write_table` makes of the whole table at once: its bytes depend on the rows and
+the run's planned length alone, not on how fast the run went.
 
 For a run killed before its end, the same rows also go to *parts*: complete Parquet files
 ``traces.parts/part-NNNNNN.parquet`` of the rows since the previous part (cheap to write: no
@@ -19,6 +22,7 @@ every row it finished before a flush is on disk when it goes on.
 """
 from __future__ import annotations
 
+import math
 import os
 import queue
 import threading
@@ -27,14 +31,22 @@ import time
 import numpy as np
 
 GROUP_BYTES = 4 << 20  # the floats of one row group: 4 MiB (2072 rows of 253 columns)
+METADATA_BYTES = 1400  # pyarrow's metadata of one column of one row group, measured: about
+#                        0.6 KB kept until the footer is written, 0.8 KB more while it is
 PARTS = "traces.parts"
 PART_OPTIONS = dict(use_dictionary=False, write_statistics=False, compression="snappy")
 
 
-def group_rows(n_columns: int) -> int:
-    """Rows per row group of a trace file with ``n_columns`` columns (fixed by the columns
-    alone, so that a run's file does not depend on its timing)."""
-    return int(max(1024, min(65536, GROUP_BYTES // (8 * max(1, n_columns)))))
+def group_rows(n_columns: int, n_rows: int = 0) -> int:
+    """Rows per row group of a trace file with ``n_columns`` columns and ``n_rows`` rows (the
+    run's planned length): ``GROUP_BYTES`` of floats, or for a long run
+    ``sqrt(n_rows * METADATA_BYTES / 20)``, the size at which the groups in memory (about 2.5
+    of them, 8 bytes a value) and the metadata of those written take the least together.
+    Fixed by the columns and the planned length, so that a run's file does not depend on its
+    timing."""
+    base = min(65536, GROUP_BYTES // (8 * max(1, n_columns)))
+    grow = math.isqrt(int(n_rows) * METADATA_BYTES // 20)
+    return int(max(1024, base, min(grow, 1 << 20)))
 
 
 def _schema(columns):
@@ -53,14 +65,16 @@ def _table(cols: np.ndarray, a: int, b: int, schema):
                                  for c in cols], schema=schema)
 
 
-def write_table(path: str, columns: list[str], rows: np.ndarray) -> None:
+def write_table(path: str, columns: list[str], rows: np.ndarray,
+                planned: int | None = None) -> None:
     """A whole float table (``rows``: one row per time) as a trace file, in the row groups of
-    a streamed one: the same bytes as a run that streamed these rows."""
+    a streamed one (``planned``: the run's planned rows, default ``len(rows)``): the same
+    bytes as a run that streamed these rows."""
     import pyarrow.parquet as pq
 
     schema = _schema(columns)
     cols = np.ascontiguousarray(rows.T) if rows.size else np.zeros((len(columns), 0))
-    n = group_rows(len(columns))
+    n = group_rows(len(columns), len(rows) if planned is None else planned)
     with pq.ParquetWriter(path, schema) as w:
         if cols.shape[1] == 0:
             w.write_table(_table(cols, 0, 0, schema))
@@ -86,12 +100,13 @@ class TraceWriter:
     folder, the parts, in a thread. :meth:`add` and :meth:`flush` are called by one thread
     at a time (the run's, or the one that ends it), :meth:`close` at the end."""
 
-    def __init__(self, path: str, columns: list[str], parts_dir, on_flush=None):
+    def __init__(self, path: str, columns: list[str], parts_dir, on_flush=None,
+                 planned: int = 0):
         import pyarrow.parquet as pq
 
         self.path, self.columns = path, list(columns)
         self.schema = _schema(columns)
-        self.n = group_rows(len(columns))
+        self.n = group_rows(len(columns), planned)  # (planned: the run's rows, if it ends)
         self.parts_dir = parts_dir          # () -> the folder of the parts, or None: no parts
         self.on_flush = on_flush            # (info) -> None, after a part is in place
         self.rows = 0                       # rows handed over (added)
