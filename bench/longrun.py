@@ -7,7 +7,8 @@ from the compile cache): the step loop's time (``wall_s`` of run.json; ``trace_s
 of it spent handing rows to the trace writer), the whole process's wall time, its peak RSS
 (the child's ``ru_maxrss``), the size of ``traces.parquet`` and, with ``--csv``, of
 ``traces.csv`` and the process time of that run (a second run with ``--csv``). Each figure
-is the median of ``--repeat`` runs. Then the issue's measures: ``(process(30) - process(1))
+is the best of ``--repeat`` runs (the least disturbed on a shared machine: the smallest
+time, the median peak RSS). Then the issue's measures: ``(process(30) - process(1))
 / (wall_s(30) - wall_s(1))`` (target <= 2) and the peak RSS of 30 s against 1 s (target
 <= 300 MB and <= 60 MB more), and of the longest run (600 s: < 400 MB).
 
@@ -86,11 +87,15 @@ def no_traces_run(diagram: str, sets: list[str], t_end: float) -> dict:
     return dict(wall_s=float(out.split()[0]), rss_mb=ru.ru_maxrss * 1024 / MB)
 
 
-def median_run(args, t_end: float, work: str, csv: bool) -> dict:
+def best_run(args, t_end: float, work: str, csv: bool) -> dict:
+    """``--repeat`` runs: the smallest times, the median sizes and peak RSS."""
     runs = [one_run(args.diagram, args.set, t_end, os.path.join(work, "r"), csv)
             for _ in range(args.repeat)]
-    rec = {k: (statistics.median(r[k] for r in runs) if runs[0][k] is not None else None)
-           for k in runs[0]}
+    rec = {}
+    for k in runs[0]:
+        vals = [r[k] for r in runs]
+        rec[k] = None if vals[0] is None else min(vals) if k.endswith("_s") else \
+            statistics.median(vals)
     rec["rows"] = int(rec["rows"])
     return rec
 
@@ -125,13 +130,14 @@ def main() -> int:
         one_run(args.diagram, args.set, min(args.t_end), os.path.join(work, "r"), False)
         rows = []
         for t in args.t_end:
-            rec = dict(t_end=t, **median_run(args, t, work, False))
+            rec = dict(t_end=t, **best_run(args, t, work, False))
             if args.csv:
-                c = median_run(args, t, work, True)
+                c = best_run(args, t, work, True)
                 rec.update(csv_mb=c["csv_mb"], csv_process_s=c["process_s"])
             if args.no_traces:
-                n = no_traces_run(args.diagram, args.set, t)
-                rec.update(bare_wall_s=n["wall_s"], bare_rss_mb=n["rss_mb"])
+                n = [no_traces_run(args.diagram, args.set, t) for _ in range(args.repeat)]
+                rec.update(bare_wall_s=min(x["wall_s"] for x in n),
+                           bare_rss_mb=statistics.median(x["rss_mb"] for x in n))
             rows.append(rec)
     finally:
         shutil.rmtree(work, ignore_errors=True)
@@ -156,7 +162,7 @@ def main() -> int:
     if args.json:
         return report(out, True, ())
     print(f"{args.diagram} --set {' '.join(args.set)}; {out['machine']}; {out['date']}; load "
-          f"{out['load'][0]:.2f} before, {out['load'][3]:.2f} after; median of {args.repeat}")
+          f"{out['load'][0]:.2f} before, {out['load'][3]:.2f} after; best of {args.repeat}")
     head = "| t_end | rows | loop (`wall_s`) | of it, traces (`trace_s`) | whole process | " \
            "peak RSS | traces.parquet |" + (" traces.csv | process with --csv |"
                                             if args.csv else "") + \
