@@ -145,8 +145,8 @@ def main() -> int:
     out = dict(diagram=args.diagram, set=args.set, repeat=args.repeat, machine=machine(),
                date=time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
                load=[round(x, 2) for x in load0 + os.getloadavg()], rows=rows,
-               cost_ratio=None, cost_ratio_stepping=None, rss_30_mb=None, rss_delta_mb=None,
-               longest=None)
+               cost_ratio=None, cost_ratio_stepping=None, cost_ratio_bare=None, rss_30_mb=None,
+               rss_delta_mb=None, longest=None)
     if 1.0 in by and 30.0 in by:
         a, b = by[1.0], by[30.0]
         dp = b["process_s"] - a["process_s"]
@@ -155,6 +155,8 @@ def main() -> int:
         # rows over (trace_s: copying them, waiting for a flush to reach the disk)
         out["cost_ratio_stepping"] = round(dp / ((b["wall_s"] - b["trace_s"])
                                                  - (a["wall_s"] - a["trace_s"])), 3)
+        if args.no_traces:  # and over the loop of a run that writes no trace file
+            out["cost_ratio_bare"] = round(dp / (b["bare_wall_s"] - a["bare_wall_s"]), 3)
         out["rss_30_mb"], out["rss_delta_mb"] = round(b["rss_mb"], 1), \
             round(b["rss_mb"] - a["rss_mb"], 1)
     last = rows[-1]
@@ -180,7 +182,9 @@ def main() -> int:
         print(line)
     if out["cost_ratio"] is not None:
         print(f"(process(30) - process(1)) / (wall_s(30) - wall_s(1)) = {out['cost_ratio']:.2f} "
-              f"(target <= 2; over wall_s - trace_s: {out['cost_ratio_stepping']:.2f}); "
+              f"(target <= 2; over wall_s - trace_s: {out['cost_ratio_stepping']:.2f}"
+              + (f", over the loop without a trace file: {out['cost_ratio_bare']:.2f}"
+                 if args.no_traces else "") + "); "
               f"peak RSS 30 s {out['rss_30_mb']:.0f} MB, "
               f"{out['rss_delta_mb']:+.0f} MB over 1 s (targets <= 300 MB, <= 60 MB)")
     print(f"longest run: {out['longest']}")
