@@ -237,6 +237,10 @@ def test_compare_and_plot_read_only_the_columns_they_need(tmp_path, capsys, monk
     assert main(["plot", str(out), "--signals", "1e3 * max(lag.y - u.y, zero.y)", "-o",
                  str(tmp_path / "p.png")]) == 0
     assert asked == [["time", "lag.y", "u.y", "zero.y"]]
+    asked.clear()  # a signal no run has: every column read, and the plot names it
+    assert main(["plot", str(out), "--signals", "lag.y - nope.y", "-o",
+                 str(tmp_path / "p.png")]) == 2
+    assert asked == [None] and "nope.y" in one_line(capsys)
     asked.clear()
     import legcosim
 
