@@ -14,7 +14,8 @@ the run's planned length alone, not on how fast the run went.
 
 For a run killed before its end, the same rows also go to *parts*: complete Parquet files
 ``traces.parts/part-NNNNNN.parquet`` of the rows since the previous part (cheap to write: no
-dictionary, no statistics), each written under a hidden name, fsynced and renamed into place
+dictionary, no statistics), each written under a hidden name beside the parts' folder (so
+that it holds finished parts only, also after a kill), fsynced and renamed into place
 when the stream asks for it (:meth:`TraceWriter.flush`, about every second); the stream's
 ``on_flush`` callback then writes its ``run.json``. Parts and the callback run in the writer
 thread, one after the other, so what ``run.json`` says is on disk; the run waits for them, so
@@ -234,9 +235,9 @@ class TraceWriter:
                 if d is None:
                     return
                 num = self.parts + 1
-                hidden = f".part-{num:06d}.parquet.tmp"
-                self._part = (pq.ParquetWriter(os.path.join(d, hidden), self.schema,
-                                               **PART_OPTIONS), hidden, num)
+                hidden = f".part-{num:06d}.parquet.tmp"  # (in the run's folder, beside d)
+                self._part = (pq.ParquetWriter(os.path.join(os.path.dirname(d), hidden),
+                                               self.schema, **PART_OPTIONS), hidden, num)
             self._part[0].write_table(_table(cols, a, b, self.schema))
         except Exception as e:  # noqa: BLE001 - streaming stops; the run goes on
             self._stop_parts(e)
@@ -250,7 +251,7 @@ class TraceWriter:
                 self._part = None
                 w.close()
                 d = self.parts_dir()
-                tmp = os.path.join(d, hidden)
+                tmp = os.path.join(os.path.dirname(d), hidden)
                 _fsync(tmp)
                 os.rename(tmp, os.path.join(d, f"part-{num:06d}.parquet"))
                 self.parts = num
@@ -271,6 +272,6 @@ class TraceWriter:
                 w.close()
                 d = self.parts_dir()
                 if d is not None:
-                    os.unlink(os.path.join(d, hidden))
+                    os.unlink(os.path.join(os.path.dirname(d), hidden))
             except Exception:  # noqa: BLE001 - a hidden leftover part is ignored by readers
                 pass
