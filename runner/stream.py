@@ -94,8 +94,9 @@ class Stream:
     context manager (:func:`current` names it while the run goes on); :meth:`finish` closes
     the trace file of a run that ended."""
 
-    def __init__(self, folder, meta: dict, every: float | None = None):
+    def __init__(self, folder, meta: dict, every: float | None = None, planned: int = 0):
         self.folder, self.meta = folder, dict(meta)
+        self.planned = planned  # the rows the run logs if it reaches its end
         self.interval = interval() if every is None else every
         self.run_id = uuid.uuid4().hex
         self.pid = os.getpid()
@@ -166,25 +167,28 @@ class Stream:
     def _open(self, columns) -> None:
         rf = self.folder
         self.columns = list(columns)
-        self.home = tempfile.mkdtemp(prefix=f".{rf.base}.staging-", dir=rf.parent)
-        os.mkdir(os.path.join(self.home, PARTS))
-        self.writer = TraceWriter(os.path.join(rf.staging, "traces.parquet"), self.columns,
-                                  parts_dir=lambda: os.path.join(self.home, PARTS),
-                                  on_flush=self._flushed)
+        try:
+            self.home = tempfile.mkdtemp(prefix=f".{rf.base}.staging-", dir=rf.parent)
+            os.mkdir(os.path.join(self.home, PARTS))
+            self.writer = TraceWriter(os.path.join(rf.staging, "traces.parquet"),
+                                      self.columns,
+                                      parts_dir=lambda: os.path.join(self.home, PARTS),
+                                      on_flush=self._flushed, planned=self.planned)
+        except Exception as e:  # noqa: BLE001 - OSError, or pyarrow's: the run stops
+            raise WriteError(e) from None
 
     def _flushed(self, info: dict) -> None:
         """A part is in place (in the writer thread): run.json says so; the first time, the
         incomplete run goes in place of --out."""
         rf = self.folder
         self._write_meta(self.home, info)
+        _fsync_dir(os.path.join(self.home, PARTS))
+        _fsync_dir(self.home)
         if not self.started:
             rf.check_target()  # --out may have changed since the run started: no streaming
             rf.streamed_id = self.run_id
             rf.put_in_place(self.home, hold=False)  # (no signal is raised in this thread)
             self.home, self.started = rf.out, True
-        else:
-            _fsync_dir(os.path.join(self.home, PARTS))
-            _fsync_dir(self.home)
         self.flushed, self.parts = info["rows"], info["parts"]
 
     def _write_meta(self, folder: str, info: dict) -> None:
