@@ -261,7 +261,7 @@ def _status_line(meta: dict | None) -> str:
     from .plot import run_end
 
     end = run_end(meta)
-    return end[1] if end else f"status '{st['status']}'"
+    return end[1] if end else f"did not finish: status '{st['status']}'"
 
 
 def summary(cmp: Comparison, names: tuple[str, str] | None = None, units: dict | None = None,
