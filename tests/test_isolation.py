@@ -57,7 +57,7 @@ def assert_failed_at_half(rc, cap, d, how):
     meta = json.loads(open("out/run.json").read())
     assert meta["status"] == "failed" and meta["failed_block"] == "f"
     assert meta["failed_at"] == 0.5
-    tr = pd.read_csv("out/traces.csv")
+    tr = pd.read_parquet("out/traces.parquet")
     t = tr["time"].to_numpy()
     assert len(t) == 501 and t[-1] == pytest.approx(0.5, abs=1e-12)
     np.testing.assert_allclose(tr["f.y"], 2.0 * t, rtol=0, atol=1e-12)  # y' = 2 exactly
@@ -171,7 +171,7 @@ def test_ctrl_c_ends_a_hanging_isolated_fmu(faulty_fmus, work, tmp_path):
     assert p.returncode == 130, err
     assert "interrupted at t = 0.5 s; partial traces kept" in err
     assert CHATTY not in err  # the worker's prints stay in its log
-    assert len(pd.read_csv(work / "o" / "traces.csv")) == 501
+    assert len(pd.read_parquet(work / "o" / "traces.parquet")) == 501
     assert_clean(tmp_path)
 
 
@@ -226,7 +226,7 @@ def test_sigterm_removes_the_extraction_folder(faulty_fmus, work, tmp_path):
     _, err = p.communicate(timeout=60)
     assert p.returncode == 143, err
     assert err.startswith("stopped by SIGTERM at t = ") and err.count("\n") == 1, err
-    tr = pd.read_csv(work / "o" / "traces.csv")
+    tr = pd.read_parquet(work / "o" / "traces.parquet")
     np.testing.assert_allclose(tr["f.y"], 2.0 * tr["time"], rtol=1e-9, atol=1e-6)
     assert_clean(tmp_path)
 
@@ -235,8 +235,8 @@ def test_sigterm_removes_the_extraction_folder(faulty_fmus, work, tmp_path):
 def test_exit_in_an_fmu_without_isolate_fails_the_run_with_its_traces(faulty_fmus, work,
                                                                       tmp_path, engine):
     """exit(0) in doStep of an in-process FMU: the CLI's exit handler (runner.cli_exit) marks
-    the run failed at the right time (and block: the compiled loop has no Python frame to
-    tell it), keeps every finished row and exits 1."""
+    the run failed at the right time and block (the compiled loop keeps both where the exit
+    handler reads them), keeps every finished row and exits 1."""
     shutil.copy(faulty_fmus[("faulty_native", 2)], work / "f.fmu")
     d = diagram_file(work, "f.fmu", "mode: 2, t_fail: 0.5")
     r = subprocess.run([EXE, "run", d, "--out", "out", "-q", "--engine", engine],
@@ -244,16 +244,15 @@ def test_exit_in_an_fmu_without_isolate_fails_the_run_with_its_traces(faulty_fmu
                        env=dict(os.environ, TMPDIR=str(tmp_path / "tmp"),
                                 LEGCOSIM_CACHE_DIR=str(tmp_path / "cache")))  # its own loop
     assert r.returncode == 1, r.stderr
-    err = "".join(ln for ln in r.stderr.splitlines(True)
-                  if not ln.startswith("compiling the step loop"))  # the compile notice
+    err = r.stderr
     assert err.count("\n") == 1 and "Traceback" not in err, err
-    who = " in block 'f'" if engine == "python" else ""
+    who = " in block 'f'"
     assert err.startswith(f"{d}: run failed at t = 0.5 s{who}: native code{who} called "
                           "exit(0) during the run"), err
     assert "isolate: true" in err and "traces up to t = 0.5 s kept in out" in err
     df, meta = store.read_run("out")
     assert meta["status"] == "failed"
-    assert meta["failed_block"] == ("f" if engine == "python" else None)
+    assert meta["failed_block"] == "f"
     assert meta["failed_at"] == 0.5
     t = df["time"].to_numpy()
     assert len(t) == 501 and t[-1] == pytest.approx(0.5, abs=1e-12)
@@ -272,7 +271,7 @@ def test_segfault_without_isolate_keeps_the_streamed_rows(faulty_fmus, work, tmp
                                 TMPDIR=str(tmp_path / "tmp")), timeout=120)
     assert r.returncode == -signal.SIGSEGV, r.stderr
     assert r.stderr.startswith("Fatal Python error: Segmentation fault"), r.stderr
-    assert "in update" in r.stderr and "<legcosim loop" in r.stderr  # where: the loop's call
+    assert "_chunk_compiled" in r.stderr and "loop.py" in r.stderr  # where: the loop's call
     with pytest.raises(DiagramError, match="an incomplete run"):
         store.read_run("out")
     df, meta = store.read_run("out", allow_incomplete=True)
