@@ -343,8 +343,7 @@ def _cmd_plot(a) -> int:
     if a.show:
         plot.pyplot(window=True)  # no window possible: said before the runs are read
     runs = []
-    wanted = [w.strip() for s in a.signals for w in s.split(",") if w.strip()]
-    for r, cols in zip(a.runs, _columns(a.runs, wanted)):
+    for r, cols in zip(a.runs, _columns(a.runs, plot.needed(a.signals))):
         df, meta = store.read_run(r, allow_incomplete=a.incomplete, columns=cols)
         name = os.path.basename(os.path.normpath(r))
         if _flag_incomplete(r, df, meta):

@@ -133,6 +133,15 @@ def _signal_name(n) -> str | None:
     return _dotted(n)
 
 
+def _signal_name_of(text: str) -> str | None:
+    """``text`` itself if it is one signal name (``hip.x``, ``hip.p[0]``), else None."""
+    try:
+        tree = _parse(text)
+    except ExprError:
+        return None
+    return text.strip() if _signal_name(tree.body) is not None else None
+
+
 def signal_names(text: str) -> list[str]:
     """The signal names ``text`` reads, in order, once each (constants and functions not)."""
     tree = _parse(text)

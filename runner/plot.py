@@ -14,6 +14,7 @@ extension of the output name (``.png``, ``.pdf``, ``.svg``).
 from __future__ import annotations
 
 import os
+import re
 import textwrap
 from dataclasses import dataclass
 
@@ -110,6 +111,27 @@ def split_entries(spec: str) -> list[str]:
             cur += ch
     out.append(cur.strip())
     return [x for x in out if x]
+
+
+def needed(signals: list[str]) -> list[str]:
+    """The signals the ``--signals`` entries read (an expression's names; no ``time``):
+    the columns to read of each run."""
+    from . import expr
+
+    out: list[str] = []
+    for spec in signals:
+        for entry in split_entries(spec):
+            if expr._signal_name_of(entry) is not None:
+                names = [entry]
+            else:
+                try:
+                    names = expr.signal_names(entry)
+                except expr.ExprError as e:
+                    if not re.fullmatch(r"[\w.\[\]]+", entry):
+                        raise DiagramError(f"--signals '{entry}': {e}", CMDLINE) from None
+                    names = [entry]  # a name Python would not parse (a keyword): as it is
+            out += [n for n in names if n != "time" and n not in out]
+    return out
 
 
 def _is_signal(df: pd.DataFrame, entry: str) -> bool:
