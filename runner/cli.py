@@ -338,8 +338,7 @@ def _cmd_plot(a) -> int:
     if a.show:
         plot.pyplot(window=True)  # no window possible: said before the runs are read
     runs = []
-    wanted = [e for s in a.signals for e in plot.split_entries(s)]
-    for r, cols in zip(a.runs, _columns(a.runs, wanted)):
+    for r, cols in zip(a.runs, _columns(a.runs, plot.needed(a.signals))):
         df, meta = store.read_run(r, allow_incomplete=a.incomplete, columns=cols)
         name = os.path.basename(os.path.normpath(r))
         if _flag_incomplete(r, df, meta):
