@@ -308,9 +308,11 @@ def summary(cmp: Comparison, names: tuple[str, str] | None = None, units: dict |
             lines.append(f"  {r['signal']:<{w}}  {u:<{uw}}  {num(r['max_abs']):>11}  "
                          f"{num(r['t_max'], '.6g'):>9}  {num(r['rms']):>9}"
                          + (f"  {r['note']}" if r["note"] else ""))
+    verdict = "the runs match" if cmp.passed else "the runs differ"
+    if not cmp.passed and len(bad) == 0 and cmp.problems:  # (the signals agree, not the rest)
+        verdict = f"the signals match, but {cmp.problems[0]}"
     lines.append(f"{len(compared) - len(bad)} of {len(compared)} compared signals within "
-                 f"rtol={cmp.rtol:g}, atol={cmp.atol:g}: the runs "
-                 f"{'match' if cmp.passed else 'differ'}")
+                 f"rtol={cmp.rtol:g}, atol={cmp.atol:g}: {verdict}")
     return lines
 
 

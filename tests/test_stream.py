@@ -131,7 +131,8 @@ def test_sigkill_mid_run_leaves_a_readable_incomplete_run(tmp_path, capsys):
     assert f"note: {out}: an incomplete run ({len(df)} rows" in capsys.readouterr().err
     assert main(["compare", str(out), str(out), "--incomplete"]) == 1  # flagged as unfinished
     cap = capsys.readouterr()
-    assert "an incomplete run" in cap.err and f"{out}: status 'incomplete'" in cap.out
+    assert "an incomplete run" in cap.err and f"{out}: did not finish: status 'incomplete'" in cap.out
+    assert "the signals match, but run A did not finish" in cap.out
     # the next run into the folder needs --force, as for any run, and replaces it whole
     assert main(["run", str(d), "--out", str(out), "-q", "--t-end", "0.2"]) == 2
     assert "already holds a run" in one_line(capsys)
