@@ -17,6 +17,8 @@ the block declares into its parameters (explicit keys win). Every error is a :cl
 """
 from __future__ import annotations
 
+import functools
+
 import hashlib
 import os
 import re
@@ -66,10 +68,17 @@ class Loaded:
     t_end: float
     step: float
     files: list[str] = field(default_factory=list)
-    # "block.port" -> its unit, or a list of one unit per element (runner/portunits.py)
-    units: dict[str, Any] = field(default_factory=dict)
     block_where: dict[str, Where] = field(default_factory=dict)  # where each block is defined
     conn_where: list[Where] = field(default_factory=list)  # one per system.connections entry
+
+    @functools.cached_property
+    def units(self) -> dict[str, Any]:
+        """"block.port" -> its unit, or a list of one unit per element
+        (:func:`runner.portunits.port_units`; worked out when asked: a search's runs
+        never are)."""
+        from .portunits import port_units
+
+        return port_units(self.system)
 
 
 class _Resolver:
@@ -407,9 +416,8 @@ def load(path: str, overrides: list[str] | tuple = (), t_end: float | None = Non
     system, conn_where = _wire(system, wiring, m, shown, where_block, where_param, errors)
     if errors:
         raise DiagramErrors(errors) if len(errors) > 1 else errors[0]
-    from .portunits import port_units
     return Loaded(system=system, path=path, sha256=sha, params=resolved, t_end=te, step=h,
-                  files=m.files, units=port_units(system), block_where=where_block,
+                  files=m.files, block_where=where_block,
                   conn_where=conn_where)
 
 

@@ -14,6 +14,12 @@ numba, numpy and Python versions. So a new diagram, an include or a structural e
 nothing new; only a new or edited function pays for its own compile. The folder:
 ``$LEGCOSIM_CACHE_DIR``, else ``$XDG_CACHE_HOME/legcosim`` or ``~/.cache/legcosim``.
 
+A kernel is compiled without numba's reference counting (``_nrt=False``) when it can be:
+the arrays it is given belong to the plan, and counting references to them at every call
+(two atomic operations per array) was most of a small kernel's cost; one that makes arrays
+of its own (a temporary ``A @ x``) is compiled with it. The loop passes every array without
+its owner (:mod:`.nbloop`), so nothing is counted either way.
+
 numba semantics chosen to match the interpreted path: ``error_model="numpy"`` (``x / 0.0`` is
 inf, as for numpy scalars), and for kernels outside legcosim ``boundscheck=True`` (an index
 out of range raises IndexError instead of reading memory; :func:`options`). This module imports numba when it is used, not when imported.
@@ -33,7 +39,7 @@ import types as pytypes
 import warnings
 from typing import Callable
 
-_FORMAT = "legcosim kernel 2"  # change to invalidate every cached function
+_FORMAT = "legcosim kernel 3"  # change to invalidate every cached function
 OUTPUTS, UPDATE = "outputs", "update"
 
 
@@ -260,19 +266,24 @@ def address(fn: Callable, which: str) -> int:
     _DIGESTS[id(fn)] = (fn, dkey)
     why = cache_refused()
     folder = os.path.join(cache_dir(), "kernels", dkey)
-    for attempt in (0, 1):
+    nrt, rebuilt = False, False  # without numba's reference counting when it compiles so
+    while True:
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", numba.NumbaWarning)  # (one it cannot cache)
-                disp = numba.njit(sig, cache=why is None, **options(fn))(fn)
+                disp = numba.njit(sig, cache=why is None, _nrt=nrt, **options(fn))(fn)
             break
         except Exception as e:  # noqa: BLE001 - numba's typing errors are many classes
             typing = isinstance(e, numba.core.errors.NumbaError)
-            if attempt == 0 and not typing and why is None and os.path.isdir(folder):
+            if typing and not nrt:  # (it makes arrays or strings: with reference counting)
+                nrt = True
+                continue
+            if not rebuilt and not typing and why is None and os.path.isdir(folder):
                 # a corrupt or truncated cache entry (its own folder): rebuilt, and said
                 shutil.rmtree(folder, ignore_errors=True)
                 notes.append(f"the cached kernel {fn.__module__}.{fn.__qualname__} was "
                              f"unreadable ({type(e).__name__}); compiled it again")
+                rebuilt, nrt = True, False
                 continue
             first = next((ln.strip() for ln in str(e).splitlines() if ln.strip()),
                          type(e).__name__)

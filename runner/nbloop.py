@@ -25,12 +25,22 @@ _OUT_ARGS = (_A, _A, _A, _A, types.float64)
 _UPD_ARGS = (_A, _A, _A, types.float64)
 
 
+def _unowned(context, builder, aryty, value):
+    """The array ``value`` without its owner (meminfo NULL): the callee's reference counting
+    of its arguments (two atomic operations per array per call, most of a small kernel's
+    time) finds nothing to count. The arrays outlive the call: the plan holds them."""
+    ary = cgutils.create_struct_proxy(aryty)(context, builder, value=value)
+    ary.meminfo = cgutils.get_null_value(ary.meminfo.type)
+    return ary._getvalue()
+
+
 def _caller(argtys):
     def codegen(context, builder, sig, args):
         fnty = context.call_conv.get_function_type(types.none, argtys)
         fp = builder.inttoptr(args[0], fnty.as_pointer())
-        status, _ = context.call_conv.call_function(builder, fp, types.none, argtys,
-                                                    args[1:])
+        vals = [_unowned(context, builder, ty, v) if isinstance(ty, types.Array) else v
+                for ty, v in zip(argtys, args[1:])]
+        status, _ = context.call_conv.call_function(builder, fp, types.none, argtys, vals)
         with cgutils.if_unlikely(builder, status.is_error):
             context.call_conv.return_status_propagate(builder, status)
         return context.get_dummy_value()

@@ -91,6 +91,8 @@ def test_a_non_finite_output_fails_the_compiled_run_like_the_interpreted_one():
 OWN = '''
 import math
 
+import numpy as np
+
 from legcosim.blocks.base import Block, Param, Port
 from legcosim.blocks.kernel import Kernel, KernelBlock, KernelStateBlock
 
@@ -126,6 +128,23 @@ class Opaque(KernelBlock, Block):
     in_ports = (Port("u", 1),)
     out_ports = (Port("y", 1),)
     KERNEL = Kernel(opaque_outputs)
+
+
+def norm_outputs(p, s, u, y, t):
+    """y = |A u| for the 2x2 matrix A in p: a temporary array (numba's reference counting)"""
+    v = p.reshape(2, 2) @ np.ascontiguousarray(u)
+    y[0] = math.sqrt(v[0] * v[0] + v[1] * v[1])
+
+
+class Norm(KernelBlock, Block):
+    type_name = "own_norm"
+    in_ports = (Port("u", 2),)
+    out_ports = (Port("y", 1),)
+    params = (Param("A", [[3.0, 0.0], [0.0, 4.0]], kind="matrix"),)
+    KERNEL = Kernel(norm_outputs)
+
+    def pack(self):
+        return list(np.asarray(self.A, dtype=float).ravel()), []
 
 
 class Plain(Block):  # no kernel: Python methods only
@@ -193,6 +212,21 @@ def test_blocks_numba_cannot_compile_or_without_kernel_run_in_python_and_are_nam
     assert "numba cannot compile" in c.info["interpreted"]["o"]
     assert list(c.traces["g.y[1]"].unique()) == [4.0]
     assert list(c.traces["o.y"].unique()) == [0.5]
+
+
+def test_a_kernel_that_makes_arrays_compiles_with_reference_counting(own):
+    """Kernels are compiled without numba's reference counting when they can be (the arrays
+    they get are never theirs to count); one that makes a temporary array needs it, and gets
+    it: it compiles and computes what Python does."""
+    def build():
+        s = System(step=1e-3)
+        s.add("v", Constant(value=[1.0, -2.0]))
+        s.add("n", own.Norm())
+        s.connect("v.y", "n.u")
+        return s
+    a, c, _ = run_both(build, 0.2)
+    assert c.info["interpreted"] == {}
+    assert list(c.traces["n.y"].unique()) == [math.sqrt(3.0 ** 2 + 8.0 ** 2)]
 
 
 def test_the_kernel_cache_is_keyed_by_source_and_survives_the_process(own, tmp_path):
