@@ -44,6 +44,9 @@ PYTHON_ONLY = {("dc_motor", n) for n in ("gear_eff", "tau_c", "b_gear", "omega_c
 # the choices each motor FMU offers: the unit of `ref` is a position or a voltage
 MODES = {"dc_motor": ["position"], "dc_motor_wire": ["position"],
          "dc_motor_voltage": ["voltage"]}
+# ... and the starts: the block's `start: motion` (its input v_ref) is Python-only
+STARTS = {"dc_motor": ["x0", "reference"], "dc_motor_wire": ["x0", "reference"],
+          "dc_motor_voltage": ["x0"]}
 
 
 def _fmu_parameters(path):
@@ -81,7 +84,7 @@ def test_fmu_parameters_equal_the_python_params(project_fmus, version, name, cls
             assert v.type == "Enumeration"
             items = {it.name: int(it.value) for it in v.declaredType.items}
             words = MODES[name] if pname == "mode" else \
-                ["x0"] if (name, pname) == ("dc_motor_voltage", "start") else list(p.choices)
+                STARTS.get(name, list(p.choices)) if pname == "start" else list(p.choices)
             assert items == {w: p.choices.index(w) for w in words}
             start = next(w for w, k in items.items() if k == _start(v))
             assert start == (p.default if p.default in words else words[0])

@@ -142,6 +142,17 @@ class DCMotor(KernelStateBlock, Block):
     load: i = clamp(-ratio*load/Kt, +-i_max), w = -Ktn*i (so tau_hat = ratio*load), before
     the step below.
 
+    ``start: motion`` starts on the reference *in motion*, for a load that is already moving at
+    t = 0 (the thesis' Case2: constant-speed walking, Sec. 4.2, begins with the hip in motion,
+    so the plant starts with the reference joint rates). It adds the feedthrough input
+    ``v_ref``, the reference's output-side rate, read at t = 0 only: the first ``outputs``
+    sets theta = ref/ratio and omega = v_ref/ratio; the first ``update`` starts in steady
+    motion at that speed under the first load, i = clamp((b_m*omega - ratio*load)/Kt, +-i_max)
+    (b_m = b + b_gear; J omega' = 0), the observer at its steady state
+    w = -Ktn*i - g_dob*Jn*omega (so tau_hat = -Ktn*i, the load less the friction), and
+    r_prev = r - omega*dt (the PD's velocity term starts at zero, not at -Kd*omega). With
+    v_ref(0) = 0 it is ``start: reference`` exactly.
+
     **update(t, ref, load)**, in this order (all scalar float operations)::
 
         th, om, i   = state
@@ -241,8 +252,9 @@ class DCMotor(KernelStateBlock, Block):
         Param("x0", 0.0, "m|rad", "initial output position (start: x0)"),
         Param("start", "x0", "", "'x0': start at rest at x0 with no current; 'reference': "
               "start in static equilibrium on the reference (position mode): x = ref(0), "
-              "i and the observer holding the load of the first sample", kind="str",
-              choices=("x0", "reference")),
+              "i and the observer holding the load of the first sample; 'motion': as "
+              "'reference' but moving at the input v_ref(0), for a load in motion at t = 0 "
+              "(Case2)", kind="str", choices=("x0", "reference", "motion")),
         Param("dob", True, "", "enable the disturbance observer compensation", kind="bool"),
         Param("mode", "position", "", "'position': ref is a position, the PD/DOB/current "
               "loops run; 'voltage': ref is the voltage command (open loop, limits still "
@@ -266,12 +278,16 @@ class DCMotor(KernelStateBlock, Block):
 
     def __init__(self, name: str = "", dt: float = 1e-3, **values):
         super().__init__(name, dt, **values)
-        if self.start == "reference":
+        if self.start in ("reference", "motion"):
             if self.mode != "position":
-                raise BlockError("start: reference needs mode: position", "start")
+                raise BlockError(f"start: {self.start} needs mode: position", "start")
             ref, load = type(self).in_ports
             self.in_ports = (Port(ref.name, ref.width, ref.unit, ref.doc + "; read at t = 0 "
                                   "for the initial position", feedthrough=True), load)
+            if self.start == "motion":
+                self.in_ports += (Port("v_ref", 1, "m/s|rad/s", "output-side rate of the "
+                                       "reference, read at t = 0 only for the initial speed "
+                                       "(start: motion)", feedthrough=True),)
 
     def setup(self) -> None:
         dt = self.dt
@@ -306,7 +322,8 @@ class DCMotor(KernelStateBlock, Block):
         self._V = 0.0
         self._rprev = 0.0
         self._first = True
-        self._pending = self.start == "reference"
+        self._pending = self.start in ("reference", "motion")
+        self._b_m = self.b + self.b_gear
 
     def gear_torque(self, tau: float, om: float) -> float:
         """The load torque ``tau`` (= ratio*load, signed like theta) as the motor feels it
@@ -325,12 +342,13 @@ class DCMotor(KernelStateBlock, Block):
     P_NAMES = ("ratio", "_inv_ratio", "_inv_dt", "_Kp", "_Kd", "_Jn", "_Ktn", "_gJn", "_ag",
                "_1mag", "R", "Ke", "Kc", "Kt", "i_max", "V_max", "_p01", "_p02", "_p11",
                "_p12", "_p21", "_p22", "_g0V", "_g0T", "_g1V", "_g1T", "_g2V", "_g2T",
-               "gear_eff", "tau_c", "omega_c")
+               "gear_eff", "tau_c", "omega_c", "_b_m")
     S_NAMES = ("th", "om", "i", "w", "V", "rprev", "first", "pending")
 
     def pack(self):
         flags = [1.0 if self.mode == "position" else 0.0, 1.0 if self.dob else 0.0,
-                 1.0 if self.start == "reference" else 0.0, 1.0 if self._gear else 0.0]
+                 1.0 if self.start in ("reference", "motion") else 0.0,
+                 1.0 if self._gear else 0.0, 1.0 if self.start == "motion" else 0.0]
         p = [float(getattr(self, n)) for n in self.P_NAMES] + flags
         s = [self._th, self._om, self._i, self._w, self._V, self._rprev,
              1.0 if self._first else 0.0, 1.0 if self._pending else 0.0]
@@ -339,10 +357,10 @@ class DCMotor(KernelStateBlock, Block):
     KERNEL = None  # set below the class: Kernel(motor_outputs, motor_update)
 
 
-# the layout of p and s (DCMotor.P_NAMES, then four flags; DCMotor.S_NAMES)
+# the layout of p and s (DCMotor.P_NAMES, then five flags; DCMotor.S_NAMES)
 (RATIO, INV_RATIO, INV_DT, KP, KD, JN, KTN, GJN, AG, ONE_M_AG, R, KE, KC, KT, I_MAX, V_MAX,
- P01, P02, P11, P12, P21, P22, G0V, G0T, G1V, G1T, G2V, G2T, GEAR_EFF, TAU_C, OMEGA_C,
- POSITION, DOB, START_REF, GEAR) = range(35)
+ P01, P02, P11, P12, P21, P22, G0V, G0T, G1V, G1T, G2V, G2T, GEAR_EFF, TAU_C, OMEGA_C, B_M,
+ POSITION, DOB, START_REF, GEAR, START_MOTION) = range(37)
 TH, OM, I, W, VL, RPREV, FIRST, PENDING = range(8)
 
 
@@ -351,6 +369,8 @@ def motor_outputs(p, s, u, y, t):
     reference``, the initial position from the reference at the first call)."""
     if s[PENDING] != 0.0:  # start on the reference (feedthrough at t = 0 only)
         s[TH] = u[0] * p[INV_RATIO]
+        if p[START_MOTION] != 0.0:  # ... moving at its rate
+            s[OM] = u[2] * p[INV_RATIO]
         s[PENDING] = 0.0
     om = s[OM]
     y[0] = p[RATIO] * s[TH]
@@ -373,7 +393,16 @@ def motor_update(p, s, u, t):
         if s[FIRST] != 0.0:
             s[RPREV] = r
             s[FIRST] = 0.0
-            if p[START_REF] != 0.0:  # static equilibrium under the first load
+            if p[START_MOTION] != 0.0:  # steady motion at omega under the first load
+                t0 = p[RATIO] * u[1]
+                if p[GEAR] != 0.0:
+                    t0 = gear_torque_core(t0, om, p[GEAR_EFF], p[TAU_C], p[OMEGA_C])
+                i = min(max((p[B_M] * om - t0) / p[KT], -i_max), i_max)
+                s[I] = i
+                s[W] = -p[KTN] * i - p[GJN] * om
+                tau_hat = -p[KTN] * i
+                s[RPREV] = r - om / p[INV_DT]
+            elif p[START_REF] != 0.0:  # static equilibrium under the first load
                 t0 = p[RATIO] * u[1]
                 if p[GEAR] != 0.0:
                     t0 = gear_torque_core(t0, 0.0, p[GEAR_EFF], p[TAU_C], p[OMEGA_C])

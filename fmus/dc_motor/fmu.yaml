@@ -17,6 +17,8 @@ stand_ins:
   Jn: {start: 0.0, min: 0, means: J}
   Ktn: {start: 0.0, min: 0, means: Kt}
 ports_with: {start: reference}
+# The block's `start: motion` (a load already moving at t = 0: Case2) is Python-only: its
+# extra input v_ref is not in model.c, so the variants below offer x0 and reference.
 # With start = reference the initial position is the reference input (read in initialization
 # mode); the other outputs start at 0.
 initialDependencies: {x: [ref, x0, ratio, start], v: [], i: [], V: [], tau_hat: []}
@@ -26,11 +28,11 @@ variants:
   dc_motor:
     description: "Joint drive (ratio = 1/N rad/rad): positions in rad, load in N m."
     units: {m|rad: rad, m/s|rad/s: rad/s, N|N m: N m, m/rad|rad/rad: rad/rad, m|rad|V: rad}
-    choices: {mode: [position]}
+    choices: {mode: [position], start: [x0, reference]}
   dc_motor_wire:
     description: "Wire drive (ratio = r_p/N m/rad): positions in m, load in N."
     units: {m|rad: m, m/s|rad/s: m/s, N|N m: N, m/rad|rad/rad: m/rad, m|rad|V: m}
-    choices: {mode: [position]}
+    choices: {mode: [position], start: [x0, reference]}
   dc_motor_voltage:
     description: "Open-loop joint drive (mode voltage): ref is the voltage command in V."
     units: {m|rad: rad, m/s|rad/s: rad/s, N|N m: N m, m/rad|rad/rad: rad/rad, m|rad|V: V}

@@ -1,0 +1,84 @@
+"""dc_motor ``start: motion`` and the Case2 start (issue: a clean start).
+
+Case2 walks at constant speed, so its plants start moving (Sec. 4.2); its motors start on the
+reference at the reference's rate with the current that holds the first load. The block test
+checks that this state is a steady motion of the exact motor model under a ramp reference and
+a constant load; the diagram tests check that no motor starts with a current spike."""
+
+import numpy as np
+import pytest
+
+import legcosim
+from legcosim.blocks.leg.motor import DCMotor
+
+DT = 1e-4
+Kt, b = 0.0302, 3.5077e-6
+
+
+def _motor(start):
+    m = DCMotor(dt=DT, ratio=1.0 / 34.2, start=start)
+    m.setup()
+    return m
+
+
+def _run(m, x0, v, load, n, with_v=True):
+    ys = []
+    for k in range(n):
+        u = (x0 + v * k * DT, load) + ((v,) if with_v else ())
+        ys.append(m.outputs(k * DT, *u))
+        m.update(k * DT, *u)
+    return np.array(ys)
+
+
+def test_start_in_motion_is_a_steady_motion_of_the_motor():
+    # a joint reference moving at 1.03 rad/s (Case2's swing hip) under a constant 1.7 N m
+    # load: the motor starts at the reference's speed, holding the load, and stays there
+    ratio, v, load = 1.0 / 34.2, 1.03, -1.7
+    ys = _run(_motor("motion"), 0.3, v, load, 500)
+    om = v / ratio
+    i_steady = (b * om - ratio * load) / Kt          # J om' = Kt i + tau_ex - b om = 0
+    assert ys[0, 1] == v
+    assert np.max(np.abs(ys[1:, 2] - i_steady)) < 1e-6 * abs(i_steady)
+    assert np.max(np.abs(ys[:, 1] - v)) < 1e-9
+    assert np.max(np.abs(ys[:, 0] - (0.3 + v * DT * np.arange(500)))) < 1e-9
+    # started at rest instead (start: reference) the same motor jumps to its 5 A limit
+    ys_rest = _run(_motor("reference"), 0.3, v, load, 500, with_v=False)
+    assert np.max(np.abs(ys_rest[:, 2])) > 0.99 * 5.0
+
+
+def test_start_in_motion_at_zero_speed_is_start_reference_bit_for_bit():
+    a = _run(_motor("motion"), 0.2, 0.0, 0.8, 300)
+    b_ = _run(_motor("reference"), 0.2, 0.0, 0.8, 300, with_v=False)
+    assert np.array_equal(a, b_)
+
+
+def _currents(diagram):
+    r = legcosim.run(diagram, set={"force.F": 0, "sim.log_step": 1e-4, "sim.t_end": 0.3})
+    assert r.status == "ok"
+    tr = r.traces
+    t = tr.index.values
+    cols = [c for c in tr.columns if c.startswith("m") and c.endswith(".i")]
+    early = tr[cols].abs()[t <= 0.01].max()
+    late = tr[cols].abs()[(t >= 0.1) & (t <= 0.3)].max()
+    return tr, early, late
+
+
+@pytest.mark.parametrize("diagram", ["case1_conventional", "case1_muscle", "case2_muscle"])
+def test_no_current_spike_at_the_start(diagram):
+    # the largest motor current over the first 10 ms is at most 1.5x the largest over
+    # 0.1-0.3 s (before Case2 started in motion: every stance motor at its 5 A limit, 3.2x)
+    _tr, early, late = _currents(diagram)
+    assert early.max() <= 1.5 * late.max()
+    assert early.max() < 0.9 * 5.0                  # no motor at its limit
+
+
+def test_case2_conventional_starts_without_a_spike():
+    tr, early, late = _currents("case2_conventional")
+    stance = ["m_st_ank.i", "m_st_kne.i"]
+    assert early[stance].max() <= 1.5 * late[stance].max()
+    # the swing hip starts on its own demand: the inverse dynamics' torque at the start pose
+    # (the swing leg's weight, hanging 10 deg back) is larger than anything it needs at
+    # 0.1-0.3 s; the motor carries that torque from the first sample, no more
+    i_demand = abs(tr["id_sw.tau[0]"].iloc[0]) / (Kt * 34.2)
+    assert early["m_sw_hip.i"] <= 1.02 * i_demand
+    assert early.max() < 0.9 * 5.0                  # no motor at its limit
