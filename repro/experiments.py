@@ -23,6 +23,9 @@ DIAGRAM_DIR = os.path.normpath(os.path.join(HERE, os.pardir, "diagrams"))
 MODELS = ("case1_conventional", "case1_muscle", "case2_conventional", "case2_muscle")
 MONO = "case1_mono_only"
 T_ON = 0.3
+#: the tracking error is read after the first 0.1 s, as the thesis' tracking figures read
+#: (Sec. 4.3.1: "the reason why there is a tracking error in the first 0.1s is ...")
+TRACK_FROM = 0.1
 
 #: the thesis' numbers (Sec. 4.3-4.4, Appendix C, Table 4.3), in N, mm and units of tau_max
 THESIS = {

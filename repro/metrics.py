@@ -33,21 +33,45 @@ def deflection(traces, t0: float, t1: float) -> dict:
                 dx_end_mm=float(dx[-1]), dz_end_mm=float(dz[-1]))
 
 
+def _window_end(a: dict, b: dict) -> float:
+    """The end of Sec. 4.3.2's common window: the first failure of either run (the end of the
+    shorter run if neither fails)."""
+    fails = [r["failed_at"] for r in (a, b) if r.get("failed_at") is not None]
+    if fails:
+        return float(min(fails))
+    return float(min(r["traces"]["time"].iloc[-1] for r in (a, b)))
+
+
 def biarticular(runs: dict, forces=(80.0, 90.0)) -> dict:
     """results.json ``biarticular``: for each force, Case1 without (case1_mono_only) and with
-    e5 (case1_muscle), max |hip.x - ref.x| over the whole step (mm; runs with fail.stop=false
-    go on after failing) and the failure time (None if the run passes)."""
+    e5 (case1_muscle). ``common_window``: max |hip.x - ref.x| and max |hip.z - ref.z| (mm)
+    from the force's onset to the first failure of either leg (``window_s``; the window
+    ``self_stability`` uses, before a leg collapses), the comparable headline;
+    ``whole_step``: max |dx| over the whole step (runs with fail.stop=false go on after
+    failing). Each with the failure time (None if the run passes)."""
     out = {}
     for F in forces:
+        a, b = runs.get((MONO, float(F))), runs.get(("case1_muscle", float(F)))
         row = {}
+        if a is not None and b is not None:
+            w1 = _window_end(a, b)
+            cw = dict(window_s=[T_ON, w1])
+            for key, r in (("mono_only", a), ("mono_bi", b)):
+                d = deflection(r["traces"], T_ON, w1)
+                cw[key] = dict(max_abs_dx_mm=d["max_dx_mm"], max_abs_dz_mm=d["max_dz_mm"],
+                               failed_at_s=r["failed_at"])
+            row["common_window"] = cw
+        whole = {}
         for key, model in (("mono_only", MONO), ("mono_bi", "case1_muscle")):
             r = runs.get((model, float(F)))
             if r is None:
                 continue
             tr = r["traces"]
             dx = 1e3 * (tr["hip.x"].to_numpy() - tr["ref.x"].to_numpy())
-            row[key] = dict(max_abs_dx_mm=float(np.max(np.abs(dx))) if dx.size else None,
-                            failed_at_s=r["failed_at"])
+            whole[key] = dict(max_abs_dx_mm=float(np.max(np.abs(dx))) if dx.size else None,
+                              failed_at_s=r["failed_at"])
+        if whole:
+            row["whole_step"] = whole
         out[f"{F:g}"] = row
     return out
 
@@ -61,9 +85,7 @@ def self_stability(runs: dict) -> list[dict]:
         a, b = runs.get((MONO, F)), runs.get(("case1_muscle", F))
         if a is None or b is None:
             continue
-        t_end = float(a["traces"]["time"].iloc[-1])
-        fails = [r["failed_at"] for r in (a, b) if r["failed_at"] is not None]
-        w1 = min(fails) if fails else t_end
+        w1 = _window_end(a, b)
         rows.append(dict(F=F, window_s=[T_ON, w1],
                          without_e5=dict(status=a["status"], failed_at=a["failed_at"],
                                          **deflection(a["traces"], T_ON, w1)),

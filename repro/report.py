@@ -25,7 +25,7 @@ from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 import numpy as np
 
 from .experiments import (FIGURE_RUNS, FULL, KEEP, MODELS, MONO, QUICK, QUICK_GROUPS,  # noqa: F401
-                          T_ON, THESIS, Config, calibration_row, calibration_spec,
+                          T_ON, THESIS, TRACK_FROM, Config, calibration_row, calibration_spec,
                           diagram_path, read_limits, run_figure_jobs, run_model, run_searches,
                           sensitivity_rows, sensitivity_specs, threshold_row, threshold_spec,
                           known_middle, kernel_jobs, warm_up, _map, readings_rows, readings_specs,
@@ -38,9 +38,8 @@ from .text import _fmt, discussion, orderings, render_readme  # noqa: F401
 # output
 # ---------------------------------------------------------------------------------------------
 
-RESULT_KEYS = ("threshold_N", "tracking_error_mm", "fail_200N", "fail_75N_case2", "biarticular",
-               "table_4_3",
-               "thesis", "calibration", "wall_s")
+RESULT_KEYS = ("threshold_N", "tracking_error_mm", "tracking_error_whole_step_mm", "fail_200N",
+               "fail_75N_case2", "biarticular", "table_4_3", "thesis", "calibration", "wall_s")
 
 
 def _clean(o):
@@ -201,9 +200,10 @@ def _from_runs(out: str, runs: dict, limits: dict, cfg: Config) -> dict:
     t0 = time.perf_counter()
     zero = {m: runs[(m, 0.0)] for m in MODELS + (MONO,) if (m, 0.0) in runs}
     track = {m: tracking_error_mm(zero[m]["traces"]) for m in MODELS}
-    track_late = {m: tracking_error_mm(zero[m]["traces"], 0.1) for m in MODELS}
+    # as the thesis' tracking figures read: after the first 0.1 s (Sec. 4.3.1)
+    track_late = {m: tracking_error_mm(zero[m]["traces"], TRACK_FROM) for m in MODELS}
     if MONO in zero:
-        track_late[MONO] = tracking_error_mm(zero[MONO]["traces"], 0.1)
+        track_late[MONO] = tracking_error_mm(zero[MONO]["traces"], TRACK_FROM)
 
     def failed(m, F):
         r = runs.get((m, float(F)))
@@ -366,7 +366,9 @@ def reproduce(out: str = "report", workers: int | None = None, quick: bool = Fal
                        tau_conv_Nm=limits["tau_conv"], T_muscle_Nm=limits["T_muscle"],
                        rederived=cal)
     wall = time.perf_counter() - t_start
-    results = dict(threshold_N=threshold_N, tracking_error_mm=track, fail_200N=fail_200,
+    results = dict(threshold_N=threshold_N,
+                   tracking_error_mm={m: track_late[m] for m in MODELS},
+                   tracking_error_whole_step_mm=track, fail_200N=fail_200,
                    fail_75N_case2=fail_75, biarticular=biarticular(runs), table_4_3=table,
                    thesis={k: THESIS[k] for k in ("threshold_N", "tracking_error_mm",
                                                   "fail_200N", "fail_75N_case2", "table_4_3")},

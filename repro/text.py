@@ -59,12 +59,12 @@ def orderings(results: dict, details: dict, runs: dict) -> list[dict]:
         rows.append((f"{c}: conventional tracks better than muscle at F = 0",
                      te[f"{c}_conventional"] < te[f"{c}_muscle"]))
         rows.append((f"{c}: muscle tracking error < 2 mm at F = 0", te[f"{c}_muscle"] < 2.0))
-    for s in details["self_stability"]:
-        if s["F"] in (80.0, 90.0):
-            a, b = s["without_e5"]["max_dx_mm"], s["with_e5"]["max_dx_mm"]
-            ok = None if a is None or b is None else bool(b < 0.9 * a)
-            rows.append((f"{s['F']:g} N: e5 reduces the hip x deflection (Sec. 4.3.2; by > 10 %)",
-                         ok))
+    for F, row in sorted((results.get("biarticular") or {}).items(), key=lambda kv: float(kv[0])):
+        cw = row.get("common_window") or {}
+        a_, b_ = ((cw.get(k) or {}).get("max_abs_dx_mm") for k in ("mono_only", "mono_bi"))
+        ok = None if a_ is None or b_ is None else bool(b_ <= 0.5 * a_)
+        rows.append((f"{F} N: e5 at least halves the hip x deflection over the common window "
+                     "(Sec. 4.3.2)", ok))
     from .limits import onset_claims
     rows += onset_claims((details.get("case2_limits") or {}).get("onset_deflection") or [])
     return [dict(claim=c, holds=h) for c, h in rows]
@@ -154,13 +154,15 @@ def render_readme(results: dict, details: dict, runs: dict, cfg: Config) -> str:
               f"{'fails' if c2[1]['status'] != 'ok' else 'passes'} |")
     a("")
     a("### Tracking error at F = 0 (thesis: muscle < 2 mm, conventional smaller)\n")
-    a("Max |hip - reference| over the step (Euclidean), and after the first 0.1 s (the thesis "
-      "attributes its early error to the initialisation of the muscle torques):\n")
-    a("| model | max error [mm] | max error, t >= 0.1 s [mm] |")
+    a("Max |hip - reference| (Euclidean) after the first 0.1 s, as the thesis' tracking "
+      "figures read (it attributes its early error to the initialisation of the muscle "
+      "torques; `results.json` `tracking_error_mm`), and over the whole step "
+      "(`tracking_error_whole_step_mm`):\n")
+    a("| model | max error, t >= 0.1 s [mm] | max error, whole step [mm] |")
     a("|---|---:|---:|")
     for m in MODELS:
-        a(f"| {m} | {results['tracking_error_mm'][m]:.3f} | "
-          f"{details['tracking_error_after_0p1s_mm'][m]:.3f} |")
+        a(f"| {m} | {results['tracking_error_mm'][m]:.4f} | "
+          f"{results['tracking_error_whole_step_mm'][m]:.4f} |")
     a("")
     # table 4.3
     a("### Table 4.3 (units of tau_max; `blocks.leg.allocation.table_4_3`)\n")
@@ -319,7 +321,8 @@ def render_readme(results: dict, details: dict, runs: dict, cfg: Config) -> str:
         a(line)
     a(discussion(results, details, runs))
     a("## Files\n")
-    a("`results.json` (the headline numbers: `threshold_N`, `tracking_error_mm`, `fail_200N`, "
+    a("`results.json` (the headline numbers: `threshold_N`, `tracking_error_mm` (after 0.1 s), "
+      "`tracking_error_whole_step_mm`, `fail_200N`, "
       "`fail_75N_case2`, `biarticular`, `table_4_3`, `thesis`, `calibration`, `wall_s`), `details.json` "
       "(brackets, every run's status, the static analysis, polytope vertices, timing) and the "
       "PNG figures above.\n")
@@ -495,22 +498,34 @@ def discussion(results: dict, details: dict, runs: dict) -> str:
     bia = results.get("biarticular") or {}
     parts, halves = [], []
     for F, row in sorted(bia.items(), key=lambda kv: float(kv[0])):
-        mo, mb = row.get("mono_only"), row.get("mono_bi")
+        cw = row.get("common_window") or {}
+        mo, mb = cw.get("mono_only"), cw.get("mono_bi")
         if not mo or not mb or mo["max_abs_dx_mm"] is None or mb["max_abs_dx_mm"] is None:
             continue
+        w0, w1 = cw["window_s"]
         halves.append(mb["max_abs_dx_mm"] <= 0.5 * mo["max_abs_dx_mm"])
-        parts.append(f"at {F} N max |dx| {mo['max_abs_dx_mm']:.1f} mm without e5 (fails at "
-                     f"{_fmt(mo['failed_at_s'], '.2f', 'none')} s) and "
-                     f"{mb['max_abs_dx_mm']:.1f} mm with e5 (fails at "
-                     f"{_fmt(mb['failed_at_s'], '.2f', 'none')} s)")
+        ws = (row.get("whole_step") or {})
+        whole = ""
+        if ws.get("mono_only") and ws.get("mono_bi"):
+            whole = (f"; over the whole step, the runs going on after failing, "
+                     f"{ws['mono_only']['max_abs_dx_mm']:.1f} / "
+                     f"{ws['mono_bi']['max_abs_dx_mm']:.1f} mm")
+        parts.append(f"at {F} N, over {w0:.2f}..{w1:.3f} s, max |dx| "
+                     f"{mo['max_abs_dx_mm']:.2f} mm and max |dz| {mo['max_abs_dz_mm']:.2f} mm "
+                     f"without e5 (fails at {_fmt(mo['failed_at_s'], '.3f', 'none')} s), "
+                     f"{mb['max_abs_dx_mm']:.2f} mm and {mb['max_abs_dz_mm']:.2f} mm with e5 "
+                     f"(fails at {_fmt(mb['failed_at_s'], '.3f', 'none')} s){whole}")
     if parts:
-        verdict = ("e5 at least halves the x deflection, as the thesis' Fig. 4.12-4.14 show"
-                   if all(halves) else "e5 does **not** halve the x deflection at every force"
-                   if any(halves) else "e5 does **not** halve the x deflection")
+        verdict = ("with e5 the x deflection is at most half of that without, as the thesis' "
+                   "Fig. 4.12-4.14 show" if all(halves) else
+                   "e5 does **not** halve the x deflection at every force" if any(halves)
+                   else "e5 does **not** halve the x deflection")
         a("**Sec. 4.3.2, with and without the biarticular e5** (`results.json` "
-          "`biarticular`: Case1, max |hip.x - ref.x| over the whole step, the runs going on "
-          "after failing). Both legs keep the pairs #1-#4 and differ only by e5. Measured: "
-          + "; ".join(parts) + f": {verdict}. "
+          "`biarticular`: Case1, the hip's x and z deflection over the common window from "
+          "the force's onset to the first failure of either leg, before a leg collapses; "
+          "the thesis' Fig. 4.12/4.13 show x and z). Both legs keep the pairs #1-#4 and "
+          "differ only by e5. Measured: "
+          + "; ".join(parts) + f". Claim checked: {verdict}. "
           + (f"Without e5 the leg carries only "
              f"{_fmt(det[MONO]['threshold'], '.1f', '< ' + format(det[MONO]['lo'], 'g'))} N: "
              "in the second half of the step both joint torques are positive and the ankle "
@@ -522,19 +537,21 @@ def discussion(results: dict, details: dict, runs: dict) -> str:
     ok2 = te["case1_muscle"] < 2.0 and te["case2_muscle"] < 2.0
     conv_better = (te["case1_conventional"] < te["case1_muscle"]
                    and te["case2_conventional"] < te["case2_muscle"])
-    a(f"**Tracking at F = 0** (the default controllers). Muscle model {te['case1_muscle']:.3f} / "
-      f"{te['case2_muscle']:.3f} mm (Case1 / Case2), conventional {te['case1_conventional']:.3f}"
-      f" / {te['case2_conventional']:.3f} mm: the thesis' '< 2 mm' "
+    a(f"**Tracking at F = 0** (the default controllers; max |hip - reference| after the first "
+      f"0.1 s, as the thesis' figures read). Muscle model {te['case1_muscle']:.4f} / "
+      f"{te['case2_muscle']:.4f} mm (Case1 / Case2), conventional "
+      f"{te['case1_conventional']:.4f} / {te['case2_conventional']:.4f} mm: the thesis' '< 2 mm' "
       + ("holds" if ok2 else "does **not** hold") + " and its ordering 'conventional tracks "
       "better' " + ("holds" if conv_better else "does **not** hold") + ". What makes both "
       "errors smaller than the thesis' is the feed-forward: the torque demand is the exact "
       "inverse dynamics of the plant (Eq. 3.12-3.15 re-derived), every motor has a "
       "disturbance observer (3000 rad/s) that removes most of the rest, each muscle reference "
       "starts at its steady state (no initialisation transient, the thesis' explanation of "
-      "its early error), and the plant is the rigid-body leg rather than the thesis' "
+      "its early error), every motor starts in the state of its load (in Case2, which "
+      "begins in motion, at the reference's speed: `dc_motor` `start: motion`), and the plant is the rigid-body leg rather than the thesis' "
       "deflection approximation. The controllers are not weakened to match."
-      + (f" The two models differ by {abs(te['case1_conventional'] - te['case1_muscle']):.3f} / "
-         f"{abs(te['case2_conventional'] - te['case2_muscle']):.3f} mm, far below what the "
+      + (f" The two models differ by {abs(te['case1_conventional'] - te['case1_muscle']):.4f} / "
+         f"{abs(te['case2_conventional'] - te['case2_muscle']):.4f} mm, far below what the "
          "thesis' figures resolve." if max(te.values()) < 0.5 else "") + "\n")
     f75, f200 = results["fail_75N_case2"], results["fail_200N"]
 

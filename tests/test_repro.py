@@ -260,8 +260,9 @@ def test_report_writes_exactly_the_required_keys(tmp_path):
                         figures=False, calibrate=False, mono_threshold=False)
     readme = report.reproduce(str(tmp_path), workers=1, config=cfg)
     res = json.loads((tmp_path / "results.json").read_text())
-    assert set(res) == {"threshold_N", "tracking_error_mm", "fail_200N", "fail_75N_case2",
-                        "biarticular", "table_4_3", "thesis", "calibration", "wall_s"}
+    assert set(res) == {"threshold_N", "tracking_error_mm", "tracking_error_whole_step_mm",
+                        "fail_200N", "fail_75N_case2", "biarticular", "table_4_3", "thesis",
+                        "calibration", "wall_s"}
     assert set(res["biarticular"]) == {"80", "90"}        # no 80/90 N runs in this config
     four = {"case1_conventional", "case1_muscle", "case2_conventional", "case2_muscle"}
     assert set(res["threshold_N"]) == four and set(res["tracking_error_mm"]) == four
@@ -269,7 +270,9 @@ def test_report_writes_exactly_the_required_keys(tmp_path):
     assert set(res["fail_75N_case2"]) == {"conventional", "muscle"}
     assert all(v == 20.0 for v in res["threshold_N"].values())     # nothing failed by 0.05 s
     assert all(v is False for v in res["fail_200N"].values())
-    assert all(0.0 <= v < 5.0 for v in res["tracking_error_mm"].values())
+    assert all(0.0 <= v < 5.0 for v in res["tracking_error_whole_step_mm"].values())
+    # tracking_error_mm is read after 0.1 s: a 0.05 s run has no such sample
+    assert all(v is None for v in res["tracking_error_mm"].values())
     assert res["calibration"]["parameter"] == "gear.N_conv"
     assert res["calibration"]["value"] == pytest.approx(34.2)
     assert res["thesis"]["threshold_N"]["case2_muscle"] == 70.0
@@ -280,20 +283,32 @@ def test_report_writes_exactly_the_required_keys(tmp_path):
         report.write_results(str(tmp_path / "x.json"), dict(res, extra=1))
 
 
-def test_biarticular_metric_is_the_largest_x_deviation_over_the_step():
+def test_biarticular_metric_over_the_common_window_and_the_whole_step():
     import pandas as pd
 
     from legcosim.repro import metrics
 
-    t = np.linspace(0.0, 1.0, 101)
+    t = np.linspace(0.0, 1.0, 1001)
     ref = 0.05 * t
     runs = {}
-    for model, amp, fail in (("case1_mono_only", 0.012, 0.61), ("case1_muscle", 0.004, None)):
-        tr = pd.DataFrame({"time": t, "ref.x": ref, "hip.x": ref - amp * np.sin(np.pi * t)})
+    # without e5: x runs off linearly after the onset (fails at 0.61 s), z sags half as much;
+    # with e5: a bump of 4 mm, 2 mm in z, no failure
+    for model, dx, dz, fail in (
+            ("case1_mono_only", 0.02 * np.clip(t - 0.3, 0, None), 0.01 * np.clip(t - 0.3, 0, None),
+             0.61),
+            ("case1_muscle", 0.004 * np.sin(np.pi * t), 0.002 * np.sin(np.pi * t), None)):
+        tr = pd.DataFrame({"time": t, "ref.x": ref, "hip.x": ref - dx, "ref.z": 0.39 + 0 * t,
+                           "hip.z": 0.39 - dz})
         runs[(model, 80.0)] = dict(traces=tr, failed_at=fail)
     out = metrics.biarticular(runs)
-    assert out["80"]["mono_only"]["max_abs_dx_mm"] == pytest.approx(12.0)
-    assert out["80"]["mono_bi"]["max_abs_dx_mm"] == pytest.approx(4.0)
-    assert out["80"]["mono_only"]["failed_at_s"] == 0.61
-    assert out["80"]["mono_bi"]["failed_at_s"] is None
+    cw = out["80"]["common_window"]
+    assert cw["window_s"] == [0.3, 0.61]
+    assert cw["mono_only"]["max_abs_dx_mm"] == pytest.approx(0.02 * 0.31 * 1e3)
+    assert cw["mono_only"]["max_abs_dz_mm"] == pytest.approx(0.01 * 0.31 * 1e3)
+    assert cw["mono_bi"]["max_abs_dx_mm"] == pytest.approx(4.0)       # sin peaks at 0.5 s
+    assert cw["mono_bi"]["max_abs_dz_mm"] == pytest.approx(2.0)
+    assert cw["mono_only"]["failed_at_s"] == 0.61 and cw["mono_bi"]["failed_at_s"] is None
+    whole = out["80"]["whole_step"]
+    assert whole["mono_only"]["max_abs_dx_mm"] == pytest.approx(0.02 * 0.7 * 1e3)
+    assert whole["mono_bi"]["max_abs_dx_mm"] == pytest.approx(4.0)
     assert out["90"] == {}

@@ -5,6 +5,8 @@ reference at the reference's rate with the current that holds the first load. Th
 checks that this state is a steady motion of the exact motor model under a ramp reference and
 a constant load; the diagram tests check that no motor starts with a current spike."""
 
+import functools
+
 import numpy as np
 import pytest
 
@@ -52,10 +54,15 @@ def test_start_in_motion_at_zero_speed_is_start_reference_bit_for_bit():
     assert np.array_equal(a, b_)
 
 
-def _currents(diagram):
-    r = legcosim.run(diagram, set={"force.F": 0, "sim.log_step": 1e-4, "sim.t_end": 0.3})
+@functools.lru_cache(maxsize=None)
+def _zero_force(diagram):
+    r = legcosim.run(diagram, set={"force.F": 0, "sim.log_step": 1e-4})
     assert r.status == "ok"
-    tr = r.traces
+    return r.traces
+
+
+def _currents(diagram):
+    tr = _zero_force(diagram)
     t = tr.index.values
     cols = [c for c in tr.columns if c.startswith("m") and c.endswith(".i")]
     early = tr[cols].abs()[t <= 0.01].max()
@@ -82,3 +89,19 @@ def test_case2_conventional_starts_without_a_spike():
     i_demand = abs(tr["id_sw.tau[0]"].iloc[0]) / (Kt * 34.2)
     assert early["m_sw_hip.i"] <= 1.02 * i_demand
     assert early.max() < 0.9 * 5.0                  # no motor at its limit
+
+
+def test_tracking_after_0p1s_conventional_better_than_muscle_in_both_cases():
+    # results.json tracking_error_mm: max Euclidean hip error after 0.1 s (as the thesis'
+    # figures read), never above the whole step's; the thesis: conventional tracks better
+    from legcosim.repro.metrics import tracking_error_mm
+
+    err = {}
+    for d in ("case1_conventional", "case1_muscle", "case2_conventional", "case2_muscle"):
+        full = _zero_force(d)
+        tr = {"time": full.index.to_series()}
+        tr.update({k: full[k] for k in ("hip.x", "hip.z", "ref.x", "ref.z")})
+        err[d] = tracking_error_mm(tr, 0.1)
+        assert 0.0 < err[d] <= tracking_error_mm(tr)
+    assert err["case1_conventional"] < err["case1_muscle"]
+    assert err["case2_conventional"] < err["case2_muscle"]
