@@ -331,6 +331,11 @@ class Block:
         """``(time, reason)`` if this block judged the run failed without stopping it."""
         return None
 
+    def failure_sample(self) -> dict | None:
+        """The sample that failed the run, as numbers (a monitor's ``{"t", "value",
+        "limit", ...}``), for ``run.json`` and sweep rows; None: the block states none."""
+        return None
+
     def stop_request(self) -> tuple[float, str] | None:
         """``(time, reason)`` if this block's model asked to end the run in a way no later
         call could raise (a request in the last step): the run is then ``terminated``."""

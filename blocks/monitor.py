@@ -95,3 +95,12 @@ class BoundMonitor(KernelBlock, Block):
 
     def failure(self):
         return self.first
+
+    def failure_sample(self) -> dict | None:
+        """The first violation: its time, the deviation d there (the norm of the criterion:
+        ``norm``), the limit it crossed (``tol``) and the criterion's name."""
+        s = self.state
+        if s[T_FIRST] < 0.0:
+            return None
+        return dict(t=float(s[T_FIRST]), value=float(s[D_FIRST]), limit=float(self.tol),
+                    norm=self.norm, what=self.what or "deviation")

@@ -97,6 +97,8 @@ def run_meta(loaded: _diagram.Loaded, result: RunResult, extra: dict | None = No
         meta["failed_at"] = result.failed_at
         meta["failed_block"] = result.failed_block
         meta["reason"] = result.reason
+        if result.failure_sample:
+            meta["failure_sample"] = dict(result.failure_sample)
     if result.interrupted:
         meta["interrupted"] = True
     if extra:

@@ -67,6 +67,7 @@ class RunResult:
     failed_port: str | None = None     # "port" or "port[i]" of a non-finite output
     exception: BaseException | None = None  # what the failing block raised
     traceback: str | None = None       # its traceback
+    failure_sample: dict | None = None  # the failing block's sample (Block.failure_sample)
 
     @property
     def ok(self) -> bool:
@@ -363,7 +364,11 @@ class System:
                 f = self.blocks[name].failure()
                 if f is not None and (failed_at is None or f[0] < failed_at):
                     status, failed_at, failed_block, reason = "failed", f[0], name, f[1]
+        sample = None
+        if status == "failed" and failed_block in self.blocks:
+            sample = getattr(self.blocks[failed_block], "failure_sample", lambda: None)()
         return RunResult(table=T[:0] if drain else T[:j], columns=list(colnames),
+                         failure_sample=sample,
                          status=status, failed_at=failed_at,
                          failed_block=failed_block, reason=reason, wall_s=wall,
                          ticks=min(k, n_ticks), interrupted=interrupted,

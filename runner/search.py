@@ -45,6 +45,9 @@ def probe(path: str, overrides: list[str], metrics: Callable | None = None,
     row: dict[str, Any] = dict(status=res.status, failed_at=res.failed_at,
                                failed_block=res.failed_block, reason=res.reason,
                                wall_s=time.perf_counter() - t0)
+    fs = res.failure_sample or {}
+    if "value" in fs and "limit" in fs:  # the failing sample of a monitor: what crossed what
+        row.update(failed_value=fs["value"], failed_limit=fs["limit"])
     if metrics is not None:
         row.update(metrics(res.traces))
     return row

@@ -9,7 +9,8 @@ A sweep file (YAML)::
     runs:                                 # ... and/or an explicit list of parameter sets
       - {force.F: 75, ref.case: 2}
     metrics:                              # optional, computed from each run's traces
-      error:                              #   max |u - ref| over the run (per named pair)
+      error:                              #   max |u - ref| over the run (Euclidean norm of
+                                          #   the pair's difference; per element as [i])
         hip: [hip.p, ref.p]
       peak: [alloc_st.T, m_ank.i]         #   max |signal| (all elements of a port)
 
@@ -59,7 +60,10 @@ class Metrics:
                 out[f"error_{label}"] = float("nan")
                 continue
             d = df[cu].to_numpy() - df[cr].to_numpy()
-            out[f"error_{label}"] = float(np.max(np.abs(d))) if len(d) else float("nan")
+            # the Euclidean norm of the difference (|u - ref| for a scalar), as a
+            # bound_monitor with norm: euclid judges it; per element below
+            out[f"error_{label}"] = float(np.max(np.sqrt(np.sum(d * d, axis=1)))) \
+                if len(d) else float("nan")
             if len(cu) > 1:
                 for i, c in enumerate(cu):
                     out[f"error_{label}[{i}]"] = float(np.max(np.abs(d[:, i])))

@@ -40,6 +40,11 @@ def check(df):
     assert df["peak_lag.y"].iloc[1] == pytest.approx(1 - math.exp(-5.0), rel=1e-9)
     t_fail = math.ceil(-math.log(0.5) / 5 / 1e-3) * 1e-3  # 2 (1 - exp(-5t)) > 1
     assert df["failed_at"].iloc[2] == pytest.approx(t_fail)
+    # the failing sample: the monitor's deviation there and the limit it crossed
+    assert df["failed_value"].iloc[2] == pytest.approx(2 * (1 - math.exp(-5 * t_fail)),
+                                                       rel=1e-9)
+    assert df["failed_value"].iloc[2] > 1.0 and df["failed_limit"].iloc[2] == 1.0
+    assert df["failed_value"].iloc[:2].isna().all()
     assert "lag" in df["error"].iloc[3]
 
 
@@ -67,3 +72,28 @@ def test_sweep_cli_writes_tables(files, capsys):
     assert "error in run 3 (diagram=lag.yaml, lag.A=oops): " in text
     (files / "bad.yaml").write_text("diagrams: [nope.yaml]\n")
     assert main(["sweep", str(files / "bad.yaml")]) == 2
+
+
+def test_error_metric_is_the_euclidean_norm_of_a_vector_pair():
+    # |(3, 0)| at one sample and |(2, 2)| = 2.83 at another: the largest component is 3 at
+    # the first, the largest Euclidean error 3 as well; (2.5, 2.5) = 3.54 makes them differ
+    df = pd.DataFrame({"p[0]": [3.0, 2.5, 0.0], "p[1]": [0.0, 2.5, 0.0],
+                       "r[0]": [0.0, 0.0, 0.0], "r[1]": [0.0, 0.0, 0.0]})
+    out = sweep.Metrics({"error": {"e": ["p", "r"]}})(df)
+    assert out["error_e"] == pytest.approx(math.hypot(2.5, 2.5))
+    assert out["error_e[0]"] == 3.0 and out["error_e[1]"] == 2.5
+
+
+def test_a_failed_run_records_its_failing_sample_in_run_json(tmp_path):
+    import json
+
+    import legcosim
+
+    (tmp_path / "lag.yaml").write_text(LAG_MONITOR % {"tol": 0.5})
+    r = legcosim.run(str(tmp_path / "lag.yaml"), out=str(tmp_path / "run"))
+    meta = json.loads((tmp_path / "run" / "run.json").read_text())
+    fs = meta["failure_sample"]
+    t_fail = math.ceil(-math.log(0.5) / 5 / 1e-3) * 1e-3     # 1 - exp(-5 t) > 0.5
+    assert r.status == "failed" and fs["t"] == pytest.approx(t_fail) == meta["failed_at"]
+    assert fs["value"] == pytest.approx(1 - math.exp(-5 * t_fail), rel=1e-9)
+    assert fs["limit"] == 0.5 and fs["norm"] == "max"
