@@ -19,8 +19,8 @@ fmus: $(STAMP)
 
 demo: $(STAMP)
 	$(BIN)/legcosim run diagrams/case1_muscle.yaml --set force.F=50 --out out/demo --force
-	$(BIN)/legcosim plot out/demo --signals ref.x,hip.x ref.z,hip.z \
-		--title "case1_muscle, F = 50 N from t = 0.3 s: hip vs reference" -o out/demo/hip.png
+	$(BIN)/legcosim plot out/demo --signals hip.x,ref.x hip.z,ref.z "hip.x - ref.x,hip.z - ref.z" --unit - - mm \
+		--title "case1_muscle, F = 50 N from t = 0.3 s: hip (solid) and reference (dashed)" -o out/demo/hip.png
 	@echo "traces: out/demo/traces.parquet   figure: out/demo/hip.png"
 
 test: $(STAMP) fmus

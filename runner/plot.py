@@ -8,8 +8,9 @@ separately. Units come from ``run.json`` (one per element) and travel through ex
 with pint, so ``hip.x - ref.x`` is in ``m`` and ``unit="mm"`` converts it (a unit of another
 dimension, or an expression mixing lengths and angles, is refused in one line). A run that
 failed (or stopped early) is marked on every panel at the time it ended, with the reason in
-the legend. Runs differ by line style as well as by colour; the file format follows the
-extension of the output name (``.png``, ``.pdf``, ``.svg``).
+the legend. Runs differ by line style as well as by colour (in a plot of one run, the
+signals of a panel do: solid, dashed, dotted, in the order given, each over the ones before);
+the file format follows the extension of the output name (``.png``, ``.pdf``, ``.svg``).
 """
 from __future__ import annotations
 
@@ -358,7 +359,10 @@ def figure(runs: list[tuple[str, pd.DataFrame, dict]], signals: list[str],
             for s in lines:
                 k = names.index(s.name)  # a signal keeps its colour; a run, its style
                 name = s.name if len(runs) == 1 else f"{labels[ri]}: {s.name}"
-                ax.plot(t[win], s.y[win], label=name, lw=1.3, ls=STYLES[ri % len(STYLES)],
+                # one run: the signals of a panel take the styles in turn, each drawn over
+                # the ones before, so a signal on top of an equal one leaves it visible
+                st = STYLES[(k if len(runs) == 1 else ri) % len(STYLES)]
+                ax.plot(t[win], s.y[win], label=name, lw=1.3, ls=st,
                         color=colours[k % len(colours)])
         for ri, end in enumerate(ends):
             if end is None:
