@@ -32,40 +32,78 @@ def _label(run) -> str:
     return s
 
 
-def hip_xz(panels, path, title, dev_range_mm=60.0, fail_tol=FAIL_TOL):
+def _clipped(ax, t, y, lo, hi, **kw):
+    """Plot y(t) up to where it first leaves [lo, hi]: there the curve ends with a triangle
+    on the border (up or down), so a collapsing leg stays readable (what follows is the leg
+    folding, not a motion to compare). Returns the line."""
+    t = np.asarray(t, float)
+    y = np.asarray(y, float)
+    out = np.flatnonzero((y < lo) | (y > hi))
+    n = int(out[0]) if out.size else len(y)
+    (ln,) = ax.plot(t[:n], y[:n], **kw)
+    if out.size:
+        up = y[n] > hi
+        ax.plot([t[n]], [hi if up else lo], marker="^" if up else "v", ms=6,
+                color=ln.get_color(), clip_on=False, zorder=6, ls="none")
+    return ln
+
+
+def _mark_failure(ax, tr, col, t_fail, colour, scale=1.0, ref=None):
+    """A cross on the curve ``col`` (minus ``ref``, times ``scale``) at the failure time."""
+    t = tr["time"].to_numpy()
+    k = min(int(np.searchsorted(t, t_fail - 1e-9)), len(t) - 1)
+    y = tr[col].to_numpy()[k] - (0.0 if ref is None else tr[ref].to_numpy()[k])
+    ax.plot([t[k]], [scale * y], marker="X", ms=7, color=colour, mec="k", mew=0.6,
+            zorder=7, ls="none")
+
+
+def hip_xz(panels, path, title, dev_range_mm=40.0, fail_tol=FAIL_TOL):
     """Hip x and z of several runs, one column per model (Fig. 4.6/4.7, 4.10/4.11, 4.12-4.14).
 
     ``panels`` is a list of (column title, [run, ...]) with run = dict(F, status, failed_at,
-    traces). Top row: hip x with the reference; middle: hip z; bottom: the deviation from the
-    reference in mm (x dotted, z solid, the Euclidean |hip - ref| that the failure criterion
-    judges thin) with the failure band +-``fail_tol`` (the deviation of a collapsing leg leaves
-    the axes: ``dev_range_mm`` bounds it).
+    traces). Top row: hip x with the reference (dashed, drawn on top); middle: hip z; bottom:
+    the deviation from the reference in mm (x dotted, z solid, the Euclidean |hip - ref|
+    that the failure criterion judges thin) with the failure band +-``fail_tol``. A failing
+    run is marked with a cross where it fails (|hip - ref| = fail_tol); a curve that leaves
+    the axes ends in a triangle on the border (the deviation axis spans
+    +-``dev_range_mm``; the x and z axes 3 cm / 2.5 cm beyond the reference).
     """
+    from matplotlib.lines import Line2D
+
     ncol = len(panels)
-    fig, axes = plt.subplots(3, ncol, figsize=(5.2 * ncol, 8.0), sharex=True, squeeze=False)
+    fig, axes = plt.subplots(3, ncol, figsize=(5.2 * ncol, 8.6), sharex=True, squeeze=False)
     for c, (name, runs) in enumerate(panels):
         ax_x, ax_z, ax_d = axes[0, c], axes[1, c], axes[2, c]
         ref = runs[0]["traces"]
-        ax_x.plot(ref["time"], ref["ref.x"], "k--", lw=1.0, label="reference")
-        ax_z.plot(ref["time"], ref["ref.z"], "k--", lw=1.0, label="reference")
-        for r in runs:
+        xr, zr = ref["ref.x"], ref["ref.z"]
+        xlim = (float(xr.min()) - 0.03, float(xr.max()) + 0.03)
+        zlim = (float(zr.min()) - 0.025, float(zr.max()) + 0.01)
+        dlim = (-dev_range_mm, dev_range_mm)
+        handles = []
+        for i, r in enumerate(runs):
             tr = r["traces"]
-            lab = _label(r)
-            ax_x.plot(tr["time"], tr["hip.x"], lw=1.3, label=lab)
-            ax_z.plot(tr["time"], tr["hip.z"], lw=1.3, label=lab)
-            ax_d.plot(tr["time"], 1e3 * (tr["hip.x"] - tr["ref.x"]), lw=1.1, ls=":",
-                      color=ax_x.lines[-1].get_color())
-            ax_d.plot(tr["time"], 1e3 * (tr["hip.z"] - tr["ref.z"]), lw=1.3,
-                      color=ax_x.lines[-1].get_color())
-            ax_d.plot(tr["time"], 1e3 * np.hypot(tr["hip.x"] - tr["ref.x"],
-                                                 tr["hip.z"] - tr["ref.z"]),
-                      lw=0.7, color=ax_x.lines[-1].get_color())
-        zr = float(ref["ref.z"].mean())
-        ax_z.set_ylim(zr - 0.05, zr + 0.02)
-        xr = ref["ref.x"]
-        ax_x.set_ylim(float(xr.min()) - 0.05, float(xr.max()) + 0.03)
+            col = f"C{i}"
+            t = tr["time"]
+            ln = _clipped(ax_x, t, tr["hip.x"], *xlim, lw=1.4, color=col, label=_label(r))
+            handles.append(ln)
+            _clipped(ax_z, t, tr["hip.z"], *zlim, lw=1.4, color=col)
+            dx = 1e3 * (tr["hip.x"] - tr["ref.x"])
+            dz = 1e3 * (tr["hip.z"] - tr["ref.z"])
+            _clipped(ax_d, t, dx, *dlim, lw=1.1, ls=":", color=col)
+            _clipped(ax_d, t, dz, *dlim, lw=1.3, color=col)
+            _clipped(ax_d, t, np.hypot(dx, dz), *dlim, lw=0.7, color=col)
+            if r["status"] != "ok" and r.get("failed_at") is not None:
+                f = float(r["failed_at"])
+                _mark_failure(ax_x, tr, "hip.x", f, col)
+                _mark_failure(ax_z, tr, "hip.z", f, col)
+                _mark_failure(ax_d, tr, "hip.x", f, col, 1e3, "ref.x")
+                _mark_failure(ax_d, tr, "hip.z", f, col, 1e3, "ref.z")
+        for ax, key in ((ax_x, "ref.x"), (ax_z, "ref.z")):
+            ax.plot(ref["time"], ref[key], "k--", lw=1.0, zorder=5)
+        ax_x.set_ylim(*xlim)
+        ax_z.set_ylim(*zlim)
         ax_d.axhspan(-1e3 * fail_tol, 1e3 * fail_tol, color="0.9", zorder=0)
-        ax_d.set_ylim(-dev_range_mm, 0.4 * dev_range_mm)
+        ax_d.set_ylim(*dlim)
         ax_x.set_title(name)
         ax_x.set_ylabel("hip x [m]")
         ax_z.set_ylabel("hip z [m]")
@@ -74,7 +112,14 @@ def hip_xz(panels, path, title, dev_range_mm=60.0, fail_tol=FAIL_TOL):
         for ax in (ax_x, ax_z, ax_d):
             ax.grid(True, alpha=0.3)
             ax.axvline(0.3, color="0.6", lw=0.8)
-        ax_z.legend(fontsize=7, loc="lower left")
+        keys = [Line2D([], [], color="k", ls="--", lw=1.0, label="reference (on top)")] + \
+            handles
+        if any(r["status"] != "ok" for r in runs):
+            keys += [Line2D([], [], marker="X", ms=7, color="0.5", mec="k", mew=0.6, ls="none",
+                            label=f"fails: |hip - ref| = {1e3 * fail_tol:g} mm"),
+                     Line2D([], [], marker="^", ms=6, color="0.5", ls="none",
+                            label="leaves the axes")]
+        ax_z.legend(handles=keys, fontsize=7, loc="lower left")
     fig.suptitle(title)
     return _save(fig, path)
 
@@ -88,11 +133,18 @@ def stick_figures(runs, path, title, l1=L1, l2=L2, every=0.05):
     for c, r in enumerate(runs):
         tr = r["traces"]
         ax = axes[0, c]
-        ax.plot(tr["time"], tr["ref.x"], "k--", lw=0.9)
-        ax.plot(tr["time"], tr["ref.z"], "k--", lw=0.9, label="reference")
-        ax.plot(tr["time"], tr["hip.x"], lw=1.3, label="hip x")
-        ax.plot(tr["time"], tr["hip.z"], lw=1.3, label="hip z")
-        ax.set_ylim(-0.15, 0.45)
+        lo, hi = -0.15, 0.45
+        _clipped(ax, tr["time"], tr["hip.x"], lo, hi, lw=1.3, color="C0", label="hip x")
+        _clipped(ax, tr["time"], tr["hip.z"], lo, hi, lw=1.3, color="C1", label="hip z")
+        ax.plot(tr["time"], tr["ref.x"], "k--", lw=0.9, zorder=5)
+        ax.plot(tr["time"], tr["ref.z"], "k--", lw=0.9, zorder=5, label="reference")
+        failed = r["status"] != "ok" and r.get("failed_at") is not None
+        if failed:
+            _mark_failure(ax, tr, "hip.x", float(r["failed_at"]), "C0")
+            _mark_failure(ax, tr, "hip.z", float(r["failed_at"]), "C1")
+            ax.plot([], [], marker="X", ms=7, color="0.5", mec="k", mew=0.6, ls="none",
+                    label="fails")
+        ax.set_ylim(lo, hi)
         ax.axvline(0.3, color="0.6", lw=0.8)
         ax.set_xlabel("time [s]")
         ax.set_ylabel("[m]")
@@ -105,7 +157,10 @@ def stick_figures(runs, path, title, l1=L1, l2=L2, every=0.05):
         q1 = tr["plant_st.q[1]"].to_numpy()
         cmap = plt.get_cmap("viridis")
         T = t[-1] if t[-1] > 0 else 1.0
-        for tk in np.arange(0.0, t[-1] + 1e-9, every):
+        # up to just after the failure: beyond it the leg folds (the model has no ground
+        # contact for the knee and hip), which no posture of the thesis shows
+        t_show = min(T, float(r["failed_at"]) + every) if failed else T
+        for tk in np.arange(0.0, t_show + 1e-9, every):
             k = min(int(np.searchsorted(t, tk - 1e-9)), len(t) - 1)
             kx, kz = l2 * math.cos(q0[k]), l2 * math.sin(q0[k])
             hx, hz = kx + l1 * math.cos(q0[k] + q1[k]), kz + l1 * math.sin(q0[k] + q1[k])
@@ -114,12 +169,14 @@ def stick_figures(runs, path, title, l1=L1, l2=L2, every=0.05):
         ax2.plot(tr["ref.x"], tr["ref.z"], "k--", lw=0.8, label="hip reference")
         ax2.axhline(0.0, color="k", lw=0.8)
         ax2.set_aspect("equal")
-        ax2.set_xlim(-0.45, 0.45)
-        ax2.set_ylim(-0.45, 0.45)
+        ax2.set_xlim(-0.3, 0.3)
+        ax2.set_ylim(-0.05, 0.45)
         ax2.set_xlabel("x [m]")
         ax2.set_ylabel("z [m]")
         ax2.grid(True, alpha=0.3)
-        ax2.set_title(f"stance leg every {every:g} s (colour: time 0..{T:g} s)", fontsize=9)
+        ax2.set_title(f"stance leg every {every:g} s, coloured by time"
+                      + (f", to {t_show:.2f} s (failure + {every:g} s)" if failed
+                         else f" (0..{T:g} s)"), fontsize=9)
     fig.suptitle(title)
     return _save(fig, path)
 
@@ -137,20 +194,30 @@ def joint_torques(cases, path, title):
         ax.plot(tr["time"], tr["tau_st.y[0]"], label=r"$\tau_3$ ankle")
         ax.plot(tr["time"], tr["tau_st.y[1]"], label=r"$\tau_2$ knee")
         for s in (1, -1):
-            ax.axhline(s * lim["tau_conv"], color="r", lw=0.8, ls="--")
+            ax.axhline(s * lim["tau_conv"], color="r", lw=0.8, ls="--",
+                       label="conventional joint limit" if s > 0 else None)
         ax.set_title(f"{name}: joint torques, {_label(conv)}")
         ax.set_ylabel("[N m]")
         ax.legend(fontsize=8)
         ax.grid(True, alpha=0.3)
         ax = axes[1, c]
         tm = mus["traces"]
+        # T1 = -T3 (Eq. 3.30): T1 drawn wide and pale, T3 dashed over it, so that the two
+        # stay apart where they coincide (both 0 at F = 0: no F_parallel, no knee overflow)
+        hip = [f"alloc_st.T[{i}]" for i in (3, 4)]
+        zero = all(c in tm.columns for c in hip) and \
+            float(tm[hip].abs().to_numpy().max()) == 0.0
+        note = ", both 0 here" if zero else ""
+        styles = ({}, {}, {}, dict(lw=3.5, alpha=0.45), dict(ls="--", lw=1.3))
         for i, lab in enumerate(("T4 (ankle mono)", "T2 (knee mono)", "T5 (biarticular e5)",
-                                 "T1 (hip mono)", "T3 (hip-knee bi, = -T1)")):
+                                 f"T1 (hip mono; T1 = -T3{note})",
+                                 f"T3 (hip-knee bi, dashed{note})")):
             col = f"alloc_st.T[{i}]"
             if col in tm.columns:
-                ax.plot(tm["time"], tm[col], label=lab)
+                ax.plot(tm["time"], tm[col], label=lab, color=f"C{i}", **styles[i])
         for s in (1, -1):
-            ax.axhline(s * lim["T_muscle"], color="r", lw=0.8, ls="--")
+            ax.axhline(s * lim["T_muscle"], color="r", lw=0.8, ls="--",
+                       label="muscle limit" if s > 0 else None)
         ax.set_title(f"{name}: muscle torques (allocation), {_label(mus)}")
         ax.set_ylabel("[N m]")
         ax.set_xlabel("time [s]")
@@ -164,47 +231,70 @@ def polytopes(postures, path, title, l1=L1, l2=L2):
     """End-point force polytopes at several postures (Fig. 2.7/2.8), in force space.
 
     ``postures``: list of dict(q, label, polys, vertical_max) with polys a list of (vertices
-    [N], style dict, legend label). With a nearly straight knee the sets are long slivers
-    along the leg, so each panel is zoomed on the origin (equal axes, +-1.4 x the largest
-    upward force): the black arrow is the upward hip force that carries the load, the magenta
-    arrow the load. The inset shows the posture (ankle at the origin)."""
+    [N], style dict, name, largest upward force [N]). With a nearly straight knee the sets
+    are long slivers along the leg, so the force axes are not to scale (Fx spans half of Fz)
+    and each panel is zoomed on the origin (+-1.4 x the largest upward force). The black
+    arrow is the upward hip force that carries the load, the magenta arrow the load; the
+    posture is drawn above each panel (ankle at the origin); one legend names the sets, and
+    each panel lists their largest upward force in the sets' colours."""
+    from matplotlib.lines import Line2D
+
     n = len(postures)
-    fig, axes = plt.subplots(1, n, figsize=(4.4 * n, 5.0), squeeze=False)
+    fig, axes = plt.subplots(2, n, figsize=(3.9 * n, 7.4), squeeze=False,
+                             gridspec_kw=dict(height_ratios=[1.0, 3.6]))
     for c, ps in enumerate(postures):
-        ax = axes[0, c]
+        ax, top = axes[1, c], axes[0, c]
         R = 1.4 * min(max(ps["vertical_max_all"]), 400.0)
-        for V, style, lab in ps["polys"]:
+        lines = []
+        for V, style, name, up in ps["polys"]:
             P = np.vstack([V, V[:1]])
-            ax.plot(P[:, 0], P[:, 1], label=lab, **style)
+            lines.append(ax.plot(P[:, 0], P[:, 1], label=name, **style)[0])
         ax.annotate("", xy=(0.0, ps["vertical_max"]), xytext=(0.0, 0.0),
-                    arrowprops=dict(arrowstyle="->", color="k", lw=1.4))
-        ax.annotate("load", xy=(0.0, -0.35 * R), xytext=(0.0, -0.05 * R), ha="center",
-                    va="top", fontsize=8, color="m",
-                    arrowprops=dict(arrowstyle="->", color="m", lw=1.4))
+                    arrowprops=dict(arrowstyle="-|>", color="k", lw=1.6), zorder=6)
+        ax.annotate("", xy=(0.0, -0.3 * R), xytext=(0.0, -0.02 * R),
+                    arrowprops=dict(arrowstyle="-|>", color="m", lw=1.6), zorder=6)
         ax.axhline(0.0, color="0.5", lw=0.6)
         ax.axvline(0.0, color="0.5", lw=0.6)
-        ax.set_aspect("equal")
-        ax.set_xlim(-R, R)
+        # Fx fitted to the sets within the Fz window (they are slivers along the leg)
+        fx = [0.03 * R]
+        for V, *_r in ps["polys"]:
+            P = np.vstack([V, V[:1]])
+            w = np.linspace(0.0, 1.0, 200)[:, None]
+            pts = np.vstack([a + w * (b - a) for a, b in zip(P[:-1], P[1:])])
+            pts = pts[np.abs(pts[:, 1]) <= R]
+            if pts.size:
+                fx.append(float(np.max(np.abs(pts[:, 0]))))
+        X = 1.15 * max(fx)
+        ax.set_xlim(-X, X)
         ax.set_ylim(-R, R)
-        ax.set_title(ps["label"], fontsize=9)
         ax.set_xlabel("hip force Fx [N]")
         if c == 0:
-            ax.set_ylabel("hip force Fz [N]")
+            ax.set_ylabel("hip force Fz [N] (axes not to scale)")
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=6.5, loc="lower right")
-        ins = ax.inset_axes([0.02, 0.62, 0.3, 0.36])
+        top.text(0.52, 0.98, "largest upward force", fontsize=7, ha="left", va="top",
+                 transform=top.transAxes)
+        for k, (_V, style, name, up) in enumerate(ps["polys"]):
+            top.text(0.56, 0.8 - 0.15 * k, f"{up:.0f} N", fontsize=8, ha="left", va="top",
+                     color=style.get("color", "k"), transform=top.transAxes)
         q0, q1 = ps["q"]
         kx, kz = l2 * math.cos(q0), l2 * math.sin(q0)
         hx, hz = kx + l1 * math.cos(q0 + q1), kz + l1 * math.sin(q0 + q1)
-        ins.plot([0, kx, hx], [0, kz, hz], "-o", color="0.3", lw=2, ms=3)
-        ins.axhline(0.0, color="k", lw=0.6)
-        ins.set_xlim(-0.2, 0.2)
-        ins.set_ylim(-0.02, 0.42)
-        ins.set_aspect("equal")
-        ins.set_xticks([])
-        ins.set_yticks([])
+        top.plot([0, kx, hx], [0, kz, hz], "-o", color="0.3", lw=2, ms=3)
+        top.axhline(0.0, color="k", lw=0.6)
+        top.set_xlim(-0.22, 0.62)
+        top.set_ylim(-0.02, 0.42)
+        top.set_aspect("equal")
+        top.axis("off")
+        top.set_title(ps["label"], fontsize=9)
+    handles = lines + [Line2D([], [], color="k", lw=1.6, marker=">", ms=0,
+                              label="upward force carried (the diagrams' stance leg)"),
+                       Line2D([], [], color="m", lw=1.6, label="the load (downward)")]
+    fig.legend(handles=handles, loc="lower center", ncol=4, fontsize=8, frameon=False)
     fig.suptitle(title)
-    return _save(fig, path)
+    fig.tight_layout(rect=(0, 0.08, 1, 1))
+    fig.savefig(path, dpi=110, format="png")
+    plt.close(fig)
+    return path
 
 
 def torque_sets(polys, path, title):

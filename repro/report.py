@@ -146,20 +146,20 @@ def make_figures(out: str, runs: dict, limits: dict, poly: list, static: dict,
             v = p["vertical_max"]
             post.append(dict(q=p["q"], label=p["label"], vertical_max=v["mono_bi_hip"],
                              vertical_max_all=list(v.values()),
-                             polys=[(p["polys"]["conventional"], dict(color="k", lw=1.6),
-                                     f"conventional ({v['conventional']:.0f} N up)"),
-                                    (p["polys"]["mono_bi"], dict(color="tab:blue", lw=1.4),
-                                     f"mono-bi, e5 two-way ({v['mono_bi']:.0f} N)"),
+                             polys=[(p["polys"]["conventional"], dict(color="k", lw=2.2),
+                                     "conventional", v["conventional"]),
+                                    (p["polys"]["mono_bi"], dict(color="tab:blue", lw=1.8),
+                                     "mono-bi, e5 two-way", v["mono_bi"]),
                                     (p["polys"]["mono_bi_one_way"],
-                                     dict(color="tab:red", lw=1.4, ls="--"),
-                                     f"mono-bi, e5 one-way ({v['mono_bi_one_way']:.0f} N)"),
+                                     dict(color="tab:red", lw=1.5, ls="--"),
+                                     "mono-bi, e5 one-way", v["mono_bi_one_way"]),
                                     (p["polys"]["mono_bi_hip"],
-                                     dict(color="tab:purple", lw=1.2, ls="-."),
-                                     f"one-way e5 + hip pairs #1/#3 ({v['mono_bi_hip']:.0f} N)"),
+                                     dict(color="tab:orange", lw=1.5, ls="-."),
+                                     "one-way e5 + hip pairs #1/#3", v["mono_bi_hip"]),
                                     (p["polys"]["allocation_one_way"],
-                                     dict(color="tab:green", lw=1.0, ls=":"),
-                                     f"2-norm allocation unclipped "
-                                     f"({v['allocation_one_way']:.0f} N)")]))
+                                     dict(color="tab:green", lw=1.3, ls=":"),
+                                     "2-norm allocation, unclipped",
+                                     v["allocation_one_way"])]))
         made["polytopes"] = os.path.basename(fg.polytopes(
             post, path("fig_2_7_2_8_force_polytopes.png"),
             "Fig. 2.7/2.8: hip forces within the actuator limits", limits["l1"], limits["l2"]))
