@@ -317,7 +317,7 @@ def torque_sets(polys, path, title):
 def capacity(curves, thresholds, path, title):
     """Static vertical load capacity along the step: ``curves`` list of (label, t, F_ideal,
     F_alloc); ``thresholds`` {label: measured threshold} drawn as horizontal lines."""
-    fig, ax = plt.subplots(figsize=(8.0, 4.6))
+    fig, ax = plt.subplots(figsize=(8.0, 5.8))
     for label, t, Fi, Fa in curves:
         line, = ax.plot(t, Fa, lw=1.5, label=f"{label}: allocation, unclipped")
         ax.plot(t, Fi, lw=1.0, ls="--", color=line.get_color(),
@@ -327,9 +327,10 @@ def capacity(curves, thresholds, path, title):
             ax.axhline(thr, lw=0.8, ls=":", color=line.get_color())
     ax.set_ylim(0, 160)
     ax.set_xlabel("time [s]")
-    ax.set_ylabel("largest static vertical load [N]")
+    ax.set_ylabel("largest static vertical load [N]\n(above 160 N: off the axes)")
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7, ncol=2)
+    ax.legend(fontsize=7, ncol=2, loc="upper center", bbox_to_anchor=(0.5, -0.13),
+              frameon=False)
     ax.set_title(title, fontsize=10)
     return _save(fig, path)
 
