@@ -40,10 +40,13 @@ def _check(ld):
     return geo
 
 
-@pytest.mark.parametrize("name", ["case1_muscle", "case1_conventional", "case2_muscle"])
-def test_shipped_diagrams(name):
+@pytest.mark.parametrize("name, files", [("case1_muscle", 3), ("case1_conventional", 3),
+                                         ("case2_muscle", 4)])
+def test_shipped_diagrams(name, files):
     geo = _check(diagram.load(name))
-    assert len(geo.bands) == 3  # one band per file: the legs and the two actuation parts
+    # one band per file: the legs and the two actuation parts (Case2: and the start in
+    # motion, whose motors replace the actuation parts' ones)
+    assert len(geo.bands) == files
 
 
 def test_the_fmu_diagram():  # fmus/build: `make test` builds them first

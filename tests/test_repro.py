@@ -312,3 +312,21 @@ def test_biarticular_metric_over_the_common_window_and_the_whole_step():
     assert whole["mono_only"]["max_abs_dx_mm"] == pytest.approx(0.02 * 0.7 * 1e3)
     assert whole["mono_bi"]["max_abs_dx_mm"] == pytest.approx(4.0)
     assert out["90"] == {}
+
+
+def test_e5_at_least_halves_the_x_deflection_over_the_common_window():
+    # Sec. 4.3.2 on the shipped diagrams: Case1 at 80 and 90 N without (case1_mono_only) and
+    # with e5, from the onset to the first failure of either leg (the one without e5)
+    from legcosim.repro import experiments, metrics
+
+    runs = {(m, F): experiments.run_model(m, F) for m in ("case1_mono_only", "case1_muscle")
+            for F in (80.0, 90.0)}
+    out = metrics.biarticular(runs)
+    for F in ("80", "90"):
+        cw = out[F]["common_window"]
+        mo, mb = cw["mono_only"], cw["mono_bi"]
+        assert cw["window_s"][1] == mo["failed_at_s"] < mb["failed_at_s"]
+        assert mb["max_abs_dx_mm"] <= 0.5 * mo["max_abs_dx_mm"]
+        assert mb["max_abs_dz_mm"] < mo["max_abs_dz_mm"]
+        # over the whole step the leg without e5 has collapsed: far beyond the window's
+        assert out[F]["whole_step"]["mono_only"]["max_abs_dx_mm"] > 10 * mo["max_abs_dx_mm"]
