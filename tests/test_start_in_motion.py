@@ -105,3 +105,10 @@ def test_tracking_after_0p1s_conventional_better_than_muscle_in_both_cases():
         assert 0.0 < err[d] <= tracking_error_mm(tr)
     assert err["case1_conventional"] < err["case1_muscle"]
     assert err["case2_conventional"] < err["case2_muscle"]
+
+
+def test_start_in_motion_is_bit_identical_in_both_engines():
+    kw = dict(set={"force.F": 60, "sim.t_end": 0.02, "sim.log_step": 1e-4})
+    a = legcosim.run("case2_muscle", engine="python", **kw)
+    b = legcosim.run("case2_muscle", engine="compiled", **kw)
+    assert np.array_equal(a.traces.to_numpy(), b.traces.to_numpy())
