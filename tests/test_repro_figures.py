@@ -140,3 +140,20 @@ def test_stick_figures_keep_a_failing_run_inside_and_marked(tmp_path, captured):
     assert any(t.get_text() == "fails" for t in top.get_legend().get_texts())
     assert fig.axes[2].get_xlabel() == "x [m]" and fig.axes[2].get_ylabel() == "z [m]"
     assert "failure" in fig.axes[3].get_title()
+
+
+def test_torque_sets_and_capacity_figures_have_legends_and_labels(tmp_path, captured):
+    sq = np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]])
+    assert _png(fg.torque_sets([(sq, dict(color="k"), "box"), (2 * sq, dict(color="b"), "big")],
+                               str(tmp_path / "ts.png"), "sets"))
+    t = np.linspace(0.3, 1.0, 50)
+    assert _png(fg.capacity([("case1_conventional", t, 100 - 50 * t, 90 - 50 * t)],
+                            {"case1_conventional": 43.0}, str(tmp_path / "c.png"), "cap"))
+    sets, cap = captured
+    assert [x.get_text() for x in sets.axes[0].get_legend().get_texts()] == ["box", "big"]
+    assert "ankle" in sets.axes[0].get_xlabel() and "knee" in sets.axes[0].get_ylabel()
+    ax = cap.axes[0]
+    assert len(ax.get_legend().get_texts()) == 2 and ax.get_xlabel() == "time [s]"
+    assert any(ln.get_ydata()[0] == 43.0 for ln in ax.lines)   # the measured threshold
+    cap.canvas.draw()
+    assert _overlapping_text(cap) == []

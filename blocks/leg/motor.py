@@ -151,7 +151,10 @@ class DCMotor(KernelStateBlock, Block):
     (b_m = b + b_gear; J omega' = 0), the observer at its steady state
     w = -Ktn*i - g_dob*Jn*omega (so tau_hat = -Ktn*i, the load less the friction), and
     r_prev = r - omega*dt (the PD's velocity term starts at zero, not at -Kd*omega). With
-    v_ref(0) = 0 it is ``start: reference`` exactly.
+    v_ref(0) = 0 it is ``start: reference`` exactly. Of the two ways to start Case2 cleanly
+    (the plant at rest under a trajectory that starts smoothly, or everything in motion) this
+    is the thesis' one: its Case2 hip moves "with constant horizontal velocity" (Sec. 4.2)
+    over the whole step. The C FMU (fmus/dc_motor) offers ``x0`` and ``reference`` only.
 
     **update(t, ref, load)**, in this order (all scalar float operations)::
 
