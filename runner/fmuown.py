@@ -26,10 +26,13 @@ def build_from_description(src_dir: str | os.PathLike, out_dir: str | os.PathLik
         raise FMUBuildError(f"{md_path} not found")
     root = ElementTree.parse(md_path).getroot()
     version = _version(root.get("fmiVersion", "")[:1])
-    cs = root.find("CoSimulation")
-    if cs is None or not cs.get("modelIdentifier"):
-        raise FMUBuildError(f"{md_path}: no CoSimulation modelIdentifier")
-    ident = cs.get("modelIdentifier")
+    # the co-simulation interface's identifier, else the model exchange one (an ME-only FMU)
+    idents = [el.get("modelIdentifier") for el in (root.find("CoSimulation"),
+                                                    root.find("ModelExchange"))
+              if el is not None and el.get("modelIdentifier")]
+    if not idents:
+        raise FMUBuildError(f"{md_path}: no CoSimulation or ModelExchange modelIdentifier")
+    ident = idents[0]
     sources = sorted(f for f in src.iterdir() if f.suffix in (".c", ".h"))
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -1,4 +1,5 @@
-"""The ``fmu`` block: an FMI 2.0 or 3.0 co-simulation FMU as a legcosim block.
+"""The ``fmu`` block: an FMI 2.0 or 3.0 co-simulation FMU as a legcosim block (a Model Exchange
+FMU becomes the subclass of :mod:`.me`, which integrates it between the steps).
 
 Timing (co-simulation with zero-order hold): ``setup`` instantiates and initialises the FMU at
 t = 0 and reads the initial outputs; ``outputs(t)`` returns the outputs read after the last
@@ -56,6 +57,7 @@ from .calls import NativeCalls
 from .compiled import CompiledFMU
 from .description import load
 from .errors import FMUError
+from .interface import check_options, interface
 from .lifecycle import FMULifeCycle
 from .ports import plan_parameters, port_groups, select, structural_values, unit
 from .stepping import GeneralStep
@@ -97,6 +99,20 @@ class FMUBlock(FMULifeCycle, CompiledFMU, GeneralStep, KernelBlock, Block):
         Param("timeout", None, unit="s", doc="seconds one call into the FMU may take before "
               "its worker is killed and the run fails (implies isolate)",
               check=lambda v: None if v > 0 else "must be > 0"),
+        # Model Exchange (runner/fmu/me.py)
+        Param("fmi_type", None, doc="ModelExchange or CoSimulation: the interface of an FMU "
+              "that offers both (default: CoSimulation when offered)", kind="any"),
+        Param("solver", None, doc="Model Exchange: cvode (default; SUNDIALS CVode through "
+              "fmpy) or rk4 (fixed-step, ceil(dt / max_step) sub-steps per step)", kind="any"),
+        Param("rtol", None, doc="Model Exchange, cvode: relative tolerance (default 1e-6; "
+              "absolute: rtol x the states' nominals)",
+              check=lambda v: None if v > 0 else "must be > 0"),
+        Param("max_step", None, unit="s", doc="Model Exchange: the longest internal step "
+              "(cvode: default unbounded; rk4: the sub-step, default the block's step)",
+              check=lambda v: None if v > 0 else "must be > 0"),
+        Param("event_tol", None, unit="s", doc="Model Exchange, rk4: the time to which a "
+              "state event is located (default 1e-12 s; cvode locates its roots itself)",
+              check=lambda v: None if v > 0 else "must be > 0"),
     )
 
     def __init__(self, name: str = "", dt: float = 1e-3, **values: Any):
@@ -118,8 +134,10 @@ class FMUBlock(FMULifeCycle, CompiledFMU, GeneralStep, KernelBlock, Block):
                 raise BlockError(f"FMU file '{self.path}' not found" + (
                     f" (the shipped FMUs are built by `legcosim build-fmus` or `make fmus`, "
                     f"into {default_out_dir()})" if shipped else ""), "path")
-        md, self.fmi_version = load(path, self.validate)
+        md, self.fmi_version = load(path, self.validate, self.fmi_type)
         self.model_description = md
+        me = interface(md, path, self.fmi_type) == "modelExchange"
+        check_options(self, me)
         self._path = path
 
         if self.parameters is not None and not isinstance(self.parameters, dict):
@@ -181,6 +199,11 @@ class FMUBlock(FMULifeCycle, CompiledFMU, GeneralStep, KernelBlock, Block):
         self._y: tuple = ()
         self._native: NativeCalls | None = None
         self._stop: TerminateSimulation | None = None  # the FMU asked to stop
+        if me:  # the same block, stepped by a solver of its own (runner/fmu/me.py)
+            from .me import FMUModelExchange
+
+            self.__class__ = FMUModelExchange
+            self._me_init()
         if self.isolate or self.timeout is not None:
             self.run_isolated(self.timeout)
 

@@ -16,6 +16,7 @@ from legcosim.blocks.base import BlockError
 
 from .archive import archive_names, check_binary, file_key
 from .errors import one_line
+from .interface import interface
 
 __all__ = ["load", "model_description", "validation", "md_error", "structure_problems"]
 
@@ -134,11 +135,12 @@ def _value_reference_problems(md) -> list[str]:
     return out
 
 
-def load(path: Path, validate: bool = True):
+def load(path: Path, validate: bool = True, fmi_type: str | None = None):
     """``(model description, FMI major version)`` of the FMU file ``path`` after every check
     that needs no instance: a safe archive, a readable and (if ``validate``) valid model
-    description, unique value references, co-simulation support, no Clock variables (they need Event
-    Mode), FMI 2.0 or 3.0 and a binary for this platform. Raises a one-line BlockError naming ``path`` otherwise."""
+    description, unique value references, the interface ``fmi_type`` asks for (co-simulation, or
+    model exchange: :func:`.interface.interface`), no Clock variables (they need Event Mode), FMI 2.0
+    or 3.0 and a binary for this platform. Raises a one-line BlockError naming ``path`` otherwise."""
     names = archive_names(path)  # before anything reads (or later extracts) the archive
     try:
         md = model_description(path)
@@ -157,13 +159,7 @@ def load(path: Path, validate: bool = True):
     if problems:
         raise BlockError(f"FMU '{path}': modelDescription.xml is not valid: "
                          f"{'; '.join(problems[:3])}", "path")
-    if md.coSimulation is None:
-        kinds = [k for k, x in (("model exchange", md.modelExchange),
-                                ("scheduled execution",
-                                 getattr(md, "scheduledExecution", None))) if x is not None]
-        offers = f" (it offers {' and '.join(kinds)} only)" if kinds else ""
-        raise BlockError(f"FMU '{path}' does not support co-simulation{offers}; the fmu "
-                         "block runs co-simulation FMUs", "path")
+    iface = interface(md, path, fmi_type)
     clocks = [v.name for v in md.modelVariables if v.type == "Clock" and v.alias is None]
     if clocks:
         shown = ", ".join(f"'{c}'" for c in clocks[:3]) + (" ..." if len(clocks) > 3 else "")
@@ -177,5 +173,5 @@ def load(path: Path, validate: bool = True):
     else:
         raise BlockError(f"FMU '{path}': FMI {md.fmiVersion} is not supported "
                          "(only 2.0 and 3.0)", "path")
-    check_binary(path, names, version, md.coSimulation.modelIdentifier)
+    check_binary(path, names, version, getattr(md, iface).modelIdentifier)
     return md, version

@@ -33,6 +33,20 @@ _pylog = logging.getLogger("legcosim.fmu")
 class FMULifeCycle:
     """Set up, initialise, reset and close the FMU of an :class:`~.block.FMUBlock`."""
 
+    # the interface of the FMU the block runs: the model description's attribute (the Model
+    # Exchange block of :mod:`.me` sets "modelExchange") and its FMI 3.0 instantiate function
+    _interface = "coSimulation"
+
+    @property
+    def _iface(self):
+        return getattr(self.model_description, self._interface)
+
+    def _slave_class(self):
+        from fmpy.fmi2 import FMU2Model, FMU2Slave
+        from fmpy.fmi3 import FMU3Model, FMU3Slave
+        me = self._interface == "modelExchange"
+        return ((FMU2Model if me else FMU2Slave) if self.fmi_version == 2 else
+                (FMU3Model if me else FMU3Slave))
 
     def _messages(self, n: int = 4) -> str:
         recent = list(self.log)[-n:]
@@ -77,7 +91,7 @@ class FMULifeCycle:
         try:
             names = archive_names(self._path)
             check_binary(self._path, names, self.fmi_version,
-                         self.model_description.coSimulation.modelIdentifier)
+                         self._iface.modelIdentifier)
         except BlockError as e:
             raise self._error(str(e)) from None
         except OSError as e:  # the file went away
@@ -91,8 +105,6 @@ class FMULifeCycle:
             raise self._error(f"cannot extract the FMU: {type(e).__name__}: {e}") from None
 
     def setup(self) -> None:
-        from fmpy.fmi2 import FMU2Slave
-        from fmpy.fmi3 import FMU3Slave
         if self._slave is not None or self._unzipdir:  # set up before: start afresh
             self.close()
         self.__dict__.pop("_arrays", None)  # a new instance: pack() anew (its addresses)
@@ -103,8 +115,8 @@ class FMULifeCycle:
         self._claim_instance()
         self._unzipdir = self._extract()
         kw = dict(guid=md.guid, unzipDirectory=self._unzipdir,
-                  modelIdentifier=md.coSimulation.modelIdentifier,
-                  instanceName=self.name or md.coSimulation.modelIdentifier)
+                  modelIdentifier=self._iface.modelIdentifier,
+                  instanceName=self.name or self._iface.modelIdentifier)
         slave = None
         try:
             cwd = os.getcwd()
@@ -114,10 +126,9 @@ class FMULifeCycle:
             # fmpy changes the working directory to the binary's folder while loading it and
             # does not change it back when loading fails: restore it in any case
             try:
-                slave = self._binary.slave(FMU2Slave if self.fmi_version == 2 else FMU3Slave,
-                                           kw)
+                slave = self._binary.slave(self._slave_class(), kw)
             except Exception as e:  # noqa: BLE001 - missing or unloadable binary
-                lib = library_entry(self.fmi_version, md.coSimulation.modelIdentifier)
+                lib = library_entry(self.fmi_version, self._iface.modelIdentifier)
                 text = str(e).replace(self._unzipdir + os.sep, "")
                 text = text.replace(f"Failed to load shared library {lib}. ", "").replace(
                     f"{lib}: ", "").replace(f"Cannot find shared library {lib}.", "missing")
@@ -133,7 +144,7 @@ class FMULifeCycle:
                     callbacks=self._callbacks, loggingOn=self.logging))
             else:
                 log_message = fmi3_logger(self.log)
-                self._call("fmi3InstantiateCoSimulation",
+                self._call("fmi3Instantiate" + self._interface[0].upper() + self._interface[1:],
                            lambda: slave.instantiate(loggingOn=self.logging,
                                                      logMessage=log_message))
         except BaseException:  # no instance: unload the library, remove the files

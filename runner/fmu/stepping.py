@@ -189,7 +189,7 @@ class GeneralStep:
     def _claim_instance(self) -> None:
         """FMI 2.0 / 3.0 ``canBeInstantiatedOnlyOncePerProcess = true``: one live instance
         of the FMU per process (an isolated block runs in a process of its own)."""
-        cs = self.model_description.coSimulation
+        cs = self._iface
         if not getattr(cs, "canBeInstantiatedOnlyOncePerProcess", False):
             return
         key = (cs.modelIdentifier, self.model_description.guid)
@@ -203,7 +203,7 @@ class GeneralStep:
         _ONCE[key] = self
 
     def _release_instance(self) -> None:
-        cs = self.model_description.coSimulation
+        cs = self._iface
         key = (cs.modelIdentifier, self.model_description.guid)
         if _ONCE.get(key) is self:
             del _ONCE[key]
