@@ -5,7 +5,8 @@ FMI 2.0 and 3.0; ``faulty_fmus`` builds the deliberately faulty ones there (``fa
 tests/test_fmu_faults.py); ``project_fmus`` builds the FMUs of ``fmus/`` (the plant models: ``dc_motor``,
 ``dc_motor_wire``, ``dc_motor_voltage``, ``leg_plant``).
 These return a dict ``{(name, fmi_version): Path}``; ``types_fmus`` builds the hand-written
-FMUs ``tests/fmu_src/types2`` and ``types3`` (every variable type) as ``{name: str path}``.
+FMUs ``tests/fmu_src/types2`` and ``types3`` (every variable type) as ``{name: str path}``;
+``me_fmus`` the Model Exchange-only bouncing balls ``ball2`` / ``ball3``.
 A machine without a C compiler skips the tests that need them.
 """
 from __future__ import annotations
@@ -56,6 +57,14 @@ def project_fmus(tmp_path_factory) -> dict:
 def types_fmus(tmp_path_factory) -> dict:
     out = tmp_path_factory.mktemp("types_fmus")
     return {n: str(build_from_description(FMU_SRC / n, out)) for n in ("types2", "types3")}
+
+
+@pytest.fixture(scope="session")
+def me_fmus(tmp_path_factory) -> dict:
+    """The hand-written Model Exchange-only FMUs ``tests/fmu_src/ball2`` (FMI 2.0) and
+    ``ball3`` (FMI 3.0), as ``{2: path, 3: path}``."""
+    out = tmp_path_factory.mktemp("me_fmus")
+    return {v: build_from_description(FMU_SRC / f"ball{v}", out) for v in (2, 3)}
 
 
 @pytest.fixture
