@@ -2,7 +2,7 @@
 (FMI 3.0), built here from the slaves in tests/fmu_src/pythonfmu. Each co-simulation FMU is
 stepped by the block and by ``fmpy.simulate_fmu`` at the same communication step with the
 same inputs and start values, and the outputs are compared (equal to 1e-12); what the block
-cannot run (model exchange only, Clock variables, an FMU ``fmpy validate`` rejects) is
+cannot run (Clock variables, an FMU ``fmpy validate`` rejects) is
 refused before the run with one line naming the reason."""
 from __future__ import annotations
 
@@ -166,11 +166,23 @@ log: [tanks.steps, tanks.full]
     assert meta["terminated_at"] == pytest.approx(np.ceil(t_star / DT) * DT)
 
 
-def test_model_exchange_only_and_clock_fmus_are_refused_in_one_line(fmus, tmp_path):
-    with pytest.raises(BlockError) as e:
-        FMUBlock("m", dt=DT, path=fmus["me3"])
-    assert str(e.value).endswith("does not support co-simulation (it offers model exchange "
-                                 "only); the fmu block runs co-simulation FMUs")
+def test_a_model_exchange_only_fmu_runs_and_clock_fmus_are_refused_in_one_line(fmus,
+                                                                                tmp_path):
+    # pythonfmu3's model exchange Dahlquist x' = -x, x(0) = 1, integrated by the block
+    # (runner/fmu/me.py): x(t) = e^-t at the master's points; RK4's error falls as h^4
+    err = {}
+    for solver, opts in (("cvode", {"rtol": 1e-10}), ("rk4", {}),
+                         ("rk4/4", {"max_step": DT / 4})):
+        blk = FMUBlock("m", dt=DT, path=fmus["me3"], solver=solver.split("/")[0], **opts)
+        blk.setup()
+        x = [blk.outputs(0.0)[0]]
+        for k in range(40):
+            blk.update(k * DT)
+            x.append(blk.outputs((k + 1) * DT)[0])
+        blk.close()
+        err[solver] = np.max(np.abs(np.array(x) - np.exp(-DT * np.arange(41))))
+    assert err["cvode"] <= 1e-8 and err["rk4"] <= 5e-8, err
+    assert 200 <= err["rk4"] / err["rk4/4"] <= 300, err  # 4^4 = 256
     clocked = tmp_path / "clocked.fmu"
     with zipfile.ZipFile(clocked, "w") as z:
         z.writestr("modelDescription.xml", CLOCKED)
@@ -207,9 +219,9 @@ def test_inspect_third_party_fmus(fmus, capsys):
     assert "Float64[3]" in lines["u"] and "input port 'u' (width 3)" in lines["u"]
     assert "exact on the wire up to 2^53" in lines["stamp"]
     assert "parameter" in lines["label"]
-    assert cli.main(["inspect", fmus["me3"]]) == 1
+    assert cli.main(["inspect", fmus["me3"]]) == 0  # a Model Exchange FMU runs
     out = capsys.readouterr().out
-    assert "REFUSED by the fmu block" in out and "model exchange only" in out
+    assert "REFUSED" not in out
     lines = {ln.split()[0]: ln for ln in out.splitlines()[3:]}
     assert 'not settable: it has initial="calculated"' in lines["derx"]
     assert cli.main(["inspect", fmus["ball2_invalid"]]) == 1

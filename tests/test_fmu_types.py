@@ -236,13 +236,14 @@ def test_inspect_names_what_the_block_refuses(tmp_path, types_fmus, capsys):
             if info.filename == "modelDescription.xml":
                 data = data.replace(b'<CoSimulation modelIdentifier="types2" '
                                     b'canHandleVariableCommunicationStepSize="true"/>',
-                                    b'<ModelExchange modelIdentifier="types2"/>')
+                                    b'<ModelExchange modelIdentifier="other"/>')
                 assert b"<ModelExchange" in data
             zf.writestr(info, data)
     assert cli.main(["inspect", str(me)]) == 1
     out = capsys.readouterr().out
     assert "REFUSED by the fmu block:" in out
-    assert "does not support co-simulation (it offers model exchange only)" in out
+    # (a Model Exchange FMU runs, runner/fmu/me.py; this one names a binary it lacks)
+    assert "has no binary for this platform" in out and "other" in out
     assert cli.main(["inspect", str(tmp_path / "nothing.fmu")]) == 2
     assert "not found" in capsys.readouterr().err
 

@@ -1,5 +1,5 @@
 """Dahlquist's test equation x' = -k x as a model-exchange-only FMU (pythonfmu3, FMI 3.0),
-for legcosim's tests: the fmu block runs co-simulation FMUs and must refuse this one."""
+for legcosim's tests: the fmu block integrates it (runner/fmu/me.py)."""
 from pythonfmu3 import (Fmi3Causality, Fmi3Initial, Fmi3SlaveBase, Fmi3Variability, Float64,
                         ModelExchange)
 
