@@ -69,11 +69,16 @@ _sum = sum
 
 
 class FMUBlock(FMULifeCycle, CompiledFMU, GeneralStep, KernelBlock, Block):
-    """A co-simulation FMU (FMI 2.0 or 3.0) stepped with the block's sample period.
+    """An FMI 2.0 or 3.0 FMU: co-simulation stepped with the block's sample period, or
+    Model Exchange integrated between the samples by the block's solver.
 
     Equations: those of the FMU. The block itself implements the zero-order-hold master
     protocol: y(t_k) are the outputs read after ``doStep(t_{k-1}, dt)`` (after initialisation
-    for k = 0), and the inputs u(t_k) are held over [t_k, t_k + dt].
+    for k = 0), and the inputs u(t_k) are held over [t_k, t_k + dt]. A Model Exchange FMU
+    (``fmi_type: ModelExchange``, or one that offers nothing else) is integrated over
+    [t_k, t_k + dt] with those inputs held, by ``solver: cvode`` (SUNDIALS CVode, ``rtol``)
+    or ``rk4`` (ceil(dt / max_step) sub-steps), with its time, state and step events and
+    event iterations (runner/fmu/me.py).
 
     Its ports are the FMU's inputs and outputs (variables ``q[1]``, ``q[2]`` form the vector
     port ``q``); its FMU parameters are set directly (``e: 0.5``) or in ``parameters:``.
