@@ -21,10 +21,16 @@ def stream_meta(loaded: _diagram.Loaded) -> dict:
     versions, parameters and units, when): the whole of it while the run is streamed
     (incomplete), the start of :func:`run_meta`."""
     every = log_every(loaded)
-    return {"diagram": loaded.path, "diagram_sha256": loaded.sha256, "t_end": loaded.t_end,
+    meta = {"diagram": loaded.path, "diagram_sha256": loaded.sha256, "t_end": loaded.t_end,
             "step": loaded.step, "log_step": every * loaded.step, "log_every": every,
             "versions": versions(), "parameters": loaded.params,
             "units": loaded.units, "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+    # blocks that integrate with a solver of their own (Model Exchange FMUs): its settings
+    solvers = {name: blk.solver_options() for name, blk in loaded.system.blocks.items()
+               if callable(getattr(blk, "solver_options", None))}
+    if solvers:
+        meta["solvers"] = solvers
+    return meta
 
 
 def planned_rows(loaded: _diagram.Loaded) -> int:

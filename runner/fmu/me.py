@@ -125,6 +125,17 @@ class FMUModelExchange(FMUBlock):
         self._t_step = 0.0
         self.events: collections.deque = collections.deque(maxlen=100_000)
 
+    def solver_options(self) -> dict:
+        """The solver and its settings as the run uses them (``run.json``, ``solvers``)."""
+        opts = {"fmi_type": "ModelExchange", "solver": self._solver_name,
+                "max_step": self.max_step}
+        if self._solver_name == "cvode":
+            opts["rtol"] = self._rtol
+        else:
+            opts["event_tol"] = self._event_tol
+            opts["max_step"] = self.dt if self.max_step is None else self.max_step
+        return opts
+
     def why_not_compiled(self) -> str | None:
         return "it integrates a Model Exchange FMU with its solver in Python"
 
