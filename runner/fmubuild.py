@@ -104,6 +104,7 @@ def model_description(table: dict, fmi_version: int, token: str,
         head += _attr("numberOfEventIndicators", 0)
     lines.append(head + ">")
     st = "FMUstate" if v2 else "FMUState"
+    at_cs = len(lines)  # (a ModelExchange element goes before CoSimulation: the schemas' order)
     cs = ("  <CoSimulation" + _attr("modelIdentifier", ident)
           + _attr("canHandleVariableCommunicationStepSize", "true")
           + _attr(f"canGetAndSet{st}", "true") + _attr(f"canSerialize{st}", "true"))
@@ -121,6 +122,19 @@ def model_description(table: dict, fmi_version: int, token: str,
         cs += (_attr("hasEventMode", "false") + _attr("providesIntermediateUpdate", "false")
                + _attr("canReturnEarlyAfterIntermediateUpdate", "false"))
         lines.append(cs + "/>")
+    if table.get("states"):  # Model Exchange as well (fmus/common/exchange.c)
+        me = ("  <ModelExchange" + _attr("modelIdentifier", ident)
+              + _attr(f"canGetAndSet{st}", "true") + _attr(f"canSerialize{st}", "true")
+              + (_attr("canNotUseMemoryManagementFunctions", "true")
+                 + _attr("completedIntegratorStepNotNeeded", "true") if v2 else
+                 _attr("needsCompletedIntegratorStep", "false")))
+        if v2 and source_files:
+            me_lines = [me + ">", "    <SourceFiles>"]
+            me_lines += [f"      <File{_attr('name', f)}/>" for f in source_files]
+            me_lines += ["    </SourceFiles>", "  </ModelExchange>"]
+        else:
+            me_lines = [me + "/>"]
+        lines[at_cs:at_cs] = me_lines
     lines += unit_definitions({v["unit"] for v in table["variables"]} - {""})
     enums = [v for v in table["variables"] if v["type"] == "Enumeration"]
     if enums:
@@ -180,6 +194,8 @@ def model_description(table: dict, fmi_version: int, token: str,
                 typed += _attr("min", fmt(var["min"]))
             if var["max"] is not None:
                 typed += _attr("max", fmt(var["max"]))
+        if var.get("derivative") is not None:  # FMI 2.0: the state's index, 3.0: its vr
+            typed += _attr("derivative", var["derivative"] + (1 if v2 else 0))
         if v2:
             # FMI 2.0 orders ScalarVariable attributes freely; type attributes go on <Real>
             el = {"Float64": "Real"}.get(vt, vt)
@@ -199,10 +215,18 @@ def model_description(table: dict, fmi_version: int, token: str,
         refs = sorted(vr_of[d] + offset for d in v["initialDependencies"])
         return _attr("dependencies", " ".join(map(str, refs)))
 
+    # the derivatives of the states (Model Exchange): no dependencies attribute, i.e. they
+    # depend on every input and state, and (calculated) they are initial unknowns
+    ders = [v for v in table["variables"] if v.get("derivative") is not None]
+    initial_unknowns += ders
     if v2:  # indices are 1-based positions in ModelVariables; time is position 1
         lines.append("    <Outputs>")
         lines += [f'      <Unknown index="{v["vr"] + 1}" dependencies=""/>' for v in outputs]
         lines.append("    </Outputs>")
+        if ders:
+            lines.append("    <Derivatives>")
+            lines += [f'      <Unknown index="{v["vr"] + 1}"/>' for v in ders]
+            lines.append("    </Derivatives>")
         if initial_unknowns:
             lines.append("    <InitialUnknowns>")
             lines += [f'      <Unknown index="{v["vr"] + 1}"{deps(v, 1)}/>'
@@ -210,6 +234,7 @@ def model_description(table: dict, fmi_version: int, token: str,
             lines.append("    </InitialUnknowns>")
     else:
         lines += [f'    <Output valueReference="{v["vr"]}" dependencies=""/>' for v in outputs]
+        lines += [f'    <ContinuousStateDerivative valueReference="{v["vr"]}"/>' for v in ders]
         lines += [f'    <InitialUnknown valueReference="{v["vr"]}"{deps(v, 0)}/>'
                   for v in initial_unknowns]
     lines.append("  </ModelStructure>")
@@ -241,6 +266,10 @@ def config_header(table: dict, token: str) -> str:
            f"#define MODEL_IDENTIFIER_STRING {_c_string(table['modelIdentifier'])}",
            f"#define INSTANTIATION_TOKEN {_c_string(token)}",
            f"#define NUMBER_OF_VARIABLES {n}", "",
+           *([f"#define MODEL_EXCHANGE 1", f"#define NUMBER_OF_STATES {len(table['states'])}",
+              "#define FIRST_DERIVATIVE_VR "
+              f"{min(v['vr'] for v in table['variables'] if v.get('derivative'))}", ""]
+             if table.get("states") else []),
            "#define VR_time 0"]
     out += [f"#define VR_{v['cname']} {v['vr']}  /* {v['name']} ({v['causality']}) */"
             for v in table["variables"]]
@@ -328,6 +357,8 @@ def build_fmu(src_dir: str | os.PathLike, out_dir: str | os.PathLike,
     token = instantiation_token(table, "".join(f.read_text() for f in [model_c, *shared]))
     wrapper = f"fmi{version}Functions.c"
     c_sources = ["model.c", "instance.c", wrapper]
+    if table.get("states"):  # Model Exchange as well
+        c_sources += ["exchange.c", f"fmi{version}ModelExchange.c"]
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     fmu_path = out / f"{table['modelName']}_fmi{version}.fmu"
@@ -341,7 +372,7 @@ def build_fmu(src_dir: str | os.PathLike, out_dir: str | os.PathLike,
                 shutil.copy2(f, gen / f.name)
         for f in shared:
             shutil.copy2(f, gen / f.name)
-        for f in _GLUE + (wrapper,) + _HEADERS[version]:
+        for f in _GLUE + tuple(c_sources[2:]) + _HEADERS[version]:
             shutil.copy2(COMMON_DIR / f, gen / f)
         lib = tmpd / (ident + fmpy.sharedLibraryExtension)
         compile_library([gen / s for s in c_sources], [gen], lib)

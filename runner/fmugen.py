@@ -45,7 +45,7 @@ __all__ = ["SPEC_FILE", "load_spec", "variant_names", "generate_table", "read_ta
 
 SPEC_FILE = "fmu.yaml"
 _SPEC_KEYS = {"block", "description", "defaultExperiment", "python_only", "ports_with",
-              "stand_ins", "initialDependencies", "variants"}
+              "stand_ins", "initialDependencies", "variants", "states"}
 _VARIANT_KEYS = {"description", "units", "choices"}
 
 
@@ -237,4 +237,5 @@ def generate_table(src_dir: str | os.PathLike, variant: str | None = None) -> di
         "modelName": variant, "modelIdentifier": variant, "description": description,
         "defaultExperiment": dict(spec.get("defaultExperiment") or {}),
         "variables": _parameters(cls, spec, var, where) + _ports(block, spec, var, where),
+        "states": list(spec.get("states") or []),  # Model Exchange too (runner/fmutable.py)
     }

@@ -39,6 +39,12 @@ input at t = 0. Without the key the InitialUnknown has no ``dependencies`` attri
 Names ``q[1]``, ``q[2]`` are grouped by the ``fmu`` block into one vector port ``q``; their C
 names are ``VR_q_1`` etc.
 
+``"states": ["q[1]", ...]`` (optional: Float64 outputs) makes the FMU offer Model Exchange
+as well: those outputs are its continuous states, in that order, and the table gets one
+local ``der(<state>)`` variable per state after the listed ones (value references following
+theirs; ``C`` names ``VR_der_q_1``...); the model then implements ``model_get_states``,
+``model_set_states`` and ``model_derivatives`` (``fmus/common/model.h``).
+
 This module reads and checks the table (:func:`load_table`, :func:`check_table`) and derives the
 FMU's instantiation token from it; :mod:`runner.fmubuild` writes the model description and
 the C header from the checked table and builds the FMU. A library: no printing; a bad table
@@ -214,12 +220,34 @@ def check_table(raw: dict, path, default_name: str) -> dict:
     if not any(v["causality"] == "output" for v in table["variables"]):
         raise FMUBuildError(f"{path}: the FMU has no outputs")
     by_name = {v["name"]: v for v in table["variables"]}
+    table["states"] = _states(raw.get("states") or [], by_name, path, table["variables"])
     for v in table["variables"]:
         for d in v["initialDependencies"] or ():
             if d not in by_name or by_name[d]["causality"] not in ("input", "parameter"):
                 raise FMUBuildError(f"{path}: variable {v['name']!r}: initialDependencies "
                                     f"entry {d!r} is not an input or parameter of the FMU")
     return table
+
+
+def _states(states, by_name: dict, path, variables: list) -> list[str]:
+    """Check the continuous states (Float64 outputs, each once) and append their
+    ``der(...)`` variables to ``variables``."""
+    if not isinstance(states, list) or len(set(map(str, states))) != len(states):
+        raise FMUBuildError(f"{path}: states must be a list of distinct output names")
+    for name in states:
+        v = by_name.get(name)
+        if v is None or v["causality"] != "output" or v["type"] != "Float64":
+            raise FMUBuildError(f"{path}: state {name!r} is not a Float64 output of the FMU")
+    vr = len(variables) + 1
+    for k, name in enumerate(states):
+        v = by_name[name]
+        variables.append({
+            "name": f"der({name})", "cname": "der_" + v["cname"], "vr": vr + k,
+            "causality": "local", "variability": "continuous", "initial": "calculated",
+            "start": None, "min": None, "max": None, "unit": "", "type": "Float64",
+            "items": None, "description": f"the derivative of {name}",
+            "initialDependencies": None, "derivative": v["vr"]})
+    return list(states)
 
 
 def instantiation_token(table: dict, model_source: str = "") -> str:

@@ -172,3 +172,77 @@ def test_the_compiled_engine_names_the_me_block_as_interpreted(me_fmus, tmp_path
 
     _loaded, res = api.run(diagram(tmp_path, me_fmus[3]), engine="compiled")
     assert "Model Exchange" in res.info["interpreted"]["ball"]
+
+
+# ---- the leg plant as Model Exchange (fmus/leg_plant: states q, qd; fmus/common/exchange.c) ----
+
+def test_the_leg_plant_fmu_offers_model_exchange_and_equals_fmpy_on_it(project_fmus):
+    """Both interfaces in one FMU (co-simulation stays the default); the plant integrated by
+    the block equals fmpy's ME simulation of it (CVode at 1e-10 both), the free-falling leg
+    from its default start."""
+    import fmpy
+
+    for version in (2, 3):
+        path = str(project_fmus[("leg_plant", version)])
+        md = fmpy.read_model_description(path)
+        assert md.coSimulation is not None and md.modelExchange is not None
+        assert md.numberOfContinuousStates == 4
+        assert type(FMUBlock("p", dt=1e-3, path=path)).__name__ == "FMUBlock"
+        blk = FMUBlock("p", dt=1e-3, path=path, fmi_type="ModelExchange", rtol=1e-10)
+        names = [p.name for p in blk.in_ports]
+        zero = [0.0 if p.width == 1 else np.zeros(p.width) for p in blk.in_ports]
+        blk.setup()
+        rows = []
+        try:
+            for k in range(500):
+                rows.append(np.concatenate([np.atleast_1d(y) for y in
+                                            blk.outputs(k * 1e-3, *zero)]))
+                blk.update(k * 1e-3, *zero)
+        finally:
+            blk.close()
+        ours = np.array(rows)
+        out = [p.name for p in blk.out_ports]
+        assert out[:2] == ["q", "qd"] and "q_init" in names
+        ref = fmpy.simulate_fmu(path, fmi_type="ModelExchange", stop_time=0.499,
+                                output_interval=1e-3, relative_tolerance=1e-10,
+                                output=["q[1]", "q[2]", "qd[1]", "qd[2]"])
+        theirs = np.column_stack([ref[c] for c in ("q[1]", "q[2]", "qd[1]", "qd[2]")])
+        assert len(theirs) == 500
+        peak = np.max(np.abs(theirs), axis=0)
+        assert np.all(np.max(np.abs(ours[:, :4] - theirs), axis=0) <= 1e-6 * peak)
+        assert np.max(np.abs(ours[-1, 2:4])) > 1.0  # it fell: the comparison is not of zeros
+
+
+@pytest.mark.parametrize("version,solver,tol", [(3, "rk4", 1e-12), (3, "cvode", 1e-6),
+                                                (2, "rk4", 1e-12)])
+def test_case1_muscle_fmu_with_the_plants_as_model_exchange_equals_the_cs_plants(
+        project_fmus, version, solver, tol):
+    """``case1_muscle_fmu`` (F = 50 N, 0.4 s) with both leg plants integrated by the master's
+    solver instead of their own RK4: the hip trajectory equals the co-simulation plants' to
+    ``tol`` m (rk4 with the step as its sub-step is the CS plant's own RK4 in Python, to
+    rounding; CVode at rtol 1e-10)."""
+    from pathlib import Path
+
+    d = str(Path(__file__).resolve().parent.parent / "diagrams" / "case1_muscle_fmu.yaml")
+    motor = project_fmus[("dc_motor_wire", 3)]
+    base = {"force.F": 50.0}
+    for name in ("m_e4", "m_f4", "m_e2", "m_f2", "m_e5", "m_st_e1", "m_st_f1", "m_st_e3",
+                 "m_st_f3", "m_e1", "m_f1", "m_sw_e2", "m_sw_f2", "m_e3", "m_f3"):
+        base[f"{name}.path"] = str(motor)
+    for p in ("plant_st", "plant_sw"):
+        base[f"{p}.path"] = str(project_fmus[("leg_plant", version)])
+    me = dict(base)
+    for p in ("plant_st", "plant_sw"):
+        me.update({f"{p}.fmi_type": "ModelExchange", f"{p}.solver": solver})
+        if solver == "cvode":
+            me[f"{p}.rtol"] = 1e-10
+    cs_run = legcosim.run(d, set=base, t_end=0.4)
+    me_run = legcosim.run(d, set=me, t_end=0.4)
+    assert cs_run.status == me_run.status == "ok"
+    assert me_run.meta["solvers"]["plant_st"]["solver"] == solver
+    a, b = cs_run.traces, me_run.traces
+    assert len(a) == len(b) > 300
+    for col in ("hip.x", "hip.z"):
+        err = np.max(np.abs(a[col].to_numpy() - b[col].to_numpy()))
+        assert err <= tol, (col, err)
+    assert np.ptp(a["hip.x"].to_numpy()) > 0.01  # the hip moved

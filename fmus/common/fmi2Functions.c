@@ -7,8 +7,9 @@
 #include "fmi2Functions.h"
 #include "model.h"
 
-#define ANY_STATE (StateInstantiated | StateInitializationMode | StateStepMode | StateTerminated | StateError)
-#define NOT_ERROR (StateInstantiated | StateInitializationMode | StateStepMode | StateTerminated)
+#define ANY_STATE (StateInstantiated | StateInitializationMode | StateStepMode | StateEventMode | StateTerminated | StateError)
+#define NOT_ERROR (StateInstantiated | StateInitializationMode | StateStepMode | StateEventMode | StateTerminated)
+#define SETTABLE (StateInstantiated | StateInitializationMode | StateStepMode | StateEventMode)
 
 static void sink2(ModelInstance *m, Status status, const char *category, const char *message) {
     fmi2CallbackLogger logger = (fmi2CallbackLogger)m->cbLogger;
@@ -64,11 +65,15 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
                      functions ? functions->componentEnvironment : NULL,
                      loggingOn ? true : false);
     if (!m) return NULL;
+#ifdef MODEL_EXCHANGE
+    m->modelExchange = fmuType == fmi2ModelExchange;
+#else
     if (fmuType != fmi2CoSimulation) {
         logError(m, "fmi2Instantiate: this FMU supports Co-Simulation only");
         instance_free(m);
         return NULL;
     }
+#endif
     if (!fmuGUID || strcmp(fmuGUID, INSTANTIATION_TOKEN) != 0) {
         logError(m, "fmi2Instantiate: GUID '%s' does not match '%s'",
                  fmuGUID ? fmuGUID : "(null)", INSTANTIATION_TOKEN);
@@ -100,7 +105,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
 }
 
 fmi2Status fmi2Terminate(fmi2Component c) {
-    CHECK("fmi2Terminate", StateStepMode);
+    CHECK("fmi2Terminate", StateStepMode | StateEventMode);
     return (fmi2Status)instance_terminate(M);
 }
 
@@ -119,7 +124,7 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
 
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                        const fmi2Real value[]) {
-    CHECK("fmi2SetReal", StateInstantiated | StateInitializationMode | StateStepMode);
+    CHECK("fmi2SetReal", SETTABLE);
     return (fmi2Status)instance_set_float64(M, "fmi2SetReal", vr, nvr, value);
 }
 
@@ -160,7 +165,7 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
     fmi2Status fname(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,          \
                      const ctype value[]) {                                               \
         size_t i;                                                                        \
-        CHECK(#fname, StateInstantiated | StateInitializationMode | StateStepMode);      \
+        CHECK(#fname, SETTABLE);                                                         \
         CHECK_ARGS(#fname);                                                              \
         for (i = 0; i < nvr; i++) {                                                      \
             double x = conv;                                                             \
@@ -266,6 +271,7 @@ fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2Stri
 
 /* Each logs "<function> is not supported by this FMU" and returns Error. */
 
+#ifndef MODEL_EXCHANGE  /* else fmi2ModelExchange.c */
 fmi2Status fmi2EnterEventMode(fmi2Component c) {
     return (fmi2Status)instance_unsupported(M, "fmi2EnterEventMode (Model Exchange)");
 }
@@ -273,6 +279,8 @@ fmi2Status fmi2EnterEventMode(fmi2Component c) {
 fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c) {
     return (fmi2Status)instance_unsupported(M, "fmi2EnterContinuousTimeMode (Model Exchange)");
 }
+
+#endif
 
 /* (the parameters after the component are unused) */
 #if defined(__GNUC__)
@@ -284,6 +292,7 @@ UNSUPPORTED_FN(fmi2GetDirectionalDerivative, "", const fmi2ValueReference vUnkno
                size_t nUnknown, const fmi2ValueReference vKnown_ref[], size_t nKnown,
                const fmi2Real dvKnown[], fmi2Real dvUnknown[])
 
+#ifndef MODEL_EXCHANGE  /* else fmi2ModelExchange.c */
 UNSUPPORTED_FN(fmi2NewDiscreteStates, " (Model Exchange)", fmi2EventInfo *eventInfo)
 
 UNSUPPORTED_FN(fmi2CompletedIntegratorStep, " (Model Exchange)",
@@ -303,6 +312,8 @@ UNSUPPORTED_FN(fmi2GetContinuousStates, " (Model Exchange)", fmi2Real x[], size_
 
 UNSUPPORTED_FN(fmi2GetNominalsOfContinuousStates, " (Model Exchange)", fmi2Real x_nominal[],
                size_t nx)
+
+#endif
 
 UNSUPPORTED_FN(fmi2SetRealInputDerivatives, "", const fmi2ValueReference vr[], size_t nvr,
                const fmi2Integer order[], const fmi2Real value[])

@@ -8,8 +8,9 @@
 #include "fmi3Functions.h"
 #include "model.h"
 
-#define ANY_STATE (StateInstantiated | StateInitializationMode | StateStepMode | StateTerminated | StateError)
-#define NOT_ERROR (StateInstantiated | StateInitializationMode | StateStepMode | StateTerminated)
+#define ANY_STATE (StateInstantiated | StateInitializationMode | StateStepMode | StateEventMode | StateTerminated | StateError)
+#define NOT_ERROR (StateInstantiated | StateInitializationMode | StateStepMode | StateEventMode | StateTerminated)
+#define SETTABLE (StateInstantiated | StateInitializationMode | StateStepMode | StateEventMode)
 
 static void sink3(ModelInstance *m, Status status, const char *category, const char *message) {
     fmi3LogMessageCallback logger = (fmi3LogMessageCallback)m->cbLogger;
@@ -57,12 +58,28 @@ fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String in
                                           fmi3Boolean loggingOn,
                                           fmi3InstanceEnvironment instanceEnvironment,
                                           fmi3LogMessageCallback logMessage) {
+#ifdef MODEL_EXCHANGE
+    ModelInstance *m;
+    (void)resourcePath; (void)visible;
+    m = instance_new(instanceName, sink3, (void *)logMessage, instanceEnvironment,
+                     loggingOn ? true : false);
+    if (!m) return NULL;
+    if (!instantiationToken || strcmp(instantiationToken, INSTANTIATION_TOKEN) != 0) {
+        logError(m, "fmi3InstantiateModelExchange: instantiationToken '%s' does not match '%s'",
+                 instantiationToken ? instantiationToken : "(null)", INSTANTIATION_TOKEN);
+        instance_free(m);
+        return NULL;
+    }
+    m->modelExchange = true;
+    return (fmi3Instance)m;
+#else
     (void)instanceName; (void)instantiationToken; (void)resourcePath; (void)visible;
     (void)loggingOn;
     if (logMessage)
         logMessage(instanceEnvironment, fmi3Error, "logStatusError",
                    "fmi3InstantiateModelExchange: this FMU supports Co-Simulation only");
     return NULL;
+#endif
 }
 
 fmi3Instance fmi3InstantiateCoSimulation(
@@ -124,10 +141,12 @@ fmi3Status fmi3ExitInitializationMode(fmi3Instance instance) {
     return (fmi3Status)instance_exit_initialization(M);
 }
 
+#ifndef MODEL_EXCHANGE  /* else fmi3ModelExchange.c */
 fmi3Status fmi3EnterEventMode(fmi3Instance instance) { UNSUPPORTED("fmi3EnterEventMode"); }
+#endif
 
 fmi3Status fmi3Terminate(fmi3Instance instance) {
-    CHECK("fmi3Terminate", StateStepMode);
+    CHECK("fmi3Terminate", StateStepMode | StateEventMode);
     return (fmi3Status)instance_terminate(M);
 }
 
@@ -148,7 +167,7 @@ fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference valueR
 
 fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference valueReferences[],
                           size_t nValueReferences, const fmi3Float64 values[], size_t nValues) {
-    CHECK("fmi3SetFloat64", StateInstantiated | StateInitializationMode | StateStepMode);
+    CHECK("fmi3SetFloat64", SETTABLE);
     CHECK_ARGS("fmi3SetFloat64");
     return (fmi3Status)instance_set_float64(M, "fmi3SetFloat64", valueReferences,
                                             nValueReferences, values);
@@ -204,7 +223,7 @@ NO_SET(fmi3SetUInt64, "UInt64", fmi3UInt64)
     fmi3Status fname(fmi3Instance instance, const fmi3ValueReference valueReferences[],   \
                      size_t nValueReferences, const ctype values[], size_t nValues) {     \
         size_t i;                                                                        \
-        CHECK(#fname, StateInstantiated | StateInitializationMode | StateStepMode);      \
+        CHECK(#fname, SETTABLE);                                                         \
         CHECK_ARGS(#fname);                                                              \
         for (i = 0; i < nValueReferences; i++) {                                         \
             double x = conv;                                                             \
@@ -303,7 +322,11 @@ fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance instance, size_t *nEventI
 
 fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance instance, size_t *nContinuousStates) {
     CHECK("fmi3GetNumberOfContinuousStates", ANY_STATE);
+#ifdef MODEL_EXCHANGE
+    if (nContinuousStates) *nContinuousStates = NUMBER_OF_STATES;
+#else
     if (nContinuousStates) *nContinuousStates = 0;
+#endif
     return fmi3OK;
 }
 
@@ -347,9 +370,11 @@ fmi3Status fmi3EvaluateDiscreteStates(fmi3Instance instance) {
     UNSUPPORTED("fmi3EvaluateDiscreteStates");
 }
 
+#ifndef MODEL_EXCHANGE  /* else fmi3ModelExchange.c */
 fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance instance) {
     UNSUPPORTED("fmi3EnterContinuousTimeMode (Model Exchange)");
 }
+#endif
 
 /* (the parameters after the instance are unused) */
 #if defined(__GNUC__)
@@ -403,6 +428,7 @@ UNSUPPORTED_FN(fmi3SetShiftFraction, "", const fmi3ValueReference valueReference
                size_t nValueReferences, const fmi3UInt64 counters[],
                const fmi3UInt64 resolutions[])
 
+#ifndef MODEL_EXCHANGE  /* else fmi3ModelExchange.c */
 UNSUPPORTED_FN(fmi3UpdateDiscreteStates, "", fmi3Boolean *discreteStatesNeedUpdate,
                fmi3Boolean *terminateSimulation, fmi3Boolean *nominalsOfContinuousStatesChanged,
                fmi3Boolean *valuesOfContinuousStatesChanged, fmi3Boolean *nextEventTimeDefined,
@@ -428,6 +454,8 @@ UNSUPPORTED_FN(fmi3GetContinuousStates, " (Model Exchange)", fmi3Float64 continu
 
 UNSUPPORTED_FN(fmi3GetNominalsOfContinuousStates, " (Model Exchange)", fmi3Float64 nominals[],
                size_t nContinuousStates)
+
+#endif
 
 UNSUPPORTED_FN(fmi3GetOutputDerivatives, "", const fmi3ValueReference valueReferences[],
                size_t nValueReferences, const fmi3Int32 orders[], fmi3Float64 values[],

@@ -99,6 +99,7 @@ static const char *state_name(ModelState s) {
     case StateStepMode: return "step mode";
     case StateTerminated: return "terminated";
     case StateError: return "error";
+    case StateEventMode: return "event mode";
     }
     return "unknown";
 }
@@ -146,7 +147,7 @@ Status instance_exit_initialization(ModelInstance *m) {
     Status s = OK;
     if (m->dirty) s = initialize(m);
     if (s > Warning) return s;
-    m->state = StateStepMode;
+    m->state = m->modelExchange ? StateEventMode : StateStepMode;  /* FMI: ME leaves in event mode */
     logEvent(m, "initialised at t=%g", m->time);
     return s;
 }
@@ -187,6 +188,16 @@ Status instance_get_values(ModelInstance *m, const char *function, VariableType 
         Status s = initialize(m);
         if (s > Warning) return s;
     }
+#ifdef MODEL_EXCHANGE
+    for (i = 0; i < nvr; i++) {  /* der(...) variables: computed for the states as they are */
+        if (vr && vr[i] >= FIRST_DERIVATIVE_VR && vr[i] < FIRST_DERIVATIVE_VR + NUMBER_OF_STATES
+            && !(m->state & (StateInstantiated | StateError))) {
+            Status s = instance_update_derivatives(m);
+            if (s > Warning) return s;
+            break;
+        }
+    }
+#endif
     for (i = 0; i < nvr; i++) {
         if (vr[i] >= NUMBER_OF_VARIABLES) {
             logError(m, "%s: unknown value reference %u", function, vr[i]);
@@ -254,6 +265,10 @@ Status instance_no_variables(ModelInstance *m, const char *function, const char 
 Status instance_do_step(ModelInstance *m, double t, double h) {
     Status s;
     double tol = 1e-9 * (fabs(m->time) > 1.0 ? fabs(m->time) : 1.0);
+    if (m->modelExchange) {
+        logError(m, "doStep: the instance was instantiated for Model Exchange");
+        return fail(m);
+    }
     if (!(h > 0.0) || !isfinite(h)) {
         logError(m, "doStep: communication step size must be > 0, got %g", h);
         return fail(m);

@@ -4,9 +4,10 @@
  * The layout follows the Modelica Reference-FMUs (BSD 2-Clause, Modelica Association
  * Project "FMI"): a per-FMU generated config.h, one model instance struct allocated per
  * instantiation (no global state), variables addressed by value reference. This is an
- * independent, much smaller implementation: co-simulation only, Float64, Integer / Int32,
- * Enumeration and Boolean variables (all stored as doubles), fixed parameters only, no event
- * mode.
+ * independent, much smaller implementation: co-simulation (and, for a model with continuous
+ * states, Model Exchange without events: exchange.c), Float64, Integer / Int32, Enumeration
+ * and Boolean variables (all stored as doubles), fixed parameters only, no event mode in
+ * co-simulation.
  *
  * What a model (model.c) provides:
  *
@@ -71,7 +72,8 @@ typedef enum {
     StateInitializationMode = 1 << 1,
     StateStepMode           = 1 << 2,
     StateTerminated         = 1 << 3,
-    StateError              = 1 << 4
+    StateError              = 1 << 4,
+    StateEventMode          = 1 << 5   /* Model Exchange; its continuous-time mode is step mode */
 } ModelState;
 
 typedef struct ModelInstance ModelInstance;
@@ -86,6 +88,7 @@ struct ModelInstance {
     void *data;                     /* modelDataSize bytes of model memory (zeroed) */
     ModelState state;
     bool dirty;                     /* a parameter/input changed since model_initialize */
+    bool modelExchange;             /* instantiated for Model Exchange (MODEL_EXCHANGE only) */
     bool loggingOn;
     bool stopTimeDefined;
     double startTime;
@@ -102,6 +105,34 @@ struct ModelInstance {
 extern const size_t modelDataSize;
 Status model_initialize(ModelInstance *m);
 Status model_do_step(ModelInstance *m, double h);
+
+#ifdef MODEL_EXCHANGE
+/* Model Exchange, for a model with NUMBER_OF_STATES continuous states (config.h defines
+ * MODEL_EXCHANGE when fmu.yaml names them; exchange.c and fmi<2|3>ModelExchange.c are built
+ * in then). The model provides, besides model_initialize (which sets the initial states)
+ * and model_do_step (co-simulation):
+ *   model_get_states(m, x)   -- the states, in the order fmu.yaml names them
+ *   model_set_states(m, x)   -- take these states (and write the outputs that are states)
+ *   model_derivatives(m, dx) -- their derivatives at m->time, the states and the inputs */
+void model_get_states(ModelInstance *m, double x[]);
+void model_set_states(ModelInstance *m, const double x[]);
+Status model_derivatives(ModelInstance *m, double dx[]);
+
+/* provided by exchange.c */
+Status instance_set_time(ModelInstance *m, double t);
+Status instance_set_states(ModelInstance *m, const char *function, const double x[],
+                           size_t nx);
+Status instance_get_states(ModelInstance *m, const char *function, double x[], size_t nx);
+Status instance_get_derivatives(ModelInstance *m, const char *function, double dx[],
+                                size_t nx);
+Status instance_update_derivatives(ModelInstance *m);
+Status instance_get_nominals(ModelInstance *m, const char *function, double x[], size_t nx);
+Status instance_get_indicators(ModelInstance *m, const char *function, size_t nz);
+Status instance_enter_event_mode(ModelInstance *m);
+Status instance_enter_continuous_time_mode(ModelInstance *m);
+void instance_no_discrete_states(bool *need, bool *terminate, bool *nominals, bool *values,
+                                 bool *next_defined, double *next_time);
+#endif
 
 /* provided by instance.c */
 extern const VariableInfo modelVariables[NUMBER_OF_VARIABLES];

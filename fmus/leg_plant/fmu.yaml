@@ -26,3 +26,6 @@ initialDependencies:
   q[2]: ["q_init[2]", "q0[2]", start]
   qd[1]: ["qd_init[1]", "qd0[1]", start]
   qd[2]: ["qd_init[2]", "qd0[2]", start]
+# Model Exchange as well: these outputs are the continuous states (model.c, MODEL_EXCHANGE),
+# integrated by the importer's solver (the fmu block: fmi_type: ModelExchange)
+states: ["q[1]", "q[2]", "qd[1]", "qd[2]"]

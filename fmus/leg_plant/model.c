@@ -149,3 +149,30 @@ Status model_do_step(ModelInstance *m, double dt) {
     V(qd_1) = w0; V(qd_2) = w1;
     return OK;
 }
+
+#ifdef MODEL_EXCHANGE
+/* Model Exchange (fmu.yaml: states q[1], q[2], qd[1], qd[2]): the importer's solver
+ * integrates f of plant.deriv above, with the inputs as they are set (no RK4 here). */
+void model_get_states(ModelInstance *m, double x[]) {
+    int i;
+    for (i = 0; i < 4; i++) x[i] = D->x[i];
+}
+
+void model_set_states(ModelInstance *m, const double x[]) {
+    int i;
+    for (i = 0; i < 4; i++) D->x[i] = x[i];
+    V(q_1) = x[0]; V(q_2) = x[1];
+    V(qd_1) = x[2]; V(qd_2) = x[3];
+}
+
+Status model_derivatives(ModelInstance *m, double dx[]) {
+    struct ModelData *d = D;
+    double fx = d->use_force ? V(F_1) : 0.0, fz = d->use_force ? V(F_2) : 0.0;
+    deriv(d, d->x[0], d->x[1], d->x[2], d->x[3], V(tau_1), V(tau_2), fx, fz, dx);
+    if (!(isfinite(dx[0]) && isfinite(dx[1]) && isfinite(dx[2]) && isfinite(dx[3]))) {
+        logError(m, "leg_plant: the derivatives became non-finite at t = %g", m->time);
+        return Error;
+    }
+    return OK;
+}
+#endif
