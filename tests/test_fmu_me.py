@@ -246,3 +246,31 @@ def test_case1_muscle_fmu_with_the_plants_as_model_exchange_equals_the_cs_plants
         err = np.max(np.abs(a[col].to_numpy() - b[col].to_numpy()))
         assert err <= tol, (col, err)
     assert np.ptp(a["hip.x"].to_numpy()) > 0.01  # the hip moved
+
+
+def test_a_solver_or_fmu_failure_fails_the_run_in_one_line_keeping_its_traces(me_fmus,
+                                                                              tmp_path,
+                                                                              project_fmus):
+    # CVode gives up at once (a = 1e308); RK4 overflows to inf in the first step
+    for solver, at, what in (("cvode", 0.0, "CVode failed integrating from t=0.0 to 0.01"),
+                             ("rk4", DT, "non-finite output v=inf at t=0.01")):
+        run = legcosim.run(diagram(tmp_path, me_fmus[2], 1e308, f", solver: {solver}"))
+        assert run.status == "failed" and run.meta["failed_block"] == "ball"
+        assert run.failed_at == pytest.approx(at) and what in run.reason
+        assert "\n" not in run.reason and len(run.traces) == 1  # the sample at t = 0 kept
+    # the FMU's own Error inside CVode's right-hand side (the leg plant's derivatives)
+    from legcosim.runner.fmu import FMUError
+
+    blk = FMUBlock("p", dt=1e-3, path=str(project_fmus[("leg_plant", 3)]),
+                   fmi_type="ModelExchange")
+    u = [np.full(p.width, 1e308) if p.name == "tau" else
+         (0.0 if p.width == 1 else np.zeros(p.width)) for p in blk.in_ports]
+    blk.setup()
+    try:
+        blk.outputs(0.0, *u)
+        with pytest.raises(FMUError, match="fmi3GetContinuousStateDerivatives returned Error "
+                           "integrating from t=0.0 to 0.001; FMU log: .*derivatives became "
+                           "non-finite"):
+            blk.update(0.0, *u)
+    finally:
+        blk.close()

@@ -67,6 +67,10 @@ class _NoInput:
         pass
 
 
+class CVodeFailure(Exception):
+    """CVode gave up (its own error flag, not an FMU call's)."""
+
+
 @functools.lru_cache(maxsize=1)
 def _cvode_class():
     """fmpy's CVodeSolver with CVode's stop time (never integrate past the step's end) and a
@@ -81,19 +85,37 @@ def _cvode_class():
     set_stop.restype = c_int
 
     class StopCVode(CVodeSolver):
+        failure = None  # an exception of an FMU call inside CVode's callbacks
+
+        def f(self, t, y, ydot, user_data):  # (an exception must not cross into C)
+            try:
+                return super().f(t, y, ydot, user_data)
+            except BaseException as e:  # noqa: BLE001 - handed to step()
+                self.failure = self.failure or e
+                return -1  # CVode: unrecoverable, CVode() returns an error flag
+
+        def g(self, t, y, gout, user_data):
+            try:
+                return super().g(t, y, gout, user_data)
+            except BaseException as e:  # noqa: BLE001
+                self.failure = self.failure or e
+                return -1
+
         def step(self, t, t_next):
             set_stop(self.cvode_mem, t_next)
             self.get_x(self.px, self.nx)
             tret = realtype(0.0)
             flag = CVode(self.cvode_mem, t_next, self.x, byref(tret), CV_NORMAL)
+            if self.failure is not None:
+                e, self.failure = self.failure, None
+                raise e
             self.set_x(self.px, self.nx)
             roots = np.zeros(self.nz, dtype=np.int32)
             if flag == CV_ROOT_RETURN:
                 CVodeGetRootInfo(self.cvode_mem, np.ctypeslib.as_ctypes(roots))
             elif flag < 0:
                 info = self.error_info or (flag, "CVode", "", "")
-                raise RuntimeError("CVode error (code %s) in %s: %s" % (info[0], info[1],
-                                                                         info[3]))
+                raise CVodeFailure(f"CVode error {info[0]} in {info[1]}: {info[3]}")
             return bool(roots.any()), tret.value
 
     return StopCVode
@@ -231,6 +253,7 @@ class FMUModelExchange(FMUBlock):
 
     def _check_finite(self, t, when, now=False) -> None:
         if not np.isfinite(self._out_np).all():
+            self._out_buf = self._out_np.tolist()  # (Python floats in the message)
             bad = self._nonfinite(t, when)
             if bad is not None:
                 if now:
@@ -319,14 +342,11 @@ class FMUModelExchange(FMUBlock):
         self._alive("integrate")
         self._t_step = t
         t_end = t + self.dt
-        try:
-            self._call("setTime", self._f_time, t)
-            self._set_inputs(t, u)
-            self._inputs_changed(t, u)
-            if self._stop is None:
-                self._integrate(t, t_end)
-        except RuntimeError as e:  # CVode failed
-            raise self._error(f"{e} in the step from t={t!r}", "cvode") from None
+        self._call("setTime", self._f_time, t)
+        self._set_inputs(t, u)
+        self._inputs_changed(t, u)
+        if self._stop is None:
+            self._integrate(t, t_end)
         if self._stop is not None:
             return
         self._read_outputs()
@@ -391,7 +411,15 @@ class FMUModelExchange(FMUBlock):
         if not self._nx:  # no continuous states: only the indicators move (with time)
             return self._piece_rk4(t0, t1)
         if self._solver is not None:
-            state_event, t = self._solver.step(t0, t1)
+            from fmpy.fmi1 import FMICallException
+            try:
+                state_event, t = self._solver.step(t0, t1)
+            except FMICallException as e:  # an FMU call inside CVode's callbacks
+                raise self._fail(e.function, e.status, detail=f" integrating from "
+                                 f"t={t0!r} to {t1!r}") from None
+            except CVodeFailure as e:
+                raise self._error(f"CVode failed integrating from t={t0!r} to {t1!r}: {e}",
+                                  "CVode") from None
             self._call("setTime", self._f_time, t)
             return state_event, t
         return self._piece_rk4(t0, t1)
