@@ -2,7 +2,8 @@
 
 The test FMUs are the hand-written ME-only bouncing balls ``tests/fmu_src/ball2`` / ``ball3``
 (``tests/fmu_src/common/ball.h``): a state event at every bounce, a time event (the kick at
-t_kick = 1.5 s) and an input acceleration. The references: ``fmpy.simulate_fmu(...,
+t_kick = 1.5 s), a step event (completedIntegratorStep asks for event mode once, after
+t_step = 1.995 s) and an input acceleration. The references: ``fmpy.simulate_fmu(...,
 fmi_type="ModelExchange")`` (CVode at a tight tolerance) at the master's output points, and
 the bounce times in closed form (between events the motion is a parabola).
 """
@@ -91,7 +92,7 @@ def test_an_me_only_fmu_equals_fmpy_model_exchange(me_fmus, tmp_path, version, s
     ref = fmpy_reference(fmu, a)
     assert np.allclose(tr.index.to_numpy() if "time" not in tr else tr["time"], ref["time"],
                        rtol=0, atol=1e-12)
-    for col in ("h", "v", "bounces", "t_bounce"):
+    for col in ("h", "v", "bounces", "t_bounce", "t_step_event"):
         ours, theirs = tr[f"ball.{col}"].to_numpy(), ref[col]
         # rtol 1e-6 at the output points; where a value passes through zero (v at an apex)
         # 1e-6 of the signal's peak: a difference of 1e-9 s in a bounce time is 1e-8 m/s in v
@@ -117,17 +118,21 @@ def test_events_at_the_closed_form_times_and_at_fmpys(me_fmus, version, solver, 
         for k in range(n):
             blk.outputs(k * DT, 0.0)
             blk.update(k * DT, 0.0)
-        events = [e for e in blk.events if e[1] != "initialization"]
+        every = [e for e in blk.events if e[1] != "initialization"]
     finally:
         blk.close()
+    events = [e for e in every if e[1] != "step"]
     exact = analytic_events()
     assert [k for _t, k in events] == [k for _t, k in exact]
     worst = max(abs(t - te) for (t, _), (te, _) in zip(events, exact))
     assert worst <= tol, worst
     assert [t for t, k in events if k == "time"] == [T_KICK]
-    theirs = fmpy_events(me_fmus[version])
-    assert len(theirs) == len(events)
-    assert np.max(np.abs(np.array([t for t, _ in events]) - theirs)) <= 1e-7
+    # the step event: at the first completedIntegratorStep at or after t_step = 1.995 s, the
+    # end of the step to 2.0 s
+    assert [t for t, k in every if k == "step"] == [pytest.approx(2.0, abs=1e-12)]
+    theirs = fmpy_events(me_fmus[version])  # (fmpy records its step events too)
+    assert len(theirs) == len(every)
+    assert np.max(np.abs(np.array([t for t, _ in every]) - theirs)) <= 1e-7
 
 
 @pytest.mark.parametrize("version", [2, 3])
@@ -140,9 +145,9 @@ def test_both_engines_give_bit_identical_traces(me_fmus, tmp_path, version):
 
 
 def test_rk4_sub_steps_converge_to_the_cvode_solution(me_fmus, tmp_path):
-    """With a = -g the ball would float; with a sinusoid-free constant input the sub-steps do
-    not change a parabola: RK4 with 4 sub-steps equals RK4 with 1 to rounding, and both
-    equal CVode at 1e-10 to 1e-7."""
+    """Between bounces the height is a parabola, which RK4 integrates exactly: 4 sub-steps
+    per step equal 1 to rounding (the bounces are located to event_tol either way), and both
+    equal CVode at rtol 1e-10 to 1e-7."""
     d1 = diagram(tmp_path, me_fmus[2], 0.0, ", solver: rk4", "one.yaml")
     d4 = diagram(tmp_path, me_fmus[2], 0.0, ", solver: rk4, max_step: 2.5 ms", "four.yaml")
     dc = diagram(tmp_path, me_fmus[2], 0.0, ", rtol: 1.0e-10", "cv.yaml")

@@ -104,7 +104,7 @@ EXPORT St fmi2SetReal(void *p, const unsigned vr[], size_t n, const double value
     size_t i;
     for (i = 0; i < n; i++) {
         unsigned k = vr[i];
-        int param = k >= VR_g && k <= VR_dv_kick;
+        int param = (k >= VR_g && k <= VR_dv_kick) || k == VR_t_step;
         if (k != VR_a && !(param && c->state <= Initialization))
             return fail(c, "fmi2SetReal: variable cannot be set now");
         c->b.r[k] = value[i];
@@ -157,8 +157,8 @@ EXPORT St fmi2EnterContinuousTimeMode(void *p) {
     return OK;
 }
 EXPORT St fmi2CompletedIntegratorStep(void *p, int noSet, int *enterEventMode, int *term) {
-    (void)p; (void)noSet;
-    *enterEventMode = 0;
+    (void)noSet;
+    *enterEventMode = ball_step_event(&((Inst *)p)->b);
     *term = 0;
     return OK;
 }

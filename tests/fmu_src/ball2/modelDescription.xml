@@ -1,8 +1,8 @@
 <?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription fmiVersion="2.0" modelName="ball2" guid="{6f1d3c2e-8a4b-4e7f-9c15-3b2a7d8e4f01}"
-  description="legcosim test FMU, Model Exchange only: a bouncing ball with a state event (the bounce), a time event (a kick at t_kick) and an input acceleration (tests/fmu_src/common/ball.h)"
+  description="legcosim test FMU, Model Exchange only: a bouncing ball with a state event (the bounce), a time event (a kick at t_kick), a step event (at the first integrator step after t_step) and an input acceleration (tests/fmu_src/common/ball.h)"
   generationTool="hand-written (legcosim tests/fmu_src)" variableNamingConvention="flat" numberOfEventIndicators="1">
-  <ModelExchange modelIdentifier="ball2" completedIntegratorStepNotNeeded="true"/>
+  <ModelExchange modelIdentifier="ball2"/>
   <UnitDefinitions>
     <Unit name="m"><BaseUnit m="1"/></Unit>
     <Unit name="m/s"><BaseUnit m="1" s="-1"/></Unit>
@@ -26,6 +26,8 @@
     <ScalarVariable name="a" valueReference="12" causality="input" variability="continuous" description="acceleration added to g"><Real start="0" unit="m/s2"/></ScalarVariable>
     <ScalarVariable name="bounces" valueReference="13" causality="output" variability="discrete" initial="calculated" description="number of bounces so far"><Real/></ScalarVariable>
     <ScalarVariable name="t_bounce" valueReference="14" causality="output" variability="discrete" initial="calculated" description="time of the last bounce (-1: none yet)"><Real unit="s"/></ScalarVariable>
+    <ScalarVariable name="t_step" valueReference="15" causality="parameter" variability="fixed" initial="exact" description="the first completed integrator step at or after it asks for event mode"><Real start="1.995" unit="s"/></ScalarVariable>
+    <ScalarVariable name="t_step_event" valueReference="16" causality="output" variability="discrete" initial="calculated" description="time of the step event (-1: none yet)"><Real unit="s"/></ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs>
@@ -33,6 +35,7 @@
       <Unknown index="4" dependencies=""/>
       <Unknown index="14" dependencies=""/>
       <Unknown index="15" dependencies=""/>
+      <Unknown index="17" dependencies=""/>
     </Outputs>
     <Derivatives>
       <Unknown index="3" dependencies="4"/>
@@ -45,6 +48,7 @@
       <Unknown index="5" dependencies="6 13"/>
       <Unknown index="14" dependencies=""/>
       <Unknown index="15" dependencies=""/>
+      <Unknown index="17" dependencies=""/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

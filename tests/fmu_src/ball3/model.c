@@ -89,7 +89,7 @@ EXPORT St fmi3SetFloat64(void *p, const VR vr[], size_t n, const double value[],
     if (nv != n) return fail(c, "fmi3SetFloat64: scalar variables only");
     for (i = 0; i < n; i++) {
         unsigned k = vr[i];
-        int param = k >= VR_g && k <= VR_dv_kick;
+        int param = (k >= VR_g && k <= VR_dv_kick) || k == VR_t_step;
         if (k != VR_a && !(param && c->state <= Initialization))
             return fail(c, "fmi3SetFloat64: variable cannot be set now");
         c->b.r[k] = value[i];
@@ -125,8 +125,8 @@ EXPORT St fmi3EnterContinuousTimeMode(void *p) {
     return OK;
 }
 EXPORT St fmi3CompletedIntegratorStep(void *p, bool noSet, bool *enterEventMode, bool *term) {
-    (void)p; (void)noSet;
-    *enterEventMode = false;
+    (void)noSet;
+    *enterEventMode = ball_step_event(&((Inst *)p)->b) != 0;
     *term = false;
     return OK;
 }

@@ -1,8 +1,8 @@
 <?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription fmiVersion="3.0" modelName="ball3" instantiationToken="{9a2c4e6b-1d3f-4b5a-8c7e-0f2d4b6a8c13}"
-  description="legcosim test FMU, Model Exchange only: a bouncing ball with a state event (the bounce), a time event (a kick at t_kick) and an input acceleration (tests/fmu_src/common/ball.h)"
+  description="legcosim test FMU, Model Exchange only: a bouncing ball with a state event (the bounce), a time event (a kick at t_kick), a step event (at the first integrator step after t_step) and an input acceleration (tests/fmu_src/common/ball.h)"
   generationTool="hand-written (legcosim tests/fmu_src)" variableNamingConvention="flat">
-  <ModelExchange modelIdentifier="ball3" needsCompletedIntegratorStep="false"/>
+  <ModelExchange modelIdentifier="ball3" needsCompletedIntegratorStep="true"/>
   <UnitDefinitions>
     <Unit name="m"><BaseUnit m="1"/></Unit>
     <Unit name="m/s"><BaseUnit m="1" s="-1"/></Unit>
@@ -26,12 +26,15 @@
     <Float64 name="a" valueReference="12" causality="input" variability="continuous" start="0" unit="m/s2" description="acceleration added to g"/>
     <Float64 name="bounces" valueReference="13" causality="output" variability="discrete" initial="calculated" description="number of bounces so far"/>
     <Float64 name="t_bounce" valueReference="14" causality="output" variability="discrete" initial="calculated" unit="s" description="time of the last bounce (-1: none yet)"/>
+    <Float64 name="t_step" valueReference="15" causality="parameter" variability="fixed" initial="exact" start="1.995" unit="s" description="the first completed integrator step at or after it asks for event mode"/>
+    <Float64 name="t_step_event" valueReference="16" causality="output" variability="discrete" initial="calculated" unit="s" description="time of the step event (-1: none yet)"/>
   </ModelVariables>
   <ModelStructure>
     <Output valueReference="1" dependencies=""/>
     <Output valueReference="3" dependencies=""/>
     <Output valueReference="13" dependencies=""/>
     <Output valueReference="14" dependencies=""/>
+    <Output valueReference="16" dependencies=""/>
     <ContinuousStateDerivative valueReference="2" dependencies="3"/>
     <ContinuousStateDerivative valueReference="4" dependencies="12"/>
     <InitialUnknown valueReference="1" dependencies="8"/>
@@ -40,6 +43,7 @@
     <InitialUnknown valueReference="4" dependencies="5 12"/>
     <InitialUnknown valueReference="13" dependencies=""/>
     <InitialUnknown valueReference="14" dependencies=""/>
+    <InitialUnknown valueReference="16" dependencies=""/>
     <EventIndicator valueReference="1"/>
   </ModelStructure>
 </fmiModelDescription>

@@ -7,6 +7,10 @@
  *   state event        h <= 0 with v < 0: v = -e v, h = 0, bounces += 1, t_bounce = time;
  *                      if then v < v_min the ball rests (h = v = 0)
  *   time event         t = t_kick: v += dv_kick (once; a resting ball starts moving again)
+ *   step event         the first completedIntegratorStep at time >= t_step asks for event
+ *                      mode; there t_step_event = time (the importer's first integrator
+ *                      step that ends at or after t_step: with a fixed output grid, the
+ *                      first grid point after it for fmpy and for legcosim alike)
  *
  * Between events the motion is a parabola, so every bounce time has a closed form (the
  * tests compute it). Shared by ball2/model.c and ball3/model.c, which wrap it in the two FMI
@@ -15,11 +19,12 @@
 #define LEGCOSIM_BALL_H
 
 enum { VR_time = 0, VR_h, VR_der_h, VR_v, VR_der_v, VR_g, VR_e, VR_v_min, VR_h0, VR_v0,
-       VR_t_kick, VR_dv_kick, VR_a, VR_bounces, VR_t_bounce, VR_N };
+       VR_t_kick, VR_dv_kick, VR_a, VR_bounces, VR_t_bounce, VR_t_step, VR_t_step_event,
+       VR_N };
 
 typedef struct {
     double r[VR_N];      /* every variable, by value reference */
-    int kicked, resting;
+    int kicked, resting, step_pending;
 } Ball;
 
 static void ball_defaults(Ball *b) {
@@ -28,7 +33,8 @@ static void ball_defaults(Ball *b) {
     b->r[VR_g] = -9.81; b->r[VR_e] = 0.7; b->r[VR_v_min] = 0.1;
     b->r[VR_h0] = 1.0; b->r[VR_v0] = 0.0; b->r[VR_t_kick] = 1.5; b->r[VR_dv_kick] = 3.0;
     b->r[VR_t_bounce] = -1.0;
-    b->kicked = 0; b->resting = 0;
+    b->r[VR_t_step] = 1.995; b->r[VR_t_step_event] = -1.0;
+    b->kicked = 0; b->resting = 0; b->step_pending = 0;
 }
 
 static void ball_initialize(Ball *b) {
@@ -38,6 +44,15 @@ static void ball_initialize(Ball *b) {
     b->r[VR_t_bounce] = -1.0;
     b->kicked = b->r[VR_time] > b->r[VR_t_kick];
     b->resting = 0;
+    b->step_pending = 0;
+    b->r[VR_t_step_event] = -1.0;
+}
+
+/* completedIntegratorStep: whether the importer must enter event mode now */
+static int ball_step_event(Ball *b) {
+    if (b->r[VR_t_step_event] < 0.0 && !b->step_pending && b->r[VR_time] >= b->r[VR_t_step])
+        b->step_pending = 1;
+    return b->step_pending;
 }
 
 static void ball_derivatives(Ball *b) {
@@ -50,6 +65,10 @@ static double ball_indicator(const Ball *b) { return b->resting ? 1.0 : b->r[VR_
 /* One event iteration at the current time; returns whether the states changed. */
 static int ball_event(Ball *b, int *next_defined, double *next_time) {
     int changed = 0;
+    if (b->step_pending) {
+        b->step_pending = 0;
+        b->r[VR_t_step_event] = b->r[VR_time];
+    }
     if (!b->kicked && b->r[VR_time] >= b->r[VR_t_kick]) {
         b->kicked = 1;
         b->resting = 0;
