@@ -26,8 +26,9 @@ def run_best(system, **kw):
 
 def probe(path: str, overrides: list[str], metrics: Callable | None = None,
           engine: str | None = None) -> dict:
-    """Run ``path`` with ``overrides``; return status, failure time and optional metrics.
-    ``engine``: as ``System.run``'s, or ``"best"`` (:func:`run_best`).
+    """Run ``path`` with ``overrides``; return status, failure time and optional metrics
+    (``metrics(traces)``; without it the run logs no signal). ``engine``: as
+    ``System.run``'s, or ``"best"`` (:func:`run_best`).
 
     A run that raises (a broken parameter set) is reported, never raised.
     """
@@ -36,7 +37,9 @@ def probe(path: str, overrides: list[str], metrics: Callable | None = None,
     t0 = time.perf_counter()
     try:
         loaded = diagram.load(path, overrides=overrides)
-        res = run_best(loaded.system) if engine == "best" else loaded.system.run(engine=engine)
+        log = None if metrics is not None else []  # (a verdict reads no trace: none kept)
+        res = run_best(loaded.system, log=log) if engine == "best" else \
+            loaded.system.run(engine=engine, log=log)
     except DiagramError as e:
         return dict(status="error", error=str(e), wall_s=time.perf_counter() - t0)
     except Exception as e:  # noqa: BLE001 - a sweep row, not a crash
