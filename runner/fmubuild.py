@@ -174,6 +174,9 @@ def model_description(table: dict, fmi_version: int, token: str,
                            ("true" if x else "false") if vt == "Boolean" else int(x))
         if var["unit"]:
             typed += _attr("unit", var["unit"])
+        if var.get("derivative"):  # FMI 2.0: the state's index, FMI 3.0: its value reference
+            state = next(x for x in table["variables"] if x["name"] == var["derivative"])
+            typed += _attr("derivative", state["vr"] + 1 if v2 else state["vr"])
         if vt in ("Float64", "Integer"):
             fmt = _fmt if vt == "Float64" else int
             if var["min"] is not None:
@@ -189,27 +192,44 @@ def model_description(table: dict, fmi_version: int, token: str,
             lines.append(f"    <{el}{common}{typed}/>")
     lines.append("  </ModelVariables>")
     outputs = [v for v in table["variables"] if v["causality"] == "output"]
-    initial_unknowns = [v for v in outputs if v["initial"] == "calculated"]
+    derivatives = [v for v in table["variables"] if v["derivative"]]
+    # FMI 2.0 / 3.0: calculated outputs, and states and derivatives that are not "exact"
+    initial_unknowns = [v for v in table["variables"] if v["initial"] == "calculated"
+                        and (v["causality"] == "output" or v["derivative"])]
+    if table.get("initialUnknowns") == "omit":  # the defect of the test FMU reproducing it
+        initial_unknowns = []
     lines.append("  <ModelStructure>")
     vr_of = {v["name"]: v["vr"] for v in table["variables"]}
+
+    def refs(names, offset):
+        return " ".join(map(str, sorted(vr_of[d] + offset for d in names)))
 
     def deps(v, offset):
         if v.get("initialDependencies") is None:
             return ""
-        refs = sorted(vr_of[d] + offset for d in v["initialDependencies"])
-        return _attr("dependencies", " ".join(map(str, refs)))
+        return _attr("dependencies", refs(v["initialDependencies"], offset))
+
+    def out_deps(v, offset):
+        d = v.get("dependencies", [])
+        return "" if d is None else _attr("dependencies", refs(d, offset))
 
     if v2:  # indices are 1-based positions in ModelVariables; time is position 1
         lines.append("    <Outputs>")
-        lines += [f'      <Unknown index="{v["vr"] + 1}" dependencies=""/>' for v in outputs]
+        lines += [f'      <Unknown index="{v["vr"] + 1}"{out_deps(v, 1)}/>' for v in outputs]
         lines.append("    </Outputs>")
+        if derivatives:
+            lines.append("    <Derivatives>")
+            lines += [f'      <Unknown index="{v["vr"] + 1}"/>' for v in derivatives]
+            lines.append("    </Derivatives>")
         if initial_unknowns:
             lines.append("    <InitialUnknowns>")
             lines += [f'      <Unknown index="{v["vr"] + 1}"{deps(v, 1)}/>'
                       for v in initial_unknowns]
             lines.append("    </InitialUnknowns>")
     else:
-        lines += [f'    <Output valueReference="{v["vr"]}" dependencies=""/>' for v in outputs]
+        lines += [f'    <Output valueReference="{v["vr"]}"{out_deps(v, 0)}/>' for v in outputs]
+        lines += [f'    <ContinuousStateDerivative valueReference="{v["vr"]}"/>'
+                  for v in derivatives]
         lines += [f'    <InitialUnknown valueReference="{v["vr"]}"{deps(v, 0)}/>'
                   for v in initial_unknowns]
     lines.append("  </ModelStructure>")
@@ -240,7 +260,8 @@ def config_header(table: dict, token: str) -> str:
            "#ifndef LEGCOSIM_CONFIG_H", "#define LEGCOSIM_CONFIG_H", "",
            f"#define MODEL_IDENTIFIER_STRING {_c_string(table['modelIdentifier'])}",
            f"#define INSTANTIATION_TOKEN {_c_string(token)}",
-           f"#define NUMBER_OF_VARIABLES {n}", "",
+           f"#define NUMBER_OF_VARIABLES {n}",
+           f"#define MODEL_FEEDTHROUGH {1 if table.get('feedthrough') else 0}", "",
            "#define VR_time 0"]
     out += [f"#define VR_{v['cname']} {v['vr']}  /* {v['name']} ({v['causality']}) */"
             for v in table["variables"]]

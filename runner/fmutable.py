@@ -19,7 +19,8 @@ FMUs), or a hand-written ``variables.json`` (FMUs without a Python twin, e.g. th
     }
 
 Causalities: ``parameter`` (fixed), ``input``, ``output``, ``local``. Variables are Float64
-(FMI 2.0 ``Real``) unless a parameter says ``"type"``: ``"Integer"`` (FMI 3.0 ``Int32``),
+(FMI 2.0 ``Real``) unless a parameter, input or output says ``"type"`` (inputs and outputs:
+``Integer`` or ``Boolean``, always ``discrete``): ``"Integer"`` (FMI 3.0 ``Int32``),
 ``"Boolean"`` (start ``true``/``false``) or ``"Enumeration"`` with ``"items"`` (a list of
 names: item k has the value k, the code the C model reads; or a map of names to codes), and
 ``start`` may be an item name. The C glue stores every value as a double. Value reference 0 is the independent
@@ -36,6 +37,19 @@ declares what the output's *initial* value depends on (ModelStructure/InitialUnk
 ``dependencies``): an output whose initial value reads an input (a motor starting on its
 reference) lists that input, and the ``fmu`` block then treats the input as a feedthrough
 input at t = 0. Without the key the InitialUnknown has no ``dependencies`` attribute.
+``dependencies`` (outputs only) declares what the output depends on in step mode
+(ModelStructure/Outputs): a list of input and local (state) names; without the key it is
+``[]`` (``dependencies=""``: no direct feedthrough), and ``null`` omits the attribute, which
+FMI reads as "depends on every input" (an FMU of another tool that declares nothing). A
+table with ``"feedthrough": true`` has a model.c that also provides
+``model_outputs(m)``, called by the glue before every get in step mode, so that outputs
+follow the inputs set since the last step. ``derivative`` (locals only) names the state
+(a local with a start value) whose time derivative the variable is: it is listed in
+ModelStructure/Derivatives (FMI 3.0: ContinuousStateDerivative) and, being calculated, in
+the InitialUnknowns, where ``initialDependencies`` (inputs, parameters and states) says
+what it reads, like a Modelica tool's export of a continuous model does. The top-level key
+``"initialUnknowns": "omit"`` writes no InitialUnknowns at all: a defect (FMI requires
+them) that some tools' FMUs have; only the test FMU that reproduces it uses it.
 Names ``q[1]``, ``q[2]`` are grouped by the ``fmu`` block into one vector port ``q``; their C
 names are ``VR_q_1`` etc.
 
@@ -57,7 +71,9 @@ from .fmuunits import UnitError, base_unit
 
 CAUSALITIES = ("parameter", "input", "output", "local")
 _KEYS = {"name", "causality", "start", "unit", "description", "min", "max", "variability",
-         "initial", "initialDependencies", "type", "items"}
+         "initial", "initialDependencies", "type", "items", "dependencies", "derivative"}
+_TABLE_KEYS = {"modelName", "modelIdentifier", "description", "defaultExperiment",
+               "variables", "feedthrough", "initialUnknowns"}
 TYPES = ("Float64", "Integer", "Boolean", "Enumeration")
 
 
@@ -105,7 +121,14 @@ def check_table(raw: dict, path, default_name: str) -> dict:
         "description": raw.get("description", ""),
         "defaultExperiment": dict(raw.get("defaultExperiment", {})),
         "variables": [],
+        "feedthrough": bool(raw.get("feedthrough", False)),
+        "initialUnknowns": raw.get("initialUnknowns", "write"),
     }
+    unknown = set(raw) - _TABLE_KEYS
+    if unknown:
+        raise FMUBuildError(f"{path}: unknown keys {sorted(unknown)}")
+    if table["initialUnknowns"] not in ("write", "omit"):
+        raise FMUBuildError(f"{path}: initialUnknowns must be \"write\" or \"omit\"")
     for k, v in table["defaultExperiment"].items():
         if k not in ("startTime", "stopTime", "stepSize", "tolerance"):
             raise FMUBuildError(f"{path}: unknown defaultExperiment key {k!r}")
@@ -148,8 +171,14 @@ def check_table(raw: dict, path, default_name: str) -> dict:
         if vtype not in TYPES:
             raise FMUBuildError(f"{where} ({name}): type must be one of {TYPES}")
         if vtype != "Float64":
-            if caus != "parameter":
-                raise FMUBuildError(f"{where} ({name}): only parameters may be {vtype}")
+            if caus == "local" or (caus != "parameter" and vtype == "Enumeration"):
+                raise FMUBuildError(f"{where} ({name}): only parameters, inputs and outputs "
+                                    "may be Integer or Boolean (and only parameters "
+                                    "Enumeration)")
+            if caus in ("input", "output"):  # FMI: an Integer or Boolean is never continuous
+                if var.get("variability", "discrete") != "discrete":
+                    raise FMUBuildError(f"{where} ({name}): a {vtype} {caus} is discrete")
+                variability = "discrete"
             if vtype in ("Boolean", "Enumeration") and ("min" in var or "max" in var):
                 raise FMUBuildError(f"{where} ({name}): a {vtype} has no min/max")
         if vtype == "Enumeration":
@@ -173,9 +202,9 @@ def check_table(raw: dict, path, default_name: str) -> dict:
         elif "items" in var:
             raise FMUBuildError(f"{where} ({name}): 'items' is only for an Enumeration")
         if vtype == "Boolean":
-            if not isinstance(start, bool):
+            if not isinstance(start, bool) and not (start is None and initial == "calculated"):
                 raise FMUBuildError(f"{where} ({name}): a Boolean start is true or false")
-            start = float(start)
+            start = None if start is None else float(start)
             var = dict(var, min=0, max=1)
         if start is not None:
             start = _num(start, f"{where} ({name}): start")
@@ -196,10 +225,26 @@ def check_table(raw: dict, path, default_name: str) -> dict:
                 raise FMUBuildError(f"{where} ({name}): {e} (FMI: one unit per variable, "
                                     "with SI base units)") from None
         deps = var.get("initialDependencies")
+        derivative = var.get("derivative")
+        if derivative is not None and (caus != "local" or not isinstance(derivative, str)):
+            raise FMUBuildError(f"{where} ({name}): derivative (the name of a state) is only "
+                                "allowed on a local")
+        out_deps = var.get("dependencies", [])
+        if "dependencies" in var:
+            if caus != "output":
+                raise FMUBuildError(f"{where} ({name}): dependencies is only allowed on an "
+                                    "output")
+            if out_deps is not None and (
+                    not isinstance(out_deps, list) or len(set(out_deps)) != len(out_deps)
+                    or not all(isinstance(d, str) for d in out_deps)):
+                raise FMUBuildError(f"{where} ({name}): dependencies must be null or a list "
+                                    "of distinct variable names")
         if deps is not None:
-            if caus != "output" or initial != "calculated":
+            if caus not in ("output", "local") or initial != "calculated" or (
+                    caus == "local" and derivative is None):
                 raise FMUBuildError(f"{where} ({name}): initialDependencies is only allowed on "
-                                    "a calculated output (one without a start value)")
+                                    "a calculated output or derivative (one without a start "
+                                    "value)")
             if not isinstance(deps, list) or not all(isinstance(d, str) for d in deps) \
                     or len(set(deps)) != len(deps):
                 raise FMUBuildError(f"{where} ({name}): initialDependencies must be a list of "
@@ -210,20 +255,42 @@ def check_table(raw: dict, path, default_name: str) -> dict:
             "variability": variability, "initial": initial, "start": start,
             "min": vmin, "max": vmax, "unit": unit, "type": vtype, "items": items,
             "description": var.get("description", ""), "initialDependencies": deps,
+            "dependencies": list(out_deps) if out_deps is not None else None,
+            "derivative": derivative,
         })
     if not any(v["causality"] == "output" for v in table["variables"]):
         raise FMUBuildError(f"{path}: the FMU has no outputs")
     by_name = {v["name"]: v for v in table["variables"]}
+    states = {v["derivative"] for v in table["variables"] if v["derivative"]}
     for v in table["variables"]:
+        st = v["derivative"]
+        if st is not None and (st not in by_name or by_name[st]["causality"] != "local"
+                               or by_name[st]["start"] is None or st == v["name"]):
+            raise FMUBuildError(f"{path}: variable {v['name']!r}: derivative {st!r} is not "
+                                "another local with a start value (a state)")
         for d in v["initialDependencies"] or ():
-            if d not in by_name or by_name[d]["causality"] not in ("input", "parameter"):
+            if d not in by_name or not (by_name[d]["causality"] in ("input", "parameter")
+                                        or d in states):
                 raise FMUBuildError(f"{path}: variable {v['name']!r}: initialDependencies "
-                                    f"entry {d!r} is not an input or parameter of the FMU")
+                                    f"entry {d!r} is not an input, parameter or state of the "
+                                    "FMU")
+        for d in v["dependencies"] or ():
+            if d not in by_name or not (by_name[d]["causality"] == "input" or d in states):
+                raise FMUBuildError(f"{path}: variable {v['name']!r}: dependencies entry "
+                                    f"{d!r} is not an input or state of the FMU")
     return table
 
 
 def instantiation_token(table: dict, model_source: str = "") -> str:
     """A deterministic GUID / instantiationToken derived from the table and the model code."""
-    blob = json.dumps(table, sort_keys=True) + "\0" + model_source
+    # the keys added later are left out at their defaults: the tokens of the FMUs built
+    # before them stay what they were
+    defaults = {"feedthrough": False, "initialUnknowns": "write"}
+    t = {k: x for k, x in table.items() if k not in defaults or x != defaults[k]}
+    t["variables"] = [{k: x for k, x in v.items()
+                       if not (k == "dependencies" and x == []
+                               or k == "derivative" and x is None)}
+                      for v in table["variables"]]
+    blob = json.dumps(t, sort_keys=True) + "\0" + model_source
     digest = hashlib.sha256(blob.encode()).hexdigest()
     return "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, "legcosim:" + digest)) + "}"

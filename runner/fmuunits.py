@@ -16,13 +16,13 @@ _BASE = {"gram": "kg", "meter": "m", "second": "s", "ampere": "A", "kelvin": "K"
 def base_unit(unit: str) -> dict:
     """The FMI ``<BaseUnit>`` attributes of ``unit`` (SI exponents and ``factor``); an
     UnitError for a unit pint does not know or one outside the FMI base units."""
-    from .units import registry
+    from .units import registry, unit_of
 
     if "|" in unit:  # pint would read "m|rad" as m*rad
         raise UnitError(f"unit {unit!r} lists alternatives")
     ureg = registry()
     try:
-        q = ureg.Quantity(1.0, ureg.parse_units(unit)).to_root_units()
+        q = ureg.Quantity(1.0, unit_of(unit)).to_root_units()
     except Exception as e:  # noqa: BLE001 - pint raises several kinds
         raise UnitError(f"unit {unit!r}: {e}") from None
     attrs, factor = {}, float(q.magnitude)

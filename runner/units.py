@@ -7,6 +7,12 @@ same dimension wins). Anything pint does not know, or a unit of another dimensio
 ``ValueError`` whose text says why. pint's registry is built on first use only (it takes a
 noticeable fraction of a second), so commands that meet no unit never pay for it.
 
+Units may also be written in the Modelica / FMI syntax that FMUs declare (Modelica Language
+Specification, section 19.1): ``.`` for a product and a signed integer after a symbol for its
+power, ``m/s2``, ``m.s-1``, ``N.m``, ``kg.m2``, ``1/s``, ``degC``, ``Ohm``: a unit pint
+does not read as written is read in that syntax (:func:`modelica`), so ``g: -981 cm/s2``
+sets an FMU parameter declared ``m/s2`` to -9.81.
+
 The angle is a dimension of its own here (pint's default makes the radian dimensionless):
 ``3000 rpm`` -> ``rad/s`` is 2*pi*50 rad/s, ``10 deg`` -> ``rad`` is pi/18, but ``50 Hz`` -> ``rad/s``
 is refused instead of silently becoming 50 rad/s (a frequency in Hz is cycles per second, an
@@ -38,6 +44,49 @@ def registry():
     return ureg
 
 
+_M_OPERAND = re.compile(r"^([A-Za-z_%][A-Za-z_]*)([+-]?\d+)?$")
+_M_SYMBOL = {"Ohm": "ohm"}  # Modelica symbols that pint spells otherwise
+
+
+def modelica(text: str) -> str | None:
+    """The Modelica unit expression ``text`` (``kg.m2/s2``, ``m.s-1``, ``1/s``) in pint's
+    syntax (``(kg*m**2)/(s**2)``), or None if it is not one."""
+    t = text.strip()
+    if not re.fullmatch(r"[A-Za-z0-9_.+\-/()%]+", t):
+        return None
+    parts = t.split("/")
+    if len(parts) > 2:
+        return None
+
+    def factors(x: str) -> str | None:
+        if x.startswith("(") and x.endswith(")"):
+            x = x[1:-1]
+        if x == "1":
+            return "1"
+        out = []
+        for op in x.split("."):
+            m = _M_OPERAND.match(op)
+            if not m:
+                return None
+            sym, exp = m.groups()
+            for a, b in _M_SYMBOL.items():  # with a prefix too: kOhm
+                if sym.endswith(a):
+                    sym = sym[:-len(a)] + b
+            out.append(sym if exp is None else f"{sym}**{int(exp)}")
+        return "*".join(out)
+
+    num = factors(parts[0])
+    den = factors(parts[1]) if len(parts) == 2 else None
+    if num is None or (len(parts) == 2 and den is None):
+        return None
+    return num if den is None else f"({num})/({den})"
+
+
+def unit_of(text: str):
+    """The pint unit of ``text`` (pint's syntax or Modelica's); ValueError if unknown."""
+    return _unit(text)
+
+
 @lru_cache(maxsize=256)
 def _unit(text: str):
     ureg = registry()
@@ -45,11 +94,17 @@ def _unit(text: str):
     try:
         return ureg.parse_units(t)
     except Exception:  # noqa: BLE001 - pint raises several kinds for a bad unit
-        # "N m/rad" style (space as product) with a power pint's unit parser misreads
+        pass
+    # "N m/rad" style (space as product) with a power pint's unit parser misreads, and
+    # the Modelica syntax ("m.s-1", "cm/s2")
+    for x in (t, modelica(t)):
+        if x is None:
+            continue
         try:
-            return ureg.parse_expression(t).units
+            return ureg.parse_expression(x).units
         except Exception:  # noqa: BLE001
-            raise ValueError(f"unknown unit '{text}'") from None
+            pass
+    raise ValueError(f"unknown unit '{text}'")
 
 
 def convert(value: float, unit: str, declared: str) -> float:

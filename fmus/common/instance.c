@@ -187,6 +187,12 @@ Status instance_get_values(ModelInstance *m, const char *function, VariableType 
         Status s = initialize(m);
         if (s > Warning) return s;
     }
+#if MODEL_FEEDTHROUGH
+    if (m->state == StateStepMode) {  /* outputs that follow the inputs set since the step */
+        Status s = model_outputs(m);
+        if (s > Warning) return fail(m);
+    }
+#endif
     for (i = 0; i < nvr; i++) {
         if (vr[i] >= NUMBER_OF_VARIABLES) {
             logError(m, "%s: unknown value reference %u", function, vr[i]);

@@ -24,7 +24,13 @@
  *       The glue updates m->time afterwards.
  *
  * Outputs are only written by model_initialize and model_do_step: the FMUs have no direct
- * feedthrough in step mode (ModelStructure declares dependencies="" for every output). The
+ * feedthrough in step mode (ModelStructure declares dependencies="" for every output),
+ * except a model whose table says "feedthrough": true (config.h: MODEL_FEEDTHROUGH 1): it
+ * also provides
+ *   Status model_outputs(ModelInstance *m);
+ *       Called before every get in step mode: write the outputs for the inputs in m->v
+ *       (direct feedthrough) without advancing the model.
+ * The
  * *initial* outputs may read inputs set in initialization mode (declared per output with
  * initialDependencies in variables.json); setting an input before the end of initialization
  * marks the instance dirty, so model_initialize runs again with the new values.
@@ -102,6 +108,9 @@ struct ModelInstance {
 extern const size_t modelDataSize;
 Status model_initialize(ModelInstance *m);
 Status model_do_step(ModelInstance *m, double h);
+#if MODEL_FEEDTHROUGH
+Status model_outputs(ModelInstance *m);
+#endif
 
 /* provided by instance.c */
 extern const VariableInfo modelVariables[NUMBER_OF_VARIABLES];

@@ -1,0 +1,2 @@
+/* the bouncing ball of tests/fmu_src/common/ball.h */
+#include "ball.h"
