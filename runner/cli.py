@@ -500,6 +500,28 @@ def build_parser() -> argparse.ArgumentParser:
     return cli_args.build_parser(sys.modules[__name__], _version())
 
 
+def _one_line_warnings() -> None:
+    """legcosim's own warnings (an FMU's tolerated defect) as one line ``warning: ...`` on
+    stderr; any other warning as Python shows it."""
+    import warnings
+
+    from .fmu.errors import FMUNote, FMUWarning
+
+    shown = warnings.showwarning
+    if getattr(shown, "legcosim", False):
+        return
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        if issubclass(category, FMUWarning):
+            what = "note" if issubclass(category, FMUNote) else "warning"
+            print(f"{what}: {message}", file=sys.stderr)
+        else:
+            shown(message, category, filename, lineno, file, line)
+
+    show.legcosim = True
+    warnings.showwarning = show
+
+
 def main(argv: list[str] | None = None) -> int:
     from . import signals
 
@@ -509,6 +531,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help(sys.stderr)
         return EXIT_INVALID
     signals.install()  # SIGINT -> 130, SIGTERM -> 143, both stop a run at a tick boundary
+    _one_line_warnings()
     try:
         return a.fn(a)
     except DiagramError as e:

@@ -405,6 +405,10 @@ def load(path: str, overrides: list[str] | tuple = (), t_end: float | None = Non
                 continue  # a block already reported: its connections would only echo it
             wiring.append((*ends, w))
     system, conn_where = _wire(system, wiring, m, shown, where_block, where_param, errors)
+    # a logged signal of a block already reported would only echo it
+    echo = re.compile(r"log: unknown block '(.+?)'")
+    errors = [e for e in errors
+              if not ((x := echo.match(e.message)) and x.group(1) in failed)]
     if errors:
         raise DiagramErrors(errors) if len(errors) > 1 else errors[0]
     from .portunits import port_units

@@ -135,6 +135,18 @@ def check(system) -> dict:
             raise WiringError(f"block '{n}': sample time {st:g} s is not an integer multiple "
                               f"of the step {h:g} s", ("sample", n))
         period[n] = r
+    # a block that can run with inputs no connection drives (an FMU's inputs keep their
+    # start values) drops them first
+    connected = {(d.block, d.port) for _s, d in system.connections}
+    for n in names:
+        blk = system.blocks[n]
+        drop = getattr(blk, "unconnected_inputs", None)
+        missing = [p.name for p in blk.in_ports if (n, p.name) not in connected]
+        if drop is not None and missing:
+            try:
+                drop(missing)
+            except BlockError as e:
+                raise WiringError(f"block '{n}': {e}", ("block", n)) from None
     # drivers of each input
     driver: dict[tuple[str, int], tuple[int, Endpoint, int]] = {}
     for ci, (s, d) in enumerate(system.connections):

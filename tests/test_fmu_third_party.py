@@ -100,16 +100,25 @@ def test_pythonfmu_fmi2_ball_equals_fmpy(fmus):
     assert frozen[0] == frozen[1] == frozen[2]  # the Boolean input froze the ball
 
 
-def test_an_fmu_fmpy_rejects_is_refused_in_one_line_and_runs_with_validate_false(fmus):
+def test_a_defect_fmpys_simulation_tolerates_is_a_warning_and_strict_refuses_it(fmus):
+    # pythonfmu's BallPy2 with calculated outputs but no InitialUnknowns: fmpy validate
+    # lists the defect, fmpy.simulate_fmu (validate=True) runs it; so does the block, with
+    # one warning line, unless strict
+    from legcosim.runner.fmu.errors import FMUWarning
+    from legcosim.runner.fmu import description
+
     with pytest.raises(BlockError) as e:
-        FMUBlock("b", dt=DT, path=fmus["ball2_invalid"])
+        FMUBlock("b", dt=DT, path=fmus["ball2_invalid"], strict=True)
     msg = str(e.value)
     assert "\n" not in msg and "is not valid" in msg and "InitialUnknowns" in msg
     n = 40
     sig = ball_inputs(n)
     ref = fmpy.simulate_fmu(fmus["ball2_invalid"], step_size=DT, stop_time=n * DT,
-                            output_interval=DT, input=sig, validate=False)
-    blk = FMUBlock("b", dt=DT, path=fmus["ball2_invalid"], validate=False)
+                            output_interval=DT, input=sig)
+    description._WARNED.clear()
+    with pytest.warns(FMUWarning, match="InitialUnknowns") as w:
+        blk = FMUBlock("b", dt=DT, path=fmus["ball2_invalid"])
+    assert len(w) == 1 and "\n" not in str(w[0].message)
     rows, _ = step_block(blk, sig, ["push", "frozen"], n)
     compare(rows, ref, ["h", "v", "bounces", "contact"])
 
@@ -212,8 +221,9 @@ def test_inspect_third_party_fmus(fmus, capsys):
     assert "REFUSED by the fmu block" in out and "model exchange only" in out
     lines = {ln.split()[0]: ln for ln in out.splitlines()[3:]}
     assert 'not settable: it has initial="calculated"' in lines["derx"]
-    assert cli.main(["inspect", fmus["ball2_invalid"]]) == 1
-    assert "InitialUnknowns" in capsys.readouterr().out
+    assert cli.main(["inspect", fmus["ball2_invalid"]]) == 0
+    out = capsys.readouterr().out
+    assert "runs it with a warning" in out and "InitialUnknowns" in out
 
 
 def _container(lag: Path, out: Path) -> str:

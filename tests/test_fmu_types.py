@@ -166,8 +166,13 @@ def test_string_outputs_and_not_settable_variables_say_why(types_fmus):
     with pytest.raises(BlockError, match=r"'count' cannot be set: it has "
                                          r"initial=\"calculated\"; FMI 3.0"):
         FMUBlock("t", dt=DT, path=types_fmus["types3"], count=1)
-    with pytest.raises(BlockError, match=r"'i8' cannot be set: it is an input"):
-        FMUBlock("t", dt=DT, path=types_fmus["types3"], i8=1)
+    # an input's start value is set like a parameter, in Initialization Mode (as fmpy's
+    # start_values); out of its type's range it is refused
+    blk = FMUBlock("t", dt=DT, path=types_fmus["types3"], i8=-3)
+    assert [(p[0], p[1], p[3]) for p in blk._param_plan] == [("initialization", "Int8", [-3])]
+    with pytest.raises(BlockError, match=r"parameter 'i8' \(Int8\) cannot be set to 300 "
+                                         r"\(outside \[-128, 127\]\)"):
+        FMUBlock("t", dt=DT, path=types_fmus["types3"], i8=300)
 
 
 def test_structural_parameter_sizes_the_arrays_in_configuration_mode(types_fmus):
@@ -340,6 +345,9 @@ def test_an_fmu_instantiable_once_per_process_gets_one_instance(tmp_path):
     a = FMUBlock("a", dt=DT, path=fmu)
     b = FMUBlock("b", dt=DT, path=fmu)
     c = FMUBlock("c", dt=DT, path=fmu, isolate=True)
+    # its outputs declare no dependencies, so they read the inputs (FMI: every input): the
+    # worker splits them by the widths the wiring would set
+    c.in_widths, c.out_widths = [1] * len(c.in_ports), [1] * len(c.out_ports)
     a.setup()
     try:
         with pytest.raises(FMUError, match=r"^FMU block 'b' \(once2\.fmu\): the FMU declares "

@@ -6,9 +6,10 @@ step, so the block is ``stateful`` (it breaks algebraic loops); ``update(t, *u)`
 inputs, calls ``doStep(t, dt)`` and reads the outputs at t + dt. An FMU status worse than
 warning raises :class:`FMUError` naming the FMI function, with the FMU's log messages.
 
-Initial outputs that read inputs ("start on the reference"): an input that some output's
-``ModelStructure/InitialUnknowns`` entry lists in its ``dependencies`` is an input the initial
-outputs depend on. Its port is then declared ``feedthrough=True`` (the scheduler orders the
+Initial outputs that read inputs ("start on the reference"): an input that the
+``ModelStructure/InitialUnknowns`` entry of some output lists in its ``dependencies`` is an
+input the initial outputs depend on (entries of derivatives and states do not count: they
+are not outputs). Its port is then declared ``feedthrough=True`` (the scheduler orders the
 block after that input's driver), ``setup`` stops *in* initialization mode, and the first
 ``outputs(t, *u)`` call sets those inputs (FMI allows setting inputs in Initialization Mode),
 calls ``exitInitializationMode`` and reads the initial outputs. The other inputs are not set
@@ -16,12 +17,17 @@ then (at t = 0 they may not be computed yet); they are set before every ``doStep
 without such dependencies (no ``dependencies`` attribute, or one naming no input) are
 initialised completely in ``setup``.
 
-Direct feedthrough: an FMU whose ``ModelStructure/Outputs`` entries list inputs in their
-``dependencies`` (an exported function block, e.g. ``legcosim export-fmu allocation``) is a
-``function`` block: ``outputs(t, *u)`` sets the inputs and reads the outputs at the same
-communication point (FMI 2.0/3.0 allow getting outputs after setting inputs), ``update``
-then steps. An FMU whose outputs have no ``dependencies`` attribute keeps the stateful
-protocol above.
+Direct feedthrough (:func:`.ports.feedthrough_inputs`): an input is direct feedthrough when
+the ``ModelStructure/Outputs`` entry of a selected output lists it in its ``dependencies``,
+or has no ``dependencies`` attribute (FMI 2.0 and 3.0: the output then depends on every
+input); states listed there do not count. With every input direct (an exported function
+block, e.g. ``legcosim export-fmu allocation``) the block is a ``function``, else it stays
+``stateful`` with the direct inputs' ports marked ``feedthrough`` (the scheduler orders it
+after their drivers): ``outputs(t, *u)`` sets the direct inputs and reads the outputs at the
+same communication point (FMI 2.0/3.0 allow getting outputs after setting inputs), of any
+type; ``update`` then sets every input and steps. Outputs whose ``dependencies`` name only
+states (a Modelica tool's export of a continuous model) keep the stateful protocol above, so
+two such FMUs wired back to back are no algebraic loop.
 
 Parameters (``parameters:`` or direct keywords) are set before initialisation, by name, with
 the variable's type (:func:`.ports.plan_parameters`).
@@ -57,7 +63,8 @@ from .compiled import CompiledFMU
 from .description import load
 from .errors import FMUError
 from .lifecycle import FMULifeCycle
-from .ports import plan_parameters, port_groups, select, structural_values, unit
+from .ports import (feedthrough_inputs, plan_parameters, port_groups, select,
+                    structural_values, unit)
 from .stepping import GeneralStep
 
 __all__ = ["FMUBlock"]
@@ -88,7 +95,10 @@ class FMUBlock(FMULifeCycle, CompiledFMU, GeneralStep, KernelBlock, Block):
               kind="any"),
         Param("outputs", None, doc="output port names to use, in order (default: all)",
               kind="any"),
-        Param("validate", True, doc="validate the FMU with fmpy first", kind="bool"),
+        Param("validate", True, doc="validate the FMU with fmpy first (a defect that fmpy's "
+              "simulation tolerates is one warning)", kind="bool"),
+        Param("strict", False, doc="refuse an FMU with any defect fmpy's validation finds, "
+              "also those its simulation tolerates", kind="bool"),
         Param("logging", False, doc="switch on the FMU's debug logging (messages are "
               "collected in .log)", kind="bool"),
         Param("isolate", False, doc="run the FMU in a worker process: a segfault, exit() or "
@@ -118,7 +128,7 @@ class FMUBlock(FMULifeCycle, CompiledFMU, GeneralStep, KernelBlock, Block):
                 raise BlockError(f"FMU file '{self.path}' not found" + (
                     f" (the shipped FMUs are built by `legcosim build-fmus` or `make fmus`, "
                     f"into {default_out_dir()})" if shipped else ""), "path")
-        md, self.fmi_version = load(path, self.validate)
+        md, self.fmi_version = load(path, self.validate, self.strict)
         self.model_description = md
         self._path = path
 
@@ -138,24 +148,7 @@ class FMUBlock(FMULifeCycle, CompiledFMU, GeneralStep, KernelBlock, Block):
 
         self._in_groups = ports("input", "inputs")
         self._out_groups = ports("output", "outputs")
-        # inputs that the initial outputs read (InitialUnknowns dependencies)
-        init_deps = set()
-        for unk in md.initialUnknowns:
-            for dv in unk.dependencies or ():
-                if dv.causality == "input":
-                    init_deps.add(dv.valueReference)
-        self._init_in = [i for i, g in enumerate(self._in_groups)
-                         if any(x.valueReference in init_deps for x in g.variables)]
-        self.in_ports = tuple(Port(g.name, g.width, unit(g.first), g.first.description or "",
-                                   feedthrough=i in self._init_in)
-                              for i, g in enumerate(self._in_groups))
-        self.out_ports = tuple(Port(g.name, g.width, unit(g.first), g.first.description or "")
-                               for g in self._out_groups)
-        in_vrs = {x.valueReference for g in self._in_groups for x in g.variables}
-        self._direct = any(dv.causality == "input" and dv.valueReference in in_vrs
-                           for unk in md.outputs for dv in (unk.dependencies or ()))
-        if self._direct:  # outputs read inputs of the same instant (see the module doc)
-            self.kind = "function"
+        self._plan_ports()
         v = self.fmi_version
         self._param_plan = plan_parameters(md, self.parameters or {}, "parameters",
                                            fmi_version=v, structural=structural)
@@ -183,6 +176,57 @@ class FMUBlock(FMULifeCycle, CompiledFMU, GeneralStep, KernelBlock, Block):
         self._stop: TerminateSimulation | None = None  # the FMU asked to stop
         if self.isolate or self.timeout is not None:
             self.run_isolated(self.timeout)
+
+    def _plan_ports(self) -> None:
+        """The ports of the selected input and output groups and which inputs are direct
+        feedthrough (:func:`.ports.feedthrough_inputs`): the block is a ``function`` when every
+        input is, else ``stateful`` with those inputs marked ``feedthrough``."""
+        md = self.model_description
+        direct, init = feedthrough_inputs(md, self._in_groups, self._out_groups)
+        self._direct_in = direct
+        self._init_in = init
+        self.in_ports = tuple(Port(g.name, g.width, unit(g.first), g.first.description or "",
+                                   feedthrough=i in direct or i in init)
+                              for i, g in enumerate(self._in_groups))
+        self.out_ports = tuple(Port(g.name, g.width, unit(g.first), g.first.description or "")
+                               for g in self._out_groups)
+        self._direct = bool(direct)
+        # every input direct: a function block (outputs read the inputs of the same instant)
+        self._all_direct = self._direct and len(direct) == len(self._in_groups)
+        self.kind = "function" if self._all_direct else "stateful"
+
+    def unconnected_inputs(self, names) -> None:
+        """The wiring found no connection to the inputs ``names``: run without those ports,
+        the inputs keeping their start values (the FMU's, or one set like a parameter,
+        ``u: 0.7``), as fmpy's simulation and other masters do; one note says so."""
+        import warnings
+
+        from .errors import FMUNote
+
+        gone = set(names)
+        start = {}
+        for ph, _t, vrs, vals, _key in self._param_plan:
+            if ph == "initialization":
+                start.update(zip(vrs, vals))
+        said = []
+        for g in self._in_groups:
+            if g.name in gone:
+                vals = [start.get(x.valueReference, x.start) for x in g.variables]
+                shown = vals[0] if len(vals) == 1 else vals
+                said.append(f"{g.name} = {shown}")
+        self._in_groups = [g for g in self._in_groups if g.name not in gone]
+        self.input_names = [g.name for g in self._in_groups]
+        self._plan_ports()
+        typed = not all(g.is_float for g in self._in_groups + self._out_groups)
+        if self._typed and not typed:
+            self.__dict__.pop("update", None)
+        self._typed = typed
+        iso = getattr(self, "isolated", None)
+        if iso is not None:  # the worker rebuilds the block with the inputs that are left
+            iso.factory[4]["inputs"] = list(self.input_names)
+        warnings.warn(FMUNote(f"block '{self.name}': input{'s' if len(said) > 1 else ''} "
+                              f"not connected, at the start value: {', '.join(said)}"),
+                      stacklevel=2)
 
     def run_isolated(self, timeout: float | None = None) -> None:
         """From now on run the FMU in a worker process (:mod:`legcosim.runner.isolate`)."""
@@ -248,20 +292,30 @@ class FMUBlock(FMULifeCycle, CompiledFMU, GeneralStep, KernelBlock, Block):
         return self._y
 
     def _feedthrough(self, t, u) -> None:
-        """Direct feedthrough: set the inputs, read the outputs for them (same instant)."""
+        """Direct feedthrough: set the inputs the outputs depend on, read the outputs for
+        them (same instant)."""
         if self._slave is None or self._failed:
             raise FMUError(f"FMU block '{self.name}': the FMU is not set up or failed "
                            "before; call reset()", "getReal")
-        if self._typed:
-            raise FMUError(f"FMU block '{self.name}': direct feedthrough needs Float64 ports "
-                           "only", "getReal")
-        if self._nin:
-            self._set_inputs(t, u)
+        if self._all_direct and not self._typed:
+            if self._nin:
+                self._set_inputs(t, u)
+        else:  # only the direct inputs (the others' drivers may not have run yet)
+            for i in self._direct_in:
+                g, ab = self._in_groups[i], self._in_slices[i]
+                if ab is None:
+                    self._set_typed(i, g, u[i], t)
+                    continue
+                vals = [u[i]] if g.width == 1 else list(np.asarray(u[i], dtype=float))
+                st = self._native.set_some([x.valueReference for x in g.variables], vals)
+                if st > 1:
+                    raise self._fail(self._names[0], st,
+                                     detail=f" for inputs {self._input_text(u)} at t={t!r}")
         st = self._f_get(*self._get_args)
         if st > 1:
             raise self._fail(self._names[2], st, detail=f" at t={t!r}")
         self._convert_outputs()
-        x = _sum(self._out_mv)
+        x = _sum(self._out_mv[:self._nout])
         if x - x != 0.0:
             bad = self._nonfinite(t, f"for inputs {self._input_text(u)}")
             if bad is not None:

@@ -32,8 +32,13 @@ def _cmd(a) -> int:
         return 0
     about = f": {info['description']}" if info["description"] else ""
     print(f"{info['model_name']} (FMI {info['fmi_version']}){about}")
-    print("the fmu block runs it" if info["refused"] is None
-          else f"REFUSED by the fmu block: {info['refused']}")
+    if info["refused"] is not None:
+        print(f"REFUSED by the fmu block: {info['refused']}")
+    elif info["tolerated"]:
+        print("the fmu block runs it with a warning (strict: true refuses it): "
+              + "; ".join(" ".join(str(x).split()) for x in info["tolerated"]))
+    else:
+        print("the fmu block runs it")
     cols = ("name", "type", "causality", "variability", "initial", "start", "unit", "becomes")
     rows = [[str(r[c]) for c in cols] for r in info["variables"]]
     width = [max([len(c)] + [min(len(r[i]), 24) for r in rows]) for i, c in enumerate(cols[:-1])]

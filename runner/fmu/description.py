@@ -17,11 +17,49 @@ from legcosim.blocks.base import BlockError
 from .archive import archive_names, check_binary, file_key
 from .errors import one_line
 
-__all__ = ["load", "model_description", "validation", "md_error", "structure_problems"]
+__all__ = ["load", "model_description", "validation", "md_error", "structure_problems",
+           "simulation_problems"]
 
 _MD_CACHE: dict = {}
 _VALID_CACHE: dict = {}
 _STRUCT_CACHE: dict = {}
+_SIM_CACHE: dict = {}
+_WARNED: set = set()
+
+
+def simulation_problems(path: Path) -> list:
+    """The problems of the model description that ``fmpy.simulate_fmu`` itself refuses: its
+    reader's validation (the schema and the variables' rules), without the checks of the
+    model structure and of the variable names that only ``fmpy validate`` makes."""
+    key = file_key(path)
+    if key not in _SIM_CACHE:
+        from fmpy import read_model_description
+        from fmpy.model_description import ValidationError
+        try:
+            read_model_description(str(path), validate=True)
+            _SIM_CACHE[key] = []
+        except ValidationError as e:
+            _SIM_CACHE[key] = list(e.problems) or [str(e)]
+        except Exception as e:  # noqa: BLE001 - any other reader failure
+            _SIM_CACHE[key] = [f"{type(e).__name__}: {e}"]
+    return _SIM_CACHE[key]
+
+
+def _tolerated(path: Path, problems: list) -> None:
+    """One warning line per FMU file (version) for defects fmpy's simulation tolerates."""
+    import warnings
+
+    from .errors import FMUWarning
+
+    key = file_key(path)
+    if key in _WARNED:
+        return
+    _WARNED.add(key)
+    shown = "; ".join(one_line(p, 300) for p in problems[:3])
+    more = f"; ... and {len(problems) - 3} more" if len(problems) > 3 else ""
+    warnings.warn(FMUWarning(f"FMU '{path}': modelDescription.xml: {shown}{more} (a defect "
+                             "fmpy's simulation tolerates: running it; 'strict: true' "
+                             "refuses it)"), stacklevel=3)
 
 
 def validation(path: Path) -> list:
@@ -134,10 +172,12 @@ def _value_reference_problems(md) -> list[str]:
     return out
 
 
-def load(path: Path, validate: bool = True):
+def load(path: Path, validate: bool = True, strict: bool = False):
     """``(model description, FMI major version)`` of the FMU file ``path`` after every check
     that needs no instance: a safe archive, a readable and (if ``validate``) valid model
-    description, unique value references, co-simulation support, no Clock variables (they need Event
+    description (a defect that ``fmpy.simulate_fmu`` tolerates, such as an incomplete
+    ``ModelStructure/InitialUnknowns``, is one :class:`.errors.FMUWarning` per file unless
+    ``strict``), unique value references, co-simulation support, no Clock variables (they need Event
     Mode), FMI 2.0 or 3.0 and a binary for this platform. Raises a one-line BlockError naming ``path`` otherwise."""
     names = archive_names(path)  # before anything reads (or later extracts) the archive
     try:
@@ -149,7 +189,10 @@ def load(path: Path, validate: bool = True):
             problems = validation(path)
         except Exception as e:  # noqa: BLE001
             problems = [f"{type(e).__name__}: {e}"]
-        if problems:
+        fatal = simulation_problems(path) if problems and not strict else problems
+        if problems and not fatal:
+            _tolerated(path, problems)
+        elif problems:
             shown = "; ".join(one_line(p, 300) for p in problems[:5])
             more = f"; ... and {len(problems) - 5} more" if len(problems) > 5 else ""
             raise BlockError(f"FMU '{path}' is not valid: {shown}{more}", "path")

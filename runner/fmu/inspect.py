@@ -11,7 +11,7 @@ from pathlib import Path
 from legcosim.blocks.base import BlockError
 
 from .archive import archive_names
-from .description import load, md_error, model_description
+from .description import load, md_error, model_description, validation
 from .ports import offer, port_groups, structural_values
 
 __all__ = ["inspect_fmu"]
@@ -22,9 +22,11 @@ def _major(md) -> int:
 
 
 def inspect_fmu(path, parameters: dict | None = None) -> dict:
-    """``{"path", "fmi_version", "model_name", "description", "refused", "variables"}`` for
-    the FMU file ``path``. ``refused`` is the one-line reason the block refuses the FMU
-    (None if it runs it); ``variables`` is a list of dicts with ``name, type, causality,
+    """``{"path", "fmi_version", "model_name", "description", "refused", "tolerated",
+    "variables"}`` for the FMU file ``path``. ``refused`` is the one-line reason the block
+    refuses the FMU (None if it runs it); ``tolerated`` the defects fmpy's validation finds
+    that the block runs with a warning (as fmpy's simulation does; ``strict: true`` refuses
+    them); ``variables`` is a list of dicts with ``name, type, causality,
     variability, initial, start, unit, becomes``. ``parameters`` (as in YAML) size arrays
     whose dimensions are structural parameters. Raises BlockError for a file that is not
     a readable FMU."""
@@ -36,11 +38,23 @@ def inspect_fmu(path, parameters: dict | None = None) -> dict:
         md = model_description(path)
     except Exception as e:  # noqa: BLE001 - any reader failure is a bad file
         raise md_error(path, e) from None
+    import warnings
+
+    from .errors import FMUWarning
+
     refused = None
     try:
-        load(path, validate=True)
+        with warnings.catch_warnings():  # the defects are listed in "tolerated"
+            warnings.simplefilter("ignore", FMUWarning)
+            load(path, validate=True)
     except BlockError as e:
         refused = str(e)
+    tolerated = []
+    if refused is None:
+        try:
+            tolerated = list(validation(path))
+        except Exception:  # noqa: BLE001 - load validated it already
+            pass
     version = _major(md)
     try:
         structural = structural_values(md, parameters or {})
@@ -87,7 +101,8 @@ def inspect_fmu(path, parameters: dict | None = None) -> dict:
                          unit=v.unit or (getattr(v.declaredType, "unit", None) or ""),
                          becomes=becomes))
     return dict(path=str(path), fmi_version=md.fmiVersion, model_name=md.modelName,
-                description=md.description or "", refused=refused, variables=rows)
+                description=md.description or "", refused=refused, tolerated=tolerated,
+                variables=rows)
 
 
 def _name_of(md, vr) -> str:

@@ -226,6 +226,7 @@ class FMULifeCycle:
             self._apply_parameters("instantiated")
             self._call("fmi3EnterInitializationMode",
                        lambda: s.enterInitializationMode(startTime=0.0))
+        self._apply_parameters("initialization")  # the inputs' start values from YAML
         if self._init_in:  # the initial outputs read inputs: finish at the first outputs()
             # reading the outputs in initialization mode runs the model's initialisation now,
             # so that bad parameter values fail in setup, not at the first step

@@ -16,7 +16,10 @@ them (the port then reads or writes the aliased variable).
 Parameters and start values (:func:`plan_parameters`): a variable may be set before
 initialisation where FMI allows it -- variability not ``constant`` and ``initial`` ``exact``
 or ``approx`` (FMI 2.0 section 3.2.3 / 4.2.4, FMI 3.0 state Instantiated); FMI 3.0 structural
-parameters are set in Configuration Mode. Anything else is refused with that rule.
+parameters are set in Configuration Mode, and an input's start value (``u: 0.7``, as
+fmpy's ``start_values`` sets it) in Initialization Mode, where FMI 2.0 and 3.0 allow setting
+inputs: an input no wire drives keeps it for the whole run, a wire overrides it. Anything
+else is refused with that rule.
 """
 from __future__ import annotations
 
@@ -28,7 +31,7 @@ import numpy as np
 
 from legcosim.blocks.base import BlockError
 
-__all__ = ["FLOAT_TYPES", "INT_RANGES", "Group", "unit", "offer", "port_groups", "select",
+__all__ = ["feedthrough_inputs", "FLOAT_TYPES", "INT_RANGES", "Group", "unit", "offer", "port_groups", "select",
            "structural_values", "plan_parameters", "did_you_mean"]
 
 FLOAT_TYPES = frozenset({"Real", "Float64"})
@@ -140,8 +143,8 @@ def settable_reason(v, fmi_version: int) -> str | None:
     """None if FMI allows setting ``v`` before initialisation (from YAML), else why not."""
     if v.causality == "independent":
         return "it is the independent variable (time)"
-    if v.causality == "input":
-        return "it is an input: drive its port with a wire"
+    if v.causality == "input":  # its start value, set in Initialization Mode
+        return None
     if v.variability == "constant":
         return f'it has variability="constant"; {RULE[fmi_version]}'
     if v.causality == "structuralParameter" or v.initial in ("exact", "approx"):
@@ -257,6 +260,51 @@ def select(groups: list[Group], wanted, what: str, aliases: dict | None = None,
     if len(set(wanted)) != len(wanted):
         raise BlockError(f"'{what}' lists a port twice", what)
     return out
+
+
+# ---- direct feedthrough -------------------------------------------------------------------
+
+def feedthrough_inputs(md, in_groups: list[Group], out_groups: list[Group]
+                       ) -> tuple[list[int], list[int]]:
+    """``(direct, initial)``: the indices of the input groups that the selected outputs read
+    at the same instant, and those that their initial values read.
+
+    Direct: the ``ModelStructure/Outputs`` entry of an output lists the input in its
+    ``dependencies``; an entry without the attribute (or an output with no entry) depends on
+    every input (FMI 2.0 section 3.2.3 / FMI 3.0 section 2.4.8); states and other knowns
+    listed there are no inputs. Initial: the ``InitialUnknowns`` entry *of an output* lists
+    the input (entries of derivatives and states are not outputs; an entry without
+    ``dependencies`` is not read as reading the inputs at t = 0, where the drivers of the
+    other blocks may not have run: what the block sees of the output at t = 0 is then the
+    FMU's value after initialization with the inputs' start values, as fmpy's simulate
+    does)."""
+    out_vrs = {x.valueReference for g in out_groups for x in g.variables}
+    all_inputs = {v.valueReference for v in md.modelVariables if v.causality == "input"}
+    direct: set = set()
+    listed = set()
+    for unk in md.outputs:
+        vr = unk.variable.valueReference
+        listed.add(vr)
+        if vr not in out_vrs:
+            continue
+        if unk.dependencies is None:
+            direct |= all_inputs
+        else:
+            direct |= {d.valueReference for d in unk.dependencies if d.causality == "input"}
+    if out_vrs - listed:  # an output ModelStructure does not list: it may read any input
+        direct |= all_inputs
+    init: set = set()
+    for unk in md.initialUnknowns:
+        v = unk.variable
+        if v.causality == "output" and v.valueReference in out_vrs:
+            init |= {d.valueReference for d in unk.dependencies or ()
+                     if d.causality == "input"}
+
+    def which(vrs):
+        return [i for i, g in enumerate(in_groups)
+                if any(x.valueReference in vrs for x in g.variables)]
+
+    return which(direct), which(init)
 
 
 # ---- parameter values ---------------------------------------------------------------------
@@ -384,6 +432,8 @@ def plan_parameters(md, parameters: dict, where: str | None, block_params=(),
         conv = [convert(g.first, g.type, x, key, where) for x in vals]
         phase = "configuration" if (fmi_version == 3 and g.first.causality
                                     == "structuralParameter") else "instantiated"
+        if g.first.causality == "input":  # FMI 2.0 / 3.0: inputs in Initialization Mode
+            phase = "initialization"
         plan.append((phase, g.type, [v.valueReference for v in g.variables], conv,
                      where or key))
     return plan
