@@ -11,9 +11,11 @@ Read with fmpy's SSD reader (validated against the SSP schema fmpy ships). What 
 * the parameter sets bound to the system or to a component (``.ssv`` files or inline) ->
   the blocks' FMU parameters; an ``ssv:Real`` with a unit other than the variable's is
   converted with pint;
-* the default experiment's stop time -> ``t_end``; the step comes from ``--step`` or from a
+* the default experiment's stop time -> ``t_end``; the step comes from ``--step``, from a
   package written by ``legcosim export-ssp`` (annotation ``org.legcosim.experiment``: such
-  packages run at the diagram's step with ``substeps = 1``).
+  packages run at the diagram's step with ``substeps = 1``), or from the Open Simulation
+  Platform's annotation (``com.opensimulationplatform``: ``<osp:FixedStepAlgorithm
+  baseStepSize="..."/>``).
 
 Refused, in one line naming the element: nested systems, signal dictionaries, connectors of
 the system itself, components that are not FMUs, connections with a transformation, units
@@ -35,6 +37,7 @@ from .errors import DiagramError
 
 __all__ = ["load_ssp"]
 
+_OSP = "http://opensimulationplatform.com/SSP/OSPAnnotations"
 _INDEXED = re.compile(r"^(.*)\[(\d+)\]$")
 _NAME = re.compile(r"^[A-Za-z_][\w-]*$")
 _TEMP: list[str] = []
@@ -53,8 +56,9 @@ def _split(name: str):
     return (m.group(1), int(m.group(2))) if m else (name, None)
 
 
-def _experiment(path: str) -> tuple[float | None, dict | None, str | None]:
-    """(stopTime, legcosim annotation, a connection with a transformation) of the ssd."""
+def _experiment(path: str) -> tuple[float | None, dict | None, str | None, float | None]:
+    """(stopTime, legcosim annotation, a connection with a transformation, the OSP
+    annotation's base step size) of the ssd."""
     from lxml import etree
 
     with zipfile.ZipFile(path) as z:
@@ -70,15 +74,26 @@ def _experiment(path: str) -> tuple[float | None, dict | None, str | None]:
             break
     de = root.find("ssd:DefaultExperiment", ns)
     if de is None:
-        return None, None, transformed
+        return None, None, transformed, None
     stop = de.get("stopTime")
-    info = None
+    info = osp = None
     for a in de.findall("ssd:Annotations/ssc:Annotation", ns):
         if a.get("type") == "org.legcosim.experiment":
             el = a.find("{urn:legcosim:ssp:1}experiment")
             if el is not None and el.get("data"):
                 info = json.loads(el.get("data"))
-    return (float(stop) if stop is not None else None), info, transformed
+        elif a.get("type") == "com.opensimulationplatform" and osp is None:
+            # the Open Simulation Platform's <osp:FixedStepAlgorithm baseStepSize="..."/>
+            # (under osp:Algorithm or osp:SimulationInformation)
+            for el in a.iter("{%s}FixedStepAlgorithm" % _OSP):
+                try:
+                    osp = float(el.get("baseStepSize"))
+                except (TypeError, ValueError):
+                    raise DiagramError(f"the OSP annotation's baseStepSize "
+                                       f"{el.get('baseStepSize')!r} is not a number",
+                                       path) from None
+                break
+    return (float(stop) if stop is not None else None), info, transformed, osp
 
 
 def _convert(value, unit: str | None, var, where: str, shown: str):
@@ -152,15 +167,22 @@ def load_ssp(path: str, overrides=(), t_end: float | None = None,
             raise DiagramError(f"component name {el.name!r} is not a block name (letters, "
                                "digits, _ and -)", shown)
         comps.append(el)
-    stop, info, transformed = _experiment(path)
+    stop, info, transformed, osp_step = _experiment(path)
     if transformed:
         raise DiagramError(f"connection {transformed} has a linear or mapping "
                            "transformation, which legcosim cannot represent", shown)
     if step is None:
-        if info is None:
-            raise DiagramError("the package gives no step size (SSP 1.0 has none): run it "
-                               "with --step S", shown)
-        step = float(info["step"])
+        if info is not None:
+            step = float(info["step"])
+        elif osp_step is not None:
+            if not (osp_step > 0 and osp_step < float("inf")):
+                raise DiagramError(f"the OSP annotation's baseStepSize {osp_step!r} is not a "
+                                   "positive step size", shown)
+            step = osp_step
+        else:
+            raise DiagramError("the package gives no step size (SSP 1.0 has none; nor does "
+                               "an OSP FixedStepAlgorithm annotation): run it with --step S",
+                               shown)
     work = tempfile.mkdtemp(prefix="legcosim_ssp_")
     _TEMP.append(work)
     with zipfile.ZipFile(path) as z:

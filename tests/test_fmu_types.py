@@ -345,9 +345,6 @@ def test_an_fmu_instantiable_once_per_process_gets_one_instance(tmp_path):
     a = FMUBlock("a", dt=DT, path=fmu)
     b = FMUBlock("b", dt=DT, path=fmu)
     c = FMUBlock("c", dt=DT, path=fmu, isolate=True)
-    # its outputs declare no dependencies, so they read the inputs (FMI: every input): the
-    # worker splits them by the widths the wiring would set
-    c.in_widths, c.out_widths = [1] * len(c.in_ports), [1] * len(c.out_ports)
     a.setup()
     try:
         with pytest.raises(FMUError, match=r"^FMU block 'b' \(once2\.fmu\): the FMU declares "

@@ -114,6 +114,26 @@ def _edited(src: Path, dst: Path, edit) -> Path:
     return dst
 
 
+def test_a_step_size_given_only_by_an_osp_annotation_runs_without_step(c1, tmp_path):
+    # the Open Simulation Platform's tools write the master step as
+    # <osp:FixedStepAlgorithm baseStepSize=.../> in a DefaultExperiment annotation
+    path, info = c1
+    h = info["master_step"]
+    osp = ('<ssd:Annotations><ssc:Annotation type="com.opensimulationplatform">'
+           '<osp:Algorithm xmlns:osp="http://opensimulationplatform.com/SSP/OSPAnnotations">'
+           f'<osp:FixedStepAlgorithm baseStepSize="{h!r}"/></osp:Algorithm>'
+           '</ssc:Annotation></ssd:Annotations>')
+    plain = _edited(path, tmp_path / "plain.ssp", lambda s: re.sub(
+        r"<ssd:Annotations>.*?</ssd:Annotations>", "", s, flags=re.S))
+    tagged = _edited(path, tmp_path / "osp.ssp", lambda s: re.sub(
+        r"<ssd:Annotations>.*?</ssd:Annotations>", osp, s, flags=re.S))
+    la, a = api.run(str(tagged), t_end=T_END)
+    lb, b = api.run(str(plain), t_end=T_END, step=h)
+    assert a.status == b.status == "ok" and la.step == lb.step == h
+    assert np.array_equal(a.traces.to_numpy(), b.traces.to_numpy())
+    assert len(a.traces) == round(T_END / h) + 1
+
+
 @pytest.mark.parametrize("edit, words", [
     (lambda s: s.replace('endConnector="q_init[1]"/>', 'endConnector="q_init[1]">'
                          '<ssc:LinearTransformation factor="2.0"/></ssd:Connection>', 1),

@@ -47,15 +47,15 @@
     <String name="msg" valueReference="38" causality="output" variability="discrete"/>
   </ModelVariables>
   <ModelStructure>
-    <Output valueReference="30"/>
-    <Output valueReference="31"/>
-    <Output valueReference="32"/>
-    <Output valueReference="33"/>
-    <Output valueReference="34"/>
-    <Output valueReference="35"/>
-    <Output valueReference="36"/>
-    <Output valueReference="37"/>
-    <Output valueReference="38"/>
+    <Output valueReference="30" dependencies=""/>
+    <Output valueReference="31" dependencies=""/>
+    <Output valueReference="32" dependencies=""/>
+    <Output valueReference="33" dependencies=""/>
+    <Output valueReference="34" dependencies=""/>
+    <Output valueReference="35" dependencies=""/>
+    <Output valueReference="36" dependencies=""/>
+    <Output valueReference="37" dependencies=""/>
+    <Output valueReference="38" dependencies=""/>
     <InitialUnknown valueReference="30"/>
     <InitialUnknown valueReference="31"/>
     <InitialUnknown valueReference="32"/>
