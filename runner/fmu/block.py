@@ -89,7 +89,8 @@ class FMUBlock(FMULifeCycle, CompiledFMU, GeneralStep, KernelBlock, Block):
     kind = "stateful"
     params = (
         Param("path", REQUIRED, doc="the .fmu file", kind="path"),
-        Param("parameters", None, doc="mapping name -> value, set before initialisation "
+        Param("parameters", None, doc="mapping name -> value, set before initialisation; an "
+              "input's start value too "
               "(a list value sets a q[1..n] group)", kind="any"),
         Param("inputs", None, doc="input port names to use, in order (default: all)",
               kind="any"),
