@@ -78,10 +78,12 @@ def topological_order(names: list[str], deps: dict[str, list[str]]) -> list[str]
                 d = deps[n][i]
                 if state[d] == 1:
                     cyc = stack[stack.index(d):] + [d]
-                    raise WiringError("algebraic loop: " + " -> ".join(reversed(cyc)) +
-                                      " (every block on the cycle has direct feedthrough; "
-                                      "insert a stateful block such as unit_delay)",
-                                      ("block", d))
+                    e = WiringError("algebraic loop: " + " -> ".join(reversed(cyc)) +
+                                    " (every block on the cycle has direct feedthrough; "
+                                    "insert a stateful block such as unit_delay)",
+                                    ("block", d))
+                    e.cycle = list(reversed(cyc))
+                    raise e
                 if state[d] == 0:
                     state[d] = 1
                     stack.append(d)
@@ -242,15 +244,32 @@ def check(system) -> dict:
         blk.in_widths = [int(w) for w in inw[n]]
         blk.out_widths = [int(w) for w in outw[n]]
     # schedule: topological order over feedthrough edges
-    feed = {n: system.blocks[n].kind in ("function", "sink") for n in names}
-    deps: dict[str, list[str]] = {n: [] for n in names}
-    for n in names:
-        for pi, port in enumerate(system.blocks[n].in_ports):
-            if feed[n] or port.feedthrough:
+    def feedthrough_of(n):
+        blk = system.blocks[n]
+        out = []
+        for pi, port in enumerate(blk.in_ports):
+            if blk.kind in ("function", "sink") or port.feedthrough:
                 src = driver[(n, pi)][1].block
-                if src not in deps[n]:
-                    deps[n].append(src)
-    order = topological_order(names, deps)
+                if src not in out:
+                    out.append(src)
+        return out
+
+    deps: dict[str, list[str]] = {n: feedthrough_of(n) for n in names}
+    while True:
+        try:
+            order = topological_order(names, deps)
+            break
+        except WiringError as e:
+            # a loop closed by feedthrough a block only assumes (an FMU's outputs that
+            # declare no dependencies) is broken there with a one-step delay, as
+            # co-simulation masters do (the block says so); any other loop is an error
+            cyc = getattr(e, "cycle", [])
+            text = " -> ".join(cyc)
+            broken = next((n for n in cyc[:-1] if getattr(
+                system.blocks[n], "break_assumed_feedthrough", lambda _t: False)(text)), None)
+            if broken is None:
+                raise
+            deps[broken] = feedthrough_of(broken)
     for n in names:
         system.blocks[n].dt = period[n] * h
     return dict(order=order, driver=driver, period=period)

@@ -155,15 +155,38 @@ log: [r.y, g.y]
     tr, _ = run(d)
     assert np.array_equal(tr["g.y"].to_numpy(), 2.0 * tr["r.y"].to_numpy())  # k = 2
     assert tr["r.y"].iloc[-1] > 0.19
-    loop = write(tmp_path, f"""
-simulation: {{t_end: 0.1, step: 0.01}}
+    # a loop closed through it: broken at its output with a one-step delay, in one
+    # warning line; y_k = 2 (0.25 y_{k-1}) = y_{k-1} / 2 from y_0 = 2 u_start = 1
+    loop = f"""
+simulation: {{{{t_end: 0.1, step: 0.01}}}}
 blocks:
-  k: {{type: gain, K: 0.5}}
-  g: {{type: fmu, path: {g}}}
+  k: {{{{type: gain, K: 0.25}}}}
+  g: {{{{type: fmu, path: {g}{{strict}}}}}}
 connections: [g.y -> k.u, k.y -> g.u]
-""", "loop.yaml")
+log: [g.y]
+"""
+    tr, w = run(write(tmp_path, loop.format(strict=""), "loop.yaml"))
+    assert len(w) == 1 and "\n" not in str(w[0].message)
+    assert str(w[0].message).startswith("algebraic loop ") and "block 'g'" in str(w[0].message)
+    assert np.array_equal(tr["g.y"].to_numpy(), 0.5 ** np.arange(11))
     with pytest.raises(DiagramError, match=r"algebraic loop: (k -> g -> k|g -> k -> g)"):
-        pyapi.run(loop, engine="python")
+        pyapi.run(write(tmp_path, loop.format(strict=", strict: true"), "strict.yaml"),
+                  engine="python")
+
+
+@pytest.mark.parametrize("v", V)
+def test_a_loop_through_declared_dependencies_stays_an_error(test_fmus, tmp_path, v):
+    f = str(test_fmus[("typed_ft", v)])
+    d = write(tmp_path, f"""
+simulation: {{t_end: 0.1, step: 0.1}}
+blocks:
+  n: {{type: constant, value: 2}}
+  b: {{type: constant, value: 0}}
+  f: {{type: fmu, path: {f}}}
+connections: [f.y -> f.x, n.y -> f.n, b.y -> f.b]
+""")
+    with pytest.raises(DiagramError, match=r"algebraic loop: f -> f"):
+        pyapi.run(d, engine="python")
 
 
 # ---- a defect fmpy's simulation tolerates -------------------------------------------------

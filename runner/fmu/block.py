@@ -183,7 +183,9 @@ class FMUBlock(FMULifeCycle, CompiledFMU, GeneralStep, KernelBlock, Block):
         feedthrough (:func:`.ports.feedthrough_inputs`): the block is a ``function`` when every
         input is, else ``stateful`` with those inputs marked ``feedthrough``."""
         md = self.model_description
-        direct, init = feedthrough_inputs(md, self._in_groups, self._out_groups)
+        direct, init, assumed = feedthrough_inputs(md, self._in_groups, self._out_groups,
+                                                   not getattr(self, "_delayed", False))
+        self._assumed_in = assumed
         self._direct_in = direct
         self._init_in = init
         self.in_ports = tuple(Port(g.name, g.width, unit(g.first), g.first.description or "",
@@ -195,6 +197,30 @@ class FMUBlock(FMULifeCycle, CompiledFMU, GeneralStep, KernelBlock, Block):
         # every input direct: a function block (outputs read the inputs of the same instant)
         self._all_direct = self._direct and len(direct) == len(self._in_groups)
         self.kind = "function" if self._all_direct else "stateful"
+
+    def break_assumed_feedthrough(self, cycle: str) -> bool:
+        """The algebraic loop ``cycle`` runs through this block: if only outputs that declare
+        no dependencies make it feedthrough for some inputs (FMI: they depend on every
+        input), read those inputs with a one-step delay from now on (what co-simulation
+        masters do with such a loop) and say so in one warning; True if it did. A block with
+        ``strict: true`` or ``isolate: true``, or with declared feedthrough only, does not."""
+        import warnings
+
+        from .errors import FMUWarning
+
+        if self.strict or getattr(self, "_delayed", False) or not (
+                set(self._assumed_in) & set(self._direct_in)) or \
+                getattr(self, "isolated", None) is not None:  # (its worker would not know)
+            return False
+        names = [self._in_groups[i].name for i in self._assumed_in]
+        self._delayed = True
+        self._plan_ports()
+        warnings.warn(FMUWarning(
+            f"algebraic loop {cycle}: block '{self.name}' ({self._path.name}) has outputs "
+            f"that declare no dependencies (FMI: on every input), so the loop is broken "
+            f"there: its input{'s' if len(names) > 1 else ''} {', '.join(names)} reach "
+            f"its outputs one step later ('strict: true' refuses the loop)"), stacklevel=3)
+        return True
 
     def unconnected_inputs(self, names) -> None:
         """The wiring found no connection to the inputs ``names``: run without those ports,

@@ -264,10 +264,12 @@ def select(groups: list[Group], wanted, what: str, aliases: dict | None = None,
 
 # ---- direct feedthrough -------------------------------------------------------------------
 
-def feedthrough_inputs(md, in_groups: list[Group], out_groups: list[Group]
-                       ) -> tuple[list[int], list[int]]:
-    """``(direct, initial)``: the indices of the input groups that the selected outputs read
-    at the same instant, and those that their initial values read.
+def feedthrough_inputs(md, in_groups: list[Group], out_groups: list[Group],
+                       assumed: bool = True) -> tuple[list[int], list[int], list[int]]:
+    """``(direct, initial, assumed)``: the indices of the input groups that the selected
+    outputs read at the same instant, those that their initial values read, and those of
+    the direct ones that only outputs without declared dependencies read (``assumed=False``
+    leaves these out of ``direct``).
 
     Direct: the ``ModelStructure/Outputs`` entry of an output lists the input in its
     ``dependencies``; an entry without the attribute (or an output with no entry) depends on
@@ -281,6 +283,7 @@ def feedthrough_inputs(md, in_groups: list[Group], out_groups: list[Group]
     out_vrs = {x.valueReference for g in out_groups for x in g.variables}
     all_inputs = {v.valueReference for v in md.modelVariables if v.causality == "input"}
     direct: set = set()
+    undeclared = False
     listed = set()
     for unk in md.outputs:
         vr = unk.variable.valueReference
@@ -288,11 +291,14 @@ def feedthrough_inputs(md, in_groups: list[Group], out_groups: list[Group]
         if vr not in out_vrs:
             continue
         if unk.dependencies is None:
-            direct |= all_inputs
+            undeclared = True
         else:
             direct |= {d.valueReference for d in unk.dependencies if d.causality == "input"}
     if out_vrs - listed:  # an output ModelStructure does not list: it may read any input
-        direct |= all_inputs
+        undeclared = True
+    only_assumed = (all_inputs - direct) if undeclared else set()
+    if assumed:
+        direct |= only_assumed
     init: set = set()
     for unk in md.initialUnknowns:
         v = unk.variable
@@ -304,7 +310,7 @@ def feedthrough_inputs(md, in_groups: list[Group], out_groups: list[Group]
         return [i for i, g in enumerate(in_groups)
                 if any(x.valueReference in vrs for x in g.variables)]
 
-    return which(direct), which(init)
+    return which(direct), which(init), which(only_assumed)
 
 
 # ---- parameter values ---------------------------------------------------------------------
