@@ -280,6 +280,14 @@ legcosim.runner.fmu_slave for what the FMU needs at run time).
 """
 import json
 
+try:
+    import legcosim  # noqa: F401
+except ImportError:  # a process without the exporting Python's environment (fmusim, C)
+    import site
+
+    for _d in {sites}:
+        site.addsitedir(_d)
+
 # pythonfmu finds the model class by the text "class NAME(Fmi2Slave):" in this file
 from legcosim.runner.fmu_slave import BlockSlave as Fmi2Slave
 
@@ -324,12 +332,16 @@ def _binary() -> tuple[str, Path]:
 
 
 def write_fmu(spec: dict, cls: type[Block], path: str | Path) -> Path:
+    from .export_binary import native, site_dirs
+
     path = Path(path)
     ident = spec["model_identifier"]
     script = _SCRIPT.format(description=spec["description"].replace('"""', "'''"),
                             type=spec["type"], module=spec["module"], klass=spec["class"],
-                            ident=ident, spec=repr(json.dumps(spec, sort_keys=True)))
+                            ident=ident, spec=repr(json.dumps(spec, sort_keys=True)),
+                            sites=repr(site_dirs()))
     plat, lib = _binary()
+    binaries, how = native(plat, lib, ident)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".part")
     with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
@@ -337,7 +349,8 @@ def write_fmu(spec: dict, cls: type[Block], path: str | Path) -> Path:
         z.writestr(f"resources/{ident}.py", script)
         z.writestr("resources/slavemodule.txt", ident)
         z.writestr("documentation/index.html", _documentation(spec, cls))
-        z.write(lib, f"binaries/{plat}/{ident}{lib.suffix}")
+        for name, data in binaries:
+            z.writestr(name, data)
     tmp.replace(path)
     return path
 

@@ -5,10 +5,13 @@ that names the block class, the parameter values and the variable table (``SPEC`
 binary is pythonfmu's generic one, which runs that script in the Python interpreter of the
 process that loads the FMU. The script imports this module, so at run time the FMU needs:
 
-* a Python 3 process (fmpy, legcosim or any Python tool; pythonfmu's binary is not linked to
-  libpython, so a C host must preload the libpython it was built against), in which
-* ``legcosim`` (this package, with numpy and scipy) and ``pythonfmu`` are importable: the FMU
-  runs the block's code from the installed legcosim, not a copy. ``SPEC`` records the legcosim
+* the exporting Python: in a Python process (fmpy, legcosim) the same Python version, in any
+  other host (fmusim, a C master) its shared libpython, which the FMU's binary links and
+  starts (runner/export_binary.py; without a C compiler or a shared libpython at export, the
+  binary is pythonfmu's alone and needs a Python process), and
+* ``legcosim`` (this package, with numpy and scipy) and ``pythonfmu`` importable: the FMU
+  runs the block's code from the installed legcosim, not a copy; a process that cannot import
+  them gets the exporting environment's site folders added to ``sys.path``. ``SPEC`` records the legcosim
   version that exported it; a different version at run time is logged as a warning.
 
 Protocol (the engine's, see ``runner/engine.py``): at tick k the block's outputs are

@@ -1,0 +1,84 @@
+"""An FMU exported by ``legcosim export-fmu`` runs outside Python (runner/export_binary.py):
+a C master (tests/fmu_src/host/fmi2host.c, compiled here against fmpy's FMI headers) that
+dlopen()s the FMU's binary as fmusim does, in a process with an empty environment, steps the
+dc_motor FMU and gives the Python block's own trajectory (1e-9); fmpy runs the same export
+(tests/test_export_fmu.py).
+
+pythonfmu 0.7's binary has a use-after-free at process exit (its library destructor
+``finalizePythonInterpreter`` reads the interpreter state a C++ static destructor has freed
+just before; valgrind shows it): a host process may abort with a glibc heap message *after*
+its last FMI call (``freeInstance`` returned, every row printed). The test accepts that abort
+only there.
+"""
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from legcosim.blocks.leg.motor import DCMotor
+from legcosim.runner.export_binary import libpython
+from legcosim.runner.export_fmu import export_fmu
+
+HOST = Path(__file__).parent / "fmu_src" / "host" / "fmi2host.c"
+
+
+def python_motor(n, h, ref, load):
+    blk = DCMotor("m", dt=h)
+    blk.setup()
+    rows = []
+    for k in range(n + 1):
+        rows.append(blk.outputs(k * h, ref, load))
+        blk.update(k * h, ref, load)
+    return np.array(rows, dtype=float)
+
+
+@pytest.fixture(scope="module")
+def host(tmp_path_factory):
+    import fmpy
+
+    if shutil.which(os.environ.get("CC", "gcc")) is None:
+        pytest.fail("no C compiler for the C master")
+    out = tmp_path_factory.mktemp("host") / "fmi2host"
+    inc = Path(fmpy.__file__).parent / "c-code"
+    subprocess.run([os.environ.get("CC", "gcc"), "-std=c99", "-D_DEFAULT_SOURCE", "-O2",
+                    "-I", str(inc), "-o", str(out), str(HOST), "-ldl"], check=True)
+    return out
+
+
+def test_an_exported_motor_runs_in_a_c_master_without_python(host, tmp_path):
+    if libpython() is None:
+        pytest.fail("this Python has no shared libpython: the export cannot link it")
+    fmu = export_fmu("dc_motor", tmp_path / "m.fmu")
+    d = tmp_path / "m"
+    with zipfile.ZipFile(fmu) as z:
+        z.extractall(d)
+    from fmpy import read_model_description
+
+    md = read_model_description(str(fmu))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    ident = md.coSimulation.modelIdentifier
+    binary = d / "binaries" / "linux64" / f"{ident}.so"
+    assert (binary.parent / "libpythonfmu-export.so").is_file()
+    n, h, ref, load = 300, 1e-4, 0.3, -0.02
+    outs = ["x", "v", "i", "V", "tau_hat"]
+    cmd = [str(host), str(binary), md.guid, (d / "resources").as_uri(), repr(h), str(n),
+           f"{vr['ref']}={ref!r}", f"{vr['load']}={load!r}", "--"] + \
+        [str(vr[o]) for o in outs]
+    res = subprocess.run(cmd, capture_output=True, text=True, env={"PATH": "/usr/bin:/bin"},
+                         timeout=300)
+    assert "freed" in res.stderr.splitlines(), res.stderr[-2000:]
+    if res.returncode != 0:  # pythonfmu's exit-time fault (see the module docstring)
+        tail = res.stderr.split("freed\n", 1)[1]
+        assert res.returncode == -6 and "corrupted" in tail, res.stderr[-2000:]
+    got = np.array([[float(x) for x in line.split(",")] for line in res.stdout.splitlines()])
+    want = python_motor(n, h, ref, load)
+    assert got.shape == (n + 1, 1 + len(outs))
+    assert np.array_equal(got[:, 0], np.arange(n + 1) * h)
+    assert np.max(np.abs(got[:, 1:] - want)) <= 1e-9
+    assert abs(want[-1, 0] - ref) < 0.05 * ref  # the motor did move to the reference
