@@ -404,7 +404,14 @@ def load(path: str, overrides: list[str] | tuple = (), t_end: float | None = Non
             if any(e.split(".")[0].strip() in failed for e in ends):
                 continue  # a block already reported: its connections would only echo it
             wiring.append((*ends, w))
-    system, conn_where = _wire(system, wiring, m, shown, where_block, where_param, errors)
+    import warnings
+
+    from .fmu.errors import FMUNote
+
+    with warnings.catch_warnings():
+        if failed:  # their connections were set aside: "not connected" notes would mislead
+            warnings.simplefilter("ignore", FMUNote)
+        system, conn_where = _wire(system, wiring, m, shown, where_block, where_param, errors)
     # a logged signal of a block already reported would only echo it
     echo = re.compile(r"log: unknown block '(.+?)'")
     errors = [e for e in errors

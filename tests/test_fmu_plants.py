@@ -393,7 +393,7 @@ def test_initial_dependencies_are_declared_in_the_model_structure(project_fmus, 
 
 
 @pytest.mark.parametrize("deps,match", [
-    (["y"], "not an input or parameter"), (["nope"], "not an input or parameter"),
+    (["y"], "not an input, parameter or state"), (["nope"], "not an input, parameter or state"),
     ("u", "list of distinct variable names"), (["u", "u"], "list of distinct variable names")])
 def test_builder_rejects_bad_initial_dependencies(tmp_path, deps, match):
     import json

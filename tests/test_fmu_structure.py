@@ -152,8 +152,9 @@ blocks:
 connections: [r.y -> g.u]
 log: [r.y, g.y]
 """)
-    tr, _ = run(d)
-    assert np.array_equal(tr["g.y"].to_numpy(), 2.0 * tr["r.y"].to_numpy())  # k = 2
+    for engine in ("python", "compiled"):
+        tr, _ = run(d, engine)
+        assert np.array_equal(tr["g.y"].to_numpy(), 2.0 * tr["r.y"].to_numpy())  # k = 2
     assert tr["r.y"].iloc[-1] > 0.19
     # a loop closed through it: broken at its output with a one-step delay, in one
     # warning line; y_k = 2 (0.25 y_{k-1}) = y_{k-1} / 2 from y_0 = 2 u_start = 1
@@ -165,10 +166,12 @@ blocks:
 connections: [g.y -> k.u, k.y -> g.u]
 log: [g.y]
 """
-    tr, w = run(write(tmp_path, loop.format(strict=""), "loop.yaml"))
-    assert len(w) == 1 and "\n" not in str(w[0].message)
-    assert str(w[0].message).startswith("algebraic loop ") and "block 'g'" in str(w[0].message)
-    assert np.array_equal(tr["g.y"].to_numpy(), 0.5 ** np.arange(11))
+    for engine in ("python", "compiled"):
+        tr, w = run(write(tmp_path, loop.format(strict=""), "loop.yaml"), engine)
+        assert len(w) == 1 and "\n" not in str(w[0].message)
+        msg = str(w[0].message)
+        assert msg.startswith("algebraic loop ") and "block 'g'" in msg
+        assert np.array_equal(tr["g.y"].to_numpy(), 0.5 ** np.arange(11))
     with pytest.raises(DiagramError, match=r"algebraic loop: (k -> g -> k|g -> k -> g)"):
         pyapi.run(write(tmp_path, loop.format(strict=", strict: true"), "strict.yaml"),
                   engine="python")
