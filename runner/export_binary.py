@@ -4,8 +4,8 @@ pythonfmu's generic binary calls the Python C API but does not link libpython: i
 a process that has a Python already (fmpy, legcosim). An importer without one (fmusim, any C
 master) stops on its undefined ``Py*`` symbols. So the FMU's binary ``<model>.so`` is a small
 library (:data:`SHIM`) that *needs* libpython (the shared library of the Python that exports,
-found by path) and pythonfmu's binary beside it (``libpythonfmu-export.so``, found through
-``$ORIGIN``): the dynamic loader loads both with it, pythonfmu's calls resolve against that
+found by path) and pythonfmu's binary beside it (as ``libpythonfmu2-lcs.so``, its soname
+rewritten to that: see :data:`PYTHONFMU_LIB`; found through ``$ORIGIN``): the dynamic loader loads both with it, pythonfmu's calls resolve against that
 libpython, and the FMI functions are pythonfmu's (``dlsym`` on the FMU's handle searches its
 dependencies). Its one function, run when it is loaded, makes libpython's symbols global (the
 Python extension modules an interpreter loads, ``math`` and the others, look for them there)
@@ -30,7 +30,11 @@ from pathlib import Path
 
 __all__ = ["libpython", "native", "site_dirs"]
 
-PYTHONFMU_LIB = "libpythonfmu-export.so"  # pythonfmu's binary, under its soname
+PYTHONFMU_SONAME = b"libpythonfmu-export.so"
+# pythonfmu's binary in the FMU, under a soname of its own: pythonfmu3's binary has the same
+# soname as pythonfmu's, and the dynamic loader satisfies a dependency by a soname already
+# loaded, so an FMI 3.0 pythonfmu3 FMU loaded first would stand in for it
+PYTHONFMU_LIB = "libpythonfmu2-lcs.so"
 
 SHIM = r"""/* The binary of an FMU exported by legcosim (runner/export_binary.py): no FMI code of its
  * own; it needs libpython and pythonfmu's binary, whose FMI functions the importer finds. */
@@ -87,9 +91,16 @@ def native(plat: str, lib: Path, ident: str) -> tuple[list[tuple[str, bytes]], s
         return alone, "pythonfmu's binary alone (this Python has no shared libpython)"
     if shutil.which(cc) is None:
         return alone, f"pythonfmu's binary alone (no C compiler {cc!r} to link libpython)"
+    data = lib.read_bytes()
+    if data.count(PYTHONFMU_SONAME + b"\0") != 1:
+        return alone, "pythonfmu's binary alone (its soname is not the expected one)"
+    # the soname string in .dynstr, rewritten in place (no longer, NUL-padded)
+    new = PYTHONFMU_LIB.encode()
+    data = data.replace(PYTHONFMU_SONAME + b"\0",
+                        new + b"\0" * (len(PYTHONFMU_SONAME) + 1 - len(new)))
     with tempfile.TemporaryDirectory(prefix="legcosim_export_") as tmp:
         t = Path(tmp)
-        shutil.copy(lib, t / PYTHONFMU_LIB)
+        (t / PYTHONFMU_LIB).write_bytes(data)
         (t / "shim.c").write_text(SHIM)
         out = t / f"{ident}.so"
         home = sys.base_exec_prefix if sys.base_exec_prefix == sys.base_prefix else \
@@ -106,4 +117,4 @@ def native(plat: str, lib: Path, ident: str) -> tuple[list[tuple[str, bytes]], s
             first = (res.stderr.strip().splitlines() or ["?"])[0]
             return alone, f"pythonfmu's binary alone (linking failed: {first})"
         return [(f"binaries/{plat}/{ident}.so", out.read_bytes()),
-                (f"binaries/{plat}/{PYTHONFMU_LIB}", lib.read_bytes())], "libpython"
+                (f"binaries/{plat}/{PYTHONFMU_LIB}", data)], "libpython"

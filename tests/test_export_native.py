@@ -64,7 +64,7 @@ def test_an_exported_motor_runs_in_a_c_master_without_python(host, tmp_path):
     vr = {v.name: v.valueReference for v in md.modelVariables}
     ident = md.coSimulation.modelIdentifier
     binary = d / "binaries" / "linux64" / f"{ident}.so"
-    assert (binary.parent / "libpythonfmu-export.so").is_file()
+    assert (binary.parent / "libpythonfmu2-lcs.so").is_file()
     n, h, ref, load = 300, 1e-4, 0.3, -0.02
     outs = ["x", "v", "i", "V", "tau_hat"]
     cmd = [str(host), str(binary), md.guid, (d / "resources").as_uri(), repr(h), str(n),
@@ -82,3 +82,30 @@ def test_an_exported_motor_runs_in_a_c_master_without_python(host, tmp_path):
     assert np.array_equal(got[:, 0], np.arange(n + 1) * h)
     assert np.max(np.abs(got[:, 1:] - want)) <= 1e-9
     assert abs(want[-1, 0] - ref) < 0.05 * ref  # the motor did move to the reference
+
+
+def test_an_fmi3_pythonfmu3_binary_loaded_first_does_not_stand_in_for_the_export(tmp_path):
+    # pythonfmu3's binary has pythonfmu's soname; the export's binary depends on pythonfmu's
+    # under a soname of its own, so a process that loaded pythonfmu3's first (an FMI 3.0
+    # pythonfmu3 FMU) still runs the FMI 2.0 export: fmpy's result is the Python block's
+    import sys
+
+    import pythonfmu3
+
+    lib3 = next((Path(pythonfmu3.__file__).parent / "resources" / "binaries").rglob("*.so"))
+    fmu = export_fmu("dc_motor", tmp_path / "m.fmu")
+    n, h, ref, load = 100, 1e-4, 0.3, -0.02
+    code = (
+        "import ctypes, sys, numpy as np, fmpy\n"
+        f"ctypes.CDLL({str(lib3)!r})\n"
+        "sig = np.array([(0.0, %r, %r), (1.0, %r, %r)], dtype=[('time', float), ('ref', float),"
+        " ('load', float)])\n" % (ref, load, ref, load) +
+        f"r = fmpy.simulate_fmu({str(fmu)!r}, stop_time={n * h!r}, step_size={h!r}, "
+        f"output_interval={h!r}, input=sig, output=['x', 'v', 'i', 'V', 'tau_hat'])\n"
+        "np.save(sys.argv[1], np.column_stack([r[c] for c in r.dtype.names[1:]]))\n")
+    out = tmp_path / "r.npy"
+    res = subprocess.run([sys.executable, "-c", code, str(out)], capture_output=True,
+                         text=True, timeout=300)
+    assert out.is_file(), res.stderr[-2000:]
+    got = np.load(out)
+    assert np.max(np.abs(got - python_motor(n, h, ref, load))) <= 1e-9
