@@ -35,6 +35,7 @@ PYTHONFMU_SONAME = b"libpythonfmu-export.so"
 # soname as pythonfmu's, and the dynamic loader satisfies a dependency by a soname already
 # loaded, so an FMI 3.0 pythonfmu3 FMU loaded first would stand in for it
 PYTHONFMU_LIB = "libpythonfmu2-lcs.so"
+PYTHONFMU3_LIB = "libpythonfmu3-lcs.so"  # pythonfmu3's, likewise
 
 SHIM = r"""/* The binary of an FMU exported by legcosim (runner/export_binary.py): no FMI code of its
  * own; it needs libpython and pythonfmu's binary, whose FMI functions the importer finds. */
@@ -78,14 +79,16 @@ def site_dirs() -> list[str]:
     return [d for d in dirs if os.path.isdir(d)]
 
 
-def native(plat: str, lib: Path, ident: str) -> tuple[list[tuple[str, bytes]], str]:
-    """``(entries, how)``: the zip entries of the FMU's binaries for pythonfmu's binary
-    ``lib`` and the model identifier ``ident``; ``how`` is ``"libpython"`` (it loads its own
-    Python) or why not."""
+def native(plat: str, lib: Path, ident: str, fmi: int = 2
+           ) -> tuple[list[tuple[str, bytes]], str]:
+    """``(entries, how)``: the zip entries of the FMU's binaries for pythonfmu's (``fmi`` 3:
+    pythonfmu3's) binary ``lib`` and the model identifier ``ident``; ``how`` is
+    ``"libpython"`` (it loads its own Python) or why not."""
+    name = PYTHONFMU3_LIB if fmi == 3 else PYTHONFMU_LIB
     alone = [(f"binaries/{plat}/{ident}{lib.suffix}", lib.read_bytes())]
     py = libpython()
     cc = os.environ.get("CC", "gcc")
-    if not plat.startswith("linux") or lib.suffix != ".so":
+    if "linux" not in plat or lib.suffix != ".so":
         return alone, f"pythonfmu's binary alone ({plat}: linking libpython is done on Linux)"
     if py is None:
         return alone, "pythonfmu's binary alone (this Python has no shared libpython)"
@@ -95,19 +98,19 @@ def native(plat: str, lib: Path, ident: str) -> tuple[list[tuple[str, bytes]], s
     if data.count(PYTHONFMU_SONAME + b"\0") != 1:
         return alone, "pythonfmu's binary alone (its soname is not the expected one)"
     # the soname string in .dynstr, rewritten in place (no longer, NUL-padded)
-    new = PYTHONFMU_LIB.encode()
+    new = name.encode()
     data = data.replace(PYTHONFMU_SONAME + b"\0",
                         new + b"\0" * (len(PYTHONFMU_SONAME) + 1 - len(new)))
     with tempfile.TemporaryDirectory(prefix="legcosim_export_") as tmp:
         t = Path(tmp)
-        (t / PYTHONFMU_LIB).write_bytes(data)
+        (t / name).write_bytes(data)
         (t / "shim.c").write_text(SHIM)
         out = t / f"{ident}.so"
         home = sys.base_exec_prefix if sys.base_exec_prefix == sys.base_prefix else \
             f"{sys.base_prefix}:{sys.base_exec_prefix}"
         cmd = [cc, "-shared", "-fPIC", "-O2", "-o", str(out), str(t / "shim.c"),
                f"-DLCS_LIBPYTHON={_c_string(py.name)}", f"-DLCS_PYTHONHOME={_c_string(home)}",
-               "-Wl,--no-as-needed", str(py), str(t / PYTHONFMU_LIB), "-ldl",
+               "-Wl,--no-as-needed", str(py), str(t / name), "-ldl",
                "-Wl,-rpath,$ORIGIN", f"-Wl,-rpath,{py.parent}"]
         try:
             res = subprocess.run(cmd, capture_output=True, text=True)
@@ -117,4 +120,4 @@ def native(plat: str, lib: Path, ident: str) -> tuple[list[tuple[str, bytes]], s
             first = (res.stderr.strip().splitlines() or ["?"])[0]
             return alone, f"pythonfmu's binary alone (linking failed: {first})"
         return [(f"binaries/{plat}/{ident}.so", out.read_bytes()),
-                (f"binaries/{plat}/{PYTHONFMU_LIB}", data)], "libpython"
+                (f"binaries/{plat}/{name}", data)], "libpython"

@@ -1,4 +1,7 @@
-"""``legcosim export-fmu``: one Python block as an FMI 2.0 co-simulation FMU (pythonfmu).
+"""``legcosim export-fmu``: one Python block as an FMI 2.0 co-simulation FMU (pythonfmu), or
+with ``fmi=3`` an FMI 3.0 one (pythonfmu3: :func:`model_description3`,
+:mod:`legcosim.runner.fmu_slave3`; the same variables after the independent ``time``). The
+binary links libpython where it can (:mod:`legcosim.runner.export_binary`).
 
 The FMU is pythonfmu's generic binary plus a generated script in ``resources/`` that subclasses
 :class:`legcosim.runner.fmu_slave.BlockSlave` with the block's class, its parameter values and
@@ -272,6 +275,82 @@ def model_description(spec: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def model_description3(spec: dict) -> str:
+    """modelDescription.xml (FMI 3.0, co-simulation) for ``spec``: the variables of the FMI
+    2.0 description after the independent variable ``time`` (value reference 0), Float64 /
+    Int32 / Boolean, the same ModelStructure."""
+    from datetime import datetime, timezone
+
+    token = hashlib.md5(("fmi3:" + spec["model_identifier"]).encode()).hexdigest()
+    token = f"{{{token[:8]}-{token[8:12]}-{token[12:16]}-{token[16:20]}-{token[20:]}}}"
+    units = sorted({v["unit"] for v in spec["variables"] if v["unit"]})
+    q = quoteattr
+    tool = "legcosim " + spec["legcosim_version"] + " export-fmu (pythonfmu3)"
+    when = datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+    lines = ['<?xml version="1.0" encoding="UTF-8"?>',
+             f'<fmiModelDescription fmiVersion="3.0" modelName={q(spec["model_identifier"])} '
+             f'instantiationToken={q(token)} description={q(spec["description"])} '
+             f'generationTool={q(tool)} generationDateAndTime={q(when)} '
+             'variableNamingConvention="structured">',
+             f'  <CoSimulation modelIdentifier={q(spec["model_identifier"])} '
+             'needsExecutionTool="true" canHandleVariableCommunicationStepSize="false" '
+             'canBeInstantiatedOnlyOncePerProcess="false" canGetAndSetFMUState="false" '
+             'canSerializeFMUState="false" hasEventMode="false" '
+             'providesIntermediateUpdate="false" canReturnEarlyAfterIntermediateUpdate="false"/>']
+    if units:
+        lines.append("  <UnitDefinitions>")
+        lines += [f"    <Unit name={q(u)}/>" for u in units]
+        lines.append("  </UnitDefinitions>")
+    lines += ["  <LogCategories>", '    <Category name="logStatusWarning"/>',
+              '    <Category name="logStatusError"/>', '    <Category name="logAll"/>',
+              "  </LogCategories>",
+              f'  <DefaultExperiment startTime="0.0" stepSize={q(_num(spec["default_step"]))}/>',
+              "  <ModelVariables>",
+              '    <Float64 name="time" valueReference="0" causality="independent" '
+              'variability="continuous"/>']
+    vr_of: dict[str, int] = {}
+    element = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}
+    for i, v in enumerate(spec["variables"]):
+        vr = i + 1
+        vr_of[v["name"]] = vr
+        t = v["type"]
+        attrs = f'name={q(v["name"])} valueReference="{vr}"'
+        if v["description"]:
+            attrs += f' description={q(v["description"])}'
+        c = v["causality"]
+        cont = "continuous" if t == "Real" else "discrete"
+        if c == "input":
+            attrs += f' causality="input" variability="{cont}"'
+        elif c == "output":
+            attrs += f' causality="output" variability="{cont}" initial="calculated"'
+        else:
+            attrs += ' causality="parameter" variability="fixed" initial="exact"'
+        if v["start"] is not None:
+            x = v["start"]
+            attrs += f' start="{str(bool(x)).lower()}"' if t == "Boolean" else \
+                f' start="{int(x)}"' if t == "Integer" else f' start={q(_num(x))}'
+        if t == "Real" and v["unit"]:
+            attrs += f' unit={q(v["unit"])}'
+        lines.append(f"    <{element[t]} {attrs}/>")
+    lines.append("  </ModelVariables>")
+    ins = [v for v in spec["variables"] if v["causality"] == "input"]
+    outs = [v for v in spec["variables"] if v["causality"] == "output"]
+    pars = [v for v in spec["variables"] if v["causality"] == "parameter"]
+    direct = spec["kind"] in ("function", "sink")
+    run_deps = [vr_of[v["name"]] for v in ins] if direct else []
+    init_deps = sorted([vr_of[v["name"]] for v in ins
+                        if direct or v["target"][1] in spec["feedthrough"]]
+                       + [vr_of[v["name"]] for v in pars])
+    lines.append("  <ModelStructure>")
+    lines += [f'    <Output valueReference="{vr_of[v["name"]]}" dependencies='
+              f'"{" ".join(map(str, run_deps))}"/>' for v in outs]
+    lines += [f'    <InitialUnknown valueReference="{vr_of[v["name"]]}" dependencies='
+              f'"{" ".join(map(str, init_deps))}"/>' for v in outs]
+    lines.append("  </ModelStructure>")
+    lines.append("</fmiModelDescription>")
+    return "\n".join(lines) + "\n"
+
+
 _SCRIPT = '''\
 """{description} -- legcosim block '{type}' exported by `legcosim export-fmu`.
 
@@ -288,11 +367,11 @@ except ImportError:  # a process without the exporting Python's environment (fmu
     for _d in {sites}:
         site.addsitedir(_d)
 
-# pythonfmu finds the model class by the text "class NAME(Fmi2Slave):" in this file
-from legcosim.runner.fmu_slave import BlockSlave as Fmi2Slave
+# pythonfmu{v3} finds the model class by the text "class NAME(Fmi{fmi}Slave):" in this file
+from legcosim.runner.{slave_module} import {slave} as Fmi{fmi}Slave
 
 
-class {ident}(Fmi2Slave):
+class {ident}(Fmi{fmi}Slave):
     SPEC = json.loads({spec})
 
     def __init__(self, **kwargs):  # pythonfmu 0.7 crashes on a second instance without it
@@ -319,33 +398,43 @@ def _documentation(spec: dict, cls: type[Block]) -> str:
             f"and pythonfmu.</p></body></html>\n")
 
 
-def _binary() -> tuple[str, Path]:
-    import pythonfmu
-    from pythonfmu.osutil import get_lib_extension, get_platform
-
-    plat, ext = get_platform(), get_lib_extension()
-    src = Path(pythonfmu.__file__).parent / "resources" / "binaries" / plat
+def _binary(fmi: int = 2) -> tuple[str, Path]:
+    """(platform folder, pythonfmu's or, for FMI 3.0, pythonfmu3's generic binary)."""
+    if fmi == 3:
+        import fmpy
+        import pythonfmu3 as pkg
+        plat, ext = fmpy.platform_tuple, fmpy.sharedLibraryExtension.lstrip(".")
+    else:
+        import pythonfmu as pkg
+        from pythonfmu.osutil import get_lib_extension, get_platform
+        plat, ext = get_platform(), get_lib_extension()
+    src = Path(pkg.__file__).parent / "resources" / "binaries" / plat
     libs = sorted(src.glob(f"*.{ext}")) if src.is_dir() else []
     if not libs:
-        raise ExportError(f"pythonfmu has no binary for this platform ({plat})")
+        raise ExportError(f"{pkg.__name__} has no binary for this platform ({plat})")
     return plat, libs[0]
 
 
 def write_fmu(spec: dict, cls: type[Block], path: str | Path) -> Path:
+    """Write the FMU of ``spec`` (FMI ``spec["fmi"]``, default 2) at ``path``."""
     from .export_binary import native, site_dirs
 
+    fmi = int(spec.get("fmi", 2))
     path = Path(path)
     ident = spec["model_identifier"]
     script = _SCRIPT.format(description=spec["description"].replace('"""', "'''"),
                             type=spec["type"], module=spec["module"], klass=spec["class"],
                             ident=ident, spec=repr(json.dumps(spec, sort_keys=True)),
-                            sites=repr(site_dirs()))
-    plat, lib = _binary()
-    binaries, how = native(plat, lib, ident)
+                            sites=repr(site_dirs()), fmi=fmi, v3="3" if fmi == 3 else "",
+                            slave_module="fmu_slave3" if fmi == 3 else "fmu_slave",
+                            slave="BlockSlave3" if fmi == 3 else "BlockSlave")
+    plat, lib = _binary(fmi)
+    binaries, how = native(plat, lib, ident, fmi)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".part")
     with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
-        z.writestr("modelDescription.xml", model_description(spec))
+        z.writestr("modelDescription.xml",
+                   model_description3(spec) if fmi == 3 else model_description(spec))
         z.writestr(f"resources/{ident}.py", script)
         z.writestr("resources/slavemodule.txt", ident)
         z.writestr("documentation/index.html", _documentation(spec, cls))
@@ -358,10 +447,11 @@ def write_fmu(spec: dict, cls: type[Block], path: str | Path) -> Path:
 def export_fmu(block_type: str, out: str | Path, values: dict | None = None,
                widths: dict | None = None, fmi: int = 2, dt: float = DEFAULT_STEP,
                registry: dict | None = None) -> Path:
-    """Export block type ``block_type`` (a YAML type name) as an FMU at ``out``."""
-    if fmi != 2:
-        raise ExportError(f"FMI {fmi}: export-fmu writes FMI 2.0 FMUs (pythonfmu implements "
-                          "FMI 2.0 only); use --fmi 2")
+    """Export block type ``block_type`` (a YAML type name) as an FMI ``fmi`` (2 or 3) FMU at
+    ``out``."""
+    if fmi not in (2, 3):
+        raise ExportError(f"FMI {fmi}: export-fmu writes FMI 2.0 (pythonfmu) or FMI 3.0 "
+                          "(pythonfmu3) FMUs; use --fmi 2 or 3")
     if not (isinstance(dt, float) and math.isfinite(dt) and dt > 0):
         raise ExportError(f"--dt must be a positive number of seconds, got {dt!r}")
     if registry is None:
@@ -375,6 +465,8 @@ def export_fmu(block_type: str, out: str | Path, values: dict | None = None,
                           "them)")
     cls = registry[block_type]
     spec = block_spec(cls, values, widths, dt)
+    if fmi == 3:  # a model identifier (and script name) of its own beside the FMI 2.0 one
+        spec = dict(spec, fmi=3, model_identifier=spec["model_identifier"] + "_fmi3")
     return write_fmu(spec, cls, out)
 
 

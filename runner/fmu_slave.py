@@ -52,18 +52,28 @@ from pythonfmu.variables import Boolean, Integer, Real, String
 
 from legcosim.blocks.kernel import KernelBlock
 
-__all__ = ["BlockSlave"]
+__all__ = ["BlockCore", "BlockSlave"]
 
 _TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
 _CONVERT = {"Real": float, "Integer": int, "Boolean": bool, "String": str}
 
 
-class BlockSlave(_PyFmi2Slave):
-    """A legcosim block behind the FMI 2.0 co-simulation interface (pythonfmu).
-
-    The exported script subclasses it and sets ``SPEC`` (see ``runner.export_fmu``)."""
+class BlockCore:
+    """What a legcosim block behind an FMI co-simulation interface does, whatever the FMI
+    version: :class:`BlockSlave` (FMI 2.0, pythonfmu) and
+    :class:`legcosim.runner.fmu_slave3.BlockSlave3` (FMI 3.0, pythonfmu3) add the
+    version's variable classes (:meth:`_variable`) and status codes (``_STATUS``)."""
 
     SPEC: dict = {}
+    _STATUS = Fmi2Status
+
+    def _variable(self, vtype: str, name: str, causality: str, getter, setter) -> None:
+        from pythonfmu.enums import Fmi2Causality
+        self.register_variable(_TYPES[vtype](name, causality=Fmi2Causality[causality],
+                                             getter=getter, setter=setter), nested=False)
+
+    def _before_variables(self) -> None:
+        """Variables registered before the block's (FMI 3.0: the independent time)."""
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -84,6 +94,7 @@ class BlockSlave(_PyFmi2Slave):
         self._stepped = False
         self._broken: str | None = None
         self._given: set = set()  # required parameters set since instantiation
+        self._before_variables()
         for var in spec["variables"]:
             self._register(var)
 
@@ -149,10 +160,7 @@ class BlockSlave(_PyFmi2Slave):
             raise ValueError(f"unknown variable target {what!r}")
         causality = {"param": "parameter", "dt": "parameter", "substeps": "parameter",
                      "in": "input", "out": "output"}[kind]
-        from pythonfmu.enums import Fmi2Causality
-        self.register_variable(_TYPES[var["type"]](var["name"], causality=Fmi2Causality[causality],
-                                                   getter=getter, setter=setter),
-                               nested=False)
+        self._variable(var["type"], var["name"], causality, getter, setter)
 
     # -- the block --------------------------------------------------------------------------
     def _build(self, dt: float) -> None:
@@ -216,7 +224,7 @@ class BlockSlave(_PyFmi2Slave):
     # loggingOn: the `fmu` block's `logging: true`.)
     def _error(self, what: str, e: BaseException) -> None:
         self._broken = f"{what}: {type(e).__name__}: {e}"
-        self.log(self._broken, Fmi2Status.error)
+        self.log(self._broken, self._STATUS.error)
 
     def exit_initialization_mode(self):
         self._broken = None
@@ -235,7 +243,7 @@ class BlockSlave(_PyFmi2Slave):
             have = "unknown"
         if have != spec.get("legcosim_version"):
             self.log(f"exported with legcosim {spec.get('legcosim_version')}, running with "
-                     f"{have}", Fmi2Status.warning)
+                     f"{have}", self._STATUS.warning)
         missing = [n for n in spec.get("required", ()) if n not in self._given]
         if missing:
             raise ValueError(f"required parameter(s) {', '.join(missing)} not set")
@@ -249,7 +257,7 @@ class BlockSlave(_PyFmi2Slave):
 
     def do_step(self, current_time, step_size):
         if self._broken is not None or self._blk is None:
-            self.log(self._broken or "doStep before initialization", Fmi2Status.error)
+            self.log(self._broken or "doStep before initialization", self._STATUS.error)
             return False
         try:
             return self._do_step(current_time, step_size)
@@ -270,12 +278,12 @@ class BlockSlave(_PyFmi2Slave):
         dt = blk.dt
         if not math.isclose(step_size * n, dt, rel_tol=1e-9):
             self.log(f"communication step {step_size!r} does not match the sample period "
-                     f"dt = {dt!r} / substeps = {n}", Fmi2Status.error)
+                     f"dt = {dt!r} / substeps = {n}", self._STATUS.error)
             return False
         expect = self._t0 + (self._k + self._j / n) * dt
         if abs(current_time - expect) > 1e-6 * dt / n:
             self.log(f"communication point {current_time!r} out of sequence (expected "
-                     f"{expect!r})", Fmi2Status.error)
+                     f"{expect!r})", self._STATUS.error)
             return False
         if self._j == n - 1:
             t = self._time()
@@ -292,6 +300,12 @@ class BlockSlave(_PyFmi2Slave):
     def terminate(self):
         if self._blk is not None:
             self._blk.close()
+
+
+class BlockSlave(BlockCore, _PyFmi2Slave):
+    """A legcosim block behind the FMI 2.0 co-simulation interface (pythonfmu).
+
+    The exported script subclasses it and sets ``SPEC`` (see ``runner.export_fmu``)."""
 
 
 def _kernel_outputs(blk) -> bool:

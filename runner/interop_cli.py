@@ -50,7 +50,7 @@ def _export_ssp(a) -> int:
 def register_export_fmu(sub) -> None:
     from .export_fmu import DEFAULT_STEP
 
-    p = sub.add_parser("export-fmu", help="export one block type as an FMI 2.0 "
+    p = sub.add_parser("export-fmu", help="export one block type as an FMI 2.0 or 3.0 "
                        "co-simulation FMU (needs legcosim at run time)",
                        epilog="examples:\n  legcosim export-fmu dc_motor -o m.fmu\n"
                        "  legcosim export-fmu allocation --set config=mono_bi -o a.fmu\n"
@@ -64,7 +64,7 @@ def register_export_fmu(sub) -> None:
     p.add_argument("--dt", type=float, default=DEFAULT_STEP, metavar="SECONDS",
                    help="default step [s] (the FMU's DefaultExperiment)")
     p.add_argument("--fmi", type=int, default=2, choices=(2, 3),
-                   help="FMI version; 3 is refused (pythonfmu makes FMI 2.0)")
+                   help="FMI version: 2 (pythonfmu) or 3 (pythonfmu3)")
     p.add_argument("-o", "--output", required=True, metavar="FMU", help="the .fmu file to write")
     p.set_defaults(fn=_export_fmu)
 

@@ -61,7 +61,6 @@ def test_cli_export_and_validate(tmp_path):
     (["dc_motor", "--set", "J"], ["expected NAME=VALUE"]),
     (["gain", "--set", "K=2", "--width", "v=2"], ["--width v: block type 'gain' has no input 'v'"]),
     (["gain", "--set", "K=2", "--width", "u=0"], ["--width 'u=0'"]),
-    (["dc_motor", "--fmi", "3"], ["FMI 2.0 only"]),
 ])
 def test_cli_bad_input_is_one_line(tmp_path, args, words):
     out = subprocess.run(LEGCOSIM + ["export-fmu", *args, "-o", str(tmp_path / "x.fmu")],

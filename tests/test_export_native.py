@@ -1,5 +1,6 @@
-"""An FMU exported by ``legcosim export-fmu`` runs outside Python (runner/export_binary.py):
-a C master (tests/fmu_src/host/fmi2host.c, compiled here against fmpy's FMI headers) that
+"""An FMU exported by ``legcosim export-fmu`` runs outside Python (runner/export_binary.py), and
+``--fmi 3`` exports through pythonfmu3 (runner/fmu_slave3.py):
+a C master (tests/fmu_src/host/fmihost.c, compiled here against fmpy's FMI headers) that
 dlopen()s the FMU's binary as fmusim does, in a process with an empty environment, steps the
 dc_motor FMU and gives the Python block's own trajectory (1e-9); fmpy runs the same export
 (tests/test_export_fmu.py).
@@ -25,7 +26,7 @@ from legcosim.blocks.leg.motor import DCMotor
 from legcosim.runner.export_binary import libpython
 from legcosim.runner.export_fmu import export_fmu
 
-HOST = Path(__file__).parent / "fmu_src" / "host" / "fmi2host.c"
+HOST = Path(__file__).parent / "fmu_src" / "host" / "fmihost.c"
 
 
 def python_motor(n, h, ref, load):
@@ -44,17 +45,18 @@ def host(tmp_path_factory):
 
     if shutil.which(os.environ.get("CC", "gcc")) is None:
         pytest.fail("no C compiler for the C master")
-    out = tmp_path_factory.mktemp("host") / "fmi2host"
+    out = tmp_path_factory.mktemp("host") / "fmihost"
     inc = Path(fmpy.__file__).parent / "c-code"
     subprocess.run([os.environ.get("CC", "gcc"), "-std=c99", "-D_DEFAULT_SOURCE", "-O2",
                     "-I", str(inc), "-o", str(out), str(HOST), "-ldl"], check=True)
     return out
 
 
-def test_an_exported_motor_runs_in_a_c_master_without_python(host, tmp_path):
+@pytest.mark.parametrize("fmi", (2, 3))
+def test_an_exported_motor_runs_in_a_c_master_without_python(host, tmp_path, fmi):
     if libpython() is None:
         pytest.fail("this Python has no shared libpython: the export cannot link it")
-    fmu = export_fmu("dc_motor", tmp_path / "m.fmu")
+    fmu = export_fmu("dc_motor", tmp_path / "m.fmu", fmi=fmi)
     d = tmp_path / "m"
     with zipfile.ZipFile(fmu) as z:
         z.extractall(d)
@@ -63,13 +65,17 @@ def test_an_exported_motor_runs_in_a_c_master_without_python(host, tmp_path):
     md = read_model_description(str(fmu))
     vr = {v.name: v.valueReference for v in md.modelVariables}
     ident = md.coSimulation.modelIdentifier
-    binary = d / "binaries" / "linux64" / f"{ident}.so"
-    assert (binary.parent / "libpythonfmu2-lcs.so").is_file()
+    plat = "linux64" if fmi == 2 else "x86_64-linux"
+    binary = d / "binaries" / plat / f"{ident}.so"
+    assert (binary.parent / f"libpythonfmu{fmi}-lcs.so").is_file()
+    # FMI 2.0 passes the resources as a URI, FMI 3.0 as a path (ending in a separator)
+    where = (d / "resources").as_uri() if fmi == 2 else str(d / "resources") + os.sep
+    token = md.guid if fmi == 2 else md.instantiationToken
     n, h, ref, load = 300, 1e-4, 0.3, -0.02
     outs = ["x", "v", "i", "V", "tau_hat"]
-    cmd = [str(host), str(binary), md.guid, (d / "resources").as_uri(), repr(h), str(n),
-           f"{vr['ref']}={ref!r}", f"{vr['load']}={load!r}", "--"] + \
-        [str(vr[o]) for o in outs]
+    cmd = [str(host)] + (["-3"] if fmi == 3 else []) + [
+        str(binary), token, where, repr(h), str(n), f"{vr['ref']}={ref!r}",
+        f"{vr['load']}={load!r}", "--"] + [str(vr[o]) for o in outs]
     res = subprocess.run(cmd, capture_output=True, text=True, env={"PATH": "/usr/bin:/bin"},
                          timeout=300)
     assert "freed" in res.stderr.splitlines(), res.stderr[-2000:]
@@ -109,3 +115,36 @@ def test_an_fmi3_pythonfmu3_binary_loaded_first_does_not_stand_in_for_the_export
     assert out.is_file(), res.stderr[-2000:]
     got = np.load(out)
     assert np.max(np.abs(got - python_motor(n, h, ref, load))) <= 1e-9
+
+
+def test_an_fmi3_export_equals_the_python_block_in_fmpy_and_in_a_diagram(tmp_path):
+    import fmpy
+    from fmpy.validation import validate_fmu
+
+    from legcosim.runner import pyapi
+
+    fmu = export_fmu("dc_motor", tmp_path / "m3.fmu", fmi=3)
+    assert validate_fmu(str(fmu)) == []
+    md = fmpy.read_model_description(str(fmu))
+    assert md.fmiVersion == "3.0" and md.modelName.endswith("_fmi3")
+    n, h, ref, load = 200, 1e-4, 0.3, -0.02
+    sig = np.array([(0.0, ref, load), (1.0, ref, load)],
+                   dtype=[("time", float), ("ref", float), ("load", float)])
+    outs = ["x", "v", "i", "V", "tau_hat"]
+    res = fmpy.simulate_fmu(str(fmu), stop_time=n * h, step_size=h, output_interval=h,
+                            input=sig, output=outs)
+    want = python_motor(n, h, ref, load)
+    assert np.max(np.abs(np.column_stack([res[c] for c in outs]) - want)) <= 1e-9
+    d = tmp_path / "d.yaml"
+    d.write_text(f"""
+simulation: {{t_end: {n * h!r}, step: {h!r}}}
+blocks:
+  ref: {{type: constant, value: {ref!r}}}
+  load: {{type: constant, value: {load!r}}}
+  m: {{type: fmu, path: {fmu}}}
+connections: [ref.y -> m.ref, load.y -> m.load]
+log: [m.x, m.v, m.i, m.V, m.tau_hat]
+""")
+    tr = pyapi.run(str(d), engine="python").traces
+    assert np.max(np.abs(tr[[f"m.{c}" for c in outs]].to_numpy() - want)) <= 1e-9
+    assert abs(want[-1, 0] - ref) < 0.05 * ref
