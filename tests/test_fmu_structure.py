@@ -329,3 +329,34 @@ log: [x.y, n.y, b.y, f.y, f.m, f.nb]
         assert np.array_equal(tr["f.m"].to_numpy(), n + 1)
         assert np.array_equal(tr["f.nb"].to_numpy(), 1.0 - b)
         assert tr["f.m"].iloc[0] == 4.0 and tr["f.m"].iloc[-1] == -3.0
+
+
+@pytest.mark.parametrize("v", V)
+def test_a_unit_pint_does_not_know_converts_through_the_fmus_unit_definitions(
+        test_fmus, tmp_path, v):
+    # the same ball with g declared in "gee", which only its UnitDefinitions define
+    # (BaseUnit m=1 s=-2 factor=9.80665): -981 cm/s2 is -9.81 / 9.80665 gee
+    import zipfile
+
+    src, dst = test_fmus[("ball", v)], tmp_path / f"ball_gee_{v}.fmu"
+    with zipfile.ZipFile(src) as zi, zipfile.ZipFile(dst, "w") as zo:
+        for item in zi.infolist():
+            data = zi.read(item.filename)
+            if item.filename == "modelDescription.xml":
+                text = data.decode().replace('<Unit name="m/s2"><BaseUnit m="1" s="-2"/>',
+                                             '<Unit name="gee"><BaseUnit m="1" s="-2" '
+                                             'factor="9.80665"/>')
+                assert 'unit="m/s2"' in text
+                data = text.replace('unit="m/s2"', 'unit="gee"').encode()
+            zo.writestr(item, data)
+    with pytest.raises(ValueError, match="unknown unit 'gee'"):
+        units.convert(1.0, "cm/s2", "gee")
+    blk = FMUBlock("b", dt=0.01, path=str(dst), g="-981 cm/s2")
+    (value,) = [vals[0] for _ph, _t, _vr, vals, key in blk._param_plan if key == "g"]
+    assert value == pytest.approx(-9.81 / 9.80665, rel=1e-15)
+    from legcosim.blocks.base import BlockError
+
+    with pytest.raises(BlockError) as e:
+        FMUBlock("b", dt=0.01, path=str(dst), g="-981 cm")
+    msg = str(e.value)
+    assert "\n" not in msg and "the FMU's unit is gee" in msg and "m^1 s^-2" in msg

@@ -320,9 +320,41 @@ def _items(v) -> list:
     return list(getattr(dt, "items", None) or ())
 
 
-def convert(v, vtype: str, x, key: str, where: str | None):
+def _via_unit_definitions(md, value: float, given: str, declared: str) -> float | None:
+    """``value`` in ``given`` expressed in the FMU's unit ``declared`` through the FMU's own
+    ``UnitDefinitions`` (FMI: value in SI base units = factor * value + offset), for a unit
+    name pint does not know; None if the FMU does not define it. ValueError for another
+    dimension."""
+    from .. import units
+    from ..fmuunits import _BASE
+
+    bu = next((u.baseUnit for u in getattr(md, "unitDefinitions", None) or ()
+               if u.name == declared), None)
+    if bu is None:
+        return None
+    q = units.registry().Quantity(value, units.unit_of(given)).to_root_units()
+    si, have = float(q.magnitude), {}
+    for name, e in dict(q._units).items():
+        if name not in _BASE:
+            raise ValueError(f"{given} has no SI base unit for {name}")
+        if name == "gram":
+            si /= 1000.0 ** e
+        have[_BASE[name]] = int(e)
+    want = {k: int(getattr(bu, k) or 0) for k in ("kg", "m", "s", "A", "K", "mol", "cd",
+                                                   "rad")}
+    if {k: e for k, e in have.items() if e} != {k: e for k, e in want.items() if e}:
+        def show(d):
+            return " ".join(f"{k}^{e}" for k, e in d.items() if e) or "1"
+        raise ValueError(f"{given} is {show(have)}; {declared} is {show(want)} (the FMU's "
+                         "UnitDefinitions)")
+    return (si - float(bu.offset or 0.0)) / float(bu.factor if bu.factor is not None else 1.0)
+
+
+def convert(v, vtype: str, x, key: str, where: str | None, md=None):
     """The YAML value ``x`` for variable ``v`` of FMI type ``vtype``, converted; BlockError
-    if it does not fit."""
+    if it does not fit. A value with a unit converts to the variable's unit with pint (in
+    pint's syntax or Modelica's), or, for a unit name pint does not know, through the FMU's
+    ``UnitDefinitions`` (of ``md``)."""
     def bad(why=""):
         return BlockError(f"parameter '{key}' ({vtype}) cannot be set to {x!r}{why}",
                           where or key)
@@ -340,7 +372,15 @@ def convert(v, vtype: str, x, key: str, where: str | None):
             try:
                 return units.convert(q[0], q[1], unit(v))
             except ValueError as e:
-                raise bad(f": the FMU's unit is {unit(v)} ({e})") from None
+                why = e
+            if md is not None and str(why).startswith("unknown unit"):
+                try:
+                    y = _via_unit_definitions(md, q[0], q[1], unit(v))
+                except ValueError as e:
+                    raise bad(f": the FMU's unit is {unit(v)} ({e})") from None
+                if y is not None:
+                    return y
+            raise bad(f": the FMU's unit is {unit(v)} ({why})") from None
         raise bad()
     if vtype in INT_RANGES:
         if isinstance(x, (bool, np.bool_)):
@@ -435,7 +475,7 @@ def plan_parameters(md, parameters: dict, where: str | None, block_params=(),
                 raise BlockError(f"parameter '{key}' takes {what} "
                                  f"({' x '.join(str(d) for d in _shape(g, structural))}), got "
                                  f"{len(vals)}", where or key)
-        conv = [convert(g.first, g.type, x, key, where) for x in vals]
+        conv = [convert(g.first, g.type, x, key, where, md) for x in vals]
         phase = "configuration" if (fmi_version == 3 and g.first.causality
                                     == "structuralParameter") else "instantiated"
         if g.first.causality == "input":  # FMI 2.0 / 3.0: inputs in Initialization Mode
