@@ -206,7 +206,7 @@ def model_description(spec: dict) -> str:
     units = sorted({v["unit"] for v in spec["variables"] if v["unit"]})
     q = quoteattr
     lines = ['<?xml version="1.0" encoding="UTF-8"?>',
-             f'<fmiModelDescription fmiVersion="2.0" modelName={q(spec["model_identifier"])} '
+             f'<fmiModelDescription fmiVersion="2.0" modelName={q(spec["type"])} '
              f'guid={q(guid)} description={q(spec["description"])} '
              f'generationTool={q("legcosim " + spec["legcosim_version"] + " export-fmu (pythonfmu)")} '
              f'generationDateAndTime={q(datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"))} '
@@ -288,7 +288,7 @@ def model_description3(spec: dict) -> str:
     tool = "legcosim " + spec["legcosim_version"] + " export-fmu (pythonfmu3)"
     when = datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
     lines = ['<?xml version="1.0" encoding="UTF-8"?>',
-             f'<fmiModelDescription fmiVersion="3.0" modelName={q(spec["model_identifier"])} '
+             f'<fmiModelDescription fmiVersion="3.0" modelName={q(spec["type"])} '
              f'instantiationToken={q(token)} description={q(spec["description"])} '
              f'generationTool={q(tool)} generationDateAndTime={q(when)} '
              'variableNamingConvention="structured">',
@@ -415,8 +415,11 @@ def _binary(fmi: int = 2) -> tuple[str, Path]:
     return plat, libs[0]
 
 
-def write_fmu(spec: dict, cls: type[Block], path: str | Path) -> Path:
-    """Write the FMU of ``spec`` (FMI ``spec["fmi"]``, default 2) at ``path``."""
+def write_fmu(spec: dict, cls: type[Block], path: str | Path,
+              source: str | Path | None = None) -> Path:
+    """Write the FMU of ``spec`` (FMI ``spec["fmi"]``, default 2) at ``path``; ``source`` is
+    the user's file that defines the block type (``spec["source"]``), packed into
+    ``resources/legcosim_blocks/``."""
     from .export_binary import native, site_dirs
 
     fmi = int(spec.get("fmi", 2))
@@ -437,11 +440,30 @@ def write_fmu(spec: dict, cls: type[Block], path: str | Path) -> Path:
                    model_description3(spec) if fmi == 3 else model_description(spec))
         z.writestr(f"resources/{ident}.py", script)
         z.writestr("resources/slavemodule.txt", ident)
+        if source is not None:  # the user's own block type: its file, run by the FMU
+            z.write(source, f"resources/legcosim_blocks/{spec['source']}")
         z.writestr("documentation/index.html", _documentation(spec, cls))
         for name, data in binaries:
             z.writestr(name, data)
     tmp.replace(path)
     return path
+
+
+def _user_types(source: str) -> dict:
+    """The block types the user's file ``source`` defines (it runs, as a diagram's
+    ``python:`` does)."""
+    from legcosim.blocks import add_types
+
+    from .errors import DiagramError
+    from .includes import load_python
+
+    try:
+        classes = load_python(source, source, None)
+        reg: dict = {}
+        add_types(reg, classes, f"python '{Path(source).name}'")
+    except (DiagramError, BlockError) as e:
+        raise ExportError(str(e)) from None
+    return reg
 
 
 def export_fmu(block_type: str, out: str | Path, values: dict | None = None,
@@ -454,9 +476,14 @@ def export_fmu(block_type: str, out: str | Path, values: dict | None = None,
                           "(pythonfmu3) FMUs; use --fmi 2 or 3")
     if not (isinstance(dt, float) and math.isfinite(dt) and dt > 0):
         raise ExportError(f"--dt must be a positive number of seconds, got {dt!r}")
+    source = None
     if registry is None:
         from .diagram import types
         registry = types()
+    if ":" in block_type and block_type.split(":", 1)[0].endswith(".py"):
+        # a block type of the user's own: FILE.py:TYPE (the file travels in the FMU)
+        source, block_type = block_type.rsplit(":", 1)
+        registry = dict(registry, **_user_types(source))
     if block_type not in registry:
         from difflib import get_close_matches
         close = get_close_matches(block_type, list(registry), n=1)
@@ -465,9 +492,14 @@ def export_fmu(block_type: str, out: str | Path, values: dict | None = None,
                           "them)")
     cls = registry[block_type]
     spec = block_spec(cls, values, widths, dt)
+    if source is not None and cls.__module__.startswith("legcosim_user_"):
+        spec = dict(spec, source=Path(source).name)
+        spec["model_identifier"] = "lcs_" + re.sub(r"\W", "_", spec["type"]) + "_" + \
+            hashlib.sha256((spec["model_identifier"] + Path(source).read_text()).encode()
+                           ).hexdigest()[:10]
     if fmi == 3:  # a model identifier (and script name) of its own beside the FMI 2.0 one
         spec = dict(spec, fmi=3, model_identifier=spec["model_identifier"] + "_fmi3")
-    return write_fmu(spec, cls, out)
+    return write_fmu(spec, cls, out, source if spec.get("source") else None)
 
 
 # ---- command-line values ------------------------------------------------------------------

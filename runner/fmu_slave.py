@@ -165,8 +165,15 @@ class BlockCore:
     # -- the block --------------------------------------------------------------------------
     def _build(self, dt: float) -> None:
         spec = self.SPEC
-        mod = importlib.import_module(spec["module"])
-        cls = getattr(mod, spec["class"])
+        if spec.get("source"):  # the user's own block type, from its file in resources/
+            import os
+
+            from legcosim.runner.includes import load_python
+            path = os.path.join(str(self.resources), "legcosim_blocks", spec["source"])
+            cls = next(c for c in load_python(path, path, None)
+                       if c.type_name == spec["type"])
+        else:
+            cls = getattr(importlib.import_module(spec["module"]), spec["class"])
         values = dict(self._params)
         values.update(self._exposed)
         blk = cls(name=self.instance_name or spec["type"], dt=dt, **values)

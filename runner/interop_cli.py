@@ -54,8 +54,10 @@ def register_export_fmu(sub) -> None:
                        "co-simulation FMU (needs legcosim at run time)",
                        epilog="examples:\n  legcosim export-fmu dc_motor -o m.fmu\n"
                        "  legcosim export-fmu allocation --set config=mono_bi -o a.fmu\n"
-                       "  legcosim export-fmu gain --width u=3 --set K=2 -o g.fmu\n")
-    p.add_argument("block_type", help="a block type (see `legcosim blocks`)")
+                       "  legcosim export-fmu gain --width u=3 --set K=2 -o g.fmu\n"
+                       "  legcosim export-fmu my_blocks.py:lever --fmi 3 -o lever.fmu\n")
+    p.add_argument("block_type", help="a block type (see `legcosim blocks`), or FILE.py:TYPE "
+                   "for a block type of your own (the file travels in the FMU)")
     p.add_argument("--set", action="append", metavar="PARAM=VALUE",
                    help="a parameter value fixed as the FMU's default (a unit converts, as "
                    "in a diagram: 'L=0.08 mH'); repeatable")

@@ -126,7 +126,8 @@ def test_an_fmi3_export_equals_the_python_block_in_fmpy_and_in_a_diagram(tmp_pat
     fmu = export_fmu("dc_motor", tmp_path / "m3.fmu", fmi=3)
     assert validate_fmu(str(fmu)) == []
     md = fmpy.read_model_description(str(fmu))
-    assert md.fmiVersion == "3.0" and md.modelName.endswith("_fmi3")
+    assert md.fmiVersion == "3.0" and md.modelName == "dc_motor"  # readable, not the hash
+    assert md.coSimulation.modelIdentifier.endswith("_fmi3")
     n, h, ref, load = 200, 1e-4, 0.3, -0.02
     sig = np.array([(0.0, ref, load), (1.0, ref, load)],
                    dtype=[("time", float), ("ref", float), ("load", float)])
@@ -148,3 +149,52 @@ log: [m.x, m.v, m.i, m.V, m.tau_hat]
     tr = pyapi.run(str(d), engine="python").traces
     assert np.max(np.abs(tr[[f"m.{c}" for c in outs]].to_numpy() - want)) <= 1e-9
     assert abs(want[-1, 0] - ref) < 0.05 * ref
+
+
+LEVER = '''from legcosim.blocks import Block, Kernel, KernelBlock, Param, Port
+
+
+def lever_outputs(p, s, u, y, t):
+    y[0] = u[0] / p[0]
+
+
+class Lever(KernelBlock, Block):
+    """A massless lever, F = tau / r."""
+
+    type_name = "lever"
+    kind = "function"
+    in_ports = (Port("tau", 1, "N m", "torque at the pivot"),)
+    out_ports = (Port("F", 1, "N", "force at the tip"),)
+    params = (Param("r", 0.1, "m", "lever length"),)
+    KERNEL = Kernel(outputs=lever_outputs)
+
+    def pack(self):
+        return [self.r], []
+'''
+
+
+@pytest.mark.parametrize("fmi", (2, 3))
+def test_a_users_own_block_exports_from_its_file(tmp_path, fmi):
+    # `legcosim export-fmu my_blocks.py:lever`: the file travels in the FMU's resources; the
+    # FMU in a diagram gives the traces of the block itself (run from the user's file)
+    from legcosim.runner import cli, pyapi
+
+    src = tmp_path / "src"
+    src.mkdir()
+    (src / "my_blocks.py").write_text(LEVER)
+    fmu = tmp_path / "lever.fmu"
+    assert cli.main(["export-fmu", f"{src / 'my_blocks.py'}:lever", "--set", "r=0.05",
+                     "--fmi", str(fmi), "-o", str(fmu)]) == 0
+    with zipfile.ZipFile(fmu) as z:
+        assert "resources/legcosim_blocks/my_blocks.py" in z.namelist()
+    (src / "my_blocks.py").unlink()  # the FMU needs no copy of it outside
+    (tmp_path / "my_blocks.py").write_text(LEVER)
+    common = "simulation: {t_end: 0.5, step: 0.01}\nblocks:\n  r: {type: ramp, slope: 2.0}\n"
+    (tmp_path / "py.yaml").write_text("python: [my_blocks.py]\n" + common +
+                                      "  b: {type: lever, r: 0.05}\n"
+                                      "connections: [r.y -> b.tau]\nlog: [b.F]\n")
+    (tmp_path / "fmu.yaml").write_text(common + f"  b: {{type: fmu, path: {fmu}}}\n"
+                                       "connections: [r.y -> b.tau]\nlog: [b.F]\n")
+    a = pyapi.run(str(tmp_path / "py.yaml"), engine="python").traces["b.F"].to_numpy()
+    b = pyapi.run(str(tmp_path / "fmu.yaml"), engine="python").traces["b.F"].to_numpy()
+    assert np.max(np.abs(a - b)) <= 1e-12 and a[-1] == pytest.approx(2.0 * 0.5 / 0.05)
