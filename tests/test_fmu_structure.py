@@ -245,11 +245,13 @@ blocks:
   b: {{type: fmu, path: {lag}, u: -0.3, tau: 0.05}}
   g: {{type: fmu, path: {g}}}
   h: {{type: fmu, path: {g}, u: 0.25, k: 3}}
-log: [a.y, b.y, g.y, h.y]
+  c: {{type: fmu, path: {lag}, isolate: true}}
+log: [a.y, b.y, g.y, h.y, c.y]
 """)
     tr, w = run(d)
     notes = [str(x.message) for x in w if issubclass(x.category, FMUNote)]
-    assert len(notes) == 4 and "block 'b': input not connected, at the start value: " \
+    assert np.array_equal(tr["c.y"].to_numpy(), tr["a.y"].to_numpy())  # in its worker too
+    assert len(notes) == 5 and "block 'b': input not connected, at the start value: " \
         "u = -0.3" in notes
     # fmpy runs the lag with the input at its start value (1.0), or the one given
     ref = fmpy.simulate_fmu(lag, step_size=0.01, stop_time=0.5, output_interval=0.01)
