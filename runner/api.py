@@ -121,8 +121,10 @@ def run(path: str, overrides=(), t_end: float | None = None, step: float | None 
         out: str | None = None, force: bool = False,
         progress: Callable[[int, int], None] | None = None, engine: str | None = None,
         notify: Callable[[str], None] | None = None, isolate: bool = False,
-        log_step: float | None = None, csv: bool = False, keep: bool = True):
-    """Load and run a diagram; write the run folder when ``out`` is given.
+        log_step: float | None = None, csv: bool = False, keep: bool = True,
+        strict: bool = False):
+    """Load and run a diagram; write the run folder when ``out`` is given. ``strict``: every
+    ``fmu`` block is ``strict`` (``--strict``).
 
     ``engine`` and ``notify`` go to :meth:`runner.engine.System.run` (which loop runs; a
     message when the compiled loop is being compiled). ``isolate`` runs every FMU in a
@@ -136,7 +138,10 @@ def run(path: str, overrides=(), t_end: float | None = None, step: float | None 
     Returns ``(loaded, result)``. Invalid input raises :class:`runner.errors.DiagramError`;
     a failed run is a result with ``status == "failed"`` (traces up to the failure).
     """
-    loaded = _diagram.load(path, overrides=overrides, t_end=t_end, step=step)
+    from .fmu.description import strict_fmus
+
+    with strict_fmus(strict):
+        loaded = _diagram.load(path, overrides=overrides, t_end=t_end, step=step)
     if log_step is not None:
         set_log_step(loaded, log_step)
     if isolate:

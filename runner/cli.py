@@ -98,7 +98,7 @@ def _cmd_run(a) -> int:
                                   step=a.step, out=a.out, force=a.force, progress=prog,
                                   engine=a.engine, notify=lambda m: _notice(m, a.quiet),
                                   isolate=a.isolate_fmus, log_step=a.log_step, csv=a.csv,
-                                  keep=False)
+                                  keep=False, strict=a.strict)
     finally:
         prog.close()
     rt = loaded.t_end / res.wall_s if res.wall_s > 0 else float("inf")
@@ -155,8 +155,10 @@ def _notice(message: str, quiet: bool) -> None:
 
 def _cmd_validate(a) -> int:
     from . import diagram
+    from .fmu.description import strict_fmus
 
-    loaded = diagram.load(a.diagram, overrides=a.set or ())
+    with strict_fmus(a.strict):
+        loaded = diagram.load(a.diagram, overrides=a.set or ())
     n = len(loaded.system.blocks)
     print(f"{a.diagram}: ok ({n} blocks, {len(loaded.system.connections)} connections)")
     if a.schedule:

@@ -14,6 +14,8 @@ EXIT_INVALID = 2
 
 DIAGRAM = ("a diagram file, or the name of a shipped diagram (`legcosim diagrams` lists them: "
            "case1_muscle, ...)")
+STRICT = ("refuse FMUs with any defect fmpy's validation finds, also those fmpy's simulation "
+          "tolerates (as 'strict: true' on every fmu block)")
 SET = ("BLOCK.PARAM=VALUE sets a block parameter, GROUP.KEY=VALUE a named value of the "
        "diagram's params:; VALUE is read like YAML and may carry a unit, which is converted "
        "to the parameter's (`legcosim blocks TYPE` shows it): force.F=60, 'm.L=0.08 mH'; "
@@ -104,6 +106,7 @@ def build_parser(cmds, version: str) -> argparse.ArgumentParser:
     r.add_argument("--isolate-fmus", action="store_true", help="run every FMU in a worker "
                    "process: a crash, exit() or hang inside one fails the run (like "
                    "'isolate: true' on each fmu block)")
+    r.add_argument("--strict", action="store_true", help=STRICT)
     r.add_argument("-q", "--quiet", action="store_true", help="no progress bar and no 'ok' "
                    "line: prints only the run folder, for scripts (problems are still "
                    "reported on stderr)")
@@ -122,6 +125,7 @@ def build_parser(cmds, version: str) -> argparse.ArgumentParser:
                                        "legcosim validate case1_muscle --schedule"))
     v.add_argument("diagram", help=DIAGRAM)
     v.add_argument("--set", action="append", metavar="BLOCK.PARAM=VALUE", help=SET)
+    v.add_argument("--strict", action="store_true", help=STRICT)
     v.add_argument("--schedule", action="store_true",
                    help="print the execution order and each block's rate")
     v.set_defaults(fn=cmds._cmd_validate)

@@ -231,6 +231,13 @@ log: [b.h]
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "strict.yaml:4: block 'b' (fmu)" in err[0] and \
         "is not valid" in err[0] and "InitialUnknowns" in err[0]
+    # --strict: every fmu block strict, in run and validate
+    for cmd in (["run", d, "--strict", "--out", str(tmp_path / "t")], ["validate", d,
+                                                                       "--strict"]):
+        assert cli.main(cmd) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "d.yaml:4: block 'b' (fmu)" in err[0] and \
+            "is not valid" in err[0], err
 
 
 # ---- inputs no wire drives -----------------------------------------------------------------

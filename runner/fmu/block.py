@@ -129,6 +129,9 @@ class FMUBlock(FMULifeCycle, CompiledFMU, GeneralStep, KernelBlock, Block):
                 raise BlockError(f"FMU file '{self.path}' not found" + (
                     f" (the shipped FMUs are built by `legcosim build-fmus` or `make fmus`, "
                     f"into {default_out_dir()})" if shipped else ""), "path")
+        from .description import STRICT
+
+        self.strict = bool(self.strict or STRICT.get())
         md, self.fmi_version = load(path, self.validate, self.strict)
         self.model_description = md
         self._path = path

@@ -9,6 +9,8 @@ start value and may not join an input and an output.
 """
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import zipfile
 from pathlib import Path
 
@@ -18,7 +20,20 @@ from .archive import archive_names, check_binary, file_key
 from .errors import one_line
 
 __all__ = ["load", "model_description", "validation", "md_error", "structure_problems",
-           "simulation_problems"]
+           "simulation_problems", "strict_fmus", "STRICT"]
+
+# `legcosim run/validate --strict`: every fmu block built meanwhile is strict
+STRICT: contextvars.ContextVar = contextvars.ContextVar("legcosim_fmu_strict", default=False)
+
+
+@contextlib.contextmanager
+def strict_fmus(on: bool = True):
+    """While inside, every ``fmu`` block built is ``strict`` (``--strict``)."""
+    token = STRICT.set(bool(on) or STRICT.get())
+    try:
+        yield
+    finally:
+        STRICT.reset(token)
 
 _MD_CACHE: dict = {}
 _VALID_CACHE: dict = {}
