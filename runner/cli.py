@@ -98,7 +98,7 @@ def _cmd_run(a) -> int:
                                   step=a.step, out=a.out, force=a.force, progress=prog,
                                   engine=a.engine, notify=lambda m: _notice(m, a.quiet),
                                   isolate=a.isolate_fmus, log_step=a.log_step, csv=a.csv,
-                                  keep=False)
+                                  keep=False, strict=a.strict)
     finally:
         prog.close()
     rt = loaded.t_end / res.wall_s if res.wall_s > 0 else float("inf")
@@ -155,8 +155,10 @@ def _notice(message: str, quiet: bool) -> None:
 
 def _cmd_validate(a) -> int:
     from . import diagram
+    from .fmu.description import strict_fmus
 
-    loaded = diagram.load(a.diagram, overrides=a.set or ())
+    with strict_fmus(a.strict):
+        loaded = diagram.load(a.diagram, overrides=a.set or ())
     n = len(loaded.system.blocks)
     print(f"{a.diagram}: ok ({n} blocks, {len(loaded.system.connections)} connections)")
     if a.schedule:
@@ -500,6 +502,28 @@ def build_parser() -> argparse.ArgumentParser:
     return cli_args.build_parser(sys.modules[__name__], _version())
 
 
+def _one_line_warnings() -> None:
+    """legcosim's own warnings (an FMU's tolerated defect) as one line ``warning: ...`` on
+    stderr; any other warning as Python shows it."""
+    import warnings
+
+    from .fmu.errors import FMUNote, FMUWarning
+
+    shown = warnings.showwarning
+    if getattr(shown, "legcosim", False):
+        return
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        if issubclass(category, FMUWarning):
+            what = "note" if issubclass(category, FMUNote) else "warning"
+            print(f"{what}: {message}", file=sys.stderr)
+        else:
+            shown(message, category, filename, lineno, file, line)
+
+    show.legcosim = True
+    warnings.showwarning = show
+
+
 def main(argv: list[str] | None = None) -> int:
     from . import signals
 
@@ -509,6 +533,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help(sys.stderr)
         return EXIT_INVALID
     signals.install()  # SIGINT -> 130, SIGTERM -> 143, both stop a run at a tick boundary
+    _one_line_warnings()
     try:
         return a.fn(a)
     except DiagramError as e:

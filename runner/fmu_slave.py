@@ -5,10 +5,13 @@ that names the block class, the parameter values and the variable table (``SPEC`
 binary is pythonfmu's generic one, which runs that script in the Python interpreter of the
 process that loads the FMU. The script imports this module, so at run time the FMU needs:
 
-* a Python 3 process (fmpy, legcosim or any Python tool; pythonfmu's binary is not linked to
-  libpython, so a C host must preload the libpython it was built against), in which
-* ``legcosim`` (this package, with numpy and scipy) and ``pythonfmu`` are importable: the FMU
-  runs the block's code from the installed legcosim, not a copy. ``SPEC`` records the legcosim
+* the exporting Python: in a Python process (fmpy, legcosim) the same Python version, in any
+  other host (fmusim, a C master) its shared libpython, which the FMU's binary links and
+  starts (runner/export_binary.py; without a C compiler or a shared libpython at export, the
+  binary is pythonfmu's alone and needs a Python process), and
+* ``legcosim`` (this package, with numpy and scipy) and ``pythonfmu`` importable: the FMU
+  runs the block's code from the installed legcosim, not a copy; a process that cannot import
+  them gets the exporting environment's site folders added to ``sys.path``. ``SPEC`` records the legcosim
   version that exported it; a different version at run time is logged as a warning.
 
 Protocol (the engine's, see ``runner/engine.py``): at tick k the block's outputs are
@@ -49,18 +52,28 @@ from pythonfmu.variables import Boolean, Integer, Real, String
 
 from legcosim.blocks.kernel import KernelBlock
 
-__all__ = ["BlockSlave"]
+__all__ = ["BlockCore", "BlockSlave"]
 
 _TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
 _CONVERT = {"Real": float, "Integer": int, "Boolean": bool, "String": str}
 
 
-class BlockSlave(_PyFmi2Slave):
-    """A legcosim block behind the FMI 2.0 co-simulation interface (pythonfmu).
-
-    The exported script subclasses it and sets ``SPEC`` (see ``runner.export_fmu``)."""
+class BlockCore:
+    """What a legcosim block behind an FMI co-simulation interface does, whatever the FMI
+    version: :class:`BlockSlave` (FMI 2.0, pythonfmu) and
+    :class:`legcosim.runner.fmu_slave3.BlockSlave3` (FMI 3.0, pythonfmu3) add the
+    version's variable classes (:meth:`_variable`) and status codes (``_STATUS``)."""
 
     SPEC: dict = {}
+    _STATUS = Fmi2Status
+
+    def _variable(self, vtype: str, name: str, causality: str, getter, setter) -> None:
+        from pythonfmu.enums import Fmi2Causality
+        self.register_variable(_TYPES[vtype](name, causality=Fmi2Causality[causality],
+                                             getter=getter, setter=setter), nested=False)
+
+    def _before_variables(self) -> None:
+        """Variables registered before the block's (FMI 3.0: the independent time)."""
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -81,6 +94,7 @@ class BlockSlave(_PyFmi2Slave):
         self._stepped = False
         self._broken: str | None = None
         self._given: set = set()  # required parameters set since instantiation
+        self._before_variables()
         for var in spec["variables"]:
             self._register(var)
 
@@ -146,16 +160,20 @@ class BlockSlave(_PyFmi2Slave):
             raise ValueError(f"unknown variable target {what!r}")
         causality = {"param": "parameter", "dt": "parameter", "substeps": "parameter",
                      "in": "input", "out": "output"}[kind]
-        from pythonfmu.enums import Fmi2Causality
-        self.register_variable(_TYPES[var["type"]](var["name"], causality=Fmi2Causality[causality],
-                                                   getter=getter, setter=setter),
-                               nested=False)
+        self._variable(var["type"], var["name"], causality, getter, setter)
 
     # -- the block --------------------------------------------------------------------------
     def _build(self, dt: float) -> None:
         spec = self.SPEC
-        mod = importlib.import_module(spec["module"])
-        cls = getattr(mod, spec["class"])
+        if spec.get("source"):  # the user's own block type, from its file in resources/
+            import os
+
+            from legcosim.runner.includes import load_python
+            path = os.path.join(str(self.resources), "legcosim_blocks", spec["source"])
+            cls = next(c for c in load_python(path, path, None)
+                       if c.type_name == spec["type"])
+        else:
+            cls = getattr(importlib.import_module(spec["module"]), spec["class"])
         values = dict(self._params)
         values.update(self._exposed)
         blk = cls(name=self.instance_name or spec["type"], dt=dt, **values)
@@ -213,7 +231,7 @@ class BlockSlave(_PyFmi2Slave):
     # loggingOn: the `fmu` block's `logging: true`.)
     def _error(self, what: str, e: BaseException) -> None:
         self._broken = f"{what}: {type(e).__name__}: {e}"
-        self.log(self._broken, Fmi2Status.error)
+        self.log(self._broken, self._STATUS.error)
 
     def exit_initialization_mode(self):
         self._broken = None
@@ -232,7 +250,7 @@ class BlockSlave(_PyFmi2Slave):
             have = "unknown"
         if have != spec.get("legcosim_version"):
             self.log(f"exported with legcosim {spec.get('legcosim_version')}, running with "
-                     f"{have}", Fmi2Status.warning)
+                     f"{have}", self._STATUS.warning)
         missing = [n for n in spec.get("required", ()) if n not in self._given]
         if missing:
             raise ValueError(f"required parameter(s) {', '.join(missing)} not set")
@@ -246,7 +264,7 @@ class BlockSlave(_PyFmi2Slave):
 
     def do_step(self, current_time, step_size):
         if self._broken is not None or self._blk is None:
-            self.log(self._broken or "doStep before initialization", Fmi2Status.error)
+            self.log(self._broken or "doStep before initialization", self._STATUS.error)
             return False
         try:
             return self._do_step(current_time, step_size)
@@ -267,12 +285,12 @@ class BlockSlave(_PyFmi2Slave):
         dt = blk.dt
         if not math.isclose(step_size * n, dt, rel_tol=1e-9):
             self.log(f"communication step {step_size!r} does not match the sample period "
-                     f"dt = {dt!r} / substeps = {n}", Fmi2Status.error)
+                     f"dt = {dt!r} / substeps = {n}", self._STATUS.error)
             return False
         expect = self._t0 + (self._k + self._j / n) * dt
         if abs(current_time - expect) > 1e-6 * dt / n:
             self.log(f"communication point {current_time!r} out of sequence (expected "
-                     f"{expect!r})", Fmi2Status.error)
+                     f"{expect!r})", self._STATUS.error)
             return False
         if self._j == n - 1:
             t = self._time()
@@ -289,6 +307,12 @@ class BlockSlave(_PyFmi2Slave):
     def terminate(self):
         if self._blk is not None:
             self._blk.close()
+
+
+class BlockSlave(BlockCore, _PyFmi2Slave):
+    """A legcosim block behind the FMI 2.0 co-simulation interface (pythonfmu).
+
+    The exported script subclasses it and sets ``SPEC`` (see ``runner.export_fmu``)."""
 
 
 def _kernel_outputs(blk) -> bool:

@@ -50,12 +50,14 @@ def _export_ssp(a) -> int:
 def register_export_fmu(sub) -> None:
     from .export_fmu import DEFAULT_STEP
 
-    p = sub.add_parser("export-fmu", help="export one block type as an FMI 2.0 "
+    p = sub.add_parser("export-fmu", help="export one block type as an FMI 2.0 or 3.0 "
                        "co-simulation FMU (needs legcosim at run time)",
                        epilog="examples:\n  legcosim export-fmu dc_motor -o m.fmu\n"
                        "  legcosim export-fmu allocation --set config=mono_bi -o a.fmu\n"
-                       "  legcosim export-fmu gain --width u=3 --set K=2 -o g.fmu\n")
-    p.add_argument("block_type", help="a block type (see `legcosim blocks`)")
+                       "  legcosim export-fmu gain --width u=3 --set K=2 -o g.fmu\n"
+                       "  legcosim export-fmu my_blocks.py:lever --fmi 3 -o lever.fmu\n")
+    p.add_argument("block_type", help="a block type (see `legcosim blocks`), or FILE.py:TYPE "
+                   "for a block type of your own (the file travels in the FMU)")
     p.add_argument("--set", action="append", metavar="PARAM=VALUE",
                    help="a parameter value fixed as the FMU's default (a unit converts, as "
                    "in a diagram: 'L=0.08 mH'); repeatable")
@@ -64,7 +66,7 @@ def register_export_fmu(sub) -> None:
     p.add_argument("--dt", type=float, default=DEFAULT_STEP, metavar="SECONDS",
                    help="default step [s] (the FMU's DefaultExperiment)")
     p.add_argument("--fmi", type=int, default=2, choices=(2, 3),
-                   help="FMI version; 3 is refused (pythonfmu makes FMI 2.0)")
+                   help="FMI version: 2 (pythonfmu) or 3 (pythonfmu3)")
     p.add_argument("-o", "--output", required=True, metavar="FMU", help="the .fmu file to write")
     p.set_defaults(fn=_export_fmu)
 

@@ -188,6 +188,12 @@ Status instance_get_values(ModelInstance *m, const char *function, VariableType 
         Status s = initialize(m);
         if (s > Warning) return s;
     }
+#if MODEL_FEEDTHROUGH
+    if (m->state == StateStepMode) {  /* outputs that follow the inputs set since the step */
+        Status s = model_outputs(m);
+        if (s > Warning) return fail(m);
+    }
+#endif
 #ifdef MODEL_EXCHANGE
     for (i = 0; i < nvr; i++) {  /* der(...) variables: computed for the states as they are */
         if (vr && vr[i] >= FIRST_DERIVATIVE_VR && vr[i] < FIRST_DERIVATIVE_VR + NUMBER_OF_STATES

@@ -16,7 +16,10 @@ them (the port then reads or writes the aliased variable).
 Parameters and start values (:func:`plan_parameters`): a variable may be set before
 initialisation where FMI allows it -- variability not ``constant`` and ``initial`` ``exact``
 or ``approx`` (FMI 2.0 section 3.2.3 / 4.2.4, FMI 3.0 state Instantiated); FMI 3.0 structural
-parameters are set in Configuration Mode. Anything else is refused with that rule.
+parameters are set in Configuration Mode, and an input's start value (``u: 0.7``, as
+fmpy's ``start_values`` sets it) in Initialization Mode, where FMI 2.0 and 3.0 allow setting
+inputs: an input no wire drives keeps it for the whole run, a wire overrides it. Anything
+else is refused with that rule.
 """
 from __future__ import annotations
 
@@ -28,7 +31,7 @@ import numpy as np
 
 from legcosim.blocks.base import BlockError
 
-__all__ = ["FLOAT_TYPES", "INT_RANGES", "Group", "unit", "offer", "port_groups", "select",
+__all__ = ["feedthrough_inputs", "FLOAT_TYPES", "INT_RANGES", "Group", "unit", "offer", "port_groups", "select",
            "structural_values", "plan_parameters", "did_you_mean"]
 
 FLOAT_TYPES = frozenset({"Real", "Float64"})
@@ -140,8 +143,8 @@ def settable_reason(v, fmi_version: int) -> str | None:
     """None if FMI allows setting ``v`` before initialisation (from YAML), else why not."""
     if v.causality == "independent":
         return "it is the independent variable (time)"
-    if v.causality == "input":
-        return "it is an input: drive its port with a wire"
+    if v.causality == "input":  # its start value, set in Initialization Mode
+        return None
     if v.variability == "constant":
         return f'it has variability="constant"; {RULE[fmi_version]}'
     if v.causality == "structuralParameter" or v.initial in ("exact", "approx"):
@@ -259,6 +262,57 @@ def select(groups: list[Group], wanted, what: str, aliases: dict | None = None,
     return out
 
 
+# ---- direct feedthrough -------------------------------------------------------------------
+
+def feedthrough_inputs(md, in_groups: list[Group], out_groups: list[Group],
+                       assumed: bool = True) -> tuple[list[int], list[int], list[int]]:
+    """``(direct, initial, assumed)``: the indices of the input groups that the selected
+    outputs read at the same instant, those that their initial values read, and those of
+    the direct ones that only outputs without declared dependencies read (``assumed=False``
+    leaves these out of ``direct``).
+
+    Direct: the ``ModelStructure/Outputs`` entry of an output lists the input in its
+    ``dependencies``; an entry without the attribute (or an output with no entry) depends on
+    every input (FMI 2.0 section 3.2.3 / FMI 3.0 section 2.4.8); states and other knowns
+    listed there are no inputs. Initial: the ``InitialUnknowns`` entry *of an output* lists
+    the input (entries of derivatives and states are not outputs; an entry without
+    ``dependencies`` is not read as reading the inputs at t = 0, where the drivers of the
+    other blocks may not have run: what the block sees of the output at t = 0 is then the
+    FMU's value after initialization with the inputs' start values, as fmpy's simulate
+    does)."""
+    out_vrs = {x.valueReference for g in out_groups for x in g.variables}
+    all_inputs = {v.valueReference for v in md.modelVariables if v.causality == "input"}
+    direct: set = set()
+    undeclared = False
+    listed = set()
+    for unk in md.outputs:
+        vr = unk.variable.valueReference
+        listed.add(vr)
+        if vr not in out_vrs:
+            continue
+        if unk.dependencies is None:
+            undeclared = True
+        else:
+            direct |= {d.valueReference for d in unk.dependencies if d.causality == "input"}
+    if out_vrs - listed:  # an output ModelStructure does not list: it may read any input
+        undeclared = True
+    only_assumed = (all_inputs - direct) if undeclared else set()
+    if assumed:
+        direct |= only_assumed
+    init: set = set()
+    for unk in md.initialUnknowns:
+        v = unk.variable
+        if v.causality == "output" and v.valueReference in out_vrs:
+            init |= {d.valueReference for d in unk.dependencies or ()
+                     if d.causality == "input"}
+
+    def which(vrs):
+        return [i for i, g in enumerate(in_groups)
+                if any(x.valueReference in vrs for x in g.variables)]
+
+    return which(direct), which(init), which(only_assumed)
+
+
 # ---- parameter values ---------------------------------------------------------------------
 
 def _items(v) -> list:
@@ -266,9 +320,41 @@ def _items(v) -> list:
     return list(getattr(dt, "items", None) or ())
 
 
-def convert(v, vtype: str, x, key: str, where: str | None):
+def _via_unit_definitions(md, value: float, given: str, declared: str) -> float | None:
+    """``value`` in ``given`` expressed in the FMU's unit ``declared`` through the FMU's own
+    ``UnitDefinitions`` (FMI: value in SI base units = factor * value + offset), for a unit
+    name pint does not know; None if the FMU does not define it. ValueError for another
+    dimension."""
+    from .. import units
+    from ..fmuunits import _BASE
+
+    bu = next((u.baseUnit for u in getattr(md, "unitDefinitions", None) or ()
+               if u.name == declared), None)
+    if bu is None:
+        return None
+    q = units.registry().Quantity(value, units.unit_of(given)).to_root_units()
+    si, have = float(q.magnitude), {}
+    for name, e in dict(q._units).items():
+        if name not in _BASE:
+            raise ValueError(f"{given} has no SI base unit for {name}")
+        if name == "gram":
+            si /= 1000.0 ** e
+        have[_BASE[name]] = int(e)
+    want = {k: int(getattr(bu, k) or 0) for k in ("kg", "m", "s", "A", "K", "mol", "cd",
+                                                   "rad")}
+    if {k: e for k, e in have.items() if e} != {k: e for k, e in want.items() if e}:
+        def show(d):
+            return " ".join(f"{k}^{e}" for k, e in d.items() if e) or "1"
+        raise ValueError(f"{given} is {show(have)}; {declared} is {show(want)} (the FMU's "
+                         "UnitDefinitions)")
+    return (si - float(bu.offset or 0.0)) / float(bu.factor if bu.factor is not None else 1.0)
+
+
+def convert(v, vtype: str, x, key: str, where: str | None, md=None):
     """The YAML value ``x`` for variable ``v`` of FMI type ``vtype``, converted; BlockError
-    if it does not fit."""
+    if it does not fit. A value with a unit converts to the variable's unit with pint (in
+    pint's syntax or Modelica's), or, for a unit name pint does not know, through the FMU's
+    ``UnitDefinitions`` (of ``md``)."""
     def bad(why=""):
         return BlockError(f"parameter '{key}' ({vtype}) cannot be set to {x!r}{why}",
                           where or key)
@@ -286,7 +372,15 @@ def convert(v, vtype: str, x, key: str, where: str | None):
             try:
                 return units.convert(q[0], q[1], unit(v))
             except ValueError as e:
-                raise bad(f": the FMU's unit is {unit(v)} ({e})") from None
+                why = e
+            if md is not None and str(why).startswith("unknown unit"):
+                try:
+                    y = _via_unit_definitions(md, q[0], q[1], unit(v))
+                except ValueError as e:
+                    raise bad(f": the FMU's unit is {unit(v)} ({e})") from None
+                if y is not None:
+                    return y
+            raise bad(f": the FMU's unit is {unit(v)} ({why})") from None
         raise bad()
     if vtype in INT_RANGES:
         if isinstance(x, (bool, np.bool_)):
@@ -381,9 +475,11 @@ def plan_parameters(md, parameters: dict, where: str | None, block_params=(),
                 raise BlockError(f"parameter '{key}' takes {what} "
                                  f"({' x '.join(str(d) for d in _shape(g, structural))}), got "
                                  f"{len(vals)}", where or key)
-        conv = [convert(g.first, g.type, x, key, where) for x in vals]
+        conv = [convert(g.first, g.type, x, key, where, md) for x in vals]
         phase = "configuration" if (fmi_version == 3 and g.first.causality
                                     == "structuralParameter") else "instantiated"
+        if g.first.causality == "input":  # FMI 2.0 / 3.0: inputs in Initialization Mode
+            phase = "initialization"
         plan.append((phase, g.type, [v.valueReference for v in g.variables], conv,
                      where or key))
     return plan

@@ -1,0 +1,2 @@
+/* the bouncing ball of tests/fmu_src/common/ball_cs.h */
+#include "ball_cs.h"
