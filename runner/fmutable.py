@@ -79,7 +79,7 @@ CAUSALITIES = ("parameter", "input", "output", "local")
 _KEYS = {"name", "causality", "start", "unit", "description", "min", "max", "variability",
          "initial", "initialDependencies", "type", "items", "dependencies", "derivative"}
 _TABLE_KEYS = {"modelName", "modelIdentifier", "description", "defaultExperiment",
-               "variables", "feedthrough", "initialUnknowns"}
+               "variables", "feedthrough", "initialUnknowns", "states"}
 TYPES = ("Float64", "Integer", "Boolean", "Enumeration")
 
 
