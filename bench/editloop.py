@@ -10,7 +10,9 @@ right after it (another structure: what a structural edit costs); ``warm``: ``le
 case1_muscle`` again, ``--repeat`` times (median). A PathSim process runs before each of them;
 each ratio is legcosim's process over the median PathSim process. ``--reproduce`` adds
 ``legcosim reproduce`` from an empty cache and then warm (slow: minutes). Prints a table, or one
-JSON object with ``--json``.
+JSON object with ``--json``. Every process may cache the bytecode of what it imports (as
+Python does on a user's machine; ``$PYTHONDONTWRITEBYTECODE`` is dropped for both tools
+unless ``--no-bytecode``).
 """
 from __future__ import annotations
 
@@ -44,6 +46,8 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=3, help="warm runs (median; default 3)")
     ap.add_argument("--reproduce", action="store_true", help="also time legcosim reproduce")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
+    ap.add_argument("--no-bytecode", action="store_true",
+                    help="keep $PYTHONDONTWRITEBYTECODE (every process compiles its sources)")
     a = ap.parse_args(argv)
     exe = os.path.join(os.path.dirname(sys.executable), "legcosim")
     legcosim = [exe] if os.path.exists(exe) else [sys.executable, "-m", "legcosim.runner.cli"]
@@ -51,11 +55,14 @@ def main(argv=None) -> int:
     diagrams = os.path.join(ROOT, "diagrams")
     out: dict = {"date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
                  "machine": f"{os.cpu_count()} cores, load {os.getloadavg()[0]:.2f}",
+                 "bytecode_cached": not a.no_bytecode,
                  "pathsim_s": []}
     with tempfile.TemporaryDirectory(prefix="editloop_") as tmp:
         env = {k: v for k, v in os.environ.items() if k != "LEGCOSIM_CACHE_DIR"}
         env["XDG_CACHE_HOME"] = os.path.join(tmp, "cache")  # empty: a new machine
         env.pop("LEGCOSIM_ENGINE", None)
+        if not a.no_bytecode:  # Python caches bytecode on a user's machine (both tools)
+            env.pop("PYTHONDONTWRITEBYTECODE", None)
 
         def run(diagram: str) -> float:
             return timed(legcosim + ["run", os.path.join(diagrams, diagram + ".yaml"),
