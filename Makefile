@@ -18,6 +18,7 @@ fmus: $(STAMP)
 	$(BIN)/legcosim build-fmus
 
 demo: $(STAMP)
+	rm -f out/demo/hip.png   # its own figure: --force replaces only what legcosim wrote
 	$(BIN)/legcosim run diagrams/case1_muscle.yaml --set force.F=50 --out out/demo --force
 	$(BIN)/legcosim plot out/demo --signals ref.x,hip.x ref.z,hip.z \
 		--title "case1_muscle, F = 50 N from t = 0.3 s: hip vs reference" -o out/demo/hip.png

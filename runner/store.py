@@ -7,12 +7,14 @@ runs is ``runner.compare``, plotting them ``runner.plot``.
 from __future__ import annotations
 
 import functools
+import errno
 import hashlib
 import json
 import math
 import os
 import platform
 import shutil
+import stat
 import tempfile
 from importlib import metadata
 from typing import Any
@@ -78,7 +80,9 @@ class RunFolder:
         self.staging: str | None = None
         self._lockfd: int | None = None
         self.streamed_id: str | None = None  # the run_id of the incomplete run streamed here
-        self._check_target()
+        self.restored: list[str] = []  # finished runs of killed processes put back (shown)
+        if not self._leftovers():  # else checked under the lock, after the recovery
+            self._check_target()
         try:
             os.makedirs(self.parent, exist_ok=True)
         except OSError as e:
@@ -89,8 +93,14 @@ class RunFolder:
                                "denied)", CL)
         self._lock()
         try:
-            self._check_target()  # again, under the lock
-            self._remove_leftovers()
+            self._remove_leftovers()  # what a killed run left: a finished run is restored
+            try:
+                self._check_target()  # again, under the lock
+            except DiagramError as e:
+                if self.shown in self.restored:
+                    e.message += (" (the finished run of a killed legcosim process, put in "
+                                  "place now)")
+                raise
             self.staging = tempfile.mkdtemp(prefix=f".{self.base}.staging-", dir=self.parent)
         except OSError as e:
             self.close()
@@ -113,14 +123,23 @@ class RunFolder:
             raise DiagramError(f"--out {shown}: cannot read the folder: {e.strerror}", CL) \
                 from None
         ours = [e for e in entries if e in self.files]
-        if ours and not self.force and not self._holds_our_stream():
+        foreign = sorted(e for e in entries if e not in self.files)
+        if foreign and not ours:
+            raise DiagramError(f"--out {shown}: is a folder that holds no run but other files "
+                               f"({_listed(foreign)}); name a new or empty folder", CL)
+        if foreign:
+            raise DiagramError(f"--out {shown}: holds files that are not a run's "
+                               f"({_listed(foreign)}); --force replaces only a run folder "
+                               "legcosim wrote, so move them or name another folder", CL)
+        if ours and self._holds_our_stream():
+            return
+        if ours and not self.force:
             raise DiagramError(f"--out {shown}: already holds a run ({', '.join(sorted(ours))}"
                                "; use --force to overwrite)", CL)
-        if entries and not ours:
-            shown_entries = ", ".join(sorted(entries)[:3]) + (", ..." if len(entries) > 3
-                                                               else "")
-            raise DiagramError(f"--out {shown}: is a folder that holds no run but other files "
-                               f"({shown_entries}); name a new or empty folder", CL)
+        if ours and not written_by_legcosim(out, self.files):
+            raise DiagramError(f"--out {shown}: holds {', '.join(sorted(ours))}, not written by "
+                               "legcosim (no run.json of its own lists them); --force replaces "
+                               "only a run folder legcosim wrote", CL)
 
     check_target = _check_target
 
@@ -134,13 +153,46 @@ class RunFolder:
         except (OSError, ValueError, AttributeError):
             return False
 
+    def _leftovers(self) -> list[str]:
+        """The staging and old folders of this ``--out`` beside it (names)."""
+        try:
+            entries = sorted(os.listdir(self.parent))
+        except OSError:
+            return []
+        return [e for e in entries if e.startswith((f".{self.base}.staging-",
+                                                     f".{self.base}.old-"))]
+
     def _remove_leftovers(self) -> None:
-        """Staging and old folders of this ``--out`` left by a killed process (SIGKILL, power
-        cut): nobody else can be writing them, since we hold the lock."""
-        for prefix in (f".{self.base}.staging-", f".{self.base}.old-"):
-            for e in os.listdir(self.parent):
-                if e.startswith(prefix):
-                    shutil.rmtree(os.path.join(self.parent, e), ignore_errors=True)
+        """What a killed process (SIGKILL, a power cut) left beside this ``--out``; nobody
+        else can be writing it, since we hold the lock. A finished staged run (its
+        ``run.json`` written, which is written last) is put in place, never deleted: in
+        place of a missing ``--out`` or of the incomplete run it streamed there, else kept
+        beside it as ``NAME.new-N``; a previous run moved aside (``.NAME.old-*``: killed
+        between the two renames of :meth:`put_in_place`) comes back when ``--out`` is still
+        missing. Only then are unfinished staging folders and replaced old runs removed."""
+        entries = self._leftovers()
+        for e in entries:
+            path = os.path.join(self.parent, e)
+            if not e.startswith(f".{self.base}.staging-") or os.path.islink(path):
+                continue
+            if not _finished(path):
+                shutil.rmtree(path, ignore_errors=True)
+            elif not os.path.lexists(self.out) or _incomplete(self.out):
+                self.put_in_place(path)
+                self.restored.append(self.shown)
+            else:
+                self.restored.append(self._keep_aside(path))
+        for e in entries:
+            path = os.path.join(self.parent, e)
+            if not e.startswith(f".{self.base}.old-") or os.path.islink(path):
+                continue
+            run = os.path.join(path, "run")
+            if not os.path.lexists(self.out) and os.path.isdir(run) \
+                    and not os.path.islink(run):
+                os.rename(run, self.out)
+                _fsync_dir(self.parent)
+                self.restored.append(self.shown)
+            shutil.rmtree(path, ignore_errors=True)
 
     @property
     def lock_path(self) -> str:
@@ -189,14 +241,18 @@ class RunFolder:
             if old is not None:
                 shutil.rmtree(old, ignore_errors=True)
 
-    def _keep_aside(self) -> str:
+    def _keep_aside(self, folder: str | None = None) -> str:
+        """Rename ``folder`` (default: the staging folder) to ``--out``'s first free
+        ``NAME.new-N``; returns that name as the user wrote ``--out``."""
+        src = folder or self.staging
         for i in range(1, 1000):
             name = f"{self.out}.new-{i}"
             if not os.path.lexists(name):
-                os.rename(self.staging, name)
-                self.staging = None
+                os.rename(src, name)
+                if folder is None:
+                    self.staging = None
                 return f"{self.shown}.new-{i}"
-        return self.staging or ""
+        return src or ""
 
     def close(self) -> None:
         if self.staging is not None:
@@ -211,6 +267,64 @@ class RunFolder:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def _finished(folder: str) -> bool:
+    """Whether a staging folder holds a finished run (``run.json``, written last, not
+    saying ``incomplete``)."""
+    path = os.path.join(folder, "run.json")
+    try:
+        with open(path, "rb") as f:
+            meta = json.loads(f.read(1 << 24))
+    except (OSError, ValueError):
+        return False
+    return isinstance(meta, dict) and meta.get("status") not in (None, "incomplete")
+
+
+def _incomplete(folder: str) -> bool:
+    """Whether ``folder`` holds an incomplete run streamed by legcosim (runner.stream)."""
+    path = os.path.join(folder, "run.json")
+    try:
+        with open(path, "rb") as f:
+            meta = json.loads(f.read(1 << 24))
+    except (OSError, ValueError):
+        return False
+    return isinstance(meta, dict) and meta.get("status") == "incomplete" and \
+        written_by_legcosim(folder)
+
+
+def _listed(names: list[str]) -> str:
+    return ", ".join(repr(n)[1:-1] for n in names[:3]) + (", ..." if len(names) > 3 else "")
+
+
+def written_by_legcosim(folder: str, files: tuple = RUN_FILES) -> bool:
+    """Whether ``folder`` is one legcosim wrote, so that ``--force`` may replace it: a run
+    folder's marker is its ``run.json`` (an object naming legcosim's version in
+    ``versions`` and listing its trace files, which must be there); a table folder
+    (``results.csv`` / ``.parquet``, which legcosim writes together) holds both."""
+    if "run.json" not in files:
+        return all(os.path.isfile(os.path.join(folder, f)) and
+                   not os.path.islink(os.path.join(folder, f)) for f in files)
+    path = os.path.join(folder, "run.json")
+    if os.path.islink(path) or not os.path.isfile(path):
+        return False
+    try:
+        with open(path, "rb") as f:
+            meta = json.loads(f.read(1 << 24))
+    except (OSError, ValueError):
+        return False
+    if not isinstance(meta, dict) or not isinstance(meta.get("versions"), dict) or \
+            not isinstance(meta["versions"].get("legcosim"), str):
+        return False
+    listed = meta.get("files", [])
+    if not isinstance(listed, list):
+        return False
+    for entry in listed:
+        name = entry.get("name") if isinstance(entry, dict) else None
+        if not isinstance(name, str) or name not in files or \
+                not os.path.lexists(os.path.join(folder, name)):
+            return False
+    return True
 
 
 def lock_path(out: str) -> str:
@@ -228,10 +342,19 @@ def take_lock(out: str, label: str) -> int:
     path = lock_path(out)
     for _ in range(20):
         try:
-            fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+            fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_NONBLOCK, 0o644)
         except OSError as e:
+            if e.errno == errno.ELOOP:  # a link planted in its place: never written through
+                raise DiagramError(f"{label}: the lock file {path} is a symbolic link; "
+                                   "remove it (legcosim never follows one)", CL) from None
             raise DiagramError(f"{label}: cannot create the lock file: "
                                f"{e.strerror}", CL) from None
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode) or st.st_nlink != 1 or st.st_uid != os.geteuid():
+            os.close(fd)  # a hard link to another file, a FIFO, someone else's file
+            raise DiagramError(f"{label}: the lock file {path} is not a plain file of this "
+                               "user's own (a link, a device or another user's); remove it",
+                               CL)
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
@@ -330,6 +453,7 @@ def write_files(folder: str, traces, meta: dict[str, Any], csv: bool = False) ->
     (listing them with row count, size and SHA-256) into ``folder``. ``traces``: a DataFrame
     or ``(columns, rows)``."""
     meta = dict(meta)
+    meta.setdefault("versions", versions())  # with the file list: the folder is legcosim's
     columns, rows = _table(traces)
     meta["files"] = write_trace_files(folder, columns, rows, csv)
     meta["columns"] = columns

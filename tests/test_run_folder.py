@@ -71,24 +71,28 @@ def test_force_is_checked_again_at_publish(tmp_path):
     assert kept["x"].tolist() == [1.0, 2.0]
 
 
-def test_traces_without_run_json_need_force(diag, tmp_path, capsys):
+def test_traces_without_run_json_need_force_and_are_not_ours(diag, tmp_path, capsys):
     out = tmp_path / "r"
     out.mkdir()
     (out / "traces.csv").write_text("time,x\n0,1\n")
     assert main(["run", diag, "--out", str(out)]) == 2
     assert "already holds a run (traces.csv; use --force" in one_line(capsys)
-    assert main(["run", diag, "--out", str(out), "--force", "-q"]) == 0
-    assert len(pd.read_parquet(out / "traces.parquet")) == 1001
-    assert not (out / "traces.csv").exists()  # the old file went with the old folder
+    # no run.json of legcosim's lists it: --force does not replace what legcosim did not write
+    assert main(["run", diag, "--out", str(out), "--force", "-q"]) == 2
+    assert "not written by legcosim" in one_line(capsys)
+    assert (out / "traces.csv").read_text() == "time,x\n0,1\n"
 
 
-def test_force_replaces_the_whole_folder(diag, tmp_path):
+def test_force_replaces_the_whole_folder_legcosim_wrote(diag, tmp_path, capsys):
     out = tmp_path / "r"
-    assert main(["run", diag, "--out", str(out), "-q"]) == 0
-    (out / "traces.parquet").unlink()
-    (out / "hip.png").write_bytes(b"x")
+    assert main(["run", diag, "--out", str(out), "-q", "--csv"]) == 0
+    (out / "hip.png").write_bytes(b"x")  # a file of the user's in it: refused, kept
+    assert main(["run", diag, "--out", str(out), "--force", "-q", "--t-end", "0.5"]) == 2
+    assert "holds files that are not a run's (hip.png)" in one_line(capsys)
+    assert (out / "hip.png").read_bytes() == b"x"
+    (out / "hip.png").unlink()
     assert main(["run", diag, "--out", str(out), "--force", "-q", "--t-end", "0.5"]) == 0
-    assert sorted(os.listdir(out)) == ["run.json", "traces.parquet"]
+    assert sorted(os.listdir(out)) == ["run.json", "traces.parquet"]  # traces.csv went too
     assert len(pd.read_parquet(out / "traces.parquet")) == 501
     assert hidden(tmp_path) == []
 
