@@ -14,7 +14,7 @@ import signal
 import sys
 import time
 
-from .errors import DiagramError
+from .errors import DiagramError, one_line
 
 EXIT_OK, EXIT_FAILED, EXIT_INVALID, EXIT_INTERRUPTED = 0, 1, 2, 130
 
@@ -102,7 +102,7 @@ def _cmd_run(a) -> int:
     finally:
         prog.close()
     rt = loaded.t_end / res.wall_s if res.wall_s > 0 else float("inf")
-    where = f" -> {a.out}" if a.out else ""
+    where = f" -> {one_line(a.out)}" if a.out else ""
     slow = res.info.get("interpreted") if res.info.get("engine") == "compiled" else None
     if slow and not a.quiet:
         print("note: ran in Python inside the compiled loop: " + "; ".join(
@@ -127,7 +127,8 @@ def _cmd_run(a) -> int:
         return EXIT_OK
     if res.status != "ok":
         blk = f"block '{res.failed_block}'" if res.failed_block else "the run"
-        print(f"{a.diagram}: run failed at t = {res.failed_at:.6g} s in {blk}: {res.reason}"
+        print(f"{one_line(a.diagram)}: run failed at t = {res.failed_at:.6g} s in {blk}: "
+              f"{one_line(str(res.reason))}"
               f"{where}", file=sys.stderr)
         if a.debug and res.traceback:
             print(res.traceback, end="", file=sys.stderr)
@@ -158,7 +159,7 @@ def _cmd_validate(a) -> int:
 
     loaded = diagram.load(a.diagram, overrides=a.set or ())
     n = len(loaded.system.blocks)
-    print(f"{a.diagram}: ok ({n} blocks, {len(loaded.system.connections)} connections)")
+    print(f"{one_line(a.diagram)}: ok ({n} blocks, {len(loaded.system.connections)} connections)")
     if a.schedule:
         print("execution order (outputs each tick in this order, then the state updates):")
         for i, r in enumerate(loaded.system.schedule()):

@@ -401,7 +401,8 @@ def load(path: str, overrides: list[str] | tuple = (), t_end: float | None = Non
         src, _, dsts = text.partition("->")
         for dst in dsts.split(","):
             ends = (src.strip(), dst.strip())
-            if any(e.split(".")[0].strip() in failed for e in ends):
+            heads = {h(e.split(".")[0]) for e in ends for h in (str.strip, str.lstrip)}
+            if heads & failed:
                 continue  # a block already reported: its connections would only echo it
             wiring.append((*ends, w))
     system, conn_where = _wire(system, wiring, m, shown, where_block, where_param, errors)

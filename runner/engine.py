@@ -35,6 +35,7 @@ import numpy as np
 from legcosim.blocks.base import Block, StopSimulation, TerminateSimulation
 
 from . import jit, loop, tracebudget, wiring
+from .wiring import BLOCK_NAME, shown_name  # noqa: E402
 from .wiring import Endpoint, WiringError, parse_endpoint  # noqa: F401 - imported from here too
 
 MAX_TRACE_BYTES = 4_000_000_000  # the trace arrays alive in this process, together
@@ -111,9 +112,9 @@ class System:
     def add(self, name: str, block: Block, sample_time: float | None = None) -> Block:
         if name in self.blocks:
             raise WiringError(f"duplicate block name '{name}'", ("block", name))
-        if not re.match(r"^[A-Za-z_][\w-]*$", name):
-            raise WiringError(f"block name '{name}' must be an identifier (letters, digits, _ "
-                              "and -; no dots)", ("block", name))
+        if not isinstance(name, str) or not BLOCK_NAME.fullmatch(name):
+            raise WiringError(f"block name {shown_name(name)} must be an ASCII identifier "
+                              "(letters A-Z a-z, digits, _ and -; no dots)", ("block", name))
         block.name = name
         self.blocks[name] = block
         self.sample_times[name] = sample_time

@@ -2,6 +2,14 @@
 from __future__ import annotations
 
 
+def one_line(text: str) -> str:
+    """``text`` without line breaks or other control characters (escaped as Python writes
+    them, ``\\n``), so that a name or a file name cannot make one message two lines."""
+    if text.isprintable():
+        return text
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+
+
 class DiagramError(Exception):
     """Invalid input: a diagram, an include, a ``--set`` override or a block parameter.
 
@@ -15,10 +23,12 @@ class DiagramError(Exception):
         self.file = file
         self.line = line
 
-    def __str__(self) -> str:
-        if self.file is None:
-            return self.message
+    def __str__(self) -> str:  # one line, whatever a file name or a name in it holds
+        message, file = one_line(str(self.message)), self.file
+        if file is None:
+            return message
+        file = one_line(str(file))
         if self.line is None:
-            return f"{self.file}: {self.message}"
-        return f"{self.file}:{self.line}: {self.message}"
+            return f"{file}: {message}"
+        return f"{file}:{self.line}: {message}"
 

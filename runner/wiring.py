@@ -12,9 +12,17 @@ from dataclasses import dataclass
 
 from legcosim.blocks.base import BlockError, did_you_mean
 
-from .errors import DiagramError
+from .errors import DiagramError, one_line
 
-_CONN_RE = re.compile(r"^\s*([A-Za-z_][\w-]*)\.(.+?)\s*(?:\[\s*(-?\d+)?\s*(:)?\s*(-?\d+)?\s*\])?\s*$")
+_CONN_RE = re.compile(r"\s*([^.\s][^.]*?)\.(.+?)\s*(?:\[\s*(-?\d+)?\s*(:)?\s*(-?\d+)?\s*\])?\s*\Z")
+# A block's name: ASCII, so that no two names that differ for YAML are one for anything else
+# (Unicode's NFKC folds "ｍotor" onto "motor"), and no newline hides at its end ("$" would).
+BLOCK_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_-]*")
+
+
+def shown_name(name) -> str:
+    """A name as an error message quotes it: on one line, control characters escaped."""
+    return "'" + one_line(str(name)) + "'"
 
 
 class WiringError(DiagramError):
