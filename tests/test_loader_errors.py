@@ -80,7 +80,7 @@ CASES = {
                                       "connections: [c.y -> g.u]\n", 4,
                                       ["block 'g': sample_time is a time in s; '2 V' is not"]),
     "block name not an identifier": (HEAD + "  'a:b': {type: clock}\nconnections: [c.y -> g.u]\n",
-                                     6, ["block name 'a:b' must be an identifier"]),
+                                     6, ["block name 'a:b' must be an ASCII identifier"]),
     "empty file": ("", 1, ["empty file"]),
     "not a mapping": ("- a\n- b\n", 1, ["must be a mapping"]),
     "no blocks": ("simulation: {t_end: 1.0, step: 1.0e-3}\n", 1, ["defines no blocks"]),
