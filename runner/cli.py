@@ -80,10 +80,19 @@ def native_stdout_to_stderr():
 
 
 def _cmd_run(a) -> int:
-    from . import api
+    from . import cli_exit
 
     if a.out is None:
         a.out = _default_out(a.diagram)
+    # the `legcosim` command runs in a child it observes: native code that ends the process
+    # (_exit(), a crash) is reported as a failed run with its folder marked incomplete
+    return cli_exit.observed(lambda: _run(a), a.out, a.diagram,
+                             enabled=getattr(a, "observe", False))
+
+
+def _run(a) -> int:
+    from . import api
+
     prog = _Progress(not a.quiet)
     import faulthandler
 
@@ -424,8 +433,11 @@ def _cmd_sweep(a) -> int:
             bar = tqdm(total=len(jobs), unit="run", leave=False)
         try:
             with native_stdout_to_stderr():
+                if a.timeout is not None and a.scheduler:
+                    raise DiagramError("--timeout: only with local workers (not with "
+                                       "--scheduler)", "<command line>")
                 df = sweep.run_sweep(a.sweep, workers=a.workers, scheduler=a.scheduler,
-                                     engine=a.engine,
+                                     engine=a.engine, timeout=a.timeout,
                                      progress=bar.update if bar else None)
         finally:
             if bar:
@@ -448,6 +460,11 @@ def _cmd_sweep(a) -> int:
             print(f"error in run {i} ({params}): {row.get('error', '')}")
     print(f"{len(df)} runs: {len(df) - n_bad} ok, {n_bad - n_err} failed, {n_err} errors"
           + (f" -> {a.out}" if a.out else ""))
+    stopped = df.attrs.get("stopped")
+    if stopped:  # every finished run is in the table; the others are error rows
+        print(f"stopped by {signal.Signals(stopped).name}: the finished runs are kept"
+              + (f" in {a.out}" if a.out else ""), file=sys.stderr)
+        return 128 + int(stopped)
     return EXIT_FAILED if n_err else EXIT_OK
 
 
@@ -502,10 +519,19 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from . import cli_exit
+
+    status = _main(argv)
+    cli_exit.report(status)  # in the observed child of `legcosim run`: an end it chose
+    return status
+
+
+def _main(argv: list[str] | None) -> int:
     from . import signals
 
     parser = build_parser()
     a = parser.parse_args(argv)
+    a.observe = argv is None  # the `legcosim` command itself (not main([...]) in a program)
     if a.cmd is None:  # bare `legcosim`: the usage with the list of commands
         parser.print_help(sys.stderr)
         return EXIT_INVALID

@@ -57,6 +57,19 @@ def examples(*lines: str) -> str:
     return "examples:\n" + "".join(f"  {line}\n" for line in lines)
 
 
+def _timeout(text: str) -> float:
+    import argparse
+    import math
+
+    try:
+        v = float(text)
+    except ValueError:
+        v = float("nan")
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"must be a positive number of seconds, not {text!r}")
+    return v
+
+
 def build_parser(cmds, version: str) -> argparse.ArgumentParser:
     p = Parser(prog="legcosim", formatter_class=Formatter,
                description="Block-diagram co-simulation of a biped leg (Python blocks and "
@@ -267,6 +280,9 @@ def build_parser(cmds, version: str) -> argparse.ArgumentParser:
                     help="parallel runs on this machine (default: cores)")
     sw.add_argument("--scheduler", metavar="ADDRESS", help="a Dask distributed scheduler, "
                     "tcp://HOST:8786 (instead of local workers)")
+    sw.add_argument("--timeout", type=_timeout, metavar="SECONDS", default=None,
+                    help="seconds one run may take: a run still going then is killed and "
+                    "is an error row (each run gets a process of its own; local workers)")
     _runs_engine(sw)
     sw.add_argument("--out", metavar="DIR", help="folder for results.parquet and results.csv")
     sw.add_argument("--force", action="store_true", help="replace the results already in --out")

@@ -13,7 +13,11 @@ still lives: a ctypes callback must not run after the interpreter is gone. A for
 Native code that never returns (an FMU's endless loop) would also make Ctrl-C and SIGTERM
 useless, since Python's signal handler runs only between bytecodes: :func:`watch_signals`
 notices such a signal from a thread and, when the run does not stop at a tick boundary
-within a few seconds, ends it as failed and interrupted with its rows (exit 130 / 143).
+within a second, ends it as failed and interrupted with its rows (exit 130 / 143).
+
+An end that runs no handler at all (``_exit()``, a segfault, SIGKILL) is seen from outside:
+:func:`observed` runs ``legcosim run`` in a forked child and marks the run folder incomplete
+when the child ends without having reported the status it chose.
 """
 from __future__ import annotations
 
@@ -36,6 +40,7 @@ def _end(line: str, status: int) -> None:
         for folder in archive.live_folders():  # the extraction folders, as on every exit
             shutil.rmtree(folder, ignore_errors=True)
     finally:
+        report(status)  # an observed child: this end is the one it chose
         os._exit(status)
 
 
@@ -77,7 +82,7 @@ def install() -> bool:
     return True
 
 
-GRACE_S = 3.0  # a signal not handled at a tick boundary within this: native code hangs
+GRACE_S = 1.0  # a signal not handled at a tick boundary within this: native code hangs
 
 
 @contextlib.contextmanager
@@ -153,3 +158,203 @@ def watch_signals(grace: float = GRACE_S):
             t.join(1.0)
             r.close()
             w.close()
+
+
+# -- the observer: `legcosim run` watched from a parent process ------------------------------
+# Native code can end the process with no exit handler running (``_exit()``, a segfault,
+# SIGKILL): only a process outside can then say that the run did not finish. ``observed``
+# forks; the child runs and, on every end it controls (its return, :func:`_end`), reports its
+# exit status through a pipe before exiting. The parent forwards SIGINT/SIGTERM to it, waits,
+# and when the child ended without a report marks the run folder incomplete and says so in
+# one line: an ended process is never a success.
+_report: dict = {"fd": None}
+BACKSTOP_S = 5.0  # after a forwarded signal: the child is killed if it has not ended by then
+
+
+def report(status: int) -> None:
+    """In an observed child: tell the parent that the process ends with ``status`` on purpose
+    (once; nothing elsewhere)."""
+    fd = _report.pop("fd", None)
+    _report["fd"] = None
+    if fd is not None:
+        try:
+            os.write(fd, f"{int(status)}\n".encode())
+        except OSError:
+            pass
+
+
+def observed(body, out: str, label: str, enabled: bool = True) -> int:
+    """``body()`` (``legcosim run``'s work, returning its exit status) in a forked child
+    observed from this process; see the comment above. ``out``: the run folder, ``label``:
+    the diagram as the user named it. Without ``enabled`` (or ``fork``), ``body()`` here."""
+    import signal
+
+    if not enabled or not hasattr(os, "fork"):
+        return body()
+    r, w = os.pipe()
+    parent = os.getpid()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    pid = os.fork()
+    if pid == 0:  # the child: the run, dying with its parent
+        os.close(r)
+        _die_with(parent)
+        _report["fd"] = w
+        return body()  # main() reports the status it returns (or _end() the one it ends with)
+    os.close(w)
+    forwarded: dict = {}
+
+    def forward(signum, frame):  # noqa: ARG001
+        forwarded.setdefault("at", time.monotonic())
+        forwarded.setdefault("sig", signum)
+        try:
+            os.kill(pid, signum)
+        except OSError:
+            pass
+
+    old = {s: signal.signal(s, forward) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        st = _wait(pid, forwarded)
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+    with os.fdopen(r, "rb") as f:
+        said = f.read().decode("ascii", "replace").strip()
+    code = os.waitstatus_to_exitcode(st)
+    if said and said.lstrip("-").isdigit() and int(said) == code:
+        return code  # an end the child chose (a status it reported)
+    how = (f"was killed by {_signame(-code)}" if code < 0 else
+           f"ended with status {code} (native code calling _exit()?)")
+    try:
+        kept = mark_unfinished(out, pid, f"the legcosim process running the run {how} "
+                               "before its end", label)
+    except Exception as e:  # noqa: BLE001 - the line below is said in any case
+        kept = f"{out} could not be marked ({type(e).__name__})"
+    from .errors import one_line
+
+    print(one_line(f"{label}: run failed: the process running it {how} before the run's end "
+                   "(an FMU's native code? run it with isolate: true or legcosim run "
+                   f"--isolate-fmus); {kept}"), file=sys.stderr)
+    sys.stderr.flush()
+    if code < 0:  # die as the child did (a shell shows 139 for a segfault), with no core
+        import resource
+
+        resource.setrlimit(resource.RLIMIT_CORE, (0, 0))
+        signal.signal(-code, signal.SIG_DFL)
+        os.kill(os.getpid(), -code)
+        return 128 - code
+    return code if code != 0 else 1
+
+
+def _die_with(parent: int) -> None:
+    """This (forked) process gets SIGKILL when its parent dies (Linux), as if one process."""
+    import signal
+
+    try:
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL), 0, 0, 0)  # PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+    if os.getppid() != parent:  # the parent is gone already
+        os._exit(128 + int(signal.SIGKILL))
+
+
+def _wait(pid: int, forwarded: dict) -> int:
+    """The child's wait status; a child that outlives a forwarded signal by BACKSTOP_S is
+    killed."""
+    import select
+    import signal
+
+    try:
+        pidfd = os.pidfd_open(pid)  # readable when the child ends (Linux >= 5.3)
+    except (AttributeError, OSError):
+        pidfd = None
+    try:
+        while True:
+            try:
+                done, st = os.waitpid(pid, os.WNOHANG)
+            except ChildProcessError:
+                return 0
+            if done:
+                return st
+            at = forwarded.get("at")
+            if at is not None and time.monotonic() - at > BACKSTOP_S:
+                try:
+                    os.kill(pid, signal.SIGKILL)
+                except OSError:
+                    pass
+                forwarded["at"] = float("inf")
+            if pidfd is not None:
+                select.select([pidfd], [], [], 0.5)  # a forwarded signal wakes it too
+            else:
+                time.sleep(0.02)
+    finally:
+        if pidfd is not None:
+            os.close(pidfd)
+
+
+def _signame(n: int) -> str:
+    import signal
+
+    try:
+        return signal.Signals(n).name
+    except ValueError:
+        return f"signal {n}"
+
+
+def mark_unfinished(out: str, pid: int, reason: str, label: str = "") -> str:
+    """After the process ``pid`` running a run into ``out`` ended without finishing: the
+    incomplete run it streamed there says why; with none, and ``out`` free, an incomplete
+    run without rows says it. Returns what is kept, for the one line."""
+    import json
+
+    from . import store
+    from .errors import DiagramError
+    from .files import atomic_write
+
+    out_abs = os.path.abspath(out)
+    try:
+        fd = store.take_lock(out_abs, f"--out {out}")
+    except DiagramError:
+        return f"{out} is locked by another process and was not marked"
+    try:
+        path = os.path.join(out_abs, "run.json")
+        meta = None
+        try:
+            with open(path, "rb") as f:
+                meta = json.loads(f.read(1 << 24))
+        except (OSError, ValueError):
+            pass
+        if isinstance(meta, dict) and meta.get("pid") == pid and \
+                meta.get("status") in ("incomplete", "failed"):
+            meta.setdefault("reason", reason)
+            if meta.get("status") == "incomplete":
+                meta["reason"] = reason
+            text = json.dumps(meta, indent=2, default=str) + "\n"
+
+            def write(p):
+                with open(p, "w") as f:
+                    f.write(text)
+                    f.flush()
+                    os.fsync(f.fileno())
+            atomic_write(path, write)
+            t = meta.get("t_flushed")
+            at = f"up to t = {t:.6g} s " if isinstance(t, (int, float)) else ""
+            return f"traces {at}kept in {out}, marked {meta.get('status')}"
+        if os.path.lexists(out_abs):
+            return f"{out} is unchanged (no row of this run had reached it)"
+        parent, base = os.path.split(out_abs)
+        import tempfile
+
+        home = tempfile.mkdtemp(prefix=f".{base}.staging-", dir=parent)
+        os.mkdir(os.path.join(home, "traces.parts"))
+        meta = {"status": "incomplete", "reason": reason, "pid": pid, "rows": 0, "parts": 0,
+                "traces": "traces.parts", "columns": [], "versions": store.versions(),
+                "diagram": label}
+        store.write_meta(home, meta)
+        os.rename(home, out_abs)
+        store._fsync_dir(parent)
+        return f"no row had reached the disk; {out} holds the run, marked incomplete"
+    finally:
+        store.release_lock(out_abs, fd)

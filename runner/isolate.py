@@ -35,6 +35,7 @@ import struct
 import subprocess
 import sys
 import tempfile
+import time
 from multiprocessing.connection import Connection
 from typing import Any
 
@@ -49,6 +50,9 @@ _NAMES = {_SETUP: "setup", _OUTPUTS: "outputs", _UPDATE: "update", _RESET: "rese
           _FAILURE: "failure", _CLOSE: "close", _STOP_REQUEST: "stop_request"}
 # replies: b"K" + float64 payload, b"P" + pickle, b"E" + pickled (module, class, message)
 _CLOSE_WAIT = 5.0  # seconds a worker gets to close before it is killed
+MAX_FRAME = 1 << 28  # bytes of one reply (outputs, a pickled error): more is a broken worker
+_POLL_S = 0.1  # how often a wait for the worker checks that it lives
+_DEAD_GRACE_S = 0.3  # after the worker ended: the rest of a reply it wrote may still come
 
 
 class IsolationError(BlockError):
@@ -147,15 +151,7 @@ class Isolated:
             raise self._fail(what, t, _describe(self._reap())) from None
 
     def _reply(self, what: str, t):
-        conn = self.conn
-        if self.timeout is not None:
-            if not conn.poll(self.timeout):
-                self._kill()
-                raise self._fail(what, t, f"no answer within {self.timeout:g} s (killed)")
-        try:
-            data = conn.recv_bytes()
-        except (EOFError, OSError):
-            raise self._fail(what, t, _describe(self._reap())) from None
+        data = self._frame(what, t)
         kind, body = data[:1], data[1:]
         if kind == b"K":
             return body
@@ -163,6 +159,53 @@ class Isolated:
             return pickle.loads(body)
         mod, cls, msg = pickle.loads(body)
         raise _rebuild(mod, cls, msg)
+
+    def _frame(self, what: str, t, deadline: float | None = None) -> bytes:
+        """One reply frame (``multiprocessing.Connection``'s: a 4-byte big-endian length, or
+        -1 and an 8-byte one, then the bytes), read with a deadline and a length check: a
+        worker that died (even when a child of it keeps the pipe open) or wrote part of a
+        frame and ended, or that says nothing for ``timeout`` seconds, fails the call
+        instead of making legcosim wait forever."""
+        if deadline is None and self.timeout is not None:
+            deadline = time.monotonic() + self.timeout
+        head = self._read(4, what, t, deadline)
+        (n,) = struct.unpack("!i", head)
+        if n == -1:
+            (n,) = struct.unpack("!Q", self._read(8, what, t, deadline))
+        if not 0 < n <= MAX_FRAME:
+            self._kill()
+            raise self._fail(what, t, f"it sent a frame of {n} bytes (at most {MAX_FRAME}; "
+                             "killed)")
+        return self._read(n, what, t, deadline)
+
+    def _read(self, n: int, what: str, t, deadline: float | None) -> bytes:
+        import select
+
+        fd = self.conn.fileno()
+        buf = bytearray()
+        dead_at = None
+        while len(buf) < n:
+            ready, _, _ = select.select([fd], [], [], _POLL_S)
+            if ready:
+                chunk = os.read(fd, n - len(buf))
+                if not chunk:  # every writer gone
+                    raise self._fail(what, t, _describe(self._reap()) +
+                                     (f" after {len(buf)} of {n} bytes of its answer"
+                                      if buf else ""))
+                buf += chunk
+                continue
+            now = time.monotonic()
+            if self.proc is not None and self.proc.poll() is not None:
+                dead_at = dead_at or now  # the worker is gone; a child of it may hold the
+                if now - dead_at > _DEAD_GRACE_S:  # pipe: what it wrote is all there is
+                    rc = self.proc.returncode
+                    self._kill()
+                    raise self._fail(what, t, _describe(rc) + (
+                        f", leaving {len(buf)} of {n} bytes of its answer" if buf else ""))
+            if deadline is not None and now > deadline:
+                self._kill()
+                raise self._fail(what, t, f"no answer within {self.timeout or 0:g} s (killed)")
+        return bytes(buf)
 
     def _reap(self, wait: float = 2.0) -> int | None:
         if self.proc is None:
@@ -173,7 +216,11 @@ class Isolated:
             return None
 
     def _kill(self) -> None:
-        if self.proc is not None and self.proc.poll() is None:
+        """Kill the worker and every process it started (its session's process group)."""
+        if self.proc is None:
+            return
+        _kill_group(self.proc)
+        if self.proc.poll() is None:
             try:
                 self.proc.kill()
             except OSError:
@@ -241,16 +288,19 @@ class Isolated:
             if proc is not None and proc.poll() is None and self._dead is None:
                 try:
                     self._w.send_bytes(_CLOSE + struct.pack("d", 0.0))
-                    if self.conn.poll(_CLOSE_WAIT):
-                        self.conn.recv_bytes()
-                except (EOFError, OSError):
+                    self.proc = proc  # (read by _frame: whether the worker lives)
+                    self._frame("close", None, time.monotonic() + _CLOSE_WAIT)
+                except (EOFError, OSError, IsolationError):
                     pass
+                finally:
+                    self.proc = None
             if proc is not None:
                 try:
                     proc.wait(_CLOSE_WAIT)
                 except subprocess.TimeoutExpired:
                     proc.kill()
                     proc.wait()
+                _kill_group(proc)  # what the worker started and left (it may hold the pipe)
         finally:
             for c in (getattr(self, "_w", None), self.conn):
                 if c is not None:
@@ -263,6 +313,15 @@ class Isolated:
             if self.folder:
                 shutil.rmtree(self.folder, ignore_errors=True)
                 self.folder = self.capture = None
+
+
+def _kill_group(proc) -> None:
+    """SIGKILL to the process group of ``proc`` (a worker: the leader of its own session),
+    so that no process it started outlives it."""
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+    except (OSError, ProcessLookupError):
+        pass
 
 
 def _rebuild(mod: str, cls: str, msg: str) -> BaseException:

@@ -110,8 +110,96 @@ def run_alone(fn, job) -> tuple[Any, str | None]:
     return None, f"the run's process died: {_describe(p.exitcode)}"
 
 
+def _child_alone(fn, job, conn) -> None:
+    """A job's own process, in a process group of its own (so that it and what it starts
+    can be killed together, and a terminal's Ctrl-C reaches only the parent)."""
+    try:
+        os.setpgid(0, 0)
+    except OSError:
+        pass
+    _child(fn, job, conn)
+
+
+def map_timed(fn, jobs: list, workers: int, crash_row: Callable[[Any, str], dict],
+              timeout: float | None = None,
+              progress: Callable[[int], None] | None = None) -> tuple[list, int | None]:
+    """``[fn(job) for job in jobs]``, each job in a process of its own, ``workers`` at a
+    time: a job whose process dies, or (with ``timeout``) gives no result within ``timeout``
+    seconds, is ``crash_row(job, why)`` (its process group killed). SIGINT/SIGTERM
+    (KeyboardInterrupt) kill the running jobs: every job not finished is then
+    ``crash_row(job, "not finished: ...")``. Returns ``(rows, signal)``: the rows in order,
+    and the signal that stopped the jobs (None: none did)."""
+    import multiprocessing
+    import signal as _signal
+    from multiprocessing.connection import wait
+
+    from . import signals
+    from .isolate import _describe
+
+    ctx = multiprocessing.get_context()
+    out: list = [None] * len(jobs)
+    pending = list(range(len(jobs)))
+    running: dict[int, tuple] = {}
+    stopped = None
+
+    def end(i: int, row) -> None:
+        p, r, _ = running.pop(i)
+        for kill in (lambda: os.killpg(p.pid, _signal.SIGKILL), p.kill):
+            try:
+                kill()
+            except (OSError, ValueError):
+                pass
+        p.join(5)
+        r.close()
+        out[i] = row
+        if progress:
+            progress(1)
+
+    try:
+        while pending or running:
+            while pending and len(running) < max(1, workers):
+                i = pending.pop(0)
+                r, w = ctx.Pipe(duplex=False)
+                p = ctx.Process(target=_child_alone, args=(fn, jobs[i], w), daemon=True)
+                p.start()
+                w.close()
+                running[i] = (p, r, time.monotonic())
+            wait([x[1] for x in running.values()] + [x[0].sentinel for x in running.values()],
+                 timeout=0.2)
+            now = time.monotonic()
+            for i, (p, r, t0) in list(running.items()):
+                if r.poll():
+                    try:
+                        kind, value = r.recv()
+                    except (EOFError, OSError):
+                        kind, value = None, None
+                    if kind == "ok":
+                        end(i, value)
+                    elif kind == "raised":
+                        end(i, crash_row(jobs[i], value))
+                    else:
+                        p.join(2)
+                        end(i, crash_row(jobs[i], "the run's process died: "
+                                         f"{_describe(p.exitcode)}"))
+                elif not p.is_alive():
+                    end(i, crash_row(jobs[i], f"the run's process died: "
+                                     f"{_describe(p.exitcode)}"))
+                elif timeout is not None and now - t0 > timeout:
+                    end(i, crash_row(jobs[i], f"no result within --timeout {timeout:g} s "
+                                     "(killed; a hang?)"))
+    except KeyboardInterrupt:
+        stopped = signals.received() or _signal.SIGINT
+        name = _signal.Signals(stopped).name
+        for i in list(running):
+            end(i, crash_row(jobs[i], f"not finished: the sweep was stopped by {name}"))
+        for i in pending:
+            out[i] = crash_row(jobs[i], f"not run: the sweep was stopped by {name}")
+    return out, stopped
+
+
 def map_contained(fn, jobs: list, workers: int, crash_row: Callable[[Any, str], dict],
-                  progress: Callable[[int], None] | None = None, executor=None) -> list:
+                  progress: Callable[[int], None] | None = None, executor=None,
+                  stopped: dict | None = None) -> list:
     """``[fn(job) for job in jobs]`` in worker processes, in order, where a job that kills
     its worker (a segfault or ``exit()`` inside an FMU) gives ``crash_row(job, why)`` and the
     other jobs complete. A dead worker breaks the whole pool without saying which job did
@@ -142,6 +230,26 @@ def map_contained(fn, jobs: list, workers: int, crash_row: Callable[[Any, str], 
                 out[i] = crash_row(jobs[i], f"{type(e).__name__}: {e}")
             if progress:
                 progress(1)
+    except KeyboardInterrupt:  # SIGINT/SIGTERM: the finished jobs stay, the others end now
+        if stopped is None or not own:
+            raise
+        import signal as _signal
+
+        from . import signals
+
+        stopped["signal"] = signals.received() or _signal.SIGINT
+        name = _signal.Signals(stopped["signal"]).name
+        for p in list(getattr(ex, "_processes", {}).values()):  # a hanging one among them
+            try:
+                p.kill()
+            except (OSError, ValueError):
+                pass
+        ex.shutdown(wait=False, cancel_futures=True)
+        own = False
+        for i in range(len(jobs)):
+            if out[i] is None:
+                out[i] = crash_row(jobs[i], f"not finished: the sweep was stopped by {name}")
+        return out
     finally:
         if own:
             ex.shutdown(wait=True, cancel_futures=True)

@@ -28,7 +28,7 @@ import numpy as np
 import pandas as pd
 
 from .errors import DiagramError
-from .search import map_contained, probe
+from .search import map_contained, map_timed, probe
 from .yamlio import LList, LMap, load_file
 
 SWEEP_KEYS = ("diagrams", "set", "grid", "runs", "metrics")
@@ -160,15 +160,20 @@ def sweep_jobs(doc, path: str, base: str) -> tuple[list[tuple], list[str]]:
 
 
 def run_sweep(path: str, workers: int | None = None, scheduler: str | None = None,
-              progress=None, engine: str | None = None) -> pd.DataFrame:
+              progress=None, engine: str | None = None,
+              timeout: float | None = None) -> pd.DataFrame:
     """Run every job of a sweep file; one row per run, in the file's order. ``engine``: as
     for ``search.probe`` (``best``: each worker compiles a diagram's loop once, or loads it
-    from the cache, and reuses it for every parameter set)."""
-    return run_jobs(load_sweep(path)[0], workers, scheduler, progress, engine)
+    from the cache, and reuses it for every parameter set). ``timeout``: seconds one run
+    may take (each run then has a process of its own, killed at the timeout: an ``error``
+    row). SIGINT/SIGTERM stop a local sweep with the finished rows kept: the others are
+    ``error`` rows and ``df.attrs["stopped"]`` is the signal's number."""
+    return run_jobs(load_sweep(path)[0], workers, scheduler, progress, engine, timeout)
 
 
 def run_jobs(jobs: list[tuple], workers: int | None = None, scheduler: str | None = None,
-             progress=None, engine: str | None = None) -> pd.DataFrame:
+             progress=None, engine: str | None = None,
+             timeout: float | None = None) -> pd.DataFrame:
     """Run the jobs of :func:`sweep_jobs` (see :func:`run_sweep`)."""
     jobs = [j + (engine,) for j in jobs]
     t0 = time.perf_counter()
@@ -198,7 +203,15 @@ def run_jobs(jobs: list[tuple], workers: int | None = None, scheduler: str | Non
                     progress(1)
     else:
         n = max(1, workers or os.cpu_count() or 1)
-        rows = map_contained(_run_one, jobs, n, _crash_row, progress=progress)
+        stopped: dict = {}
+        if timeout is not None:
+            rows, stopped["signal"] = map_timed(_run_one, jobs, n, _crash_row, timeout,
+                                                progress=progress)
+        else:
+            rows = map_contained(_run_one, jobs, n, _crash_row, progress=progress,
+                                 stopped=stopped)
     df = pd.DataFrame(rows)
     df.attrs["wall_s"] = time.perf_counter() - t0
+    if not scheduler and stopped.get("signal"):
+        df.attrs["stopped"] = int(stopped["signal"])
     return df
