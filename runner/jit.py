@@ -260,6 +260,12 @@ def address(fn: Callable, which: str) -> int:
     _DIGESTS[id(fn)] = (fn, dkey)
     why = cache_refused()
     folder = os.path.join(cache_dir(), "kernels", dkey)
+    if why is None and os.path.isdir(folder):
+        bad = _entry_mismatch(folder)
+        if bad is not None:  # planted, corrupt or half-written: never loaded (unpickled)
+            shutil.rmtree(folder, ignore_errors=True)
+            notes.append(f"the cached kernel {fn.__module__}.{fn.__qualname__} {bad}; "
+                         "deleted it and compiled it again")
     for attempt in (0, 1):
         try:
             with warnings.catch_warnings():
@@ -281,9 +287,67 @@ def address(fn: Callable, which: str) -> int:
     addr = int(cres.library.get_pointer_to_function(cres.fndesc.llvm_func_name))
     _DONE[key] = (addr, disp)
     hits = sum(disp.stats.cache_hits.values())
+    if why is None and not hits and os.path.isdir(folder):
+        _seal(folder)  # the entry numba just wrote: its files' hashes, checked before use
     stats["loaded" if hits else "compiled"] += 1
     stats["seconds"] += time.perf_counter() - t0
     return addr
+
+
+SEAL = "legcosim.sha256"  # in each kernel's cache folder: "SHA-256  name" per file
+
+
+def _entry_files(folder: str) -> dict[str, str]:
+    """The SHA-256 of every file of a kernel's cache folder but the seal (relative names)."""
+    out = {}
+    for root, _dirs, files in os.walk(folder):
+        for f in files:
+            rel = os.path.relpath(os.path.join(root, f), folder)
+            if rel == SEAL or f.startswith(".tmp-"):
+                continue
+            h = hashlib.sha256()
+            with open(os.path.join(root, f), "rb") as fh:
+                for block in iter(lambda: fh.read(1 << 20), b""):
+                    h.update(block)
+            out[rel] = h.hexdigest()
+    return out
+
+
+def _seal(folder: str) -> None:
+    """Record the hashes of the files numba wrote into ``folder`` (atomically: a
+    concurrent run sealing the same entry writes the same text or, if numba's bytes
+    differ, the later seal wins and the other's files fail the check and are rebuilt)."""
+    from .files import atomic_write
+
+    try:
+        files = _entry_files(folder)
+        text = "".join(f"{h}  {n}\n" for n, h in sorted(files.items()))
+        def write(path: str) -> None:
+            with open(path, "w") as fh:
+                fh.write(text)
+
+        atomic_write(os.path.join(folder, SEAL), write)
+    except OSError:
+        pass  # an unsealed entry is rebuilt by the next run: slower, never wrong
+
+
+def _entry_mismatch(folder: str) -> str | None:
+    """Why the cache entry ``folder`` is not used (None: every file is the one its seal
+    records)."""
+    try:
+        with open(os.path.join(folder, SEAL)) as f:
+            sealed = dict(reversed(ln.rstrip("\n").split("  ", 1)) for ln in f if ln.strip())
+    except FileNotFoundError:
+        return "had no record of its files' hashes"
+    except (OSError, ValueError, UnicodeDecodeError):
+        return "had an unreadable record of its files' hashes"
+    try:
+        files = _entry_files(folder)
+    except OSError as e:
+        return f"could not be read ({e.strerror})"
+    if files != sealed:
+        return "did not match the hashes recorded when it was written"
+    return None
 
 
 def known(fn: Callable) -> bool:

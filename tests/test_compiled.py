@@ -243,8 +243,8 @@ def test_a_corrupt_cache_entry_is_rebuilt_and_a_shared_cache_folder_refused(own,
     assert files
     for f in files:
         f.write_bytes(f.read_bytes()[:7])  # truncated (a full disk, a kill while writing)
-    out = run()
-    assert out.startswith("1 0") and "unreadable" in out and "compiled it again" in out
+    out = run()  # the seal (the files' SHA-256) no longer matches: never handed to numba
+    assert out.startswith("1 0") and "did not match" in out and "compiled it again" in out
     assert run().startswith("0 1")  # rebuilt: loaded again
     cache.chmod(0o777)
     try:
@@ -252,3 +252,58 @@ def test_a_corrupt_cache_entry_is_rebuilt_and_a_shared_cache_folder_refused(own,
         assert out.startswith("1 0") and "writable by other users" in out
     finally:
         cache.chmod(0o700)
+
+
+def test_a_planted_or_altered_cache_entry_is_never_loaded(own, tmp_path):
+    """Each kernel's cache folder carries the SHA-256 of its files, written when numba wrote
+    them and checked before numba reads (unpickles) anything: an index replaced by a pickle
+    that runs code, an entry altered to compute something else or a file added beside it is
+    deleted and compiled again, with one line; the result is the kernel's own."""
+    import pickle
+    import subprocess
+
+    script = textwrap.dedent(f'''
+        import sys
+        import numpy as np
+        sys.path.insert(0, {str(tmp_path)!r})
+        from legcosim.runner import jit
+        import own_blocks_mod as m
+        jit.address(m.leak_update, "update")
+        s = np.array([1.0]); p = np.array([2.0, 0.25]); u = np.array([3.0])
+        jit._DONE[(id(m.leak_update), "update")][1](p, s, u, 0.0)  # the compiled kernel
+        assert s[0] == 0.25 * 1.0 + 0.75 * 3.0 / 2.0, s  # e x + (1 - e) u / a
+        print(jit.stats["compiled"], jit.stats["loaded"], "|".join(jit.notes))
+    ''')
+    run = lambda: subprocess.run([sys.executable, "-c", script], check=True,  # noqa: E731
+                                 capture_output=True, text=True, cwd=tmp_path).stdout.strip()
+    assert run().startswith("1 0")
+    folder = next((tmp_path / "cache" / "kernels").iterdir())
+    assert (folder / jit.SEAL).exists()
+    assert run().startswith("0 1")  # sealed: loaded
+
+    class Plant:
+        def __reduce__(self):
+            return (__import__("os").mkdir, (str(tmp_path / "PWNED"),))
+
+    index = next(folder.glob("*.nbi"))
+    index.write_bytes(pickle.dumps(Plant()))  # under the name numba would load
+    out = run()
+    assert out.startswith("1 0") and "did not match the hashes" in out, out
+    assert not (tmp_path / "PWNED").exists()
+    assert run().startswith("0 1")  # the rebuilt entry is sealed again
+
+    data = next(folder.glob("*.nbc"))
+    b = bytearray(data.read_bytes())
+    b[len(b) // 2] ^= 0xFF  # something else than what was compiled
+    data.write_bytes(bytes(b))
+    out = run()
+    assert out.startswith("1 0") and "compiled it again" in out, out
+
+    (folder / "extra.py").write_text("raise SystemExit('planted')\n")  # a file added
+    out = run()
+    assert out.startswith("1 0") and "did not match" in out, out
+    assert not (folder / "extra.py").exists()
+
+    (folder / jit.SEAL).unlink()  # an entry without its record (a kill before the seal)
+    out = run()
+    assert out.startswith("1 0") and "had no record" in out, out
