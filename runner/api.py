@@ -163,8 +163,12 @@ def run_loaded(loaded: _diagram.Loaded, out: str | None = None, force: bool = Fa
                                            on_chunk=stream, keep=keep)
                 stream.finish(result.columns)
         except WriteError as e:
-            why = getattr(e.cause, "strerror", None) or str(e.cause)
-            raise DiagramError(f"--out {out}: cannot write the traces: {why}", CL) from None
+            from .files import write_problem
+
+            kept = ("the rows streamed so far stay in it, marked incomplete" if stream.started
+                    else "it is unchanged")
+            why = write_problem(e.cause, os.path.join(folder.shown, "traces.parquet"))
+            raise DiagramError(f"--out {out}: {why}; {kept}", CL) from None
         result.info["trace_s"] = stream.hook_s
         meta = run_meta(loaded, result)
         folder.publish(lambda d: finish_files(d, meta, result.columns, stream.rows, csv=csv))

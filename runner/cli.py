@@ -521,8 +521,14 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     from . import cli_exit
 
-    status = _main(argv)
-    cli_exit.report(status)  # in the observed child of `legcosim run`: an end it chose
+    status = 1  # what Python exits with on an uncaught exception (a bug: its traceback)
+    try:
+        status = _main(argv)
+    except SystemExit as e:
+        status = e.code if isinstance(e.code, int) else (0 if e.code is None else 1)
+        raise
+    finally:
+        cli_exit.report(status)  # in the observed child of `legcosim run`: an end it chose
     return status
 
 

@@ -224,7 +224,8 @@ def observed(body, out: str, label: str, enabled: bool = True) -> int:
     if said and said.lstrip("-").isdigit() and int(said) == code:
         return code  # an end the child chose (a status it reported)
     how = (f"was killed by {_signame(-code)}" if code < 0 else
-           f"ended with status {code} (native code calling _exit()?)")
+           f"ended with status {code}" + (" (native code calling _exit()?)" if code == 0
+                                          else ""))
     try:
         kept = mark_unfinished(out, pid, f"the legcosim process running the run {how} "
                                "before its end", label)

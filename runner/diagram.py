@@ -34,7 +34,7 @@ from .errors import DiagramError
 from . import includes, units
 from .expr import ExprError, evaluate
 from .merge import Merged, Where, read
-from .yamlio import LMap, _Loader
+from .yamlio import INT64_MAX, INT64_MIN, LMap, _Loader
 
 from .schema import BLOCK_META  # noqa: E402 - the keys of a block that are no parameters
 MAX_TICKS = 10 ** 12  # steps per run (or per sample period): integer time stays exact
@@ -114,7 +114,12 @@ class _Resolver:
             if s.startswith("$"):
                 return self.lookup(s[1:].strip())
             if s.startswith("="):
-                return evaluate(s[1:], self.lookup)
+                out = evaluate(s[1:], self.lookup)
+                if isinstance(out, int) and not isinstance(out, bool) and \
+                        not INT64_MIN <= out <= INT64_MAX:  # as a YAML integer (yamlio)
+                    raise ExprError(f"the value {out} is outside the 64-bit integer range "
+                                    "(+-9.2e18); write a float if that is what is meant")
+                return out
             return v
         if isinstance(v, list):
             return [self.value(x) for x in v]
@@ -132,6 +137,11 @@ def _parse_set(item: str) -> tuple[str, Any]:
         value = yaml.load(val, Loader=_Loader) if val.strip() else ""  # noqa: S506 - safe
     except yaml.YAMLError:
         raise DiagramError("cannot parse the value", f"--set {item}") from None
+    if isinstance(value, int) and not isinstance(value, bool) and \
+            not INT64_MIN <= value <= INT64_MAX:
+        raise DiagramError(f"integer {value} is outside the 64-bit range (+-9.2e18); write a "
+                           f"float ({float(value):.6g}) if that is what is meant",
+                           f"--set {item}")
     return key, value
 
 

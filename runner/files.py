@@ -51,3 +51,17 @@ def fsync_dir(path: str) -> None:
         pass
     finally:
         os.close(fd)
+
+
+def write_problem(e: BaseException, path: str) -> str:
+    """What went wrong writing ``path`` (the file the error names, when it names one), as
+    a phrase: a full disk (or quota) says so plainly, as ``no space left on the device
+    writing FILE``."""
+    import errno
+
+    name = getattr(e, "filename", None) or path
+    code = getattr(e, "errno", None)
+    text = getattr(e, "strerror", None) or str(e)
+    if code in (errno.ENOSPC, errno.EDQUOT) or "No space left on device" in str(e):
+        return f"no space left on the device writing {name}"
+    return f"cannot write {name}: {text}"

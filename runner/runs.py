@@ -161,7 +161,8 @@ def _listed(meta: dict) -> dict:
 
 
 def _read_meta(run: str, meta_p: str) -> dict:
-    """The run folder's ``run.json`` (a mapping); a DiagramError when it cannot be read."""
+    """The run folder's ``run.json`` (a mapping, checked against :data:`META_SCHEMA`); a
+    DiagramError when it cannot be read or a field has the wrong type."""
     try:
         with open(meta_p) as f:
             meta = json.load(f)
@@ -170,7 +171,73 @@ def _read_meta(run: str, meta_p: str) -> dict:
     except (ValueError, OSError) as e:
         raise DiagramError(f"run.json is unreadable ({e}); the folder is not a complete run",
                            run) from None
+    bad = check_meta(meta)
+    if bad is not None:
+        raise DiagramError(f"run.json: {bad}; the folder is not a run legcosim wrote as it "
+                           "is now", run)
     return meta
+
+
+# -- the one schema of run.json, for every reader (compare, plot, export, the Python API) ----
+def _num(v) -> bool:  # a number, or a non-finite one as run.json writes it
+    return (isinstance(v, (int, float)) and not isinstance(v, bool)) or \
+        v in ("nan", "inf", "-inf")
+
+
+def _int(v) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool) and v >= 0
+
+
+def _str_map(v) -> bool:
+    return isinstance(v, dict) and all(isinstance(k, str) and isinstance(x, str)
+                                       for k, x in v.items())
+
+
+def _str_list(v) -> bool:
+    return isinstance(v, list) and all(isinstance(x, str) for x in v)
+
+
+def _files(v) -> bool:
+    return isinstance(v, list) and all(
+        isinstance(f, dict) and isinstance(f.get("name"), str) and _int(f.get("rows"))
+        and _int(f.get("bytes")) and isinstance(f.get("sha256"), str) for f in v)
+
+
+def _opt(check):
+    return lambda v: v is None or check(v)
+
+
+META_SCHEMA: dict = {  # field -> (check, what it must be); fields not named are free
+    "status": (lambda v: isinstance(v, str), "a text"),
+    "diagram": (lambda v: isinstance(v, str), "a text"),
+    "t_end": (_num, "a number"), "step": (_num, "a number"), "log_step": (_num, "a number"),
+    "log_every": (_int, "a whole number >= 0"), "ticks": (_int, "a whole number >= 0"),
+    "rows": (_int, "a whole number >= 0"), "parts": (_int, "a whole number >= 0"),
+    "versions": (_str_map, "a mapping of names to texts"),
+    "parameters": (lambda v: isinstance(v, dict), "a mapping"),
+    "units": (lambda v: isinstance(v, dict) and all(
+        isinstance(k, str) and (isinstance(x, str) or _str_list(x)) for k, x in v.items()),
+        "a mapping of signals to unit texts"),
+    "files": (_files, "a list of {name, rows, bytes, sha256}"),
+    "columns": (_str_list, "a list of texts"), "schedule": (_str_list, "a list of texts"),
+    "failed_at": (_opt(_num), "a number or null"), "t_flushed": (_opt(_num), "a number or null"),
+    "failed_block": (_opt(lambda v: isinstance(v, str)), "a text or null"),
+    "reason": (_opt(lambda v: isinstance(v, str)), "a text or null"),
+    "interrupted": (lambda v: isinstance(v, bool), "true or false"),
+    "wall_s": (_num, "a number"), "setup_s": (_num, "a number"),
+    "compile_s": (_num, "a number"), "process_s": (_num, "a number"),
+}
+
+
+def check_meta(meta: dict) -> str | None:
+    """The first field of a ``run.json`` (a mapping) whose value has the wrong type, said as
+    one phrase (None: every field is as :data:`META_SCHEMA` says)."""
+    for key, (check, what) in META_SCHEMA.items():
+        if key in meta and not check(meta[key]):
+            shown = json.dumps(meta[key])
+            shown = shown if len(shown) <= 40 else shown[:37] + "..."
+            return f"'{key}' must be {what}, not {shown}"
+    return None
 
 
 def _read_streamed(run: str, meta: dict, paths: list[str], allow_incomplete: bool,

@@ -212,8 +212,10 @@ class RunFolder:
             try:
                 write(self.staging)
             except OSError as e:
-                raise DiagramError(f"--out {self.shown}: cannot write the run: "
-                                   f"{e.strerror or e}; {self.shown} is unchanged", CL) from None
+                from .files import write_problem
+
+                raise DiagramError(f"--out {self.shown}: {write_problem(e, 'the run')}; "
+                                   f"{self.shown} is unchanged", CL) from None
             try:
                 self._check_target()
             except DiagramError as e:

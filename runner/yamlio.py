@@ -87,7 +87,15 @@ def _convert(node, loader: "_Loader", file: str, budget: list):
             seq.lines.append(item.start_mark.line + 1)
             seq.append(_convert(item, loader, file, budget))
         return seq
-    return loader.construct_object(node, deep=True)
+    value = loader.construct_object(node, deep=True)
+    if isinstance(value, int) and not isinstance(value, bool) and \
+            not INT64_MIN <= value <= INT64_MAX:  # numpy and the compiled loop would wrap it
+        raise DiagramError(f"integer {value} is outside the 64-bit range (+-9.2e18); write "
+                           f"a float ({float(value):.6g}) if that is what is meant", file, line)
+    return value
+
+
+INT64_MIN, INT64_MAX = -(2 ** 63), 2 ** 63 - 1
 
 
 # the usual slips, said plainly before PyYAML's own words

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import json
 import os
+import re
+import shutil
 import subprocess
 import sys
 
@@ -16,6 +18,7 @@ import pytest
 
 from legcosim.runner import store
 from legcosim.runner.cli import main
+from legcosim.runner.errors import DiagramError
 
 from ._cli import one_line
 from ._texts import lag_step
@@ -145,3 +148,53 @@ def test_a_previous_run_moved_aside_comes_back_when_nothing_was_staged(diag, tmp
     assert "already holds a run" in one_line(capsys)
     assert snapshot(out) == previous
     assert [f for f in os.listdir(tmp_path) if f.startswith(".")] == []
+
+
+def test_a_full_disk_says_so_and_keeps_the_earlier_run(diag, tmp_path, capsys, monkeypatch):
+    from legcosim.runner import tracewriter
+
+    out = tmp_path / "r"
+    assert main(["run", diag, "--out", str(out), "-q"]) == 0
+    previous = snapshot(out)
+
+    def full(*a, **k):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(tracewriter, "_table", full)
+    assert main(["run", diag, "--out", str(out), "-q", "--force"]) == 2
+    line = one_line(capsys)
+    assert f"no space left on the device writing {out}/traces.parquet; it is unchanged" in line
+    assert snapshot(out) == previous
+    assert [f for f in os.listdir(tmp_path) if f.startswith(".")] == []
+
+
+@pytest.mark.parametrize("field,value,said", [
+    ("units", "V", "'units' must be a mapping of signals to unit texts, not \"V\""),
+    ("t_end", [1, 2], "'t_end' must be a number, not [1, 2]"),
+    ("files", "x", "'files' must be a list of {name, rows, bytes, sha256}"),
+    ("files", [{"name": "traces.parquet"}], "'files' must be a list"),
+    ("rows", "11", "'rows' must be a whole number >= 0"),
+    ("columns", 5, "'columns' must be a list of texts"),
+    ("status", ["ok"], "'status' must be a text"),
+])
+def test_every_reader_checks_run_json_against_one_schema(diag, tmp_path, capsys, field, value,
+                                                         said):
+    import legcosim
+
+    out = tmp_path / "r"
+    assert main(["run", diag, "--out", str(out), "-q"]) == 0
+    good = tmp_path / "good"
+    shutil.copytree(out, good)
+    meta = json.loads((out / "run.json").read_text())
+    meta[field] = value
+    (out / "run.json").write_text(json.dumps(meta))
+    capsys.readouterr()
+    for argv in (["compare", str(out), str(good)], ["compare", str(good), str(out)],
+                 ["plot", str(out), "--signals", "lag.y", "-o", str(tmp_path / "p.png")],
+                 ["export", str(out), "--csv", "-o", str(tmp_path / "x.csv")]):
+        assert main(argv) == 2, argv
+        line = one_line(capsys)
+        assert line.startswith(f"{out}: run.json: {said}"), line
+    with pytest.raises(DiagramError, match="run.json: " + re.escape(said)):
+        legcosim.read(str(out))
+    assert not (tmp_path / "p.png").exists() and not (tmp_path / "x.csv").exists()

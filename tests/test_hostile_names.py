@@ -178,3 +178,42 @@ def test_fuzzed_names_run_with_their_wiring_or_are_refused_in_one_line(tmp_path,
     finally:
         assert listing(here) == []
         path.unlink()
+
+
+# -- numbers: checked once, at load time, the same for both engines ---------------------------
+@pytest.mark.parametrize("engine", ["python", "compiled"])
+@pytest.mark.parametrize("value,argv,said", [
+    ("100000000000000000000", [], "d.yaml:4: integer 100000000000000000000 is outside the "
+                                  "64-bit range"),
+    ("2.0", ["--set", "g.K=-9223372036854775809"], "--set g.K=-9223372036854775809: integer "
+                                                   "-9223372036854775809 is outside the 64-bit"),
+    ("'= 10**19'", [], "d.yaml:4: block 'g': parameter 'K': the value 10000000000000000000 "
+                       "is outside the 64-bit integer range"),
+    ("'= (-1)**0.5'", [], "d.yaml:4: block 'g' (gain): parameter 'K' must be a number"),
+    (".nan", [], "d.yaml:4: block 'g' (gain): parameter 'K' must be finite, got nan"),
+    ("-.inf", [], "d.yaml:4: block 'g' (gain): parameter 'K' must be finite, got -inf"),
+])
+def test_numbers_a_block_cannot_take_are_one_line_under_both_engines(tmp_path, engine, value,
+                                                                      argv, said):
+    (tmp_path / "d.yaml").write_text("simulation: {t_end: 0.003, step: 1.0e-3}\nblocks:\n"
+                                     "  c: {type: constant, value: 1.0}\n"
+                                     f"  g: {{type: gain, K: {value}}}\n"
+                                     "connections: [c.y -> g.u]\n")
+    r = subprocess.run([EXE, "run", "d.yaml", "--engine", engine, "--out", "o", *argv],
+                       cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2, r.stderr
+    assert r.stderr.count("\n") == 1 and r.stderr.startswith(said), r.stderr
+    assert sorted(os.listdir(tmp_path)) == ["d.yaml"]
+
+
+def test_the_largest_int64_still_loads_and_both_engines_agree(tmp_path):
+    (tmp_path / "d.yaml").write_text("simulation: {t_end: 0.003, step: 1.0e-3}\nblocks:\n"
+                                     "  c: {type: constant, value: 1.0}\n"
+                                     "  g: {type: gain, K: 9223372036854775807}\n"
+                                     "connections: [c.y -> g.u]\n")
+    ys = []
+    for engine in ("python", "compiled"):
+        ld = diagram.load(str(tmp_path / "d.yaml"))
+        res = ld.system.run(engine=engine)
+        ys.append(res.table[:, list(res.columns).index("g.y")])
+    assert np.array_equal(ys[0], ys[1]) and ys[0][0] == float(2 ** 63 - 1)

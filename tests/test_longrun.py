@@ -264,6 +264,6 @@ def test_a_trace_file_that_cannot_be_written_is_one_line(tmp_path, capsys, monke
     monkeypatch.setattr(tracewriter, "_table", full)
     out = tmp_path / "r"
     assert main(["run", str(d), "--out", str(out), "-q"]) == 2
-    assert one_line(capsys) == (f"<command line>: --out {out}: cannot write the traces: No "
-                                "space left on device")
+    assert one_line(capsys) == (f"<command line>: --out {out}: no space left on the device "
+                                f"writing {out}/traces.parquet; it is unchanged")
     assert not out.exists() and [f for f in os.listdir(tmp_path) if f.startswith(".")] == []

@@ -128,7 +128,8 @@ def test_unwritable_meta_leaves_no_half_run(tmp_path):
     class Bad:  # json cannot write it: the publish fails before anything is renamed
         def __repr__(self):
             raise OSError(28, "No space left on device")
-    with pytest.raises(DiagramError, match="cannot write the run: No space left on device"):
+    with pytest.raises(DiagramError, match="no space left on the device writing the run; "
+                       ".* is unchanged"):
         store.write_run(str(out), pd.DataFrame({"time": [0.0, 1.0], "x": [5.0, 6.0]}),
                         {"status": "ok", "p": Bad()}, force=True)
     assert {f: (out / f).read_bytes() for f in os.listdir(out)} == before
