@@ -4,6 +4,7 @@ compile, NaN, state, the per-function cache)."""
 from __future__ import annotations
 
 import math
+import os
 import sys
 import textwrap
 
@@ -252,6 +253,13 @@ def test_a_corrupt_cache_entry_is_rebuilt_and_a_shared_cache_folder_refused(own,
         assert out.startswith("1 0") and "writable by other users" in out
     finally:
         cache.chmod(0o700)
+    if hasattr(os, "geteuid") and os.geteuid() == 0:  # (only root can give a folder away)
+        os.chown(cache, 65534, -1)
+        try:
+            out = run()
+            assert out.startswith("1 0") and "belongs to another user" in out
+        finally:
+            os.chown(cache, 0, -1)
 
 
 def test_a_planted_or_altered_cache_entry_is_never_loaded(own, tmp_path):
