@@ -315,3 +315,34 @@ def test_a_planted_or_altered_cache_entry_is_never_loaded(own, tmp_path):
     (folder / jit.SEAL).unlink()  # an entry without its record (a kill before the seal)
     out = run()
     assert out.startswith("1 0") and "had no record" in out, out
+
+
+def test_concurrent_runs_filling_one_cache_entry_are_safe(own, tmp_path):
+    """Two processes compile the same kernel into a cold cache at once; both get the
+    kernel's own result, and a third finds one whole entry (loads it, or, if the two wrote
+    different bytes, rebuilds it with one line): never a hang, an error or a wrong value."""
+    import subprocess
+
+    script = textwrap.dedent(f'''
+        import sys
+        import numpy as np
+        sys.path.insert(0, {str(tmp_path)!r})
+        from legcosim.runner import jit
+        import own_blocks_mod as m
+        jit.address(m.leak_update, "update")
+        s = np.array([1.0]); p = np.array([2.0, 0.25]); u = np.array([3.0])
+        jit._DONE[(id(m.leak_update), "update")][1](p, s, u, 0.0)
+        assert s[0] == 1.375, s
+        print(jit.stats["compiled"], jit.stats["loaded"], "|".join(jit.notes))
+    ''')
+    start = lambda: subprocess.Popen([sys.executable, "-c", script],  # noqa: E731
+                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    a, b = start(), start()
+    for p in (a, b):
+        out, err = p.communicate(timeout=300)
+        assert p.returncode == 0, err
+        assert out.split()[:2] in (["1", "0"], ["0", "1"]), out
+    c = start()
+    out, err = c.communicate(timeout=300)
+    assert c.returncode == 0, err
+    assert out.startswith("0 1") or (out.startswith("1 0") and "compiled it again" in out), out
