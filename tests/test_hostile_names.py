@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import yaml
-from hypothesis import HealthCheck, given, seed, settings
+from hypothesis import HealthCheck, given, note, seed, settings
 from hypothesis import strategies as st
 
 from legcosim.runner import diagram
@@ -144,6 +144,7 @@ def q(text: str) -> str:
 def test_fuzzed_names_run_with_their_wiring_or_are_refused_in_one_line(tmp_path, monkeypatch,
                                                                        case):
     a, b, port, stem = case
+    note(f"fuzz seed {FUZZ_SEED}: @seed({FUZZ_SEED}) on this test replays these examples")
     here = tmp_path / "cwd"
     here.mkdir(exist_ok=True)
     monkeypatch.chdir(here)  # a name that ran as code would leave something here
