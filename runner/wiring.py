@@ -64,7 +64,7 @@ def parse_endpoint(text: str) -> Endpoint:
         sel = int(a)
     elif text.rstrip().endswith("]"):
         raise ValueError(f"'{text}': empty index")
-    return Endpoint(blk, port.strip(), sel)
+    return Endpoint(blk, port, sel)  # as written: a port is the name its block declares
 
 
 def topological_order(names: list[str], deps: dict[str, list[str]]) -> list[str]:

@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import yaml
-from hypothesis import HealthCheck, given, note, seed, settings
+from hypothesis import HealthCheck, example, given, note, seed, settings
 from hypothesis import strategies as st
 
 from legcosim.runner import diagram
@@ -141,6 +141,9 @@ def q(text: str) -> str:
 @settings(max_examples=2000, deadline=None, database=None, print_blob=True,
           suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 @given(named_diagrams())
+@example(("motor", "motor", "\ry", "d"))  # a port with a control character: not port y
+@example(("motor", "ｍotor", "y", "d"))
+@example(("a\n", "b", "y", f"a\n{PWN}\n#"))
 def test_fuzzed_names_run_with_their_wiring_or_are_refused_in_one_line(tmp_path, monkeypatch,
                                                                        case):
     a, b, port, stem = case
