@@ -14,7 +14,7 @@ import signal
 import sys
 import time
 
-from .errors import DiagramError
+from .errors import DiagramError, one_line
 
 EXIT_OK, EXIT_FAILED, EXIT_INVALID, EXIT_INTERRUPTED = 0, 1, 2, 130
 
@@ -80,10 +80,19 @@ def native_stdout_to_stderr():
 
 
 def _cmd_run(a) -> int:
-    from . import api
+    from . import cli_exit
 
     if a.out is None:
         a.out = _default_out(a.diagram)
+    # the `legcosim` command runs in a child it observes: native code that ends the process
+    # (_exit(), a crash) is reported as a failed run with its folder marked incomplete
+    return cli_exit.observed(lambda: _run(a), a.out, a.diagram,
+                             enabled=getattr(a, "observe", False))
+
+
+def _run(a) -> int:
+    from . import api
+
     prog = _Progress(not a.quiet)
     import faulthandler
 
@@ -102,7 +111,7 @@ def _cmd_run(a) -> int:
     finally:
         prog.close()
     rt = loaded.t_end / res.wall_s if res.wall_s > 0 else float("inf")
-    where = f" -> {a.out}" if a.out else ""
+    where = f" -> {one_line(a.out)}" if a.out else ""
     slow = res.info.get("interpreted") if res.info.get("engine") == "compiled" else None
     if slow and not a.quiet:
         print("note: ran in Python inside the compiled loop: " + "; ".join(
@@ -127,7 +136,8 @@ def _cmd_run(a) -> int:
         return EXIT_OK
     if res.status != "ok":
         blk = f"block '{res.failed_block}'" if res.failed_block else "the run"
-        print(f"{a.diagram}: run failed at t = {res.failed_at:.6g} s in {blk}: {res.reason}"
+        print(f"{one_line(a.diagram)}: run failed at t = {res.failed_at:.6g} s in {blk}: "
+              f"{one_line(str(res.reason))}"
               f"{where}", file=sys.stderr)
         if a.debug and res.traceback:
             print(res.traceback, end="", file=sys.stderr)
@@ -160,7 +170,7 @@ def _cmd_validate(a) -> int:
     with strict_fmus(a.strict):
         loaded = diagram.load(a.diagram, overrides=a.set or ())
     n = len(loaded.system.blocks)
-    print(f"{a.diagram}: ok ({n} blocks, {len(loaded.system.connections)} connections)")
+    print(f"{one_line(a.diagram)}: ok ({n} blocks, {len(loaded.system.connections)} connections)")
     if a.schedule:
         print("execution order (outputs each tick in this order, then the state updates):")
         for i, r in enumerate(loaded.system.schedule()):
@@ -425,8 +435,11 @@ def _cmd_sweep(a) -> int:
             bar = tqdm(total=len(jobs), unit="run", leave=False)
         try:
             with native_stdout_to_stderr():
+                if a.timeout is not None and a.scheduler:
+                    raise DiagramError("--timeout: only with local workers (not with "
+                                       "--scheduler)", "<command line>")
                 df = sweep.run_sweep(a.sweep, workers=a.workers, scheduler=a.scheduler,
-                                     engine=a.engine,
+                                     engine=a.engine, timeout=a.timeout,
                                      progress=bar.update if bar else None)
         finally:
             if bar:
@@ -449,6 +462,11 @@ def _cmd_sweep(a) -> int:
             print(f"error in run {i} ({params}): {row.get('error', '')}")
     print(f"{len(df)} runs: {len(df) - n_bad} ok, {n_bad - n_err} failed, {n_err} errors"
           + (f" -> {a.out}" if a.out else ""))
+    stopped = df.attrs.get("stopped")
+    if stopped:  # every finished run is in the table; the others are error rows
+        print(f"stopped by {signal.Signals(stopped).name}: the finished runs are kept"
+              + (f" in {a.out}" if a.out else ""), file=sys.stderr)
+        return 128 + int(stopped)
     return EXIT_FAILED if n_err else EXIT_OK
 
 
@@ -525,10 +543,25 @@ def _one_line_warnings() -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from . import cli_exit
+
+    status = 1  # what Python exits with on an uncaught exception (a bug: its traceback)
+    try:
+        status = _main(argv)
+    except SystemExit as e:
+        status = e.code if isinstance(e.code, int) else (0 if e.code is None else 1)
+        raise
+    finally:
+        cli_exit.report(status)  # in the observed child of `legcosim run`: an end it chose
+    return status
+
+
+def _main(argv: list[str] | None) -> int:
     from . import signals
 
     parser = build_parser()
     a = parser.parse_args(argv)
+    a.observe = argv is None  # the `legcosim` command itself (not main([...]) in a program)
     if a.cmd is None:  # bare `legcosim`: the usage with the list of commands
         parser.print_help(sys.stderr)
         return EXIT_INVALID

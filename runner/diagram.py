@@ -36,7 +36,7 @@ from .errors import DiagramError
 from . import includes, units
 from .expr import ExprError, evaluate
 from .merge import Merged, Where, read
-from .yamlio import LMap, _Loader
+from .yamlio import INT64_MAX, INT64_MIN, LMap, _Loader
 
 from .schema import BLOCK_META  # noqa: E402 - the keys of a block that are no parameters
 MAX_TICKS = 10 ** 12  # steps per run (or per sample period): integer time stays exact
@@ -123,7 +123,12 @@ class _Resolver:
             if s.startswith("$"):
                 return self.lookup(s[1:].strip())
             if s.startswith("="):
-                return evaluate(s[1:], self.lookup)
+                out = evaluate(s[1:], self.lookup)
+                if isinstance(out, int) and not isinstance(out, bool) and \
+                        not INT64_MIN <= out <= INT64_MAX:  # as a YAML integer (yamlio)
+                    raise ExprError(f"the value {out} is outside the 64-bit integer range "
+                                    "(+-9.2e18); write a float if that is what is meant")
+                return out
             return v
         if isinstance(v, list):
             return [self.value(x) for x in v]
@@ -141,6 +146,11 @@ def _parse_set(item: str) -> tuple[str, Any]:
         value = yaml.load(val, Loader=_Loader) if val.strip() else ""  # noqa: S506 - safe
     except yaml.YAMLError:
         raise DiagramError("cannot parse the value", f"--set {item}") from None
+    if isinstance(value, int) and not isinstance(value, bool) and \
+            not INT64_MIN <= value <= INT64_MAX:
+        raise DiagramError(f"integer {value} is outside the 64-bit range (+-9.2e18); write a "
+                           f"float ({float(value):.6g}) if that is what is meant",
+                           f"--set {item}")
     return key, value
 
 
@@ -410,7 +420,8 @@ def load(path: str, overrides: list[str] | tuple = (), t_end: float | None = Non
         src, _, dsts = text.partition("->")
         for dst in dsts.split(","):
             ends = (src.strip(), dst.strip())
-            if any(e.split(".")[0].strip() in failed for e in ends):
+            heads = {h(e.split(".")[0]) for e in ends for h in (str.strip, str.lstrip)}
+            if heads & failed:
                 continue  # a block already reported: its connections would only echo it
             wiring.append((*ends, w))
     import warnings
