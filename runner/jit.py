@@ -266,18 +266,14 @@ def address(fn: Callable, which: str) -> int:
     _DIGESTS[id(fn)] = (fn, dkey)
     why = cache_refused()
     folder = os.path.join(cache_dir(), "kernels", dkey)
-<<<<<<< HEAD
-    nrt, rebuilt = False, False  # without numba's reference counting when it compiles so
-    while True:
-=======
     if why is None and os.path.isdir(folder):
         bad = _entry_mismatch(folder)
         if bad is not None:  # planted, corrupt or half-written: never loaded (unpickled)
             shutil.rmtree(folder, ignore_errors=True)
             notes.append(f"the cached kernel {fn.__module__}.{fn.__qualname__} {bad}; "
                          "deleted it and compiled it again")
-    for attempt in (0, 1):
->>>>>>> s29-sec
+    nrt, rebuilt = False, False  # without numba's reference counting when it compiles so
+    while True:
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", numba.NumbaWarning)  # (one it cannot cache)
