@@ -419,7 +419,7 @@ def load(path: str, overrides: list[str] | tuple = (), t_end: float | None = Non
             continue
         src, _, dsts = text.partition("->")
         for dst in dsts.split(","):
-            ends = (src.strip(), dst.strip())
+            ends = (src.strip(" \t"), dst.strip(" \t"))  # (only blanks: "y\r" is not y)
             heads = {h(e.split(".")[0]) for e in ends for h in (str.strip, str.lstrip)}
             if heads & failed:
                 continue  # a block already reported: its connections would only echo it

@@ -14,7 +14,8 @@ from legcosim.blocks.base import BlockError, did_you_mean
 
 from .errors import DiagramError, one_line
 
-_CONN_RE = re.compile(r"\s*([^.\s][^.]*?)\.(.+?)\s*(?:\[\s*(-?\d+)?\s*(:)?\s*(-?\d+)?\s*\])?\s*\Z")
+_CONN_RE = re.compile(r"[ \t]*([^.\s][^.]*?)\.(.+?)[ \t]*(?:\[[ \t]*(-?\d+)?[ \t]*(:)?[ \t]*"
+                      r"(-?\d+)?[ \t]*\])?[ \t]*\Z")  # (blanks around: spaces and tabs only)
 # A block's name: ASCII, so that no two names that differ for YAML are one for anything else
 # (Unicode's NFKC folds "ｍotor" onto "motor"), and no newline hides at its end ("$" would).
 BLOCK_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_-]*")

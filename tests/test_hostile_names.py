@@ -138,10 +138,11 @@ def q(text: str) -> str:
 
 
 @seed(FUZZ_SEED)  # fixed: the same 2000 examples on every run (hypothesis prints the failing one)
-@settings(max_examples=2000, deadline=None, database=None, print_blob=True,
+@settings(max_examples=2000, deadline=None, database=None, print_blob=True, derandomize=True,
           suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 @given(named_diagrams())
 @example(("motor", "motor", "\ry", "d"))  # a port with a control character: not port y
+@example(("motor", "motor", "y\r", "d"))  # (at its end too: only blanks are stripped)
 @example(("motor", "ｍotor", "y", "d"))
 @example(("a\n", "b", "y", f"a\n{PWN}\n#"))
 def test_fuzzed_names_run_with_their_wiring_or_are_refused_in_one_line(tmp_path, monkeypatch,
