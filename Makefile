@@ -18,7 +18,6 @@ fmus: $(STAMP)
 	$(BIN)/legcosim build-fmus
 
 demo: $(STAMP)
-	rm -f out/demo/hip.png   # its own figure: --force replaces only what legcosim wrote
 	$(BIN)/legcosim run diagrams/case1_muscle.yaml --set force.F=50 --out out/demo --force
 	$(BIN)/legcosim plot out/demo --signals hip.x,ref.x hip.z,ref.z "hip.x - ref.x,hip.z - ref.z" --unit - - mm \
 		--title "case1_muscle, F = 50 N from t = 0.3 s: hip (solid) and reference (dashed)" -o out/demo/hip.png

@@ -12,6 +12,7 @@ import hashlib
 import json
 import math
 import os
+import re
 import platform
 import shutil
 import stat
@@ -49,6 +50,8 @@ from .files import umask as _umask  # noqa: E402,F401
 CL = "<command line>"
 RUN_FILES = ("run.json", "traces.csv", "traces.parquet", "traces.parts")
 TABLE_FILES = ("results.csv", "results.parquet")
+# the temporary files of a run's writers in its folder (runner.tracewriter, runner.files)
+_RUN_TEMP = re.compile(r"\.part-\d+\.parquet\.tmp|\.tmp-.*", re.S)
 
 
 class RunFolder:
@@ -127,10 +130,6 @@ class RunFolder:
         if foreign and not ours:
             raise DiagramError(f"--out {shown}: is a folder that holds no run but other files "
                                f"({_listed(foreign)}); name a new or empty folder", CL)
-        if foreign:
-            raise DiagramError(f"--out {shown}: holds files that are not a run's "
-                               f"({_listed(foreign)}); --force replaces only a run folder "
-                               "legcosim wrote, so move them or name another folder", CL)
         if ours and self._holds_our_stream():
             return
         if ours and not self.force:
@@ -222,8 +221,22 @@ class RunFolder:
                 kept = self._keep_aside()
                 raise DiagramError(f"{e.message} (it changed during the run); this run is "
                                    f"kept in {kept}", CL) from None
+            self._carry_over()
             self.put_in_place(self.staging)
             self.staging = None
+
+    def _carry_over(self) -> None:
+        """Move what the user keeps in ``--out`` beside the run (a figure, notes: every entry
+        that is not a run file) into the staging folder, which then replaces ``--out``: the
+        new run keeps them, and a kill meanwhile leaves them in the finished staged run,
+        which the next run puts in place or keeps beside (:meth:`_remove_leftovers`)."""
+        if not os.path.isdir(self.out) or os.path.islink(self.out):
+            return
+        for e in sorted(os.listdir(self.out)):
+            if e in self.files or _RUN_TEMP.fullmatch(e) or \
+                    os.path.lexists(os.path.join(self.staging, e)):
+                continue  # (a run's own file, or a killed writer's temporary one)
+            os.rename(os.path.join(self.out, e), os.path.join(self.staging, e))
 
     def put_in_place(self, folder: str, hold: bool = True) -> None:
         """Replace ``--out`` by ``folder`` (beside it) by rename; the old one is removed.

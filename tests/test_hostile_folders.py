@@ -47,8 +47,6 @@ def snapshot(folder) -> dict:
     {"run.json": '{"status": "ok"}', ".bashrc": "x", "src/a.py": "print(1)"},  # a home
     {"run.json": "{}"},                                       # a run.json someone wrote
     {"traces.csv": "time,x\n0,1\n"},                          # traces without a run.json
-    {"run.json": json.dumps({"versions": {"legcosim": "1"},   # ours, but a file added
-                             "files": []}), "hip.png": "png"},
 ])
 def test_force_refuses_a_folder_legcosim_did_not_write(diag, tmp_path, capsys, files):
     x = tmp_path / "x"

@@ -83,16 +83,17 @@ def test_traces_without_run_json_need_force_and_are_not_ours(diag, tmp_path, cap
     assert (out / "traces.csv").read_text() == "time,x\n0,1\n"
 
 
-def test_force_replaces_the_whole_folder_legcosim_wrote(diag, tmp_path, capsys):
+def test_force_replaces_the_run_legcosim_wrote_and_keeps_the_users_files(diag, tmp_path, capsys):
     out = tmp_path / "r"
     assert main(["run", diag, "--out", str(out), "-q", "--csv"]) == 0
-    (out / "hip.png").write_bytes(b"x")  # a file of the user's in it: refused, kept
-    assert main(["run", diag, "--out", str(out), "--force", "-q", "--t-end", "0.5"]) == 2
-    assert "holds files that are not a run's (hip.png)" in one_line(capsys)
-    assert (out / "hip.png").read_bytes() == b"x"
-    (out / "hip.png").unlink()
+    (out / "hip.png").write_bytes(b"x")  # files of the user's in it: kept, as they are
+    (out / "notes").mkdir()
+    (out / "notes" / "a.txt").write_text("mine")
     assert main(["run", diag, "--out", str(out), "--force", "-q", "--t-end", "0.5"]) == 0
-    assert sorted(os.listdir(out)) == ["run.json", "traces.parquet"]  # traces.csv went too
+    # the run's files replaced (traces.csv went: this run wrote none), the user's kept
+    assert sorted(os.listdir(out)) == ["hip.png", "notes", "run.json", "traces.parquet"]
+    assert (out / "hip.png").read_bytes() == b"x"
+    assert (out / "notes" / "a.txt").read_text() == "mine"
     assert len(pd.read_parquet(out / "traces.parquet")) == 501
     assert hidden(tmp_path) == []
 
