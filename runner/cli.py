@@ -288,6 +288,8 @@ def _columns(runs: list[str], entries) -> list:
 def _cmd_compare(a) -> int:
     from . import compare, store
 
+    if a.signals:  # "hip.x,hip.z" as plot takes it, or "hip.x hip.z"
+        a.signals = [e.strip() for s in a.signals for e in s.split(",") if e.strip()]
     ca, cb = _columns([a.run_a, a.run_b], a.signals)
     da, ma = store.read_run(a.run_a, allow_incomplete=a.incomplete, columns=ca)
     db, mb = store.read_run(a.run_b, allow_incomplete=a.incomplete, columns=cb)

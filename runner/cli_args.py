@@ -187,8 +187,8 @@ def build_parser(cmds, version: str) -> argparse.ArgumentParser:
     c.add_argument("run_a", help="run folder A (or a traces.csv / traces.parquet)")
     c.add_argument("run_b", help="run folder B, the reference of the relative tolerance")
     c.add_argument("--signals", nargs="+", metavar="SIGNAL",
-                   help="signals to compare: block.port (all its elements) or block.port[i] "
-                   "(default: all)")
+                   help="signals to compare: block.port (all its elements) or block.port[i], "
+                   "separated by spaces or commas (default: all)")
     c.add_argument("--rtol", type=float, default=1e-6, help="relative tolerance: a sample "
                    "passes when |A - B| <= atol + rtol |B|")
     c.add_argument("--atol", type=float, default=1e-9,

@@ -96,3 +96,18 @@ def test_many_differing_signals_still_fit(tmp_path, capsys):
     assert len(lines) <= 15
     assert lines[2] == "signals: 200 compared; 1 only in B"
     assert lines[4].startswith("largest differences (of 199;")
+
+
+def test_signals_separated_by_commas_or_spaces_are_the_same_selection(pair, capsys):
+    """``--signals hip.x,m.i`` (as plot takes them) selects what ``--signals hip.x m.i``
+    does: over the common 0.41 s, m.i differs by (0.1 - 0.001) t, at most 0.0406 A."""
+    conv, musc = pair
+    said = []
+    for sel in (["hip.x,m.i"], ["hip.x", "m.i"], ["hip.x, m.i"]):
+        capsys.readouterr()
+        assert main(["compare", conv, musc, "--json", "--signals", *sel]) == 1
+        said.append(json.loads(capsys.readouterr().out))
+    assert said[0] == said[1] == said[2]
+    rows = {r["signal"]: r for r in said[0]["signals"]}
+    assert set(rows) == {"hip.x", "m.i"}
+    assert rows["m.i"]["max_abs"] == pytest.approx(0.099 * 0.41, rel=1e-9)
