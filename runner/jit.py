@@ -477,16 +477,34 @@ def _worker() -> None:
 
 
 def loop_module():
-    """:mod:`.nbloop`, imported with numba's cache in this cache folder."""
+    """:mod:`.nbloop`, imported with numba's cache in this cache folder: ``loop/<digest of
+    the versions>``, checked against its seal first (:func:`loop_ready` seals what the first
+    call wrote); a mismatching entry is deleted, and compiled again."""
     mod = sys.modules.get("legcosim.runner.nbloop")
     if mod is None:
-        why = cache_refused()
-        if why is not None:
-            import tempfile
-
-            folder = tempfile.mkdtemp(prefix="legcosim-loop-")
-        else:
-            folder = os.path.join(cache_dir(), "loop")
+        folder = _loop_folder()
+        if cache_refused() is None and os.path.isdir(folder) and _entry_files(folder):
+            bad = _entry_mismatch(folder)
+            if bad is not None:  # planted, corrupt or half-written: never loaded
+                shutil.rmtree(folder, ignore_errors=True)
+                notes.append(f"the cached step loop {bad}; deleted it and compiled it again")
         with numba_cache(folder):
             from . import nbloop as mod
     return mod
+
+
+@functools.cache
+def _loop_folder() -> str:
+    if cache_refused() is not None:
+        import tempfile
+
+        return tempfile.mkdtemp(prefix="legcosim-loop-")
+    key = hashlib.sha256("\0".join([_FORMAT, sys.version, *_versions()]).encode())
+    return os.path.join(cache_dir(), "loop", key.hexdigest()[:16])
+
+
+def loop_ready(mod) -> None:
+    """After the loop's first call: seal what numba wrote into its folder (nothing to do
+    when it was loaded from a sealed entry)."""
+    if cache_refused() is None and not sum(mod.run.stats.cache_hits.values()):
+        _seal(_loop_folder())

@@ -205,6 +205,7 @@ class Loop:
         self.nb.run(0, 0, 0, p.step, self.le, self.fo, self.fu, p.per, p.P, p.pp, p.S, p.ss,
                     p.U, p.uu, p.G, p.X, p.yy, np.zeros((1, len(p.cols) + 1)), p.cols,
                     np.zeros(4, dtype=np.int64))
+        jit.loop_ready(self.nb)
 
     # -- one Python call (a Python block in either walker) ------------------------------
     def _python_call(self, b: int, ph: int, t: float) -> None:

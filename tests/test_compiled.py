@@ -296,6 +296,38 @@ def test_a_corrupt_cache_entry_is_rebuilt_and_a_shared_cache_folder_refused(own,
             os.chown(cache, 0, -1)
 
 
+def test_the_step_loops_cache_entry_is_sealed_and_a_bad_one_rebuilt(tmp_path):
+    """The generic loop's own cache entry is sealed as the kernels' are: a truncated or
+    planted file is deleted and the loop compiled again (one line), never loaded; the run
+    is the same."""
+    import subprocess
+
+    env = dict(os.environ, LEGCOSIM_CACHE_DIR=str(tmp_path / "cache"))
+    script = textwrap.dedent('''
+        from legcosim.blocks.generic import Constant, Gain
+        from legcosim.runner import jit
+        from legcosim.runner.engine import System
+        s = System(step=1e-3)
+        s.add("c", Constant(value=1.5))
+        s.add("g", Gain(K=2.0))
+        s.connect("c.y", "g.u")
+        r = s.run(t_end=0.01, notify=print)
+        print(r.info["engine"], r.traces["g.y"].iloc[-1], "|".join(jit.notes))
+    ''')
+    run = lambda: subprocess.run([sys.executable, "-c", script], check=True, env=env,  # noqa: E731
+                                 capture_output=True, text=True).stdout.strip()
+    first = run()
+    assert first.endswith("compiled 3.0")
+    loop = tmp_path / "cache" / "loop"
+    files = sorted(p for p in loop.rglob("*.nb*"))
+    assert files and len(list(loop.rglob("legcosim.sha256"))) == 1
+    for f in files:
+        f.write_bytes(f.read_bytes()[:7])  # truncated (a full disk, a kill while writing)
+    out = run()
+    assert "the cached step loop did not match" in out and out.endswith("compiled 3.0")
+    assert run().endswith("compiled 3.0") and "cached step loop" not in run()
+
+
 def test_a_planted_or_altered_cache_entry_is_never_loaded(own, tmp_path):
     """Each kernel's cache folder carries the SHA-256 of its files, written when numba wrote
     them and checked before numba reads (unpickles) anything: an index replaced by a pickle
