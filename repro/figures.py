@@ -150,7 +150,7 @@ def stick_figures(runs, path, title, l1=L1, l2=L2, every=0.05):
         ax.set_ylabel("[m]")
         ax.set_title(_label(r))
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=7)
+        ax.legend(fontsize=7, loc="lower right")  # (free there; "best" costs a second)
         ax2 = axes[1, c]
         t = tr["time"].to_numpy()
         q0 = tr["plant_st.q[0]"].to_numpy()
@@ -198,7 +198,7 @@ def joint_torques(cases, path, title):
                        label="conventional joint limit" if s > 0 else None)
         ax.set_title(f"{name}: joint torques, {_label(conv)}")
         ax.set_ylabel("[N m]")
-        ax.legend(fontsize=8)
+        ax.legend(fontsize=8, loc="upper left")  # (where "best" puts it, at its cost)
         ax.grid(True, alpha=0.3)
         ax = axes[1, c]
         tm = mus["traces"]
@@ -221,7 +221,7 @@ def joint_torques(cases, path, title):
         ax.set_title(f"{name}: muscle torques (allocation), {_label(mus)}")
         ax.set_ylabel("[N m]")
         ax.set_xlabel("time [s]")
-        ax.legend(fontsize=8)
+        ax.legend(fontsize=8, loc="upper left")  # (where "best" puts it, at its cost)
         ax.grid(True, alpha=0.3)
     fig.suptitle(title)
     return _save(fig, path)
