@@ -21,7 +21,8 @@ tmp=$(mktemp -d "${TMPDIR:-/tmp}/leakcheck.XXXXXX")
 trap 'rm -rf "$tmp"' EXIT INT TERM
 
 command -v valgrind >/dev/null || { echo "leakcheck: valgrind not found" >&2; exit 2; }
-"$CC" -std=c99 -D_DEFAULT_SOURCE -g -O1 -Wall -I "$here/common" "$here/leakcheck.c" \
+headers=$("$PYTHON" -c "from legcosim.runner.fmubuild import fmi_headers_dir; print(fmi_headers_dir())")
+"$CC" -std=c99 -D_DEFAULT_SOURCE -g -O1 -Wall -I "$here/common" -I "$headers" "$here/leakcheck.c" \
     -o "$tmp/leakcheck" -ldl -lm
 
 # build, unzip, and write one line per FMU: so version token in_vrs out_vrs params bad

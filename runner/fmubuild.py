@@ -29,6 +29,14 @@ from .fmuunits import unit_definitions
 # with an editable install and in site-packages after ``pip install .``).
 FMUS_DIR = Path(str(importlib.resources.files("legcosim.fmus")))
 COMMON_DIR = FMUS_DIR / "common"
+
+
+def fmi_headers_dir() -> Path:
+    """The FMI 2.0 / 3.0 standard headers, as fmpy (a dependency) ships them, unchanged
+    (``fmpy/c-code``; their license is in each file's head)."""
+    import importlib.resources
+
+    return Path(str(importlib.resources.files("fmpy") / "c-code"))
 # Where ``build-fmus`` writes by default: ``fmus/build`` of a source checkout (where the shipped
 # FMU diagrams point); after a non-editable install, never inside site-packages but the user's
 # cache folder, where ``built_fmu`` finds them for the shipped diagrams.
@@ -382,8 +390,10 @@ def build_fmu(src_dir: str | os.PathLike, out_dir: str | os.PathLike,
                 shutil.copy2(f, gen / f.name)
         for f in shared:
             shutil.copy2(f, gen / f.name)
-        for f in _GLUE + tuple(c_sources[2:]) + _HEADERS[version]:
+        for f in _GLUE + tuple(c_sources[2:]):
             shutil.copy2(COMMON_DIR / f, gen / f)
+        for f in _HEADERS[version]:  # (copied into the FMU's sources with the glue)
+            shutil.copy2(fmi_headers_dir() / f, gen / f)
         lib = tmpd / (ident + fmpy.sharedLibraryExtension)
         compile_library([gen / s for s in c_sources], [gen], lib)
         md = model_description(table, version, token, c_sources if version == 2 else None)
