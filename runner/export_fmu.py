@@ -197,6 +197,22 @@ def _num(x) -> str:
     return repr(float(x))
 
 
+def _md_middle(units: list[str], spec: dict) -> list[str]:
+    """The lines of a model description (FMI 2.0 and 3.0 alike) between the interface
+    element and the variables: the units, the log categories, the default experiment."""
+    q = quoteattr
+    lines = []
+    if units:
+        lines.append("  <UnitDefinitions>")
+        lines += [f"    <Unit name={q(u)}/>" for u in units]
+        lines.append("  </UnitDefinitions>")
+    return lines + ["  <LogCategories>", '    <Category name="logStatusWarning"/>',
+                    '    <Category name="logStatusError"/>', '    <Category name="logAll"/>',
+                    "  </LogCategories>",
+                    f'  <DefaultExperiment startTime="0.0" '
+                    f'stepSize={q(_num(spec["default_step"]))}/>']
+
+
 def model_description(spec: dict) -> str:
     """modelDescription.xml (FMI 2.0, co-simulation) for ``spec``."""
     from datetime import datetime, timezone
@@ -216,15 +232,7 @@ def model_description(spec: dict) -> str:
              'canInterpolateInputs="false" canBeInstantiatedOnlyOncePerProcess="false" '
              'canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="false" '
              'canSerializeFMUstate="false"/>']
-    if units:
-        lines.append("  <UnitDefinitions>")
-        lines += [f"    <Unit name={q(u)}/>" for u in units]
-        lines.append("  </UnitDefinitions>")
-    lines += ["  <LogCategories>", '    <Category name="logStatusWarning"/>',
-              '    <Category name="logStatusError"/>', '    <Category name="logAll"/>',
-              "  </LogCategories>",
-              f'  <DefaultExperiment startTime="0.0" stepSize={q(_num(spec["default_step"]))}/>',
-              "  <ModelVariables>"]
+    lines += _md_middle(units, spec) + ["  <ModelVariables>"]
     index: dict[str, int] = {}
     for vr, v in enumerate(spec["variables"]):
         index[v["name"]] = vr + 1
@@ -297,17 +305,10 @@ def model_description3(spec: dict) -> str:
              'canBeInstantiatedOnlyOncePerProcess="false" canGetAndSetFMUState="false" '
              'canSerializeFMUState="false" hasEventMode="false" '
              'providesIntermediateUpdate="false" canReturnEarlyAfterIntermediateUpdate="false"/>']
-    if units:
-        lines.append("  <UnitDefinitions>")
-        lines += [f"    <Unit name={q(u)}/>" for u in units]
-        lines.append("  </UnitDefinitions>")
-    lines += ["  <LogCategories>", '    <Category name="logStatusWarning"/>',
-              '    <Category name="logStatusError"/>', '    <Category name="logAll"/>',
-              "  </LogCategories>",
-              f'  <DefaultExperiment startTime="0.0" stepSize={q(_num(spec["default_step"]))}/>',
-              "  <ModelVariables>",
-              '    <Float64 name="time" valueReference="0" causality="independent" '
-              'variability="continuous"/>']
+    lines += _md_middle(units, spec) + [
+        "  <ModelVariables>",
+        '    <Float64 name="time" valueReference="0" causality="independent" '
+        'variability="continuous"/>']
     vr_of: dict[str, int] = {}
     element = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}
     for i, v in enumerate(spec["variables"]):

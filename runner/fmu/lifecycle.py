@@ -30,6 +30,19 @@ __all__ = ["FMULifeCycle"]
 _pylog = logging.getLogger("legcosim.fmu")
 
 
+def float_slices(*port_groups) -> list[list]:
+    """Per list of port groups: ``(a, b)`` for each port, its values in the Float64 buffer
+    (None: a port of another type)."""
+    out = []
+    for groups in port_groups:
+        slices, k = [], 0
+        for g in groups:
+            slices.append((k, k + g.width) if g.is_float else None)
+            k += g.width if g.is_float else 0
+        out.append(slices)
+    return out
+
+
 class FMULifeCycle:
     """Set up, initialise, reset and close the FMU of an :class:`~.block.FMUBlock`."""
 
@@ -181,14 +194,7 @@ class FMULifeCycle:
         self._names, self._term, self._flags = c.names, c.term, c.flags
         self._flag_word = c.flag_word
         self._f_set, self._f_step, self._f_get = c.f_set, c.f_step, c.f_get
-        # (a, b): the values of port i in the Float64 buffer (None: a port of another type)
-        self._in_slices, self._out_slices = [], []
-        for groups, slices in ((self._in_groups, self._in_slices),
-                               (self._out_groups, self._out_slices)):
-            k = 0
-            for g in groups:
-                slices.append((k, k + g.width) if g.is_float else None)
-                k += g.width if g.is_float else 0
+        self._in_slices, self._out_slices = float_slices(self._in_groups, self._out_groups)
         s, v = self._slave, self.fmi_version
         self._typed_in = [(i, g, getattr(s, setter_name(g.type, v)))
                           for i, g in enumerate(self._in_groups) if not g.is_float]

@@ -52,6 +52,7 @@ from legcosim.blocks.base import BlockError
 from .block import FMUBlock
 from .errors import FMUError
 from .interface import SOLVERS
+from .lifecycle import float_slices
 
 __all__ = ["FMUModelExchange"]
 
@@ -176,13 +177,7 @@ class FMUModelExchange(FMUBlock):
         self._set_f = s.setFloat64 if v3 else s.setReal
         self._names = (("fmi3SetFloat64", "integrate", "fmi3GetFloat64") if v3 else
                        ("fmi2SetReal", "integrate", "fmi2GetReal"))
-        self._in_slices, self._out_slices = [], []
-        for groups, slices in ((self._in_groups, self._in_slices),
-                               (self._out_groups, self._out_slices)):
-            k = 0
-            for g in groups:
-                slices.append((k, k + g.width) if g.is_float else None)
-                k += g.width if g.is_float else 0
+        self._in_slices, self._out_slices = float_slices(self._in_groups, self._out_groups)
         from .typed import getter_name, setter_name
         self._typed_in = [(i, g, getattr(s, setter_name(g.type, self.fmi_version)))
                           for i, g in enumerate(self._in_groups) if not g.is_float]
