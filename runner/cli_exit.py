@@ -13,7 +13,7 @@ still lives: a ctypes callback must not run after the interpreter is gone. A for
 Native code that never returns (an FMU's endless loop) would also make Ctrl-C and SIGTERM
 useless, since Python's signal handler runs only between bytecodes: :func:`watch_signals`
 notices such a signal from a thread and, when the run does not stop at a tick boundary
-within a second, ends it as failed and interrupted with its rows (exit 130 / 143).
+within half a second, ends it as failed and interrupted with its rows (exit 130 / 143).
 
 An end that runs no handler at all (``_exit()``, a segfault, SIGKILL) is seen from outside:
 :func:`observed` runs ``legcosim run`` in a forked child and marks the run folder incomplete
@@ -82,7 +82,9 @@ def install() -> bool:
     return True
 
 
-GRACE_S = 1.0  # a signal not handled at a tick boundary within this: native code hangs
+GRACE_S = 0.5  # a signal not handled at a tick boundary within this: native code hangs
+# (a chunk of the compiled loop returns within milliseconds; the rest of the 2 s a stop may
+# take is the flush of the rows and the exit, on a loaded machine)
 
 
 @contextlib.contextmanager

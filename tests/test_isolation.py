@@ -286,7 +286,7 @@ def test_segfault_without_isolate_keeps_the_streamed_rows(faulty_fmus, work, tmp
 
 def test_hang_without_isolate_still_stops_on_ctrl_c(faulty_fmus, work, tmp_path):
     """An endless loop in doStep never returns to Python, so its signal handler cannot run:
-    the CLI's watcher thread notices SIGINT and, with no tick boundary reached within 1 s,
+    the CLI's watcher thread notices SIGINT and, with no tick boundary reached within half a second,
     ends the run as failed and interrupted with its rows (exit 130). The FMU announces each
     doStep (chatty; the CLI sends native stdout to stderr): SIGINT comes once it announced
     the step at t = 0.5 s, the one that never returns."""
@@ -316,7 +316,7 @@ def test_hang_without_isolate_still_stops_on_ctrl_c(faulty_fmus, work, tmp_path)
     err = "".join(ln for ln in lines if not ln.startswith(CHATTY))
     assert err.count("\n") == 1 and "Traceback" not in err and out == "", err
     assert err.startswith(f"{d}: run failed at t = 0.5 s in block 'f': stopped by SIGINT: "
-                          "native code in block 'f' did not return within 1 s"), err
+                          "native code in block 'f' did not return within 0.5 s"), err
     df, meta = store.read_run("out")
     assert meta["status"] == "failed" and meta["interrupted"] is True
     assert meta["failed_at"] == 0.5 and meta["failed_block"] == "f"
