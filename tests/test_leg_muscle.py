@@ -294,8 +294,7 @@ def _force_configs():
 def _both_engines(build, t_end=0.04):
     from legcosim.runner import jit
 
-    if not jit.available():
-        pytest.skip("numba is not installed")
+    assert jit.available()  # numba is a dependency: the compiled engine is always there
     a = build().run(t_end=t_end, engine="python")
     c = build().run(t_end=t_end, engine="compiled")
     assert a.ok and c.ok, (a.reason, c.reason)

@@ -206,8 +206,7 @@ def _leg_chain(leg, case):
 def test_leg_chain_compiled_equals_interpreted_bit_for_bit(leg, case):
     from legcosim.runner import jit
 
-    if not jit.available():
-        pytest.skip("numba is not installed")
+    assert jit.available()  # numba is a dependency: the compiled engine is always there
     a = _leg_chain(leg, case).run(t_end=0.2, engine="python")
     c = _leg_chain(leg, case).run(t_end=0.2, engine="compiled")
     assert a.ok and c.ok and c.info["interpreted"] == {}   # every block compiled

@@ -259,6 +259,11 @@ class FMULifeCycle:
             self._call("fmi2ExitInitializationMode", s.exitInitializationMode)
         else:
             self._call("fmi3ExitInitializationMode", s.exitInitializationMode)
+        self._initialized_now()
+
+    def _initialized_now(self) -> None:
+        """After initialization (either interface): the state flags, then the initial
+        outputs read and checked."""
         self._initialized = True
         self._pending = self._in_init = False
         self._sync_flag()

@@ -267,13 +267,7 @@ class FMUModelExchange(FMUBlock):
         if self._stop is not None:
             raise FMUError(f"FMU block '{self.name}' ({self._path.name}): the FMU asked to "
                            "terminate in its initial event iteration", name)
-        self._initialized = True
-        self._pending = self._in_init = False
-        self._sync_flag()
-        self._read_outputs()
-        bad = self._nonfinite(0.0, "the initial outputs")
-        if bad is not None:
-            raise bad
+        self._initialized_now()
         self._u_last = None
         self._start_solver(0.0)
 
