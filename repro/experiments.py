@@ -26,6 +26,9 @@ T_ON = 0.3
 #: the tracking error is read after the first 0.1 s, as the thesis' tracking figures read
 #: (Sec. 4.3.1: "the reason why there is a tracking error in the first 0.1s is ...")
 TRACK_FROM = 0.1
+#: the force of the Case2 runs the thesis reports as failing in both models, whose wires
+#: ``limits`` examines and at which ``hip_pairs`` reads the capacity sweep [N]
+CASE2_F = 75.0
 
 #: the thesis' numbers (Sec. 4.3-4.4, Appendix C, Table 4.3), in N, mm and units of tau_max
 THESIS = {

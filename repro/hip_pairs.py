@@ -19,8 +19,8 @@ from fractions import Fraction
 import numpy as np
 
 from .experiments import SENSITIVITY_MODELS as MUSCLE_MODELS
-from .experiments import T_ON, Config, hip_pair_overrides, threshold_row, threshold_spec
-from .limits import CASE2_F
+from .experiments import (CASE2_F, T_ON, Config, hip_pair_overrides, threshold_row,
+                          threshold_spec)
 
 #: the #1/#3 capacities of the sweep, as fractions of the conventional joint's tau_max
 #: (#2/#4/#5 stay at the diagrams' 2/3). Its ends are measured already: 0 is the

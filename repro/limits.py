@@ -26,10 +26,9 @@ from __future__ import annotations
 import numpy as np
 
 from .experiments import SENSITIVITY_MODELS as MUSCLE_MODELS
-from .experiments import HIP_MOTORS, STANCE_MOTORS, T_ON, Config, threshold_row, threshold_spec
-
-#: the force of the Case2 run whose wires are examined (the thesis: both models fail at 75 N)
-CASE2_F = 75.0
+from .experiments import (CASE2_F, HIP_MOTORS, STANCE_MOTORS, T_ON, Config,  # noqa: F401
+                          threshold_row, threshold_spec)
+from .hip_pairs import routing_text, sweep_text
 #: the window after the onset in which the onset deflection is taken [s]
 ONSET_WINDOW = 0.1
 #: the factor of the wire-stiffness variants
@@ -261,7 +260,6 @@ def limits_text(details: dict, thr: dict, thesis: dict) -> list[str]:
               f"{f(t.get('case2_muscle'))} |")
         a("")
         a(_verdict(var, thr, thesis))
-    from .hip_pairs import routing_text, sweep_text
     if sweep:
         L += sweep_text(sweep, thesis, (details.get("figures") or {}).get("hip_pair_capacity"))
     if routing:

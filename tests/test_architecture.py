@@ -4,7 +4,9 @@
 - ``runner/`` knows no leg block and no experiment (``blocks.leg``, ``repro``);
 - ``repro/`` uses only public names (no ``_private`` import from legcosim);
 - the library never prints or exits: only the thin CLI modules do;
-- no Python file in ``blocks/``, ``runner/`` or ``repro/`` is over 600 lines.
+- no Python file in ``blocks/``, ``runner/`` or ``repro/`` is over 600 lines;
+- no function in ``repro/`` is over 100 lines, and its modules import one another without a
+  circle (imports inside functions count).
 """
 import ast
 from pathlib import Path
@@ -16,6 +18,7 @@ LAYERS = ("blocks", "runner", "repro")
 CLI = {"runner/cli.py", "repro/cli.py", "runner/fmu/cli.py",
        "runner/interop_cli.py", "runner/cli_exit.py"}  # the thin CLI modules
 MAX_LINES = 600
+MAX_FUNCTION_LINES = 100
 
 
 def _files(layer: str) -> list[Path]:
@@ -113,6 +116,50 @@ def test_no_file_over_600_lines():
     long = {_rel(p): n for layer in LAYERS for p in _files(layer)
             if (n := len(p.read_text().splitlines())) > MAX_LINES}
     assert not long, f"over {MAX_LINES} lines (split along a seam): {long}"
+
+
+def test_no_repro_function_over_100_lines():
+    long = {}
+    for p in _files("repro"):
+        for node in ast.walk(ast.parse(p.read_text())):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and \
+                    (n := node.end_lineno - node.lineno + 1) > MAX_FUNCTION_LINES:
+                long[f"{_rel(p)}:{node.name}"] = n
+    assert not long, f"over {MAX_FUNCTION_LINES} lines (split along a seam): {long}"
+
+
+def _cycles(graph: dict) -> list[list[str]]:
+    """Every circle of ``graph`` ({node: set of nodes}) found by a depth-first walk."""
+    found, path, state = [], [], {}
+
+    def walk(n):
+        state[n] = 1
+        path.append(n)
+        for m in sorted(graph.get(n, ())):
+            if state.get(m) == 1:
+                found.append(path[path.index(m):] + [m])
+            elif m not in state:
+                walk(m)
+        path.pop()
+        state[n] = 2
+    for n in sorted(graph):
+        if n not in state:
+            walk(n)
+    return found
+
+
+def test_repro_modules_import_one_another_without_a_circle():
+    graph = {}
+    for p in _files("repro"):
+        me = _module_name(p)
+        graph[me] = {mod for mod, names, _ in _imports(p) if mod.startswith("legcosim.repro")
+                     and mod != me}
+        # ``from . import figures``: the names are the modules
+        graph[me] |= {f"{mod}.{n}" for mod, names, _ in _imports(p) if mod == "legcosim.repro"
+                      for n in names}
+    graph = {k: {m for m in v if m in graph} for k, v in graph.items()}
+    assert _cycles({"a": {"b"}, "b": {"a"}}) == [["a", "b", "a"]]
+    assert _cycles(graph) == []
 
 
 def _docstrings(tree) -> set[int]:
