@@ -32,7 +32,8 @@ from .experiments import (FIGURE_RUNS, FULL, KEEP, MODELS, MONO, QUICK, QUICK_GR
                           READINGS, after_baselines)
 from .metrics import (biarticular, deflection, polytope_data, saturation, self_stability,  # noqa: F401
                       static_analysis, tracking_error_mm)
-from .text import _fmt, discussion, orderings, render_readme  # noqa: F401
+from .readme import render_readme
+from .text import _fmt, discussion, orderings  # noqa: F401
 
 # ---------------------------------------------------------------------------------------------
 # output
