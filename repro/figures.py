@@ -18,8 +18,38 @@ from legcosim.blocks.leg.kinematics import L1, L2  # noqa: E402
 FAIL_TOL = 0.01   # default band; the report passes the diagrams' failure.tol
 
 
-def _save(fig, path):
-    fig.tight_layout()
+#: the margins of the report's multi-panel figures as ``fig.tight_layout()`` finds them for
+#: the report's panels: left, right, bottom, top in inches from the figure's edges (so they
+#: hold for another number of columns), wspace and hspace as fractions of the mean axes width
+#: and height. Set once, they cost nothing; ``tight_layout`` lays out every tick label once
+#: more before the drawing does (a third of such a figure's CPU time).
+#: ``tests/test_repro_figures.py`` checks them against ``tight_layout``.
+LAYOUT = {
+    "hip_xz": dict(left=0.9451, right=0.15, bottom=0.585, top=0.6834, wspace=0.2261,
+                   hspace=0.1104),
+    "stick_figures": dict(left=0.7861, right=0.26, bottom=0.4782, top=0.6834, wspace=0.1835,
+                          hspace=0.2178),
+    "joint_torques": dict(left=0.6561, right=0.15, bottom=0.585, top=0.6834, wspace=0.1468,
+                          hspace=0.1709),
+    # bottom: the figure legend below the panels (tight_layout's rect (0, 0.08, 1, 1))
+    "polytopes": dict(left=0.8361, right=0.2282, bottom=1.177, top=0.6634, wspace=0.2019,
+                      hspace=0.0555),
+}
+
+
+def _layout(fig, layout=None) -> None:
+    """``layout`` (a ``LAYOUT`` entry) applied to ``fig``, or ``tight_layout`` without one."""
+    if layout is None:
+        fig.tight_layout()
+        return
+    w, h = fig.get_size_inches()
+    fig.subplots_adjust(left=layout["left"] / w, right=1.0 - layout["right"] / w,
+                        bottom=layout["bottom"] / h, top=1.0 - layout["top"] / h,
+                        wspace=layout["wspace"], hspace=layout["hspace"])
+
+
+def _save(fig, path, layout=None):
+    _layout(fig, layout)
     fig.savefig(path, dpi=110, format="png")
     plt.close(fig)
     return path
@@ -121,7 +151,7 @@ def hip_xz(panels, path, title, dev_range_mm=40.0, fail_tol=FAIL_TOL):
                             label="leaves the axes")]
         ax_z.legend(handles=keys, fontsize=7, loc="lower left")
     fig.suptitle(title)
-    return _save(fig, path)
+    return _save(fig, path, LAYOUT["hip_xz"])
 
 
 def stick_figures(runs, path, title, l1=L1, l2=L2, every=0.05):
@@ -178,7 +208,7 @@ def stick_figures(runs, path, title, l1=L1, l2=L2, every=0.05):
                       + (f", to {t_show:.2f} s (failure + {every:g} s)" if failed
                          else f" (0..{T:g} s)"), fontsize=9)
     fig.suptitle(title)
-    return _save(fig, path)
+    return _save(fig, path, LAYOUT["stick_figures"])
 
 
 def joint_torques(cases, path, title):
@@ -224,7 +254,7 @@ def joint_torques(cases, path, title):
         ax.legend(fontsize=8, loc="upper left")  # (where "best" puts it, at its cost)
         ax.grid(True, alpha=0.3)
     fig.suptitle(title)
-    return _save(fig, path)
+    return _save(fig, path, LAYOUT["joint_torques"])
 
 
 def polytopes(postures, path, title, l1=L1, l2=L2):
@@ -291,10 +321,7 @@ def polytopes(postures, path, title, l1=L1, l2=L2):
                        Line2D([], [], color="m", lw=1.6, label="the load (downward)")]
     fig.legend(handles=handles, loc="lower center", ncol=4, fontsize=8, frameon=False)
     fig.suptitle(title)
-    fig.tight_layout(rect=(0, 0.08, 1, 1))
-    fig.savefig(path, dpi=110, format="png")
-    plt.close(fig)
-    return path
+    return _save(fig, path, LAYOUT["polytopes"])
 
 
 def torque_sets(polys, path, title):

@@ -13,10 +13,10 @@ def captured(monkeypatch):
     """The figures the functions save (they close them after saving)."""
     figs = []
 
-    def keep(fig, path):
+    def keep(fig, path, layout=None):
         fig.canvas.draw()
         figs.append(fig)
-        fig.tight_layout()
+        fg._layout(fig, layout)   # the figure's own layout (fixed, or tight_layout)
         fig.savefig(path, dpi=60, format="png")
         return path
     monkeypatch.setattr(fg, "_save", keep)
@@ -157,3 +157,79 @@ def test_torque_sets_and_capacity_figures_have_legends_and_labels(tmp_path, capt
     assert any(ln.get_ydata()[0] == 43.0 for ln in ax.lines)   # the measured threshold
     cap.canvas.draw()
     assert _overlapping_text(cap) == []
+
+
+def _postures():
+    sq = lambda a, b: np.array([[-a, -b], [a, -b], [a, b], [-a, b]], float)  # noqa: E731
+    styles = [dict(color=c) for c in ("k", "tab:blue", "tab:red", "tab:orange", "tab:green")]
+    names = ["conventional", "two-way", "one-way", "hip pairs", "allocation"]
+    return [dict(q=(1.6, 0.17), label=f"Case1 start: theta3 95, knee {i} deg",
+                 vertical_max=100.0 + i, vertical_max_all=[100.0, 420.0],
+                 polys=[(sq(10 + k, 100 + 80 * k), styles[k], names[k], 100.0 + 10 * k)
+                        for k in range(5)]) for i in range(4)]
+
+
+def _fixed_layout_figures(tmp_path, monkeypatch, tight=False):
+    """The four figures with a fixed layout (``figures.LAYOUT``), drawn as the report draws
+    them (two columns, four postures), laid out (with ``tight``: by ``tight_layout``, as
+    before the fixed layouts) and then kept open: {name: figure}."""
+    import matplotlib.pyplot as plt
+
+    kept = []
+    monkeypatch.setattr(plt, "close", lambda fig=None: kept.append(fig))
+    if tight:
+        monkeypatch.setattr(fg, "_layout", lambda fig, layout=None: fig.tight_layout(
+            rect=(0, 0.08, 1, 1) if layout is fg.LAYOUT["polytopes"] else None))
+    runs = [_run(43.0), _run(50.0, fail_at=0.8), _run(60.0, fail_at=0.7)]
+    lim = dict(tau_conv=5.16, T_muscle=3.44)
+    fg.hip_xz([("conventional, Case1", runs), ("muscle (mono-bi), Case1", runs)],
+              str(tmp_path / "h.png"), "Fig. 4.6/4.7: hip x and z, Case1, F = 43/50/60 N")
+    fg.stick_figures([_run(68.0), _run(75.0, fail_at=0.6)], str(tmp_path / "s.png"),
+                     "Fig. 4.8/4.9: muscle model, Case1, F = 68 and 75 N")
+    fg.joint_torques([("Case1", runs[0], runs[0], lim), ("Case2", runs[0], runs[0], lim)],
+                     str(tmp_path / "t.png"), "Fig. 4.5: stance joint torques")
+    fg.polytopes(_postures(), str(tmp_path / "p.png"), "Fig. 2.7/2.8: hip forces")
+    return dict(zip(("hip_xz", "stick_figures", "joint_torques", "polytopes"), kept))
+
+
+def _margins(fig):
+    """left, right, bottom, top [in] and wspace, hspace of the figure's subplots."""
+    w, h = fig.get_size_inches()
+    sp = fig.subplotpars
+    return (sp.left * w, (1 - sp.right) * w, sp.bottom * h, (1 - sp.top) * h, sp.wspace,
+            sp.hspace)
+
+
+def test_fixed_layouts_are_what_tight_layout_finds(tmp_path, monkeypatch):
+    """Each figure drawn has its fixed margins, and they leave the room ``tight_layout``
+    finds for the same figure (to 4 px at the report's 110 dpi; tight_layout's own pad is
+    16 px), here with made-up traces: the fixed layout is the tight one, without laying out
+    every tick label a second time. (With the report's runs they are tight_layout's.)"""
+    keys = ("left", "right", "bottom", "top", "wspace", "hspace")
+    for name, fig in _fixed_layout_figures(tmp_path, monkeypatch).items():
+        assert _margins(fig) == pytest.approx(tuple(fg.LAYOUT[name][k] for k in keys),
+                                              abs=1e-9)
+    assert set(fg.LAYOUT) == {"hip_xz", "stick_figures", "joint_torques", "polytopes"}
+    px = 4.0 / 110.0   # inches
+    for name, fig in _fixed_layout_figures(tmp_path, monkeypatch, tight=True).items():
+        fixed = tuple(fg.LAYOUT[name][k] for k in keys)
+        tight = _margins(fig)
+        # never less room than tight_layout finds (4 px), at most 0.1 in more (the
+        # polytopes' last Fx tick label, which may or may not reach beyond its panel)
+        assert all(-px <= f - t <= 0.1 for f, t in zip(fixed[:4], tight[:4])), (name, tight)
+        assert fixed[4:] == pytest.approx(tight[4:], abs=0.03), (name, tight)
+
+
+def test_fixed_layouts_keep_every_text_inside_the_figure(tmp_path, monkeypatch):
+    """No title, axis label, tick label or legend of a fixed-layout figure is cut off by
+    the figure's edge (each axes' drawn extent, the figure's title and legend inside it),
+    and the figure has no overlapping labels."""
+    for name, fig in _fixed_layout_figures(tmp_path, monkeypatch).items():
+        fig.canvas.draw()
+        r = fig.canvas.get_renderer()
+        box = fig.bbox
+        for a in fig.axes + fig.texts + fig.legends + [fig._suptitle]:
+            e = a.get_tightbbox(r) if hasattr(a, "get_tightbbox") else a.get_window_extent(r)
+            assert box.x0 - 0.5 <= e.x0 and e.x1 <= box.x1 + 0.5 and \
+                box.y0 - 0.5 <= e.y0 and e.y1 <= box.y1 + 0.5, (name, a)
+        assert _overlapping_text(fig) == [], name
