@@ -16,6 +16,10 @@ import numpy as np  # noqa: E402
 from legcosim.blocks.leg.kinematics import L1, L2  # noqa: E402
 
 FAIL_TOL = 0.01   # default band; the report passes the diagrams' failure.tol
+#: every axes title just above its axes, where matplotlib puts it unless tick labels or an
+#: axis' offset text (``1e3``) are at the top (none of these figures has one): given, the
+#: title is not placed anew at each drawing, which lays out every y tick label once more
+TITLE_Y = 1.0
 
 
 #: the margins of the report's multi-panel figures as ``fig.tight_layout()`` finds them for
@@ -134,7 +138,7 @@ def hip_xz(panels, path, title, dev_range_mm=40.0, fail_tol=FAIL_TOL):
         ax_z.set_ylim(*zlim)
         ax_d.axhspan(-1e3 * fail_tol, 1e3 * fail_tol, color="0.9", zorder=0)
         ax_d.set_ylim(*dlim)
-        ax_x.set_title(name)
+        ax_x.set_title(name, y=TITLE_Y)
         ax_x.set_ylabel("hip x [m]")
         ax_z.set_ylabel("hip z [m]")
         ax_d.set_ylabel("deviation [mm]\n(solid z, dotted x, thin |p|)")
@@ -178,7 +182,7 @@ def stick_figures(runs, path, title, l1=L1, l2=L2, every=0.05):
         ax.axvline(0.3, color="0.6", lw=0.8)
         ax.set_xlabel("time [s]")
         ax.set_ylabel("[m]")
-        ax.set_title(_label(r))
+        ax.set_title(_label(r), y=TITLE_Y)
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7, loc="lower right")  # (free there; "best" costs a second)
         ax2 = axes[1, c]
@@ -206,7 +210,7 @@ def stick_figures(runs, path, title, l1=L1, l2=L2, every=0.05):
         ax2.grid(True, alpha=0.3)
         ax2.set_title(f"stance leg every {every:g} s, coloured by time"
                       + (f", to {t_show:.2f} s (failure + {every:g} s)" if failed
-                         else f" (0..{T:g} s)"), fontsize=9)
+                         else f" (0..{T:g} s)"), fontsize=9, y=TITLE_Y)
     fig.suptitle(title)
     return _save(fig, path, LAYOUT["stick_figures"])
 
@@ -226,7 +230,7 @@ def joint_torques(cases, path, title):
         for s in (1, -1):
             ax.axhline(s * lim["tau_conv"], color="r", lw=0.8, ls="--",
                        label="conventional joint limit" if s > 0 else None)
-        ax.set_title(f"{name}: joint torques, {_label(conv)}")
+        ax.set_title(f"{name}: joint torques, {_label(conv)}", y=TITLE_Y)
         ax.set_ylabel("[N m]")
         ax.legend(fontsize=8, loc="upper left")  # (where "best" puts it, at its cost)
         ax.grid(True, alpha=0.3)
@@ -248,7 +252,7 @@ def joint_torques(cases, path, title):
         for s in (1, -1):
             ax.axhline(s * lim["T_muscle"], color="r", lw=0.8, ls="--",
                        label="muscle limit" if s > 0 else None)
-        ax.set_title(f"{name}: muscle torques (allocation), {_label(mus)}")
+        ax.set_title(f"{name}: muscle torques (allocation), {_label(mus)}", y=TITLE_Y)
         ax.set_ylabel("[N m]")
         ax.set_xlabel("time [s]")
         ax.legend(fontsize=8, loc="upper left")  # (where "best" puts it, at its cost)
@@ -315,7 +319,7 @@ def polytopes(postures, path, title, l1=L1, l2=L2):
         top.set_ylim(-0.02, 0.42)
         top.set_aspect("equal")
         top.axis("off")
-        top.set_title(ps["label"], fontsize=9)
+        top.set_title(ps["label"], fontsize=9, y=TITLE_Y)
     handles = lines + [Line2D([], [], color="k", lw=1.6, marker=">", ms=0,
                               label="upward force carried (the diagrams' stance leg)"),
                        Line2D([], [], color="m", lw=1.6, label="the load (downward)")]
@@ -337,7 +341,7 @@ def torque_sets(polys, path, title):
     ax.set_ylabel(r"knee torque $\tau_2$ [N m]")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7, loc="upper left")
-    ax.set_title(title, fontsize=10)
+    ax.set_title(title, fontsize=10, y=TITLE_Y)
     return _save(fig, path)
 
 
@@ -358,7 +362,7 @@ def capacity(curves, thresholds, path, title):
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7, ncol=2, loc="upper center", bbox_to_anchor=(0.5, -0.13),
               frameon=False)
-    ax.set_title(title, fontsize=10)
+    ax.set_title(title, fontsize=10, y=TITLE_Y)
     return _save(fig, path)
 
 
@@ -396,5 +400,5 @@ def hip_pair_capacity(rows, path, title, thesis, band, diagrams_fraction):
     ax.set_ylabel("largest force that passes [N]")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7, loc="lower right", framealpha=0.95)
-    ax.set_title(title, fontsize=10)
+    ax.set_title(title, fontsize=10, y=TITLE_Y)
     return _save(fig, path)

@@ -233,3 +233,20 @@ def test_fixed_layouts_keep_every_text_inside_the_figure(tmp_path, monkeypatch):
             assert box.x0 - 0.5 <= e.x0 and e.x1 <= box.x1 + 0.5 and \
                 box.y0 - 0.5 <= e.y0 and e.y1 <= box.y1 + 0.5, (name, a)
         assert _overlapping_text(fig) == [], name
+
+
+def test_titles_are_where_matplotlib_would_place_them(tmp_path, monkeypatch):
+    """The titles given their place (``figures.TITLE_Y``) are where matplotlib's own
+    placement puts them (no tick labels or offset text at the top of any axes)."""
+    def titles(figs):
+        out = []
+        for fig in figs.values():
+            fig.canvas.draw()
+            r = fig.canvas.get_renderer()
+            out += [(ax.title.get_text(), tuple(ax.title.get_window_extent(r).bounds))
+                    for ax in fig.axes if ax.title.get_text()]
+        return out
+    given = titles(_fixed_layout_figures(tmp_path, monkeypatch))
+    monkeypatch.setattr(fg, "TITLE_Y", None)
+    placed = titles(_fixed_layout_figures(tmp_path, monkeypatch))
+    assert len(given) == 2 + 4 + 4 + 4 and given == placed
