@@ -8,6 +8,16 @@ import pytest
 from legcosim.repro import figures as fg
 
 
+@pytest.fixture(autouse=True)
+def _close_figures():
+    """Figures kept open by a test (``plt.close`` replaced) are closed after it."""
+    import matplotlib.pyplot as plt
+
+    close = plt.close
+    yield
+    close("all")
+
+
 @pytest.fixture
 def captured(monkeypatch):
     """The figures the functions save (they close them after saving)."""
