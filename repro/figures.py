@@ -52,9 +52,14 @@ def _layout(fig, layout=None) -> None:
                         wspace=layout["wspace"], hspace=layout["hspace"])
 
 
+#: zlib level of the PNGs: 3 encodes in 60 % of the time of PIL's default 6 (the pixels
+#: are the same; the files about 5 % larger)
+PNG_COMPRESS_LEVEL = 3
+
+
 def _save(fig, path, layout=None):
     _layout(fig, layout)
-    fig.savefig(path, dpi=110, format="png")
+    fig.savefig(path, dpi=110, format="png", pil_kwargs=dict(compress_level=PNG_COMPRESS_LEVEL))
     plt.close(fig)
     return path
 

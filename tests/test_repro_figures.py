@@ -260,3 +260,17 @@ def test_titles_are_where_matplotlib_would_place_them(tmp_path, monkeypatch):
     monkeypatch.setattr(fg, "TITLE_Y", None)
     placed = titles(_fixed_layout_figures(tmp_path, monkeypatch))
     assert len(given) == 2 + 4 + 4 + 4 and given == placed
+
+
+def test_a_saved_figure_has_the_pixels_drawn(tmp_path, monkeypatch):
+    """The PNG (zlib level ``PNG_COMPRESS_LEVEL``) holds exactly the pixels of the drawing."""
+    import matplotlib.pyplot as plt
+    from PIL import Image
+
+    drawn = []
+    monkeypatch.setattr(plt, "close", lambda fig=None: drawn.append(
+        np.asarray(fig.canvas.buffer_rgba()).copy()))
+    sq = np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]])
+    p = fg.torque_sets([(sq, dict(color="k"), "box")], str(tmp_path / "ts.png"), "sets")
+    (rgba,) = drawn
+    assert np.array_equal(np.asarray(Image.open(p).convert("RGBA")), rgba)
