@@ -6,8 +6,8 @@ force polytopes of Sec. 2.4, and writes ``README.md``, ``results.json``, ``detai
 report folder. It returns the README's path and prints nothing (``repro/cli.py`` prints).
 
 The modules: ``experiments`` (the thesis' numbers, the configuration, the runs), ``metrics``
-(numbers from traces), ``text`` (README.md, every number from the results), ``figures`` and
-``polytope``; this module writes the files.
+(numbers from traces), ``readme`` and ``text`` (README.md, every number from the results),
+``figures`` and ``polytope``; this module writes the files.
 
 The failure criterion is the diagrams' (block ``fail``: hip position error |hip.p - ref.p|
 above 1 cm, the swing foot's clearance); the one calibrated value is ``gear.N_conv`` (case1
