@@ -30,8 +30,8 @@ import sys
 import tempfile
 import time
 
-from legcosim.runner import diagram
-from legcosim.runner.engine import WiringError
+from legcosim.runner.loader import diagram
+from legcosim.runner.engine.master import WiringError
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.join(HERE, "..")

@@ -85,7 +85,7 @@ def _slave_of(fmu_name: str):
     """The BlockSlave instance pythonfmu made for the FMU instance ``fmu_name``."""
     import gc
 
-    from legcosim.runner.fmu_slave import BlockSlave
+    from legcosim.runner.fmu.export.slave import BlockSlave
 
     for o in gc.get_objects():
         if isinstance(o, BlockSlave) and o.instance_name == fmu_name:
@@ -103,7 +103,7 @@ def main(argv=None) -> int:
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
 
-    from legcosim.runner.export_fmu import export_fmu
+    from legcosim.runner.fmu.export.writer import export_fmu
 
     values, inputs = BLOCKS[a.block]
     with tempfile.TemporaryDirectory() as d:

@@ -41,7 +41,7 @@ def ball(repeat):
     import fmpy
 
     from legcosim.runner.fmu import FMUBlock
-    from legcosim.runner.fmuown import build_from_description
+    from legcosim.runner.fmu.make.own import build_from_description
     from tests.test_fmu_me import analytic_events
 
     exact = np.array([t for t, _ in analytic_events()])

@@ -54,7 +54,7 @@ PY_DIAGRAM = os.path.join(ROOT, "diagrams", "case1_muscle.yaml")
 
 
 def ensure_fmus(force: bool) -> None:
-    from legcosim.runner import fmubuild
+    from legcosim.runner.fmu.make import build as fmubuild
     names = [f"{n}_fmi{v}.fmu" for d in fmubuild.fmu_sources() for n in fmubuild.fmu_names(d)
              for v in (2, 3)]
     if force or not all((fmubuild.DEFAULT_OUT_DIR / n).is_file() for n in names):
@@ -140,7 +140,7 @@ def main(argv=None) -> int:
     rep = max(1, args.repeat)
 
     ensure_fmus(args.build)
-    from legcosim.runner import diagram
+    from legcosim.runner.loader import diagram
 
     loaded = diagram.load(DIAGRAM, t_end=args.t_end)
     sysm = loaded.system

@@ -52,7 +52,7 @@ def main(argv=None) -> int:
 
     with tempfile.TemporaryDirectory(prefix="bench_fmu_process_") as tmp:
         if a.fmu is None:
-            from legcosim.runner import fmubuild
+            from legcosim.runner.fmu.make import build as fmubuild
             fmu = str(fmubuild.build_fmu(fmubuild.FMUS_DIR / "dc_motor", tmp, 3))
         else:
             fmu = str(Path(a.fmu).resolve())

@@ -1,5 +1,5 @@
 """Benchmark: the cost per step of running FMUs isolated in worker processes
-(``isolate: true`` / ``legcosim run --isolate-fmus``, runner/isolate.py).
+(``isolate: true`` / ``legcosim run --isolate-fmus``, runner/engine/isolate.py).
 
 Measured in one process, side by side, each ``--repeat`` times (minimum reported):
 
@@ -32,8 +32,8 @@ DIAGRAM = os.path.join(ROOT, "diagrams", "case1_muscle_fmu.yaml")
 
 
 def timed_run(isolated: bool, t_end: float) -> tuple[float, int, int]:
-    from legcosim.runner import diagram
-    from legcosim.runner.api import isolate_fmus
+    from legcosim.runner.loader import diagram
+    from legcosim.runner.api.library import isolate_fmus
 
     loaded = diagram.load(DIAGRAM, t_end=t_end)
     n = isolate_fmus(loaded.system) if isolated else 0
@@ -51,7 +51,7 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
-    from legcosim.runner import fmubuild
+    from legcosim.runner.fmu.make import build as fmubuild
 
     if not (fmubuild.DEFAULT_OUT_DIR / "dc_motor_wire_fmi3.fmu").is_file():
         fmubuild.build_all()

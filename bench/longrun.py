@@ -67,7 +67,7 @@ def one_run(diagram: str, sets: list[str], t_end: float, out: str, csv: bool) ->
 NO_TRACES = """\
 import sys
 import pyarrow.parquet  # noqa: F401 - imported as by a run that writes its traces
-from legcosim.runner import diagram
+from legcosim.runner.loader import diagram
 loaded = diagram.load(sys.argv[1], overrides=sys.argv[3:], t_end=float(sys.argv[2]))
 res = loaded.system.run(on_chunk=lambda T, j, columns: None, keep=False)
 print(res.wall_s, res.info["rows"])

@@ -58,7 +58,7 @@ def dc_motor_fmu(fmi_version: int, out_dir: str) -> str:
 
     import yaml
 
-    from legcosim.runner import fmubuild
+    from legcosim.runner.fmu.make import build as fmubuild
 
     src = Path(out_dir) / "src" / "dc_motor"
     if not src.is_dir():
@@ -73,7 +73,7 @@ def dc_motor_fmu(fmi_version: int, out_dir: str) -> str:
 def run_legcosim(step: float, t_end: float, motor: str = "state_space",
                  engine: str = "compiled", fmu_path: str | None = None):
     from legcosim.blocks.generic import PID, Saturation, StateSpace, Step, Sum
-    from legcosim.runner.engine import System
+    from legcosim.runner.engine.master import System
 
     s = System(step=step)
     s.add("ref", Step(t0=T0, before=0.0, after=STEP))

@@ -24,7 +24,7 @@ import sys
 import numpy as np
 
 from legcosim.blocks.leg import allocation, qp
-from legcosim.runner import api
+from legcosim.runner.api import library as api
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)

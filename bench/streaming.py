@@ -1,4 +1,4 @@
-"""Benchmark: the cost of streaming a run into its folder while it runs (runner/stream.py).
+"""Benchmark: the cost of streaming a run into its folder while it runs (runner/store/stream.py).
 
 Measured in one process, side by side, each ``--repeat`` times (minimum reported): a
 ``legcosim run --out`` of a diagram (default diagrams/case1_conventional.yaml) for
@@ -33,7 +33,8 @@ def main() -> None:
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
 
-    from legcosim.runner import api, stream, tracewriter
+    from legcosim.runner.api import library as api
+    from legcosim.runner.store import stream, tracewriter
 
     seen = {}
     orig = tracewriter.TraceWriter.flush

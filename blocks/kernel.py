@@ -16,7 +16,7 @@ over 1-D float64 arrays and the time ``t``:
 The interpreted engine calls these functions as they are (``p``, ``s`` are numpy arrays, so
 arithmetic follows numpy: ``x / 0.0`` is ``inf``, which fails the run at that tick naming the
 output). The compiled engine compiles the same functions with numba, once per function and
-cached on disk (:mod:`legcosim.runner.jit`), and calls them from one generic loop, so a new
+cached on disk (:mod:`legcosim.runner.engine.jit`), and calls them from one generic loop, so a new
 diagram compiles nothing. Both run the same IEEE operations in the same order: the traces are
 bit-identical. What a kernel function may use: numbers, the four arrays, loops and
 branches, :mod:`math`, module-level functions that follow the same rules (compiled with it),

@@ -21,7 +21,7 @@ tmp=$(mktemp -d "${TMPDIR:-/tmp}/leakcheck.XXXXXX")
 trap 'rm -rf "$tmp"' EXIT INT TERM
 
 command -v valgrind >/dev/null || { echo "leakcheck: valgrind not found" >&2; exit 2; }
-headers=$("$PYTHON" -c "from legcosim.runner.fmubuild import fmi_headers_dir; print(fmi_headers_dir())")
+headers=$("$PYTHON" -c "from legcosim.runner.fmu.make.build import fmi_headers_dir; print(fmi_headers_dir())")
 "$CC" -std=c99 -D_DEFAULT_SOURCE -g -O1 -Wall -I "$here/common" -I "$headers" "$here/leakcheck.c" \
     -o "$tmp/leakcheck" -ldl -lm
 

@@ -10,7 +10,7 @@ The Python API does what the command line does::
     -0.0682
 
 - :func:`run` runs a diagram (a file, or a shipped diagram's name) and returns a
-  :class:`~legcosim.runner.pyapi.Run`: ``.traces`` (a pandas DataFrame indexed by time,
+  :class:`~legcosim.runner.api.python.Run`: ``.traces`` (a pandas DataFrame indexed by time,
   units in ``.traces.attrs["units"]``), ``.status``, ``.failed_at``, ``.reason``, ``.meta``
   (what ``run.json`` says), ``.figure(...)`` (as ``legcosim plot``);
 - :func:`load` loads and checks a diagram without running it;
@@ -37,11 +37,11 @@ def __getattr__(name: str):
     """``run``, ``load``, ``read``, ``compare``, ``sweep`` and ``DiagramError`` on first use
     (``import legcosim`` stays cheap for the command line)."""
     if name in ("run", "load", "read", "compare", "sweep"):
-        from .runner import pyapi
+        from .runner.api import python as pyapi
 
         return getattr(pyapi, name)
     if name == "DiagramError":
-        from .runner.errors import DiagramError
+        from .runner.core.errors import DiagramError
 
         return DiagramError
     raise AttributeError(f"module 'legcosim' has no attribute '{name}'")

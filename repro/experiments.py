@@ -1,7 +1,7 @@
 """The experiments of ``legcosim reproduce``: the thesis' numbers, the run configuration, and
 the runs themselves (thresholds by bisection, the calibration check, the figure runs).
 
-Only the public API of the runner is used (``runner.diagram.load``, ``runner.bracket``).
+Only the public API of the runner is used (``runner.loader.diagram.load``, ``runner.study.bracket``).
 """
 from __future__ import annotations
 
@@ -14,8 +14,9 @@ from importlib import resources
 
 import yaml
 
-from legcosim.runner import diagram as _diagram
-from legcosim.runner import bracket, jit, search
+from legcosim.runner.loader import diagram as _diagram
+from legcosim.runner.study import bracket, search
+from legcosim.runner.engine import jit
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 DIAGRAM_DIR = os.path.normpath(os.path.join(HERE, os.pardir, "diagrams"))
@@ -117,7 +118,7 @@ def diagram_path(model: str) -> str:
 def run_model(model: str, F: float, base=(), stop: bool = False,
               engine: str | None = "best") -> dict:
     """One run of ``model`` with force.F = F; returns status, failure time and the slim
-    traces (the columns in KEEP). ``engine``: as for ``runner.search.probe``."""
+    traces (the columns in KEEP). ``engine``: as for ``runner.study.search.probe``."""
     ov = list(base) + [f"force.F={float(F)!r}", f"fail.stop={'true' if stop else 'false'}"]
     t0 = time.perf_counter()
     loaded = _diagram.load(diagram_path(model), overrides=ov)
@@ -135,7 +136,7 @@ def _run_job(args):
 
 def kernel_jobs(jobs) -> list[tuple[str, str, str]]:
     """The kernel functions of the diagrams of ``(model, overrides)`` jobs, each once: what
-    :func:`legcosim.runner.jit.compile_named` compiles, one per worker at a time."""
+    :func:`legcosim.runner.engine.jit.compile_named` compiles, one per worker at a time."""
     out: list = []
     for model, extra in jobs:
         loaded = _diagram.load(diagram_path(model), overrides=list(extra))
@@ -237,7 +238,7 @@ def threshold_row(r, spec) -> dict:
 
 
 def run_searches(specs: dict, workers: int, ex=None, tick=None, on_done=None) -> dict:
-    """Several searches at once (``runner.bracket``): {name: Threshold}. A spec whose
+    """Several searches at once (``runner.study.bracket``): {name: Threshold}. A spec whose
     ``after`` is another's name waits for that one (``bracket.Spec.after``);
     ``on_done(name, threshold)`` as soon as a search is done."""
     if not specs:

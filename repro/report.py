@@ -60,8 +60,8 @@ def _clean(o):
 
 
 def write_text(path: str, text: str) -> None:
-    """The report's one file writer: atomic (``runner.files.atomic_write``)."""
-    from legcosim.runner.files import atomic_write
+    """The report's one file writer: atomic (``runner.core.files.atomic_write``)."""
+    from legcosim.runner.core.files import atomic_write
 
     def w(p):
         with open(p, "w") as f:
@@ -269,7 +269,7 @@ def reproduce(out: str = "report", workers: int | None = None, quick: bool = Fal
         warm = [(m, tuple(cfg.base())) for m in MODELS + (MONO,)]
         warm += [(m, tuple(cfg.base()) + tuple(extra)) for m, extra in FUTURE.values()
                  if cfg.future]
-        from legcosim.runner import jit
+        from legcosim.runner.engine import jit
 
         _map(ex, jit.compile_named, kernel_jobs(warm))
         loops = _map(ex, warm_up, warm)

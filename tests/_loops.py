@@ -9,8 +9,8 @@ from __future__ import annotations
 import numpy as np
 
 from legcosim.blocks.generic import PID, Constant, Saturation, StateSpace, Step, Sum
-from legcosim.runner import api
-from legcosim.runner.engine import System
+from legcosim.runner.api import library as api
+from legcosim.runner.engine.master import System
 
 # A force on the hip from t = 0.02 s. Every leg holds 30 N within the shipped 1 cm tolerance
 # over 0.12 s; with 100 N and 1 mm every leg fails within 0.05 s (the monitor stops the run:

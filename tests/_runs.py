@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from legcosim.runner import store
+from legcosim.runner.store import folder as store
 
 
 def write(path, t, signals: dict, units: dict | None = None, status: str = "ok", **meta) -> str:

@@ -17,8 +17,8 @@ from pathlib import Path
 
 import pytest
 
-from legcosim.runner import fmubuild
-from legcosim.runner.fmuown import build_from_description
+from legcosim.runner.fmu.make import build as fmubuild
+from legcosim.runner.fmu.make.own import build_from_description
 
 FMU_SRC = Path(__file__).resolve().parent / "fmu_src"
 

@@ -13,8 +13,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 LAYERS = ("blocks", "runner", "repro")
-CLI = {"runner/cli.py", "repro/cli.py", "runner/fmu/cli.py",
-       "runner/interop_cli.py", "runner/cli_exit.py"}  # the thin CLI modules
+CLI = ("runner/cli/", "repro/cli.py")  # the thin CLI modules (print and exit)
 MAX_LINES = 600
 
 
@@ -104,7 +103,7 @@ def test_repro_uses_only_public_names():
 
 @pytest.mark.parametrize("layer", LAYERS)
 def test_the_library_never_prints_or_exits(layer):
-    bad = [f"{_rel(p)}:{line}: {name}()" for p in _files(layer) if _rel(p) not in CLI
+    bad = [f"{_rel(p)}:{line}: {name}()" for p in _files(layer) if not _rel(p).startswith(CLI)
            for name, line in _calls(p) if name in ("print", "exit", "sys.exit", "os._exit")]
     assert not bad, "\n".join(bad)
 

@@ -7,7 +7,7 @@ import math
 
 import pytest
 
-from legcosim.runner import bracket, search
+from legcosim.runner.study import bracket, search
 
 from ._texts import lag_file
 

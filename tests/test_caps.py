@@ -13,8 +13,8 @@ import zipfile
 import pytest
 
 import legcosim.runner.fmu.archive as fmu_archive
-from legcosim.runner import engine, tracebudget
-from legcosim.runner.engine import WiringError
+from legcosim.runner.engine import master as engine, tracebudget
+from legcosim.runner.engine.master import WiringError
 from legcosim.runner.fmu import FMUBlock, FMUError
 
 from ._loops import lag_system

@@ -9,7 +9,7 @@ import pytest
 
 from legcosim.repro import experiments as E
 from legcosim.repro import limits as L
-from legcosim.runner import diagram
+from legcosim.runner.loader import diagram
 
 HIP_WIRES = [5, 6, 7, 8]          # e1 f1 e3 f3 in the stance wire order
 

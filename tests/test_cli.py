@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from legcosim.runner.cli import main
+from legcosim.runner.cli.commands import main
 
 from ._texts import LAG_MONITOR, lag_file
 

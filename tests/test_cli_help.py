@@ -11,7 +11,7 @@ import pytest
 
 from legcosim.blocks import registry
 from legcosim.blocks.base import summary
-from legcosim.runner.cli import build_parser, main
+from legcosim.runner.cli.commands import build_parser, main
 
 
 def _commands():

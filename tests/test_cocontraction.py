@@ -15,7 +15,7 @@ import pytest
 
 from legcosim.blocks.leg.cocontraction import CoContractedReference, paired_wires
 from legcosim.blocks.leg.muscle import MuscleForce, MuscleReference
-from legcosim.runner import api
+from legcosim.runner.api import library as api
 
 ROOT = Path(__file__).resolve().parents[1]
 K, R = 2.0e5, 0.03

@@ -9,8 +9,9 @@ import os
 import numpy as np
 import pytest
 
-from legcosim.runner import compare, plot, store
-from legcosim.runner.cli import main
+from legcosim.runner.view import compare, plot
+from legcosim.runner.store import folder as store
+from legcosim.runner.cli.commands import main
 
 from ._texts import LAG_MONITOR
 

@@ -8,8 +8,9 @@ import json
 import numpy as np
 import pytest
 
-from legcosim.runner import compare, store
-from legcosim.runner.cli import main
+from legcosim.runner.view import compare
+from legcosim.runner.store import folder as store
+from legcosim.runner.cli.commands import main
 
 from ._runs import leg_pair, write
 

@@ -13,8 +13,8 @@ import pytest
 
 from legcosim.blocks.generic import (Clock, Constant, DiscreteStateSpace, Gain, Ramp, Sine,
                                      StateSpace, Sum, TransferFunction)
-from legcosim.runner import jit
-from legcosim.runner.engine import System
+from legcosim.runner.engine import jit
+from legcosim.runner.engine.master import System
 
 from ._loops import assert_same_result, pd_loop, run_both
 
@@ -236,7 +236,7 @@ def test_the_kernel_cache_is_keyed_by_source_and_survives_the_process(own, tmp_p
     script = textwrap.dedent(f'''
         import sys
         sys.path.insert(0, {str(tmp_path)!r})
-        from legcosim.runner import jit
+        from legcosim.runner.engine import jit
         import own_blocks_mod as m
         jit.address(m.leak_outputs, "outputs"); jit.address(m.leak_update, "update")
         print(jit.stats["compiled"], jit.stats["loaded"])
@@ -265,7 +265,7 @@ def test_a_corrupt_cache_entry_is_rebuilt_and_a_shared_cache_folder_refused(own,
     script = textwrap.dedent(f'''
         import sys
         sys.path.insert(0, {str(tmp_path)!r})
-        from legcosim.runner import jit
+        from legcosim.runner.engine import jit
         import own_blocks_mod as m
         jit.address(m.leak_update, "update")
         print(jit.stats["compiled"], jit.stats["loaded"], "|".join(jit.notes))
@@ -305,8 +305,8 @@ def test_the_step_loops_cache_entry_is_sealed_and_a_bad_one_rebuilt(tmp_path):
     env = dict(os.environ, LEGCOSIM_CACHE_DIR=str(tmp_path / "cache"))
     script = textwrap.dedent('''
         from legcosim.blocks.generic import Constant, Gain
-        from legcosim.runner import jit
-        from legcosim.runner.engine import System
+        from legcosim.runner.engine import jit
+        from legcosim.runner.engine.master import System
         s = System(step=1e-3)
         s.add("c", Constant(value=1.5))
         s.add("g", Gain(K=2.0))
@@ -340,7 +340,7 @@ def test_a_planted_or_altered_cache_entry_is_never_loaded(own, tmp_path):
         import sys
         import numpy as np
         sys.path.insert(0, {str(tmp_path)!r})
-        from legcosim.runner import jit
+        from legcosim.runner.engine import jit
         import own_blocks_mod as m
         jit.address(m.leak_update, "update")
         s = np.array([1.0]); p = np.array([2.0, 0.25]); u = np.array([3.0])
@@ -393,7 +393,7 @@ def test_concurrent_runs_filling_one_cache_entry_are_safe(own, tmp_path):
         import sys
         import numpy as np
         sys.path.insert(0, {str(tmp_path)!r})
-        from legcosim.runner import jit
+        from legcosim.runner.engine import jit
         import own_blocks_mod as m
         jit.address(m.leak_update, "update")
         s = np.array([1.0]); p = np.array([2.0, 0.25]); u = np.array([3.0])

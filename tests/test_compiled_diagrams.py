@@ -18,7 +18,7 @@ import re
 import subprocess
 import sys
 
-from legcosim.runner import jit
+from legcosim.runner.engine import jit
 
 from ._loops import LEG_CASES, assert_leg_outcome, run_file_both
 

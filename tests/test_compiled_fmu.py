@@ -23,8 +23,9 @@ import yaml
 
 from legcosim.blocks.base import Block, Param, Port
 from legcosim.blocks.kernel import Kernel, KernelBlock
-from legcosim.runner import fmubuild, jit
-from legcosim.runner.engine import System
+from legcosim.runner.fmu.make import build as fmubuild
+from legcosim.runner.engine import jit
+from legcosim.runner.engine.master import System
 from legcosim.runner.fmu import FMUBlock, FMUError
 from legcosim.runner.fmu import compiled as cf
 from legcosim.runner.fmu.calls import NativeCalls
@@ -273,8 +274,8 @@ def test_motor_fmu_loop_compiled_equals_interpreted_bit_for_bit(motor_fmus, vers
 _CACHE_RUN = textwrap.dedent("""
     import json, sys
     sys.path.insert(0, {tests!r})
-    from legcosim.runner import jit
-    from legcosim.runner.engine import System
+    from legcosim.runner.engine import jit
+    from legcosim.runner.engine.master import System
     from legcosim.runner.fmu import FMUBlock
     from test_compiled_fmu import Const
     out = []
@@ -318,7 +319,7 @@ def test_numba_is_imported_only_when_compiling(test_fmus, tmp_path):
     script = textwrap.dedent(f"""
         import sys
         sys.path.insert(0, {str(ROOT / "tests")!r})
-        from legcosim.runner.engine import System
+        from legcosim.runner.engine.master import System
         from legcosim.runner.fmu import FMUBlock
         from test_compiled_fmu import Const
         s = System(step=1e-3)
@@ -606,7 +607,7 @@ MUSCLE_MOTORS = ["m_e4", "m_f4", "m_e2", "m_f2", "m_e5", "m_st_e1", "m_st_f1", "
 
 @pytest.mark.parametrize("case", ["holds", "fails"])
 def test_case1_muscle_fmu_compiled_equals_interpreted_bit_for_bit(project_fmus, case):
-    from legcosim.runner import api
+    from legcosim.runner.api import library as api
 
     from ._loops import LEG_CASES, assert_leg_outcome
 

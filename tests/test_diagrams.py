@@ -8,7 +8,7 @@ import os
 import numpy as np
 import pytest
 
-from legcosim.runner import diagram
+from legcosim.runner.loader import diagram
 
 ROOT = os.path.join(os.path.dirname(__file__), "..")
 DIAGRAMS = sorted(glob.glob(os.path.join(ROOT, "diagrams", "*.yaml")))

@@ -7,7 +7,7 @@ import textwrap
 import numpy as np
 import pytest
 
-from legcosim.runner import diagram
+from legcosim.runner.loader import diagram
 
 from ._loops import assert_same_result
 
@@ -130,7 +130,7 @@ def loop(closing: str) -> str:
 
 
 def test_algebraic_loop_names_every_block_on_the_cycle(tmp_path):
-    from legcosim.runner.errors import DiagramError
+    from legcosim.runner.core.errors import DiagramError
 
     with pytest.raises(DiagramError) as e:
         load(tmp_path, loop("{type: gain, K: 0.5}"))  # c: a function block

@@ -12,7 +12,7 @@ import pytest
 
 from legcosim.blocks.base import Block, Port
 from legcosim.blocks.generic import Constant, Gain, Mux, Product, Ramp, Step, Sum
-from legcosim.runner.engine import System
+from legcosim.runner.engine.master import System
 
 
 class Breaks(Block):
@@ -174,7 +174,7 @@ class Breaking(KernelBlock, Block):
 
 def test_cli_debug_prints_the_failing_blocks_traceback_and_validate_the_schedule(tmp_path,
                                                                                  capsys):
-    from legcosim.runner import cli
+    from legcosim.runner.cli import main as cli
 
     p = tmp_path / "div0.yaml"
     p.write_text(DIV0)

@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 
 from legcosim.blocks.leg.motor import DCMotor
-from legcosim.runner import api
-from legcosim.runner.export_fmu import ExportError, export_fmu
+from legcosim.runner.api import library as api
+from legcosim.runner.fmu.export.writer import ExportError, export_fmu
 
 ROOT = Path(__file__).resolve().parents[1]
 LEGCOSIM = [sys.executable, "-m", "legcosim.runner.cli"]
@@ -144,7 +144,7 @@ def test_case1_muscle_with_exported_allocation_fmus_equals_python(fmus, tmp_path
         "include: [case1_muscle.yaml]\nblocks:\n"
         f"  alloc_st: {{type: fmu, path: ast.fmu, T_max: [{T}, {T}, {T}, {T}, {T}]}}\n"
         f"  alloc_sw: {{type: fmu, path: asw.fmu, T_max: [{T}, {T}, {T}]}}\n")
-    from legcosim.runner import diagram
+    from legcosim.runner.loader import diagram
 
     loaded = diagram.load(str(d / "c1m_exported.yaml"))
     assert loaded.system.blocks["alloc_st"].kind == "function"

@@ -1,5 +1,5 @@
-"""An FMU exported by ``legcosim export-fmu`` runs outside Python (runner/export_binary.py), and
-``--fmi 3`` exports through pythonfmu3 (runner/fmu_slave3.py):
+"""An FMU exported by ``legcosim export-fmu`` runs outside Python (runner/fmu/export/binary.py), and
+``--fmi 3`` exports through pythonfmu3 (runner/fmu/export/slave3.py):
 a C master (tests/fmu_src/host/fmihost.c, compiled here against fmpy's FMI headers) that
 dlopen()s the FMU's binary as fmusim does, in a process with an empty environment, steps the
 dc_motor FMU and gives the Python block's own trajectory (1e-9); fmpy runs the same export
@@ -23,8 +23,8 @@ import numpy as np
 import pytest
 
 from legcosim.blocks.leg.motor import DCMotor
-from legcosim.runner.export_binary import libpython
-from legcosim.runner.export_fmu import export_fmu
+from legcosim.runner.fmu.export.binary import libpython
+from legcosim.runner.fmu.export.writer import export_fmu
 
 HOST = Path(__file__).parent / "fmu_src" / "host" / "fmihost.c"
 
@@ -121,7 +121,7 @@ def test_an_fmi3_export_equals_the_python_block_in_fmpy_and_in_a_diagram(tmp_pat
     import fmpy
     from fmpy.validation import validate_fmu
 
-    from legcosim.runner import pyapi
+    from legcosim.runner.api import python as pyapi
 
     fmu = export_fmu("dc_motor", tmp_path / "m3.fmu", fmi=3)
     assert validate_fmu(str(fmu)) == []
@@ -177,7 +177,8 @@ class Lever(KernelBlock, Block):
 def test_a_users_own_block_exports_from_its_file(tmp_path, fmi):
     # `legcosim export-fmu my_blocks.py:lever`: the file travels in the FMU's resources; the
     # FMU in a diagram gives the traces of the block itself (run from the user's file)
-    from legcosim.runner import cli, pyapi
+    from legcosim.runner.cli import main as cli
+    from legcosim.runner.api import python as pyapi
 
     src = tmp_path / "src"
     src.mkdir()

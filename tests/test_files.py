@@ -1,9 +1,9 @@
-"""runner.files.atomic_write: the target is either the old or the complete new file."""
+"""runner.core.files.atomic_write: the target is either the old or the complete new file."""
 import os
 
 import pytest
 
-from legcosim.runner.files import atomic_write
+from legcosim.runner.core.files import atomic_write
 
 
 def _write(text):

@@ -243,7 +243,7 @@ def test_invalid_fmu_is_rejected_with_the_problems(test_fmus, tmp_path, version)
 @pytest.mark.parametrize("version", VERSIONS)
 def test_fmu_block_in_a_diagram(test_fmus, tmp_path, version):
     # the loader resolves the relative path against the diagram's folder
-    from legcosim.runner import diagram
+    from legcosim.runner.loader import diagram
     shutil.copy(test_fmus[("lag", version)], tmp_path / "lag.fmu")
     tau = 0.05
     (tmp_path / "d.yaml").write_text(textwrap.dedent(f"""

@@ -1,4 +1,4 @@
-"""FMU builds (runner.fmubuild) and the C glue (fmus/common), exercised through fmpy."""
+"""FMU builds (runner.fmu.make.build) and the C glue (fmus/common), exercised through fmpy."""
 from __future__ import annotations
 
 import ctypes
@@ -15,8 +15,8 @@ from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave
 from fmpy.validation import validate_fmu
 
-from legcosim.runner import fmubuild
-from legcosim.runner.fmubuild import FMUBuildError
+from legcosim.runner.fmu.make import build as fmubuild
+from legcosim.runner.fmu.make.build import FMUBuildError
 
 from .conftest import FMU_SRC
 

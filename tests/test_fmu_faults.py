@@ -36,8 +36,8 @@ from fmpy.fmi3 import FMU3Slave
 
 import legcosim.runner.fmu.archive as fmu_archive
 from legcosim.blocks.base import BlockError
-from legcosim.runner import diagram
-from legcosim.runner.cli import main
+from legcosim.runner.loader import diagram
+from legcosim.runner.cli.commands import main
 from legcosim.runner.fmu import FMUBlock, FMUError
 
 VERSIONS = (2, 3)

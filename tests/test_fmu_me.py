@@ -173,7 +173,7 @@ def test_wrong_interface_and_solver_options_are_one_line_errors(me_fmus, project
 
 
 def test_the_compiled_engine_names_the_me_block_as_interpreted(me_fmus, tmp_path):
-    from legcosim.runner import api
+    from legcosim.runner.api import library as api
 
     _loaded, res = api.run(diagram(tmp_path, me_fmus[3]), engine="compiled")
     assert "Model Exchange" in res.info["interpreted"]["ball"]

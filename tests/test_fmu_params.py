@@ -3,7 +3,7 @@ units, choices (an Enumeration with the choice words as items), booleans (Boolea
 integers (Integer / Int32), read back from the built FMUs' model descriptions with fmpy.
 
 The FMUs' variable tables are generated from the blocks' ``Param``/``Port`` declarations
-(runner/fmugen.py, fmus/*/fmu.yaml); these tests check the built FMUs against the blocks, that
+(runner/fmu/make/gen.py, fmus/*/fmu.yaml); these tests check the built FMUs against the blocks, that
 the generation follows a changed ``Param``, and that every variable has ONE unit that is
 dimensionally right (pint). The C models (fmus/*/model.c) are a deliberate second
 implementation of the blocks' equations, cross-checked trace for trace in
@@ -21,7 +21,7 @@ from legcosim.blocks.base import Param
 from legcosim.blocks.leg.motor import DCMotor
 from legcosim.blocks.leg.plant import LegPlant
 from legcosim.blocks.leg.trajectory import initial_state
-from legcosim.runner import fmubuild, fmugen
+from legcosim.runner.fmu.make import build as fmubuild, gen as fmugen
 
 VERSIONS = (2, 3)
 MOTORS = ("dc_motor", "dc_motor_wire", "dc_motor_voltage")

@@ -21,7 +21,9 @@ from fmpy.validation import validate_fmu
 from legcosim.blocks.leg.dynamics import energy
 from legcosim.blocks.leg.motor import DCMotor
 from legcosim.blocks.leg.plant import LegPlant
-from legcosim.runner import cli, compare, store
+from legcosim.runner.cli import main as cli
+from legcosim.runner.view import compare
+from legcosim.runner.store import folder as store
 from legcosim.blocks.base import BlockError
 from legcosim.runner.fmu import FMUBlock, FMUError
 
@@ -397,7 +399,7 @@ def test_initial_dependencies_are_declared_in_the_model_structure(project_fmus, 
     ("u", "list of distinct variable names"), (["u", "u"], "list of distinct variable names")])
 def test_builder_rejects_bad_initial_dependencies(tmp_path, deps, match):
     import json
-    from legcosim.runner import fmubuild
+    from legcosim.runner.fmu.make import build as fmubuild
     table = {"variables": [
         {"name": "u", "causality": "input", "start": 0.0},
         {"name": "y", "causality": "output", "initialDependencies": deps}]}
@@ -408,7 +410,7 @@ def test_builder_rejects_bad_initial_dependencies(tmp_path, deps, match):
 
 def test_builder_allows_initial_dependencies_only_on_calculated_outputs(tmp_path):
     import json
-    from legcosim.runner import fmubuild
+    from legcosim.runner.fmu.make import build as fmubuild
     table = {"variables": [{"name": "u", "causality": "input", "start": 0.0},
                            {"name": "y", "causality": "output", "start": 0.0,
                             "initialDependencies": ["u"]}]}

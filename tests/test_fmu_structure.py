@@ -14,8 +14,10 @@ import fmpy
 import numpy as np
 import pytest
 
-from legcosim.runner import cli, pyapi, units
-from legcosim.runner.errors import DiagramError
+from legcosim.runner.cli import main as cli
+from legcosim.runner.api import python as pyapi
+from legcosim.runner.core import units
+from legcosim.runner.core.errors import DiagramError
 from legcosim.runner.fmu import FMUBlock, description
 from legcosim.runner.fmu.errors import FMUNote, FMUWarning
 

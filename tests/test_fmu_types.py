@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 
 from legcosim.blocks.base import BlockError
-from legcosim.runner import cli
+from legcosim.runner.cli import main as cli
 from legcosim.runner.fmu import FMUBlock, FMUError
-from legcosim.runner.fmuown import build_from_description
+from legcosim.runner.fmu.make.own import build_from_description
 
 from . import _fmusteps
 

@@ -18,7 +18,7 @@ import sys
 
 import pytest
 
-from legcosim.runner.export_fmu import export_fmu
+from legcosim.runner.fmu.export.writer import export_fmu
 
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux") or not shutil.which("nm"),
                                 reason="needs Linux (/proc/self/maps) and nm")

@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from legcosim.blocks.leg.motor import DCMotor
-from legcosim.runner import diagram
+from legcosim.runner.loader import diagram
 
 ROOT = Path(__file__).resolve().parents[1]
 CONV = str(ROOT / "diagrams" / "case1_conventional.yaml")

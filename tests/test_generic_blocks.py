@@ -469,7 +469,7 @@ def test_product():
         assert p.outputs(0.0, 1.0, 0.0) == (math.inf,)
         assert math.isnan(p.outputs(0.0, 0.0, 0.0)[0])
     # ... which fails a run at that sample, naming the product's output
-    from legcosim.runner.engine import System
+    from legcosim.runner.engine.master import System
 
     for engine in ("python", "compiled"):
         sy = System(step=0.1)
@@ -613,8 +613,8 @@ def test_state_space_shape_errors_name_the_shapes():
     ("k: {type: constant, vlaue: 1}", "unknown parameter 'vlaue'; did you mean 'value'?"),
 ])
 def test_loader_names_the_block_once(tmp_path, block, fragment):
-    from legcosim.runner import diagram
-    from legcosim.runner.errors import DiagramError
+    from legcosim.runner.loader import diagram
+    from legcosim.runner.core.errors import DiagramError
 
     f = tmp_path / "d.yaml"
     f.write_text("simulation: {t_end: 0.01, step: 1.0e-3}\nblocks:\n  " + block + "\n")
@@ -640,7 +640,7 @@ def test_describe_reports_the_kind_rule_of_parameter_dependent_kinds():
 
 def _every_block_diagram():
     from legcosim.blocks.monitor import BoundMonitor
-    from legcosim.runner.engine import System
+    from legcosim.runner.engine.master import System
 
     s = System(step=1e-3)
     blocks = dict(

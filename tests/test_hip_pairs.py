@@ -12,7 +12,7 @@ from legcosim.blocks.leg.allocation import knee_overflow
 from legcosim.repro import experiments as E
 from legcosim.repro import hip_pairs as H
 from legcosim.repro import limits as L
-from legcosim.runner import diagram
+from legcosim.runner.loader import diagram
 
 
 def test_sweep_sets_the_hip_pair_capacity_through_the_motor_constants():

@@ -11,7 +11,7 @@ import subprocess
 
 import pytest
 
-from legcosim.runner.cli import main
+from legcosim.runner.cli.commands import main
 
 from ._cli import EXE
 

@@ -16,9 +16,9 @@ import sys
 
 import pytest
 
-from legcosim.runner import store
-from legcosim.runner.cli import main
-from legcosim.runner.errors import DiagramError
+from legcosim.runner.store import folder as store
+from legcosim.runner.cli.commands import main
+from legcosim.runner.core.errors import DiagramError
 
 from ._cli import one_line
 from ._texts import lag_step
@@ -89,7 +89,7 @@ def test_a_planted_lock_file_is_never_written_through(diag, tmp_path, capsys, ki
 
 KILL_AT_RENAME = r"""
 import os, signal, sys
-from legcosim.runner import store
+from legcosim.runner.store import folder as store
 real = os.rename
 out = os.path.abspath(sys.argv[2])
 which = sys.argv[1]
@@ -103,7 +103,7 @@ def rename(src, dst):
     return real(src, dst)
 
 os.rename = rename
-from legcosim.runner.cli import main
+from legcosim.runner.cli.commands import main
 sys.exit(main(sys.argv[3:]))
 """
 
@@ -149,7 +149,7 @@ def test_a_previous_run_moved_aside_comes_back_when_nothing_was_staged(diag, tmp
 
 
 def test_a_full_disk_says_so_and_keeps_the_earlier_run(diag, tmp_path, capsys, monkeypatch):
-    from legcosim.runner import tracewriter
+    from legcosim.runner.store import tracewriter
 
     out = tmp_path / "r"
     assert main(["run", diag, "--out", str(out), "-q"]) == 0

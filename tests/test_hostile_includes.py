@@ -6,8 +6,8 @@ import subprocess
 
 import pytest
 
-from legcosim.runner import includes
-from legcosim.runner.cli import main
+from legcosim.runner.loader import includes
+from legcosim.runner.cli.commands import main
 
 from ._cli import EXE, one_line as said_once
 
@@ -49,7 +49,7 @@ def test_include_bomb_is_refused(tmp_path, capsys):
 
 
 def test_oversized_files(tmp_path, capsys, monkeypatch):
-    from legcosim.runner import yamlio
+    from legcosim.runner.loader import yamlio
 
     big = tmp_path / "big.yaml"
     big.write_text("params: {x: 1}\n" + "#" * (yamlio.MAX_BYTES + 1) + "\n")

@@ -11,8 +11,8 @@ import time
 
 import pytest
 
-from legcosim.runner import expr
-from legcosim.runner.cli import main
+from legcosim.runner.core import expr
+from legcosim.runner.cli.commands import main
 
 from ._cli import EXE, one_line
 from ._texts import LAG_BLOCKS as LAG
@@ -141,7 +141,7 @@ def test_scheduler_without_dask_is_one_line(tmp_path, capsys, monkeypatch):
 def test_threshold_stops_at_float_spacing(tmp_path):
     import math
 
-    from legcosim.runner import search
+    from legcosim.runner.study import search
 
     from ._texts import LAG_MONITOR
 

@@ -18,8 +18,8 @@ import yaml
 from hypothesis import HealthCheck, example, given, note, seed, settings
 from hypothesis import strategies as st
 
-from legcosim.runner import diagram
-from legcosim.runner.errors import DiagramError
+from legcosim.runner.loader import diagram
+from legcosim.runner.core.errors import DiagramError
 
 from ._cli import EXE
 

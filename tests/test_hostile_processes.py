@@ -19,7 +19,7 @@ import time
 import numpy as np
 import pytest
 
-from legcosim.runner import store
+from legcosim.runner.store import folder as store
 
 from ._cli import EXE
 from .test_isolation import CHATTY, diagram_file, step_times, wait_until

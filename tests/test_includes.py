@@ -8,9 +8,10 @@ import textwrap
 import numpy as np
 import pytest
 
-from legcosim.runner import diagram, includes, store
-from legcosim.runner.cli import main
-from legcosim.runner.errors import DiagramError
+from legcosim.runner.loader import diagram, includes
+from legcosim.runner.store import folder as store
+from legcosim.runner.cli.commands import main
+from legcosim.runner.core.errors import DiagramError
 
 OWN_BLOCK = '''\
 import math
@@ -94,7 +95,7 @@ def test_shipped_parts_by_name_and_run_by_name(tmp_path, monkeypatch, capsys):
     with pytest.raises(DiagramError, match=r"^legcosim:parts/legs.yaml:\d+: block 'ref'"):
         diagram.load("c7.yaml")
     with pytest.raises(DiagramError, match="outside the shipped diagrams"):
-        diagram.load("legcosim:../runner/cli.py")
+        diagram.load("legcosim:../runner/cli/commands.py")
 
 
 def test_diagrams_lists_and_copies(tmp_path, capsys):

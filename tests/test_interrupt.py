@@ -13,7 +13,7 @@ import time
 import pandas as pd
 import pytest
 
-from legcosim.runner import signals
+from legcosim.runner.core import signals
 
 LONG = """\
 simulation: {t_end: 2000.0, step: 1.0e-4, log_step: 0.01}
@@ -126,7 +126,7 @@ def test_a_signal_during_setup_ends_the_run_as_interrupted_at_zero():
     the run ends failed and interrupted at t = 0 with no rows, every block set up so far
     closed, and no exception of its own."""
     from legcosim.blocks import Block, Port
-    from legcosim.runner.engine import System
+    from legcosim.runner.engine.master import System
 
     closed = []
 

@@ -1,4 +1,4 @@
-"""FMU containment (runner/isolate.py): an FMU whose native code segfaults, calls exit(),
+"""FMU containment (runner/engine/isolate.py): an FMU whose native code segfaults, calls exit(),
 aborts or hangs, run with ``isolate: true`` (or ``--isolate-fmus``), ends the run as failed
 at the time of the faulty step, naming the block, with the traces up to there kept and
 exit status 1; its stdout never reaches legcosim's; no process or temporary file is left.
@@ -22,9 +22,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from legcosim.runner import diagram, store
-from legcosim.runner.errors import DiagramError
-from legcosim.runner.cli import main
+from legcosim.runner.loader import diagram
+from legcosim.runner.store import folder as store
+from legcosim.runner.core.errors import DiagramError
+from legcosim.runner.cli.commands import main
 
 EXE = os.path.join(os.path.dirname(sys.executable), "legcosim")
 
@@ -234,7 +235,7 @@ def test_sigterm_removes_the_extraction_folder(faulty_fmus, work, tmp_path):
 @pytest.mark.parametrize("engine", ["python", "compiled"])
 def test_exit_in_an_fmu_without_isolate_fails_the_run_with_its_traces(faulty_fmus, work,
                                                                       tmp_path, engine):
-    """exit(0) in doStep of an in-process FMU: the CLI's exit handler (runner.cli_exit) marks
+    """exit(0) in doStep of an in-process FMU: the CLI's exit handler (runner.cli.guard) marks
     the run failed at the right time and block (the compiled loop keeps both where the exit
     handler reads them), keeps every finished row and exits 1."""
     shutil.copy(faulty_fmus[("faulty_native", 2)], work / "f.fmu")

@@ -5,8 +5,9 @@ from __future__ import annotations
 
 import pytest
 
-from legcosim.runner import diagram, layout, view
-from legcosim.runner.cli import main
+from legcosim.runner.loader import diagram
+from legcosim.runner.view import layout, show as view
+from legcosim.runner.cli.commands import main
 
 USER = """\
 simulation: {t_end: 1.0, step: 1.0e-3}

@@ -11,8 +11,8 @@ from legcosim.blocks.kernel import Kernel, KernelBlock
 from legcosim.blocks.leg import allocation as Al
 from legcosim.blocks.leg.allocation import Allocation
 from legcosim.blocks.leg.qp import qp_workspace
-from legcosim.runner import jit
-from legcosim.runner.engine import System
+from legcosim.runner.engine import jit
+from legcosim.runner.engine.master import System
 
 RNG = np.random.default_rng(5)
 A = np.array([[1.0, 0.0, 1.0], [0.0, 1.0, 1.0]])   # tau = A T, T = [fixed mono, knee mono, bi]

@@ -180,7 +180,7 @@ def test_table_4_1_is_stated_once_in_code_and_equal_in_the_parameter_file():
     import yaml
 
     from legcosim.blocks.leg.kinematics import DEFAULT_LINKS, TABLE_4_1
-    from legcosim.runner import diagram
+    from legcosim.runner.loader import diagram
 
     here = os.path.dirname(__file__)
     with open(os.path.join(here, "..", "diagrams", "params", "thesis.yaml")) as f:

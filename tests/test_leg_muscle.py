@@ -292,7 +292,7 @@ def _force_configs():
 
 
 def _both_engines(build, t_end=0.04):
-    from legcosim.runner import jit
+    from legcosim.runner.engine import jit
 
     assert jit.available()  # numba is a dependency: the compiled engine is always there
     a = build().run(t_end=t_end, engine="python")
@@ -307,7 +307,7 @@ def _both_engines(build, t_end=0.04):
 
 def test_reference_kernels_compiled_equal_interpreted_for_every_configuration():
     from legcosim.blocks.leg.cocontraction import CoContractedReference
-    from legcosim.runner.engine import System
+    from legcosim.runner.engine.master import System
 
     for i, (cfg, cc) in enumerate(_ref_configs()):
         def build():
@@ -329,7 +329,7 @@ def test_reference_kernels_compiled_equal_interpreted_for_every_configuration():
 
 
 def test_force_kernels_compiled_equal_interpreted_for_every_configuration():
-    from legcosim.runner.engine import System
+    from legcosim.runner.engine.master import System
 
     for i, cfg in enumerate(_force_configs()):
         n = len(wire_layout(cfg["leg"], cfg["bi"], hip=cfg["hip"])[0])
@@ -354,7 +354,7 @@ def test_force_kernels_compiled_equal_interpreted_for_every_configuration():
 
 def test_drive_kernels_compiled_equal_interpreted_and_follow_their_equations():
     from legcosim.blocks.leg.drive import DriveForce, DriveReference
-    from legcosim.runner.engine import System
+    from legcosim.runner.engine.master import System
 
     def build():
         s = System(step=DT)

@@ -177,7 +177,7 @@ def _leg_chain(leg, case):
     from legcosim.blocks.leg.force import HipForce
     from legcosim.blocks.leg.kinematics import LegFK, LegIK
     from legcosim.blocks.leg.trajectory import Trajectory
-    from legcosim.runner.engine import System
+    from legcosim.runner.engine.master import System
 
     s = System(step=1e-4)
     s.add("ref", Trajectory(case=case, T=0.5))
@@ -204,7 +204,7 @@ def _leg_chain(leg, case):
 @pytest.mark.parametrize("leg", LEGS)
 @pytest.mark.parametrize("case", (1, 2))
 def test_leg_chain_compiled_equals_interpreted_bit_for_bit(leg, case):
-    from legcosim.runner import jit
+    from legcosim.runner.engine import jit
 
     assert jit.available()  # numba is a dependency: the compiled engine is always there
     a = _leg_chain(leg, case).run(t_end=0.2, engine="python")

@@ -5,8 +5,8 @@ import textwrap
 
 import pytest
 
-from legcosim.runner import diagram
-from legcosim.runner.errors import DiagramError
+from legcosim.runner.loader import diagram
+from legcosim.runner.core.errors import DiagramError
 
 HEAD = """\
 simulation: {t_end: 1.0, step: 1.0e-3}
@@ -167,7 +167,7 @@ def test_includes_params_expressions_and_overrides(tmp_path):
 
 
 def test_every_independent_problem_is_reported(tmp_path, capsys):
-    from legcosim.runner.cli import main
+    from legcosim.runner.cli.commands import main
 
     p = tmp_path / "three.yaml"
     p.write_text(HEAD + "  x: {type: gian, K: 1}\n  y: {type: gain, KK: 1}\n"

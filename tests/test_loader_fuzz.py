@@ -10,8 +10,8 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from legcosim.runner import diagram
-from legcosim.runner.errors import DiagramError
+from legcosim.runner.loader import diagram
+from legcosim.runner.core.errors import DiagramError
 
 HERE = os.path.dirname(__file__)
 DIAGRAMS = sorted(glob.glob(os.path.join(HERE, "..", "diagrams", "*.yaml")))

@@ -17,8 +17,10 @@ import pyarrow.csv as pcsv
 import pyarrow.parquet as pq
 import pytest
 
-from legcosim.runner import api, jit, store, tracewriter
-from legcosim.runner.cli import main
+from legcosim.runner.api import library as api
+from legcosim.runner.engine import jit
+from legcosim.runner.store import folder as store, tracewriter
+from legcosim.runner.cli.commands import main
 
 from ._cli import EXE, one_line
 from ._loops import lag_system
@@ -60,7 +62,7 @@ def test_a_run_that_keeps_no_rows_hands_each_row_over_once(engine, log_step):
 
 
 def test_a_failing_run_hands_over_the_rows_of_its_last_chunk(tmp_path):
-    from legcosim.runner import diagram
+    from legcosim.runner.loader import diagram
 
     path = lag_file(tmp_path, 0.5)  # fails when 1 - exp(-5 t) > 0.5: t > ln(2) / 5
     full = diagram.load(path).system.run(engine="python")

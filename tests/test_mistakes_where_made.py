@@ -8,9 +8,9 @@ import json
 
 import pytest
 
-from legcosim.runner import diagram
-from legcosim.runner.cli import main
-from legcosim.runner.errors import DiagramError
+from legcosim.runner.loader import diagram
+from legcosim.runner.cli.commands import main
+from legcosim.runner.core.errors import DiagramError
 
 
 def _load(tmp_path, text, name="mine.yaml", **files):
@@ -134,7 +134,7 @@ def test_a_mux_of_different_units_is_a_list(tmp_path):
               "connections: [c.t -> mx.u1, k.y -> mx.u2, mx.y -> dm.u]\n")
     u = diagram.load(p).units
     assert u["mx.y"] == ["s", ""] and u["dm.y1"] == "s" and "dm.y2" not in u
-    from legcosim.runner.portunits import column_unit
+    from legcosim.runner.loader.portunits import column_unit
 
     assert column_unit(u, "mx.y[0]") == "s" and column_unit(u, "mx.y[1]") == ""
     assert column_unit({"m.x": "m|rad"}, "m.x") == ""  # an old run.json's alternatives
@@ -154,6 +154,6 @@ def test_the_run_takes_6_A_and_q_prints_only_the_folder(tmp_path, capsys):
 
 def test_every_installed_blocks_units_are_known_to_pint():
     from legcosim.blocks import registry
-    from legcosim.runner import units
+    from legcosim.runner.core import units
 
     assert [e for cls in registry().values() for e in units.declared_errors(cls)] == []

@@ -10,9 +10,10 @@ import numpy as np
 import pytest
 
 from legcosim.blocks.base import did_you_mean
-from legcosim.runner import diagram, sweep
-from legcosim.runner.cli import main
-from legcosim.runner.errors import DiagramError
+from legcosim.runner.loader import diagram
+from legcosim.runner.study import sweep
+from legcosim.runner.cli.commands import main
+from legcosim.runner.core.errors import DiagramError
 
 MOTOR = """\
 simulation: {t_end: %s, step: %s}
@@ -105,7 +106,7 @@ def test_a_sweep_file_names_shipped_diagrams(tmp_path):
 def test_an_exported_fmu_carries_the_blocks_whole_first_sentence(tmp_path):
     from fmpy import read_model_description
 
-    from legcosim.runner.export_fmu import export_fmu
+    from legcosim.runner.fmu.export.writer import export_fmu
 
     out = export_fmu("dc_motor", str(tmp_path / "m.fmu"), {}, {})
     assert read_model_description(str(out)).description == (
@@ -114,7 +115,7 @@ def test_an_exported_fmu_carries_the_blocks_whole_first_sentence(tmp_path):
 
 
 def test_a_missing_fmu_of_ones_own_is_just_not_found(tmp_path):
-    from legcosim.runner.fmubuild import FMUS_DIR
+    from legcosim.runner.fmu.make.build import FMUS_DIR
 
     p = tmp_path / "f.yaml"
     for path, hint in [(tmp_path / "Ball.fmu", False),
@@ -148,7 +149,7 @@ def test_an_expression_that_fails_on_a_set_value_names_the_set(tmp_path):
 
 
 def test_the_diagram_list_says_what_each_is_in_one_line():
-    from legcosim.runner import includes
+    from legcosim.runner.loader import includes
 
     desc = {n: d for n, _, d in includes.shipped()}
     # a first sentence past 160 characters ends at its first colon outside parentheses

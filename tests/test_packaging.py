@@ -94,7 +94,7 @@ def test_installed_wheel_runs_and_builds_fmus_into_the_user_cache(wheel, tmp_pat
     work.mkdir()
     cache = tmp_path / "cache"
     env = dict(os.environ, PYTHONPATH=str(site), XDG_CACHE_HOME=str(cache))
-    py = [sys.executable, "-c", "import sys, legcosim.runner.cli as c; "
+    py = [sys.executable, "-c", "import sys, legcosim.runner.cli.commands as c; "
           f"assert c.__file__.startswith({str(site)!r}), c.__file__; sys.exit(c.main(sys.argv[1:]))"]
     diagram = site / "legcosim" / "diagrams" / "case1_muscle.yaml"
     before = sorted(p for p in site.rglob("*") if "__pycache__" not in p.parts)

@@ -5,9 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from legcosim.runner import plot, store
-from legcosim.runner.cli import main
-from legcosim.runner.errors import DiagramError
+from legcosim.runner.view import plot
+from legcosim.runner.store import folder as store
+from legcosim.runner.cli.commands import main
+from legcosim.runner.core.errors import DiagramError
 
 from ._runs import leg_pair
 

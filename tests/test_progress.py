@@ -15,7 +15,7 @@ import termios
 import pytest
 
 from legcosim.repro import report
-from legcosim.runner.cli import main
+from legcosim.runner.cli.commands import main
 
 from ._cli import EXE
 from ._texts import lag_file

@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 import legcosim
-from legcosim.runner import pyapi, reference
+from legcosim.runner.api import python as pyapi
+from legcosim.runner.loader import reference
 
 from ._runs import leg_pair
 from ._texts import LAG_MONITOR

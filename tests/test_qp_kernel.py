@@ -24,7 +24,8 @@ import pytest
 
 from legcosim.blocks.leg import allocation, qp
 from legcosim.blocks.leg.qp import BoundedQP, allocation_layout
-from legcosim.runner import api, jit
+from legcosim.runner.api import library as api
+from legcosim.runner.engine import jit
 
 from ._loops import LEG_CASES, assert_leg_outcome, run_file_both
 

@@ -225,7 +225,7 @@ def test_capacity_readings_give_each_wire_motor_the_allocation_maximum(name):
     # stance muscle the maximum the allocation uses equals what its motor delivers at the
     # current limit, Kt i_max r_j / ratio (ratio = wire metres per motor radian)
     from legcosim.repro import experiments as E
-    from legcosim.runner import diagram
+    from legcosim.runner.loader import diagram
 
     lim = E.read_limits()
     base = diagram.load(E.diagram_path("case1_muscle")).params

@@ -13,9 +13,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from legcosim.runner import store
-from legcosim.runner.cli import main
-from legcosim.runner.errors import DiagramError
+from legcosim.runner.store import folder as store
+from legcosim.runner.cli.commands import main
+from legcosim.runner.core.errors import DiagramError
 
 from ._cli import EXE, one_line
 from ._texts import lag_step
@@ -211,7 +211,7 @@ def test_sigkill_keeps_the_previous_run_and_the_next_run_cleans_up(tmp_path):
     assert subprocess.run([EXE, "run", str(d), "--out", str(out), "--t-end", "0.5", "-q"]
                           ).returncode == 0
     before = (out / "traces.parquet").read_bytes()
-    # killed before its first streamed flush (runner.stream): the earlier run stays whole
+    # killed before its first streamed flush (runner.store.stream): the earlier run stays whole
     p = subprocess.Popen([EXE, "run", str(d), "--out", str(out), "--force", "-q"],
                          env=dict(os.environ, LEGCOSIM_STREAM_INTERVAL="3600"))
     deadline = time.monotonic() + 60

@@ -9,7 +9,9 @@ from pathlib import Path
 
 import pytest
 
-from legcosim.runner import api, diagram, jit, yamlio
+from legcosim.runner.api import library as api
+from legcosim.runner.loader import diagram, yamlio
+from legcosim.runner.engine import jit
 
 from ._loops import assert_same_result, run_file_both
 

@@ -6,8 +6,8 @@ import math
 
 import pytest
 
-from legcosim.runner import search
-from legcosim.runner.cli import main
+from legcosim.runner.study import search
+from legcosim.runner.cli.commands import main
 
 from ._texts import lag_file
 

@@ -17,9 +17,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from legcosim.runner import api
-from legcosim.runner.errors import DiagramError
-from legcosim.runner.ssp_export import export_ssp
+from legcosim.runner.api import library as api
+from legcosim.runner.core.errors import DiagramError
+from legcosim.runner.fmu.ssp.write import export_ssp
 
 ROOT = Path(__file__).resolve().parents[1]
 C1 = str(ROOT / "diagrams" / "case1_conventional.yaml")

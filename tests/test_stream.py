@@ -6,7 +6,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from legcosim.runner import jit
+from legcosim.runner.engine import jit
 
 from ._loops import lag_system
 
@@ -54,9 +54,9 @@ import signal  # noqa: E402
 import subprocess  # noqa: E402
 import time  # noqa: E402
 
-from legcosim.runner import store  # noqa: E402
-from legcosim.runner.cli import main  # noqa: E402
-from legcosim.runner.errors import DiagramError  # noqa: E402
+from legcosim.runner.store import folder as store  # noqa: E402
+from legcosim.runner.cli.commands import main  # noqa: E402
+from legcosim.runner.core.errors import DiagramError  # noqa: E402
 
 from ._cli import EXE, one_line  # noqa: E402
 from ._texts import lag_step  # noqa: E402

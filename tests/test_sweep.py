@@ -7,8 +7,8 @@ import os
 import pandas as pd
 import pytest
 
-from legcosim.runner import sweep
-from legcosim.runner.cli import main
+from legcosim.runner.study import sweep
+from legcosim.runner.cli.commands import main
 
 from ._texts import LAG_MONITOR
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import os
 
-from legcosim.runner import search
+from legcosim.runner.study import search
 
 D = os.path.join(os.path.dirname(__file__), "..", "diagrams")
 

@@ -7,9 +7,10 @@ import stat
 
 import pytest
 
-from legcosim.runner import diagram, units
-from legcosim.runner.cli import main
-from legcosim.runner.errors import DiagramError
+from legcosim.runner.loader import diagram
+from legcosim.runner.core import units
+from legcosim.runner.cli.commands import main
+from legcosim.runner.core.errors import DiagramError
 
 from ._texts import LAG_MONITOR
 

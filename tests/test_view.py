@@ -5,8 +5,9 @@ import re
 
 import pytest
 
-from legcosim.runner import diagram, includes, view
-from legcosim.runner.cli import main
+from legcosim.runner.loader import diagram, includes
+from legcosim.runner.view import show as view
+from legcosim.runner.cli.commands import main
 
 SHIPPED = [n for n, _, _ in includes.shipped()]
 

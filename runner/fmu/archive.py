@@ -166,6 +166,6 @@ def remove(folder: str) -> None:
 
 
 def live_folders() -> list[str]:
-    """This process's extraction folders (removed by the exit path of runner.stream)."""
+    """This process's extraction folders (removed by the exit path of runner.store.stream)."""
     with _LIVE_LOCK:
         return list(_LIVE)

@@ -65,8 +65,7 @@ from .description import load
 from .errors import FMUError
 from .interface import check_options, interface
 from .lifecycle import FMULifeCycle
-from .ports import (feedthrough_inputs, plan_parameters, port_groups, select,
-                    structural_values, unit)
+from .ports import (feedthrough_inputs, plan_parameters, port_groups, select, structural_values, unit)
 from .stepping import GeneralStep
 
 __all__ = ["FMUBlock"]
@@ -110,7 +109,7 @@ class FMUBlock(FMULifeCycle, CompiledFMU, GeneralStep, KernelBlock, Block):
         Param("logging", False, doc="switch on the FMU's debug logging (messages are "
               "collected in .log)", kind="bool"),
         Param("isolate", False, doc="run the FMU in a worker process: a segfault, exit() or "
-              "hang inside it fails the run instead of ending legcosim (runner/isolate.py)",
+              "hang inside it fails the run instead of ending legcosim (runner/engine/isolate.py)",
               kind="bool"),
         Param("timeout", None, unit="s", doc="seconds one call into the FMU may take before "
               "its worker is killed and the run fails (implies isolate)",
@@ -142,7 +141,7 @@ class FMUBlock(FMULifeCycle, CompiledFMU, GeneralStep, KernelBlock, Block):
         self.output_names = self.__dict__.pop("outputs")
         path = Path(self.path)
         if not path.is_file():
-            from ..fmubuild import FMUS_DIR, built_fmu, default_out_dir
+            from .make.build import FMUS_DIR, built_fmu, default_out_dir
 
             path = built_fmu(path) or path
             if not path.is_file():  # the build hint only where a shipped diagram looks
@@ -287,8 +286,8 @@ class FMUBlock(FMULifeCycle, CompiledFMU, GeneralStep, KernelBlock, Block):
                       stacklevel=2)
 
     def run_isolated(self, timeout: float | None = None) -> None:
-        """From now on run the FMU in a worker process (:mod:`legcosim.runner.isolate`)."""
-        from ..isolate import isolate_rebuilt
+        """From now on run the FMU in a worker process (:mod:`legcosim.runner.engine.isolate`)."""
+        from legcosim.runner.engine.isolate import isolate_rebuilt
 
         isolate_rebuilt(self, self._ctor, ("isolate", "timeout"), timeout)
 

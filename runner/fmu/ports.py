@@ -325,8 +325,8 @@ def _via_unit_definitions(md, value: float, given: str, declared: str) -> float 
     ``UnitDefinitions`` (FMI: value in SI base units = factor * value + offset), for a unit
     name pint does not know; None if the FMU does not define it. ValueError for another
     dimension."""
-    from .. import units
-    from ..fmuunits import _BASE
+    from legcosim.runner.core import units
+    from .make.units import _BASE
 
     bu = next((u.baseUnit for u in getattr(md, "unitDefinitions", None) or ()
                if u.name == declared), None)
@@ -363,7 +363,7 @@ def convert(v, vtype: str, x, key: str, where: str | None, md=None):
         # whose parameter is a Float64 code)
         if isinstance(x, (bool, int, float, np.floating, np.integer, np.bool_)):
             return float(x)
-        from .. import units
+        from legcosim.runner.core import units
 
         q = units.parse(x) if isinstance(x, str) else None
         if q is not None:  # "50 ms": converted to the unit the FMU declares

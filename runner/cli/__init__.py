@@ -1,0 +1,4 @@
+"""TODO"""
+from .commands import main
+
+__all__ = ["main"]
