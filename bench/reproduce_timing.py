@@ -56,7 +56,8 @@ print(json.dumps(out))
 PER_RUN = r"""
 import json, time
 from legcosim.repro import experiments as E
-from legcosim.runner import diagram, search
+from legcosim.runner.loader import diagram
+from legcosim.runner.study import probe
 out = {}
 for m, F in (("case1_conventional", 50.0), ("case1_conventional", 30.0),
              ("case1_muscle", 75.0), ("case1_muscle", 60.0)):
@@ -65,7 +66,7 @@ for m, F in (("case1_conventional", 50.0), ("case1_conventional", 30.0),
         t0 = time.perf_counter()
         L = diagram.load(E.diagram_path(m), overrides=[f"force.F={F!r}", "fail.stop=true"])
         t1 = time.perf_counter()
-        r = search.run_best(L.system)
+        r = probe.run_best(L.system)
         t2 = time.perf_counter()
         rows.append((t1 - t0, t2 - t1, r.info["compile_s"], r.wall_s))
     rows = rows[1:]  # the first: the loop's load (measured apart)

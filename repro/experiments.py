@@ -15,7 +15,7 @@ from importlib import resources
 import yaml
 
 from legcosim.runner.loader import diagram as _diagram
-from legcosim.runner.study import bracket, search
+from legcosim.runner.study import bracket, probe
 from legcosim.runner.engine import jit
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -118,11 +118,11 @@ def diagram_path(model: str) -> str:
 def run_model(model: str, F: float, base=(), stop: bool = False,
               engine: str | None = "best") -> dict:
     """One run of ``model`` with force.F = F; returns status, failure time and the slim
-    traces (the columns in KEEP). ``engine``: as for ``runner.study.search.probe``."""
+    traces (the columns in KEEP). ``engine``: as for ``runner.study.probe.probe``."""
     ov = list(base) + [f"force.F={float(F)!r}", f"fail.stop={'true' if stop else 'false'}"]
     t0 = time.perf_counter()
     loaded = _diagram.load(diagram_path(model), overrides=ov)
-    res = search.run_best(loaded.system) if engine == "best" else \
+    res = probe.run_best(loaded.system) if engine == "best" else \
         loaded.system.run(engine=engine)
     tr = res.traces
     cols = [c for c in tr.columns if c.startswith(KEEP)]
@@ -149,7 +149,7 @@ def warm_up(job) -> dict:
     of one tick: the runs after it, in any process, find the loop in the cache."""
     model, extra = job
     loaded = _diagram.load(diagram_path(model), overrides=list(extra))
-    res = search.run_best(loaded.system, t_end=loaded.system.step)
+    res = probe.run_best(loaded.system, t_end=loaded.system.step)
     return dict(model=model, overrides=list(extra), engine=res.info.get("engine"),
                 compile_s=res.info.get("compile_s", 0.0))
 

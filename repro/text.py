@@ -117,7 +117,7 @@ def render_readme(results: dict, details: dict, runs: dict, cfg: Config) -> str:
 
     # thresholds
     a("## Thresholds: thesis against ours\n")
-    a("Largest force that passes (bisection with `runner.study.search.threshold`, tolerance "
+    a("Largest force that passes (bisection with `runner.study.bracket.threshold`, tolerance "
       f"{cfg.tol:g} N, bracket {cfg.lo:g}..{cfg.hi:g} N):\n")
     a("| model | thesis [N] | ours [N] (passes .. fails) | relative error |")
     a("|---|---:|---:|---:|")

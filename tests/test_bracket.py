@@ -7,7 +7,7 @@ import math
 
 import pytest
 
-from legcosim.runner.study import bracket, search
+from legcosim.runner.study import bracket
 
 from ._texts import lag_file
 
@@ -61,7 +61,7 @@ def test_a_guess_saves_runs_and_a_wrong_guess_changes_nothing_but_the_count(lag)
 
 def test_known_runs_are_used_and_not_repeated(lag):
     exact = 1.0 / E5
-    r = search.threshold(lag, "u.after", 0.1, 50.0, tol=1e-3, workers=1,
+    r = bracket.threshold(lag, "u.after", 0.1, 50.0, tol=1e-3, workers=1,
                          known=[(0.5, True), (1.5, False), (3.0, False)])
     _brackets(r, exact, 1e-3)
     assert r.reused == 3 and r.runs == 10  # 1.0 / 2^10 < 1e-3: no run at lo or hi

@@ -141,14 +141,14 @@ def test_scheduler_without_dask_is_one_line(tmp_path, capsys, monkeypatch):
 def test_threshold_stops_at_float_spacing(tmp_path):
     import math
 
-    from legcosim.runner.study import search
+    from legcosim.runner.study import bracket
 
     from ._texts import LAG_MONITOR
 
     d = tmp_path / "lag.yaml"
     d.write_text(LAG_MONITOR % {"tol": 1.0})
     t0 = time.monotonic()
-    r = search.threshold(str(d), "u.after", 0.5, 3.0, tol=1e-300, workers=2)
+    r = bracket.threshold(str(d), "u.after", 0.5, 3.0, tol=1e-300, workers=2)
     assert time.monotonic() - t0 < 240
     # the bracket cannot shrink below one float spacing: it ends as two adjacent floats
     assert math.nextafter(r.threshold, math.inf) == r.lowest_failure

@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from legcosim.runner.study import search
+from legcosim.runner.study import bracket
 from legcosim.runner.cli.commands import main
 
 from ._texts import lag_file
@@ -20,16 +20,16 @@ def lag(tmp_path):
 def test_threshold_finds_the_analytic_boundary(lag):
     # the lag reaches A (1 - exp(-5 t)); the run fails when that exceeds 1 before t = 1 s
     exact = 1.0 / (1.0 - math.exp(-5.0))
-    r = search.threshold(lag, "u.after", 0.5, 3.0, tol=1e-3, workers=2)
+    r = bracket.threshold(lag, "u.after", 0.5, 3.0, tol=1e-3, workers=2)
     assert r.threshold <= exact < r.lowest_failure
     assert r.lowest_failure - r.threshold <= 1e-3
     assert r.runs >= 4
 
 
 def test_threshold_reports_unbracketed_ranges(lag, capsys):
-    r = search.threshold(lag, "u.after", 0.1, 0.5, tol=0.01, workers=1)
+    r = bracket.threshold(lag, "u.after", 0.1, 0.5, tol=0.01, workers=1)
     assert r.threshold == 0.5 and r.lowest_failure is None
-    r = search.threshold(lag, "u.after", 2.0, 3.0, tol=0.01, workers=1)
+    r = bracket.threshold(lag, "u.after", 2.0, 3.0, tol=0.01, workers=1)
     assert r.threshold is None and r.lowest_failure == 2.0
 
 

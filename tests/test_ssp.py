@@ -19,7 +19,7 @@ import pytest
 
 from legcosim.runner.api import library as api
 from legcosim.runner.core.errors import DiagramError
-from legcosim.runner.fmu.ssp.write import export_ssp
+from legcosim.runner.fmu.export.ssp import export_ssp
 
 ROOT = Path(__file__).resolve().parents[1]
 C1 = str(ROOT / "diagrams" / "case1_conventional.yaml")

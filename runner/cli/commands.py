@@ -288,7 +288,7 @@ def _columns(runs: list[str], entries) -> list:
 
 
 def _cmd_compare(a) -> int:
-    from legcosim.runner.view import compare
+    from legcosim.runner.view import compare, plot
     from legcosim.runner.store import folder as store
 
     if a.signals:  # "hip.x,hip.z" as plot takes it, or "hip.x hip.z"
@@ -338,8 +338,8 @@ def _cmd_compare(a) -> int:
         print(f"{len(cmp.table) - bad} passed, {bad} failed (rtol={a.rtol:g}, atol={a.atol:g})"
               f": the runs {verdict}")
     if a.plot:
-        compare.plot_differences(cmp, a.plot, rtol=a.rtol, atol=a.atol,
-                                 names=(a.run_a, a.run_b), units=units)
+        plot.plot_differences(cmp, a.plot, rtol=a.rtol, atol=a.atol,
+                              names=(a.run_a, a.run_b), units=units)
         if not a.json:
             print(f"difference plot: {a.plot}")
     return EXIT_OK if cmp.passed else EXIT_FAILED
@@ -372,17 +372,17 @@ def _cmd_plot(a) -> int:
 
 
 def _cmd_export(a) -> int:
-    from legcosim.runner.store import tracecsv
+    from legcosim.runner.store import folder as store
 
     if a.incomplete and a.output is None:
         raise DiagramError("--incomplete: name the CSV to write with -o FILE", a.run)
-    print(tracecsv.export_csv(a.run, a.output, allow_incomplete=a.incomplete))
+    print(store.export_csv(a.run, a.output, allow_incomplete=a.incomplete))
     return EXIT_OK
 
 
 def _cmd_threshold(a) -> int:
     from legcosim.runner.loader import diagram
-    from legcosim.runner.study import search
+    from legcosim.runner.study import bracket
 
     probe = f"{a.param}={a.lo!r}"
     try:  # check first; a mistyped --param is named as such, not as the --set it becomes
@@ -404,7 +404,7 @@ def _cmd_threshold(a) -> int:
                 bar.set_postfix_str(f"bracket {width:.3g}")
     try:
         with native_stdout_to_stderr():
-            r = search.threshold(a.diagram, a.param, a.lo, a.hi, tol=a.tol,
+            r = bracket.threshold(a.diagram, a.param, a.lo, a.hi, tol=a.tol,
                                  workers=a.workers, overrides=a.set or (), progress=progress,
                                  engine=a.engine)
     finally:

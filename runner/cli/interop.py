@@ -1,6 +1,6 @@
 """The thin command line of ``export-fmu`` and ``export-ssp`` (entry point group
 ``legcosim.commands``): parses arguments, calls :mod:`runner.fmu.export.writer` /
-:mod:`runner.fmu.ssp.write`, prints one line. Exit status 0 ok, 2 invalid input."""
+:mod:`runner.fmu.export.ssp`, prints one line. Exit status 0 ok, 2 invalid input."""
 from __future__ import annotations
 
 import sys
@@ -31,7 +31,7 @@ def _export_fmu(a) -> int:
 def _export_ssp(a) -> int:
     from legcosim.runner.core.errors import DiagramError
     from legcosim.runner.fmu.export.writer import ExportError
-    from legcosim.runner.fmu.ssp.write import export_ssp
+    from legcosim.runner.fmu.export.ssp import export_ssp
 
     try:
         info = export_ssp(a.diagram, a.output, overrides=a.set or (), t_end=a.t_end)

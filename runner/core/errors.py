@@ -32,3 +32,13 @@ class DiagramError(Exception):
             return f"{file}: {message}"
         return f"{file}:{self.line}: {message}"
 
+
+class FMUWarning(UserWarning):
+    """Something about an FMU that a user should hear but that does not stop it (a defect of
+    its model description that fmpy's simulation tolerates). The CLI prints it as one line
+    ``warning: ...`` on stderr."""
+
+
+class FMUNote(FMUWarning):
+    """A remark about how an FMU runs (inputs no wire drives keep their start values); the
+    CLI prints it as one line ``note: ...``."""

@@ -1,7 +1,7 @@
 """The memory cap for trace arrays holds per process: every run's preallocated trace array
 counts against it for as long as it lives (the run's result keeps it: its traces DataFrame
 is a view of it), so runs in threads of one process, or results a script keeps, share one
-budget. Sweep and threshold workers each get 1/workers of it (see runner.study.search)."""
+budget. Sweep and threshold workers each get 1/workers of it (see runner.study.probe)."""
 from __future__ import annotations
 
 import threading

@@ -65,6 +65,7 @@ from .description import load
 from .errors import FMUError
 from .interface import check_options, interface
 from .lifecycle import FMULifeCycle
+from .me import ModelExchange
 from .ports import (feedthrough_inputs, plan_parameters, port_groups, select, structural_values, unit)
 from .stepping import GeneralStep
 
@@ -201,8 +202,6 @@ class FMUBlock(FMULifeCycle, CompiledFMU, GeneralStep, KernelBlock, Block):
         self._native: NativeCalls | None = None
         self._stop: TerminateSimulation | None = None  # the FMU asked to stop
         if me:  # the same block, stepped by a solver of its own (runner/fmu/me.py)
-            from .me import FMUModelExchange
-
             self.__class__ = FMUModelExchange
             self._me_init()
         if self.isolate or self.timeout is not None:
@@ -417,3 +416,8 @@ class FMUBlock(FMULifeCycle, CompiledFMU, GeneralStep, KernelBlock, Block):
         if st > 1:
             raise self._fail(self._names[0], st,
                              detail=f" for inputs {self._input_text(u)} at t={t!r}")
+
+
+class FMUModelExchange(ModelExchange, FMUBlock):
+    """The ``fmu`` block for a Model Exchange FMU, integrated by the block's own solver
+    (:mod:`.me`). :class:`FMUBlock` becomes one when its FMU runs as Model Exchange."""

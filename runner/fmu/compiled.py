@@ -23,27 +23,18 @@ block's Python methods run its calls; the Python side keeps that flag current
 (:meth:`CompiledFMU._sync_flag`). The FMU's log messages reach the block's log as before (its
 C callbacks are called from the loop). This module does not import numba.
 
-Layouts (the same numbers in :mod:`.nbcalls`, which checks them when imported): ``p`` as
-:data:`P_NAMES`, ``s`` as :data:`S_NAMES`.
+Layouts: :mod:`.layout` (``p`` as :data:`P_NAMES`, ``s`` as :data:`S_NAMES`; the same
+numbers in :mod:`.nbcalls`, which checks them when imported).
 """
 from __future__ import annotations
 
 from legcosim.blocks.kernel import Kernel
 
 from .errors import FMUError
+from .layout import (VERSION, NVR_IN, N_IN, NVR_OUT, N_OUT, DT, NOSET, NEEDS_PY, CODE,
+                     STEPPED, SET, STEP, GET, EXACT, P_NAMES, S_NAMES)
 
 __all__ = ["CompiledFMU", "KERNEL", "P_NAMES", "S_NAMES"]
-
-P_NAMES = ("version", "set", "step", "get", "instance", "in_vr", "out_vr", "in_buf",
-           "out_buf", "nvr_in", "n_in", "nvr_out", "n_out", "dt", "noset", "ev", "term",
-           "early", "last")
-(VERSION, F_SET, F_STEP, F_GET, INST, IN_VR, OUT_VR, IN_BUF, OUT_BUF, NVR_IN, N_IN, NVR_OUT,
- N_OUT, DT, NOSET, EV, TERM, EARLY, LAST) = range(19)
-S_NAMES = ("needs_python", "code", "stepped")
-NEEDS_PY, CODE, STEPPED = range(3)
-SET, STEP, GET, NONFINITE = 1, 2, 3, 4  # stages of an escape code (16 * stage + status)
-EXACT = 2 ** 53  # integers below this are exact as doubles
-
 
 def _nbcalls():
     from . import nbcalls

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 from legcosim.blocks.base import BlockError
+from legcosim.runner.core.errors import FMUNote, FMUWarning  # the loader filters them too
 
 __all__ = ["FMUError", "FMUNote", "FMUWarning", "STATUS", "one_line", "status_name"]
 
@@ -18,17 +19,6 @@ class FMUError(BlockError):
         self.function = function
         self.status = status
         self.messages = tuple(messages)
-
-
-class FMUWarning(UserWarning):
-    """Something about an FMU that a user should hear but that does not stop it (a defect of
-    its model description that fmpy's simulation tolerates). The CLI prints it as one line
-    ``warning: ...`` on stderr."""
-
-
-class FMUNote(FMUWarning):
-    """A remark about how an FMU runs (inputs no wire drives keep their start values); the
-    CLI prints it as one line ``note: ...``."""
 
 
 def status_name(status) -> str:

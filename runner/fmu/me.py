@@ -1,8 +1,8 @@
 """Model Exchange FMUs (FMI 2.0 and 3.0) in the ``fmu`` block.
 
 An FMU that offers only Model Exchange, or one that offers both and is asked for it with
-``fmi_type: ModelExchange``, runs as :class:`FMUModelExchange`: the same ports, parameters,
-life cycle and faults as the co-simulation block (:mod:`.block`, :mod:`.lifecycle`), but its
+``fmi_type: ModelExchange``, runs as :class:`~.block.FMUModelExchange` (this module's
+:class:`ModelExchange` over the block): the same ports, parameters, life cycle and faults as the co-simulation block (:mod:`.block`, :mod:`.lifecycle`), but its
 step integrates the FMU's continuous states itself. The master's fixed step stays; inside
 each step ``update(t, *u)`` holds the inputs (zero-order hold, as for a co-simulation FMU) and
 integrates from t to t + dt with the block's solver, as ``fmpy.simulate_fmu(...,
@@ -49,12 +49,11 @@ import numpy as np
 
 from legcosim.blocks.base import BlockError
 
-from .block import FMUBlock
 from .errors import FMUError
 from .interface import SOLVERS
 from .lifecycle import float_slices
 
-__all__ = ["FMUModelExchange"]
+__all__ = ["ModelExchange"]
 
 MAX_EVENT_ITERATIONS = 1000
 
@@ -122,9 +121,10 @@ def _cvode_class():
     return StopCVode
 
 
-class FMUModelExchange(FMUBlock):
-    """The ``fmu`` block for a Model Exchange FMU (see the module doc). Built by
-    :class:`FMUBlock` itself when the FMU runs as Model Exchange."""
+class ModelExchange:
+    """What the ``fmu`` block does differently for a Model Exchange FMU (see the module doc):
+    the methods of :class:`~.block.FMUModelExchange`, which is this mixin over
+    :class:`~.block.FMUBlock` (the block becomes one when its FMU runs as Model Exchange)."""
 
     _interface = "modelExchange"
 

@@ -37,7 +37,7 @@ from numba.extending import intrinsic
 
 from legcosim.blocks.kernel import Escape
 
-from . import compiled as _layout
+from . import layout as _layout
 
 __all__ = ["fmu_outputs", "fmu_update", "fmu_peek", "fmu_poke", "SET", "STEP", "GET",
            "NONFINITE"]
@@ -59,7 +59,7 @@ _SAME = ("VERSION", "F_SET", "F_STEP", "F_GET", "INST", "IN_VR", "OUT_VR", "IN_B
 if any(getattr(_layout, _n) != globals()[_n] for _n in _SAME) or \
         len(_layout.P_NAMES) != LAST + 1 or len(_layout.S_NAMES) != STEPPED + 1:
     raise ImportError("the layouts of p and s in runner/fmu/nbcalls.py and "
-                      "runner/fmu/compiled.py differ")  # pragma: no cover
+                      "runner/fmu/layout.py differ")  # pragma: no cover
 
 _I8, _I32, _I64 = ir.IntType(8), ir.IntType(32), ir.IntType(64)
 _DBL = ir.DoubleType()

@@ -511,6 +511,55 @@ def write_table(out: str, stem: str, df: pd.DataFrame, force: bool = True,
             rf.close()
 
 
+def export_csv(run: str, out: str | None = None, allow_incomplete: bool = False) -> str:
+    """Write the traces of the run folder (or traces file) ``run`` as CSV: to ``out``, or,
+    without it, to ``RUN/traces.csv``, which ``run.json`` then lists (row count, size,
+    SHA-256) like a CSV written by the run; returns the path written. The run is checked as
+    :func:`runner.store.runs.read_run` checks it; an incomplete run (with ``allow_incomplete``)
+    goes to ``out`` only. Problems raise :class:`DiagramError`."""
+    from . import runs
+    from .tracecsv import write_csv
+
+    kind, paths, meta = runs.locate(run, allow_incomplete)
+    into_run = out is None
+    if into_run:
+        if not os.path.isdir(run):
+            raise DiagramError("a traces file: name the CSV to write with -o FILE", run)
+        if kind == "parts" or meta.get("status") == "incomplete" or not meta:
+            raise DiagramError("an incomplete run: name the CSV to write with -o FILE "
+                               "(the run folder stays as the run left it)", run)
+        out = os.path.join(run, "traces.csv")
+    elif os.path.isdir(out):
+        raise DiagramError("is a folder; name the CSV file to write", out)
+    if kind == "csv":
+        if os.path.abspath(paths[0]) == os.path.abspath(out):
+            return out  # its traces are this CSV already
+        raise DiagramError("holds no Parquet traces (its traces are a CSV already)", run)
+    fd = take_lock(os.path.abspath(run), f"export into {run}") if into_run else None
+    cols = meta.get("columns") if isinstance(meta.get("columns"), list) else None
+    try:
+        rows = [0]
+        try:
+            _atomic_write(out, lambda p: rows.__setitem__(
+                0, write_csv(paths, p, parts=kind == "parts", columns=cols)))
+        except OSError as e:
+            raise DiagramError(f"cannot write: {e.strerror or e}", out) from None
+        except Exception as e:  # noqa: BLE001 - a corrupt trace file: pyarrow's errors vary
+            first = (str(e).strip().splitlines() or [type(e).__name__])[0][:200]
+            raise DiagramError(f"cannot read the traces: {first}", run) from None
+        if into_run:
+            info = _file_info(out, rows[0])
+            files = [f for f in meta.get("files", []) if isinstance(f, dict)
+                     and f.get("name") != "traces.csv"]
+            meta = dict(meta, files=[info] + files)
+            _atomic_write(os.path.join(run, "run.json"),
+                         lambda p: write_meta_file(p, meta))
+    finally:
+        if fd is not None:
+            release_lock(os.path.abspath(run), fd)
+    return out
+
+
 def _jsonable(o):
     """``o`` with non-finite floats as strings ("nan", "inf", "-inf"): JSON has no NaN."""
     if isinstance(o, dict):

@@ -20,10 +20,11 @@ times that search's result (a variant of a diagram, around the diagram's own thr
 from __future__ import annotations
 
 import math
+import os
 import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Any, Callable
 
 from legcosim.runner.core.errors import DiagramError
@@ -184,7 +185,7 @@ class _State:
 
 
 def _probe_job(args):
-    from .search import probe
+    from .probe import probe
 
     path, param, value, extra, engine = args
     r = probe(path, list(extra) + [f"{param}={value!r}"], engine=engine)
@@ -195,7 +196,7 @@ def _probe_job(args):
 def run(specs: list[Spec], workers: int = 1, executor=None,
         progress: Callable[[int, list], None] | None = None,
         on_done: Callable[[int, Any], None] | None = None) -> list:
-    """Run the searches; returns one :class:`legcosim.runner.study.search.Threshold` per spec.
+    """Run the searches; returns one :class:`Threshold` per spec.
 
     ``executor``: a process pool to use (else one of ``workers`` processes is made, or, with
     one worker, the runs are made in this process). ``progress(runs_done, states)`` after
@@ -203,7 +204,7 @@ def run(specs: list[Spec], workers: int = 1, executor=None,
     go on). A run that kills its worker ends that search with ``errors``; the others go on
     in a fresh pool.
     """
-    from .search import Threshold, quiet_worker, run_alone
+    from .probe import quiet_worker, run_alone
 
     n = max(1, workers)
     states = [_State(s, n) for s in specs]
@@ -253,7 +254,7 @@ def run(specs: list[Spec], workers: int = 1, executor=None,
         for i, st in enumerate(states):
             if on_done is not None and i not in told and st.done() and not st.pending:
                 told.add(i)
-                on_done(i, _result(st, Threshold))
+                on_done(i, _result(st))
 
     def finish_one(st, v, how, row):
         nonlocal done_runs
@@ -274,7 +275,7 @@ def run(specs: list[Spec], workers: int = 1, executor=None,
             except Exception as e:  # noqa: BLE001 - a row, not a crash
                 row = crash_row(st, v, f"{type(e).__name__}: {e}")
             finish_one(st, v, how, row)
-        return [_result(st, Threshold) for st in states]
+        return [_result(st) for st in states]
 
     own = executor is None
     ex = executor
@@ -319,10 +320,10 @@ def run(specs: list[Spec], workers: int = 1, executor=None,
     finally:
         for p in made:
             p.shutdown(wait=True, cancel_futures=True)
-    return [_result(st, Threshold) for st in states]
+    return [_result(st) for st in states]
 
 
-def _result(st: _State, Threshold):
+def _result(st: _State):
     if not st.finished:
         st.wall = time.perf_counter() - st.t0
     if st.errors:
@@ -331,3 +332,53 @@ def _result(st: _State, Threshold):
     a, b = (None if x is None else st.sign * x + 0.0 for x in st.bracket())
     return Threshold(a, b, len(st.probes), st.wall, st.probes, reused=st.reused)
 
+
+@dataclass
+class Threshold:
+    """Result of :func:`threshold`: the largest passing value found, and the bracket."""
+
+    threshold: float | None   # largest value that passed (None: even ``lo`` failed)
+    lowest_failure: float | None  # smallest value that failed (None: even ``hi`` passed)
+    runs: int
+    wall_s: float
+    probes: list[dict] = field(default_factory=list)
+    errors: list[dict] = field(default_factory=list)  # probes whose process died
+    reused: int = 0           # earlier runs (``known``) the search started from
+
+    def as_dict(self) -> dict:
+        d = dict(threshold=self.threshold, lowest_failure=self.lowest_failure,
+                 runs=self.runs, wall_s=round(self.wall_s, 3))
+        if self.reused:
+            d["reused_runs"] = self.reused
+        if self.errors:
+            d["errors"] = [dict(value=e["value"], error=e["error"]) for e in self.errors]
+        return d
+
+
+def threshold(path: str, param: str, lo: float, hi: float, tol: float = 0.5,
+              workers: int | None = None, overrides: list[str] | tuple = (),
+              executor=None, progress: Callable | None = None, guess: float | None = None,
+              spread: float | None = None, known=(), engine: str | None = None) -> Threshold:
+    """The largest value of ``param`` (``block.param``) in ``[lo, hi]`` for which the run
+    does not fail, assuming runs pass below and fail above a single threshold.
+
+    ``lo`` and ``hi`` are probed first (or, with a ``guess``, values around it, farther
+    and farther until one passes and one fails; ``known``: ``(value, passed)`` pairs of
+    earlier runs with the same diagram and overrides). Then the bracket between the highest
+    passing and the lowest failing value is bisected until it is at most ``tol`` wide (or
+    no float is left inside), ``workers`` runs at a time (see :func:`run`).
+    ``progress(runs, bracket_width)`` is called after each run; ``engine`` as for
+    :func:`probe`.
+
+    A probe whose process dies (a segfault or ``exit()`` in an FMU) ends the search: the
+    result then has ``errors`` (rows with the value and why) and no threshold.
+    """
+    spec = Spec(path, param, lo, hi, tol, tuple(overrides), guess, spread,
+                        tuple(known), engine=engine)
+    cb = None
+    if progress is not None:
+        def cb(runs, states):
+            a, b = states[0].bracket()
+            progress(runs, None if a is None or b is None else b - a)
+    workers = max(1, workers or os.cpu_count() or 1)
+    return run([spec], workers, executor, cb)[0]

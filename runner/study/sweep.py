@@ -29,7 +29,7 @@ import numpy as np
 import pandas as pd
 
 from legcosim.runner.core.errors import DiagramError
-from .search import map_contained, map_timed, probe
+from .probe import map_contained, map_timed, probe
 from legcosim.runner.loader.yamlio import LList, LMap, load_file
 
 SWEEP_KEYS = ("diagrams", "set", "grid", "runs", "metrics")
@@ -167,7 +167,7 @@ def run_sweep(path: str, workers: int | None = None, scheduler: str | None = Non
               progress=None, engine: str | None = None,
               timeout: float | None = None) -> pd.DataFrame:
     """Run every job of a sweep file; one row per run, in the file's order. ``engine``: as
-    for ``search.probe`` (``best``: each worker compiles a diagram's loop once, or loads it
+    for ``probe.probe`` (``best``: each worker compiles a diagram's loop once, or loads it
     from the cache, and reuses it for every parameter set). ``timeout``: seconds one run
     may take (each run then has a process of its own, killed at the timeout: an ``error``
     row). SIGINT/SIGTERM stop a local sweep with the finished rows kept: the others are

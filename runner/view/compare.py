@@ -10,7 +10,6 @@ signal leaves the tolerance) and :func:`summary` says what matters in a few line
 """
 from __future__ import annotations
 
-import re
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -18,45 +17,10 @@ import pandas as pd
 
 from legcosim.runner.core.errors import DiagramError
 
-_ELEM = re.compile(r"^(.*)\[(\d+)\]$")
+from .columns import port_of, select, widths
+
 COLUMNS = ["signal", "passed", "max_abs", "max_rel", "t_max", "rms", "t_first", "note"]
 SUMMARY_TOP = 5  # signals with the largest differences in the summary
-
-
-def port_of(column: str) -> str:
-    """``"ik.q[1]"`` -> ``"ik.q"``; a scalar column is its own port."""
-    m = _ELEM.match(column)
-    return m.group(1) if m else column
-
-
-def widths(df: pd.DataFrame) -> dict[str, int]:
-    out: dict[str, int] = {}
-    for c in df.columns:
-        if c != "time":
-            p = port_of(c)
-            out[p] = out.get(p, 0) + 1
-    return out
-
-
-def select(df, signals) -> list[str]:
-    """Column names for ``signals`` (a port name selects all of its elements); ``df``: a
-    DataFrame or the column names."""
-    names = list(df.columns) if hasattr(df, "columns") else list(df)
-    cols = [c for c in names if c != "time"]
-    if not signals:
-        return cols
-    out = []
-    for s in signals:
-        if s in names and s != "time":
-            out.append(s)
-            continue
-        elems = [c for c in cols if c.startswith(s + "[")]
-        if not elems:
-            from legcosim.blocks.base import did_you_mean
-
-            raise DiagramError(f"unknown signal '{s}'{did_you_mean(s, cols)}", "<command line>")
-        out += elems
-    return out
 
 
 @dataclass
@@ -260,7 +224,7 @@ def _status_line(meta: dict | None) -> str:
     if st["status"] == "ok" and not st.get("interrupted"):
         return f"ok, ran to t = {st['t_end']:g} s" if isinstance(st["t_end"], (int, float)) \
             else "ok"
-    from .plot import run_end
+    from .columns import run_end
 
     end = run_end(meta)
     return end[1] if end else f"did not finish: status '{st['status']}'"
@@ -314,40 +278,3 @@ def summary(cmp: Comparison, names: tuple[str, str] | None = None, units: dict |
     lines.append(f"{len(compared) - len(bad)} of {len(compared)} compared signals within "
                  f"rtol={cmp.rtol:g}, atol={cmp.atol:g}: {verdict}")
     return lines
-
-
-def plot_differences(cmp: Comparison, out: str, rtol: float, atol: float,
-                     max_signals: int = 8, names: tuple[str, str] = ("A", "B"),
-                     units: dict | None = None) -> None:
-    """|a - b| of the worst signals against the tolerance band atol + rtol*|b|; ``names``
-    of the two runs for the title, ``units`` (port -> unit, run.json's) for the y axes."""
-    from .plot import _unit_label, figure_out, pyplot
-
-    plt = pyplot()
-    shown = [s for s in cmp.table["signal"] if s in cmp.diffs][:max_signals]
-    if not shown:
-        raise DiagramError("nothing to plot: no signal was compared", out)
-    fig, axes = plt.subplots(len(shown), 1, figsize=(8, 1.9 * len(shown) + 0.9), sharex=True,
-                             squeeze=False)
-    for k, (ax, c) in enumerate(zip(axes[:, 0], shown)):
-        x, y = cmp.diffs[c]
-        d = np.abs(x - y)
-        band = atol + rtol * np.abs(y)
-        floor = max(np.nanmin(band[band > 0]) if np.any(band > 0) else 1e-300, 1e-300) * 1e-3
-        ax.fill_between(cmp.time, floor, band, color="tab:green", alpha=0.2, lw=0,
-                        label="tolerance atol + rtol |B|")
-        ax.plot(cmp.time, np.maximum(d, floor), color="tab:red", lw=1.0, label="|A - B|")
-        ax.set_yscale("log")
-        ax.set_ylabel(f"|A - B| {c}" + _unit_label([c], units or {}), fontsize=8)
-        ax.grid(True, alpha=0.3, which="major")
-        bad = d > band
-        if bad.any():
-            ax.plot(cmp.time[bad], d[bad], "x", color="tab:red", ms=3,
-                    label="outside the tolerance")
-        if k == 0:
-            ax.legend(loc="best", fontsize=7)
-    axes[-1, 0].set_xlabel("time [s]")
-    fig.suptitle(f"A = {names[0]}, B = {names[1]}: |A - B| against the tolerance "
-                 f"(rtol={rtol:g}, atol={atol:g})", fontsize=10)
-    fig.tight_layout()
-    figure_out(fig, out)

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from .compare import port_of, select
+from .columns import run_end, select
 from legcosim.runner.core.errors import DiagramError
 from legcosim.runner.loader.portunits import column_unit
 
@@ -248,23 +248,6 @@ def series(df: pd.DataFrame, meta: dict | None, entry: str) -> list[Series]:
     return _expression(df, meta, entry)
 
 
-def run_end(meta: dict | None) -> tuple[float, str] | None:
-    """``(time, text)`` where a run that did not run to its end stopped, or None."""
-    m = meta or {}
-    st = m.get("status")
-    if st == "failed" or m.get("interrupted"):
-        t = m.get("failed_at")
-        blk = m.get("failed_block")
-        what = "interrupted" if m.get("interrupted") else "failed"
-        where = f" in block '{blk}'" if blk else ""
-        reason = f": {m['reason']}" if m.get("reason") else ""
-        return (float(t), f"{what} at t = {float(t):.6g} s{where}{reason}") \
-            if isinstance(t, (int, float)) else None
-    if st == "terminated" and isinstance(m.get("terminated_at"), (int, float)):
-        return float(m["terminated_at"]), f"terminated at t = {m['terminated_at']:.6g} s"
-    return None
-
-
 # -- the figure ----------------------------------------------------------------------------
 
 def plot(runs: list[tuple[str, pd.DataFrame, dict]], signals: list[str], out: str,
@@ -392,3 +375,38 @@ def figure(runs: list[tuple[str, pd.DataFrame, dict]], signals: list[str],
         fig.suptitle(text, fontsize=FONT + 2 if title and not notes else FONT + 1)
     fig.tight_layout()
     return fig
+
+
+def plot_differences(cmp, out: str, rtol: float, atol: float,
+                     max_signals: int = 8, names: tuple[str, str] = ("A", "B"),
+                     units: dict | None = None) -> None:
+    """|a - b| of the worst signals against the tolerance band atol + rtol*|b|; ``names``
+    of the two runs for the title, ``units`` (port -> unit, run.json's) for the y axes."""
+    plt = pyplot()
+    shown = [s for s in cmp.table["signal"] if s in cmp.diffs][:max_signals]
+    if not shown:
+        raise DiagramError("nothing to plot: no signal was compared", out)
+    fig, axes = plt.subplots(len(shown), 1, figsize=(8, 1.9 * len(shown) + 0.9), sharex=True,
+                             squeeze=False)
+    for k, (ax, c) in enumerate(zip(axes[:, 0], shown)):
+        x, y = cmp.diffs[c]
+        d = np.abs(x - y)
+        band = atol + rtol * np.abs(y)
+        floor = max(np.nanmin(band[band > 0]) if np.any(band > 0) else 1e-300, 1e-300) * 1e-3
+        ax.fill_between(cmp.time, floor, band, color="tab:green", alpha=0.2, lw=0,
+                        label="tolerance atol + rtol |B|")
+        ax.plot(cmp.time, np.maximum(d, floor), color="tab:red", lw=1.0, label="|A - B|")
+        ax.set_yscale("log")
+        ax.set_ylabel(f"|A - B| {c}" + _unit_label([c], units or {}), fontsize=8)
+        ax.grid(True, alpha=0.3, which="major")
+        bad = d > band
+        if bad.any():
+            ax.plot(cmp.time[bad], d[bad], "x", color="tab:red", ms=3,
+                    label="outside the tolerance")
+        if k == 0:
+            ax.legend(loc="best", fontsize=7)
+    axes[-1, 0].set_xlabel("time [s]")
+    fig.suptitle(f"A = {names[0]}, B = {names[1]}: |A - B| against the tolerance "
+                 f"(rtol={rtol:g}, atol={atol:g})", fontsize=10)
+    fig.tight_layout()
+    figure_out(fig, out)

@@ -32,7 +32,7 @@ communication step (``fmpy.ssp.simulate_ssp`` does) reproduce the engine: with t
 step dt/substeps, the block recomputes its outputs from the latest inputs on every
 communication step and runs ``outputs``/``update`` only on the last one of each tick. A chain of
 n direct-feedthrough blocks settles after n communication steps, so ``substeps`` one more than
-the longest such chain gives the engine's values exactly (see ``runner.fmu.ssp.write``).
+the longest such chain gives the engine's values exactly (see ``runner.fmu.export.ssp``).
 
 ``dt`` (parameter): the block's sample period. 0 (default) takes it from the first doStep
 (step size x substeps); the initial outputs before that step are computed with the

@@ -14,6 +14,7 @@ stderr.
 from __future__ import annotations
 
 import importlib.resources
+import json
 import os
 import shutil
 import subprocess
@@ -22,13 +23,30 @@ import zipfile
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
-from .table import FMUBuildError, check_table, instantiation_token, load_table
+from .table import FMUBuildError, check_table, instantiation_token, read_table_file
 from .units import unit_definitions
 
 # The C sources ship as the package data ``legcosim.fmus`` (a real folder both in a checkout
 # with an editable install and in site-packages after ``pip install .``).
 FMUS_DIR = Path(str(importlib.resources.files("legcosim.fmus")))
 COMMON_DIR = FMUS_DIR / "common"
+
+
+def load_table(src_dir: str | os.PathLike) -> dict:
+    """Read and check the folder's variable table; return the normalised table.
+
+    The table is ``variables.json``, or, for a folder with an ``fmu.yaml``, the one generated
+    from the Python block it names (:mod:`runner.fmu.make.gen`; its first variant). Each variable
+    gets ``vr``, ``cname``, ``variability``, ``initial`` (or None) and ``start`` (or None when
+    calculated) filled in.
+    """
+    src = Path(src_dir)
+    if (src / "fmu.yaml").is_file():
+        from .gen import generate_table
+
+        return check_table(generate_table(src), src / "fmu.yaml", src.name)
+    path = src / "variables.json"
+    return check_table(read_table_file(path, json.loads), path, src.name)
 
 
 def fmi_headers_dir() -> Path:

@@ -39,7 +39,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from .build import FMUBuildError
+from .table import FMUBuildError, read_table_file
 
 __all__ = ["SPEC_FILE", "load_spec", "variant_names", "generate_table", "read_table_file"]
 
@@ -47,23 +47,6 @@ SPEC_FILE = "fmu.yaml"
 _SPEC_KEYS = {"block", "description", "defaultExperiment", "python_only", "ports_with",
               "stand_ins", "initialDependencies", "variants", "states"}
 _VARIANT_KEYS = {"description", "units", "choices"}
-
-
-def read_table_file(path: Path, parse):
-    """``parse(text)`` of the file ``path`` (``variables.json``, ``fmu.yaml``); a missing file
-    or one ``parse`` refuses is an FMUBuildError naming the file."""
-    try:
-        text = path.read_text()
-    except (FileNotFoundError, NotADirectoryError):
-        raise FMUBuildError(f"{path} not found") from None
-    from legcosim.runner.core.errors import DiagramError
-
-    try:
-        return parse(text)
-    except DiagramError as e:  # the YAML reader's FILE:LINE: message
-        raise FMUBuildError(str(e)) from None
-    except ValueError as e:  # json.JSONDecodeError
-        raise FMUBuildError(f"{path}: invalid {path.suffix[1:].upper()}: {e}") from None
 
 
 def load_spec(src_dir: str | os.PathLike) -> dict:

@@ -59,7 +59,7 @@ local ``der(<state>)`` variable per state after the listed ones (value reference
 theirs; ``C`` names ``VR_der_q_1``...); the model then implements ``model_get_states``,
 ``model_set_states`` and ``model_derivatives`` (``fmus/common/model.h``).
 
-This module reads and checks the table (:func:`load_table`, :func:`check_table`) and derives the
+This module reads and checks the table (:func:`check_table`; :func:`runner.fmu.make.build.load_table` reads a folder's) and derives the
 FMU's instantiation token from it; :mod:`runner.fmu.make.build` writes the model description and
 the C header from the checked table and builds the FMU. A library: no printing; a bad table
 raises :class:`FMUBuildError`.
@@ -68,7 +68,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import re
 import uuid
 from pathlib import Path
@@ -98,21 +97,21 @@ def _num(v, what: str) -> float:
     return float(v)
 
 
-def load_table(src_dir: str | os.PathLike) -> dict:
-    """Read and check the folder's variable table; return the normalised table.
+def read_table_file(path: Path, parse):
+    """``parse(text)`` of the file ``path`` (``variables.json``, ``fmu.yaml``); a missing file
+    or one ``parse`` refuses is an FMUBuildError naming the file."""
+    try:
+        text = path.read_text()
+    except (FileNotFoundError, NotADirectoryError):
+        raise FMUBuildError(f"{path} not found") from None
+    from legcosim.runner.core.errors import DiagramError
 
-    The table is ``variables.json``, or, for a folder with an ``fmu.yaml``, the one generated
-    from the Python block it names (:mod:`runner.fmu.make.gen`; its first variant). Each variable
-    gets ``vr``, ``cname``, ``variability``, ``initial`` (or None) and ``start`` (or None when
-    calculated) filled in.
-    """
-    src = Path(src_dir)
-    if (src / "fmu.yaml").is_file():
-        from .gen import generate_table
-        return check_table(generate_table(src), src / "fmu.yaml", src.name)
-    from .gen import read_table_file
-    path = src / "variables.json"
-    return check_table(read_table_file(path, json.loads), path, src.name)
+    try:
+        return parse(text)
+    except DiagramError as e:  # the YAML reader's FILE:LINE: message
+        raise FMUBuildError(str(e)) from None
+    except ValueError as e:  # json.JSONDecodeError
+        raise FMUBuildError(f"{path}: invalid {path.suffix[1:].upper()}: {e}") from None
 
 
 def check_table(raw: dict, path, default_name: str) -> dict:

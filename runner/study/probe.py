@@ -1,4 +1,6 @@
-"""Parameter searches over a diagram: failure thresholds and sweeps.
+"""One probe of a parameter search (a whole diagram run for its status, failure time and
+metrics) and the worker pools that run many: what thresholds (:mod:`.bracket`) and sweeps
+(:mod:`.sweep`) share.
 
 Both run whole diagrams in worker processes (``concurrent.futures`` locally, or a Dask
 ``distributed`` cluster for sweeps) and only look at each run's status and traces, so they
@@ -9,7 +11,6 @@ from __future__ import annotations
 import os
 import time
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass, field
 from typing import Any, Callable
 
 from legcosim.runner.core.errors import DiagramError
@@ -265,56 +266,3 @@ def map_contained(fn, jobs: list, workers: int, crash_row: Callable[[Any, str], 
         if progress:
             progress(1)
     return out
-
-
-@dataclass
-class Threshold:
-    """Result of :func:`threshold`: the largest passing value found, and the bracket."""
-
-    threshold: float | None   # largest value that passed (None: even ``lo`` failed)
-    lowest_failure: float | None  # smallest value that failed (None: even ``hi`` passed)
-    runs: int
-    wall_s: float
-    probes: list[dict] = field(default_factory=list)
-    errors: list[dict] = field(default_factory=list)  # probes whose process died
-    reused: int = 0           # earlier runs (``known``) the search started from
-
-    def as_dict(self) -> dict:
-        d = dict(threshold=self.threshold, lowest_failure=self.lowest_failure,
-                 runs=self.runs, wall_s=round(self.wall_s, 3))
-        if self.reused:
-            d["reused_runs"] = self.reused
-        if self.errors:
-            d["errors"] = [dict(value=e["value"], error=e["error"]) for e in self.errors]
-        return d
-
-
-def threshold(path: str, param: str, lo: float, hi: float, tol: float = 0.5,
-              workers: int | None = None, overrides: list[str] | tuple = (),
-              executor=None, progress: Callable | None = None, guess: float | None = None,
-              spread: float | None = None, known=(), engine: str | None = None) -> Threshold:
-    """The largest value of ``param`` (``block.param``) in ``[lo, hi]`` for which the run
-    does not fail, assuming runs pass below and fail above a single threshold.
-
-    ``lo`` and ``hi`` are probed first (or, with a ``guess``, values around it, farther
-    and farther until one passes and one fails; ``known``: ``(value, passed)`` pairs of
-    earlier runs with the same diagram and overrides). Then the bracket between the highest
-    passing and the lowest failing value is bisected until it is at most ``tol`` wide (or
-    no float is left inside), ``workers`` runs at a time (see :mod:`.bracket`).
-    ``progress(runs, bracket_width)`` is called after each run; ``engine`` as for
-    :func:`probe`.
-
-    A probe whose process dies (a segfault or ``exit()`` in an FMU) ends the search: the
-    result then has ``errors`` (rows with the value and why) and no threshold.
-    """
-    from . import bracket
-
-    spec = bracket.Spec(path, param, lo, hi, tol, tuple(overrides), guess, spread,
-                        tuple(known), engine=engine)
-    cb = None
-    if progress is not None:
-        def cb(runs, states):
-            a, b = states[0].bracket()
-            progress(runs, None if a is None or b is None else b - a)
-    workers = max(1, workers or os.cpu_count() or 1)
-    return bracket.run([spec], workers, executor, cb)[0]

@@ -126,7 +126,7 @@ def load_ssp(path: str, overrides=(), t_end: float | None = None,
     from fmpy import read_model_description
     from fmpy.ssp.ssd import Component, System, read_ssd
 
-    from legcosim.runner.loader import diagram
+    from . import assemble
 
     shown = path
     if not os.path.isfile(path):
@@ -302,7 +302,7 @@ def load_ssp(path: str, overrides=(), t_end: float | None = None,
     ypath = Path(work) / "system.yaml"
     ypath.write_text(yaml.safe_dump(doc, sort_keys=False))
     try:
-        loaded = diagram.load(str(ypath), overrides=overrides, t_end=t_end, step=step)
+        loaded = assemble.load_yaml(str(ypath), overrides=overrides, t_end=t_end, step=step)
     except DiagramError as e:
         if e.file == "<command line>":
             raise
