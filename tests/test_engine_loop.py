@@ -174,7 +174,7 @@ class Breaking(KernelBlock, Block):
 
 def test_cli_debug_prints_the_failing_blocks_traceback_and_validate_the_schedule(tmp_path,
                                                                                  capsys):
-    from legcosim.runner.cli import main as cli
+    from legcosim.runner.cli import commands as cli
 
     p = tmp_path / "div0.yaml"
     p.write_text(DIV0)

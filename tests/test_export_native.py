@@ -177,7 +177,7 @@ class Lever(KernelBlock, Block):
 def test_a_users_own_block_exports_from_its_file(tmp_path, fmi):
     # `legcosim export-fmu my_blocks.py:lever`: the file travels in the FMU's resources; the
     # FMU in a diagram gives the traces of the block itself (run from the user's file)
-    from legcosim.runner.cli import main as cli
+    from legcosim.runner.cli import commands as cli
     from legcosim.runner.api import python as pyapi
 
     src = tmp_path / "src"

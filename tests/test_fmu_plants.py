@@ -21,7 +21,7 @@ from fmpy.validation import validate_fmu
 from legcosim.blocks.leg.dynamics import energy
 from legcosim.blocks.leg.motor import DCMotor
 from legcosim.blocks.leg.plant import LegPlant
-from legcosim.runner.cli import main as cli
+from legcosim.runner.cli import commands as cli
 from legcosim.runner.view import compare
 from legcosim.runner.store import folder as store
 from legcosim.blocks.base import BlockError

@@ -14,7 +14,7 @@ import fmpy
 import numpy as np
 import pytest
 
-from legcosim.runner.cli import main as cli
+from legcosim.runner.cli import commands as cli
 from legcosim.runner.api import python as pyapi
 from legcosim.runner.core import units
 from legcosim.runner.core.errors import DiagramError

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from legcosim.blocks.base import BlockError
-from legcosim.runner.cli import main as cli
+from legcosim.runner.cli import commands as cli
 from legcosim.runner.fmu import FMUBlock
 
 from . import _fmusteps

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from legcosim.blocks.base import BlockError
-from legcosim.runner.cli import main as cli
+from legcosim.runner.cli import commands as cli
 from legcosim.runner.fmu import FMUBlock, FMUError
 from legcosim.runner.fmu.make.own import build_from_description
 

@@ -87,6 +87,38 @@ class RunResult:
         return df
 
 
+def _trace_array(n_rows: int, n_cols: int, at_most: int | None) -> np.ndarray:
+    """The trace array of a run (``at_most`` rows when it drains its rows chunk by chunk),
+    counted against the process's trace memory cap."""
+    if at_most is not None:
+        n_rows = min(n_rows, at_most)
+    try:
+        return tracebudget.allocate(n_rows, n_cols, MAX_TRACE_BYTES)
+    except tracebudget.TraceCapError as e:
+        raise WiringError(str(e), ("sim", "log_step")) from None
+
+
+@dataclass
+class _Reached:
+    """How far a run got and how it ended, kept current as it goes, so that an interrupt
+    anywhere reports the tick and the rows reached."""
+
+    k: int = 0        # the next tick
+    j: int = 0        # rows of the trace array written
+    given: int = 0    # rows handed to on_chunk (T[:given])
+    handed: int = 0   # rows handed over and cleared (keep=False)
+    status: str = "ok"
+    failed_at: float | None = None
+    failed_block: str | None = None
+    failed_port: str | None = None
+    reason: str | None = None
+    interrupted: bool = False
+    exc: BaseException | None = None
+    tb: str | None = None
+    compile_s: float = 0.0
+    compiled_now: bool = False
+
+
 class System:
     """A block diagram: blocks, connections, a base step.
 
@@ -214,6 +246,78 @@ class System:
         ``notify(message)`` hears that kernel functions are being compiled (not cached yet).
         ``info`` of the result says which engine ran and the compile/load time.
         """
+        t_end, n_ticks = self._ticks(t_end)
+        h = self.step
+        comp = self.compile()
+        log = self.log if log is None else log
+        log_every = self._log_every()
+        cols = self._columns(log)
+        colnames, colblock, slot = loop.layout(self, comp, cols)
+        drain = on_chunk is not None and not keep
+        # keep=False: one chunk's rows (a chunk logs at most chunk // log_every + 1)
+        T = _trace_array(n_ticks // log_every + 1, len(colnames),
+                         chunk // log_every + 1 if drain else None)
+        order = comp["order"]
+        wall0 = _time.perf_counter()
+        r = _Reached()
+        setup_s = None  # known once the loop starts
+        lp = plan = None
+        ready: list[str] = []
+        try:
+            self._setup_blocks(order, r, ready)
+            mode = engine or self.engine or os.environ.get("LEGCOSIM_ENGINE") or "auto"
+            if mode not in ENGINES:
+                raise WiringError(f"unknown engine {mode!r}; known: {', '.join(ENGINES)}",
+                                  ("sim", "engine"))
+            if r.status == "ok":
+                plan, lp = self._prepare(comp, cols, slot, log_every, mode, notify, r)
+            t_loop = _time.perf_counter()  # wall_s: the loop's; setup_s: setup, cache load
+            setup_s, wall0 = t_loop - wall0 - r.compile_s, t_loop
+            if r.status == "ok" and on_chunk is not None:
+                on_chunk(T, 0, colnames)  # the trace array, before the first tick
+            self._chunks(lp, plan, order, r, T, n_ticks, chunk, colnames, on_chunk, drain,
+                         progress)
+            if r.status == "ok":  # a stop request in the last step: no later call raises it
+                self._stop_requested(order, r)
+        except KeyboardInterrupt:
+            # the signal may land between a chunk's return (rows up to j written) and k's
+            # advance: the time reached is at least that of the last row
+            t_row = float(T[r.j - 1, 0]) if r.j > 0 else 0.0
+            r.status, r.failed_at, r.reason, r.interrupted = (
+                "failed", max(min(r.k, n_ticks) * h, t_row), "interrupted", True)
+        finally:
+            wall = _time.perf_counter() - wall0
+            if setup_s is None:  # a signal during setup: the loop never started
+                setup_s, wall = wall, 0.0
+            for name in ready:
+                try:
+                    self.blocks[name].close()
+                except Exception:  # noqa: BLE001 - close everything we can
+                    pass
+        if on_chunk is not None and r.j > r.given:
+            on_chunk(T, r.j, colnames)  # the rows of the chunk that failed or was interrupted
+        if r.status in ("ok", "terminated"):
+            self._earliest_failure(order, r)
+        sample = None
+        if r.status == "failed" and r.failed_block in self.blocks:
+            sample = getattr(self.blocks[r.failed_block], "failure_sample", lambda: None)()
+        return RunResult(table=T[:0] if drain else T[:r.j], columns=list(colnames),
+                         failure_sample=sample,
+                         status=r.status, failed_at=r.failed_at,
+                         failed_block=r.failed_block, reason=r.reason, wall_s=wall,
+                         ticks=min(r.k, n_ticks), interrupted=r.interrupted,
+                         info=dict(step=h, t_end=t_end, log_every=log_every,
+                                   rows=r.handed + r.j,
+                                   schedule=list(order),
+                                   engine="compiled" if lp is not None and lp.compiled
+                                   else "python",
+                                   compile_s=r.compile_s, setup_s=setup_s,
+                                   compiled_now=r.compiled_now,
+                                   interpreted=dict(plan.interpreted) if plan else {}),
+                         failed_port=r.failed_port, exception=r.exc, traceback=r.tb)
+
+    def _ticks(self, t_end) -> tuple[float, int]:
+        """The end time (``t_end`` or the system's) and its number of ticks, checked."""
         t_end = self.t_end if t_end is None else t_end
         if t_end is None:
             raise WiringError("no end time given", ("sim", "t_end"))
@@ -225,159 +329,122 @@ class System:
         if abs(n_ticks * h - t_end) > 1e-9 * max(t_end, h):
             raise WiringError(f"end time {t_end:g} s is not an integer multiple of the step "
                               f"{h:g} s", ("sim", "t_end"))
-        comp = self.compile()
-        log = self.log if log is None else log
-        log_every = 1
-        if self.log_step is not None:
-            r = round(self.log_step / h)
-            if r < 1 or abs(r * h - self.log_step) > 1e-9 * self.log_step:
-                raise WiringError(f"log step {self.log_step:g} s is not an integer multiple of "
-                                  f"the step {h:g} s", ("sim", "log_step"))
-            log_every = r
-        cols = self._columns(log)
-        colnames, colblock, slot = loop.layout(self, comp, cols)
-        n_rows = n_ticks // log_every + 1
-        drain = on_chunk is not None and not keep
-        if drain:  # one chunk's rows (a chunk logs at most chunk // log_every + 1)
-            n_rows = min(n_rows, chunk // log_every + 1)
-        handed = given = 0  # rows handed over and cleared (keep=False); T[:given] given
-        try:
-            T = tracebudget.allocate(n_rows, len(colnames), MAX_TRACE_BYTES)
-        except tracebudget.TraceCapError as e:
-            raise WiringError(str(e), ("sim", "log_step")) from None
-        order = comp["order"]
-        wall0 = _time.perf_counter()
-        k, j = 0, 0
-        status, failed_at, failed_block, reason, interrupted = "ok", None, None, None, False
-        failed_port = exc = tb = None
-        setup_s = None  # known once the loop starts
-        compile_s, compiled_now, lp, plan = 0.0, False, None, None
-        ready: list[str] = []
-        try:
-            for name in order:
-                try:
-                    self.blocks[name].setup()
-                except Exception as e:  # noqa: BLE001 - reported in the result
-                    status, failed_at, failed_block = "failed", 0.0, name
-                    reason = f"setup failed: {type(e).__name__}: {e}"
-                    exc, tb = e, "".join(_traceback.format_exception(e))
-                    ready.append(name)
-                    break
+        return t_end, n_ticks
+
+    def _log_every(self) -> int:
+        """Log a row every so many ticks (``log_step`` / ``step``, checked)."""
+        if self.log_step is None:
+            return 1
+        h = self.step
+        r = round(self.log_step / h)
+        if r < 1 or abs(r * h - self.log_step) > 1e-9 * self.log_step:
+            raise WiringError(f"log step {self.log_step:g} s is not an integer multiple of "
+                              f"the step {h:g} s", ("sim", "log_step"))
+        return r
+
+    def _setup_blocks(self, order, r: _Reached, ready: list[str]) -> None:
+        """``setup()`` of every block in schedule order (``ready``: those to close); the
+        first that fails fails the run at t = 0."""
+        for name in order:
+            try:
+                self.blocks[name].setup()
+            except Exception as e:  # noqa: BLE001 - reported in the result
+                r.status, r.failed_at, r.failed_block = "failed", 0.0, name
+                r.reason = f"setup failed: {type(e).__name__}: {e}"
+                r.exc, r.tb = e, "".join(_traceback.format_exception(e))
                 ready.append(name)
-            mode = engine or self.engine or os.environ.get("LEGCOSIM_ENGINE") or "auto"
-            if mode not in ENGINES:
-                raise WiringError(f"unknown engine {mode!r}; known: {', '.join(ENGINES)}",
-                                  ("sim", "engine"))
-            if status == "ok":
-                plan = loop.Plan(self, comp, cols, slot)
-                use = mode != "python" and jit.available()
-                if mode == "compiled" and not use:
-                    raise WiringError("cannot compile the step loop: numba is not installed",
-                                      ("sim", "engine"))
-                before = dict(jit.stats)
-                if use and notify is not None:
-                    new = _new_kernels(plan)
-                    if new:
-                        notify(f"compiling {new} kernel function{'s' if new != 1 else ''} "
-                               "(once, then cached)")
-                t_c = _time.perf_counter()
-                lp = loop.Loop(plan, log_every, compiled=use)
-                while jit.notes:  # what the cache did (a corrupt entry rebuilt, refused)
-                    m = jit.notes.pop(0)
-                    if notify is not None:
-                        notify(m)
-                # compiling or loading the kernels and the loop (numba's import included)
-                compile_s = _time.perf_counter() - t_c if use else 0.0
-                compiled_now = jit.stats["compiled"] > before["compiled"]
-            t_loop = _time.perf_counter()  # wall_s: the loop's; setup_s: setup, cache load
-            setup_s, wall0 = t_loop - wall0 - compile_s, t_loop
-            if status == "ok" and on_chunk is not None:
-                on_chunk(T, 0, colnames)  # the trace array, before the first tick
-            while status == "ok" and k <= n_ticks:
-                k1 = min(k + chunk, n_ticks + 1)
-                j0 = j
-                try:
-                    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
-                        # (non-finite values fail the run below, with one line)
-                        j = lp.chunk(k, k1, n_ticks, T, j)
-                except loop.Fail as f:
-                    k, j = f.k, f.j
-                    failed_at = f.k * h
-                    status = "failed"
-                    if isinstance(f.exc, loop.NonFinite):
-                        where = plan.first_nonfinite()
-                        failed_block, failed_port = where if where else (None, None)
-                        reason = (f"non-finite value in '{failed_block}.{failed_port}'"
-                                  if where else "non-finite value")
-                    else:
-                        failed_block = order[f.c] if 0 <= f.c < len(order) else None
-                        if isinstance(f.exc, KeyboardInterrupt):
-                            interrupted, reason = True, "interrupted"
-                        elif isinstance(f.exc, StopSimulation):
-                            # a kernel raises the bare class: the block states the reason
-                            why_stop = self.blocks[failed_block].failure() \
-                                if failed_block is not None else None
-                            reason = str(f.exc) or (why_stop[1] if why_stop else "stopped")
-                        else:
-                            reason = f"{type(f.exc).__name__}: {f.exc}"
-                            exc = f.exc
-                            tb = "".join(_traceback.format_exception(f.exc))
-                        if isinstance(f.exc, TerminateSimulation):
-                            status = "terminated"
-                    j0 = min(j0, j)
-                if status != "ok":
-                    break
-                k = k1
-                if on_chunk is not None:
-                    on_chunk(T, j, colnames)
-                    given = j
-                    if drain:  # the hook has the rows: the array takes the next chunk's
-                        T[:j] = np.nan
-                        handed, j, given = handed + j, 0, 0
-                if progress is not None:
-                    progress(min(k, n_ticks), n_ticks)
-            if status == "ok":  # a stop request in the last step: no later call raises it
-                for name in order:
-                    req = self.blocks[name].stop_request()
-                    if req is not None:
-                        status, failed_at, failed_block, reason = ("terminated", req[0], name,
+                break
+            ready.append(name)
+
+    def _prepare(self, comp, cols, slot, log_every, mode, notify, r: _Reached):
+        """The diagram as data and its loop: compiled (kernels compiled or loaded from the
+        cache, ``r.compile_s``) unless ``mode`` is ``python`` or numba is missing."""
+        plan = loop.Plan(self, comp, cols, slot)
+        use = mode != "python" and jit.available()
+        if mode == "compiled" and not use:
+            raise WiringError("cannot compile the step loop: numba is not installed",
+                              ("sim", "engine"))
+        before = dict(jit.stats)
+        if use and notify is not None:
+            new = _new_kernels(plan)
+            if new:
+                notify(f"compiling {new} kernel function{'s' if new != 1 else ''} "
+                       "(once, then cached)")
+        t_c = _time.perf_counter()
+        lp = loop.Loop(plan, log_every, compiled=use)
+        while jit.notes:  # what the cache did (a corrupt entry rebuilt, refused)
+            m = jit.notes.pop(0)
+            if notify is not None:
+                notify(m)
+        # compiling or loading the kernels and the loop (numba's import included)
+        r.compile_s = _time.perf_counter() - t_c if use else 0.0
+        r.compiled_now = jit.stats["compiled"] > before["compiled"]
+        return plan, lp
+
+    def _chunks(self, lp, plan, order, r: _Reached, T, n_ticks, chunk, colnames, on_chunk,
+                drain, progress) -> None:
+        """The loop over chunks of ticks until the end or a failure; after each chunk the
+        rows go to ``on_chunk`` and the ticks to ``progress``."""
+        while r.status == "ok" and r.k <= n_ticks:
+            k1 = min(r.k + chunk, n_ticks + 1)
+            try:
+                with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+                    # (non-finite values fail the run below, with one line)
+                    r.j = lp.chunk(r.k, k1, n_ticks, T, r.j)
+            except loop.Fail as f:
+                self._failed(f, plan, order, r)
+            if r.status != "ok":
+                break
+            r.k = k1
+            if on_chunk is not None:
+                on_chunk(T, r.j, colnames)
+                r.given = r.j
+                if drain:  # the hook has the rows: the array takes the next chunk's
+                    T[:r.j] = np.nan
+                    r.handed, r.j, r.given = r.handed + r.j, 0, 0
+            if progress is not None:
+                progress(min(r.k, n_ticks), n_ticks)
+
+    def _failed(self, f, plan, order, r: _Reached) -> None:
+        """What a chunk that stopped (:class:`.loop.Fail`) says: the tick, the block (or the
+        non-finite signal), the reason; a block's stop request ends it ``terminated``."""
+        r.k, r.j = f.k, f.j
+        r.failed_at = f.k * self.step
+        r.status = "failed"
+        if isinstance(f.exc, loop.NonFinite):
+            where = plan.first_nonfinite()
+            r.failed_block, r.failed_port = where if where else (None, None)
+            r.reason = (f"non-finite value in '{r.failed_block}.{r.failed_port}'"
+                        if where else "non-finite value")
+            return
+        r.failed_block = order[f.c] if 0 <= f.c < len(order) else None
+        if isinstance(f.exc, KeyboardInterrupt):
+            r.interrupted, r.reason = True, "interrupted"
+        elif isinstance(f.exc, StopSimulation):
+            # a kernel raises the bare class: the block states the reason
+            why_stop = self.blocks[r.failed_block].failure() \
+                if r.failed_block is not None else None
+            r.reason = str(f.exc) or (why_stop[1] if why_stop else "stopped")
+        else:
+            r.reason = f"{type(f.exc).__name__}: {f.exc}"
+            r.exc = f.exc
+            r.tb = "".join(_traceback.format_exception(f.exc))
+        if isinstance(f.exc, TerminateSimulation):
+            r.status = "terminated"
+
+    def _stop_requested(self, order, r: _Reached) -> None:
+        """A block's request to stop in the last step ends the run ``terminated``."""
+        for name in order:
+            req = self.blocks[name].stop_request()
+            if req is not None:
+                r.status, r.failed_at, r.failed_block, r.reason = ("terminated", req[0], name,
                                                                    req[1])
-                        break
-        except KeyboardInterrupt:
-            # the signal may land between a chunk's return (rows up to j written) and k's
-            # advance: the time reached is at least that of the last row
-            t_row = float(T[j - 1, 0]) if j > 0 else 0.0
-            status, failed_at, reason, interrupted = "failed", max(min(k, n_ticks) * h,
-                                                                   t_row), "interrupted", True
-        finally:
-            wall = _time.perf_counter() - wall0
-            if setup_s is None:  # a signal during setup: the loop never started
-                setup_s, wall = wall, 0.0
-            for name in ready:
-                try:
-                    self.blocks[name].close()
-                except Exception:  # noqa: BLE001 - close everything we can
-                    pass
-        if on_chunk is not None and j > given:
-            on_chunk(T, j, colnames)  # the rows of the chunk that failed or was interrupted
-        if status in ("ok", "terminated"):
-            for name in order:
-                f = self.blocks[name].failure()
-                if f is not None and (failed_at is None or f[0] < failed_at):
-                    status, failed_at, failed_block, reason = "failed", f[0], name, f[1]
-        sample = None
-        if status == "failed" and failed_block in self.blocks:
-            sample = getattr(self.blocks[failed_block], "failure_sample", lambda: None)()
-        return RunResult(table=T[:0] if drain else T[:j], columns=list(colnames),
-                         failure_sample=sample,
-                         status=status, failed_at=failed_at,
-                         failed_block=failed_block, reason=reason, wall_s=wall,
-                         ticks=min(k, n_ticks), interrupted=interrupted,
-                         info=dict(step=h, t_end=t_end, log_every=log_every, rows=handed + j,
-                                   schedule=list(order),
-                                   engine="compiled" if lp is not None and lp.compiled
-                                   else "python",
-                                   compile_s=compile_s, setup_s=setup_s,
-                                   compiled_now=compiled_now,
-                                   interpreted=dict(plan.interpreted) if plan else {}),
-                         failed_port=failed_port, exception=exc, traceback=tb)
+                break
+
+    def _earliest_failure(self, order, r: _Reached) -> None:
+        """A failure a block reports itself (a monitor) before the run's end fails the run
+        at its own time."""
+        for name in order:
+            f = self.blocks[name].failure()
+            if f is not None and (r.failed_at is None or f[0] < r.failed_at):
+                r.status, r.failed_at, r.failed_block, r.reason = "failed", f[0], name, f[1]

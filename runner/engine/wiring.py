@@ -131,7 +131,20 @@ def check(system) -> dict:
     raises :class:`WiringError` naming what is wrong."""
     h = system.step
     names = list(system.blocks)
-    # sample periods in ticks
+    period = _periods(system, names)
+    _drop_unconnected(system, names)
+    driver = _drivers(system, names)
+    inw, outw = _widths(system, names, driver)
+    _set_widths(system, names, driver, inw, outw)
+    order = _schedule(system, names, driver)
+    for n in names:
+        system.blocks[n].dt = period[n] * h
+    return dict(order=order, driver=driver, period=period)
+
+
+def _periods(system, names) -> dict[str, int]:
+    """Each block's sample period in ticks of the base step (1 without a sample time)."""
+    h = system.step
     period: dict[str, int] = {}
     for n in names:
         st = system.sample_times[n]
@@ -146,8 +159,12 @@ def check(system) -> dict:
             raise WiringError(f"block '{n}': sample time {st:g} s is not an integer multiple "
                               f"of the step {h:g} s", ("sample", n))
         period[n] = r
-    # a block that can run with inputs no connection drives (an FMU's inputs keep their
-    # start values) drops them first
+    return period
+
+
+def _drop_unconnected(system, names) -> None:
+    """A block that can run with inputs no connection drives (an FMU's inputs keep their
+    start values) drops them first."""
     connected = {(d.block, d.port) for _s, d in system.connections}
     for n in names:
         blk = system.blocks[n]
@@ -158,7 +175,11 @@ def check(system) -> dict:
                 drop(missing)
             except BlockError as e:
                 raise WiringError(f"block '{n}': {e}", ("block", n)) from None
-    # drivers of each input
+
+
+def _drivers(system, names) -> dict[tuple[str, int], tuple[int, Endpoint, int]]:
+    """The one driver of each input: ``(block, input index) -> (connection index, source
+    endpoint, source port index)``."""
     driver: dict[tuple[str, int], tuple[int, Endpoint, int]] = {}
     for ci, (s, d) in enumerate(system.connections):
         si = port_index(system, s, True, ci)
@@ -174,27 +195,34 @@ def check(system) -> dict:
             if (n, pi) not in driver:
                 raise WiringError(f"block '{n}': input '{p.name}' is not connected",
                                   ("block", n))
-    # widths: fixed-point propagation
+    return driver
+
+
+def _sel_width(w, sel, ci, ep):
+    """The width of ``ep``'s selection ``sel`` (an index or a slice) of a width-``w`` port."""
+    if w is None or sel is None:
+        return w
+    if isinstance(sel, int):
+        if not -w <= sel < w:
+            raise WiringError(f"'{ep}': index {sel} out of range for width {w}",
+                              ("conn", ci))
+        return 1
+    k = len(range(*sel.indices(w)))
+    if k < 1:
+        raise WiringError(f"'{ep}': empty slice of a width-{w} port", ("conn", ci))
+    return k
+
+
+def _widths(system, names, driver) -> tuple[dict, dict]:
+    """Every port's width, by fixed-point propagation through the blocks' ``widths``:
+    ``(input widths, output widths)`` per block (None where still unknown).
+
+    Passes in declaration order, as a sweep over every block would do, but each pass visits
+    only the blocks whose drivers changed (a long chain listed in reverse order needs one
+    pass per link, each of them short)."""
     outw: dict[str, list[int | None]] = {n: [None] * len(system.blocks[n].out_ports)
                                           for n in names}
     inw: dict[str, list[int | None]] = {}
-
-    def sel_width(w, sel, ci, ep):
-        if w is None or sel is None:
-            return w
-        if isinstance(sel, int):
-            if not -w <= sel < w:
-                raise WiringError(f"'{ep}': index {sel} out of range for width {w}",
-                                  ("conn", ci))
-            return 1
-        k = len(range(*sel.indices(w)))
-        if k < 1:
-            raise WiringError(f"'{ep}': empty slice of a width-{w} port", ("conn", ci))
-        return k
-
-    # passes in declaration order, as a sweep over every block would do, but each pass
-    # visits only the blocks whose drivers changed (a long chain listed in reverse order
-    # needs one pass per link, each of them short)
     index = {n: i for i, n in enumerate(names)}
     consumers: dict[str, set[int]] = {n: set() for n in names}
     for (dn, _pi), (_ci, s, _si) in driver.items():
@@ -214,7 +242,7 @@ def check(system) -> dict:
             ins = []
             for pi in range(len(blk.in_ports)):
                 ci, s, si = driver[(n, pi)]
-                ins.append(sel_width(outw[s.block][si], s.sel, ci, s))
+                ins.append(_sel_width(outw[s.block][si], s.sel, ci, s))
             try:
                 iw, ow = blk.widths(ins)
             except BlockError as e:
@@ -235,6 +263,11 @@ def check(system) -> dict:
                         later.add(c)
             inw[n] = list(iw)
         todo = sorted(later)
+    return inw, outw
+
+
+def _set_widths(system, names, driver, inw, outw) -> None:
+    """Every width known (or an error naming the port), set on the blocks."""
     for n in names:
         blk = system.blocks[n]
         for pi, w in enumerate(inw[n]):
@@ -252,7 +285,14 @@ def check(system) -> dict:
                 raise WiringError(f"'{s}': cannot index a scalar port", ("conn", ci))
         blk.in_widths = [int(w) for w in inw[n]]
         blk.out_widths = [int(w) for w in outw[n]]
-    # schedule: topological order over feedthrough edges
+
+
+def _schedule(system, names, driver) -> list[str]:
+    """The schedule: a topological order over the direct-feedthrough edges.
+
+    A loop closed by feedthrough a block only assumes (an FMU's outputs that declare no
+    dependencies) is broken there with a one-step delay, as co-simulation masters do (the
+    block says so); any other loop is an error."""
     def feedthrough_of(n):
         blk = system.blocks[n]
         out = []
@@ -266,12 +306,8 @@ def check(system) -> dict:
     deps: dict[str, list[str]] = {n: feedthrough_of(n) for n in names}
     while True:
         try:
-            order = topological_order(names, deps)
-            break
+            return topological_order(names, deps)
         except WiringError as e:
-            # a loop closed by feedthrough a block only assumes (an FMU's outputs that
-            # declare no dependencies) is broken there with a one-step delay, as
-            # co-simulation masters do (the block says so); any other loop is an error
             cyc = getattr(e, "cycle", [])
             text = " -> ".join(cyc)
             broken = next((n for n in cyc[:-1] if getattr(
@@ -279,6 +315,3 @@ def check(system) -> dict:
             if broken is None:
                 raise
             deps[broken] = feedthrough_of(broken)
-    for n in names:
-        system.blocks[n].dt = period[n] * h
-    return dict(order=order, driver=driver, period=period)

@@ -63,6 +63,9 @@ def deep_merge(dst: LMap, src: LMap) -> None:
 
 
 def read(path: str, shown: str, m: Merged, stack: list[str]) -> None:
+    """Read the diagram file ``path`` (``shown`` in messages) into ``m``: its includes first
+    (``stack``: the files including it), then its own sections, each merged by
+    :func:`_merge_sections`."""
     real = os.path.realpath(path)
     if real in stack:
         chain = " -> ".join(os.path.basename(s) for s in stack + [real])
@@ -79,6 +82,13 @@ def read(path: str, shown: str, m: Merged, stack: list[str]) -> None:
         if k not in TOP_KEYS:
             raise DiagramError(f"unknown top-level key '{k}'{did_you_mean(k, TOP_KEYS)} (known: "
                                f"{', '.join(TOP_KEYS)})", shown, doc.line_of(k))
+    _read_includes(doc, real, shown, m, stack)
+    _merge_sections(doc, real, shown, m)
+
+
+def _read_includes(doc, real: str, shown: str, m: Merged, stack: list[str]) -> None:
+    """The files ``doc`` includes, read into ``m`` in order (checked: no cycle, a regular
+    YAML file, within the budget)."""
     inc = doc.get("include", [])
     if isinstance(inc, str):
         inc = [inc]
@@ -103,6 +113,11 @@ def read(path: str, shown: str, m: Merged, stack: list[str]) -> None:
             if e.file == shown_inc and e.message == "no such file":
                 raise DiagramError(f"include '{item}': no such file", shown, line) from None
             raise
+
+
+def _merge_sections(doc, real: str, shown: str, m: Merged) -> None:
+    """``python``, ``params``, ``simulation``, ``blocks``, ``connections`` and ``log`` of one
+    file merged into ``m`` (later definitions win; connections and logs accumulate)."""
     if "python" in doc:
         py = doc["python"]
         if isinstance(py, str):
@@ -119,21 +134,7 @@ def read(path: str, shown: str, m: Merged, stack: list[str]) -> None:
             raise DiagramError("'params' must be a mapping", shown, doc.line_of("params"))
         deep_merge(m.params, p)
     if "simulation" in doc:
-        s = doc["simulation"]
-        if not isinstance(s, LMap):
-            raise DiagramError("'simulation' must be a mapping", shown, doc.line_of("simulation"))
-        for k, v in s.items():
-            if k not in SIM_KEYS:
-                raise DiagramError(f"unknown simulation setting '{k}'{did_you_mean(k, SIM_KEYS)} "
-                                   f"(known: {', '.join(SIM_KEYS)})", shown, s.line_of(k))
-            if k == "sample_times":
-                if not isinstance(v, LMap):
-                    raise DiagramError("'sample_times' must map block names to seconds", shown,
-                                       s.line_of(k))
-                for b, st in v.items():
-                    m.sample_times[b] = (st, Where(shown, v.line_of(b)))
-            else:
-                m.sim[k] = (v, Where(shown, s.line_of(k)))
+        _merge_simulation(doc, shown, m)
     if "blocks" in doc:
         b = doc["blocks"]
         if not isinstance(b, LMap):
@@ -145,24 +146,50 @@ def read(path: str, shown: str, m: Merged, stack: list[str]) -> None:
                                    shown, b.line_of(name))
             m.blocks[str(name)] = (spec, Where(shown, b.line_of(name)))
     if "connections" in doc:
-        c = doc["connections"]
-        if not isinstance(c, LList):
-            raise DiagramError("'connections' must be a list of 'src.port -> dst.port'", shown,
-                               doc.line_of("connections"))
-        for i, item in enumerate(c):
-            w = Where(shown, c.line_of(i))
-            if isinstance(item, LMap) and set(item) == {"from", "to"}:
-                tos = item["to"] if isinstance(item["to"], list) else [item["to"]]
-                for t in tos:
-                    m.connections.append((f"{item['from']} -> {t}", w))
-            elif isinstance(item, str):
-                m.connections.append((item, w))
-            else:
-                raise DiagramError("a connection is 'src.port -> dst.port' or "
-                                   "{from: src.port, to: dst.port}", shown, w.line)
+        _merge_connections(doc, shown, m)
     if "log" in doc:
         lg = doc["log"]
         if not isinstance(lg, LList) or not all(isinstance(x, str) for x in lg):
             raise DiagramError("'log' must be a list of block.port names", shown,
                                doc.line_of("log"))
         m.log = (m.log or []) + [(x, Where(shown, lg.line_of(i))) for i, x in enumerate(lg)]
+
+
+def _merge_simulation(doc, shown: str, m: Merged) -> None:
+    """The ``simulation`` section: each setting (and each block's sample time) with where it
+    was written."""
+    s = doc["simulation"]
+    if not isinstance(s, LMap):
+        raise DiagramError("'simulation' must be a mapping", shown, doc.line_of("simulation"))
+    for k, v in s.items():
+        if k not in SIM_KEYS:
+            raise DiagramError(f"unknown simulation setting '{k}'{did_you_mean(k, SIM_KEYS)} "
+                               f"(known: {', '.join(SIM_KEYS)})", shown, s.line_of(k))
+        if k == "sample_times":
+            if not isinstance(v, LMap):
+                raise DiagramError("'sample_times' must map block names to seconds", shown,
+                                   s.line_of(k))
+            for b, st in v.items():
+                m.sample_times[b] = (st, Where(shown, v.line_of(b)))
+        else:
+            m.sim[k] = (v, Where(shown, s.line_of(k)))
+
+
+def _merge_connections(doc, shown: str, m: Merged) -> None:
+    """The ``connections`` section: ``"src.port -> dst.port"`` strings or ``{from:, to:}``
+    mappings (``to`` one or a list), each with its line."""
+    c = doc["connections"]
+    if not isinstance(c, LList):
+        raise DiagramError("'connections' must be a list of 'src.port -> dst.port'", shown,
+                           doc.line_of("connections"))
+    for i, item in enumerate(c):
+        w = Where(shown, c.line_of(i))
+        if isinstance(item, LMap) and set(item) == {"from", "to"}:
+            tos = item["to"] if isinstance(item["to"], list) else [item["to"]]
+            for t in tos:
+                m.connections.append((f"{item['from']} -> {t}", w))
+        elif isinstance(item, str):
+            m.connections.append((item, w))
+        else:
+            raise DiagramError("a connection is 'src.port -> dst.port' or "
+                               "{from: src.port, to: dst.port}", shown, w.line)

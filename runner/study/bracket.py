@@ -204,20 +204,42 @@ def run(specs: list[Spec], workers: int = 1, executor=None,
     go on). A run that kills its worker ends that search with ``errors``; the others go on
     in a fresh pool.
     """
-    from .probe import quiet_worker, run_alone
-
     n = max(1, workers)
-    states = [_State(s, n) for s in specs]
     for i, s in enumerate(specs):
         if s.after is not None and not 0 <= s.after < i:
             raise ValueError(f"search {i} waits for search {s.after}: only for an earlier one")
-    done_runs = 0
+    sr = _Searches(specs, n, progress, on_done)
+    sr.tell()
+    if executor is None and n == 1:
+        sr.here()
+    else:
+        sr.pooled(executor)
+    return [_result(st) for st in sr.states]
 
+
+class _Searches:
+    """The searches of one :func:`run`: which probe goes next to a free worker
+    (:meth:`pick`), and the runs made here (:meth:`here`) or in a pool (:meth:`pooled`)."""
+
+    def __init__(self, specs, n, progress, on_done):
+        self.specs, self.n, self.progress, self.on_done = specs, n, progress, on_done
+        self.states = [_State(s, n) for s in specs]
+        self.done_runs = 0
+        self.told: set = set()
+
+    @staticmethod
     def crash_row(st, v, why):
         return dict(status="error", error=why, crashed=True, value=st.sign * v + 0.0)
 
-    def pick(free: int):
-        for st, sp in zip(states, specs):  # a search waiting for one that is done starts
+    @staticmethod
+    def job(st, v):
+        s = st.spec
+        return (s.path, s.param, st.sign * v + 0.0, tuple(s.overrides), s.engine)
+
+    def pick(self, free: int):
+        """``(search, (value, how))`` of the next probe for ``free`` free workers, or None."""
+        states, n = self.states, self.n
+        for st, sp in zip(states, self.specs):  # a search waiting for one that is done starts
             if st.waiting and states[sp.after].done():
                 st.start_after(states[sp.after])
         # a search whose runs one after the other would take longer than all the work left
@@ -244,83 +266,78 @@ def run(specs: list[Spec], workers: int = 1, executor=None,
                     return st, nv
         return None
 
-    def job(st, v):
-        s = st.spec
-        return (s.path, s.param, st.sign * v + 0.0, tuple(s.overrides), s.engine)
+    def tell(self):
+        for i, st in enumerate(self.states):
+            if self.on_done is not None and i not in self.told and st.done() and \
+                    not st.pending:
+                self.told.add(i)
+                self.on_done(i, _result(st))
 
-    told: set = set()
-
-    def tell():
-        for i, st in enumerate(states):
-            if on_done is not None and i not in told and st.done() and not st.pending:
-                told.add(i)
-                on_done(i, _result(st))
-
-    def finish_one(st, v, how, row):
-        nonlocal done_runs
+    def finish_one(self, st, v, how, row):
         st.record(v, how, row)
-        done_runs += 1
-        if progress is not None:
-            progress(done_runs, states)
-        tell()
+        self.done_runs += 1
+        if self.progress is not None:
+            self.progress(self.done_runs, self.states)
+        self.tell()
 
-    tell()
-
-    if executor is None and n == 1:
-        while (nxt := pick(1)) is not None:
+    def here(self) -> None:
+        """Every probe in this process, one after the other."""
+        while (nxt := self.pick(1)) is not None:
             st, (v, how) = nxt
             st.pending[v] = how
             try:
-                row = _probe_job(job(st, v))
+                row = _probe_job(self.job(st, v))
             except Exception as e:  # noqa: BLE001 - a row, not a crash
-                row = crash_row(st, v, f"{type(e).__name__}: {e}")
-            finish_one(st, v, how, row)
-        return [_result(st) for st in states]
+                row = self.crash_row(st, v, f"{type(e).__name__}: {e}")
+            self.finish_one(st, v, how, row)
 
-    own = executor is None
-    ex = executor
-    made: list = []
+    def pooled(self, executor) -> None:
+        """The probes in a process pool (``executor``, or pools of our own: a fresh one after
+        a run kills its worker)."""
+        from .probe import quiet_worker, run_alone
 
-    def fresh():
-        p = ProcessPoolExecutor(max_workers=n, initializer=quiet_worker, initargs=(n,))
-        made.append(p)
-        return p
+        n = self.n
+        made: list = []
 
-    if own:
-        ex = fresh()
-    futs: dict[Any, tuple] = {}
-    try:
-        while True:
-            while len(futs) < n and (nxt := pick(n - len(futs))) is not None:
-                st, (v, how) = nxt
-                st.pending[v] = how
-                futs[ex.submit(_probe_job, job(st, v))] = (st, v, how)
-            if not futs:
-                break
-            ready, _ = wait(list(futs), return_when=FIRST_COMPLETED)
-            broken = []
-            for f in ready:
-                st, v, how = futs.pop(f)
-                try:
-                    row = f.result()
-                except BrokenProcessPool:
-                    broken.append((st, v, how))
-                    continue
-                except Exception as e:  # noqa: BLE001 - a row, not a crash
-                    row = crash_row(st, v, f"{type(e).__name__}: {e}")
-                finish_one(st, v, how, row)
-            if broken:
-                # the pool is dead and does not say whose run killed it: every run that
-                # was in it again, each alone, then a fresh pool for the rest
-                broken += [futs.pop(f) for f in list(futs)]
-                for st, v, how in broken:
-                    res, why = run_alone(_probe_job, job(st, v))
-                    finish_one(st, v, how, res if why is None else crash_row(st, v, why))
-                ex = fresh()
-    finally:
-        for p in made:
-            p.shutdown(wait=True, cancel_futures=True)
-    return [_result(st) for st in states]
+        def fresh():
+            p = ProcessPoolExecutor(max_workers=n, initializer=quiet_worker, initargs=(n,))
+            made.append(p)
+            return p
+
+        ex = fresh() if executor is None else executor
+        futs: dict[Any, tuple] = {}
+        try:
+            while True:
+                while len(futs) < n and (nxt := self.pick(n - len(futs))) is not None:
+                    st, (v, how) = nxt
+                    st.pending[v] = how
+                    futs[ex.submit(_probe_job, self.job(st, v))] = (st, v, how)
+                if not futs:
+                    break
+                ready, _ = wait(list(futs), return_when=FIRST_COMPLETED)
+                broken = []
+                for f in ready:
+                    st, v, how = futs.pop(f)
+                    try:
+                        row = f.result()
+                    except BrokenProcessPool:
+                        broken.append((st, v, how))
+                        continue
+                    except Exception as e:  # noqa: BLE001 - a row, not a crash
+                        row = self.crash_row(st, v, f"{type(e).__name__}: {e}")
+                    self.finish_one(st, v, how, row)
+                if broken:
+                    # the pool is dead and does not say whose run killed it: every run that
+                    # was in it again, each alone, then a fresh pool for the rest
+                    broken += [futs.pop(f) for f in list(futs)]
+                    for st, v, how in broken:
+                        res, why = run_alone(_probe_job, self.job(st, v))
+                        self.finish_one(st, v, how,
+                                        res if why is None else self.crash_row(st, v, why))
+                    ex = fresh()
+        finally:
+            for p in made:
+                p.shutdown(wait=True, cancel_futures=True)
 
 
 def _result(st: _State):

@@ -91,90 +91,24 @@ def compare(a: pd.DataFrame, b: pd.DataFrame, meta_a: dict | None = None,
         s = _status(meta or {}, label)
         if s:
             (notes if allow_failed else problems).append(s)
-    ta, tb = a["time"].to_numpy(dtype=float), b["time"].to_numpy(dtype=float)
-    n = min(len(ta), len(tb))
-    same_grid = len(ta) == len(tb) and np.array_equal(ta, tb)
-    prefix = not same_grid and n > 0 and np.array_equal(ta[:n], tb[:n])
-    shorter = None
-    if same_grid or prefix:  # one run ended earlier: the time both cover
-        t, ia = ta[:n], np.arange(n)
-        bvals = lambda c: b[c].to_numpy(dtype=float)[:n]  # noqa: E731
-        if prefix:
-            shorter = "A" if len(ta) < len(tb) else "B"
-            other = "B" if shorter == "A" else "A"
-            ts, to = (ta, tb) if shorter == "A" else (tb, ta)
-            notes.append(f"{shorter} ends earlier ({len(ts)} samples to {ts[-1]:.6g} s; "
-                         f"{other} {len(to)} to {to[-1]:.6g} s): compared over the time both "
-                         f"cover, {t[0]:.6g}..{t[-1]:.6g} s")
-    else:
-        msg = f"time grids differ: A {_grid(ta)}; B {_grid(tb)}"
-        lo, hi = max(ta[0], tb[0]) if len(ta) and len(tb) else 0, \
-            min(ta[-1], tb[-1]) if len(ta) and len(tb) else -1
-        if not interpolate:
-            problems.append(msg + " (--interpolate compares on the common span)")
-            ia = np.arange(0)
-        else:
-            ia = np.nonzero((ta >= lo) & (ta <= hi))[0]
-            notes.append(msg + f"; B interpolated onto A's samples in {lo:.6g}..{hi:.6g} s")
-            if len(ia) == 0:
-                problems.append("the runs share no time span")
-        t = ta[ia]
-        bvals = lambda c: np.interp(t, tb, b[c].to_numpy(dtype=float))  # noqa: E731
+    t, ia, bvals, shorter = _samples(a, b, interpolate, problems, notes)
     wa, wb = widths(a), widths(b)
-    if signals:
-        names = []
-        for s in signals:
-            for df in (a, b):
-                try:
-                    names += [c for c in select(df, [s]) if c not in names]
-                except DiagramError:
-                    pass
-            if not any(c == s or c.startswith(s + "[") for c in names):
-                select(a, [s])  # raises with a did-you-mean
-    else:
-        names = [c for c in a.columns if c != "time"] + \
-            [c for c in b.columns if c != "time" and c not in a.columns]
     rows, diffs, seen = [], {}, set()
-    for c in names:
+    for c in _names(a, b, signals):
         p = port_of(c)
         if p in wa and p in wb and wa[p] != wb[p]:
             if p not in seen:  # one row for the port
                 seen.add(p)
-                rows.append(dict(signal=p, passed=False, max_abs=np.nan, max_rel=np.nan,
-                                 t_max=np.nan, rms=np.nan, t_first=np.nan,
-                                 note=f"width {wa[p]} in A, {wb[p]} in B"))
+                rows.append(_row(p, f"width {wa[p]} in A, {wb[p]} in B"))
             continue
         if c not in a.columns or c not in b.columns:
-            rows.append(dict(signal=c, passed=False, max_abs=np.nan, max_rel=np.nan,
-                             t_max=np.nan, rms=np.nan, t_first=np.nan,
-                             note="only in " + ("A" if c in a.columns else "B")))
+            rows.append(_row(c, "only in " + ("A" if c in a.columns else "B")))
             continue
         if len(t) == 0:
-            rows.append(dict(signal=c, passed=False, max_abs=np.nan, max_rel=np.nan,
-                             t_max=np.nan, rms=np.nan, t_first=np.nan, note="not compared"))
+            rows.append(_row(c, "not compared"))
             continue
         x, y = a[c].to_numpy(dtype=float)[ia], bvals(c)
-        d = np.abs(x - y)
-        d = np.where(np.isnan(x) & np.isnan(y), 0.0, d)
-        nan_one = np.isnan(d)
-        tol = atol + rtol * np.abs(y)
-        ok = bool(np.all(d[~nan_one] <= tol[~nan_one])) and not nan_one.any()
-        dd = np.where(nan_one, np.inf, d)
-        k = int(np.argmax(dd))
-        rel = np.where(d == 0, 0.0, d / np.maximum(np.abs(y), np.finfo(float).tiny))
-        out = nan_one | (d > tol)
-        j = int(np.argmax(out)) if out.any() else None
-        with np.errstate(over="ignore", invalid="ignore"):
-            rms = float(np.sqrt(np.mean(np.square(d[~nan_one])))) if (~nan_one).any() \
-                else np.nan
-        peak = max(float(np.nanmax(np.abs(x), initial=0.0)), float(np.nanmax(np.abs(y),
-                                                                            initial=0.0)))
-        rows.append(dict(signal=c, passed=ok, max_abs=float(dd[k]),
-                         max_rel=float(np.nanmax(np.where(nan_one, np.inf, rel))),
-                         t_max=float(t[k]) if dd[k] > 0 else np.nan, rms=rms,
-                         t_first=float(t[j]) if j is not None else np.nan,
-                         note="NaN in one run only" if nan_one.any() else "",
-                         _score=float(dd[k]) / peak if peak > 0 else float(dd[k])))
+        rows.append(_differences(c, t, x, y, rtol, atol))
         diffs[c] = (x, y)
     table = pd.DataFrame(rows, columns=COLUMNS + ["_score"])
     if len(table):
@@ -191,6 +125,91 @@ def compare(a: pd.DataFrame, b: pd.DataFrame, meta_a: dict | None = None,
     return Comparison(table=table, problems=problems, notes=notes, time=t, diffs=diffs,
                       meta=(meta_a, meta_b), shorter=shorter, rtol=rtol, atol=atol,
                       units=units)
+
+
+def _samples(a, b, interpolate: bool, problems: list, notes: list):
+    """The compared samples: ``(times, A's row indices, column -> B's values there, which
+    run ended earlier or None)``; the same grid or one a prefix of the other (the time both
+    cover), else, with ``interpolate``, B interpolated onto A's samples in the common span."""
+    ta, tb = a["time"].to_numpy(dtype=float), b["time"].to_numpy(dtype=float)
+    n = min(len(ta), len(tb))
+    same_grid = len(ta) == len(tb) and np.array_equal(ta, tb)
+    prefix = not same_grid and n > 0 and np.array_equal(ta[:n], tb[:n])
+    shorter = None
+    if same_grid or prefix:  # one run ended earlier: the time both cover
+        t, ia = ta[:n], np.arange(n)
+        bvals = lambda c: b[c].to_numpy(dtype=float)[:n]  # noqa: E731
+        if prefix:
+            shorter = "A" if len(ta) < len(tb) else "B"
+            other = "B" if shorter == "A" else "A"
+            ts, to = (ta, tb) if shorter == "A" else (tb, ta)
+            notes.append(f"{shorter} ends earlier ({len(ts)} samples to {ts[-1]:.6g} s; "
+                         f"{other} {len(to)} to {to[-1]:.6g} s): compared over the time both "
+                         f"cover, {t[0]:.6g}..{t[-1]:.6g} s")
+        return t, ia, bvals, shorter
+    msg = f"time grids differ: A {_grid(ta)}; B {_grid(tb)}"
+    lo, hi = max(ta[0], tb[0]) if len(ta) and len(tb) else 0, \
+        min(ta[-1], tb[-1]) if len(ta) and len(tb) else -1
+    if not interpolate:
+        problems.append(msg + " (--interpolate compares on the common span)")
+        ia = np.arange(0)
+    else:
+        ia = np.nonzero((ta >= lo) & (ta <= hi))[0]
+        notes.append(msg + f"; B interpolated onto A's samples in {lo:.6g}..{hi:.6g} s")
+        if len(ia) == 0:
+            problems.append("the runs share no time span")
+    t = ta[ia]
+    bvals = lambda c: np.interp(t, tb, b[c].to_numpy(dtype=float))  # noqa: E731
+    return t, ia, bvals, shorter
+
+
+def _names(a, b, signals) -> list[str]:
+    """The columns to compare: those ``signals`` select in either run (an unknown one is
+    an error with a did-you-mean), else every column of A, then B's others."""
+    if not signals:
+        return [c for c in a.columns if c != "time"] + \
+            [c for c in b.columns if c != "time" and c not in a.columns]
+    names: list[str] = []
+    for s in signals:
+        for df in (a, b):
+            try:
+                names += [c for c in select(df, [s]) if c not in names]
+            except DiagramError:
+                pass
+        if not any(c == s or c.startswith(s + "[") for c in names):
+            select(a, [s])  # raises with a did-you-mean
+    return names
+
+
+def _row(signal: str, note: str) -> dict:
+    """The row of a signal that could not be compared."""
+    return dict(signal=signal, passed=False, max_abs=np.nan, max_rel=np.nan, t_max=np.nan,
+                rms=np.nan, t_first=np.nan, note=note)
+
+
+def _differences(c: str, t, x, y, rtol: float, atol: float) -> dict:
+    """The row of signal ``c``: A's values ``x`` against B's ``y`` at the times ``t``."""
+    d = np.abs(x - y)
+    d = np.where(np.isnan(x) & np.isnan(y), 0.0, d)
+    nan_one = np.isnan(d)
+    tol = atol + rtol * np.abs(y)
+    ok = bool(np.all(d[~nan_one] <= tol[~nan_one])) and not nan_one.any()
+    dd = np.where(nan_one, np.inf, d)
+    k = int(np.argmax(dd))
+    rel = np.where(d == 0, 0.0, d / np.maximum(np.abs(y), np.finfo(float).tiny))
+    out = nan_one | (d > tol)
+    j = int(np.argmax(out)) if out.any() else None
+    with np.errstate(over="ignore", invalid="ignore"):
+        rms = float(np.sqrt(np.mean(np.square(d[~nan_one])))) if (~nan_one).any() \
+            else np.nan
+    peak = max(float(np.nanmax(np.abs(x), initial=0.0)), float(np.nanmax(np.abs(y),
+                                                                        initial=0.0)))
+    return dict(signal=c, passed=ok, max_abs=float(dd[k]),
+                max_rel=float(np.nanmax(np.where(nan_one, np.inf, rel))),
+                t_max=float(t[k]) if dd[k] > 0 else np.nan, rms=rms,
+                t_first=float(t[j]) if j is not None else np.nan,
+                note="NaN in one run only" if nan_one.any() else "",
+                _score=float(dd[k]) / peak if peak > 0 else float(dd[k]))
 
 
 def to_records(cmp: Comparison) -> dict:
