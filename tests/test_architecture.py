@@ -7,6 +7,7 @@
 - no Python file in ``blocks/``, ``runner/`` or ``repro/`` is over 600 lines.
 """
 import ast
+import re
 from pathlib import Path
 
 import pytest
@@ -165,3 +166,128 @@ def test_nothing_runs_strings_as_code():
                         node.func.id in ("exec", "eval", "compile"):
                     found.append(f"{p.relative_to(ROOT)}:{node.lineno}: {node.func.id}")
     assert found == []
+
+
+# -- runner/ by concern (ARCHITECTURE.md's drawing and table) --------------------------------
+
+def _allowed() -> dict[str, set[str]]:
+    """ARCHITECTURE.md's table: sub-package -> the sub-packages it may import (``core``
+    always; ``every sub-package [but X]`` as written)."""
+    text = (ROOT / "ARCHITECTURE.md").read_text()
+    rows = re.findall(r"^\| `(\w+)` \| (.+?) \|$", text, re.M)
+    subs = {name for name, _ in rows}
+    out = {}
+    for name, may in rows:
+        if may.startswith("every sub-package"):
+            but = set(re.findall(r"but `(\w+)`", may))
+            out[name] = subs - but - {name}
+        else:
+            out[name] = set(re.findall(r"`(\w+)`", may)) | ({"core"} - {name})
+    return out
+
+
+def test_runner_has_at_most_ten_entries_each_a_concern_architecture_names():
+    entries = sorted(p.name for p in (ROOT / "runner").iterdir()
+                     if p.name not in ("__init__.py", "__pycache__"))
+    allowed = _allowed()
+    assert len(entries) <= 10, entries
+    assert set(entries) == set(allowed), (entries, sorted(allowed))
+    for e in entries:  # a package whose docstring says what it owns and may import
+        doc = ast.get_docstring(ast.parse((ROOT / "runner" / e / "__init__.py").read_text()))
+        assert doc and ("May import" in doc or "may import" in doc), e
+
+
+def _sub(mod: str) -> str | None:
+    parts = mod.split(".")
+    return parts[2] if len(parts) > 2 and parts[:2] == ["legcosim", "runner"] else None
+
+
+def _module_edges() -> dict[str, set[str]]:
+    """module -> the modules of blocks/, runner/, repro/ it imports, anywhere in the file
+    (``from X import a``: the module ``X.a`` when there is one, else ``X``)."""
+    files = {_module_name(p): p for layer in LAYERS for p in _files(layer)}
+    edges: dict[str, set[str]] = {m: set() for m in files}
+    for m, p in files.items():
+        for mod, names, _ in _imports(p):
+            for target in ([f"{mod}.{n}" for n in names] or [mod]):
+                t = target if target in files else mod
+                while t and t not in files:
+                    t = t.rpartition(".")[0]
+                if t and t != m:
+                    edges[m].add(t)
+    return edges
+
+
+def test_subpackages_of_runner_import_only_what_architecture_allows():
+    allowed = _allowed()
+    bad = []
+    for p in _files("runner"):
+        me = _sub(_module_name(p))
+        if me is None:
+            continue
+        for mod, names, line in _imports(p):
+            for target in [mod] + [f"{mod}.{n}" for n in names]:
+                other = _sub(target)
+                if other and other != me and other in allowed and other not in allowed[me]:
+                    bad.append(f"{_rel(p)}:{line}: {me} imports {other}")
+    assert not bad, "\n".join(sorted(set(bad)))
+
+
+def _cycles(edges: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected components of more than one module (Tarjan)."""
+    index, low, stack, on, out = {}, {}, [], set(), []
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in sorted(edges.get(v, ())):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                out.append(sorted(comp))
+
+    for v in sorted(edges):
+        if v not in index:
+            visit(v)
+    return out
+
+
+def test_no_import_circle_between_modules():
+    assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+    assert _cycles({"a": {"b"}, "b": set()}) == []
+    assert _cycles(_module_edges()) == []
+
+
+def test_no_function_over_100_lines():
+    long = []
+    for layer in LAYERS:
+        for p in _files(layer):
+            for node in ast.walk(ast.parse(p.read_text())):
+                if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and \
+                        (n := node.end_lineno - node.lineno + 1) > 100:
+                    long.append(f"{_rel(p)}:{node.lineno}: {node.name} ({n} lines)")
+    assert not long, "split along its seams:\n" + "\n".join(long)
+
+
+def test_an_fmu_exported_before_the_layout_imports_its_slave_by_the_old_path():
+    """An FMU written by ``export-fmu`` names its slave class by module path; those of
+    earlier versions keep running (runner/__init__.py)."""
+    import importlib
+
+    old = importlib.import_module("legcosim.runner.fmu_slave")
+    new = importlib.import_module("legcosim.runner.fmu.export.slave")
+    assert old is new and old.BlockSlave is new.BlockSlave
+    assert importlib.import_module("legcosim.runner.fmu_slave3") is \
+        importlib.import_module("legcosim.runner.fmu.export.slave3")

@@ -1,14 +1,15 @@
-"""The ``fmu`` block: an FMI 2.0 or 3.0 FMU (co-simulation or Model Exchange) as a legcosim block.
+"""Everything FMU: the ``fmu`` block (FMI 2.0 / 3.0, co-simulation and Model Exchange),
+building FMUs from C sources, and exporting blocks and diagrams as FMUs and SSP packages.
 
-The package splits along the block's seams: ``errors`` (FMUError, message helpers), ``logs``
-(FMU log messages), ``archive`` (zip safety, the platform binary, extraction),
-``description`` (modelDescription.xml: reading, validation, value-reference checks),
-``ports`` (variables -> ports and parameters), ``calls`` (the raw per-step C calls),
-``lifecycle`` (set up, initialise, reset, close), ``stepping`` (the general step, stop
-requests), ``compiled`` (the block in the compiled loop), ``block`` (:class:`FMUBlock`:
-construction and the Float64 step), ``interface`` (co-simulation or Model Exchange) and ``me``
-(a Model Exchange FMU integrated by the block's solver). Importing the package registers the
-``fmu`` type.
+The block: ``block`` (:class:`FMUBlock`, and :class:`FMUModelExchange` over ``me``'s solver),
+``description`` (modelDescription.xml), ``archive`` (unpacking safely), ``ports``, ``typed``,
+``interface``, ``lifecycle``, ``stepping``, ``calls``, ``logs``, ``shared``, ``unload``,
+``errors``, ``inspect``; in the compiled loop: ``compiled`` and ``nbcalls`` over the arrays of
+``layout``. Importing the package registers the ``fmu`` type. Building: ``make/``. Exporting:
+``export/``.
+
+May import: ``core``, ``engine`` (a block isolated in a worker process), ``loader`` (the
+safe YAML reader, a diagram to export).
 """
 from __future__ import annotations
 

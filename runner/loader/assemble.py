@@ -7,7 +7,6 @@ reader (:mod:`runner.loader.ssp`) turns its package into a YAML diagram and call
 from __future__ import annotations
 
 import functools
-
 import hashlib
 import os
 import re
@@ -15,20 +14,20 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-import yaml
 
 from legcosim.blocks import add_types, registry as block_registry
 from legcosim.blocks.base import Block, BlockError
-
-from legcosim.runner.engine.master import System, WiringError
-from legcosim.runner.core.errors import DiagramError
-from . import includes
 from legcosim.runner.core import units
-from legcosim.runner.core.expr import ExprError, evaluate
-from .merge import Merged, Where, read
-from .yamlio import INT64_MAX, INT64_MIN, LMap, _Loader
+from legcosim.runner.core.errors import DiagramError
+from legcosim.runner.core.expr import ExprError
+from legcosim.runner.engine.master import System, WiringError
 
-from .schema import BLOCK_META  # noqa: E402 - the keys of a block that are no parameters
+from . import includes
+from .merge import Merged, Where, read
+from .schema import BLOCK_META  # the keys of a block that are no parameters
+from .values import Resolver, convert_list, parse_set, plain, seconds, unit_error
+from .yamlio import LMap
+
 MAX_TICKS = 10 ** 12  # steps per run (or per sample period): integer time stays exact
 MAX_ERRORS = 20  # problems reported at once
 
@@ -71,79 +70,6 @@ class Loaded:
         return port_units(self.system)
 
 
-class _Resolver:
-    """Resolves ``$name`` references and ``= expr`` strings against the merged params."""
-
-    def __init__(self, params: LMap):
-        self.params = params
-        self.busy: set[str] = set()
-        self.from_set: list[str] = []  # the --set items the last lookups read
-        # (name, value, file, line) of the named values with a unit the last lookups read
-        self.unit_reads: list[tuple] = []
-
-    def lookup(self, name: str):
-        node: Any = self.params
-        parts = name.split(".")
-        for i, part in enumerate(parts):
-            if not isinstance(node, dict) or part not in node:
-                here = node if isinstance(node, dict) else {}
-                prefix = ".".join(parts[:i])
-                opts = [(prefix + "." if prefix else "") + str(k) for k in here]
-                raise ExprError(f"unknown parameter '{name}'{_mean(name, opts)}")
-            origin = getattr(node, "srcfile", {}).get(part)
-            if origin and i == len(parts) - 1 and origin.startswith("--set"):
-                self.from_set.append(origin)
-            if i == len(parts) - 1 and isinstance(node[part], str) and \
-                    units.parse(node[part]) is not None:  # a unit no block's from: converted
-                from .groupunits import where_of
-
-                self.unit_reads.append((name, node[part], *where_of(node, part)))
-            node = node[part]
-        if name in self.busy:
-            raise ExprError(f"parameter '{name}' refers to itself")
-        self.busy.add(name)
-        try:
-            return self.value(node)
-        finally:
-            self.busy.discard(name)
-
-    def value(self, v):
-        if isinstance(v, str):
-            s = v.strip()
-            if s.startswith("$"):
-                return self.lookup(s[1:].strip())
-            if s.startswith("="):
-                out = evaluate(s[1:], self.lookup)
-                if isinstance(out, int) and not isinstance(out, bool) and \
-                        not INT64_MIN <= out <= INT64_MAX:  # as a YAML integer (yamlio)
-                    raise ExprError(f"the value {out} is outside the 64-bit integer range "
-                                    "(+-9.2e18); write a float if that is what is meant")
-                return out
-            return v
-        if isinstance(v, list):
-            return [self.value(x) for x in v]
-        if isinstance(v, dict):
-            return {k: self.value(x) for k, x in v.items()}
-        return v
-
-
-def _parse_set(item: str) -> tuple[str, Any]:
-    if "=" not in item:
-        raise DiagramError("expected BLOCK.PARAM=VALUE (or GROUP.KEY=VALUE)", f"--set {item}")
-    key, val = item.split("=", 1)
-    key = key.strip()
-    try:  # the diagram files' number rules (YAML 1.2 floats: 1e5, 6e-1)
-        value = yaml.load(val, Loader=_Loader) if val.strip() else ""  # noqa: S506 - safe
-    except yaml.YAMLError:
-        raise DiagramError("cannot parse the value", f"--set {item}") from None
-    if isinstance(value, int) and not isinstance(value, bool) and \
-            not INT64_MIN <= value <= INT64_MAX:
-        raise DiagramError(f"integer {value} is outside the 64-bit range (+-9.2e18); write a "
-                           f"float ({float(value):.6g}) if that is what is meant",
-                           f"--set {item}")
-    return key, value
-
-
 def load_yaml(path: str, overrides: list[str] | tuple = (), t_end: float | None = None,
               step: float | None = None) -> Loaded:
     """Load, merge, resolve and check a YAML diagram; raise DiagramError on any problem.
@@ -159,7 +85,7 @@ def load_yaml(path: str, overrides: list[str] | tuple = (), t_end: float | None 
     if not m.blocks:
         raise DiagramError("the diagram defines no blocks", shown, 1)
     block_over = _apply_overrides(m, overrides)
-    res = _Resolver(m.params)
+    res = Resolver(m.params)
     h, te, ls = _timing(m, res, shown, t_end, step)
     system = System(step=h, t_end=te, log_step=ls)
     system.label = os.path.basename(str(path))
@@ -216,7 +142,7 @@ def _apply_overrides(m: Merged, overrides) -> dict[str, dict[str, Any]]:
     block to take over its own value."""
     block_over: dict[str, dict[str, Any]] = {}
     for item in overrides:
-        key, value = _parse_set(item)
+        key, value = parse_set(item)
         origin = f"--set {item.strip()}"
         head, _, rest = key.partition(".")
         if head in m.blocks and rest:
@@ -241,18 +167,6 @@ def _apply_overrides(m: Merged, overrides) -> dict[str, dict[str, Any]]:
     return block_over
 
 
-def _seconds(what, v, w):
-    """``"300 ms"`` -> 0.3; anything else as it is."""
-    pv = units.parse(v) if isinstance(v, str) else None
-    if pv is None:
-        return v
-    try:  # to 15 digits: "100 us" is the step 1e-4, not pint's 9.999999999999999e-05
-        return float(f"{units.convert(pv[0], pv[1], 's'):.15g}")
-    except ValueError as e:
-        raise DiagramError(f"{what} is a time in s; '{v}' is not ({e})", w.file,
-                           w.line) from None
-
-
 def _sim_value(m, res, shown, key, default, cli):
     """``simulation.KEY``: from the command line (``--t-end``, ``--step``), the files, or
     ``default``; with where it was written."""
@@ -272,7 +186,7 @@ def _number(key, v, w, allow_none=False):
     """``simulation.KEY`` as a positive float of seconds."""
     if v is None and allow_none:
         return None
-    v = _seconds(f"simulation.{key}", v, w)
+    v = seconds(f"simulation.{key}", v, w)
     if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v) \
             or v <= 0:
         raise DiagramError(f"simulation.{key} must be a positive number, got {v!r}",
@@ -338,7 +252,7 @@ class _Assembly:
     resolved parameters, the problems, the blocks that could not be built)."""
 
     m: Merged
-    res: _Resolver
+    res: Resolver
     reg: dict
     block_over: dict
     h: float
@@ -386,7 +300,7 @@ def _build_block(a: _Assembly, system: System, name: str, spec, w: Where) -> Non
     except WiringError as e:  # a block name that is no identifier
         blk.close()
         raise DiagramError(str(e), w.file, w.line) from None
-    a.resolved[name] = {"type": tname, **{k: _plain(v) for k, v in final.items()}}
+    a.resolved[name] = {"type": tname, **{k: plain(v) for k, v in final.items()}}
     if st is not None:
         a.resolved[name]["sample_time"] = st
 
@@ -454,14 +368,14 @@ def _param_value(a: _Assembly, name: str, k: str, v, p, pw: Where):
         try:
             v = units.convert(pv[0], pv[1], p.unit)
         except ValueError as e:
-            raise _unit_error(name, k, p.unit, f"'{v}' is not ({e})", pw,
+            raise unit_error(name, k, p.unit, f"'{v}' is not ({e})", pw,
                               res.unit_reads) from None
     if p is not None and p.unit and isinstance(v, list) and \
             p.kind in ("vector", "number_or_vector", "array", "matrix", "any"):
         try:  # [3 cm, 4 cm] or rows of them: each entry converted
-            v = _convert_list(v, p.unit)
+            v = convert_list(v, p.unit)
         except ValueError as e:
-            raise _unit_error(name, k, p.unit, str(e), pw, res.unit_reads) \
+            raise unit_error(name, k, p.unit, str(e), pw, res.unit_reads) \
                 from None
     if p is not None and p.kind == "path" and isinstance(v, str) and \
             not os.path.isabs(v):
@@ -486,7 +400,7 @@ def _sample_time(a: _Assembly, name: str, spec, w: Where):
         sw = a.where_param[(name, "sample_time")]
         raise DiagramError(f"block '{name}': sample_time: {e}", sw.file, sw.line) from None
     if isinstance(st, str):
-        st = _seconds(f"block '{name}': sample_time", st, a.where_param[(name, "sample_time")])
+        st = seconds(f"block '{name}': sample_time", st, a.where_param[(name, "sample_time")])
     if isinstance(st, (int, float)) and not isinstance(st, bool) and st > 0 \
             and not st / a.h <= MAX_TICKS:
         sw = a.where_param[(name, "sample_time")]
@@ -615,36 +529,3 @@ def _shown_path(path: str) -> str:
     return path if rel.startswith("..") else rel
 
 
-def _unit_error(block, param, unit, why, pw, reads) -> DiagramError:
-    """A unit of the wrong dimension: at the block's line, or, for a value the block read
-    through ``$NAME`` from ``params``, at the line that wrote the value."""
-    if not reads:
-        return DiagramError(f"block '{block}': parameter '{param}' is in {unit}; {why}",
-                            pw.file, pw.line)
-    name, _, file, line = reads[0]
-    at = f"{pw.file}:{pw.line}" if pw.line else pw.file
-    return DiagramError(f"params {name}: block '{block}' reads it as '{param}' in {unit} "
-                        f"({at}); {why}", file, line)
-
-
-def _convert_list(v, unit: str):
-    """A list (or rows) whose ``"<number> <unit>"`` entries are converted to ``unit``."""
-    if isinstance(v, list):
-        return [_convert_list(x, unit) for x in v]
-    pv = units.parse(v) if isinstance(v, str) else None
-    if pv is None:
-        return v
-    try:
-        return units.convert(pv[0], pv[1], unit)
-    except ValueError as e:
-        raise ValueError(f"'{v}' is not ({e})") from None
-
-
-def _plain(v):
-    if isinstance(v, np.ndarray):
-        return v.tolist()
-    if isinstance(v, dict):
-        return {k: _plain(x) for k, x in v.items()}
-    if isinstance(v, list):
-        return [_plain(x) for x in v]
-    return v
