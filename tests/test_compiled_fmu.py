@@ -27,7 +27,7 @@ from legcosim.runner.fmu.make import build as fmubuild
 from legcosim.runner.engine import jit
 from legcosim.runner.engine.master import System
 from legcosim.runner.fmu import FMUBlock, FMUError
-from legcosim.runner.fmu import compiled as cf
+from legcosim.runner.fmu import compiled as cf, layout as lay
 from legcosim.runner.fmu.calls import NativeCalls
 
 pytestmark = pytest.mark.skipif(not jit.available(), reason="numba is a dependency")
@@ -131,7 +131,7 @@ def escapes(monkeypatch):
     real = FMUBlock.escaped
 
     def escaped(self, phase, t, *u):
-        heard.append((self.name, phase, t, int(self.state[cf.CODE])))
+        heard.append((self.name, phase, t, int(self.state[lay.CODE])))
         return real(self, phase, t, *u)
 
     monkeypatch.setattr(FMUBlock, "escaped", escaped)
@@ -202,7 +202,7 @@ def test_initialization_finished_in_python_then_compiled(project_fmus, escapes, 
     blk = motor_fmu_ref(project_fmus, version)().blocks["m"]
     blk.setup()
     try:
-        assert blk.state[cf.NEEDS_PY] == 1.0  # in initialization mode until the first outputs
+        assert blk.state[lay.NEEDS_PY] == 1.0  # in initialization mode until the first outputs
     finally:
         blk.close()
     a, c = run_both(motor_fmu_ref(project_fmus, version), 0.05)
@@ -340,7 +340,7 @@ def test_numba_is_imported_only_when_compiling(test_fmus, tmp_path):
 
 
 def test_the_layouts_of_p_and_s(test_fmus):
-    from legcosim.runner.fmu import nbcalls  # (its import checks the layouts against cf)
+    from legcosim.runner.fmu import nbcalls  # (its import checks its layouts against fmu/layout.py)
 
     assert blk_kernel_is(nbcalls)
     for v in (2, 3):
@@ -349,16 +349,16 @@ def test_the_layouts_of_p_and_s(test_fmus):
         try:
             p, s = blk.arrays()
             c = blk.native()
-            assert p.size == len(cf.P_NAMES) and s.tolist() == [0.0, 0.0, 0.0]
-            assert (p[cf.VERSION], p[cf.DT], p[cf.NOSET]) == (v, 1e-3, 1.0)
-            assert (p[cf.NVR_IN], p[cf.N_IN], p[cf.NVR_OUT], p[cf.N_OUT]) == (2, 2, 2, 2)
-            assert p[cf.INST] == c.comp and p[cf.F_STEP] == c.address(c.names[1])
-            assert p[cf.OUT_BUF] == ctypes.addressof(c.out_buf)
-            flags = [p[i] for i in (cf.EV, cf.TERM, cf.EARLY, cf.LAST)]
+            assert p.size == len(lay.P_NAMES) and s.tolist() == [0.0, 0.0, 0.0]
+            assert (p[lay.VERSION], p[lay.DT], p[lay.NOSET]) == (v, 1e-3, 1.0)
+            assert (p[lay.NVR_IN], p[lay.N_IN], p[lay.NVR_OUT], p[lay.N_OUT]) == (2, 2, 2, 2)
+            assert p[lay.INST] == c.comp and p[lay.F_STEP] == c.address(c.names[1])
+            assert p[lay.OUT_BUF] == ctypes.addressof(c.out_buf)
+            flags = [p[i] for i in (lay.EV, lay.TERM, lay.EARLY, lay.LAST)]
             assert (all(f == 0.0 for f in flags) if v == 2 else all(f > 0.0 for f in flags))
         finally:
             blk.close()
-        assert blk.state[cf.NEEDS_PY] == 1.0  # no instance: every call goes to Python
+        assert blk.state[lay.NEEDS_PY] == 1.0  # no instance: every call goes to Python
 
 
 def blk_kernel_is(nbcalls) -> bool:
@@ -390,7 +390,7 @@ def test_an_error_status_of_do_step_fails_the_compiled_run_as_the_interpreted_on
     assert c.status == "failed" and c.failed_block == "f" and c.failed_at == 0.05
     assert f"fmi{version}DoStep returned Error at t=0.05" in c.reason
     assert "simulated fault" in c.reason  # the FMU's log message, from the compiled loop
-    assert escapes == [("f", 1, 0.05, 16 * cf.STEP + 3)]  # the failing doStep only
+    assert escapes == [("f", 1, 0.05, 16 * lay.STEP + 3)]  # the failing doStep only
     assert len(c.traces) == 51  # the traces up to the failure: y' = 2 from 0, held
     k = 1 if sample_time is None else 2  # over the FMU's sample period
     y, t = c.traces["f.y"].to_numpy(), c.traces["time"].to_numpy()
@@ -408,7 +408,7 @@ def test_a_nonfinite_output_fails_the_compiled_run_as_the_interpreted_one(
     assert f"non-finite output {text} at t=0.03" in c.reason
     assert len(c.traces) == 30 and np.isfinite(c.traces.to_numpy()).all()
     # read after the step to 0.03; raised by the next outputs, in Python
-    assert [(ph, code) for _n, ph, _t, code in escapes] == [(1, 16 * cf.NONFINITE), (0, 0)]
+    assert [(ph, code) for _n, ph, _t, code in escapes] == [(1, 16 * lay.NONFINITE), (0, 0)]
 
 
 # ---- statuses injected into the calls ------------------------------------------------------
@@ -527,7 +527,7 @@ def test_a_stop_request_ends_the_compiled_run_as_the_interpreted_one(types_fmus,
     assert c.traces["ball.h"].iloc[-1] == 0.0
     # the step that asked; then the last sample's outputs and the update that ends the run
     assert [(ph, code) for _n, ph, _t, code in escapes] == [
-        (1, 16 * cf.STEP + (2 if version == 2 else 0)), (0, 0), (1, 0)]
+        (1, 16 * lay.STEP + (2 if version == 2 else 0)), (0, 0), (1, 0)]
 
 
 @pytest.mark.parametrize("version", (2, 3))
