@@ -4,7 +4,8 @@
 - ``runner/`` knows no leg block and no experiment (``blocks.leg``, ``repro``);
 - ``repro/`` uses only public names (no ``_private`` import from legcosim);
 - the library never prints or exits: only the thin CLI modules do;
-- no Python file in ``blocks/``, ``runner/`` or ``repro/`` is over 600 lines.
+- no Python file in ``blocks/``, ``runner/`` or ``repro/`` is over 600 lines;
+- no function in ``blocks/`` is over 100 lines (a nested one counted on its own).
 """
 import ast
 from pathlib import Path
@@ -16,6 +17,7 @@ LAYERS = ("blocks", "runner", "repro")
 CLI = {"runner/cli.py", "repro/cli.py", "runner/fmu/cli.py",
        "runner/interop_cli.py", "runner/cli_exit.py"}  # the thin CLI modules
 MAX_LINES = 600
+MAX_FUNCTION_LINES = 100  # in blocks/
 
 
 def _files(layer: str) -> list[Path]:
@@ -113,6 +115,14 @@ def test_no_file_over_600_lines():
     long = {_rel(p): n for layer in LAYERS for p in _files(layer)
             if (n := len(p.read_text().splitlines())) > MAX_LINES}
     assert not long, f"over {MAX_LINES} lines (split along a seam): {long}"
+
+
+def test_no_function_in_blocks_over_100_lines():
+    long = [f"{_rel(p)}:{node.lineno}: {node.name} ({n} lines)" for p in _files("blocks")
+            for node in ast.walk(ast.parse(p.read_text()))
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef))
+            and (n := node.end_lineno - node.lineno + 1) > MAX_FUNCTION_LINES]
+    assert not long, f"over {MAX_FUNCTION_LINES} lines (split along a seam):\n" + "\n".join(long)
 
 
 def _docstrings(tree) -> set[int]:

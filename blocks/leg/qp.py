@@ -39,12 +39,16 @@ reachable to ``QP_REACH``, as before) by the same steps and, failing them, by en
 An enumeration stops at the first set that satisfies the conditions; if rounding leaves none
 within the tolerance, the set with the smallest violation is taken (first in order on ties).
 
-:func:`bounded_qp` is one function over a scratch array it is given (the allocation block's
-state; nothing is read from it before it is written, so it carries nothing from one call to
-the next and no tick allocates): its phases, the point of an active set and the elimination
-are written inline, since numba compiles a chain of small functions much more slowly (each
-level of calls re-optimises and re-emits all the code it links: the same algorithm as ten
-small functions took more than twice as long to compile cold).
+:func:`bounded_qp` works in a scratch array it is given (the allocation block's state; nothing
+is read from it before it is written, so it carries nothing from one call to the next and no
+tick allocates). Its phases, the point of an active set, the elimination and the steps are
+module-level functions (:func:`_phase`, :func:`_point`, :func:`_eliminate`, ...) that the
+engine compiles with it as helpers of the block's kernel; they run the float operations of
+the one function they were split from, in its order (the traces are bit for bit the same).
+The four that run for every active set are :func:`~legcosim.blocks.kernel.inline`: compiled
+into :func:`_phase`, they run as fast as the one function did (called, they took a quarter
+to a half longer per solve); the price is a slower first compile of the allocation kernel
+(about 2.5x, then it is loaded from the cache).
 
 :meth:`BoundedQP.solve_scipy` solves the same problem independently: scipy's bounded least
 squares (``lsq_linear``, BVLS) and SLSQP, then an exact KKT polish on the active set SLSQP
@@ -55,6 +59,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
+from ..kernel import inline
 
 __all__ = ["BoundedQP", "allocation_layout", "bounded_qp", "qp_allocate", "qp_scaled",
            "qp_workspace", "QP_TOL", "QP_REACH"]
@@ -87,298 +93,347 @@ def bounded_qp(B, n, m, xlo, tau, x, w, start):
     xlo <= x <= 1; tau: m): the solution into ``x[:n]``; returns the violation of the
     optimality conditions it reached (<= QP_TOL unless rounding left none within it). ``w``:
     scratch of at least :func:`qp_workspace` floats (nothing is read from it before it is
-    written, except with ``start`` 3). ``start``: 0 (the solve); 3 runs only phase 3 on tau
-    from the active set in ``w[:n]`` (for the tests).
+    written, except with ``start`` 3; its layout: :func:`_layout`). ``start``: 0 (the solve);
+    3 runs only phase 3 on tau from the active set in ``w[:n]`` (for the tests).
 
-    In the order of the module docstring, four phases (the solve ends with the first phase
-    that reaches the optimum):
+    In the order of the module docstring, four phases (:func:`_phase`; the solve ends with
+    the first phase that reaches the optimum):
 
     0. stage 2 on b = tau by primal-dual active-set steps from the closed form (every entry
        free): the bounds the point violates become active, a bound whose multiplier has the
        wrong sign is released (at most 2n + 2 points); the best point into x, its active set
        into ``guess``;
     1. stage 1 on tau by enumerating the active sets nearest to ``guess`` (the bounds that
-       phase 0's best point reached) first, into x1; its joint torque B x1 is the target
-       (tau itself when within QP_REACH of it);
+       phase 0's best point reached, :func:`_stage1_start`) first, into x1; its joint torque
+       B x1 is the target (tau itself when within QP_REACH of it, :func:`_target`);
     2. stage 2 on the target by the steps of phase 0;
     3. stage 2 on the target by enumerating the sets nearest to phase 2's ``guess``.
 
-    An enumeration visits the sets at distance 0 (stage 1 only), 1, ... n from ``guess``: at
-    distance ``dist`` the entries in a bit mask of ``dist`` bits (masks in increasing order)
-    differ from ``guess``, entry i by 1 or 2 states (0 free, 1 lower, 2 upper, cyclically) as
-    the next bit of ``sub`` says; it skips the sets with too few (stage 2: < m) or too many
-    (stage 1: > m) free entries and stops at the first within QP_TOL, else keeps the one of
-    least violation (the first on ties).
-
-    The point of an active set (``state``; the fixed entries at their bounds), with
-    r = b - B_fixed x_fixed, the free entries F:
-
-    * stage 2: the minimum of |x|^2 on {B x = b}: x_F = B_F^T lam, (B_F B_F^T) lam = r
-      (m x m; needs |F| >= m), the bound multipliers mu_i = x_i - (B^T lam)_i;
-    * stage 1: the least-squares point, (B_F^T B_F) x_F = B_F^T r (|F| x |F|, |F| <= m);
-      the gradient g = B^T (B x - tau) at the bounds, scaled by bmax (bmax + max|tau|).
-
-    Each system by Gaussian elimination with partial pivoting (a pivot at most QP_PIVOT
-    times the largest entry: dependent columns, the set is skipped). Its violation: of the
-    bounds by the free entries, of the signs by the bound multipliers (>= 0 at a lower
-    bound, <= 0 at an upper one; relative to 1 + |B^T lam|) or by the gradient (stage 1).
-
-    The layout of ``w``: guess, x1 (n each), the target (m), the active set, its point, its
-    multipliers (n each), r / lam / stage 1's B x - tau (m), the free entries (n), stage 1's
-    right side / solution (m), the system (m*m)."""
-    GS = 0
-    X1 = n
-    TG = 2 * n
-    ST = 2 * n + m
-    CX = 3 * n + m
-    MU = 4 * n + m
-    R = 5 * n + m
-    ID = 5 * n + 2 * m
-    Z1 = 6 * n + 2 * m
-    AA = 6 * n + 3 * m
+    Then x is clipped to its bounds (a free entry may exceed one by QP_TOL)."""
     for i in range(n):
         x[i] = 0.0
         if start == 0:
-            w[GS + i] = 0.0
+            w[i] = 0.0  # guess (GS = 0)
     b = tau
     best = math.inf
     gscale = 1.0
     for ph in range(start, 4):
-        steps = ph == 0 or ph == 2
-        stage = 1 if ph == 1 else 2
-        for i in range(n):
-            w[ST + i] = 0.0
-            w[CX + i] = 0.0
-            w[MU + i] = 0.0
-        if ph != 3:
-            best = math.inf
-        it = 0  # steps: the points so far
-        dist = 1 if stage == 2 else 0  # enumeration: the next set (dist, mask, sub)
-        mask = 0
-        bits = 0
-        sub = -1
-        while True:
-            # -- the next active set into state
-            if steps:
-                if it == 2 * n + 2:
-                    break
-                it += 1
-            else:
-                left = False
-                while True:
-                    sub += 1
-                    while sub >= (1 << dist) or bits != dist:  # the next mask of dist bits
-                        sub = 0
-                        mask += 1
-                        if mask == 1 << n:
-                            mask = 0
-                            dist += 1
-                            if dist > n:
-                                left = True
-                                break
-                        bits = 0
-                        rem = mask
-                        while rem:
-                            bits += rem & 1
-                            rem = rem >> 1
-                    if left:
-                        break
-                    nf = 0
-                    nd = 0
-                    for i in range(n):
-                        si = int(w[GS + i])
-                        if (mask >> i) & 1:
-                            si = (si + 1 + ((sub >> nd) & 1)) % 3
-                            nd += 1
-                        w[ST + i] = si
-                        if si == 0:
-                            nf += 1
-                    if not ((nf < m) if stage == 2 else (nf > m)):
-                        break
-                if left:
-                    break
-            # -- its point into cx (and mu), its violation v
-            for j in range(m):
-                w[R + j] = b[j]
-            nf = 0
-            for i in range(n):
-                st = w[ST + i]
-                if st == 0:
-                    w[ID + nf] = i
-                    nf += 1
-                else:
-                    bound = xlo[i] if st == 1 else 1.0
-                    w[CX + i] = bound
-                    for j in range(m):
-                        w[R + j] = w[R + j] - B[j * n + i] * bound
-            ok = nf >= m if stage == 2 else nf <= m
-            k = m if stage == 2 else nf  # the system's size, its right side at z
-            z = R if stage == 2 else Z1
-            if ok:
-                L = nf if stage == 2 else m  # the Gram sums' length
-                for q in range(k):
-                    for c in range(q, k):
-                        s = 0.0
-                        for el in range(L):
-                            if stage == 2:  # B_F B_F^T: rows q, c over the free columns
-                                i = int(w[ID + el])
-                                s = s + B[q * n + i] * B[c * n + i]
-                            else:  # B_F^T B_F: free columns q, c over the rows
-                                s = s + B[el * n + int(w[ID + q])] * B[el * n + int(w[ID + c])]
-                        w[AA + q * k + c] = s
-                        w[AA + c * k + q] = s
-                    if stage == 1:
-                        iq = int(w[ID + q])
-                        s = 0.0
-                        for j in range(m):
-                            s = s + B[j * n + iq] * w[R + j]
-                        w[Z1 + q] = s
-            if ok and k > 0:  # A z = (the right side in z): z becomes the solution
-                big = 0.0
-                for i in range(k * k):
-                    e = abs(w[AA + i])
-                    if e > big:
-                        big = e
-                ok = big != 0.0
-                for c in range(k):
-                    if not ok:
-                        break
-                    p = c
-                    pv = abs(w[AA + c * k + c])
-                    for i in range(c + 1, k):
-                        e = abs(w[AA + i * k + c])
-                        if e > pv:
-                            p = i
-                            pv = e
-                    if pv <= QP_PIVOT * big:
-                        ok = False
-                        break
-                    if p != c:
-                        for j in range(k):
-                            tmp = w[AA + c * k + j]
-                            w[AA + c * k + j] = w[AA + p * k + j]
-                            w[AA + p * k + j] = tmp
-                        tmp = w[z + c]
-                        w[z + c] = w[z + p]
-                        w[z + p] = tmp
-                    for i in range(c + 1, k):
-                        f = w[AA + i * k + c] / w[AA + c * k + c]
-                        for j in range(c, k):
-                            w[AA + i * k + j] = w[AA + i * k + j] - f * w[AA + c * k + j]
-                        w[z + i] = w[z + i] - f * w[z + c]
-                if ok:
-                    for c in range(k - 1, -1, -1):
-                        s = w[z + c]
-                        for j in range(c + 1, k):
-                            s = s - w[AA + c * k + j] * w[z + j]
-                        w[z + c] = s / w[AA + c * k + c]
-            v = math.inf
-            if ok:
-                v = 0.0
-                if stage == 1:  # x_F; then B x - tau into r
-                    for q in range(nf):
-                        iq = int(w[ID + q])
-                        zq = w[Z1 + q]
-                        w[CX + iq] = zq
-                        e = zq - 1.0
-                        if xlo[iq] - zq > e:
-                            e = xlo[iq] - zq
-                        if e > v:
-                            v = e
-                    for j in range(m):
-                        s = -b[j]
-                        for i in range(n):
-                            s = s + B[j * n + i] * w[CX + i]
-                        w[R + j] = s
-                for i in range(n):  # B^T lam (stage 2), the gradient (stage 1)
-                    g = 0.0
-                    for j in range(m):
-                        g = g + B[j * n + i] * w[R + j]
-                    st = w[ST + i]
-                    if stage == 1:
-                        e = 0.0 if st == 0 else (g if st == 2 else -g) / gscale
-                    elif st == 0:
-                        w[CX + i] = g
-                        w[MU + i] = 0.0
-                        e = g - 1.0
-                        if xlo[i] - g > e:
-                            e = xlo[i] - g
-                    else:
-                        mu = w[CX + i] - g
-                        w[MU + i] = mu
-                        e = (mu if st == 2 else -mu) / (1.0 + abs(g))
-                    if e > v:
-                        v = e
-            # -- the best point so far; the next step
-            if v < best:
-                best = v
-                for i in range(n):
-                    if ph == 1:
-                        w[X1 + i] = w[CX + i]
-                    else:
-                        x[i] = w[CX + i]
-                    if steps:
-                        w[GS + i] = w[ST + i]
-                if not steps and v <= QP_TOL:
-                    break
-            if steps:
-                if v <= QP_TOL or v == math.inf:
-                    break
-                same = True
-                for i in range(n):
-                    st = w[ST + i]
-                    nw = st
-                    if st == 0:
-                        if w[CX + i] > 1.0 + QP_TOL:
-                            nw = 2.0
-                        elif w[CX + i] < xlo[i] - QP_TOL:
-                            nw = 1.0
-                    elif (st == 1 and w[MU + i] < -QP_TOL) or (st == 2 and w[MU + i] > QP_TOL):
-                        nw = 0.0
-                    if nw != st:
-                        w[ST + i] = nw
-                        same = False
-                if same:
-                    break
-        # -- the end of a phase
-        if steps:
+        best = _phase(B, n, m, xlo, b, x, w, ph, best, gscale)
+        if ph == 0 or ph == 2:
             if best <= QP_TOL:
                 break
-            if ph == 0:  # stage 1's start (the bounds stage 2's best point reached), scale
-                bmax = 0.0
-                for i in range(m * n):
-                    if abs(B[i]) > bmax:
-                        bmax = abs(B[i])
-                tmax = 0.0
-                for j in range(m):
-                    if abs(tau[j]) > tmax:
-                        tmax = abs(tau[j])
-                gscale = bmax * (bmax + tmax)
-                if gscale == 0.0:
-                    gscale = 1.0
-                for i in range(n):
-                    w[GS + i] = 2.0 if x[i] >= 1.0 else (1.0 if x[i] <= xlo[i] else 0.0)
-                    w[X1 + i] = 0.0
-        elif ph == 1:  # stage 1's joint torque: the target
-            dist2 = 0.0
-            norm = 0.0
-            for j in range(m):
-                s = 0.0
-                for i in range(n):
-                    s = s + B[j * n + i] * w[X1 + i]
-                w[TG + j] = s
-                dist2 = dist2 + (s - tau[j]) * (s - tau[j])
-                norm = norm + tau[j] * tau[j]
-            b = w[TG:TG + m]
-            if math.sqrt(dist2) <= QP_REACH * (1.0 + math.sqrt(norm)):
-                for j in range(m):
-                    w[TG + j] = tau[j]
+            if ph == 0:
+                gscale = _stage1_start(B, n, m, xlo, tau, x, w)
+        elif ph == 1:
+            _target(B, n, m, tau, w)
+            b = w[2 * n:2 * n + m]  # the target (TG)
     for i in range(n):
         if x[i] > 1.0:
             x[i] = 1.0
         elif x[i] < xlo[i]:
             x[i] = xlo[i]
     return best
+
+
+def _layout(n, m):
+    """The offsets into :func:`bounded_qp`'s scratch ``w``: guess, x1 (n each), the target
+    (m), the active set, its point, its multipliers (n each), r / lam / stage 1's B x - tau
+    (m), the free entries (n), stage 1's right side / solution (m), the system (m*m)::
+
+        GS, X1, TG, ST, CX, MU, R, ID, Z1, AA"""
+    return (0, n, 2 * n, 2 * n + m, 3 * n + m, 4 * n + m, 5 * n + m, 5 * n + 2 * m,
+            6 * n + 2 * m, 6 * n + 3 * m)
+
+
+def _phase(B, n, m, xlo, b, x, w, ph, best, gscale):
+    """Phase ``ph`` of :func:`bounded_qp` on ``b``; returns the least violation so far
+    (``best``: carried into phase 3 from phase 2, else reset). The best point goes into x
+    (phase 1: x1), with the steps its active set into guess. The steps (phases 0, 2) start
+    from the closed form (every entry free): a free entry beyond a bound (by QP_TOL) becomes
+    active there, a bound whose multiplier has the wrong sign (by QP_TOL) is released, until
+    a point is within QP_TOL, the set stays the same or 2n + 2 points were made. An
+    enumeration (phases 1, 3) visits the sets of :func:`_next_set` until one is within
+    QP_TOL. The point of each set: :func:`_point`."""
+    GS, X1, _, ST, CX, MU, _, _, _, _ = _layout(n, m)
+    steps = ph == 0 or ph == 2
+    stage = 1 if ph == 1 else 2
+    for i in range(n):
+        w[ST + i] = 0.0
+        w[CX + i] = 0.0
+        w[MU + i] = 0.0
+    if ph != 3:
+        best = math.inf
+    it = 0  # steps: the points so far
+    dist = 1 if stage == 2 else 0  # enumeration: the next set (dist, mask, sub)
+    mask = 0
+    bits = 0
+    sub = -1
+    while True:
+        # -- the next active set into state
+        if steps:
+            if it == 2 * n + 2:
+                break
+            it += 1
+        else:
+            left, dist, mask, bits, sub = _next_set(w, n, m, stage, dist, mask, bits, sub)
+            if left:
+                break
+        # -- its point into cx (and mu), its violation v
+        v = _point(B, n, m, xlo, b, w, stage, gscale)
+        # -- the best point so far; the next step
+        if v < best:
+            best = v
+            for i in range(n):
+                if ph == 1:
+                    w[X1 + i] = w[CX + i]
+                else:
+                    x[i] = w[CX + i]
+                if steps:
+                    w[GS + i] = w[ST + i]
+            if not steps and v <= QP_TOL:
+                break
+        if steps:
+            if v <= QP_TOL or v == math.inf:
+                break
+            same = True  # the step: a free entry beyond a bound becomes active there, a
+            for i in range(n):  # bound whose multiplier has the wrong sign is released
+                st = w[ST + i]
+                nw = st
+                if st == 0:
+                    if w[CX + i] > 1.0 + QP_TOL:
+                        nw = 2.0
+                    elif w[CX + i] < xlo[i] - QP_TOL:
+                        nw = 1.0
+                elif (st == 1 and w[MU + i] < -QP_TOL) or (st == 2 and w[MU + i] > QP_TOL):
+                    nw = 0.0
+                if nw != st:
+                    w[ST + i] = nw
+                    same = False
+            if same:
+                break
+    return best
+
+
+@inline
+def _next_set(w, n, m, stage, dist, mask, bits, sub):
+    """An enumeration's next active set into state: ``(left, dist, mask, bits, sub)``, left
+    when none is left. It visits the sets at distance 0 (stage 1 only), 1, ... n from
+    ``guess``: at distance ``dist`` the entries in a bit mask of ``dist`` bits (``bits``:
+    those of ``mask``; masks in increasing order) differ from ``guess``, entry i by 1 or 2
+    states (0 free, 1 lower, 2 upper, cyclically) as the next bit of ``sub`` says; it skips
+    the sets with too few (stage 2: < m) or too many (stage 1: > m) free entries."""
+    GS, _, _, ST, _, _, _, _, _, _ = _layout(n, m)
+    while True:
+        sub += 1
+        while sub >= (1 << dist) or bits != dist:  # the next mask of dist bits
+            sub = 0
+            mask += 1
+            if mask == 1 << n:
+                mask = 0
+                dist += 1
+                if dist > n:
+                    return True, dist, mask, bits, sub
+            bits = 0
+            rem = mask
+            while rem:
+                bits += rem & 1
+                rem = rem >> 1
+        nf = 0
+        nd = 0
+        for i in range(n):
+            si = int(w[GS + i])
+            if (mask >> i) & 1:
+                si = (si + 1 + ((sub >> nd) & 1)) % 3
+                nd += 1
+            w[ST + i] = si
+            if si == 0:
+                nf += 1
+        if not ((nf < m) if stage == 2 else (nf > m)):
+            return False, dist, mask, bits, sub
+
+
+@inline
+def _point(B, n, m, xlo, b, w, stage, gscale):
+    """The point of the active set in state (the fixed entries at their bounds) into cx
+    (stage 2: and its multipliers into mu), and its violation (inf: the set is skipped).
+    With r = b - B_fixed x_fixed and the free entries F:
+
+    * stage 2: the minimum of |x|^2 on {B x = b}: x_F = B_F^T lam, (B_F B_F^T) lam = r
+      (m x m; needs |F| >= m), the bound multipliers mu_i = x_i - (B^T lam)_i;
+    * stage 1: the least-squares point, (B_F^T B_F) x_F = B_F^T r (|F| x |F|, |F| <= m);
+      the gradient g = B^T (B x - tau) at the bounds, scaled by ``gscale``.
+
+    The system by :func:`_eliminate`; the violation by :func:`_violation`."""
+    _, _, _, ST, CX, _, R, ID, Z1, AA = _layout(n, m)
+    for j in range(m):  # r; the fixed entries at their bounds, the free ones listed at ID
+        w[R + j] = b[j]
+    nf = 0
+    for i in range(n):
+        st = w[ST + i]
+        if st == 0:
+            w[ID + nf] = i
+            nf += 1
+        else:
+            bound = xlo[i] if st == 1 else 1.0
+            w[CX + i] = bound
+            for j in range(m):
+                w[R + j] = w[R + j] - B[j * n + i] * bound
+    ok = nf >= m if stage == 2 else nf <= m
+    k = m if stage == 2 else nf  # the system's size, its right side at z
+    z = R if stage == 2 else Z1
+    if ok:  # the system into AA (stage 1: its right side B_F^T r into Z1)
+        L = nf if stage == 2 else m  # the Gram sums' length
+        for q in range(k):
+            for c in range(q, k):
+                s = 0.0
+                for el in range(L):
+                    if stage == 2:  # B_F B_F^T: rows q, c over the free columns
+                        i = int(w[ID + el])
+                        s = s + B[q * n + i] * B[c * n + i]
+                    else:  # B_F^T B_F: free columns q, c over the rows
+                        s = s + B[el * n + int(w[ID + q])] * B[el * n + int(w[ID + c])]
+                w[AA + q * k + c] = s
+                w[AA + c * k + q] = s
+            if stage == 1:
+                iq = int(w[ID + q])
+                s = 0.0
+                for j in range(m):
+                    s = s + B[j * n + iq] * w[R + j]
+                w[Z1 + q] = s
+    if ok and k > 0:  # A z = (the right side in z): z becomes the solution
+        ok = _eliminate(w, n, m, z, k)
+    v = math.inf
+    if ok:
+        v = _violation(B, n, m, xlo, b, w, stage, nf, gscale)
+    return v
+
+
+@inline
+def _eliminate(w, n, m, z, k):
+    """The k x k system at AA solved for its right side at ``z`` (in place) by Gaussian
+    elimination with partial pivoting; False when singular (a pivot at most QP_PIVOT times
+    the largest entry: dependent columns)."""
+    AA = _layout(n, m)[9]
+    big = 0.0
+    for i in range(k * k):
+        e = abs(w[AA + i])
+        if e > big:
+            big = e
+    if big == 0.0:
+        return False
+    for c in range(k):
+        p = c
+        pv = abs(w[AA + c * k + c])
+        for i in range(c + 1, k):
+            e = abs(w[AA + i * k + c])
+            if e > pv:
+                p = i
+                pv = e
+        if pv <= QP_PIVOT * big:
+            return False
+        if p != c:
+            for j in range(k):
+                tmp = w[AA + c * k + j]
+                w[AA + c * k + j] = w[AA + p * k + j]
+                w[AA + p * k + j] = tmp
+            tmp = w[z + c]
+            w[z + c] = w[z + p]
+            w[z + p] = tmp
+        for i in range(c + 1, k):
+            f = w[AA + i * k + c] / w[AA + c * k + c]
+            for j in range(c, k):
+                w[AA + i * k + j] = w[AA + i * k + j] - f * w[AA + c * k + j]
+            w[z + i] = w[z + i] - f * w[z + c]
+    for c in range(k - 1, -1, -1):
+        s = w[z + c]
+        for j in range(c + 1, k):
+            s = s - w[AA + c * k + j] * w[z + j]
+        w[z + c] = s / w[AA + c * k + c]
+    return True
+
+
+@inline
+def _violation(B, n, m, xlo, b, w, stage, nf, gscale):
+    """The point from the solved system (stage 1: x_F from Z1 into cx, then B x - tau into r;
+    stage 2: x_F = B_F^T lam into cx, mu into MU) and its violation: of the bounds by the
+    free entries, of the signs by the bound multipliers (>= 0 at a lower bound, <= 0 at an
+    upper one; relative to 1 + |B^T lam|) or by the gradient (stage 1, over ``gscale``)."""
+    _, _, _, ST, CX, MU, R, ID, Z1, _ = _layout(n, m)
+    v = 0.0
+    if stage == 1:  # x_F; then B x - tau into r
+        for q in range(nf):
+            iq = int(w[ID + q])
+            zq = w[Z1 + q]
+            w[CX + iq] = zq
+            e = zq - 1.0
+            if xlo[iq] - zq > e:
+                e = xlo[iq] - zq
+            if e > v:
+                v = e
+        for j in range(m):
+            s = -b[j]
+            for i in range(n):
+                s = s + B[j * n + i] * w[CX + i]
+            w[R + j] = s
+    for i in range(n):  # B^T lam (stage 2), the gradient (stage 1)
+        g = 0.0
+        for j in range(m):
+            g = g + B[j * n + i] * w[R + j]
+        st = w[ST + i]
+        if stage == 1:
+            e = 0.0 if st == 0 else (g if st == 2 else -g) / gscale
+        elif st == 0:
+            w[CX + i] = g
+            w[MU + i] = 0.0
+            e = g - 1.0
+            if xlo[i] - g > e:
+                e = xlo[i] - g
+        else:
+            mu = w[CX + i] - g
+            w[MU + i] = mu
+            e = (mu if st == 2 else -mu) / (1.0 + abs(g))
+        if e > v:
+            v = e
+    return v
+
+
+def _stage1_start(B, n, m, xlo, tau, x, w):
+    """After phase 0: stage 1's start, guess = the bounds phase 0's best point x reached,
+    x1 = 0; returns the gradient's scale bmax (bmax + max|tau|) (1 if that is 0)."""
+    GS, X1, _, _, _, _, _, _, _, _ = _layout(n, m)
+    bmax = 0.0
+    for i in range(m * n):
+        if abs(B[i]) > bmax:
+            bmax = abs(B[i])
+    tmax = 0.0
+    for j in range(m):
+        if abs(tau[j]) > tmax:
+            tmax = abs(tau[j])
+    gscale = bmax * (bmax + tmax)
+    if gscale == 0.0:
+        gscale = 1.0
+    for i in range(n):
+        w[GS + i] = 2.0 if x[i] >= 1.0 else (1.0 if x[i] <= xlo[i] else 0.0)
+        w[X1 + i] = 0.0
+    return gscale
+
+
+def _target(B, n, m, tau, w):
+    """After phase 1: stage 1's joint torque B x1 into TG, or tau when within QP_REACH of
+    it (stage 2's b)."""
+    _, X1, TG, _, _, _, _, _, _, _ = _layout(n, m)
+    dist2 = 0.0
+    norm = 0.0
+    for j in range(m):
+        s = 0.0
+        for i in range(n):
+            s = s + B[j * n + i] * w[X1 + i]
+        w[TG + j] = s
+        dist2 = dist2 + (s - tau[j]) * (s - tau[j])
+        norm = norm + tau[j] * tau[j]
+    if math.sqrt(dist2) <= QP_REACH * (1.0 + math.sqrt(norm)):
+        for j in range(m):
+            w[TG + j] = tau[j]
 
 
 def qp_scaled(A, M, lo):
