@@ -224,14 +224,14 @@ def test_inspect_third_party_fmus(fmus, capsys):
     assert cli.main(["inspect", fmus["tank3"]]) == 0
     out = capsys.readouterr().out
     assert out.splitlines()[0] == "Tank3 (FMI 3.0)"  # no description: no dangling colon
-    lines = {ln.split()[0]: ln for ln in out.splitlines()[3:]}
+    lines = {ln.split()[0]: ln for ln in out.split("  becomes\n", 1)[1].splitlines()}
     assert "Float64[3]" in lines["u"] and "input port 'u' (width 3)" in lines["u"]
     assert "exact on the wire up to 2^53" in lines["stamp"]
     assert "parameter" in lines["label"]
     assert cli.main(["inspect", fmus["me3"]]) == 0  # a Model Exchange FMU runs
     out = capsys.readouterr().out
     assert "REFUSED" not in out
-    lines = {ln.split()[0]: ln for ln in out.splitlines()[3:]}
+    lines = {ln.split()[0]: ln for ln in out.split("  becomes\n", 1)[1].splitlines()}
     assert 'not settable: it has initial="calculated"' in lines["derx"]
     assert cli.main(["inspect", fmus["ball2_invalid"]]) == 0
     out = capsys.readouterr().out

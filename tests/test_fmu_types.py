@@ -212,7 +212,7 @@ def test_a_stop_request_ends_the_run_cleanly(types_fmus, tmp_path, capsys):
 def test_inspect_lists_every_variable_and_what_it_becomes(types_fmus, capsys):
     assert cli.main(["inspect", types_fmus["types3"]]) == 0
     out = capsys.readouterr().out
-    lines = {ln.split()[0]: ln for ln in out.splitlines()[3:]}
+    lines = {ln.split()[0]: ln for ln in out.split("  becomes\n", 1)[1].splitlines()}
     assert "parameter; set in Configuration Mode" in lines["n"]
     assert "parameter; items add (1), sub (2)" in lines["mode"]
     assert "Float64[n]" in lines["u"] and "input port 'u' (width 3)" in lines["u"]

@@ -1,8 +1,10 @@
 """What the ``fmu`` block makes of an FMU, variable by variable (``legcosim inspect FMU``).
 
-In the spirit of ``fmpy info``: the FMU's variables with type, causality, variability,
-initial, start and unit, and for each the port or parameter it becomes in the ``fmu`` block,
-or why it does not. A library function: it returns data and never prints.
+What ``fmpy info`` shows (the interfaces, platforms, generation tool and date, numbers of
+continuous states and event indicators, the default experiment); the FMU's variables with
+type, causality, variability, initial, start, unit and description, and for each the port
+or parameter it becomes in the ``fmu`` block, or why it does not. A library function: it
+returns data and never prints.
 """
 from __future__ import annotations
 
@@ -22,14 +24,19 @@ def _major(md) -> int:
 
 
 def inspect_fmu(path, parameters: dict | None = None) -> dict:
-    """``{"path", "fmi_version", "model_name", "description", "refused", "tolerated",
-    "variables"}`` for the FMU file ``path``. ``refused`` is the one-line reason the block
-    refuses the FMU (None if it runs it); ``tolerated`` the defects fmpy's validation finds
-    that the block runs with a warning (as fmpy's simulation does; ``strict: true`` refuses
-    them); ``variables`` is a list of dicts with ``name, type, causality,
-    variability, initial, start, unit, becomes``. ``parameters`` (as in YAML) size arrays
-    whose dimensions are structural parameters. Raises BlockError for a file that is not
-    a readable FMU."""
+    """``{"path", "fmi_version", "model_name", "description", "guid", "generation_tool",
+    "generation_date", "fmi_types", "platforms", "continuous_states", "event_indicators",
+    "default_experiment", "refused", "tolerated", "variables"}`` for the FMU file ``path``.
+    What ``fmpy info`` shows, as fmpy reads it: ``fmi_types`` "Model Exchange" and/or
+    "Co-Simulation", ``platforms`` those with a binary ("c-code": with sources),
+    ``default_experiment`` ``{"start", "stop", "tolerance", "step"}`` (each the attribute's
+    text or None; None without the element). The block's view: ``refused`` is the one-line
+    reason the block refuses the FMU (None if it runs it); ``tolerated`` the defects fmpy's
+    validation finds that the block runs with a warning (as fmpy's simulation does;
+    ``strict: true`` refuses them); ``variables`` is a list of dicts with ``name, type,
+    causality, variability, initial, start, unit, description, becomes``. ``parameters`` (as
+    in YAML) size arrays whose dimensions are structural parameters. Raises BlockError for a
+    file that is not a readable FMU."""
     path = Path(path)
     if not path.is_file():
         raise BlockError(f"FMU file '{path}' not found", "path")
@@ -99,10 +106,22 @@ def inspect_fmu(path, parameters: dict | None = None) -> dict:
                          variability=v.variability or "", initial=v.initial or "",
                          start="" if v.start is None else str(v.start),
                          unit=v.unit or (getattr(v.declaredType, "unit", None) or ""),
-                         becomes=becomes))
+                         description=v.description or "", becomes=becomes))
+    from fmpy import supported_platforms
+
+    ex = md.defaultExperiment
     return dict(path=str(path), fmi_version=md.fmiVersion, model_name=md.modelName,
-                description=md.description or "", refused=refused, tolerated=tolerated,
-                variables=rows)
+                description=md.description or "", guid=md.guid,
+                generation_tool=md.generationTool, generation_date=md.generationDateAndTime,
+                fmi_types=[t for t, i in (("Model Exchange", md.modelExchange),
+                                          ("Co-Simulation", md.coSimulation)) if i is not None],
+                platforms=list(supported_platforms(str(path))),
+                continuous_states=md.numberOfContinuousStates,
+                event_indicators=md.numberOfEventIndicators,
+                default_experiment=None if ex is None else dict(
+                    start=ex.startTime, stop=ex.stopTime, tolerance=ex.tolerance,
+                    step=ex.stepSize),
+                refused=refused, tolerated=tolerated, variables=rows)
 
 
 def _name_of(md, vr) -> str:
