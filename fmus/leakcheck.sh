@@ -4,7 +4,11 @@
 # (dlopen + plain FMI calls: no Python in the checked process) and runs, for each FMU,
 # CYCLES instantiate / initialize (inputs set in initialization mode) / STEPS doStep /
 # FMU-state get-serialize-deserialize-set / terminate / reset / free cycles with two
-# instances, plus a refused instantiation token, a NaN input and a bad parameter value, under
+# instances, plus a refused instantiation token, a NaN input and a bad parameter value; and
+# for an FMU with a Model Exchange interface (fmu.yaml states:, the leg plant) the same
+# through it: setTime / inputs / setContinuousStates / getDerivatives / outputs /
+# completedIntegratorStep per step (the calls of runner/fmu/me.py, an explicit Euler step
+# between them), an event iteration, FMU states, a NaN state; each under
 #     valgrind --leak-check=full --errors-for-leak-kinds=definite,indirect,possible --error-exitcode=1
 # Exit status 0: no leaks, no memory errors, every FMI call returned the expected status.
 #
@@ -25,7 +29,8 @@ headers=$("$PYTHON" -c "from legcosim.runner.fmubuild import fmi_headers_dir; pr
 "$CC" -std=c99 -D_DEFAULT_SOURCE -g -O1 -Wall -I "$here/common" -I "$headers" "$here/leakcheck.c" \
     -o "$tmp/leakcheck" -ldl -lm
 
-# build, unzip, and write one line per FMU: so version token in_vrs out_vrs params bad
+# build, unzip, and write one line per FMU and interface:
+# so version token in_vrs out_vrs params bad iparams cs|me:NX
 cd "$root"
 "$PYTHON" - "$tmp" <<'PY' > "$tmp/plan.txt"
 import sys, zipfile
@@ -45,25 +50,30 @@ for src in fmubuild.fmu_sources():
         d = tmp / fmu.stem
         zipfile.ZipFile(fmu).extractall(d)
         md = fmpy.read_model_description(str(fmu))
-        ident = md.coSimulation.modelIdentifier
         plat = fmpy.platform if v == 2 else fmpy.platform_tuple
-        so = d / "binaries" / plat / (ident + fmpy.sharedLibraryExtension)
         vr = {x.name: x.valueReference for x in md.modelVariables}
         ins = ",".join(str(x.valueReference) for x in md.modelVariables if x.causality == "input")
         outs = ",".join(str(x.valueReference) for x in md.modelVariables if x.causality == "output")
         params, iparams, (bname, bval) = setup[src.name]
         ps = ",".join(f"{vr[k]}={val!r}" for k, val in params.items()) or "-"
         ips = ",".join(f"{vr[k]}={val!r}" for k, val in iparams.items()) or "-"
-        print(so, v, md.guid, ins, outs, ps, f"{vr[bname]}={bval!r}", ips)
+        for kind, mode in ((md.coSimulation, "cs"),
+                           (md.modelExchange, f"me:{md.numberOfContinuousStates}")):
+            if kind is None:  # (Model Exchange: the FMUs whose fmu.yaml names states)
+                continue
+            so = d / "binaries" / plat / (kind.modelIdentifier + fmpy.sharedLibraryExtension)
+            print(so, v, md.guid, ins, outs, ps, f"{vr[bname]}={bval!r}", ips, mode)
 PY
 
 status=0
-while read -r so version token ins outs params bad iparams; do
+while read -r so version token ins outs params bad iparams mode; do
     name=$(basename "$(dirname "$(dirname "$(dirname "$so")")")")
+    me=""
+    [ "$mode" = cs ] || { me=$mode; name="$name (Model Exchange)"; }
     if valgrind -q --leak-check=full --show-leak-kinds=all \
             --errors-for-leak-kinds=definite,indirect,possible --error-exitcode=1 \
             "$tmp/leakcheck" "$so" "$version" "$token" "$CYCLES" "$STEPS" "$ins" "$outs" \
-            "$params" "$bad" "$iparams" > "$tmp/out.txt" 2> "$tmp/err.txt"; then
+            "$params" "$bad" "$iparams" ${me:+"$me"} > "$tmp/out.txt" 2> "$tmp/err.txt"; then
         echo "ok    $name: $(sed 's/^.*: FMI/FMI/' "$tmp/out.txt")"
     else
         echo "FAIL  $name"; cat "$tmp/out.txt" "$tmp/err.txt"; status=1
