@@ -3,12 +3,17 @@
 Facts checked: the exported .ssd and .ssv pass the SSP schemas fmpy ships; fmpy's own SSP
 master (Jacobi, every connection delayed by one communication step, connectors starting at 0)
 reproduces the engine's traces of case1_conventional tick by tick with the exported FMUs'
-substeps; `legcosim run` of the package gives the diagram's traces back; what legcosim cannot
+substeps; at the diagram's own step, on a diagram of C FMUs none of which has direct
+feedthrough, it equals the engine (fmpy's row k: the engine's tick k + 1) when it is given
+the package's parameter set and every connected output starts at 0, and differs otherwise;
+`legcosim run` of the package gives the diagram's traces back; what legcosim cannot
 represent is refused in one line.
 """
 from __future__ import annotations
 
+import os
 import re
+import shutil
 import subprocess
 import sys
 import zipfile
@@ -151,3 +156,89 @@ def test_unsupported_ssp_is_refused_in_one_line(c1, tmp_path, edit, words):
     msg = str(e.value)
     assert words in msg and "\n" not in msg, msg
     assert msg.startswith(str(bad))
+
+
+# -- a diagram of FMUs without direct feedthrough, at the diagram's own step ---------------
+#
+# fmpy's master (fmpy/ssp/simulation.py), per communication step from t_k: every component
+# gets its inputs from the connectors, does doStep(t_k, h) and writes its outputs to its
+# connectors; only then are the connections applied (end = start), and the row recorded is
+# labelled t_k but holds the values after the step (t_k+1). The connectors start at 0.0, not
+# at the initial outputs; the SSD's parameter bindings are not applied (only a parameter set
+# passed in); only FMI 1.0/2.0 Co-Simulation FMUs run. So when no FMU's outputs depend on its
+# inputs, its inputs at t_k are the outputs its drivers had at t_k, as in the engine, and
+# fmpy's row k is the engine's tick k + 1 -- provided every connected output starts at 0.
+
+NOFEED_FMUS = ("oscillator", "lag", "motor_elec", "motor_mech")
+NOFEED_STEP, NOFEED_T_END = 1e-3, 0.05
+
+
+@pytest.fixture(scope="module")
+def nofeed_fmus(tmp_path_factory) -> dict:
+    if shutil.which(os.environ.get("CC", "gcc")) is None:
+        pytest.fail("no C compiler to build the test FMUs (set CC or install gcc)")
+    from legcosim.runner import fmubuild
+
+    out = tmp_path_factory.mktemp("nofeed")
+    src = ROOT / "tests" / "fmu_src"
+    return {n: str(fmubuild.build_fmu(src / n, out, 2, n)) for n in NOFEED_FMUS}
+
+
+def _nofeed_diagram(tmp_path, fmus, x0) -> str:
+    """An oscillator (x0, v0 = 1 m/s) and a lag in a loop, the lag driving the two halves of
+    a DC motor split in two FMUs (tests/fmu_src: C FMUs, outputs of the states only)."""
+    p = tmp_path / "nofeed.yaml"
+    p.write_text(f"""
+simulation: {{t_end: {NOFEED_T_END}, step: {NOFEED_STEP}}}
+blocks:
+  osc: {{type: fmu, path: {fmus['oscillator']}, x0: {x0}, v0: 1.0}}
+  lag: {{type: fmu, path: {fmus['lag']}}}
+  e: {{type: fmu, path: {fmus['motor_elec']}}}
+  m: {{type: fmu, path: {fmus['motor_mech']}}}
+connections:
+  - lag.y -> osc.a
+  - osc.x -> lag.u
+  - lag.y -> e.v
+  - m.omega -> e.w
+  - e.tau -> m.tau
+""")
+    return str(p)
+
+
+def _fmpy_vs_engine(path, tmp_path, with_parameters=True) -> tuple[float, object]:
+    """The largest difference between fmpy's SSP master at the diagram's step and the
+    engine (fmpy's row k against the engine's tick k + 1), and the engine's traces."""
+    from fmpy.ssp.simulation import simulate_ssp
+    from fmpy.ssp.ssd import read_ssv
+
+    ssp = tmp_path / "d.ssp"
+    info = export_ssp(path, ssp)
+    assert info["depth"] == 1 and info["step"] == NOFEED_STEP  # no feedthrough anywhere
+    ps = read_ssv(str(ssp), resource="resources/parameters.ssv") if with_parameters else None
+    res = simulate_ssp(str(ssp), stop_time=info["t_end"], step_size=info["step"],
+                       parameter_set=ps)
+    _, run = api.run(path)
+    tr = run.traces
+    n = min(len(res), len(tr) - 1)  # (fmpy's t += h may make one step more or less)
+    assert n >= round(NOFEED_T_END / NOFEED_STEP) - 1
+    assert np.allclose(res["time"][:n], tr["time"].to_numpy()[:n], rtol=0, atol=1e-12)
+    worst = max(float(np.max(np.abs(res[c][:n] - tr[c].to_numpy()[1:n + 1])))
+                for c in tr.columns if c != "time")
+    return worst, tr
+
+
+def test_fmpy_simulate_ssp_at_the_diagrams_step_equals_the_engine_without_feedthrough(
+        nofeed_fmus, tmp_path):
+    path = _nofeed_diagram(tmp_path, nofeed_fmus, x0=0.0)
+    worst, tr = _fmpy_vs_engine(path, tmp_path)
+    assert worst <= 1e-9, worst  # (0.0 here: the same FMU calls with the same values)
+    assert np.ptp(tr["m.omega"].to_numpy()) > 1e-3 and np.ptp(tr["lag.y"].to_numpy()) > 1e-3
+    # what it takes: fmpy applies no parameter binding of the package by itself ...
+    assert _fmpy_vs_engine(path, tmp_path, with_parameters=False)[0] > 1e-3
+
+
+def test_fmpy_simulate_ssp_differs_when_a_connected_output_does_not_start_at_0(
+        nofeed_fmus, tmp_path):
+    # ... and its connectors start at 0: the lag's first step sees u = 0, not x0 = 1
+    worst, _ = _fmpy_vs_engine(_nofeed_diagram(tmp_path, nofeed_fmus, x0=1.0), tmp_path)
+    assert worst > 1e-4
