@@ -46,9 +46,10 @@ module-level functions (:func:`_phase`, :func:`_point`, :func:`_eliminate`, ...)
 engine compiles with it as helpers of the block's kernel; they run the float operations of
 the one function they were split from, in its order (the traces are bit for bit the same).
 The four that run for every active set are :func:`~legcosim.blocks.kernel.inline`: compiled
-into :func:`_phase`, they run as fast as the one function did (called, they took a quarter
-to a half longer per solve); the price is a slower first compile of the allocation kernel
-(about 2.5x, then it is loaded from the cache).
+into :func:`_phase`, they run as fast as the one function did (called, a solve took a
+quarter to a half longer); the price is a slower first compile of the allocation kernel
+(about three times as long: 12 s to 38 s on a loaded two-core machine; then it is loaded
+from the cache).
 
 :meth:`BoundedQP.solve_scipy` solves the same problem independently: scipy's bounded least
 squares (``lsq_linear``, BVLS) and SLSQP, then an exact KKT polish on the active set SLSQP
