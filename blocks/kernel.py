@@ -21,8 +21,8 @@ diagram compiles nothing. Both run the same IEEE operations in the same order: t
 bit-identical. What a kernel function may use: numbers, the four arrays, loops and
 branches, :mod:`math`, module-level functions that follow the same rules (compiled with it;
 those marked :func:`inline` into each caller), and ``raise StopSimulation`` (a monitor
-ending the run; the block's ``failure()`` states the reason from its state). A function numba cannot compile runs interpreted, and the run says
-which block and why.
+ending the run; the block's ``failure()`` states the reason from its state). A function
+numba cannot compile runs interpreted, and the run says which block and why.
 
 Blocks know nothing of the engine: a kernel is a description, not a compiled object.
 """
