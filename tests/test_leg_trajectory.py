@@ -60,21 +60,64 @@ def test_derivatives_match_finite_differences(case):
             assert (rp[v] - rm[v]) / (2 * h) == pytest.approx(r[a], abs=1e-6)
 
 
+def _world(r):
+    return r["ps"] + r["p"]      # swing ankle in the stance-ankle (world) frame
+
+
+def _world_v(r):
+    return r["vs"] + r["v"]
+
+
 @pytest.mark.parametrize("case", (1, 2))
 def test_swing_ankle_travels_twice_the_hip_and_lifts_1cm(case):
     r0, r1 = reference(0.0, case), reference(1.0, case)
     # starts in the stance end pose relative to the hip, ends in the stance start pose
     assert r0["ps"] == pytest.approx(-r1["p"], abs=1e-15)
     assert r1["ps"] == pytest.approx(-r0["p"], abs=1e-15)
-    world = lambda r: r["ps"] + r["p"]  # noqa: E731   ankle in the stance-ankle frame
-    assert world(r1)[0] - world(r0)[0] == pytest.approx(2 * (r1["p"][0] - r0["p"][0]))
+    assert _world(r1)[0] - _world(r0)[0] == pytest.approx(2 * (r1["p"][0] - r0["p"][0]))
     for t in np.linspace(0, 1, 11):
         r = reference(t, case)
-        assert world(r)[1] == pytest.approx(0.01 * math.sin(math.pi * t) ** 2, abs=1e-15)
-        assert world(r)[0] - world(r0)[0] == pytest.approx(2 * (r["p"][0] - r0["p"][0]),
-                                                           abs=1e-15)
-    assert max(world(reference(t, case))[1] for t in np.linspace(0, 1, 101)) == \
+        assert _world(r)[1] == pytest.approx(0.01 * math.sin(math.pi * t) ** 2, abs=1e-15)
+        # world x: the rest-to-rest cubic of Eq. 3.4 over twice the hip's distance
+        s = 3 * t * t - 2 * t ** 3
+        assert _world(r)[0] - _world(r0)[0] == pytest.approx(
+            2 * (r1["p"][0] - r0["p"][0]) * s, abs=1e-15)
+    assert max(_world(reference(t, case))[1] for t in np.linspace(0, 1, 101)) == \
         pytest.approx(0.01, abs=1e-15)
+
+
+@pytest.mark.parametrize("case", (1, 2))
+def test_swing_foot_lifts_off_and_touches_down_at_rest(case):
+    # Sec. 4.2: the swing leg "lifts the ground ... and touch[es] the ground at the end of its
+    # motion": the foot on the ground is at rest there (world velocity 0), so the swing leg
+    # leaves in the state the stance leg ends in (relative to the hip, minus the hip's
+    # velocity) and lands in the one it starts in; in Case2 that is a moving state
+    r0, r1 = reference(0.0, case), reference(1.0, case)
+    for r in (r0, r1):
+        assert _world_v(r) == pytest.approx([0, 0], abs=1e-15)
+    assert r0["vs"] == pytest.approx(-r1["v"], abs=1e-15)
+    assert r1["vs"] == pytest.approx(-r0["v"], abs=1e-15)
+    q_sw, qd_sw = initial_state(case, "swing")
+    q_st, qd_st, _ = reference_joints(1.0, case, "stance")
+    # the same leg seen from the hip instead of the ankle: the knee mirrored, the ankle
+    # moving relative to the hip as minus the hip relative to the ankle
+    assert q_sw[1] == pytest.approx(-q_st[1], abs=1e-12)
+    assert K.jacobian("swing", q_sw) @ qd_sw == pytest.approx(
+        -(K.jacobian("stance", q_st) @ qd_st), abs=1e-14)
+    if case == 2:
+        assert np.linalg.norm(r0["vs"]) > 0.1        # the hip's 0.14 m/s, backwards
+    else:
+        assert qd_sw == pytest.approx([0, 0], abs=1e-15)
+
+
+def test_case1_swing_ankle_is_the_hip_doubled_bit_for_bit():
+    # in Case1 the hip's x is itself a rest-to-rest cubic: the ankle's world x is the hip's
+    # doubled at every instant, and the block computes it so (x - x0 - x1, unchanged)
+    x0, x1 = reference(0.0, 1)["p"][0], reference(1.0, 1)["p"][0]
+    for t in np.linspace(0, 1, 17):
+        r = reference(t, 1)
+        assert r["ps"][0] == r["p"][0] - x0 - x1
+        assert r["vs"][0] == r["v"][0] and r["as"][0] == r["a"][0]
 
 
 @pytest.mark.parametrize("case", (1, 2))

@@ -70,25 +70,27 @@ def _currents(diagram):
     return tr, early, late
 
 
-@pytest.mark.parametrize("diagram", ["case1_conventional", "case1_muscle", "case2_muscle"])
+@pytest.mark.parametrize("diagram", ["case1_conventional", "case1_muscle", "case2_conventional",
+                                     "case2_muscle"])
 def test_no_current_spike_at_the_start(diagram):
     # the largest motor current over the first 10 ms is at most 1.5x the largest over
-    # 0.1-0.3 s (before Case2 started in motion: every stance motor at its 5 A limit, 3.2x)
+    # 0.1-0.3 s (before Case2 started in motion: every stance motor at its 5 A limit, 3.2x;
+    # before its swing foot left the ground at rest: the conventional swing hip, 1.8x)
     _tr, early, late = _currents(diagram)
     assert early.max() <= 1.5 * late.max()
     assert early.max() < 0.9 * 5.0                  # no motor at its limit
 
 
-def test_case2_conventional_starts_without_a_spike():
-    tr, early, late = _currents("case2_conventional")
-    stance = ["m_st_ank.i", "m_st_kne.i"]
-    assert early[stance].max() <= 1.5 * late[stance].max()
-    # the swing hip starts on its own demand: the inverse dynamics' torque at the start pose
-    # (the swing leg's weight, hanging 10 deg back) is larger than anything it needs at
-    # 0.1-0.3 s; the motor carries that torque from the first sample, no more
-    i_demand = abs(tr["id_sw.tau[0]"].iloc[0]) / (Kt * 34.2)
-    assert early["m_sw_hip.i"] <= 1.02 * i_demand
-    assert early.max() < 0.9 * 5.0                  # no motor at its limit
+@pytest.mark.parametrize("diagram", ["case2_conventional", "case2_muscle"])
+def test_case2_swing_foot_leaves_the_ground_at_rest(diagram):
+    # Sec. 4.2: the swing leg "lifts the ground": its foot starts at rest in the world while
+    # the hip moves at constant speed, so relative to the hip it starts moving back at the
+    # hip's speed, as the stance leg ends (the plant starts so: leg_plant start: reference)
+    tr = _zero_force(diagram)
+    hip_v, foot_v = tr["hip.v[0]"].iloc[0], tr["foot_sw.v[0]"].iloc[0]
+    assert hip_v > 0.13
+    assert abs(hip_v + foot_v) < 1e-12
+    assert abs(tr["hip.v[1]"].iloc[0] + tr["foot_sw.v[1]"].iloc[0]) < 1e-12
 
 
 def test_tracking_after_0p1s_conventional_better_than_muscle_in_both_cases():

@@ -20,13 +20,28 @@ endpoints at constant velocity, x = x0 + (x1 - x0) s, z = z0 + (z1 - z0) s (z0 =
 thesis' symmetric endpoints, so z is constant); v = (x1 - x0, z1 - z0)/T, a = 0 on [0, T]. The
 knee then bends from 10 deg to about 22.4 deg mid-step and back.
 
-Swing leg ("legoff"): the swing ankle travels twice the hip's distance (Sec. 3.2.1). In the
-world frame x_a = x_a0 + 2 (x(t) - x0) with x_a0 = x0 - x1, z_a = lift sin^2(pi s), so that
-relative to the hip
+Swing leg ("legoff", Sec. 3.2.1, 4.2): the swing ankle "lifts the ground", moves up 1 cm,
+"steps forward and touch[es] the ground at the end of its motion", its "horizontal travel
+distance ... two times of the horizontal travel distance of hip". A foot that lifts off and
+touches down is at rest on the ground at both ends, so its world x is the rest-to-rest cubic of
+Eq. 3.4 (qd_i = qd_f = 0) over twice the hip's distance, in the step's time T, and its world z
+lifts as lift sin^2(pi s) (zero height and vertical speed at both ends):
 
-    ps = (x_a - x, z_a - z) = (x - x0 - x1, lift sin^2(pi s) - z)
-    vs = (xd, lift (pi/T) sin(2 pi s) - zd)
-    as = (xdd, 2 lift (pi/T)^2 cos(2 pi s) - zdd)
+    x_a = x_a0 + 2 (x1 - x0)(3 s^2 - 2 s^3),   x_a0 = x0 - x1,   z_a = lift sin^2(pi s)
+
+and relative to the hip (the swing leg's own frame)
+
+    ps = (x_a - x, z_a - z),   vs = (x_a' - xd, z_a' - zd),   as = (x_a'' - xdd, z_a'' - zdd).
+
+In Case1 the hip's x is itself that cubic over the hip's distance, so x_a = x_a0 + 2 (x - x0)
+and ps_x = x - x0 - x1, vs_x = xd, as_x = xdd (computed so). In Case2 the hip moves at
+constant speed v = (x1 - x0)/T while the foot leaves the ground at rest: relative to the hip
+the ankle starts moving back at -v (vs(0) = -v(0), the stance leg's end state: the walking
+cycle continues without a jump), swings forward and arrives at -v again, at rest on the ground.
+(Doubling the hip's x at every instant instead would start and land the Case2 foot sliding at
+2v = 0.28 m/s over the ground and hold the swing leg against gravity without the forward
+acceleration a foot leaving the ground has: its hip motor then started at twice the current it
+needs at 0.1-0.3 s; tests/test_start_in_motion.py.)
 
 ps(0) = (-x1, -z0) is the stance leg's end pose seen from the hip and ps(T) = (-x0, -z1) its
 start pose: the swing ankle lifts ``lift`` = 1 cm and touches down at t = T.
@@ -93,8 +108,10 @@ def hip_core(case, T, x0, z0, x1, z1, L2, t):
     return x, z, 0.0, 0.0, 0.0, 0.0
 
 
-def swing_core(T, lift, x0, x1, t, hip):
-    """Swing ankle relative to the hip on floats: (psx, psz, vsx, vsz, asx, asz)."""
+def swing_core(case, T, lift, x0, x1, t, hip):
+    """Swing ankle relative to the hip on floats: (psx, psz, vsx, vsz, asx, asz). World x:
+    the rest-to-rest cubic x0 - x1 + 2 (x1 - x0)(3 s^2 - 2 s^3), which in Case1 is
+    x0 - x1 + 2 (x - x0) of the hip's own cubic (written so); world z: lift sin^2(pi s)."""
     x, z, xd, zd, xdd, zdd = hip
     if 0.0 <= t <= T:
         w = math.pi / T
@@ -104,7 +121,19 @@ def swing_core(T, lift, x0, x1, t, hip):
         zadd = 2.0 * lift * w * w * math.cos(2.0 * w * t)
     else:
         za = zad = zadd = 0.0
-    return x - x0 - x1, za - z, xd, zad - zd, xdd, zadd - zdd
+    if case == 1:  # x_a - x = x - x0 - x1: the hip's rest-to-rest cubic, doubled
+        return x - x0 - x1, za - z, xd, zad - zd, xdd, zadd - zdd
+    d2 = 2.0 * (x1 - x0)
+    if t < 0.0:
+        xa, xad, xadd = x0 - x1, 0.0, 0.0
+    elif t > T:
+        xa, xad, xadd = x1 - x0, 0.0, 0.0
+    else:
+        s = t / T
+        xa = x0 - x1 + d2 * s * s * (3.0 - 2.0 * s)
+        xad = d2 * 6.0 * s * (1.0 - s) / T
+        xadd = d2 * (6.0 - 12.0 * s) / (T * T)
+    return xa - x, za - z, xad - xd, zad - zd, xadd - xdd, zadd - zdd
 
 
 def reference(t, case=1, T=1.0, theta3_start=THETA3_START, theta3_end=THETA3_END, knee=KNEE,
@@ -114,7 +143,7 @@ def reference(t, case=1, T=1.0, theta3_start=THETA3_START, theta3_end=THETA3_END
     x0, z0, x1, z1 = hip_endpoints(theta3_start, theta3_end, knee, l1, l2)
     L2 = l1 * l1 + l2 * l2 + 2.0 * l1 * l2 * math.cos(knee)
     h = hip_core(case, T, x0, z0, x1, z1, L2, float(t))
-    sw = swing_core(T, lift, x0, x1, float(t), h)
+    sw = swing_core(case, T, lift, x0, x1, float(t), h)
     return {"p": np.array(h[0:2]), "v": np.array(h[2:4]), "a": np.array(h[4:6]),
             "ps": np.array(sw[0:2]), "vs": np.array(sw[2:4]), "as": np.array(sw[4:6])}
 
@@ -146,14 +175,15 @@ def trajectory_outputs(p, s, u, y, t):
     """Trajectory: y = (p, v, a, ps, vs, as_, x, z) at time t; p = (case, T, x0, z0, x1, z1,
     L^2, lift). The stance hip by :func:`hip_core` (Case1: the cubic of Eq. 3.4 with
     z = sqrt(L^2 - x^2), Eq. 3.5-3.6; Case2: constant velocity), the swing ankle relative to
-    the hip by :func:`swing_core` (x - x0 - x1, lift sin^2(pi t/T) - z), x = p[0], z = p[1]
-    (the module docstring)."""
+    the hip by :func:`swing_core` (the world ankle x_a = x0 - x1 + 2 (x1 - x0)(3 s^2 - 2 s^3),
+    z_a = lift sin^2(pi t/T), less the hip), x = p[0], z = p[1] (the module docstring)."""
     T = p[TR_T]
     x0 = p[TR_X0]
     x1 = p[TR_X1]
     h = hip_core(p[TR_CASE], T, x0, p[TR_Z0], x1, p[TR_Z1], p[TR_L2], t)
     y[0], y[1], y[2], y[3], y[4], y[5] = h
-    y[6], y[7], y[8], y[9], y[10], y[11] = swing_core(T, p[TR_LIFT], x0, x1, t, h)
+    y[6], y[7], y[8], y[9], y[10], y[11] = swing_core(p[TR_CASE], T, p[TR_LIFT], x0, x1,
+                                                      t, h)
     y[12] = y[0]
     y[13] = y[1]
 
@@ -169,9 +199,11 @@ class Trajectory(KernelBlock, Block):
     (theta3_start, knee) and at (theta3_end, knee); z = sqrt(L^2 - x^2) keeps the knee fixed
     (Eq. 3.5-3.6). Case2: the same endpoints joined at constant velocity (constant height for
     the thesis' symmetric endpoints; the knee bends to ~22 deg mid-step). "From 95 to 75
-    degrees" is read as the shank angle theta3. Swing ankle relative to the hip:
-    (x - x0 - x1, lift sin^2(pi t/T) - z): it travels twice the hip's distance, starts in the
-    stance end pose and touches down in the stance start pose at t = T. Positions are held
+    degrees" is read as the shank angle theta3. Swing ankle: it lifts off the ground and
+    touches down at rest (Sec. 4.2), its world x the rest-to-rest cubic of Eq. 3.4 over twice
+    the hip's distance (Sec. 3.2.1), its height lift sin^2(pi t/T); relative to the hip it
+    starts in the stance end pose and touches down in the stance start pose at t = T (in Case2
+    moving at minus the hip's velocity at both ends, as the stance leg does). Positions are held
     after T. Outputs p, v, a (stance hip relative to the ankle), ps, vs, as_ (swing ankle
     relative to the hip) and the hip's x, z as scalars; derivatives are analytic.
     """
