@@ -4,6 +4,7 @@ import math
 import numpy as np
 import pytest
 
+from legcosim.blocks.base import BlockError
 from legcosim.blocks.leg import kinematics as K
 from legcosim.blocks.leg.trajectory import Trajectory, initial_state, reference, reference_joints
 
@@ -108,6 +109,22 @@ def test_swing_foot_lifts_off_and_touches_down_at_rest(case):
         assert np.linalg.norm(r0["vs"]) > 0.1        # the hip's 0.14 m/s, backwards
     else:
         assert qd_sw == pytest.approx([0, 0], abs=1e-15)
+
+
+def test_case2_swing_leg_stretches_past_the_stance_end_pose_within_reach():
+    # the foot rests while the hip moves on: relative to the hip the ankle moves back until
+    # its speed turns (12 s (1 - s) = 1, s = 0.092), 6.1 mm behind its start, and the leg
+    # comes within 0.9 mm of its full length; the block refuses endpoints that leave no room
+    r0 = reference(0.0, 2)
+    s_turn = 0.5 - math.sqrt(0.25 - 1 / 12)
+    assert reference(s_turn, 2)["vs"][0] == pytest.approx(0.0, abs=1e-15)
+    back = r0["ps"][0] - reference(s_turn, 2)["ps"][0]
+    assert back == pytest.approx(0.0061, abs=1e-4)
+    far = max(np.hypot(*reference(t, 2)["ps"]) for t in np.linspace(0, 1, 2001))
+    assert 0.4 - 0.001 < far < 0.4 - 0.0008
+    Trajectory(case=2).setup()
+    with pytest.raises(BlockError, match="leaves the leg's reach"):
+        Trajectory(case=2, knee=0.12).setup()
 
 
 def test_case1_swing_ankle_is_the_hip_doubled_bit_for_bit():

@@ -38,6 +38,9 @@ and ps_x = x - x0 - x1, vs_x = xd, as_x = xdd (computed so). In Case2 the hip mo
 constant speed v = (x1 - x0)/T while the foot leaves the ground at rest: relative to the hip
 the ankle starts moving back at -v (vs(0) = -v(0), the stance leg's end state: the walking
 cycle continues without a jump), swings forward and arrives at -v again, at rest on the ground.
+Before it turns (t = 0.092 T) it moves 6.1 mm further back, the leg stretching as the stance
+leg would past its end pose, to within 0.9 mm of l1 + l2 with the 10 deg knee (the block's
+setup refuses endpoints whose swing path leaves the leg's reach: below 9.4 deg of knee).
 (Doubling the hip's x at every instant instead would start and land the Case2 foot sliding at
 2v = 0.28 m/s over the ground and hold the swing leg against gravity without the forward
 acceleration a foot leaving the ground has: its hip motor then started at twice the current it
@@ -56,7 +59,7 @@ import math
 
 import numpy as np
 
-from ..base import Block, Param, Port, nonnegative, positive
+from ..base import Block, BlockError, Param, Port, nonnegative, positive
 from ..kernel import Kernel, KernelBlock
 from .kinematics import (DEFAULT_LINKS, L1, L2, Links, chain_geometry,
                          default_branch, ik_core, link_params)
@@ -134,6 +137,19 @@ def swing_core(case, T, lift, x0, x1, t, hip):
         xad = d2 * 6.0 * s * (1.0 - s) / T
         xadd = d2 * (6.0 - 12.0 * s) / (T * T)
     return xa - x, za - z, xad - xd, zad - zd, xadd - xdd, zadd - zdd
+
+
+def swing_reach(case, T, lift, x0, z0, x1, z1, L2, n=2000):
+    """The largest hip-to-ankle distance |ps| along the swing path, sampled at n + 1 instants
+    of [0, T]. In Case2 the foot rests on the ground while the hip moves on, so the swing leg
+    first stretches past the stance end pose: 6.1 mm further back at t = 0.092 T (where its
+    speed relative to the hip turns), within 0.9 mm of l1 + l2 for the thesis' 10 deg knee."""
+    far = 0.0
+    for k in range(n + 1):
+        t = T * k / n
+        sw = swing_core(case, T, lift, x0, x1, t, hip_core(case, T, x0, z0, x1, z1, L2, t))
+        far = max(far, math.hypot(sw[0], sw[1]))
+    return far
 
 
 def reference(t, case=1, T=1.0, theta3_start=THETA3_START, theta3_end=THETA3_END, knee=KNEE,
@@ -234,6 +250,15 @@ class Trajectory(KernelBlock, Block):
             self.theta3_start, self.theta3_end, self.knee, self.l1, self.l2)
         self._L2 = (self.l1 * self.l1 + self.l2 * self.l2
                     + 2.0 * self.l1 * self.l2 * math.cos(self.knee))
+        reach = swing_reach(self.case, self.T, self.lift, self._x0, self._z0, self._x1,
+                            self._z1, self._L2)
+        if reach > self.l1 + self.l2:
+            raise BlockError(
+                f"the swing ankle's path leaves the leg's reach: |ps| up to {reach:.5g} m > "
+                f"l1 + l2 = {self.l1 + self.l2:.5g} m; more knee at the endpoints brings it "
+                "back (in Case2 the foot rests on the ground while the hip moves on, so the "
+                "swing leg first stretches past the stance end pose: with the thesis' links "
+                "the knee needs at least 9.4 deg)", "knee")
 
     def pack(self):
         """p = (case, T, x0, z0, x1, z1, L^2, lift) (``TR_CASE`` ... ``TR_LIFT``); no
@@ -244,5 +269,5 @@ class Trajectory(KernelBlock, Block):
     KERNEL = Kernel(outputs=trajectory_outputs)
 
 
-__all__ = ["hip_endpoints", "hip_core", "swing_core", "reference", "reference_joints",
+__all__ = ["hip_endpoints", "hip_core", "swing_core", "swing_reach", "reference", "reference_joints",
            "initial_state", "Trajectory", "DEG", "THETA3_START", "THETA3_END", "KNEE", "LIFT"]
