@@ -129,12 +129,20 @@ def test_case2_swing_leg_stretches_past_the_stance_end_pose_within_reach():
 
 def test_case1_swing_ankle_is_the_hip_doubled_bit_for_bit():
     # in Case1 the hip's x is itself a rest-to-rest cubic: the ankle's world x is the hip's
-    # doubled at every instant, and the block computes it so (x - x0 - x1, unchanged)
+    # doubled at every instant, and the block computes it so (x - x0 - x1), whichever
+    # ``swing``; in Case2 swing: hip doubles the hip's x too, and its foot slides at 2 v
     x0, x1 = reference(0.0, 1)["p"][0], reference(1.0, 1)["p"][0]
     for t in np.linspace(0, 1, 17):
-        r = reference(t, 1)
+        r, h = reference(t, 1), reference(t, 1, swing="hip")
         assert r["ps"][0] == r["p"][0] - x0 - x1
         assert r["vs"][0] == r["v"][0] and r["as"][0] == r["a"][0]
+        assert all(np.array_equal(r[k], h[k]) for k in KEYS)
+        h2 = reference(t, 2, swing="hip")
+        assert _world(h2)[0] - _world(reference(0.0, 2))[0] == pytest.approx(
+            2 * (h2["p"][0] - x0), abs=1e-15)
+        assert _world_v(h2)[0] == pytest.approx(2 * h2["v"][0], abs=1e-15)
+    with pytest.raises(ValueError, match="swing"):
+        reference(0.0, 2, swing="other")
 
 
 @pytest.mark.parametrize("case", (1, 2))

@@ -3,7 +3,10 @@
 Case2 walks at constant speed, so its plants start moving (Sec. 4.2); its motors start on the
 reference at the reference's rate with the current that holds the first load. The block test
 checks that this state is a steady motion of the exact motor model under a ramp reference and
-a constant load; the diagram tests check that no motor starts with a current spike."""
+a constant load; the diagram tests check that no motor starts with a current spike, that the
+Case2 swing foot leaves the ground at rest (traj.swing: rest), and that with a foot doubling
+the hip's x instead (swing: hip) the swing hip's larger start current is its demand, not a
+spike."""
 
 import functools
 
@@ -11,7 +14,9 @@ import numpy as np
 import pytest
 
 import legcosim
+from legcosim.blocks.leg import dynamics
 from legcosim.blocks.leg.motor import DCMotor
+from legcosim.blocks.leg.trajectory import reference_joints
 
 DT = 1e-4
 Kt, b = 0.0302, 3.5077e-6
@@ -55,14 +60,14 @@ def test_start_in_motion_at_zero_speed_is_start_reference_bit_for_bit():
 
 
 @functools.lru_cache(maxsize=None)
-def _zero_force(diagram):
-    r = legcosim.run(diagram, set={"force.F": 0, "sim.log_step": 1e-4})
+def _zero_force(diagram, swing="rest"):
+    r = legcosim.run(diagram, set={"force.F": 0, "sim.log_step": 1e-4, "traj.swing": swing})
     assert r.status == "ok"
     return r.traces
 
 
-def _currents(diagram):
-    tr = _zero_force(diagram)
+def _currents(diagram, swing="rest"):
+    tr = _zero_force(diagram, swing)
     t = tr.index.values
     cols = [c for c in tr.columns if c.startswith("m") and c.endswith(".i")]
     early = tr[cols].abs()[t <= 0.01].max()
@@ -91,6 +96,27 @@ def test_case2_swing_foot_leaves_the_ground_at_rest(diagram):
     assert hip_v > 0.13
     assert abs(hip_v + foot_v) < 1e-12
     assert abs(tr["hip.v[1]"].iloc[0] + tr["foot_sw.v[1]"].iloc[0]) < 1e-12
+
+
+def test_a_foot_doubling_the_hip_starts_the_swing_hip_on_the_legs_weight_not_a_spike():
+    # swing: hip (the ankle's x twice the hip's at every instant) moves the Case2 swing leg at
+    # constant speed from t = 0 instead of accelerating it forward from rest: the hip motor
+    # holds the leg hanging 5 deg behind the hip, 90 % of the torque its inverse dynamics
+    # demands, and carries that torque from the first sample (within 0.5 %) and follows it
+    # (within 0.025 A, 1.5 % of the start), no more: 1.8x the largest current over 0.1-0.3 s
+    # is the demand's own fall as the leg swings under the hip
+    tr, early, late = _currents("case2_conventional", "hip")
+    assert early.max() > 1.5 * late.max()
+    assert early.idxmax() == "m_sw_hip.i"
+    q, qd, qdd = reference_joints(0.0, 2, "swing", swing="hip")
+    tau = dynamics.inverse_dynamics("swing", q, qd, qdd)[0]
+    assert abs(dynamics.gravity("swing", q)[0]) > 0.9 * abs(tau)
+    t = tr.index.values
+    i_demand = (tr["id_sw.tau[0]"] / (Kt * 34.2)).abs()
+    i = tr["m_sw_hip.i"].abs()
+    for w in ((t > 0) & (t <= 0.01), (t >= 0.1) & (t <= 0.3)):
+        assert np.max(np.abs(i[w] - i_demand[w])) < 0.025
+    assert abs(i.iloc[1] - abs(tau) / (Kt * 34.2)) < 0.005 * abs(tau) / (Kt * 34.2)
 
 
 def test_tracking_after_0p1s_conventional_better_than_muscle_in_both_cases():

@@ -41,10 +41,11 @@ cycle continues without a jump), swings forward and arrives at -v again, at rest
 Before it turns (t = 0.092 T) it moves 6.1 mm further back, the leg stretching as the stance
 leg would past its end pose, to within 0.9 mm of l1 + l2 with the 10 deg knee (the block's
 setup refuses endpoints whose swing path leaves the leg's reach: below 9.4 deg of knee).
-(Doubling the hip's x at every instant instead would start and land the Case2 foot sliding at
-2v = 0.28 m/s over the ground and hold the swing leg against gravity without the forward
-acceleration a foot leaving the ground has: its hip motor then started at twice the current it
-needs at 0.1-0.3 s; tests/test_start_in_motion.py.)
+``swing: hip`` doubles the hip's x at every instant instead, x_a = x_a0 + 2 (x - x0) (the same
+in Case1): it starts and lands the Case2 foot sliding at 2v = 0.28 m/s over the ground and
+holds the swing leg against gravity without the forward acceleration a foot leaving the
+ground has, so its hip motor starts at twice the current it needs at 0.1-0.3 s
+(tests/test_start_in_motion.py).
 
 ps(0) = (-x1, -z0) is the stance leg's end pose seen from the hip and ps(T) = (-x0, -z1) its
 start pose: the swing ankle lifts ``lift`` = 1 cm and touches down at t = T.
@@ -111,10 +112,11 @@ def hip_core(case, T, x0, z0, x1, z1, L2, t):
     return x, z, 0.0, 0.0, 0.0, 0.0
 
 
-def swing_core(case, T, lift, x0, x1, t, hip):
+def swing_core(case, rest, T, lift, x0, x1, t, hip):
     """Swing ankle relative to the hip on floats: (psx, psz, vsx, vsz, asx, asz). World x:
-    the rest-to-rest cubic x0 - x1 + 2 (x1 - x0)(3 s^2 - 2 s^3), which in Case1 is
-    x0 - x1 + 2 (x - x0) of the hip's own cubic (written so); world z: lift sin^2(pi s)."""
+    with ``rest`` (swing: rest) the rest-to-rest cubic x0 - x1 + 2 (x1 - x0)(3 s^2 - 2 s^3),
+    which in Case1 is x0 - x1 + 2 (x - x0) of the hip's own cubic (written so); without
+    (swing: hip) x0 - x1 + 2 (x - x0) in both cases. World z: lift sin^2(pi s)."""
     x, z, xd, zd, xdd, zdd = hip
     if 0.0 <= t <= T:
         w = math.pi / T
@@ -124,7 +126,7 @@ def swing_core(case, T, lift, x0, x1, t, hip):
         zadd = 2.0 * lift * w * w * math.cos(2.0 * w * t)
     else:
         za = zad = zadd = 0.0
-    if case == 1:  # x_a - x = x - x0 - x1: the hip's rest-to-rest cubic, doubled
+    if case == 1 or rest == 0.0:  # x_a - x = x - x0 - x1: the hip's x doubled
         return x - x0 - x1, za - z, xd, zad - zd, xdd, zadd - zdd
     d2 = 2.0 * (x1 - x0)
     if t < 0.0:
@@ -139,7 +141,7 @@ def swing_core(case, T, lift, x0, x1, t, hip):
     return xa - x, za - z, xad - xd, zad - zd, xadd - xdd, zadd - zdd
 
 
-def swing_reach(case, T, lift, x0, z0, x1, z1, L2, n=2000):
+def swing_reach(case, rest, T, lift, x0, z0, x1, z1, L2, n=2000):
     """The largest hip-to-ankle distance |ps| along the swing path, sampled at n + 1 instants
     of [0, T]. In Case2 the foot rests on the ground while the hip moves on, so the swing leg
     first stretches past the stance end pose: 6.1 mm further back at t = 0.092 T (where its
@@ -147,19 +149,27 @@ def swing_reach(case, T, lift, x0, z0, x1, z1, L2, n=2000):
     far = 0.0
     for k in range(n + 1):
         t = T * k / n
-        sw = swing_core(case, T, lift, x0, x1, t, hip_core(case, T, x0, z0, x1, z1, L2, t))
+        sw = swing_core(case, rest, T, lift, x0, x1, t,
+                        hip_core(case, T, x0, z0, x1, z1, L2, t))
         far = max(far, math.hypot(sw[0], sw[1]))
     return far
 
 
+def _swing_flag(swing):
+    if swing not in ("rest", "hip"):
+        raise ValueError(f"swing must be 'rest' or 'hip', got {swing!r}")
+    return 1.0 if swing == "rest" else 0.0
+
+
 def reference(t, case=1, T=1.0, theta3_start=THETA3_START, theta3_end=THETA3_END, knee=KNEE,
-              lift=LIFT, l1=L1, l2=L2):
+              lift=LIFT, l1=L1, l2=L2, swing="rest"):
     """All reference signals at time t as a dict of width-2 arrays:
-    p, v, a (stance hip relative to the ankle), ps, vs, as (swing ankle relative to the hip)."""
+    p, v, a (stance hip relative to the ankle), ps, vs, as (swing ankle relative to the hip).
+    ``swing``: "rest" or "hip", as the block's parameter."""
     x0, z0, x1, z1 = hip_endpoints(theta3_start, theta3_end, knee, l1, l2)
     L2 = l1 * l1 + l2 * l2 + 2.0 * l1 * l2 * math.cos(knee)
     h = hip_core(case, T, x0, z0, x1, z1, L2, float(t))
-    sw = swing_core(case, T, lift, x0, x1, float(t), h)
+    sw = swing_core(case, _swing_flag(swing), T, lift, x0, x1, float(t), h)
     return {"p": np.array(h[0:2]), "v": np.array(h[2:4]), "a": np.array(h[4:6]),
             "ps": np.array(sw[0:2]), "vs": np.array(sw[2:4]), "as": np.array(sw[4:6])}
 
@@ -184,22 +194,23 @@ def initial_state(case, leg, branch=None, links: Links = DEFAULT_LINKS, **traj):
     return q, qd
 
 
-TR_CASE, TR_T, TR_X0, TR_Z0, TR_X1, TR_Z1, TR_L2, TR_LIFT = range(8)  # Trajectory's p
+TR_CASE, TR_T, TR_X0, TR_Z0, TR_X1, TR_Z1, TR_L2, TR_LIFT, TR_REST = range(9)  # its p
 
 
 def trajectory_outputs(p, s, u, y, t):
     """Trajectory: y = (p, v, a, ps, vs, as_, x, z) at time t; p = (case, T, x0, z0, x1, z1,
-    L^2, lift). The stance hip by :func:`hip_core` (Case1: the cubic of Eq. 3.4 with
+    L^2, lift, rest). The stance hip by :func:`hip_core` (Case1: the cubic of Eq. 3.4 with
     z = sqrt(L^2 - x^2), Eq. 3.5-3.6; Case2: constant velocity), the swing ankle relative to
-    the hip by :func:`swing_core` (the world ankle x_a = x0 - x1 + 2 (x1 - x0)(3 s^2 - 2 s^3),
-    z_a = lift sin^2(pi t/T), less the hip), x = p[0], z = p[1] (the module docstring)."""
+    the hip by :func:`swing_core` (swing: rest, the world ankle
+    x_a = x0 - x1 + 2 (x1 - x0)(3 s^2 - 2 s^3); swing: hip, x_a = x0 - x1 + 2 (x - x0);
+    z_a = lift sin^2(pi t/T); less the hip), x = p[0], z = p[1] (the module docstring)."""
     T = p[TR_T]
     x0 = p[TR_X0]
     x1 = p[TR_X1]
     h = hip_core(p[TR_CASE], T, x0, p[TR_Z0], x1, p[TR_Z1], p[TR_L2], t)
     y[0], y[1], y[2], y[3], y[4], y[5] = h
-    y[6], y[7], y[8], y[9], y[10], y[11] = swing_core(p[TR_CASE], T, p[TR_LIFT], x0, x1,
-                                                      t, h)
+    y[6], y[7], y[8], y[9], y[10], y[11] = swing_core(p[TR_CASE], p[TR_REST], T, p[TR_LIFT],
+                                                      x0, x1, t, h)
     y[12] = y[0]
     y[13] = y[1]
 
@@ -219,7 +230,8 @@ class Trajectory(KernelBlock, Block):
     touches down at rest (Sec. 4.2), its world x the rest-to-rest cubic of Eq. 3.4 over twice
     the hip's distance (Sec. 3.2.1), its height lift sin^2(pi t/T); relative to the hip it
     starts in the stance end pose and touches down in the stance start pose at t = T (in Case2
-    moving at minus the hip's velocity at both ends, as the stance leg does). Positions are held
+    moving at minus the hip's velocity at both ends, as the stance leg does); ``swing: hip``
+    doubles the hip's x at every instant instead. Positions are held
     after T. Outputs p, v, a (stance hip relative to the ankle), ps, vs, as_ (swing ankle
     relative to the hip) and the hip's x, z as scalars; derivatives are analytic.
     """
@@ -243,6 +255,11 @@ class Trajectory(KernelBlock, Block):
               Param("knee", KNEE, "rad", "knee angle theta2 at the endpoints; fixed in Case1 "
                     "(10 deg, Table 4.1)"),
               Param("lift", LIFT, "m", "swing ankle lift height", check=nonnegative),
+              Param("swing", "rest", "", "the swing ankle's world x: 'rest', the rest-to-rest "
+                    "cubic of Eq. 3.4 over twice the hip's distance (the foot lifts off and "
+                    "touches down at rest, Sec. 4.2); 'hip', twice the hip's x at every "
+                    "instant (the same in Case1; in Case2 the foot leaves and lands sliding "
+                    "at twice the hip's speed)", kind="str", choices=("rest", "hip")),
               ) + link_params()
 
     def setup(self):
@@ -250,8 +267,8 @@ class Trajectory(KernelBlock, Block):
             self.theta3_start, self.theta3_end, self.knee, self.l1, self.l2)
         self._L2 = (self.l1 * self.l1 + self.l2 * self.l2
                     + 2.0 * self.l1 * self.l2 * math.cos(self.knee))
-        reach = swing_reach(self.case, self.T, self.lift, self._x0, self._z0, self._x1,
-                            self._z1, self._L2)
+        reach = swing_reach(self.case, _swing_flag(self.swing), self.T, self.lift, self._x0,
+                            self._z0, self._x1, self._z1, self._L2)
         if reach > self.l1 + self.l2:
             raise BlockError(
                 f"the swing ankle's path leaves the leg's reach: |ps| up to {reach:.5g} m > "
@@ -261,10 +278,10 @@ class Trajectory(KernelBlock, Block):
                 "the knee needs at least 9.4 deg)", "knee")
 
     def pack(self):
-        """p = (case, T, x0, z0, x1, z1, L^2, lift) (``TR_CASE`` ... ``TR_LIFT``); no
+        """p = (case, T, x0, z0, x1, z1, L^2, lift, rest) (``TR_CASE`` ... ``TR_REST``); no
         state."""
         return [float(self.case), self.T, self._x0, self._z0, self._x1, self._z1, self._L2,
-                self.lift], []
+                self.lift, _swing_flag(self.swing)], []
 
     KERNEL = Kernel(outputs=trajectory_outputs)
 

@@ -31,6 +31,11 @@ params:
                                # it is kept as printed: 10 deg exactly differs by 3.3e-5 rad,
                                # 7 um at the hip (l1 x 3.3e-5), far below anything measured
     lift: 0.01                 # swing ankle lift (Sec. 4.2: "moves up to 1 cm")
+    swing: rest                # the swing foot "lifts the ground" and touches it "at the end
+                               # of its motion" (Sec. 4.2): at rest at both ends, its world x
+                               # the rest-to-rest cubic (Eq. 3.4) over twice the hip's distance
+                               # (Sec. 3.2.1). 'hip' doubles the hip's x at every instant: the
+                               # same in Case1, in Case2 a foot sliding at 2 x 0.14 m/s
 
   force:                       # Sec. 3.3 / 4.3: vertical (downward) force at the hip
     F: 0.0                     # magnitude [N]; the experiments set it with --set force.F=...
