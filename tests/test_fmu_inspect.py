@@ -13,7 +13,8 @@ import json
 import fmpy
 import pytest
 
-from legcosim.runner import cli, fmubuild
+from legcosim.runner.cli import commands as cli
+from legcosim.runner.fmu.make import build as fmubuild
 from legcosim.runner.fmu.inspect import inspect_fmu
 
 
@@ -54,7 +55,7 @@ def test_inspect_fields_equal_fmpys(fmus, name):
     if name.startswith("leg_plant"):  # what the sources say (so the comparison is not vacuous)
         assert info["fmi_types"] == ["Model Exchange", "Co-Simulation"]
         assert info["continuous_states"] == 4 and info["event_indicators"] == 0
-        assert info["generation_tool"] == "legcosim runner.fmubuild"
+        assert info["generation_tool"] == "legcosim build-fmus"
         assert info["default_experiment"]["step"] is not None
         assert "c-code" in info["platforms"]
     else:

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from legcosim.blocks.kernel import inline
-from legcosim.runner import jit
+from legcosim.runner.engine import jit
 
 
 @inline

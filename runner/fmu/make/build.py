@@ -124,7 +124,7 @@ def model_description(table: dict, fmi_version: int, token: str,
             + _attr("modelName", table["modelName"])
             + _attr("guid" if v2 else "instantiationToken", token)
             + (_attr("description", table["description"]) if table["description"] else "")
-            + _attr("generationTool", "legcosim runner.fmu.make.build")
+            + _attr("generationTool", "legcosim build-fmus")
             + _attr("variableNamingConvention", "flat"))
     if v2:
         head += _attr("numberOfEventIndicators", 0)
