@@ -72,7 +72,8 @@ def _timeout(text: str) -> float:
     return v
 
 
-def build_parser(cmds, version: str) -> argparse.ArgumentParser:
+def _main_parser(version: str) -> Parser:
+    """The top-level ``legcosim`` parser: description, examples, exit status, ``--version``."""
     p = Parser(prog="legcosim", formatter_class=Formatter,
                description="Block-diagram co-simulation of a biped leg (Python blocks and "
                "FMI 2.0/3.0 FMUs on a fixed-step master).",
@@ -85,6 +86,11 @@ def build_parser(cmds, version: str) -> argparse.ArgumentParser:
                + "\nexit status: 0 ok, 1 run failed or runs differ, 2 invalid input, 130 "
                "interrupted.\n`legcosim COMMAND --help` describes one command.\n")
     p.add_argument("--version", action="version", version=f"legcosim {version}")
+    return p
+
+
+def _subparsers(p: argparse.ArgumentParser):
+    """The ``COMMAND`` sub-parsers of ``p``; ``add_parser`` defaults formatter, description."""
     sub = p.add_subparsers(dest="cmd", metavar="COMMAND", parser_class=Parser)
     _add = sub.add_parser
 
@@ -94,7 +100,11 @@ def build_parser(cmds, version: str) -> argparse.ArgumentParser:
         return _add(name, **kw)
 
     sub.add_parser = add_parser
+    return sub
 
+
+def _add_run(sub, cmds) -> None:
+    """Add ``run``: run a diagram and store its traces."""
     r = sub.add_parser("run", help="run a diagram and store its traces", epilog=examples(
         "legcosim run case1_muscle --out runs/c1m",
         "legcosim run case1_muscle --set force.F=60 --t-end 0.5 --out runs/f60",
@@ -133,6 +143,9 @@ def build_parser(cmds, version: str) -> argparse.ArgumentParser:
                    "python, down to the kernel function's line)")
     r.set_defaults(fn=cmds._cmd_run)
 
+
+def _add_validate(sub, cmds) -> None:
+    """Add ``validate``: check a diagram without running it."""
     v = sub.add_parser("validate", help="check a diagram without running it",
                        epilog=examples("legcosim validate my.yaml",
                                        "legcosim validate case1_muscle --schedule"))
@@ -143,6 +156,9 @@ def build_parser(cmds, version: str) -> argparse.ArgumentParser:
                    help="print the execution order and each block's rate")
     v.set_defaults(fn=cmds._cmd_validate)
 
+
+def _add_show(sub, cmds) -> None:
+    """Add ``show``: the merged diagram as text."""
     sh = sub.add_parser("show", help="the merged diagram as text: blocks (type, sample time, "
                         "file:line), connections, execution order",
                         epilog=examples("legcosim show case1_muscle"))
@@ -150,6 +166,9 @@ def build_parser(cmds, version: str) -> argparse.ArgumentParser:
     sh.add_argument("--set", action="append", metavar="BLOCK.PARAM=VALUE", help=SET)
     sh.set_defaults(fn=cmds._cmd_show)
 
+
+def _add_draw(sub, cmds) -> None:
+    """Add ``draw``: a picture of the diagram."""
     dr = sub.add_parser("draw", help="a picture of the diagram: blocks with their ports, "
                         "connections, one band per file",
                         epilog=examples("legcosim draw case1_muscle -o case1_muscle.png",
@@ -164,6 +183,9 @@ def build_parser(cmds, version: str) -> argparse.ArgumentParser:
     dr.add_argument("--set", action="append", metavar="BLOCK.PARAM=VALUE", help=SET)
     dr.set_defaults(fn=cmds._cmd_draw)
 
+
+def _add_diagrams(sub, cmds) -> None:
+    """Add ``diagrams``: list the shipped diagrams, or copy them."""
     dg = sub.add_parser("diagrams", help="list the shipped diagrams, or copy them to a folder",
                         epilog=examples("legcosim diagrams", "legcosim diagrams --copy mine/"))
     dg.add_argument("--copy", metavar="DIR", help="copy every shipped diagram, part and "
@@ -171,12 +193,18 @@ def build_parser(cmds, version: str) -> argparse.ArgumentParser:
     dg.add_argument("--force", action="store_true", help="overwrite files already in DIR")
     dg.set_defaults(fn=cmds._cmd_diagrams)
 
+
+def _add_blocks(sub, cmds) -> None:
+    """Add ``blocks``: list block types, or describe one."""
     b = sub.add_parser("blocks", help="list block types, or describe one",
                        epilog=examples("legcosim blocks", "legcosim blocks dc_motor"))
     b.add_argument("type", nargs="?", help="a block type: its inputs, outputs and parameters "
                    "with units and defaults, then its equations")
     b.set_defaults(fn=cmds._cmd_blocks)
 
+
+def _add_compare(sub, cmds) -> None:
+    """Add ``compare``: compare two runs signal by signal."""
     c = sub.add_parser("compare", help="compare two runs signal by signal: by default a "
                        "summary of at most 15 lines (each run's status, the first time the "
                        "runs part, the signals that differ most)", epilog=examples(
@@ -210,6 +238,9 @@ def build_parser(cmds, version: str) -> argparse.ArgumentParser:
     c.add_argument("--incomplete", action="store_true", help=INCOMPLETE)
     c.set_defaults(fn=cmds._cmd_compare)
 
+
+def _add_plot(sub, cmds) -> None:
+    """Add ``plot``: plot signals, or expressions over them, of runs."""
     pl = sub.add_parser("plot", help="plot signals, or expressions over them, of one or more "
                         "runs", epilog=examples(
                             "legcosim plot runs/c1m --signals ref.x,hip.x ref.z,hip.z -o hip.png",
@@ -240,6 +271,9 @@ def build_parser(cmds, version: str) -> argparse.ArgumentParser:
     pl.add_argument("--incomplete", action="store_true", help=INCOMPLETE)
     pl.set_defaults(fn=cmds._cmd_plot)
 
+
+def _add_export(sub, cmds) -> None:
+    """Add ``export``: write a run's traces in another format."""
     ex = sub.add_parser("export", help="write a run's traces in another format",
                         epilog=examples("legcosim export runs/c1m --csv",
                                         "legcosim export runs/c1m --csv -o c1m.csv"))
@@ -253,6 +287,9 @@ def build_parser(cmds, version: str) -> argparse.ArgumentParser:
                     "not finish writing (its rows up to the last flush; needs -o)")
     ex.set_defaults(fn=cmds._cmd_export)
 
+
+def _add_threshold(sub, cmds) -> None:
+    """Add ``threshold``: the largest parameter value for which a run passes."""
     th = sub.add_parser("threshold", help="largest parameter value for which a run passes",
                         epilog=examples("legcosim threshold case1_conventional --param force.F "
                                         "--lo 0 --hi 200 --tol 0.1"))
@@ -271,6 +308,9 @@ def build_parser(cmds, version: str) -> argparse.ArgumentParser:
     _runs_engine(th)
     th.set_defaults(fn=cmds._cmd_threshold)
 
+
+def _add_sweep(sub, cmds) -> None:
+    """Add ``sweep``: run diagrams over a grid or list of parameter sets."""
     sw = sub.add_parser("sweep", help="run diagrams over a grid or list of parameter sets",
                         epilog="a sweep file (YAML):\n"
                         "  diagrams: [case1_conventional, case1_muscle]  # files, or names "
@@ -292,12 +332,18 @@ def build_parser(cmds, version: str) -> argparse.ArgumentParser:
     sw.add_argument("--force", action="store_true", help="replace the results already in --out")
     sw.set_defaults(fn=cmds._cmd_sweep)
 
+
+def _add_reference(sub, cmds) -> None:
+    """Add ``reference``: the diagram reference (Markdown)."""
     rf = sub.add_parser("reference", help="the diagram reference: every key of a diagram "
                         "file and every block type's ports and parameters (Markdown)",
                         epilog=examples("legcosim reference -o REFERENCE.md"))
     rf.add_argument("-o", "--output", metavar="FILE", help="write it to FILE (default: print)")
     rf.set_defaults(fn=cmds._cmd_reference)
 
+
+def _add_build_fmus(sub, cmds) -> None:
+    """Add ``build-fmus``: compile the C FMUs for this platform."""
     bf = sub.add_parser("build-fmus", help="compile the C FMUs (DC motor variants, leg plant; "
                         "FMI 2.0 and 3.0) for this platform")
     bf.add_argument("--out", default=None, metavar="DIR", help="output folder (default: "
@@ -306,10 +352,33 @@ def build_parser(cmds, version: str) -> argparse.ArgumentParser:
                     "~/.cache/legcosim/fmus, where the shipped diagrams find them)")
     bf.set_defaults(fn=cmds._cmd_build_fmus)
 
+
+def _add_plugins(sub) -> None:
+    """Add the commands of other packages (entry-point group ``legcosim.commands``)."""
     # commands contributed by other packages (entry point group "legcosim.commands"): each
     # entry point is a function register(subparsers) that adds its parser and sets `fn`
     from importlib.metadata import entry_points
 
     for ep in sorted(entry_points(group="legcosim.commands"), key=lambda e: e.name):
         ep.load()(sub)
+
+
+def build_parser(cmds, version: str) -> argparse.ArgumentParser:
+    """The ``legcosim`` parser: each command's sub-parser (``fn``: ``cmds._cmd_*``) in order."""
+    p = _main_parser(version)
+    sub = _subparsers(p)
+    _add_run(sub, cmds)
+    _add_validate(sub, cmds)
+    _add_show(sub, cmds)
+    _add_draw(sub, cmds)
+    _add_diagrams(sub, cmds)
+    _add_blocks(sub, cmds)
+    _add_compare(sub, cmds)
+    _add_plot(sub, cmds)
+    _add_export(sub, cmds)
+    _add_threshold(sub, cmds)
+    _add_sweep(sub, cmds)
+    _add_reference(sub, cmds)
+    _add_build_fmus(sub, cmds)
+    _add_plugins(sub)
     return p
