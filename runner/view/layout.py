@@ -168,12 +168,33 @@ def _gap(a: _Item, b: _Item) -> float:
 
 
 def geometry(loaded) -> Geometry:
+    """The layout of diagram ``loaded``: boxes in columns and bands, and orthogonal wires."""
     sysm = loaded.system
     col, back = columns(loaded)
     grp = groups(loaded)
     gnames = list(dict.fromkeys(grp[n] for n in sysm.blocks))
     ncol = max(col.values()) + 1
-    # boxes: sizes from their text
+    size = _box_sizes(sysm)
+    cells, items, paths = _stacks(sysm, col, back, grp, size)
+    bands = _bands(cells, gnames, ncol)
+    # columns' widths, then channels' tracks
+    colw = [max([40.0] + [size[n][0] for n in sysm.blocks if col[n] == k]) for k in range(ncol)]
+    legs, runs = _legs(sysm, col, back, items, paths)
+    track, chw = _tracks(runs)
+    x = chw.get(-1, 2 * CH_MARGIN)
+    colx = []
+    for k in range(ncol):
+        colx.append(x)
+        x += colw[k] + chw.get(k, 2 * CH_MARGIN)
+    width = x
+    boxes = _boxes(sysm, size, items, colx, col, grp)
+    wires = _wires(sysm, boxes, legs, track, colx, colw, back, grp)
+    height = max(hi for _, hi in bands.values()) if bands else 0.0
+    return Geometry(boxes, wires, bands, width, height, col)
+
+
+def _box_sizes(sysm) -> dict[str, tuple]:
+    """Each box's size from its text: block -> (width, height, input labels, output labels)."""
     size = {}
     for n, blk in sysm.blocks.items():
         ins = [_label(p.name, w) for p, w in zip(blk.in_ports, blk.in_widths)]
@@ -184,7 +205,11 @@ def geometry(loaded) -> Geometry:
                 max([0] + [_textw(x, FONT) for x in outs]) + 22, 56)
         h = HEAD + ROW * max(len(ins), len(outs), 1) + 2
         size[n] = (w, h, ins, outs)
-    # items: blocks and lanes, per (band, column)
+    return size
+
+
+def _stacks(sysm, col: dict, back: set, grp: dict, size: dict):
+    """The items (blocks and lanes) per (band, column), the blocks' items, each wire's path."""
     cells: dict[tuple[str, int], list[_Item]] = {}
     items: dict[str, _Item] = {}
     for n in sysm.blocks:
@@ -205,7 +230,11 @@ def geometry(loaded) -> Geometry:
         for a, b in zip(path, path[1:]):
             a.nbrs.append(b)
             b.nbrs.append(a)
-    # order each stack by barycentre sweeps, then place bands top to bottom
+    return cells, items, paths
+
+
+def _bands(cells: dict, gnames: list, ncol: int) -> dict[str, tuple[float, float]]:
+    """Order each stack by barycentre sweeps, place the bands top to bottom; their spans."""
     for (g, k), stack in cells.items():
         y = 0.0
         for it in stack:
@@ -223,20 +252,23 @@ def geometry(loaded) -> Geometry:
                                              cells.items() if gg == g and st])
             bands[g] = (top, bottom + BAND_PAD / 2)
             top = bottom + BAND_PAD / 2 + BAND_GAP
-    # columns' widths, then channels' tracks
-    colw = [max([40.0] + [size[n][0] for n in sysm.blocks if col[n] == k]) for k in range(ncol)]
-    boxes: dict[str, Box] = {}
+    return bands
 
-    def port_y(n, i) -> float:
-        return items[n].y + HEAD + ROW * i + ROW / 2
 
+def _port_y(items: dict, n: str, i: int) -> float:
+    """The y of port row ``i`` of block ``n``."""
+    return items[n].y + HEAD + ROW * i + ROW / 2
+
+
+def _legs(sysm, col: dict, back: set, items: dict, paths: list):
+    """Each wire's vertical runs [(channel, y_from, y_to)], and each channel's runs."""
     # the vertical runs of each channel (channel k: right of column k; -1: left of column 0)
     runs: dict[int, list[list]] = {}
     legs = []  # per connection: [(channel, y_from, y_to)], in order
     for i, ((s, d), path) in enumerate(zip(sysm.connections, paths)):
         bs, bd = sysm.blocks[s.block], sysm.blocks[d.block]
-        y0 = port_y(s.block, [p.name for p in bs.out_ports].index(s.port))
-        y1 = port_y(d.block, [p.name for p in bd.in_ports].index(d.port))
+        y0 = _port_y(items, s.block, [p.name for p in bs.out_ports].index(s.port))
+        y1 = _port_y(items, d.block, [p.name for p in bd.in_ports].index(d.port))
         ys = [y0] + [it.mid for it in path[1:-1]] + [y1]
         cs = col[s.block]
         chans = [cs + j for j in range(len(ys) - 1)] if i not in back else \
@@ -244,6 +276,11 @@ def geometry(loaded) -> Geometry:
         legs.append(list(zip(chans, ys, ys[1:])))
         for ch, ya, yb in legs[-1]:
             runs.setdefault(ch, []).append([f"{s.block}.{s.port}", ya, yb, i])
+    return legs, runs
+
+
+def _tracks(runs: dict):
+    """Each run's track, (connection, channel) -> x offset in the channel; channels' widths."""
     track: dict[tuple[int, int], float] = {}  # (connection, channel) -> x offset in it
     chw: dict[int, float] = {}
     for ch, rs in runs.items():
@@ -266,19 +303,24 @@ def geometry(loaded) -> Geometry:
             for i in ids:
                 track[(i, ch)] = CH_MARGIN + t * TRACK
         chw[ch] = 2 * CH_MARGIN + max(0, len(ends) - 1) * TRACK
-    x = chw.get(-1, 2 * CH_MARGIN)
-    colx = []
-    for k in range(ncol):
-        colx.append(x)
-        x += colw[k] + chw.get(k, 2 * CH_MARGIN)
-    width = x
+    return track, chw
+
+
+def _boxes(sysm, size: dict, items: dict, colx: list, col: dict, grp: dict) -> dict[str, Box]:
+    """The blocks' boxes, at their column's x and their item's y, with their ports' rows."""
+    boxes: dict[str, Box] = {}
     for n, blk in sysm.blocks.items():
         w, h, ins, outs = size[n]
         it = items[n]
         boxes[n] = Box(n, colx[col[n]], it.y, w, h, grp[n],
-                       [(lab, port_y(n, j)) for j, lab in enumerate(ins)],
-                       [(lab, port_y(n, j)) for j, lab in enumerate(outs)])
+                       [(lab, _port_y(items, n, j)) for j, lab in enumerate(ins)],
+                       [(lab, _port_y(items, n, j)) for j, lab in enumerate(outs)])
+    return boxes
 
+
+def _wires(sysm, boxes: dict, legs: list, track: dict, colx: list, colw: list, back: set,
+           grp: dict) -> list[Wire]:
+    """The wires: each an orthogonal polyline along its legs' tracks and lanes."""
     def chan_x(ch: int) -> float:  # left end of channel ch
         return colx[ch] + colw[ch] if ch >= 0 else 0.0
 
@@ -301,8 +343,7 @@ def geometry(loaded) -> Geometry:
             if p != clean[-1]:
                 clean.append(p)
         wires.append(Wire(str(s), str(d), clean, i in back, grp[s.block]))
-    height = max(hi for _, hi in bands.values()) if bands else 0.0
-    return Geometry(boxes, wires, bands, width, height, col)
+    return wires
 
 
 def _cross(a, b, box: Box, pad: float) -> bool:
