@@ -92,6 +92,16 @@ def block_spec(cls: type[Block], values: dict | None = None, widths: dict | None
     FMU's ``dt`` and ``substeps`` parameters."""
     if cls.type_name == "fmu":
         raise ExportError("an 'fmu' block is an FMU already: use its file")
+    values, specs = _checked_values(cls, values)
+    blk, required = _probe_block(cls, specs, values, dt)
+    ins, outs = _port_widths(cls, blk, widths)
+    variables, fixed = _spec_variables(cls, blk, ins, outs, values, required, sample_period,
+                                       substeps)
+    return _spec(cls, blk, ins, outs, description, fixed, required, variables, dt)
+
+
+def _checked_values(cls: type[Block], values: dict | None) -> tuple[dict, dict]:
+    """Check the parameter names of ``values``; (a copy of ``values``, name -> Param)."""
     values = dict(values or {})
     specs = {p.name: p for p in cls.param_specs()}
     for key in values:
@@ -103,6 +113,11 @@ def block_spec(cls: type[Block], values: dict | None = None, widths: dict | None
                               f"known: {', '.join(specs) or 'none'}")
         if key in ("dt", "substeps"):
             raise ExportError(f"parameter '{key}' clashes with the FMU's own '{key}'")
+    return values, specs
+
+
+def _probe_block(cls: type[Block], specs: dict, values: dict, dt: float):
+    """A block of ``cls``, stand-ins for the required parameters not given; (it, their names)."""
     required = [p.name for p in specs.values() if p.default is REQUIRED and p.name not in values]
     probe = dict(values)
     for name in required:
@@ -117,6 +132,11 @@ def block_spec(cls: type[Block], values: dict | None = None, widths: dict | None
         blk = cls(name="export", dt=dt, **probe)
     except BlockError as e:
         raise ExportError(f"{cls.type_name}: {e}") from None
+    return blk, required
+
+
+def _port_widths(cls: type[Block], blk: Block, widths: dict | None) -> tuple[list, list]:
+    """The widths of the block's inputs and outputs, with the ``widths`` given for inputs."""
     widths = dict(widths or {})
     in_names = [p.name for p in blk.in_ports]
     for k in widths:
@@ -134,6 +154,12 @@ def block_spec(cls: type[Block], values: dict | None = None, widths: dict | None
         if w is None:
             raise ExportError(f"the width of input '{p.name}' is not fixed by the block: give "
                               f"it with --width {p.name}=N")
+    return ins, outs
+
+
+def _spec_variables(cls: type[Block], blk: Block, ins: list, outs: list, values: dict,
+                    required: list, sample_period: float, substeps: int) -> tuple[list, dict]:
+    """The FMU's variables (inputs, outputs, parameters, dt, substeps); the fixed values."""
     variables: list[dict] = []
 
     def add(name, causality, vtype, target, start=None, unit=None, doc=""):
@@ -171,6 +197,12 @@ def block_spec(cls: type[Block], values: dict | None = None, widths: dict | None
     add("substeps", "parameter", "Integer", ["substeps"], int(substeps), None,
         "communication steps per sample period (outputs and update run on the last one; "
         "> 1 for masters that delay every connection by one step)")
+    return variables, fixed
+
+
+def _spec(cls: type[Block], blk: Block, ins: list, outs: list, description: str | None,
+          fixed: dict, required: list, variables: list, dt: float) -> dict:
+    """The SPEC dict from its parts, with its model identifier (a digest of the rest)."""
     from importlib.metadata import PackageNotFoundError, version
     try:
         lv = version("legcosim")
