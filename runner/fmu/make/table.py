@@ -117,6 +117,16 @@ def read_table_file(path: Path, parse):
 def check_table(raw: dict, path, default_name: str) -> dict:
     """Check the variable table ``raw`` (read from ``path``: for messages) and normalise it
     (see :func:`load_table`); ``default_name`` is the model's name when the table has none."""
+    table = _table_head(raw, path, default_name)
+    names, cnames = {"time"}, {"time"}
+    for i, var in enumerate(raw.get("variables", []), start=1):
+        table["variables"].append(_variable(var, i, path, names, cnames))
+    _check_references(table, raw, path)
+    return table
+
+
+def _table_head(raw: dict, path, default_name: str) -> dict:
+    """The checked top-level keys of ``raw``: the table without its variables (yet)."""
     ident = raw.get("modelIdentifier", default_name)
     if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", ident):
         raise FMUBuildError(f"{path}: modelIdentifier {ident!r} is not a C identifier")
@@ -138,131 +148,170 @@ def check_table(raw: dict, path, default_name: str) -> dict:
         if k not in ("startTime", "stopTime", "stepSize", "tolerance"):
             raise FMUBuildError(f"{path}: unknown defaultExperiment key {k!r}")
         _num(v, f"{path}: defaultExperiment.{k}")
-    names, cnames = {"time"}, {"time"}
-    for i, var in enumerate(raw.get("variables", []), start=1):
-        where = f"{path}: variable {i}"
-        unknown = set(var) - _KEYS
-        if unknown:
-            raise FMUBuildError(f"{where}: unknown keys {sorted(unknown)}")
-        name = var.get("name")
-        if not isinstance(name, str) or not name or any(c in name for c in "\r\n\t"):
-            raise FMUBuildError(f"{where}: missing or illegal name {name!r}")
-        if name in names:
-            raise FMUBuildError(f"{where}: duplicate (or reserved) name {name!r}")
-        names.add(name)
-        cname = re.sub(r"\W+", "_", name).strip("_")
-        if not cname or cname[0].isdigit() or cname in cnames:
-            raise FMUBuildError(f"{where}: name {name!r} gives no unique C name ({cname!r})")
-        cnames.add(cname)
-        caus = var.get("causality")
-        if caus not in CAUSALITIES:
-            raise FMUBuildError(f"{where} ({name}): causality must be one of {CAUSALITIES}")
-        if caus == "parameter":
-            variability, initial = "fixed", "exact"
-            if var.get("variability", "fixed") != "fixed":
-                raise FMUBuildError(f"{where} ({name}): only fixed parameters are supported")
-        else:
-            variability = var.get("variability", "continuous")
-            if variability not in ("continuous", "discrete"):
-                raise FMUBuildError(f"{where} ({name}): variability must be continuous or discrete")
-            initial = None if caus == "input" else ("exact" if "start" in var else "calculated")
-        if "initial" in var and var["initial"] != initial:
-            raise FMUBuildError(f"{where} ({name}): initial={var['initial']!r} is not supported "
-                                f"for this causality/start (it is {initial!r})")
-        start = var.get("start")
-        if caus in ("parameter", "input") and start is None:
-            raise FMUBuildError(f"{where} ({name}): a {caus} needs a start value")
-        vtype, items = var.get("type", "Float64"), None
-        if vtype not in TYPES:
-            raise FMUBuildError(f"{where} ({name}): type must be one of {TYPES}")
-        if vtype != "Float64":
-            if caus == "local" or (caus != "parameter" and vtype == "Enumeration"):
-                raise FMUBuildError(f"{where} ({name}): only parameters, inputs and outputs "
-                                    "may be Integer or Boolean (and only parameters "
-                                    "Enumeration)")
-            if caus in ("input", "output"):  # FMI: an Integer or Boolean is never continuous
-                if var.get("variability", "discrete") != "discrete":
-                    raise FMUBuildError(f"{where} ({name}): a {vtype} {caus} is discrete")
-                variability = "discrete"
-            if vtype in ("Boolean", "Enumeration") and ("min" in var or "max" in var):
-                raise FMUBuildError(f"{where} ({name}): a {vtype} has no min/max")
-        if vtype == "Enumeration":
-            items = var.get("items")
-            if isinstance(items, list):  # item k has the value k
-                items = {x: k for k, x in enumerate(items)} if len(set(items)) == len(items) \
-                    and all(isinstance(x, str) for x in items) else None
-            if not isinstance(items, dict) or not items \
-                    or not all(isinstance(x, str) and re.fullmatch(r"[A-Za-z_]\w*", x)
-                               for x in items) \
-                    or not all(type(k) is int for k in items.values()) \
-                    or len(set(items.values())) != len(items):
-                raise FMUBuildError(f"{where} ({name}): an Enumeration needs 'items', a list "
-                                    "of distinct names (or a map of names to distinct integer "
-                                    "values)")
-            if isinstance(start, str):
-                if start not in items:
-                    raise FMUBuildError(f"{where} ({name}): start {start!r} is not an item")
-                start = items[start]
-            var = dict(var, min=min(items.values()), max=max(items.values()))
-        elif "items" in var:
-            raise FMUBuildError(f"{where} ({name}): 'items' is only for an Enumeration")
-        if vtype == "Boolean":
-            if not isinstance(start, bool) and not (start is None and initial == "calculated"):
-                raise FMUBuildError(f"{where} ({name}): a Boolean start is true or false")
-            start = None if start is None else float(start)
-            var = dict(var, min=0, max=1)
-        if start is not None:
-            start = _num(start, f"{where} ({name}): start")
-            if vtype in ("Integer", "Enumeration") and start != int(start):
-                raise FMUBuildError(f"{where} ({name}): start must be an integer")
-        vmin = _num(var["min"], f"{where} ({name}): min") if "min" in var else None
-        vmax = _num(var["max"], f"{where} ({name}): max") if "max" in var else None
-        if start is not None and ((vmin is not None and start < vmin)
-                                  or (vmax is not None and start > vmax)):
-            raise FMUBuildError(f"{where} ({name}): start {start} outside [min, max]")
-        unit = var.get("unit", "")
-        if not isinstance(unit, str):
-            raise FMUBuildError(f"{where} ({name}): unit must be a string")
-        if unit:  # one FMI unit definition with its SI base units, checked by pint
-            try:
-                base_unit(unit)
-            except UnitError as e:
-                raise FMUBuildError(f"{where} ({name}): {e} (FMI: one unit per variable, "
-                                    "with SI base units)") from None
-        deps = var.get("initialDependencies")
-        derivative = var.get("derivative")
-        if derivative is not None and (caus != "local" or not isinstance(derivative, str)):
-            raise FMUBuildError(f"{where} ({name}): derivative (the name of a state) is only "
-                                "allowed on a local")
-        out_deps = var.get("dependencies", [])
-        if "dependencies" in var:
-            if caus != "output":
-                raise FMUBuildError(f"{where} ({name}): dependencies is only allowed on an "
-                                    "output")
-            if out_deps is not None and (
-                    not isinstance(out_deps, list) or len(set(out_deps)) != len(out_deps)
-                    or not all(isinstance(d, str) for d in out_deps)):
-                raise FMUBuildError(f"{where} ({name}): dependencies must be null or a list "
-                                    "of distinct variable names")
-        if deps is not None:
-            if caus not in ("output", "local") or initial != "calculated" or (
-                    caus == "local" and derivative is None):
-                raise FMUBuildError(f"{where} ({name}): initialDependencies is only allowed on "
-                                    "a calculated output or derivative (one without a start "
-                                    "value)")
-            if not isinstance(deps, list) or not all(isinstance(d, str) for d in deps) \
-                    or len(set(deps)) != len(deps):
-                raise FMUBuildError(f"{where} ({name}): initialDependencies must be a list of "
-                                    "distinct variable names")
-            deps = list(deps)
-        table["variables"].append({
-            "name": name, "cname": cname, "vr": i, "causality": caus,
-            "variability": variability, "initial": initial, "start": start,
-            "min": vmin, "max": vmax, "unit": unit, "type": vtype, "items": items,
-            "description": var.get("description", ""), "initialDependencies": deps,
-            "dependencies": list(out_deps) if out_deps is not None else None,
-            "derivative": derivative,
-        })
+    return table
+
+
+def _variable(var: dict, i: int, path, names: set, cnames: set) -> dict:
+    """The checked, normalised variable ``i`` (value reference) of the table at ``path``."""
+    where = f"{path}: variable {i}"
+    name, cname = _variable_names(var, where, names, cnames)
+    at = f"{where} ({name})"
+    caus, variability, initial = _causality(var, at)
+    start = var.get("start")
+    if caus in ("parameter", "input") and start is None:
+        raise FMUBuildError(f"{at}: a {caus} needs a start value")
+    var, vtype, items, start, variability = _value_type(var, at, caus, variability, initial,
+                                                        start)
+    start, vmin, vmax, unit = _range_and_unit(var, at, vtype, start)
+    deps, derivative, out_deps = _dependencies(var, at, caus, initial)
+    return {
+        "name": name, "cname": cname, "vr": i, "causality": caus,
+        "variability": variability, "initial": initial, "start": start,
+        "min": vmin, "max": vmax, "unit": unit, "type": vtype, "items": items,
+        "description": var.get("description", ""), "initialDependencies": deps,
+        "dependencies": list(out_deps) if out_deps is not None else None,
+        "derivative": derivative,
+    }
+
+
+def _variable_names(var: dict, where: str, names: set, cnames: set) -> tuple[str, str]:
+    """Check the variable's keys and name; its name and C name (added to ``names``, ``cnames``)."""
+    unknown = set(var) - _KEYS
+    if unknown:
+        raise FMUBuildError(f"{where}: unknown keys {sorted(unknown)}")
+    name = var.get("name")
+    if not isinstance(name, str) or not name or any(c in name for c in "\r\n\t"):
+        raise FMUBuildError(f"{where}: missing or illegal name {name!r}")
+    if name in names:
+        raise FMUBuildError(f"{where}: duplicate (or reserved) name {name!r}")
+    names.add(name)
+    cname = re.sub(r"\W+", "_", name).strip("_")
+    if not cname or cname[0].isdigit() or cname in cnames:
+        raise FMUBuildError(f"{where}: name {name!r} gives no unique C name ({cname!r})")
+    cnames.add(cname)
+    return name, cname
+
+
+def _causality(var: dict, at: str) -> tuple[str, str, str | None]:
+    """The variable's checked causality, variability and initial."""
+    caus = var.get("causality")
+    if caus not in CAUSALITIES:
+        raise FMUBuildError(f"{at}: causality must be one of {CAUSALITIES}")
+    if caus == "parameter":
+        variability, initial = "fixed", "exact"
+        if var.get("variability", "fixed") != "fixed":
+            raise FMUBuildError(f"{at}: only fixed parameters are supported")
+    else:
+        variability = var.get("variability", "continuous")
+        if variability not in ("continuous", "discrete"):
+            raise FMUBuildError(f"{at}: variability must be continuous or discrete")
+        initial = None if caus == "input" else ("exact" if "start" in var else "calculated")
+    if "initial" in var and var["initial"] != initial:
+        raise FMUBuildError(f"{at}: initial={var['initial']!r} is not supported "
+                            f"for this causality/start (it is {initial!r})")
+    return caus, variability, initial
+
+
+def _value_type(var: dict, at: str, caus: str, variability: str, initial, start):
+    """Check type and items; (var with their min/max, type, items, start, variability)."""
+    vtype, items = var.get("type", "Float64"), None
+    if vtype not in TYPES:
+        raise FMUBuildError(f"{at}: type must be one of {TYPES}")
+    if vtype != "Float64":
+        if caus == "local" or (caus != "parameter" and vtype == "Enumeration"):
+            raise FMUBuildError(f"{at}: only parameters, inputs and outputs "
+                                "may be Integer or Boolean (and only parameters "
+                                "Enumeration)")
+        if caus in ("input", "output"):  # FMI: an Integer or Boolean is never continuous
+            if var.get("variability", "discrete") != "discrete":
+                raise FMUBuildError(f"{at}: a {vtype} {caus} is discrete")
+            variability = "discrete"
+        if vtype in ("Boolean", "Enumeration") and ("min" in var or "max" in var):
+            raise FMUBuildError(f"{at}: a {vtype} has no min/max")
+    if vtype == "Enumeration":
+        items = var.get("items")
+        if isinstance(items, list):  # item k has the value k
+            items = {x: k for k, x in enumerate(items)} if len(set(items)) == len(items) \
+                and all(isinstance(x, str) for x in items) else None
+        if not isinstance(items, dict) or not items \
+                or not all(isinstance(x, str) and re.fullmatch(r"[A-Za-z_]\w*", x)
+                           for x in items) \
+                or not all(type(k) is int for k in items.values()) \
+                or len(set(items.values())) != len(items):
+            raise FMUBuildError(f"{at}: an Enumeration needs 'items', a list "
+                                "of distinct names (or a map of names to distinct integer "
+                                "values)")
+        if isinstance(start, str):
+            if start not in items:
+                raise FMUBuildError(f"{at}: start {start!r} is not an item")
+            start = items[start]
+        var = dict(var, min=min(items.values()), max=max(items.values()))
+    elif "items" in var:
+        raise FMUBuildError(f"{at}: 'items' is only for an Enumeration")
+    if vtype == "Boolean":
+        if not isinstance(start, bool) and not (start is None and initial == "calculated"):
+            raise FMUBuildError(f"{at}: a Boolean start is true or false")
+        start = None if start is None else float(start)
+        var = dict(var, min=0, max=1)
+    return var, vtype, items, start, variability
+
+
+def _range_and_unit(var: dict, at: str, vtype: str, start):
+    """Check the variable's start, min, max and unit; (start, min, max, unit)."""
+    if start is not None:
+        start = _num(start, f"{at}: start")
+        if vtype in ("Integer", "Enumeration") and start != int(start):
+            raise FMUBuildError(f"{at}: start must be an integer")
+    vmin = _num(var["min"], f"{at}: min") if "min" in var else None
+    vmax = _num(var["max"], f"{at}: max") if "max" in var else None
+    if start is not None and ((vmin is not None and start < vmin)
+                              or (vmax is not None and start > vmax)):
+        raise FMUBuildError(f"{at}: start {start} outside [min, max]")
+    unit = var.get("unit", "")
+    if not isinstance(unit, str):
+        raise FMUBuildError(f"{at}: unit must be a string")
+    if unit:  # one FMI unit definition with its SI base units, checked by pint
+        try:
+            base_unit(unit)
+        except UnitError as e:
+            raise FMUBuildError(f"{at}: {e} (FMI: one unit per variable, "
+                                "with SI base units)") from None
+    return start, vmin, vmax, unit
+
+
+def _dependencies(var: dict, at: str, caus: str, initial):
+    """Check derivative and dependencies; (initialDependencies, derivative, dependencies)."""
+    deps = var.get("initialDependencies")
+    derivative = var.get("derivative")
+    if derivative is not None and (caus != "local" or not isinstance(derivative, str)):
+        raise FMUBuildError(f"{at}: derivative (the name of a state) is only "
+                            "allowed on a local")
+    out_deps = var.get("dependencies", [])
+    if "dependencies" in var:
+        if caus != "output":
+            raise FMUBuildError(f"{at}: dependencies is only allowed on an "
+                                "output")
+        if out_deps is not None and (
+                not isinstance(out_deps, list) or len(set(out_deps)) != len(out_deps)
+                or not all(isinstance(d, str) for d in out_deps)):
+            raise FMUBuildError(f"{at}: dependencies must be null or a list "
+                                "of distinct variable names")
+    if deps is not None:
+        if caus not in ("output", "local") or initial != "calculated" or (
+                caus == "local" and derivative is None):
+            raise FMUBuildError(f"{at}: initialDependencies is only allowed on "
+                                "a calculated output or derivative (one without a start "
+                                "value)")
+        if not isinstance(deps, list) or not all(isinstance(d, str) for d in deps) \
+                or len(set(deps)) != len(deps):
+            raise FMUBuildError(f"{at}: initialDependencies must be a list of "
+                                "distinct variable names")
+        deps = list(deps)
+    return deps, derivative, out_deps
+
+
+def _check_references(table: dict, raw: dict, path) -> None:
+    """Check outputs, states (sets ``table["states"]``) and the variables' references to others."""
     if not any(v["causality"] == "output" for v in table["variables"]):
         raise FMUBuildError(f"{path}: the FMU has no outputs")
     by_name = {v["name"]: v for v in table["variables"]}
@@ -285,7 +334,6 @@ def check_table(raw: dict, path, default_name: str) -> dict:
             if d not in by_name or not (by_name[d]["causality"] == "input" or d in states):
                 raise FMUBuildError(f"{path}: variable {v['name']!r}: dependencies entry "
                                     f"{d!r} is not an input or state of the FMU")
-    return table
 
 
 def _states(states, by_name: dict, path, variables: list) -> list[str]:
