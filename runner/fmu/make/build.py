@@ -118,8 +118,21 @@ def model_description(table: dict, fmi_version: int, token: str,
                       source_files: list[str] | None = None) -> str:
     """The ``modelDescription.xml`` text for FMI 2.0 (``fmi_version=2``) or 3.0 (``3``)."""
     v2 = fmi_version == 2
-    ident = table["modelIdentifier"]
-    lines = ['<?xml version="1.0" encoding="UTF-8"?>']
+    lines = ['<?xml version="1.0" encoding="UTF-8"?>', _md_root(table, v2, token)]
+    # (a ModelExchange element goes before CoSimulation: the schemas' order)
+    lines += _md_model_exchange(table, v2, source_files)
+    lines += _md_co_simulation(table, v2, source_files)
+    lines += unit_definitions({v["unit"] for v in table["variables"]} - {""})
+    lines += _md_type_definitions(table, v2)
+    lines += _md_log_categories_and_experiment(table)
+    lines += _md_model_variables(table, v2)
+    lines += _md_model_structure(table, v2)
+    lines.append("</fmiModelDescription>")
+    return "\n".join(lines) + "\n"
+
+
+def _md_root(table: dict, v2: bool, token: str) -> str:
+    """The opening ``<fmiModelDescription ...>`` tag of the model description."""
     head = ("<fmiModelDescription" + _attr("fmiVersion", "2.0" if v2 else "3.0")
             + _attr("modelName", table["modelName"])
             + _attr("guid" if v2 else "instantiationToken", token)
@@ -128,10 +141,14 @@ def model_description(table: dict, fmi_version: int, token: str,
             + _attr("variableNamingConvention", "flat"))
     if v2:
         head += _attr("numberOfEventIndicators", 0)
-    lines.append(head + ">")
+    return head + ">"
+
+
+def _md_co_simulation(table: dict, v2: bool, source_files: list[str] | None) -> list[str]:
+    """The ``<CoSimulation>`` element's lines (FMI 2.0: with the source files, if given)."""
+    lines = []
     st = "FMUstate" if v2 else "FMUState"
-    at_cs = len(lines)  # (a ModelExchange element goes before CoSimulation: the schemas' order)
-    cs = ("  <CoSimulation" + _attr("modelIdentifier", ident)
+    cs = ("  <CoSimulation" + _attr("modelIdentifier", table["modelIdentifier"])
           + _attr("canHandleVariableCommunicationStepSize", "true")
           + _attr(f"canGetAndSet{st}", "true") + _attr(f"canSerialize{st}", "true"))
     if v2:
@@ -148,20 +165,31 @@ def model_description(table: dict, fmi_version: int, token: str,
         cs += (_attr("hasEventMode", "false") + _attr("providesIntermediateUpdate", "false")
                + _attr("canReturnEarlyAfterIntermediateUpdate", "false"))
         lines.append(cs + "/>")
-    if table.get("states"):  # Model Exchange as well (fmus/common/exchange.c)
-        me = ("  <ModelExchange" + _attr("modelIdentifier", ident)
-              + _attr(f"canGetAndSet{st}", "true") + _attr(f"canSerialize{st}", "true")
-              + (_attr("canNotUseMemoryManagementFunctions", "true")
-                 + _attr("completedIntegratorStepNotNeeded", "true") if v2 else
-                 _attr("needsCompletedIntegratorStep", "false")))
-        if v2 and source_files:
-            me_lines = [me + ">", "    <SourceFiles>"]
-            me_lines += [f"      <File{_attr('name', f)}/>" for f in source_files]
-            me_lines += ["    </SourceFiles>", "  </ModelExchange>"]
-        else:
-            me_lines = [me + "/>"]
-        lines[at_cs:at_cs] = me_lines
-    lines += unit_definitions({v["unit"] for v in table["variables"]} - {""})
+    return lines
+
+
+def _md_model_exchange(table: dict, v2: bool, source_files: list[str] | None) -> list[str]:
+    """The ``<ModelExchange>`` element's lines for a table with states, else none."""
+    if not table.get("states"):  # Model Exchange as well (fmus/common/exchange.c)
+        return []
+    st = "FMUstate" if v2 else "FMUState"
+    me = ("  <ModelExchange" + _attr("modelIdentifier", table["modelIdentifier"])
+          + _attr(f"canGetAndSet{st}", "true") + _attr(f"canSerialize{st}", "true")
+          + (_attr("canNotUseMemoryManagementFunctions", "true")
+             + _attr("completedIntegratorStepNotNeeded", "true") if v2 else
+             _attr("needsCompletedIntegratorStep", "false")))
+    if v2 and source_files:
+        me_lines = [me + ">", "    <SourceFiles>"]
+        me_lines += [f"      <File{_attr('name', f)}/>" for f in source_files]
+        me_lines += ["    </SourceFiles>", "  </ModelExchange>"]
+    else:
+        me_lines = [me + "/>"]
+    return me_lines
+
+
+def _md_type_definitions(table: dict, v2: bool) -> list[str]:
+    """The ``<TypeDefinitions>`` lines of the table's Enumerations (none without any)."""
+    lines = []
     enums = [v for v in table["variables"] if v["type"] == "Enumeration"]
     if enums:
         lines.append("  <TypeDefinitions>")
@@ -179,6 +207,12 @@ def model_description(table: dict, fmi_version: int, token: str,
                 lines += items
                 lines.append("    </EnumerationType>")
         lines.append("  </TypeDefinitions>")
+    return lines
+
+
+def _md_log_categories_and_experiment(table: dict) -> list[str]:
+    """The ``<LogCategories>`` lines and the ``<DefaultExperiment>`` (if the table has one)."""
+    lines = []
     lines.append("  <LogCategories>")
     lines.append('    <Category name="logEvents" description="Initialisation and step events"/>')
     lines.append('    <Category name="logStatusError" description="Errors"/>')
@@ -189,6 +223,12 @@ def model_description(table: dict, fmi_version: int, token: str,
                      + "".join(_attr(k, _fmt(de[k])) for k in
                                ("startTime", "stopTime", "tolerance", "stepSize") if k in de)
                      + "/>")
+    return lines
+
+
+def _md_model_variables(table: dict, v2: bool) -> list[str]:
+    """The ``<ModelVariables>`` lines: ``time``, then one element per variable."""
+    lines = []
     lines.append("  <ModelVariables>")
     time_doc = "Simulation time"
     if v2:
@@ -199,38 +239,48 @@ def model_description(table: dict, fmi_version: int, token: str,
         lines.append(f'    <Float64 name="time" valueReference="0" causality="independent"'
                      f' variability="continuous"{_attr("description", time_doc)}/>')
     for var in table["variables"]:
-        common = (_attr("name", var["name"]) + _attr("valueReference", var["vr"])
-                  + (_attr("description", var["description"]) if var["description"] else "")
-                  + _attr("causality", var["causality"])
-                  + _attr("variability", var["variability"])
-                  + (_attr("initial", var["initial"]) if var["initial"] else ""))
-        vt = var["type"]
-        typed = ""
-        if vt == "Enumeration":
-            typed += _attr("declaredType", _type_name(table, var))
-        if var["start"] is not None:
-            x = var["start"]
-            typed += _attr("start", _fmt(x) if vt == "Float64" else
-                           ("true" if x else "false") if vt == "Boolean" else int(x))
-        if var["unit"]:
-            typed += _attr("unit", var["unit"])
-        if var.get("derivative"):  # FMI 2.0: the state's index, FMI 3.0: its value reference
-            state = next(x for x in table["variables"] if x["name"] == var["derivative"])
-            typed += _attr("derivative", state["vr"] + 1 if v2 else state["vr"])
-        if vt in ("Float64", "Integer"):
-            fmt = _fmt if vt == "Float64" else int
-            if var["min"] is not None:
-                typed += _attr("min", fmt(var["min"]))
-            if var["max"] is not None:
-                typed += _attr("max", fmt(var["max"]))
-        if v2:
-            # FMI 2.0 orders ScalarVariable attributes freely; type attributes go on <Real>
-            el = {"Float64": "Real"}.get(vt, vt)
-            lines.append(f"    <ScalarVariable{common}><{el}{typed}/></ScalarVariable>")
-        else:
-            el = {"Integer": "Int32"}.get(vt, vt)
-            lines.append(f"    <{el}{common}{typed}/>")
+        lines.append(_md_variable(table, var, v2))
     lines.append("  </ModelVariables>")
+    return lines
+
+
+def _md_variable(table: dict, var: dict, v2: bool) -> str:
+    """The line of one variable in ``<ModelVariables>``."""
+    common = (_attr("name", var["name"]) + _attr("valueReference", var["vr"])
+              + (_attr("description", var["description"]) if var["description"] else "")
+              + _attr("causality", var["causality"])
+              + _attr("variability", var["variability"])
+              + (_attr("initial", var["initial"]) if var["initial"] else ""))
+    vt = var["type"]
+    typed = ""
+    if vt == "Enumeration":
+        typed += _attr("declaredType", _type_name(table, var))
+    if var["start"] is not None:
+        x = var["start"]
+        typed += _attr("start", _fmt(x) if vt == "Float64" else
+                       ("true" if x else "false") if vt == "Boolean" else int(x))
+    if var["unit"]:
+        typed += _attr("unit", var["unit"])
+    if var.get("derivative"):  # FMI 2.0: the state's index, FMI 3.0: its value reference
+        state = next(x for x in table["variables"] if x["name"] == var["derivative"])
+        typed += _attr("derivative", state["vr"] + 1 if v2 else state["vr"])
+    if vt in ("Float64", "Integer"):
+        fmt = _fmt if vt == "Float64" else int
+        if var["min"] is not None:
+            typed += _attr("min", fmt(var["min"]))
+        if var["max"] is not None:
+            typed += _attr("max", fmt(var["max"]))
+    if v2:
+        # FMI 2.0 orders ScalarVariable attributes freely; type attributes go on <Real>
+        el = {"Float64": "Real"}.get(vt, vt)
+        return f"    <ScalarVariable{common}><{el}{typed}/></ScalarVariable>"
+    el = {"Integer": "Int32"}.get(vt, vt)
+    return f"    <{el}{common}{typed}/>"
+
+
+def _md_model_structure(table: dict, v2: bool) -> list[str]:
+    """The ``<ModelStructure>`` lines: outputs, derivatives, initial unknowns."""
+    lines = []
     outputs = [v for v in table["variables"] if v["causality"] == "output"]
     derivatives = [v for v in table["variables"] if v["derivative"]]
     # FMI 2.0 / 3.0: calculated outputs, and states and derivatives that are not "exact"
@@ -273,8 +323,7 @@ def model_description(table: dict, fmi_version: int, token: str,
         lines += [f'    <InitialUnknown valueReference="{v["vr"]}"{deps(v, 0)}/>'
                   for v in initial_unknowns]
     lines.append("  </ModelStructure>")
-    lines.append("</fmiModelDescription>")
-    return "\n".join(lines) + "\n"
+    return lines
 
 
 def build_description(table: dict, source_files: list[str]) -> str:
