@@ -60,7 +60,7 @@ def thresholds(details: dict, cfg: Config) -> list[str]:
     th = THESIS["threshold_N"]
     L = ["## Thresholds: thesis against ours\n"]
     a = L.append
-    a("Largest force that passes (bisection with `runner.search.threshold`, tolerance "
+    a("Largest force that passes (bisection with `runner.study.bracket.threshold`, tolerance "
       f"{cfg.tol:g} N, bracket {cfg.lo:g}..{cfg.hi:g} N):\n")
     a("| model | thesis [N] | ours [N] (passes .. fails) | relative error |")
     a("|---|---:|---:|---:|")

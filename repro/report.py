@@ -61,8 +61,8 @@ def _clean(o):
 
 
 def write_text(path: str, text: str) -> None:
-    """The report's one file writer: atomic (``runner.files.atomic_write``)."""
-    from legcosim.runner.files import atomic_write
+    """The report's one file writer: atomic (``runner.core.files.atomic_write``)."""
+    from legcosim.runner.core.files import atomic_write
 
     def w(p):
         with open(p, "w") as f:
@@ -272,7 +272,7 @@ def _with_thresholds(out: str, early, limits: dict, thr: dict, cfg: Config) -> d
 def compile_kernels(ex, cfg: Config) -> list:
     """Every kernel function of the diagrams, compiled (or loaded) once, one per worker at a
     time; then each diagram's first run in each worker loads them. Returns the loops."""
-    from legcosim.runner import jit
+    from legcosim.runner.engine import jit
 
     from .future import FUTURE
 

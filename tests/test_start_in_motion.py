@@ -3,7 +3,10 @@
 Case2 walks at constant speed, so its plants start moving (Sec. 4.2); its motors start on the
 reference at the reference's rate with the current that holds the first load. The block test
 checks that this state is a steady motion of the exact motor model under a ramp reference and
-a constant load; the diagram tests check that no motor starts with a current spike."""
+a constant load; the diagram tests check that no motor starts with a current spike, that the
+Case2 swing foot leaves the ground at rest (traj.swing: rest), and that with a foot doubling
+the hip's x instead (swing: hip) the swing hip's larger start current is its demand, not a
+spike."""
 
 import functools
 
@@ -11,7 +14,9 @@ import numpy as np
 import pytest
 
 import legcosim
+from legcosim.blocks.leg import dynamics
 from legcosim.blocks.leg.motor import DCMotor
+from legcosim.blocks.leg.trajectory import reference_joints
 
 DT = 1e-4
 Kt, b = 0.0302, 3.5077e-6
@@ -55,14 +60,14 @@ def test_start_in_motion_at_zero_speed_is_start_reference_bit_for_bit():
 
 
 @functools.lru_cache(maxsize=None)
-def _zero_force(diagram):
-    r = legcosim.run(diagram, set={"force.F": 0, "sim.log_step": 1e-4})
+def _zero_force(diagram, swing="rest"):
+    r = legcosim.run(diagram, set={"force.F": 0, "sim.log_step": 1e-4, "traj.swing": swing})
     assert r.status == "ok"
     return r.traces
 
 
-def _currents(diagram):
-    tr = _zero_force(diagram)
+def _currents(diagram, swing="rest"):
+    tr = _zero_force(diagram, swing)
     t = tr.index.values
     cols = [c for c in tr.columns if c.startswith("m") and c.endswith(".i")]
     early = tr[cols].abs()[t <= 0.01].max()
@@ -70,25 +75,48 @@ def _currents(diagram):
     return tr, early, late
 
 
-@pytest.mark.parametrize("diagram", ["case1_conventional", "case1_muscle", "case2_muscle"])
+@pytest.mark.parametrize("diagram", ["case1_conventional", "case1_muscle", "case2_conventional",
+                                     "case2_muscle"])
 def test_no_current_spike_at_the_start(diagram):
     # the largest motor current over the first 10 ms is at most 1.5x the largest over
-    # 0.1-0.3 s (before Case2 started in motion: every stance motor at its 5 A limit, 3.2x)
+    # 0.1-0.3 s (before Case2 started in motion: every stance motor at its 5 A limit, 3.2x;
+    # before its swing foot left the ground at rest: the conventional swing hip, 1.8x)
     _tr, early, late = _currents(diagram)
     assert early.max() <= 1.5 * late.max()
     assert early.max() < 0.9 * 5.0                  # no motor at its limit
 
 
-def test_case2_conventional_starts_without_a_spike():
-    tr, early, late = _currents("case2_conventional")
-    stance = ["m_st_ank.i", "m_st_kne.i"]
-    assert early[stance].max() <= 1.5 * late[stance].max()
-    # the swing hip starts on its own demand: the inverse dynamics' torque at the start pose
-    # (the swing leg's weight, hanging 10 deg back) is larger than anything it needs at
-    # 0.1-0.3 s; the motor carries that torque from the first sample, no more
-    i_demand = abs(tr["id_sw.tau[0]"].iloc[0]) / (Kt * 34.2)
-    assert early["m_sw_hip.i"] <= 1.02 * i_demand
-    assert early.max() < 0.9 * 5.0                  # no motor at its limit
+@pytest.mark.parametrize("diagram", ["case2_conventional", "case2_muscle"])
+def test_case2_swing_foot_leaves_the_ground_at_rest(diagram):
+    # Sec. 4.2: the swing leg "lifts the ground": its foot starts at rest in the world while
+    # the hip moves at constant speed, so relative to the hip it starts moving back at the
+    # hip's speed, as the stance leg ends (the plant starts so: leg_plant start: reference)
+    tr = _zero_force(diagram)
+    hip_v, foot_v = tr["hip.v[0]"].iloc[0], tr["foot_sw.v[0]"].iloc[0]
+    assert hip_v > 0.13
+    assert abs(hip_v + foot_v) < 1e-12
+    assert abs(tr["hip.v[1]"].iloc[0] + tr["foot_sw.v[1]"].iloc[0]) < 1e-12
+
+
+def test_a_foot_doubling_the_hip_starts_the_swing_hip_on_the_legs_weight_not_a_spike():
+    # swing: hip (the ankle's x twice the hip's at every instant) moves the Case2 swing leg at
+    # constant speed from t = 0 instead of accelerating it forward from rest: the hip motor
+    # holds the leg hanging 5 deg behind the hip, 90 % of the torque its inverse dynamics
+    # demands, and carries that torque from the first sample (within 0.5 %) and follows it
+    # (within 0.025 A, 1.5 % of the start), no more: 1.8x the largest current over 0.1-0.3 s
+    # is the demand's own fall as the leg swings under the hip
+    tr, early, late = _currents("case2_conventional", "hip")
+    assert early.max() > 1.5 * late.max()
+    assert early.idxmax() == "m_sw_hip.i"
+    q, qd, qdd = reference_joints(0.0, 2, "swing", swing="hip")
+    tau = dynamics.inverse_dynamics("swing", q, qd, qdd)[0]
+    assert abs(dynamics.gravity("swing", q)[0]) > 0.9 * abs(tau)
+    t = tr.index.values
+    i_demand = (tr["id_sw.tau[0]"] / (Kt * 34.2)).abs()
+    i = tr["m_sw_hip.i"].abs()
+    for w in ((t > 0) & (t <= 0.01), (t >= 0.1) & (t <= 0.3)):
+        assert np.max(np.abs(i[w] - i_demand[w])) < 0.025
+    assert abs(i.iloc[1] - abs(tau) / (Kt * 34.2)) < 0.005 * abs(tau) / (Kt * 34.2)
 
 
 def test_tracking_after_0p1s_conventional_better_than_muscle_in_both_cases():

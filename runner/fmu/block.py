@@ -65,8 +65,8 @@ from .description import load
 from .errors import FMUError
 from .interface import check_options, interface
 from .lifecycle import FMULifeCycle
-from .ports import (feedthrough_inputs, plan_parameters, port_groups, select,
-                    structural_values, unit)
+from .me import ModelExchange
+from .ports import (feedthrough_inputs, plan_parameters, port_groups, select, structural_values, unit)
 from .stepping import GeneralStep
 
 __all__ = ["FMUBlock"]
@@ -110,7 +110,7 @@ class FMUBlock(FMULifeCycle, CompiledFMU, GeneralStep, KernelBlock, Block):
         Param("logging", False, doc="switch on the FMU's debug logging (messages are "
               "collected in .log)", kind="bool"),
         Param("isolate", False, doc="run the FMU in a worker process: a segfault, exit() or "
-              "hang inside it fails the run instead of ending legcosim (runner/isolate.py)",
+              "hang inside it fails the run instead of ending legcosim (runner/engine/isolate.py)",
               kind="bool"),
         Param("timeout", None, unit="s", doc="seconds one call into the FMU may take before "
               "its worker is killed and the run fails (implies isolate)",
@@ -142,7 +142,7 @@ class FMUBlock(FMULifeCycle, CompiledFMU, GeneralStep, KernelBlock, Block):
         self.output_names = self.__dict__.pop("outputs")
         path = Path(self.path)
         if not path.is_file():
-            from ..fmubuild import FMUS_DIR, built_fmu, default_out_dir
+            from .make.build import FMUS_DIR, built_fmu, default_out_dir
 
             path = built_fmu(path) or path
             if not path.is_file():  # the build hint only where a shipped diagram looks
@@ -202,8 +202,6 @@ class FMUBlock(FMULifeCycle, CompiledFMU, GeneralStep, KernelBlock, Block):
         self._native: NativeCalls | None = None
         self._stop: TerminateSimulation | None = None  # the FMU asked to stop
         if me:  # the same block, stepped by a solver of its own (runner/fmu/me.py)
-            from .me import FMUModelExchange
-
             self.__class__ = FMUModelExchange
             self._me_init()
         if self.isolate or self.timeout is not None:
@@ -287,8 +285,8 @@ class FMUBlock(FMULifeCycle, CompiledFMU, GeneralStep, KernelBlock, Block):
                       stacklevel=2)
 
     def run_isolated(self, timeout: float | None = None) -> None:
-        """From now on run the FMU in a worker process (:mod:`legcosim.runner.isolate`)."""
-        from ..isolate import isolate_rebuilt
+        """From now on run the FMU in a worker process (:mod:`legcosim.runner.engine.isolate`)."""
+        from legcosim.runner.engine.isolate import isolate_rebuilt
 
         isolate_rebuilt(self, self._ctor, ("isolate", "timeout"), timeout)
 
@@ -418,3 +416,8 @@ class FMUBlock(FMULifeCycle, CompiledFMU, GeneralStep, KernelBlock, Block):
         if st > 1:
             raise self._fail(self._names[0], st,
                              detail=f" for inputs {self._input_text(u)} at t={t!r}")
+
+
+class FMUModelExchange(ModelExchange, FMUBlock):
+    """The ``fmu`` block for a Model Exchange FMU, integrated by the block's own solver
+    (:mod:`.me`). :class:`FMUBlock` becomes one when its FMU runs as Model Exchange."""
