@@ -19,10 +19,10 @@ output). The compiled engine compiles the same functions with numba, once per fu
 cached on disk (:mod:`legcosim.runner.engine.jit`), and calls them from one generic loop, so a new
 diagram compiles nothing. Both run the same IEEE operations in the same order: the traces are
 bit-identical. What a kernel function may use: numbers, the four arrays, loops and
-branches, :mod:`math`, module-level functions that follow the same rules (compiled with it;
-those marked :func:`inline` into each caller), and ``raise StopSimulation`` (a monitor
-ending the run; the block's ``failure()`` states the reason from its state). A function
-numba cannot compile runs interpreted, and the run says which block and why.
+branches, :mod:`math`, module-level functions that follow the same rules (compiled with it),
+and ``raise StopSimulation`` (a monitor ending the run; the block's ``failure()`` states the
+reason from its state). A function numba cannot compile runs interpreted, and the run says
+which block and why.
 
 Blocks know nothing of the engine: a kernel is a description, not a compiled object.
 """
@@ -55,14 +55,6 @@ class Kernel:
 
     def __deepcopy__(self, memo):  # immutable: a copy of a block shares its kernel
         return self
-
-
-def inline(fn: Callable) -> Callable:
-    """Mark a helper of kernel functions to be compiled into each function that calls it
-    (numba's ``inline="always"``) instead of called: for a hot helper whose calls cost more
-    than it does, at the price of a slower first compile. Python runs ``fn`` as it is."""
-    fn.__kernel_inline__ = True
-    return fn
 
 
 def offsets(widths) -> list[int]:

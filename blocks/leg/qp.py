@@ -45,11 +45,11 @@ tick allocates). Its phases, the point of an active set, the elimination and the
 module-level functions (:func:`_phase`, :func:`_point`, :func:`_eliminate`, ...) that the
 engine compiles with it as helpers of the block's kernel; they run the float operations of
 the one function they were split from, in its order (the traces are bit for bit the same).
-The four that run for every active set are :func:`~legcosim.blocks.kernel.inline`: compiled
-into :func:`_phase`, they run as fast as the one function did (called, a solve took a
-quarter to a half longer); the price is a slower first compile of the allocation kernel
-(about three times as long: 12 s to 38 s on a loaded two-core machine; then it is loaded
-from the cache).
+They are called, not inlined: a solve takes a quarter to a half longer than the one
+function did (about 1.5 to 2.2 us; only the ``qp`` configuration solves at all), while
+numba's ``inline="always"`` on the four that run for every active set would double the
+compile of every muscle diagram's allocation kernel (43 to 92 CPU-s for a first
+``case1_muscle``), which every first run pays.
 
 :meth:`BoundedQP.solve_scipy` solves the same problem independently: scipy's bounded least
 squares (``lsq_linear``, BVLS) and SLSQP, then an exact KKT polish on the active set SLSQP
@@ -60,8 +60,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-
-from ..kernel import inline
 
 __all__ = ["BoundedQP", "allocation_layout", "bounded_qp", "qp_allocate", "qp_scaled",
            "qp_workspace", "QP_TOL", "QP_REACH"]
@@ -215,7 +213,6 @@ def _phase(B, n, m, xlo, b, x, w, ph, best, gscale):
     return best
 
 
-@inline
 def _next_set(w, n, m, stage, dist, mask, bits, sub):
     """An enumeration's next active set into state: ``(left, dist, mask, bits, sub)``, left
     when none is left. It visits the sets at distance 0 (stage 1 only), 1, ... n from
@@ -253,7 +250,6 @@ def _next_set(w, n, m, stage, dist, mask, bits, sub):
             return False, dist, mask, bits, sub
 
 
-@inline
 def _point(B, n, m, xlo, b, w, stage, gscale):
     """The point of the active set in state (the fixed entries at their bounds) into cx
     (stage 2: and its multipliers into mu), and its violation (inf: the set is skipped).
@@ -309,7 +305,6 @@ def _point(B, n, m, xlo, b, w, stage, gscale):
     return v
 
 
-@inline
 def _eliminate(w, n, m, z, k):
     """The k x k system at AA solved for its right side at ``z`` (in place) by Gaussian
     elimination with partial pivoting; False when singular (a pivot at most QP_PIVOT times
@@ -353,7 +348,6 @@ def _eliminate(w, n, m, z, k):
     return True
 
 
-@inline
 def _violation(B, n, m, xlo, b, w, stage, nf, gscale):
     """The point from the solved system (stage 1: x_F from Z1 into cx, then B x - tau into r;
     stage 2: x_F = B_F^T lam into cx, mu into MU) and its violation: of the bounds by the

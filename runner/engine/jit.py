@@ -149,8 +149,6 @@ def digest(fn: Callable) -> str:
     parts = [_FORMAT, sys.version, *_versions()]
     for f in [fn] + helpers(fn):
         parts += [f.__module__ or "", f.__qualname__, _code_text(f.__code__)]
-        if "inline" in options(f):
-            parts.append("inline")
         parts += _read_globals(f)
     key = hashlib.sha256("\0".join(parts).encode()).hexdigest()[:24]
     _KEYS[id(fn)] = (fn, key)
@@ -163,10 +161,7 @@ def options(f: Callable) -> dict:
     Python); legcosim's own kernels index within the layouts their tests check, and compile
     and run faster without them."""
     own = (f.__module__ or "").startswith("legcosim.")
-    opts = dict(error_model="numpy", boundscheck=not own)
-    if getattr(f, "__kernel_inline__", False):  # (blocks.kernel.inline)
-        opts["inline"] = "always"
-    return opts
+    return dict(error_model="numpy", boundscheck=not own)
 _JITABLE: set[int] = set()
 _DIGESTS: dict[int, tuple[Callable, str]] = {}  # kernel function -> its digest, for the locator
 _LOCATOR = None
