@@ -177,7 +177,7 @@ NOFEED_STEP, NOFEED_T_END = 1e-3, 0.05
 def nofeed_fmus(tmp_path_factory) -> dict:
     if shutil.which(os.environ.get("CC", "gcc")) is None:
         pytest.fail("no C compiler to build the test FMUs (set CC or install gcc)")
-    from legcosim.runner import fmubuild
+    from legcosim.runner.fmu.make import build as fmubuild
 
     out = tmp_path_factory.mktemp("nofeed")
     src = ROOT / "tests" / "fmu_src"
